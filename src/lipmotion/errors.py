@@ -1,0 +1,24 @@
+"""The one error type for user-facing problems.
+
+Anything a user can cause (a missing file, a file that is not audio, a bad mesh,
+a missing landmark, a parameter out of range) raises :class:`LipmotionError` with
+a one-line message that says what was wrong and what to do. The CLI catches it
+once and prints it without a traceback.
+"""
+
+
+class LipmotionError(Exception):
+    """A problem with the user's input, reported as one line.
+
+    Parameters
+    ----------
+    message : str
+        What was wrong and, where possible, what to do about it.
+    """
+
+    def __init__(self, message: str):
+        super().__init__(message)
+        self.message = message
+
+    def __str__(self) -> str:
+        return self.message

@@ -1,0 +1,412 @@
+"""Aligned synthetic speech from espeak-ng: audio plus phoneme timings.
+
+libespeak-ng is driven through ctypes, initialised with
+``espeakINITIALIZE_PHONEME_EVENTS``, so every phoneme arrives as an event with
+its audio position in milliseconds (good to about 10-20 ms against forced
+alignment). The result is speech whose phone boundaries are known, in several
+voices (male, female, variants) and several languages: the training data of
+the shipped mapping (``tools/train_mapping.py``) and the synthetic half of the
+accuracy benchmark (``benchmarks/accuracy.py``).
+
+Train and test never share a voice variant or a sentence: ``TRAIN_VOICES`` and
+``TEST_VOICES`` are disjoint, and so are the sentence lists. The test set also
+has a language (Dutch) that the training set lacks.
+
+Needs the Debian packages ``espeak-ng`` and ``libespeak-ng1``.
+
+Command line::
+
+    python tools/espeak_corpus.py --set test --out /tmp/corpus_test
+    python tools/espeak_corpus.py --say "papa mama" --voice en+m3 --out /tmp/pm
+
+writes ``<name>.wav`` (16-bit mono, 22,050 Hz) and ``<name>.phones``
+(``start_s end_s LABEL`` per line, labels are espeak-ng phoneme mnemonics,
+``sil`` for pauses) and ``manifest.tsv``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import ctypes.util
+import wave
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+# --- libespeak-ng constants (speak_lib.h) ---------------------------------------------------
+AUDIO_OUTPUT_SYNCHRONOUS = 2
+INITIALIZE_PHONEME_EVENTS = 0x0001
+CHARS_UTF8 = 1
+POS_CHARACTER = 1
+EVENT_LIST_TERMINATED = 0
+EVENT_PHONEME = 7
+EVENT_SAMPLERATE = 8
+PARAM_RATE = 1
+PARAM_PITCH = 3
+PARAM_RANGE = 4
+
+
+class _EventId(ctypes.Union):
+    _fields_ = [("number", ctypes.c_int), ("name", ctypes.c_char_p), ("string", ctypes.c_char * 8)]
+
+
+class _Event(ctypes.Structure):
+    _fields_ = [
+        ("type", ctypes.c_int),
+        ("unique_identifier", ctypes.c_uint),
+        ("text_position", ctypes.c_int),
+        ("length", ctypes.c_int),
+        ("audio_position", ctypes.c_int),
+        ("sample", ctypes.c_int),
+        ("user_data", ctypes.c_void_p),
+        ("id", _EventId),
+    ]
+
+
+_CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.POINTER(ctypes.c_short), ctypes.c_int,
+                             ctypes.POINTER(_Event))
+
+# --- voices and texts ------------------------------------------------------------------------
+#: Voice variants (``!v`` files of espeak-ng) used for training the shipped mapping.
+TRAIN_VARIANTS: tuple[str, ...] = ("m1", "m2", "m3", "m4", "f1", "f2", "f3", "klatt", "klatt2")
+#: Held-out variants: only ever used by the benchmark and the tests.
+TEST_VARIANTS: tuple[str, ...] = ("m6", "m7", "f4", "f5")
+TRAIN_LANGUAGES: tuple[str, ...] = ("en-us", "en", "de", "es", "fr", "it")
+TEST_LANGUAGES: tuple[str, ...] = ("en-us", "de", "nl")
+
+TRAIN_TEXTS: dict[str, tuple[str, ...]] = {
+    "en-us": (
+        "Peter picked a peck of pickled peppers before breakfast.",
+        "My mother made a bowl of warm plum soup.",
+        "The boat floated slowly over the cool blue water.",
+        "Bobby wants to buy a big map of Rome.",
+        "Please keep the green sheep in the field.",
+        "Who knew the moon would look so huge tonight?",
+        "A father and a farmer walked along the harbor.",
+        "I think it is time to eat, said Jim with a smile.",
+        "We may meet them by the bridge at noon.",
+        "Open the window, the room is warm and bright.",
+    ),
+    "en": (
+        "Bring me a cup of hot tea and a bun, please.",
+        "The poor boy put his boots on the mat.",
+        "Mum bought apples, plums and pears at the market.",
+        "Hold your horses, the road is wide open.",
+        "She sees the bees buzzing by the evening tree.",
+        "Our car stopped by the farm past the park.",
+    ),
+    "de": (
+        "Peter und Paul bauen ein Boot am Meer.",
+        "Die Mutter macht am Morgen Milch mit Honig warm.",
+        "Der Uhu ruft im dunklen Wald nach Futter.",
+        "Wir fahren mit dem Bus bis zum Bahnhof.",
+        "Am Abend spielen die Kinder im Garten Ball.",
+        "Bitte bring mir eine Tasse Tee und ein Brot.",
+    ),
+    "es": (
+        "Mi mamá compra pan y manzanas en el mercado.",
+        "El burro come paja bajo el puente.",
+        "Pablo bebe una taza de mate por la mañana.",
+        "La luna llena brilla sobre el mar.",
+        "Tu hermano busca un buen libro de poemas.",
+    ),
+    "fr": (
+        "Papa et maman boivent du bon vin blanc.",
+        "Le petit bateau flotte sur la mer bleue.",
+        "Nous mangeons une pomme au bord du lac.",
+        "Il pleut beaucoup dans le pays basque.",
+        "Ma tante aime les fleurs du jardin.",
+    ),
+    "it": (
+        "Il bambino mangia una mela rossa.",
+        "Mamma prepara la pasta con il pomodoro.",
+        "Paolo porta il cane al parco ogni mattina.",
+        "Una barca blu naviga piano sul lago.",
+        "Bevo un buon caffe al bar della piazza.",
+    ),
+}
+
+TEST_TEXTS: dict[str, tuple[str, ...]] = {
+    "en-us": (
+        "Bob bought a pumpkin pie for the party.",
+        "Move the blue boot away from the pool.",
+        "The map was hidden beneath a pile of old papers.",
+        "Maybe my brother will bake some bread.",
+    ),
+    "de": (
+        "Oma backt am Montag Pflaumenkuchen.",
+        "Der Mann baut eine Mauer um den Baum.",
+        "Bald beginnt im Park das Sommerfest.",
+    ),
+    "nl": (
+        "Mijn moeder bakt brood in de ochtend.",
+        "Papa pakt een boek uit de boekenkast.",
+        "De boot vaart langzaam over de blauwe zee.",
+    ),
+}
+
+#: Speaking rates (words per minute) cycled through the utterances.
+RATES: tuple[int, ...] = (150, 175, 200)
+
+
+@dataclass(frozen=True)
+class Utterance:
+    """One synthesized utterance.
+
+    Attributes
+    ----------
+    name : str
+        File stem, e.g. ``en-us_m3_00``.
+    samples : ndarray, float32, shape (n,)
+        Audio in [-1, 1] at ``rate``.
+    rate : int
+        Sample rate, Hz (22,050 for espeak-ng).
+    phones : list of (start_s, end_s, label)
+        Contiguous phone segments covering the audio; label ``sil`` for pauses.
+    voice, text : str
+    """
+
+    name: str
+    samples: np.ndarray
+    rate: int
+    phones: list[tuple[float, float, str]]
+    voice: str
+    text: str
+
+
+class Espeak:
+    """A libespeak-ng instance (initialise once per process; reuse for many texts)."""
+
+    _instance: Espeak | None = None
+
+    def __new__(cls) -> Espeak:
+        if cls._instance is None:
+            inst = super().__new__(cls)
+            inst._init()
+            cls._instance = inst
+        return cls._instance
+
+    def _init(self) -> None:
+        name = ctypes.util.find_library("espeak-ng") or "libespeak-ng.so.1"
+        try:
+            lib = ctypes.CDLL(name)
+        except OSError as exc:  # pragma: no cover - depends on the machine
+            raise RuntimeError(
+                "libespeak-ng not found; install the Debian packages espeak-ng libespeak-ng1"
+            ) from exc
+        lib.espeak_Initialize.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_char_p, ctypes.c_int]
+        lib.espeak_SetVoiceByName.argtypes = [ctypes.c_char_p]
+        lib.espeak_SetParameter.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int]
+        lib.espeak_Synth.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_uint, ctypes.c_int,
+                                     ctypes.c_uint, ctypes.c_uint, ctypes.c_void_p,
+                                     ctypes.c_void_p]
+        rate = lib.espeak_Initialize(AUDIO_OUTPUT_SYNCHRONOUS, 0, None, INITIALIZE_PHONEME_EVENTS)
+        if rate <= 0:  # pragma: no cover
+            raise RuntimeError("espeak_Initialize failed")
+        self.lib = lib
+        self.rate = int(rate)
+        self._chunks: list[np.ndarray] = []
+        self._events: list[tuple[int, str]] = []
+        self._cb = _CALLBACK(self._callback)  # keep a reference: ctypes does not
+        lib.espeak_SetSynthCallback(self._cb)
+
+    def _callback(self, wav, n, events) -> int:
+        if n > 0 and wav:
+            self._chunks.append(np.ctypeslib.as_array(wav, shape=(n,)).copy())
+        i = 0
+        while events[i].type != EVENT_LIST_TERMINATED:
+            ev = events[i]
+            if ev.type == EVENT_PHONEME:
+                self._events.append((int(ev.audio_position), ev.id.string.decode("ascii", "replace")))
+            elif ev.type == EVENT_SAMPLERATE:
+                self.rate = int(ev.id.number)
+            i += 1
+        return 0
+
+    def synthesize(self, text: str, voice: str = "en-us", rate_wpm: int = 175,
+                   pitch: int = 50) -> tuple[np.ndarray, int, list[tuple[float, float, str]]]:
+        """Speak ``text``; returns (samples float32 [n], rate Hz, phones).
+
+        ``voice`` is an espeak-ng voice name with an optional variant
+        (``"de+f4"``). Phones are ``(start_s, end_s, label)``, contiguous from
+        0 to the end of the audio, pauses labelled ``sil``.
+        """
+        lib = self.lib
+        if lib.espeak_SetVoiceByName(voice.encode()) != 0:
+            raise ValueError(f"espeak-ng has no voice {voice!r}")
+        lib.espeak_SetParameter(PARAM_RATE, int(rate_wpm), 0)
+        lib.espeak_SetParameter(PARAM_PITCH, int(pitch), 0)
+        self._chunks, self._events = [], []
+        data = text.encode("utf-8") + b"\0"
+        buf = ctypes.create_string_buffer(data)
+        err = lib.espeak_Synth(buf, len(data), 0, POS_CHARACTER, 0, CHARS_UTF8, None, None)
+        if err != 0:  # pragma: no cover
+            raise RuntimeError(f"espeak_Synth failed with {err}")
+        lib.espeak_Synchronize()
+        pcm = np.concatenate(self._chunks) if self._chunks else np.zeros(0, np.int16)
+        samples = pcm.astype(np.float32) / 32768.0
+        duration = samples.size / self.rate
+        return samples, self.rate, _events_to_phones(self._events, duration)
+
+
+def _events_to_phones(events: list[tuple[int, str]], duration: float) -> list[tuple[float, float, str]]:
+    """Phoneme start events (ms, mnemonic) -> contiguous segments with 'sil' for pauses."""
+    starts: list[tuple[float, str]] = []
+    for ms, label in events:
+        label = label.strip()
+        if not label or label.startswith("_") or label in ("||", "|"):
+            label = "sil"
+        starts.append((ms / 1000.0, label))
+    starts.sort(key=lambda x: x[0])
+    phones: list[tuple[float, float, str]] = []
+    if not starts or starts[0][0] > 0.0:
+        starts.insert(0, (0.0, "sil"))
+    for i, (t, label) in enumerate(starts):
+        end = starts[i + 1][0] if i + 1 < len(starts) else duration
+        end = min(end, duration)
+        if end <= t:
+            continue
+        if phones and phones[-1][2] == label == "sil":
+            phones[-1] = (phones[-1][0], end, "sil")
+        else:
+            phones.append((t, end, label))
+    if phones and phones[-1][1] < duration:
+        s, _e, lab = phones[-1]
+        if lab == "sil":
+            phones[-1] = (s, duration, "sil")
+        else:
+            phones.append((phones[-1][1], duration, "sil"))
+    return phones
+
+
+def corpus(which: str = "test") -> list[tuple[str, str, str, int]]:
+    """The utterance list of a set: (name, voice, text, rate_wpm) per utterance.
+
+    ``which`` is ``"train"`` or ``"test"``. Each text is spoken by a rotating
+    subset of the set's variants, so every variant speaks every language.
+    """
+    if which == "train":
+        variants, texts = TRAIN_VARIANTS, TRAIN_TEXTS
+        per_text = 3
+    elif which == "test":
+        variants, texts = TEST_VARIANTS, TEST_TEXTS
+        per_text = 2
+    else:
+        raise ValueError(f"unknown set {which!r}; use train or test")
+    out = []
+    k = 0
+    for lang, sentences in texts.items():
+        for j, text in enumerate(sentences):
+            for r in range(per_text):
+                variant = variants[(k + r) % len(variants)]
+                wpm = RATES[(k + r) % len(RATES)]
+                out.append((f"{lang}_{variant}_{j:02d}", f"{lang}+{variant}", text, wpm))
+            k += 1
+    return out
+
+
+#: Silence added before and after each utterance, seconds (so every file has pauses).
+PAD_BEFORE_S = 0.35
+PAD_AFTER_S = 0.45
+
+
+def recording_conditions(samples: np.ndarray, rate: int, index: int) -> np.ndarray:
+    """Pad with silence, apply a level between -24 and 0 dB and add a noise floor.
+
+    The noise is white Gaussian at -75 to -55 dBFS (RMS). Deterministic per
+    ``index`` (seeded), so a rerun makes the same files. Quiet and loud takes
+    and a non-zero noise floor make the data look like recordings and exercise
+    the mapping's gain and noise-floor adaptation.
+    """
+    rng = np.random.default_rng(1000 + index)
+    gain_db = rng.uniform(-24.0, 0.0)
+    noise_db = rng.uniform(-75.0, -55.0)
+    x = np.concatenate([
+        np.zeros(int(round(PAD_BEFORE_S * rate))), np.asarray(samples, np.float64),
+        np.zeros(int(round(PAD_AFTER_S * rate))),
+    ]) * 10 ** (gain_db / 20)
+    x = x + rng.standard_normal(x.size) * 10 ** (noise_db / 20)
+    return np.clip(x, -1.0, 1.0).astype(np.float32)
+
+
+def _shift_phones(phones, offset: float, duration: float):
+    out = [(0.0, offset, "sil")]
+    for s, e, lab in phones:
+        s, e = s + offset, e + offset
+        if lab == "sil" and out[-1][2] == "sil":
+            out[-1] = (out[-1][0], e, "sil")
+        else:
+            out.append((s, e, lab))
+    if out[-1][2] == "sil":
+        out[-1] = (out[-1][0], duration, "sil")
+    else:
+        out.append((out[-1][1], duration, "sil"))
+    return out
+
+
+def synthesize_set(which: str = "test") -> list[Utterance]:
+    """Synthesize every utterance of ``corpus(which)`` (about 500x faster than real time).
+
+    Each utterance goes through :func:`recording_conditions` (pauses, level,
+    noise floor); the phones are shifted to match.
+    """
+    es = Espeak()
+    utts = []
+    for index, (name, voice, text, wpm) in enumerate(corpus(which)):
+        samples, rate, phones = es.synthesize(text, voice=voice, rate_wpm=wpm)
+        x = recording_conditions(samples, rate, index + (0 if which == "train" else 500))
+        phones = _shift_phones(phones, PAD_BEFORE_S, x.size / rate)
+        utts.append(Utterance(name, x, rate, phones, voice, text))
+    return utts
+
+
+def write_wav(path: Path, samples: np.ndarray, rate: int) -> None:
+    """16-bit mono PCM WAV."""
+    pcm = np.clip(np.round(np.asarray(samples) * 32767.0), -32768, 32767).astype("<i2")
+    with wave.open(str(path), "wb") as w:
+        w.setnchannels(1)
+        w.setsampwidth(2)
+        w.setframerate(int(rate))
+        w.writeframes(pcm.tobytes())
+
+
+def write_phones(path: Path, phones: list[tuple[float, float, str]]) -> None:
+    with open(path, "w", encoding="utf-8") as f:
+        for s, e, lab in phones:
+            f.write(f"{s:.5f} {e:.5f} {lab}\n")
+
+
+def write_utterances(utts: list[Utterance], out: Path) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "manifest.tsv", "w", encoding="utf-8") as f:
+        f.write("name\tvoice\ttext\n")
+        for u in utts:
+            write_wav(out / f"{u.name}.wav", u.samples, u.rate)
+            write_phones(out / f"{u.name}.phones", u.phones)
+            f.write(f"{u.name}\t{u.voice}\t{u.text}\n")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", required=True, type=Path, help="output folder")
+    g = ap.add_mutually_exclusive_group(required=True)
+    g.add_argument("--set", choices=("train", "test"), help="a whole corpus")
+    g.add_argument("--say", help="one text")
+    ap.add_argument("--voice", default="en-us", help="voice for --say, e.g. de+f4")
+    ap.add_argument("--rate", type=int, default=175, help="words per minute for --say")
+    args = ap.parse_args(argv)
+    if args.set:
+        utts = synthesize_set(args.set)
+    else:
+        s, r, p = Espeak().synthesize(args.say, voice=args.voice, rate_wpm=args.rate)
+        utts = [Utterance("say", s, r, p, args.voice, args.say)]
+    write_utterances(utts, args.out)
+    total = sum(u.samples.size / u.rate for u in utts)
+    print(f"wrote {len(utts)} utterances ({total:.1f} s of speech) to {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,274 @@
+"""Speech in: load any audio file libsndfile reads, downmix, resample.
+
+The paper analyses 11,025 Hz mono speech. :func:`load` reads a file through
+soundfile (WAV PCM 8/16/24/32-bit and float, FLAC, OGG, ...; any channel count;
+8 kHz to 192 kHz), averages the channels and resamples with a polyphase
+anti-aliasing filter (:func:`scipy.signal.resample_poly`).
+
+Long files need not fit in memory: :func:`iter_blocks` yields the same samples
+block by block, through :class:`StreamingResampler`, which gives exactly the
+samples :func:`resample` gives on the whole signal.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass
+from math import gcd
+from pathlib import Path
+
+import numpy as np
+import soundfile as sf
+from scipy.signal import resample_poly
+
+from .errors import LipmotionError
+
+#: The paper's analysis rate, Hz.
+ANALYSIS_RATE: int = 11025
+
+#: Sample rates accepted on input, Hz.
+MIN_INPUT_RATE: int = 8000
+MAX_INPUT_RATE: int = 192000
+
+
+@dataclass(frozen=True)
+class Audio:
+    """Mono audio at one sample rate.
+
+    Attributes
+    ----------
+    samples : ndarray, shape (n,), float32
+        Samples in [-1, 1] (full scale = 1).
+    rate : int
+        Sample rate of ``samples``, Hz.
+    source_rate : int
+        Sample rate of the file it came from, Hz (= ``rate`` if not from a file).
+    path : str or None
+        The file it came from.
+    """
+
+    samples: np.ndarray
+    rate: int
+    source_rate: int = 0
+    path: str | None = None
+
+    def __post_init__(self) -> None:
+        x = np.ascontiguousarray(self.samples, dtype=np.float32)
+        if x.ndim != 1:
+            raise ValueError("Audio.samples must be 1-D (mono)")
+        object.__setattr__(self, "samples", x)
+        object.__setattr__(self, "rate", int(self.rate))
+        if not self.source_rate:
+            object.__setattr__(self, "source_rate", int(self.rate))
+
+    @property
+    def duration(self) -> float:
+        """Length in seconds."""
+        return self.samples.size / self.rate
+
+
+def _ratio(from_rate: int, to_rate: int) -> tuple[int, int]:
+    g = gcd(int(from_rate), int(to_rate))
+    return int(to_rate) // g, int(from_rate) // g
+
+
+def resample(samples: np.ndarray, from_rate: int, to_rate: int) -> np.ndarray:
+    """Resample with a polyphase anti-aliasing FIR filter.
+
+    Parameters
+    ----------
+    samples : ndarray, shape (n,)
+        Input signal.
+    from_rate, to_rate : int
+        Sample rates in Hz.
+
+    Returns
+    -------
+    ndarray, shape (ceil(n * to_rate / from_rate),), float64
+        Output sample ``j`` estimates the input at time ``j / to_rate`` seconds.
+    """
+    x = np.asarray(samples, dtype=np.float64)
+    if int(from_rate) == int(to_rate):
+        return x.copy()
+    up, down = _ratio(from_rate, to_rate)
+    return resample_poly(x, up, down)
+
+
+class StreamingResampler:
+    """Block-wise resampling that reproduces :func:`resample` on the whole signal.
+
+    Blocks of any size go in; out come the output samples whose filter support is
+    complete. Each step runs :func:`scipy.signal.resample_poly` on a segment that
+    starts on the filter's phase grid with enough context on both sides, and keeps
+    the interior outputs, so results match the one-shot call to rounding error.
+    Memory is bounded by the block size plus a few filter lengths.
+
+    Parameters
+    ----------
+    from_rate, to_rate : int
+        Sample rates in Hz.
+    """
+
+    def __init__(self, from_rate: int, to_rate: int):
+        self.from_rate = int(from_rate)
+        self.to_rate = int(to_rate)
+        self.up, self.down = _ratio(self.from_rate, self.to_rate)
+        # resample_poly's default filter has 2 * 10 * max(up, down) + 1 taps at the
+        # upsampled rate: half of it, in input samples, rounded up to the phase grid.
+        half_in = 10 * max(self.up, self.down) // self.up + 2
+        self._pad = -(-half_in // self.down) * self.down
+        self._buf = np.zeros(0)
+        self._buf_start = 0  # input index of self._buf[0]
+        self._next_out = 0  # index of the next output sample to emit
+        self._n_in = 0
+
+    @property
+    def latency_samples(self) -> int:
+        """Input samples the resampler holds back before it can emit an output."""
+        return self._pad + self.down
+
+    def _emit(self, final: bool) -> np.ndarray:
+        if self.up == self.down == 1:
+            out, self._buf = self._buf, np.zeros(0)
+            self._buf_start = self._n_in
+            return out
+        n_total_out = -(-self._n_in * self.up // self.down)
+        if final:
+            last_out = n_total_out
+        else:
+            # outputs j with support inside what we have: input time j*down/up + pad <= n_in
+            last_out = max(0, ((self._n_in - self._pad) * self.up) // self.down)
+            last_out = min(last_out, n_total_out)
+        if last_out <= self._next_out:
+            return np.zeros(0)
+        # segment of input starting on the phase grid (multiple of down), with context
+        first_in = (self._next_out * self.down) // self.up - self._pad
+        first_in = max(0, (first_in // self.down) * self.down)
+        end_in = min(self._n_in, -(-last_out * self.down // self.up) + self._pad)
+        seg = self._buf[first_in - self._buf_start : end_in - self._buf_start]
+        y = resample_poly(seg, self.up, self.down)
+        offset = first_in * self.up // self.down
+        out = y[self._next_out - offset : last_out - offset]
+        self._next_out = last_out
+        # drop input no longer needed as context
+        keep_from = (self._next_out * self.down) // self.up - self._pad
+        keep_from = max(0, (keep_from // self.down) * self.down)
+        if keep_from > self._buf_start:
+            self._buf = self._buf[keep_from - self._buf_start :]
+            self._buf_start = keep_from
+        return out
+
+    def push(self, samples: np.ndarray) -> np.ndarray:
+        """Feed input samples; return the output samples that are now complete."""
+        x = np.asarray(samples, dtype=np.float64).ravel()
+        self._buf = np.concatenate([self._buf, x]) if self._buf.size else x.copy()
+        self._n_in += x.size
+        return self._emit(final=False)
+
+    def flush(self) -> np.ndarray:
+        """End of input: return the remaining output samples."""
+        return self._emit(final=True)
+
+
+def _open(path: str | os.PathLike) -> sf.SoundFile:
+    p = Path(path)
+    if not p.exists():
+        raise LipmotionError(f"{p}: no such audio file; check the path")
+    if p.is_dir():
+        raise LipmotionError(f"{p}: is a folder, expected an audio file")
+    if p.stat().st_size == 0:
+        raise LipmotionError(f"{p}: the file is empty; give a WAV, FLAC or OGG file with speech")
+    try:
+        f = sf.SoundFile(str(p))
+    except (sf.LibsndfileError, RuntimeError, TypeError) as exc:
+        detail = str(exc).split(":")[-1].strip() or "unknown format"
+        raise LipmotionError(
+            f"{p}: not a readable audio file ({detail}); give a WAV, FLAC or OGG file"
+        ) from None
+    if f.frames == 0:
+        f.close()
+        raise LipmotionError(f"{p}: the audio has no samples; give a file with speech")
+    if not MIN_INPUT_RATE <= f.samplerate <= MAX_INPUT_RATE:
+        rate = f.samplerate
+        f.close()
+        raise LipmotionError(
+            f"{p}: sample rate {rate} Hz is not supported; use {MIN_INPUT_RATE}-{MAX_INPUT_RATE} Hz"
+        )
+    return f
+
+
+def _check_finite(block: np.ndarray, path: str | os.PathLike) -> None:
+    if not np.all(np.isfinite(block)):
+        raise LipmotionError(
+            f"{path}: the audio contains NaN or infinite samples; re-export it as PCM"
+        )
+
+
+def check_rate(rate: int) -> int:
+    """Validate an analysis rate in Hz (integer, 4,000-48,000)."""
+    if isinstance(rate, float) and not float(rate).is_integer():
+        raise LipmotionError(f"sample rate must be a whole number of Hz, got {rate}")
+    rate = int(rate)
+    if not 4000 <= rate <= 48000:
+        raise LipmotionError(f"analysis rate {rate} Hz is not supported; use 4000-48000 Hz")
+    return rate
+
+
+def info(path: str | os.PathLike) -> tuple[int, int, float]:
+    """(sample rate Hz, channels, duration s) of an audio file, with the same checks as load."""
+    with _open(path) as f:
+        return f.samplerate, f.channels, f.frames / f.samplerate
+
+
+def load(path: str | os.PathLike, rate: int = ANALYSIS_RATE) -> Audio:
+    """Read an audio file as mono at ``rate`` Hz.
+
+    Parameters
+    ----------
+    path : path-like
+        Any file libsndfile reads (WAV, FLAC, OGG, AIFF, ...).
+    rate : int
+        Target sample rate in Hz (default 11,025, the paper's).
+
+    Returns
+    -------
+    Audio
+        Mono float32 samples at ``rate``, channels averaged.
+
+    Raises
+    ------
+    LipmotionError
+        Missing, empty or unreadable file, unsupported rate, non-finite samples.
+    """
+    rate = check_rate(rate)
+    with _open(path) as f:
+        data = f.read(dtype="float64", always_2d=True)
+        source_rate = f.samplerate
+    _check_finite(data, path)
+    mono = data.mean(axis=1)
+    samples = resample(mono, source_rate, rate)
+    return Audio(samples.astype(np.float32), rate, source_rate, str(path))
+
+
+def iter_blocks(
+    path: str | os.PathLike, rate: int = ANALYSIS_RATE, block_seconds: float = 30.0
+) -> Iterator[np.ndarray]:
+    """Yield a file's mono samples at ``rate`` Hz block by block (bounded memory).
+
+    The concatenated blocks equal ``load(path, rate).samples`` (to rounding error).
+    """
+    rate = check_rate(rate)
+    with _open(path) as f:
+        source_rate = f.samplerate
+        resampler = StreamingResampler(source_rate, rate)
+        block = max(1, int(block_seconds * source_rate))
+        for data in f.blocks(blocksize=block, dtype="float64", always_2d=True):
+            _check_finite(data, path)
+            out = resampler.push(data.mean(axis=1))
+            if out.size:
+                yield out
+        out = resampler.flush()
+        if out.size:
+            yield out
+

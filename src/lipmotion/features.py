@@ -1,0 +1,471 @@
+"""The paper's speech analysis: Hamming frames -> short-time energy, LPC, LPC cepstrum.
+
+Pure functions over arrays (:func:`frame_signal`, :func:`short_time_energy`,
+:func:`autocorrelation`, :func:`levinson`, :func:`lpc_to_cepstrum`), one call
+for a whole signal (:func:`analyze`) or file (:func:`analyze_file`, bounded
+memory), and :class:`StreamingAnalyzer`, which is fed blocks of any size and
+yields exactly the frames of the offline analysis. All are vectorised over
+frames.
+
+Framing
+-------
+Frame ``m`` is centred on sample ``c_m = round(m * rate / frame_rate)`` and
+covers samples ``c_m - N/2 .. c_m + N/2 - 1`` (N = 256 by default), the signal
+being zero outside ``[0, n)``. Its time is ``c_m / rate`` seconds, so frame 0
+is at t = 0. Frames are produced while ``c_m < n``.
+
+LPC convention
+--------------
+``lpc[m, k-1] = a(k)`` is the predictor ``s[n] ~ sum_k a(k) s[n-k]`` (SPTK and
+pysptk use the opposite sign), found by the autocorrelation method and
+Levinson-Durbin. The cepstrum follows the paper's eq. 4 (PAPER.md)::
+
+    c(1) = a(1)
+    c(n) = a(n) + sum_{k=1}^{n-1} (n-k)/n * c(n-k) * a(k)
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+
+from .audio import ANALYSIS_RATE, Audio, check_rate, iter_blocks
+from .errors import LipmotionError
+
+#: Default frame length, samples (23.2 ms at 11,025 Hz).
+FRAME_LENGTH: int = 256
+#: Default frames per second (the paper uses 33-100).
+FRAME_RATE: float = 100.0
+#: Default LPC order p.
+LPC_ORDER: int = 12
+#: Energies below this (mean square, full scale = 1) count as digital silence:
+#: their LPC and LPCC are 0 and their energy_db is :data:`ENERGY_FLOOR_DB`.
+ENERGY_FLOOR: float = 1e-12
+ENERGY_FLOOR_DB: float = -120.0
+
+
+@dataclass(frozen=True)
+class Features:
+    """Per-frame speech features.
+
+    Attributes
+    ----------
+    times : ndarray, shape (T,)
+        Frame centres, seconds.
+    energy : ndarray, shape (T,)
+        Short-time energy l_m: mean square of the Hamming-windowed frame
+        (full scale = 1; a full-scale sine gives about 0.2).
+    energy_db : ndarray, shape (T,)
+        ``10 log10(energy)``, floored at -120 dB.
+    lpc : ndarray, shape (T, p)
+        Predictor coefficients a(1..p).
+    lpcc : ndarray, shape (T, q)
+        LPC cepstrum c(1..q) (q = p by default).
+    rate : int
+        Sample rate analysed, Hz.
+    frame_rate : float
+        Frames per second.
+    frame_length : int
+        Window length, samples.
+    duration : float
+        Length of the analysed signal, seconds.
+    """
+
+    times: np.ndarray
+    energy: np.ndarray
+    energy_db: np.ndarray
+    lpc: np.ndarray
+    lpcc: np.ndarray
+    rate: int
+    frame_rate: float
+    frame_length: int
+    duration: float
+
+    def __len__(self) -> int:
+        return self.times.size
+
+    @property
+    def order(self) -> int:
+        """LPC order p."""
+        return self.lpc.shape[1]
+
+    @property
+    def n_frames(self) -> int:
+        return self.times.size
+
+    def slice(self, start: int, stop: int) -> Features:
+        """Frames ``start:stop`` (same metadata)."""
+        return Features(
+            self.times[start:stop], self.energy[start:stop], self.energy_db[start:stop],
+            self.lpc[start:stop], self.lpcc[start:stop], self.rate, self.frame_rate,
+            self.frame_length, self.duration,
+        )
+
+    @classmethod
+    def concatenate(cls, parts: Iterable[Features], duration: float | None = None) -> Features:
+        """Join consecutive feature blocks into one."""
+        parts = list(parts)
+        if not parts:
+            raise ValueError("no feature blocks to concatenate")
+        first = parts[0]
+        return cls(
+            np.concatenate([p.times for p in parts]),
+            np.concatenate([p.energy for p in parts]),
+            np.concatenate([p.energy_db for p in parts]),
+            np.concatenate([p.lpc for p in parts]),
+            np.concatenate([p.lpcc for p in parts]),
+            first.rate, first.frame_rate, first.frame_length,
+            parts[-1].duration if duration is None else duration,
+        )
+
+
+# ---------------------------------------------------------------------------
+# Pure functions over frames
+
+
+def hamming(frame_length: int = FRAME_LENGTH) -> np.ndarray:
+    """The symmetric Hamming window, 0.54 - 0.46 cos(2 pi n / (N - 1))."""
+    return np.hamming(frame_length)
+
+
+def short_time_energy(frames: np.ndarray) -> np.ndarray:
+    """Mean square of each (already windowed) frame; ``frames`` is (T, N)."""
+    return np.einsum("ij,ij->i", frames, frames) / frames.shape[1]
+
+
+def autocorrelation(frames: np.ndarray, order: int) -> np.ndarray:
+    """Autocorrelation r(0..order) of each frame, shape (T, order + 1).
+
+    ``r(k) = sum_n x[n] x[n+k]`` over the frame (the autocorrelation method).
+    """
+    n = frames.shape[1]
+    r = np.empty((frames.shape[0], order + 1))
+    for k in range(order + 1):
+        r[:, k] = np.einsum("ij,ij->i", frames[:, : n - k], frames[:, k:])
+    return r
+
+
+def levinson(r: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray]:
+    """Levinson-Durbin recursion, vectorised over frames.
+
+    Parameters
+    ----------
+    r : ndarray, shape (T, >= order + 1)
+        Autocorrelations r(0..order).
+    order : int
+        Predictor order p.
+
+    Returns
+    -------
+    a : ndarray, shape (T, p)
+        Predictor coefficients a(1..p) solving the normal equations
+        ``sum_k a(k) r(|i-k|) = r(i)``, i = 1..p. Frames with r(0) <= 0 give 0.
+    error : ndarray, shape (T,)
+        Final prediction error power.
+    """
+    t = r.shape[0]
+    a = np.zeros((t, order))
+    r0 = r[:, 0]
+    ok = r0 > 0
+    err = np.where(ok, r0, 1.0)
+    for i in range(order):
+        # reflection coefficient k_i = (r(i+1) - sum_j a(j) r(i+1-j)) / E
+        acc = r[:, i + 1] - np.einsum("ij,ij->i", a[:, :i], r[:, i:0:-1]) if i else r[:, 1].copy()
+        k = np.where(ok, acc / err, 0.0)
+        # a round-off |k| >= 1 would make the filter unstable: stop that frame here
+        bad = np.abs(k) >= 1.0
+        if bad.any():
+            ok = ok & ~bad
+            k = np.where(ok, k, 0.0)
+        prev = a[:, :i].copy()
+        a[:, :i] = prev - k[:, None] * prev[:, ::-1]
+        a[:, i] = k
+        err = np.where(ok, err * (1.0 - k * k), err)
+    a[r0 <= 0] = 0.0
+    return a, np.where(r0 > 0, err, 0.0)
+
+
+def lpc_to_cepstrum(a: np.ndarray, n_cepstrum: int | None = None) -> np.ndarray:
+    """LPC cepstrum by the paper's recursion (eq. 4), vectorised over frames.
+
+    Parameters
+    ----------
+    a : ndarray, shape (T, p)
+        Predictor coefficients a(1..p).
+    n_cepstrum : int, optional
+        Number of coefficients q (default p); beyond p the recursion drops a(n).
+
+    Returns
+    -------
+    ndarray, shape (T, q)
+        c(1..q).
+    """
+    t, p = a.shape
+    q = p if n_cepstrum is None else int(n_cepstrum)
+    c = np.zeros((t, q))
+    for n in range(1, q + 1):
+        acc = a[:, n - 1].copy() if n <= p else np.zeros(t)
+        for k in range(1, min(n - 1, p) + 1):
+            acc += (n - k) / n * c[:, n - k - 1] * a[:, k - 1]
+        c[:, n - 1] = acc
+    return c
+
+
+def frame_features(
+    frames: np.ndarray, order: int = LPC_ORDER, n_cepstrum: int | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Energy, energy in dB, LPC and LPCC of raw (unwindowed) frames (T, N).
+
+    Digital silence (energy below :data:`ENERGY_FLOOR`, including denormal
+    input) gives LPC = LPCC = 0 and the dB floor, never NaN.
+    """
+    frames = np.asarray(frames, dtype=np.float64)
+    w = frames * hamming(frames.shape[1])
+    energy = short_time_energy(w)
+    silent = energy < ENERGY_FLOOR
+    r = autocorrelation(w, order)
+    r[silent] = 0.0
+    a, _ = levinson(r, order)
+    c = lpc_to_cepstrum(a, n_cepstrum)
+    with np.errstate(divide="ignore"):
+        energy_db = np.where(silent, ENERGY_FLOOR_DB, 10.0 * np.log10(np.maximum(energy, ENERGY_FLOOR)))
+    return energy, energy_db, a, c
+
+
+# ---------------------------------------------------------------------------
+# Parameters
+
+
+def check_parameters(
+    rate: int, frame_rate: float, order: int, frame_length: int = FRAME_LENGTH
+) -> tuple[int, float, int, int]:
+    """Validate analysis parameters; a clear one-line error for each bad one."""
+    rate = check_rate(rate)
+    try:
+        frame_rate = float(frame_rate)
+    except (TypeError, ValueError):
+        raise LipmotionError(f"frame rate must be a number, got {frame_rate!r}") from None
+    if not np.isfinite(frame_rate) or not 1.0 <= frame_rate <= 1000.0:
+        raise LipmotionError(f"frame rate {frame_rate} is not supported; use 1-1000 frames/s")
+    if rate / frame_rate < 1.0:
+        raise LipmotionError(f"frame rate {frame_rate} is above the sample rate {rate}")
+    if int(frame_length) != frame_length or not 16 <= frame_length <= 8192:
+        raise LipmotionError(f"frame length {frame_length} is not supported; use 16-8192 samples")
+    if int(order) != order or not 1 <= order < min(frame_length, 100):
+        raise LipmotionError(
+            f"LPC order {order} is not supported; use 1-{min(frame_length, 100) - 1}"
+        )
+    return rate, frame_rate, int(order), int(frame_length)
+
+
+def frame_centres(n_samples: int, rate: int, frame_rate: float) -> np.ndarray:
+    """Centre sample index c_m = round(m * rate / frame_rate) of every frame with c_m < n."""
+    hop = rate / frame_rate
+    n_frames = int(np.ceil(n_samples / hop)) + 1
+    c = np.round(np.arange(n_frames) * hop).astype(np.int64)
+    return c[c < n_samples]
+
+
+# ---------------------------------------------------------------------------
+# Streaming and offline analysis
+
+
+class StreamingAnalyzer:
+    """Feed samples in blocks of any size; get the offline analysis's frames.
+
+    A frame is emitted as soon as its last sample has arrived (its centre plus
+    N/2), so the algorithmic latency is N/2 samples after the frame time
+    (11.6 ms at the defaults) plus up to one hop of waiting. Memory holds one
+    frame length plus the current block.
+
+    Parameters
+    ----------
+    rate : int
+        Sample rate of the samples pushed, Hz.
+    frame_rate : float
+        Frames per second.
+    order : int
+        LPC order p.
+    frame_length : int
+        Hamming window length N, samples.
+    """
+
+    def __init__(
+        self,
+        rate: int = ANALYSIS_RATE,
+        frame_rate: float = FRAME_RATE,
+        order: int = LPC_ORDER,
+        frame_length: int = FRAME_LENGTH,
+    ):
+        self.rate, self.frame_rate, self.order, self.frame_length = check_parameters(
+            rate, frame_rate, order, frame_length
+        )
+        self._hop = self.rate / self.frame_rate
+        half = self.frame_length // 2
+        # buffer holds samples from absolute index self._start (may be negative: zeros)
+        self._buf = np.zeros(half)
+        self._start = -half
+        self._n = 0  # samples pushed
+        self._m = 0  # next frame index
+        self._done = False
+
+    @property
+    def samples_seen(self) -> int:
+        return self._n
+
+    @property
+    def latency_seconds(self) -> float:
+        """Time from a frame's centre until it can be emitted (half a window)."""
+        return (self.frame_length - self.frame_length // 2) / self.rate
+
+    def _centre(self, m: np.ndarray | int) -> np.ndarray:
+        return np.round(np.asarray(m) * self._hop).astype(np.int64)
+
+    def _take(self, last_m: int) -> Features:
+        """Frames self._m .. last_m - 1 from the buffer."""
+        half = self.frame_length // 2
+        ms = np.arange(self._m, last_m)
+        centres = self._centre(ms)
+        if ms.size:
+            starts = centres - half - self._start
+            windows = sliding_window_view(self._buf, self.frame_length)
+            frames = windows[starts]
+            energy, energy_db, a, c = frame_features(frames, self.order)
+        else:
+            energy = energy_db = np.zeros(0)
+            a = c = np.zeros((0, self.order))
+        self._m = last_m
+        # drop samples no frame needs any more
+        next_start = int(self._centre(self._m)) - half
+        if next_start > self._start:
+            self._buf = self._buf[next_start - self._start :]
+            self._start = next_start
+        return Features(
+            centres / self.rate, energy, energy_db, a, c, self.rate, self.frame_rate,
+            self.frame_length, self._n / self.rate,
+        )
+
+    def push(self, samples: np.ndarray) -> Features:
+        """Feed samples (any length, mono, at ``rate``); return the frames now complete."""
+        if self._done:
+            raise RuntimeError("StreamingAnalyzer.push after flush")
+        x = np.asarray(samples, dtype=np.float64).ravel()
+        if not np.all(np.isfinite(x)):
+            raise LipmotionError("the audio contains NaN or infinite samples")
+        self._buf = np.concatenate([self._buf, x])
+        self._n += x.size
+        # frame m is complete when centre + (N - N/2) <= n
+        tail = self.frame_length - self.frame_length // 2
+        last_m = int(np.floor((self._n - tail) / self._hop)) + 1
+        while last_m > self._m and self._centre(last_m - 1) + tail > self._n:
+            last_m -= 1
+        return self._take(max(self._m, last_m))
+
+    def flush(self) -> Features:
+        """End of input: zero-pad and return the remaining frames (centres < n)."""
+        self._done = True
+        n_frames = frame_centres(self._n, self.rate, self.frame_rate).size
+        self._buf = np.concatenate([self._buf, np.zeros(self.frame_length)])
+        return self._take(max(self._m, n_frames))
+
+
+def _check_length(n_samples: int, frame_length: int, rate: int, source: str) -> None:
+    if n_samples < frame_length:
+        raise LipmotionError(
+            f"{source}: the audio is {n_samples / rate * 1000:.1f} ms long, shorter than one "
+            f"analysis frame ({frame_length / rate * 1000:.1f} ms); give a longer recording"
+        )
+
+
+def analyze(
+    audio: Audio,
+    frame_rate: float = FRAME_RATE,
+    order: int = LPC_ORDER,
+    frame_length: int = FRAME_LENGTH,
+) -> Features:
+    """Energy, LPC and LPCC of every frame of a signal.
+
+    Parameters
+    ----------
+    audio : Audio
+        Mono samples (resample to 11,025 Hz first for the paper's analysis).
+    frame_rate : float
+        Frames per second (default 100; the paper uses 33-100).
+    order : int
+        LPC order p (default 12).
+    frame_length : int
+        Hamming window length, samples (default 256).
+
+    Returns
+    -------
+    Features
+    """
+    rate, frame_rate, order, frame_length = check_parameters(
+        audio.rate, frame_rate, order, frame_length
+    )
+    _check_length(audio.samples.size, frame_length, rate, audio.path or "audio")
+    if not np.all(np.isfinite(audio.samples)):
+        raise LipmotionError(f"{audio.path or 'audio'}: the audio contains NaN or infinite samples")
+    analyzer = StreamingAnalyzer(rate, frame_rate, order, frame_length)
+    return Features.concatenate([analyzer.push(audio.samples), analyzer.flush()])
+
+
+def analyze_file(
+    path: str | os.PathLike,
+    rate: int = ANALYSIS_RATE,
+    frame_rate: float = FRAME_RATE,
+    order: int = LPC_ORDER,
+    frame_length: int = FRAME_LENGTH,
+    block_seconds: float = 30.0,
+) -> Features:
+    """Analyse an audio file block by block (memory bounded for hour-long files).
+
+    Gives the same frames as ``analyze(load(path, rate), ...)``.
+    """
+    rate, frame_rate, order, frame_length = check_parameters(rate, frame_rate, order, frame_length)
+    analyzer = StreamingAnalyzer(rate, frame_rate, order, frame_length)
+    parts = [analyzer.push(block) for block in iter_blocks(path, rate, block_seconds)]
+    _check_length(analyzer.samples_seen, frame_length, rate, str(path))
+    parts.append(analyzer.flush())
+    return Features.concatenate(parts)
+
+
+# ---------------------------------------------------------------------------
+# Files
+
+
+def feature_columns(features: Features) -> list[str]:
+    """Column names of a feature table: time, energy, energy_db, lpcc_1 .. lpcc_q."""
+    q = features.lpcc.shape[1]
+    return ["time", "energy", "energy_db"] + [f"lpcc_{i}" for i in range(1, q + 1)]
+
+
+def save_features(features: Features, path: str | os.PathLike) -> None:
+    """Write features as CSV (``.csv``) or NumPy archive (``.npz``), atomically.
+
+    CSV columns: ``time`` (frame centre, s), ``energy``, ``energy_db``,
+    ``lpcc_1 .. lpcc_p``. The ``.npz`` holds the same arrays by those names
+    (``lpcc`` as one (T, p) array) plus ``lpc`` and the analysis parameters.
+    """
+    from .io import atomic_output
+
+    suffix = os.path.splitext(str(path))[1].lower()
+    if suffix not in (".csv", ".npz"):
+        raise LipmotionError(f"{path}: unknown feature file type {suffix!r}; use .csv or .npz")
+    with atomic_output(path) as tmp:
+        if suffix == ".csv":
+            table = np.column_stack([features.times, features.energy, features.energy_db, features.lpcc])
+            header = ",".join(feature_columns(features))
+            np.savetxt(tmp, table, delimiter=",", header=header, comments="", fmt="%.10g")
+        else:
+            with open(tmp, "wb") as fh:
+                np.savez(
+                    fh, time=features.times, energy=features.energy, energy_db=features.energy_db,
+                    lpcc=features.lpcc, lpc=features.lpc, rate=features.rate,
+                    frame_rate=features.frame_rate, frame_length=features.frame_length,
+                    duration=features.duration,
+                )

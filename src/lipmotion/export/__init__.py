@@ -1,0 +1,241 @@
+"""Exporters: every output file of lipmotion behind one interface.
+
+    from lipmotion.export import LipSyncResult, export
+    export(LipSyncResult(track, mouth, "speech.wav"), "speech.tsv")          # by suffix
+    export(result, "cues.json", format="rhubarb-json", extended_shapes="GX")
+    export(result, "face.csv", format="arkit-csv", fps=30)
+
+Formats (:data:`EXPORTERS`, by name):
+
+* ``rhubarb-tsv``, ``rhubarb-json``, ``rhubarb-xml``, ``moho-dat``: Rhubarb Lip
+  Sync's mouth cues and files (:mod:`lipmotion.export.rhubarb`); option
+  ``extended_shapes`` (default "GHX"); ``moho-dat`` also ``frame_rate``
+  (default 24) and ``preston_blair``.
+* ``visemes-json``: the 15 MPEG-4 / Oculus visemes per frame
+  (:mod:`lipmotion.export.visemes`); option ``fps``.
+* ``arkit-csv`` (Live Link Face's CSV), ``arkit-json``: ARKit's 52 blendshapes
+  (:mod:`lipmotion.export.arkit`); option ``fps``.
+* ``track-csv``, ``track-json``: the control track itself, when
+  :mod:`lipmotion.export.track` is present (it is registered from there).
+
+A format is chosen by name or by the output's suffix (:func:`format_for_path`):
+the longest matching suffix wins (``.visemes.json`` before ``.json``); a suffix
+that fits several formats is an error that names them.
+
+Adding a format: subclass :class:`~lipmotion.export.base.Exporter` (a frozen
+dataclass whose fields are its options) and :func:`register` an instance.
+:mod:`lipmotion.export.track` contributes its formats by defining either
+``EXPORTERS`` (an iterable of exporters, or a dict of them) or the functions
+``write_csv(track, path)`` / ``write_json(track, path)``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+from pathlib import Path
+
+from ..errors import LipmotionError
+from ..io import atomic_output
+from .arkit import (
+    ARKIT_NAMES,
+    LIVE_LINK_FACE_HEADER,
+    ArkitCsvExporter,
+    ArkitJsonExporter,
+    arkit_weights,
+)
+from .base import Exporter, LipState, LipSyncResult
+from .rhubarb import (
+    RHUBARB_EXPORTERS,
+    MohoDatExporter,
+    MouthCue,
+    RhubarbJsonExporter,
+    RhubarbTsvExporter,
+    RhubarbXmlExporter,
+    mouth_cues,
+)
+from .visemes import VISEME_NAMES, VisemesJsonExporter, viseme_weights
+
+__all__ = [
+    "ARKIT_NAMES",
+    "EXPORTERS",
+    "LIVE_LINK_FACE_HEADER",
+    "VISEME_NAMES",
+    "ArkitCsvExporter",
+    "ArkitJsonExporter",
+    "Exporter",
+    "LipState",
+    "LipSyncResult",
+    "MohoDatExporter",
+    "MouthCue",
+    "RhubarbJsonExporter",
+    "RhubarbTsvExporter",
+    "RhubarbXmlExporter",
+    "VisemesJsonExporter",
+    "arkit_weights",
+    "export",
+    "format_for_path",
+    "format_names",
+    "get_writer",
+    "mouth_cues",
+    "register",
+    "viseme_weights",
+]
+
+#: Every known format, by name, in the order ``--help`` lists them.
+EXPORTERS: dict[str, Exporter] = {}
+
+
+def register(exporter: Exporter, replace: bool = False) -> Exporter:
+    """Add an exporter to :data:`EXPORTERS` under its ``name``.
+
+    Raises :class:`ValueError` when the name is taken (unless ``replace``).
+    """
+    name = exporter.name
+    if name in EXPORTERS and not replace and EXPORTERS[name] is not exporter:
+        raise ValueError(f"an exporter named {name!r} is already registered")
+    EXPORTERS[name] = exporter
+    return exporter
+
+
+for _exporter in (*RHUBARB_EXPORTERS, VisemesJsonExporter(), ArkitCsvExporter(), ArkitJsonExporter()):
+    register(_exporter)
+
+
+class TrackFunctionExporter(Exporter):
+    """Adapter for a ``write(track, path)`` function of :mod:`lipmotion.export.track`.
+
+    The function writes to a temporary path that is renamed onto the output on
+    success, so the write is atomic whatever the function does. No options.
+    """
+
+    def __init__(self, name: str, suffixes: tuple[str, ...], function, description: str = ""):
+        self._name, self._suffixes, self._function = name, tuple(suffixes), function
+        self._description = description
+
+    @property
+    def name(self) -> str:  # type: ignore[override]
+        return self._name
+
+    @property
+    def suffixes(self) -> tuple[str, ...]:  # type: ignore[override]
+        return self._suffixes
+
+    @property
+    def description(self) -> str:  # type: ignore[override]
+        return self._description
+
+    def write(self, result: LipSyncResult, path: str | os.PathLike) -> Path:
+        with atomic_output(path) as tmp:
+            self._function(result.track, tmp)
+        return Path(path)
+
+
+_TRACK_LOADED = False
+
+
+def _load_track_formats() -> None:
+    """Register the control-track formats of :mod:`lipmotion.export.track`, if present."""
+    global _TRACK_LOADED
+    if _TRACK_LOADED:
+        return
+    _TRACK_LOADED = True
+    try:
+        track = importlib.import_module(f"{__name__}.track")
+    except ModuleNotFoundError as exc:
+        if exc.name in (f"{__name__}.track",):
+            return
+        raise
+    found = getattr(track, "EXPORTERS", None)
+    if found is not None:
+        for exporter in found.values() if isinstance(found, dict) else found:
+            if exporter.name not in EXPORTERS:
+                register(exporter)
+        return
+    for fmt, suffix in (("csv", ".csv"), ("json", ".json")):
+        function = getattr(track, f"write_{fmt}", None) or getattr(track, f"write_track_{fmt}", None)
+        name = f"track-{fmt}"
+        if callable(function) and name not in EXPORTERS:
+            register(
+                TrackFunctionExporter(
+                    name, (f".track{suffix}", suffix), function, f"the control track ({fmt})"
+                )
+            )
+
+
+def _registry() -> dict[str, Exporter]:
+    _load_track_formats()
+    return EXPORTERS
+
+
+def format_names() -> tuple[str, ...]:
+    """Names of all known formats (for ``-f/--format`` choices)."""
+    return tuple(_registry())
+
+
+def _known() -> str:
+    return ", ".join(format_names())
+
+
+def get_writer(name: str, **options) -> Exporter:
+    """The exporter called ``name``, with ``options`` applied (None values ignored).
+
+    Raises :class:`LipmotionError` for an unknown name (listing the known ones)
+    or an option the format does not have.
+    """
+    registry = _registry()
+    key = str(name).strip().lower()
+    if key not in registry:
+        raise LipmotionError(f"unknown output format {name!r}; known formats: {_known()}")
+    return registry[key].with_options(**options)
+
+
+def format_for_path(path: str | os.PathLike) -> str:
+    """The format an output path asks for by its suffix (the longest match wins).
+
+    Raises :class:`LipmotionError` when no format or several fit the suffix.
+    """
+    file_name = Path(path).name.lower()
+    best: list[str] = []
+    best_len = 0
+    for exporter in _registry().values():
+        name, suffixes = exporter.name, tuple(exporter.suffixes)
+        lengths = [len(s) for s in suffixes if file_name.endswith(s.lower()) and len(file_name) > len(s)]
+        if not lengths:
+            continue
+        n = max(lengths)
+        if n > best_len:
+            best, best_len = [name], n
+        elif n == best_len:
+            best.append(name)
+    if not best:
+        raise LipmotionError(
+            f"{path}: cannot tell the output format from the file name; "
+            f"name one (-f/--format): {_known()}"
+        )
+    if len(best) > 1:
+        suffix = file_name[-best_len:]
+        raise LipmotionError(
+            f"{path}: the suffix {suffix} fits several formats ({', '.join(best)}); "
+            "name one with -f/--format"
+        )
+    return best[0]
+
+
+def export(
+    result: LipSyncResult, path: str | os.PathLike, format: str | None = None, **options
+) -> Path:
+    """Write ``result`` to ``path`` in ``format`` (default: chosen by the suffix).
+
+    The file is written atomically: on any failure no file (and no partial
+    file) is left at ``path``. ``options`` are the format's options (e.g.
+    ``extended_shapes="GX"``, ``fps=30``, ``frame_rate=30``); None values are
+    ignored, so a CLI can pass its unset options through.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    name = format if format is not None else format_for_path(path)
+    return get_writer(name, **options).write(result, path)

@@ -1,0 +1,222 @@
+"""The one exporter interface, the result it writes, and the lip state it reads.
+
+Every output format of lipmotion (Rhubarb mouth cues, visemes, ARKit weights,
+the control track itself) is an :class:`Exporter`: an object with a ``name``
+(``"rhubarb-tsv"``), the file ``suffixes`` it is chosen for, and
+``write(result, path)``, which writes one :class:`LipSyncResult` to one file
+atomically (a temporary file beside ``path``, renamed on success). Options of a
+format (Rhubarb's extended shapes, the Moho frame rate, an output frame rate)
+are fields of the exporter, a frozen dataclass, so a configured exporter is
+``dataclasses.replace(exporter, fps=30)``, like Rhubarb Lip Sync's exporters,
+which are constructed with their options and then asked to export.
+
+:class:`LipState` is the lip state every cue and viseme classifier reads: the
+mouth measures of the deformed mesh (lip gap, mouth width, lip protrusion,
+normalised by the rig's face size) and the controls (contractions, jaw angle),
+sampled on one time grid.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+
+from ..controls import MUSCLE_NAMES, ControlTrack
+from ..errors import LipmotionError
+from ..face.measures import MouthTrack
+from ..io import atomic_output
+
+
+@dataclass(frozen=True)
+class LipSyncResult:
+    """Everything an exporter may need about one analysed recording.
+
+    Attributes
+    ----------
+    track : ControlTrack
+        The muscle contractions and jaw angle over time (the mapping's output).
+    mouth : MouthTrack or None
+        Mouth measures of the face driven by ``track`` (``face.rig.mouth_track``).
+        Mouth cues and visemes need it; ARKit weights use it for ``mouthClose``
+        when present.
+    sound_file : str
+        Path of the analysed recording as the user gave it ("" when there is
+        none, e.g. a microphone); Rhubarb's formats write its absolute form.
+    duration : float or None
+        Length of the recording in seconds; None takes ``track.duration``.
+    """
+
+    track: ControlTrack
+    mouth: MouthTrack | None = None
+    sound_file: str = ""
+    duration: float | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.track, ControlTrack):
+            raise TypeError("LipSyncResult.track must be a ControlTrack")
+        if self.mouth is not None and not isinstance(self.mouth, MouthTrack):
+            raise TypeError("LipSyncResult.mouth must be a MouthTrack or None")
+        duration = self.track.duration if self.duration is None else self.duration
+        duration = float(duration)
+        if not np.isfinite(duration) or duration < 0:
+            raise LipmotionError(f"the recording's duration must be >= 0 seconds, got {duration}")
+        object.__setattr__(self, "duration", duration)
+        object.__setattr__(self, "sound_file", os.fspath(self.sound_file or ""))
+
+    def absolute_sound_file(self) -> str:
+        """The sound file's absolute path (not resolved, like std::filesystem::absolute)."""
+        return str(Path(self.sound_file).absolute()) if self.sound_file else ""
+
+
+def _interp(times: np.ndarray, xp: np.ndarray, fp: np.ndarray, fill: float) -> np.ndarray:
+    if xp.size == 0:
+        return np.full(times.shape, fill, dtype=np.float64)
+    return np.interp(times, xp, np.asarray(fp, dtype=np.float64))
+
+
+@dataclass(frozen=True)
+class LipState:
+    """The lip state on one time grid: mouth measures and controls.
+
+    Attributes
+    ----------
+    times : ndarray, shape (T,)
+        Seconds.
+    gap : ndarray, shape (T,)
+        Lip gap / face size (0 = lips touching, ~0.5 = wide open).
+    width : ndarray, shape (T,)
+        Mouth width / rest width (1 = rest, > 1 spread, < 1 rounded).
+    protrusion : ndarray, shape (T,)
+        Lip protrusion / face size (positive = forward).
+    contractions : ndarray, shape (T, 11)
+        Muscle contractions in :data:`~lipmotion.controls.MUSCLE_NAMES` order.
+    jaw_angle : ndarray, shape (T,)
+        Degrees.
+    """
+
+    times: np.ndarray
+    gap: np.ndarray
+    width: np.ndarray
+    protrusion: np.ndarray
+    contractions: np.ndarray
+    jaw_angle: np.ndarray
+
+    @classmethod
+    def sample(cls, track: ControlTrack, mouth: MouthTrack, times: np.ndarray) -> LipState:
+        """Sample ``track`` and ``mouth`` at ``times`` (linear, held at the ends)."""
+        times = np.asarray(times, dtype=np.float64)
+        controls = track.at(times)
+        mt = np.asarray(mouth.times, dtype=np.float64)
+        gap = _interp(times, mt, mouth.lip_gap_norm, mouth.rest_lip_gap / mouth.face_size)
+        width = _interp(times, mt, mouth.mouth_width_norm, 1.0)
+        prot = _interp(times, mt, mouth.lip_protrusion_norm, 0.0)
+        return cls(times, gap, width, prot, controls.contractions, controls.jaw_angle)
+
+    def muscle(self, name: str) -> np.ndarray:
+        """One muscle's contraction, shape (T,)."""
+        return self.contractions[:, MUSCLE_NAMES.index(name)]
+
+    def pair(self, stem: str) -> np.ndarray:
+        """Mean contraction of ``stem_left`` and ``stem_right``, shape (T,)."""
+        return 0.5 * (self.muscle(f"{stem}_left") + self.muscle(f"{stem}_right"))
+
+
+def require_mouth(result: LipSyncResult, what: str) -> MouthTrack:
+    """The result's mouth measures, or a clear error naming what needs them."""
+    if result.mouth is None:
+        raise LipmotionError(
+            f"{what} needs the mouth measures of the driven face; build the result with "
+            "mouth=face.rig.mouth_track(track)"
+        )
+    return result.mouth
+
+
+def frame_times(track: ControlTrack, duration: float, fps: float | None) -> tuple[np.ndarray, float | None]:
+    """Output frame times and their rate.
+
+    With ``fps`` None the track's own frames are kept when they are evenly
+    spaced (their rate is returned), otherwise the track is sampled at 60
+    frames/s. With ``fps`` given, frame k is at k / fps, covering ``duration``.
+    """
+    if fps is not None:
+        fps = float(fps)
+        if not np.isfinite(fps) or fps <= 0:
+            raise LipmotionError(f"frame rate must be a positive number of frames/s, got {fps}")
+        n = int(np.floor(duration * fps + 1e-9)) + 1
+        return np.arange(n) / fps, fps
+    times = track.times
+    if times.size >= 2:
+        dt = np.diff(times)
+        if np.allclose(dt, dt[0], rtol=1e-6, atol=1e-9) and dt[0] > 0:
+            return times.copy(), float(1.0 / dt[0])
+    elif times.size == 1:
+        return times.copy(), None
+    return frame_times(track, duration, 60.0)
+
+
+class Exporter(abc.ABC):
+    """One output format: a name, its file suffixes, and an atomic ``write``.
+
+    Subclasses are frozen dataclasses whose fields are the format's options;
+    they set the class attributes ``name``, ``suffixes`` (most specific first,
+    e.g. ``(".visemes.json",)``) and ``description`` and implement
+    :meth:`render` (the file's text) or override :meth:`write`.
+    """
+
+    name: ClassVar[str]
+    suffixes: ClassVar[tuple[str, ...]]
+    description: ClassVar[str] = ""
+
+    def render(self, result: LipSyncResult) -> str:
+        """The whole output file as text."""
+        raise NotImplementedError(f"{type(self).__name__} writes files directly")
+
+    def write(self, result: LipSyncResult, path: str | os.PathLike) -> Path:
+        """Write ``result`` to ``path`` atomically (nothing is left on failure)."""
+        text = self.render(result)
+        with atomic_output(path) as tmp, open(tmp, "w", encoding="utf-8", newline="") as f:
+            f.write(text)
+        return Path(path)
+
+    @classmethod
+    def option_names(cls) -> tuple[str, ...]:
+        """Names of the format's options (the dataclass fields)."""
+        if dataclasses.is_dataclass(cls):
+            return tuple(f.name for f in dataclasses.fields(cls))
+        return ()
+
+    def with_options(self, **options) -> Exporter:
+        """A copy with some options changed; None values are ignored.
+
+        An option the format does not have raises :class:`LipmotionError`
+        listing the ones it has.
+        """
+        options = {k: v for k, v in options.items() if v is not None}
+        if not options:
+            return self
+        known = self.option_names()
+        unknown = sorted(set(options) - set(known))
+        if unknown:
+            have = ", ".join(known) if known else "none"
+            raise LipmotionError(
+                f"format {self.name} has no option {', '.join(unknown)}; its options: {have}"
+            )
+        return dataclasses.replace(self, **options)
+
+
+def json_document(header: dict, frames_key: str, frames: list) -> str:
+    """A JSON object with one line per entry of its frame list (readable, compact).
+
+    ``header``'s items come first, then ``frames_key`` with ``frames``.
+    """
+    parts = [f"  {json.dumps(k)}: {json.dumps(v, separators=(', ', ': '))}" for k, v in header.items()]
+    body = ",\n".join(f"    {json.dumps(f, separators=(',', ':'))}" for f in frames)
+    parts.append(f"  {json.dumps(frames_key)}: [\n{body}\n  ]" if frames else f"  {json.dumps(frames_key)}: []")
+    return "{\n" + ",\n".join(parts) + "\n}\n"

@@ -1,14 +1,30 @@
 """Triangle meshes: the plain value every face stage passes along.
 
 Loading and saving go through trimesh (OBJ, PLY, STL, OFF, glTF/GLB) with the
-vertex order of the file kept, so landmark indices stay valid.
+vertex order of the file kept, so landmark indices stay valid:
+
+- files are read with ``process=False`` (no merging, no reordering);
+- quads and polygons are triangulated by trimesh (the vertices stay as they are);
+- a glTF/GLB scene is concatenated into one mesh, its geometries in scene order;
+- STL has no shared vertices, so its corner copies are merged (first-seen order).
+
+Vertex colours are kept as linear RGB in ``[0, 1]`` (files store sRGB bytes).
 """
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+
+from ..errors import LipmotionError
+
+#: Suffixes :func:`load_mesh` reads.
+MESH_READ_SUFFIXES: tuple[str, ...] = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
+#: Suffixes :func:`save_mesh` writes.
+MESH_WRITE_SUFFIXES: tuple[str, ...] = (".obj", ".ply", ".glb", ".stl")
 
 
 @dataclass(frozen=True)
@@ -48,3 +64,154 @@ class Mesh:
     @property
     def n_vertices(self) -> int:
         return self.vertices.shape[0]
+
+    @property
+    def n_faces(self) -> int:
+        return self.faces.shape[0]
+
+
+def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def _linear_to_srgb(c: np.ndarray) -> np.ndarray:
+    c = np.clip(c, 0.0, 1.0)
+    return np.where(c <= 0.0031308, c * 12.92, 1.055 * c ** (1 / 2.4) - 0.055)
+
+
+def _merge_corner_copies(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Merge exactly equal vertices, keeping the order in which they first appear."""
+    _, first, inverse = np.unique(vertices, axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(first)  # unique rows sorted by first appearance
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    return vertices[first[order]], rank[inverse.reshape(-1)][faces]
+
+
+def load_mesh(path: str | os.PathLike) -> Mesh:
+    """Read a triangle mesh (OBJ, PLY, STL, OFF, glTF/GLB) with its vertex order kept.
+
+    Parameters
+    ----------
+    path : path-like
+        The mesh file.
+
+    Returns
+    -------
+    Mesh
+        Vertices in the file's order and units, triangles (quads and polygons
+        triangulated), vertex colours when the file has them.
+
+    Raises
+    ------
+    LipmotionError
+        The file is missing or empty, is not a mesh trimesh can read, has no
+        faces, has non-finite vertex coordinates or faces that index past the
+        vertex list.
+    """
+    import trimesh
+
+    from ..io import require_file
+
+    p = require_file(path, "mesh file")
+    suffix = p.suffix.lower()
+    if suffix not in MESH_READ_SUFFIXES:
+        raise LipmotionError(
+            f"{p}: unsupported mesh format {suffix or '(no suffix)'!r}; "
+            f"use one of {', '.join(MESH_READ_SUFFIXES)}"
+        )
+    try:
+        loaded = trimesh.load(str(p), process=False, maintain_order=True)
+    except Exception as exc:  # trimesh raises many kinds of errors for bad files
+        raise LipmotionError(
+            f"{p}: could not read it as a {suffix[1:].upper()} mesh ({type(exc).__name__}: "
+            f"{str(exc).splitlines()[0] if str(exc) else 'no details'}); check the file"
+        ) from None
+    if isinstance(loaded, trimesh.Scene):
+        geoms = [g for g in loaded.geometry.values() if isinstance(g, trimesh.Trimesh)]
+        if not geoms:
+            raise LipmotionError(f"{p}: contains no triangle mesh (no faces); export the mesh with faces")
+        # all geometries, transforms applied, concatenated in scene order
+        to_geometry = getattr(loaded, "to_geometry", None)
+        loaded = to_geometry() if to_geometry is not None else loaded.dump(concatenate=True)
+    if not isinstance(loaded, trimesh.Trimesh):
+        raise LipmotionError(
+            f"{p}: is a {type(loaded).__name__}, not a triangle mesh (no faces); "
+            "export the face as a mesh with faces"
+        )
+    vertices = np.asarray(loaded.vertices, dtype=np.float64)
+    faces = np.asarray(loaded.faces, dtype=np.int64).reshape(-1, 3)
+    if vertices.shape[0] == 0 or faces.shape[0] == 0:
+        raise LipmotionError(f"{p}: the mesh has no faces; export the face as a mesh with faces")
+    if not np.all(np.isfinite(vertices)):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(vertices), axis=1))[0])
+        raise LipmotionError(f"{p}: vertex {bad} has a non-finite coordinate (nan/inf); fix the mesh")
+    if faces.min() < 0 or faces.max() >= vertices.shape[0]:
+        raise LipmotionError(f"{p}: a face indexes a vertex that does not exist; fix the mesh")
+    colors = None
+    visual = getattr(loaded, "visual", None)
+    if visual is not None and getattr(visual, "kind", None) == "vertex":
+        vc = np.asarray(visual.vertex_colors)
+        if vc.shape[0] == vertices.shape[0]:
+            colors = _srgb_to_linear(vc[:, :3].astype(np.float64) / 255.0).astype(np.float32)
+    if suffix == ".stl":
+        vertices, faces = _merge_corner_copies(vertices, faces)
+        colors = None
+    return Mesh(vertices, faces, colors, name=p.name)
+
+
+def save_mesh(mesh: Mesh, path: str | os.PathLike, vertices: np.ndarray | None = None) -> Path:
+    """Write a mesh (or a deformed pose of it) as .obj, .ply, .glb or .stl, atomically.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        Faces, colours and the rest vertices.
+    path : path-like
+        Output file; the suffix picks the format.
+    vertices : ndarray, shape (V, 3), optional
+        Vertex positions to write instead of the rest positions (a deformed
+        frame); same order as ``mesh.vertices``.
+
+    Returns
+    -------
+    Path
+        The written file. OBJ, PLY and GLB keep the vertex order and count (PLY
+        and GLB store float32); STL stores triangles only.
+    """
+    import trimesh
+
+    from ..io import atomic_output
+
+    p = Path(path)
+    suffix = p.suffix.lower()
+    if suffix not in MESH_WRITE_SUFFIXES:
+        raise LipmotionError(
+            f"{p}: cannot write mesh format {suffix or '(no suffix)'!r}; "
+            f"use one of {', '.join(MESH_WRITE_SUFFIXES)}"
+        )
+    v = mesh.vertices if vertices is None else np.asarray(vertices, dtype=np.float64)
+    if v.shape != mesh.vertices.shape:
+        raise LipmotionError(
+            f"{p}: got vertices of shape {v.shape} for a mesh of {mesh.n_vertices} vertices"
+        )
+    if not np.all(np.isfinite(v)):
+        raise LipmotionError(f"{p}: the vertices to write contain nan/inf; nothing written")
+    kwargs = {}
+    if mesh.vertex_colors is not None:
+        rgb = np.round(_linear_to_srgb(mesh.vertex_colors.astype(np.float64)) * 255.0)
+        kwargs["vertex_colors"] = np.column_stack(
+            [rgb.astype(np.uint8), np.full(len(rgb), 255, np.uint8)]
+        )
+    tm = trimesh.Trimesh(v, mesh.faces, process=False, validate=False, **kwargs)
+    with atomic_output(p) as tmp:
+        if suffix == ".obj":
+            data = trimesh.exchange.obj.export_obj(
+                tm, include_normals=False, include_texture=False,
+                include_color=mesh.vertex_colors is not None, digits=8,
+                header=f"lipmotion: {mesh.name}",
+            )
+            tmp.write_text(data, encoding="utf-8")
+        else:
+            tm.export(str(tmp), file_type=suffix[1:])
+    return p

@@ -215,10 +215,10 @@ def check_rate(rate: int) -> int:
     return rate
 
 
-def info(path: str | os.PathLike) -> tuple[int, int, float]:
-    """(sample rate Hz, channels, duration s) of an audio file, with the same checks as load."""
+def info(path: str | os.PathLike) -> tuple[int, int, int]:
+    """(sample rate Hz, channels, samples per channel) of an audio file, checked as by load."""
     with _open(path) as f:
-        return f.samplerate, f.channels, f.frames / f.samplerate
+        return f.samplerate, f.channels, f.frames
 
 
 def load(path: str | os.PathLike, rate: int = ANALYSIS_RATE) -> Audio:
@@ -272,3 +272,8 @@ def iter_blocks(
         if out.size:
             yield out
 
+
+
+def sample_path() -> Path:
+    """The bundled sample speech (espeak-ng, made by tools/make_sample.py)."""
+    return Path(__file__).resolve().parent / "data" / "sample.wav"

@@ -34,6 +34,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 from .audio import ANALYSIS_RATE, Audio, check_rate, iter_blocks
+from .audio import info as audio_info
 from .errors import LipmotionError
 
 #: Default frame length, samples (23.2 ms at 11,025 Hz).
@@ -142,11 +143,11 @@ def autocorrelation(frames: np.ndarray, order: int) -> np.ndarray:
 
     ``r(k) = sum_n x[n] x[n+k]`` over the frame (the autocorrelation method).
     """
-    n = frames.shape[1]
-    r = np.empty((frames.shape[0], order + 1))
-    for k in range(order + 1):
-        r[:, k] = np.einsum("ij,ij->i", frames[:, : n - k], frames[:, k:])
-    return r
+    t, n = frames.shape
+    padded = np.zeros((t, n + order))
+    padded[:, :n] = frames
+    lagged = sliding_window_view(padded, n, axis=1)[:, : order + 1, :]  # (T, p+1, N) view
+    return np.einsum("tn,tkn->tk", frames, lagged)
 
 
 def levinson(r: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray]:
@@ -427,45 +428,28 @@ def analyze_file(
     Gives the same frames as ``analyze(load(path, rate), ...)``.
     """
     rate, frame_rate, order, frame_length = check_parameters(rate, frame_rate, order, frame_length)
+    source_rate, _, source_samples = audio_info(path)
+    n_samples = -(-source_samples * rate // source_rate)  # resampled length, exactly
+    _check_length(n_samples, frame_length, rate, str(path))
+    # fill preallocated arrays block by block: one copy of the result in memory, never two
+    t = frame_centres(n_samples, rate, frame_rate).size
+    times, energy, energy_db = np.empty(t), np.empty(t), np.empty(t)
+    lpc, lpcc = np.empty((t, order)), np.empty((t, order))
     analyzer = StreamingAnalyzer(rate, frame_rate, order, frame_length)
-    parts = [analyzer.push(block) for block in iter_blocks(path, rate, block_seconds)]
-    _check_length(analyzer.samples_seen, frame_length, rate, str(path))
-    parts.append(analyzer.flush())
-    return Features.concatenate(parts)
+    filled = 0
 
+    def store(part: Features) -> None:
+        nonlocal filled
+        k = part.n_frames
+        for dst, src in ((times, part.times), (energy, part.energy), (energy_db, part.energy_db),
+                         (lpc, part.lpc), (lpcc, part.lpcc)):
+            dst[filled : filled + k] = src
+        filled += k
 
-# ---------------------------------------------------------------------------
-# Files
-
-
-def feature_columns(features: Features) -> list[str]:
-    """Column names of a feature table: time, energy, energy_db, lpcc_1 .. lpcc_q."""
-    q = features.lpcc.shape[1]
-    return ["time", "energy", "energy_db"] + [f"lpcc_{i}" for i in range(1, q + 1)]
-
-
-def save_features(features: Features, path: str | os.PathLike) -> None:
-    """Write features as CSV (``.csv``) or NumPy archive (``.npz``), atomically.
-
-    CSV columns: ``time`` (frame centre, s), ``energy``, ``energy_db``,
-    ``lpcc_1 .. lpcc_p``. The ``.npz`` holds the same arrays by those names
-    (``lpcc`` as one (T, p) array) plus ``lpc`` and the analysis parameters.
-    """
-    from .io import atomic_output
-
-    suffix = os.path.splitext(str(path))[1].lower()
-    if suffix not in (".csv", ".npz"):
-        raise LipmotionError(f"{path}: unknown feature file type {suffix!r}; use .csv or .npz")
-    with atomic_output(path) as tmp:
-        if suffix == ".csv":
-            table = np.column_stack([features.times, features.energy, features.energy_db, features.lpcc])
-            header = ",".join(feature_columns(features))
-            np.savetxt(tmp, table, delimiter=",", header=header, comments="", fmt="%.10g")
-        else:
-            with open(tmp, "wb") as fh:
-                np.savez(
-                    fh, time=features.times, energy=features.energy, energy_db=features.energy_db,
-                    lpcc=features.lpcc, lpc=features.lpc, rate=features.rate,
-                    frame_rate=features.frame_rate, frame_length=features.frame_length,
-                    duration=features.duration,
-                )
+    for block in iter_blocks(path, rate, block_seconds):
+        store(analyzer.push(block))
+    store(analyzer.flush())
+    if filled != t:  # the file changed while it was read
+        raise LipmotionError(f"{path}: the file changed while it was read; try again")
+    return Features(times, energy, energy_db, lpc, lpcc, rate, frame_rate, frame_length,
+                    analyzer.samples_seen / rate)

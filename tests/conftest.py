@@ -1,0 +1,35 @@
+"""Shared fixtures: paths to the shared test data, the bundled sample, tmp audio writers."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = REPO.parent / "shared"
+SPEECH = SHARED / "speech"
+MESHES = SHARED / "meshes"
+
+
+def shared_speech_files() -> list[Path]:
+    """Every real-speech WAV in ../shared/speech (empty if the folder is absent)."""
+    return sorted(SPEECH.glob("*/*.wav")) if SPEECH.is_dir() else []
+
+
+@pytest.fixture(scope="session")
+def speech_files() -> list[Path]:
+    files = shared_speech_files()
+    if not files:
+        pytest.skip("../shared/speech is not present")
+    return files
+
+
+@pytest.fixture
+def tone():
+    """A 1-s 220 Hz tone with harmonics at 11,025 Hz (a vowel-like test signal)."""
+    rate = 11025
+    t = np.arange(rate) / rate
+    x = sum(0.3 / k * np.sin(2 * np.pi * 220 * k * t) for k in range(1, 8))
+    return x.astype(np.float32), rate

@@ -453,3 +453,40 @@ def analyze_file(
         raise LipmotionError(f"{path}: the file changed while it was read; try again")
     return Features(times, energy, energy_db, lpc, lpcc, rate, frame_rate, frame_length,
                     analyzer.samples_seen / rate)
+
+
+# ---------------------------------------------------------------------------
+# Files
+
+
+def feature_columns(features: Features) -> list[str]:
+    """Column names of a feature table: time, energy, energy_db, lpcc_1 .. lpcc_q."""
+    q = features.lpcc.shape[1]
+    return ["time", "energy", "energy_db"] + [f"lpcc_{i}" for i in range(1, q + 1)]
+
+
+def save_features(features: Features, path: str | os.PathLike) -> None:
+    """Write features as CSV (``.csv``) or NumPy archive (``.npz``), atomically.
+
+    CSV columns: ``time`` (frame centre, s), ``energy``, ``energy_db``,
+    ``lpcc_1 .. lpcc_p``. The ``.npz`` holds the same arrays by those names
+    (``lpcc`` as one (T, p) array) plus ``lpc`` and the analysis parameters.
+    """
+    from .io import atomic_output
+
+    suffix = os.path.splitext(str(path))[1].lower()
+    if suffix not in (".csv", ".npz"):
+        raise LipmotionError(f"{path}: unknown feature file type {suffix!r}; use .csv or .npz")
+    with atomic_output(path) as tmp:
+        if suffix == ".csv":
+            table = np.column_stack([features.times, features.energy, features.energy_db, features.lpcc])
+            header = ",".join(feature_columns(features))
+            np.savetxt(tmp, table, delimiter=",", header=header, comments="", fmt="%.10g")
+        else:
+            with open(tmp, "wb") as fh:
+                np.savez(
+                    fh, time=features.times, energy=features.energy, energy_db=features.energy_db,
+                    lpcc=features.lpcc, lpc=features.lpc, rate=features.rate,
+                    frame_rate=features.frame_rate, frame_length=features.frame_length,
+                    duration=features.duration,
+                )

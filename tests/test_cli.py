@@ -1,0 +1,114 @@
+"""The command line as a user runs it: a real subprocess, exit codes, one-line errors."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import soundfile as sf
+
+from lipmotion import __version__
+from lipmotion.audio import sample_path
+
+
+def run(*args, cwd=None):
+    return subprocess.run(
+        [sys.executable, "-m", "lipmotion", *map(str, args)],
+        capture_output=True, text=True, cwd=cwd, timeout=300,
+    )
+
+
+def assert_one_line_error(proc, *needles):
+    assert proc.returncode == 1, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert "Traceback" not in proc.stderr
+    for needle in needles:
+        assert needle in lines[0], lines[0]
+
+
+def test_version():
+    proc = run("--version")
+    assert proc.returncode == 0 and __version__ in proc.stdout
+
+
+def test_help_lists_subcommands():
+    proc = run("--help")
+    assert proc.returncode == 0
+    assert "features" in proc.stdout
+
+
+def test_no_command_is_usage_error():
+    assert run().returncode == 2
+
+
+def test_bad_option_is_usage_error(tmp_path):
+    proc = run("features", sample_path(), "-o", tmp_path / "f.csv", "--order", "twelve")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+
+
+def test_features_csv(tmp_path):
+    out = tmp_path / "f.csv"
+    proc = run("features", sample_path(), "-o", out, "--order", "10", "--frame-rate", "50")
+    assert proc.returncode == 0, proc.stderr
+    with open(out, newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0] == ["time", "energy", "energy_db"] + [f"lpcc_{i}" for i in range(1, 11)]
+    table = np.array(rows[1:], dtype=float)
+    assert table.shape[1] == 13
+    duration = sf.info(sample_path()).duration
+    assert abs(table.shape[0] - duration * 50) <= 2
+    assert np.all(np.diff(table[:, 0]) > 0) and table[0, 0] == 0.0
+    assert np.all(np.isfinite(table))
+
+
+def test_features_npz(tmp_path):
+    out = tmp_path / "f.npz"
+    assert run("features", sample_path(), "-o", out).returncode == 0
+    data = np.load(out)
+    assert data["lpcc"].shape == (data["time"].size, 12)
+    assert data["rate"] == 11025
+
+
+@pytest.mark.parametrize("kind", ["missing", "empty", "not-audio", "short", "nan", "folder"])
+def test_features_bad_input(tmp_path, kind):
+    path = tmp_path / "in.wav"
+    if kind == "empty":
+        path.write_bytes(b"")
+    elif kind == "not-audio":
+        path.write_text("hello, I am text")
+    elif kind == "short":
+        sf.write(path, np.full(100, 0.1), 11025)
+    elif kind == "nan":
+        x = np.full(5000, 0.1)
+        x[1000] = np.nan
+        sf.write(path, x, 11025, subtype="FLOAT")
+    elif kind == "folder":
+        path = tmp_path
+    out = tmp_path / "f.csv"
+    proc = run("features", path, "-o", out)
+    assert_one_line_error(proc, str(path))
+    assert not out.exists()
+    assert not list(tmp_path.glob(".f.csv*")), "a temporary file was left behind"
+
+
+@pytest.mark.parametrize(
+    "args,needle",
+    [(["--order", "0"], "LPC order"), (["--frame-rate", "5000"], "frame rate"),
+     (["--rate", "3"], "rate"), (["-o", "{tmp}/f.txt"], "use .csv or .npz"),
+     (["-o", "{tmp}/nofolder/f.csv"], "does not exist")],
+)
+def test_features_bad_parameters(tmp_path, args, needle):
+    args = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    if "-o" not in args:
+        args += ["-o", str(tmp_path / "f.csv")]
+    proc = run("features", sample_path(), *args)
+    assert_one_line_error(proc, needle)
+
+
+def test_debug_shows_traceback(tmp_path):
+    proc = run("--debug", "features", tmp_path / "nope.wav", "-o", tmp_path / "f.csv")
+    assert proc.returncode != 0 and "Traceback" in proc.stderr

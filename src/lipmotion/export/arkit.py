@@ -172,7 +172,7 @@ def arkit_weights(
             gap = np.interp(track.times, mt, mouth.lip_gap_norm)
             closed = 1.0 - np.clip(gap / CLOSED_GAP, 0.0, 1.0)
             w[:, col["mouthClose"]] = jaw_open * closed
-    return ARKIT_NAMES, np.clip(w, 0.0, 1.0)
+    return ARKIT_NAMES, np.clip(w, 0.0, 1.0) + 0.0  # + 0.0: no negative zeros
 
 
 def _frames(result: LipSyncResult, fps: float | None) -> tuple[np.ndarray, float | None, np.ndarray]:

@@ -14,25 +14,28 @@ lipmotion recognises no phonemes; it reads the lip state of the driven face
 gap g and mouth width w (both over the rig's face size; w = 1 at rest), the lip
 protrusion p, the contractions and the jaw angle.
 
-====  ==============================  =========================================
-A     closed, slight pressure (P B M)  g < 0.04 while the face is active
-B     slightly open, teeth together    0.04 <= g < 0.12
-C     open (EH, AE)                    0.12 <= g < 0.25
-D     wide open (AA)                   g >= 0.25
-E     slightly rounded (AO, ER)        rounding >= 0.5, lips apart
-F     puckered (UW, OW, W)             rounding >= 1 and g < 0.25
-G     F/V, lower lip to upper teeth    see below (extended)
-H     L, tongue behind upper teeth     see below (extended)
-X     idle, relaxed and closed         the face at rest (extended)
-====  ==============================  =========================================
+=====  ================================  ========================================
+A      closed, slight pressure (P B M)   g < 0.04 while the face is active (and
+                                         not puckered)
+B      slightly open, teeth together     0.04 <= g < 0.12
+C      open (EH, AE)                     0.12 <= g < 0.25
+D      wide open (AA)                    g >= 0.25
+E      slightly rounded (AO, ER)         0.5 <= rounding < 1 and g >= 0.04, or
+                                         rounding >= 1 and g >= 0.25
+F      puckered (UW, OW, W)              rounding >= 1 and g < 0.25
+G      F/V, lower lip to upper teeth     see below (extended)
+H      L, tongue behind upper teeth      see below (extended)
+X      idle, relaxed and closed          the face at rest (extended)
+=====  ================================  ========================================
 
 rounding = max((1 - w) / 0.15, p / 0.10): 0.5 is a mouth 7.5 % narrower than at
 rest or lips 5 % of the face size forward, 1 is 15 % narrower or 10 % forward.
 "Active" means some contraction >= 0.1 or a jaw angle >= 1.5 degrees; below
 that the face is at (or returning to) its rest pose, V = 0, which the paper
-makes the silent face, and the shape is X. Every threshold has a hysteresis
-band (0.01 on g, 0.1 on rounding) so a value hovering at a boundary does not
-flicker between two shapes.
+makes the silent face, and the shape is X. Every threshold on g and on
+rounding has a hysteresis band (0.01 on g, 0.1 on rounding): a value must
+pass the threshold by the band to change the shape, so a value hovering at a
+boundary does not flicker between two shapes.
 
 G and H depend on what the lip model cannot show, so they are approximations
 that fire only when the state supports them:
@@ -59,13 +62,16 @@ After the per-centisecond classification:
    ``maxExtensionDuration``) then to the right, taking time from neighbours
    that stay >= 7 cs. Any other short cue joins the neighbour of the same
    kind (idle / closed / open) or else the one closest in Rhubarb's effort
-   matrix.
+   matrix. Short pauses between two shapes are left to step 2.
 2. Pauses (X between two shapes) are animated as Rhubarb's
    ``animatePauses``: under 12 cs the previous shape is held, up to 35 cs the
    mouth relaxes (Rhubarb's ``relax`` table, avoiding the next shape), longer
    pauses close to X.
 3. Shapes outside ``extended_shapes`` become their basic shape (G -> A, H -> C,
-   X -> A, Rhubarb's ``getBasicShape``), and equal neighbours are joined.
+   X -> A, Rhubarb's ``getBasicShape``), equal neighbours are joined, and
+   step 1 runs once more, so every cue lasts >= 7 cs (unless there is only
+   one). G and H are already replaced before step 1 (as Rhubarb converts its
+   shape rules to the target set first); X only here.
 
 The cues tile [0, duration] without gaps. Rhubarb also inserts tween shapes
 (e.g. C between D and A); lipmotion's shapes come from a continuous lip
@@ -314,7 +320,7 @@ def _remove_short_cues(runs: list[list], min_cs: int, leave_pauses: bool = False
         short = [
             i
             for i, r in enumerate(runs)
-            if r[1] < min_cs and (leave_pauses is False or r[0] != "X" or i in (0, len(runs) - 1))
+            if r[1] < min_cs and (not leave_pauses or r[0] != "X" or i in (0, len(runs) - 1))
         ]
         if not short:
             break

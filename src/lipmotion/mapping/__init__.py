@@ -1,0 +1,73 @@
+"""From speech to muscles: the paper's mapping V_m = f(c_m, l_m).
+
+    from lipmotion.mapping import map_features, speech_to_track, Mapper, load_profile
+    track = speech_to_track("speech.wav")                    # offline, default speaker
+    track = speech_to_track(audio, mode="causal", profile="me.json")
+    track = map_features(features, profile=None, mode="offline")
+
+    live = Mapper(mode="causal")                             # streaming
+    for block in blocks:
+        frames = live.push(analyzer.push(block))             # ControlTrack of the final frames
+    frames = live.push(analyzer.flush()); rest = live.flush()
+
+No speech recognition and no phonemes: loudness (adaptive noise floor and
+gain) decides how far the mouth opens, the LPC cepstrum shapes the lips (open
+vs close, rounded vs spread, lips closed on p/b/m) through a small network
+trained on aligned synthetic speech in six languages (``tools/train_mapping.py``),
+and per-muscle attack/release dynamics keep the motion smooth.
+"""
+
+from __future__ import annotations
+
+import os
+
+from ..controls import ControlTrack
+from .mapper import MODES, Mapper, map_features
+from .model import TARGET_NAMES, FrameModel, default_model
+from .profile import Profile, as_profile, load_profile
+
+__all__ = [
+    "MODES",
+    "TARGET_NAMES",
+    "FrameModel",
+    "Mapper",
+    "Profile",
+    "as_profile",
+    "default_model",
+    "load_profile",
+    "map_features",
+    "speech_to_track",
+]
+
+
+def speech_to_track(source, profile: Profile | str | os.PathLike | None = None,
+                    mode: str = "offline", fps: float | None = None) -> ControlTrack:
+    """Speech (a file path or an :class:`~lipmotion.audio.Audio`) -> control track.
+
+    Parameters
+    ----------
+    source : path or Audio
+        Any audio file :func:`lipmotion.audio.load` reads, or samples in memory
+        (resampled to 11,025 Hz if needed).
+    profile : Profile, path or None
+        Speaker profile from ``lipmotion calibrate``.
+    mode : {"offline", "causal"}
+    fps : float, optional
+        Resample the track to this frame rate (default: the analysis's 100 frames/s).
+
+    Returns
+    -------
+    ControlTrack
+    """
+    from ..audio import ANALYSIS_RATE, Audio, load, resample
+    from ..features import analyze
+
+    if isinstance(source, Audio):
+        audio = source
+        if audio.rate != ANALYSIS_RATE:
+            audio = Audio(resample(audio.samples, audio.rate, ANALYSIS_RATE), ANALYSIS_RATE,
+                          audio.source_rate, audio.path)
+    else:
+        audio = load(source, rate=ANALYSIS_RATE)
+    track = map_features(analyze(audio), profile=profile, mode=mode)
+    return track.resample(fps) if fps else track

@@ -1,0 +1,72 @@
+"""Articulatory targets -> control targets (11 contractions + jaw angle).
+
+The frame model gives four numbers per frame in 0..1: ``open``, ``round``,
+``spread`` and ``closure``. They become muscle contractions and a jaw angle
+by a fixed, symmetric, linear recipe (after the visible effects in PAPER.md's
+muscle table and the jaw facts in FACE.md)::
+
+    o      = open * (1 - closure)                 (a closure wins over opening)
+    theta  = jaw_max_deg * o                      (jaw: 14 degrees at full opening)
+    depressor_labii_inferioris = 0.45 * o         (lower lip drops)
+    levator_labii_superioris   = 0.25 * o         (upper lip rises)
+    depressor_anguli_oris      = 0.10 * o * (1 - spread)
+    orbicularis_oris           = 0.85 * round + 0.20 * closure   (rounding; lip press)
+    risorius                   = 0.55 * spread * (1 - round)     (mouth widens)
+    zygomaticus_major          = 0.15 * spread                   (corners rise a little)
+
+A speaker profile scales ``open``, ``round`` and ``spread`` (gains) and sets
+``jaw_max_deg``. All-zero targets give V = 0 exactly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..controls import CONTROL_NAMES, N_MUSCLES
+
+#: Jaw angle at full opening, degrees (FACE.md: speech uses about 2-15 degrees).
+JAW_MAX_DEG: float = 14.0
+
+#: Coefficients of the recipe above.
+COEFFICIENTS: dict[str, float] = {
+    "depressor_labii_inferioris": 0.45,
+    "levator_labii_superioris": 0.25,
+    "depressor_anguli_oris": 0.10,
+    "orbicularis_round": 0.85,
+    "orbicularis_press": 0.20,
+    "risorius": 0.55,
+    "zygomaticus_major": 0.15,
+}
+
+_IDX = {name: i for i, name in enumerate(CONTROL_NAMES)}
+
+
+def control_targets(art: np.ndarray, jaw_max_deg: float = JAW_MAX_DEG,
+                    gains: dict[str, float] | None = None) -> np.ndarray:
+    """Map articulatory targets (T, 4: open, round, spread, closure) to controls (T, 12).
+
+    Columns of the result follow :data:`~lipmotion.controls.CONTROL_NAMES`
+    (11 contractions, then the jaw angle in degrees).
+    """
+    art = np.asarray(art, dtype=np.float64)
+    g = {"open": 1.0, "round": 1.0, "spread": 1.0} | (gains or {})
+    op = np.clip(art[:, 0] * g["open"], 0.0, 1.0)
+    rd = np.clip(art[:, 1] * g["round"], 0.0, 1.0)
+    sp = np.clip(art[:, 2] * g["spread"], 0.0, 1.0)
+    cl = np.clip(art[:, 3], 0.0, 1.0)
+    o = op * (1.0 - cl)
+    c = COEFFICIENTS
+    out = np.zeros((art.shape[0], N_MUSCLES + 1))
+
+    def both(stem: str, value: np.ndarray) -> None:
+        out[:, _IDX[f"{stem}_left"]] = value
+        out[:, _IDX[f"{stem}_right"]] = value
+
+    both("depressor_labii_inferioris", c["depressor_labii_inferioris"] * o)
+    both("levator_labii_superioris", c["levator_labii_superioris"] * o)
+    both("depressor_anguli_oris", c["depressor_anguli_oris"] * o * (1.0 - sp))
+    both("risorius", c["risorius"] * sp * (1.0 - rd))
+    both("zygomaticus_major", c["zygomaticus_major"] * sp)
+    out[:, _IDX["orbicularis_oris"]] = c["orbicularis_round"] * rd + c["orbicularis_press"] * cl
+    out[:, _IDX["jaw_angle"]] = float(jaw_max_deg) * o
+    return out

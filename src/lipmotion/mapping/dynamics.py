@@ -1,0 +1,96 @@
+"""Muscle dynamics: muscles are slow, so each control follows its target with
+its own attack (rising) and release (falling) time constant.
+
+Per control j and frame, with target x and state y::
+
+    tau = attack_j if x > y else release_j
+    y  += (1 - exp(-dt / tau)) * (x - y)
+    y   = 0 if x == 0 and |y| < snap_j          (the face comes to rest exactly)
+
+A one-pole follower per control, causal and stateful; chunked input gives the
+same output as one call. The time constants (30-90 ms) let the mouth follow 4-6
+syllables per second (a 6 Hz syllable has a 170 ms period) while removing the
+frame-to-frame jitter of the acoustic estimates.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..controls import CONTROL_NAMES, MUSCLE_NAMES
+
+
+def _per_control(values: dict[str, float], default: float) -> np.ndarray:
+    out = np.full(len(CONTROL_NAMES), default)
+    for i, name in enumerate(CONTROL_NAMES):
+        stem = name.replace("_left", "").replace("_right", "")
+        if name in values:
+            out[i] = values[name]
+        elif stem in values:
+            out[i] = values[stem]
+    return out
+
+
+#: Default attack / release time constants, seconds, by muscle (left/right share one).
+ATTACK_S: dict[str, float] = {
+    "orbicularis_oris": 0.050, "risorius": 0.045, "levator_labii_superioris": 0.030,
+    "depressor_labii_inferioris": 0.030, "zygomaticus_major": 0.060,
+    "depressor_anguli_oris": 0.050, "jaw_angle": 0.030,
+}
+RELEASE_S: dict[str, float] = {
+    "orbicularis_oris": 0.070, "risorius": 0.060, "levator_labii_superioris": 0.035,
+    "depressor_labii_inferioris": 0.035, "zygomaticus_major": 0.080,
+    "depressor_anguli_oris": 0.060, "jaw_angle": 0.035,
+}
+#: Below this a control with a zero target snaps to 0 (contraction units; degrees for the jaw).
+SNAP: dict[str, float] = {name: 0.01 for name in MUSCLE_NAMES} | {"jaw_angle": 0.1}
+
+
+@dataclass(frozen=True)
+class DynamicsParams:
+    """Attack/release time constants (s) and snap thresholds, one per control."""
+
+    attack_s: np.ndarray
+    release_s: np.ndarray
+    snap: np.ndarray
+
+    @classmethod
+    def default(cls, scale: float = 1.0) -> DynamicsParams:
+        """The defaults, with all time constants multiplied by ``scale``."""
+        return cls(_per_control(ATTACK_S, 0.05) * scale, _per_control(RELEASE_S, 0.07) * scale,
+                   _per_control(SNAP, 0.01))
+
+
+class MuscleDynamics:
+    """Per-control attack/release follower (causal, stateful).
+
+    Parameters
+    ----------
+    params : DynamicsParams
+    frame_rate : float
+        Frames per second of the targets.
+    """
+
+    def __init__(self, params: DynamicsParams | None = None, frame_rate: float = 100.0):
+        self.params = params or DynamicsParams.default()
+        dt = 1.0 / float(frame_rate)
+        self.k_attack = 1.0 - np.exp(-dt / np.maximum(self.params.attack_s, 1e-6))
+        self.k_release = 1.0 - np.exp(-dt / np.maximum(self.params.release_s, 1e-6))
+        self.state = np.zeros(len(CONTROL_NAMES))
+
+    def process(self, targets: np.ndarray) -> np.ndarray:
+        """Follow targets (T, 12) -> controls (T, 12)."""
+        x = np.asarray(targets, dtype=np.float64)
+        out = np.empty_like(x)
+        y = self.state.copy()
+        ka, kr, snap = self.k_attack, self.k_release, self.params.snap
+        for i in range(x.shape[0]):
+            xi = x[i]
+            k = np.where(xi > y, ka, kr)
+            y = y + k * (xi - y)
+            y = np.where((xi == 0.0) & (np.abs(y) < snap), 0.0, y)
+            out[i] = y
+        self.state = y
+        return out

@@ -1,0 +1,271 @@
+"""The mapping V_m = f(c_m, l_m): speech features -> muscle contractions + jaw angle.
+
+One model, two modes:
+
+* ``causal`` (live): frame m's controls are final once the features of frame
+  m + ``ahead`` (2 frames) have arrived. Algorithmic latency = half the
+  analysis window (11.6 ms) + 2 hops (20 ms) + at most one hop of waiting
+  (10 ms) = 41.6 ms at 11,025 Hz, 256 samples, 100 frames/s.
+* ``offline``: the same chain, and the output is taken ``anticipation``
+  frames later (the mouth moves before the sound, as real mouths do, and the
+  lag of the muscle dynamics is taken back). Look-ahead = 11.6 ms + (2 + 2)
+  hops = 51.6 ms with the shipped model (anticipation 2 frames, tuned on the training voices).
+
+The chain, per frame (all causal and stateful, so the result does not depend
+on how the features are chunked):
+
+1. :class:`~lipmotion.mapping.model.LevelTracker`: energy -> loudness 0..1
+   (adaptive noise floor and gain; 0 exactly in silence);
+2. :class:`~lipmotion.mapping.model.CepstralNormalizer` and the profile's
+   cepstral shift;
+3. :class:`~lipmotion.mapping.model.FrameModel`: a window of frames ->
+   ``open, round, spread, closure`` (all 0 where the loudness is 0);
+4. :func:`~lipmotion.mapping.articulation.control_targets`: -> 11 contraction
+   and jaw targets;
+5. :class:`~lipmotion.mapping.dynamics.MuscleDynamics`: per-muscle attack and
+   release.
+
+:class:`Mapper` is the streaming object (``push(features)`` -> the frames now
+final, ``flush()`` -> the rest); :func:`map_features` runs it over a whole
+:class:`~lipmotion.features.Features`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..controls import N_MUSCLES, ControlTrack
+from ..errors import LipmotionError
+from ..features import Features
+from .articulation import control_targets
+from .dynamics import DynamicsParams, MuscleDynamics
+from .model import (
+    CepstralNormalizer,
+    FrameModel,
+    LevelParams,
+    LevelTracker,
+    default_model,
+    frame_inputs,
+    stack_context,
+)
+from .profile import Profile, as_profile
+
+MODES = ("offline", "causal")
+
+
+def _empty_track(duration: float) -> ControlTrack:
+    return ControlTrack(np.zeros(0), np.zeros((0, N_MUSCLES)), np.zeros(0), duration)
+
+
+class Mapper:
+    """Streaming mapper: push features, get control frames.
+
+    Parameters
+    ----------
+    profile : Profile, path or None
+        Speaker profile (None: the default mapping for an unknown speaker).
+    mode : {"offline", "causal"}
+    model : FrameModel, optional
+        Defaults to the shipped model.
+
+    Notes
+    -----
+    Feed :class:`~lipmotion.features.Features` at the model's frame rate (100
+    frames/s, 11,025 Hz, LPC order >= 12), e.g. from
+    :class:`~lipmotion.features.StreamingAnalyzer`. ``push`` returns a
+    :class:`~lipmotion.controls.ControlTrack` with the frames that became
+    final (possibly none); ``flush`` ends the stream. Any chunking gives the
+    same frames as :func:`map_features`.
+    """
+
+    def __init__(self, profile: Profile | str | None = None, mode: str = "offline",
+                 model: FrameModel | None = None):
+        if mode not in MODES:
+            raise LipmotionError(f"unknown mapping mode {mode!r}; use offline or causal")
+        self.mode = mode
+        self.model = model or default_model()
+        self.profile = as_profile(profile) or Profile()
+        m, p = self.model, self.profile
+        fr = m.frame_rate
+        level = LevelParams(**(m.dynamics.get("level", {}) or {}))
+        level.initial_peak_db = p.speech_db
+        level.initial_floor_db = p.noise_floor_db
+        self._level = LevelTracker(level, fr)
+        self._cmn = CepstralNormalizer(m.lpcc_mean, fr, initial_mean=p.cepstrum_mean)
+        self._shift = np.zeros(m.order) if p.cepstrum_shift is None else p.cepstrum_shift[: m.order]
+        scale = float(m.dynamics.get("time_scale", 1.0))
+        self._dyn = MuscleDynamics(DynamicsParams.default(scale), fr)
+        self.anticipation = int(m.dynamics.get("anticipation_frames", 0)) if mode == "offline" else 0
+        self._rows = np.zeros((0, m.n_inputs_per_frame))
+        self._loud = np.zeros(0)
+        self._times = np.zeros(0)        # times of frames not yet emitted
+        self._pending = np.zeros((0, N_MUSCLES + 1))  # dynamics output not yet emitted
+        self._n_in = 0
+        self._n_static = 0
+        self._started = False
+        self._done = False
+        self._duration = 0.0
+
+    # --- properties -------------------------------------------------------------------------
+    @property
+    def frame_rate(self) -> float:
+        return self.model.frame_rate
+
+    @property
+    def lookahead_frames(self) -> int:
+        """Frames of features after frame m needed before frame m is final."""
+        return self.model.ahead + self.anticipation
+
+    def latency_seconds(self, frame_length: int = 256, rate: int = 11025) -> float:
+        """Algorithmic latency: half window + look-ahead + one hop of waiting, seconds."""
+        return (frame_length - frame_length // 2) / rate + (self.lookahead_frames + 1) / self.frame_rate
+
+    # --- streaming ----------------------------------------------------------------------------
+    def _check(self, f: Features) -> None:
+        m = self.model
+        if abs(f.frame_rate - m.frame_rate) > 1e-9:
+            raise LipmotionError(
+                f"the mapping needs features at {m.frame_rate:g} frames/s, got {f.frame_rate:g}; "
+                "analyse with frame_rate=100")
+        if f.lpcc.shape[1] < m.order:
+            raise LipmotionError(f"the mapping needs LPC order >= {m.order}, got {f.lpcc.shape[1]}")
+
+    def _static(self, rows: np.ndarray, loud: np.ndarray) -> np.ndarray:
+        """Frame model over ready rows (already padded) -> control targets."""
+        m = self.model
+        x = stack_context(rows, m.past, m.ahead)
+        if x.shape[0] == 0:
+            return np.zeros((0, N_MUSCLES + 1))
+        art = m.forward(x)
+        art[loud == 0] = 0.0
+        return control_targets(art, self.profile.jaw_max_deg, self.profile.gains)
+
+    def push(self, features: Features) -> ControlTrack:
+        """Feed consecutive feature frames; return the control frames now final."""
+        if self._done:
+            raise RuntimeError("Mapper.push after flush")
+        self._check(features)
+        self._duration = max(self._duration, float(features.duration))
+        if features.n_frames == 0:
+            return _empty_track(self._duration)
+        m = self.model
+        loud, rel = self._level.process(features.energy_db)
+        c = self._cmn.process(features.lpcc[:, : m.order], loud) + self._shift
+        rows = frame_inputs(loud, rel, c, m.order)
+        if not self._started:
+            rows = np.vstack([np.repeat(rows[:1], m.past, axis=0), rows])
+            loud_pad = loud
+            self._started = True
+        else:
+            loud_pad = loud
+        self._rows = np.vstack([self._rows, rows])
+        self._loud = np.concatenate([self._loud, loud_pad])
+        self._times = np.concatenate([self._times, features.times])
+        return self._advance(final=False)
+
+    def _advance(self, final: bool) -> ControlTrack:
+        m = self.model
+        # frames whose context (m + ahead) is complete
+        n_ready = self._rows.shape[0] - m.past - m.ahead
+        if n_ready > 0:
+            targets = self._static(self._rows, self._loud[:n_ready])
+            self._rows = self._rows[n_ready:]
+            self._loud = self._loud[n_ready:]
+            self._pending = np.vstack([self._pending, self._dyn.process(targets)])
+        return self._emit(final)
+
+    def _emit(self, final: bool) -> ControlTrack:
+        a = self.anticipation
+        n_out = self._pending.shape[0] - a
+        if final:
+            n_out = self._times.size
+        n_out = max(0, min(n_out, self._times.size))
+        if n_out == 0:
+            return _empty_track(self._duration)
+        values = self._pending[a: a + n_out]
+        times = self._times[:n_out]
+        self._times = self._times[n_out:]
+        self._pending = self._pending[n_out:]
+        return ControlTrack(times, values[:, :N_MUSCLES], values[:, N_MUSCLES], self._duration)
+
+    def flush(self) -> ControlTrack:
+        """End of the stream: the remaining frames (the last frame stands in for the future)."""
+        if self._done:
+            return _empty_track(self._duration)
+        self._done = True
+        m = self.model
+        if self._rows.shape[0] == 0 and self._pending.shape[0] == 0:
+            return _empty_track(self._duration)
+        last_row = self._rows[-1:] if self._rows.shape[0] else np.zeros((1, m.n_inputs_per_frame))
+        last_loud = self._loud[-1:] if self._loud.size else np.zeros(1)
+        # future context past the end of the audio: the last frame, repeated
+        self._rows = np.vstack([self._rows, np.repeat(last_row, m.ahead, axis=0)])
+        n_ready = self._rows.shape[0] - m.past - m.ahead
+        if n_ready > 0:
+            targets = self._static(self._rows, self._loud[:n_ready])
+            self._pending = np.vstack([self._pending, self._dyn.process(targets)])
+            last_target = targets[-1:]
+        else:
+            last_target = np.zeros((1, N_MUSCLES + 1))
+        del last_loud
+        # the anticipation window past the end: hold the last target
+        need = self._times.size + self.anticipation - self._pending.shape[0]
+        if need > 0:
+            self._pending = np.vstack(
+                [self._pending, self._dyn.process(np.repeat(last_target, need, axis=0))])
+        self._rows = np.zeros((0, m.n_inputs_per_frame))
+        self._loud = np.zeros(0)
+        return self._emit(final=True)
+
+
+def map_features(features: Features, profile: Profile | str | None = None,
+                 mode: str = "offline", model: FrameModel | None = None) -> ControlTrack:
+    """V = f(c, l) over a whole recording: features -> control track.
+
+    Parameters
+    ----------
+    features : Features
+        From :func:`lipmotion.features.analyze` (11,025 Hz, 100 frames/s, order 12).
+    profile : Profile, path or None
+        Speaker profile; None for the default mapping (any speaker, any language).
+    mode : {"offline", "causal"}
+        ``offline`` anticipates (look-ahead 51.6 ms); ``causal`` has 41.6 ms latency.
+
+    Returns
+    -------
+    ControlTrack
+        One frame per feature frame (same times), contractions 0..1, jaw angle in
+        degrees; exactly 0 in silence.
+    """
+    mapper = Mapper(profile, mode, model)
+    parts = [mapper.push(features), mapper.flush()]
+    parts = [p for p in parts if p.n_frames]
+    if not parts:
+        return _empty_track(features.duration)
+    return ControlTrack(
+        np.concatenate([p.times for p in parts]),
+        np.vstack([p.contractions for p in parts]),
+        np.concatenate([p.jaw_angle for p in parts]),
+        features.duration,
+    )
+
+
+def model_inputs(features: Features, model: FrameModel | None = None,
+                 profile: Profile | str | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The frame model's stacked inputs for a whole recording, as the Mapper builds them.
+
+    Returns ``(x, loudness)``: x (T, (past + ahead + 1) * (2 + order)) and the
+    per-frame loudness (T,). Used by ``tools/train_mapping.py``, so training
+    sees exactly what :class:`Mapper` feeds the network.
+    """
+    mapper = Mapper(profile, "causal", model)
+    mapper._check(features)
+    m = mapper.model
+    loud, rel = mapper._level.process(features.energy_db)
+    c = mapper._cmn.process(features.lpcc[:, : m.order], loud) + mapper._shift
+    rows = frame_inputs(loud, rel, c, m.order)
+    if rows.shape[0] == 0:
+        return np.zeros((0, (m.past + m.ahead + 1) * m.n_inputs_per_frame)), loud
+    rows = np.vstack([np.repeat(rows[:1], m.past, axis=0), rows,
+                      np.repeat(rows[-1:], m.ahead, axis=0)])
+    return stack_context(rows, m.past, m.ahead), loud

@@ -1,0 +1,275 @@
+"""The static part of f: per-frame inputs from (c_m, l_m) and the shipped network.
+
+:class:`LevelTracker` turns the short-time energy l_m into a loudness in 0..1
+that does not depend on the recording level: an adaptive noise floor (follows
+the quietest frames down at once, creeps up slowly) and an adaptive speech
+level (follows the loud frames up quickly, decays slowly). Frames less than
+``gate_db`` above the floor, or below the absolute floor, have loudness 0
+exactly; that is what makes silence V = 0.
+
+:class:`CepstralNormalizer` removes the recording channel from the LPC
+cepstrum: a slow running mean of c over speech frames, started at the
+training corpus's mean, is subtracted and the training mean added back (so
+a speaker or microphone that tilts the spectrum does not shift every vowel).
+
+:class:`FrameModel` is a small multilayer perceptron (one tanh hidden layer,
+sigmoid outputs), the regression of the paper's reference [4], trained by
+``tools/train_mapping.py`` on aligned espeak-ng speech. Per frame m it sees
+``[loudness, relative level, c(1..p)]`` of frames m - past .. m + ahead and
+gives four articulatory targets in 0..1: ``open`` (how far the mouth opens),
+``round`` (lip rounding), ``spread`` (lip spreading), ``closure`` (the lips
+meet: p, b, m).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import LipmotionError
+
+#: Output names of the frame model, in order.
+TARGET_NAMES: tuple[str, ...] = ("open", "round", "spread", "closure")
+
+#: Where the shipped model lives inside the package.
+DEFAULT_MODEL_FILE = "default_model.json"
+
+
+@dataclass
+class LevelParams:
+    """Parameters of the loudness normalisation (dB of the short-time energy).
+
+    Attributes
+    ----------
+    absolute_floor_db : float
+        Frames below this are silence whatever the adaptation says.
+    gate_db : float
+        Loudness is 0 below noise floor + gate.
+    floor_rise_db_s : float
+        How fast the noise floor creeps up, dB/s (it falls at once).
+    peak_decay_db_s : float
+        How fast the speech level decays, dB/s.
+    peak_attack : float
+        Fraction of the gap closed per frame when a frame is louder than the
+        speech level (0..1).
+    min_range_db, max_range_db : float
+        Speech level minus noise floor is kept in this range.
+    initial_peak_db, initial_floor_db : float or None
+        Start values (from a speaker profile); None: from the first frames.
+    """
+
+    absolute_floor_db: float = -80.0
+    gate_db: float = 9.0
+    floor_rise_db_s: float = 4.0
+    peak_decay_db_s: float = 1.5
+    peak_attack: float = 0.5
+    min_range_db: float = 25.0
+    max_range_db: float = 55.0
+    initial_peak_db: float | None = None
+    initial_floor_db: float | None = None
+
+
+class LevelTracker:
+    """Adaptive noise floor and speech level -> loudness in 0..1 (causal, stateful).
+
+    ``process(energy_db)`` takes any number of frames and gives, per frame,
+    ``(loudness, relative)``: loudness 0 at the gate .. 1 at the speech level,
+    relative = 1 + (level - speech level) / range, both clipped to 0..1.
+    Processing in chunks gives the same numbers as one call.
+    """
+
+    def __init__(self, params: LevelParams | None = None, frame_rate: float = 100.0):
+        self.p = params or LevelParams()
+        self.dt = 1.0 / float(frame_rate)
+        self.floor = self.p.initial_floor_db
+        self.peak = self.p.initial_peak_db
+
+    def process(self, energy_db: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p = self.p
+        e = np.maximum(np.asarray(energy_db, dtype=np.float64), -150.0)
+        loud = np.zeros(e.size)
+        rel = np.zeros(e.size)
+        floor, peak = self.floor, self.peak
+        rise = p.floor_rise_db_s * self.dt
+        decay = p.peak_decay_db_s * self.dt
+        for i, x in enumerate(e):
+            if floor is None:
+                floor = max(x, p.absolute_floor_db)
+            floor = max(min(x, floor + rise), p.absolute_floor_db)
+            if peak is None:
+                peak = floor + p.min_range_db
+            peak = peak + p.peak_attack * (x - peak) if x > peak else peak - decay
+            peak = min(max(peak, floor + p.min_range_db), floor + p.max_range_db + 30.0)
+            eff_floor = max(floor, peak - p.max_range_db)
+            if x < p.absolute_floor_db:
+                continue
+            span = peak - eff_floor - p.gate_db
+            loud[i] = min(max((x - eff_floor - p.gate_db) / span, 0.0), 1.0)
+            rel[i] = min(max(1.0 + (x - peak) / p.max_range_db, 0.0), 1.0) if loud[i] > 0 else 0.0
+        self.floor, self.peak = floor, peak
+        return loud, rel
+
+
+class CepstralNormalizer:
+    """Running cepstral mean over speech frames (causal, stateful).
+
+    ``c_norm = c - running_mean + reference_mean``; the running mean starts
+    at ``reference_mean`` (or a profile's speaker mean) and follows frames with
+    loudness above ``min_loudness`` with time constant ``tau_s``.
+    """
+
+    def __init__(self, reference_mean: np.ndarray, frame_rate: float = 100.0,
+                 tau_s: float = 4.0, min_loudness: float = 0.2,
+                 initial_mean: np.ndarray | None = None):
+        self.ref = np.asarray(reference_mean, dtype=np.float64)
+        self.mean = (self.ref if initial_mean is None else np.asarray(initial_mean, float)).copy()
+        self.alpha = 1.0 - np.exp(-1.0 / (tau_s * frame_rate))
+        self.min_loudness = min_loudness
+
+    def process(self, lpcc: np.ndarray, loudness: np.ndarray) -> np.ndarray:
+        c = np.asarray(lpcc, dtype=np.float64)
+        out = np.empty_like(c)
+        mean = self.mean
+        a = self.alpha
+        for i in range(c.shape[0]):
+            if loudness[i] > self.min_loudness:
+                mean = mean + a * (c[i] - mean)
+            out[i] = c[i] - mean + self.ref
+        self.mean = mean
+        return out
+
+
+@dataclass(frozen=True)
+class FrameModel:
+    """The shipped per-frame regression (see the module docstring).
+
+    Attributes
+    ----------
+    past, ahead : int
+        Context frames before and after the current one.
+    order : int
+        Number of cepstral coefficients used (c(1..order)).
+    frame_rate : float
+        Frames per second the model was trained at.
+    in_mean, in_std : ndarray (n_in,)
+        Input standardisation.
+    w1 (n_in, n_hidden), b1, w2 (n_hidden, 4), b2 : ndarray
+        Network weights.
+    lpcc_mean : ndarray (order,)
+        Mean LPCC of the training speech (the cepstral normaliser's reference).
+    vowel_prototypes : dict
+        Mean normalised LPCC of each calibration vowel in the training speech
+        (``{"a": [...], "i": [...], ...}``), the reference for speaker profiles.
+    dynamics : dict
+        Attack/release time constants and look-ahead tuned with the model.
+    meta : dict
+        Training provenance (corpus, voices, script).
+    """
+
+    past: int
+    ahead: int
+    order: int
+    frame_rate: float
+    in_mean: np.ndarray
+    in_std: np.ndarray
+    w1: np.ndarray
+    b1: np.ndarray
+    w2: np.ndarray
+    b2: np.ndarray
+    lpcc_mean: np.ndarray
+    vowel_prototypes: dict
+    dynamics: dict
+    meta: dict
+
+    @property
+    def n_inputs_per_frame(self) -> int:
+        return 2 + self.order
+
+    def forward(self, x: np.ndarray) -> np.ndarray:
+        """Network outputs (T, 4) in 0..1 for stacked inputs x (T, n_in)."""
+        h = np.tanh(((x - self.in_mean) / self.in_std) @ self.w1 + self.b1)
+        z = h @ self.w2 + self.b2
+        return 1.0 / (1.0 + np.exp(-np.clip(z, -40, 40)))
+
+    def to_dict(self) -> dict:
+        return {
+            "format": "lipmotion-frame-model", "version": 1,
+            "past": self.past, "ahead": self.ahead, "order": self.order,
+            "frame_rate": self.frame_rate, "targets": list(TARGET_NAMES),
+            "in_mean": _r(self.in_mean), "in_std": _r(self.in_std),
+            "w1": _r(self.w1), "b1": _r(self.b1), "w2": _r(self.w2), "b2": _r(self.b2),
+            "lpcc_mean": _r(self.lpcc_mean),
+            "vowel_prototypes": {k: _r(np.asarray(v)) for k, v in self.vowel_prototypes.items()},
+            "dynamics": self.dynamics, "meta": self.meta,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict, source: str = "model") -> FrameModel:
+        try:
+            if d.get("format") != "lipmotion-frame-model":
+                raise ValueError("not a lipmotion frame model")
+            m = cls(
+                int(d["past"]), int(d["ahead"]), int(d["order"]), float(d["frame_rate"]),
+                np.asarray(d["in_mean"], float), np.asarray(d["in_std"], float),
+                np.asarray(d["w1"], float), np.asarray(d["b1"], float),
+                np.asarray(d["w2"], float), np.asarray(d["b2"], float),
+                np.asarray(d["lpcc_mean"], float),
+                {k: np.asarray(v, float) for k, v in d.get("vowel_prototypes", {}).items()},
+                dict(d.get("dynamics", {})), dict(d.get("meta", {})),
+            )
+        except (KeyError, ValueError, TypeError) as exc:
+            raise LipmotionError(f"{source}: not a valid lipmotion frame model ({exc})") from None
+        n_in = (m.past + m.ahead + 1) * m.n_inputs_per_frame
+        if m.w1.shape[0] != n_in or m.w2.shape[1] != len(TARGET_NAMES):
+            raise LipmotionError(f"{source}: frame model weights have the wrong shape")
+        return m
+
+    def save(self, path: str | Path) -> None:
+        Path(path).write_text(json.dumps(self.to_dict(), indent=1) + "\n", encoding="utf-8")
+
+
+def _r(a: np.ndarray) -> list:
+    """Round to 7 significant digits for a small, stable JSON file."""
+    return np.asarray([float(f"{x:.7g}") for x in np.asarray(a, float).ravel()]).reshape(
+        np.shape(a)).tolist()
+
+
+_DEFAULT: FrameModel | None = None
+
+
+def default_model() -> FrameModel:
+    """The shipped model (``lipmotion/mapping/data/default_model.json``), cached."""
+    global _DEFAULT
+    if _DEFAULT is None:
+        text = resources.files("lipmotion.mapping").joinpath("data", DEFAULT_MODEL_FILE).read_text(
+            encoding="utf-8")
+        _DEFAULT = FrameModel.from_dict(json.loads(text), source=DEFAULT_MODEL_FILE)
+    return _DEFAULT
+
+
+def frame_inputs(loudness: np.ndarray, relative: np.ndarray, lpcc: np.ndarray,
+                 order: int) -> np.ndarray:
+    """Per-frame input rows ``[loudness, relative, c(1..order)]`` (T, 2 + order).
+
+    The cepstrum of a frame with loudness 0 carries no speech: it is set to 0
+    so noise never shapes the lips.
+    """
+    c = np.asarray(lpcc, dtype=np.float64)[:, :order]
+    c = np.where((np.asarray(loudness) > 0)[:, None], c, 0.0)
+    return np.column_stack([loudness, relative, c])
+
+
+def stack_context(rows: np.ndarray, past: int, ahead: int) -> np.ndarray:
+    """Stack frames m - past .. m + ahead of a padded block.
+
+    ``rows`` has ``past`` extra frames at the start and ``ahead`` at the end;
+    the result has ``len(rows) - past - ahead`` rows.
+    """
+    n = rows.shape[0] - past - ahead
+    if n <= 0:
+        return np.zeros((0, rows.shape[1] * (past + ahead + 1)))
+    return np.hstack([rows[k: k + n] for k in range(past + ahead + 1)])

@@ -1,0 +1,238 @@
+"""Regenerate the shipped mapping data: src/lipmotion/mapping/data/default_model.json.
+
+The frame model of :mod:`lipmotion.mapping.model` (a small MLP, the paper's
+reference [4]) is trained on aligned synthetic speech from
+``tools/espeak_corpus.py``'s *train* set only: six languages (en-us, en, de,
+es, fr, it), espeak-ng variants m1-m4, f1-f3, klatt, klatt2. The benchmark's
+held-out variants (m6, m7, f4, f5), its sentences, its Dutch, and the real
+recordings in ../shared/speech are never read here.
+
+Each training utterance is used as synthesized (at a random level, with a
+noise floor) and in two recording-condition variants (deterministic seeds):
+a spectral tilt (first-order pre- or de-emphasis), low-frequency rumble, a
+short synthetic room reverberation. The targets are the phone table of
+:mod:`lipmotion.mapping.phones`.
+
+Run (about a minute on 2 cores)::
+
+    python tools/train_mapping.py            # writes the shipped file
+    python tools/train_mapping.py --check    # retrains and compares with the shipped file
+
+Everything is seeded, so a rerun reproduces the file (to the 7 significant
+digits it stores; ``--check`` allows 1e-4 for BLAS rounding differences).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import minimize
+from scipy.signal import butter, lfilter, sosfilt
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+sys.path.insert(0, str(ROOT / "src"))
+
+import espeak_corpus  # noqa: E402
+
+from lipmotion.audio import ANALYSIS_RATE, Audio, resample  # noqa: E402
+from lipmotion.features import analyze  # noqa: E402
+from lipmotion.mapping.mapper import map_features, model_inputs  # noqa: E402
+from lipmotion.mapping.model import TARGET_NAMES, FrameModel  # noqa: E402
+from lipmotion.mapping.phones import frame_targets  # noqa: E402
+
+OUT = ROOT / "src" / "lipmotion" / "mapping" / "data" / "default_model.json"
+
+PAST, AHEAD, ORDER, HIDDEN = 6, 2, 12, 24
+SEED = 7
+MAX_ITER = 400
+L2 = 3e-4
+#: Loss weights of the outputs (open, round, spread, closure).
+WEIGHTS = np.array([1.0, 0.7, 0.5, 0.7])
+#: Calibration vowels -> espeak base symbols whose frames define the prototype.
+VOWEL_CLASSES = {"a": "aA", "e": "eE", "i": "iI", "o": "oO", "u": "uU"}
+DYNAMICS = {"anticipation_frames": 2, "time_scale": 1.0}
+
+
+def conditions(x: np.ndarray, rate: int, seed: int) -> np.ndarray:
+    """A recording-condition variant of x (tilt, rumble, reverberation), seeded."""
+    rng = np.random.default_rng(seed)
+    y = np.asarray(x, np.float64)
+    kind = rng.integers(0, 3)
+    if kind == 0:  # spectral tilt
+        a = rng.uniform(0.3, 0.95)
+        y = lfilter([1.0, -a], [1.0], y) if rng.random() < 0.5 else lfilter([1.0 - a], [1.0, -a], y)
+    elif kind == 1:  # low-frequency rumble (e.g. traffic, HVAC, handling)
+        sos = butter(4, rng.uniform(40, 90), "low", fs=rate, output="sos")
+        noise = sosfilt(sos, rng.standard_normal(y.size))
+        noise *= 10 ** (rng.uniform(-45, -28) / 20) / (np.sqrt(np.mean(noise**2)) + 1e-12)
+        y = y + noise
+    else:  # a small room
+        rt60 = rng.uniform(0.15, 0.5)
+        n = int(rt60 * rate)
+        ir = rng.standard_normal(n) * np.exp(-6.9 * np.arange(n) / n)
+        ir = 0.3 * ir / np.sqrt(np.sum(ir**2))
+        ir[0] = 1.0
+        y = np.convolve(y, ir)[: y.size]
+    peak = np.max(np.abs(y)) + 1e-12
+    return (y / max(peak, 1.0)).astype(np.float32)
+
+
+def load_training_data() -> list[tuple]:
+    """Features and frame targets of every training utterance and its variants."""
+    items = []
+    for i, u in enumerate(espeak_corpus.synthesize_set("train")):
+        versions = [("", u.samples)]
+        for v in range(2):
+            versions.append((f"~{v}", conditions(u.samples, u.rate, SEED * 1000 + 10 * i + v)))
+        for tag, x in versions:
+            audio = Audio(resample(x, u.rate, ANALYSIS_RATE), ANALYSIS_RATE)
+            f = analyze(audio)
+            t = frame_targets(u.phones, f.times, labels="espeak")
+            items.append((u.name + tag, f, t, u.phones))
+    return items
+
+
+class MLP:
+    """One tanh hidden layer, sigmoid outputs, weighted squared error, L2 (numpy + L-BFGS)."""
+
+    def __init__(self, n_in: int, n_hidden: int, n_out: int, seed: int):
+        rng = np.random.default_rng(seed)
+        self.shapes = [(n_in, n_hidden), (n_hidden,), (n_hidden, n_out), (n_out,)]
+        self.w = np.concatenate([
+            rng.standard_normal(n_in * n_hidden) / np.sqrt(n_in), np.zeros(n_hidden),
+            rng.standard_normal(n_hidden * n_out) / np.sqrt(n_hidden), np.zeros(n_out),
+        ])
+
+    def unpack(self, w):
+        out, i = [], 0
+        for shape in self.shapes:
+            n = int(np.prod(shape))
+            out.append(w[i: i + n].reshape(shape))
+            i += n
+        return out
+
+    def loss(self, w, x, y, sw):
+        w1, b1, w2, b2 = self.unpack(w)
+        h = np.tanh(x @ w1 + b1)
+        p = 1.0 / (1.0 + np.exp(-np.clip(h @ w2 + b2, -40, 40)))
+        e = (p - y) * sw
+        n = x.shape[0]
+        value = float(np.sum(e * (p - y)) / n + L2 * (np.sum(w1**2) + np.sum(w2**2)))
+        dz = 2 * e * p * (1 - p) / n
+        gw2 = h.T @ dz + 2 * L2 * w2
+        dh = dz @ w2.T * (1 - h * h)
+        gw1 = x.T @ dh + 2 * L2 * w1
+        return value, np.concatenate([gw1.ravel(), dh.sum(0), gw2.ravel(), dz.sum(0)])
+
+    def fit(self, x, y, sw):
+        res = minimize(self.loss, self.w, args=(x, y, sw), jac=True, method="L-BFGS-B",
+                       options={"maxiter": MAX_ITER})
+        self.w = res.x
+        return res
+
+
+def provisional_model(lpcc_mean: np.ndarray, n_in: int) -> FrameModel:
+    z = np.zeros
+    return FrameModel(PAST, AHEAD, ORDER, 100.0, z(n_in), np.ones(n_in), z((n_in, 1)), z(1),
+                      z((1, len(TARGET_NAMES))), z(len(TARGET_NAMES)), lpcc_mean, {}, dict(DYNAMICS), {})
+
+
+def train() -> FrameModel:
+    t0 = time.time()
+    items = load_training_data()
+    print(f"{len(items)} training recordings ({sum(it[1].duration for it in items):.0f} s), "
+          f"{time.time() - t0:.1f} s", flush=True)
+    # reference cepstral mean: frames clearly in speech
+    cs = np.vstack([f.lpcc[~t.pause & (f.energy_db > np.percentile(f.energy_db, 50)), :ORDER]
+                    for _, f, t, _ in items])
+    lpcc_mean = cs.mean(axis=0)
+    n_in = (PAST + AHEAD + 1) * (2 + ORDER)
+    pm = provisional_model(lpcc_mean, n_in)
+    xs, ys, keep, labels = [], [], [], []
+    for _, f, t, _ in items:
+        x, loud = model_inputs(f, pm)
+        xs.append(x)
+        ys.append(np.column_stack([t.openness, t.rounding, t.spread, t.closure.astype(float)]))
+        keep.append(loud > 0)
+        labels.append(t)
+    x = np.vstack(xs)
+    y = np.vstack(ys)
+    k = np.concatenate(keep)
+    x, y = x[k], y[k]
+    mu = x.mean(0)
+    sd = x.std(0) + 1e-6
+    net = MLP(n_in, HIDDEN, len(TARGET_NAMES), SEED)
+    res = net.fit((x - mu) / sd, y, WEIGHTS)
+    print(f"trained on {x.shape[0]} frames: loss {res.fun:.5f} after {res.nit} iterations, "
+          f"{time.time() - t0:.1f} s", flush=True)
+    w1, b1, w2, b2 = net.unpack(net.w)
+    model = FrameModel(PAST, AHEAD, ORDER, 100.0, mu, sd, w1, b1, w2, b2, lpcc_mean, {},
+                       dict(DYNAMICS), {})
+    # vowel prototypes: the normalised cepstrum (what the network sees) in each vowel class
+    protos: dict[str, list] = {v: [] for v in VOWEL_CLASSES}
+    off = PAST * (2 + ORDER) + 2
+    for (_, f, _, phones), xi in zip(items, xs, strict=True):
+        c = xi[:, off: off + ORDER]
+        for s, e, lab in phones:
+            base = lab.replace(":", "")
+            for v, symbols in VOWEL_CLASSES.items():
+                if len(base) == 1 and base in symbols:
+                    m = (f.times >= s + 0.25 * (e - s)) & (f.times < e - 0.25 * (e - s))
+                    if m.any():
+                        protos[v].append(c[m])
+    prototypes = {v: np.vstack(p).mean(axis=0) for v, p in protos.items() if p}
+    meta = {
+        "script": "tools/train_mapping.py",
+        "corpus": "tools/espeak_corpus.py train set (+2 recording-condition variants each)",
+        "languages": list(espeak_corpus.TRAIN_LANGUAGES),
+        "voices": list(espeak_corpus.TRAIN_VARIANTS),
+        "recordings": len(items),
+        "seconds": round(sum(it[1].duration for it in items), 1),
+        "frames": int(x.shape[0]),
+        "hidden": HIDDEN, "seed": SEED, "max_iter": MAX_ITER, "l2": L2,
+        "targets": list(TARGET_NAMES),
+    }
+    model = FrameModel(PAST, AHEAD, ORDER, 100.0, mu, sd, w1, b1, w2, b2, lpcc_mean,
+                       prototypes, dict(DYNAMICS), meta)
+    report(model, items)
+    return FrameModel.from_dict(json.loads(json.dumps(model.to_dict())))
+
+
+def report(model: FrameModel, items) -> None:
+    """Fit of the whole chain (offline and causal) on the clean training recordings."""
+    for mode in ("offline", "causal"):
+        rs = []
+        for _, f, t, _ in items[::3][:40]:
+            tr = map_features(f, mode=mode, model=model)
+            jaw = tr.jaw_angle
+            if np.std(jaw) > 0:
+                rs.append(np.corrcoef(jaw, t.openness)[0, 1])
+        print(f"  training fit, {mode}: r(jaw, openness target) = {np.mean(rs):.3f}")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--check", action="store_true", help="retrain and compare with the shipped file")
+    ap.add_argument("--out", type=Path, default=OUT)
+    args = ap.parse_args(argv)
+    model = train()
+    if args.check:
+        shipped = FrameModel.from_dict(json.loads(OUT.read_text()), str(OUT))
+        diff = max(float(np.max(np.abs(getattr(model, k) - getattr(shipped, k))))
+                   for k in ("w1", "b1", "w2", "b2", "in_mean", "in_std", "lpcc_mean"))
+        print(f"largest difference from the shipped model: {diff:.2e}")
+        return 0 if diff < 1e-4 else 1
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    model.save(args.out)
+    print(f"wrote {args.out} ({args.out.stat().st_size / 1024:.0f} KiB)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -21,6 +21,7 @@ from ..errors import LipmotionError
 #: Subcommand modules, in the order ``--help`` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
     "features",
+    "analyze",
 )
 
 

@@ -34,6 +34,7 @@ __all__ = [
     "Profile",
     "as_profile",
     "default_model",
+    "lipsync",
     "load_profile",
     "map_features",
     "speech_to_track",
@@ -71,3 +72,36 @@ def speech_to_track(source, profile: Profile | str | os.PathLike | None = None,
         audio = load(source, rate=ANALYSIS_RATE)
     track = map_features(analyze(audio), profile=profile, mode=mode)
     return track.resample(fps) if fps else track
+
+
+def lipsync(source, profile: Profile | str | os.PathLike | None = None, mode: str = "offline",
+            mesh: str | os.PathLike | None = None, landmarks: str | os.PathLike | None = None,
+            rig: str | os.PathLike | None = None):
+    """Speech -> control track + mouth measures on a face: what ``lipmotion analyze`` writes.
+
+    Parameters
+    ----------
+    source : path or Audio
+    profile, mode
+        As for :func:`speech_to_track`.
+    mesh, landmarks, rig : path, optional
+        The face to measure the mouth on (default: the built-in head); see
+        :func:`lipmotion.face.rig.load_face`.
+
+    Returns
+    -------
+    lipmotion.export.LipSyncResult
+        ``track`` at 100 frames/s, ``mouth`` measured on the face, ``sound_file``.
+    """
+    from ..export.base import LipSyncResult
+    from ..face.rig import load_face
+    from ..io import require_file
+
+    if not hasattr(source, "samples"):
+        require_file(source, "audio file")
+    profile = as_profile(profile)
+    face = load_face(mesh, landmarks, rig)
+    track = speech_to_track(source, profile=profile, mode=mode)
+    mouth = face.rig.mouth_track(track)
+    sound = "" if hasattr(source, "samples") else os.fspath(source)
+    return LipSyncResult(track, mouth, sound, track.duration)

@@ -6,7 +6,7 @@ by a fixed, symmetric, linear recipe (after the visible effects in PAPER.md's
 muscle table and the jaw facts in FACE.md)::
 
     o      = open * (1 - closure)                 (a closure wins over opening)
-    theta  = jaw_max_deg * o                      (jaw: 14 degrees at full opening)
+    theta  = jaw_max_deg * o                      (jaw: 11 degrees at full opening)
     depressor_labii_inferioris = 0.45 * o         (lower lip drops)
     levator_labii_superioris   = 0.25 * o         (upper lip rises)
     depressor_anguli_oris      = 0.10 * o * (1 - spread)
@@ -25,7 +25,7 @@ import numpy as np
 from ..controls import CONTROL_NAMES, N_MUSCLES
 
 #: Jaw angle at full opening, degrees (FACE.md: speech uses about 2-15 degrees).
-JAW_MAX_DEG: float = 14.0
+JAW_MAX_DEG: float = 11.0
 
 #: Coefficients of the recipe above.
 COEFFICIENTS: dict[str, float] = {

@@ -1,0 +1,80 @@
+"""``lipmotion analyze INPUT -o track.csv``: speech -> muscle contractions, jaw angle, mouth measures.
+
+Calls :func:`lipmotion.mapping.lipsync` and writes the result with an
+exporter of :mod:`lipmotion.export`. The output format comes from ``-f`` or
+the output's suffix: a plain ``.csv`` or ``.json`` is the control track
+(``track-csv`` / ``track-json``: time, the 11 contractions by name,
+jaw_angle in degrees, lip_gap, mouth_width, lip_protrusion); other suffixes
+and names (``rhubarb-tsv``, ``arkit-csv``, ...) choose the other exporters.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..errors import LipmotionError
+
+TRACK_FORMATS = {".csv": "track-csv", ".json": "track-json"}
+
+
+def choose_format(output: str, name: str | None) -> str:
+    """The format for ``output``: ``name`` if given; a plain .csv/.json is the track."""
+    from .. import export
+
+    if name:
+        return name
+    file_name = Path(output).name.lower()
+    suffix = Path(file_name).suffix
+    if suffix in TRACK_FORMATS:
+        # a more specific registered suffix (".arkit.csv", ".rhubarb.json") wins
+        for exporter in export.EXPORTERS.values():
+            for s in exporter.suffixes:
+                if len(s) > len(suffix) and file_name.endswith(s.lower()) and len(file_name) > len(s):
+                    return export.format_for_path(output)
+        return TRACK_FORMATS[suffix]
+    return export.format_for_path(output)
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "analyze",
+        help="speech -> per-frame muscle contractions, jaw angle and mouth measures",
+        description="Analyse speech and write, per output frame, the 11 muscle contractions, "
+        "the jaw angle (degrees) and the mouth measures (lip gap, mouth width, lip protrusion) "
+        "on the built-in head or --mesh. .csv/.json give the control track; -f picks another "
+        "format.",
+    )
+    p.add_argument("input", help="speech recording (WAV, FLAC, OGG, ...)")
+    p.add_argument("-o", "--output", required=True, help="output file, e.g. track.csv or track.json")
+    p.add_argument("-f", "--format", default=None,
+                   help="output format (default: from the suffix; .csv/.json = the control track)")
+    p.add_argument("--fps", type=float, default=30.0,
+                   help="output frames per second (default 30; up to 100)")
+    p.add_argument("--mode", choices=("offline", "causal"), default="offline",
+                   help="offline: anticipates the sound (51.6 ms look-ahead); causal: live-style, "
+                   "41.6 ms latency")
+    p.add_argument("--profile", help="speaker profile from `lipmotion calibrate`")
+    p.add_argument("--mesh", help="face mesh to measure the mouth on (default: the built-in head)")
+    p.add_argument("--landmarks", help="landmark JSON for --mesh")
+    p.add_argument("--rig", help="rig JSON (e.g. an edited `lipmotion rig` output)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from .. import export
+    from ..mapping import lipsync
+
+    fps = float(args.fps)
+    if not (fps > 0 and fps <= 1000):
+        raise LipmotionError(f"--fps {args.fps}: use a frame rate between 1 and 1000 frames/s")
+    name = choose_format(args.output, args.format)
+    writer = export.get_writer(name)
+    options = {"fps": fps} if "fps" in writer.option_names() else {}
+    result = lipsync(args.input, profile=args.profile, mode=args.mode, mesh=args.mesh,
+                     landmarks=args.landmarks, rig=args.rig)
+    writer.with_options(**options).write(result, args.output)
+    n = int(result.duration * fps) + 1
+    print(f"wrote {args.output} ({name}, {result.duration:.2f} s, ~{n} frames at {fps:g} frames/s, "
+          f"{args.mode})")
+    return 0

@@ -22,6 +22,8 @@ from ..errors import LipmotionError
 COMMAND_MODULES: tuple[str, ...] = (
     "features",
     "analyze",
+    "calibrate",
+    "head",
 )
 
 

@@ -17,7 +17,7 @@ on how the features are chunked):
 1. :class:`~lipmotion.mapping.model.LevelTracker`: energy -> loudness 0..1
    (adaptive noise floor and gain; 0 exactly in silence);
 2. :class:`~lipmotion.mapping.model.CepstralNormalizer` and the profile's
-   cepstral shift;
+   cepstral scale;
 3. :class:`~lipmotion.mapping.model.FrameModel`: a window of frames ->
    ``open, round, spread, closure`` (all 0 where the loudness is 0);
 4. :func:`~lipmotion.mapping.articulation.control_targets`: -> 11 contraction
@@ -92,7 +92,7 @@ class Mapper:
         level.initial_floor_db = p.noise_floor_db
         self._level = LevelTracker(level, fr)
         self._cmn = CepstralNormalizer(m.lpcc_mean, fr, initial_mean=p.cepstrum_mean)
-        self._shift = np.zeros(m.order) if p.cepstrum_shift is None else p.cepstrum_shift[: m.order]
+        self._scale = np.ones(m.order) if p.cepstrum_scale is None else p.cepstrum_scale[: m.order]
         scale = float(m.dynamics.get("time_scale", 1.0))
         self._dyn = MuscleDynamics(DynamicsParams.default(scale), fr)
         self.anticipation = int(m.dynamics.get("anticipation_frames", 0)) if mode == "offline" else 0
@@ -130,6 +130,11 @@ class Mapper:
         if f.lpcc.shape[1] < m.order:
             raise LipmotionError(f"the mapping needs LPC order >= {m.order}, got {f.lpcc.shape[1]}")
 
+    def _cepstrum(self, lpcc: np.ndarray, loud: np.ndarray) -> np.ndarray:
+        """Mean-normalised (and, with a profile, scaled) cepstrum."""
+        ref = self.model.lpcc_mean
+        return ref + self._scale * (self._cmn.process(lpcc, loud) - ref)
+
     def _static(self, rows: np.ndarray, loud: np.ndarray) -> np.ndarray:
         """Frame model over ready rows (already padded) -> control targets."""
         m = self.model
@@ -150,7 +155,7 @@ class Mapper:
             return _empty_track(self._duration)
         m = self.model
         loud, rel = self._level.process(features.energy_db)
-        c = self._cmn.process(features.lpcc[:, : m.order], loud) + self._shift
+        c = self._cepstrum(features.lpcc[:, : m.order], loud)
         rows = frame_inputs(loud, rel, c, m.order)
         if not self._started:
             rows = np.vstack([np.repeat(rows[:1], m.past, axis=0), rows])
@@ -262,7 +267,7 @@ def model_inputs(features: Features, model: FrameModel | None = None,
     mapper._check(features)
     m = mapper.model
     loud, rel = mapper._level.process(features.energy_db)
-    c = mapper._cmn.process(features.lpcc[:, : m.order], loud) + mapper._shift
+    c = mapper._cepstrum(features.lpcc[:, : m.order], loud)
     rows = frame_inputs(loud, rel, c, m.order)
     if rows.shape[0] == 0:
         return np.zeros((0, (m.past + m.ahead + 1) * m.n_inputs_per_frame)), loud

@@ -14,8 +14,10 @@ left out (the default mapping's value is used)::
         "noise_floor_db": -68.0              #   quietest level: starts the noise-floor tracker
       },
       "cepstrum": {
-        "mean": [c1, ..., c12],              # the speaker's mean LPC cepstrum over the vowels
-        "shift": [d1, ..., d12]              # added to the normalised cepstrum: speaker -> training voices
+        "mean": [c1, ..., c12],              # the speaker's long-term mean LPC cepstrum (starts the
+                                             #   cepstral-mean tracker)
+        "scale": [s1, ..., s12]              # 0.5..2: per-coefficient scale of the speaker's vowel
+                                             #   space onto the training voices' (c - mean) * scale
       },
       "gains": {"open": 1.0, "round": 1.0, "spread": 1.0},   # 0.25..4: scale the lip targets
       "jaw_max_deg": 14.0,                   # jaw angle at full opening, 2..30 degrees
@@ -46,6 +48,7 @@ PROFILE_VERSION = 1
 GAIN_RANGE = (0.25, 4.0)
 JAW_RANGE = (2.0, 30.0)
 N_CEPSTRUM = 12
+SCALE_RANGE = (0.5, 2.0)
 
 
 @dataclass(frozen=True)
@@ -59,8 +62,8 @@ class Profile:
         Start values of the level trackers, dB.
     cepstrum_mean : ndarray (12,) or None
         The speaker's mean LPCC; starts the cepstral-mean tracker.
-    cepstrum_shift : ndarray (12,) or None
-        Added to the normalised LPCC before the frame model.
+    cepstrum_scale : ndarray (12,) or None
+        Per-coefficient scale of the mean-normalised LPCC before the frame model.
     gains : dict
         ``open``, ``round``, ``spread`` multipliers.
     jaw_max_deg : float
@@ -72,7 +75,7 @@ class Profile:
     speech_db: float | None = None
     noise_floor_db: float | None = None
     cepstrum_mean: np.ndarray | None = None
-    cepstrum_shift: np.ndarray | None = None
+    cepstrum_scale: np.ndarray | None = None
     gains: dict = field(default_factory=lambda: {"open": 1.0, "round": 1.0, "spread": 1.0})
     jaw_max_deg: float = JAW_MAX_DEG
     vowels: dict = field(default_factory=dict)
@@ -89,8 +92,8 @@ class Profile:
         cep = {}
         if self.cepstrum_mean is not None:
             cep["mean"] = [round(float(x), 6) for x in self.cepstrum_mean]
-        if self.cepstrum_shift is not None:
-            cep["shift"] = [round(float(x), 6) for x in self.cepstrum_shift]
+        if self.cepstrum_scale is not None:
+            cep["scale"] = [round(float(x), 6) for x in self.cepstrum_scale]
         if cep:
             d["cepstrum"] = cep
         d["gains"] = {k: round(float(v), 4) for k, v in self.gains.items()}
@@ -124,10 +127,10 @@ class Profile:
                 raise bad(f"\"{name}\" = {value} is out of range {lo}..{hi}")
             return float(value)
 
-        def vector(value, name: str) -> np.ndarray:
+        def vector(value, name: str, lo: float = -100.0, hi: float = 100.0) -> np.ndarray:
             if not isinstance(value, list) or len(value) != N_CEPSTRUM:
                 raise bad(f"\"{name}\" must be a list of {N_CEPSTRUM} numbers")
-            return np.array([number(v, name, -100.0, 100.0) for v in value])
+            return np.array([number(v, name, lo, hi) for v in value])
 
         name = d.get("name", "")
         if not isinstance(name, str):
@@ -145,7 +148,7 @@ class Profile:
         if not isinstance(cep, dict):
             raise bad("\"cepstrum\" must be an object")
         mean = None if cep.get("mean") is None else vector(cep["mean"], "cepstrum.mean")
-        shift = None if cep.get("shift") is None else vector(cep["shift"], "cepstrum.shift")
+        scale = None if cep.get("scale") is None else vector(cep["scale"], "cepstrum.scale", *SCALE_RANGE)
         gains_in = d.get("gains", {})
         if not isinstance(gains_in, dict):
             raise bad("\"gains\" must be an object")
@@ -159,7 +162,7 @@ class Profile:
         vowels = d.get("vowels", {})
         if not isinstance(vowels, dict):
             raise bad("\"vowels\" must be an object")
-        return cls(name, speech, floor, mean, shift, gains, jaw, vowels)
+        return cls(name, speech, floor, mean, scale, gains, jaw, vowels)
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the profile as JSON (atomically)."""

@@ -56,3 +56,66 @@ class MouthTrack:
     @property
     def lip_protrusion_norm(self) -> np.ndarray:
         return self.lip_protrusion / self.face_size
+
+
+def mouth_measures(
+    positions: np.ndarray,
+    rest: np.ndarray,
+    forward: np.ndarray,
+    times: np.ndarray,
+    face_size: float | None = None,
+) -> MouthTrack:
+    """Mouth measures from landmark positions over time.
+
+    Parameters
+    ----------
+    positions : ndarray, shape (T, 8, 3)
+        Positions of the landmarks in :data:`lipmotion.face.landmarks.LANDMARK_NAMES`
+        order in each frame (mesh units).
+    rest : ndarray, shape (8, 3)
+        The same landmarks on the rest mesh.
+    forward : ndarray, shape (3,)
+        The face's forward direction (protrusion is measured along it).
+    times : ndarray, shape (T,)
+        Seconds.
+    face_size : float, optional
+        Normalisation length; default: the rest mouth width.
+
+    Returns
+    -------
+    MouthTrack
+        lip gap = |upper_lip_inner - lower_lip_inner|, mouth width =
+        |mouth_corner_left - mouth_corner_right|, lip protrusion = forward offset
+        of the mean of upper_lip_outer and lower_lip_outer from rest.
+    """
+    from .landmarks import LANDMARK_NAMES
+
+    idx = {n: i for i, n in enumerate(LANDMARK_NAMES)}
+    pos = np.asarray(positions, dtype=np.float64)
+    rest = np.asarray(rest, dtype=np.float64)
+    if pos.ndim != 3 or pos.shape[1:] != (len(LANDMARK_NAMES), 3):
+        raise ValueError(f"positions must have shape (T, {len(LANDMARK_NAMES)}, 3), got {pos.shape}")
+    f = np.asarray(forward, dtype=np.float64)
+    f = f / np.linalg.norm(f)
+
+    def gap(p):
+        return np.linalg.norm(p[..., idx["upper_lip_inner"], :] - p[..., idx["lower_lip_inner"], :], axis=-1)
+
+    def width(p):
+        return np.linalg.norm(
+            p[..., idx["mouth_corner_left"], :] - p[..., idx["mouth_corner_right"], :], axis=-1
+        )
+
+    def lips(p):
+        return 0.5 * (p[..., idx["upper_lip_outer"], :] + p[..., idx["lower_lip_outer"], :])
+
+    rest_width = float(width(rest))
+    return MouthTrack(
+        times=np.asarray(times, dtype=np.float64),
+        lip_gap=gap(pos),
+        mouth_width=width(pos),
+        lip_protrusion=(lips(pos) - lips(rest)) @ f,
+        face_size=float(face_size) if face_size is not None else rest_width,
+        rest_lip_gap=float(gap(rest)),
+        rest_mouth_width=rest_width,
+    )

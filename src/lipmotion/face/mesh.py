@@ -215,3 +215,78 @@ def save_mesh(mesh: Mesh, path: str | os.PathLike, vertices: np.ndarray | None =
         else:
             tm.export(str(tmp), file_type=suffix[1:])
     return p
+
+
+def face_grid(n_vertices: int = 5000, mouth_width: float = 5.0, lip_gap: float = 0.3,
+              name: str = "face grid") -> Mesh:
+    """A smooth synthetic face mask with an open mouth slit, for tests and benchmarks.
+
+    A curved, left/right mirror-symmetric grid (+Y up, facing +Z, the subject's
+    left +X, the mouth's centre at the origin) with lip bulges, a nose, a chin
+    and a mouth slit: between the corners the row of the lip line exists twice
+    (upper and lower lip edge), opened to ``lip_gap`` at the midline. Not a head
+    (no back, no eyes); :func:`~lipmotion.face.landmarks.find_landmarks` finds
+    its landmarks.
+
+    Parameters
+    ----------
+    n_vertices : int
+        Approximate vertex count (>= 200).
+    mouth_width : float
+        W, corner to corner (mesh units; about 5 = centimetres). The mask spans
+        3.2 W across and 3 W from the chin's underside to above the nose.
+    lip_gap : float
+        Opening between the lips at the midline, mesh units (>= 0).
+    """
+    w = float(mouth_width)
+    n_low = max(4, int(round(np.sqrt(max(n_vertices, 200) / (3.2 * 3.0)) * 1.4)))
+    dv = 1.4 * w / n_low
+    v_rows = np.arange(-n_low, int(round(1.6 * w / dv)) + 1) * dv
+    half_cols = max(3, int(round(1.6 * w / dv)))
+    x_cols = np.arange(-half_cols, half_cols + 1) * dv
+    nx, ny = x_cols.size, v_rows.size
+    j0 = int(np.flatnonzero(np.isclose(v_rows, 0.0))[0])
+    xx, vv = np.meshgrid(x_cols, v_rows)  # [ny, nx]
+
+    def bump(x, v, ax, v0, av, height):
+        return height * np.exp(-((x / ax) ** 2) - ((v - v0) / av) ** 2)
+
+    def z_of(x, v):
+        z = -(x**2) / (2 * 1.3 * w) - (v - 0.2 * w) ** 2 / (2 * 2.5 * w)
+        lips = np.exp(-((x / (0.5 * w)) ** 4))
+        z = z + 0.16 * w * lips * (np.exp(-(((v - 0.12 * w) / (0.12 * w)) ** 2))
+                                   + np.exp(-(((v + 0.14 * w) / (0.13 * w)) ** 2)))
+        z = z + bump(x, v, 0.18 * w, 0.75 * w, 0.22 * w, 0.45 * w)
+        z = z + bump(x, v, 0.35 * w, -0.85 * w, 0.2 * w, 0.2 * w)
+        t = np.clip((-v - 0.95 * w) / (0.45 * w), 0.0, 1.0)
+        return z - 1.0 * w * t * t * (3 - 2 * t)
+
+    half = 0.5 * w
+    slit_cols = np.flatnonzero(np.abs(x_cols) < half - 1e-9)
+    g = 0.5 * lip_gap * np.clip(1.0 - (2.0 * xx / w) ** 2, 0.0, None)
+    fade = np.clip(1.0 - np.abs(vv) / (0.3 * w), 0.0, None)
+    sign = np.where(vv > 0, 1.0, np.where(vv < 0, -1.0, 1.0))
+    yy = vv + sign * g * fade
+    verts = np.stack([xx, yy, z_of(xx, vv)], axis=-1).reshape(-1, 3)
+    index = np.arange(ny * nx).reshape(ny, nx)
+    # the lower lip edge: copies of the lip-line row between the corners
+    dup = verts[index[j0, slit_cols]].copy()
+    dup[:, 1] = -g[j0, slit_cols]
+    lower_index = index.copy()
+    lower_index[j0, slit_cols] = ny * nx + np.arange(slit_cols.size)
+    verts = np.concatenate([verts, dup])
+    faces = []
+    for j in range(ny - 1):
+        idx = lower_index if j == j0 - 1 else index  # the row below the lip line uses the copies
+        for i in range(nx - 1):
+            a, b = idx[j, i], idx[j, i + 1]
+            c, d = index[j + 1, i + 1], index[j + 1, i]
+            if j == j0 - 1:
+                c, d = lower_index[j + 1, i + 1], lower_index[j + 1, i]
+            if j == j0:
+                a, b = index[j, i], index[j, i + 1]
+            if x_cols[i] + 0.5 * dv < 0:  # mirror the diagonal across the midline
+                faces += [(a, b, c), (a, c, d)]
+            else:
+                faces += [(a, b, d), (b, c, d)]
+    return Mesh(verts, np.asarray(faces, dtype=np.int64), name=name)

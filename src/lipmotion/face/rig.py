@@ -1,0 +1,754 @@
+"""The lip rig: the paper's 11 muscles and the jaw, fitted to any face mesh.
+
+:meth:`Rig.fit` places the muscles and the jaw from a few landmarks
+(:mod:`lipmotion.face.landmarks`), scaled by the mouth width W (about 50 mm on
+an adult, ``shared/FACE.md``), in the face frame the landmarks declare
+(left, up, forward). Placement, with s = +1 for the subject's left and -1 for
+the right, offsets in units of W from the landmark named:
+
+============================== ============================ =====================================
+muscle                         insertion v2                 attachment v1 (on the face, 0.1 W deep)
+============================== ============================ =====================================
+risorius                       mouth corner                 corner + (0.65 s, -0.05): sideways, back
+levator labii superioris       upper lip, x = 0.2 s         upper lip + (0.45 s, +0.85): below the eye
+depressor labii inferioris     lower lip, x = 0.2 s         lower lip + (0.35 s, -0.6): the jaw below
+zygomaticus major              mouth corner                 corner + (0.6 s, +0.85): the cheekbone
+depressor anguli oris          mouth corner                 corner + (0.3 s, -0.75): jaw, down-out
+============================== ============================ =====================================
+
+Each linear muscle: R_s = |v2 - v1| (the insertion moves most), R_f = R_s + 0.3 W,
+Omega 22-25 degrees, strength (k at full contraction) 0.12-0.14 W, fading out
+0.12-0.35 W behind its line. Levator labii superioris acts on the upper lip only
+and depressor labii inferioris on the lower lip only (:class:`~lipmotion.face.jaw.LipSplit`).
+The orbicularis oris ellipse is centred on the mouth with l_x = 0.8 W (the corners
+sit inside it, so it narrows the mouth) and l_y about 2.2 times the lip height.
+The jaw pivot is 1.9 W (about 95 mm) behind the lips and 0.75 W (about 37 mm)
+above them (FACE.md: 90-100 mm behind, 30-45 mm above), its axis along the
+subject's left. Every number lands in the rig JSON, where it can be edited.
+
+Separate parts of the mesh that carry no landmark (teeth, tongue, eyes, ears as
+their own surfaces) are not moved by the muscles and follow the jaw rigidly or
+not at all (the jaw weight averaged over the part, rounded).
+
+Deformation: each muscle's displacement is linear in its contraction and the
+blended jaw rotation is ``sin(theta) a + (1 - cos(theta)) b`` per vertex, so the
+rig stores, for the vertices anything moves, one basis of 14 fields (rest, 11
+muscles, 2 jaw terms) and deforms T frames with one matrix product
+``[T, 14] @ [14, 3 V_moved]``.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..controls import MAX_JAW_ANGLE_DEG, MUSCLE_NAMES, N_MUSCLES, ControlTrack, ControlVector
+from ..errors import LipmotionError
+from .jaw import Jaw, LipSplit, slit_side
+from .landmarks import LANDMARK_NAMES, Landmarks, find_landmarks, load_landmarks
+from .measures import MouthTrack, mouth_measures
+from .mesh import Mesh, load_mesh
+from .muscles import MUSCLE_SIDES, LinearMuscle, Sphincter
+
+#: Rig file format tag and version.
+RIG_FORMAT = "lipmotion-rig"
+RIG_VERSION = 1
+
+#: Number of basis fields: rest, the 11 muscles, sin and 1 - cos of the jaw angle.
+N_BASIS = 1 + N_MUSCLES + 2
+
+#: Fraction of moved vertices above which the basis covers the whole mesh.
+_DENSE_FRACTION = 0.6
+
+# Linear muscle placement, in units of the mouth width (see the module docstring):
+# name stem -> (insertion anchor, insertion offset (x, y), attachment offset (x, y) from
+# the insertion, zone angle (deg), strength (W), side)
+_LINEAR_LAYOUT: dict[str, tuple[str, tuple[float, float], tuple[float, float], float, float, str]] = {
+    "risorius": ("corner", (0.0, 0.0), (0.65, -0.05), 25.0, 0.14, "both"),
+    "levator_labii_superioris": ("upper", (0.2, -0.02), (0.25, 0.85), 25.0, 0.12, "upper"),
+    "depressor_labii_inferioris": ("lower", (0.2, 0.02), (0.15, -0.6), 25.0, 0.12, "lower"),
+    "zygomaticus_major": ("corner", (0.0, 0.0), (0.6, 0.85), 22.0, 0.14, "both"),
+    "depressor_anguli_oris": ("corner", (0.0, 0.0), (0.3, -0.75), 22.0, 0.12, "both"),
+}
+_ZONE_BEYOND = 0.3  # R_f - R_s, W
+_ATTACH_DEPTH = 0.1  # attachments lie this far under the skin, W
+_DEPTH_START, _DEPTH_END = 0.12, 0.35  # depth limit of every zone, W
+_MAX_STRENGTH_OF_RS = 0.5  # strength <= 0.5 R_s: no vertex is pulled past its attachment
+
+
+def _unit(v) -> np.ndarray:
+    v = np.asarray(v, dtype=np.float64)
+    return v / np.linalg.norm(v)
+
+
+def _components(mesh: Mesh) -> np.ndarray:
+    """Connected-component label of every vertex (through the faces), shape (V,)."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    f = mesh.faces
+    rows = np.concatenate([f[:, 0], f[:, 1]])
+    cols = np.concatenate([f[:, 1], f[:, 2]])
+    g = sp.coo_matrix((np.ones(rows.size), (rows, cols)), shape=(mesh.n_vertices,) * 2)
+    return connected_components(g, directed=False)[1]
+
+
+@dataclass(frozen=True, eq=False)
+class Rig:
+    """The paper's lip model fitted to one mesh: 10 linear muscles, the sphincter, the jaw.
+
+    Build it with :meth:`fit` (from landmarks) or :meth:`load` (from a rig
+    JSON); the constructor takes the parameters and precomputes the
+    displacement basis.
+
+    Attributes
+    ----------
+    mesh : Mesh
+        The rest mesh.
+    landmarks : Landmarks
+        The landmarks the rig was fitted from; also the vertices the mouth
+        measures are read from.
+    face_size : float
+        W, the rest mouth width (mesh units): the scale of everything.
+    muscles : tuple of LinearMuscle
+        The 10 linear muscles, in :data:`~lipmotion.controls.MUSCLE_NAMES` order.
+    sphincter : Sphincter
+        The orbicularis oris.
+    split : LipSplit
+        The lip-side field (upper/lower lip) used by the jaw and the lip muscles.
+    jaw : Jaw
+        The jaw axis and its weight field.
+    """
+
+    mesh: Mesh
+    landmarks: Landmarks
+    face_size: float
+    muscles: tuple[LinearMuscle, ...]
+    sphincter: Sphincter
+    split: LipSplit
+    jaw: Jaw
+    side: np.ndarray = field(init=False, repr=False)
+    parts: np.ndarray = field(init=False, repr=False)
+    lower: np.ndarray = field(init=False, repr=False)
+    jaw_weights: np.ndarray = field(init=False, repr=False)
+    moved: np.ndarray = field(init=False, repr=False)
+    max_displacement: dict[str, float] = field(init=False)
+    _basis64: np.ndarray = field(init=False, repr=False)
+    _basis32: np.ndarray = field(init=False, repr=False)
+    _dense: bool = field(init=False, repr=False)
+    _rest32: np.ndarray = field(init=False, repr=False)
+    _landmark_basis: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        names = tuple(m.name for m in self.muscles)
+        if names != MUSCLE_NAMES[1:]:
+            raise ValueError(f"muscles must be {MUSCLE_NAMES[1:]}, got {names}")
+        mesh = self.mesh
+        points = mesh.vertices
+        setv = functools.partial(object.__setattr__, self)
+        setv("face_size", float(self.face_size))
+
+        # which lip each vertex is on, along the surface (see LipSplit)
+        side = slit_side(
+            points, mesh.faces, self.landmarks.indices["upper_lip_inner"],
+            self.landmarks.indices["lower_lip_inner"], self.split.slit_scale,
+            reach=3.0 * self.face_size,
+        )
+        setv("side", side)
+
+        # separate parts without landmarks (teeth, eyes, ...)
+        label = _components(mesh)
+        skin_labels = np.unique(label[list(self.landmarks.indices.values())])
+        parts = ~np.isin(label, skin_labels)
+        setv("parts", parts)
+
+        lower = self.split.lower_weight(points, side)
+        setv("lower", lower)
+        w = self.jaw.weights(points, lower)
+        if parts.any():
+            part_labels = label[parts]
+            uniq, inv = np.unique(part_labels, return_inverse=True)
+            mean_w = np.bincount(inv, weights=w[parts]) / np.bincount(inv)
+            w = w.copy()
+            w[parts] = np.round(mean_w)[inv]
+        setv("jaw_weights", w)
+
+        # the 14 basis fields on all vertices, float64
+        fields = np.zeros((N_BASIS, mesh.n_vertices, 3))
+        fields[0] = points
+        skin = ~parts
+        fields[1][skin] = self.sphincter.displacement(points[skin])
+        for i, m in enumerate(self.muscles, start=2):
+            fields[i][skin] = m.displacement(points[skin], 1.0, lower[skin])
+        jaw_a, jaw_b = self.jaw.basis(points, w)
+        fields[N_BASIS - 2], fields[N_BASIS - 1] = jaw_a, jaw_b
+
+        norms = np.linalg.norm(fields[1:], axis=2)  # [13, V]
+        t = math.radians(MAX_JAW_ANGLE_DEG)
+        jaw_full = np.linalg.norm(math.sin(t) * jaw_a + (1 - math.cos(t)) * jaw_b, axis=1)
+        maxd = {n: float(norms[i].max(initial=0.0)) for i, n in enumerate(MUSCLE_NAMES)}
+        maxd["jaw_angle"] = float(jaw_full.max(initial=0.0))
+        setv("max_displacement", maxd)
+
+        moved = np.flatnonzero(np.any(norms > 0, axis=0))
+        dense = moved.size > _DENSE_FRACTION * mesh.n_vertices
+        setv("moved", moved)
+        setv("_dense", dense)
+        sub = fields if dense else fields[:, moved]
+        basis64 = np.ascontiguousarray(sub.reshape(N_BASIS, -1))
+        setv("_basis64", basis64)
+        setv("_basis32", basis64.astype(np.float32))
+        setv("_rest32", points.astype(np.float32))
+        lm = [self.landmarks.indices[n] for n in LANDMARK_NAMES]
+        setv("_landmark_basis", np.ascontiguousarray(fields[:, lm].reshape(N_BASIS, -1)))
+
+    # ------------------------------------------------------------------ fitting
+
+    @classmethod
+    def fit(cls, mesh: Mesh, landmarks: Landmarks | None = None) -> Rig:
+        """Place the muscles and the jaw on ``mesh`` from its landmarks.
+
+        Parameters
+        ----------
+        mesh : Mesh
+            The rest mesh.
+        landmarks : Landmarks, optional
+            Default: :func:`~lipmotion.face.landmarks.find_landmarks` on the mesh.
+
+        Returns
+        -------
+        Rig
+            Scaled to the mouth width; see the module docstring for the layout.
+        """
+        if landmarks is None:
+            landmarks = find_landmarks(mesh)
+        lm = landmarks
+        width = lm.mouth_width
+        if not width > 0:
+            raise LipmotionError(
+                f"{mesh.name}: the mouth corners coincide (mouth width 0); fix the landmarks"
+            )
+        frame = lm.frame  # rows: left, up, forward
+        left, up, fwd = frame
+        stomion = 0.5 * (lm.points["upper_lip_inner"] + lm.points["lower_lip_inner"])
+
+        def local(p):
+            return frame @ (np.asarray(p) - stomion)
+
+        def world(q):
+            return stomion + frame.T @ np.asarray(q, dtype=np.float64)
+
+        pts = {n: local(p) for n, p in lm.points.items()}
+        centre_x = 0.5 * (pts["mouth_corner_left"][0] + pts["mouth_corner_right"][0])
+        corner_depth = 0.5 * (pts["mouth_corner_left"][2] + pts["mouth_corner_right"][2])
+        half = 0.5 * width
+        curvature = max(-corner_depth, 0.0) / half**2
+
+        # the visible skin, for placing points on the face
+        label = _components(mesh)
+        skin = np.isin(label, np.unique(label[list(lm.indices.values())]))
+        skin_local = (mesh.vertices[skin] - stomion) @ frame.T
+
+        def on_face(x: float, y: float, depth: float) -> np.ndarray:
+            """World point at face coordinates (x, y), ``depth`` under the skin there."""
+            d2 = (skin_local[:, 0] - x) ** 2 + (skin_local[:, 1] - y) ** 2
+            for radius in (0.08, 0.16, 0.32):
+                near = d2 <= (radius * width) ** 2
+                if near.any():
+                    z = float(skin_local[near, 2].max())
+                    break
+            else:  # beyond the mesh: continue the face's curve
+                z = -curvature * (x - centre_x) ** 2
+            return world((x, y, z - depth))
+
+        muscles = []
+        for name in MUSCLE_NAMES[1:]:
+            stem, side_name = name.rsplit("_", 1)
+            s = 1.0 if side_name == "left" else -1.0
+            anchor, ins_off, att_off, angle, strength, lip_side = _LINEAR_LAYOUT[stem]
+            if anchor == "corner":
+                insertion = lm.points[f"mouth_corner_{side_name}"].copy()
+                base = local(insertion)
+            else:
+                lip = pts["upper_lip_outer" if anchor == "upper" else "lower_lip_outer"]
+                bx = centre_x + s * ins_off[0] * width
+                by = lip[1] + ins_off[1] * width
+                insertion = on_face(bx, by, 0.0)
+                base = local(insertion)
+            attachment = on_face(
+                base[0] + s * att_off[0] * width, base[1] + att_off[1] * width,
+                _ATTACH_DEPTH * width,
+            )
+            r_s = float(np.linalg.norm(insertion - attachment))
+            muscles.append(LinearMuscle(
+                name=name, attachment=attachment, insertion=insertion, zone_angle=angle,
+                start_radius=r_s, end_radius=r_s + _ZONE_BEYOND * width,
+                strength=min(strength * width, _MAX_STRENGTH_OF_RS * r_s), side=lip_side,
+                outward=fwd, depth_start=_DEPTH_START * width, depth_end=_DEPTH_END * width,
+            ))
+
+        lip_height = max(pts["upper_lip_outer"][1], -pts["lower_lip_outer"][1], 0.0)
+        sphincter = Sphincter(
+            centre=world((centre_x, 0.0, 0.0)), axis_x=left, axis_y=up, forward=fwd,
+            semi_x=0.8 * width, semi_y=float(np.clip(2.2 * lip_height, 0.3 * width, 0.6 * width)),
+            strength=0.35 * width, protrusion=0.45, core_radius=0.5 * width,
+            curvature=curvature, depth_start=_DEPTH_START * width, depth_end=_DEPTH_END * width,
+        )
+        split = LipSplit(
+            origin=stomion, left=left, up=up, band=0.12 * width, slit_offset=0.14 * width,
+            slit_half_width=0.0, slit_fade=0.5 * width, slit_height=0.2 * width,
+            slit_scale=0.3 * width,
+        )
+        lips_front = max(pts["upper_lip_outer"][2], pts["lower_lip_outer"][2], 0.0)
+        pivot = world((centre_x, 0.75 * width, lips_front - 1.9 * width))
+        axis = np.cross(up, fwd)
+        jaw_probe = Jaw(pivot, axis, stomion, fwd, 0.0, 1.0, 0.0, 1.0)
+        r_chin = float(jaw_probe.distance_to_axis(lm.points["chin"])[0])
+        jaw = Jaw(
+            pivot=pivot, axis=axis, origin=stomion, forward=fwd,
+            back_start=1.4 * width, back_end=2.2 * width,
+            reach_start=1.08 * r_chin, reach_end=1.45 * r_chin,
+        )
+        return cls(mesh, lm, width, tuple(muscles), sphincter, split, jaw)
+
+    # --------------------------------------------------------------- deforming
+
+    @property
+    def n_vertices(self) -> int:
+        return self.mesh.n_vertices
+
+    def field(self, name: str) -> np.ndarray:
+        """Displacement of every vertex at full contraction of one muscle, (V, 3) float64.
+
+        For ``"jaw_angle"``: the displacement at 1 degree... use :meth:`deform_frame`.
+        """
+        from ..controls import muscle_index
+
+        i = 1 + muscle_index(name)
+        out = np.zeros((self.n_vertices, 3))
+        row = self._basis64[i].reshape(-1, 3)
+        if self._dense:
+            out[:] = row
+        else:
+            out[self.moved] = row
+        return out
+
+    @staticmethod
+    def _coefficients(contractions, jaw_angle, dtype) -> np.ndarray:
+        c = np.asarray(contractions, dtype=np.float64)
+        j = np.asarray(jaw_angle, dtype=np.float64)
+        if c.ndim == 1:
+            c = c[None, :]
+        j = j.reshape(-1)
+        if c.ndim != 2 or c.shape[1] != N_MUSCLES or j.shape[0] != c.shape[0]:
+            raise LipmotionError(
+                f"controls must be contractions [T, {N_MUSCLES}] and jaw angles [T]; "
+                f"got {c.shape} and {np.shape(jaw_angle)}"
+            )
+        if not (np.all(np.isfinite(c)) and np.all(np.isfinite(j))):
+            raise LipmotionError("the controls contain nan/inf; check the control track")
+        t = np.radians(j)
+        coef = np.empty((c.shape[0], N_BASIS), dtype=dtype)
+        coef[:, 0] = 1.0
+        coef[:, 1:1 + N_MUSCLES] = c
+        coef[:, N_BASIS - 2] = np.sin(t)
+        coef[:, N_BASIS - 1] = 1.0 - np.cos(t)
+        return coef
+
+    def deform_arrays(
+        self, contractions: np.ndarray, jaw_angle: np.ndarray, out: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Deformed vertices for T frames of controls, shape (T, V, 3), float32.
+
+        Parameters
+        ----------
+        contractions : ndarray (T, 11)
+            Muscle contractions in MUSCLE_NAMES order (0 = rest, 1 = full).
+        jaw_angle : ndarray (T,)
+            Jaw rotation, degrees (positive opens).
+        out : ndarray (T, V, 3) float32, optional
+            Where to write (saves an allocation in a loop).
+
+        Returns
+        -------
+        ndarray (T, V, 3) float32
+            V = 0 gives the rest vertices (as float32) exactly.
+        """
+        coef = self._coefficients(contractions, jaw_angle, np.float32)
+        n_frames, n_v = coef.shape[0], self.n_vertices
+        if out is None:
+            out = np.empty((n_frames, n_v, 3), dtype=np.float32)
+        elif out.shape != (n_frames, n_v, 3) or out.dtype != np.float32:
+            raise ValueError(f"out must be float32 of shape {(n_frames, n_v, 3)}")
+        if self._dense:
+            np.matmul(coef, self._basis32, out=out.reshape(n_frames, n_v * 3))
+        else:
+            out[:] = self._rest32
+            out[:, self.moved] = (coef @ self._basis32).reshape(n_frames, self.moved.size, 3)
+        return out
+
+    def deform(self, track: ControlTrack) -> np.ndarray:
+        """Deformed vertices for every frame of a control track, (T, V, 3) float32."""
+        return self.deform_arrays(track.contractions, track.jaw_angle)
+
+    def deform_frame(self, v: ControlVector) -> np.ndarray:
+        """Deformed vertices for one control vector, (V, 3) float64 (V = 0: the rest mesh)."""
+        coef = self._coefficients(v.contractions, [v.jaw_angle], np.float64)[0]
+        out = self.mesh.vertices.copy()
+        disp = (coef[1:] @ self._basis64[1:]).reshape(-1, 3)
+        if self._dense:
+            out += disp
+        else:
+            out[self.moved] += disp
+        return out
+
+    # ---------------------------------------------------------------- measures
+
+    def landmark_positions(self, contractions: np.ndarray, jaw_angle: np.ndarray) -> np.ndarray:
+        """Positions of the 8 landmark vertices per frame, (T, 8, 3) float64."""
+        coef = self._coefficients(contractions, jaw_angle, np.float64)
+        return (coef @ self._landmark_basis).reshape(coef.shape[0], len(LANDMARK_NAMES), 3)
+
+    def _rest_landmarks(self) -> np.ndarray:
+        return self._landmark_basis[0].reshape(len(LANDMARK_NAMES), 3)
+
+    def mouth_track(self, track: ControlTrack) -> MouthTrack:
+        """Mouth measures over a control track, from the landmark vertices only (fast)."""
+        pos = self.landmark_positions(track.contractions, track.jaw_angle)
+        return mouth_measures(pos, self._rest_landmarks(), self.landmarks.forward, track.times,
+                              self.face_size)
+
+    def measure_vertices(self, vertices: np.ndarray, times: np.ndarray) -> MouthTrack:
+        """Mouth measures on deformed vertices (T, V, 3) (e.g. from :meth:`deform`)."""
+        v = np.asarray(vertices)
+        if v.ndim == 2:
+            v = v[None]
+        if v.ndim != 3 or v.shape[1:] != (self.n_vertices, 3):
+            raise LipmotionError(
+                f"vertices must have shape (T, {self.n_vertices}, 3), got {np.shape(vertices)}"
+            )
+        lm = [self.landmarks.indices[n] for n in LANDMARK_NAMES]
+        return mouth_measures(v[:, lm].astype(np.float64), self._rest_landmarks(),
+                              self.landmarks.forward, np.asarray(times, dtype=np.float64),
+                              self.face_size)
+
+    # -------------------------------------------------------------------- JSON
+
+    def to_json_dict(self) -> dict:
+        """All parameters, as plain JSON (lists and numbers); see :meth:`load`."""
+
+        def vec(v):
+            return [float(x) for x in v]
+
+        muscles = {}
+        for m in self.muscles:
+            muscles[m.name] = {
+                "kind": "linear", "attachment": vec(m.attachment), "insertion": vec(m.insertion),
+                "zone_angle_deg": m.zone_angle, "start_radius": m.start_radius,
+                "end_radius": m.end_radius, "strength": m.strength, "side": m.side,
+                "outward": vec(m.outward), "depth_start": m.depth_start, "depth_end": m.depth_end,
+            }
+        s = self.sphincter
+        muscles[s.name] = {
+            "kind": "sphincter", "centre": vec(s.centre), "axis_x": vec(s.axis_x),
+            "axis_y": vec(s.axis_y), "forward": vec(s.forward), "semi_x": s.semi_x,
+            "semi_y": s.semi_y, "strength": s.strength, "protrusion": s.protrusion,
+            "core_radius": s.core_radius, "curvature": s.curvature,
+            "depth_start": s.depth_start, "depth_end": s.depth_end,
+        }
+        sp, j = self.split, self.jaw
+        return {
+            "format": RIG_FORMAT,
+            "version": RIG_VERSION,
+            "mesh": {"name": self.mesh.name, "n_vertices": self.n_vertices},
+            "units": "mesh units; angles in degrees; contraction 1 moves a muscle's insertion by its strength",
+            "face_size": self.face_size,
+            "landmarks": self.landmarks.to_json_dict(),
+            "muscles": {n: muscles[n] for n in MUSCLE_NAMES},
+            "lip_split": {
+                "origin": vec(sp.origin), "left": vec(sp.left), "up": vec(sp.up),
+                "band": sp.band, "slit_offset": sp.slit_offset,
+                "slit_half_width": sp.slit_half_width, "slit_fade": sp.slit_fade,
+                "slit_height": sp.slit_height, "slit_scale": sp.slit_scale,
+            },
+            "jaw": {
+                "pivot": vec(j.pivot), "axis": vec(j.axis), "origin": vec(j.origin),
+                "forward": vec(j.forward), "back_start": j.back_start, "back_end": j.back_end,
+                "reach_start": j.reach_start, "reach_end": j.reach_end,
+            },
+            "max_displacement": self.max_displacement,
+        }
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the rig as JSON, atomically."""
+        from ..io import atomic_output
+
+        p = Path(path)
+        with atomic_output(p) as tmp:
+            tmp.write_text(json.dumps(self.to_json_dict(), indent=1) + "\n", encoding="utf-8")
+        return p
+
+    @classmethod
+    def from_json_dict(cls, data: dict, mesh: Mesh, source: str = "rig") -> Rig:
+        """Rebuild a rig from :meth:`to_json_dict` output (checked; one-line errors)."""
+        r = _Reader(source)
+        r.obj(data, "")
+        if data.get("format") != RIG_FORMAT:
+            raise LipmotionError(
+                f"{source}: not a lipmotion rig file (\"format\" is not {RIG_FORMAT!r}); "
+                "write one with `lipmotion rig`"
+            )
+        if data.get("version") != RIG_VERSION:
+            raise LipmotionError(
+                f"{source}: rig file version {data.get('version')!r}, this lipmotion reads "
+                f"version {RIG_VERSION}; refit with `lipmotion rig`"
+            )
+        meta = r.obj(r.get(data, "mesh", ""), "mesh")
+        n_v = r.get(meta, "n_vertices", "mesh")
+        if isinstance(n_v, bool) or not isinstance(n_v, int):
+            raise LipmotionError(f"{source}: \"mesh.n_vertices\" must be an integer")
+        if n_v != mesh.n_vertices:
+            raise LipmotionError(
+                f"{source}: the rig was fitted to a mesh of {n_v} vertices, but {mesh.name} has "
+                f"{mesh.n_vertices}; pass the mesh the rig was made for, or refit with `lipmotion rig`"
+            )
+        lmd = r.obj(r.get(data, "landmarks", ""), "landmarks")
+        landmarks = Landmarks.from_values(
+            mesh, r.obj(r.get(lmd, "landmarks", "landmarks"), "landmarks.landmarks"),
+            lmd.get("up", (0.0, 1.0, 0.0)), lmd.get("forward", (0.0, 0.0, 1.0)),
+            lmd.get("subject_left", (1.0, 0.0, 0.0)), source=f"{source} (landmarks)",
+        )
+        face_size = r.num(data, "face_size", "", positive=True)
+        md = r.obj(r.get(data, "muscles", ""), "muscles")
+        muscles = []
+        for name in MUSCLE_NAMES[1:]:
+            ctx = f"muscles.{name}"
+            d = r.obj(r.get(md, name, "muscles"), ctx)
+            side = r.get(d, "side", ctx)
+            if side not in MUSCLE_SIDES:
+                raise LipmotionError(
+                    f"{source}: \"{ctx}.side\" must be one of {', '.join(MUSCLE_SIDES)}"
+                )
+            attachment, insertion = r.vec(d, "attachment", ctx), r.vec(d, "insertion", ctx)
+            if np.allclose(attachment, insertion):
+                raise LipmotionError(f"{source}: \"{ctx}\": attachment and insertion coincide")
+            angle = r.num(d, "zone_angle_deg", ctx, positive=True)
+            if angle >= 180:
+                raise LipmotionError(f"{source}: \"{ctx}.zone_angle_deg\" must be below 180")
+            r_s = r.num(d, "start_radius", ctx, positive=True)
+            r_f = r.num(d, "end_radius", ctx, positive=True)
+            if r_f <= r_s:
+                raise LipmotionError(f"{source}: \"{ctx}\": end_radius must exceed start_radius")
+            muscles.append(LinearMuscle(
+                name=name, attachment=attachment, insertion=insertion, zone_angle=angle,
+                start_radius=r_s, end_radius=r_f, strength=r.num(d, "strength", ctx), side=side,
+                outward=r.vec(d, "outward", ctx, unit=True),
+                depth_start=r.num(d, "depth_start", ctx, allow_inf=True),
+                depth_end=r.num(d, "depth_end", ctx, allow_inf=True),
+            ))
+        ctx = f"muscles.{MUSCLE_NAMES[0]}"
+        d = r.obj(r.get(md, MUSCLE_NAMES[0], "muscles"), ctx)
+        sphincter = Sphincter(
+            centre=r.vec(d, "centre", ctx), axis_x=r.vec(d, "axis_x", ctx, unit=True),
+            axis_y=r.vec(d, "axis_y", ctx, unit=True), forward=r.vec(d, "forward", ctx, unit=True),
+            semi_x=r.num(d, "semi_x", ctx, positive=True),
+            semi_y=r.num(d, "semi_y", ctx, positive=True), strength=r.num(d, "strength", ctx),
+            protrusion=r.num(d, "protrusion", ctx), core_radius=r.num(d, "core_radius", ctx),
+            curvature=r.num(d, "curvature", ctx),
+            depth_start=r.num(d, "depth_start", ctx, allow_inf=True),
+            depth_end=r.num(d, "depth_end", ctx, allow_inf=True),
+        )
+        ctx = "lip_split"
+        d = r.obj(r.get(data, ctx, ""), ctx)
+        split = LipSplit(
+            origin=r.vec(d, "origin", ctx), left=r.vec(d, "left", ctx, unit=True),
+            up=r.vec(d, "up", ctx, unit=True), band=r.num(d, "band", ctx, positive=True),
+            slit_offset=r.num(d, "slit_offset", ctx),
+            slit_half_width=r.num(d, "slit_half_width", ctx),
+            slit_fade=r.num(d, "slit_fade", ctx, positive=True),
+            slit_height=r.num(d, "slit_height", ctx, positive=True),
+            slit_scale=r.num(d, "slit_scale", ctx, positive=True),
+        )
+        ctx = "jaw"
+        d = r.obj(r.get(data, ctx, ""), ctx)
+        jaw = Jaw(
+            pivot=r.vec(d, "pivot", ctx), axis=r.vec(d, "axis", ctx, unit=True),
+            origin=r.vec(d, "origin", ctx), forward=r.vec(d, "forward", ctx, unit=True),
+            back_start=r.num(d, "back_start", ctx), back_end=r.num(d, "back_end", ctx),
+            reach_start=r.num(d, "reach_start", ctx), reach_end=r.num(d, "reach_end", ctx),
+        )
+        return cls(mesh, landmarks, face_size, tuple(muscles), sphincter, split, jaw)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike, mesh: Mesh) -> Rig:
+        """Read a rig JSON written by :meth:`save` (possibly edited) for ``mesh``.
+
+        Raises
+        ------
+        LipmotionError
+            Missing file, not JSON, missing keys, wrong types, non-finite
+            values, or a rig made for a mesh with another vertex count.
+        """
+        from ..io import require_file
+
+        p = require_file(path, "rig file")
+        try:
+            data = json.loads(p.read_text(encoding="utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise LipmotionError(f"{p}: not valid JSON ({exc}); expected a rig file") from None
+        return cls.from_json_dict(data, mesh, source=str(p))
+
+    def summary(self) -> str:
+        """One line: what was fitted, in the face's units."""
+        j = self.jaw
+        behind = float((self.split.origin - j.pivot) @ j.forward)
+        above = float((j.pivot - self.split.origin) @ self.split.up)
+        return (
+            f"{self.mesh.name}: {self.n_vertices} vertices, mouth width {self.face_size:.4g}; "
+            f"10 linear muscles + orbicularis oris ({self.sphincter.semi_x:.3g} x "
+            f"{self.sphincter.semi_y:.3g}), jaw pivot {behind:.3g} behind and {above:.3g} above "
+            f"the lips; {self.moved.size} vertices move"
+        )
+
+
+class _Reader:
+    """Checked access to a rig JSON's entries, with one-line errors naming the key."""
+
+    def __init__(self, source: str):
+        self.source = source
+
+    def _fail(self, key: str, what: str):
+        raise LipmotionError(
+            f"{self.source}: rig entry \"{key}\" {what}; fix it or refit with `lipmotion rig`"
+        )
+
+    def obj(self, value, ctx: str) -> dict:
+        if not isinstance(value, dict):
+            self._fail(ctx or "(top level)", "must be a JSON object")
+        return value
+
+    def get(self, d: dict, key: str, ctx: str):
+        full = f"{ctx}.{key}" if ctx else key
+        if key not in d:
+            self._fail(full, "is missing")
+        return d[key]
+
+    def num(self, d: dict, key: str, ctx: str, positive: bool = False,
+            allow_inf: bool = False) -> float:
+        full = f"{ctx}.{key}" if ctx else key
+        v = self.get(d, key, ctx)
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            self._fail(full, f"must be a number, got {type(v).__name__}")
+        v = float(v)
+        if math.isnan(v) or (math.isinf(v) and not (allow_inf and v > 0)):
+            self._fail(full, "must be finite")
+        if positive and not v > 0:
+            self._fail(full, "must be positive")
+        return v
+
+    def vec(self, d: dict, key: str, ctx: str, unit: bool = False) -> np.ndarray:
+        full = f"{ctx}.{key}" if ctx else key
+        v = self.get(d, key, ctx)
+        if (not isinstance(v, list) or len(v) != 3
+                or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in v)):
+            self._fail(full, "must be a list of 3 numbers [x, y, z]")
+        a = np.asarray(v, dtype=np.float64)
+        if not np.all(np.isfinite(a)):
+            self._fail(full, "must be finite")
+        if unit and np.linalg.norm(a) == 0:
+            self._fail(full, "must be a non-zero direction")
+        return a
+
+
+# ----------------------------------------------------------------------- faces
+
+
+@dataclass(frozen=True, eq=False)
+class Face:
+    """A mesh with its landmarks and rig: what every command drives.
+
+    Attributes
+    ----------
+    mesh : Mesh
+    landmarks : Landmarks
+    rig : Rig
+    """
+
+    mesh: Mesh
+    landmarks: Landmarks
+    rig: Rig
+
+
+def landmarks_beside(mesh_path: str | os.PathLike) -> Path:
+    """The landmark file that goes with a mesh: ``<name>.landmarks.json`` beside it."""
+    p = Path(mesh_path)
+    return p.with_name(p.stem + ".landmarks.json")
+
+
+def _builtin_head():
+    try:
+        from .head import build_head
+    except ImportError as exc:  # the head module is optional at import time
+        raise LipmotionError(
+            f"the built-in head is not available ({exc}); pass a face mesh with --mesh FILE"
+        ) from None
+    return build_head()
+
+
+@functools.lru_cache(maxsize=1)
+def _default_face() -> Face:
+    head = _builtin_head()
+    rig = Rig.fit(head.mesh, head.landmarks)
+    return Face(head.mesh, head.landmarks, rig)
+
+
+def load_face(
+    mesh_path: str | os.PathLike | None = None,
+    landmarks_path: str | os.PathLike | None = None,
+    rig_path: str | os.PathLike | None = None,
+) -> Face:
+    """The face a command drives, from its --mesh / --landmarks / --rig options.
+
+    Parameters
+    ----------
+    mesh_path : path-like, optional
+        A face mesh (:func:`~lipmotion.face.mesh.load_mesh`); None = the
+        built-in head (:func:`lipmotion.face.head.build_head`, built once per
+        process).
+    landmarks_path : path-like, optional
+        A landmark JSON; default: ``<mesh>.landmarks.json`` beside the mesh if it
+        exists, else the landmarks found on the mesh
+        (:func:`~lipmotion.face.landmarks.find_landmarks`); the built-in head
+        knows its own.
+    rig_path : path-like, optional
+        A rig JSON (:meth:`Rig.load`), possibly edited; it carries its own
+        landmarks. Default: fit a rig to the landmarks.
+
+    Returns
+    -------
+    Face
+    """
+    if mesh_path is None and landmarks_path is None and rig_path is None:
+        return _default_face()
+    if mesh_path is None:
+        head = _default_face()
+        mesh, landmarks = head.mesh, head.landmarks
+    else:
+        mesh = load_mesh(mesh_path)
+        landmarks = None
+        if landmarks_path is None and landmarks_beside(mesh_path).is_file():
+            landmarks_path = landmarks_beside(mesh_path)
+    if rig_path is not None:
+        rig = Rig.load(rig_path, mesh)
+        return Face(mesh, rig.landmarks, rig)
+    if landmarks_path is not None:
+        landmarks = load_landmarks(landmarks_path, mesh)
+    elif landmarks is None:
+        landmarks = find_landmarks(mesh)
+    return Face(mesh, landmarks, Rig.fit(mesh, landmarks))

@@ -1,0 +1,864 @@
+"""The built-in head: a stylised human head generated entirely by this code.
+
+No asset is downloaded or shipped: the skin is a signed-distance model (smooth
+unions of ellipsoids, a nose, lips, a jaw cut by planes, eye sockets, a neck)
+sampled by a structured (azimuth x elevation) grid of rays from a point between
+the ears, so every vertex and every landmark is known by construction.
+
+Layout (centimetres; +Y up, the face looks toward +Z, the subject's left is +X;
+the origin is between the ears at eye level), sized after ``shared/FACE.md``
+(male averages): chin 11.5 cm below the eye line, lip line 4.9 cm above the
+chin, mouth 5.1 cm wide, nose tip about 2 cm in front of the face.
+
+Parts, all in one :class:`~lipmotion.face.mesh.Mesh` (see :attr:`Head.regions`):
+
+- ``skin``: one grid from the crown (a pole) to the bottom of the neck (a pole),
+  cut open along the mouth line: between the mouth corners the row of the lip
+  line exists twice, once for the upper lip and once for the lower lip, so the
+  lips are separate surfaces and the mouth can open.
+- ``cavity``: a pouch sewn to that slit: the inner lips roll back from the slit
+  into a dark mouth cavity closed at the throat, so the skin and the cavity form
+  one surface with no hole to the background whatever the jaw does.
+- ``teeth_upper`` (fixed to the skull) and ``teeth_lower`` (below the lip line,
+  moves with the jaw), ``eyes`` (white, iris, pupil) and ``ears``: closed
+  separate surfaces.
+
+Colours are per-vertex linear RGB: skin, redder lips, a dark cavity, teeth,
+eyes, hair and brows.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import LipmotionError
+from .landmarks import Landmarks
+from .mesh import Mesh
+
+#: Accepted range of :func:`build_head`'s ``resolution`` (total vertex count).
+MIN_RESOLUTION = 500
+MAX_RESOLUTION = 400_000
+
+# --- layout constants (cm) ---------------------------------------------------
+_Y_LIP = -6.6  # lip line (stomion) height at the midline
+_H0 = 10.75  # horizontal distance of the lip line from the vertical axis, midline
+_U_CORNER = 0.272  # azimuth of the mouth corners (rad)
+_LIP_GAP = 0.08  # gap between the lips at rest, midline
+_A_SLIT = float(np.arctan2(_Y_LIP, _H0))  # front elevation of the lip-line row
+
+# colours, linear RGB
+_SKIN = np.array([0.70, 0.42, 0.29])
+_LIP = np.array([0.50, 0.13, 0.12])
+_HAIR = np.array([0.045, 0.025, 0.014])
+_BROW = np.array([0.06, 0.035, 0.02])
+_CAVITY = np.array([0.035, 0.006, 0.006])
+_TONGUE = np.array([0.16, 0.035, 0.035])
+_TEETH = np.array([0.60, 0.56, 0.45])
+_SCLERA = np.array([0.80, 0.77, 0.72])
+_IRIS = np.array([0.16, 0.08, 0.035])
+_PUPIL = np.array([0.008, 0.006, 0.005])
+
+
+@dataclass(frozen=True)
+class Head:
+    """The built-in head.
+
+    Attributes
+    ----------
+    mesh : Mesh
+        Triangles (counter-clockwise from outside) with per-vertex linear-RGB
+        colours, in centimetres.
+    landmarks : Landmarks
+        The eight rig landmarks, as vertex indices of ``mesh`` on the skin.
+    regions : dict[str, ndarray of int]
+        Vertex indices of each part: ``skin``, ``upper_lip``, ``lower_lip``
+        (the vermilion), ``cavity``, ``cavity_upper``, ``cavity_lower``,
+        ``teeth_upper``, ``teeth_lower``, ``eyes``, ``ears``, ``slit_upper``,
+        ``slit_lower`` (the lip edges at the slit, corner to corner, right to
+        left; the corners appear in both).
+    jaw_pivot : ndarray, shape (3,)
+        Midpoint of the two jaw joints by construction (cm): 9.5 cm behind the
+        lips and 3.5 cm above the lip line.
+    """
+
+    mesh: Mesh
+    landmarks: Landmarks
+    regions: dict[str, np.ndarray] = field(default_factory=dict)
+    jaw_pivot: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+
+# =============================================================================
+# signed-distance primitives (approximate distances, cm)
+# =============================================================================
+
+
+def _ellipsoid(p, c, r):
+    q = (p - np.asarray(c, float)) / np.asarray(r, float)
+    k0 = np.linalg.norm(q, axis=-1)
+    k1 = np.linalg.norm(q / np.asarray(r, float), axis=-1)
+    return k0 * (k0 - 1.0) / np.maximum(k1, 1e-12)
+
+
+def _sphere(p, c, r):
+    return np.linalg.norm(p - np.asarray(c, float), axis=-1) - r
+
+
+def _round_cone(p, a, b, ra, rb):
+    """Distance to a cone between spheres (a, ra) and (b, rb), rounded ends."""
+    a = np.asarray(a, float)
+    b = np.asarray(b, float)
+    ba = b - a
+    l2 = float(ba @ ba)
+    rr = ra - rb
+    a2 = l2 - rr * rr
+    il2 = 1.0 / l2
+    pa = p - a
+    y = pa @ ba
+    z = y - l2
+    xv = pa * l2 - y[..., None] * ba
+    x2 = np.sum(xv * xv, axis=-1)
+    y2 = y * y * l2
+    z2 = z * z * l2
+    k = np.sign(rr) * rr * rr * x2
+    d_mid = (np.sqrt(x2 * a2 * il2) + y * rr) * il2 - ra
+    d_b = np.sqrt(x2 + z2) * il2 - rb
+    d_a = np.sqrt(x2 + y2) * il2 - ra
+    return np.where(
+        np.sign(z) * a2 * z2 > k, d_b, np.where(np.sign(y) * a2 * y2 < k, d_a, d_mid)
+    )
+
+
+def _smin(a, b, k):
+    h = np.maximum(k - np.abs(a - b), 0.0) / k
+    return np.minimum(a, b) - h * h * k * 0.25
+
+
+def _smax(a, b, k):
+    return -_smin(-a, -b, k)
+
+
+def _arch(u):
+    """Horizontal distance (cm) of the mouth's arch from the vertical axis at azimuth u."""
+    return _H0 * (0.6 + 0.4 * np.exp(-((u / 0.55) ** 2)))
+
+
+def _lip_frame(p):
+    """Coordinates along the mouth: (arc s, height above the lip-line cone, depth)."""
+    x, y, z = p[..., 0], p[..., 1], p[..., 2]
+    u = np.arctan2(x, z)
+    h = np.hypot(x, z)
+    ha = _arch(u)
+    s = u * ha
+    yl = y - _Y_LIP * h / ha  # zero on the cone of rays of the lip-line row
+    return s, yl, h - ha
+
+
+def _lip_heights(s):
+    """Vermilion heights (cm) of the upper and lower lip along the arc s."""
+    sc = _U_CORNER * _arch(_U_CORNER) * 1.0
+    t = np.clip(np.abs(s) / sc, 0.0, 1.0)
+    bow = 1.0 - 0.16 * np.exp(-((s / 0.30) ** 2)) + 0.05 * np.exp(-(((np.abs(s) - 0.55) / 0.3) ** 2))
+    hu = 0.82 * (1.0 - t**2) ** 0.55 * bow
+    hl = 1.0 * (1.0 - t**2.2) ** 0.6
+    return hu, hl
+
+
+def _mirror_x(p):
+    return np.stack([np.abs(p[..., 0]), p[..., 1], p[..., 2]], axis=-1)
+
+
+def _skin_sdf(p):
+    """Signed distance (approximate, cm) of the head's skin; negative inside."""
+    pm = _mirror_x(p)  # symmetric features are modelled on the left (+X) side
+    x, y, z = p[..., 0], p[..., 1], p[..., 2]
+    cranium = _ellipsoid(p, (0.0, 2.2, -0.1), (7.55, 9.4, 9.85))
+    # lower face: an ellipsoid whose bottom is the front-view outline of the jaw,
+    # cut by the sloping floor under the jaw (chin to jaw angle)
+    face = _ellipsoid(p, (0.0, -4.5, 3.7), (6.1, 7.1, 6.8))
+    floor_n = np.array([0.0, -0.932, -0.361])
+    floor = (p - np.array([0.0, -11.6, 8.6])) @ floor_n
+    face = _smax(face, floor, 2.0)
+    d = _smin(cranium, face, 2.5)
+    # neck, cut flat at the bottom
+    neck = np.hypot(x / 5.1, (z + 1.9) / 5.0) * 5.0 - 5.0
+    neck = _smax(neck, y - (-4.0), 4.0)
+    d = _smin(d, neck, 2.5)
+    d = _smax(d, -(y + 24.0), 0.6)
+    # forehead, brow ridge, cheekbones, muzzle, chin
+    d = _smin(d, _ellipsoid(p, (0.0, 4.2, 4.8), (5.8, 5.0, 5.2)), 2.0)
+    d = _smin(d, _ellipsoid(pm, (2.55, 1.75, 8.5), (2.2, 0.75, 1.3)), 1.6)
+    d = _smin(d, _ellipsoid(pm, (4.2, -1.0, 7.0), (1.9, 1.15, 2.0)), 1.8)
+    d = _smin(d, _ellipsoid(p, (0.0, -6.9, 6.4), (3.9, 3.5, 4.0)), 1.6)
+    d = _smin(d, _ellipsoid(p, (0.0, -10.0, 8.95), (1.9, 1.25, 1.25)), 1.2)
+    d = _smin(d, _ellipsoid(pm, (3.4, -4.7, 7.0), (1.8, 1.8, 1.9)), 2.0)
+    # eye sockets
+    d = _smax(d, -_ellipsoid(pm, (3.15, 0.15, 9.05), (1.75, 1.15, 1.35)), 1.2)
+    # nose: bridge and dorsum, tip, wings (alae), columella
+    nose = _round_cone(p, (0.0, 1.0, 9.2), (0.0, -2.75, 11.7), 0.45, 0.72)
+    nose = _smin(nose, _ellipsoid(p, (0.0, -2.9, 11.75), (0.78, 0.72, 0.8)), 0.5)
+    nose = _smin(nose, _ellipsoid(p, (0.0, -2.6, 10.6), (0.55, 1.6, 1.2)), 0.6)
+    nose = _smin(nose, _ellipsoid(pm, (1.0, -3.4, 10.85), (0.58, 0.52, 0.62)), 0.7)
+    d = _smin(d, nose, 0.6)
+    # eyelids hug the eyeball, then the almond opening uncovers it
+    lid = _sphere(pm, _EYE_CENTRE, _EYE_RADIUS + 0.14)
+    d = _smin(d, lid, 0.35)
+    eye_open = _eye_opening(pm)
+    d = _smax(d, -eye_open, 0.2)
+    # lips, in the frame that follows the mouth's arch
+    s, yl, r = _lip_frame(p)
+    q = np.stack([s, yl, r], axis=-1)
+    sc = _U_CORNER * _arch(_U_CORNER)
+    upper = _ellipsoid(q, (0.0, 0.40, -0.25), (sc + 0.05, 0.52, 0.68))
+    lower = _ellipsoid(q, (0.0, -0.50, -0.40), (sc - 0.05, 0.62, 0.74))
+    d = _smin(d, np.minimum(upper, lower), 0.35)
+    return d
+
+
+_EYE_CENTRE = np.array([3.15, 0.05, 7.65])
+
+
+def _eye_opening(pm):
+    """Region cut out of the lids to show the eyeball: an almond in angles about its centre."""
+    q = pm - _EYE_CENTRE
+    r = np.linalg.norm(q, axis=-1)
+    phi = np.arctan2(q[..., 0], q[..., 2]) + 0.02  # lateral angle, 0 a little outward
+    theta = np.arctan2(q[..., 1], np.hypot(q[..., 0], q[..., 2])) + 0.04 - 0.06 * phi
+    e = np.hypot(phi / 0.84, theta / 0.42)
+    ang = (e - 1.0) * 0.43 * r
+    shell = np.maximum(r - (_EYE_RADIUS + 0.8), (_EYE_RADIUS - 0.4) - r)
+    return np.maximum(ang, shell)
+_EYE_RADIUS = 1.2
+
+
+# =============================================================================
+# grids
+# =============================================================================
+
+
+def _pinned_knots(lo, hi, n, density, pins):
+    """n+1 increasing knots from lo to hi spaced by ``density``, hitting ``pins`` exactly."""
+    xs = np.linspace(lo, hi, 4097)
+    g = density(xs)
+    cdf = np.concatenate([[0.0], np.cumsum(0.5 * (g[1:] + g[:-1]) * np.diff(xs))])
+    cdf /= cdf[-1]
+    anchors = [lo, *sorted(pins), hi]
+    ta = np.interp(anchors, xs, cdf)
+    ka = np.round(ta * n).astype(int)
+    ka[0], ka[-1] = 0, n
+    for j in range(1, len(ka)):
+        ka[j] = max(ka[j], ka[j - 1] + 1)
+    for j in range(len(ka) - 2, -1, -1):
+        ka[j] = min(ka[j], ka[j + 1] - 1)
+    out = np.empty(n + 1)
+    for j in range(len(anchors) - 1):
+        t = np.linspace(ta[j], ta[j + 1], ka[j + 1] - ka[j] + 1)
+        out[ka[j] : ka[j + 1] + 1] = np.interp(t, cdf, xs)
+        out[ka[j]], out[ka[j + 1]] = anchors[j], anchors[j + 1]
+    return out, ka[1:-1]
+
+
+def _col_density(u):
+    u = np.abs(u)
+    return (
+        0.22
+        + 1.9 * np.exp(-0.5 * (u / 0.62) ** 2)
+        + 2.4 * np.exp(-0.5 * (u / 0.22) ** 2)
+        + 1.0 * np.exp(-0.5 * ((u - 0.37) / 0.10) ** 2)
+    )
+
+
+def _row_density(a):
+    return (
+        0.20
+        + 2.6 * np.exp(-0.5 * ((a + 0.15) / 0.40) ** 2)
+        + 4.5 * np.exp(-0.5 * ((a - _A_SLIT) / 0.08) ** 2)
+        + 1.6 * np.exp(-0.5 * ((a - 0.01) / 0.06) ** 2)
+        + 0.5 * np.exp(-0.5 * ((a + 1.28) / 0.22) ** 2)
+    )
+
+
+def _ray_dirs(u, a):
+    """Unit ray directions for azimuth u and front elevation a (broadcast)."""
+    hu = _arch(u) / _H0
+    elev = np.arctan2(np.sin(a), np.cos(a) * hu)
+    ce = np.cos(elev)
+    return np.stack([ce * np.sin(u), np.sin(elev), ce * np.cos(u)], axis=-1)
+
+
+def _raycast(dirs, sdf, step=0.4, iters=20):
+    """Distance along unit rays from the origin to the outermost crossing of ``sdf``.
+
+    Each ray starts on an ellipsoid enclosing the head, steps inward by ``step``
+    (cm) until it is inside, then bisects that step: the first surface met from
+    outside is found even where a ray would cross the skin more than once.
+    """
+    c = np.array([0.0, -5.0, 0.0])
+    rad = np.array([9.0, 20.0, 14.5])
+    # ray o + t d with o = 0 against the ellipsoid |(x - c) / rad| = 1
+    dd = dirs / rad
+    oc = -c / rad
+    qa = np.sum(dd * dd, axis=1)
+    qb = 2.0 * np.sum(dd * oc, axis=1)
+    qc = np.sum(oc * oc) - 1.0
+    t_out = (-qb + np.sqrt(qb * qb - 4.0 * qa * qc)) / (2.0 * qa)
+    hi = t_out.copy()
+    todo = np.arange(dirs.shape[0])
+    while todo.size:
+        lo_try = hi[todo] - step
+        inside = sdf(dirs[todo] * lo_try[:, None]) < 0.0
+        hi[todo[~inside]] = lo_try[~inside]
+        todo = todo[~inside & (lo_try > 2 * step)]
+    lo = np.maximum(hi - step, 0.0)
+    for _ in range(iters):
+        mid = 0.5 * (lo + hi)
+        inside = sdf(dirs * mid[:, None]) < 0.0
+        lo = np.where(inside, mid, lo)
+        hi = np.where(inside, hi, mid)
+    return 0.5 * (lo + hi)
+
+
+def _sizes(scale):
+    """Part sizes for a size scale (1.0 ~ 5,000 vertices)."""
+    n_u = max(20, 2 * int(round(48 * scale)))
+    n_v = max(14, int(round(46 * scale)))
+    n_ring = int(np.clip(round(9 * scale**0.5), 5, 18))
+    eye = (max(5, int(round(10 * scale))), max(8, int(round(16 * scale))))
+    teeth = (max(8, int(round(22 * scale))), max(4, int(round(8 * scale))))
+    ear = (max(4, int(round(10 * scale))), max(6, int(round(14 * scale))))
+    return n_u, n_v, n_ring, eye, teeth, ear
+
+
+def _count(scale):
+    n_u, n_v, n_ring, eye, teeth, ear = _sizes(scale)
+    half, _ = _pinned_knots(0.0, np.pi, n_u // 2, _col_density, [_U_CORNER])
+    i_c = int(np.argmin(np.abs(half - _U_CORNER)))
+    loop = 4 * i_c
+    skin = n_u * (n_v - 2) + 2 + (2 * i_c - 1)
+    cavity = n_ring * loop + 1
+    eyes = 2 * (eye[0] * eye[1] + 2)
+    teeth_n = 2 * (teeth[0] * teeth[1] + 2)
+    ears = 2 * (ear[0] * ear[1] + 2)
+    return skin + cavity + eyes + teeth_n + ears
+
+
+def _scale_for(resolution):
+    lo, hi = 0.05, 20.0
+    for _ in range(40):
+        mid = np.sqrt(lo * hi)
+        if _count(mid) < resolution:
+            lo = mid
+        else:
+            hi = mid
+    return lo if abs(_count(lo) - resolution) <= abs(_count(hi) - resolution) else hi
+
+
+# =============================================================================
+# parts
+# =============================================================================
+
+
+def _grid_faces(rows, cols, periodic=True):
+    """Quads of a (rows x cols) index array split into triangles (a, b, c)."""
+    a = rows[:-1, :]
+    b = rows[1:, :]
+    if periodic:
+        a2 = np.roll(a, -1, axis=1)
+        b2 = np.roll(b, -1, axis=1)
+    else:
+        a, b, a2, b2 = a[:, :-1], b[:, :-1], a[:, 1:], b[:, 1:]
+    t1 = np.stack([a, b, b2], axis=-1).reshape(-1, 3)
+    t2 = np.stack([a, b2, a2], axis=-1).reshape(-1, 3)
+    return np.concatenate([t1, t2])
+
+
+def _uv_sphere_grid(n_rings, n_around):
+    """Index layout for a closed grid: pole 0, rings 1..n_rings, pole last."""
+    idx = 1 + np.arange(n_rings * n_around).reshape(n_rings, n_around)
+    last = n_rings * n_around + 1
+    faces = [_grid_faces(idx, None)]
+    top = idx[0]
+    bot = idx[-1]
+    faces.append(np.stack([np.zeros_like(top), top, np.roll(top, -1)], axis=-1))
+    faces.append(np.stack([np.full_like(bot, last), np.roll(bot, -1), bot], axis=-1))
+    return np.concatenate(faces), last + 1
+
+
+def _orient_outward(vertices, faces, centre):
+    """Flip all faces if the closed part's signed volume about ``centre`` is negative."""
+    v = vertices[faces] - centre
+    vol = np.einsum("ij,ij->i", v[:, 0], np.cross(v[:, 1], v[:, 2])).sum()
+    return faces if vol > 0 else faces[:, ::-1].copy()
+
+
+def _eyeball(n_rings, n_around, centre):
+    """A UV sphere whose front pole looks along +Z, painted pupil, iris, white."""
+    # polar angles from the front pole: dense at the pupil and iris edges
+    base = np.linspace(0.0, np.pi, n_rings + 2)[1:-1]
+    fixed = np.array([0.13, 0.17, 0.42, 0.47])
+    polar = np.sort(np.concatenate([fixed, base[base > 0.62]]))[:n_rings]
+    if polar.size < n_rings:
+        polar = np.sort(np.concatenate([polar, np.linspace(0.7, 2.9, n_rings - polar.size)]))
+    phi = np.linspace(0.0, 2 * np.pi, n_around, endpoint=False)
+    st, ct = np.sin(polar)[:, None], np.cos(polar)[:, None]
+    ring = np.stack(
+        [st * np.cos(phi), st * np.sin(phi), np.broadcast_to(ct, (n_rings, n_around))], axis=-1
+    ).reshape(-1, 3)
+    unit = np.concatenate([[[0.0, 0.0, 1.0]], ring, [[0.0, 0.0, -1.0]]])
+    faces, n = _uv_sphere_grid(n_rings, n_around)
+    verts = centre + _EYE_RADIUS * unit
+    ang = np.arccos(np.clip(unit[:, 2], -1, 1))
+    col = np.where(
+        (ang < 0.15)[:, None],
+        _PUPIL,
+        np.where((ang < 0.445)[:, None], _IRIS * (0.8 + 0.6 * ang[:, None]), _SCLERA),
+    )
+    faces = _orient_outward(verts, faces, centre)
+    return verts, faces, col
+
+
+def _teeth(n_arch, n_cs, upper, y_slit, z_slit):
+    """A row of teeth: a rounded slab swept along the dental arch, capped."""
+    w = 2.45 if upper else 2.2
+    x = np.linspace(-w, w, n_arch)
+    # cross-section: rounded rectangle in (height h, depth d), anticlockwise
+    t = np.linspace(0.0, 2 * np.pi, n_cs, endpoint=False)
+    ch, cd = np.cos(t), np.sin(t)
+    pw = 0.35
+    hh = np.sign(ch) * np.abs(ch) ** pw
+    dd = np.sign(cd) * np.abs(cd) ** pw
+    height = 0.65
+    thick = 0.24 if upper else 0.2
+    # incisal edge: scalloped per tooth
+    edges = np.cumsum([0.0, 0.45, 0.68, 0.82, 0.82, 0.68, 0.45]) if upper else None
+    if upper:
+        bounds = np.array([-2.45, -1.7, -1.0, 0.0, 0.0, 1.0, 1.7, 2.45])
+        bounds = np.array([-2.45, -1.72, -0.9, 0.0, 0.9, 1.72, 2.45])
+    else:
+        bounds = np.array([-2.2, -1.55, -1.0, -0.5, 0.0, 0.5, 1.0, 1.55, 2.2])
+    del edges
+    # distance to the nearest tooth boundary -> scallop and interdental darkening
+    gap = np.min(np.abs(x[:, None] - bounds[None, :]), axis=1)
+    scallop = 0.05 * np.exp(-((gap / 0.1) ** 2))
+    kappa = 0.20 if upper else 0.22
+    z_front = z_slit - 1.05 if upper else z_slit - 1.35
+    zc = z_front - thick - kappa * x**2
+    # tangent of the arch in the x-z plane and its normal
+    tx = np.ones_like(x)
+    tz = -2 * kappa * x
+    tn = np.hypot(tx, tz)
+    nx, nz = -tz / tn, tx / tn  # forward-pointing normal
+    if upper:
+        y_edge = y_slit + 0.03 + scallop
+        yc = y_edge + height
+    else:
+        y_edge = y_slit - 0.16 - scallop
+        yc = y_edge - height
+    # point = centre + h * height * up + d * thick * forward-normal
+    px = x[:, None] + dd[None, :] * thick * nx[:, None]
+    pz = zc[:, None] + dd[None, :] * thick * nz[:, None]
+    py = yc[:, None] + hh[None, :] * height
+    ring = np.stack([px, py, pz], axis=-1)
+    # taper the back teeth a little so the arch sinks toward the molars
+    ring = ring.reshape(-1, 3)
+    cap0 = np.array([x[0], yc[0], zc[0]])
+    cap1 = np.array([x[-1], yc[-1], zc[-1]])
+    verts = np.concatenate([[cap0], ring, [cap1]])
+    faces, n = _uv_sphere_grid(n_arch, n_cs)
+    centre = np.array([0.0, yc.mean(), zc.mean() + 0.6])
+    # orientation: check each face's normal against the direction away from the slab axis
+    v = verts[faces]
+    nrm = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    mid = v.mean(axis=1)
+    ax_idx = np.clip(np.searchsorted(x, mid[:, 0]), 0, n_arch - 1)
+    axis_pt = np.stack([mid[:, 0], yc[ax_idx], zc[ax_idx]], axis=-1)
+    out = np.sum(nrm * (mid - axis_pt), axis=1)
+    if np.sum(out) < 0:
+        faces = faces[:, ::-1].copy()
+    del centre
+    dark = np.exp(-((gap / 0.05) ** 2))
+    shade = np.repeat(1.0 - 0.55 * dark, n_cs)
+    col = np.concatenate([[_TEETH * 0.6], _TEETH[None, :] * shade[:, None], [_TEETH * 0.6]])
+    return verts, faces, col
+
+
+def _ear(n_rings, n_around):
+    """The left ear: a flattened, cupped ellipsoid shell with a rim (x > 0 side)."""
+    polar = np.linspace(0.0, np.pi, n_rings + 2)[1:-1]
+    phi = np.linspace(0.0, 2 * np.pi, n_around, endpoint=False)
+    st, ct = np.sin(polar)[:, None], np.cos(polar)[:, None]
+    # local frame: a = thickness axis (outward), b = up, c = front-back
+    a = np.broadcast_to(ct, (n_rings, n_around))
+    b = st * np.sin(phi)
+    c = st * np.cos(phi)
+    unit = np.concatenate([[[1.0, 0.0, 0.0]], np.stack([a, b, c], -1).reshape(-1, 3), [[-1, 0, 0]]])
+    rr = np.hypot(unit[:, 1], unit[:, 2])
+    # cup: the outer face (a > 0) is pushed in at the centre (concha), rim kept
+    cup = np.where(unit[:, 0] > 0, 1.3 * np.exp(-((rr / 0.55) ** 2)), 0.0)
+    la = (unit[:, 0] - cup * unit[:, 0]) * 0.42
+    lb = unit[:, 1] * 3.0
+    lc = unit[:, 2] * 1.75
+    # the lobe: the lower part narrower, the top wider toward the back
+    lc = lc * (1.0 - 0.25 * np.clip(-unit[:, 1], 0, 1))
+    local = np.stack([la, lb, lc], axis=-1)
+    # place: flare out by 20 degrees (back edge away from the head), tilt back 12
+    fl = np.radians(20.0)
+    rot_y = np.array([[np.cos(fl), 0, -np.sin(fl)], [0, 1, 0], [np.sin(fl), 0, np.cos(fl)]])
+    tl = np.radians(-12.0)
+    rot_x = np.array([[1, 0, 0], [0, np.cos(tl), -np.sin(tl)], [0, np.sin(tl), np.cos(tl)]])
+    verts = local @ (rot_x @ rot_y).T + np.array([7.2, -1.1, -0.7])
+    faces, n = _uv_sphere_grid(n_rings, n_around)
+    faces = _orient_outward(local, faces, np.zeros(3)) if cup.max() < 0.9 else faces
+    v = local[faces]
+    nrm = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    mid = v.mean(axis=1)
+    if np.sum(np.einsum("ij,ij->i", nrm, mid * np.array([0.0, 1.0, 1.0]))) < 0:
+        faces = faces[:, ::-1].copy()
+    shade = 1.0 - 0.35 * cup / 1.3
+    col = (_SKIN * np.array([1.02, 0.92, 0.9]))[None, :] * shade[:, None]
+    return verts, faces, col
+
+
+# =============================================================================
+# the head
+# =============================================================================
+
+
+def build_head(resolution: int = 5000) -> Head:
+    """Generate the built-in head.
+
+    Parameters
+    ----------
+    resolution : int
+        Approximate total number of vertices (within a few percent), from
+        ``MIN_RESOLUTION`` (500) to ``MAX_RESOLUTION`` (400,000). The grid lines
+        concentrate around the mouth, so the lips stay smooth at low counts.
+
+    Returns
+    -------
+    Head
+        Mesh (cm, +Y up, facing +Z, subject's left +X), landmarks, part regions
+        and the jaw pivot. The result depends only on ``resolution``.
+    """
+    if isinstance(resolution, bool) or not isinstance(resolution, (int, np.integer)):
+        raise LipmotionError(f"head resolution must be a whole number of vertices, got {resolution!r}")
+    resolution = int(resolution)
+    if not MIN_RESOLUTION <= resolution <= MAX_RESOLUTION:
+        raise LipmotionError(
+            f"head resolution {resolution} is out of range; use {MIN_RESOLUTION} to "
+            f"{MAX_RESOLUTION} vertices"
+        )
+    scale = _scale_for(resolution)
+    n_u, n_v, n_ring, eye_n, teeth_n, ear_n = _sizes(scale)
+
+    # ---- skin grid -----------------------------------------------------------
+    half, (k_c,) = _pinned_knots(0.0, np.pi, n_u // 2, _col_density, [_U_CORNER])
+    i_c = int(k_c)
+    cols = np.concatenate([-half[::-1][:-1], half[:-1]])  # -pi .. pi (exclusive), 0 at n_u//2
+    mid_col = n_u // 2
+    rows, (j_s,) = _pinned_knots(-np.pi / 2, np.pi / 2, n_v - 1, _row_density, [_A_SLIT])
+    rows = rows[::-1]  # top (+pi/2) to bottom
+    j_s = n_v - 1 - int(j_s)
+    ring_rows = rows[1:-1]  # rows that are rings; row j of the grid is ring_rows[j - 1]
+    uu, aa = np.meshgrid(cols, ring_rows)
+    dirs = _ray_dirs(uu, aa)
+    dirs = np.concatenate([[[0.0, 1.0, 0.0]], dirs.reshape(-1, 3), [[0.0, -1.0, 0.0]]])
+    radius = _raycast(dirs, _skin_sdf)
+    skin_v = dirs * radius[:, None]
+    n_grid = skin_v.shape[0]
+
+    def gidx(j, i):  # grid row j (1..n_v-2), column i (0..n_u-1)
+        return 1 + (j - 1) * n_u + i
+
+    # duplicate the lip-line row between the corners: the lower lip gets new vertices
+    slit_cols = np.arange(mid_col - i_c + 1, mid_col + i_c)  # interior columns, right to left
+    upper_ids = gidx(j_s, slit_cols)
+    lower_ids = n_grid + np.arange(slit_cols.size)
+    skin_v = np.concatenate([skin_v, skin_v[upper_ids]])
+    # open the lips a little: the gap tapers to zero at the corners
+    s_frac = (cols[slit_cols] / _U_CORNER)
+    taper = np.sqrt(np.clip(1.0 - s_frac**2, 0.0, 1.0))
+    skin_v[upper_ids, 1] += 0.5 * _LIP_GAP * taper
+    skin_v[lower_ids, 1] -= 0.5 * _LIP_GAP * taper
+
+    idx = np.zeros((n_v, n_u), dtype=np.int64)
+    for j in range(1, n_v - 1):
+        idx[j] = gidx(j, np.arange(n_u))
+    # rows above the slit use the upper copies; the band below uses the lower copies
+    body = idx[1:-1]
+    faces = []
+    upper_band = idx[1 : j_s + 1]
+    faces.append(_grid_faces(upper_band, None))
+    lower_band = idx[j_s : n_v - 1].copy()
+    lower_band[0, slit_cols] = lower_ids
+    faces.append(_grid_faces(lower_band, None))
+    top, bot = idx[1], idx[n_v - 2]
+    faces.append(np.stack([np.zeros_like(top), top, np.roll(top, -1)], axis=-1))
+    faces.append(np.stack([np.full_like(bot, n_grid - 1), np.roll(bot, -1), bot], axis=-1))
+    skin_f = np.concatenate(faces)
+    del body
+    # orient: the skin is star-shaped about the origin
+    tri = skin_v[skin_f]
+    nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    if np.sum(np.einsum("ij,ij->i", nrm, tri.mean(axis=1))) < 0:
+        skin_f = skin_f[:, ::-1].copy()
+
+    corner_r = int(gidx(j_s, mid_col - i_c))
+    corner_l = int(gidx(j_s, mid_col + i_c))
+    slit_upper = np.concatenate([[corner_r], upper_ids, [corner_l]])
+    slit_lower = np.concatenate([[corner_r], lower_ids, [corner_l]])
+
+    # ---- mouth cavity: rings from the slit back to the throat ----------------------
+    cav_v, cav_f, cav_upper, cav_lower, cav_col = _cavity(
+        skin_v, slit_upper, slit_lower, n_ring, base=skin_v.shape[0]
+    )
+    verts = [skin_v, cav_v]
+    # orient the cavity consistently with the skin across the slit edges
+    cav_f = _match_orientation(skin_f, cav_f, slit_upper)
+    all_f = [skin_f, cav_f]
+    n0 = skin_v.shape[0] + cav_v.shape[0]
+
+    colors = [_skin_colors(skin_v), cav_col]
+    regions: dict[str, np.ndarray] = {
+        "skin": np.arange(skin_v.shape[0]),
+        "cavity": np.arange(skin_v.shape[0], n0),
+        "cavity_upper": cav_upper,
+        "cavity_lower": cav_lower,
+        "slit_upper": slit_upper,
+        "slit_lower": slit_lower,
+    }
+
+    def add(part_v, part_f, part_c, name):
+        nonlocal n0
+        verts.append(part_v)
+        all_f.append(part_f + n0)
+        colors.append(part_c)
+        ids = np.arange(n0, n0 + part_v.shape[0])
+        regions[name] = np.concatenate([regions.get(name, np.zeros(0, np.int64)), ids])
+        n0 += part_v.shape[0]
+
+    for upper in (True, False):
+        y_slit = 0.5 * (skin_v[upper_ids[i_c - 1], 1] + skin_v[lower_ids[i_c - 1], 1])
+        z_slit = skin_v[upper_ids[i_c - 1], 2]
+        tv, tf, tc = _teeth(teeth_n[0], teeth_n[1], upper, y_slit, z_slit)
+        add(tv, tf, tc, "teeth_upper" if upper else "teeth_lower")
+    for side in (1.0, -1.0):
+        flip = np.array([side, 1.0, 1.0])
+        ev, ef, ec = _eyeball(eye_n[0], eye_n[1], _EYE_CENTRE * flip)
+        add(ev, ef, ec, "eyes")
+        av, af, ac = _ear(ear_n[0], ear_n[1])
+        if side < 0:
+            av = av * flip
+            af = af[:, ::-1].copy()
+        add(av, af, ac, "ears")
+
+    vertices = np.concatenate(verts) + 0.0  # no negative zeros
+    faces_all = np.concatenate(all_f).astype(np.int64)
+    vcol = np.clip(np.concatenate(colors), 0.0, 1.0).astype(np.float32)
+    mesh = Mesh(vertices, faces_all, vcol, name="built-in head")
+
+    # ---- landmarks ---------------------------------------------------------------
+    mid_col_ids = np.array([gidx(j, mid_col) for j in range(1, n_v - 1)])
+    mid_y = vertices[mid_col_ids, 1]
+    y_up = vertices[upper_ids[i_c - 1], 1]
+    hu, hl = _lip_heights(np.zeros(1))
+    j_uo = int(np.argmin(np.abs(mid_y - (_Y_LIP + hu[0] - 0.02))))
+    j_lo = int(np.argmin(np.abs(mid_y - (_Y_LIP - hl[0] + 0.02))))
+    j_chin = int(np.argmin(np.abs(mid_y - (_Y_LIP - 4.6))))
+    nose_band = np.where((mid_y > -5.0) & (mid_y < 0.0))[0]
+    j_nose = int(nose_band[np.argmax(vertices[mid_col_ids[nose_band], 2])])
+    del y_up
+    lm = {
+        "mouth_corner_right": corner_r,
+        "mouth_corner_left": corner_l,
+        "upper_lip_outer": int(mid_col_ids[j_uo]),
+        "lower_lip_outer": int(mid_col_ids[j_lo]),
+        "upper_lip_inner": int(upper_ids[i_c - 1]),
+        "lower_lip_inner": int(lower_ids[i_c - 1]),
+        "chin": int(mid_col_ids[j_chin]),
+        "nose_tip": int(mid_col_ids[j_nose]),
+    }
+    landmarks = Landmarks.from_indices(mesh, lm, source="built-in head")
+    sk = regions["skin"]
+    s, yl, r = _lip_frame(vertices[sk])
+    hu, hl = _lip_heights(s)
+    front = r > -1.2
+    regions["upper_lip"] = sk[front & (yl >= 0) & (yl < hu) & (np.abs(s) < 3.0)]
+    regions["lower_lip"] = sk[front & (yl < 0) & (-yl < hl) & (np.abs(s) < 3.0)]
+    lip_front_z = float(vertices[lm["upper_lip_outer"], 2])
+    jaw_pivot = np.array([0.0, _Y_LIP + 3.5, lip_front_z - 9.5])
+    return Head(mesh=mesh, landmarks=landmarks, regions=regions, jaw_pivot=jaw_pivot)
+
+
+def _skin_colors(v):
+    """Skin, lips, hair, brows, nostrils and a touch of blush."""
+    x, y, z = v[:, 0], v[:, 1], v[:, 2]
+    col = np.broadcast_to(_SKIN, v.shape).copy()
+    # blush on the cheeks and a warmer nose
+    blush = np.exp(-(((np.abs(x) - 4.0) / 1.6) ** 2 + ((y + 2.8) / 1.6) ** 2 + ((z - 8.0) / 2.5) ** 2))
+    nose = np.exp(-((x / 1.0) ** 2 + ((y + 2.8) / 1.2) ** 2)) * (z > 10.5)
+    warm = 0.10 * blush + 0.05 * nose
+    col = col * (1.0 - warm[:, None]) + np.array([0.62, 0.22, 0.18]) * warm[:, None]
+    # lips (vermilion), with a soft border
+    s, yl, r = _lip_frame(v)
+    hu, hl = _lip_heights(s)
+    sc = _U_CORNER * _arch(_U_CORNER)
+    inside = np.where(yl >= 0, hu - yl, hl + yl)
+    lip = _smoothstep(-0.10, 0.12, inside) * (r > -1.5) * (np.abs(s) < sc)
+    col = col * (1.0 - lip[:, None]) + _LIP * lip[:, None]
+    # nostrils: dark openings on the underside of the nose
+    nrm = _sdf_normals(v)
+    nos = np.exp(-(((np.abs(x) - 0.58) / 0.30) ** 2 + ((y + 3.9) / 0.35) ** 2 + ((z - 11.1) / 0.45) ** 2))
+    nos = nos * _smoothstep(-0.3, -0.75, nrm[:, 1])
+    col = col * (1.0 - 0.85 * nos[:, None])
+    # eyebrows: an arc above each eye
+    ax = np.abs(x)
+    brow_y = 1.72 + 0.38 * (1.0 - ((ax - 2.95) / 1.9) ** 2)
+    tb = np.clip((ax - 1.05) / 3.4, 0.0, 1.0)
+    thick = 0.30 * (1.0 - 0.5 * tb)
+    ends = _smoothstep(1.0, 1.5, ax) * _smoothstep(4.9, 4.2, ax)
+    brow = _smoothstep(0.2, -0.15, np.abs(y - brow_y) - thick) * ends * (z > 6.5)
+    col = col * (1.0 - 0.6 * brow[:, None]) + _BROW * 0.6 * brow[:, None]
+    # hair: above a hairline that falls from the forehead to the nape
+    u = np.arctan2(x, z)
+    au = np.abs(u)
+    knots_u = np.array([0.0, 0.45, 0.85, 1.2, 1.45, 1.75, 2.2, np.pi])
+    knots_y = np.array([7.2, 6.6, 4.6, 2.6, 2.0, 1.0, -4.0, -6.5])
+    hairline = np.interp(au, knots_u, knots_y)
+    hairline = hairline + 0.5 * np.cos(4.0 * u) * (au < 0.6) * 0.3
+    hair = _smoothstep(-0.5, 0.5, y - hairline)
+    col = col * (1.0 - hair[:, None]) + _HAIR * hair[:, None]
+    return col
+
+
+def _sdf_normals(v, eps=1e-3):
+    """Unit outward normals of the skin's distance field at points v."""
+    g = np.zeros_like(v)
+    for k in range(3):
+        dv = np.zeros(3)
+        dv[k] = eps
+        g[:, k] = _skin_sdf(v + dv) - _skin_sdf(v - dv)
+    return g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-12)
+
+
+def _smoothstep(e0, e1, x):
+    t = np.clip((x - e0) / (e1 - e0), 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def _cavity(skin_v, slit_upper, slit_lower, n_ring, base):
+    """Rings from the lip edges back into a closed pouch.
+
+    Ring 0 is the slit itself (skin vertices); rings 1..n_ring are new. Each ring
+    is the loop [corner R, upper (R to L), corner L, lower (L to R)].
+    """
+    up = skin_v[slit_upper]  # (m, 3) from the right corner to the left corner
+    lo = skin_v[slit_lower]
+    m = up.shape[0]
+    xs = up[:, 0]
+    xc = 0.5 * (abs(xs[0]) + abs(xs[-1]))
+    sfr = xs / xc  # -1 .. 1
+    lens = np.sqrt(np.clip(1.0 - sfr**2, 0.0, 1.0))
+    z_mid = 0.5 * (up[:, 2] + lo[:, 2])
+    y_mid = 0.5 * (up[:, 1] + lo[:, 1])
+    # profile of the pouch along its depth t in (0, 1]: depth behind the slit,
+    # half-heights above (upper) and below (lower), width scale, straightening of the arch
+    depth = 5.8 * (np.arange(1, n_ring + 1) / n_ring) ** 1.6
+    d_t = [0.0, 0.2, 0.45, 0.8, 1.2, 1.8, 2.6, 3.6, 4.6, 5.3, 5.8]
+    h_up = np.interp(depth, d_t, [0.05, 0.10, 0.32, 0.75, 1.2, 1.5, 1.65, 1.6, 1.3, 0.85, 0.35])
+    h_lo = np.interp(depth, d_t, [0.05, 0.10, 0.34, 0.8, 1.3, 1.55, 1.55, 1.45, 1.25, 0.85, 0.35])
+    width = np.interp(depth, d_t, [1.0, 1.0, 1.02, 1.05, 1.08, 1.1, 1.08, 1.0, 0.85, 0.6, 0.3])
+    straight = np.interp(depth, [0.0, 0.5, 1.5, 3.0, 4.0], [0.0, 0.05, 0.3, 0.7, 1.0])
+    tongue = np.interp(depth, [0.0, 1.2, 2.0, 3.0, 4.5, 5.8], [0.0, 0.0, 0.35, 0.6, 0.5, 0.0])
+    verts = []
+    for k in range(n_ring):
+        zk = (1.0 - straight[k]) * z_mid + straight[k] * z_mid.max() - depth[k]
+        xk = xs * width[k]
+        yu = y_mid + h_up[k] * lens
+        # the tongue fills the floor a little
+        yl = y_mid - h_lo[k] * lens + tongue[k] * 0.9 * lens**2
+        upper = np.stack([xk, yu, zk], axis=-1)
+        lower = np.stack([xk, yl, zk], axis=-1)
+        verts.append(np.concatenate([upper, lower[1:-1][::-1]]))
+    ring_len = 2 * m - 2
+    verts = np.concatenate(verts)
+    centre = verts[-ring_len:].mean(axis=0) - np.array([0.0, 0.0, 0.25])
+    verts = np.concatenate([verts, [centre]])
+    # index rings: ring 0 = slit loop (global skin ids), rings >= 1 local
+    loop0 = np.concatenate([slit_upper, slit_lower[1:-1][::-1]])
+    rings = [loop0] + [base + k * ring_len + np.arange(ring_len) for k in range(n_ring)]
+    rows = np.stack(rings)
+    faces = _grid_faces(rows, None)
+    last = rows[-1]
+    c_id = base + n_ring * ring_len
+    faces = np.concatenate([faces, np.stack([np.full_like(last, c_id), np.roll(last, -1), last], -1)])
+    # which new vertices belong to the upper / lower half
+    ring_pos = np.arange(ring_len)
+    is_up = ring_pos < m
+    is_up_all = np.concatenate([np.tile(is_up, n_ring), [True]])
+    ids = base + np.arange(verts.shape[0])
+    on_lip_line = np.concatenate([np.tile((ring_pos == 0) | (ring_pos == m - 1), n_ring), [True]])
+    cav_upper = ids[is_up_all]
+    cav_lower = ids[~is_up_all | on_lip_line]
+    # colours: wet lip red at the inner lips, then dark, tongue on the floor
+    depth_all = np.concatenate([np.repeat(depth, ring_len), [depth[-1] + 0.3]])
+    f = _smoothstep(0.15, 1.3, depth_all)
+    col = _LIP[None, :] * 0.85 * (1.0 - f[:, None]) + _CAVITY[None, :] * f[:, None]
+    tongue_w = np.concatenate([np.tile(~is_up, n_ring), [False]]) * _smoothstep(1.2, 2.2, depth_all)
+    tongue_w = tongue_w * (1.0 - _smoothstep(4.2, 5.6, depth_all))
+    col = col * (1.0 - tongue_w[:, None]) + _TONGUE * tongue_w[:, None]
+    return verts, faces, cav_upper, cav_lower, col
+
+
+def _match_orientation(skin_f, cav_f, slit_upper):
+    """Flip the cavity's faces so shared slit edges run opposite to the skin's."""
+    a, b = int(slit_upper[0]), int(slit_upper[1])
+
+    def has_edge(f, p, q):
+        e = np.stack([f, np.roll(f, -1, axis=1)], axis=-1).reshape(-1, 2)
+        return bool(np.any((e[:, 0] == p) & (e[:, 1] == q)))
+
+    skin_dir = has_edge(skin_f, a, b)
+    cav_dir = has_edge(cav_f, a, b)
+    if skin_dir == cav_dir:
+        cav_f = cav_f[:, ::-1].copy()
+    return cav_f
+
+
+def landmarks_path_for(mesh_path: str | os.PathLike) -> Path:
+    """Where the landmarks of a mesh file go: ``head.obj`` -> ``head.landmarks.json``."""
+    p = Path(mesh_path)
+    return p.with_name(p.stem + ".landmarks.json")
+
+
+def write_head(path: str | os.PathLike, resolution: int = 5000) -> tuple[Path, Path, Mesh]:
+    """Build the head and write it (.obj, .ply, .glb, .stl) with its landmark file beside it.
+
+    Both files are written atomically; vertex colours are kept where the format
+    has them (OBJ, PLY, GLB store sRGB bytes). The vertex order is the one of
+    :func:`build_head`, so the landmark indices are valid for the written file.
+
+    Returns
+    -------
+    (Path, Path, Mesh)
+        The mesh file, the landmark file and the mesh written.
+    """
+    from .landmarks import save_landmarks
+    from .mesh import MESH_WRITE_SUFFIXES, save_mesh
+
+    p = Path(path)
+    if p.suffix.lower() not in MESH_WRITE_SUFFIXES:
+        raise LipmotionError(
+            f"{p}: cannot write mesh format {p.suffix or '(no suffix)'!r}; "
+            f"use one of {', '.join(MESH_WRITE_SUFFIXES)}"
+        )
+    if p.is_dir():
+        raise LipmotionError(f"{p}: is a folder; give a file name such as {p / 'head.obj'}")
+    head = build_head(resolution)
+    lm_path = landmarks_path_for(p)
+    save_mesh(head.mesh, p)
+    save_landmarks(head.landmarks, lm_path)
+    return p, lm_path, head.mesh

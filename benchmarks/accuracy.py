@@ -1,0 +1,278 @@
+"""Accuracy of the mouth motion against phone alignments, for lipmotion and its peers.
+
+    bash benchmarks/peers/setup_venvs.sh        # once: pylipsync and openfacefx in their own venvs
+    python benchmarks/accuracy.py               # about 1-2 minutes on 2 cores
+    python benchmarks/accuracy.py --no-peers    # lipmotion and the loudness baseline only
+
+Test material
+-------------
+* **synthetic, held-out voices**: ``tools/espeak_corpus.py``'s *test* set,
+  espeak-ng with phoneme events (boundaries good to ~20 ms): variants m6, m7,
+  f4, f5 (never used in training), English, German and Dutch (Dutch is in no
+  training data), sentences not in the training set, random levels (-24..0
+  dB) and a noise floor (-75..-55 dBFS).
+* **real speech**: every ``<speaker>/<utt>.wav`` with ``.arpa.phones`` in
+  ../shared/speech (4 speakers, ~32 s; never used in training).
+
+Per-frame targets (100 frames/s) come from the phones through
+:mod:`lipmotion.mapping.phones`: openness and rounding by phone class (a 1.0
+... i 0.25 ... p/b/m 0, pause 0; u 1.0, o 0.85, w 1.0 rounded), smoothed by a
+20 ms Gaussian; closure on p/b/m; pause on silence.
+
+What each tool is scored on (scale-invariant, so any tool can be scored)
+-----------------------------------------------------------------------
+* lipmotion: the mouth measures of the built-in head driven by its track:
+  openness = lip gap - rest lip gap, rounding = 1 - mouth width / rest width.
+* loudness baseline: openness = frame RMS (256-sample Hamming frames at
+  11,025 Hz, 100 frames/s); no rounding.
+* pylipsync 0.2.1, openfacefx 0.24.0 (energy mode): their outputs mapped to
+  openness and rounding by the tables in benchmarks/peers/run_*.py.
+
+Metrics, per file, then averaged over the files of a set:
+
+* ``r_open``: Pearson r of openness with the openness target, all frames;
+  ``r_open_sp``: the same within speech (pause frames left out).
+* ``r_round``: r of rounding with the rounding target, all frames;
+  ``r_round_sp``: within speech.
+* ``closures``: share of p/b/m phones (>= 30 ms) where the openness falls to
+  <= 15 % of the file's reference (its 95th percentile over speech frames)
+  somewhere in the phone +- 20 ms.
+* ``pauses``: share of pause frames (>= 150 ms from any speech phone) where
+  the openness is <= 5 % of the reference (at rest).
+* ``vowels``: share of frames in the middle half of vowels with openness >=
+  20 % of the reference (visibly open).
+* ``RTF``: processing time / audio duration (lipmotion: load + analysis +
+  mapping + mouth measures; peers: their analysis call inside their venv).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+SHARED = ROOT.parent / "shared"
+PEERS_DIR = Path(os.environ.get("LIPMOTION_PEERS", Path.home() / ".cache" / "lipmotion-peers"))
+
+import espeak_corpus  # noqa: E402
+
+from lipmotion.audio import ANALYSIS_RATE, load  # noqa: E402
+from lipmotion.face.rig import load_face  # noqa: E402
+from lipmotion.features import analyze  # noqa: E402
+from lipmotion.mapping import map_features  # noqa: E402
+from lipmotion.mapping.phones import frame_targets, read_phones  # noqa: E402
+
+FRAME_RATE = 100.0
+TARGETS = {"r_open": 0.85, "r_open_sp": 0.70, "r_round": 0.60, "r_round_sp": None,
+           "closures": 0.90, "pauses": 0.98, "vowels": 0.95}
+METRICS = ("r_open", "r_open_sp", "r_round", "r_round_sp", "closures", "pauses", "vowels")
+
+
+def pearson(a: np.ndarray, b: np.ndarray) -> float:
+    a = np.asarray(a, float) - np.mean(a)
+    b = np.asarray(b, float) - np.mean(b)
+    d = np.sqrt(np.sum(a * a) * np.sum(b * b))
+    return float(np.sum(a * b) / d) if d > 0 else float("nan")
+
+
+def score(openness: np.ndarray, rounding: np.ndarray | None, tg) -> dict:
+    """The metrics of one tool on one file (arrays on the target's frame times)."""
+    sp = ~tg.pause
+    ref = float(np.percentile(openness[sp], 95)) if sp.any() else 0.0
+    out = {
+        "r_open": pearson(openness, tg.openness),
+        "r_open_sp": pearson(openness[sp], tg.openness[sp]),
+        "r_round": pearson(rounding, tg.rounding) if rounding is not None else float("nan"),
+        "r_round_sp": pearson(rounding[sp], tg.rounding[sp]) if rounding is not None else float("nan"),
+    }
+    t = tg.times
+    closed = []
+    speech_times = []
+    for s, e, ph in tg.segments:
+        if not ph.pause:
+            speech_times.append((s, e))
+        if ph.closure and e - s >= 0.03:
+            m = (t >= s - 0.02) & (t <= e + 0.02)
+            if m.any():
+                closed.append(bool(np.min(openness[m]) <= 0.15 * ref))
+    out["closures"] = float(np.mean(closed)) if closed else float("nan")
+    far = tg.pause.copy()
+    for s, e in speech_times:
+        far &= ~((t > s - 0.15) & (t < e + 0.15))
+    out["pauses"] = float(np.mean(openness[far] <= 0.05 * ref)) if far.any() else float("nan")
+    core = np.zeros(t.size, bool)
+    for s, e, ph in tg.segments:
+        if ph.vowel:
+            core |= (t >= s + 0.25 * (e - s)) & (t <= e - 0.25 * (e - s))
+    out["vowels"] = float(np.mean(openness[core] >= 0.2 * ref)) if core.any() else float("nan")
+    out["_counts"] = {"closures": len(closed), "pause_frames": int(far.sum()),
+                      "vowel_frames": int(core.sum())}
+    return out
+
+
+def test_set(work: Path) -> list[dict]:
+    """The held-out synthetic set (written as WAV for the peers) and the real speech."""
+    items = []
+    syn = work / "synthetic"
+    syn.mkdir(parents=True, exist_ok=True)
+    for u in espeak_corpus.synthesize_set("test"):
+        wav = syn / f"{u.name}.wav"
+        espeak_corpus.write_wav(wav, u.samples, u.rate)
+        items.append({"set": "synthetic", "name": u.name, "wav": wav, "phones": u.phones,
+                      "labels": "espeak"})
+    if SHARED.is_dir():
+        for ph in sorted((SHARED / "speech").glob("*/*.arpa.phones")):
+            wav = ph.with_name(ph.name.replace(".arpa.phones", ".wav"))
+            if wav.exists():
+                items.append({"set": "real", "name": f"{ph.parent.name}/{wav.stem}", "wav": wav,
+                              "phones": read_phones(ph), "labels": "arpabet"})
+    return items
+
+
+def run_lipmotion(items: list[dict], mode: str, face, profile=None) -> tuple[dict, dict]:
+    """lipmotion's openness and rounding per file, and the seconds it took."""
+    out, secs = {}, {}
+    for it in items:
+        t0 = time.perf_counter()
+        f = analyze(load(it["wav"], rate=ANALYSIS_RATE))
+        track = map_features(f, profile=profile, mode=mode)
+        mouth = face.rig.mouth_track(track)
+        secs[it["name"]] = time.perf_counter() - t0
+        openness = mouth.lip_gap_norm - mouth.rest_lip_gap / mouth.face_size
+        rounding = 1.0 - mouth.mouth_width_norm
+        out[it["name"]] = (mouth.times, openness, rounding)
+    return out, secs
+
+
+def run_baseline(items: list[dict]) -> tuple[dict, dict]:
+    out, secs = {}, {}
+    for it in items:
+        t0 = time.perf_counter()
+        f = analyze(load(it["wav"], rate=ANALYSIS_RATE))
+        secs[it["name"]] = time.perf_counter() - t0
+        out[it["name"]] = (f.times, np.sqrt(f.energy), None)
+    return out, secs
+
+
+def run_peer(name: str, items: list[dict], work: Path) -> tuple[dict, dict] | None:
+    py = PEERS_DIR / name / "bin" / "python"
+    if not py.exists():
+        print(f"  {name}: no venv at {py.parent.parent}; run benchmarks/peers/setup_venvs.sh",
+              file=sys.stderr)
+        return None
+    outdir = work / name
+    script = ROOT / "benchmarks" / "peers" / f"run_{name}.py"
+    proc = subprocess.run([str(py), str(script), str(outdir), *[str(it["wav"]) for it in items]],
+                          capture_output=True, text=True, timeout=1800)
+    if proc.returncode != 0:
+        print(f"  {name} failed:\n{proc.stderr[-2000:]}", file=sys.stderr)
+        return None
+    secs_by_wav = {}
+    for line in proc.stdout.splitlines():
+        if line.startswith("{"):
+            d = json.loads(line)
+            secs_by_wav[d["file"]] = d["seconds"]
+    out, secs = {}, {}
+    for it in items:
+        data = np.loadtxt(outdir / f"{Path(it['wav']).stem}.csv", delimiter=",", skiprows=1, ndmin=2)
+        out[it["name"]] = (data[:, 0], data[:, 1], data[:, 2])
+        secs[it["name"]] = secs_by_wav.get(str(it["wav"]), float("nan"))
+    return out, secs
+
+
+def evaluate(outputs: dict, secs: dict, items: list[dict]) -> dict[str, dict]:
+    """Metrics per set (mean over files) for one tool."""
+    per_set: dict[str, list] = {}
+    durations: dict[str, float] = {}
+    spent: dict[str, float] = {}
+    for it in items:
+        times = np.arange(int(np.floor(_duration(it) * FRAME_RATE)) + 1) / FRAME_RATE
+        tg = frame_targets(it["phones"], times, labels=it["labels"])
+        tt, o, r = outputs[it["name"]]
+        o = np.interp(times, tt, o)
+        r = np.interp(times, tt, r) if r is not None else None
+        per_set.setdefault(it["set"], []).append(score(o, r, tg))
+        durations[it["set"]] = durations.get(it["set"], 0.0) + _duration(it)
+        spent[it["set"]] = spent.get(it["set"], 0.0) + secs[it["name"]]
+    result = {}
+    for s, rows in per_set.items():
+        m = {k: float(np.nanmean([row[k] for row in rows])) if any(
+            np.isfinite(row[k]) for row in rows) else float("nan") for k in METRICS}
+        m["RTF"] = spent[s] / durations[s]
+        m["files"] = len(rows)
+        m["closure_count"] = sum(row["_counts"]["closures"] for row in rows)
+        result[s] = m
+    return result
+
+
+_DUR: dict = {}
+
+
+def _duration(it: dict) -> float:
+    key = str(it["wav"])
+    if key not in _DUR:
+        import soundfile as sf
+
+        _DUR[key] = sf.info(key).duration
+    return _DUR[key]
+
+
+def print_table(results: dict[str, dict[str, dict]]) -> None:
+    head = f"{'tool':<26}{'set':<11}" + "".join(f"{k:>11}" for k in METRICS) + f"{'RTF':>9}"
+    print(head)
+    print("-" * len(head))
+    for s in ("synthetic", "real"):
+        for tool, res in results.items():
+            if s not in res:
+                continue
+            m = res[s]
+            cells = "".join(f"{m[k]:>11.3f}" if np.isfinite(m[k]) else f"{'-':>11}" for k in METRICS)
+            print(f"{tool:<26}{s:<11}{cells}{m['RTF']:>9.4f}")
+        print()
+    tgt = "".join(f"{'>= ' + format(v, '.2f'):>11}" if v else f"{'':>11}" for v in TARGETS.values())
+    print(f"{'target (issue 4)':<37}{tgt}")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--no-peers", action="store_true", help="skip pylipsync and openfacefx")
+    ap.add_argument("--json", type=Path, help="also write the figures as JSON")
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory(prefix="lipmotion-accuracy-") as tmp:
+        work = Path(tmp)
+        items = test_set(work)
+        n = {s: sum(1 for it in items if it["set"] == s) for s in ("synthetic", "real")}
+        secs = {s: sum(_duration(it) for it in items if it["set"] == s) for s in n}
+        print(f"test set: synthetic {n['synthetic']} files ({secs['synthetic']:.1f} s, voices "
+              f"{', '.join(espeak_corpus.TEST_VARIANTS)}; {', '.join(espeak_corpus.TEST_LANGUAGES)}), "
+              f"real {n['real']} files ({secs['real']:.1f} s)\n")
+        face = load_face()
+        results: dict[str, dict] = {}
+        for mode in ("offline", "causal"):
+            out, sp = run_lipmotion(items, mode, face)
+            results[f"lipmotion ({mode})"] = evaluate(out, sp, items)
+        out, sp = run_baseline(items)
+        results["loudness baseline (RMS)"] = evaluate(out, sp, items)
+        if not args.no_peers:
+            for peer, label in (("pylipsync", "pylipsync 0.2.1"),
+                                ("openfacefx", "openfacefx 0.24 energy")):
+                got = run_peer(peer, items, work)
+                if got is not None:
+                    results[label] = evaluate(*got, items)
+    print_table(results)
+    if args.json:
+        args.json.write_text(json.dumps(results, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -46,7 +46,7 @@ MAX_RESOLUTION = 400_000
 # --- layout constants (cm) ---------------------------------------------------
 _Y_LIP = -6.6  # lip line (stomion) height at the midline
 _H0 = 10.75  # horizontal distance of the lip line from the vertical axis, midline
-_U_CORNER = 0.272  # azimuth of the mouth corners (rad)
+_U_CORNER = 0.259  # azimuth of the mouth corners (rad)
 _LIP_GAP = 0.08  # gap between the lips at rest, midline
 _A_SLIT = float(np.arctan2(_Y_LIP, _H0))  # front elevation of the lip-line row
 
@@ -565,6 +565,7 @@ def build_head(resolution: int = 5000) -> Head:
     ring_rows = rows[1:-1]  # rows that are rings; row j of the grid is ring_rows[j - 1]
     uu, aa = np.meshgrid(cols, ring_rows)
     dirs = _ray_dirs(uu, aa)
+    dirs[:, [0, mid_col], 0] = 0.0  # the back (u = -pi) and front (u = 0) columns: exactly x = 0
     dirs = np.concatenate([[[0.0, 1.0, 0.0]], dirs.reshape(-1, 3), [[0.0, -1.0, 0.0]]])
     radius = _raycast(dirs, _skin_sdf)
     skin_v = dirs * radius[:, None]
@@ -645,15 +646,15 @@ def build_head(resolution: int = 5000) -> Head:
         z_slit = skin_v[upper_ids[i_c - 1], 2]
         tv, tf, tc = _teeth(teeth_n[0], teeth_n[1], upper, y_slit, z_slit)
         add(tv, tf, tc, "teeth_upper" if upper else "teeth_lower")
+    # the left eye and ear are built, the right ones are their mirror images
+    flip = np.array([-1.0, 1.0, 1.0])
+    eye = _eyeball(eye_n[0], eye_n[1], _EYE_CENTRE)
+    ear = _ear(ear_n[0], ear_n[1])
     for side in (1.0, -1.0):
-        flip = np.array([side, 1.0, 1.0])
-        ev, ef, ec = _eyeball(eye_n[0], eye_n[1], _EYE_CENTRE * flip)
-        add(ev, ef, ec, "eyes")
-        av, af, ac = _ear(ear_n[0], ear_n[1])
-        if side < 0:
-            av = av * flip
-            af = af[:, ::-1].copy()
-        add(av, af, ac, "ears")
+        for (pv, pf, pc), name in ((eye, "eyes"), (ear, "ears")):
+            if side < 0:
+                pv, pf = pv * flip, pf[:, ::-1].copy()
+            add(pv, pf, pc, name)
 
     vertices = np.concatenate(verts) + 0.0  # no negative zeros
     faces_all = np.concatenate(all_f).astype(np.int64)
@@ -667,7 +668,11 @@ def build_head(resolution: int = 5000) -> Head:
     hu, hl = _lip_heights(np.zeros(1))
     j_uo = int(np.argmin(np.abs(mid_y - (_Y_LIP + hu[0] - 0.02))))
     j_lo = int(np.argmin(np.abs(mid_y - (_Y_LIP - hl[0] + 0.02))))
-    j_chin = int(np.argmin(np.abs(mid_y - (_Y_LIP - 4.6))))
+    # chin: the most forward-and-down point of the midline below the lips (gnathion)
+    y_sto = 0.5 * (vertices[upper_ids[i_c - 1], 1] + vertices[lower_ids[i_c - 1], 1])
+    mid_z = vertices[mid_col_ids, 2]
+    chin_band = np.where((mid_y < y_sto - 2.5) & (mid_z > 4.0))[0]
+    j_chin = int(chin_band[np.argmax(mid_z[chin_band] - mid_y[chin_band])])
     nose_band = np.where((mid_y > -5.0) & (mid_y < 0.0))[0]
     j_nose = int(nose_band[np.argmax(vertices[mid_col_ids[nose_band], 2])])
     del y_up
@@ -689,7 +694,7 @@ def build_head(resolution: int = 5000) -> Head:
     regions["upper_lip"] = sk[front & (yl >= 0) & (yl < hu) & (np.abs(s) < 3.0)]
     regions["lower_lip"] = sk[front & (yl < 0) & (-yl < hl) & (np.abs(s) < 3.0)]
     lip_front_z = float(vertices[lm["upper_lip_outer"], 2])
-    jaw_pivot = np.array([0.0, _Y_LIP + 3.5, lip_front_z - 9.5])
+    jaw_pivot = np.array([0.0, y_sto + 3.5, lip_front_z - 9.5])
     return Head(mesh=mesh, landmarks=landmarks, regions=regions, jaw_pivot=jaw_pivot)
 
 
@@ -850,13 +855,13 @@ def write_head(path: str | os.PathLike, resolution: int = 5000) -> tuple[Path, P
     from .mesh import MESH_WRITE_SUFFIXES, save_mesh
 
     p = Path(path)
+    if p.is_dir():
+        raise LipmotionError(f"{p}: is a folder; give a file name such as {p / 'head.obj'}")
     if p.suffix.lower() not in MESH_WRITE_SUFFIXES:
         raise LipmotionError(
             f"{p}: cannot write mesh format {p.suffix or '(no suffix)'!r}; "
             f"use one of {', '.join(MESH_WRITE_SUFFIXES)}"
         )
-    if p.is_dir():
-        raise LipmotionError(f"{p}: is a folder; give a file name such as {p / 'head.obj'}")
     head = build_head(resolution)
     lm_path = landmarks_path_for(p)
     save_mesh(head.mesh, p)

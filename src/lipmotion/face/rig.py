@@ -32,9 +32,9 @@ not at all (the jaw weight averaged over the part, rounded).
 
 Deformation: each muscle's displacement is linear in its contraction and the
 blended jaw rotation is ``sin(theta) a + (1 - cos(theta)) b`` per vertex, so the
-rig stores, for the vertices anything moves, one basis of 14 fields (rest, 11
-muscles, 2 jaw terms) and deforms T frames with one matrix product
-``[T, 14] @ [14, 3 V_moved]``.
+rig stores one basis of 14 fields (rest, 11 muscles, 2 jaw terms) and deforms T
+frames with one float32 matrix product ``[T, 14] @ [14, 3 V]`` that writes the
+output directly (one frame in float64 touches only the vertices that move).
 """
 
 from __future__ import annotations
@@ -43,6 +43,7 @@ import functools
 import json
 import math
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -141,8 +142,6 @@ class Rig:
     max_displacement: dict[str, float] = field(init=False)
     _basis64: np.ndarray = field(init=False, repr=False)
     _basis32: np.ndarray = field(init=False, repr=False)
-    _dense: bool = field(init=False, repr=False)
-    _rest32: np.ndarray = field(init=False, repr=False)
     _landmark_basis: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -197,14 +196,12 @@ class Rig:
         setv("max_displacement", maxd)
 
         moved = np.flatnonzero(np.any(norms > 0, axis=0))
-        dense = moved.size > _DENSE_FRACTION * mesh.n_vertices
         setv("moved", moved)
-        setv("_dense", dense)
-        sub = fields if dense else fields[:, moved]
-        basis64 = np.ascontiguousarray(sub.reshape(N_BASIS, -1))
-        setv("_basis64", basis64)
-        setv("_basis32", basis64.astype(np.float32))
-        setv("_rest32", points.astype(np.float32))
+        # float64 fields of the moved vertices (one frame, exact); float32 fields of all
+        # vertices with the rest row (many frames: one BLAS product writes the output;
+        # measured faster than scattering the moved vertices into a copy of the rest)
+        setv("_basis64", np.ascontiguousarray(fields[:, moved].reshape(N_BASIS, -1)))
+        setv("_basis32", np.ascontiguousarray(fields.reshape(N_BASIS, -1), dtype=np.float32))
         lm = [self.landmarks.indices[n] for n in LANDMARK_NAMES]
         setv("_landmark_basis", np.ascontiguousarray(fields[:, lm].reshape(N_BASIS, -1)))
 
@@ -324,19 +321,11 @@ class Rig:
         return self.mesh.n_vertices
 
     def field(self, name: str) -> np.ndarray:
-        """Displacement of every vertex at full contraction of one muscle, (V, 3) float64.
-
-        For ``"jaw_angle"``: the displacement at 1 degree... use :meth:`deform_frame`.
-        """
+        """Displacement of every vertex at full contraction of one muscle, (V, 3) float64."""
         from ..controls import muscle_index
 
-        i = 1 + muscle_index(name)
         out = np.zeros((self.n_vertices, 3))
-        row = self._basis64[i].reshape(-1, 3)
-        if self._dense:
-            out[:] = row
-        else:
-            out[self.moved] = row
+        out[self.moved] = self._basis64[1 + muscle_index(name)].reshape(-1, 3)
         return out
 
     @staticmethod
@@ -386,11 +375,7 @@ class Rig:
             out = np.empty((n_frames, n_v, 3), dtype=np.float32)
         elif out.shape != (n_frames, n_v, 3) or out.dtype != np.float32:
             raise ValueError(f"out must be float32 of shape {(n_frames, n_v, 3)}")
-        if self._dense:
-            np.matmul(coef, self._basis32, out=out.reshape(n_frames, n_v * 3))
-        else:
-            out[:] = self._rest32
-            out[:, self.moved] = (coef @ self._basis32).reshape(n_frames, self.moved.size, 3)
+        np.matmul(coef, self._basis32, out=out.reshape(n_frames, n_v * 3))
         return out
 
     def deform(self, track: ControlTrack) -> np.ndarray:
@@ -401,11 +386,7 @@ class Rig:
         """Deformed vertices for one control vector, (V, 3) float64 (V = 0: the rest mesh)."""
         coef = self._coefficients(v.contractions, [v.jaw_angle], np.float64)[0]
         out = self.mesh.vertices.copy()
-        disp = (coef[1:] @ self._basis64[1:]).reshape(-1, 3)
-        if self._dense:
-            out += disp
-        else:
-            out[self.moved] += disp
+        out[self.moved] += (coef[1:] @ self._basis64[1:]).reshape(-1, 3)
         return out
 
     # ---------------------------------------------------------------- measures
@@ -490,8 +471,11 @@ class Rig:
         from ..io import atomic_output
 
         p = Path(path)
+        text = json.dumps(self.to_json_dict(), indent=1)
+        # one line per vector: [x, y, z]
+        text = re.sub(r"\[\s+([^\[\]{}]*?)\s+\]", lambda m: "[" + " ".join(m.group(1).split()) + "]", text)
         with atomic_output(p) as tmp:
-            tmp.write_text(json.dumps(self.to_json_dict(), indent=1) + "\n", encoding="utf-8")
+            tmp.write_text(text + "\n", encoding="utf-8")
         return p
 
     @classmethod

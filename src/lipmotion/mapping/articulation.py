@@ -5,12 +5,13 @@ The frame model gives four numbers per frame in 0..1: ``open``, ``round``,
 by a fixed, symmetric, linear recipe (after the visible effects in PAPER.md's
 muscle table and the jaw facts in FACE.md)::
 
-    o      = open * (1 - closure)                 (a closure wins over opening)
+    k      = clip((closure - 0.2) / 0.5, 0, 1)    (closure sharpened)
+    o      = open * (1 - k)                       (a closure wins over opening)
     theta  = jaw_max_deg * o                      (jaw: 11 degrees at full opening)
     depressor_labii_inferioris = 0.45 * o         (lower lip drops)
     levator_labii_superioris   = 0.25 * o         (upper lip rises)
     depressor_anguli_oris      = 0.10 * o * (1 - spread)
-    orbicularis_oris           = 0.85 * round + 0.20 * closure   (rounding; lip press)
+    orbicularis_oris           = 0.85 * round + 0.20 * k         (rounding; lip press)
     risorius                   = 0.55 * spread * (1 - round)     (mouth widens)
     zygomaticus_major          = 0.15 * spread                   (corners rise a little)
 
@@ -38,6 +39,10 @@ COEFFICIENTS: dict[str, float] = {
     "zygomaticus_major": 0.15,
 }
 
+#: The closure output is sharpened: below CLOSURE_LOW no closure, above CLOSURE_HIGH full.
+CLOSURE_LOW: float = 0.2
+CLOSURE_HIGH: float = 0.7
+
 _IDX = {name: i for i, name in enumerate(CONTROL_NAMES)}
 
 
@@ -53,7 +58,7 @@ def control_targets(art: np.ndarray, jaw_max_deg: float = JAW_MAX_DEG,
     op = np.clip(art[:, 0] * g["open"], 0.0, 1.0)
     rd = np.clip(art[:, 1] * g["round"], 0.0, 1.0)
     sp = np.clip(art[:, 2] * g["spread"], 0.0, 1.0)
-    cl = np.clip(art[:, 3], 0.0, 1.0)
+    cl = np.clip((art[:, 3] - CLOSURE_LOW) / (CLOSURE_HIGH - CLOSURE_LOW), 0.0, 1.0)
     o = op * (1.0 - cl)
     c = COEFFICIENTS
     out = np.zeros((art.shape[0], N_MUSCLES + 1))

@@ -40,9 +40,9 @@ ATTACK_S: dict[str, float] = {
     "depressor_anguli_oris": 0.050, "jaw_angle": 0.030,
 }
 RELEASE_S: dict[str, float] = {
-    "orbicularis_oris": 0.070, "risorius": 0.060, "levator_labii_superioris": 0.035,
-    "depressor_labii_inferioris": 0.035, "zygomaticus_major": 0.080,
-    "depressor_anguli_oris": 0.060, "jaw_angle": 0.035,
+    "orbicularis_oris": 0.070, "risorius": 0.060, "levator_labii_superioris": 0.020,
+    "depressor_labii_inferioris": 0.020, "zygomaticus_major": 0.080,
+    "depressor_anguli_oris": 0.060, "jaw_angle": 0.020,
 }
 #: Below this a control with a zero target snaps to 0 (contraction units; degrees for the jaw).
 SNAP: dict[str, float] = {name: 0.01 for name in MUSCLE_NAMES} | {"jaw_angle": 0.1}

@@ -62,7 +62,7 @@ class LevelParams:
         Start values (from a speaker profile); None: from the first frames.
     """
 
-    absolute_floor_db: float = -80.0
+    absolute_floor_db: float = -100.0
     gate_db: float = 9.0
     floor_rise_db_s: float = 4.0
     peak_decay_db_s: float = 1.5

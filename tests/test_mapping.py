@@ -1,0 +1,230 @@
+"""The mapping f(c, l): silence, gain adaptation, vowels, closures, modes, chunking."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lipmotion.audio import ANALYSIS_RATE, Audio, resample
+from lipmotion.controls import MUSCLE_NAMES, ControlTrack
+from lipmotion.errors import LipmotionError
+from lipmotion.features import StreamingAnalyzer, analyze
+from lipmotion.mapping import Mapper, default_model, map_features, speech_to_track
+from lipmotion.mapping.articulation import control_targets
+from lipmotion.mapping.dynamics import MuscleDynamics
+from lipmotion.mapping.model import LevelTracker
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+import espeak_corpus  # noqa: E402
+
+ORB = MUSCLE_NAMES.index("orbicularis_oris")
+# held-out voices only: the tests never score the mapping on its training voices
+VOICES = ("en-us+m7", "en-us+f4", "de+f5", "nl+m6")
+
+
+def say(text: str, voice: str = "en-us+m7", wpm: int = 150, pad: float = 0.6, gain_db: float = 0.0,
+        noise_db: float = -70.0, seed: int = 0):
+    """espeak-ng speech at 11,025 Hz with pauses around it, and its phones."""
+    samples, rate, phones = espeak_corpus.Espeak().synthesize(text, voice=voice, rate_wpm=wpm)
+    x = resample(samples, rate, ANALYSIS_RATE).astype(np.float64)
+    n = int(pad * ANALYSIS_RATE)
+    x = np.concatenate([np.zeros(n), x, np.zeros(n)]) * 10 ** (gain_db / 20)
+    x += np.random.default_rng(seed).standard_normal(x.size) * 10 ** (noise_db / 20)
+    phones = [(s + pad, e + pad, lab) for s, e, lab in phones]
+    return Audio(x.astype(np.float32), ANALYSIS_RATE), phones
+
+
+def track_of(audio: Audio, mode: str = "offline", profile=None) -> ControlTrack:
+    return map_features(analyze(audio), profile=profile, mode=mode)
+
+
+@pytest.fixture(scope="module")
+def sentence():
+    return say("Bob bought a big map of the moon, maybe.", "en-us+f4")
+
+
+def test_digital_silence_is_rest_exactly():
+    audio = Audio(np.zeros(ANALYSIS_RATE), ANALYSIS_RATE)
+    for mode in ("offline", "causal"):
+        tr = track_of(audio, mode)
+        assert tr.n_frames == analyze(audio).n_frames
+        assert np.all(tr.contractions == 0.0) and np.all(tr.jaw_angle == 0.0)
+
+
+@pytest.mark.parametrize("noise_db", [-90.0, -60.0, -40.0])
+def test_noise_alone_is_rest_exactly(noise_db):
+    x = np.random.default_rng(1).standard_normal(2 * ANALYSIS_RATE) * 10 ** (noise_db / 20)
+    tr = track_of(Audio(x.astype(np.float32), ANALYSIS_RATE))
+    assert np.all(tr.controls() == 0.0)
+
+
+def test_pauses_around_speech_are_rest_exactly(sentence):
+    audio, phones = sentence
+    for mode in ("offline", "causal"):
+        tr = track_of(audio, mode)
+        first = min(s for s, e, lab in phones if lab != "sil")
+        last = max(e for s, e, lab in phones if lab != "sil")
+        lead = tr.times < first - 0.1
+        tail = tr.times > last + 0.4  # the voice decays ~0.1 s, then the muscles relax
+        assert lead.sum() > 10 and tail.sum() > 3
+        assert np.all(tr.controls()[lead] == 0.0)
+        assert np.all(tr.controls()[tail] == 0.0)
+        assert tr.jaw_angle.max() > 4.0  # and the speech does move the jaw
+
+
+def test_loud_and_quiet_recordings_animate_alike(sentence):
+    audio, _ = sentence
+    loud = track_of(audio)
+    quiet = track_of(Audio(audio.samples * 10 ** (-30 / 20), ANALYSIS_RATE))
+    a, b = loud.controls(), quiet.controls()
+    assert np.corrcoef(a[:, -1], b[:, -1])[0, 1] > 0.95
+    assert 0.8 < b[:, -1].max() / a[:, -1].max() < 1.25
+    assert np.corrcoef(a[:, ORB], b[:, ORB])[0, 1] > 0.9
+
+
+def _vowel_means(text: str, voice: str) -> tuple[float, float]:
+    audio, phones = say(text, voice, wpm=90)
+    tr = track_of(audio)
+    m = np.zeros(tr.n_frames, bool)
+    for s, e, lab in phones:
+        if lab != "sil":
+            m |= (tr.times >= s) & (tr.times < e)
+    return float(tr.jaw_angle[m].mean()), float(tr.contractions[m, ORB].mean())
+
+
+@pytest.mark.parametrize("voice", VOICES)
+def test_open_vowel_opens_more_than_close_vowel(voice):
+    jaw_a, _ = _vowel_means("ah, ah, ah", voice)
+    jaw_i, _ = _vowel_means("ee, ee, ee", voice)
+    assert jaw_a > 1.3 * jaw_i
+
+
+@pytest.mark.parametrize("voice", VOICES)
+def test_rounded_vowel_rounds_more_than_spread_vowel(voice):
+    _, orb_u = _vowel_means("ooh, ooh, ooh", voice)
+    _, orb_i = _vowel_means("ee, ee, ee", voice)
+    assert orb_u > 1.5 * orb_i + 0.02
+
+
+@pytest.mark.parametrize("voice", ("en-us+m7", "en-us+f4"))
+def test_papa_mama_closes_the_lips(voice):
+    audio, phones = say("papa, mama, papa, mama", voice, wpm=140)
+    tr = track_of(audio)
+    jaw = tr.jaw_angle
+    peak = np.percentile(jaw, 95)
+    closures = [(s, e) for s, e, lab in phones if lab in ("p", "m")]
+    assert len(closures) >= 6
+    for s, e in closures:
+        m = (tr.times >= s - 0.02) & (tr.times <= e + 0.02)
+        assert jaw[m].min() <= 0.3 * peak, f"lips stay open at {s:.2f}-{e:.2f} s"
+
+
+@pytest.mark.parametrize("mode", ["offline", "causal"])
+def test_chunking_does_not_change_the_result(sentence, mode):
+    audio, _ = sentence
+    f = analyze(audio)
+    whole = map_features(f, mode=mode)
+    rng = np.random.default_rng(3)
+    mapper = Mapper(mode=mode)
+    parts, i = [], 0
+    while i < f.n_frames:
+        n = int(rng.integers(1, 23))
+        parts.append(mapper.push(f.slice(i, i + n)))
+        i += n
+    parts.append(mapper.flush())
+    times = np.concatenate([p.times for p in parts])
+    controls = np.vstack([p.controls() for p in parts])
+    np.testing.assert_array_equal(times, whole.times)
+    np.testing.assert_allclose(controls, whole.controls(), rtol=0, atol=1e-12)
+
+
+def test_streaming_audio_blocks_equal_offline(sentence):
+    audio, _ = sentence
+    whole = map_features(analyze(audio), mode="causal")
+    an, mapper = StreamingAnalyzer(), Mapper(mode="causal")
+    parts = []
+    for block in np.array_split(audio.samples, 37):
+        parts.append(mapper.push(an.push(block)))
+    parts.append(mapper.push(an.flush()))
+    parts.append(mapper.flush())
+    controls = np.vstack([p.controls() for p in parts if p.n_frames])
+    np.testing.assert_allclose(controls, whole.controls(), rtol=0, atol=1e-12)
+
+
+def test_latency_and_lookahead_are_bounded():
+    assert Mapper(mode="causal").latency_seconds() <= 0.050
+    off = Mapper(mode="offline")
+    look = 128 / 11025 + off.lookahead_frames / off.frame_rate
+    assert 0.050 <= look <= 0.150
+
+
+def test_offline_anticipates_causal(sentence):
+    audio, _ = sentence
+    f = analyze(audio)
+    off, cau = map_features(f, mode="offline"), map_features(f, mode="causal")
+    onset_off = np.argmax(off.jaw_angle > 1.0)
+    onset_cau = np.argmax(cau.jaw_angle > 1.0)
+    assert onset_off < onset_cau
+
+
+def test_output_ranges(sentence):
+    audio, _ = sentence
+    tr = track_of(audio)
+    assert np.all(tr.contractions >= 0) and np.all(tr.contractions <= 1)
+    assert np.all(tr.jaw_angle >= 0) and tr.jaw_angle.max() <= 15.0
+
+
+def test_speech_to_track_resamples_and_reads_files(tmp_path, sentence):
+    audio, _ = sentence
+    wav = tmp_path / "s.wav"
+    espeak_corpus.write_wav(wav, resample(audio.samples, ANALYSIS_RATE, 22050), 22050)
+    tr = speech_to_track(wav, fps=30)
+    assert np.allclose(np.diff(tr.times), 1 / 30)
+    direct = speech_to_track(Audio(resample(audio.samples, ANALYSIS_RATE, 16000), 16000))
+    assert direct.jaw_angle.max() > 4.0
+
+
+def test_wrong_feature_rate_is_a_clear_error(sentence):
+    audio, _ = sentence
+    with pytest.raises(LipmotionError, match="100 frames/s"):
+        map_features(analyze(audio, frame_rate=50.0))
+    with pytest.raises(LipmotionError, match="mode"):
+        Mapper(mode="fast")
+
+
+def test_level_tracker_gate_and_range():
+    lt = LevelTracker()
+    e = np.concatenate([np.full(50, -70.0), np.full(50, -20.0), np.full(50, -70.0)])
+    loud, rel = lt.process(e)
+    assert np.all(loud[:50] == 0) and np.all(loud[-40:] == 0)
+    assert loud[60:100].min() > 0.9
+
+
+def test_dynamics_rest_and_smoothness():
+    dyn = MuscleDynamics(frame_rate=100.0)
+    x = np.zeros((100, 12))
+    x[10:30] = 1.0
+    y = dyn.process(x)
+    assert np.all(y[:10] == 0) and np.all(y[-5:] == 0)  # back to rest exactly
+    assert 0 < y[10, 0] < 1 and np.all(y[29] > 0.9)  # follows within a syllable
+    assert np.all(np.diff(y[10:30], axis=0) >= 0) and np.all(np.diff(y[30:], axis=0) <= 0)
+
+
+def test_articulation_rest_and_closure():
+    z = control_targets(np.zeros((3, 4)))
+    assert np.all(z == 0)
+    art = np.array([[1.0, 0, 0, 0], [1.0, 0, 0, 1.0]])
+    c = control_targets(art)
+    assert c[0, -1] > 5 and c[1, -1] == 0.0  # a closure shuts the jaw
+
+
+def test_shipped_model_provenance():
+    m = default_model()
+    assert m.frame_rate == 100.0 and m.order == 12
+    voices = set(m.meta["voices"])
+    assert not voices & set(espeak_corpus.TEST_VARIANTS)
+    assert "nl" not in m.meta["languages"]
+    assert set(m.vowel_prototypes) == {"a", "e", "i", "o", "u"}

@@ -178,7 +178,7 @@ def _skin_sdf(p):
     cranium = _ellipsoid(p, (0.0, 2.2, -0.1), (7.55, 9.4, 9.85))
     # lower face: an ellipsoid whose bottom is the front-view outline of the jaw,
     # cut by the sloping floor under the jaw (chin to jaw angle)
-    face = _ellipsoid(p, (0.0, -4.5, 3.7), (6.1, 7.1, 6.8))
+    face = _ellipsoid(p, (0.0, -4.5, 3.7), (5.85, 7.1, 6.8))
     floor_n = np.array([0.0, -0.932, -0.361])
     floor = (p - np.array([0.0, -11.6, 8.6])) @ floor_n
     face = _smax(face, floor, 2.0)
@@ -187,14 +187,17 @@ def _skin_sdf(p):
     neck = np.hypot(x / 5.1, (z + 1.9) / 5.0) * 5.0 - 5.0
     neck = _smax(neck, y - (-4.0), 4.0)
     d = _smin(d, neck, 2.5)
-    d = _smax(d, -(y + 24.0), 0.6)
+    d = _smax(d, -(y + 20.5), 0.6)
     # forehead, brow ridge, cheekbones, muzzle, chin
     d = _smin(d, _ellipsoid(p, (0.0, 4.2, 4.8), (5.8, 5.0, 5.2)), 2.0)
     d = _smin(d, _ellipsoid(pm, (2.55, 1.75, 8.5), (2.2, 0.75, 1.3)), 1.6)
     d = _smin(d, _ellipsoid(pm, (4.2, -1.0, 7.0), (1.9, 1.15, 2.0)), 1.8)
     d = _smin(d, _ellipsoid(p, (0.0, -6.9, 6.4), (3.9, 3.5, 4.0)), 1.6)
+    mandible = _smax(_ellipsoid(p, (0.0, -9.3, 7.2), (3.6, 2.1, 2.5)), floor, 1.0)
+    d = _smin(d, mandible, 1.8)
     d = _smin(d, _ellipsoid(p, (0.0, -10.0, 8.95), (1.9, 1.25, 1.25)), 1.2)
     d = _smin(d, _ellipsoid(pm, (3.4, -4.7, 7.0), (1.8, 1.8, 1.9)), 2.0)
+    d = _smin(d, _ellipsoid(pm, (3.9, -3.1, 6.4), (1.6, 1.8, 1.9)), 1.8)
     # eye sockets
     d = _smax(d, -_ellipsoid(pm, (3.15, 0.15, 9.05), (1.75, 1.15, 1.35)), 1.2)
     # nose: bridge and dorsum, tip, wings (alae), columella
@@ -227,7 +230,7 @@ def _eye_opening(pm):
     r = np.linalg.norm(q, axis=-1)
     phi = np.arctan2(q[..., 0], q[..., 2]) + 0.02  # lateral angle, 0 a little outward
     theta = np.arctan2(q[..., 1], np.hypot(q[..., 0], q[..., 2])) + 0.04 - 0.06 * phi
-    e = np.hypot(phi / 0.84, theta / 0.42)
+    e = np.hypot(phi / 0.92, theta / 0.41)
     ang = (e - 1.0) * 0.43 * r
     shell = np.maximum(r - (_EYE_RADIUS + 0.8), (_EYE_RADIUS - 0.4) - r)
     return np.maximum(ang, shell)
@@ -721,9 +724,9 @@ def _skin_colors(v):
     col = col * (1.0 - 0.85 * nos[:, None])
     # eyebrows: an arc above each eye
     ax = np.abs(x)
-    brow_y = 1.72 + 0.38 * (1.0 - ((ax - 2.95) / 1.9) ** 2)
-    tb = np.clip((ax - 1.05) / 3.4, 0.0, 1.0)
-    thick = 0.30 * (1.0 - 0.5 * tb)
+    brow_y = 1.80 + 0.40 * (1.0 - ((ax - 3.2) / 2.1) ** 2)
+    tb = np.clip((ax - 1.05) / 3.6, 0.0, 1.0)
+    thick = 0.30 * (1.0 - 0.55 * tb)
     ends = _smoothstep(1.0, 1.5, ax) * _smoothstep(4.9, 4.2, ax)
     brow = _smoothstep(0.2, -0.15, np.abs(y - brow_y) - thick) * ends * (z > 6.5)
     col = col * (1.0 - 0.6 * brow[:, None]) + _BROW * 0.6 * brow[:, None]

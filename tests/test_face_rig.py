@@ -1,0 +1,409 @@
+"""The rig on real meshes: Table 1 per control, V = 0, mirror symmetry, jaw tau, bounds, JSON."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from lipmotion.cli import main as cli_main
+from lipmotion.controls import MUSCLE_NAMES, N_MUSCLES, ControlTrack, ControlVector
+from lipmotion.errors import LipmotionError
+from lipmotion.face.jaw import lip_travel, tangent_travel
+from lipmotion.face.landmarks import LANDMARK_NAMES, Landmarks, find_landmarks, load_landmarks
+from lipmotion.face.mesh import Mesh, face_grid, load_mesh, save_mesh
+from lipmotion.face.rig import Face, Rig, landmarks_beside, load_face
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared"
+MESHES = SHARED / "meshes"
+SHARED_MESHES = ["ict_face_head", "mediapipe_canonical_face_model_mouth_open"]
+
+try:  # the built-in head joins every test once it exists
+    from lipmotion.face.head import build_head  # noqa: F401
+
+    HAVE_HEAD = True
+except ImportError:  # pragma: no cover - depends on the tree
+    HAVE_HEAD = False
+
+FACES = (["grid"] + (SHARED_MESHES if MESHES.is_dir() else []) + (["head"] if HAVE_HEAD else []))
+_CACHE: dict[str, Face] = {}
+
+
+def face(name: str) -> Face:
+    if name not in _CACHE:
+        if name == "grid":
+            mesh = face_grid(3000)
+            _CACHE[name] = Face(mesh, find_landmarks(mesh), Rig.fit(mesh))
+        elif name == "head":
+            _CACHE[name] = load_face()
+        else:
+            _CACHE[name] = load_face(MESHES / f"{name}.obj")
+    return _CACHE[name]
+
+
+def controls(**values) -> tuple[np.ndarray, np.ndarray]:
+    v = ControlVector.from_dict(values)
+    return v.contractions[None, :], np.array([v.jaw_angle])
+
+
+def landmark_moves(rig: Rig, **values) -> dict[str, np.ndarray]:
+    """Landmark displacement in the face frame (left, up, forward), units of W."""
+    c, j = controls(**values)
+    pos = rig.landmark_positions(c, j)[0]
+    rest = rig.landmark_positions(np.zeros((1, N_MUSCLES)), [0.0])[0]
+    d = (pos - rest) @ rig.landmarks.frame.T / rig.face_size
+    return dict(zip(LANDMARK_NAMES, d, strict=True))
+
+
+def measures(rig: Rig, **values):
+    c, j = controls(**values)
+    return rig.mouth_track(ControlTrack(np.zeros(1), c, j, 0.0))
+
+
+# ------------------------------------------------------------------------ rest and linearity
+
+
+@pytest.mark.parametrize("name", FACES)
+def test_rest_controls_give_the_rest_mesh_exactly(name):
+    rig = face(name).rig
+    rest = rig.mesh.vertices
+    np.testing.assert_array_equal(rig.deform_frame(ControlVector.rest()), rest)
+    track = ControlTrack.rest(np.arange(3) / 30.0)
+    out = rig.deform(track)
+    assert out.dtype == np.float32 and out.shape == (3, rig.n_vertices, 3)
+    np.testing.assert_array_equal(out, np.broadcast_to(rest.astype(np.float32), out.shape))
+    m = rig.mouth_track(track)
+    np.testing.assert_allclose(m.lip_gap, m.rest_lip_gap)
+    np.testing.assert_allclose(m.lip_protrusion, 0.0)
+
+
+@pytest.mark.parametrize("name", FACES)
+def test_many_frames_match_single_frames_and_superpose(name):
+    rig = face(name).rig
+    rng = np.random.default_rng(5)
+    c = rng.uniform(0, 1, (4, N_MUSCLES))
+    jaw = np.array([0.0, 3.0, 9.0, 20.0])
+    many = rig.deform_arrays(c, jaw)
+    tol = 1e-5 * rig.face_size * 20
+    for t in range(4):
+        one = rig.deform_frame(ControlVector(c[t], jaw[t]))
+        np.testing.assert_allclose(many[t], one, atol=tol)
+    # muscles superpose: the sum of single-muscle displacements
+    rest = rig.mesh.vertices
+    total = rig.deform_frame(ControlVector(c[1], 0.0)) - rest
+    parts = sum(c[1, i] * rig.field(n) for i, n in enumerate(MUSCLE_NAMES))
+    np.testing.assert_allclose(total, parts, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", FACES)
+def test_mouth_track_from_landmarks_equals_measures_on_the_deformed_mesh(name):
+    rig = face(name).rig
+    rng = np.random.default_rng(6)
+    times = np.arange(5) / 50.0
+    track = ControlTrack(times, rng.uniform(0, 1, (5, N_MUSCLES)), rng.uniform(0, 20, 5), 0.1)
+    fast = rig.mouth_track(track)
+    slow = rig.measure_vertices(rig.deform(track), times)
+    tol = 1e-5 * rig.face_size
+    for attr in ("lip_gap", "mouth_width", "lip_protrusion"):
+        np.testing.assert_allclose(getattr(fast, attr), getattr(slow, attr), atol=tol)
+    assert fast.face_size == pytest.approx(rig.face_size)
+    np.testing.assert_array_equal(fast.times, times)
+
+
+# ------------------------------------------------------------------------------ Table 1
+
+
+@pytest.mark.parametrize("name", FACES)
+def test_each_control_does_what_table_1_says(name):
+    rig = face(name).rig
+    w0 = measures(rig)
+    eps = 0.01  # of the mouth width
+
+    # risorius: the mouth widens, the corner moves out to its own side
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        m = measures(rig, **{f"risorius_{side}": 1.0})
+        assert m.mouth_width_norm[0] > 1.0 + eps
+        assert sign * landmark_moves(rig, **{f"risorius_{side}": 1.0})[f"mouth_corner_{side}"][0] > eps
+    # levator labii superioris: the upper lip rises, the lower lip does not follow
+    for side in ("left", "right"):
+        d = landmark_moves(rig, **{f"levator_labii_superioris_{side}": 1.0})
+        assert d["upper_lip_outer"][1] > 0.03 and d["upper_lip_inner"][1] > 0.02
+        assert abs(d["lower_lip_inner"][1]) < 0.3 * d["upper_lip_inner"][1]
+        assert measures(rig, **{f"levator_labii_superioris_{side}": 1.0}).lip_gap[0] > w0.lip_gap[0]
+    # depressor labii inferioris: the lower lip drops, the upper lip stays
+    for side in ("left", "right"):
+        d = landmark_moves(rig, **{f"depressor_labii_inferioris_{side}": 1.0})
+        assert d["lower_lip_outer"][1] < -0.03 and d["lower_lip_inner"][1] < -0.02
+        assert abs(d["upper_lip_inner"][1]) < 0.3 * abs(d["lower_lip_inner"][1])
+    # zygomaticus major: the corners rise; depressor anguli oris: they drop
+    for side in ("left", "right"):
+        up = landmark_moves(rig, **{f"zygomaticus_major_{side}": 1.0})[f"mouth_corner_{side}"]
+        down = landmark_moves(rig, **{f"depressor_anguli_oris_{side}": 1.0})[f"mouth_corner_{side}"]
+        assert up[1] > 0.05 and down[1] < -0.02
+    # orbicularis oris: the mouth narrows and the lips push forward
+    m = measures(rig, orbicularis_oris=1.0)
+    assert m.mouth_width_norm[0] < 1.0 - 0.1
+    assert m.lip_protrusion_norm[0] > 0.04
+    # the jaw opens the mouth, more with a larger angle
+    gaps = [measures(rig, jaw_angle=a).lip_gap_norm[0] for a in (0.0, 5.0, 10.0, 20.0)]
+    assert np.all(np.diff(gaps) > 0.05)
+    d = landmark_moves(rig, jaw_angle=10.0)
+    assert d["chin"][1] < -0.2 and abs(d["upper_lip_inner"][1]) < 1e-9
+    assert np.allclose(d["nose_tip"], 0.0)
+
+
+@pytest.mark.parametrize("name", FACES)
+def test_no_vertex_moves_more_than_a_bound_relative_to_face_size(name):
+    rig = face(name).rig
+    w = rig.face_size
+    for i, muscle in enumerate(MUSCLE_NAMES):
+        c = np.zeros(N_MUSCLES)
+        c[i] = 1.0
+        moved = np.linalg.norm(rig.deform_frame(ControlVector(c, 0.0)) - rig.mesh.vertices, axis=1)
+        assert moved.max() <= 0.2 * w, muscle
+        assert moved.max() == pytest.approx(rig.max_displacement[muscle])
+    everything = np.linalg.norm(
+        rig.deform_frame(ControlVector(np.ones(N_MUSCLES), 0.0)) - rig.mesh.vertices, axis=1)
+    assert everything.max() <= 0.5 * w
+    # the jaw at its largest angle: no vertex travels more than its chord around the axis
+    jaw = rig.jaw
+    moved = np.linalg.norm(rig.deform_frame(ControlVector(np.zeros(N_MUSCLES), 35.0))
+                           - rig.mesh.vertices, axis=1)
+    chord = 2 * np.sin(np.radians(35.0) / 2) * jaw.distance_to_axis(rig.mesh.vertices)
+    assert np.all(moved <= chord + 1e-9)
+    assert moved.max() == pytest.approx(rig.max_displacement["jaw_angle"])
+
+
+# ------------------------------------------------------------------------------- the jaw
+
+
+@pytest.mark.parametrize("name", FACES)
+@pytest.mark.parametrize("angle", [2.0, 5.0, 10.0, 15.0, 25.0])
+def test_lower_lip_moves_by_dis_times_tan_theta(name, angle):
+    rig = face(name).rig
+    moved = rig.deform_frame(ControlVector(np.zeros(N_MUSCLES), angle))
+    for lm in ("lower_lip_inner", "lower_lip_outer", "chin"):
+        i = rig.landmarks.indices[lm]
+        c = rig.mesh.vertices[i]
+        tau = lip_travel(rig.jaw, c, angle)  # Dis(P, C) tan(theta)
+        assert tangent_travel(rig.jaw, c, moved[i]) == pytest.approx(tau, rel=0.01), lm
+        if angle <= 8.0:
+            assert np.linalg.norm(moved[i] - c) == pytest.approx(tau, rel=0.01), lm
+    for lm in ("upper_lip_inner", "upper_lip_outer", "nose_tip"):
+        i = rig.landmarks.indices[lm]
+        np.testing.assert_array_equal(moved[i], rig.mesh.vertices[i])
+
+
+@pytest.mark.parametrize("name", FACES)
+def test_jaw_pivot_follows_face_proportions(name):
+    rig = face(name).rig
+    w = rig.face_size  # ~50 mm: the pivot is ~90-100 mm behind and ~30-45 mm above the lips
+    lm = rig.landmarks
+    lips = 0.5 * (lm.points["upper_lip_outer"] + lm.points["lower_lip_outer"])
+    behind = (lips - rig.jaw.pivot) @ lm.forward
+    above = (rig.jaw.pivot - lips) @ lm.up
+    assert 1.7 * w < behind < 2.1 * w
+    assert 0.55 * w < above < 0.95 * w
+    np.testing.assert_allclose(rig.jaw.axis, np.cross(lm.up, lm.forward), atol=1e-12)
+    # the cheeks blend between the lips: the corners follow the jaw part way
+    w_corner = rig.jaw_weights[lm.indices["mouth_corner_left"]]
+    assert 0.2 < w_corner < 0.9
+
+
+# ------------------------------------------------------------------------ symmetry, frames
+
+
+def _mirror_map(vertices: np.ndarray) -> np.ndarray:
+    key = {tuple(np.round(v, 9)): i for i, v in enumerate(vertices)}
+    mapping = np.empty(len(vertices), dtype=np.int64)
+    for i, v in enumerate(vertices):
+        mapping[i] = key[tuple(np.round(v * [-1, 1, 1], 9) + 0.0)]
+    return mapping
+
+
+def test_left_and_right_muscles_mirror_each_other():
+    mesh = face_grid(2500)
+    rig = Rig.fit(mesh)
+    mirror = _mirror_map(np.where(np.abs(mesh.vertices) < 1e-12, 0.0, mesh.vertices))
+    flip = np.array([-1.0, 1.0, 1.0])
+    for name in MUSCLE_NAMES[1:]:
+        if not name.endswith("_left"):
+            continue
+        left = rig.field(name)
+        right = rig.field(name.replace("_left", "_right"))
+        assert np.abs(left).max() > 0.05 * rig.face_size
+        np.testing.assert_allclose(left, right[mirror] * flip, atol=1e-9, err_msg=name)
+    oo = rig.field("orbicularis_oris")
+    np.testing.assert_allclose(oo, oo[mirror] * flip, atol=1e-9)
+    np.testing.assert_allclose(rig.jaw_weights, rig.jaw_weights[mirror], atol=1e-12)
+
+
+def test_rig_follows_the_declared_face_frame():
+    mesh = face_grid(1500)
+    rot = trimesh.transformations.rotation_matrix(1.1, [0.2, 0.5, 1.0])[:3, :3]
+    turned = Mesh(mesh.vertices @ rot.T * 3.0, mesh.faces, name="turned, scaled")
+    lm = find_landmarks(turned, up=rot @ [0, 1, 0], forward=rot @ [0, 0, 1],
+                        subject_left=rot @ [1, 0, 0])
+    a, b = Rig.fit(mesh), Rig.fit(turned, lm)
+    assert b.face_size == pytest.approx(3.0 * a.face_size)
+    for ctl in ({"risorius_left": 1.0}, {"orbicularis_oris": 0.7}, {"jaw_angle": 12.0},
+                {"levator_labii_superioris_right": 1.0, "depressor_anguli_oris_left": 0.5}):
+        da = a.deform_frame(ControlVector.from_dict(ctl)) - mesh.vertices
+        db = b.deform_frame(ControlVector.from_dict(ctl)) - turned.vertices
+        np.testing.assert_allclose(db, 3.0 * da @ rot.T, atol=1e-7 * b.face_size)
+
+
+def test_separate_parts_do_not_stretch():
+    grid = face_grid(1500)
+    tooth = trimesh.creation.box(extents=[2.0, 0.6, 0.5])
+    low = tooth.vertices + [0.0, -0.7, -0.8]  # a lower tooth row behind the lips
+    high = tooth.vertices + [0.0, 0.7, -0.8]
+    n = grid.n_vertices
+    mesh = Mesh(np.concatenate([grid.vertices, low, high]),
+                np.concatenate([grid.faces, tooth.faces + n, tooth.faces + n + 8]), name="teeth")
+    rig = Rig.fit(mesh, find_landmarks(mesh))
+    low_i, high_i = np.arange(n, n + 8), np.arange(n + 8, n + 16)
+    np.testing.assert_array_equal(rig.jaw_weights[low_i], 1.0)
+    np.testing.assert_array_equal(rig.jaw_weights[high_i], 0.0)
+    moved = rig.deform_frame(ControlVector(np.ones(N_MUSCLES), 0.0))
+    np.testing.assert_array_equal(moved[n:], mesh.vertices[n:])
+
+
+# ----------------------------------------------------------------------------- rig files
+
+
+def test_rig_json_round_trip_and_edits(tmp_path):
+    mesh = face_grid(1500)
+    rig = Rig.fit(mesh)
+    path = rig.save(tmp_path / "rig.json")
+    back = Rig.load(path, mesh)
+    assert back.to_json_dict() == rig.to_json_dict()
+    v = ControlVector.from_dict({"risorius_left": 0.7, "orbicularis_oris": 0.3, "jaw_angle": 9})
+    np.testing.assert_array_equal(back.deform_frame(v), rig.deform_frame(v))
+    # an edited rig is used as edited
+    data = json.loads(path.read_text())
+    data["muscles"]["zygomaticus_major_left"]["strength"] *= 0.5
+    data["jaw"]["pivot"][2] -= 1.0
+    path.write_text(json.dumps(data))
+    edited = Rig.load(path, mesh)
+    np.testing.assert_allclose(edited.field("zygomaticus_major_left"),
+                               0.5 * rig.field("zygomaticus_major_left"), atol=1e-12)
+    assert edited.jaw.pivot[2] == pytest.approx(rig.jaw.pivot[2] - 1.0)
+
+
+def _broken(data: dict, path: list, value=None, delete=False) -> dict:
+    d = json.loads(json.dumps(data))
+    node = d
+    for key in path[:-1]:
+        node = node[key]
+    if delete:
+        del node[path[-1]]
+    else:
+        node[path[-1]] = value
+    return d
+
+
+@pytest.mark.parametrize(
+    "path, value, delete, message",
+    [
+        (["muscles", "risorius_left"], None, True, "muscles.risorius_left\" is missing"),
+        (["jaw", "pivot"], None, True, "jaw.pivot\" is missing"),
+        (["muscles", "risorius_left", "start_radius"], "big", False, "must be a number"),
+        (["muscles", "orbicularis_oris", "semi_x"], -1.0, False, "must be positive"),
+        (["muscles", "risorius_left", "insertion"], [1, 2], False, "list of 3 numbers"),
+        (["jaw", "axis"], [0, 0, 0], False, "non-zero"),
+        (["lip_split", "band"], float("nan"), False, "finite"),
+        (["jaw", "reach_end"], float("inf"), False, "finite"),
+        (["muscles", "depressor_anguli_oris_right", "end_radius"], 0.01, False, "exceed"),
+        (["muscles", "zygomaticus_major_left", "side"], "middle", False, "side"),
+        (["mesh", "n_vertices"], 12, False, "12 vertices"),
+        (["format"], "something", False, "not a lipmotion rig"),
+        (["landmarks", "landmarks", "chin"], 10**7, False, "chin"),
+        (["muscles"], [], False, "must be a JSON object"),
+    ],
+)
+def test_broken_rig_files_get_clear_errors(tmp_path, path, value, delete, message):
+    mesh = face_grid(800)
+    data = Rig.fit(mesh).to_json_dict()
+    file = tmp_path / "rig.json"
+    file.write_text(json.dumps(_broken(data, path, value, delete)))
+    with pytest.raises(LipmotionError, match=message) as info:
+        Rig.load(file, mesh)
+    assert str(file) in str(info.value) and "\n" not in str(info.value)
+
+
+def test_rig_file_that_is_not_json_or_missing(tmp_path):
+    mesh = face_grid(800)
+    bad = tmp_path / "rig.json"
+    bad.write_text("{not json")
+    with pytest.raises(LipmotionError, match="not valid JSON"):
+        Rig.load(bad, mesh)
+    with pytest.raises(LipmotionError, match="no such rig file"):
+        Rig.load(tmp_path / "none.json", mesh)
+
+
+def test_bad_controls_are_refused():
+    rig = face("grid").rig
+    with pytest.raises(LipmotionError, match="nan"):
+        rig.deform_arrays(np.full((2, N_MUSCLES), np.nan), np.zeros(2))
+    with pytest.raises(LipmotionError, match="contractions"):
+        rig.deform_arrays(np.zeros((2, 5)), np.zeros(2))
+
+
+# ------------------------------------------------------------------------------ faces, CLI
+
+
+@pytest.mark.skipif(not MESHES.is_dir(), reason="shared meshes not present")
+def test_load_face_finds_the_landmarks_beside_the_mesh_and_takes_a_rig(tmp_path):
+    mesh_path = MESHES / "mediapipe_canonical_face_model_mouth_open.obj"
+    f = load_face(mesh_path)
+    assert landmarks_beside(mesh_path).is_file()
+    given = load_landmarks(landmarks_beside(mesh_path), f.mesh)
+    assert f.landmarks.indices == given.indices
+    f.rig.save(tmp_path / "rig.json")
+    again = load_face(mesh_path, rig_path=tmp_path / "rig.json")
+    assert again.rig.to_json_dict() == f.rig.to_json_dict()
+    # a copy of the mesh without its landmark file: landmarks found on the mouth
+    copy = save_mesh(f.mesh, tmp_path / "copy.obj")
+    found = load_face(copy)
+    assert found.landmarks.indices["upper_lip_inner"] == given.indices["upper_lip_inner"]
+    # explicit landmarks win, given as points
+    lm = tmp_path / "points.json"
+    lm.write_text(json.dumps({"landmarks": {n: given.points[n].tolist() for n in LANDMARK_NAMES}}))
+    assert load_face(copy, lm).landmarks.indices == given.indices
+
+
+@pytest.mark.skipif(not HAVE_HEAD, reason="lipmotion.face.head not available")
+def test_default_face_is_the_built_in_head_and_cached():
+    a, b = load_face(), load_face()
+    assert a is b
+    assert isinstance(a.landmarks, Landmarks) and a.rig.mesh is a.mesh
+
+
+def test_rig_command_writes_a_rig_and_reports(tmp_path, capsys):
+    mesh = face_grid(1200)
+    mesh_path = save_mesh(mesh, tmp_path / "face.obj")
+    out = tmp_path / "rig.json"
+    assert cli_main(["rig", str(mesh_path), "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "mouth width" in text and str(out) in text and len(text.strip().splitlines()) <= 2
+    rig = Rig.load(out, load_mesh(mesh_path))
+    assert rig.face_size == pytest.approx(Rig.fit(load_mesh(mesh_path)).face_size)
+    assert cli_main(["rig", str(tmp_path / "nothere.obj"), "-o", str(out)]) == 1
+    assert "no such mesh file" in capsys.readouterr().err
+
+
+def test_rig_scales_with_the_face():
+    small = face_grid(1200, mouth_width=5.0, lip_gap=0.3)
+    big = face_grid(1200, mouth_width=50.0, lip_gap=3.0)
+    a, b = Rig.fit(small), Rig.fit(big)
+    v = ControlVector.from_dict({"zygomaticus_major_left": 1.0, "jaw_angle": 10.0})
+    np.testing.assert_allclose(b.deform_frame(v) - big.vertices,
+                               10.0 * (a.deform_frame(v) - small.vertices), atol=1e-9)
+    assert b.face_size == pytest.approx(10.0 * a.face_size)
+    assert math.isclose(b.max_displacement["orbicularis_oris"],
+                        10 * a.max_displacement["orbicularis_oris"], rel_tol=1e-9)

@@ -1,0 +1,133 @@
+"""Speaker profiles: calibration from vowel recordings, round trip, broken files."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lipmotion.cli import main
+from lipmotion.errors import LipmotionError
+from lipmotion.mapping import Profile, load_profile, map_features
+from lipmotion.mapping.calibrate import calibrate
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+import espeak_corpus  # noqa: E402
+
+VOWEL_TEXTS = {"a": "aah", "e": "eh", "i": "eee", "o": "oh", "u": "ooh"}
+
+
+@pytest.fixture(scope="module")
+def vowel_files(tmp_path_factory):
+    """Sustained vowels of a held-out voice, quiet (-20 dB), with a little silence around."""
+    d = tmp_path_factory.mktemp("vowels")
+    es = espeak_corpus.Espeak()
+    files = {}
+    for v, text in VOWEL_TEXTS.items():
+        s, rate, _ = es.synthesize(text, voice="en-us+f5", rate_wpm=80)
+        pad = np.zeros(int(0.3 * rate))
+        x = np.concatenate([pad, s * 0.1, pad])
+        x += np.random.default_rng(0).standard_normal(x.size) * 1e-4
+        espeak_corpus.write_wav(d / f"{v}.wav", x, rate)
+        files[v] = d / f"{v}.wav"
+    return files
+
+
+def test_calibrate_from_vowels(vowel_files):
+    p = calibrate({v: str(f) for v, f in vowel_files.items()}, name="f5")
+    assert p.name == "f5"
+    assert -50 < p.speech_db < -20 and p.noise_floor_db < p.speech_db - 20
+    assert p.cepstrum_mean.shape == (12,) and p.cepstrum_scale.shape == (12,)
+    assert np.all((p.cepstrum_scale >= 0.5) & (p.cepstrum_scale <= 2.0))
+    assert set(p.vowels) == set(VOWEL_TEXTS)
+
+
+def test_one_vowel_gives_level_but_no_scaling(vowel_files):
+    p = calibrate({"a": vowel_files["a"]})
+    assert p.speech_db is not None and p.cepstrum_scale is None
+
+
+def test_profile_round_trip_and_use(tmp_path, vowel_files):
+    p = calibrate({v: f for v, f in vowel_files.items()})
+    path = p.save(tmp_path / "p.json")
+    q = load_profile(path)
+    assert q.to_dict() == p.to_dict()
+    data = json.loads(path.read_text())
+    assert data["format"] == "lipmotion-profile" and data["version"] == 1
+    assert path.stat().st_size < 4000  # small
+    from lipmotion.audio import load
+    from lipmotion.features import analyze
+
+    f = analyze(load(vowel_files["a"]))
+    with_profile = map_features(f, profile=path)
+    assert with_profile.jaw_angle.max() > 3.0
+    # a quiet speaker's level is known from the first frame: no slow start
+    assert with_profile.jaw_angle.max() >= 0.8 * map_features(f).jaw_angle.max()
+
+
+@pytest.mark.parametrize("content, message", [
+    ("{", "not valid JSON"),
+    ("[]", "JSON object"),
+    ('{"format": "something-else", "version": 1}', "not a lipmotion speaker profile"),
+    ('{"format": "lipmotion-profile"}', "version"),
+    ('{"format": "lipmotion-profile", "version": 99}', "newer"),
+    ('{"format": "lipmotion-profile", "version": 1, "gains": {"open": 9}}', "gains.open"),
+    ('{"format": "lipmotion-profile", "version": 1, "gains": {"wide": 1}}', "unknown gain"),
+    ('{"format": "lipmotion-profile", "version": 1, "jaw_max_deg": "big"}', "jaw_max_deg"),
+    ('{"format": "lipmotion-profile", "version": 1, "jaw_max_deg": true}', "jaw_max_deg"),
+    ('{"format": "lipmotion-profile", "version": 1, "cepstrum": {"mean": [1, 2]}}', "cepstrum.mean"),
+    ('{"format": "lipmotion-profile", "version": 1, "cepstrum": {"scale": [9,9,9,9,9,9,9,9,9,9,9,9]}}',
+     "cepstrum.scale"),
+    ('{"format": "lipmotion-profile", "version": 1, "level": {"speech_db": -60, '
+     '"noise_floor_db": -20}}', "noise_floor_db"),
+])
+def test_broken_profiles_are_refused_clearly(tmp_path, content, message):
+    path = tmp_path / "bad.json"
+    path.write_text(content)
+    with pytest.raises(LipmotionError, match=message) as exc:
+        load_profile(path)
+    assert str(path) in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_missing_profile_and_folder(tmp_path):
+    with pytest.raises(LipmotionError, match="no such profile"):
+        load_profile(tmp_path / "nope.json")
+    with pytest.raises(LipmotionError, match="folder"):
+        load_profile(tmp_path)
+
+
+def test_minimal_profile_is_the_default():
+    p = Profile.from_dict({"format": "lipmotion-profile", "version": 1})
+    assert p.gains == {"open": 1.0, "round": 1.0, "spread": 1.0} and p.cepstrum_scale is None
+
+
+def test_bad_calibration_input(tmp_path, vowel_files):
+    with pytest.raises(LipmotionError, match="unknown calibration vowel"):
+        calibrate({"x": vowel_files["a"]})
+    with pytest.raises(LipmotionError, match="at least one"):
+        calibrate({})
+    silent = tmp_path / "silent.wav"
+    espeak_corpus.write_wav(silent, np.zeros(22050), 22050)
+    with pytest.raises(LipmotionError, match="silent"):
+        calibrate({"a": silent})
+
+
+def test_cli_calibrate(tmp_path, vowel_files, capsys):
+    out = tmp_path / "me.json"
+    args = ["calibrate", "-o", str(out), "--name", "me"]
+    for v, f in vowel_files.items():
+        args += ["--vowel", f"{v}={f}"]
+    assert main(args) == 0
+    assert load_profile(out).name == "me"
+    assert "wrote" in capsys.readouterr().out
+    assert main(["calibrate", "-o", str(tmp_path / "x.json"), "--vowel", "a"]) == 1
+    assert "VOWEL=FILE" in capsys.readouterr().err
+    assert main(["calibrate", "-o", str(tmp_path / "x.json")]) == 1
+    assert main(["calibrate", "-o", str(tmp_path / "x.json"), "--vowel",
+                 f"a={tmp_path / 'missing.wav'}"]) == 1
+    err = capsys.readouterr().err
+    assert "missing.wav" in err and "Traceback" not in err
+    assert not (tmp_path / "x.json").exists()

@@ -125,6 +125,22 @@ class Rig:
         The lip-side field (upper/lower lip) used by the jaw and the lip muscles.
     jaw : Jaw
         The jaw axis and its weight field.
+
+    Computed from the mesh when the rig is built (not stored in the JSON):
+
+    side : ndarray (V,)
+        Which lip each vertex is on along the surface (:func:`~lipmotion.face.jaw.slit_side`).
+    parts : ndarray (V,) bool
+        Vertices of separate parts without landmarks (teeth, eyes, ...).
+    lower : ndarray (V,)
+        The lip-side field, 1 = below the mouth slit.
+    jaw_weights : ndarray (V,)
+        How much each vertex follows the jaw, in [0, 1].
+    moved : ndarray (M,) int
+        Indices of the vertices any control moves.
+    max_displacement : dict[str, float]
+        Largest vertex displacement (mesh units) of each muscle at full
+        contraction, and of the jaw at ``MAX_JAW_ANGLE_DEG`` (key ``"jaw_angle"``).
     """
 
     mesh: Mesh

@@ -75,11 +75,14 @@ class Head:
     landmarks : Landmarks
         The eight rig landmarks, as vertex indices of ``mesh`` on the skin.
     regions : dict[str, ndarray of int]
-        Vertex indices of each part: ``skin``, ``upper_lip``, ``lower_lip``
-        (the vermilion), ``cavity``, ``cavity_upper``, ``cavity_lower``,
-        ``teeth_upper``, ``teeth_lower``, ``eyes``, ``ears``, ``slit_upper``,
-        ``slit_lower`` (the lip edges at the slit, corner to corner, right to
-        left; the corners appear in both).
+        Vertex indices of each part: ``skin`` (the grid, lips included),
+        ``upper_lip``, ``lower_lip`` (their vermilion), ``cavity`` (the pouch's
+        own vertices; its mouth is the slit), ``cavity_upper``,
+        ``cavity_lower`` (its halves; the ring corners, on the lip line, are in
+        both), ``teeth_upper`` (above the lip line), ``teeth_lower`` (below
+        it), ``eyes``, ``ears``, and ``slit_upper``, ``slit_lower``: the lip
+        edges at the slit from the right corner to the left corner (the two
+        corners are in both).
     jaw_pivot : ndarray, shape (3,)
         Midpoint of the two jaw joints by construction (cm): 9.5 cm behind the
         lips and 3.5 cm above the lip line.
@@ -498,21 +501,20 @@ def _ear(n_rings, n_around):
     b = st * np.sin(phi)
     c = st * np.cos(phi)
     unit = np.concatenate([[[1.0, 0.0, 0.0]], np.stack([a, b, c], -1).reshape(-1, 3), [[-1, 0, 0]]])
-    rr = np.hypot(unit[:, 1], unit[:, 2])
-    # cup: the outer face (a > 0) is pushed in at the centre (concha), rim kept
+    # cup: the outer face (a > 0) is pushed in (the concha, low and to the front), rim kept
+    rr = np.hypot(unit[:, 1] + 0.12, (unit[:, 2] - 0.15) * 1.1)
     cup = np.where(unit[:, 0] > 0, 1.3 * np.exp(-((rr / 0.55) ** 2)), 0.0)
     la = (unit[:, 0] - cup * unit[:, 0]) * 0.42
     lb = unit[:, 1] * 3.0
-    lc = unit[:, 2] * 1.75
-    # the lobe: the lower part narrower, the top wider toward the back
-    lc = lc * (1.0 - 0.25 * np.clip(-unit[:, 1], 0, 1))
+    # outline: round and wide at the top (helix), narrower toward the lobe
+    lc = unit[:, 2] * 1.85 * (1.0 + 0.16 * unit[:, 1])
     local = np.stack([la, lb, lc], axis=-1)
     # place: flare out by 20 degrees (back edge away from the head), tilt back 12
-    fl = np.radians(20.0)
+    fl = np.radians(18.0)
     rot_y = np.array([[np.cos(fl), 0, -np.sin(fl)], [0, 1, 0], [np.sin(fl), 0, np.cos(fl)]])
     tl = np.radians(-12.0)
     rot_x = np.array([[1, 0, 0], [0, np.cos(tl), -np.sin(tl)], [0, np.sin(tl), np.cos(tl)]])
-    verts = local @ (rot_x @ rot_y).T + np.array([7.2, -1.1, -0.7])
+    verts = local @ (rot_x @ rot_y).T + np.array([7.85, -0.9, -1.0])
     faces, n = _uv_sphere_grid(n_rings, n_around)
     faces = _orient_outward(local, faces, np.zeros(3)) if cup.max() < 0.9 else faces
     v = local[faces]
@@ -520,7 +522,7 @@ def _ear(n_rings, n_around):
     mid = v.mean(axis=1)
     if np.sum(np.einsum("ij,ij->i", nrm, mid * np.array([0.0, 1.0, 1.0]))) < 0:
         faces = faces[:, ::-1].copy()
-    shade = 1.0 - 0.35 * cup / 1.3
+    shade = 1.0 - 0.5 * cup / 1.3
     col = (_SKIN * np.array([1.02, 0.92, 0.9]))[None, :] * shade[:, None]
     return verts, faces, col
 

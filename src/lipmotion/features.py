@@ -146,8 +146,13 @@ def autocorrelation(frames: np.ndarray, order: int) -> np.ndarray:
     t, n = frames.shape
     padded = np.zeros((t, n + order))
     padded[:, :n] = frames
+    return _autocorrelation_padded(padded, n, order)
+
+
+def _autocorrelation_padded(padded: np.ndarray, n: int, order: int) -> np.ndarray:
+    """Autocorrelation of frames stored as ``padded[:, :n]`` with ``order`` zeros after."""
     lagged = sliding_window_view(padded, n, axis=1)[:, : order + 1, :]  # (T, p+1, N) view
-    return np.einsum("tn,tkn->tk", frames, lagged)
+    return np.einsum("tn,tkn->tk", padded[:, :n], lagged)
 
 
 def levinson(r: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray]:
@@ -225,10 +230,13 @@ def frame_features(
     input) gives LPC = LPCC = 0 and the dB floor, never NaN.
     """
     frames = np.asarray(frames, dtype=np.float64)
-    w = frames * hamming(frames.shape[1])
+    t, n = frames.shape
+    padded = np.zeros((t, n + order))  # windowed frames followed by `order` zeros
+    w = padded[:, :n]
+    np.multiply(frames, hamming(n), out=w)
     energy = short_time_energy(w)
     silent = energy < ENERGY_FLOOR
-    r = autocorrelation(w, order)
+    r = _autocorrelation_padded(padded, n, order)
     r[silent] = 0.0
     a, _ = levinson(r, order)
     c = lpc_to_cepstrum(a, n_cepstrum)

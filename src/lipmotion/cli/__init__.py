@@ -25,6 +25,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "calibrate",
     "head",
     "rig",
+    "export",
+    "plot",
 )
 
 

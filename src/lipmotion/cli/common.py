@@ -1,0 +1,22 @@
+"""Options shared by the subcommands that take a face or a speaker profile."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_face_options(p: argparse.ArgumentParser) -> None:
+    """--mesh, --landmarks, --rig: the face to drive (default: the built-in head)."""
+    g = p.add_argument_group("face")
+    g.add_argument("--mesh", help="face mesh (OBJ, PLY, STL, OFF, glTF/GLB); default: the built-in head")
+    g.add_argument("--landmarks", help="landmark JSON for --mesh (default: <mesh>.landmarks.json "
+                   "beside it, else found automatically)")
+    g.add_argument("--rig", help="rig JSON (from `lipmotion rig`, possibly edited)")
+
+
+def add_mapping_options(p: argparse.ArgumentParser) -> None:
+    """--profile, --mode: how speech maps to muscles."""
+    g = p.add_argument_group("mapping")
+    g.add_argument("--profile", help="speaker profile from `lipmotion calibrate`")
+    g.add_argument("--mode", choices=("offline", "causal"), default="offline",
+                   help="offline anticipates the sound (look-ahead); causal is live-style")

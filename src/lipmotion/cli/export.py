@@ -1,0 +1,44 @@
+"""``lipmotion export INPUT -o anim.glb``: the face with one morph target per muscle, animated."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..errors import LipmotionError
+from .common import add_face_options, add_mapping_options
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "export",
+        help="speech -> glTF 2.0 (.glb): the face, a morph target per muscle, the animation",
+        description="Write a glTF 2.0 binary with the face mesh, one morph target per muscle "
+        "plus two for the jaw rotation (weights sin and 1 - cos of the jaw angle, exact), and "
+        "an animation of the weights over the whole audio. Target names are in "
+        "mesh.extras.targetNames (Blender imports them as shape keys).",
+    )
+    p.add_argument("input", help="speech recording (WAV, FLAC, OGG, ...)")
+    p.add_argument("-o", "--output", required=True, help="output .glb file")
+    p.add_argument("--fps", type=float, default=30.0, help="animation keys per second (default 30)")
+    add_face_options(p)
+    add_mapping_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..export.gltf import export_gltf
+    from ..face.rig import load_face
+    from ..io import require_file
+    from ..mapping import speech_to_track
+
+    if not str(args.output).lower().endswith(".glb"):
+        raise LipmotionError(f"{args.output}: the glTF export writes binary glTF; name it .glb")
+    if not 1 <= args.fps <= 1000:
+        raise LipmotionError(f"--fps {args.fps}: use 1-1000 keys per second")
+    require_file(args.input, "audio file")
+    face = load_face(args.mesh, args.landmarks, args.rig)
+    track = speech_to_track(args.input, profile=args.profile, mode=args.mode, fps=args.fps)
+    export_gltf(face.rig, track, args.output)
+    print(f"{args.output}: {face.mesh.n_vertices} vertices, 13 morph targets, "
+          f"{track.n_frames} keys over {track.duration:.2f} s")
+    return 0

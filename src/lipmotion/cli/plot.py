@@ -1,0 +1,39 @@
+"""``lipmotion plot INPUT -o plot.png``: waveform, energy, LPCC, muscles and jaw on one time axis."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..errors import LipmotionError
+from .common import add_mapping_options
+
+SUFFIXES = (".png", ".pdf", ".svg")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "plot",
+        help="picture of the pipeline: waveform, energy, LPCC, muscle and jaw curves",
+        description="Plot the waveform, the short-time energy (dB), the LPC cepstrum as a heat "
+        "map, and the 11 muscle contractions and the jaw angle over time, on one shared axis.",
+    )
+    p.add_argument("input", help="speech recording (WAV, FLAC, OGG, ...)")
+    p.add_argument("-o", "--output", required=True, help="output image: .png, .pdf or .svg")
+    add_mapping_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..audio import load
+    from ..features import analyze
+    from ..mapping import map_features
+    from ..plot import plot_pipeline
+
+    if not str(args.output).lower().endswith(SUFFIXES):
+        raise LipmotionError(f"{args.output}: unknown image type; use {', '.join(SUFFIXES)}")
+    audio = load(args.input)
+    features = analyze(audio)
+    track = map_features(features, profile=args.profile, mode=args.mode)
+    plot_pipeline(audio, features, track, args.output)
+    print(f"{args.output}: {audio.duration:.2f} s of speech, {features.n_frames} frames")
+    return 0

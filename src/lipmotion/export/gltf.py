@@ -1,0 +1,211 @@
+"""glTF 2.0 binary (.glb) with the face, one morph target per muscle, and the animation.
+
+The lip model is linear in each contraction (PAPER.md: the displacement is
+computed from the rest mesh), so muscle ``i`` is exactly a morph target whose
+weight is its contraction. The jaw's blended rotation about the pivot axis is
+also exact as two morph targets: a vertex of jaw weight w at ``q = p - P``
+moves by ``w [sin(theta) (a x q) + (1 - cos(theta)) (a x (a x q))]``, so the
+targets ``jaw_rotation_sin`` and ``jaw_rotation_versin`` with weights
+``sin(theta)`` and ``1 - cos(theta)`` reproduce the rig's jaw to float precision.
+The glTF therefore plays back exactly what lipmotion renders, in any glTF
+viewer or importer (Blender reads the targets as shape keys named from
+``mesh.extras.targetNames``).
+
+Layout: one scene, one node, one mesh with POSITION, NORMAL, COLOR_0 (when the
+mesh has vertex colours) and 13 morph targets (POSITION displacements), one
+animation with a LINEAR sampler over the whole clip driving the node's
+``weights``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import struct
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..controls import MUSCLE_NAMES, ControlTrack
+from ..face.mesh import Mesh
+from ..io import atomic_output
+
+#: Names of the two jaw morph targets (weights sin(theta), 1 - cos(theta)).
+JAW_TARGET_NAMES: tuple[str, str] = ("jaw_rotation_sin", "jaw_rotation_versin")
+#: All morph target names, in glTF order.
+TARGET_NAMES: tuple[str, ...] = MUSCLE_NAMES + JAW_TARGET_NAMES
+
+_FLOAT, _UINT = 5126, 5125
+_ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
+
+
+@dataclass(frozen=True)
+class MorphAnimation:
+    """A mesh with morph targets and their weights over time.
+
+    Attributes
+    ----------
+    mesh : Mesh
+        The rest mesh.
+    target_names : tuple[str, ...]
+        One name per morph target.
+    targets : ndarray, shape (K, V, 3), float32
+        Displacement of every vertex for weight 1, mesh units.
+    times : ndarray, shape (T,)
+        Key times, seconds, strictly increasing.
+    weights : ndarray, shape (T, K)
+        Morph target weights at each key.
+    """
+
+    mesh: Mesh
+    target_names: tuple[str, ...]
+    targets: np.ndarray
+    times: np.ndarray
+    weights: np.ndarray
+
+
+def track_weights(track: ControlTrack) -> np.ndarray:
+    """Morph target weights (T, 13) of a track: contractions, sin(jaw), 1 - cos(jaw)."""
+    theta = np.radians(track.jaw_angle)
+    return np.column_stack([track.contractions, np.sin(theta), 1.0 - np.cos(theta)])
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals (V, 3); isolated vertices get +Z."""
+    tri = vertices[faces]
+    fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n = np.zeros_like(vertices)
+    for k in range(3):
+        np.add.at(n, faces[:, k], fn)
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    out = np.where(length > 0, n / np.where(length > 0, length, 1.0), [0.0, 0.0, 1.0])
+    return out.astype(np.float32)
+
+
+class _Builder:
+    """Accumulates buffer views and accessors into one binary buffer."""
+
+    def __init__(self) -> None:
+        self.chunks: list[bytes] = []
+        self.offset = 0
+        self.views: list[dict] = []
+        self.accessors: list[dict] = []
+
+    def add(self, array: np.ndarray, kind: str, target: int | None = None,
+            minmax: bool = False) -> int:
+        data = np.ascontiguousarray(array)
+        raw = data.tobytes()
+        view = {"buffer": 0, "byteOffset": self.offset, "byteLength": len(raw)}
+        if target is not None:
+            view["target"] = target
+        self.views.append(view)
+        pad = (-len(raw)) % 4
+        self.chunks.append(raw + b"\x00" * pad)
+        self.offset += len(raw) + pad
+        count = data.shape[0]
+        acc = {
+            "bufferView": len(self.views) - 1,
+            "componentType": _UINT if data.dtype == np.uint32 else _FLOAT,
+            "count": int(count),
+            "type": kind,
+        }
+        if minmax:
+            flat = data.reshape(count, -1).astype(np.float64)
+            acc["min"] = [float(v) for v in flat.min(axis=0)]
+            acc["max"] = [float(v) for v in flat.max(axis=0)]
+        self.accessors.append(acc)
+        return len(self.accessors) - 1
+
+    def blob(self) -> bytes:
+        return b"".join(self.chunks)
+
+
+def build_glb(anim: MorphAnimation, generator: str = "lipmotion") -> bytes:
+    """Encode a :class:`MorphAnimation` as glTF 2.0 binary bytes."""
+    mesh = anim.mesh
+    v = mesh.vertices.astype(np.float32)
+    b = _Builder()
+    attributes = {
+        "POSITION": b.add(v, "VEC3", _ARRAY_BUFFER, minmax=True),
+        "NORMAL": b.add(vertex_normals(mesh.vertices, mesh.faces), "VEC3", _ARRAY_BUFFER),
+    }
+    if mesh.vertex_colors is not None:
+        attributes["COLOR_0"] = b.add(
+            np.clip(mesh.vertex_colors, 0.0, 1.0).astype(np.float32), "VEC3", _ARRAY_BUFFER
+        )
+    indices = b.add(mesh.faces.astype(np.uint32).reshape(-1), "SCALAR", _ELEMENT_ARRAY_BUFFER)
+    targets = [
+        {"POSITION": b.add(t.astype(np.float32), "VEC3", _ARRAY_BUFFER, minmax=True)}
+        for t in anim.targets
+    ]
+    times = b.add(anim.times.astype(np.float32), "SCALAR", minmax=True)
+    weights = b.add(anim.weights.astype(np.float32).reshape(-1), "SCALAR")
+    n_targets = len(anim.target_names)
+    gltf = {
+        "asset": {"version": "2.0", "generator": generator},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0, "name": "face"}],
+        "materials": [{
+            "name": "skin",
+            "pbrMetallicRoughness": {"baseColorFactor": [1.0, 1.0, 1.0, 1.0] if "COLOR_0" in
+                                     attributes else [0.8, 0.6, 0.5, 1.0],
+                                     "metallicFactor": 0.0, "roughnessFactor": 0.6},
+        }],
+        "meshes": [{
+            "name": mesh.name,
+            "primitives": [{"attributes": attributes, "indices": indices, "material": 0,
+                            "mode": 4, "targets": targets}],
+            "weights": [0.0] * n_targets,
+            "extras": {"targetNames": list(anim.target_names)},
+        }],
+        "animations": [{
+            "name": "speech",
+            "samplers": [{"input": times, "output": weights, "interpolation": "LINEAR"}],
+            "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}],
+        }],
+        "accessors": b.accessors,
+        "bufferViews": b.views,
+        "buffers": [{"byteLength": b.offset}],
+    }
+    js = json.dumps(gltf, separators=(",", ":")).encode("utf-8")
+    js += b" " * ((-len(js)) % 4)
+    binary = b.blob()
+    total = 12 + 8 + len(js) + 8 + len(binary)
+    return b"".join([
+        struct.pack("<4sII", b"glTF", 2, total),
+        struct.pack("<I4s", len(js), b"JSON"), js,
+        struct.pack("<I4s", len(binary), b"BIN\x00"), binary,
+    ])
+
+
+def write_glb(anim: MorphAnimation, path: str | os.PathLike) -> None:
+    """Write a :class:`MorphAnimation` as .glb, atomically."""
+    data = build_glb(anim)
+    with atomic_output(path) as tmp:
+        tmp.write_bytes(data)
+
+
+def rig_animation(rig, track: ControlTrack) -> MorphAnimation:
+    """The morph-target animation of a fitted rig driven by a control track.
+
+    Parameters
+    ----------
+    rig : lipmotion.face.rig.Rig
+        The fitted lip model (its mesh, muscle fields and jaw).
+    track : ControlTrack
+        What to play; its frame times become the animation's key times.
+    """
+    if track.n_frames == 0:
+        from ..errors import LipmotionError
+
+        raise LipmotionError("the control track has no frames; nothing to animate")
+    jaw_sin, jaw_versin = rig.jaw.basis(rig.mesh.vertices, rig.jaw_weights)
+    targets = np.stack([rig.field(name) for name in MUSCLE_NAMES] + [jaw_sin, jaw_versin])
+    return MorphAnimation(rig.mesh, TARGET_NAMES, targets.astype(np.float32),
+                          track.times, track_weights(track))
+
+
+def export_gltf(rig, track: ControlTrack, path: str | os.PathLike) -> None:
+    """Write the rig's mesh, its 13 morph targets and the track's animation as .glb."""
+    write_glb(rig_animation(rig, track), path)

@@ -165,7 +165,7 @@ def _lip_heights(s):
     sc = _U_CORNER * _arch(_U_CORNER) * 1.0
     t = np.clip(np.abs(s) / sc, 0.0, 1.0)
     bow = 1.0 - 0.16 * np.exp(-((s / 0.30) ** 2)) + 0.05 * np.exp(-(((np.abs(s) - 0.55) / 0.3) ** 2))
-    hu = 0.82 * (1.0 - t**2) ** 0.55 * bow
+    hu = 0.95 * (1.0 - t**2) ** 0.55 * bow
     hl = 1.0 * (1.0 - t**2.2) ** 0.6
     return hu, hl
 
@@ -218,7 +218,7 @@ def _skin_sdf(p):
     s, yl, r = _lip_frame(p)
     q = np.stack([s, yl, r], axis=-1)
     sc = _U_CORNER * _arch(_U_CORNER)
-    upper = _ellipsoid(q, (0.0, 0.40, -0.25), (sc + 0.05, 0.52, 0.68))
+    upper = _ellipsoid(q, (0.0, 0.42, -0.25), (sc + 0.05, 0.55, 0.68))
     lower = _ellipsoid(q, (0.0, -0.50, -0.40), (sc - 0.05, 0.62, 0.74))
     d = _smin(d, np.minimum(upper, lower), 0.35)
     return d
@@ -281,7 +281,7 @@ def _row_density(a):
     return (
         0.20
         + 2.6 * np.exp(-0.5 * ((a + 0.15) / 0.40) ** 2)
-        + 4.5 * np.exp(-0.5 * ((a - _A_SLIT) / 0.08) ** 2)
+        + 9.0 * np.exp(-0.5 * ((a - _A_SLIT) / 0.075) ** 2)
         + 1.6 * np.exp(-0.5 * ((a - 0.01) / 0.06) ** 2)
         + 0.5 * np.exp(-0.5 * ((a + 1.28) / 0.22) ** 2)
     )
@@ -367,15 +367,12 @@ def _scale_for(resolution):
 # =============================================================================
 
 
-def _grid_faces(rows, cols, periodic=True):
-    """Quads of a (rows x cols) index array split into triangles (a, b, c)."""
+def _grid_faces(rows):
+    """Quads of a (rows x columns) index array, periodic in the columns, as triangles."""
     a = rows[:-1, :]
     b = rows[1:, :]
-    if periodic:
-        a2 = np.roll(a, -1, axis=1)
-        b2 = np.roll(b, -1, axis=1)
-    else:
-        a, b, a2, b2 = a[:, :-1], b[:, :-1], a[:, 1:], b[:, 1:]
+    a2 = np.roll(a, -1, axis=1)
+    b2 = np.roll(b, -1, axis=1)
     t1 = np.stack([a, b, b2], axis=-1).reshape(-1, 3)
     t2 = np.stack([a, b2, a2], axis=-1).reshape(-1, 3)
     return np.concatenate([t1, t2])
@@ -385,7 +382,7 @@ def _uv_sphere_grid(n_rings, n_around):
     """Index layout for a closed grid: pole 0, rings 1..n_rings, pole last."""
     idx = 1 + np.arange(n_rings * n_around).reshape(n_rings, n_around)
     last = n_rings * n_around + 1
-    faces = [_grid_faces(idx, None)]
+    faces = [_grid_faces(idx)]
     top = idx[0]
     bot = idx[-1]
     faces.append(np.stack([np.zeros_like(top), top, np.roll(top, -1)], axis=-1))
@@ -393,9 +390,9 @@ def _uv_sphere_grid(n_rings, n_around):
     return np.concatenate(faces), last + 1
 
 
-def _orient_outward(vertices, faces, centre):
-    """Flip all faces if the closed part's signed volume about ``centre`` is negative."""
-    v = vertices[faces] - centre
+def _orient_outward(vertices, faces):
+    """Flip all faces of a closed part if its signed volume is negative (normals inward)."""
+    v = vertices[faces]
     vol = np.einsum("ij,ij->i", v[:, 0], np.cross(v[:, 1], v[:, 2])).sum()
     return faces if vol > 0 else faces[:, ::-1].copy()
 
@@ -414,7 +411,7 @@ def _eyeball(n_rings, n_around, centre):
         [st * np.cos(phi), st * np.sin(phi), np.broadcast_to(ct, (n_rings, n_around))], axis=-1
     ).reshape(-1, 3)
     unit = np.concatenate([[[0.0, 0.0, 1.0]], ring, [[0.0, 0.0, -1.0]]])
-    faces, n = _uv_sphere_grid(n_rings, n_around)
+    faces, _ = _uv_sphere_grid(n_rings, n_around)
     verts = centre + _EYE_RADIUS * unit
     ang = np.arccos(np.clip(unit[:, 2], -1, 1))
     col = np.where(
@@ -422,8 +419,7 @@ def _eyeball(n_rings, n_around, centre):
         _PUPIL,
         np.where((ang < 0.445)[:, None], _IRIS * (0.8 + 0.6 * ang[:, None]), _SCLERA),
     )
-    faces = _orient_outward(verts, faces, centre)
-    return verts, faces, col
+    return verts, _orient_outward(verts, faces), col
 
 
 def _teeth(n_arch, n_cs, upper, y_slit, z_slit):
@@ -438,14 +434,11 @@ def _teeth(n_arch, n_cs, upper, y_slit, z_slit):
     dd = np.sign(cd) * np.abs(cd) ** pw
     height = 0.65
     thick = 0.24 if upper else 0.2
-    # incisal edge: scalloped per tooth
-    edges = np.cumsum([0.0, 0.45, 0.68, 0.82, 0.82, 0.68, 0.45]) if upper else None
+    # where one tooth meets the next (incisors, laterals, canines, premolars)
     if upper:
-        bounds = np.array([-2.45, -1.7, -1.0, 0.0, 0.0, 1.0, 1.7, 2.45])
         bounds = np.array([-2.45, -1.72, -0.9, 0.0, 0.9, 1.72, 2.45])
     else:
         bounds = np.array([-2.2, -1.55, -1.0, -0.5, 0.0, 0.5, 1.0, 1.55, 2.2])
-    del edges
     # distance to the nearest tooth boundary -> scallop and interdental darkening
     gap = np.min(np.abs(x[:, None] - bounds[None, :]), axis=1)
     scallop = 0.05 * np.exp(-((gap / 0.1) ** 2))
@@ -467,24 +460,12 @@ def _teeth(n_arch, n_cs, upper, y_slit, z_slit):
     px = x[:, None] + dd[None, :] * thick * nx[:, None]
     pz = zc[:, None] + dd[None, :] * thick * nz[:, None]
     py = yc[:, None] + hh[None, :] * height
-    ring = np.stack([px, py, pz], axis=-1)
-    # taper the back teeth a little so the arch sinks toward the molars
-    ring = ring.reshape(-1, 3)
+    ring = np.stack([px, py, pz], axis=-1).reshape(-1, 3)
     cap0 = np.array([x[0], yc[0], zc[0]])
     cap1 = np.array([x[-1], yc[-1], zc[-1]])
     verts = np.concatenate([[cap0], ring, [cap1]])
-    faces, n = _uv_sphere_grid(n_arch, n_cs)
-    centre = np.array([0.0, yc.mean(), zc.mean() + 0.6])
-    # orientation: check each face's normal against the direction away from the slab axis
-    v = verts[faces]
-    nrm = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
-    mid = v.mean(axis=1)
-    ax_idx = np.clip(np.searchsorted(x, mid[:, 0]), 0, n_arch - 1)
-    axis_pt = np.stack([mid[:, 0], yc[ax_idx], zc[ax_idx]], axis=-1)
-    out = np.sum(nrm * (mid - axis_pt), axis=1)
-    if np.sum(out) < 0:
-        faces = faces[:, ::-1].copy()
-    del centre
+    faces, _ = _uv_sphere_grid(n_arch, n_cs)
+    faces = _orient_outward(verts, faces)
     dark = np.exp(-((gap / 0.05) ** 2))
     shade = np.repeat(1.0 - 0.55 * dark, n_cs)
     col = np.concatenate([[_TEETH * 0.6], _TEETH[None, :] * shade[:, None], [_TEETH * 0.6]])
@@ -509,19 +490,14 @@ def _ear(n_rings, n_around):
     # outline: round and wide at the top (helix), narrower toward the lobe
     lc = unit[:, 2] * 1.85 * (1.0 + 0.16 * unit[:, 1])
     local = np.stack([la, lb, lc], axis=-1)
-    # place: flare out by 20 degrees (back edge away from the head), tilt back 12
+    # place: flare out by 18 degrees (back edge away from the head), tilt back 12
     fl = np.radians(18.0)
     rot_y = np.array([[np.cos(fl), 0, -np.sin(fl)], [0, 1, 0], [np.sin(fl), 0, np.cos(fl)]])
     tl = np.radians(-12.0)
     rot_x = np.array([[1, 0, 0], [0, np.cos(tl), -np.sin(tl)], [0, np.sin(tl), np.cos(tl)]])
     verts = local @ (rot_x @ rot_y).T + np.array([7.85, -0.9, -1.0])
-    faces, n = _uv_sphere_grid(n_rings, n_around)
-    faces = _orient_outward(local, faces, np.zeros(3)) if cup.max() < 0.9 else faces
-    v = local[faces]
-    nrm = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
-    mid = v.mean(axis=1)
-    if np.sum(np.einsum("ij,ij->i", nrm, mid * np.array([0.0, 1.0, 1.0]))) < 0:
-        faces = faces[:, ::-1].copy()
+    faces, _ = _uv_sphere_grid(n_rings, n_around)
+    faces = _orient_outward(verts, faces)
     shade = 1.0 - 0.5 * cup / 1.3
     col = (_SKIN * np.array([1.02, 0.92, 0.9]))[None, :] * shade[:, None]
     return verts, faces, col
@@ -594,23 +570,16 @@ def build_head(resolution: int = 5000) -> Head:
     for j in range(1, n_v - 1):
         idx[j] = gidx(j, np.arange(n_u))
     # rows above the slit use the upper copies; the band below uses the lower copies
-    body = idx[1:-1]
     faces = []
     upper_band = idx[1 : j_s + 1]
-    faces.append(_grid_faces(upper_band, None))
+    faces.append(_grid_faces(upper_band))
     lower_band = idx[j_s : n_v - 1].copy()
     lower_band[0, slit_cols] = lower_ids
-    faces.append(_grid_faces(lower_band, None))
+    faces.append(_grid_faces(lower_band))
     top, bot = idx[1], idx[n_v - 2]
     faces.append(np.stack([np.zeros_like(top), top, np.roll(top, -1)], axis=-1))
     faces.append(np.stack([np.full_like(bot, n_grid - 1), np.roll(bot, -1), bot], axis=-1))
     skin_f = np.concatenate(faces)
-    del body
-    # orient: the skin is star-shaped about the origin
-    tri = skin_v[skin_f]
-    nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    if np.sum(np.einsum("ij,ij->i", nrm, tri.mean(axis=1))) < 0:
-        skin_f = skin_f[:, ::-1].copy()
 
     corner_r = int(gidx(j_s, mid_col - i_c))
     corner_l = int(gidx(j_s, mid_col + i_c))
@@ -622,8 +591,12 @@ def build_head(resolution: int = 5000) -> Head:
         skin_v, slit_upper, slit_lower, n_ring, base=skin_v.shape[0]
     )
     verts = [skin_v, cav_v]
-    # orient the cavity consistently with the skin across the slit edges
+    # orient the cavity consistently with the skin across the slit edges, then the
+    # closed skin + cavity surface outward
     cav_f = _match_orientation(skin_f, cav_f, slit_upper)
+    n_skin_f = skin_f.shape[0]
+    both = _orient_outward(np.concatenate(verts), np.concatenate([skin_f, cav_f]))
+    skin_f, cav_f = both[:n_skin_f], both[n_skin_f:]
     all_f = [skin_f, cav_f]
     n0 = skin_v.shape[0] + cav_v.shape[0]
 
@@ -669,10 +642,12 @@ def build_head(resolution: int = 5000) -> Head:
     # ---- landmarks ---------------------------------------------------------------
     mid_col_ids = np.array([gidx(j, mid_col) for j in range(1, n_v - 1)])
     mid_y = vertices[mid_col_ids, 1]
-    y_up = vertices[upper_ids[i_c - 1], 1]
+    # outer lip midpoints: on the red of the lip, at its border with the skin
     hu, hl = _lip_heights(np.zeros(1))
-    j_uo = int(np.argmin(np.abs(mid_y - (_Y_LIP + hu[0] - 0.02))))
-    j_lo = int(np.argmin(np.abs(mid_y - (_Y_LIP - hl[0] + 0.02))))
+    _, mid_yl, mid_r = _lip_frame(vertices[mid_col_ids])
+    near = np.where(mid_r > -1.0, 0.0, np.inf)
+    j_uo = int(np.argmin(np.abs(mid_yl - (hu[0] - 0.03)) + near))
+    j_lo = int(np.argmin(np.abs(mid_yl + (hl[0] - 0.03)) + near))
     # chin: the most forward-and-down point of the midline below the lips (gnathion)
     y_sto = 0.5 * (vertices[upper_ids[i_c - 1], 1] + vertices[lower_ids[i_c - 1], 1])
     mid_z = vertices[mid_col_ids, 2]
@@ -680,7 +655,6 @@ def build_head(resolution: int = 5000) -> Head:
     j_chin = int(chin_band[np.argmax(mid_z[chin_band] - mid_y[chin_band])])
     nose_band = np.where((mid_y > -5.0) & (mid_y < 0.0))[0]
     j_nose = int(nose_band[np.argmax(vertices[mid_col_ids[nose_band], 2])])
-    del y_up
     lm = {
         "mouth_corner_right": corner_r,
         "mouth_corner_left": corner_l,
@@ -717,7 +691,7 @@ def _skin_colors(v):
     hu, hl = _lip_heights(s)
     sc = _U_CORNER * _arch(_U_CORNER)
     inside = np.where(yl >= 0, hu - yl, hl + yl)
-    lip = _smoothstep(-0.10, 0.12, inside) * (r > -1.5) * (np.abs(s) < sc)
+    lip = _smoothstep(-0.14, 0.14, inside) * (r > -1.5) * (np.abs(s) < sc)
     col = col * (1.0 - lip[:, None]) + _LIP * lip[:, None]
     # nostrils: dark openings on the underside of the nose
     nrm = _sdf_normals(v)
@@ -778,8 +752,12 @@ def _cavity(skin_v, slit_upper, slit_lower, n_ring, base):
     # half-heights above (upper) and below (lower), width scale, straightening of the arch
     depth = 5.8 * (np.arange(1, n_ring + 1) / n_ring) ** 1.6
     d_t = [0.0, 0.2, 0.45, 0.8, 1.2, 1.8, 2.6, 3.6, 4.6, 5.3, 5.8]
-    h_up = np.interp(depth, d_t, [0.05, 0.10, 0.32, 0.75, 1.2, 1.5, 1.65, 1.6, 1.3, 0.85, 0.35])
-    h_lo = np.interp(depth, d_t, [0.05, 0.10, 0.34, 0.8, 1.3, 1.55, 1.55, 1.45, 1.25, 0.85, 0.35])
+    # the inner lips touch just behind the slit (nothing shows through it at rest), then
+    # the pouch opens up over the teeth
+    h_up = np.interp(depth, d_t, [0.04, 0.012, 0.30, 0.75, 1.2, 1.5, 1.65, 1.6, 1.3, 0.85, 0.35])
+    h_lo = np.interp(depth, d_t, [0.04, 0.012, 0.32, 0.8, 1.3, 1.55, 1.55, 1.45, 1.25, 0.85, 0.35])
+    if depth[0] < 0.35:  # the first ring is where the inner lips meet
+        h_up[0] = h_lo[0] = 0.003
     width = np.interp(depth, d_t, [1.0, 1.0, 1.02, 1.05, 1.08, 1.1, 1.08, 1.0, 0.85, 0.6, 0.3])
     straight = np.interp(depth, [0.0, 0.5, 1.5, 3.0, 4.0], [0.0, 0.05, 0.3, 0.7, 1.0])
     tongue = np.interp(depth, [0.0, 1.2, 2.0, 3.0, 4.5, 5.8], [0.0, 0.0, 0.35, 0.6, 0.5, 0.0])
@@ -801,7 +779,7 @@ def _cavity(skin_v, slit_upper, slit_lower, n_ring, base):
     loop0 = np.concatenate([slit_upper, slit_lower[1:-1][::-1]])
     rings = [loop0] + [base + k * ring_len + np.arange(ring_len) for k in range(n_ring)]
     rows = np.stack(rings)
-    faces = _grid_faces(rows, None)
+    faces = _grid_faces(rows)
     last = rows[-1]
     c_id = base + n_ring * ring_len
     faces = np.concatenate([faces, np.stack([np.full_like(last, c_id), np.roll(last, -1), last], -1)])

@@ -20,6 +20,7 @@ from ..errors import LipmotionError
 
 #: Subcommand modules, in the order ``--help`` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
+    "animate",
     "features",
     "analyze",
     "calibrate",
@@ -27,6 +28,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "rig",
     "export",
     "plot",
+    "pose",
 )
 
 

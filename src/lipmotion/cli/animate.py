@@ -1,0 +1,44 @@
+"""``lipmotion animate [INPUT] -o OUT.mp4``: the talking head, with the speech, as a video."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .common import add_face_options, add_mapping_options
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from ..pipeline import DEMO_OUTPUT
+
+    p = sub.add_parser(
+        "animate",
+        help="speech -> talking-head video (MP4, H.264 + AAC); no input: the bundled sample",
+        description="Drive a face (the built-in head or --mesh) with the speech and render it "
+        "with OpenGL to an MP4 with the speech muxed in. Frame k shows the face at time k/fps. "
+        f"With no INPUT, animates the bundled sample into {DEMO_OUTPUT}.",
+    )
+    p.add_argument("input", nargs="?", help="speech recording (default: the bundled sample)")
+    p.add_argument("-o", "--output", default=DEMO_OUTPUT, help="output video (default %(default)s)")
+    p.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
+    p.add_argument("--size", default="640x480", help="WIDTHxHEIGHT in pixels (default 640x480)")
+    p.add_argument("--view", default="front", choices=("front", "three_quarter"),
+                   help="camera (default front)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_face_options(p)
+    add_mapping_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..pipeline import animate, parse_size
+
+    info = animate(
+        args.input, args.output, mesh=args.mesh, landmarks=args.landmarks, rig=args.rig,
+        profile=args.profile, mode=args.mode, fps=args.fps, size=parse_size(args.size),
+        quiet=args.quiet or not sys.stderr.isatty(), view=args.view,
+    )
+    audio = f", speech {info.audio_duration:.2f} s" if info.audio_duration else ""
+    print(f"{args.output}: {info.n_frames} frames at {info.fps:g} frames/s, "
+          f"{info.duration:.2f} s{audio}")
+    return 0

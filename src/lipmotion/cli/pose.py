@@ -1,0 +1,51 @@
+"""``lipmotion pose --set risorius_left=0.6 --set jaw_angle=12 -o pose.png``: look at one pose."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..controls import CONTROL_NAMES
+from ..errors import LipmotionError
+from .common import add_face_options
+
+
+def parse_setting(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    if not sep:
+        raise LipmotionError(f"--set {text!r}: write NAME=VALUE, e.g. risorius_left=0.6")
+    name = name.strip()
+    if name not in CONTROL_NAMES:
+        raise LipmotionError(f"--set {text!r}: unknown control {name!r}; known: {', '.join(CONTROL_NAMES)}")
+    try:
+        return name, float(value)
+    except ValueError:
+        raise LipmotionError(f"--set {text!r}: {value!r} is not a number") from None
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "pose",
+        help="render one control vector as a still (.png) or write the deformed mesh (.obj/.ply/.glb)",
+        description="Set muscle contractions (0 = rest, 1 = full) and the jaw angle (degrees) "
+        f"and render the face, or write the deformed mesh. Controls: {', '.join(CONTROL_NAMES)}.",
+    )
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="a control value; repeat for several")
+    p.add_argument("-o", "--output", required=True, help=".png/.jpg still, or .obj/.ply/.glb/.stl mesh")
+    p.add_argument("--size", default="640x480", help="image WIDTHxHEIGHT (default 640x480)")
+    p.add_argument("--view", default="front", choices=("front", "three_quarter"), help="camera")
+    add_face_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..pipeline import IMAGE_SUFFIXES, parse_size, pose
+
+    values = dict(parse_setting(s) for s in args.set)
+    options = {}
+    if str(args.output).lower().endswith(IMAGE_SUFFIXES):
+        options = {"size": parse_size(args.size), "view": args.view}
+    pose(values, args.output, mesh=args.mesh, landmarks=args.landmarks, rig=args.rig, **options)
+    shown = ", ".join(f"{k}={v:g}" for k, v in values.items()) or "rest"
+    print(f"{args.output}: {shown}")
+    return 0

@@ -1,0 +1,136 @@
+"""The main jobs end to end, as library calls (the CLI's `animate` and `pose`).
+
+    import lipmotion
+    lipmotion.animate("speech.wav", "talk.mp4")                # the built-in head
+    lipmotion.animate("speech.wav", "talk.mp4", mesh="my_face.obj", landmarks="my_face.landmarks.json")
+    lipmotion.pose({"risorius_left": 0.6, "jaw_angle": 12}, "pose.png")
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from .audio import sample_path
+from .controls import ControlVector
+from .errors import LipmotionError
+from .io import require_file
+
+#: Where `lipmotion animate` with no input writes.
+DEMO_OUTPUT = "lipmotion-demo.mp4"
+#: Image suffixes `pose` renders; mesh suffixes it writes the deformed mesh to.
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+MESH_SUFFIXES = (".obj", ".ply", ".glb", ".stl")
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """'640x480' -> (640, 480), with a clear error."""
+    try:
+        w, h = (int(v) for v in str(text).lower().split("x"))
+    except ValueError:
+        raise LipmotionError(f"size {text!r}: write it as WIDTHxHEIGHT, e.g. 640x480") from None
+    if not (16 <= w <= 8192 and 16 <= h <= 8192):
+        raise LipmotionError(f"size {text!r}: width and height must be 16-8192 pixels")
+    return w, h
+
+
+def animate(
+    input: str | os.PathLike | None = None,
+    output: str | os.PathLike = DEMO_OUTPUT,
+    *,
+    mesh: str | os.PathLike | None = None,
+    landmarks: str | os.PathLike | None = None,
+    rig: str | os.PathLike | None = None,
+    profile=None,
+    mode: str = "offline",
+    fps: float = 30.0,
+    size: tuple[int, int] = (640, 480),
+    quiet: bool = False,
+    **renderer_options,
+):
+    """Speech -> a talking-face MP4 (H.264 video + the speech as AAC).
+
+    Parameters
+    ----------
+    input : path, optional
+        The speech (any file :func:`lipmotion.audio.load` reads); default: the
+        bundled sample.
+    output : path
+        The MP4 to write (atomically).
+    mesh, landmarks, rig : path, optional
+        The face (default: the built-in head); see :func:`lipmotion.face.rig.load_face`.
+    profile : Profile or path, optional
+        A speaker profile from ``lipmotion calibrate``.
+    mode : {"offline", "causal"}
+        Offline anticipates the sound with a bounded look-ahead.
+    fps : float
+        Video frames per second: frame k shows the face at time k / fps.
+    size : (int, int)
+        Width, height in pixels.
+    quiet : bool
+        No progress bar.
+
+    Returns
+    -------
+    lipmotion.render.video.VideoInfo
+    """
+    from .face.rig import load_face
+    from .mapping import speech_to_track
+    from .render.video import render_track
+
+    source = Path(input) if input is not None else sample_path()
+    require_file(source, "audio file")
+    if not str(output).lower().endswith((".mp4", ".m4v", ".mov", ".mkv")):
+        raise LipmotionError(f"{output}: the video is H.264/AAC; name it .mp4")
+    if not 1 <= float(fps) <= 240:
+        raise LipmotionError(f"fps {fps}: use 1-240 frames per second")
+    face = load_face(mesh, landmarks, rig)
+    track = speech_to_track(source, profile=profile, mode=mode)
+    return render_track(face, track, output, fps=fps, size=size, audio_path=source,
+                        quiet=quiet, **renderer_options)
+
+
+def pose(
+    controls: dict[str, float] | ControlVector,
+    output: str | os.PathLike,
+    *,
+    mesh: str | os.PathLike | None = None,
+    landmarks: str | os.PathLike | None = None,
+    rig: str | os.PathLike | None = None,
+    size: tuple[int, int] = (640, 480),
+    **renderer_options,
+) -> Path:
+    """One control vector on a face: a still image (.png/.jpg) or the deformed mesh.
+
+    Parameters
+    ----------
+    controls : dict or ControlVector
+        e.g. ``{"risorius_left": 0.6, "jaw_angle": 12}``; unnamed controls are 0.
+    output : path
+        ``.png``/``.jpg`` renders a still; ``.obj``/``.ply``/``.glb``/``.stl``
+        writes the deformed mesh (same vertex order as the input mesh).
+    """
+    from .face.mesh import save_mesh
+    from .face.rig import load_face
+
+    v = controls if isinstance(controls, ControlVector) else ControlVector.from_dict(controls)
+    suffix = Path(output).suffix.lower()
+    if suffix not in IMAGE_SUFFIXES + MESH_SUFFIXES:
+        raise LipmotionError(
+            f"{output}: unknown output type {suffix!r}; use an image "
+            f"({', '.join(IMAGE_SUFFIXES)}) or a mesh ({', '.join(MESH_SUFFIXES)})"
+        )
+    face = load_face(mesh, landmarks, rig)
+    vertices = face.rig.deform_frame(v)
+    if suffix in MESH_SUFFIXES:
+        return save_mesh(face.mesh, output, vertices=vertices)
+    from PIL import Image
+
+    from .io import atomic_output
+    from .render.gl import Renderer
+
+    with Renderer(face.mesh, face.landmarks, size=size, **renderer_options) as renderer:
+        image = renderer.render(vertices)
+    with atomic_output(output) as tmp:
+        Image.fromarray(image).save(tmp, format="JPEG" if suffix != ".png" else "PNG")
+    return Path(output)

@@ -1,0 +1,158 @@
+"""The main jobs as a user runs them: animate (video), pose (still or mesh), plot."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+
+import imageio_ffmpeg
+import numpy as np
+import pytest
+import soundfile as sf
+from PIL import Image
+
+from lipmotion.audio import sample_path
+from lipmotion.face.mesh import load_mesh
+
+from .conftest import MESHES
+from .test_cli import assert_one_line_error
+
+
+def run(*args, cwd=None, timeout=600):
+    return subprocess.run([sys.executable, "-m", "lipmotion", *map(str, args)],
+                          capture_output=True, text=True, cwd=cwd, timeout=timeout)
+
+
+def probe(path) -> str:
+    """ffmpeg's description of a media file (stream codecs, durations)."""
+    proc = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", str(path)],
+                          capture_output=True, text=True)
+    return proc.stderr
+
+
+@pytest.fixture(scope="module")
+def short_speech(tmp_path_factory):
+    """The first 2.5 s of the bundled sample, to keep the video tests quick."""
+    x, rate = sf.read(sample_path())
+    path = tmp_path_factory.mktemp("speech") / "short.wav"
+    sf.write(path, x[: int(2.5 * rate)], rate)
+    return path
+
+
+def test_animate_with_no_input_makes_the_demo(tmp_path):
+    proc = run("animate", "--quiet", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    out = tmp_path / "lipmotion-demo.mp4"
+    assert out.exists() and out.stat().st_size > 10_000
+    info = probe(out)
+    assert "h264" in info and "aac" in info
+    n_frames, seconds = imageio_ffmpeg.count_frames_and_secs(str(out))
+    duration = sf.info(sample_path()).duration
+    assert abs(n_frames / 30.0 - duration) <= 1 / 30 + 1e-6
+    assert abs(seconds - duration) <= 1 / 30 + 1e-6
+
+
+def test_animate_options_and_mouth_motion(tmp_path, short_speech):
+    out = tmp_path / "talk.mp4"
+    proc = run("animate", short_speech, "-o", out, "--fps", "25", "--size", "320x240", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    reader = imageio_ffmpeg.read_frames(str(out))
+    meta = next(reader)
+    assert tuple(meta["size"]) == (320, 240) and meta["fps"] == 25
+    frames = [np.frombuffer(f, np.uint8).reshape(240, 320, 3) for f in reader]
+    assert abs(len(frames) - 2.5 * 25) <= 1
+    # the mouth region changes over the clip (speech moves it); the background does not
+    stack = np.stack(frames).astype(np.float32)
+    mouth = stack[:, 130:200, 110:210].std(axis=0).mean()
+    corner = stack[:, :20, :20].std(axis=0).mean()
+    assert mouth > 3.0 and corner < 1.0
+
+
+def test_animate_on_a_shared_mesh(tmp_path, short_speech):
+    mesh = MESHES / "ict_face_head.obj"
+    if not mesh.exists():
+        pytest.skip("../shared/meshes is not present")
+    out = tmp_path / "ict.mp4"
+    proc = run("animate", short_speech, "--mesh", mesh, "-o", out, "--size", "320x240", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    assert "h264" in probe(out)
+
+
+@pytest.mark.parametrize("kind", ["missing", "not-audio", "bad-size", "bad-suffix", "bad-mesh"])
+def test_animate_bad_input(tmp_path, short_speech, kind):
+    args = [short_speech, "-o", tmp_path / "out.mp4"]
+    if kind == "missing":
+        args[0] = tmp_path / "nope.wav"
+    elif kind == "not-audio":
+        args[0] = tmp_path / "text.wav"
+        args[0].write_text("not audio")
+    elif kind == "bad-size":
+        args += ["--size", "big"]
+    elif kind == "bad-suffix":
+        args[2] = tmp_path / "out.avi.txt"
+    elif kind == "bad-mesh":
+        bad = tmp_path / "face.obj"
+        bad.write_text("this is not a mesh\n")
+        args += ["--mesh", bad]
+    proc = run("animate", *args, "--quiet")
+    assert_one_line_error(proc)
+    assert not list(tmp_path.glob("*.mp4")) and not list(tmp_path.glob(".*mp4*"))
+
+
+def test_pose_still_differs_from_rest(tmp_path):
+    rest, open_ = tmp_path / "rest.png", tmp_path / "open.png"
+    assert run("pose", "-o", rest).returncode == 0
+    proc = run("pose", "--set", "jaw_angle=14", "--set", "risorius_left=0.5", "-o", open_)
+    assert proc.returncode == 0, proc.stderr
+    a = np.asarray(Image.open(rest), dtype=np.float32)
+    b = np.asarray(Image.open(open_), dtype=np.float32)
+    assert a.shape == (480, 640, 3)
+    diff = np.abs(a - b).mean(axis=2)
+    ys, xs = np.nonzero(diff > 20)
+    assert ys.size > 500  # the mouth opened visibly
+    assert ys.mean() > 240  # ... in the lower half of the frame, where the mouth is
+
+
+def test_pose_writes_the_deformed_mesh_in_input_order(tmp_path):
+    mesh = MESHES / "mediapipe_canonical_face_model_mouth_open.obj"
+    if not mesh.exists():
+        pytest.skip("../shared/meshes is not present")
+    out = tmp_path / "posed.obj"
+    proc = run("pose", "--mesh", mesh, "--set", "jaw_angle=10", "-o", out)
+    assert proc.returncode == 0, proc.stderr
+    rest, posed = load_mesh(mesh), load_mesh(out)
+    assert posed.vertices.shape == rest.vertices.shape
+    np.testing.assert_array_equal(posed.faces, rest.faces)
+    moved = np.linalg.norm(posed.vertices - rest.vertices, axis=1)
+    chin = json.loads(mesh.with_suffix(".landmarks.json").read_text())["landmarks"]["chin"]
+    nose = json.loads(mesh.with_suffix(".landmarks.json").read_text())["landmarks"]["nose_tip"]
+    assert moved[chin] > 0.3 and moved[nose] < 1e-6
+
+
+@pytest.mark.parametrize("setting,needle", [
+    ("jaw=12", "unknown control"), ("jaw_angle", "NAME=VALUE"), ("jaw_angle=wide", "not a number"),
+])
+def test_pose_bad_settings(tmp_path, setting, needle):
+    proc = run("pose", "--set", setting, "-o", tmp_path / "p.png")
+    assert_one_line_error(proc, needle)
+    assert not list(tmp_path.iterdir())
+
+
+def test_pose_bad_output_type(tmp_path):
+    assert_one_line_error(run("pose", "-o", tmp_path / "p.gif"), "unknown output type")
+
+
+def test_plot(tmp_path, short_speech):
+    out = tmp_path / "plot.png"
+    proc = run("plot", short_speech, "-o", out)
+    assert proc.returncode == 0, proc.stderr
+    image = np.asarray(Image.open(out).convert("L"), dtype=np.float32)
+    assert image.shape[0] > 600 and image.shape[1] > 800
+    assert image.std() > 20  # not blank
+    assert re.search(r"2\.50 s", proc.stdout)
+
+
+def test_plot_bad_output(tmp_path, short_speech):
+    assert_one_line_error(run("plot", short_speech, "-o", tmp_path / "plot.bmp"), "unknown image type")

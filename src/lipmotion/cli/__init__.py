@@ -29,6 +29,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "export",
     "plot",
     "pose",
+    "live",
+    "play",
 )
 
 

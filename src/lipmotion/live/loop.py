@@ -324,7 +324,10 @@ class LoopStats:
     blocks, frames : int
         Audio blocks processed, frames published.
     compute_ms : RunningStats
-        Audio-path compute per block (resample + analysis + mapping + mouth + ARKit), ms.
+        Audio-path compute per block (resample + analysis + mapping + mouth + ARKit),
+        wall-clock ms (includes time the thread was preempted or waited for the GIL).
+    compute_cpu_ms : RunningStats
+        The same in CPU time of the audio thread, ms (the work itself).
     latency_ms : RunningStats
         Measured capture-to-publication latency per frame, ms.
     algorithmic_latency_ms : float
@@ -333,6 +336,7 @@ class LoopStats:
     blocks: int = 0
     frames: int = 0
     compute_ms: RunningStats = field(default_factory=RunningStats)
+    compute_cpu_ms: RunningStats = field(default_factory=RunningStats)
     latency_ms: RunningStats = field(default_factory=RunningStats)
     algorithmic_latency_ms: float = float("nan")
 
@@ -405,9 +409,10 @@ class LiveLoop:
                         self._publish(self.pipeline.flush())
                         break
                     continue
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.thread_time()
                 frames = self.pipeline.push(block.samples, block.start, block.capture_time)
                 self.stats.compute_ms.add(1e3 * (time.perf_counter() - t0))
+                self.stats.compute_cpu_ms.add(1e3 * (time.thread_time() - c0))
                 self.stats.blocks += 1
                 self._publish(frames)
         except BaseException as exc:  # reported by wait()/stop() on the caller's thread

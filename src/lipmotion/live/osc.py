@@ -24,8 +24,12 @@ VAL_ADDRESS = "/VMC/Ext/Blend/Val"
 APPLY_ADDRESS = "/VMC/Ext/Blend/Apply"
 
 
-def parse_host_port(text: str, default_host: str = "127.0.0.1") -> tuple[str, int]:
-    """``HOST:PORT``, ``:PORT`` or ``PORT`` -> (host, port); a clear error otherwise."""
+def parse_host_port(text: str, default_host: str = "127.0.0.1",
+                    allow_any: bool = False) -> tuple[str, int]:
+    """``HOST:PORT``, ``:PORT`` or ``PORT`` -> (host, port); a clear error otherwise.
+
+    ``allow_any`` accepts port 0 (a server then picks a free port).
+    """
     s = str(text).strip()
     host, sep, port = s.rpartition(":")
     if not sep:
@@ -35,8 +39,8 @@ def parse_host_port(text: str, default_host: str = "127.0.0.1") -> tuple[str, in
         p = int(port)
     except ValueError:
         raise LipmotionError(f"{text!r}: expected HOST:PORT, e.g. 127.0.0.1:{VMC_PORT}") from None
-    if not 1 <= p <= 65535:
-        raise LipmotionError(f"{text!r}: port must be 1-65535")
+    if not (0 if allow_any else 1) <= p <= 65535:
+        raise LipmotionError(f"{text!r}: port must be {0 if allow_any else 1}-65535")
     return host, p
 
 

@@ -1,0 +1,113 @@
+"""``lipmotion live``: the microphone drives the face; ``lipmotion devices``: list audio devices."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .common import add_face_options
+
+
+def add_live_output_options(p: argparse.ArgumentParser) -> None:
+    """--no-window, --size, --view, --osc, --ws: shared by ``live`` and ``play``."""
+    g = p.add_argument_group("output")
+    g.add_argument("--no-window", action="store_true",
+                   help="run without a window (no display needed; for servers)")
+    g.add_argument("--size", default="640x480", help="window size WIDTHxHEIGHT (default 640x480)")
+    g.add_argument("--view", default="front", choices=("front", "three_quarter"),
+                   help="camera view (default front)")
+    g.add_argument("--osc", metavar="HOST:PORT",
+                   help="send ARKit blendshapes with the VMC protocol (OSC/UDP), e.g. 127.0.0.1:39539; "
+                   "a bare PORT means 127.0.0.1")
+    g.add_argument("--ws", metavar="[HOST:]PORT",
+                   help="serve per-frame JSON over WebSocket on PORT (127.0.0.1 unless HOST is given)")
+    g.add_argument("--quiet", action="store_true", help="no status lines")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "live",
+        help="animate the face from the microphone in real time (window, OSC/VMC, WebSocket)",
+        description="Microphone -> streaming analysis -> causal mapping -> the face, in real time "
+        "(about 46 ms from sound to mouth). Shows the head in a window with fps and latency, "
+        "and/or streams ARKit weights over VMC (--osc) and frames as JSON (--ws). Stop with "
+        "Ctrl-C, by closing the window, or with --duration.",
+    )
+    p.add_argument("--device", help="input device: number or part of the name (see `lipmotion devices`)")
+    p.add_argument("--duration", type=float, help="stop after this many seconds")
+    p.add_argument("--block", type=float, default=4.0, help="audio block, ms (default 4)")
+    add_face_options(p)
+    p.add_argument("--profile", help="speaker profile from `lipmotion calibrate`")
+    add_live_output_options(p)
+    p.set_defaults(func=run)
+
+    d = sub.add_parser("devices", help="list the audio devices (for --device)",
+                       description="List the audio devices PortAudio sees, with their numbers "
+                       "for --device; the default input and output are marked.")
+    d.set_defaults(func=run_devices)
+
+
+def parse_outputs(args: argparse.Namespace) -> dict:
+    """The window, OSC and WebSocket options as keyword arguments of run_live / run_play."""
+    from ..live.osc import parse_host_port
+
+    osc = parse_host_port(args.osc) if args.osc else None
+    ws = parse_host_port(args.ws, allow_any=True) if args.ws else None
+    return dict(window=not args.no_window, osc=osc, ws=ws, size=parse_size(args.size), view=args.view)
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """'640x480' -> (640, 480), with a clear error."""
+    from ..errors import LipmotionError
+
+    try:
+        w, h = (int(v) for v in str(text).lower().split("x"))
+    except ValueError:
+        raise LipmotionError(f"--size {text!r}: write it as WIDTHxHEIGHT, e.g. 640x480") from None
+    if not (16 <= w <= 8192 and 16 <= h <= 8192):
+        raise LipmotionError(f"--size {text!r}: width and height must be 16-8192 pixels")
+    return w, h
+
+
+def status_printer(args: argparse.Namespace):
+    if args.quiet:
+        return None
+
+    def report(line: str) -> None:
+        print(line, file=sys.stderr, flush=True)
+
+    return report
+
+
+def load_face_from(args: argparse.Namespace):
+    from ..face.rig import load_face
+
+    return load_face(args.mesh, args.landmarks, args.rig)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..errors import LipmotionError
+    from ..live.app import check_duration, run_live
+
+    check_duration(args.duration)
+    if not 1.0 <= args.block <= 20.0:
+        raise LipmotionError(f"--block must be 1-20 ms, got {args.block:g}")
+    outputs = parse_outputs(args)
+    face = load_face_from(args)
+    summary = run_live(args.device, face, args.profile, duration=args.duration,
+                       block_seconds=args.block / 1000.0, status=status_printer(args), **outputs)
+    print(summary.describe())
+    return 0
+
+
+def run_devices(args: argparse.Namespace) -> int:
+    from ..errors import LipmotionError
+    from ..live.sources import list_devices
+
+    devices = list_devices()
+    if not devices:
+        raise LipmotionError("no audio devices found; connect one, or start PulseAudio "
+                             "(a null sink works as a virtual microphone)")
+    for d in devices:
+        print(d.describe())
+    return 0

@@ -1,0 +1,39 @@
+"""``lipmotion play INPUT``: play a file and animate the face in sync with the audio device."""
+
+from __future__ import annotations
+
+import argparse
+
+from .common import add_face_options
+from .live import add_live_output_options, load_face_from, parse_outputs, status_printer
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "play",
+        help="play speech and animate the face in sync with the sound device's clock",
+        description="Play an audio file on an output device and animate the face in sync with "
+        "the samples the device plays (its own clock, not the wall clock), in a window and/or "
+        "over VMC (--osc) and WebSocket (--ws).",
+    )
+    p.add_argument("input", help="audio file (WAV, FLAC, OGG, ...)")
+    p.add_argument("--device", help="output device: number or part of the name (see `lipmotion devices`)")
+    add_face_options(p)
+    g = p.add_argument_group("mapping")
+    g.add_argument("--profile", help="speaker profile from `lipmotion calibrate`")
+    g.add_argument("--mode", choices=("offline", "causal"), default="offline",
+                   help="offline anticipates the sound (default; the file is read ahead); "
+                   "causal shows what live mode would")
+    add_live_output_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..live.app import run_play
+
+    outputs = parse_outputs(args)
+    face = load_face_from(args)
+    summary = run_play(args.input, face, args.profile, mode=args.mode, device=args.device,
+                       status=status_printer(args), **outputs)
+    print(summary.describe())
+    return 0

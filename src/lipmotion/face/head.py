@@ -99,31 +99,32 @@ class Head:
 # =============================================================================
 
 
-def _ellipsoid(p, c, r):
-    q = (p - np.asarray(c, float)) / np.asarray(r, float)
-    k0 = np.linalg.norm(q, axis=-1)
-    k1 = np.linalg.norm(q / np.asarray(r, float), axis=-1)
+def _ellipsoid(P, c, r):
+    """Ellipsoid, centre c, semi-axes r; P = (x, y, z) arrays."""
+    qx, qy, qz = (P[0] - c[0]) / r[0], (P[1] - c[1]) / r[1], (P[2] - c[2]) / r[2]
+    k0 = np.sqrt(qx * qx + qy * qy + qz * qz)
+    qx, qy, qz = qx / r[0], qy / r[1], qz / r[2]
+    k1 = np.sqrt(qx * qx + qy * qy + qz * qz)
     return k0 * (k0 - 1.0) / np.maximum(k1, 1e-12)
 
 
-def _sphere(p, c, r):
-    return np.linalg.norm(p - np.asarray(c, float), axis=-1) - r
+def _sphere(P, c, r):
+    dx, dy, dz = P[0] - c[0], P[1] - c[1], P[2] - c[2]
+    return np.sqrt(dx * dx + dy * dy + dz * dz) - r
 
 
-def _round_cone(p, a, b, ra, rb):
+def _round_cone(P, a, b, ra, rb):
     """Distance to a cone between spheres (a, ra) and (b, rb), rounded ends."""
     a = np.asarray(a, float)
-    b = np.asarray(b, float)
-    ba = b - a
+    ba = np.asarray(b, float) - a
     l2 = float(ba @ ba)
     rr = ra - rb
     a2 = l2 - rr * rr
     il2 = 1.0 / l2
-    pa = p - a
-    y = pa @ ba
+    pa = (P[0] - a[0], P[1] - a[1], P[2] - a[2])
+    y = pa[0] * ba[0] + pa[1] * ba[1] + pa[2] * ba[2]
     z = y - l2
-    xv = pa * l2 - y[..., None] * ba
-    x2 = np.sum(xv * xv, axis=-1)
+    x2 = sum((pa[i] * l2 - y * ba[i]) ** 2 for i in range(3))
     y2 = y * y * l2
     z2 = z * z * l2
     k = np.sign(rr) * rr * rr * x2
@@ -150,8 +151,11 @@ def _arch(u):
 
 
 def _lip_frame(p):
-    """Coordinates along the mouth: (arc s, height above the lip-line cone, depth)."""
-    x, y, z = p[..., 0], p[..., 1], p[..., 2]
+    """Coordinates along the mouth: (arc s, height above the lip-line cone, depth).
+
+    ``p`` is an (..., 3) array or an (x, y, z) tuple of arrays.
+    """
+    x, y, z = (p[..., 0], p[..., 1], p[..., 2]) if isinstance(p, np.ndarray) else p
     u = np.arctan2(x, z)
     h = np.hypot(x, z)
     ha = _arch(u)
@@ -170,73 +174,96 @@ def _lip_heights(s):
     return hu, hl
 
 
-def _mirror_x(p):
-    return np.stack([np.abs(p[..., 0]), p[..., 1], p[..., 2]], axis=-1)
+#: Features of the face (nose, eyes, lips, cheeks, ...) lie in front of this plane
+#: (z, cm) with their blending; behind it only the skull, jaw and neck count.
+_FEATURES_Z = 2.0
 
 
 def _skin_sdf(p):
-    """Signed distance (approximate, cm) of the head's skin; negative inside."""
-    pm = _mirror_x(p)  # symmetric features are modelled on the left (+X) side
-    x, y, z = p[..., 0], p[..., 1], p[..., 2]
-    cranium = _ellipsoid(p, (0.0, 2.2, -0.1), (7.55, 9.4, 9.85))
-    # lower face: an ellipsoid whose bottom is the front-view outline of the jaw,
-    # cut by the sloping floor under the jaw (chin to jaw angle)
-    face = _ellipsoid(p, (0.0, -4.5, 3.7), (5.85, 7.1, 6.8))
-    floor_n = np.array([0.0, -0.932, -0.361])
-    floor = (p - np.array([0.0, -11.6, 8.6])) @ floor_n
-    face = _smax(face, floor, 2.0)
+    """Signed distance (approximate, cm) of the head's skin at points p (..., 3); < 0 inside."""
+    p = np.asarray(p, dtype=np.float64)
+    shape = p.shape[:-1]
+    flat = p.reshape(-1, 3)
+    P = (np.ascontiguousarray(flat[:, 0]), np.ascontiguousarray(flat[:, 1]),
+         np.ascontiguousarray(flat[:, 2]))
+    d = _base_sdf(P)
+    front = np.flatnonzero(P[2] > _FEATURES_Z)
+    if front.size:
+        Pf = (P[0][front], P[1][front], P[2][front])
+        d[front] = _feature_sdf(Pf, d[front])
+    return d.reshape(shape)
+
+
+_FLOOR_N = np.array([0.0, -0.932, -0.361])
+_FLOOR_P = np.array([0.0, -11.6, 8.6])
+
+
+def _floor(P):
+    """The sloping floor under the jaw, from the chin up to the jaw angle (> 0 below it)."""
+    return (P[1] - _FLOOR_P[1]) * _FLOOR_N[1] + (P[2] - _FLOOR_P[2]) * _FLOOR_N[2]
+
+
+def _base_sdf(P):
+    """Skull and forehead, lower face (its bottom the front-view outline of the jaw), neck."""
+    x, y, z = P
+    cranium = _ellipsoid(P, (0.0, 2.2, -0.1), (7.55, 9.4, 9.85))
+    cranium = _smin(cranium, _ellipsoid(P, (0.0, 4.2, 4.8), (5.8, 5.0, 5.2)), 2.0)  # forehead
+    face = _smax(_ellipsoid(P, (0.0, -4.5, 3.7), (5.85, 7.1, 6.8)), _floor(P), 2.0)
     d = _smin(cranium, face, 2.5)
     # neck, cut flat at the bottom
     neck = np.hypot(x / 5.1, (z + 1.9) / 5.0) * 5.0 - 5.0
     neck = _smax(neck, y - (-4.0), 4.0)
     d = _smin(d, neck, 2.5)
-    d = _smax(d, -(y + 20.5), 0.6)
-    # forehead, brow ridge, cheekbones, muzzle, chin
-    d = _smin(d, _ellipsoid(p, (0.0, 4.2, 4.8), (5.8, 5.0, 5.2)), 2.0)
-    d = _smin(d, _ellipsoid(pm, (2.55, 1.75, 8.5), (2.2, 0.75, 1.3)), 1.6)
-    d = _smin(d, _ellipsoid(pm, (4.2, -1.0, 7.0), (1.9, 1.15, 2.0)), 1.8)
-    d = _smin(d, _ellipsoid(p, (0.0, -6.9, 6.4), (3.9, 3.5, 4.0)), 1.6)
-    mandible = _smax(_ellipsoid(p, (0.0, -9.3, 7.2), (3.6, 2.1, 2.5)), floor, 1.0)
+    return _smax(d, -(y + 20.5), 0.6)
+
+
+def _feature_sdf(P, d):
+    """Add the face's features to the base distance d (points in front of _FEATURES_Z)."""
+    Pm = (np.abs(P[0]), P[1], P[2])  # symmetric features are modelled on the left (+X) side
+    # brow ridge, cheekbones, muzzle, jaw front, chin, cheeks
+    d = _smin(d, _ellipsoid(Pm, (2.55, 1.75, 8.5), (2.2, 0.75, 1.3)), 1.6)
+    d = _smin(d, _ellipsoid(Pm, (4.2, -1.0, 7.0), (1.9, 1.15, 2.0)), 1.8)
+    d = _smin(d, _ellipsoid(P, (0.0, -6.9, 6.4), (3.9, 3.5, 4.0)), 1.6)
+    mandible = _smax(_ellipsoid(P, (0.0, -9.3, 7.2), (3.6, 2.1, 2.5)), _floor(P), 1.0)
     d = _smin(d, mandible, 1.8)
-    d = _smin(d, _ellipsoid(p, (0.0, -10.0, 8.95), (1.9, 1.25, 1.25)), 1.2)
-    d = _smin(d, _ellipsoid(pm, (3.4, -4.7, 7.0), (1.8, 1.8, 1.9)), 2.0)
-    d = _smin(d, _ellipsoid(pm, (3.9, -3.1, 6.4), (1.6, 1.8, 1.9)), 1.8)
+    d = _smin(d, _ellipsoid(P, (0.0, -10.0, 8.95), (1.9, 1.25, 1.25)), 1.2)
+    d = _smin(d, _ellipsoid(Pm, (3.4, -4.7, 7.0), (1.8, 1.8, 1.9)), 2.0)
+    d = _smin(d, _ellipsoid(Pm, (3.9, -3.1, 6.4), (1.6, 1.8, 1.9)), 1.8)
     # eye sockets
-    d = _smax(d, -_ellipsoid(pm, (3.15, 0.15, 9.05), (1.75, 1.15, 1.35)), 1.2)
-    # nose: bridge and dorsum, tip, wings (alae), columella
-    nose = _round_cone(p, (0.0, 1.0, 9.2), (0.0, -2.75, 11.7), 0.45, 0.72)
-    nose = _smin(nose, _ellipsoid(p, (0.0, -2.9, 11.75), (0.78, 0.72, 0.8)), 0.5)
-    nose = _smin(nose, _ellipsoid(p, (0.0, -2.6, 10.6), (0.55, 1.6, 1.2)), 0.6)
-    nose = _smin(nose, _ellipsoid(pm, (1.0, -3.4, 10.85), (0.58, 0.52, 0.62)), 0.7)
+    d = _smax(d, -_ellipsoid(Pm, (3.15, 0.15, 9.05), (1.75, 1.15, 1.35)), 1.2)
+    # nose: bridge and dorsum, tip, septum, wings (alae)
+    nose = _round_cone(P, (0.0, 1.0, 9.2), (0.0, -2.75, 11.7), 0.45, 0.72)
+    nose = _smin(nose, _ellipsoid(P, (0.0, -2.9, 11.75), (0.78, 0.72, 0.8)), 0.5)
+    nose = _smin(nose, _ellipsoid(P, (0.0, -2.6, 10.6), (0.55, 1.6, 1.2)), 0.6)
+    nose = _smin(nose, _ellipsoid(Pm, (1.0, -3.4, 10.85), (0.58, 0.52, 0.62)), 0.7)
     d = _smin(d, nose, 0.6)
     # eyelids hug the eyeball, then the almond opening uncovers it
-    lid = _sphere(pm, _EYE_CENTRE, _EYE_RADIUS + 0.14)
-    d = _smin(d, lid, 0.35)
-    eye_open = _eye_opening(pm)
-    d = _smax(d, -eye_open, 0.2)
+    d = _smin(d, _sphere(Pm, _EYE_CENTRE, _EYE_RADIUS + 0.14), 0.35)
+    d = _smax(d, -_eye_opening(Pm), 0.2)
     # lips, in the frame that follows the mouth's arch
-    s, yl, r = _lip_frame(p)
-    q = np.stack([s, yl, r], axis=-1)
+    Q = _lip_frame(P)
     sc = _U_CORNER * _arch(_U_CORNER)
-    upper = _ellipsoid(q, (0.0, 0.42, -0.25), (sc + 0.05, 0.55, 0.68))
-    lower = _ellipsoid(q, (0.0, -0.50, -0.40), (sc - 0.05, 0.62, 0.74))
-    d = _smin(d, np.minimum(upper, lower), 0.35)
-    return d
+    upper = _ellipsoid(Q, (0.0, 0.42, -0.25), (sc + 0.05, 0.55, 0.68))
+    lower = _ellipsoid(Q, (0.0, -0.50, -0.40), (sc - 0.05, 0.62, 0.74))
+    return _smin(d, np.minimum(upper, lower), 0.35)
 
 
 _EYE_CENTRE = np.array([3.15, 0.05, 7.65])
 
 
-def _eye_opening(pm):
+def _eye_opening(Pm):
     """Region cut out of the lids to show the eyeball: an almond in angles about its centre."""
-    q = pm - _EYE_CENTRE
-    r = np.linalg.norm(q, axis=-1)
-    phi = np.arctan2(q[..., 0], q[..., 2]) + 0.02  # lateral angle, 0 a little outward
-    theta = np.arctan2(q[..., 1], np.hypot(q[..., 0], q[..., 2])) + 0.04 - 0.06 * phi
+    qx, qy, qz = Pm[0] - _EYE_CENTRE[0], Pm[1] - _EYE_CENTRE[1], Pm[2] - _EYE_CENTRE[2]
+    hxz = np.hypot(qx, qz)
+    r = np.hypot(hxz, qy)
+    phi = np.arctan2(qx, qz) + 0.02  # lateral angle, 0 a little outward
+    theta = np.arctan2(qy, hxz) + 0.04 - 0.06 * phi
     e = np.hypot(phi / 0.92, theta / 0.41)
     ang = (e - 1.0) * 0.43 * r
     shell = np.maximum(r - (_EYE_RADIUS + 0.8), (_EYE_RADIUS - 0.4) - r)
     return np.maximum(ang, shell)
+
+
 _EYE_RADIUS = 1.2
 
 
@@ -295,7 +322,7 @@ def _ray_dirs(u, a):
     return np.stack([ce * np.sin(u), np.sin(elev), ce * np.cos(u)], axis=-1)
 
 
-def _raycast(dirs, sdf, step=0.4, iters=20):
+def _raycast(dirs, sdf, step=0.4, iters=16):
     """Distance along unit rays from the origin to the outermost crossing of ``sdf``.
 
     Each ray starts on an ellipsoid enclosing the head, steps inward by ``step``

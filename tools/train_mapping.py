@@ -43,7 +43,7 @@ import espeak_corpus  # noqa: E402
 from lipmotion.audio import ANALYSIS_RATE, Audio, resample  # noqa: E402
 from lipmotion.features import analyze  # noqa: E402
 from lipmotion.mapping.mapper import map_features, model_inputs  # noqa: E402
-from lipmotion.mapping.model import TARGET_NAMES, FrameModel  # noqa: E402
+from lipmotion.mapping.model import N_FORMANTS, TARGET_NAMES, FrameModel  # noqa: E402
 from lipmotion.mapping.phones import frame_targets  # noqa: E402
 
 OUT = ROOT / "src" / "lipmotion" / "mapping" / "data" / "default_model.json"
@@ -70,7 +70,7 @@ def conditions(x: np.ndarray, rate: int, seed: int) -> np.ndarray:
     elif kind == 1:  # low-frequency rumble (e.g. traffic, HVAC, handling)
         sos = butter(4, rng.uniform(40, 90), "low", fs=rate, output="sos")
         noise = sosfilt(sos, rng.standard_normal(y.size))
-        noise *= 10 ** (rng.uniform(-45, -28) / 20) / (np.sqrt(np.mean(noise**2)) + 1e-12)
+        noise *= 10 ** (rng.uniform(-45, -20) / 20) / (np.sqrt(np.mean(noise**2)) + 1e-12)
         y = y + noise
     else:  # a small room
         rt60 = rng.uniform(0.15, 0.5)
@@ -152,7 +152,7 @@ def train() -> FrameModel:
     cs = np.vstack([f.lpcc[~t.pause & (f.energy_db > np.percentile(f.energy_db, 50)), :ORDER]
                     for _, f, t, _ in items])
     lpcc_mean = cs.mean(axis=0)
-    n_in = (PAST + AHEAD + 1) * (2 + ORDER)
+    n_in = (PAST + AHEAD + 1) * (2 + ORDER + N_FORMANTS)
     pm = provisional_model(lpcc_mean, n_in)
     xs, ys, keep, labels = [], [], [], []
     for _, f, t, _ in items:
@@ -176,7 +176,7 @@ def train() -> FrameModel:
                        dict(DYNAMICS), {})
     # vowel prototypes: the normalised cepstrum (what the network sees) in each vowel class
     protos: dict[str, list] = {v: [] for v in VOWEL_CLASSES}
-    off = PAST * (2 + ORDER) + 2
+    off = PAST * (2 + ORDER + N_FORMANTS) + 2
     for (_, f, _, phones), xi in zip(items, xs, strict=True):
         c = xi[:, off: off + ORDER]
         for s, e, lab in phones:

@@ -31,7 +31,7 @@ from collections.abc import Callable, Iterable, Mapping
 import numpy as np
 
 from ..errors import LipmotionError
-from .model import FrameModel, default_model
+from .model import FrameModel, default_model, speech_band_db
 from .profile import SCALE_RANGE, Profile
 
 #: Calibration vowels and a prompt word for each.
@@ -70,7 +70,7 @@ def vowel_statistics(source) -> dict:
     audio = _audio(source)
     name = audio.path or "vowel recording"
     f = analyze(audio)
-    e = f.energy_db
+    e = speech_band_db(f.energy_db, f.lpc, f.rate)
     top = float(np.percentile(e, 95))
     if top < -70.0:
         raise LipmotionError(f"{name}: the recording is silent ({top:.0f} dB); record the vowel "

@@ -14,8 +14,9 @@ One model, two modes:
 The chain, per frame (all causal and stateful, so the result does not depend
 on how the features are chunked):
 
-1. :class:`~lipmotion.mapping.model.LevelTracker`: energy -> loudness 0..1
-   (adaptive noise floor and gain; 0 exactly in silence);
+1. :func:`~lipmotion.mapping.model.speech_band_db` and
+   :class:`~lipmotion.mapping.model.LevelTracker`: energy (less rumble) ->
+   loudness 0..1 (adaptive noise floor and gain; 0 exactly in silence);
 2. :class:`~lipmotion.mapping.model.CepstralNormalizer` and the profile's
    cepstral scale;
 3. :class:`~lipmotion.mapping.model.FrameModel`: a window of frames ->
@@ -45,7 +46,9 @@ from .model import (
     LevelParams,
     LevelTracker,
     default_model,
+    formants,
     frame_inputs,
+    speech_band_db,
     stack_context,
 )
 from .profile import Profile, as_profile
@@ -154,9 +157,10 @@ class Mapper:
         if features.n_frames == 0:
             return _empty_track(self._duration)
         m = self.model
-        loud, rel = self._level.process(features.energy_db)
+        loud, rel = self._level.process(
+            speech_band_db(features.energy_db, features.lpc, features.rate))
         c = self._cepstrum(features.lpcc[:, : m.order], loud)
-        rows = frame_inputs(loud, rel, c, m.order)
+        rows = frame_inputs(loud, rel, c, m.order, formants(features.lpc, features.rate))
         if not self._started:
             rows = np.vstack([np.repeat(rows[:1], m.past, axis=0), rows])
             loud_pad = loud
@@ -266,9 +270,10 @@ def model_inputs(features: Features, model: FrameModel | None = None,
     mapper = Mapper(profile, "causal", model)
     mapper._check(features)
     m = mapper.model
-    loud, rel = mapper._level.process(features.energy_db)
+    loud, rel = mapper._level.process(
+        speech_band_db(features.energy_db, features.lpc, features.rate))
     c = mapper._cepstrum(features.lpcc[:, : m.order], loud)
-    rows = frame_inputs(loud, rel, c, m.order)
+    rows = frame_inputs(loud, rel, c, m.order, formants(features.lpc, features.rate))
     if rows.shape[0] == 0:
         return np.zeros((0, (m.past + m.ahead + 1) * m.n_inputs_per_frame)), loud
     rows = np.vstack([np.repeat(rows[:1], m.past, axis=0), rows,

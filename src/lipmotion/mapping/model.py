@@ -1,6 +1,7 @@
 """The static part of f: per-frame inputs from (c_m, l_m) and the shipped network.
 
-:class:`LevelTracker` turns the short-time energy l_m into a loudness in 0..1
+:class:`LevelTracker` turns the short-time energy l_m (in the speech band,
+:func:`speech_band_db`) into a loudness in 0..1
 that does not depend on the recording level: an adaptive noise floor (follows
 the quietest frames down at once, creeps up slowly) and an adaptive speech
 level (follows the loud frames up quickly, decays slowly). Frames less than
@@ -15,7 +16,8 @@ a speaker or microphone that tilts the spectrum does not shift every vowel).
 :class:`FrameModel` is a small multilayer perceptron (one tanh hidden layer,
 sigmoid outputs), the regression of the paper's reference [4], trained by
 ``tools/train_mapping.py`` on aligned espeak-ng speech. Per frame m it sees
-``[loudness, relative level, c(1..p)]`` of frames m - past .. m + ahead and
+``[loudness, relative level, c(1..p), F1, F2, F3]`` of frames m - past .. m +
+ahead (formants from the LPC polynomial's roots) and
 gives four articulatory targets in 0..1: ``open`` (how far the mouth opens),
 ``round`` (lip rounding), ``spread`` (lip spreading), ``closure`` (the lips
 meet: p, b, m).
@@ -63,7 +65,7 @@ class LevelParams:
     """
 
     absolute_floor_db: float = -100.0
-    gate_db: float = 9.0
+    gate_db: float = 10.5
     floor_rise_db_s: float = 4.0
     peak_decay_db_s: float = 1.5
     peak_attack: float = 0.5
@@ -187,7 +189,7 @@ class FrameModel:
 
     @property
     def n_inputs_per_frame(self) -> int:
-        return 2 + self.order
+        return 2 + self.order + N_FORMANTS
 
     def forward(self, x: np.ndarray) -> np.ndarray:
         """Network outputs (T, 4) in 0..1 for stacked inputs x (T, n_in)."""
@@ -251,16 +253,88 @@ def default_model() -> FrameModel:
     return _DEFAULT
 
 
-def frame_inputs(loudness: np.ndarray, relative: np.ndarray, lpcc: np.ndarray,
-                 order: int) -> np.ndarray:
-    """Per-frame input rows ``[loudness, relative, c(1..order)]`` (T, 2 + order).
+#: Power of the LPC model spectrum below this frequency does not count as speech, Hz.
+SPEECH_BAND_LOW_HZ: float = 150.0
 
-    The cepstrum of a frame with loudness 0 carries no speech: it is set to 0
-    so noise never shapes the lips.
+
+def speech_band_db(energy_db: np.ndarray, lpc: np.ndarray, rate: float,
+                   low_hz: float = SPEECH_BAND_LOW_HZ) -> np.ndarray:
+    """Short-time energy in dB, less the share of the LPC envelope's power below ``low_hz``.
+
+    ``energy_db + 10 log10(1 - P_low / P)``, with P the power of the all-pole
+    model 1 / |1 - sum a(k) e^{-jwk}|^2 on a 512-point grid. Voiced speech loses
+    0.5-3 dB; rumble, hum and handling noise (all their power below 150 Hz) lose
+    20-30 dB, so they never open the mouth. (l_m is still the paper's energy;
+    the LPC it is weighted by is the paper's a_m.)
     """
+    a = np.asarray(lpc, dtype=np.float64)
+    e = np.asarray(energy_db, dtype=np.float64)
+    if a.shape[0] == 0:
+        return e.copy()
+    spec = np.fft.rfft(np.hstack([np.ones((a.shape[0], 1)), -a]), n=512, axis=1)
+    power = 1.0 / np.maximum(np.abs(spec) ** 2, 1e-12)
+    freq = np.fft.rfftfreq(512, 1.0 / rate)
+    low = power[:, freq < low_hz].sum(axis=1) / power.sum(axis=1)
+    return e + 10.0 * np.log10(np.maximum(1.0 - low, 1e-6))
+
+
+#: Number of formant features per frame (F1, F2, F3 in octaves re 1 kHz).
+N_FORMANTS: int = 3
+#: Formant search band, Hz, and the widest bandwidth accepted as a formant, Hz.
+FORMANT_BAND = (150.0, 5000.0)
+FORMANT_MAX_BANDWIDTH = 700.0
+#: Stand-ins when fewer formants are found (a neutral vocal tract), Hz.
+FORMANT_DEFAULTS = (500.0, 1500.0, 2500.0)
+
+
+def formants(lpc: np.ndarray, rate: float) -> np.ndarray:
+    """F1..F3 of each frame from the roots of the LPC polynomial, in octaves re 1 kHz.
+
+    The predictor ``s[n] ~ sum a(k) s[n-k]`` has the all-pole model
+    1 / (1 - sum a(k) z^-k); its complex roots with frequency in
+    :data:`FORMANT_BAND` and bandwidth below :data:`FORMANT_MAX_BANDWIDTH`,
+    sorted, are the formants (FACE.md: F1 rises with the mouth opening, F2 is
+    high for spread front vowels, low for rounded back ones). Missing ones take
+    :data:`FORMANT_DEFAULTS`. Returns (T, 3).
+    """
+    a = np.asarray(lpc, dtype=np.float64)
+    t, p = a.shape
+    out = np.tile(np.log2(np.array(FORMANT_DEFAULTS) / 1000.0), (t, 1))
+    if t == 0 or p < 2:
+        return out
+    comp = np.zeros((t, p, p))
+    comp[:, 0, :] = a
+    comp[:, np.arange(1, p), np.arange(p - 1)] = 1.0
+    ok = np.all(np.isfinite(a), axis=1) & np.any(a != 0, axis=1)
+    roots = np.zeros((t, p), dtype=complex)
+    if ok.any():
+        roots[ok] = np.linalg.eigvals(comp[ok])
+    freq = np.angle(roots) * rate / (2 * np.pi)
+    bw = -np.log(np.maximum(np.abs(roots), 1e-12)) * rate / np.pi
+    good = (roots.imag > 0) & (freq >= FORMANT_BAND[0]) & (freq <= FORMANT_BAND[1]) & (
+        bw < FORMANT_MAX_BANDWIDTH) & ok[:, None]
+    f = np.where(good, freq, np.inf)
+    f.sort(axis=1)
+    for k in range(N_FORMANTS):
+        col = f[:, k]
+        has = np.isfinite(col)
+        out[has, k] = np.log2(col[has] / 1000.0)
+    return out
+
+
+def frame_inputs(loudness: np.ndarray, relative: np.ndarray, lpcc: np.ndarray,
+                 order: int, formant_octaves: np.ndarray | None = None) -> np.ndarray:
+    """Per-frame input rows ``[loudness, relative, c(1..order), F1..F3]`` (T, 5 + order).
+
+    The cepstrum and formants of a frame with loudness 0 carry no speech: they
+    are set to 0 so noise never shapes the lips.
+    """
+    speech = (np.asarray(loudness) > 0)[:, None]
     c = np.asarray(lpcc, dtype=np.float64)[:, :order]
-    c = np.where((np.asarray(loudness) > 0)[:, None], c, 0.0)
-    return np.column_stack([loudness, relative, c])
+    if formant_octaves is None:
+        formant_octaves = np.zeros((c.shape[0], N_FORMANTS))
+    cols = np.hstack([c, formant_octaves])
+    return np.column_stack([loudness, relative, np.where(speech, cols, 0.0)])
 
 
 def stack_context(rows: np.ndarray, past: int, ahead: int) -> np.ndarray:

@@ -161,14 +161,11 @@ class Mapper:
             speech_band_db(features.energy_db, features.lpc, features.rate))
         c = self._cepstrum(features.lpcc[:, : m.order], loud)
         rows = frame_inputs(loud, rel, c, m.order, formants(features.lpc, features.rate))
-        if not self._started:
+        if not self._started:  # past context before the first frame: the first frame
             rows = np.vstack([np.repeat(rows[:1], m.past, axis=0), rows])
-            loud_pad = loud
             self._started = True
-        else:
-            loud_pad = loud
         self._rows = np.vstack([self._rows, rows])
-        self._loud = np.concatenate([self._loud, loud_pad])
+        self._loud = np.concatenate([self._loud, loud])
         self._times = np.concatenate([self._times, features.times])
         return self._advance(final=False)
 
@@ -206,7 +203,6 @@ class Mapper:
         if self._rows.shape[0] == 0 and self._pending.shape[0] == 0:
             return _empty_track(self._duration)
         last_row = self._rows[-1:] if self._rows.shape[0] else np.zeros((1, m.n_inputs_per_frame))
-        last_loud = self._loud[-1:] if self._loud.size else np.zeros(1)
         # future context past the end of the audio: the last frame, repeated
         self._rows = np.vstack([self._rows, np.repeat(last_row, m.ahead, axis=0)])
         n_ready = self._rows.shape[0] - m.past - m.ahead
@@ -216,7 +212,6 @@ class Mapper:
             last_target = targets[-1:]
         else:
             last_target = np.zeros((1, N_MUSCLES + 1))
-        del last_loud
         # the anticipation window past the end: hold the last target
         need = self._times.size + self.anticipation - self._pending.shape[0]
         if need > 0:

@@ -89,6 +89,21 @@ def test_closed_and_consistently_wound_outward(resolution):
     assert all(p.volume > 0 for p in parts)
 
 
+@pytest.mark.parametrize("resolution", [500, 5000, 100000])
+def test_skin_grid_does_not_fold(resolution):
+    """Every skin vertex lies on its grid ray from the centre of the head: seen from
+    there, all skin triangles turn the same way (no flipped or overlapping triangles),
+    however dense the rows at the lips get."""
+    h = build_head(resolution)
+    v, f = h.mesh.vertices, h.mesh.faces
+    skin = np.zeros(len(v), bool)
+    skin[h.regions["skin"]] = True
+    d = v / np.linalg.norm(v, axis=1, keepdims=True)
+    t = d[f[skin[f].all(axis=1)]]
+    turn = np.einsum("ij,ij->i", t[:, 0], np.cross(t[:, 1], t[:, 2]))
+    assert np.all(turn > 0)
+
+
 def test_mirror_symmetric(head):
     """Left and right mirror each other exactly (so left/right muscles can be compared)."""
     from scipy.spatial import cKDTree

@@ -194,6 +194,8 @@ def _skin_sdf(p):
     return d.reshape(shape)
 
 
+_NECK_R = (5.1, 5.0)  # semi-axes of the neck (x, z), cm
+_NECK_Z = -1.9  # z of the neck's axis, cm
 _FLOOR_N = np.array([0.0, -0.932, -0.361])
 _FLOOR_P = np.array([0.0, -11.6, 8.6])
 
@@ -211,7 +213,7 @@ def _base_sdf(P):
     face = _smax(_ellipsoid(P, (0.0, -4.5, 3.7), (5.85, 7.1, 6.8)), _floor(P), 2.0)
     d = _smin(cranium, face, 2.5)
     # neck, cut flat at the bottom
-    neck = np.hypot(x / 5.1, (z + 1.9) / 5.0) * 5.0 - 5.0
+    neck = np.hypot(x / _NECK_R[0], (z - _NECK_Z) / _NECK_R[1]) * _NECK_R[1] - _NECK_R[1]
     neck = _smax(neck, y - (-4.0), 4.0)
     d = _smin(d, neck, 2.5)
     return _smax(d, -(y + 20.5), 0.6)
@@ -305,18 +307,35 @@ def _col_density(u):
 
 
 def _row_density(a):
+    """Rows per radian of front elevation: the face, most at the lips and eyes; the neck
+    (which the rays from the centre of the head see within a narrow band) by its height."""
     return (
         0.20
         + 2.6 * np.exp(-0.5 * ((a + 0.15) / 0.40) ** 2)
         + 9.0 * np.exp(-0.5 * ((a - _A_SLIT) / 0.075) ** 2)
         + 1.6 * np.exp(-0.5 * ((a - 0.01) / 0.06) ** 2)
-        + 0.5 * np.exp(-0.5 * ((a + 1.28) / 0.22) ** 2)
+        + 0.6 * np.exp(-0.5 * ((a + 1.12) / 0.15) ** 2)
+        + 5.0 * (_smoothstep(-1.44, -1.42, a) - _smoothstep(-1.31, -1.29, a))
     )
 
 
+def _neck_distance(u):
+    """Horizontal distance (cm) from the vertical axis to the neck's surface at azimuth u."""
+    su, cu = np.sin(u), np.cos(u)
+    qa = (su / _NECK_R[0]) ** 2 + (cu / _NECK_R[1]) ** 2
+    qb = 2.0 * _NECK_Z * cu / _NECK_R[1] ** 2
+    qc = (_NECK_Z / _NECK_R[1]) ** 2 - 1.0
+    return (-qb + np.sqrt(qb * qb - 4.0 * qa * qc)) / (2.0 * qa)
+
+
 def _ray_dirs(u, a):
-    """Unit ray directions for azimuth u and front elevation a (broadcast)."""
-    hu = _arch(u) / _H0
+    """Unit ray directions for azimuth u and front elevation a (broadcast).
+
+    The elevation is scaled per azimuth so that a row keeps about the same height
+    all around: along the mouth's arch in the face, along the neck below the chin.
+    """
+    w = _smoothstep(-0.95, -1.3, a)
+    hu = (1.0 - w) * _arch(u) / _H0 + w * _neck_distance(u) / _neck_distance(0.0)
     elev = np.arctan2(np.sin(a), np.cos(a) * hu)
     ce = np.cos(elev)
     return np.stack([ce * np.sin(u), np.sin(elev), ce * np.cos(u)], axis=-1)
@@ -570,8 +589,7 @@ def build_head(resolution: int = 5000) -> Head:
     rows, (j_s,) = _pinned_knots(-np.pi / 2, np.pi / 2, n_v - 1, _row_density, [_A_SLIT])
     rows = rows[::-1]  # top (+pi/2) to bottom
     j_s = n_v - 1 - int(j_s)
-    ring_rows = rows[1:-1]  # rows that are rings; row j of the grid is ring_rows[j - 1]
-    uu, aa = np.meshgrid(cols, ring_rows)
+    uu, aa = np.meshgrid(cols, rows[1:-1])  # the rings; the first and last rows are the poles
     dirs = _ray_dirs(uu, aa)
     dirs[:, [0, mid_col], 0] = 0.0  # the back (u = -pi) and front (u = 0) columns: exactly x = 0
     dirs = np.concatenate([[[0.0, 1.0, 0.0]], dirs.reshape(-1, 3), [[0.0, -1.0, 0.0]]])
@@ -587,11 +605,20 @@ def build_head(resolution: int = 5000) -> Head:
     upper_ids = gidx(j_s, slit_cols)
     lower_ids = n_grid + np.arange(slit_cols.size)
     skin_v = np.concatenate([skin_v, skin_v[upper_ids]])
-    # open the lips a little: the gap tapers to zero at the corners
-    s_frac = (cols[slit_cols] / _U_CORNER)
-    taper = np.sqrt(np.clip(1.0 - s_frac**2, 0.0, 1.0))
-    skin_v[upper_ids, 1] += 0.5 * _LIP_GAP * taper
-    skin_v[lower_ids, 1] -= 0.5 * _LIP_GAP * taper
+    # open the lips a little: the gap tapers to zero at the corners, and the rows near
+    # the slit follow the lip edges a little (fading out within 0.4 cm), so that no
+    # row is overtaken however close the rows are
+    s_frac = cols[slit_cols] / _U_CORNER
+    half_gap = 0.5 * _LIP_GAP * np.sqrt(np.clip(1.0 - s_frac**2, 0.0, 1.0))
+    y_slit_row = skin_v[upper_ids, 1].copy()
+    for j in range(1, n_v - 1):
+        ids = upper_ids if j == j_s else gidx(j, slit_cols)
+        fade = np.clip(1.0 - np.abs(skin_v[ids, 1] - y_slit_row) / 0.4, 0.0, 1.0)
+        if j <= j_s:
+            skin_v[ids, 1] += half_gap * fade
+        else:
+            skin_v[ids, 1] -= half_gap * fade
+    skin_v[lower_ids, 1] -= half_gap
 
     idx = np.zeros((n_v, n_u), dtype=np.int64)
     for j in range(1, n_v - 1):

@@ -93,6 +93,9 @@ def run(args: argparse.Namespace) -> int:
     if not 1.0 <= args.block <= 20.0:
         raise LipmotionError(f"--block must be 1-20 ms, got {args.block:g}")
     outputs = parse_outputs(args)
+    from ..live.sources import input_device
+
+    input_device(args.device)  # a missing or unknown device fails before the face is built
     face = load_face_from(args)
     summary = run_live(args.device, face, args.profile, duration=args.duration,
                        block_seconds=args.block / 1000.0, status=status_printer(args), **outputs)

@@ -29,9 +29,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..audio import info
     from ..live.app import run_play
+    from ..live.sources import output_device
 
     outputs = parse_outputs(args)
+    info(args.input)  # a bad file or device fails before the face is built
+    output_device(args.device)
     face = load_face_from(args)
     summary = run_play(args.input, face, args.profile, mode=args.mode, device=args.device,
                        status=status_printer(args), **outputs)

@@ -252,8 +252,7 @@ class LivePipeline:
 class FrameHub:
     """Hands frames to sinks on its own thread, through a bounded queue.
 
-    A sink is any object with ``send(frame, arkit_names)`` (and optionally
-    ``close()``). A slow sink delays only this thread; when the queue is full
+    A sink is any object with ``send(frame, arkit_names)``. A slow sink delays only this thread; when the queue is full
     the oldest frames are dropped (counted in ``dropped``), so the audio path
     never waits and memory stays bounded.
     """
@@ -297,19 +296,12 @@ class FrameHub:
             self.sent += 1
 
     def close(self, timeout: float = 2.0) -> None:
-        """Send what is queued, stop the thread, close the sinks."""
+        """Send what is queued and stop the thread (the sinks stay open: their owner closes them)."""
         with self._cv:
             self._stop = True
             self._cv.notify_all()
         if self._thread.is_alive():
             self._thread.join(timeout)
-        for sink in self.sinks:
-            close = getattr(sink, "close", None)
-            if close is not None:
-                try:
-                    close()
-                except Exception:
-                    pass
 
 
 # --------------------------------------------------------------------------- the live loop
@@ -356,13 +348,18 @@ class LiveLoop:
         Objects with ``send(frame, arkit_names)``, fed by a :class:`FrameHub`.
     on_frame : callable, optional
         Called on the audio thread with each frame (keep it cheap).
+    on_block : callable, optional
+        Called on the audio thread with each :class:`~lipmotion.live.sources.AudioBlock`
+        before it is processed (e.g. to record what was captured).
 
     :attr:`latest` is the newest frame (for a window); :attr:`stats` the figures.
     """
 
     def __init__(self, source, face, profile=None, mode: str = "causal", sinks: Iterable = (),
-                 on_frame: Callable[[LiveFrame], None] | None = None):
+                 on_frame: Callable[[LiveFrame], None] | None = None,
+                 on_block: Callable | None = None):
         self.source = source
+        self.on_block = on_block
         self.face = face
         self.pipeline = LivePipeline(face, profile, mode, source.rate)
         self.hub = FrameHub(sinks)
@@ -409,6 +406,8 @@ class LiveLoop:
                         self._publish(self.pipeline.flush())
                         break
                     continue
+                if self.on_block is not None:
+                    self.on_block(block)
                 t0, c0 = time.perf_counter(), time.thread_time()
                 frames = self.pipeline.push(block.samples, block.start, block.capture_time)
                 self.stats.compute_ms.add(1e3 * (time.perf_counter() - t0))

@@ -1,0 +1,143 @@
+"""Render + encode speed: a 60-s talking-head clip at 640x480, 30 frames/s.
+
+Prints the wall time of the whole path (resample, deform, normals, render,
+H.264 + AAC encode, mux) for the built-in head driven by a synthetic control
+track (sinusoidal jaw and contractions at syllable rate), and frames per second
+of each stage alone: deform, normals, render (draw + MSAA resolve + readback),
+encode. Target: total <= 20 s on the project's 2-core machine (3x real time).
+
+    python benchmarks/render.py [--seconds 60] [--size 640x480] [--fps 30]
+                                [--samples 4] [--shading auto] [--preset veryfast]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import soundfile
+
+from lipmotion.controls import N_MUSCLES, ControlTrack
+from lipmotion.render.gl import Renderer
+from lipmotion.render.video import deformed_chunks, frame_times, render_track, write_video
+
+TARGET_S = 20.0
+
+
+def synthetic_track(seconds: float, rate: float = 100.0) -> ControlTrack:
+    """Speech-like controls: jaw 0-12 degrees and contractions 0-0.6 at 3-6 Hz."""
+    t = np.arange(int(seconds * rate) + 1) / rate
+    rng = np.random.default_rng(0)
+    freq = rng.uniform(2.5, 6.0, N_MUSCLES)
+    phase = rng.uniform(0, 2 * np.pi, N_MUSCLES)
+    c = 0.3 * (1 + np.sin(2 * np.pi * freq[None] * t[:, None] + phase[None])) * 0.6
+    jaw = 6.0 * (1 + np.sin(2 * np.pi * 4.3 * t)) * (0.6 + 0.4 * np.sin(2 * np.pi * 0.37 * t))
+    return ControlTrack(t, c, jaw, float(seconds))
+
+
+def load_head():
+    """The built-in head (Face with mesh, landmarks, rig)."""
+    from lipmotion.face.rig import load_face
+
+    return load_face()
+
+
+def best_of(fn, repeats: int = 3) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def main(argv=None) -> int:
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):  # as render_track does
+        return run(argv)
+
+
+def run(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--size", default="640x480")
+    ap.add_argument("--fps", type=float, default=30.0)
+    ap.add_argument("--samples", type=int, default=4)
+    ap.add_argument("--antialias", default="auto", help="auto, msaa, fxaa or none")
+    ap.add_argument("--shading", default="auto")
+    ap.add_argument("--preset", default=None, help="x264 preset (default: lipmotion's)")
+    ap.add_argument("--keep", help="also keep the clip at this path")
+    args = ap.parse_args(argv)
+    w, h = (int(x) for x in args.size.lower().split("x"))
+    size = (w, h)
+    opts = {"samples": args.samples, "shading": args.shading, "antialias": args.antialias}
+
+    t0 = time.perf_counter()
+    face = load_head()
+    print(f"mesh: {face.mesh.name}, {face.mesh.n_vertices} vertices, {len(face.mesh.faces)} triangles "
+          f"(built in {time.perf_counter() - t0:.2f} s)")
+    track = synthetic_track(args.seconds)
+    times = frame_times(track.duration, args.fps)
+    n = len(times)
+    frames_track = track.at(times)
+    print(f"clip: {args.seconds:g} s at {args.fps:g} frames/s = {n} frames, {w}x{h}, "
+          f"{os.cpu_count()} CPUs")
+
+    # -- stages alone ---------------------------------------------------------
+    k = min(n, 300)
+    sub = ControlTrack(times[:k], frames_track.contractions[:k], frames_track.jaw_angle[:k], track.duration)
+    dt = best_of(lambda: [None for _ in deformed_chunks(face.rig, sub)])
+    print(f"deform only:   {k / dt:8.0f} frames/s")
+    verts = np.concatenate(list(deformed_chunks(face.rig, sub)))
+    with Renderer(face.mesh, face.landmarks, size=size, probe_vertices=verts[::30], **opts) as r:
+        dt = best_of(lambda: [r.normals(verts[i:i + 64]) for i in range(0, k, 64)])
+        print(f"normals only:  {k / dt:8.0f} frames/s  (batched per 64 frames)")
+        out = np.empty((h, w, 3), np.uint8)
+        normals = r.normals(verts)
+
+        def render_only():
+            for i in range(k):
+                r.render_into(verts[i], out, normals[i])
+
+        dt = best_of(render_only, 2)
+        print(f"render only:   {k / dt:8.0f} frames/s  (upload + draw + resolve + readback; "
+              f"{r.shading} shading, {r.antialias}{f' {r.samples}x' if r.samples else ''}, "
+              f"back faces {'culled' if r.cull_back_faces else 'drawn'}, {r.ctx.info['GL_RENDERER']})")
+        stills = [r.render(verts[i]) for i in range(0, k, max(1, k // 60))]
+
+    with tempfile.TemporaryDirectory() as tmp:
+        wav = Path(tmp) / "audio.wav"
+        sr = 22050
+        ts = np.arange(int(args.seconds * sr)) / sr
+        soundfile.write(wav, (0.2 * np.sin(2 * np.pi * 180 * ts) * (1 + np.sin(2 * np.pi * 4 * ts))).astype(np.float32), sr)
+        enc_opts = {} if args.preset is None else {"preset": args.preset}
+        m = min(n, 600)
+        t0 = time.perf_counter()
+        write_video((stills[i % len(stills)] for i in range(m)), Path(tmp) / "enc.mp4", args.fps, size, **enc_opts)
+        dt = time.perf_counter() - t0
+        print(f"encode only:   {m / dt:8.0f} frames/s  (H.264, no audio, {m} frames)")
+
+        # -- the whole path -------------------------------------------------------
+        out_path = Path(args.keep) if args.keep else Path(tmp) / "clip.mp4"
+        t0 = time.perf_counter()
+        cpu0 = time.process_time()
+        info = render_track(face, track, out_path, fps=args.fps, size=size, audio_path=wav, quiet=True,
+                            **enc_opts, **opts)
+        total = time.perf_counter() - t0
+        cpu = time.process_time() - cpu0
+        mb = out_path.stat().st_size / 1e6
+    verdict = "OK" if total <= TARGET_S * args.seconds / 60.0 else "SLOWER THAN TARGET"
+    print(f"total:         {total:8.2f} s for {info.n_frames} frames = {info.n_frames / total:.0f} frames/s, "
+          f"{args.seconds / total:.1f}x real time, {mb:.1f} MB "
+          f"(this process {cpu:.1f} s CPU; target <= {TARGET_S * args.seconds / 60.0:g} s: {verdict})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,22 @@
+"""Rendering: the OpenGL face renderer and the MP4 writer.
+
+- :class:`~lipmotion.render.gl.Renderer` draws a mesh (moving vertices, fixed
+  faces) offscreen through EGL or into a window.
+- :func:`~lipmotion.render.video.write_video` encodes frames to H.264/AAC MP4;
+  :func:`~lipmotion.render.video.render_track` drives a face with a control
+  track and writes the video.
+"""
+
+from .gl import Camera, Lighting, Renderer, VertexNormals, create_offscreen_context, frame_face
+from .video import render_track, write_video
+
+__all__ = [
+    "Camera",
+    "Lighting",
+    "Renderer",
+    "VertexNormals",
+    "create_offscreen_context",
+    "frame_face",
+    "render_track",
+    "write_video",
+]

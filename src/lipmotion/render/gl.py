@@ -1,0 +1,1015 @@
+"""The OpenGL renderer: a lit, multisampled face, offscreen or in a window.
+
+Real OpenGL through moderngl. Offscreen it uses a headless EGL context (Mesa's
+llvmpipe on a machine without a GPU or display); a window's context can be
+passed in instead, and the same drawing code then targets the window's default
+framebuffer (:meth:`Renderer.draw` draws into any framebuffer).
+
+Per frame only the vertex positions and the recomputed per-vertex normals are
+uploaded; the triangle indices and the colours stay on the GPU. Lighting is done
+in linear RGB (a warm key, a cool fill, a rim light from behind, a hemisphere
+ambient, a little specular, wrap diffuse that lets red scatter further as skin
+does) and written out gamma-encoded as sRGB.
+
+Coordinates: mesh units, +Y up and +Z forward unless the landmarks say
+otherwise (:class:`~lipmotion.face.landmarks.Landmarks` carries the face's up,
+forward and subject-left directions).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import LipmotionError
+from ..face.landmarks import Landmarks
+from ..face.mesh import Mesh
+
+#: Default background, sRGB in [0, 1] (a dark blue-grey).
+DEFAULT_BACKGROUND: tuple[float, float, float] = (0.15, 0.16, 0.19)
+
+#: Skin tone for meshes without vertex colours, linear RGB in [0, 1]
+#: (sRGB about 0.88, 0.70, 0.60).
+DEFAULT_SKIN: tuple[float, float, float] = (0.75, 0.45, 0.32)
+
+#: Lip tone painted on uncoloured meshes around the lip landmarks, linear RGB.
+DEFAULT_LIP: tuple[float, float, float] = (0.48, 0.16, 0.14)
+
+#: Camera yaw of the three-quarter view, degrees (toward the subject's left).
+THREE_QUARTER_YAW_DEG: float = 32.0
+
+#: Vertical field of view of the default camera, degrees (a portrait lens).
+DEFAULT_FOV_Y_DEG: float = 22.0
+
+APT_PACKAGES = "libegl1 libegl-mesa0 libgl1-mesa-dri libgl1"
+
+
+# --------------------------------------------------------------------------- context
+
+
+def create_offscreen_context():
+    """A headless OpenGL 3.3+ context: EGL first, then the platform default.
+
+    Returns
+    -------
+    moderngl.Context
+
+    Raises
+    ------
+    LipmotionError
+        When no context can be made (names the apt packages to install).
+    """
+    try:
+        import moderngl
+    except ImportError as exc:  # pragma: no cover - a declared dependency
+        raise LipmotionError(f"moderngl is not installed ({exc}); run: pip install moderngl") from None
+    errors = []
+    backends: list[str | None] = ["egl"]
+    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY") or os.name != "posix":
+        backends.append(None)
+    for backend in backends:
+        try:
+            if backend is None:
+                return moderngl.create_standalone_context(require=330)
+            return moderngl.create_standalone_context(require=330, backend=backend)
+        except Exception as exc:  # moderngl raises plain Exception subclasses
+            errors.append(f"{backend or 'default'}: {str(exc).splitlines()[0] if str(exc) else exc}")
+    raise LipmotionError(
+        "could not create an OpenGL context (" + "; ".join(errors) + "); install Mesa's "
+        f"OpenGL and EGL libraries: apt-get install {APT_PACKAGES}"
+    )
+
+
+# --------------------------------------------------------------------------- normals
+
+
+class VertexNormals:
+    """Area-weighted per-vertex normals of a fixed triangle topology.
+
+    The vertex-face incidence is a sparse matrix built once; each call computes
+    the face normals (cross products, whose length is twice the face area) and
+    sums them into the vertices with one sparse product, for one frame or a
+    batch of frames at once.
+
+    Parameters
+    ----------
+    faces : ndarray, shape (F, 3), int
+        Triangle vertex indices.
+    n_vertices : int
+        Number of vertices V.
+    """
+
+    def __init__(self, faces: np.ndarray, n_vertices: int):
+        faces = np.ascontiguousarray(faces, dtype=np.int64)
+        self.faces = faces
+        self.n_vertices = int(n_vertices)
+        n_faces = faces.shape[0]
+        self._i0, self._i1, self._i2 = (np.ascontiguousarray(faces[:, k]) for k in range(3))
+        self._incidence = sp.csr_matrix(
+            (np.ones(3 * n_faces, np.float32), (faces.ravel(), np.repeat(np.arange(n_faces), 3))),
+            shape=(self.n_vertices, n_faces),
+        )
+
+    def __call__(self, vertices: np.ndarray) -> np.ndarray:
+        """Unit normals, shape like ``vertices`` ([V, 3] or [T, V, 3]), float32.
+
+        Vertices that belong to no face (or only to degenerate ones) get a zero
+        normal; the shader shades them facing the camera.
+        """
+        v = np.asarray(vertices, dtype=np.float32)
+        single = v.ndim == 2
+        if single:
+            v = v[None]
+        if v.ndim != 3 or v.shape[1:] != (self.n_vertices, 3):
+            raise ValueError(f"vertices must have shape (V, 3) or (T, V, 3) with V={self.n_vertices}")
+        t = v.shape[0]
+        a = v[:, self._i0]
+        e1 = v[:, self._i1] - a
+        e2 = v[:, self._i2] - a
+        fn = np.empty_like(e1)
+        fn[..., 0] = e1[..., 1] * e2[..., 2] - e1[..., 2] * e2[..., 1]
+        fn[..., 1] = e1[..., 2] * e2[..., 0] - e1[..., 0] * e2[..., 2]
+        fn[..., 2] = e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
+        # [F, T*3] -> [V, T*3]
+        vn = self._incidence @ fn.transpose(1, 0, 2).reshape(fn.shape[1], t * 3)
+        vn = vn.reshape(self.n_vertices, t, 3).transpose(1, 0, 2)
+        length = np.sqrt(np.einsum("tvi,tvi->tv", vn, vn))
+        np.maximum(length, 1e-30, out=length)
+        vn = vn / length[..., None]
+        vn = np.ascontiguousarray(vn, dtype=np.float32)
+        return vn[0] if single else vn
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals, float32, shape like ``vertices``."""
+    v = np.asarray(vertices)
+    return VertexNormals(faces, v.shape[-2])(v)
+
+
+# --------------------------------------------------------------------------- camera
+
+
+def _normalize(v: np.ndarray) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    if n == 0.0:
+        raise ValueError("zero vector")
+    return v / n
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A perspective camera.
+
+    Attributes
+    ----------
+    eye, target : ndarray (3,)
+        Camera position and the point it looks at, mesh units.
+    up : ndarray (3,)
+        Approximate up direction of the image.
+    fov_y_deg : float
+        Vertical field of view, degrees.
+    near, far : float
+        Clip distances, mesh units.
+    """
+
+    eye: np.ndarray
+    target: np.ndarray
+    up: np.ndarray
+    fov_y_deg: float
+    near: float
+    far: float
+
+    def view_matrix(self) -> np.ndarray:
+        """World to camera (right-handed, camera looks along -Z), float64 [4, 4]."""
+        f = _normalize(np.asarray(self.target, float) - np.asarray(self.eye, float))
+        r = _normalize(np.cross(f, self.up))
+        u = np.cross(r, f)
+        m = np.eye(4)
+        m[0, :3], m[1, :3], m[2, :3] = r, u, -f
+        m[:3, 3] = -m[:3, :3] @ np.asarray(self.eye, float)
+        return m
+
+    def projection_matrix(self, aspect: float, flip_y: bool = False) -> np.ndarray:
+        """OpenGL perspective projection, float64 [4, 4]; ``flip_y`` mirrors rows.
+
+        A flipped projection makes the framebuffer's first row (OpenGL's bottom
+        row) the top of the image, so readback needs no flip.
+        """
+        t = 1.0 / math.tan(math.radians(self.fov_y_deg) / 2.0)
+        n, f = self.near, self.far
+        m = np.zeros((4, 4))
+        m[0, 0] = t / aspect
+        m[1, 1] = -t if flip_y else t
+        m[2, 2] = (f + n) / (n - f)
+        m[2, 3] = 2.0 * f * n / (n - f)
+        m[3, 2] = -1.0
+        return m
+
+
+def _face_frame(landmarks: Landmarks | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    if landmarks is None:
+        return np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])
+    up = _normalize(np.asarray(landmarks.up, float))
+    fwd = np.asarray(landmarks.forward, float)
+    fwd = _normalize(fwd - up * np.dot(fwd, up))
+    left = np.cross(up, fwd)  # right-handed: up x forward = subject's left
+    return up, fwd, left
+
+
+def frame_face(
+    vertices: np.ndarray,
+    landmarks: Landmarks | None = None,
+    aspect: float = 4.0 / 3.0,
+    view: str | float = "front",
+    zoom: float = 1.0,
+    fov_y_deg: float = DEFAULT_FOV_Y_DEG,
+) -> Camera:
+    """A camera that frames the face from its forward direction.
+
+    With landmarks the frame is sized from the chin to nose-tip distance ``d``
+    (about a third of the face height): it spans from 0.3 d below the chin to
+    about 1.95 d above it (mid-forehead), centred just below the nose, so the
+    mouth sits a little below the centre and the face fills most of the frame.
+    Without landmarks the mesh is assumed to face +Z with +Y up and its
+    bounding box is framed.
+
+    Parameters
+    ----------
+    vertices : ndarray (V, 3)
+        Rest positions, mesh units.
+    landmarks : Landmarks, optional
+    aspect : float
+        Width / height of the image.
+    view : "front", "three_quarter" or float
+        Camera yaw about the face's up axis; a number is degrees toward the
+        subject's left.
+    zoom : float
+        > 1 moves in (the framed extent shrinks by this factor).
+    fov_y_deg : float
+        Vertical field of view, degrees.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    if isinstance(view, str):
+        if view == "front":
+            yaw = 0.0
+        elif view in ("three_quarter", "3/4"):
+            yaw = THREE_QUARTER_YAW_DEG
+        else:
+            raise LipmotionError(f"unknown view {view!r}; use 'front', 'three_quarter' or an angle in degrees")
+    else:
+        yaw = float(view)
+    if not zoom > 0:
+        raise LipmotionError(f"zoom must be positive, got {zoom}")
+    up, fwd, left = _face_frame(landmarks)
+    # coordinates in the face frame
+    fc = np.stack([v @ left, v @ up, v @ fwd], axis=1)
+    lo, hi = fc.min(axis=0), fc.max(axis=0)
+    if landmarks is not None:
+        p = {k: np.array([q @ left, q @ up, q @ fwd]) for k, q in landmarks.points.items()}
+        mouth = 0.5 * (p["mouth_corner_left"] + p["mouth_corner_right"])
+        width = float(np.linalg.norm(p["mouth_corner_left"] - p["mouth_corner_right"]))
+        d = float(p["nose_tip"][1] - p["chin"][1])
+        if not (0.7 * width <= d <= 3.0 * width):
+            d = 1.5 * width if width > 0 else 0.3 * float(hi[1] - lo[1])
+        half_v = 1.125 * d
+        half_h = 1.4 * d
+        centre = np.array([mouth[0], p["chin"][1] + 0.825 * d, mouth[2]])
+    else:
+        span = hi - lo
+        d = 0.0
+        half_v = 0.55 * span[1]
+        half_h = 0.55 * span[0]
+        centre = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, hi[2] - 0.35 * span[2]])
+    half = max(half_v, half_h / aspect) / zoom
+    tan = math.tan(math.radians(fov_y_deg) / 2.0)
+    dist = half / tan  # from the target plane
+    a = math.radians(yaw)
+    if yaw != 0.0:
+        # turn about a point inside the head (not the lips), so the head stays centred
+        pivot_depth = 0.9 * d if landmarks is not None else 0.35 * float(hi[2] - lo[2])
+        centre = centre - np.array([0.0, 0.0, pivot_depth])
+        dist += pivot_depth * math.cos(a)
+    target = centre[0] * left + centre[1] * up + centre[2] * fwd
+    direction = math.cos(a) * fwd + math.sin(a) * left
+    eye = target + direction * dist
+    radius = float(np.max(np.linalg.norm(v - target, axis=1))) if v.size else 1.0
+    near = max(dist - radius, dist * 0.02)
+    far = dist + radius * 1.05 + 1e-6
+    return Camera(eye, target, up, float(fov_y_deg), float(near), float(far))
+
+
+# --------------------------------------------------------------------------- colours
+
+
+def paint_lips(mesh: Mesh, landmarks: Landmarks, skin=DEFAULT_SKIN, lip=DEFAULT_LIP) -> np.ndarray:
+    """Per-vertex linear RGB for an uncoloured mesh: skin, with the lips tinted.
+
+    The lip region is a lens between the mouth corners bounded by the outer
+    lip midpoints (upper and lower), with a soft edge, on the front of the face.
+    """
+    up, fwd, left = _face_frame(landmarks)
+    v = mesh.vertices
+    p = landmarks.points
+    cl, cr = p["mouth_corner_left"], p["mouth_corner_right"]
+    centre = 0.5 * (cl + cr)
+    half_w = 0.5 * float(np.linalg.norm(cl - cr))
+    colors = np.tile(np.asarray(skin, np.float32), (v.shape[0], 1))
+    if half_w <= 0:
+        return colors
+    rel = v - centre
+    x = rel @ left / (half_w * 1.06)
+    y = rel @ up
+    z = rel @ fwd
+    top = float((p["upper_lip_outer"] - centre) @ up) * 1.05
+    bottom = float((p["lower_lip_outer"] - centre) @ up) * 1.05
+    if top <= 0 or bottom >= 0:
+        return colors
+    shape = np.clip(1.0 - x * x, 0.0, None) ** 0.6  # lens: full height at the middle, 0 at corners
+    yn = np.where(y >= 0, y / (top * shape + 1e-9), y / (-bottom * shape + 1e-9))
+    inside = np.clip((1.0 - np.maximum(np.abs(yn), np.abs(x) ** 4)) / 0.25, 0.0, 1.0)
+    # only the front surface of the lips, not the inside of the head
+    depth_ok = z > -1.2 * half_w
+    w = (inside * depth_ok).astype(np.float32)[:, None]
+    return colors * (1.0 - w) + np.asarray(lip, np.float32) * w
+
+
+# --------------------------------------------------------------------------- shaders
+
+# Lighting in camera space (x right, y up, z toward the viewer), linear RGB in,
+# sRGB out. Shared by both shading modes: evaluated per vertex (interpolated in
+# the rasteriser, cheap: llvmpipe's cost is in the fragments) or per pixel.
+_LIGHTING_GLSL = """
+uniform vec3 u_key_dir;
+uniform vec3 u_key_col;
+uniform vec3 u_fill_dir;
+uniform vec3 u_fill_col;
+uniform vec3 u_rim_dir;
+uniform vec3 u_rim_col;
+uniform vec3 u_sky;
+uniform vec3 u_ground;
+uniform vec3 u_wrap;
+uniform float u_spec;
+uniform float u_exposure;
+
+vec3 encode_srgb(vec3 c) {
+    c *= u_exposure;
+    // soft shoulder above 0.8 (C1), so highlights roll off instead of clipping
+    c = min(c, 0.8 + 0.2 * (1.0 - 1.0 / (1.0 + 5.0 * max(c - 0.8, 0.0))));
+    c = clamp(c, 0.0, 1.0);
+    return mix(c * 12.92, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(0.0031308, c));
+}
+
+// N, V unit vectors; albedo linear RGB
+vec3 shade(vec3 N, vec3 V, vec3 albedo) {
+    // wrap diffuse: light reaches further past the terminator in red (skin scattering)
+    vec3 iw = 1.0 / (1.0 + u_wrap);
+    float nk = dot(N, u_key_dir);
+    vec3 diffuse = u_key_col * clamp((nk + u_wrap) * iw, 0.0, 1.0)
+                 + u_fill_col * clamp((dot(N, u_fill_dir) + u_wrap) * iw, 0.0, 1.0);
+    vec3 ambient = mix(u_ground, u_sky, 0.5 + 0.5 * N.y);
+    float m = 1.0 - max(dot(N, V), 0.0);
+    float rim = m * m * m * clamp(dot(N, u_rim_dir) + 0.6, 0.0, 1.0);
+    vec3 H = normalize(u_key_dir + V);
+    float nh = max(dot(N, H), 0.0);
+    float s = nh * nh; s *= s; s *= s; s *= s; s *= s;  // Blinn-Phong, exponent 32
+    float fresnel = 0.25 + 0.75 * m * m;
+    vec3 c = albedo * (ambient + diffuse) + u_rim_col * rim * (0.3 + albedo)
+           + u_key_col * (u_spec * fresnel * s * clamp(nk * 4.0, 0.0, 1.0));
+    return encode_srgb(c);
+}
+"""
+
+# the inside of an open surface (seen through the mouth or eye holes): a dark cavity
+_BACK_TINT = "vec3(0.20, 0.09, 0.09)"
+
+_VS_VERTEX_LIT = (
+    """#version 330
+uniform mat4 u_view;
+uniform mat4 u_proj;
+in vec3 in_position;
+in vec3 in_normal;
+in vec3 in_color;
+out vec3 v_front;
+out vec3 v_back;
+"""
+    + _LIGHTING_GLSL
+    + """
+void main() {
+    vec4 p = u_view * vec4(in_position, 1.0);
+    float len = length(in_normal);
+    vec3 V = normalize(-p.xyz);
+    // the view is rigid: its rotation is the normal matrix
+    vec3 N = len > 1e-20 ? mat3(u_view) * (in_normal / len) : V;
+    v_front = shade(N, V, in_color);
+    v_back = shade(-N, V, in_color * """
+    + _BACK_TINT
+    + """);
+    gl_Position = u_proj * p;
+}
+"""
+)
+
+_FS_VERTEX_LIT = """#version 330
+in vec3 v_front;
+in vec3 v_back;
+out vec4 f_color;
+void main() {
+    f_color = vec4(gl_FrontFacing ? v_front : v_back, 1.0);
+}
+"""
+
+_VS_PIXEL_LIT = """#version 330
+uniform mat4 u_view;
+uniform mat4 u_proj;
+in vec3 in_position;
+in vec3 in_normal;
+in vec3 in_color;
+out vec3 v_pos;
+out vec3 v_normal;
+out vec3 v_color;
+void main() {
+    vec4 p = u_view * vec4(in_position, 1.0);
+    v_pos = p.xyz;
+    v_normal = mat3(u_view) * in_normal;
+    v_color = in_color;
+    gl_Position = u_proj * p;
+}
+"""
+
+_FS_PIXEL_LIT = (
+    """#version 330
+in vec3 v_pos;
+in vec3 v_normal;
+in vec3 v_color;
+out vec4 f_color;
+"""
+    + _LIGHTING_GLSL
+    + """
+void main() {
+    vec3 V = normalize(-v_pos);
+    float len = length(v_normal);
+    vec3 N = len > 1e-20 ? v_normal / len : V;
+    vec3 albedo = v_color;
+    if (!gl_FrontFacing) {
+        N = -N;
+        albedo *= """
+    + _BACK_TINT
+    + """;
+    }
+    f_color = vec4(shade(N, V, albedo), 1.0);
+}
+"""
+)
+
+# full-screen triangle for the post passes (no vertex buffer: gl_VertexID)
+_VS_FULLSCREEN = """#version 330
+out vec2 v_uv;
+void main() {
+    vec2 p = vec2((gl_VertexID << 1) & 2, gl_VertexID & 2);
+    v_uv = p;
+    gl_Position = vec4(p * 2.0 - 1.0, 0.0, 1.0);
+}
+"""
+
+# FXAA (Lottes' "console" variant): luma from four diagonal bilinear taps finds
+# the edge direction, then two or four taps along the edge blend the stair
+# steps away. Runs on the sRGB-encoded image, as intended.
+_FS_FXAA = """#version 330
+uniform sampler2D u_image;
+uniform vec2 u_texel;
+in vec2 v_uv;
+out vec4 f_color;
+const vec3 LUMA = vec3(0.299, 0.587, 0.114);
+void main() {
+    vec2 uv = v_uv;
+    vec3 rgbM = textureLod(u_image, uv, 0.0).rgb;
+    float lNW = dot(textureLod(u_image, uv + vec2(-0.5, -0.5) * u_texel, 0.0).rgb, LUMA);
+    float lNE = dot(textureLod(u_image, uv + vec2(0.5, -0.5) * u_texel, 0.0).rgb, LUMA);
+    float lSW = dot(textureLod(u_image, uv + vec2(-0.5, 0.5) * u_texel, 0.0).rgb, LUMA);
+    float lSE = dot(textureLod(u_image, uv + vec2(0.5, 0.5) * u_texel, 0.0).rgb, LUMA);
+    float lM = dot(rgbM, LUMA);
+    float lMin = min(lM, min(min(lNW, lNE), min(lSW, lSE)));
+    float lMax = max(lM, max(max(lNW, lNE), max(lSW, lSE)));
+    if (lMax - lMin < max(0.0312, lMax * 0.125)) {
+        f_color = vec4(rgbM, 1.0);
+        return;
+    }
+    vec2 dir = vec2(-((lNW + lNE) - (lSW + lSE)), (lNW + lSW) - (lNE + lSE));
+    float reduce = max((lNW + lNE + lSW + lSE) * (0.25 / 8.0), 1.0 / 128.0);
+    float rcp = 1.0 / (min(abs(dir.x), abs(dir.y)) + reduce);
+    dir = clamp(dir * rcp, -8.0, 8.0) * u_texel;
+    vec3 a = 0.5 * (textureLod(u_image, uv + dir * (1.0 / 3.0 - 0.5), 0.0).rgb
+                  + textureLod(u_image, uv + dir * (2.0 / 3.0 - 0.5), 0.0).rgb);
+    vec3 b = a * 0.5 + 0.25 * (textureLod(u_image, uv - dir * 0.5, 0.0).rgb
+                             + textureLod(u_image, uv + dir * 0.5, 0.0).rgb);
+    float lB = dot(b, LUMA);
+    f_color = vec4((lB < lMin || lB > lMax) ? a : b, 1.0);
+}
+"""
+
+# MSAA resolve by hand: on llvmpipe this is ~2.5x faster than glBlitFramebuffer
+_FS_RESOLVE = """#version 330
+uniform sampler2DMS u_image;
+uniform int u_samples;
+out vec4 f_color;
+void main() {
+    ivec2 p = ivec2(gl_FragCoord.xy);
+    vec3 c = vec3(0.0);
+    for (int i = 0; i < u_samples; i++) c += texelFetch(u_image, p, i).rgb;
+    f_color = vec4(c / float(u_samples), 1.0);
+}
+"""
+
+# marks fragments of back faces, to decide whether culling them changes the image
+_VS_PROBE = """#version 330
+uniform mat4 u_view;
+uniform mat4 u_proj;
+in vec3 in_position;
+void main() { gl_Position = u_proj * (u_view * vec4(in_position, 1.0)); }
+"""
+_FS_PROBE = """#version 330
+out vec4 f_color;
+void main() { f_color = vec4(gl_FrontFacing ? 0.0 : 1.0, 0.0, 0.0, 1.0); }
+"""
+
+#: Anti-aliasing modes of :class:`Renderer`.
+ANTIALIAS_MODES = ("auto", "msaa", "fxaa", "none")
+
+#: Renderer strings of software rasterisers (where "auto" anti-aliasing picks FXAA).
+SOFTWARE_RENDERERS = ("llvmpipe", "softpipe", "swrast", "software")
+
+#: Back faces may cover at most this share of the image for culling to be harmless.
+CULL_TOLERANCE = 2e-5
+
+#: Shading modes of :class:`Renderer`.
+SHADING_MODES = ("auto", "vertex", "pixel")
+
+#: In "auto" mode, lighting is evaluated per pixel when the median triangle on
+#: screen is larger than this many pixels, per vertex otherwise.
+PIXEL_SHADING_MIN_AREA_PX = 40.0
+
+
+@dataclass(frozen=True)
+class Lighting:
+    """Light rig in camera space (x right, y up, z toward the viewer); colours linear RGB.
+
+    A warm key from the upper left, a weaker cool fill from the right, a rim
+    light from behind, a sky/ground hemisphere ambient and a little specular.
+    """
+
+    key_dir: tuple[float, float, float] = (-0.55, 0.55, 0.65)
+    key_col: tuple[float, float, float] = (1.00, 0.93, 0.84)
+    fill_dir: tuple[float, float, float] = (0.80, 0.0, 0.60)
+    fill_col: tuple[float, float, float] = (0.20, 0.23, 0.28)
+    rim_dir: tuple[float, float, float] = (0.55, 0.45, -0.70)
+    rim_col: tuple[float, float, float] = (0.28, 0.28, 0.32)
+    sky: tuple[float, float, float] = (0.10, 0.11, 0.13)
+    ground: tuple[float, float, float] = (0.05, 0.04, 0.04)
+    wrap: tuple[float, float, float] = (0.30, 0.16, 0.12)
+    specular: float = 0.18
+    exposure: float = 1.0
+
+
+# --------------------------------------------------------------------------- renderer
+
+
+def _median_screen_area(vertices, faces, camera: Camera, size) -> float:
+    """Median on-screen area (pixels) of the front-facing triangles inside the frame."""
+    w, h = size
+    v4 = np.c_[vertices, np.ones(len(vertices))]
+    clip = v4 @ (camera.projection_matrix(w / h) @ camera.view_matrix()).T
+    wc = clip[:, 3:4]
+    ndc = clip[:, :2] / np.where(np.abs(wc) < 1e-12, 1e-12, wc)
+    px = (ndc + 1.0) * 0.5 * np.array([w, h])
+    a, b, c = px[faces[:, 0]], px[faces[:, 1]], px[faces[:, 2]]
+    area = 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+    centre = (a + b + c) / 3.0
+    inside = (area > 0) & np.all((centre >= 0) & (centre <= [w, h]), axis=1) & np.all(wc[faces, 0] > 0, axis=1)
+    return float(np.median(area[inside])) if np.any(inside) else 0.0
+
+
+class Renderer:
+    """Draws one mesh (fixed topology, moving vertices) with OpenGL.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        The face at rest: its faces, rest vertices (for framing) and colours
+        (``mesh.vertex_colors``, linear RGB; uncoloured meshes get skin, with
+        the lips tinted when landmarks are given).
+    landmarks : Landmarks, optional
+        Used to frame the face (see :func:`frame_face`) and to tint the lips.
+    size : (int, int)
+        Image width and height in pixels.
+    samples : int
+        Multisampling samples for ``antialias="msaa"`` (clamped to what the
+        context offers).
+    background : (float, float, float)
+        Clear colour, sRGB in [0, 1].
+    window : glfw window, optional
+        Draw into this window: its OpenGL context is made current and wrapped,
+        and :meth:`present` draws into its default framebuffer.
+    context : moderngl.Context, optional
+        Use an existing context (e.g. ``moderngl.create_context()`` of a window
+        the caller made current); :meth:`close` does not release it.
+    view : "front", "three_quarter" or float
+        Camera yaw (see :func:`frame_face`).
+    zoom : float
+        Camera zoom (> 1 closer).
+    camera : Camera, optional
+        Overrides the automatic framing.
+    lighting : Lighting, optional
+    shading : "auto", "vertex" or "pixel"
+        Where the lighting is evaluated. Per vertex is several times cheaper on
+        a software rasteriser and looks the same on a dense mesh; "auto" picks
+        per pixel when the median triangle covers more than
+        :data:`PIXEL_SHADING_MIN_AREA_PX` pixels.
+    antialias : "auto", "msaa", "fxaa" or "none"
+        Offscreen anti-aliasing. "msaa" draws into a multisampled framebuffer
+        and resolves it; "fxaa" post-filters the edges. "auto" is MSAA on a GPU
+        and FXAA on a software rasteriser (llvmpipe), where MSAA costs about
+        three times as much as drawing and FXAA looks nearly the same.
+    cull_back_faces : bool or None
+        Skip back faces (about 40 % less rasterising on a closed head). None
+        decides by looking: culling is used when no back face is visible at
+        rest nor in ``probe_vertices``; open meshes (eye holes, a mouth that
+        shows the inside of the head) keep drawing them, darkened as a cavity.
+    probe_vertices : iterable of ndarray (V, 3), optional
+        Extreme poses (e.g. the widest jaw opening of a track) to include in
+        that decision.
+    """
+
+    def __init__(
+        self,
+        mesh: Mesh,
+        landmarks: Landmarks | None = None,
+        size: tuple[int, int] = (640, 480),
+        samples: int = 4,
+        background: tuple[float, float, float] = DEFAULT_BACKGROUND,
+        window=None,
+        context=None,
+        view: str | float = "front",
+        zoom: float = 1.0,
+        camera: Camera | None = None,
+        lighting: Lighting | None = None,
+        shading: str = "auto",
+        antialias: str = "auto",
+        cull_back_faces: bool | None = None,
+        probe_vertices: Iterable[np.ndarray] | None = None,
+    ):
+        import moderngl
+
+        width, height = (int(size[0]), int(size[1]))
+        if width <= 0 or height <= 0:
+            raise LipmotionError(f"image size must be positive, got {size[0]}x{size[1]}")
+        if mesh.faces.size == 0:
+            raise LipmotionError(f"{mesh.name}: the mesh has no faces; nothing to render")
+        if shading not in SHADING_MODES:
+            raise LipmotionError(f"unknown shading {shading!r}; use one of {', '.join(SHADING_MODES)}")
+        if antialias not in ANTIALIAS_MODES:
+            raise LipmotionError(
+                f"unknown anti-aliasing {antialias!r}; use one of {', '.join(ANTIALIAS_MODES)}"
+            )
+        self.mesh = mesh
+        self.landmarks = landmarks
+        self.size = (width, height)
+        self.background = tuple(float(c) for c in background)
+        self.window = window
+        self._closed = True
+        self._owns_context = False
+        self._objects: list = []  # GL objects to release, in creation order
+        if context is not None:
+            self.ctx = context
+        elif window is not None:
+            import glfw
+
+            glfw.make_context_current(window)
+            self.ctx = moderngl.create_context()
+        else:
+            self.ctx = create_offscreen_context()
+            self._owns_context = True
+        ctx = self.ctx
+        self.n_vertices = mesh.n_vertices
+        self.normals = VertexNormals(mesh.faces, mesh.n_vertices)
+        faces = self._oriented_faces(mesh)
+        self.camera = camera or frame_face(mesh.vertices, landmarks, width / height, view, zoom)
+        self.lighting = lighting or Lighting()
+        if shading == "auto":
+            area = _median_screen_area(mesh.vertices, faces, self.camera, self.size)
+            shading = "pixel" if area > PIXEL_SHADING_MIN_AREA_PX else "vertex"
+        self.shading = shading
+        renderer_name = str(ctx.info.get("GL_RENDERER", "")).lower()
+        self.software = any(name in renderer_name for name in SOFTWARE_RENDERERS)
+        if antialias == "auto":
+            antialias = "fxaa" if self.software else "msaa"
+        max_samples = int(getattr(ctx, "max_samples", 0) or 0)
+        self.samples = min(int(samples), max_samples) if antialias == "msaa" else 0
+        if antialias == "msaa" and self.samples < 2:
+            antialias = "none"
+            self.samples = 0
+        self.antialias = antialias if window is None else "none"
+
+        if mesh.vertex_colors is not None:
+            colors = np.asarray(mesh.vertex_colors, np.float32)
+            if colors.shape != (mesh.n_vertices, 3):
+                raise LipmotionError(f"{mesh.name}: vertex colours must have shape (V, 3)")
+        elif landmarks is not None:
+            colors = paint_lips(mesh, landmarks)
+        else:
+            colors = np.tile(np.asarray(DEFAULT_SKIN, np.float32), (mesh.n_vertices, 1))
+
+        def keep(obj):
+            self._objects.append(obj)
+            return obj
+
+        if shading == "vertex":
+            self.program = keep(ctx.program(vertex_shader=_VS_VERTEX_LIT, fragment_shader=_FS_VERTEX_LIT))
+        else:
+            self.program = keep(ctx.program(vertex_shader=_VS_PIXEL_LIT, fragment_shader=_FS_PIXEL_LIT))
+        nbytes = mesh.n_vertices * 12
+        self._vbo_pos = keep(ctx.buffer(reserve=nbytes, dynamic=True))
+        self._vbo_nrm = keep(ctx.buffer(reserve=nbytes, dynamic=True))
+        self._vbo_col = keep(ctx.buffer(np.ascontiguousarray(np.clip(colors, 0, 1), np.float32).tobytes()))
+        self._ibo = keep(ctx.buffer(np.ascontiguousarray(faces, np.int32).tobytes()))
+        content = [
+            (self._vbo_pos, "3f", "in_position"),
+            (self._vbo_nrm, "3f", "in_normal"),
+            (self._vbo_col, "3f", "in_color"),
+        ]
+        self.vao = keep(ctx.vertex_array(self.program, content, index_buffer=self._ibo, index_element_size=4))
+        self._set_uniforms()
+
+        # offscreen: draw into `_scene`, post-process (FXAA / MSAA resolve) into `_output`
+        self._scene = self._output = None
+        self._post = self._post_vao = None
+        self._scene_texture = None
+        if window is None:
+            w_h = self.size
+            if self.antialias == "none":
+                self._scene = keep(ctx.framebuffer(
+                    color_attachments=[keep(ctx.renderbuffer(w_h, components=4))],
+                    depth_attachment=keep(ctx.depth_renderbuffer(w_h)),
+                ))
+                self._output = self._scene
+            else:
+                if self.antialias == "fxaa":
+                    tex = keep(ctx.texture(w_h, 4))
+                    tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+                    tex.repeat_x = tex.repeat_y = False
+                    depth = keep(ctx.depth_renderbuffer(w_h))
+                    self._post = keep(ctx.program(vertex_shader=_VS_FULLSCREEN, fragment_shader=_FS_FXAA))
+                    self._post["u_texel"].value = (1.0 / w_h[0], 1.0 / w_h[1])
+                else:
+                    tex = keep(ctx.texture(w_h, 4, samples=self.samples))
+                    depth = keep(ctx.depth_renderbuffer(w_h, samples=self.samples))
+                    self._post = keep(ctx.program(vertex_shader=_VS_FULLSCREEN, fragment_shader=_FS_RESOLVE))
+                    self._post["u_samples"].value = self.samples
+                self._post["u_image"].value = 0
+                self._scene_texture = tex
+                self._scene = keep(ctx.framebuffer(color_attachments=[tex], depth_attachment=depth))
+                self._output = keep(ctx.framebuffer(color_attachments=[keep(ctx.renderbuffer(w_h, components=4))]))
+                self._post_vao = keep(ctx.vertex_array(self._post, []))
+        self._closed = False
+        self.cull_back_faces = False
+        if cull_back_faces is None:
+            poses = [mesh.vertices] + [np.asarray(p) for p in ([] if probe_vertices is None else probe_vertices)]
+            cull_back_faces = window is None and all(
+                self.back_face_share(p) <= CULL_TOLERANCE for p in poses
+            )
+        self.cull_back_faces = bool(cull_back_faces)
+        self.set_vertices(mesh.vertices)
+
+    # -- setup helpers -------------------------------------------------------
+
+    @staticmethod
+    def _oriented_faces(mesh: Mesh) -> np.ndarray:
+        """Faces wound so that their normals point out of the surface (all flipped if not)."""
+        v = mesh.vertices
+        f = mesh.faces
+        a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+        n = np.cross(b - a, c - a)
+        centroid = (a + b + c) / 3.0
+        centre = 0.5 * (v.min(axis=0) + v.max(axis=0))
+        outward = float(np.sum(n * (centroid - centre)))
+        return f[:, [0, 2, 1]] if outward < 0 else f
+
+    def _set_uniforms(self) -> None:
+        lt = self.lighting
+        values = {
+            "u_key_dir": _normalize(np.asarray(lt.key_dir, float)),
+            "u_fill_dir": _normalize(np.asarray(lt.fill_dir, float)),
+            "u_rim_dir": _normalize(np.asarray(lt.rim_dir, float)),
+            "u_key_col": lt.key_col,
+            "u_fill_col": lt.fill_col,
+            "u_rim_col": lt.rim_col,
+            "u_sky": lt.sky,
+            "u_ground": lt.ground,
+            "u_wrap": lt.wrap,
+            "u_spec": lt.specular,
+            "u_exposure": lt.exposure,
+        }
+        for name, value in values.items():
+            if name in self.program:  # the GLSL compiler drops unused uniforms
+                v = np.asarray(value, float)
+                self.program[name].value = float(v) if v.ndim == 0 else tuple(float(x) for x in v)
+        self.program["u_view"].write(self.camera.view_matrix().T.astype("f4").tobytes())
+
+    def back_face_share(self, vertices: np.ndarray) -> float:
+        """Share of the image where a back face is the nearest surface, for one pose."""
+        self._check_open()
+        ctx = self.ctx
+        v = np.ascontiguousarray(vertices, dtype=np.float32)
+        if v.shape != (self.n_vertices, 3):
+            raise ValueError(f"vertices must have shape ({self.n_vertices}, 3), got {v.shape}")
+        w, h = self.size
+        prog = ctx.program(vertex_shader=_VS_PROBE, fragment_shader=_FS_PROBE)
+        color = ctx.renderbuffer((w, h), components=4)
+        depth = ctx.depth_renderbuffer((w, h))
+        fbo = ctx.framebuffer(color_attachments=[color], depth_attachment=depth)
+        vao = ctx.vertex_array(prog, [(self._vbo_pos, "3f", "in_position")], index_buffer=self._ibo,
+                               index_element_size=4)
+        try:
+            self._vbo_pos.write(v)
+            prog["u_view"].write(self.camera.view_matrix().T.astype("f4").tobytes())
+            prog["u_proj"].write(self.camera.projection_matrix(w / h).T.astype("f4").tobytes())
+            fbo.use()
+            fbo.viewport = (0, 0, w, h)
+            ctx.enable(ctx.DEPTH_TEST)
+            ctx.disable(ctx.CULL_FACE)
+            ctx.front_face = "ccw"
+            fbo.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
+            vao.render(mode=ctx.TRIANGLES)
+            red = np.frombuffer(fbo.read(components=1, alignment=1), dtype=np.uint8)
+            return float(np.count_nonzero(red > 127)) / red.size
+        finally:
+            for obj in (vao, fbo, color, depth, prog):
+                obj.release()
+
+    # -- per frame -------------------------------------------------------------
+
+    def set_vertices(self, vertices: np.ndarray, normals: np.ndarray | None = None) -> None:
+        """Upload one frame: positions [V, 3] in mesh units, normals [V, 3] (computed if None)."""
+        self._check_open()
+        v = np.ascontiguousarray(vertices, dtype=np.float32)
+        if v.shape != (self.n_vertices, 3):
+            raise ValueError(f"vertices must have shape ({self.n_vertices}, 3), got {v.shape}")
+        n = self.normals(v) if normals is None else np.ascontiguousarray(normals, dtype=np.float32)
+        self._vbo_pos.write(v)
+        self._vbo_nrm.write(n)
+        self._vertices = v
+
+    def draw(self, framebuffer, flip_y: bool = False, viewport: tuple[int, int, int, int] | None = None) -> None:
+        """Clear ``framebuffer`` and draw the current vertices into it (no post-processing).
+
+        Works on any moderngl framebuffer: the offscreen one, or a window's
+        ``ctx.screen``. ``flip_y`` draws upside down (for top-row-first readback).
+        """
+        self._check_open()
+        ctx = self.ctx
+        framebuffer.use()
+        if viewport is None:
+            w, h = framebuffer.size if framebuffer.size[0] > 0 else self.size
+            viewport = (0, 0, w, h)
+        framebuffer.viewport = viewport
+        aspect = viewport[2] / max(viewport[3], 1)
+        self.program["u_proj"].write(self.camera.projection_matrix(aspect, flip_y).T.astype("f4").tobytes())
+        ctx.enable(ctx.DEPTH_TEST)
+        if self.cull_back_faces:
+            ctx.enable(ctx.CULL_FACE)
+            ctx.cull_face = "back"
+        else:
+            ctx.disable(ctx.CULL_FACE)
+        # a flipped projection mirrors the winding; keep gl_FrontFacing true outside
+        ctx.front_face = "cw" if flip_y else "ccw"
+        r, g, b = self.background
+        framebuffer.clear(r, g, b, 1.0, depth=1.0)
+        self.vao.render(mode=ctx.TRIANGLES)
+
+    def _screen_box(self) -> tuple[int, int, int, int]:
+        """Pixel box (x, y, w, h) of the framebuffer that the flipped drawing covers, padded."""
+        w, h = self.size
+        m = self.camera.projection_matrix(w / h, flip_y=True) @ self.camera.view_matrix()
+        clip = self._vertices @ m[:3, :3].T.astype(np.float32) + m[:3, 3].astype(np.float32)
+        cw = self._vertices @ m[3, :3].astype(np.float32) + np.float32(m[3, 3])
+        if not np.all(cw > 1e-9):
+            return (0, 0, w, h)  # geometry behind the eye: no safe box
+        x = clip[:, 0] / cw
+        y = clip[:, 1] / cw
+        pad = 3
+        x0 = max(int(np.floor((x.min() + 1) * 0.5 * w)) - pad, 0)
+        x1 = min(int(np.ceil((x.max() + 1) * 0.5 * w)) + pad, w)
+        y0 = max(int(np.floor((y.min() + 1) * 0.5 * h)) - pad, 0)
+        y1 = min(int(np.ceil((y.max() + 1) * 0.5 * h)) + pad, h)
+        if x1 <= x0 or y1 <= y0:
+            return (0, 0, 0, 0)
+        return (x0, y0, x1 - x0, y1 - y0)
+
+    def _finish_offscreen(self) -> None:
+        """Draw the scene offscreen and post-process it into the output framebuffer.
+
+        The post pass (FXAA or MSAA resolve) only runs over the box the mesh
+        covers; the rest of the output is plain background.
+        """
+        self.draw(self._scene, flip_y=True)
+        if self._post_vao is not None:
+            ctx = self.ctx
+            out = self._output
+            out.use()
+            out.viewport = (0, 0, *self.size)
+            out.scissor = None
+            r, g, b = self.background
+            out.clear(r, g, b, 1.0)
+            box = self._screen_box()
+            if box[2] > 0 and box[3] > 0:
+                out.scissor = box
+                ctx.disable(ctx.DEPTH_TEST)
+                ctx.disable(ctx.CULL_FACE)
+                self._scene_texture.use(0)
+                self._post_vao.render(mode=ctx.TRIANGLES, vertices=3)
+                out.scissor = None
+
+    def render_into(
+        self, vertices: np.ndarray | None, out: np.ndarray, normals: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Render one frame into ``out`` (uint8 [H, W, 3], C-contiguous) and return it.
+
+        ``vertices`` None re-renders the last uploaded frame.
+        """
+        self._check_open()
+        if self._output is None:
+            raise LipmotionError("this renderer draws into a window; use present() or draw()")
+        w, h = self.size
+        if out.shape != (h, w, 3) or out.dtype != np.uint8 or not out.flags.c_contiguous:
+            raise ValueError(f"out must be a C-contiguous uint8 array of shape ({h}, {w}, 3)")
+        if vertices is not None:
+            self.set_vertices(vertices, normals)
+        self._finish_offscreen()
+        self._output.read_into(out, components=3, alignment=1)
+        return out
+
+    def render(self, vertices: np.ndarray | None = None) -> np.ndarray:
+        """One frame: vertices [V, 3] (None: the last uploaded) -> uint8 [H, W, 3], top row first."""
+        w, h = self.size
+        return self.render_into(vertices, np.empty((h, w, 3), np.uint8))
+
+    def render_many(self, vertices_iter: Iterable[np.ndarray]) -> Iterator[np.ndarray]:
+        """Render a sequence lazily: each item is one frame [V, 3] or a chunk [T, V, 3].
+
+        Yields a new uint8 [H, W, 3] image per frame (the caller may keep it);
+        the normals of a chunk are computed in one batch.
+        """
+        w, h = self.size
+        for item in vertices_iter:
+            arr = np.asarray(item, dtype=np.float32)
+            if arr.ndim == 2:
+                yield self.render_into(arr, np.empty((h, w, 3), np.uint8))
+            elif arr.ndim == 3:
+                normals = self.normals(arr)
+                for k in range(arr.shape[0]):
+                    yield self.render_into(arr[k], np.empty((h, w, 3), np.uint8), normals[k])
+            else:
+                raise ValueError(f"expected vertices of shape (V, 3) or (T, V, 3), got {arr.shape}")
+
+    def present(self, vertices: np.ndarray | None = None, swap: bool = True) -> None:
+        """Window mode: draw into the default framebuffer (``ctx.screen``), then swap buffers."""
+        self._check_open()
+        if vertices is not None:
+            self.set_vertices(vertices)
+        screen = self.ctx.screen
+        if self.window is not None:
+            import glfw
+
+            fw, fh = glfw.get_framebuffer_size(self.window)
+            self.draw(screen, viewport=(0, 0, max(fw, 1), max(fh, 1)))
+            if swap:
+                glfw.swap_buffers(self.window)
+        else:
+            self.draw(screen)
+
+    # -- lifetime ----------------------------------------------------------------
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise LipmotionError("the renderer is closed")
+
+    def close(self) -> None:
+        """Release the GPU objects (and the context, if this renderer made it). Idempotent."""
+        if getattr(self, "_closed", True):
+            return
+        self._closed = True
+        for obj in reversed(self._objects):
+            obj.release()
+        self._objects.clear()
+        if self._owns_context:
+            self.ctx.release()
+
+    def __enter__(self) -> Renderer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -1,0 +1,404 @@
+"""MP4 output: frames to H.264 (+ AAC audio) with imageio-ffmpeg, and a face driven by a track.
+
+:func:`write_video` encodes any stream of RGB frames; the encoder runs in
+ffmpeg's own process and the frames are fed to it from a thread, so rendering
+the next frame overlaps with piping and encoding the last ones. The file is
+written atomically: a temporary ``.mp4`` beside the output, renamed at the end,
+removed on any failure.
+
+:func:`render_track` is the whole "talking head" path: resample the control
+track to the video's frames (frame k shows time k / fps), deform the face in
+chunks (memory stays bounded for long clips), render with
+:class:`~lipmotion.render.gl.Renderer` and encode.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import queue
+import re
+import subprocess
+import sys
+import threading
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..controls import ControlTrack
+from ..errors import LipmotionError
+from ..io import atomic_output, require_file
+
+#: x264 speed preset: "veryfast" encodes about twice as fast as the default
+#: "medium" at this content's sizes, with no visible loss at CRF 20.
+DEFAULT_PRESET = "veryfast"
+
+#: x264 constant rate factor (lower is better; 18-23 is visually transparent to good).
+DEFAULT_CRF = 20
+
+#: AAC bit rate of the muxed audio.
+AUDIO_BITRATE = "160k"
+
+_QUEUE_FRAMES = 6
+
+
+@dataclass(frozen=True)
+class VideoInfo:
+    """What :func:`write_video` wrote.
+
+    Attributes
+    ----------
+    path : Path
+        The output file.
+    n_frames : int
+        Number of video frames.
+    fps : float
+        Frame rate, frames per second.
+    duration : float
+        Video duration, seconds (n_frames / fps).
+    audio_duration : float or None
+        Duration of the muxed audio, seconds (None without audio).
+    """
+
+    path: Path
+    n_frames: int
+    fps: float
+    duration: float
+    audio_duration: float | None
+
+
+def media_duration(path: str | os.PathLike) -> float:
+    """Duration of an audio (or video) file in seconds.
+
+    Read exactly with soundfile where it can open the file, otherwise from
+    ffmpeg's ``Duration:`` line (10 ms resolution).
+    """
+    p = require_file(path, "audio file")
+    try:
+        import soundfile
+
+        info = soundfile.info(str(p))
+        if info.samplerate > 0 and info.frames > 0:
+            return info.frames / info.samplerate
+    except Exception:
+        pass
+    import imageio_ffmpeg
+
+    proc = subprocess.run(
+        [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", str(p)],
+        capture_output=True, text=True, errors="replace",
+    )
+    m = re.search(r"Duration:\s*(\d+):(\d+):(\d+(?:\.\d+)?)", proc.stderr)
+    if not m or "Audio:" not in proc.stderr:
+        raise LipmotionError(f"{p}: not an audio file ffmpeg can read; use a WAV file")
+    return int(m.group(1)) * 3600 + int(m.group(2)) * 60 + float(m.group(3))
+
+
+def _check_frame(frame, size: tuple[int, int], index: int) -> np.ndarray:
+    a = np.asarray(frame)
+    w, h = size
+    if a.shape != (h, w, 3) or a.dtype != np.uint8:
+        raise LipmotionError(
+            f"video frame {index} has shape {a.shape} and type {a.dtype}; "
+            f"expected uint8 of shape ({h}, {w}, 3) for a {w}x{h} video"
+        )
+    return np.ascontiguousarray(a)
+
+
+class _EncoderThread(threading.Thread):
+    """Owns the imageio-ffmpeg writer; takes frames from a bounded queue."""
+
+    _STOP = object()
+
+    def __init__(self, path: Path, size, fps: float, audio_path, crf: int, preset: str):
+        super().__init__(name="lipmotion-encoder", daemon=True)
+        self.frames: queue.Queue = queue.Queue(maxsize=_QUEUE_FRAMES)
+        self.error: BaseException | None = None
+        self.written = 0
+        self._args = (path, size, fps, audio_path, crf, preset)
+
+    def run(self) -> None:
+        import imageio_ffmpeg
+
+        path, size, fps, audio_path, crf, preset = self._args
+        output_params = ["-preset", preset, "-crf", str(crf), "-movflags", "+faststart", "-f", "mp4"]
+        if audio_path is not None:
+            output_params += ["-b:a", AUDIO_BITRATE]
+        gen = None
+        try:
+            gen = imageio_ffmpeg.write_frames(
+                str(path), size, fps=fps, codec="libx264", pix_fmt_in="rgb24",
+                pix_fmt_out="yuv420p", quality=None, macro_block_size=1,
+                ffmpeg_log_level="error", output_params=output_params,
+                audio_path=None if audio_path is None else str(audio_path),
+                audio_codec=None if audio_path is None else "aac",
+            )
+            gen.send(None)
+            while True:
+                frame = self.frames.get()
+                if frame is self._STOP:
+                    break
+                gen.send(frame)
+                self.written += 1
+        except BaseException as exc:  # reported to the caller's thread
+            self.error = exc
+            # drain so a producer blocked on put() wakes up
+            while True:
+                try:
+                    if self.frames.get_nowait() is self._STOP:
+                        break
+                except queue.Empty:
+                    break
+        finally:
+            if gen is not None:
+                try:
+                    gen.close()  # closes ffmpeg's stdin and waits for it to finish the file
+                except BaseException as exc:
+                    self.error = self.error or exc
+
+    def put(self, item) -> None:
+        while True:
+            if self.error is not None or not self.is_alive():
+                return
+            try:
+                self.frames.put(item, timeout=0.2)
+                return
+            except queue.Full:
+                continue
+
+
+def _encoder_failed(path: Path, exc: BaseException) -> LipmotionError:
+    first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    return LipmotionError(f"{path}: ffmpeg failed while encoding the video ({first})")
+
+
+def write_video(
+    frames: Iterable[np.ndarray],
+    path: str | os.PathLike,
+    fps: float,
+    size: tuple[int, int],
+    audio_path: str | os.PathLike | None = None,
+    progress: Callable[[int], None] | None = None,
+    crf: int = DEFAULT_CRF,
+    preset: str = DEFAULT_PRESET,
+) -> VideoInfo:
+    """Encode RGB frames to an MP4 file (H.264 yuv420p; AAC audio if given), atomically.
+
+    Parameters
+    ----------
+    frames : iterable of ndarray, uint8 (H, W, 3)
+        Frames, top row first, consumed lazily.
+    path : path-like
+        Output file; always an MP4 container. Nothing is left there on failure.
+    fps : float
+        Frame rate, frames per second.
+    size : (int, int)
+        Width and height in pixels (even numbers, as yuv420p needs).
+    audio_path : path-like, optional
+        Audio to mux (anything ffmpeg reads; WAV is safe). The video then
+        covers the audio: when the frames run out early, the last frame is
+        held until the audio's end (within one frame); extra frames are kept.
+    progress : callable, optional
+        Called with the number of frames taken so far, after each frame.
+    crf, preset : int, str
+        x264 quality and speed settings.
+
+    Returns
+    -------
+    VideoInfo
+    """
+    final = Path(path)
+    try:
+        fps = float(fps)
+    except (TypeError, ValueError):
+        fps = float("nan")
+    if not (math.isfinite(fps) and fps > 0):
+        raise LipmotionError(f"frame rate must be a positive number, got {fps}")
+    w, h = int(size[0]), int(size[1])
+    if w <= 0 or h <= 0 or w % 2 or h % 2:
+        raise LipmotionError(f"video size {size[0]}x{size[1]} must be positive and even (H.264 yuv420p)")
+    audio_duration = None
+    if audio_path is not None:
+        audio_duration = media_duration(audio_path)
+    need = 0 if audio_duration is None else max(1, math.ceil(audio_duration * fps - 1e-6))
+
+    n = 0
+    with atomic_output(final, suffix=".mp4") as tmp:
+        enc = _EncoderThread(tmp, (w, h), fps, audio_path, int(crf), str(preset))
+        enc.start()
+        try:
+            last = None
+            for frame in frames:
+                last = _check_frame(frame, (w, h), n)
+                enc.put(last)
+                if enc.error is not None:
+                    break
+                n += 1
+                if progress is not None:
+                    progress(n)
+            while enc.error is None and last is not None and n < need:
+                enc.put(last)  # hold the last frame to the end of the audio
+                n += 1
+                if progress is not None:
+                    progress(n)
+        except BaseException:
+            enc.put(_EncoderThread._STOP)
+            enc.join()
+            raise
+        enc.put(_EncoderThread._STOP)
+        enc.join()
+        if enc.error is not None:
+            raise _encoder_failed(final, enc.error)
+        if n == 0:
+            raise LipmotionError(f"{final}: no frames to write; the video would be empty")
+        if not tmp.exists() or tmp.stat().st_size == 0:
+            raise LipmotionError(f"{final}: ffmpeg wrote nothing; check the disk and the audio file")
+    return VideoInfo(final, n, fps, n / fps, audio_duration)
+
+
+# --------------------------------------------------------------------------- face + track
+
+
+def _unpack_face(face):
+    """(mesh, landmarks, rig) from a Face-like object or a 3-tuple."""
+    if isinstance(face, tuple | list):
+        if len(face) != 3:
+            raise LipmotionError("render_track needs a Face or a (mesh, landmarks, rig) tuple")
+        return face[0], face[1], face[2]
+    try:
+        return face.mesh, face.landmarks, face.rig
+    except AttributeError:
+        raise LipmotionError("render_track needs a Face or a (mesh, landmarks, rig) tuple") from None
+
+
+def frame_times(duration: float, fps: float) -> np.ndarray:
+    """Times of the video frames, seconds: frame k at k / fps, covering ``duration``.
+
+    ceil(duration * fps) frames (at least one), so the video lasts between
+    ``duration`` and ``duration + 1 / fps``.
+    """
+    if not fps > 0:
+        raise LipmotionError(f"frame rate must be positive, got {fps}")
+    n = max(1, math.ceil(float(duration) * fps - 1e-6))
+    return np.arange(n) / float(fps)
+
+
+def deformed_chunks(rig, track: ControlTrack, chunk: int = 64) -> Iterator[np.ndarray]:
+    """Deform the face frame by frame in chunks: yields vertices [T<=chunk, V, 3] float32."""
+    for i in range(0, track.n_frames, chunk):
+        j = min(i + chunk, track.n_frames)
+        sub = ControlTrack(track.times[i:j], track.contractions[i:j], track.jaw_angle[i:j], track.duration)
+        yield np.asarray(rig.deform(sub), dtype=np.float32)
+
+
+class _Bar:
+    """A progress bar on stderr when it is a terminal (tqdm), silent otherwise."""
+
+    def __init__(self, total: int, desc: str, enabled: bool):
+        self._bar = None
+        if enabled and sys.stderr is not None and sys.stderr.isatty():
+            try:
+                from tqdm import tqdm
+
+                self._bar = tqdm(total=total, desc=desc, unit="frame", leave=False, file=sys.stderr)
+            except ImportError:  # pragma: no cover - tqdm is a dependency
+                self._bar = None
+        self._n = 0
+
+    def __call__(self, n: int) -> None:
+        if self._bar is not None:
+            self._bar.update(n - self._n)
+        self._n = n
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
+def render_track(
+    face,
+    track: ControlTrack,
+    path: str | os.PathLike,
+    fps: float = 30,
+    size: tuple[int, int] = (640, 480),
+    audio_path: str | os.PathLike | None = None,
+    quiet: bool = False,
+    chunk: int = 64,
+    crf: int = DEFAULT_CRF,
+    preset: str = DEFAULT_PRESET,
+    **renderer_options,
+) -> VideoInfo:
+    """Render a face driven by a control track to an MP4 file.
+
+    Parameters
+    ----------
+    face : Face or (Mesh, Landmarks, Rig)
+        Anything with ``mesh``, ``landmarks`` and ``rig`` (``rig.deform(track)``
+        gives vertices [T, V, 3]).
+    track : ControlTrack
+        The controls over time; resampled so that frame k shows time k / fps,
+        with ceil(duration * fps) frames.
+    path : path-like
+        Output MP4 (written atomically).
+    fps : float
+        Frames per second.
+    size : (int, int)
+        Width, height in pixels.
+    audio_path : path-like, optional
+        The speech to mux as AAC.
+    quiet : bool
+        No progress bar (there is one only when stderr is a terminal).
+    chunk : int
+        Frames deformed at once (bounds memory: chunk * V * 12 bytes).
+    crf, preset : int, str
+        x264 quality and speed (see :func:`write_video`).
+    **renderer_options
+        Passed to :class:`~lipmotion.render.gl.Renderer` (samples, view, zoom,
+        background, ...).
+    """
+    from .gl import Renderer
+
+    mesh, landmarks, rig = _unpack_face(face)
+    times = frame_times(track.duration, fps)
+    frames_track = track.at(times)
+    bar = _Bar(len(times), Path(path).name, not quiet)
+    # A multi-threaded BLAS spinning beside llvmpipe's and x264's threads on a
+    # small machine can stall the deformation (minutes instead of
+    # milliseconds); one BLAS thread is also the fastest at these sizes.
+    with _single_threaded_blas():
+        if "probe_vertices" not in renderer_options and "cull_back_faces" not in renderer_options:
+            renderer_options["probe_vertices"] = _extreme_poses(rig, frames_track)
+        try:
+            with Renderer(mesh, landmarks, size=size, **renderer_options) as renderer:
+                frames = renderer.render_many(deformed_chunks(rig, frames_track, chunk))
+                return write_video(
+                    frames, path, fps, size, audio_path=audio_path, progress=bar, crf=crf, preset=preset
+                )
+        finally:
+            bar.close()
+
+
+def _single_threaded_blas():
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - a declared dependency
+        import contextlib
+
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
+
+
+def _extreme_poses(rig, track: ControlTrack, n_even: int = 4) -> np.ndarray:
+    """Deformed vertices of the track's widest jaw opening, strongest contraction and a few others.
+
+    The renderer looks at them to decide whether culling back faces is safe.
+    """
+    if track.n_frames == 0:
+        return np.zeros((0, 0, 3), np.float32)
+    picks = {int(np.argmax(track.jaw_angle)), int(np.argmax(track.contractions.sum(axis=1)))}
+    picks |= {int(i) for i in np.linspace(0, track.n_frames - 1, n_even).round()}
+    idx = np.array(sorted(picks))
+    sub = ControlTrack(track.times[idx], track.contractions[idx], track.jaw_angle[idx], track.duration)
+    return np.asarray(rig.deform(sub), dtype=np.float32)

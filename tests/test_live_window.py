@@ -1,0 +1,97 @@
+"""The live window: real glfw + OpenGL on an X server (Xvfb when there is no display)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+import soundfile as sf
+
+from lipmotion.audio import sample_path
+
+
+def _display_works(display: str) -> bool:
+    if shutil.which("xdpyinfo"):
+        env = {**os.environ, "DISPLAY": display}
+        return subprocess.run(["xdpyinfo"], env=env, capture_output=True, timeout=10).returncode == 0
+    return os.path.exists(f"/tmp/.X11-unix/X{display.lstrip(':').split('.')[0]}")
+
+
+@pytest.fixture(scope="module")
+def display():
+    """DISPLAY of a running X server: the one set, else a private Xvfb."""
+    saved = os.environ.get("DISPLAY")
+    proc = None
+    if not (saved and _display_works(saved)):
+        if shutil.which("Xvfb") is None:
+            pytest.skip("no display and Xvfb is not installed (apt-get install xvfb)")
+        r, w = os.pipe()
+        proc = subprocess.Popen(
+            ["Xvfb", "-displayfd", str(w), "-screen", "0", "1280x1024x24", "+extension", "GLX",
+             "-nolisten", "tcp"], pass_fds=(w,), stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL)
+        os.close(w)
+        with os.fdopen(r) as f:
+            number = f.readline().strip()
+        assert number, "Xvfb did not start"
+        os.environ["DISPLAY"] = f":{number}"
+    yield os.environ["DISPLAY"]
+    if proc is not None:
+        proc.terminate()
+        proc.wait(10)
+        if saved is None:
+            os.environ.pop("DISPLAY", None)
+        else:
+            os.environ["DISPLAY"] = saved
+
+
+@pytest.fixture(scope="module")
+def face():
+    from lipmotion.face.rig import load_face
+
+    return load_face()
+
+
+def test_window_draws_the_face_and_the_overlay(display, face):
+    from lipmotion.controls import ControlVector
+    from lipmotion.live.window import LiveWindow
+
+    with LiveWindow(face, size=(320, 240), visible=True) as win:
+        assert win.draw(ControlVector.rest(), "", capture=True)
+        rest = win.captured
+        assert win.draw(ControlVector(np.zeros(11), 20.0), "", capture=True)
+        open_jaw = win.captured
+        assert win.draw(ControlVector.rest(), "60.0 fps\nlatency 38 ms", capture=True)
+        with_text = win.captured
+        for _ in range(5):
+            assert win.draw(ControlVector.rest(), "x")
+        assert win.frames_drawn == 8 and win.fps > 0
+    assert rest.shape == (240, 320, 3)
+    # the face covers the middle of the image (not the background colour)
+    bg = rest[2, -3].astype(int)
+    centre = rest[60:200, 110:210].astype(int)
+    assert np.mean(np.abs(centre - bg).sum(axis=2) > 30) > 0.8
+    # opening the jaw changes the lower half (the mouth), not the top of the head
+    diff = np.abs(open_jaw.astype(int) - rest.astype(int)).sum(axis=2) > 30
+    assert diff[120:220].mean() > 0.01 and diff[:60].mean() < 0.002
+    # the overlay: light text on a dark box in the top-left corner
+    corner = np.abs(with_text[:40, :110].astype(int) - rest[:40, :110].astype(int)).sum(axis=2)
+    assert (corner > 100).sum() > 50
+    assert np.array_equal(with_text[120:], rest[120:])
+
+
+def test_live_run_with_window(display, face, tmp_path):
+    from lipmotion.live.app import run_live
+    from lipmotion.live.sources import FileSource
+
+    x, rate = sf.read(sample_path(), dtype="float32")
+    clip = tmp_path / "clip.wav"
+    sf.write(clip, x[int(0.4 * rate):int(2.0 * rate)], rate)
+    summary = run_live(face=face, source=FileSource(clip, realtime=True), window=True,
+                       size=(320, 240), duration=3.0)
+    assert summary.frames > 100
+    assert summary.window_fps > 5
+    assert summary.seconds < 3.0  # ended with the file

@@ -14,6 +14,7 @@ import argparse
 from pathlib import Path
 
 from ..errors import LipmotionError
+from .common import add_face_options, add_mapping_options
 
 TRACK_FORMATS = {".csv": "track-csv", ".json": "track-json"}
 
@@ -51,13 +52,11 @@ def register(subparsers) -> None:
                    help="output format (default: from the suffix; .csv/.json = the control track)")
     p.add_argument("--fps", type=float, default=30.0,
                    help="output frames per second (default 30; up to 100)")
-    p.add_argument("--mode", choices=("offline", "causal"), default="offline",
-                   help="offline: anticipates the sound (51.6 ms look-ahead); causal: live-style, "
-                   "41.6 ms latency")
-    p.add_argument("--profile", help="speaker profile from `lipmotion calibrate`")
-    p.add_argument("--mesh", help="face mesh to measure the mouth on (default: the built-in head)")
-    p.add_argument("--landmarks", help="landmark JSON for --mesh")
-    p.add_argument("--rig", help="rig JSON (e.g. an edited `lipmotion rig` output)")
+    p.add_argument("--extended-shapes", default=None, metavar="SHAPES",
+                   help='Rhubarb formats: the extended mouth shapes to use, any of "GHX" '
+                   '(default "GHX", as Rhubarb; "" for none)')
+    add_face_options(p)
+    add_mapping_options(p)
     p.set_defaults(func=run)
 
 
@@ -71,6 +70,10 @@ def run(args: argparse.Namespace) -> int:
     name = choose_format(args.output, args.format)
     writer = export.get_writer(name)
     options = {"fps": fps} if "fps" in writer.option_names() else {}
+    if args.extended_shapes is not None:
+        if "extended_shapes" not in writer.option_names():
+            raise LipmotionError(f"--extended-shapes applies to the Rhubarb formats, not {name}")
+        options["extended_shapes"] = args.extended_shapes
     result = lipsync(args.input, profile=args.profile, mode=args.mode, mesh=args.mesh,
                      landmarks=args.landmarks, rig=args.rig)
     writer.with_options(**options).write(result, args.output)

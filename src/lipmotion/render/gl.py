@@ -385,7 +385,7 @@ vec3 shade(vec3 N, vec3 V, vec3 albedo) {
 """
 
 # the inside of an open surface (seen through the mouth or eye holes): a dark cavity
-_BACK_TINT = "vec3(0.20, 0.09, 0.09)"
+_BACK_TINT = "vec3(0.12, 0.045, 0.045)"
 
 _VS_VERTEX_LIT = (
     """#version 330
@@ -678,6 +678,7 @@ class Renderer:
         self.mesh = mesh
         self.landmarks = landmarks
         self.size = (width, height)
+        self._matrix_cache: dict = {}
         self.background = tuple(float(c) for c in background)
         self.window = window
         self._closed = True
@@ -697,7 +698,7 @@ class Renderer:
         self.n_vertices = mesh.n_vertices
         self.normals = VertexNormals(mesh.faces, mesh.n_vertices)
         faces = self._oriented_faces(mesh)
-        self.camera = camera or frame_face(mesh.vertices, landmarks, width / height, view, zoom)
+        self._camera = camera or frame_face(mesh.vertices, landmarks, width / height, view, zoom)
         self.lighting = lighting or Lighting()
         if shading == "auto":
             area = _median_screen_area(mesh.vertices, faces, self.camera, self.size)
@@ -778,11 +779,20 @@ class Renderer:
         self.cull_back_faces = False
         if cull_back_faces is None:
             poses = [mesh.vertices] + [np.asarray(p) for p in ([] if probe_vertices is None else probe_vertices)]
-            cull_back_faces = window is None and all(
-                self.back_face_share(p) <= CULL_TOLERANCE for p in poses
-            )
+            cull_back_faces = all(self.back_face_share(p) <= CULL_TOLERANCE for p in poses)
         self.cull_back_faces = bool(cull_back_faces)
         self.set_vertices(mesh.vertices)
+
+    @property
+    def camera(self) -> Camera:
+        """The camera; assign a new :class:`Camera` to move it."""
+        return self._camera
+
+    @camera.setter
+    def camera(self, camera: Camera) -> None:
+        self._camera = camera
+        self._matrix_cache.clear()
+        self._set_uniforms()
 
     # -- setup helpers -------------------------------------------------------
 
@@ -877,7 +887,7 @@ class Renderer:
             viewport = (0, 0, w, h)
         framebuffer.viewport = viewport
         aspect = viewport[2] / max(viewport[3], 1)
-        self.program["u_proj"].write(self.camera.projection_matrix(aspect, flip_y).T.astype("f4").tobytes())
+        self.program["u_proj"].write(self._matrices(aspect, flip_y)[0])
         ctx.enable(ctx.DEPTH_TEST)
         if self.cull_back_faces:
             ctx.enable(ctx.CULL_FACE)
@@ -890,12 +900,39 @@ class Renderer:
         framebuffer.clear(r, g, b, 1.0, depth=1.0)
         self.vao.render(mode=ctx.TRIANGLES)
 
+    def _matrices(self, aspect: float, flip_y: bool) -> tuple[bytes, np.ndarray]:
+        """(projection as GL bytes, float32 [4, 4] projection @ view), cached per target."""
+        key = (round(aspect, 6), flip_y)
+        hit = self._matrix_cache.get(key)
+        if hit is None:
+            proj = self.camera.projection_matrix(aspect, flip_y)
+            full = (proj @ self.camera.view_matrix()).astype(np.float32)
+            hit = (proj.T.astype("f4").tobytes(), np.ascontiguousarray(full[[0, 1, 3]].T))
+            self._matrix_cache[key] = hit
+        return hit
+
+    def project(self, points: np.ndarray) -> np.ndarray:
+        """Image coordinates of 3-D points: [N, 3] mesh units -> [N, 2] pixels.
+
+        x to the right and y down from the top-left corner of the rendered
+        image (row = y, column = x); points behind the camera give nan.
+        """
+        w, h = self.size
+        p = np.atleast_2d(np.asarray(points, dtype=np.float64))
+        m = self.camera.projection_matrix(w / h) @ self.camera.view_matrix()
+        clip = p @ m[:3, :3].T + m[:3, 3]
+        cw = p @ m[3, :3] + m[3, 3]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ndc = clip[:, :2] / cw[:, None]
+        ndc[cw <= 0] = np.nan
+        return np.column_stack([(ndc[:, 0] + 1) * 0.5 * w, (1 - ndc[:, 1]) * 0.5 * h])
+
     def _screen_box(self) -> tuple[int, int, int, int]:
         """Pixel box (x, y, w, h) of the framebuffer that the flipped drawing covers, padded."""
         w, h = self.size
-        m = self.camera.projection_matrix(w / h, flip_y=True) @ self.camera.view_matrix()
-        clip = self._vertices @ m[:3, :3].T.astype(np.float32) + m[:3, 3].astype(np.float32)
-        cw = self._vertices @ m[3, :3].astype(np.float32) + np.float32(m[3, 3])
+        m = self._matrices(w / h, True)[1]  # [4, 3]: clip x, y, w from homogeneous positions
+        clip = self._vertices @ m[:3] + m[3]
+        cw = clip[:, 2]
         if not np.all(cw > 1e-9):
             return (0, 0, w, h)  # geometry behind the eye: no safe box
         x = clip[:, 0] / cw

@@ -1,0 +1,314 @@
+"""The OpenGL renderer and the MP4 writer, with real OpenGL (EGL / llvmpipe) and real ffmpeg."""
+
+from __future__ import annotations
+
+import math
+import re
+import subprocess
+
+import imageio_ffmpeg
+import numpy as np
+import pytest
+import soundfile
+
+from lipmotion.controls import N_MUSCLES, ControlTrack
+from lipmotion.errors import LipmotionError
+from lipmotion.face.landmarks import load_landmarks
+from lipmotion.face.mesh import Mesh
+from lipmotion.render.gl import Renderer, VertexNormals, frame_face
+from lipmotion.render.video import frame_times, render_track, write_video
+
+from .conftest import MESHES
+
+SIZE = (320, 240)  # small frames keep the file fast; the code paths are the same
+
+
+# --------------------------------------------------------------------------- fixtures
+
+
+@pytest.fixture(scope="module")
+def face():
+    """The built-in head with its rig (mesh, landmarks, rig)."""
+    from lipmotion.face.rig import load_face
+
+    return load_face()
+
+
+def jaw_track(angles_deg, times=None) -> ControlTrack:
+    angles = np.asarray(angles_deg, float)
+    t = np.arange(angles.size) / 30.0 if times is None else np.asarray(times, float)
+    return ControlTrack(t, np.zeros((angles.size, N_MUSCLES)), angles, float(t[-1]) if t.size else 0.0)
+
+
+@pytest.fixture(scope="module")
+def poses(face):
+    """Rest and jaw open by 12 degrees, [2, V, 3] float32."""
+    return face.rig.deform(jaw_track([0.0, 12.0]))
+
+
+@pytest.fixture(scope="module")
+def renderer(face, poses):
+    with Renderer(face.mesh, face.landmarks, size=SIZE, probe_vertices=poses[1:]) as r:
+        yield r
+
+
+def background_mask(img: np.ndarray, background) -> np.ndarray:
+    bg = np.round(np.asarray(background) * 255).astype(int)
+    return np.all(np.abs(img.astype(int) - bg) <= 2, axis=2)
+
+
+def luminance(img: np.ndarray) -> np.ndarray:
+    return img.astype(float) @ np.array([0.299, 0.587, 0.114])
+
+
+def mouth_box(r: Renderer, landmarks, margin: float = 0.35) -> tuple[slice, slice]:
+    """Rows and columns around the mouth in the image, from the projected landmarks."""
+    names = ("mouth_corner_left", "mouth_corner_right", "upper_lip_outer", "lower_lip_outer")
+    xy = r.project(np.array([landmarks.points[n] for n in names]))
+    (x0, y0), (x1, y1) = xy.min(axis=0), xy.max(axis=0)
+    mx, my = margin * (x1 - x0), margin * (x1 - x0)
+    h, w = r.size[1], r.size[0]
+    return (slice(max(int(y0 - my), 0), min(int(y1 + 2 * my), h)),
+            slice(max(int(x0 - mx), 0), min(int(x1 + mx), w)))
+
+
+# --------------------------------------------------------------------------- stills
+
+
+def test_still_at_rest_shows_a_lit_face(renderer, poses):
+    img = renderer.render(poses[0])
+    w, h = SIZE
+    assert img.shape == (h, w, 3) and img.dtype == np.uint8
+    face_px = ~background_mask(img, renderer.background)
+    share = face_px.mean()
+    assert 0.25 < share < 0.95, f"the face covers {share:.0%} of the frame"
+    lum = luminance(img)[face_px]
+    assert 70 < np.median(lum) < 210, "the face is too dark or too bright"
+    assert lum.std() > 12, "flat shading: no contrast on the face"
+    assert np.mean(img[face_px] >= 254) < 0.01, "blown-out highlights"
+    # the face is centred horizontally and the mouth is in the lower half
+    cols = np.flatnonzero(face_px.any(axis=0))
+    assert abs((cols[0] + cols[-1]) / 2 - w / 2) < 0.1 * w
+    mouth = renderer.project(renderer.landmarks.points["upper_lip_outer"][None])[0]
+    assert h / 2 < mouth[1] < 0.9 * h and abs(mouth[0] - w / 2) < 0.1 * w
+
+
+def test_open_jaw_changes_the_mouth_region_only(renderer, poses, face):
+    rest = renderer.render(poses[0]).astype(int)
+    open_ = renderer.render(poses[1]).astype(int)
+    rows, cols = mouth_box(renderer, face.landmarks)
+    diff = np.abs(open_ - rest).max(axis=2)
+    inside = diff[rows, cols].mean()
+    nose_y = int(renderer.project(face.landmarks.points["nose_tip"][None])[0, 1])
+    above = diff[: max(nose_y - 10, 1)].mean()  # forehead and eyes stay
+    assert inside > 20, f"the mouth region barely changed ({inside:.1f} levels)"
+    assert above < 0.5, f"the upper face changed ({above:.2f} levels)"
+    # an open mouth shows the dark cavity: the mouth region gets darker
+    assert luminance(open_[rows, cols].astype(np.uint8)).mean() < luminance(rest[rows, cols].astype(np.uint8)).mean() - 5
+
+
+def test_normals_follow_the_deformation(renderer, poses, face):
+    """Shading uses normals recomputed from the deformed positions, not the rest normals."""
+    out = np.empty((SIZE[1], SIZE[0], 3), np.uint8)
+    stale = renderer.render_into(poses[1], out, normals=renderer.normals(poses[0])).astype(int)
+    fresh = renderer.render(poses[1]).astype(int)
+    rows, cols = mouth_box(renderer, face.landmarks)
+    assert np.abs(fresh - stale)[rows, cols].max(axis=2).mean() > 3
+    assert np.array_equal(renderer.render(poses[1]), renderer.render_into(poses[1], out.copy()))
+
+
+def test_vertex_normals_match_a_direct_sum_and_a_sphere():
+    import trimesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    v = np.asarray(sphere.vertices, np.float64)
+    f = np.asarray(sphere.faces)
+    n = VertexNormals(f, len(v))(v)
+    radial = v / np.linalg.norm(v, axis=1, keepdims=True)
+    assert np.min(np.sum(n * radial, axis=1)) > 0.999
+    # against an independent np.add.at accumulation of area-weighted face normals
+    rng = np.random.default_rng(1)
+    w = v + 0.05 * rng.standard_normal(v.shape)
+    fn = np.cross(w[f[:, 1]] - w[f[:, 0]], w[f[:, 2]] - w[f[:, 0]])
+    ref = np.zeros_like(w)
+    for k in range(3):
+        np.add.at(ref, f[:, k], fn)
+    ref /= np.linalg.norm(ref, axis=1, keepdims=True)
+    got = VertexNormals(f, len(w))(np.stack([v, w]))  # a batch of two frames
+    assert got.shape == (2, len(v), 3) and got.dtype == np.float32
+    np.testing.assert_allclose(got[1], ref, atol=1e-5)
+
+
+def test_render_many_equals_render(renderer, poses):
+    chunked = list(renderer.render_many([poses]))
+    single = list(renderer.render_many(iter(poses)))
+    assert len(chunked) == len(single) == 2
+    for a, b in zip(chunked, single, strict=True):
+        assert np.array_equal(a, b)
+    assert chunked[0] is not chunked[1]
+
+
+def test_auto_culling_never_changes_the_picture(face, poses):
+    kw = {"size": SIZE, "antialias": "none"}
+    with Renderer(face.mesh, face.landmarks, probe_vertices=poses, **kw) as auto:
+        with Renderer(face.mesh, face.landmarks, cull_back_faces=False, **kw) as full:
+            for p in poses:
+                if auto.cull_back_faces:
+                    assert np.array_equal(auto.render(p), full.render(p))
+                assert auto.back_face_share(p) <= 2e-5 or not auto.cull_back_faces
+
+
+@pytest.mark.parametrize("antialias", ["msaa", "fxaa", "none"])
+def test_antialiasing_modes_agree_away_from_edges(face, poses, antialias):
+    with Renderer(face.mesh, face.landmarks, size=SIZE, antialias=antialias) as r:
+        img = r.render(poses[0])
+        assert r.antialias == antialias
+        assert (r.samples >= 2) == (antialias == "msaa")
+    with Renderer(face.mesh, face.landmarks, size=SIZE, antialias="none") as plain:
+        ref = plain.render(poses[0])
+    diff = np.abs(img.astype(int) - ref).max(axis=2)
+    assert np.median(diff) <= 1  # same picture; only edge pixels change
+    if antialias != "none":
+        assert diff.max() > 10  # ... and some edges are smoothed
+
+
+def test_shared_meshes_are_framed(tmp_path):
+    if not MESHES.is_dir():
+        pytest.skip("../shared/meshes is not present")
+    import trimesh
+
+    for obj in sorted(MESHES.glob("*.obj")):
+        tm = trimesh.load(obj, process=False)
+        mesh = Mesh(np.asarray(tm.vertices), np.asarray(tm.faces), None, obj.name)
+        lm = load_landmarks(obj.with_suffix(".landmarks.json"), mesh)
+        for view in ("front", "three_quarter"):
+            with Renderer(mesh, lm, size=SIZE, view=view) as r:
+                img = r.render()
+                share = (~background_mask(img, r.background)).mean()
+                assert 0.2 < share < 0.95, f"{obj.name} {view}: the face covers {share:.0%}"
+                xy = r.project(lm.points["upper_lip_outer"][None])[0]
+                assert 0 < xy[0] < SIZE[0] and SIZE[1] / 2 < xy[1] < SIZE[1]
+    # no landmarks: the mesh's bounding box is framed
+    cam = frame_face(mesh.vertices, None, 4 / 3)
+    assert cam.near > 0 and cam.far > cam.near
+
+
+def test_renderer_errors_and_lifetime(face):
+    with pytest.raises(LipmotionError, match="no faces"):
+        Renderer(Mesh(np.zeros((3, 3)), np.zeros((0, 3), int)))
+    with pytest.raises(LipmotionError, match="size"):
+        Renderer(face.mesh, size=(0, 10))
+    with pytest.raises(LipmotionError, match="anti-aliasing"):
+        Renderer(face.mesh, antialias="ssaa")
+    r = Renderer(face.mesh, face.landmarks, size=SIZE)
+    with pytest.raises(ValueError, match="shape"):
+        r.render(np.zeros((5, 3)))
+    r.close()
+    r.close()  # idempotent
+    with pytest.raises(LipmotionError, match="closed"):
+        r.render()
+
+
+# --------------------------------------------------------------------------- video
+
+
+def probe(path) -> str:
+    """ffmpeg's description of a media file (stream codecs, durations)."""
+    proc = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", str(path)],
+                          capture_output=True, text=True)
+    return proc.stderr
+
+
+def write_tone(path, seconds: float, rate: int = 22050) -> None:
+    t = np.arange(int(round(seconds * rate))) / rate
+    soundfile.write(path, (0.3 * np.sin(2 * np.pi * 220 * t)).astype(np.float32), rate)
+
+
+def test_render_track_writes_h264_and_aac_of_the_audio_length(face, tmp_path):
+    fps, seconds = 30, 1.55
+    wav = tmp_path / "speech.wav"
+    write_tone(wav, seconds)
+    t = np.linspace(0, seconds, 40)
+    track = ControlTrack(t, np.zeros((t.size, N_MUSCLES)), 10 * np.abs(np.sin(2 * np.pi * 2 * t)), seconds)
+    out = tmp_path / "talk.mp4"
+    info = render_track(face, track, out, fps=fps, size=SIZE, audio_path=wav, quiet=True)
+    n_expected = math.ceil(seconds * fps)
+    assert info.n_frames == n_expected == len(frame_times(seconds, fps))
+    text = probe(out)
+    assert re.search(r"Video: h264\b.*yuv420p.*320x240", text), text
+    assert re.search(r"Audio: aac\b", text), text
+    n_frames, video_secs = imageio_ffmpeg.count_frames_and_secs(str(out))
+    assert n_frames == n_expected
+    assert abs(video_secs - seconds) <= 1.0 / fps + 1e-6
+    h, m, s = re.search(r"Duration: (\d+):(\d+):([\d.]+)", text).groups()
+    assert abs(int(h) * 3600 + int(m) * 60 + float(s) - seconds) <= 1.0 / fps + 0.011
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temp left
+
+
+def test_frame_k_shows_time_k_over_fps(face, tmp_path):
+    """A jaw that opens only during [0.5, 0.6) s changes exactly the frames whose time is in it."""
+    fps = 20
+    times = frame_times(1.0, fps)
+    jaw = np.where((times >= 0.5) & (times < 0.6), 14.0, 0.0)
+    track = ControlTrack(times, np.zeros((times.size, N_MUSCLES)), jaw, 1.0)
+    out = tmp_path / "k.mp4"
+    render_track(face, track, out, fps=fps, size=SIZE, quiet=True, crf=12)
+    reader = imageio_ffmpeg.read_frames(str(out))
+    meta = next(reader)
+    assert tuple(meta["size"]) == SIZE
+    frames = [np.frombuffer(b, np.uint8).reshape(SIZE[1], SIZE[0], 3).astype(int) for b in reader]
+    assert len(frames) == 20
+    change = [np.abs(f - frames[0]).mean() for f in frames]
+    opened = [k for k, c in enumerate(change) if c > 1.0]
+    assert opened == [10, 11]
+
+
+def test_write_video_holds_the_last_frame_to_the_audio_end(tmp_path):
+    wav = tmp_path / "a.wav"
+    write_tone(wav, 1.0)
+    frames = [np.full((SIZE[1], SIZE[0], 3), v, np.uint8) for v in (40, 200)]
+    seen = []
+    info = write_video(frames, tmp_path / "held.mp4", 25, SIZE, audio_path=wav, progress=seen.append)
+    assert info.n_frames == 25 and seen[-1] == 25
+    assert imageio_ffmpeg.count_frames_and_secs(str(tmp_path / "held.mp4"))[0] == 25
+
+
+def test_failure_mid_write_leaves_no_file(tmp_path):
+    out = tmp_path / "broken.mp4"
+
+    def frames():
+        for k in range(5):
+            yield np.full((SIZE[1], SIZE[0], 3), 20 * k, np.uint8)
+        raise RuntimeError("renderer crashed")
+
+    with pytest.raises(RuntimeError, match="renderer crashed"):
+        write_video(frames(), out, 30, SIZE)
+    assert list(tmp_path.iterdir()) == []
+    # a wrong frame is a clear error, and also leaves nothing
+    bad = [np.zeros((SIZE[1], SIZE[0], 3), np.uint8), np.zeros((10, 10, 3), np.uint8)]
+    with pytest.raises(LipmotionError, match="frame 1"):
+        write_video(bad, out, 30, SIZE)
+    assert list(tmp_path.iterdir()) == []
+    # an existing output survives a failed rewrite
+    out.write_bytes(b"old")
+    with pytest.raises(RuntimeError):
+        write_video(frames(), out, 30, SIZE)
+    assert out.read_bytes() == b"old" and len(list(tmp_path.iterdir())) == 1
+
+
+def test_write_video_input_errors(tmp_path):
+    frame = [np.zeros((SIZE[1], SIZE[0], 3), np.uint8)]
+    with pytest.raises(LipmotionError, match="even"):
+        write_video(frame, tmp_path / "x.mp4", 30, (321, 240))
+    with pytest.raises(LipmotionError, match="frame rate"):
+        write_video(frame, tmp_path / "x.mp4", 0, SIZE)
+    with pytest.raises(LipmotionError, match="no such audio"):
+        write_video(frame, tmp_path / "x.mp4", 30, SIZE, audio_path=tmp_path / "missing.wav")
+    (tmp_path / "noise.wav").write_bytes(b"not audio at all" * 10)
+    with pytest.raises(LipmotionError, match="audio"):
+        write_video(frame, tmp_path / "x.mp4", 30, SIZE, audio_path=tmp_path / "noise.wav")
+    with pytest.raises(LipmotionError, match="no frames"):
+        write_video([], tmp_path / "x.mp4", 30, SIZE)
+    with pytest.raises(LipmotionError, match="folder"):
+        write_video(frame, tmp_path / "nope" / "x.mp4", 30, SIZE)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["noise.wav"]

@@ -225,6 +225,7 @@ class FilePlayer:
         from ..export.arkit import ARKIT_NAMES
 
         while not self._stop.is_set():
+            wait = 0.005
             if self.clock.started:
                 now = time.perf_counter()
                 names = self.pipeline.arkit_names or ARKIT_NAMES
@@ -233,7 +234,11 @@ class FilePlayer:
                     self.sync_ms.add(1e3 * (now - self.clock.time_of(f.time * self.rate)))
                     self.hub.publish(f, names)
                     self.frames_published += 1
-            time.sleep(0.004)
+                with self._frames_lock:
+                    nxt = self._frames[0].time if self._frames else None
+                if nxt is not None:  # sleep until the next frame is due
+                    wait = self.clock.time_of(nxt * self.rate) - time.perf_counter()
+            time.sleep(min(max(wait, 0.0002), 0.005))
 
     def frame_now(self) -> ControlVector:
         """The controls of the sound being heard now (interpolated between frames)."""

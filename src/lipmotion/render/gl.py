@@ -512,6 +512,32 @@ void main() {
 }
 """
 
+# FXAA's first pass: copies the image and marks the pixels FXAA must touch by
+# writing depth 0 there (1 elsewhere). The second pass then runs the full FXAA
+# shader under a depth test, so the early depth test skips flat pixels; a
+# software rasteriser evaluates both sides of a branch, so this halves the cost.
+# The contrast test is looser than FXAA's own, so every pixel it would change
+# is marked; FXAA's own test still decides the rest.
+_FS_EDGES = """#version 330
+uniform sampler2D u_image;
+out vec4 f_color;
+const vec3 LUMA = vec3(0.299, 0.587, 0.114);
+void main() {
+    ivec2 p = ivec2(gl_FragCoord.xy);
+    ivec2 hi = textureSize(u_image, 0) - 1;
+    vec3 m = texelFetch(u_image, p, 0).rgb;
+    float lM = dot(m, LUMA);
+    float lN = dot(texelFetch(u_image, ivec2(p.x, min(p.y + 1, hi.y)), 0).rgb, LUMA);
+    float lS = dot(texelFetch(u_image, ivec2(p.x, max(p.y - 1, 0)), 0).rgb, LUMA);
+    float lE = dot(texelFetch(u_image, ivec2(min(p.x + 1, hi.x), p.y), 0).rgb, LUMA);
+    float lW = dot(texelFetch(u_image, ivec2(max(p.x - 1, 0), p.y), 0).rgb, LUMA);
+    float lo = min(lM, min(min(lN, lS), min(lE, lW)));
+    float top = max(lM, max(max(lN, lS), max(lE, lW)));
+    f_color = vec4(m, 1.0);
+    gl_FragDepth = (top - lo < 0.5 * max(0.0312, top * 0.125)) ? 1.0 : 0.0;
+}
+"""
+
 # MSAA resolve by hand: on llvmpipe this is ~2.5x faster than glBlitFramebuffer
 _FS_RESOLVE = """#version 330
 uniform sampler2DMS u_image;
@@ -748,6 +774,7 @@ class Renderer:
         # offscreen: draw into `_scene`, post-process (FXAA / MSAA resolve) into `_output`
         self._scene = self._output = None
         self._post = self._post_vao = None
+        self._edges = self._edges_vao = None
         self._scene_texture = None
         if window is None:
             w_h = self.size
@@ -758,13 +785,18 @@ class Renderer:
                 ))
                 self._output = self._scene
             else:
+                out_depth = None
                 if self.antialias == "fxaa":
                     tex = keep(ctx.texture(w_h, 4))
                     tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
                     tex.repeat_x = tex.repeat_y = False
                     depth = keep(ctx.depth_renderbuffer(w_h))
+                    out_depth = keep(ctx.depth_renderbuffer(w_h))
                     self._post = keep(ctx.program(vertex_shader=_VS_FULLSCREEN, fragment_shader=_FS_FXAA))
                     self._post["u_texel"].value = (1.0 / w_h[0], 1.0 / w_h[1])
+                    self._edges = keep(ctx.program(vertex_shader=_VS_FULLSCREEN, fragment_shader=_FS_EDGES))
+                    self._edges["u_image"].value = 0
+                    self._edges_vao = keep(ctx.vertex_array(self._edges, []))
                 else:
                     tex = keep(ctx.texture(w_h, 4, samples=self.samples))
                     depth = keep(ctx.depth_renderbuffer(w_h, samples=self.samples))
@@ -773,7 +805,9 @@ class Renderer:
                 self._post["u_image"].value = 0
                 self._scene_texture = tex
                 self._scene = keep(ctx.framebuffer(color_attachments=[tex], depth_attachment=depth))
-                self._output = keep(ctx.framebuffer(color_attachments=[keep(ctx.renderbuffer(w_h, components=4))]))
+                self._output = keep(ctx.framebuffer(
+                    color_attachments=[keep(ctx.renderbuffer(w_h, components=4))], depth_attachment=out_depth,
+                ))
                 self._post_vao = keep(ctx.vertex_array(self._post, []))
         self._closed = False
         self.cull_back_faces = False
@@ -889,6 +923,7 @@ class Renderer:
         aspect = viewport[2] / max(viewport[3], 1)
         self.program["u_proj"].write(self._matrices(aspect, flip_y)[0])
         ctx.enable(ctx.DEPTH_TEST)
+        ctx.depth_func = "<"
         if self.cull_back_faces:
             ctx.enable(ctx.CULL_FACE)
             ctx.cull_face = "back"
@@ -960,14 +995,25 @@ class Renderer:
             out.viewport = (0, 0, *self.size)
             out.scissor = None
             r, g, b = self.background
-            out.clear(r, g, b, 1.0)
+            out.clear(r, g, b, 1.0, depth=1.0)
             box = self._screen_box()
             if box[2] > 0 and box[3] > 0:
                 out.scissor = box
-                ctx.disable(ctx.DEPTH_TEST)
                 ctx.disable(ctx.CULL_FACE)
                 self._scene_texture.use(0)
-                self._post_vao.render(mode=ctx.TRIANGLES, vertices=3)
+                if self._edges_vao is not None:
+                    # pass 1: copy + mark edges (depth 0); pass 2: FXAA where depth 0.5 > 0
+                    ctx.enable(ctx.DEPTH_TEST)
+                    ctx.depth_func = "1"
+                    self._edges_vao.render(mode=ctx.TRIANGLES, vertices=3)
+                    ctx.depth_func = ">"
+                    out.depth_mask = False
+                    self._post_vao.render(mode=ctx.TRIANGLES, vertices=3)
+                    out.depth_mask = True
+                    ctx.depth_func = "<"
+                else:
+                    ctx.disable(ctx.DEPTH_TEST)
+                    self._post_vao.render(mode=ctx.TRIANGLES, vertices=3)
                 out.scissor = None
 
     def render_into(

@@ -338,6 +338,98 @@ def paint_lips(mesh: Mesh, landmarks: Landmarks, skin=DEFAULT_SKIN, lip=DEFAULT_
     return colors * (1.0 - w) + np.asarray(lip, np.float32) * w
 
 
+# --------------------------------------------------------------------------- occlusion
+
+_VS_DEPTH = """#version 330
+uniform mat4 u_mvp;
+in vec3 in_position;
+void main() { gl_Position = u_mvp * vec4(in_position, 1.0); }
+"""
+_FS_DEPTH = """#version 330
+void main() {}
+"""
+
+
+def _sphere_directions(n: int) -> np.ndarray:
+    """n nearly uniform unit vectors (a Fibonacci sphere), [n, 3]."""
+    k = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * k / n
+    r = np.sqrt(np.clip(1.0 - z * z, 0.0, None))
+    phi = k * math.pi * (3.0 - math.sqrt(5.0))
+    return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+
+
+def bake_occlusion(
+    ctx, vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray,
+    n_directions: int = 64, resolution: int = 256,
+) -> np.ndarray:
+    """Ambient occlusion per vertex: the cosine-weighted share of the sky each vertex sees.
+
+    The mesh is drawn into a depth map from each of ``n_directions`` directions
+    around it (orthographic); a vertex is lit from a direction when nothing
+    lies in front of it there. 1 = open, 0 = fully enclosed (the inside of
+    the mouth, nostrils, eye sockets, creases).
+
+    Parameters
+    ----------
+    ctx : moderngl.Context
+    vertices : ndarray (V, 3)
+        Positions, mesh units.
+    faces : ndarray (F, 3)
+    normals : ndarray (V, 3)
+        Unit vertex normals.
+    n_directions, resolution : int
+        Directions sampled and depth map size in texels.
+
+    Returns
+    -------
+    ndarray (V,), float32 in [0, 1]
+    """
+    v = np.asarray(vertices, np.float64)
+    n = np.asarray(normals, np.float64)
+    centre = 0.5 * (v.min(axis=0) + v.max(axis=0))
+    radius = float(np.max(np.linalg.norm(v - centre, axis=1))) * 1.02 or 1.0
+    rel = (v - centre) / radius
+    prog = ctx.program(vertex_shader=_VS_DEPTH, fragment_shader=_FS_DEPTH)
+    vbo = ctx.buffer(np.ascontiguousarray(v, np.float32).tobytes())
+    ibo = ctx.buffer(np.ascontiguousarray(faces, np.int32).tobytes())
+    vao = ctx.vertex_array(prog, [(vbo, "3f", "in_position")], index_buffer=ibo, index_element_size=4)
+    depth = ctx.depth_texture((resolution, resolution))
+    fbo = ctx.framebuffer(depth_attachment=depth)
+    seen = np.zeros(len(v))
+    weight = np.zeros(len(v))
+    try:
+        fbo.use()
+        fbo.viewport = (0, 0, resolution, resolution)
+        ctx.enable(ctx.DEPTH_TEST)
+        ctx.depth_func = "<"
+        ctx.disable(ctx.CULL_FACE)
+        for d in _sphere_directions(n_directions):
+            helper = np.array([0.0, 1.0, 0.0]) if abs(d[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+            x = _normalize(np.cross(helper, d))
+            y = np.cross(d, x)
+            m = np.eye(4)
+            m[0, :3], m[1, :3], m[2, :3] = x / radius, y / radius, -d / radius
+            m[:3, 3] = -m[:3, :3] @ centre
+            prog["u_mvp"].write(m.T.astype("f4").tobytes())
+            fbo.clear(depth=1.0)
+            vao.render(mode=ctx.TRIANGLES)
+            dmap = np.frombuffer(depth.read(), dtype=np.float32).reshape(resolution, resolution)
+            px = np.clip(((rel @ x + 1.0) * 0.5 * resolution).astype(int), 0, resolution - 1)
+            py = np.clip(((rel @ y + 1.0) * 0.5 * resolution).astype(int), 0, resolution - 1)
+            vd = 0.5 * (1.0 - rel @ d)  # the vertex's own depth in the map
+            cos = n @ d
+            tan = np.sqrt(np.clip(1.0 - cos * cos, 0.0, None)) / np.maximum(cos, 0.2)
+            bias = (1.5 + 1.5 * tan) / resolution
+            w = np.clip(cos, 0.0, None)
+            seen += w * (vd <= dmap[py, px] + bias)
+            weight += w
+    finally:
+        for obj in (vao, fbo, depth, ibo, vbo, prog):
+            obj.release()
+    return np.where(weight > 0, seen / np.maximum(weight, 1e-12), 1.0).astype(np.float32)
+
+
 # --------------------------------------------------------------------------- shaders
 
 # Lighting in camera space (x right, y up, z toward the viewer), linear RGB in,
@@ -364,22 +456,23 @@ vec3 encode_srgb(vec3 c) {
     return mix(c * 12.92, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(0.0031308, c));
 }
 
-// N, V unit vectors; albedo linear RGB
-vec3 shade(vec3 N, vec3 V, vec3 albedo) {
+// N, V unit vectors; albedo linear RGB; ao ambient occlusion (1 open, 0 enclosed)
+vec3 shade(vec3 N, vec3 V, vec3 albedo, float ao) {
     // wrap diffuse: light reaches further past the terminator in red (skin scattering)
     vec3 iw = 1.0 / (1.0 + u_wrap);
     float nk = dot(N, u_key_dir);
-    vec3 diffuse = u_key_col * clamp((nk + u_wrap) * iw, 0.0, 1.0)
-                 + u_fill_col * clamp((dot(N, u_fill_dir) + u_wrap) * iw, 0.0, 1.0);
-    vec3 ambient = mix(u_ground, u_sky, 0.5 + 0.5 * N.y);
+    // no shadow maps: occlusion darkens the key a little and the soft lights fully
+    vec3 diffuse = u_key_col * clamp((nk + u_wrap) * iw, 0.0, 1.0) * (0.45 + 0.55 * ao)
+                 + u_fill_col * clamp((dot(N, u_fill_dir) + u_wrap) * iw, 0.0, 1.0) * ao;
+    vec3 ambient = mix(u_ground, u_sky, 0.5 + 0.5 * N.y) * ao;
     float m = 1.0 - max(dot(N, V), 0.0);
     float rim = m * m * m * clamp(dot(N, u_rim_dir) + 0.6, 0.0, 1.0);
     vec3 H = normalize(u_key_dir + V);
     float nh = max(dot(N, H), 0.0);
     float s = nh * nh; s *= s; s *= s; s *= s; s *= s;  // Blinn-Phong, exponent 32
     float fresnel = 0.25 + 0.75 * m * m;
-    vec3 c = albedo * (ambient + diffuse) + u_rim_col * rim * (0.3 + albedo)
-           + u_key_col * (u_spec * fresnel * s * clamp(nk * 4.0, 0.0, 1.0));
+    vec3 c = albedo * (ambient + diffuse) + u_rim_col * (rim * ao) * (0.3 + albedo)
+           + u_key_col * (u_spec * fresnel * s * ao * clamp(nk * 4.0, 0.0, 1.0));
     return encode_srgb(c);
 }
 """
@@ -393,7 +486,7 @@ uniform mat4 u_view;
 uniform mat4 u_proj;
 in vec3 in_position;
 in vec3 in_normal;
-in vec3 in_color;
+in vec4 in_color;  // linear albedo, ambient occlusion
 out vec3 v_front;
 out vec3 v_back;
 """
@@ -405,10 +498,10 @@ void main() {
     vec3 V = normalize(-p.xyz);
     // the view is rigid: its rotation is the normal matrix
     vec3 N = len > 1e-20 ? mat3(u_view) * (in_normal / len) : V;
-    v_front = shade(N, V, in_color);
-    v_back = shade(-N, V, in_color * """
+    v_front = shade(N, V, in_color.rgb, in_color.a);
+    v_back = shade(-N, V, in_color.rgb * """
     + _BACK_TINT
-    + """);
+    + """, in_color.a);
     gl_Position = u_proj * p;
 }
 """
@@ -428,10 +521,10 @@ uniform mat4 u_view;
 uniform mat4 u_proj;
 in vec3 in_position;
 in vec3 in_normal;
-in vec3 in_color;
+in vec4 in_color;
 out vec3 v_pos;
 out vec3 v_normal;
-out vec3 v_color;
+out vec4 v_color;
 void main() {
     vec4 p = u_view * vec4(in_position, 1.0);
     v_pos = p.xyz;
@@ -445,7 +538,7 @@ _FS_PIXEL_LIT = (
     """#version 330
 in vec3 v_pos;
 in vec3 v_normal;
-in vec3 v_color;
+in vec4 v_color;
 out vec4 f_color;
 """
     + _LIGHTING_GLSL
@@ -454,14 +547,14 @@ void main() {
     vec3 V = normalize(-v_pos);
     float len = length(v_normal);
     vec3 N = len > 1e-20 ? v_normal / len : V;
-    vec3 albedo = v_color;
+    vec3 albedo = v_color.rgb;
     if (!gl_FrontFacing) {
         N = -N;
         albedo *= """
     + _BACK_TINT
     + """;
     }
-    f_color = vec4(shade(N, V, albedo), 1.0);
+    f_color = vec4(shade(N, V, albedo, v_color.a), 1.0);
 }
 """
 )
@@ -588,16 +681,16 @@ class Lighting:
     light from behind, a sky/ground hemisphere ambient and a little specular.
     """
 
-    key_dir: tuple[float, float, float] = (-0.55, 0.55, 0.65)
-    key_col: tuple[float, float, float] = (1.00, 0.93, 0.84)
+    key_dir: tuple[float, float, float] = (-0.65, 0.50, 0.55)
+    key_col: tuple[float, float, float] = (1.10, 1.02, 0.92)
     fill_dir: tuple[float, float, float] = (0.80, 0.0, 0.60)
-    fill_col: tuple[float, float, float] = (0.20, 0.23, 0.28)
+    fill_col: tuple[float, float, float] = (0.17, 0.19, 0.24)
     rim_dir: tuple[float, float, float] = (0.55, 0.45, -0.70)
     rim_col: tuple[float, float, float] = (0.28, 0.28, 0.32)
-    sky: tuple[float, float, float] = (0.10, 0.11, 0.13)
-    ground: tuple[float, float, float] = (0.05, 0.04, 0.04)
-    wrap: tuple[float, float, float] = (0.30, 0.16, 0.12)
-    specular: float = 0.18
+    sky: tuple[float, float, float] = (0.08, 0.09, 0.11)
+    ground: tuple[float, float, float] = (0.04, 0.035, 0.03)
+    wrap: tuple[float, float, float] = (0.25, 0.12, 0.08)
+    specular: float = 0.20
     exposure: float = 1.0
 
 
@@ -668,6 +761,9 @@ class Renderer:
     probe_vertices : iterable of ndarray (V, 3), optional
         Extreme poses (e.g. the widest jaw opening of a track) to include in
         that decision.
+    occlusion : bool
+        Bake ambient occlusion of the rest mesh once (:func:`bake_occlusion`,
+        ~0.1 s) so creases, nostrils and the mouth cavity darken.
     """
 
     def __init__(
@@ -687,6 +783,7 @@ class Renderer:
         antialias: str = "auto",
         cull_back_faces: bool | None = None,
         probe_vertices: Iterable[np.ndarray] | None = None,
+        occlusion: bool = True,
     ):
         import moderngl
 
@@ -761,12 +858,17 @@ class Renderer:
         nbytes = mesh.n_vertices * 12
         self._vbo_pos = keep(ctx.buffer(reserve=nbytes, dynamic=True))
         self._vbo_nrm = keep(ctx.buffer(reserve=nbytes, dynamic=True))
-        self._vbo_col = keep(ctx.buffer(np.ascontiguousarray(np.clip(colors, 0, 1), np.float32).tobytes()))
+        if occlusion:
+            self.occlusion = bake_occlusion(ctx, mesh.vertices, faces, self.normals(mesh.vertices))
+        else:
+            self.occlusion = np.ones(mesh.n_vertices, np.float32)
+        albedo_ao = np.column_stack([np.clip(colors, 0, 1), self.occlusion]).astype(np.float32)
+        self._vbo_col = keep(ctx.buffer(np.ascontiguousarray(albedo_ao).tobytes()))
         self._ibo = keep(ctx.buffer(np.ascontiguousarray(faces, np.int32).tobytes()))
         content = [
             (self._vbo_pos, "3f", "in_position"),
             (self._vbo_nrm, "3f", "in_normal"),
-            (self._vbo_col, "3f", "in_color"),
+            (self._vbo_col, "4f", "in_color"),
         ]
         self.vao = keep(ctx.vertex_array(self.program, content, index_buffer=self._ibo, index_element_size=4))
         self._set_uniforms()

@@ -56,7 +56,9 @@ L2 = 3e-4
 WEIGHTS = np.array([1.0, 0.7, 0.5, 0.7])
 #: Calibration vowels -> espeak base symbols whose frames define the prototype.
 VOWEL_CLASSES = {"a": "aA", "e": "eE", "i": "iI", "o": "oO", "u": "uU"}
-DYNAMICS = {"anticipation_frames": 2, "time_scale": 1.0}
+#: Look-ahead, dynamics and loudness-tracker settings shipped with the model (read by the Mapper).
+DYNAMICS = {"anticipation_frames": 2, "time_scale": 1.0,
+            "level": {"floor_smooth_s": 0.05, "gate_db": 8.0, "onset_db": 3.0}}
 
 
 def conditions(x: np.ndarray, rate: int, seed: int) -> np.ndarray:

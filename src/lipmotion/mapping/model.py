@@ -60,6 +60,13 @@ class LevelParams:
         speech level (0..1).
     min_range_db, max_range_db : float
         Speech level minus noise floor is kept in this range.
+    floor_smooth_s : float
+        The noise floor follows the minima of the energy smoothed with this
+        time constant, s (minimum statistics of a smoothed level: noise that
+        flickers by +-5 dB does not drag the floor down to its deepest dips).
+    onset_db : float
+        Hysteresis: after a pause, a frame must be ``gate_db + onset_db`` above
+        the floor to start speech; speech goes on down to ``gate_db``.
     initial_peak_db, initial_floor_db : float or None
         Start values (from a speaker profile); None: from the first frames.
     """
@@ -71,6 +78,8 @@ class LevelParams:
     peak_attack: float = 0.5
     min_range_db: float = 25.0
     max_range_db: float = 55.0
+    floor_smooth_s: float = 0.0
+    onset_db: float = 0.0
     initial_peak_db: float | None = None
     initial_floor_db: float | None = None
 
@@ -89,30 +98,37 @@ class LevelTracker:
         self.dt = 1.0 / float(frame_rate)
         self.floor = self.p.initial_floor_db
         self.peak = self.p.initial_peak_db
+        self.smooth = self.p.initial_floor_db
+        self.active = False
 
     def process(self, energy_db: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         p = self.p
         e = np.maximum(np.asarray(energy_db, dtype=np.float64), -150.0)
         loud = np.zeros(e.size)
         rel = np.zeros(e.size)
-        floor, peak = self.floor, self.peak
+        floor, peak, smooth, active = self.floor, self.peak, self.smooth, self.active
         rise = p.floor_rise_db_s * self.dt
         decay = p.peak_decay_db_s * self.dt
+        ks = 1.0 - np.exp(-self.dt / p.floor_smooth_s) if p.floor_smooth_s > 0 else 1.0
         for i, x in enumerate(e):
             if floor is None:
                 floor = max(x, p.absolute_floor_db)
-            floor = max(min(x, floor + rise), p.absolute_floor_db)
+                smooth = x
+            smooth = smooth + ks * (x - smooth)
+            floor = max(min(smooth, floor + rise), p.absolute_floor_db)
             if peak is None:
                 peak = floor + p.min_range_db
             peak = peak + p.peak_attack * (x - peak) if x > peak else peak - decay
             peak = min(max(peak, floor + p.min_range_db), floor + p.max_range_db + 30.0)
             eff_floor = max(floor, peak - p.max_range_db)
-            if x < p.absolute_floor_db:
+            above = x - eff_floor - p.gate_db
+            active = x >= p.absolute_floor_db and above > (0.0 if active else p.onset_db)
+            if not active:
                 continue
             span = peak - eff_floor - p.gate_db
-            loud[i] = min(max((x - eff_floor - p.gate_db) / span, 0.0), 1.0)
-            rel[i] = min(max(1.0 + (x - peak) / p.max_range_db, 0.0), 1.0) if loud[i] > 0 else 0.0
-        self.floor, self.peak = floor, peak
+            loud[i] = min(max(above / span, 0.0), 1.0)
+            rel[i] = min(max(1.0 + (x - peak) / p.max_range_db, 0.0), 1.0)
+        self.floor, self.peak, self.smooth, self.active = floor, peak, smooth, active
         return loud, rel
 
 

@@ -47,6 +47,15 @@ def load_head():
     return load_face()
 
 
+def _cpu() -> tuple[float, float]:
+    """CPU seconds used so far by this process and by its finished children (ffmpeg)."""
+    import resource
+
+    me = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime, kids.ru_utime + kids.ru_stime
+
+
 def best_of(fn, repeats: int = 3) -> float:
     best = float("inf")
     for _ in range(repeats):
@@ -126,16 +135,20 @@ def run(argv=None) -> int:
         # -- the whole path -------------------------------------------------------
         out_path = Path(args.keep) if args.keep else Path(tmp) / "clip.mp4"
         t0 = time.perf_counter()
-        cpu0 = time.process_time()
+        cpu0, child0 = _cpu()
         info = render_track(face, track, out_path, fps=args.fps, size=size, audio_path=wav, quiet=True,
                             **enc_opts, **opts)
         total = time.perf_counter() - t0
-        cpu = time.process_time() - cpu0
+        cpu1, child1 = _cpu()
+        cpu, child = cpu1 - cpu0, child1 - child0
         mb = out_path.stat().st_size / 1e6
     verdict = "OK" if total <= TARGET_S * args.seconds / 60.0 else "SLOWER THAN TARGET"
     print(f"total:         {total:8.2f} s for {info.n_frames} frames = {info.n_frames / total:.0f} frames/s, "
-          f"{args.seconds / total:.1f}x real time, {mb:.1f} MB "
-          f"(this process {cpu:.1f} s CPU; target <= {TARGET_S * args.seconds / 60.0:g} s: {verdict})")
+          f"{args.seconds / total:.1f}x real time, {mb:.1f} MB; target <= {TARGET_S * args.seconds / 60.0:g} s: "
+          f"{verdict}")
+    print(f"CPU time:      {cpu:8.2f} s here (render, deform, piping) + {child:.2f} s ffmpeg = "
+          f"{(cpu + child) / info.n_frames * 1e3:.1f} ms/frame; load average {os.getloadavg()[0]:.1f} "
+          "(other work on the machine slows the wall time)")
     return 0
 
 

@@ -245,6 +245,14 @@ def test_render_track_writes_h264_and_aac_of_the_audio_length(face, tmp_path):
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temp left
 
 
+def test_the_audio_decides_the_clip_length(face, tmp_path):
+    wav = tmp_path / "long.wav"
+    write_tone(wav, 1.3)
+    track = jaw_track([0.0, 8.0, 0.0], times=[0.0, 0.5, 1.0])  # ends at 1.0 s
+    info = render_track(face, track, tmp_path / "v.mp4", fps=30, size=SIZE, audio_path=wav, quiet=True)
+    assert info.n_frames == 39 and abs(info.duration - 1.3) < 1 / 30
+
+
 def test_frame_k_shows_time_k_over_fps(face, tmp_path):
     """A jaw that opens only during [0.5, 0.6) s changes exactly the frames whose time is in it."""
     fps = 20

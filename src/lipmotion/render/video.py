@@ -219,6 +219,9 @@ def write_video(
     w, h = int(size[0]), int(size[1])
     if w <= 0 or h <= 0 or w % 2 or h % 2:
         raise LipmotionError(f"video size {size[0]}x{size[1]} must be positive and even (H.264 yuv420p)")
+    parent = final.parent if str(final.parent) else Path(".")
+    if parent.is_dir() and not os.access(parent, os.W_OK):
+        raise LipmotionError(f"{final}: the folder {parent} is not writable; choose another output")
     audio_duration = None
     if audio_path is not None:
         audio_duration = media_duration(audio_path)
@@ -339,7 +342,8 @@ def render_track(
         gives vertices [T, V, 3]).
     track : ControlTrack
         The controls over time; resampled so that frame k shows time k / fps,
-        with ceil(duration * fps) frames.
+        with ceil(duration * fps) frames, where the duration is the audio's
+        (or the track's, without audio).
     path : path-like
         Output MP4 (written atomically).
     fps : float
@@ -361,7 +365,9 @@ def render_track(
     from .gl import Renderer
 
     mesh, landmarks, rig = _unpack_face(face)
-    times = frame_times(track.duration, fps)
+    # the audio, when there is one, decides the clip's length (the track is held at its ends)
+    duration = media_duration(audio_path) if audio_path is not None else track.duration
+    times = frame_times(duration, fps)
     frames_track = track.at(times)
     bar = _Bar(len(times), Path(path).name, not quiet)
     # A multi-threaded BLAS spinning beside llvmpipe's and x264's threads on a

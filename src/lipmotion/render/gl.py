@@ -1,4 +1,4 @@
-"""The OpenGL renderer: a lit, multisampled face, offscreen or in a window.
+"""The OpenGL renderer: a lit, anti-aliased face, offscreen or in a window.
 
 Real OpenGL through moderngl. Offscreen it uses a headless EGL context (Mesa's
 llvmpipe on a machine without a GPU or display); a window's context can be
@@ -6,10 +6,18 @@ passed in instead, and the same drawing code then targets the window's default
 framebuffer (:meth:`Renderer.draw` draws into any framebuffer).
 
 Per frame only the vertex positions and the recomputed per-vertex normals are
-uploaded; the triangle indices and the colours stay on the GPU. Lighting is done
-in linear RGB (a warm key, a cool fill, a rim light from behind, a hemisphere
-ambient, a little specular, wrap diffuse that lets red scatter further as skin
-does) and written out gamma-encoded as sRGB.
+uploaded; the triangle indices, colours and baked ambient occlusion stay on the
+GPU. Lighting is done in linear RGB (a warm key, a cool fill, a rim light from
+behind, a hemisphere ambient, a little specular, wrap diffuse that lets red
+scatter further as skin does) and written out gamma-encoded as sRGB.
+
+Offscreen frames go through a depth-tested scene framebuffer and then an
+anti-aliasing pass: MSAA (a multisampled scene resolved into a plain
+framebuffer) or FXAA (a post filter on the edges); on llvmpipe FXAA is the
+default because MSAA costs about three times the drawing there. The readback
+is top row first without a flip (the offscreen projection is mirrored).
+
+A renderer belongs to the thread that made it (OpenGL contexts are per thread).
 
 Coordinates: mesh units, +Y up and +Z forward unless the landmarks say
 otherwise (:class:`~lipmotion.face.landmarks.Landmarks` carries the face's up,

@@ -735,7 +735,7 @@ class Renderer:
         Image width and height in pixels.
     samples : int
         Multisampling samples for ``antialias="msaa"`` (clamped to what the
-        context offers).
+        context offers); 0 or 1 with ``antialias="auto"`` turns anti-aliasing off.
     background : (float, float, float)
         Clear colour, sRGB in [0, 1].
     window : glfw window, optional
@@ -838,7 +838,7 @@ class Renderer:
         renderer_name = str(ctx.info.get("GL_RENDERER", "")).lower()
         self.software = any(name in renderer_name for name in SOFTWARE_RENDERERS)
         if antialias == "auto":
-            antialias = "fxaa" if self.software else "msaa"
+            antialias = "none" if int(samples) <= 1 else ("fxaa" if self.software else "msaa")
         max_samples = int(getattr(ctx, "max_samples", 0) or 0)
         self.samples = min(int(samples), max_samples) if antialias == "msaa" else 0
         if antialias == "msaa" and self.samples < 2:

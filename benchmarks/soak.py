@@ -150,6 +150,9 @@ def main() -> int:
         print(f"  RSS after {warm:.0f} s warm-up {after[0, 1]:.1f} MB -> end {after[-1, 1]:.1f} MB "
               f"(growth {after[-1, 1] - after[0, 1]:+.1f} MB, slope {slope_mb:+.1f} MB/h; "
               f"min {after[:, 1].min():.1f}, max {after[:, 1].max():.1f})")
+        third = max(1, len(after) // 3)
+        print(f"  RSS median of the first third {np.median(after[:third, 1]):.1f} MB, of the last "
+              f"third {np.median(after[-third:, 1]):.1f} MB")
         print(f"  Python heap blocks {int(after[0, 2])} -> {int(after[-1, 2])} "
               f"({int(after[-1, 2] - after[0, 2]):+d}, slope {slope_blocks:+.0f} blocks/h)")
     else:

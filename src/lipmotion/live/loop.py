@@ -35,6 +35,7 @@ import numpy as np
 
 from ..audio import ANALYSIS_RATE, StreamingResampler
 from ..controls import MUSCLE_NAMES, ControlTrack, ControlVector
+from ..errors import LipmotionError
 from ..features import StreamingAnalyzer
 
 # --------------------------------------------------------------------------- frames
@@ -405,6 +406,10 @@ class LiveLoop:
                     if getattr(self.source, "finished", False):
                         self._publish(self.pipeline.flush())
                         break
+                    if getattr(self.source, "failed", False):
+                        raise LipmotionError(
+                            "the audio input stopped (device unplugged or failed); "
+                            "check it with 'lipmotion devices' and start again")
                     continue
                 if self.on_block is not None:
                     self.on_block(block)

@@ -357,6 +357,12 @@ class MicrophoneSource:
         return self._stream is not None and bool(self._stream.active)
 
     @property
+    def failed(self) -> bool:
+        """True if PortAudio stopped the stream by itself (e.g. the device was unplugged)."""
+        stream = self._stream
+        return stream is not None and not stream.active and not stream.stopped
+
+    @property
     def finished(self) -> bool:
         """True once stopped and every captured block has been read."""
         return self._queue.closed and len(self._queue) == 0

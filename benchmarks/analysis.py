@@ -1,7 +1,8 @@
 """Speech-analysis speed and memory: real-time factor and peak RSS.
 
-Prints the real-time factor (seconds of audio analysed per second of wall
-time, one core) of ``lipmotion.features.analyze_file`` on a 60-s clip and a
+Prints the real-time factor (seconds of audio analysed per CPU second of the
+analysing process, one core: BLAS threads are pinned to 1, and CPU time is
+robust to other load on a shared machine; the wall-clock figure is printed too) of ``lipmotion.features.analyze_file`` on a 60-s clip and a
 1-hour clip, and the peak resident memory of a process that analyses the
 1-hour clip. Targets (issue 2): >= 2,000x real time, < 300 MB.
 
@@ -28,8 +29,8 @@ for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 import soundfile as sf  # noqa: E402
 
-from lipmotion.audio import sample_path  # noqa: E402
-from lipmotion.features import analyze_file  # noqa: E402
+from lipmotion.audio import iter_blocks, sample_path  # noqa: E402
+from lipmotion.features import StreamingAnalyzer, analyze_file  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -57,9 +58,9 @@ def make_clip(path: Path, seconds: float, rate: int = 16000) -> None:
 
 
 def child(path: str) -> None:
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     feats = analyze_file(path)
-    dt = time.perf_counter() - t0
+    dt = time.process_time() - t0
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"{feats.duration:.3f} {dt:.6f} {peak_mb:.1f} {feats.n_frames}")
 
@@ -84,16 +85,31 @@ def main() -> int:
         short, long = Path(tmp) / "60s.wav", Path(tmp) / "long.wav"
         make_clip(short, 60.0)
         make_clip(long, args.hours * 3600.0)
-        rtfs = []
+        # the paper's analysis alone, on 11,025 Hz samples already in memory (30-s blocks)
+        x = np.concatenate(list(iter_blocks(short)))
+        core = []
         for _ in range(args.repeats):
-            t0 = time.perf_counter()
+            c0 = time.process_time()
+            analyzer = StreamingAnalyzer()
+            for i in range(0, x.size, 30 * 11025):
+                analyzer.push(x[i : i + 30 * 11025])
+            analyzer.flush()
+            core.append(x.size / 11025 / (time.process_time() - c0))
+        rtfs, wall_rtfs = [], []
+        for _ in range(args.repeats):
+            t0, c0 = time.perf_counter(), time.process_time()
             feats = analyze_file(short)
-            rtfs.append(feats.duration / (time.perf_counter() - t0))
+            rtfs.append(feats.duration / (time.process_time() - c0))
+            wall_rtfs.append(feats.duration / (time.perf_counter() - t0))
         dur, dt, peak, frames = run_child(long)
         print("lipmotion speech analysis (11,025 Hz, 256-sample Hamming, 100 frames/s, LPC 12)")
+        print(f"  analysis of 11,025 Hz samples (framing, energy, LPC, LPCC), 60 s: median "
+              f"{np.median(core):.0f}x real time over {args.repeats} runs")
+        print("  end to end from a 16-kHz WAV (decode, resample_poly to 11,025 Hz, analysis):")
         print(f"  60-s clip:   median {np.median(rtfs):8.0f}x real time over {args.repeats} runs "
-              f"(min {min(rtfs):.0f}x, max {max(rtfs):.0f}x)")
-        print(f"  {dur / 3600:.2f}-h clip: {dur / dt:8.0f}x real time ({dt:.1f} s for {frames} frames)")
+              f"(min {min(rtfs):.0f}x, max {max(rtfs):.0f}x; wall clock median "
+              f"{np.median(wall_rtfs):.0f}x)")
+        print(f"  {dur / 3600:.2f}-h clip: {dur / dt:8.0f}x real time ({dt:.1f} CPU s for {frames} frames)")
         print(f"  {dur / 3600:.2f}-h clip: peak RSS {peak:.0f} MB (whole process)")
         print("  targets: >= 2000x real time, < 300 MB")
     return 0

@@ -29,10 +29,13 @@ _lm_start_audio() {
     echo "start-audio: PulseAudio did not start" >&2
     return 1
   fi
-  if ! pactl list short sinks | grep -q "vsink"; then
+  local sinks sources
+  sinks="$(pactl list short sinks)"
+  sources="$(pactl list short sources)"
+  if ! grep -qw "vsink" <<<"$sinks"; then
     pactl load-module module-null-sink sink_name=vsink rate=48000 channels=1 >/dev/null
   fi
-  if ! pactl list short sources | grep -q "vmic"; then
+  if ! grep -qw "vmic" <<<"$sources"; then
     pactl load-module module-remap-source master=vsink.monitor source_name=vmic >/dev/null
   fi
   pactl set-default-sink vsink

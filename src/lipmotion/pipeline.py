@@ -129,7 +129,10 @@ def pose(
     from .io import atomic_output
     from .render.gl import Renderer
 
-    with Renderer(face.mesh, face.landmarks, size=size, **renderer_options) as renderer:
+    # a still can afford multisampling; probing the posed vertices lets the renderer
+    # decide back-face culling on what is actually shown (an open mouth, open meshes)
+    options = {"antialias": "msaa", "probe_vertices": [vertices], **renderer_options}
+    with Renderer(face.mesh, face.landmarks, size=size, **options) as renderer:
         image = renderer.render(vertices)
     with atomic_output(output) as tmp:
         Image.fromarray(image).save(tmp, format="JPEG" if suffix != ".png" else "PNG")

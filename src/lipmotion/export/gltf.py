@@ -70,16 +70,16 @@ def track_weights(track: ControlTrack) -> np.ndarray:
     return np.column_stack([track.contractions, np.sin(theta), 1.0 - np.cos(theta)])
 
 
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted unit vertex normals (V, 3); isolated vertices get +Z."""
-    tri = vertices[faces]
-    fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    n = np.zeros_like(vertices)
-    for k in range(3):
-        np.add.at(n, faces[:, k], fn)
-    length = np.linalg.norm(n, axis=1, keepdims=True)
-    out = np.where(length > 0, n / np.where(length > 0, length, 1.0), [0.0, 0.0, 1.0])
-    return out.astype(np.float32)
+def unit_vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """The renderer's area-weighted vertex normals, with +Z for vertices on no face.
+
+    glTF requires every NORMAL to be unit length.
+    """
+    from ..render.gl import vertex_normals
+
+    n = vertex_normals(vertices, faces)
+    n[np.linalg.norm(n, axis=1) < 0.5] = (0.0, 0.0, 1.0)
+    return n
 
 
 class _Builder:
@@ -127,7 +127,7 @@ def build_glb(anim: MorphAnimation, generator: str = "lipmotion") -> bytes:
     b = _Builder()
     attributes = {
         "POSITION": b.add(v, "VEC3", _ARRAY_BUFFER, minmax=True),
-        "NORMAL": b.add(vertex_normals(mesh.vertices, mesh.faces), "VEC3", _ARRAY_BUFFER),
+        "NORMAL": b.add(unit_vertex_normals(mesh.vertices, mesh.faces), "VEC3", _ARRAY_BUFFER),
     }
     if mesh.vertex_colors is not None:
         attributes["COLOR_0"] = b.add(

@@ -99,9 +99,12 @@ def test_glb_structure(tmp_path, face):
     np.testing.assert_allclose(weights[:, 11], np.sin(np.radians(track.jaw_angle)), atol=1e-6)
 
 
-def test_khronos_validator_reports_no_errors(tmp_path, face):
+@pytest.mark.parametrize("which", ["built-in head", "mediapipe"])
+def test_khronos_validator_reports_no_errors(tmp_path, face, which):
     need(shutil.which("node") is not None and (VALIDATOR_NODE_MODULES / "gltf-validator").is_dir(),
          "the Khronos glTF validator (npm gltf-validator)")
+    if which == "built-in head":
+        face = load_face()  # vertex colours, separate parts (teeth, eyes)
     out = tmp_path / "anim.glb"
     export_gltf(face.rig, synthetic_track(), out)
     proc = subprocess.run(

@@ -104,18 +104,21 @@ def test_pipeline_gives_the_offline_causal_frames_for_any_block_size(face, speec
 def test_algorithmic_latency_within_50_ms(face):
     p = LivePipeline(face, mode="causal")
     assert p.latency_seconds(0.004) <= 0.050
-    # at 44.1 kHz the resampler adds about a millisecond
-    assert LivePipeline(face, mode="causal", input_rate=44100).latency_seconds(0.004) <= 0.050
+    # devices at 44.1 or 48 kHz: the live resampler adds about 2 ms
+    for rate in (44100, 48000):
+        assert LivePipeline(face, mode="causal", input_rate=rate).latency_seconds(0.004) <= 0.050
 
 
-def test_pipeline_resamples_device_rates(face, speech):
+@pytest.mark.parametrize("rate", [44100, 48000])
+def test_pipeline_resamples_device_rates(face, speech, rate):
     from lipmotion.audio import resample
 
-    x44 = resample(speech, ANALYSIS_RATE, 44100)
-    p = LivePipeline(face, mode="causal", input_rate=44100)
+    x = resample(speech, ANALYSIS_RATE, rate)
+    p = LivePipeline(face, mode="causal", input_rate=rate)
     frames = []
-    for i in range(0, x44.size, 176):
-        frames += p.push(x44[i:i + 176])
+    block = int(0.004 * rate)
+    for i in range(0, x.size, block):
+        frames += p.push(x[i:i + block])
     frames += p.flush()
     q = LivePipeline(face, mode="causal")
     ref = q.push(speech) + q.flush()
@@ -123,7 +126,24 @@ def test_pipeline_resamples_device_rates(face, speech):
     n = min(len(frames), len(ref))
     jaw = np.array([f.jaw_angle for f in frames[:n]])
     jaw_ref = np.array([f.jaw_angle for f in ref[:n]])
-    assert np.corrcoef(jaw, jaw_ref)[0, 1] > 0.95
+    assert np.corrcoef(jaw, jaw_ref)[0, 1] > 0.98
+
+
+def test_low_latency_resampler_matches_resample_poly():
+    from lipmotion.audio import resample
+    from lipmotion.live.resample import LowLatencyResampler
+
+    rate = 48000
+    t = np.arange(rate) / rate
+    x = sum(0.1 * np.sin(2 * np.pi * f * t + f) for f in (150, 440, 1200, 3000, 4200))
+    alias = 0.2 * np.sin(2 * np.pi * 8000 * t)  # above 5,512 Hz: must not fold down to 3,025 Hz
+    r = LowLatencyResampler(rate, ANALYSIS_RATE)
+    y = np.concatenate([r.push((x + alias)[i:i + 192]) for i in range(0, x.size, 192)] + [r.flush()])
+    ref = resample(x, rate, ANALYSIS_RATE)
+    assert y.size == ref.size
+    inner = slice(300, -300)
+    assert np.sqrt(np.mean((y[inner] - ref[inner]) ** 2)) < 2e-3 * np.sqrt(np.mean(ref[inner] ** 2))
+    assert r.latency_samples / rate <= 0.0025
 
 
 def test_frames_carry_mouth_arkit_and_parse_as_json(face, speech):

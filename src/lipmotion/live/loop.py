@@ -184,15 +184,26 @@ class LivePipeline:
         Mapping mode (``causal`` for live input).
     input_rate : int
         Rate of the samples pushed, Hz (resampled to 11,025 Hz when different).
+    low_latency : bool
+        Resample with :class:`~lipmotion.live.resample.LowLatencyResampler` (2 ms
+        delay at 48 kHz; for live input) instead of the exact
+        :class:`~lipmotion.audio.StreamingResampler` (the offline analysis's
+        samples; 27 ms delay at 48 kHz; for files).
     """
 
-    def __init__(self, face, profile=None, mode: str = "causal", input_rate: int = ANALYSIS_RATE):
+    def __init__(self, face, profile=None, mode: str = "causal", input_rate: int = ANALYSIS_RATE,
+                 low_latency: bool = True):
         from ..mapping import Mapper
+        from .resample import LowLatencyResampler
 
         self.face = face
         self.input_rate = int(input_rate)
-        self.resampler = (None if self.input_rate == ANALYSIS_RATE
-                          else StreamingResampler(self.input_rate, ANALYSIS_RATE))
+        if self.input_rate == ANALYSIS_RATE:
+            self.resampler = None
+        elif low_latency:
+            self.resampler = LowLatencyResampler(self.input_rate, ANALYSIS_RATE)
+        else:
+            self.resampler = StreamingResampler(self.input_rate, ANALYSIS_RATE)
         self.analyzer = StreamingAnalyzer(ANALYSIS_RATE)
         self.mapper = Mapper(profile, mode)
         self.arkit_names: tuple[str, ...] = ()

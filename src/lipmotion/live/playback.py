@@ -127,7 +127,7 @@ class FilePlayer:
                            if self.rate != self.file_rate else None)
         self.duration = self.n_samples / self.file_rate
         self.clock = DeviceClock(self.rate)
-        self.pipeline = LivePipeline(face, profile, mode, input_rate=self.file_rate)
+        self.pipeline = LivePipeline(face, profile, mode, input_rate=self.file_rate, low_latency=False)
         self.hub = FrameHub(sinks)
         self.stats = StreamStats()
         self.sync_ms = RunningStats()  # how late each frame reached the sinks, vs its sound

@@ -14,8 +14,8 @@ the device whose name contains it (case-insensitive; an exact name wins).
 
 Sample rate: the analysis runs at 11,025 Hz. The microphone is opened at the
 first rate the device accepts among 11,025, 22,050 and 44,100 Hz (the plug /
-PulseAudio devices accept any rate; integer ratios resample with a filter of a
-millisecond), and only then at its default rate.
+PulseAudio devices accept any rate), else at its default rate; the live path
+resamples with a 2-ms filter (:mod:`lipmotion.live.resample`).
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ from lipmotion.features import StreamingAnalyzer, analyze
 from lipmotion.mapping import Mapper, default_model, map_features, speech_to_track
 from lipmotion.mapping.articulation import control_targets
 from lipmotion.mapping.dynamics import MuscleDynamics
-from lipmotion.mapping.model import LevelTracker
+from lipmotion.mapping.model import EnvelopeDip, LevelParams, LevelTracker
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 import espeak_corpus  # noqa: E402
@@ -201,6 +201,34 @@ def test_level_tracker_gate_and_range():
     loud, rel = lt.process(e)
     assert np.all(loud[:50] == 0) and np.all(loud[-40:] == 0)
     assert loud[60:100].min() > 0.9
+
+
+def test_level_tracker_hysteresis_and_smoothed_floor():
+    p = LevelParams(gate_db=8.0, onset_db=3.0, floor_smooth_s=0.05)
+    rng = np.random.default_rng(0)
+    noise = -60.0 + rng.uniform(-2, 2, 100)          # flickering noise: no speech
+    weak = np.full(20, -60.0 + 8.0 + 2.5)              # above the gate, below gate + onset
+    e = np.concatenate([noise, weak, np.full(20, -20.0), weak[:8], noise])
+    loud, _ = LevelTracker(p).process(e)
+    assert np.all(loud[:120] == 0)                     # a weak start does not open the mouth
+    assert loud[125:140].min() > 0.9
+    assert np.all(loud[140:144] > 0)                   # once speaking, weak frames go on
+    assert np.all(loud[-80:] == 0)
+    # chunked = whole
+    lt = LevelTracker(p)
+    parts = [lt.process(e[i:i + 7])[0] for i in range(0, e.size, 7)]
+    np.testing.assert_array_equal(np.concatenate(parts), loud)
+
+
+def test_envelope_dip_depth_and_chunking():
+    x = np.concatenate([np.zeros(30), np.full(20, 0.9), np.full(6, 0.3), np.full(20, 0.9),
+                        np.zeros(40)])
+    dip = EnvelopeDip(100.0, 0.15).process(x)
+    assert np.all(dip[:30] == 0) and np.allclose(dip[50:56], 0.6)
+    assert np.all(dip[-20:] == 0)                      # a long pause is no dip
+    ed = EnvelopeDip(100.0, 0.15)
+    chunks = np.concatenate([ed.process(x[i:i + 4]) for i in range(0, x.size, 4)])
+    np.testing.assert_array_equal(chunks, dip)
 
 
 def test_dynamics_rest_and_smoothness():

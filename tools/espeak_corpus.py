@@ -73,6 +73,13 @@ _CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.POINTER(ctypes.c_short), ctype
 TRAIN_VARIANTS: tuple[str, ...] = ("m1", "m2", "m3", "m4", "f1", "f2", "f3", "klatt", "klatt2")
 #: Held-out variants: only ever used by the benchmark and the tests.
 TEST_VARIANTS: tuple[str, ...] = ("m6", "m7", "f4", "f5")
+#: More training voices (espeak-ng's named variants; none is a held-out one): the
+#: ``train-extra`` set, every training text spoken by two of them at varied rate and pitch.
+EXTRA_TRAIN_VARIANTS: tuple[str, ...] = (
+    "m5", "m8", "Andy", "Annie", "adam", "anika", "benjamin", "caleb", "david", "ed", "grandma",
+    "grandpa", "iven", "john", "linda", "max", "norbert", "paul", "quincy", "robert", "shelby",
+    "steph", "travis", "zac", "Alicia", "aunty", "belinda", "boris",
+)
 TRAIN_LANGUAGES: tuple[str, ...] = ("en-us", "en", "de", "es", "fr", "it")
 TEST_LANGUAGES: tuple[str, ...] = ("en-us", "de", "nl")
 
@@ -149,6 +156,9 @@ TEST_TEXTS: dict[str, tuple[str, ...]] = {
 
 #: Speaking rates (words per minute) cycled through the utterances.
 RATES: tuple[int, ...] = (150, 175, 200)
+#: Rates (words per minute) and pitches (espeak-ng 0..100, default 50) of the ``train-extra`` set.
+EXTRA_RATES: tuple[int, ...] = (130, 165, 190, 225)
+EXTRA_PITCHES: tuple[int, ...] = (30, 45, 60, 75, 40)
 
 
 @dataclass(frozen=True)
@@ -281,28 +291,37 @@ def _events_to_phones(events: list[tuple[int, str]], duration: float) -> list[tu
     return phones
 
 
-def corpus(which: str = "test") -> list[tuple[str, str, str, int]]:
-    """The utterance list of a set: (name, voice, text, rate_wpm) per utterance.
+def corpus(which: str = "test") -> list[tuple[str, str, str, int, int]]:
+    """The utterance list of a set: (name, voice, text, rate_wpm, pitch) per utterance.
 
-    ``which`` is ``"train"`` or ``"test"``. Each text is spoken by a rotating
-    subset of the set's variants, so every variant speaks every language.
+    ``which`` is ``"train"``, ``"train-extra"`` (the training texts in
+    :data:`EXTRA_TRAIN_VARIANTS` at :data:`EXTRA_RATES` and :data:`EXTRA_PITCHES`)
+    or ``"test"``. Each text is spoken by a rotating subset of the set's
+    variants, so every variant speaks every language.
     """
+    rates, pitches = RATES, (50,)
     if which == "train":
         variants, texts = TRAIN_VARIANTS, TRAIN_TEXTS
         per_text = 3
+    elif which == "train-extra":
+        variants, texts = EXTRA_TRAIN_VARIANTS, TRAIN_TEXTS
+        per_text = 2
+        rates, pitches = EXTRA_RATES, EXTRA_PITCHES
     elif which == "test":
         variants, texts = TEST_VARIANTS, TEST_TEXTS
         per_text = 2
     else:
-        raise ValueError(f"unknown set {which!r}; use train or test")
+        raise ValueError(f"unknown set {which!r}; use train, train-extra or test")
     out = []
     k = 0
     for lang, sentences in texts.items():
         for j, text in enumerate(sentences):
             for r in range(per_text):
-                variant = variants[(k + r) % len(variants)]
-                wpm = RATES[(k + r) % len(RATES)]
-                out.append((f"{lang}_{variant}_{j:02d}", f"{lang}+{variant}", text, wpm))
+                variant = variants[(k * per_text + r) % len(variants)] if which == "train-extra" \
+                    else variants[(k + r) % len(variants)]
+                wpm = rates[(k + r) % len(rates)]
+                pitch = pitches[(k + 2 * r) % len(pitches)]
+                out.append((f"{lang}_{variant}_{j:02d}", f"{lang}+{variant}", text, wpm, pitch))
             k += 1
     return out
 
@@ -354,9 +373,10 @@ def synthesize_set(which: str = "test") -> list[Utterance]:
     """
     es = Espeak()
     utts = []
-    for index, (name, voice, text, wpm) in enumerate(corpus(which)):
-        samples, rate, phones = es.synthesize(text, voice=voice, rate_wpm=wpm)
-        x = recording_conditions(samples, rate, index + (0 if which == "train" else 500))
+    offset = {"train": 0, "test": 500, "train-extra": 1000}[which]
+    for index, (name, voice, text, wpm, pitch) in enumerate(corpus(which)):
+        samples, rate, phones = es.synthesize(text, voice=voice, rate_wpm=wpm, pitch=pitch)
+        x = recording_conditions(samples, rate, index + offset)
         phones = _shift_phones(phones, PAD_BEFORE_S, x.size / rate)
         utts.append(Utterance(name, x, rate, phones, voice, text))
     return utts
@@ -392,7 +412,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True, type=Path, help="output folder")
     g = ap.add_mutually_exclusive_group(required=True)
-    g.add_argument("--set", choices=("train", "test"), help="a whole corpus")
+    g.add_argument("--set", choices=("train", "train-extra", "test"), help="a whole corpus")
     g.add_argument("--say", help="one text")
     ap.add_argument("--voice", default="en-us", help="voice for --say, e.g. de+f4")
     ap.add_argument("--rate", type=int, default=175, help="words per minute for --say")

@@ -2,18 +2,20 @@
 
 The frame model of :mod:`lipmotion.mapping.model` (a small MLP, the paper's
 reference [4]) is trained on aligned synthetic speech from
-``tools/espeak_corpus.py``'s *train* set only: six languages (en-us, en, de,
-es, fr, it), espeak-ng variants m1-m4, f1-f3, klatt, klatt2. The benchmark's
-held-out variants (m6, m7, f4, f5), its sentences, its Dutch, and the real
-recordings in ../shared/speech are never read here.
+``tools/espeak_corpus.py``'s *train* and *train-extra* sets only: six
+languages (en-us, en, de, es, fr, it), espeak-ng variants m1-m4, f1-f3, klatt,
+klatt2, and 28 named variants (m5, m8, Andy, Annie, ...) at varied rates and
+pitches. The benchmark's held-out variants (m6, m7, f4, f5), its sentences,
+its Dutch, and the real recordings in ../shared/speech are never read here.
 
 Each training utterance is used as synthesized (at a random level, with a
 noise floor) and in two recording-condition variants (deterministic seeds):
 a spectral tilt (first-order pre- or de-emphasis), low-frequency rumble, a
-short synthetic room reverberation. The targets are the phone table of
+short synthetic room reverberation, a band-limited channel, or background
+noise at 15-35 dB SNR. The targets are the phone table of
 :mod:`lipmotion.mapping.phones`.
 
-Run (about a minute on 2 cores)::
+Run (a few minutes on 2 cores)::
 
     python tools/train_mapping.py            # writes the shipped file
     python tools/train_mapping.py --check    # retrains and compares with the shipped file
@@ -49,7 +51,11 @@ from lipmotion.mapping.phones import frame_targets  # noqa: E402
 OUT = ROOT / "src" / "lipmotion" / "mapping" / "data" / "default_model.json"
 
 PAST, AHEAD, ORDER, HIDDEN = 6, 2, 12, 24
+#: Level columns per frame: loudness, relative level, dip below the recent envelope.
+LEVEL_INPUTS = 2
 SEED = 7
+#: The espeak_corpus sets trained on (never "test").
+TRAIN_SETS = ("train", "train-extra")
 MAX_ITER = 400
 L2 = 3e-4
 #: Loss weights of the outputs (open, round, spread, closure).
@@ -62,10 +68,10 @@ DYNAMICS = {"anticipation_frames": 2, "time_scale": 1.0,
 
 
 def conditions(x: np.ndarray, rate: int, seed: int) -> np.ndarray:
-    """A recording-condition variant of x (tilt, rumble, reverberation), seeded."""
+    """A recording-condition variant of x (tilt, rumble, reverberation, band limit, noise), seeded."""
     rng = np.random.default_rng(seed)
     y = np.asarray(x, np.float64)
-    kind = rng.integers(0, 3)
+    kind = rng.integers(0, 5)
     if kind == 0:  # spectral tilt
         a = rng.uniform(0.3, 0.95)
         y = lfilter([1.0, -a], [1.0], y) if rng.random() < 0.5 else lfilter([1.0 - a], [1.0, -a], y)
@@ -74,13 +80,21 @@ def conditions(x: np.ndarray, rate: int, seed: int) -> np.ndarray:
         noise = sosfilt(sos, rng.standard_normal(y.size))
         noise *= 10 ** (rng.uniform(-45, -20) / 20) / (np.sqrt(np.mean(noise**2)) + 1e-12)
         y = y + noise
-    else:  # a small room
+    elif kind == 2:  # a small room
         rt60 = rng.uniform(0.15, 0.5)
         n = int(rt60 * rate)
         ir = rng.standard_normal(n) * np.exp(-6.9 * np.arange(n) / n)
         ir = 0.3 * ir / np.sqrt(np.sum(ir**2))
         ir[0] = 1.0
         y = np.convolve(y, ir)[: y.size]
+    elif kind == 3:  # a band-limited channel (telephone, small loudspeaker, cheap microphone)
+        lo, hi = rng.uniform(150, 400), rng.uniform(3000, 4800)
+        y = sosfilt(butter(3, [lo, hi], "bandpass", fs=rate, output="sos"), y)
+    else:  # broadband background noise (pinkish) at 15-35 dB SNR
+        noise = lfilter([1.0], [1.0, -rng.uniform(0.0, 0.95)], rng.standard_normal(y.size))
+        speech = np.sqrt(np.mean(y[np.abs(y) > 0.1 * np.max(np.abs(y))] ** 2))
+        noise *= speech * 10 ** (-rng.uniform(15, 35) / 20) / (np.sqrt(np.mean(noise**2)) + 1e-12)
+        y = y + noise
     peak = np.max(np.abs(y)) + 1e-12
     return (y / max(peak, 1.0)).astype(np.float32)
 
@@ -88,7 +102,8 @@ def conditions(x: np.ndarray, rate: int, seed: int) -> np.ndarray:
 def load_training_data() -> list[tuple]:
     """Features and frame targets of every training utterance and its variants."""
     items = []
-    for i, u in enumerate(espeak_corpus.synthesize_set("train")):
+    utts = [u for which in TRAIN_SETS for u in espeak_corpus.synthesize_set(which)]
+    for i, u in enumerate(utts):
         versions = [("", u.samples)]
         for v in range(2):
             versions.append((f"~{v}", conditions(u.samples, u.rate, SEED * 1000 + 10 * i + v)))
@@ -142,7 +157,8 @@ class MLP:
 def provisional_model(lpcc_mean: np.ndarray, n_in: int) -> FrameModel:
     z = np.zeros
     return FrameModel(PAST, AHEAD, ORDER, 100.0, z(n_in), np.ones(n_in), z((n_in, 1)), z(1),
-                      z((1, len(TARGET_NAMES))), z(len(TARGET_NAMES)), lpcc_mean, {}, dict(DYNAMICS), {})
+                      z((1, len(TARGET_NAMES))), z(len(TARGET_NAMES)), lpcc_mean, {}, dict(DYNAMICS), {},
+                      LEVEL_INPUTS)
 
 
 def train() -> FrameModel:
@@ -154,7 +170,7 @@ def train() -> FrameModel:
     cs = np.vstack([f.lpcc[~t.pause & (f.energy_db > np.percentile(f.energy_db, 50)), :ORDER]
                     for _, f, t, _ in items])
     lpcc_mean = cs.mean(axis=0)
-    n_in = (PAST + AHEAD + 1) * (2 + ORDER + N_FORMANTS)
+    n_in = (PAST + AHEAD + 1) * (LEVEL_INPUTS + ORDER + N_FORMANTS)
     pm = provisional_model(lpcc_mean, n_in)
     xs, ys, keep, labels = [], [], [], []
     for _, f, t, _ in items:
@@ -175,10 +191,10 @@ def train() -> FrameModel:
           f"{time.time() - t0:.1f} s", flush=True)
     w1, b1, w2, b2 = net.unpack(net.w)
     model = FrameModel(PAST, AHEAD, ORDER, 100.0, mu, sd, w1, b1, w2, b2, lpcc_mean, {},
-                       dict(DYNAMICS), {})
+                       dict(DYNAMICS), {}, LEVEL_INPUTS)
     # vowel prototypes: the normalised cepstrum (what the network sees) in each vowel class
     protos: dict[str, list] = {v: [] for v in VOWEL_CLASSES}
-    off = PAST * (2 + ORDER + N_FORMANTS) + 2
+    off = PAST * (LEVEL_INPUTS + ORDER + N_FORMANTS) + LEVEL_INPUTS
     for (_, f, _, phones), xi in zip(items, xs, strict=True):
         c = xi[:, off: off + ORDER]
         for s, e, lab in phones:
@@ -191,9 +207,12 @@ def train() -> FrameModel:
     prototypes = {v: np.vstack(p).mean(axis=0) for v, p in protos.items() if p}
     meta = {
         "script": "tools/train_mapping.py",
-        "corpus": "tools/espeak_corpus.py train set (+2 recording-condition variants each)",
+        "corpus": "tools/espeak_corpus.py train + train-extra sets (+2 recording-condition "
+                  "variants each)",
         "languages": list(espeak_corpus.TRAIN_LANGUAGES),
-        "voices": list(espeak_corpus.TRAIN_VARIANTS),
+        "voices": list(espeak_corpus.TRAIN_VARIANTS) + (
+            list(espeak_corpus.EXTRA_TRAIN_VARIANTS) if "train-extra" in TRAIN_SETS else []),
+        "sets": list(TRAIN_SETS),
         "recordings": len(items),
         "seconds": round(sum(it[1].duration for it in items), 1),
         "frames": int(x.shape[0]),
@@ -201,7 +220,7 @@ def train() -> FrameModel:
         "targets": list(TARGET_NAMES),
     }
     model = FrameModel(PAST, AHEAD, ORDER, 100.0, mu, sd, w1, b1, w2, b2, lpcc_mean,
-                       prototypes, dict(DYNAMICS), meta)
+                       prototypes, dict(DYNAMICS), meta, LEVEL_INPUTS)
     report(model, items)
     return FrameModel.from_dict(json.loads(json.dumps(model.to_dict())))
 

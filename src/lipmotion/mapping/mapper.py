@@ -18,7 +18,8 @@ on how the features are chunked):
    :class:`~lipmotion.mapping.model.LevelTracker`: energy (less rumble) ->
    loudness 0..1 (adaptive noise floor and gain; 0 exactly in silence);
 2. :class:`~lipmotion.mapping.model.CepstralNormalizer` and the profile's
-   cepstral scale;
+   cepstral scale; :class:`~lipmotion.mapping.model.EnvelopeDip` (how far the
+   loudness lies below its recent envelope: lip closures);
 3. :class:`~lipmotion.mapping.model.FrameModel`: a window of frames ->
    ``open, round, spread, closure`` (all 0 where the loudness is 0);
 4. :func:`~lipmotion.mapping.articulation.control_targets`: -> 11 contraction
@@ -42,6 +43,7 @@ from .articulation import control_targets
 from .dynamics import DynamicsParams, MuscleDynamics
 from .model import (
     CepstralNormalizer,
+    EnvelopeDip,
     FrameModel,
     LevelParams,
     LevelTracker,
@@ -94,6 +96,7 @@ class Mapper:
         level.initial_peak_db = p.speech_db
         level.initial_floor_db = p.noise_floor_db
         self._level = LevelTracker(level, fr)
+        self._dip = EnvelopeDip(fr) if m.level_inputs == 3 else None
         self._cmn = CepstralNormalizer(m.lpcc_mean, fr, initial_mean=p.cepstrum_mean)
         self._scale = np.ones(m.order) if p.cepstrum_scale is None else p.cepstrum_scale[: m.order]
         scale = float(m.dynamics.get("time_scale", 1.0))
@@ -138,6 +141,13 @@ class Mapper:
         ref = self.model.lpcc_mean
         return ref + self._scale * (self._cmn.process(lpcc, loud) - ref)
 
+    def _rows_of(self, features: Features, loud: np.ndarray, rel: np.ndarray) -> np.ndarray:
+        """Per-frame input rows of the frame model (stateful: cepstral mean, envelope)."""
+        m = self.model
+        c = self._cepstrum(features.lpcc[:, : m.order], loud)
+        dip = None if self._dip is None else self._dip.process(loud)
+        return frame_inputs(loud, rel, c, m.order, formants(features.lpc, features.rate), dip)
+
     def _static(self, rows: np.ndarray, loud: np.ndarray) -> np.ndarray:
         """Frame model over ready rows (already padded) -> control targets."""
         m = self.model
@@ -159,8 +169,7 @@ class Mapper:
         m = self.model
         loud, rel = self._level.process(
             speech_band_db(features.energy_db, features.lpc, features.rate))
-        c = self._cepstrum(features.lpcc[:, : m.order], loud)
-        rows = frame_inputs(loud, rel, c, m.order, formants(features.lpc, features.rate))
+        rows = self._rows_of(features, loud, rel)
         if not self._started:  # past context before the first frame: the first frame
             rows = np.vstack([np.repeat(rows[:1], m.past, axis=0), rows])
             self._started = True
@@ -258,7 +267,7 @@ def model_inputs(features: Features, model: FrameModel | None = None,
                  profile: Profile | str | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The frame model's stacked inputs for a whole recording, as the Mapper builds them.
 
-    Returns ``(x, loudness)``: x (T, (past + ahead + 1) * (2 + order)) and the
+    Returns ``(x, loudness)``: x (T, (past + ahead + 1) * model.n_inputs_per_frame) and the
     per-frame loudness (T,). Used by ``tools/train_mapping.py``, so training
     sees exactly what :class:`Mapper` feeds the network.
     """
@@ -267,8 +276,7 @@ def model_inputs(features: Features, model: FrameModel | None = None,
     m = mapper.model
     loud, rel = mapper._level.process(
         speech_band_db(features.energy_db, features.lpc, features.rate))
-    c = mapper._cepstrum(features.lpcc[:, : m.order], loud)
-    rows = frame_inputs(loud, rel, c, m.order, formants(features.lpc, features.rate))
+    rows = mapper._rows_of(features, loud, rel)
     if rows.shape[0] == 0:
         return np.zeros((0, (m.past + m.ahead + 1) * m.n_inputs_per_frame)), loud
     rows = np.vstack([np.repeat(rows[:1], m.past, axis=0), rows,

@@ -16,8 +16,10 @@ a speaker or microphone that tilts the spectrum does not shift every vowel).
 :class:`FrameModel` is a small multilayer perceptron (one tanh hidden layer,
 sigmoid outputs), the regression of the paper's reference [4], trained by
 ``tools/train_mapping.py`` on aligned espeak-ng speech. Per frame m it sees
-``[loudness, relative level, c(1..p), F1, F2, F3]`` of frames m - past .. m +
-ahead (formants from the LPC polynomial's roots) and
+``[loudness, relative level, (dip,) c(1..p), F1, F2, F3]`` of frames m - past
+.. m + ahead (formants from the LPC polynomial's roots; the dip below the
+loudness envelope of the last 150 ms, :class:`EnvelopeDip`, if the model's
+``level_inputs`` is 3) and
 gives four articulatory targets in 0..1: ``open`` (how far the mouth opens),
 ``round`` (lip rounding), ``spread`` (lip spreading), ``closure`` (the lips
 meet: p, b, m).
@@ -161,6 +163,27 @@ class CepstralNormalizer:
         return out
 
 
+class EnvelopeDip:
+    """How far each frame's loudness lies below its recent envelope (causal, stateful).
+
+    ``dip[m] = max(loudness[m - n + 1 .. m]) - loudness[m]`` with n frames in
+    ``window_s``: a lip closure (p, b, m) is a 50-150 ms dip of the energy
+    between louder vowels, whatever the recording level. Pauses (loudness 0
+    for longer than the window) have dip 0.
+    """
+
+    def __init__(self, frame_rate: float = 100.0, window_s: float = 0.15):
+        self.n = max(1, int(round(window_s * frame_rate)))
+        self.history = np.zeros(self.n - 1)
+
+    def process(self, loudness: np.ndarray) -> np.ndarray:
+        x = np.asarray(loudness, dtype=np.float64)
+        buf = np.concatenate([self.history, x])
+        env = np.lib.stride_tricks.sliding_window_view(buf, self.n).max(axis=1)
+        self.history = buf[buf.size - (self.n - 1):] if self.n > 1 else buf[:0]
+        return env - x
+
+
 @dataclass(frozen=True)
 class FrameModel:
     """The shipped per-frame regression (see the module docstring).
@@ -186,6 +209,9 @@ class FrameModel:
         Attack/release time constants and look-ahead tuned with the model.
     meta : dict
         Training provenance (corpus, voices, script).
+    level_inputs : int
+        Level columns per frame: 2 (loudness, relative level) or 3 (and the
+        dip below the recent envelope, :class:`EnvelopeDip`).
     """
 
     past: int
@@ -202,10 +228,11 @@ class FrameModel:
     vowel_prototypes: dict
     dynamics: dict
     meta: dict
+    level_inputs: int = 2
 
     @property
     def n_inputs_per_frame(self) -> int:
-        return 2 + self.order + N_FORMANTS
+        return self.level_inputs + self.order + N_FORMANTS
 
     def forward(self, x: np.ndarray) -> np.ndarray:
         """Network outputs (T, 4) in 0..1 for stacked inputs x (T, n_in)."""
@@ -222,7 +249,7 @@ class FrameModel:
             "w1": _r(self.w1), "b1": _r(self.b1), "w2": _r(self.w2), "b2": _r(self.b2),
             "lpcc_mean": _r(self.lpcc_mean),
             "vowel_prototypes": {k: _r(np.asarray(v)) for k, v in self.vowel_prototypes.items()},
-            "dynamics": self.dynamics, "meta": self.meta,
+            "dynamics": self.dynamics, "meta": self.meta, "level_inputs": self.level_inputs,
         }
 
     @classmethod
@@ -238,7 +265,10 @@ class FrameModel:
                 np.asarray(d["lpcc_mean"], float),
                 {k: np.asarray(v, float) for k, v in d.get("vowel_prototypes", {}).items()},
                 dict(d.get("dynamics", {})), dict(d.get("meta", {})),
+                int(d.get("level_inputs", 2)),
             )
+            if m.level_inputs not in (2, 3):
+                raise ValueError(f"level_inputs must be 2 or 3, not {m.level_inputs}")
         except (KeyError, ValueError, TypeError) as exc:
             raise LipmotionError(f"{source}: not a valid lipmotion frame model ({exc})") from None
         n_in = (m.past + m.ahead + 1) * m.n_inputs_per_frame
@@ -339,8 +369,11 @@ def formants(lpc: np.ndarray, rate: float) -> np.ndarray:
 
 
 def frame_inputs(loudness: np.ndarray, relative: np.ndarray, lpcc: np.ndarray,
-                 order: int, formant_octaves: np.ndarray | None = None) -> np.ndarray:
-    """Per-frame input rows ``[loudness, relative, c(1..order), F1..F3]`` (T, 5 + order).
+                 order: int, formant_octaves: np.ndarray | None = None,
+                 dip: np.ndarray | None = None) -> np.ndarray:
+    """Per-frame input rows ``[loudness, relative, (dip,) c(1..order), F1..F3]``.
+
+    (T, 5 + order), or (T, 6 + order) with ``dip`` (:class:`EnvelopeDip`).
 
     The cepstrum and formants of a frame with loudness 0 carry no speech: they
     are set to 0 so noise never shapes the lips.
@@ -350,7 +383,8 @@ def frame_inputs(loudness: np.ndarray, relative: np.ndarray, lpcc: np.ndarray,
     if formant_octaves is None:
         formant_octaves = np.zeros((c.shape[0], N_FORMANTS))
     cols = np.hstack([c, formant_octaves])
-    return np.column_stack([loudness, relative, np.where(speech, cols, 0.0)])
+    level = [loudness, relative] + ([] if dip is None else [dip])
+    return np.column_stack(level + [np.where(speech, cols, 0.0)])
 
 
 def stack_context(rows: np.ndarray, past: int, ahead: int) -> np.ndarray:

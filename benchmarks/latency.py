@@ -207,12 +207,15 @@ def playback_sync(face, seconds: float) -> None:
                     block[lo:hi] = tone[lo - i:hi - i]
                 f.write(block)
 
-        class Recorder:
+        class Recorder:  # when each frame went out, and when the clock then expected its sound
             def __init__(self):
                 self.sent = []
+                self.player = None
 
             def send(self, frame, names):
-                self.sent.append((time.perf_counter(), frame.time))
+                clock = self.player.clock
+                self.sent.append((time.perf_counter(), frame.time,
+                                  clock.time_of(frame.time * clock.rate)))
 
         sink = Recorder()
         mic = MicrophoneSource("pulse", queue_seconds=seconds + 5)
@@ -232,6 +235,7 @@ def playback_sync(face, seconds: float) -> None:
         th = threading.Thread(target=drain, daemon=True)
         th.start()
         player = FilePlayer(path, face, device="pulse", sinks=[sink])
+        sink.player = player
         player.start()
         player.wait(seconds + 30)
         player.stop()
@@ -248,10 +252,12 @@ def playback_sync(face, seconds: float) -> None:
         k = np.searchsorted(sent[:, 1], o)
         if k < len(sent):
             errs.append((sent[k, 0] - h) * 1e3)
-            clock_errs.append((player.clock.time_of(o * player.rate) - h) * 1e3)
+            clock_errs.append((sent[k, 2] - h) * 1e3)
     errs, clock_errs = np.array(errs), np.array(clock_errs)
     print(f"4. playback sync over {seconds:g} s ({len(heard)} of {onsets.size} bursts heard; "
           f"{player.stats.underflows} underflows)")
+    if len(heard) != onsets.size:
+        print("   (bursts lost in the recording: the pairing below may be off)")
     if errs.size:
         k = max(1, min(errs.size // 10, int(60 / period)))
         print(f"   frame sent - sound heard: median {np.median(errs):+.1f} ms, "
@@ -260,6 +266,8 @@ def playback_sync(face, seconds: float) -> None:
               f"|error| p95 {np.percentile(np.abs(clock_errs), 95):.1f} ms; frames sent after their "
               f"estimated time: median {player.sync_ms.percentile(50):.1f} ms, p95 "
               f"{player.sync_ms.percentile(95):.1f} ms")
+        late = np.abs(errs) > 20
+        print(f"   {int(late.sum())} of {errs.size} bursts outside 20 ms")
         print(f"   drift: first {k} bursts {errs[:k].mean():+.1f} ms, last {k} bursts "
               f"{errs[-k:].mean():+.1f} ms (target: within 20 ms throughout)")
 

@@ -73,6 +73,18 @@ def test_clock_before_start_and_outliers():
     assert clock.time_of(250) == pytest.approx(10.25)
 
 
+def test_clock_follows_a_step_after_two_callbacks():
+    """An underrun: the device plays 60 ms of silence, so every later sample is heard later."""
+    clock = DeviceClock(1000.0, history=5)
+    for k in range(10):
+        clock.anchor(k * 10, 5.0 + k * 0.01)
+    assert clock.seconds(5.2) == pytest.approx(0.2)
+    clock.anchor(100, 5.0 + 0.1 + 0.06)
+    assert clock.seconds(5.2) == pytest.approx(0.2)  # one odd timestamp: outvoted
+    clock.anchor(110, 5.0 + 0.11 + 0.06)
+    assert clock.seconds(5.26) == pytest.approx(0.2)  # confirmed: followed
+
+
 def test_display_position_holds_small_steps_back():
     clock = DeviceClock(1000.0, history=1)
     now = time.perf_counter()

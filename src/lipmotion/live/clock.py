@@ -50,11 +50,24 @@ class DeviceClock:
         """Whether the device has reported a playing position yet."""
         return self.anchors > 0
 
+    #: Two consecutive anchors that agree within this (s) but differ from the median by
+    #: more than :attr:`JUMP` are a real step (silence inserted after an underrun, a
+    #: restarted device): the history is dropped and the clock follows at once.
+    AGREE: float = 0.003
+    JUMP: float = 0.008
+
     def anchor(self, position: float, dac_time: float) -> None:
         """The sample at stream ``position`` reaches the DAC at ``dac_time`` (perf seconds)."""
+        z = float(dac_time) - float(position) / self.rate
         with self._lock:
-            self._zeros.append(float(dac_time) - float(position) / self.rate)
+            self._zeros.append(z)
             self.anchors += 1
+            zs = self._zeros
+            if len(zs) >= 3 and abs(zs[-1] - zs[-2]) < self.AGREE \
+                    and abs(zs[-1] - float(np.median(zs))) > self.JUMP:
+                last_two = list(zs)[-2:]
+                zs.clear()
+                zs.extend(last_two)
 
     def anchor_from_callback(self, position: float, time_info, now: float | None = None,
                              fallback_latency: float = 0.0) -> None:

@@ -1,7 +1,7 @@
 """Live-mode latency: algorithmic, compute per audio block, end to end through a sound device,
 and playback sync with the device clock.
 
-    python benchmarks/latency.py [--seconds 20] [--bursts 12] [--sync-seconds 30]
+    python benchmarks/latency.py [--seconds 20] [--bursts 12] [--sync-seconds 30] [--parts 1234]
 
 1. Algorithmic latency (target <= 50 ms): resampler + half the analysis window +
    the causal mapper's look-ahead + one hop of waiting + one audio block.
@@ -277,19 +277,26 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=20.0, help="speech for the compute figure")
     ap.add_argument("--bursts", type=int, default=12, help="tone bursts for the end-to-end figure")
     ap.add_argument("--sync-seconds", type=float, default=30.0, help="length of the playback-sync file")
+    ap.add_argument("--parts", default="1234", help="which parts to run, e.g. 4 (default 1234)")
     args = ap.parse_args()
     from lipmotion.face.rig import load_face
 
     face = load_face()
-    algorithmic(face)
-    compute(face, args.seconds)
+    if "1" in args.parts:
+        algorithmic(face)
+    if "2" in args.parts:
+        compute(face, args.seconds)
+    if not ("3" in args.parts or "4" in args.parts):
+        return 0
     if not pulse_ready():
         print("3./4. skipped: no PulseAudio with vsink/vmic (run: source .ci/start-audio.sh)")
         return 0
     os.environ.setdefault("PULSE_SINK", "vsink")
     os.environ.setdefault("PULSE_SOURCE", "vmic")
-    end_to_end(face, args.bursts)
-    playback_sync(face, args.sync_seconds)
+    if "3" in args.parts:
+        end_to_end(face, args.bursts)
+    if "4" in args.parts:
+        playback_sync(face, args.sync_seconds)
     return 0
 
 

@@ -110,7 +110,7 @@ def test_websocket_frames_reach_two_clients_and_a_stuck_one_blocks_nobody(face, 
     def reader(k, ws):
         try:
             while True:
-                got[k].append(json.loads(ws.recv(timeout=3)))
+                got[k].append(json.loads(ws.recv(timeout=1.5)))
         except TimeoutError:
             pass
         except Exception as exc:  # connection closed at the end

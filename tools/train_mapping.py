@@ -52,7 +52,7 @@ OUT = ROOT / "src" / "lipmotion" / "mapping" / "data" / "default_model.json"
 
 PAST, AHEAD, ORDER, HIDDEN = 6, 2, 12, 24
 #: Level columns per frame: loudness, relative level, dip below the recent envelope.
-LEVEL_INPUTS = 2
+LEVEL_INPUTS = 3
 SEED = 7
 #: The espeak_corpus sets trained on (never "test").
 TRAIN_SETS = ("train", "train-extra")

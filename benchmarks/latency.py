@@ -246,18 +246,23 @@ def playback_sync(face, seconds: float) -> None:
     for t in rec:
         if not heard or t - heard[-1] > 0.25:
             heard.append(t)
+    heard = np.array(heard)
     sent = np.array(sink.sent)
-    errs, clock_errs = [], []
-    for o, h in zip(onsets, heard, strict=False):
+    # pair each burst with the heard onset nearest to the moment its frame went out
+    errs, clock_errs, paired = [], [], 0
+    for o in onsets:
         k = np.searchsorted(sent[:, 1], o)
-        if k < len(sent):
-            errs.append((sent[k, 0] - h) * 1e3)
-            clock_errs.append((sent[k, 2] - h) * 1e3)
+        if k >= len(sent) or heard.size == 0:
+            continue
+        j = int(np.argmin(np.abs(heard - sent[k, 0])))
+        if abs(heard[j] - sent[k, 0]) > 0.2:
+            continue
+        paired += 1
+        errs.append((sent[k, 0] - heard[j]) * 1e3)
+        clock_errs.append((sent[k, 2] - heard[j]) * 1e3)
     errs, clock_errs = np.array(errs), np.array(clock_errs)
-    print(f"4. playback sync over {seconds:g} s ({len(heard)} of {onsets.size} bursts heard; "
-          f"{player.stats.underflows} underflows)")
-    if len(heard) != onsets.size:
-        print("   (bursts lost in the recording: the pairing below may be off)")
+    print(f"4. playback sync over {seconds:g} s ({paired} of {onsets.size} bursts paired with an "
+          f"onset heard within 200 ms; {len(heard)} onsets heard; {player.stats.underflows} underflows)")
     if errs.size:
         k = max(1, min(errs.size // 10, int(60 / period)))
         print(f"   frame sent - sound heard: median {np.median(errs):+.1f} ms, "

@@ -112,7 +112,7 @@ class FilePlayer:
     """
 
     def __init__(self, path: str | os.PathLike, face, profile=None, mode: str = "offline",
-                 device: int | str | None = None, sinks: Iterable = (), latency: float = 0.1,
+                 device: int | str | None = None, sinks: Iterable = (), latency: float = 0.2,
                  lead_seconds: float = 1.0, block_seconds: float = 0.02, display_lead: float = 0.0):
         # checks the file with the same one-line errors as load()
         self.file_rate, self.file_channels, self.n_samples = audio_info(path)

@@ -46,6 +46,8 @@ LPC_ORDER: int = 12
 #: Energies below this (mean square, full scale = 1) count as digital silence:
 #: their LPC and LPCC are 0 and their energy_db is :data:`ENERGY_FLOOR_DB`.
 ENERGY_FLOOR: float = 1e-12
+#: Up to this many frames at once (live blocks), per-frame loops in plain floats are faster.
+_FEW_FRAMES: int = 4
 ENERGY_FLOOR_DB: float = -120.0
 
 
@@ -174,6 +176,10 @@ def levinson(r: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray]:
         Final prediction error power.
     """
     t = r.shape[0]
+    if t <= _FEW_FRAMES:
+        rows = [_levinson_one(row[: order + 1], order) for row in np.asarray(r, float).tolist()]
+        return (np.array([row[0] for row in rows]).reshape(t, order),
+                np.array([row[1] for row in rows]))
     a = np.zeros((t, order))
     r0 = r[:, 0]
     ok = r0 > 0
@@ -195,6 +201,25 @@ def levinson(r: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray]:
     return a, np.where(r0 > 0, err, 0.0)
 
 
+def _levinson_one(r: list[float], order: int) -> tuple[list[float], float]:
+    """:func:`levinson` for one frame, in plain floats (same stopping rules)."""
+    a = [0.0] * order
+    if not r[0] > 0:
+        return a, 0.0
+    err = r[0]
+    for i in range(order):
+        acc = r[i + 1] - sum(a[j] * r[i - j] for j in range(i))
+        k = acc / err
+        if abs(k) >= 1.0:  # round-off instability: stop this frame here
+            break
+        prev = a[:i]
+        for j in range(i):
+            a[j] = prev[j] - k * prev[i - 1 - j]
+        a[i] = k
+        err *= 1.0 - k * k
+    return a, err
+
+
 def lpc_to_cepstrum(a: np.ndarray, n_cepstrum: int | None = None) -> np.ndarray:
     """LPC cepstrum by the paper's recursion (eq. 4), vectorised over frames.
 
@@ -212,12 +237,26 @@ def lpc_to_cepstrum(a: np.ndarray, n_cepstrum: int | None = None) -> np.ndarray:
     """
     t, p = a.shape
     q = p if n_cepstrum is None else int(n_cepstrum)
+    if t <= _FEW_FRAMES:  # live use: plain floats beat numpy's per-call overhead
+        return np.array([_cepstrum_one(row, q) for row in a.tolist()]).reshape(t, q)
     c = np.zeros((t, q))
     for n in range(1, q + 1):
         acc = a[:, n - 1].copy() if n <= p else np.zeros(t)
         for k in range(1, min(n - 1, p) + 1):
             acc += (n - k) / n * c[:, n - k - 1] * a[:, k - 1]
         c[:, n - 1] = acc
+    return c
+
+
+def _cepstrum_one(a: list[float], q: int) -> list[float]:
+    """The recursion of :func:`lpc_to_cepstrum` for one frame, in plain floats."""
+    p = len(a)
+    c: list[float] = []
+    for n in range(1, q + 1):
+        acc = a[n - 1] if n <= p else 0.0
+        for k in range(1, min(n - 1, p) + 1):
+            acc += (n - k) / n * c[n - k - 1] * a[k - 1]
+        c.append(acc)
     return c
 
 

@@ -50,23 +50,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 def parse_outputs(args: argparse.Namespace) -> dict:
     """The window, OSC and WebSocket options as keyword arguments of run_live / run_play."""
     from ..live.osc import parse_host_port
+    from ..pipeline import parse_size
 
     osc = parse_host_port(args.osc) if args.osc else None
     ws = parse_host_port(args.ws, allow_any=True) if args.ws else None
     return dict(window=not args.no_window, osc=osc, ws=ws, size=parse_size(args.size), view=args.view)
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    """'640x480' -> (640, 480), with a clear error."""
-    from ..errors import LipmotionError
-
-    try:
-        w, h = (int(v) for v in str(text).lower().split("x"))
-    except ValueError:
-        raise LipmotionError(f"--size {text!r}: write it as WIDTHxHEIGHT, e.g. 640x480") from None
-    if not (16 <= w <= 8192 and 16 <= h <= 8192):
-        raise LipmotionError(f"--size {text!r}: width and height must be 16-8192 pixels")
-    return w, h
 
 
 def status_printer(args: argparse.Namespace):

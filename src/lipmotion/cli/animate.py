@@ -24,6 +24,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--size", default="640x480", help="WIDTHxHEIGHT in pixels (default 640x480)")
     p.add_argument("--view", default="front", choices=("front", "three_quarter"),
                    help="camera (default front)")
+    p.add_argument("--antialias", default="auto", choices=("auto", "fxaa", "msaa", "none"),
+                   help="edge smoothing: auto (FXAA on a software renderer, MSAA on a GPU), "
+                   "or none for the fastest render")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_face_options(p)
     add_mapping_options(p)
@@ -36,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     info = animate(
         args.input, args.output, mesh=args.mesh, landmarks=args.landmarks, rig=args.rig,
         profile=args.profile, mode=args.mode, fps=args.fps, size=parse_size(args.size),
-        quiet=args.quiet or not sys.stderr.isatty(), view=args.view,
+        quiet=args.quiet or not sys.stderr.isatty(), view=args.view, antialias=args.antialias,
     )
     audio = f", speech {info.audio_duration:.2f} s" if info.audio_duration else ""
     print(f"{args.output}: {info.n_frames} frames at {info.fps:g} frames/s, "

@@ -2,9 +2,11 @@
 
 Prints the real-time factor (seconds of audio analysed per CPU second of the
 analysing process, one core: BLAS threads are pinned to 1, and CPU time is
-robust to other load on a shared machine; the wall-clock figure is printed too) of ``lipmotion.features.analyze_file`` on a 60-s clip and a
-1-hour clip, and the peak resident memory of a process that analyses the
-1-hour clip. Targets (issue 2): >= 2,000x real time, < 300 MB.
+robust to other load on a shared machine; the wall-clock figure is printed
+too) of ``lipmotion.features.analyze_file`` on a 60-s clip and a 1-hour clip,
+and the peak resident memory of a process that analyses the 1-hour clip: for
+WAV files at the analysis rate (11,025 Hz: decoding + analysis) and at 16 kHz
+(decoding + resampling + analysis). Targets (issue 2): >= 2,000x real time, < 300 MB.
 
     python benchmarks/analysis.py [--repeats 5] [--hours 1]
 
@@ -29,8 +31,8 @@ for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 import soundfile as sf  # noqa: E402
 
-from lipmotion.audio import iter_blocks, sample_path  # noqa: E402
-from lipmotion.features import StreamingAnalyzer, analyze_file  # noqa: E402
+from lipmotion.audio import sample_path  # noqa: E402
+from lipmotion.features import analyze_file  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -81,37 +83,28 @@ def main() -> int:
     if args.child:
         child(args.child)
         return 0
+    print("lipmotion speech analysis (11,025 Hz, 256-sample Hamming, 100 frames/s, LPC 12)")
+    print("real-time factor = seconds of audio per CPU second, one core")
     with tempfile.TemporaryDirectory() as tmp:
-        short, long = Path(tmp) / "60s.wav", Path(tmp) / "long.wav"
-        make_clip(short, 60.0)
-        make_clip(long, args.hours * 3600.0)
-        # the paper's analysis alone, on 11,025 Hz samples already in memory (30-s blocks)
-        x = np.concatenate(list(iter_blocks(short)))
-        core = []
-        for _ in range(args.repeats):
-            c0 = time.process_time()
-            analyzer = StreamingAnalyzer()
-            for i in range(0, x.size, 30 * 11025):
-                analyzer.push(x[i : i + 30 * 11025])
-            analyzer.flush()
-            core.append(x.size / 11025 / (time.process_time() - c0))
-        rtfs, wall_rtfs = [], []
-        for _ in range(args.repeats):
-            t0, c0 = time.perf_counter(), time.process_time()
-            feats = analyze_file(short)
-            rtfs.append(feats.duration / (time.process_time() - c0))
-            wall_rtfs.append(feats.duration / (time.perf_counter() - t0))
-        dur, dt, peak, frames = run_child(long)
-        print("lipmotion speech analysis (11,025 Hz, 256-sample Hamming, 100 frames/s, LPC 12)")
-        print(f"  analysis of 11,025 Hz samples (framing, energy, LPC, LPCC), 60 s: median "
-              f"{np.median(core):.0f}x real time over {args.repeats} runs")
-        print("  end to end from a 16-kHz WAV (decode, resample_poly to 11,025 Hz, analysis):")
-        print(f"  60-s clip:   median {np.median(rtfs):8.0f}x real time over {args.repeats} runs "
-              f"(min {min(rtfs):.0f}x, max {max(rtfs):.0f}x; wall clock median "
-              f"{np.median(wall_rtfs):.0f}x)")
-        print(f"  {dur / 3600:.2f}-h clip: {dur / dt:8.0f}x real time ({dt:.1f} CPU s for {frames} frames)")
-        print(f"  {dur / 3600:.2f}-h clip: peak RSS {peak:.0f} MB (whole process)")
-        print("  targets: >= 2000x real time, < 300 MB")
+        for rate, what in ((11025, "decode + analysis"), (16000, "decode + resample_poly + analysis")):
+            short, long = Path(tmp) / f"60s_{rate}.wav", Path(tmp) / f"long_{rate}.wav"
+            make_clip(short, 60.0, rate)
+            make_clip(long, args.hours * 3600.0, rate)
+            rtfs, wall_rtfs = [], []
+            for _ in range(args.repeats):
+                t0, c0 = time.perf_counter(), time.process_time()
+                feats = analyze_file(short)
+                rtfs.append(feats.duration / (time.process_time() - c0))
+                wall_rtfs.append(feats.duration / (time.perf_counter() - t0))
+            dur, dt, peak, frames = run_child(long)
+            long.unlink()
+            print(f"{rate}-Hz WAV ({what}):")
+            print(f"  60-s clip:   median {np.median(rtfs):6.0f}x over {args.repeats} runs "
+                  f"(min {min(rtfs):.0f}x, max {max(rtfs):.0f}x; wall clock median "
+                  f"{np.median(wall_rtfs):.0f}x)")
+            print(f"  {dur / 3600:.2f}-h clip: {dur / dt:6.0f}x ({dt:.1f} CPU s for {frames} frames), "
+                  f"peak RSS {peak:.0f} MB (whole process)")
+    print("targets: >= 2000x real time, < 300 MB")
     return 0
 
 

@@ -162,8 +162,10 @@ class StreamingResampler:
     def push(self, samples: np.ndarray) -> np.ndarray:
         """Feed input samples; return the output samples that are now complete."""
         x = np.asarray(samples, dtype=np.float64).ravel()
-        self._buf = np.concatenate([self._buf, x]) if self._buf.size else x.copy()
         self._n_in += x.size
+        if self.up == self.down == 1:  # same rate: pass the samples through
+            return x.copy()
+        self._buf = np.concatenate([self._buf, x]) if self._buf.size else x.copy()
         return self._emit(final=False)
 
     def flush(self) -> np.ndarray:
@@ -265,7 +267,7 @@ def iter_blocks(
         block = max(1, int(block_seconds * source_rate))
         for data in f.blocks(blocksize=block, dtype="float64", always_2d=True):
             _check_finite(data, path)
-            out = resampler.push(data.mean(axis=1))
+            out = resampler.push(data[:, 0] if data.shape[1] == 1 else data.mean(axis=1))
             if out.size:
                 yield out
         out = resampler.flush()

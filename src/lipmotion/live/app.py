@@ -207,13 +207,7 @@ def run_live(device: int | str | None = None, face=None, profile=None, *, window
             window_fps=win.fps if win is not None else float("nan"),
         )
     finally:
-        if win is not None:
-            win.close()
-        for sink in sinks:
-            try:
-                sink.close()
-            except Exception:
-                pass
+        _close_outputs(win, sinks)
 
 
 def run_play(path: str | os.PathLike, face=None, profile=None, *, mode: str = "offline",
@@ -273,13 +267,18 @@ def run_play(path: str | os.PathLike, face=None, profile=None, *, mode: str = "o
             window_fps=win.fps if win is not None else float("nan"),
         )
     finally:
-        if win is not None:
-            win.close()
-        for sink in sinks:
-            try:
-                sink.close()
-            except Exception:
-                pass
+        _close_outputs(win, sinks)
+
+
+def _close_outputs(win, sinks) -> None:
+    """Close the window and every sink; a sink that fails to close does not stop the others."""
+    if win is not None:
+        win.close()
+    for sink in sinks:
+        try:
+            sink.close()
+        except Exception:
+            pass
 
 
 def check_duration(value: float | None) -> float | None:

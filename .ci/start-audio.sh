@@ -48,6 +48,10 @@ _lm_start_audio() {
   fi
   if [ -z "${DISPLAY:-}" ]; then
     export DISPLAY=:99
+    # an Xvfb killed earlier leaves its lock and socket behind: clear them if its process is gone
+    if [ -f /tmp/.X99-lock ] && ! kill -0 "$(tr -d ' ' < /tmp/.X99-lock)" 2>/dev/null; then
+      rm -f /tmp/.X99-lock /tmp/.X11-unix/X99
+    fi
     if ! xdpyinfo >/dev/null 2>&1 && [ ! -e /tmp/.X11-unix/X99 ]; then
       nohup Xvfb :99 -screen 0 1280x1024x24 +extension GLX -nolisten tcp >/dev/null 2>&1 &
       for _ in $(seq 50); do [ -e /tmp/.X11-unix/X99 ] && break; sleep 0.1; done

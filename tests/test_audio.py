@@ -163,3 +163,10 @@ def test_unsupported_file_rate(tmp_path):
     sf.write(p, _speechlike(4000), 4000)
     with pytest.raises(LipmotionError, match="4000 Hz is not supported"):
         load(p)
+
+
+def test_streaming_resampler_at_the_same_rate_passes_samples_through():
+    x = np.random.default_rng(5).standard_normal(1000)
+    r = StreamingResampler(11025, 11025)
+    y = np.concatenate([r.push(x[i : i + 37]) for i in range(0, x.size, 37)] + [r.flush()])
+    np.testing.assert_array_equal(y, x)

@@ -129,10 +129,6 @@ class StreamingResampler:
         return self._pad + self.down
 
     def _emit(self, final: bool) -> np.ndarray:
-        if self.up == self.down == 1:
-            out, self._buf = self._buf, np.zeros(0)
-            self._buf_start = self._n_in
-            return out
         n_total_out = -(-self._n_in * self.up // self.down)
         if final:
             last_out = n_total_out
@@ -170,6 +166,8 @@ class StreamingResampler:
 
     def flush(self) -> np.ndarray:
         """End of input: return the remaining output samples."""
+        if self.up == self.down == 1:  # push passed everything through already
+            return np.zeros(0)
         return self._emit(final=True)
 
 

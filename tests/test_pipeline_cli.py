@@ -156,3 +156,14 @@ def test_plot(tmp_path, short_speech):
 
 def test_plot_bad_output(tmp_path, short_speech):
     assert_one_line_error(run("plot", short_speech, "-o", tmp_path / "plot.bmp"), "unknown image type")
+
+
+def test_top_level_calls(tmp_path):
+    import lipmotion
+
+    out = lipmotion.pose({"jaw_angle": 10}, tmp_path / "jaw.obj")
+    assert out.exists()
+    track = lipmotion.speech_to_track(sample_path(), fps=30)
+    assert track.jaw_angle.max() > 3 and track.n_frames == int(track.duration * 30) + 1
+    with pytest.raises(AttributeError):
+        lipmotion.no_such_call  # noqa: B018

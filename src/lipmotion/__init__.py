@@ -7,3 +7,21 @@ mesh -> OpenGL rendering.
 """
 
 __version__ = "0.1.0"
+
+#: The main jobs, importable from the top level without loading everything at start-up:
+#: ``lipmotion.animate(...)``, ``lipmotion.pose(...)``, ``lipmotion.lipsync(...)``,
+#: ``lipmotion.speech_to_track(...)``.
+_LAZY = {
+    "animate": "lipmotion.pipeline",
+    "pose": "lipmotion.pipeline",
+    "lipsync": "lipmotion.mapping",
+    "speech_to_track": "lipmotion.mapping",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'lipmotion' has no attribute {name!r}")

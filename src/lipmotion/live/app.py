@@ -181,12 +181,7 @@ def run_live(device: int | str | None = None, face=None, profile=None, *, window
 
                 run_window(win, lambda: loop.latest.controls, line, stop_now)
             else:
-                next_status = t0 + 1.0
-                while not stop_now():
-                    time.sleep(0.05)
-                    if status and time.perf_counter() >= next_status:
-                        status(line())
-                        next_status += 1.0
+                _wait_headless(stop_now, status, line, t0 + 1.0)
         except KeyboardInterrupt:
             pass
         finally:
@@ -248,12 +243,7 @@ def run_play(path: str | os.PathLike, face=None, profile=None, *, mode: str = "o
 
                 run_window(win, player.frame_now, line, lambda: player.finished)
             else:
-                next_status = time.perf_counter() + 1.0
-                while not player.finished:
-                    time.sleep(0.05)
-                    if status and time.perf_counter() >= next_status:
-                        status(line())
-                        next_status += 1.0
+                _wait_headless(lambda: player.finished, status, line, time.perf_counter() + 1.0)
         except KeyboardInterrupt:
             pass
         finally:
@@ -268,6 +258,15 @@ def run_play(path: str | os.PathLike, face=None, profile=None, *, mode: str = "o
         )
     finally:
         _close_outputs(win, sinks)
+
+
+def _wait_headless(done, status, line, next_status: float) -> None:
+    """Without a window: wait until ``done()``, printing ``line()`` through ``status`` each second."""
+    while not done():
+        time.sleep(0.05)
+        if status and time.perf_counter() >= next_status:
+            status(line())
+            next_status += 1.0
 
 
 def _close_outputs(win, sinks) -> None:

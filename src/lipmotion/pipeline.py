@@ -80,7 +80,7 @@ def animate(
 
     source = Path(input) if input is not None else sample_path()
     require_file(source, "audio file")
-    if not str(output).lower().endswith((".mp4", ".m4v", ".mov", ".mkv")):
+    if not str(output).lower().endswith((".mp4", ".m4v", ".mov")):  # the writer makes MP4
         raise LipmotionError(f"{output}: the video is H.264/AAC; name it .mp4")
     if not 1 <= float(fps) <= 240:
         raise LipmotionError(f"fps {fps}: use 1-240 frames per second")

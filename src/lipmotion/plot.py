@@ -59,7 +59,8 @@ def plot_pipeline(
     ax = axes[0]
     ax.plot(t_audio, audio.samples, lw=0.4, color="0.25")
     ax.set_ylabel("waveform")
-    ax.set_ylim(-1.05 * max(1e-3, np.max(np.abs(audio.samples))), 1.05 * max(1e-3, np.max(np.abs(audio.samples))))
+    peak = 1.05 * max(1e-3, float(np.max(np.abs(audio.samples))))
+    ax.set_ylim(-peak, peak)
 
     ax = axes[1]
     ax.plot(features.times, features.energy_db, lw=0.9, color="tab:orange")

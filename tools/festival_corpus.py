@@ -336,7 +336,8 @@ def segments_to_phones(ends: list[tuple[float, str]], duration: float,
     """Festival Segment (end_s, phone) items -> contiguous ARPAbet phones over [0, duration].
 
     Each segment starts where the previous one ends (the first at 0); ends are
-    clipped to the audio, empty segments dropped, neighbouring pauses merged, and
+    clipped to the audio, empty segments dropped, neighbours with the same label
+    merged (pauses; Italian geminates, which festival gives as two segments), and
     the audio after the last segment is ``sil``.
     """
     phones: list[tuple[float, float, str]] = []
@@ -346,8 +347,8 @@ def segments_to_phones(ends: list[tuple[float, str]], duration: float,
         end = min(float(end), duration)
         if end <= start:
             continue
-        if phones and lab == "sil" and phones[-1][2] == "sil":
-            phones[-1] = (phones[-1][0], end, "sil")
+        if phones and lab == phones[-1][2]:
+            phones[-1] = (phones[-1][0], end, lab)
         else:
             phones.append((start, end, lab))
         start = end

@@ -8,6 +8,7 @@ encode. Target: total <= 20 s on the project's 2-core machine (3x real time).
 
     python benchmarks/render.py [--seconds 60] [--size 640x480] [--fps 30]
                                 [--samples 4] [--shading auto] [--preset veryfast]
+                                [--repeats 3]
 """
 
 from __future__ import annotations
@@ -81,6 +82,7 @@ def run(argv=None) -> int:
     ap.add_argument("--antialias", default="auto", help="auto, msaa, fxaa or none")
     ap.add_argument("--shading", default="auto")
     ap.add_argument("--preset", default=None, help="x264 preset (default: lipmotion's)")
+    ap.add_argument("--repeats", type=int, default=3, help="runs of the whole path (the median is reported)")
     ap.add_argument("--keep", help="also keep the clip at this path")
     args = ap.parse_args(argv)
     w, h = (int(x) for x in args.size.lower().split("x"))
@@ -134,21 +136,26 @@ def run(argv=None) -> int:
 
         # -- the whole path -------------------------------------------------------
         out_path = Path(args.keep) if args.keep else Path(tmp) / "clip.mp4"
-        t0 = time.perf_counter()
-        cpu0, child0 = _cpu()
-        info = render_track(face, track, out_path, fps=args.fps, size=size, audio_path=wav, quiet=True,
-                            **enc_opts, **opts)
-        total = time.perf_counter() - t0
-        cpu1, child1 = _cpu()
-        cpu, child = cpu1 - cpu0, child1 - child0
+        runs = []
+        for _ in range(max(1, args.repeats)):
+            t0 = time.perf_counter()
+            cpu0, child0 = _cpu()
+            info = render_track(face, track, out_path, fps=args.fps, size=size, audio_path=wav, quiet=True,
+                                **enc_opts, **opts)
+            total = time.perf_counter() - t0
+            cpu1, child1 = _cpu()
+            runs.append((total, cpu1 - cpu0, child1 - child0))
+            print(f"  run {len(runs)}: {total:6.2f} s wall, {cpu1 - cpu0:.2f} s CPU here + "
+                  f"{child1 - child0:.2f} s ffmpeg", flush=True)
         mb = out_path.stat().st_size / 1e6
+    total, cpu, child = (float(np.median([r[i] for r in runs])) for i in range(3))
     verdict = "OK" if total <= TARGET_S * args.seconds / 60.0 else "SLOWER THAN TARGET"
-    print(f"total:         {total:8.2f} s for {info.n_frames} frames = {info.n_frames / total:.0f} frames/s, "
-          f"{args.seconds / total:.1f}x real time, {mb:.1f} MB; target <= {TARGET_S * args.seconds / 60.0:g} s: "
-          f"{verdict}")
+    print(f"total:         {total:8.2f} s (median of {len(runs)}) for {info.n_frames} frames = "
+          f"{info.n_frames / total:.0f} frames/s, {args.seconds / total:.1f}x real time, {mb:.1f} MB, "
+          f"target <= {TARGET_S * args.seconds / 60.0:g} s: {verdict}")
     print(f"CPU time:      {cpu:8.2f} s here (render, deform, piping) + {child:.2f} s ffmpeg = "
-          f"{(cpu + child) / info.n_frames * 1e3:.1f} ms/frame; load average {os.getloadavg()[0]:.1f} "
-          "(other work on the machine slows the wall time)")
+          f"{(cpu + child) / info.n_frames * 1e3:.1f} ms/frame (medians); load average "
+          f"{os.getloadavg()[0]:.1f} (other work on the machine slows the wall time)")
     return 0
 
 

@@ -320,3 +320,23 @@ def test_write_video_input_errors(tmp_path):
     with pytest.raises(LipmotionError, match="folder"):
         write_video(frame, tmp_path / "nope" / "x.mp4", 30, SIZE)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["noise.wav"]
+
+
+def test_video_colours_decode_as_rendered_at_hd_size(tmp_path):
+    """Colours survive the encoder within 4 levels, and the stream says how they were encoded
+    (BT.601, limited range): players read untagged HD video as BT.709, which shifts skin tones."""
+    size = (1280, 720)
+    patches = [(230, 180, 150), (200, 40, 40), (40, 160, 60), (50, 70, 200), (128, 128, 128)]
+    frame = np.zeros((size[1], size[0], 3), np.uint8)
+    width = size[0] // len(patches)
+    for k, rgb in enumerate(patches):
+        frame[:, k * width:(k + 1) * width] = rgb
+    out = tmp_path / "hd.mp4"
+    write_video([frame] * 3, out, 30, size, crf=10)
+    assert re.search(r"yuv420p\(tv, smpte170m", probe(out))
+    reader = imageio_ffmpeg.read_frames(str(out))
+    next(reader)
+    got = np.frombuffer(next(reader), np.uint8).reshape(size[1], size[0], 3).astype(int)
+    for k, rgb in enumerate(patches):
+        centre = got[size[1] // 2 - 20: size[1] // 2 + 20, k * width + 40:(k + 1) * width - 40]
+        assert np.abs(centre.reshape(-1, 3).mean(axis=0) - rgb).max() <= 4.0, (rgb, centre.mean((0, 1)))

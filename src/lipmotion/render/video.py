@@ -43,6 +43,13 @@ AUDIO_BITRATE = "160k"
 
 _QUEUE_FRAMES = 6
 
+#: Colour tags of the H.264 stream: the BT.601 matrix that ffmpeg converts RGB
+#: with, limited range, and sRGB's BT.709 primaries and transfer, so players
+#: decode the colours as rendered at every size (untagged HD video is read as
+#: BT.709).
+COLOR_TAGS = ("-colorspace", "smpte170m", "-color_primaries", "bt709", "-color_trc", "bt709",
+              "-color_range", "tv")
+
 
 @dataclass(frozen=True)
 class VideoInfo:
@@ -123,7 +130,8 @@ class _EncoderThread(threading.Thread):
         import imageio_ffmpeg
 
         path, size, fps, audio_path, crf, preset = self._args
-        output_params = ["-preset", preset, "-crf", str(crf), "-movflags", "+faststart", "-f", "mp4"]
+        output_params = ["-preset", preset, "-crf", str(crf), *COLOR_TAGS,
+                         "-movflags", "+faststart", "-f", "mp4"]
         if audio_path is not None:
             output_params += ["-b:a", AUDIO_BITRATE]
         gen = None

@@ -59,8 +59,15 @@ Command line::
     python tools/festival_corpus.py --say "papa made a map" --voice ked --out /tmp/pm
 
 writes ``<name>.wav`` (16-bit mono, 16,000 Hz), ``<name>.phones`` (``start_s
-end_s LABEL``, ARPAbet-39, ``sil`` for pauses) and ``manifest.tsv``. About 100x
-faster than real time (one festival process for a whole set).
+end_s LABEL``, ARPAbet-39, ``sil`` for pauses) and ``manifest.tsv``. About 200x
+faster than real time (one festival process for a whole set: the English
+*train* set, 112 utterances, 419 s with the added pauses, takes ~2 s).
+
+Used in training (experiment, espeak train + train-extra + this *train* set,
+each with 2 recording-condition variants), the real-speech figures of
+``benchmarks/accuracy.py`` rose from r_open 0.70 / r_open_sp 0.59 (shipped)
+to 0.73-0.74 / 0.63-0.65 (two seeds); the held-out espeak voices lost a
+little (r_open 0.87 -> 0.86, closures 0.93 -> 0.82-0.87).
 """
 
 from __future__ import annotations

@@ -1,12 +1,16 @@
 """Regenerate the shipped mapping data: src/lipmotion/mapping/data/default_model.json.
 
 The frame model of :mod:`lipmotion.mapping.model` (a small MLP, the paper's
-reference [4]) is trained on aligned synthetic speech from
-``tools/espeak_corpus.py``'s *train* and *train-extra* sets only: six
+reference [4]) is trained on aligned speech whose phone times are known: from
+``tools/espeak_corpus.py``'s *train* and *train-extra* sets: six
 languages (en-us, en, de, es, fr, it), espeak-ng variants m1-m4, f1-f3, klatt,
 klatt2, and 28 named variants (m5, m8, Andy, Annie, ...) at varied rates and
-pitches. The benchmark's held-out variants (m6, m7, f4, f5), its sentences,
-its Dutch, and the real recordings in ../shared/speech are never read here.
+pitches; and on ``tools/festival_corpus.py``'s *train* set: English spoken by
+Festival's kal and ked diphone voices (recorded human diphones, ARPAbet
+phones; needs the Debian packages festival festvox-kallpc16k
+festvox-kdlpc16k). The benchmark's held-out variants (m6, m7, f4, f5), its
+sentences, its Dutch, and the real recordings in ../shared/speech are never
+read here.
 
 Each training utterance is used as synthesized (at a random level, with a
 noise floor) and in two recording-condition variants (deterministic seeds):
@@ -15,7 +19,12 @@ short synthetic room reverberation, a band-limited channel, or background
 noise at 15-35 dB SNR. The targets are the phone table of
 :mod:`lipmotion.mapping.phones`.
 
-Run (a few minutes on 2 cores)::
+Adding the Festival speech (made of recorded human diphones) raised the
+benchmark's real-speech openness r from 0.70 to 0.73 (0.62 to 0.68 causal) at
+a small cost on the held-out espeak voices (closures 0.93 -> 0.88); see
+``benchmarks/accuracy.py``.
+
+Run (3-4 minutes on 2 cores)::
 
     python tools/train_mapping.py            # writes the shipped file
     python tools/train_mapping.py --check    # retrains and compares with the shipped file
@@ -41,6 +50,7 @@ sys.path.insert(0, str(ROOT / "tools"))
 sys.path.insert(0, str(ROOT / "src"))
 
 import espeak_corpus  # noqa: E402
+import festival_corpus  # noqa: E402
 
 from lipmotion.audio import ANALYSIS_RATE, Audio, resample  # noqa: E402
 from lipmotion.features import analyze  # noqa: E402
@@ -56,7 +66,9 @@ LEVEL_INPUTS = 3
 SEED = 7
 #: The espeak_corpus sets trained on (never "test").
 TRAIN_SETS = ("train", "train-extra")
-MAX_ITER = 400
+#: The festival_corpus sets trained on (recorded-diphone speech, ARPAbet labels).
+FESTIVAL_SETS = ("train",)
+MAX_ITER = 800
 L2 = 3e-4
 #: Loss weights of the outputs (open, round, spread, closure).
 WEIGHTS = np.array([1.0, 0.7, 0.5, 0.7])
@@ -102,15 +114,17 @@ def conditions(x: np.ndarray, rate: int, seed: int) -> np.ndarray:
 def load_training_data() -> list[tuple]:
     """Features and frame targets of every training utterance and its variants."""
     items = []
-    utts = [u for which in TRAIN_SETS for u in espeak_corpus.synthesize_set(which)]
-    for i, u in enumerate(utts):
+    utts = [(u, "espeak") for which in TRAIN_SETS for u in espeak_corpus.synthesize_set(which)]
+    utts += [(u, "arpabet") for which in FESTIVAL_SETS
+             for u in festival_corpus.synthesize_set(which)]
+    for i, (u, labels) in enumerate(utts):
         versions = [("", u.samples)]
         for v in range(2):
             versions.append((f"~{v}", conditions(u.samples, u.rate, SEED * 1000 + 10 * i + v)))
         for tag, x in versions:
             audio = Audio(resample(x, u.rate, ANALYSIS_RATE), ANALYSIS_RATE)
             f = analyze(audio)
-            t = frame_targets(u.phones, f.times, labels="espeak")
+            t = frame_targets(u.phones, f.times, labels=labels)
             items.append((u.name + tag, f, t, u.phones))
     return items
 
@@ -207,12 +221,13 @@ def train() -> FrameModel:
     prototypes = {v: np.vstack(p).mean(axis=0) for v, p in protos.items() if p}
     meta = {
         "script": "tools/train_mapping.py",
-        "corpus": "tools/espeak_corpus.py train + train-extra sets (+2 recording-condition "
-                  "variants each)",
+        "corpus": "tools/espeak_corpus.py train + train-extra sets, tools/festival_corpus.py "
+                  "train set (+2 recording-condition variants each)",
         "languages": list(espeak_corpus.TRAIN_LANGUAGES),
         "voices": list(espeak_corpus.TRAIN_VARIANTS) + (
-            list(espeak_corpus.EXTRA_TRAIN_VARIANTS) if "train-extra" in TRAIN_SETS else []),
-        "sets": list(TRAIN_SETS),
+            list(espeak_corpus.EXTRA_TRAIN_VARIANTS) if "train-extra" in TRAIN_SETS else []) + [
+            f"festival:{v}" for v in festival_corpus.EN_VOICES],
+        "sets": list(TRAIN_SETS) + [f"festival:{w}" for w in FESTIVAL_SETS],
         "recordings": len(items),
         "seconds": round(sum(it[1].duration for it in items), 1),
         "frames": int(x.shape[0]),

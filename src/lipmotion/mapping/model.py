@@ -15,7 +15,8 @@ a speaker or microphone that tilts the spectrum does not shift every vowel).
 
 :class:`FrameModel` is a small multilayer perceptron (one tanh hidden layer,
 sigmoid outputs), the regression of the paper's reference [4], trained by
-``tools/train_mapping.py`` on aligned espeak-ng speech. Per frame m it sees
+``tools/train_mapping.py`` on aligned speech (espeak-ng voices and Festival's
+recorded-diphone voices). Per frame m it sees
 ``[loudness, relative level, (dip,) c(1..p), F1, F2, F3]`` of frames m - past
 .. m + ahead (formants from the LPC polynomial's roots; the dip below the
 loudness envelope of the last 150 ms, :class:`EnvelopeDip`, if the model's

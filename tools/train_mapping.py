@@ -19,12 +19,26 @@ short synthetic room reverberation, a band-limited channel, or background
 noise at 15-35 dB SNR. The targets are the phone table of
 :mod:`lipmotion.mapping.phones`.
 
+Speaker diversity (speed perturbation, Ko et al. 2015): every utterance is
+also used read at :data:`SPEED_FACTORS` times its sample rate (samples
+unchanged: formants, pitch and tempo x alpha, phone times / alpha), one
+version per factor, clean or in a recording-condition variant. The factors
+are above 1 only: the male voices (all of the recorded-diphone speech) become
+shorter-tract, higher-pitched, "female-like" speakers. Selected on a dev set
+of held-out recorded-diphone speakers (Festival's Italian pc, male, and lp,
+female; never trained on) against 0.88/1.12 on all corpora, 0.88/1.12 on
+Festival only, and a formant-only warp: the dev score (mean r_open,
+r_open_sp, r_round, closures) rose 0.765 -> 0.794, the female's closures
+0.74 -> 0.84; the benchmark's real speech r_open 0.734 -> 0.746, r_open_sp
+0.637 -> 0.651, closures 0.75 -> 0.81 (offline), held-out espeak voices
+about unchanged (r_open 0.863 -> 0.861, closures 0.878 -> 0.863).
+
 Adding the Festival speech (made of recorded human diphones) raised the
 benchmark's real-speech openness r from 0.70 to 0.73 (0.62 to 0.68 causal) at
 a small cost on the held-out espeak voices (closures 0.93 -> 0.88); see
 ``benchmarks/accuracy.py``.
 
-Run (3-4 minutes on 2 cores)::
+Run (5-6 minutes on 2 cores)::
 
     python tools/train_mapping.py            # writes the shipped file
     python tools/train_mapping.py --check    # retrains and compares with the shipped file
@@ -36,6 +50,7 @@ digits it stores; ``--check`` allows 1e-4 for BLAS rounding differences).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -68,6 +83,8 @@ SEED = 7
 TRAIN_SETS = ("train", "train-extra")
 #: The festival_corpus sets trained on (recorded-diphone speech, ARPAbet labels).
 FESTIVAL_SETS = ("train",)
+#: Speed-perturbation factors: each training utterance is also read at rate * alpha.
+SPEED_FACTORS = (1.12, 1.24)
 MAX_ITER = 800
 L2 = 3e-4
 #: Loss weights of the outputs (open, round, spread, closure).
@@ -126,7 +143,25 @@ def load_training_data() -> list[tuple]:
             f = analyze(audio)
             t = frame_targets(u.phones, f.times, labels=labels)
             items.append((u.name + tag, f, t, u.phones))
+    # speed-perturbed versions, after all the originals (the training-fit report samples those)
+    for j, alpha in enumerate(SPEED_FACTORS):
+        for i, (u, labels) in enumerate(utts):
+            v = speed_perturb(u, alpha)
+            x = v.samples if (i + j) % 3 == 0 else conditions(v.samples, v.rate,
+                                                              SEED * 1000 + 10 * i + 2 + j)
+            audio = Audio(resample(x, v.rate, ANALYSIS_RATE), ANALYSIS_RATE)
+            f = analyze(audio)
+            t = frame_targets(v.phones, f.times, labels=labels)
+            items.append((v.name, f, t, v.phones))
     return items
+
+
+def speed_perturb(u: espeak_corpus.Utterance, alpha: float) -> espeak_corpus.Utterance:
+    """u with its samples read at rate * alpha: every frequency x alpha, every time / alpha."""
+    rate = int(round(u.rate * alpha))
+    k = rate / u.rate
+    phones = [(s / k, e / k, lab) for s, e, lab in u.phones]
+    return dataclasses.replace(u, name=f"{u.name}@{alpha:g}", rate=rate, phones=phones)
 
 
 class MLP:
@@ -222,7 +257,7 @@ def train() -> FrameModel:
     meta = {
         "script": "tools/train_mapping.py",
         "corpus": "tools/espeak_corpus.py train + train-extra sets, tools/festival_corpus.py "
-                  "train set (+2 recording-condition variants each)",
+                  "train set (+2 recording-condition variants each, + speed-perturbed versions)",
         "languages": list(espeak_corpus.TRAIN_LANGUAGES),
         "voices": list(espeak_corpus.TRAIN_VARIANTS) + (
             list(espeak_corpus.EXTRA_TRAIN_VARIANTS) if "train-extra" in TRAIN_SETS else []) + [
@@ -231,6 +266,8 @@ def train() -> FrameModel:
         "recordings": len(items),
         "seconds": round(sum(it[1].duration for it in items), 1),
         "frames": int(x.shape[0]),
+        "augmentation": {"mode": "speed", "speed_factors": list(SPEED_FACTORS),
+                         "corpora": ["arpabet", "espeak"]},
         "hidden": HIDDEN, "seed": SEED, "max_iter": MAX_ITER, "l2": L2,
         "targets": list(TARGET_NAMES),
     }

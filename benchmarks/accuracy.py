@@ -3,6 +3,7 @@
     bash benchmarks/peers/setup_venvs.sh        # once: pylipsync and openfacefx in their own venvs
     python benchmarks/accuracy.py               # about 1-2 minutes on 2 cores
     python benchmarks/accuracy.py --no-peers    # lipmotion and the loudness baseline only
+    python benchmarks/accuracy.py --oracle      # also the lip model driven by the phone targets
 
 Test material
 -------------
@@ -153,6 +154,39 @@ def run_lipmotion(items: list[dict], mode: str, face, profile=None) -> tuple[dic
     return out, secs
 
 
+def run_oracle(items: list[dict], face) -> tuple[dict, dict]:
+    """The ceiling of everything after the frame model: the phone targets themselves as its output.
+
+    The per-frame (open, round, spread, closure) targets go through the same
+    articulation, muscle dynamics and offline anticipation as the frame model's
+    output, and the built-in head's mouth is measured as for lipmotion. What it
+    misses is lost in the lip model, not in the acoustics.
+    """
+    from lipmotion.controls import N_MUSCLES, ControlTrack
+    from lipmotion.mapping.articulation import control_targets
+    from lipmotion.mapping.dynamics import DynamicsParams, MuscleDynamics
+    from lipmotion.mapping.model import default_model
+
+    model = default_model()
+    ahead = int(model.dynamics.get("anticipation_frames", 0))
+    out, secs = {}, {}
+    for it in items:
+        t0 = time.perf_counter()
+        f = analyze(load(it["wav"], rate=ANALYSIS_RATE))
+        tg = frame_targets(it["phones"], f.times, labels=it["labels"])
+        art = np.column_stack([tg.openness, tg.rounding, tg.spread, tg.closure.astype(float)])
+        dyn = MuscleDynamics(DynamicsParams.default(float(model.dynamics.get("time_scale", 1.0))),
+                             model.frame_rate)
+        v = dyn.process(control_targets(art))
+        v = np.vstack([v[ahead:], dyn.process(np.repeat(control_targets(art[-1:]), ahead, axis=0))])
+        track = ControlTrack(f.times, v[:, :N_MUSCLES], v[:, N_MUSCLES], f.duration)
+        mouth = face.rig.mouth_track(track)
+        secs[it["name"]] = time.perf_counter() - t0
+        out[it["name"]] = (mouth.times, mouth.lip_gap_norm - mouth.rest_lip_gap / mouth.face_size,
+                           1.0 - mouth.mouth_width_norm)
+    return out, secs
+
+
 def run_baseline(items: list[dict]) -> tuple[dict, dict]:
     out, secs = {}, {}
     for it in items:
@@ -246,6 +280,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--no-peers", action="store_true", help="skip pylipsync and openfacefx")
     ap.add_argument("--json", type=Path, help="also write the figures as JSON")
+    ap.add_argument("--oracle", action="store_true",
+                    help="also score the phone targets driven through lipmotion's lip model "
+                         "(the ceiling of the chain after the frame model)")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="lipmotion-accuracy-") as tmp:
         work = Path(tmp)
@@ -262,6 +299,9 @@ def main(argv=None) -> int:
             results[f"lipmotion ({mode})"] = evaluate(out, sp, items)
         out, sp = run_baseline(items)
         results["loudness baseline (RMS)"] = evaluate(out, sp, items)
+        if args.oracle:
+            out, sp = run_oracle(items, face)
+            results["phone-target oracle"] = evaluate(out, sp, items)
         if not args.no_peers:
             for peer, label in (("pylipsync", "pylipsync 0.2.1"),
                                 ("openfacefx", "openfacefx 0.24 energy")):

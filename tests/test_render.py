@@ -148,6 +148,28 @@ def test_render_many_equals_render(renderer, poses):
     assert chunked[0] is not chunked[1]
 
 
+@pytest.mark.parametrize("antialias", ["fxaa", "msaa", "none"])
+def test_incremental_redraw_gives_the_full_redraw(face, antialias):
+    """Redrawing only where the face left its rest pose is invisible: every frame, also a return
+    to rest, a re-render of the same frame and a camera move, equals a full redraw bit for bit."""
+    t = np.arange(7) / 30.0
+    c = np.zeros((7, N_MUSCLES))
+    c[2, 0] = 0.8  # one muscle alone
+    c[3, :] = 0.4
+    jaw = np.array([0.0, 12.0, 0.0, 5.0, 0.0, 0.0, 9.0])
+    frames = face.rig.deform(ControlTrack(t, c, jaw, float(t[-1])))
+    kw = {"size": SIZE, "antialias": antialias}
+    with Renderer(face.mesh, face.landmarks, **kw) as fast, \
+            Renderer(face.mesh, face.landmarks, incremental=False, **kw) as full:
+        for k, v in enumerate(frames):
+            assert np.array_equal(fast.render(v), full.render(v)), f"frame {k}"
+        assert np.array_equal(fast.render(None), full.render(None))
+        moved = frame_face(face.mesh.vertices, face.landmarks, SIZE[0] / SIZE[1], "three_quarter")
+        fast.camera = full.camera = moved
+        assert np.array_equal(fast.render(frames[0]), full.render(frames[0]))
+        assert np.array_equal(fast.render(frames[1]), full.render(frames[1]))
+
+
 def test_auto_culling_never_changes_the_picture(face, poses):
     kw = {"size": SIZE, "antialias": "none"}
     with Renderer(face.mesh, face.landmarks, probe_vertices=poses, **kw) as auto:

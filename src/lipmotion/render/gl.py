@@ -664,6 +664,27 @@ out vec4 f_color;
 void main() { f_color = vec4(gl_FrontFacing ? 0.0 : 1.0, 0.0, 0.0, 1.0); }
 """
 
+#: Pixels around a redrawn region that the post pass also redraws (FXAA reads up to 4 px away).
+POST_MARGIN_PX = 8
+
+
+def _union_box(a, b):
+    """Smallest (x, y, w, h) box holding both (None: an empty box)."""
+    if a is None or a[2] <= 0 or a[3] <= 0:
+        return b
+    if b is None or b[2] <= 0 or b[3] <= 0:
+        return a
+    x0, y0 = min(a[0], b[0]), min(a[1], b[1])
+    x1, y1 = max(a[0] + a[2], b[0] + b[2]), max(a[1] + a[3], b[1] + b[3])
+    return (x0, y0, x1 - x0, y1 - y0)
+
+
+def _intersect_box(a, b):
+    x0, y0 = max(a[0], b[0]), max(a[1], b[1])
+    x1, y1 = min(a[0] + a[2], b[0] + b[2]), min(a[1] + a[3], b[1] + b[3])
+    return (x0, y0, max(x1 - x0, 0), max(y1 - y0, 0))
+
+
 #: Anti-aliasing modes of :class:`Renderer`.
 ANTIALIAS_MODES = ("auto", "msaa", "fxaa", "none")
 
@@ -772,6 +793,10 @@ class Renderer:
     occlusion : bool
         Bake ambient occlusion of the rest mesh once (:func:`bake_occlusion`,
         ~0.1 s) so creases, nostrils and the mouth cavity darken.
+    incremental : bool
+        Offscreen, redraw only the region where the face differs from its rest
+        pose (and did in the last frame); the image is the same as a full
+        redraw. False redraws every pixel of every frame.
     """
 
     def __init__(
@@ -792,6 +817,7 @@ class Renderer:
         cull_back_faces: bool | None = None,
         probe_vertices: Iterable[np.ndarray] | None = None,
         occlusion: bool = True,
+        incremental: bool = True,
     ):
         import moderngl
 
@@ -925,7 +951,13 @@ class Renderer:
             poses = [mesh.vertices] + [np.asarray(p) for p in ([] if probe_vertices is None else probe_vertices)]
             cull_back_faces = all(self.back_face_share(p) <= CULL_TOLERANCE for p in poses)
         self.cull_back_faces = bool(cull_back_faces)
+        self.incremental = bool(incremental)
+        self._faces = faces
+        self._region_valid = False
+        self._last_pose_box = None
         self.set_vertices(mesh.vertices)
+        self._rest_vertices = self._vertices.copy()
+        self._rest_normals = self._normals.copy()
 
     @property
     def camera(self) -> Camera:
@@ -936,6 +968,7 @@ class Renderer:
     def camera(self, camera: Camera) -> None:
         self._camera = camera
         self._matrix_cache.clear()
+        self._region_valid = False
         self._set_uniforms()
 
     # -- setup helpers -------------------------------------------------------
@@ -1016,12 +1049,15 @@ class Renderer:
         self._vbo_pos.write(v)
         self._vbo_nrm.write(n)
         self._vertices = v
+        self._normals = n
 
-    def draw(self, framebuffer, flip_y: bool = False, viewport: tuple[int, int, int, int] | None = None) -> None:
+    def draw(self, framebuffer, flip_y: bool = False, viewport: tuple[int, int, int, int] | None = None,
+             scissor: tuple[int, int, int, int] | None = None) -> None:
         """Clear ``framebuffer`` and draw the current vertices into it (no post-processing).
 
         Works on any moderngl framebuffer: the offscreen one, or a window's
         ``ctx.screen``. ``flip_y`` draws upside down (for top-row-first readback).
+        ``scissor`` (x, y, w, h) limits the clear and the drawing to that box.
         """
         self._check_open()
         ctx = self.ctx
@@ -1042,8 +1078,10 @@ class Renderer:
         # a flipped projection mirrors the winding; keep gl_FrontFacing true outside
         ctx.front_face = "cw" if flip_y else "ccw"
         r, g, b = self.background
-        framebuffer.clear(r, g, b, 1.0, depth=1.0)
+        framebuffer.scissor = scissor
+        framebuffer.clear(r, g, b, 1.0, depth=1.0, viewport=scissor)
         self.vao.render(mode=ctx.TRIANGLES)
+        framebuffer.scissor = None
 
     def _matrices(self, aspect: float, flip_y: bool) -> tuple[bytes, np.ndarray]:
         """(projection as GL bytes, float32 [4, 4] projection @ view), cached per target."""
@@ -1074,15 +1112,32 @@ class Renderer:
 
     def _screen_box(self) -> tuple[int, int, int, int]:
         """Pixel box (x, y, w, h) of the framebuffer that the flipped drawing covers, padded."""
+        return self._project_box(self._vertices)
+
+    def _pose_box(self) -> tuple[int, int, int, int] | None:
+        """Framebuffer box (x, y, w, h) of the triangles that differ from the rest pose, padded.
+
+        A triangle differs when one of its vertices moved or its normal turned.
+        None when nothing differs (the rest pose). Boxes are in the flipped
+        framebuffer's pixels, like :meth:`_screen_box`.
+        """
+        moved = np.any(self._vertices != self._rest_vertices, axis=1)
+        moved |= np.any(self._normals != self._rest_normals, axis=1)
+        if not moved.any():
+            return None
+        tri = moved[self._faces].any(axis=1)
+        idx = np.unique(self._faces[tri])
+        return self._project_box(self._vertices[idx])
+
+    def _project_box(self, points: np.ndarray, pad: int = 3) -> tuple[int, int, int, int]:
         w, h = self.size
         m = self._matrices(w / h, True)[1]  # [4, 3]: clip x, y, w from homogeneous positions
-        clip = self._vertices @ m[:3] + m[3]
+        clip = points @ m[:3] + m[3]
         cw = clip[:, 2]
         if not np.all(cw > 1e-9):
             return (0, 0, w, h)  # geometry behind the eye: no safe box
         x = clip[:, 0] / cw
         y = clip[:, 1] / cw
-        pad = 3
         x0 = max(int(np.floor((x.min() + 1) * 0.5 * w)) - pad, 0)
         x1 = min(int(np.ceil((x.max() + 1) * 0.5 * w)) + pad, w)
         y0 = max(int(np.floor((y.min() + 1) * 0.5 * h)) - pad, 0)
@@ -1096,35 +1151,66 @@ class Renderer:
 
         The post pass (FXAA or MSAA resolve) only runs over the box the mesh
         covers; the rest of the output is plain background.
+
+        After the first frame only the region that can have changed is drawn
+        again: the box of the triangles that differ from the rest pose now,
+        joined with that box of the previous frame (where the face may have
+        returned to rest), and for the post pass a margin around it (FXAA reads
+        a few pixels away). Outside that region every pixel already holds what
+        a full redraw would give, because the triangles there are at rest; on a
+        software rasteriser this halves the cost of a speaking face, whose jaw
+        and lips move while the rest of the head stays still.
         """
-        self.draw(self._scene, flip_y=True)
-        if self._post_vao is not None:
-            ctx = self.ctx
-            out = self._output
-            out.use()
-            out.viewport = (0, 0, *self.size)
-            out.scissor = None
-            r, g, b = self.background
-            out.clear(r, g, b, 1.0, depth=1.0)
-            box = self._screen_box()
-            if box[2] > 0 and box[3] > 0:
-                out.scissor = box
-                ctx.disable(ctx.CULL_FACE)
-                self._scene_texture.use(0)
-                if self._edges_vao is not None:
-                    # pass 1: copy + mark edges (depth 0); pass 2: FXAA where depth 0.5 > 0
-                    ctx.enable(ctx.DEPTH_TEST)
-                    ctx.depth_func = "1"
-                    self._edges_vao.render(mode=ctx.TRIANGLES, vertices=3)
-                    ctx.depth_func = ">"
-                    out.depth_mask = False
-                    self._post_vao.render(mode=ctx.TRIANGLES, vertices=3)
-                    out.depth_mask = True
-                    ctx.depth_func = "<"
-                else:
-                    ctx.disable(ctx.DEPTH_TEST)
-                    self._post_vao.render(mode=ctx.TRIANGLES, vertices=3)
-                out.scissor = None
+        w, h = self.size
+        pose = self._pose_box()
+        if self._region_valid and self.incremental:
+            region = _union_box(pose, self._last_pose_box)
+        else:
+            region = (0, 0, w, h)
+        self._last_pose_box = pose
+        self._region_valid = True
+        if region is None or region[2] <= 0 or region[3] <= 0:
+            return  # nothing differs from the last frame
+        full = region == (0, 0, w, h)
+        ctx = self.ctx
+        scene = self._scene
+        scene.use()
+        scene.viewport = (0, 0, w, h)
+        scene.scissor = None if full else region
+        self.draw(scene, flip_y=True, scissor=None if full else region)
+        scene.scissor = None
+        if self._post_vao is None:
+            return
+        out = self._output
+        out.use()
+        out.viewport = (0, 0, w, h)
+        box = self._screen_box()
+        if not full:  # the post pass's margin, within the face's box
+            m = POST_MARGIN_PX
+            grown = (region[0] - m, region[1] - m, region[2] + 2 * m, region[3] + 2 * m)
+            region = _intersect_box(grown, (0, 0, w, h))
+            box = _intersect_box(box, region)
+        r, g, b = self.background
+        out.scissor = None if full else region
+        out.clear(r, g, b, 1.0, depth=1.0)
+        if box[2] > 0 and box[3] > 0:
+            out.scissor = box
+            ctx.disable(ctx.CULL_FACE)
+            self._scene_texture.use(0)
+            if self._edges_vao is not None:
+                # pass 1: copy + mark edges (depth 0); pass 2: FXAA where depth 0.5 > 0
+                ctx.enable(ctx.DEPTH_TEST)
+                ctx.depth_func = "1"
+                self._edges_vao.render(mode=ctx.TRIANGLES, vertices=3)
+                ctx.depth_func = ">"
+                out.depth_mask = False
+                self._post_vao.render(mode=ctx.TRIANGLES, vertices=3)
+                out.depth_mask = True
+                ctx.depth_func = "<"
+            else:
+                ctx.disable(ctx.DEPTH_TEST)
+                self._post_vao.render(mode=ctx.TRIANGLES, vertices=3)
+        out.scissor = None
 
     def render_into(
         self, vertices: np.ndarray | None, out: np.ndarray, normals: np.ndarray | None = None

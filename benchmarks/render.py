@@ -8,7 +8,7 @@ encode. Target: total <= 20 s on the project's 2-core machine (3x real time).
 
     python benchmarks/render.py [--seconds 60] [--size 640x480] [--fps 30]
                                 [--samples 4] [--shading auto] [--preset veryfast]
-                                [--repeats 3]
+                                [--repeats 3] [--full-redraw]
 """
 
 from __future__ import annotations
@@ -83,11 +83,14 @@ def run(argv=None) -> int:
     ap.add_argument("--shading", default="auto")
     ap.add_argument("--preset", default=None, help="x264 preset (default: lipmotion's)")
     ap.add_argument("--repeats", type=int, default=3, help="runs of the whole path (the median is reported)")
+    ap.add_argument("--full-redraw", action="store_true",
+                    help="redraw every pixel of every frame (Renderer(incremental=False)), for comparison")
     ap.add_argument("--keep", help="also keep the clip at this path")
     args = ap.parse_args(argv)
     w, h = (int(x) for x in args.size.lower().split("x"))
     size = (w, h)
-    opts = {"samples": args.samples, "shading": args.shading, "antialias": args.antialias}
+    opts = {"samples": args.samples, "shading": args.shading, "antialias": args.antialias,
+            "incremental": not args.full_redraw}
 
     t0 = time.perf_counter()
     face = load_head()

@@ -1157,9 +1157,11 @@ class Renderer:
         joined with that box of the previous frame (where the face may have
         returned to rest), and for the post pass a margin around it (FXAA reads
         a few pixels away). Outside that region every pixel already holds what
-        a full redraw would give, because the triangles there are at rest; on a
-        software rasteriser this halves the cost of a speaking face, whose jaw
-        and lips move while the rest of the head stays still.
+        a full redraw would give, because the triangles there are at rest. A
+        speaking face moves its jaw and lips while the rest of the head stays
+        still, so on a software rasteriser this saves about a sixth of the
+        render time (benchmarks/render.py --full-redraw), and a pause costs
+        no drawing at all.
         """
         w, h = self.size
         pose = self._pose_box()
@@ -1192,7 +1194,7 @@ class Renderer:
             box = _intersect_box(box, region)
         r, g, b = self.background
         out.scissor = None if full else region
-        out.clear(r, g, b, 1.0, depth=1.0)
+        out.clear(r, g, b, 1.0, depth=1.0, viewport=None if full else region)
         if box[2] > 0 and box[3] > 0:
             out.scissor = box
             ctx.disable(ctx.CULL_FACE)

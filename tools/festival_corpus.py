@@ -9,8 +9,8 @@ alignment, mapped from each voice's phone set to ARPAbet-39 (``sil`` for
 pauses) by the explicit tables below (:data:`RADIO_TO_ARPABET`,
 :data:`ITALIAN_TO_ARPABET`); an unknown phone is an error, never a guess.
 
-Why: the shipped mapping is trained on espeak-ng's formant speech only
-(``tools/espeak_corpus.py``). Real voices have glottal source, breathiness and
+Why: espeak-ng's formant speech (``tools/espeak_corpus.py``) alone trains
+a mapping that does much worse on real recordings. Real voices have glottal source, breathiness and
 spectra formant synthesis lacks; diphone speech carries the spectra of real
 human recordings while keeping exact, synthesizer-known boundaries (unlike a
 forced alignment of recordings). It is training material only: nothing here
@@ -35,7 +35,9 @@ Licences: Festival and the kal/ked voices are CSTR Edinburgh / CMU
 (Black & Lenzo) BSD-like licences ("use and distribute without restriction",
 keep the notice; see ``/usr/share/doc/festvox-kallpc16k/copyright``); the
 Italian voices (IFM, ISTC-SPFD CNR / ITC-irst) are GPL-2+. Generated audio is
-only used to train the mapping; none of it is shipped.
+only used to train the mapping (``tools/train_mapping.py``: the English
+*train* set) and to choose its settings (the Italian *train-it* set, never
+trained on, is the dev set); none of it is shipped.
 
 Variation, deterministic per utterance: speaking rate (``Duration_Stretch``,
 :data:`STRETCHES`) and pitch (:data:`F0_SCALES`, :data:`F0_RANGES`). Pitch is

@@ -4,6 +4,7 @@
     python benchmarks/accuracy.py               # about 1-2 minutes on 2 cores
     python benchmarks/accuracy.py --no-peers    # lipmotion and the loudness baseline only
     python benchmarks/accuracy.py --oracle      # also the lip model driven by the phone targets
+    python benchmarks/accuracy.py --no-peers --dev --model M.json   # a retrained model on the dev set
 
 Test material
 -------------
@@ -14,6 +15,12 @@ Test material
   dB) and a noise floor (-75..-55 dBFS).
 * **real speech**: every ``<speaker>/<utt>.wav`` with ``.arpa.phones`` in
   ../shared/speech (4 speakers, ~32 s; never used in training).
+
+* **dev** (``--dev``): Festival's Italian recorded-diphone speakers pc (male)
+  and lp (female), ``tools/festival_corpus.py``'s *train-it* set: never trained
+  on, the set that ``tools/train_mapping.py``'s settings were chosen on (by the
+  dev score D = mean of r_open, r_open_sp, r_round and closures, averaged over
+  offline and causal), so the real speech is left out of every choice.
 
 Per-frame targets (100 frames/s) come from the phones through
 :mod:`lipmotion.mapping.phones`: openness and rounding by phone class (a 1.0
@@ -120,9 +127,17 @@ def score(openness: np.ndarray, rounding: np.ndarray | None, tg) -> dict:
     return out
 
 
-def test_set(work: Path) -> list[dict]:
-    """The held-out synthetic set (written as WAV for the peers) and the real speech."""
+def test_set(work: Path, dev: bool = False) -> list[dict]:
+    """The held-out synthetic set (written as WAV for the peers) and the real speech (+ the dev set)."""
     items = []
+    if dev:
+        import festival_corpus
+
+        for u in festival_corpus.synthesize_set("train-it"):
+            wav = work / f"{u.name}.wav"
+            espeak_corpus.write_wav(wav, u.samples, u.rate)
+            items.append({"set": "dev", "name": u.name, "wav": wav, "phones": u.phones,
+                          "labels": "arpabet"})
     syn = work / "synthetic"
     syn.mkdir(parents=True, exist_ok=True)
     for u in espeak_corpus.synthesize_set("test"):
@@ -264,7 +279,7 @@ def print_table(results: dict[str, dict[str, dict]]) -> None:
     head = f"{'tool':<26}{'set':<11}" + "".join(f"{k:>11}" for k in METRICS) + f"{'RTF':>9}"
     print(head)
     print("-" * len(head))
-    for s in ("synthetic", "real"):
+    for s in ("synthetic", "real", "dev"):
         for tool, res in results.items():
             if s not in res:
                 continue
@@ -283,10 +298,21 @@ def main(argv=None) -> int:
     ap.add_argument("--oracle", action="store_true",
                     help="also score the phone targets driven through lipmotion's lip model "
                          "(the ceiling of the chain after the frame model)")
+    ap.add_argument("--dev", action="store_true",
+                    help="also score the dev set (Festival's Italian speakers) and print the dev score D")
+    ap.add_argument("--model", type=Path, help="score this mapping model file instead of the shipped one")
     args = ap.parse_args(argv)
+    if args.model is not None:
+        from lipmotion.mapping import model as frame_model
+
+        if not args.model.is_file():
+            ap.error(f"--model {args.model}: no such file; give a model written by tools/train_mapping.py --out")
+
+        frame_model._DEFAULT = frame_model.FrameModel.from_dict(json.loads(args.model.read_text()),
+                                                                source=str(args.model))
     with tempfile.TemporaryDirectory(prefix="lipmotion-accuracy-") as tmp:
         work = Path(tmp)
-        items = test_set(work)
+        items = test_set(work, dev=args.dev)
         n = {s: sum(1 for it in items if it["set"] == s) for s in ("synthetic", "real")}
         secs = {s: sum(_duration(it) for it in items if it["set"] == s) for s in n}
         print(f"test set: synthetic {n['synthetic']} files ({secs['synthetic']:.1f} s, voices "
@@ -309,6 +335,10 @@ def main(argv=None) -> int:
                 if got is not None:
                     results[label] = evaluate(*got, items)
     print_table(results)
+    if args.dev:
+        d = [np.mean([results[f"lipmotion ({mode})"]["dev"][k] for k in ("r_open", "r_open_sp", "r_round", "closures")])
+             for mode in ("offline", "causal")]
+        print(f"dev score D = {np.mean(d):.4f} (offline {d[0]:.4f}, causal {d[1]:.4f})")
     if args.json:
         args.json.write_text(json.dumps(results, indent=1))
     return 0

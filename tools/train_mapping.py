@@ -29,7 +29,8 @@ of held-out recorded-diphone speakers (Festival's Italian pc, male, and lp,
 female; never trained on) against 0.88/1.12 on all corpora, 0.88/1.12 on
 Festival only, and a formant-only warp: the dev score (mean r_open,
 r_open_sp, r_round, closures) rose 0.765 -> 0.794, the female's closures
-0.74 -> 0.84; the benchmark's real speech r_open 0.734 -> 0.746, r_open_sp
+0.74 -> 0.84 (``python benchmarks/accuracy.py --no-peers --dev [--model M.json]``
+prints D); the benchmark's real speech r_open 0.734 -> 0.746, r_open_sp
 0.637 -> 0.651, closures 0.75 -> 0.81 (offline), held-out espeak voices
 about unchanged (r_open 0.863 -> 0.861, closures 0.878 -> 0.863).
 

@@ -26,6 +26,28 @@ def speech_files() -> list[Path]:
     return files
 
 
+@pytest.fixture(scope="module")
+def face():
+    """The built-in head with its rig (mesh, landmarks, rig); a module may override it."""
+    from lipmotion.face.rig import load_face
+
+    return load_face()
+
+
+def write_speech_clip(path: Path, pad_before_s: float, start_s: float, end_s: float,
+                      pad_after_s: float) -> Path:
+    """Write [start_s, end_s) of the bundled sample between two silences, as a WAV at its rate."""
+    import soundfile as sf
+
+    from lipmotion.audio import sample_path
+
+    x, rate = sf.read(sample_path(), dtype="float32")
+    x = np.concatenate([np.zeros(int(pad_before_s * rate)), x[int(start_s * rate):int(end_s * rate)],
+                        np.zeros(int(pad_after_s * rate))]).astype(np.float32)
+    sf.write(path, x, rate)
+    return path
+
+
 @pytest.fixture
 def tone():
     """A 1-s 220 Hz tone with harmonics at 11,025 Hz (a vowel-like test signal)."""

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from lipmotion.audio import sample_path
+from .conftest import write_speech_clip
 
 
 def _pactl(env, *args, check=False):
@@ -92,21 +92,9 @@ def virtual_mic(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def face():
-    from lipmotion.face.rig import load_face
-
-    return load_face()
-
-
-@pytest.fixture(scope="module")
 def speech_clip(tmp_path_factory):
     """0.6 s silence, 1.8 s of the bundled speech, 1.0 s silence (22,050 Hz WAV)."""
-    x, rate = sf.read(sample_path(), dtype="float32")
-    x = np.concatenate([np.zeros(int(0.6 * rate)), x[int(0.4 * rate):int(2.2 * rate)],
-                        np.zeros(int(1.0 * rate))]).astype(np.float32)
-    path = tmp_path_factory.mktemp("speech") / "clip.wav"
-    sf.write(path, x, rate)
-    return path
+    return write_speech_clip(tmp_path_factory.mktemp("speech") / "clip.wav", 0.6, 0.4, 2.2, 1.0)
 
 
 def _paplay(path, env):

@@ -18,32 +18,19 @@ from pythonosc.osc_server import BlockingOSCUDPServer
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect as _connect
 
-from lipmotion.audio import sample_path
 from lipmotion.export.arkit import ARKIT_NAMES
 from lipmotion.live.loop import LiveLoop
 from lipmotion.live.osc import VmcSender
 from lipmotion.live.sources import FileSource
 from lipmotion.live.websocket import FrameServer
 
-
-@pytest.fixture(scope="module")
-def face():
-    from lipmotion.face.rig import load_face
-
-    return load_face()
+from .conftest import write_speech_clip
 
 
 @pytest.fixture(scope="module")
 def clip(tmp_path_factory):
     """0.3 s of silence, 2 s of the bundled speech, 0.3 s of silence (22,050 Hz WAV)."""
-    import soundfile as sf
-
-    x, rate = sf.read(sample_path(), dtype="float32")
-    x = np.concatenate([np.zeros(int(0.3 * rate)), x[int(0.3 * rate):int(2.3 * rate)],
-                        np.zeros(int(0.3 * rate))]).astype(np.float32)
-    path = tmp_path_factory.mktemp("live") / "clip.wav"
-    sf.write(path, x, rate)
-    return path
+    return write_speech_clip(tmp_path_factory.mktemp("live") / "clip.wav", 0.3, 0.3, 2.3, 0.3)
 
 
 def connect(url):

@@ -21,13 +21,6 @@ from lipmotion.mapping import map_features
 
 
 @pytest.fixture(scope="module")
-def face():
-    from lipmotion.face.rig import load_face
-
-    return load_face()
-
-
-@pytest.fixture(scope="module")
 def speech():
     a = load(sample_path())
     return a.samples[: int(3.0 * a.rate)].astype(np.float64)

@@ -48,13 +48,6 @@ def display():
             os.environ["DISPLAY"] = saved
 
 
-@pytest.fixture(scope="module")
-def face():
-    from lipmotion.face.rig import load_face
-
-    return load_face()
-
-
 def test_window_draws_the_face_and_the_overlay(display, face):
     from lipmotion.controls import ControlVector
     from lipmotion.live.window import LiveWindow

@@ -26,14 +26,6 @@ SIZE = (320, 240)  # small frames keep the file fast; the code paths are the sam
 # --------------------------------------------------------------------------- fixtures
 
 
-@pytest.fixture(scope="module")
-def face():
-    """The built-in head with its rig (mesh, landmarks, rig)."""
-    from lipmotion.face.rig import load_face
-
-    return load_face()
-
-
 def jaw_track(angles_deg, times=None) -> ControlTrack:
     angles = np.asarray(angles_deg, float)
     t = np.arange(angles.size) / 30.0 if times is None else np.asarray(times, float)

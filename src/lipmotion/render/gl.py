@@ -1175,12 +1175,7 @@ class Renderer:
             return  # nothing differs from the last frame
         full = region == (0, 0, w, h)
         ctx = self.ctx
-        scene = self._scene
-        scene.use()
-        scene.viewport = (0, 0, w, h)
-        scene.scissor = None if full else region
-        self.draw(scene, flip_y=True, scissor=None if full else region)
-        scene.scissor = None
+        self.draw(self._scene, flip_y=True, scissor=None if full else region)
         if self._post_vao is None:
             return
         out = self._output

@@ -23,19 +23,51 @@ RADIO_PHONES = ("aa ae ah ao aw ax axr ay b ch d dh dx eh el em en er ey f g hh 
                 "m n nx ng ow oy p r s sh t th uh uw v w y z zh pau h# brth").split()
 ITALIAN_PHONES = ("i e E a o O u i1 e1 E1 a1 o1 O1 u1 j w p t k b d g f s S v z Z ts tS dz dZ "
                   "m n J ng nf l L r #").split()
+#: festival-czech's czech (czech.scm) and Suopuhe's finnish (finnish_phones.scm) phone sets.
+CZECH_PHONES = ("# _ a a: b c c~ ch d d~ dz dz~ e e: f g h i i: j k l m n n* n~ o o: p r r~ r~* "
+                "s s~ t t~ u u: v z z~").split()
+FINNISH_PHONES = ("a e i o u y @ 7 & a: e: i: o: u: y: @: 7: p t k b d g f T s S h v m n N l L "
+                  "r j w p: t: k: b: d: g: f: T: D: s: z: S: Z: h: v: m: n: N: w: l: L: r: j: "
+                  "## #").split()
+TABLES = {"radio": (fc.RADIO_TO_ARPABET, RADIO_PHONES),
+          "italian": (fc.ITALIAN_TO_ARPABET, ITALIAN_PHONES),
+          "czech": (fc.CZECH_TO_ARPABET, CZECH_PHONES),
+          "finnish": (fc.FINNISH_TO_ARPABET, FINNISH_PHONES)}
 
 
-def test_tables_cover_the_phone_sets_with_valid_arpabet():
-    assert set(fc.RADIO_TO_ARPABET) == set(RADIO_PHONES)
-    assert set(fc.ITALIAN_TO_ARPABET) == set(ITALIAN_PHONES)
-    for table in (fc.RADIO_TO_ARPABET, fc.ITALIAN_TO_ARPABET):
-        assert set(table.values()) <= VALID
+@pytest.mark.parametrize("name", list(TABLES))
+def test_tables_cover_the_phone_sets_with_valid_arpabet(name):
+    table, phones = TABLES[name]
+    assert set(table) == set(phones) and len(phones) == len(set(phones))
+    assert set(table.values()) <= VALID | {"sil"}
     # the lips: closures only on the bilabials, pauses only on the silences
-    for table in (fc.RADIO_TO_ARPABET, fc.ITALIAN_TO_ARPABET):
-        closing = {k for k, v in table.items() if arpabet_target(v).closure}
-        assert closing <= {"p", "b", "m", "em"}
-        assert {k for k, v in table.items() if arpabet_target(v).pause} <= {"pau", "h#", "brth", "#"}
+    closing = {k for k, v in table.items() if arpabet_target(v).closure}
+    assert closing == {k for k in table if k.rstrip(":") in ("p", "b", "m", "em")}
+    assert {k for k, v in table.items() if arpabet_target(v).pause} == (
+        {k for k in table if k in ("pau", "h#", "brth", "#", "##")})
+
+
+def test_mouth_shape_choices():
     assert fc.ITALIAN_TO_ARPABET["nf"] != "M"  # labiodental, no lip closure
+    cs, fi = fc.CZECH_TO_ARPABET, fc.FINNISH_TO_ARPABET
+    # Finnish rounded front vowels keep their lip rounding; ä is open, long = short
+    assert arpabet_target(fi["y"]).round_start == 1.0 and arpabet_target(fi["y"]).open_start < 0.3
+    assert arpabet_target(fi["7"]).round_start > 0.5 and arpabet_target(fi["7"]).vowel
+    assert arpabet_target(fi["@"]).open_start >= 0.9 and not arpabet_target(fi["@"]).round_start
+    assert all(fi[k] == fi[k[:-1]] for k in fi if k.endswith(":") and k[:-1] in fi)
+    assert all(cs[k] == cs[k[:-1]] for k in ("a:", "e:", "o:", "u:"))
+    # Czech: the glottal stop is neither a pause nor a closure; r~ (ř) is no bilabial
+    for k in ("_", "r~", "r~*", "ch", "h"):
+        t = arpabet_target(cs[k])
+        assert not (t.pause or t.closure or t.vowel), k
+
+
+def test_phone_tables_match_festivals_phone_sets():
+    """Every phone festival lists for an installed voice's phone set is in its table."""
+    if not INSTALLED:
+        pytest.skip("festival or its voices not installed")
+    for voice, phones in fc.phone_sets(INSTALLED).items():
+        assert set(phones) == set(fc.VOICES[voice].table), voice
 
 
 def test_segments_to_phones_contiguous_clipped_and_strict():
@@ -56,12 +88,23 @@ def test_segments_to_phones_contiguous_clipped_and_strict():
 
 def test_corpus_uses_only_training_texts():
     test_texts = {t for texts in espeak_corpus.TEST_TEXTS.values() for t in texts}
-    for which in ("train", "train-it"):
+    for which in ("train", "train-it", "train-more"):
         reqs = fc.corpus(which)
         assert len({r.name for r in reqs}) == len(reqs)
         assert not {r.text for r in reqs} & test_texts
         assert len({(r.stretch, r.f0_scale) for r in reqs}) > 4  # rate and pitch vary
+        for r in reqs:  # every text can be given to its voice
+            r.text.encode(fc.VOICES[r.voice].encoding)
+            high = fc.VOICES[r.voice].f0_hz > fc.HIGH_F0_HZ
+            assert r.f0_scale in (fc.F0_SCALES_HIGH if high else fc.F0_SCALES)
     assert set(espeak_corpus.TRAIN_TEXTS["en-us"]) <= {r.text for r in fc.corpus("train")}
+    more = fc.corpus("train-more")
+    assert {r.text for r in more} == set(fc.CZECH_TEXTS) | set(fc.FINNISH_TEXTS)
+    assert {r.voice for r in more} == set(fc.CS_VOICES) | set(fc.FI_VOICES)
+    assert all(fc.VOICES[r.voice].language == ("cs" if r.text in fc.CZECH_TEXTS else "fi")
+               for r in more)
+    assert len(more) == fc.PER_TEXT * (len(fc.CZECH_TEXTS) + len(fc.FINNISH_TEXTS))
+    assert {r.f0_scale for r in more if r.voice in ("dita", "krb")} <= set(fc.F0_SCALES_HIGH)
     with pytest.raises(ValueError):
         fc.corpus("test")
 
@@ -72,6 +115,11 @@ needs_festival = pytest.mark.skipif(not {"kal", "ked"} <= set(INSTALLED),
 
 EN_TEXT = "Bob may pop a big bubble, mommy. Pam, keep the map, Emma!"
 IT_TEXT = "Il babbo mangia la pappa, e la mamma beve. Poi, Bruno compra un pomodoro!"
+CS_TEXT = "Pepa pije pivo. Maminka peče. Babička pomáhá a Ema mává!"
+FI_TEXT = "Pekka ja Pia ostivat leipää. Äiti paistoi pullaa. Emmi ja Mari menivät kotiin!"
+#: Sample rates of the voices' diphone databases (festival writes them unchanged).
+RATES = {"kal": 16000, "ked": 16000, "pc": 16000, "lp": 16000, "dita": 32000, "krb": 32000,
+         "machac": 32000, "ph": 44100, "lj": 22050, "mv": 22050}
 
 
 def _db(x, rate, times):
@@ -104,6 +152,10 @@ def _f0(x, rate):
     fc.Request("kal", "kal", EN_TEXT), fc.Request("ked_slow_high", "ked", EN_TEXT, 1.3, 1.25),
     fc.Request("kal_fast", "kal", EN_TEXT, 0.85, 0.9),
     fc.Request("pc", "pc", IT_TEXT, 1.15, 1.5), fc.Request("lp", "lp", IT_TEXT, 0.9, 0.85),
+    fc.Request("dita", "dita", CS_TEXT, 1.15, 1.1), fc.Request("krb", "krb", CS_TEXT, 0.95, 0.85),
+    fc.Request("machac", "machac", CS_TEXT, 0.85, 1.5),
+    fc.Request("ph", "ph", CS_TEXT, 1.3, 1.25),
+    fc.Request("lj", "lj", FI_TEXT, 1.0, 1.25), fc.Request("mv", "mv", FI_TEXT, 0.85, 0.9),
 ], ids=lambda r: r.name)
 def test_alignment_pauses_closures_and_length(request_):
     """Festival's segment times match the audio: quiet pauses, a dip on every p/b/m."""
@@ -111,7 +163,7 @@ def test_alignment_pauses_closures_and_length(request_):
         pytest.skip(f"festival voice {request_.voice} ({fc.VOICES[request_.voice].package}) "
                     "not installed")
     for rq, (x, rate, ph) in zip([request_], fc.synthesize([request_]), strict=True):
-        assert x.dtype == np.float32 and rate == 16000 and np.max(np.abs(x)) <= 1.0
+        assert x.dtype == np.float32 and rate == RATES[rq.voice] and np.max(np.abs(x)) <= 1.0
         assert ph[0][0] == 0.0 and abs(ph[-1][1] - x.size / rate) < 1e-9
         assert all(a[1] == b[0] for a, b in zip(ph, ph[1:], strict=False))
         t = np.arange(0.005, x.size / rate, 0.01)
@@ -148,23 +200,68 @@ def test_alignment_pauses_closures_and_length(request_):
         assert np.median(nasal_drops) > 6.0, nasal_drops
 
 
-@needs_festival
-def test_rate_and_pitch_controls():
-    text = "My mother made a bowl of warm plum soup."
-    reqs = [fc.Request("n", "kal", text), fc.Request("slow", "kal", text, 1.4),
-            fc.Request("high", "kal", text, 1.0, 1.5)]
-    (x0, r, p0), (x1, _, p1), (x2, _, _) = fc.synthesize(reqs)
+def _f0_track(x, rate):
+    """Autocorrelation pitch of every 40-ms frame (hop 20 ms), Hz; NaN where not voiced."""
+    n = int(0.04 * rate)
+    lo, hi = rate // 500, rate // 50
+    peak = np.max(np.abs(x))
+    out = []
+    for i in range(0, x.size - n, n // 2):
+        fr = x[i: i + n] - np.mean(x[i: i + n])
+        ac = np.correlate(fr, fr, "full")[n - 1:]
+        k = lo + int(np.argmax(ac[lo:hi]))
+        voiced = np.sqrt(np.mean(fr ** 2)) > 0.03 * peak and ac[k] > 0.5 * ac[0]
+        out.append(rate / k if voiced else np.nan)
+    return np.array(out)
+
+
+@pytest.mark.parametrize(("voice", "text"), [
+    ("kal", "My mother made a bowl of warm plum soup."),
+    ("dita", "Maminka uvařila polévku a babička pekla buchty."),
+    ("lj", "Äiti osti kaupasta maitoa ja leipää."),
+    ("mv", "Äiti osti kaupasta maitoa ja leipää."),
+])
+def test_rate_and_pitch_controls(voice, text):
+    """Duration_Stretch and the F0 rescaling work with each language's duration and intonation
+    modules (Czech: rule contours; Finnish: Fujisaki targets)."""
+    if voice not in INSTALLED:
+        pytest.skip(f"festival voice {voice} ({fc.VOICES[voice].package}) not installed")
+    # one name: the Czech random pause lengths are drawn alike, the frames line up
+    reqs = [fc.Request("u", voice, text), fc.Request("u", voice, text, 1.4),
+            fc.Request("u", voice, text, 1.0, 1.5), fc.Request("u", voice, text, 1.0, 0.8)]
+    (x0, r, p0), (x1, _, p1), (x2, _, _), (x3, _, _) = fc.synthesize(reqs)
     speech = [sum(e - s for s, e, lab in p if lab != "sil") for p in (p0, p1)]
     assert 1.25 < speech[1] / speech[0] < 1.55
     assert 1.35 < _f0(x2, r) / _f0(x0, r) < 1.65
+    f0 = _f0_track(x0, r)
+    for x, k in ((x2, 1.5), (x3, 0.8)):  # frame by frame: the whole contour moves
+        ratio = _f0_track(x, r) / f0
+        assert np.sum(np.isfinite(ratio)) > 10
+        assert abs(np.nanmedian(ratio) / k - 1) < 0.03, (voice, k, np.nanmedian(ratio))
 
 
-@needs_festival
-def test_synthesize_set_shape():
-    utts = fc.synthesize_set("train")
-    assert len(utts) == len(fc.corpus("train"))
+def test_czech_randomness_is_seeded_per_utterance():
+    """A Czech utterance (random pause lengths) is the same alone and after others."""
+    if not {"dita", "ph"} <= set(INSTALLED):
+        pytest.skip("festvox-czech-dita/-ph not installed")
+    a = fc.Request("fest_cs_dita_00_0", "dita", "Pavel a Bára, bydlí v Brně. Ahoj!")
+    b = fc.Request("fest_cs_ph_01_1", "ph", "Pepa, pomáhá tátovi. Mám hlad, dáme si polévku.")
+    c = fc.Request("fest_cs_ph_02_1", "ph", b.text)
+    (_, _, _), (xb, _, pb), (xc, _, pc) = fc.synthesize([a, b, c])
+    ((xb1, _, pb1),) = fc.synthesize([b])
+    assert np.array_equal(xb, xb1) and pb == pb1
+    assert pb != pc  # another name, another draw of the pause lengths
+
+
+@pytest.mark.parametrize(("which", "voices", "min_seconds"), [
+    ("train", ("kal", "ked"), 300), ("train-more", fc.CS_VOICES + fc.FI_VOICES, 400)])
+def test_synthesize_set_shape(which, voices, min_seconds):
+    if not set(voices) <= set(INSTALLED):
+        pytest.skip(f"festival voices of {which} not installed")
+    utts = fc.synthesize_set(which)
+    assert len(utts) == len(fc.corpus(which))
     seconds = sum(u.samples.size / u.rate for u in utts)
-    assert seconds > 300
+    assert seconds > min_seconds
     for u in utts:
         assert isinstance(u, espeak_corpus.Utterance) and u.samples.dtype == np.float32
         ph = u.phones

@@ -7,7 +7,9 @@ predicted durations and pitch). Festival knows the exact time of every segment
 it synthesises (its ``Segment`` relation): those end times become the phone
 alignment, mapped from each voice's phone set to ARPAbet-39 (``sil`` for
 pauses) by the explicit tables below (:data:`RADIO_TO_ARPABET`,
-:data:`ITALIAN_TO_ARPABET`); an unknown phone is an error, never a guess.
+:data:`ITALIAN_TO_ARPABET`, :data:`CZECH_TO_ARPABET`, :data:`FINNISH_TO_ARPABET`: every
+phone of the voice's phone set, checked against festival's own list by the tests); an
+unknown phone is an error, never a guess.
 
 Why: espeak-ng's formant speech (``tools/espeak_corpus.py``) alone trains
 a mapping that does much worse on real recordings. Real voices have glottal source, breathiness and
@@ -16,54 +18,85 @@ human recordings while keeping exact, synthesizer-known boundaries (unlike a
 forced alignment of recordings). It is training material only: nothing here
 reads ``../shared/speech`` (the held-out real speech of the benchmark).
 
-Voices (Debian packages; ``apt-get install festival`` plus these):
+Voices (Debian packages; ``apt-get install festival`` plus these). All are
+residual-excited LPC diphone voices cut from one person's recordings (UniSyn);
+F0 is the voice's own median at pitch factor 1 (autocorrelation), Hz its
+sample rate (the audio is written at it; the trainer resamples):
 
-========  ======================  ========  ========  =====================================
-voice     package                 language  speaker   phone set -> table
-========  ======================  ========  ========  =====================================
-``kal``   ``festvox-kallpc16k``   en (US)   male      radio -> :data:`RADIO_TO_ARPABET`
-``ked``   ``festvox-kdlpc16k``    en (US)   male      radio -> :data:`RADIO_TO_ARPABET`
-``pc``    ``festvox-itapc16k``    it        male      italian -> :data:`ITALIAN_TO_ARPABET`
-``lp``    ``festvox-italp16k``    it        female    italian -> :data:`ITALIAN_TO_ARPABET`
-========  ======================  ========  ========  =====================================
+==========  ========================  ========  =============  =====  =====  ==================
+voice       package                   language  speaker        F0     Hz     phone set -> table
+==========  ========================  ========  =============  =====  =====  ==================
+``kal``     ``festvox-kallpc16k``     en (US)   male           104    16000  radio -> RADIO
+``ked``     ``festvox-kdlpc16k``      en (US)   male           106    16000  radio -> RADIO
+``pc``      ``festvox-itapc16k``      it        male           116    16000  italian -> ITALIAN
+``lp``      ``festvox-italp16k``      it        female         208    16000  italian -> ITALIAN
+``dita``    ``festvox-czech-dita``    cs        female         216    32000  czech -> CZECH
+``krb``     ``festvox-czech-krb``     cs        child (boy)    252    32000  czech -> CZECH
+``machac``  ``festvox-czech-machac``  cs        male           74     32000  czech -> CZECH
+``ph``      ``festvox-czech-ph``      cs        male           134    44100  czech -> CZECH
+``lj``      ``festvox-suopuhe-lj``    fi        female         162    22050  finnish -> FINNISH
+``mv``      ``festvox-suopuhe-mv``    fi        male           90     22050  finnish -> FINNISH
+==========  ========================  ========  =============  =====  =====  ==================
 
-(``festvox-rablpc16k``, the British mrpa voice, is not in Debian bookworm;
-``festvox-us-slt-hts`` is deliberately NOT used: it is built from CMU ARCTIC
-slt, a speaker of the benchmark's real test set.)
+The Czech voices need ``festival-czech`` (text analysis, phone set; a
+dependency of the voice packages), the Finnish ones ``festvox-suopuhe-common``
+(likewise). Speakers as their packages' READMEs state them (krb: "child male";
+lj: female, although its ``proclaim_voice`` says male). (``festvox-rablpc16k``,
+the British mrpa voice, is not in Debian bookworm; ``festvox-us-slt-hts`` is
+deliberately NOT used: it is built from CMU ARCTIC slt, a speaker of the
+benchmark's real test set; HTS and MBROLA voices are not recorded diphones.)
 
 Licences: Festival and the kal/ked voices are CSTR Edinburgh / CMU
 (Black & Lenzo) BSD-like licences ("use and distribute without restriction",
 keep the notice; see ``/usr/share/doc/festvox-kallpc16k/copyright``); the
-Italian voices (IFM, ISTC-SPFD CNR / ITC-irst) are GPL-2+. Generated audio is
-only used to train the mapping (``tools/train_mapping.py``: the English
-*train* set) and to choose its settings (the Italian *train-it* set, never
-trained on, is the dev set); none of it is shipped.
+Italian voices (IFM, ISTC-SPFD CNR / ITC-irst) are GPL-2+; festival-czech and
+czech-ph (Brailcom) are GPL-2+, the dita, krb and machac voices (Brailcom;
+recorded by the Institute of Phonetics, Charles University, Prague) GPL-3+;
+the Suopuhe Finnish voices (University of Helsinki / University of Joensuu)
+LGPL-2+ (``/usr/share/doc/<package>/copyright``). Generated audio is only used
+to train the mapping (``tools/train_mapping.py``: the English *train* set; the
+Czech + Finnish *train-more* set is offered for it too) and to choose its
+settings (the Italian *train-it* set, never trained on, is the dev set); none
+of it is shipped.
 
 Variation, deterministic per utterance: speaking rate (``Duration_Stretch``,
-:data:`STRETCHES`) and pitch (:data:`F0_SCALES`, :data:`F0_RANGES`). Pitch is
-set by rescaling the voice's predicted F0 targets, ``f0' = k * (m + r * (f0 -
-m))`` with ``m`` the utterance's mean target, in an ``after_analysis_hooks``
-function run just before waveform synthesis: for kal/ked this is exactly a
-change of their ``int_lr_params`` ``target_f0_mean`` (x k) and
-``target_f0_std`` (x k r), and it works as well for the Italian voices, whose
-intonation is rule-based and has no such parameters. Then
+:data:`STRETCHES`; honoured by the Czech and Finnish duration modules too) and
+pitch (:data:`F0_SCALES`, or :data:`F0_SCALES_HIGH` for the voices above
+:data:`HIGH_F0_HZ`: lp, dita, krb; :data:`F0_RANGES`). Pitch is set by
+rescaling the voice's predicted F0 targets (the ``Target`` relation), ``f0' =
+k * (m + r * (f0 - m))`` with ``m`` the utterance's mean target, in an
+``after_analysis_hooks`` function run just before waveform synthesis, after
+the voice's own hooks: for kal/ked this is exactly a change of their
+``int_lr_params`` ``target_f0_mean`` (x k) and ``target_f0_std`` (x k r), and
+it works as well for the voices whose intonation has no such parameters: the
+Italian rules, festival-czech's contours and Suopuhe's Fujisaki model all fill
+the ``Target`` relation (measured frame by frame, the synthesized pitch moves
+by k to within 1 % for every voice). festival-czech draws random pause lengths
+and contours: festival's generator is reseeded from the utterance name, so an
+utterance is the same alone or within a set. Then
 :func:`espeak_corpus.recording_conditions` (pauses, level, noise floor) and
 the same phone shift as espeak_corpus.
 
 Texts: English = espeak_corpus's English *training* texts (``en-us`` and
 ``en`` of ``TRAIN_TEXTS``, never ``TEST_TEXTS``) plus :data:`EXTRA_EN_TEXTS`
 (rich in p/b/m, rounded o/u/w and open vowels); Italian = ``TRAIN_TEXTS["it"]``
-plus :data:`EXTRA_IT_TEXTS`.
+plus :data:`EXTRA_IT_TEXTS`; Czech = :data:`CZECH_TEXTS`, Finnish =
+:data:`FINNISH_TEXTS` (40 everyday sentences each, written for this set).
+
+Sets (:data:`SETS`): ``train`` (English, kal + ked: 112 utterances, 419 s with
+the added pauses), ``train-it`` (Italian, pc + lp) and ``train-more`` (Czech:
+dita, krb, machac, ph, 80 utterances, 260 s; Finnish: lj, mv, 80 utterances,
+254 s).
 
 Command line::
 
     python tools/festival_corpus.py --set train --out /tmp/fest_train
     python tools/festival_corpus.py --say "papa made a map" --voice ked --out /tmp/pm
 
-writes ``<name>.wav`` (16-bit mono, 16,000 Hz), ``<name>.phones`` (``start_s
-end_s LABEL``, ARPAbet-39, ``sil`` for pauses) and ``manifest.tsv``. About 200x
-faster than real time (one festival process for a whole set: the English
-*train* set, 112 utterances, 419 s with the added pauses, takes ~2 s).
+writes ``<name>.wav`` (16-bit mono, at the voice's rate), ``<name>.phones``
+(``start_s end_s LABEL``, ARPAbet-39, ``sil`` for pauses) and ``manifest.tsv``.
+About 120-200x faster than real time (one festival process for a whole set:
+*train* takes ~2 s, *train-more* ~4 s).
 
 Used in training (experiment, espeak train + train-extra + this *train* set,
 each with 2 recording-condition variants), the real-speech figures of
@@ -80,6 +113,7 @@ import subprocess
 import sys
 import tempfile
 import wave
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -127,6 +161,53 @@ ITALIAN_TO_ARPABET: dict[str, str] = {
 }
 ITALIAN_TO_ARPABET.update({v + "1": ITALIAN_TO_ARPABET[v] for v in "ieEaoOu"})
 
+#: festival-czech's ``czech`` phone set (dita, krb, machac, ph; ``/usr/share/festival/czech.scm``)
+#: -> ARPAbet-39. Long vowels (``a:``) as short ones (the length is in the timing). Short
+#: ``i`` is lax [ɪ] -> IH, long ``i:`` [iː] -> IY; ``e`` [ɛ] -> EH; ``o`` (and ``o:``) -> OW
+#: as in :data:`ITALIAN_TO_ARPABET` (ARPAbet-39 has no monophthong [o]; the OW glide averages
+#: Czech's mid rounded [o]); ``u`` -> UW. Syllabic r/l (``vlk``, ``krk``) are plain ``r``/``l``
+#: in this phone set -> R/L. ``r~`` ř [r̝], a raised fricative trill heard and shaped like ž/š
+#: (tongue blade raised, lips slightly protruded) -> ZH, its voiceless ``r~*`` -> SH.
+#: Palatal stops/nasal ``t~`` ť, ``d~`` ď, ``n~`` ň -> T, D, N (tongue against the palate,
+#: lips and jaw as for t, d, n; as Italian ``J`` -> N); ``n*`` [ŋ] (n before k, g) -> NG.
+#: Affricates ``c`` [ts] -> S and ``dz`` -> Z (as Italian), ``c~`` č -> CH, ``dz~`` -> JH;
+#: ``ch`` [x] -> K (a velar: the velar class of the mouth targets, as espeak's ``x``);
+#: ``h`` [ɦ] -> HH. ``_``, the glottal stop festival inserts before a word-initial vowel
+#: (about 25 ms), -> HH: the glottal class, the lips already moving to the vowel, neither
+#: closed (not a bilabial) nor at rest (not ``sil``). ``#`` -> sil.
+CZECH_TO_ARPABET: dict[str, str] = {
+    "a": "AA", "a:": "AA", "e": "EH", "e:": "EH", "i": "IH", "i:": "IY", "o": "OW", "o:": "OW",
+    "u": "UW", "u:": "UW",
+    "p": "P", "b": "B", "t": "T", "d": "D", "t~": "T", "d~": "D", "k": "K", "g": "G",
+    "f": "F", "v": "V", "s": "S", "z": "Z", "s~": "SH", "z~": "ZH", "ch": "K", "h": "HH",
+    "c": "S", "dz": "Z", "c~": "CH", "dz~": "JH",
+    "m": "M", "n": "N", "n~": "N", "n*": "NG",
+    "l": "L", "r": "R", "r~": "ZH", "r~*": "SH", "j": "Y",
+    "_": "HH", "#": "sil",
+}
+
+#: Suopuhe's ``finnish`` phone set (lj, mv; ``voices/finnish/suopuhe.common/finnish_phones.scm``)
+#: -> ARPAbet-39. Long vowels (``a:``) and geminates (``p:``, one segment) as the short phone:
+#: the length is in the timing. The mouth, not the tongue, decides where ARPAbet lacks a
+#: vowel: ``y`` [y] is close and fully rounded (lips as for [u], tongue front) -> UW; ``7``
+#: ö [ø] is close-mid and rounded, the lips of ``o`` -> OW (as ``o``; ``e``/``EH`` would lose
+#: the rounding); ``@`` ä [æ] -> AE; ``e`` (mid [e̞], as Italian close ``e``) -> EY; ``o`` ->
+#: OW (as Italian); ``a`` [ɑ] -> AA; ``&`` schwa -> AH (as radio ``ax``). ``N`` [ŋ] -> NG;
+#: ``L`` (Suopuhe's "light l") -> L; ``j`` -> Y, ``w`` -> W, ``v`` [ʋ] -> V (lower lip to the
+#: upper teeth). Loan-word ``T``/``D:`` -> TH/DH, ``S`` -> SH, ``z:`` -> Z, ``Z:`` -> ZH.
+#: ``#`` and ``##`` (phrase break) -> sil.
+FINNISH_TO_ARPABET: dict[str, str] = {
+    "a": "AA", "e": "EY", "i": "IY", "o": "OW", "u": "UW", "y": "UW", "@": "AE", "7": "OW",
+    "&": "AH",
+    "p": "P", "t": "T", "k": "K", "b": "B", "d": "D", "g": "G",
+    "f": "F", "T": "TH", "s": "S", "S": "SH", "h": "HH", "v": "V",
+    "m": "M", "n": "N", "N": "NG", "l": "L", "L": "L", "r": "R", "j": "Y", "w": "W",
+    "D:": "DH", "z:": "Z", "Z:": "ZH",
+    "#": "sil", "##": "sil",
+}
+FINNISH_TO_ARPABET.update({ph + ":": FINNISH_TO_ARPABET[ph] for ph in (
+    "a e i o u y @ 7 p t k b d g f T s S h v m n N w l L r j".split())})
+
 
 @dataclass(frozen=True)
 class FestivalVoice:
@@ -138,28 +219,62 @@ class FestivalVoice:
     table: dict
     package: str
     speaker: str
+    #: Character set of the voice's text processing (its Scheme files): the text is encoded so.
+    encoding: str = "latin-1"
+    #: The voice's text analysis draws random numbers (Czech: pause lengths, contour choice):
+    #: festival's generator is reseeded from the utterance name before each utterance.
+    seeded: bool = False
+    #: Scheme run right after selecting the voice.
+    setup: str = ""
+    #: The voice's own median F0 (Hz; autocorrelation, its texts at f0 scale 1): above
+    #: :data:`HIGH_F0_HZ` the pitch is varied by :data:`F0_SCALES_HIGH`.
+    f0_hz: float = 0.0
 
+
+#: Czech voice settings. festival-czech scales its output by ``czech-volume-scale`` (1.8)
+#: after synthesis, which clips the loudest vowels (machac even at its own pitch); the level
+#: is randomised later (:func:`espeak_corpus.recording_conditions`), so the voices keep their
+#: own (x 1). Its random pause lengths and contour choices come from ``(rand)``; its first
+#: call draws 100 numbers to size the range, done here so that every utterance, reseeded
+#: from its name, comes out the same alone or within a set.
+_CZECH = {"encoding": "iso-8859-2", "seeded": True,
+          "setup": "(set! czech-volume-scale* 1.0)(czech-rand)"}
 
 VOICES: dict[str, FestivalVoice] = {
     "kal": FestivalVoice("kal", "voice_kal_diphone", "en", RADIO_TO_ARPABET,
-                         "festvox-kallpc16k", "male, US"),
+                         "festvox-kallpc16k", "male, US", f0_hz=104),
     "ked": FestivalVoice("ked", "voice_ked_diphone", "en", RADIO_TO_ARPABET,
-                         "festvox-kdlpc16k", "male, US"),
+                         "festvox-kdlpc16k", "male, US", f0_hz=106),
     "pc": FestivalVoice("pc", "voice_pc_diphone", "it", ITALIAN_TO_ARPABET,
-                        "festvox-itapc16k", "male, Italian"),
+                        "festvox-itapc16k", "male, Italian", f0_hz=116),
     "lp": FestivalVoice("lp", "voice_lp_diphone", "it", ITALIAN_TO_ARPABET,
-                        "festvox-italp16k", "female, Italian"),
+                        "festvox-italp16k", "female, Italian", f0_hz=208),
+    "dita": FestivalVoice("dita", "voice_czech_dita", "cs", CZECH_TO_ARPABET,
+                          "festvox-czech-dita", "female, Czech", f0_hz=216, **_CZECH),
+    "krb": FestivalVoice("krb", "voice_czech_krb", "cs", CZECH_TO_ARPABET,
+                         "festvox-czech-krb", "child (boy), Czech", f0_hz=252, **_CZECH),
+    "machac": FestivalVoice("machac", "voice_czech_machac", "cs", CZECH_TO_ARPABET,
+                            "festvox-czech-machac", "male, Czech", f0_hz=74, **_CZECH),
+    "ph": FestivalVoice("ph", "voice_czech_ph", "cs", CZECH_TO_ARPABET,
+                        "festvox-czech-ph", "male, Czech", f0_hz=134, **_CZECH),
+    "lj": FestivalVoice("lj", "voice_suo_fi_lj_diphone", "fi", FINNISH_TO_ARPABET,
+                        "festvox-suopuhe-lj", "female, Finnish", f0_hz=162),
+    "mv": FestivalVoice("mv", "voice_hy_fi_mv_diphone", "fi", FINNISH_TO_ARPABET,
+                        "festvox-suopuhe-mv", "male, Finnish", f0_hz=90),
 }
 EN_VOICES: tuple[str, ...] = ("kal", "ked")
 IT_VOICES: tuple[str, ...] = ("pc", "lp")
+CS_VOICES: tuple[str, ...] = ("dita", "krb", "machac", "ph")
+FI_VOICES: tuple[str, ...] = ("lj", "mv")
 
 #: Duration_Stretch values cycled through (1 = the voice's own timing; kal/ked default 1.1).
 STRETCHES: tuple[float, ...] = (0.85, 1.0, 1.15, 1.3, 0.95)
 #: Pitch: factor on the mean F0 and on the F0 excursions (see the module docstring).
 F0_SCALES: tuple[float, ...] = (1.0, 1.25, 0.9, 1.5, 1.1)
 F0_RANGES: tuple[float, ...] = (1.0, 1.4, 0.7, 1.2)
-#: F0 factors of the female voice (already ~210 Hz).
+#: F0 factors of the high voices (own F0 above :data:`HIGH_F0_HZ`: lp ~210 Hz, dita, krb).
 F0_SCALES_HIGH: tuple[float, ...] = (1.0, 0.85, 1.1, 0.95)
+HIGH_F0_HZ = 180.0
 
 EXTRA_EN_TEXTS: tuple[str, ...] = (
     "Pam and Bill moved the pump to the barn.",
@@ -222,8 +337,98 @@ EXTRA_IT_TEXTS: tuple[str, ...] = (
     "Marco e Anna vanno in montagna.",
 )
 
+#: Czech: everyday sentences rich in p/b/m, rounded o/u/ů and open a/á, with syllabic r/l
+#: (``vlk``, ``krk``), ř and ň/ť/ď.
+CZECH_TEXTS: tuple[str, ...] = (
+    "Maminka peče buchty s mákem.",
+    "Babička má ráda bílé mléko.",
+    "Pepa pomáhá tátovi v dílně.",
+    "Bob a Pavla běží do parku.",
+    "Petr koupil bochník chleba a máslo.",
+    "Prosím, podej mi modrý papír.",
+    "Tomáš pije ráno kávu s mlékem.",
+    "Na poli pobíhá malý pes.",
+    "Po obědě půjdeme k babičce.",
+    "Mám hlad, dáme si polévku.",
+    "Ve škole jsme malovali obrázky.",
+    "Pan Novák bydlí v malém domě u potoka.",
+    "Moje sestra hraje na klavír.",
+    "Bratr mi půjčil modré kolo.",
+    "Ptáci zpívají v zahradě od rána.",
+    "Ondra spadl do louže a byl úplně mokrý.",
+    "Dnes je krásné počasí, půjdeme ven.",
+    "Máma uvařila brambory a maso.",
+    "Kočka spí na teplé peci.",
+    "Kup mi prosím rohlík a jablko.",
+    "Autobus pojede za pět minut.",
+    "Ten obchod otevírají v osm hodin.",
+    "Pavel a Bára bydlí v Brně.",
+    "Umyj si ruce, bude oběd.",
+    "Malá Ema posbírala houby v lese.",
+    "Dobrou noc, spi sladce, broučku.",
+    "Voda v moři byla příjemně teplá.",
+    "Pomalu, pomalu, ať neupadneš.",
+    "Babička pekla koláče s povidly.",
+    "Pan doktor mi prohlédl bolavé ucho.",
+    "Ahoj, jak se máš? Mám se dobře.",
+    "Zítra pojedeme vlakem do Prahy.",
+    "Bubeník bubnoval na velký buben.",
+    "Na louce kvete spousta pampelišek.",
+    "Potřebuji nové boty a modrý kabát.",
+    "Vlk běžel po vrchu kopce.",
+    "Řeka byla plná ryb a žab.",
+    "Strč prst skrz krk.",
+    "Večer jsme hráli hry s bratrancem.",
+    "Ťukej potichu, děti už spí.",
+)
+
+#: Finnish: everyday sentences rich in p/b/m, geminates and long vowels, rounded o/u and the
+#: rounded front y/ö, and open a/ä.
+FINNISH_TEXTS: tuple[str, ...] = (
+    "Äiti paistoi pullaa ja piirakkaa.",
+    "Pekka pelaa palloa pihalla.",
+    "Mummo keitti meille puuroa.",
+    "Pappa polttaa piippua kuistilla.",
+    "Ostin kaupasta maitoa, voita ja leipää.",
+    "Poika ui järvessä koko päivän.",
+    "Tyttö söi mansikoita ja mustikoita.",
+    "Bussi tulee pysäkille kymmenen minuutin päästä.",
+    "Koira haukkuu postimiehelle.",
+    "Me menemme mökille huomenna.",
+    "Sataa vettä, ota sateenvarjo mukaan.",
+    "Hyvää huomenta, miten nukuit?",
+    "Pöydällä on kuppi kuumaa kahvia.",
+    "Onko sinulla omena vai banaani?",
+    "Lumi peittää maan koko talven.",
+    "Minun veljeni asuu Oulussa.",
+    "Puhelin soi, vastaa sinä.",
+    "Kissa nukkuu pehmeällä tyynyllä.",
+    "Pieni lapsi leikkii hiekkalaatikolla.",
+    "Muista ostaa perunoita ja porkkanoita.",
+    "Opettaja luki meille kirjaa.",
+    "Tuuli puhaltaa mereltä kylmästi.",
+    "Saunan jälkeen juomme mehua.",
+    "Ville ja Maija kävelivät puistoon.",
+    "Mummon mökki on metsän keskellä.",
+    "Pojat pelasivat jalkapalloa koulun pihalla.",
+    "Isä ajoi autolla Tampereelle.",
+    "Ruoka on valmis, tulkaa syömään.",
+    "Kesällä poimimme marjoja metsästä.",
+    "Lääkäri sanoi, että kaikki on hyvin.",
+    "Pupu hyppää nurmikolla.",
+    "Bob osti uuden polkupyörän.",
+    "Ilma on tänään kaunis ja lämmin.",
+    "Huomenna on maanantai, ja koulu alkaa.",
+    "Äidillä on punainen hattu ja musta laukku.",
+    "Kuu paistaa kirkkaasti yöllä.",
+    "Mukava nähdä sinua pitkästä aikaa.",
+    "Pekka pani paperit pöydälle.",
+    "Böö, sanoi pieni poika ja nauroi.",
+    "Ompelin napin paitaan.",
+)
+
 #: Seed offsets of recording_conditions, away from espeak_corpus's (0, 500, 1000 + index).
-_SEED_OFFSET = {"train": 3000, "train-it": 4000}
+_SEED_OFFSET = {"train": 3000, "train-it": 4000, "train-more": 5000}
 #: How many (voice, rate, pitch) renditions of each text.
 PER_TEXT = 2
 
@@ -250,28 +455,43 @@ def italian_texts() -> tuple[str, ...]:
     return tuple(espeak_corpus.TRAIN_TEXTS["it"]) + EXTRA_IT_TEXTS
 
 
+def czech_texts() -> tuple[str, ...]:
+    return CZECH_TEXTS
+
+
+def finnish_texts() -> tuple[str, ...]:
+    return FINNISH_TEXTS
+
+
+#: The sets: (language, voices, texts) groups, spoken in this order.
+SETS: dict[str, tuple[tuple[str, tuple[str, ...], object], ...]] = {
+    "train": (("en", EN_VOICES, english_texts),),
+    "train-it": (("it", IT_VOICES, italian_texts),),
+    "train-more": (("cs", CS_VOICES, czech_texts), ("fi", FI_VOICES, finnish_texts)),
+}
+
+
 def corpus(which: str = "train") -> list[Request]:
-    """The utterances of a set: ``"train"`` (English, kal + ked) or ``"train-it"`` (Italian).
+    """The utterances of a set: ``"train"`` (English: kal, ked), ``"train-it"`` (Italian:
+    pc, lp) or ``"train-more"`` (Czech: dita, krb, machac, ph; then Finnish: lj, mv).
 
     Each text is spoken :data:`PER_TEXT` times, alternating voices, with rate and
-    pitch cycled through :data:`STRETCHES`, :data:`F0_SCALES` and :data:`F0_RANGES`.
+    pitch cycled through :data:`STRETCHES`, :data:`F0_SCALES` (:data:`F0_SCALES_HIGH`
+    for the voices above :data:`HIGH_F0_HZ`) and :data:`F0_RANGES`.
     """
-    if which == "train":
-        voices, texts, lang = EN_VOICES, english_texts(), "en"
-    elif which == "train-it":
-        voices, texts, lang = IT_VOICES, italian_texts(), "it"
-    else:
-        raise ValueError(f"unknown set {which!r}; use train or train-it")
+    if which not in SETS:
+        raise ValueError(f"unknown set {which!r}; use one of {', '.join(SETS)}")
     out = []
     k = 0
-    for j, text in enumerate(texts):
-        for r in range(PER_TEXT):
-            v = voices[(j + r) % len(voices)]
-            scales = F0_SCALES_HIGH if VOICES[v].speaker.startswith("female") else F0_SCALES
-            out.append(Request(f"fest_{lang}_{v}_{j:02d}_{r}", v, text,
-                               STRETCHES[k % len(STRETCHES)], scales[k % len(scales)],
-                               F0_RANGES[k % len(F0_RANGES)]))
-            k += 1
+    for lang, voices, texts in SETS[which]:
+        for j, text in enumerate(texts()):
+            for r in range(PER_TEXT):
+                v = voices[(j + r) % len(voices)]
+                scales = F0_SCALES_HIGH if VOICES[v].f0_hz > HIGH_F0_HZ else F0_SCALES
+                out.append(Request(f"fest_{lang}_{v}_{j:02d}_{r}", v, text,
+                                   STRETCHES[k % len(STRETCHES)], scales[k % len(scales)],
+                                   F0_RANGES[k % len(F0_RANGES)]))
+                k += 1
     return out
 
 
@@ -290,11 +510,19 @@ _PRELUDE = r"""
                                        (+ mean (* lm_f0_range (- (item.feat p "f0") mean))))))
             pts)
     utt))
+(defvar lm_voice_hooks nil)
+(define (lm_voice select)
+  "Select a voice with its own after_analysis_hooks only (voice_reset keeps old ones)."
+  (set! after_analysis_hooks nil)
+  (select)
+  (set! lm_voice_hooks (if (or (null? after_analysis_hooks) (consp after_analysis_hooks))
+                           after_analysis_hooks
+                           (list after_analysis_hooks))))
 (define (lm_say text stretch factor range wav segs)
   (Parameter.set 'Duration_Stretch stretch)
   (set! lm_f0_factor factor)
   (set! lm_f0_range range)
-  (set! after_analysis_hooks (list lm_scale_f0))
+  (set! after_analysis_hooks (append lm_voice_hooks (list lm_scale_f0)))
   (let ((utt (utt.synth (eval (list 'Utterance 'Text text)))) (fd (fopen segs "w")))
     (utt.save.wave utt wav 'riff)
     (mapcar (lambda (s) (format fd "%f %s\n" (item.feat s "end") (item.name s)))
@@ -329,6 +557,34 @@ def installed_voices() -> tuple[str, ...]:
                           text=True, timeout=60)
     names = set(proc.stdout.replace("(", " ").replace(")", " ").split())
     return tuple(k for k, v in VOICES.items() if v.select.removeprefix("voice_") in names)
+
+
+def phone_sets(voices: tuple[str, ...] | None = None) -> dict[str, tuple[str, ...]]:
+    """Every phone of each voice's festival phone set (as festival lists it), by voice key.
+
+    ``voices`` defaults to :func:`installed_voices`; one festival process for all.
+    """
+    voices = installed_voices() if voices is None else voices
+    if not voices:
+        return {}
+    script = [_PRELUDE, "(define (lm_phones key) (print (cons key (mapcar car (cadr (assoc "
+              "'phones (PhoneSet.description '(phones))))))))"]
+    script += [f"(lm_voice {VOICES[k].select}) (lm_phones '{k})" for k in voices]
+    with tempfile.TemporaryDirectory(prefix="lipmotion-festival-") as tmp:
+        path = Path(tmp) / "phones.scm"
+        path.write_text("\n".join(script) + "\n", encoding="ascii")
+        proc = subprocess.run([_festival(), "--batch", str(path)], capture_output=True,
+                              text=True, timeout=120)
+    out = {}
+    for line in proc.stdout.splitlines():
+        names = line.strip().removeprefix("(").removesuffix(")").split()
+        if names and names[0] in voices:
+            out[names[0]] = tuple(names[1:])
+    missing = [k for k in voices if k not in out]
+    if missing:
+        raise RuntimeError(f"festival did not list the phone sets of {missing}: "
+                           f"{(proc.stderr or proc.stdout)[-800:]}")
+    return out
 
 
 def to_arpabet(voice: str, label: str) -> str:
@@ -399,18 +655,27 @@ def synthesize(requests: list[Request], timeout_s: float = 600.0
             f"{k} (Debian package {VOICES[k].package})" for k in missing))
     with tempfile.TemporaryDirectory(prefix="lipmotion-festival-") as tmp:
         tmpd = Path(tmp)
-        lines = [_PRELUDE]
+        lines = [_PRELUDE.encode("ascii")]
         current = None
         for i, rq in enumerate(requests):
             if rq.voice not in VOICES:
                 raise ValueError(f"unknown festival voice {rq.voice!r}; use one of {list(VOICES)}")
+            voice = VOICES[rq.voice]
             if rq.voice != current:
-                lines.append(f"({VOICES[rq.voice].select})")
+                lines.append(f"(lm_voice {voice.select}){voice.setup}".encode("ascii"))
                 current = rq.voice
-            lines.append(f"(lm_say {_scheme_string(rq.text)} {rq.stretch:.4f} {rq.f0_scale:.4f} "
-                         f"{rq.f0_range:.4f} \"{tmpd / f'{i}.wav'}\" \"{tmpd / f'{i}.segs'}\")")
+            if voice.seeded:
+                lines.append(f"(srand {zlib.crc32(rq.name.encode()) % 2**31})".encode("ascii"))
+            try:
+                text = _scheme_string(rq.text).encode(voice.encoding)
+            except UnicodeEncodeError as exc:
+                raise ValueError(f"text of {rq.name!r} has characters outside {voice.encoding}, "
+                                 f"the character set of festival voice {rq.voice!r}") from exc
+            lines.append(b"(lm_say " + text + f" {rq.stretch:.4f} {rq.f0_scale:.4f} "
+                         f"{rq.f0_range:.4f} \"{tmpd / f'{i}.wav'}\" "
+                         f"\"{tmpd / f'{i}.segs'}\")".encode("ascii"))
         script = tmpd / "batch.scm"
-        script.write_text("\n".join(lines) + "\n", encoding="latin-1")
+        script.write_bytes(b"\n".join(lines) + b"\n")
         proc = subprocess.run([exe, "--batch", str(script)], capture_output=True, text=True,
                               timeout=timeout_s)
         out = []
@@ -423,7 +688,7 @@ def synthesize(requests: list[Request], timeout_s: float = 600.0
             sos = butter(2, HIGHPASS_HZ, "highpass", fs=rate, output="sos")
             samples = np.clip(sosfiltfilt(sos, samples), -1.0, 1.0).astype(np.float32)
             ends = []
-            for line in segs.read_text(encoding="latin-1").splitlines():
+            for line in segs.read_text(encoding=VOICES[rq.voice].encoding).splitlines():
                 parts = line.split()
                 if len(parts) == 2:
                     ends.append((float(parts[0]), parts[1]))
@@ -453,7 +718,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True, type=Path, help="output folder")
     g = ap.add_mutually_exclusive_group(required=True)
-    g.add_argument("--set", choices=("train", "train-it"), help="a whole corpus")
+    g.add_argument("--set", choices=tuple(SETS), help="a whole corpus")
     g.add_argument("--say", help="one text")
     ap.add_argument("--voice", default="kal", choices=sorted(VOICES), help="voice for --say")
     ap.add_argument("--stretch", type=float, default=1.0, help="Duration_Stretch for --say")

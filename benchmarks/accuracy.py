@@ -16,11 +16,16 @@ Test material
 * **real speech**: every ``<speaker>/<utt>.wav`` with ``.arpa.phones`` in
   ../shared/speech (4 speakers, ~32 s; never used in training).
 
-* **dev** (``--dev``): Festival's Italian recorded-diphone speakers pc (male)
-  and lp (female), ``tools/festival_corpus.py``'s *train-it* set: never trained
-  on, the set that ``tools/train_mapping.py``'s settings were chosen on (by the
-  dev score D = mean of r_open, r_open_sp, r_round and closures, averaged over
-  offline and causal), so the real speech is left out of every choice.
+* **dev** (``--dev``): two sets, never trained on, on which
+  ``tools/train_mapping.py``'s settings are chosen, so the real speech is
+  left out of every choice: ``dev``, Festival's Italian recorded-diphone
+  speakers pc (male) and lp (female), ``tools/festival_corpus.py``'s
+  *train-it* set (new speakers); and ``dev-ru``, natural read Russian speech
+  (``tools/russian_corpus.py``'s *dev* set: 63 held-out sentences of the
+  festvox-ru voice database, whose other sentences are trained on; natural
+  speech like the real set's, but a known speaker). The dev score D is the
+  mean of r_open, r_open_sp, r_round and closures, averaged over offline and
+  causal, then over the two sets.
 
 Per-frame targets (100 frames/s) come from the phones through
 :mod:`lipmotion.mapping.phones`: openness and rounding by phone class (a 1.0
@@ -138,6 +143,16 @@ def test_set(work: Path, dev: bool = False) -> list[dict]:
             espeak_corpus.write_wav(wav, u.samples, u.rate)
             items.append({"set": "dev", "name": u.name, "wav": wav, "phones": u.phones,
                           "labels": "arpabet"})
+        import russian_corpus
+
+        if russian_corpus.available():
+            for u in russian_corpus.load_set("dev"):
+                wav = russian_corpus.VOICE_DIR / "wav" / f"{u.name.removeprefix('ru_nsh_')}.wav"
+                items.append({"set": "dev-ru", "name": u.name, "wav": wav, "phones": u.phones,
+                              "labels": "arpabet"})
+        else:
+            print(f"  dev-ru: {russian_corpus.VOICE_DIR} not found (apt-get install "
+                  f"{russian_corpus.PACKAGE}); D is the Italian dev set's alone", file=sys.stderr)
     syn = work / "synthetic"
     syn.mkdir(parents=True, exist_ok=True)
     for u in espeak_corpus.synthesize_set("test"):
@@ -279,7 +294,7 @@ def print_table(results: dict[str, dict[str, dict]]) -> None:
     head = f"{'tool':<26}{'set':<11}" + "".join(f"{k:>11}" for k in METRICS) + f"{'RTF':>9}"
     print(head)
     print("-" * len(head))
-    for s in ("synthetic", "real", "dev"):
+    for s in ("synthetic", "real", "dev", "dev-ru"):
         for tool, res in results.items():
             if s not in res:
                 continue
@@ -299,7 +314,8 @@ def main(argv=None) -> int:
                     help="also score the phone targets driven through lipmotion's lip model "
                          "(the ceiling of the chain after the frame model)")
     ap.add_argument("--dev", action="store_true",
-                    help="also score the dev set (Festival's Italian speakers) and print the dev score D")
+                    help="also score the dev sets (Festival's Italian speakers, held-out natural Russian) "
+                         "and print the dev score D")
     ap.add_argument("--model", type=Path, help="score this mapping model file instead of the shipped one")
     args = ap.parse_args(argv)
     if args.model is not None:
@@ -336,9 +352,13 @@ def main(argv=None) -> int:
                     results[label] = evaluate(*got, items)
     print_table(results)
     if args.dev:
-        d = [np.mean([results[f"lipmotion ({mode})"]["dev"][k] for k in ("r_open", "r_open_sp", "r_round", "closures")])
-             for mode in ("offline", "causal")]
-        print(f"dev score D = {np.mean(d):.4f} (offline {d[0]:.4f}, causal {d[1]:.4f})")
+        dev_sets = [s for s in ("dev", "dev-ru") if s in results["lipmotion (offline)"]]
+        d = {s: [np.mean([results[f"lipmotion ({mode})"][s][k]
+                          for k in ("r_open", "r_open_sp", "r_round", "closures")])
+                 for mode in ("offline", "causal")] for s in dev_sets}
+        parts = ", ".join(f"{s} {np.mean(v):.4f} (offline {v[0]:.4f}, causal {v[1]:.4f})"
+                          for s, v in d.items())
+        print(f"dev score D = {np.mean([np.mean(v) for v in d.values()]):.4f}: {parts}")
     if args.json:
         args.json.write_text(json.dumps(results, indent=1))
     return 0

@@ -54,8 +54,8 @@ czech-ph (Brailcom) are GPL-2+, the dita, krb and machac voices (Brailcom;
 recorded by the Institute of Phonetics, Charles University, Prague) GPL-3+;
 the Suopuhe Finnish voices (University of Helsinki / University of Joensuu)
 LGPL-2+ (``/usr/share/doc/<package>/copyright``). Generated audio is only used
-to train the mapping (``tools/train_mapping.py``: the English *train* set; the
-Czech + Finnish *train-more* set is offered for it too) and to choose its
+to train the mapping (``tools/train_mapping.py``: the English *train* set and
+the Czech + Finnish *train-more* set) and to choose its
 settings (the Italian *train-it* set, never trained on, is the dev set); none
 of it is shipped.
 

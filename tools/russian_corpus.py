@@ -18,13 +18,18 @@ lips and jaw do; an unknown phone is an error, never a guess.
 
 Sets, fixed by the utterance number (nothing random):
 
-* ``"dev"``: every :data:`DEV_EVERY`-th utterance (ru_0010, ru_0020, ...,
-  63 utterances, 604 s): never trained on; with Festival's Italian
+* ``"dev"``: the utterances whose number is a multiple of :data:`DEV_EVERY`
+  (63 utterances, 604 s): never trained on; with Festival's Italian
   speakers it is the dev set on which ``tools/train_mapping.py``'s settings
-  are chosen (``python benchmarks/accuracy.py --no-peers --dev``). Its
-  speaker is also in the training set, so it measures natural speech, not a
-  new speaker (the Italian dev speakers do that).
-* ``"train"``: the other 558 utterances.
+  are chosen (``python benchmarks/accuracy.py --no-peers --dev``): natural
+  speech like the benchmark's real set, which no choice ever looks at.
+* ``"train"``: the other 557 utterances. ``tools/train_mapping.py`` can
+  train on them (``RUSSIAN_SETS``) but the shipped model does not: trained
+  on all of them, the held-out Russian sentences scored far better (dev
+  score 0.57 -> 0.79) but Festival's new Italian speakers worse (0.79 ->
+  0.75), as did the benchmark's held-out voices and real speech: one
+  speaker's hundred minutes fit that speaker. So the Russian dev speaker is
+  a speaker the shipped model has never heard.
 
 Nothing here reads ``../shared/speech`` (the benchmark's held-out real speech).
 

@@ -5,12 +5,14 @@ reference [4]) is trained on aligned speech whose phone times are known: from
 ``tools/espeak_corpus.py``'s *train* and *train-extra* sets: six
 languages (en-us, en, de, es, fr, it), espeak-ng variants m1-m4, f1-f3, klatt,
 klatt2, and 28 named variants (m5, m8, Andy, Annie, ...) at varied rates and
-pitches; and on ``tools/festival_corpus.py``'s *train* set: English spoken by
-Festival's kal and ked diphone voices (recorded human diphones, ARPAbet
-phones; needs the Debian packages festival festvox-kallpc16k
-festvox-kdlpc16k). The benchmark's held-out variants (m6, m7, f4, f5), its
-sentences, its Dutch, and the real recordings in ../shared/speech are never
-read here.
+pitches; and on ``tools/festival_corpus.py``'s *train* and *train-more* sets:
+recorded human diphones of Festival's voices, English kal and ked (US male),
+Czech dita (female), krb (a boy), machac and ph (male), Finnish lj (female)
+and mv (male) (ARPAbet phones; needs the Debian packages festival
+festvox-kallpc16k festvox-kdlpc16k festvox-czech-dita festvox-czech-krb
+festvox-czech-machac festvox-czech-ph festvox-suopuhe-lj festvox-suopuhe-mv).
+The benchmark's held-out variants (m6, m7, f4, f5), its sentences, its Dutch,
+the dev sets and the real recordings in ../shared/speech are never read here.
 
 Each training utterance is used as synthesized (at a random level, with a
 noise floor) and in two recording-condition variants (deterministic seeds):
@@ -22,24 +24,35 @@ noise at 15-35 dB SNR. The targets are the phone table of
 Speaker diversity (speed perturbation, Ko et al. 2015): every utterance is
 also used read at :data:`SPEED_FACTORS` times its sample rate (samples
 unchanged: formants, pitch and tempo x alpha, phone times / alpha), one
-version per factor, clean or in a recording-condition variant. The factors
-are above 1 only: the male voices (all of the recorded-diphone speech) become
-shorter-tract, higher-pitched, "female-like" speakers. Selected on a dev set
-of held-out recorded-diphone speakers (Festival's Italian pc, male, and lp,
-female; never trained on) against 0.88/1.12 on all corpora, 0.88/1.12 on
-Festival only, and a formant-only warp: the dev score (mean r_open,
-r_open_sp, r_round, closures) rose 0.765 -> 0.794, the female's closures
-0.74 -> 0.84 (``python benchmarks/accuracy.py --no-peers --dev [--model M.json]``
-prints D); the benchmark's real speech r_open 0.734 -> 0.746, r_open_sp
-0.637 -> 0.651, closures 0.75 -> 0.81 (offline), held-out espeak voices
-about unchanged (r_open 0.863 -> 0.861, closures 0.878 -> 0.863).
+version per factor, clean or in a recording-condition variant.
 
-Adding the Festival speech (made of recorded human diphones) raised the
-benchmark's real-speech openness r from 0.70 to 0.73 (0.62 to 0.68 causal) at
-a small cost on the held-out espeak voices (closures 0.93 -> 0.88); see
-``benchmarks/accuracy.py``.
+Every setting here was chosen on the dev sets of ``python
+benchmarks/accuracy.py --no-peers --dev [--model M.json]``, never on the
+real speech: Festival's Italian speakers pc and lp (new speakers, recorded
+diphones) and 63 held-out sentences of natural read Russian
+(``tools/russian_corpus.py``). Its dev score D (mean of r_open, r_open_sp,
+r_round and closures over offline and causal, then over the two sets) gave:
 
-Run (5-6 minutes on 2 cores)::
+=============================================================  ======  =======  ======
+model                                                          Italian Russian  D
+=============================================================  ======  =======  ======
+espeak + Festival English, speed x1.12/x1.24 (the previous)    0.794   0.567    0.681
+  the same network, loudness range 45 dB instead of 55          0.794   0.590    0.692
+  + Czech and Finnish voices (*train-more*)                     0.834   0.618    0.726
+  + Czech and Finnish, loudness range 45 dB (shipped)           0.833   0.626    0.730
+  + natural Russian *train* set (557 sentences), range 55       0.750   0.791*   -
+=============================================================  ======  =======  ======
+
+(* the Russian dev speaker is then a training speaker: that figure says
+nothing about new speakers, and the Italian dev set and the held-out voices
+fell, so :data:`RUSSIAN_SETS` stays empty.) Earlier choices on the Italian
+set alone: speed factors 0.88/1.12 (D 0.766/0.772), a formant-only warp
+(0.759) and 40 hidden units (0.788) lost against x1.12/x1.24. Two seeds of
+the same setting differ by about 0.01 in D (the Czech/Finnish rows without
+"shipped" were trained with other recording-condition seeds; so trained, the
+shipped setting scored 0.735).
+
+Run (about 8 minutes on 2 cores)::
 
     python tools/train_mapping.py            # writes the shipped file
     python tools/train_mapping.py --check    # retrains and compares with the shipped file
@@ -67,6 +80,7 @@ sys.path.insert(0, str(ROOT / "src"))
 
 import espeak_corpus  # noqa: E402
 import festival_corpus  # noqa: E402
+import russian_corpus  # noqa: E402
 
 from lipmotion.audio import ANALYSIS_RATE, Audio, resample  # noqa: E402
 from lipmotion.features import analyze  # noqa: E402
@@ -83,7 +97,12 @@ SEED = 7
 #: The espeak_corpus sets trained on (never "test").
 TRAIN_SETS = ("train", "train-extra")
 #: The festival_corpus sets trained on (recorded-diphone speech, ARPAbet labels).
-FESTIVAL_SETS = ("train",)
+FESTIVAL_SETS = ("train", "train-more")
+#: The russian_corpus sets trained on (natural read speech, ARPAbet labels; never "dev").
+#: Empty: training on the one Russian speaker fitted him and lost on new speakers (see above).
+RUSSIAN_SETS: tuple[str, ...] = ()
+#: Every k-th frame of the natural speech is trained on (its 100 min would dominate otherwise).
+RUSSIAN_FRAME_STRIDE = 1
 #: Speed-perturbation factors: each training utterance is also read at rate * alpha.
 SPEED_FACTORS = (1.12, 1.24)
 MAX_ITER = 800
@@ -93,8 +112,10 @@ WEIGHTS = np.array([1.0, 0.7, 0.5, 0.7])
 #: Calibration vowels -> espeak base symbols whose frames define the prototype.
 VOWEL_CLASSES = {"a": "aA", "e": "eE", "i": "iI", "o": "oO", "u": "uU"}
 #: Look-ahead, dynamics and loudness-tracker settings shipped with the model (read by the Mapper).
+#: max_range_db 45 (the library's default is 55): frames more than 45 dB below the speech level
+#: are silence, so breaths in pauses of clean recordings keep the mouth at rest.
 DYNAMICS = {"anticipation_frames": 2, "time_scale": 1.0,
-            "level": {"floor_smooth_s": 0.05, "gate_db": 8.0, "onset_db": 3.0}}
+            "level": {"floor_smooth_s": 0.05, "gate_db": 8.0, "onset_db": 3.0, "max_range_db": 45.0}}
 
 
 def conditions(x: np.ndarray, rate: int, seed: int) -> np.ndarray:
@@ -154,6 +175,14 @@ def load_training_data() -> list[tuple]:
             f = analyze(audio)
             t = frame_targets(v.phones, f.times, labels=labels)
             items.append((v.name, f, t, v.phones))
+    # natural speech, once each: as recorded or (every second one) in a recording-condition variant
+    ru = [u for which in RUSSIAN_SETS for u in russian_corpus.load_set(which)]
+    for i, u in enumerate(ru):
+        x = u.samples if i % 2 == 0 else conditions(u.samples, u.rate, SEED * 1000 + 5000 + i)
+        audio = Audio(resample(x, u.rate, ANALYSIS_RATE), ANALYSIS_RATE)
+        f = analyze(audio)
+        t = frame_targets(u.phones, f.times, labels="arpabet")
+        items.append((u.name + ("" if i % 2 == 0 else "~0"), f, t, u.phones))
     return items
 
 
@@ -223,11 +252,14 @@ def train() -> FrameModel:
     n_in = (PAST + AHEAD + 1) * (LEVEL_INPUTS + ORDER + N_FORMANTS)
     pm = provisional_model(lpcc_mean, n_in)
     xs, ys, keep, labels = [], [], [], []
-    for _, f, t, _ in items:
+    for name, f, t, _ in items:
         x, loud = model_inputs(f, pm)
         xs.append(x)
         ys.append(np.column_stack([t.openness, t.rounding, t.spread, t.closure.astype(float)]))
-        keep.append(loud > 0)
+        k = loud > 0
+        if name.startswith("ru_nsh_"):
+            k &= np.arange(k.size) % RUSSIAN_FRAME_STRIDE == 0
+        keep.append(k)
         labels.append(t)
     x = np.vstack(xs)
     y = np.vstack(ys)
@@ -258,12 +290,17 @@ def train() -> FrameModel:
     meta = {
         "script": "tools/train_mapping.py",
         "corpus": "tools/espeak_corpus.py train + train-extra sets, tools/festival_corpus.py "
-                  "train set (+2 recording-condition variants each, + speed-perturbed versions)",
-        "languages": list(espeak_corpus.TRAIN_LANGUAGES),
+                  f"{' + '.join(FESTIVAL_SETS)} sets (+2 recording-condition variants each, "
+                  "+ speed-perturbed versions)",
+        "languages": list(espeak_corpus.TRAIN_LANGUAGES) + sorted(
+            {lang for w in FESTIVAL_SETS for lang, _, _ in festival_corpus.SETS[w]}
+            - set(espeak_corpus.TRAIN_LANGUAGES)),
         "voices": list(espeak_corpus.TRAIN_VARIANTS) + (
             list(espeak_corpus.EXTRA_TRAIN_VARIANTS) if "train-extra" in TRAIN_SETS else []) + [
-            f"festival:{v}" for v in festival_corpus.EN_VOICES],
-        "sets": list(TRAIN_SETS) + [f"festival:{w}" for w in FESTIVAL_SETS],
+            f"festival:{v}" for w in FESTIVAL_SETS for _, voices, _ in festival_corpus.SETS[w]
+            for v in voices] + [f"russian:nsh:{w}" for w in RUSSIAN_SETS],
+        "sets": list(TRAIN_SETS) + [f"festival:{w}" for w in FESTIVAL_SETS] + [
+            f"russian:{w}" for w in RUSSIAN_SETS],
         "recordings": len(items),
         "seconds": round(sum(it[1].duration for it in items), 1),
         "frames": int(x.shape[0]),

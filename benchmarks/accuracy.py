@@ -21,9 +21,9 @@ Test material
   left out of every choice: ``dev``, Festival's Italian recorded-diphone
   speakers pc (male) and lp (female), ``tools/festival_corpus.py``'s
   *train-it* set (new speakers); and ``dev-ru``, natural read Russian speech
-  (``tools/russian_corpus.py``'s *dev* set: 63 held-out sentences of the
-  festvox-ru voice database, whose other sentences are trained on; natural
-  speech like the real set's, but a known speaker). The dev score D is the
+  (``tools/russian_corpus.py``'s *dev* set: 63 sentences of the festvox-ru
+  voice database; the shipped model is trained on none of its speaker's
+  speech). The dev score D is the
   mean of r_open, r_open_sp, r_round and closures, averaged over offline and
   causal, then over the two sets.
 
@@ -147,9 +147,8 @@ def test_set(work: Path, dev: bool = False) -> list[dict]:
 
         if russian_corpus.available():
             for u in russian_corpus.load_set("dev"):
-                wav = russian_corpus.VOICE_DIR / "wav" / f"{u.name.removeprefix('ru_nsh_')}.wav"
-                items.append({"set": "dev-ru", "name": u.name, "wav": wav, "phones": u.phones,
-                              "labels": "arpabet"})
+                items.append({"set": "dev-ru", "name": u.name, "wav": russian_corpus.wav_path(u.name),
+                              "phones": u.phones, "labels": "arpabet"})
         else:
             print(f"  dev-ru: {russian_corpus.VOICE_DIR} not found (apt-get install "
                   f"{russian_corpus.PACKAGE}); D is the Italian dev set's alone", file=sys.stderr)

@@ -84,6 +84,8 @@ MSU_RU_TO_ARPABET: dict[str, str] = {
 }
 
 SETS = ("train", "dev")
+#: Utterance names are NAME_PREFIX + the file stem.
+NAME_PREFIX = "ru_nsh_"
 
 
 def available() -> bool:
@@ -131,6 +133,11 @@ def utterance_ids(which: str = "train") -> list[str]:
     return [s for s, d in zip(stems, is_dev, strict=True) if d == (which == "dev")]
 
 
+def wav_path(name: str) -> Path:
+    """The recording of an utterance, by stem (``ru_0010``) or :func:`load_set` name (``ru_nsh_ru_0010``)."""
+    return VOICE_DIR / "wav" / f"{name.removeprefix(NAME_PREFIX)}.wav"
+
+
 def load_set(which: str = "train", limit: int | None = None) -> list[Utterance]:
     """The recordings and phone alignments of a set, as :class:`espeak_corpus.Utterance`.
 
@@ -145,9 +152,9 @@ def load_set(which: str = "train", limit: int | None = None) -> list[Utterance]:
     texts = _texts()
     out = []
     for stem in ids:
-        x, rate = sf.read(VOICE_DIR / "wav" / f"{stem}.wav", dtype="float32", always_2d=False)
+        x, rate = sf.read(wav_path(stem), dtype="float32", always_2d=False)
         phones = read_lab(VOICE_DIR / "lab" / f"{stem}.lab", x.size / rate)
-        out.append(Utterance(f"ru_nsh_{stem}", x, int(rate), phones, "ru:nsh", texts.get(stem, "")))
+        out.append(Utterance(NAME_PREFIX + stem, x, int(rate), phones, "ru:nsh", texts.get(stem, "")))
     return out
 
 

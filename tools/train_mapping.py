@@ -50,7 +50,12 @@ set alone: speed factors 0.88/1.12 (D 0.766/0.772), a formant-only warp
 (0.759) and 40 hidden units (0.788) lost against x1.12/x1.24. Two seeds of
 the same setting differ by about 0.01 in D (the Czech/Finnish rows without
 "shipped" were trained with other recording-condition seeds; so trained, the
-shipped setting scored 0.735).
+shipped setting scored 0.735). These D were measured with the closure
+thresholds of :mod:`lipmotion.mapping.articulation` at 0.2/0.7; chosen after
+this model (no retraining: they act after the network), 0.15/0.6 give the
+shipped model D 0.745. Then a rounding loss weight of 1.0 instead of 0.7 gave
+D 0.7446 against 0.7445 (rounding up 0.01-0.03, natural-speech openness down
+0.015): not adopted.
 
 Run (about 8 minutes on 2 cores)::
 
@@ -101,8 +106,6 @@ FESTIVAL_SETS = ("train", "train-more")
 #: The russian_corpus sets trained on (natural read speech, ARPAbet labels; never "dev").
 #: Empty: training on the one Russian speaker fitted him and lost on new speakers (see above).
 RUSSIAN_SETS: tuple[str, ...] = ()
-#: Every k-th frame of the natural speech is trained on (its 100 min would dominate otherwise).
-RUSSIAN_FRAME_STRIDE = 1
 #: Speed-perturbation factors: each training utterance is also read at rate * alpha.
 SPEED_FACTORS = (1.12, 1.24)
 MAX_ITER = 800
@@ -252,14 +255,11 @@ def train() -> FrameModel:
     n_in = (PAST + AHEAD + 1) * (LEVEL_INPUTS + ORDER + N_FORMANTS)
     pm = provisional_model(lpcc_mean, n_in)
     xs, ys, keep, labels = [], [], [], []
-    for name, f, t, _ in items:
+    for _, f, t, _ in items:
         x, loud = model_inputs(f, pm)
         xs.append(x)
         ys.append(np.column_stack([t.openness, t.rounding, t.spread, t.closure.astype(float)]))
-        k = loud > 0
-        if name.startswith("ru_nsh_"):
-            k &= np.arange(k.size) % RUSSIAN_FRAME_STRIDE == 0
-        keep.append(k)
+        keep.append(loud > 0)
         labels.append(t)
     x = np.vstack(xs)
     y = np.vstack(ys)

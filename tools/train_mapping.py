@@ -55,7 +55,9 @@ thresholds of :mod:`lipmotion.mapping.articulation` at 0.2/0.7; chosen after
 this model (no retraining: they act after the network), 0.15/0.6 give the
 shipped model D 0.745. Then a rounding loss weight of 1.0 instead of 0.7 gave
 D 0.7446 against 0.7445 (rounding up 0.01-0.03, natural-speech openness down
-0.015): not adopted.
+0.015): not adopted. 32 hidden units instead of 24: D 0.758 (Italian 0.848,
+Russian 0.668), a gain of 0.014, hardly more than two seeds differ; not
+adopted on one seed (the next thing to settle, with a second seed of each).
 
 Run (about 8 minutes on 2 cores)::
 

@@ -157,6 +157,11 @@ def conditions(x: np.ndarray, rate: int, seed: int) -> np.ndarray:
 
 def load_training_data() -> list[tuple]:
     """Features and frame targets of every training utterance and its variants."""
+
+    def item(name: str, x: np.ndarray, rate: int, phones: list, labels: str) -> tuple:
+        f = analyze(Audio(resample(x, rate, ANALYSIS_RATE), ANALYSIS_RATE))
+        return (name, f, frame_targets(phones, f.times, labels=labels), phones)
+
     items = []
     utts = [(u, "espeak") for which in TRAIN_SETS for u in espeak_corpus.synthesize_set(which)]
     utts += [(u, "arpabet") for which in FESTIVAL_SETS
@@ -166,28 +171,22 @@ def load_training_data() -> list[tuple]:
         for v in range(2):
             versions.append((f"~{v}", conditions(u.samples, u.rate, SEED * 1000 + 10 * i + v)))
         for tag, x in versions:
-            audio = Audio(resample(x, u.rate, ANALYSIS_RATE), ANALYSIS_RATE)
-            f = analyze(audio)
-            t = frame_targets(u.phones, f.times, labels=labels)
-            items.append((u.name + tag, f, t, u.phones))
+            items.append(item(u.name + tag, x, u.rate, u.phones, labels))
     # speed-perturbed versions, after all the originals (the training-fit report samples those)
     for j, alpha in enumerate(SPEED_FACTORS):
         for i, (u, labels) in enumerate(utts):
             v = speed_perturb(u, alpha)
             x = v.samples if (i + j) % 3 == 0 else conditions(v.samples, v.rate,
                                                               SEED * 1000 + 10 * i + 2 + j)
-            audio = Audio(resample(x, v.rate, ANALYSIS_RATE), ANALYSIS_RATE)
-            f = analyze(audio)
-            t = frame_targets(v.phones, f.times, labels=labels)
-            items.append((v.name, f, t, v.phones))
+            items.append(item(v.name, x, v.rate, v.phones, labels))
     # natural speech, once each: as recorded or (every second one) in a recording-condition variant
     ru = [u for which in RUSSIAN_SETS for u in russian_corpus.load_set(which)]
     for i, u in enumerate(ru):
-        x = u.samples if i % 2 == 0 else conditions(u.samples, u.rate, SEED * 1000 + 5000 + i)
-        audio = Audio(resample(x, u.rate, ANALYSIS_RATE), ANALYSIS_RATE)
-        f = analyze(audio)
-        t = frame_targets(u.phones, f.times, labels="arpabet")
-        items.append((u.name + ("" if i % 2 == 0 else "~0"), f, t, u.phones))
+        if i % 2 == 0:
+            items.append(item(u.name, u.samples, u.rate, u.phones, "arpabet"))
+        else:
+            x = conditions(u.samples, u.rate, SEED * 1000 + 5000 + i)
+            items.append(item(u.name + "~0", x, u.rate, u.phones, "arpabet"))
     return items
 
 

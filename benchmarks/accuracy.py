@@ -132,33 +132,33 @@ def score(openness: np.ndarray, rounding: np.ndarray | None, tg) -> dict:
     return out
 
 
+def _written(utts, folder: Path, set_name: str, labels: str) -> list[dict]:
+    """Items of synthesized utterances, each written to ``folder`` as a WAV (the peers read files)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    items = []
+    for u in utts:
+        wav = folder / f"{u.name}.wav"
+        espeak_corpus.write_wav(wav, u.samples, u.rate)
+        items.append({"set": set_name, "name": u.name, "wav": wav, "phones": u.phones,
+                      "labels": labels})
+    return items
+
+
 def test_set(work: Path, dev: bool = False) -> list[dict]:
     """The held-out synthetic set (written as WAV for the peers) and the real speech (+ the dev set)."""
     items = []
     if dev:
         import festival_corpus
-
-        for u in festival_corpus.synthesize_set("train-it"):
-            wav = work / f"{u.name}.wav"
-            espeak_corpus.write_wav(wav, u.samples, u.rate)
-            items.append({"set": "dev", "name": u.name, "wav": wav, "phones": u.phones,
-                          "labels": "arpabet"})
         import russian_corpus
 
+        items += _written(festival_corpus.synthesize_set("train-it"), work, "dev", "arpabet")
         if russian_corpus.available():
-            for u in russian_corpus.load_set("dev"):
-                items.append({"set": "dev-ru", "name": u.name, "wav": russian_corpus.wav_path(u.name),
-                              "phones": u.phones, "labels": "arpabet"})
+            items += [{"set": "dev-ru", "name": name, "wav": wav, "phones": phones, "labels": "arpabet"}
+                      for name, wav, phones in russian_corpus.alignments("dev")]
         else:
             print(f"  dev-ru: {russian_corpus.VOICE_DIR} not found (apt-get install "
                   f"{russian_corpus.PACKAGE}); D is the Italian dev set's alone", file=sys.stderr)
-    syn = work / "synthetic"
-    syn.mkdir(parents=True, exist_ok=True)
-    for u in espeak_corpus.synthesize_set("test"):
-        wav = syn / f"{u.name}.wav"
-        espeak_corpus.write_wav(wav, u.samples, u.rate)
-        items.append({"set": "synthetic", "name": u.name, "wav": wav, "phones": u.phones,
-                      "labels": "espeak"})
+    items += _written(espeak_corpus.synthesize_set("test"), work / "synthetic", "synthetic", "espeak")
     if SHARED.is_dir():
         for ph in sorted((SHARED / "speech").glob("*/*.arpa.phones")):
             wav = ph.with_name(ph.name.replace(".arpa.phones", ".wav"))

@@ -138,23 +138,32 @@ def wav_path(name: str) -> Path:
     return VOICE_DIR / "wav" / f"{name.removeprefix(NAME_PREFIX)}.wav"
 
 
-def load_set(which: str = "train", limit: int | None = None) -> list[Utterance]:
-    """The recordings and phone alignments of a set, as :class:`espeak_corpus.Utterance`.
+def alignments(which: str = "train", limit: int | None = None) -> list[tuple[str, Path, list]]:
+    """``(name, wav path, phones)`` of a set's utterances, without reading the audio.
 
-    ``limit`` takes every k-th utterance so that at most ``limit`` are read
-    (spread over the whole set). Samples are float32 in [-1, 1] at 16,000 Hz.
+    ``limit`` takes every k-th utterance so that at most ``limit`` are listed
+    (spread over the whole set).
     """
     if not available():
         raise RuntimeError(f"{VOICE_DIR} not found; install the Debian package {PACKAGE}")
     ids = utterance_ids(which)
     if limit is not None and limit < len(ids):
         ids = ids[:: int(np.ceil(len(ids) / limit))][:limit]
+    return [(NAME_PREFIX + stem, wav_path(stem),
+             read_lab(VOICE_DIR / "lab" / f"{stem}.lab", sf.info(wav_path(stem)).duration))
+            for stem in ids]
+
+
+def load_set(which: str = "train", limit: int | None = None) -> list[Utterance]:
+    """The recordings and phone alignments of a set (:func:`alignments`), as
+    :class:`espeak_corpus.Utterance`. Samples are float32 in [-1, 1] at 16,000 Hz.
+    """
     texts = _texts()
     out = []
-    for stem in ids:
-        x, rate = sf.read(wav_path(stem), dtype="float32", always_2d=False)
-        phones = read_lab(VOICE_DIR / "lab" / f"{stem}.lab", x.size / rate)
-        out.append(Utterance(NAME_PREFIX + stem, x, int(rate), phones, "ru:nsh", texts.get(stem, "")))
+    for name, wav, phones in alignments(which, limit):
+        x, rate = sf.read(wav, dtype="float32", always_2d=False)
+        out.append(Utterance(name, x, int(rate), phones, "ru:nsh",
+                             texts.get(name.removeprefix(NAME_PREFIX), "")))
     return out
 
 

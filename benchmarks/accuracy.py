@@ -79,6 +79,7 @@ PEERS_DIR = Path(os.environ.get("LIPMOTION_PEERS", Path.home() / ".cache" / "lip
 import espeak_corpus  # noqa: E402
 
 from lipmotion.audio import ANALYSIS_RATE, load  # noqa: E402
+from lipmotion.errors import LipmotionError  # noqa: E402
 from lipmotion.face.rig import load_face  # noqa: E402
 from lipmotion.features import analyze  # noqa: E402
 from lipmotion.mapping import map_features  # noqa: E402
@@ -322,9 +323,13 @@ def main(argv=None) -> int:
 
         if not args.model.is_file():
             ap.error(f"--model {args.model}: no such file; give a model written by tools/train_mapping.py --out")
-
-        frame_model._DEFAULT = frame_model.FrameModel.from_dict(json.loads(args.model.read_text()),
-                                                                source=str(args.model))
+        try:
+            frame_model._DEFAULT = frame_model.FrameModel.from_dict(json.loads(args.model.read_text()),
+                                                                    source=str(args.model))
+        except LipmotionError as e:
+            ap.error(f"--model: {e}")
+        except ValueError as e:  # json.JSONDecodeError
+            ap.error(f"--model {args.model}: not JSON ({e}); give a model written by tools/train_mapping.py --out")
     with tempfile.TemporaryDirectory(prefix="lipmotion-accuracy-") as tmp:
         work = Path(tmp)
         items = test_set(work, dev=args.dev)

@@ -16,16 +16,18 @@ Test material
 * **real speech**: every ``<speaker>/<utt>.wav`` with ``.arpa.phones`` in
   ../shared/speech (4 speakers, ~32 s; never used in training).
 
-* **dev** (``--dev``): two sets, never trained on, on which
+* **dev** (``--dev``): three sets, never trained on, on which
   ``tools/train_mapping.py``'s settings are chosen, so the real speech is
   left out of every choice: ``dev``, Festival's Italian recorded-diphone
   speakers pc (male) and lp (female), ``tools/festival_corpus.py``'s
   *train-it* set (new speakers); and ``dev-ru``, natural read Russian speech
   (``tools/russian_corpus.py``'s *dev* set: 63 sentences of the festvox-ru
   voice database; the shipped model is trained on none of its speaker's
-  speech). The dev score D is the
-  mean of r_open, r_open_sp, r_round and closures, averaged over offline and
-  causal, then over the two sets.
+  speech); and ``dev-ru-noisy``, the same recordings in background noise
+  (:func:`in_noise`: pinkish noise at 15-25 dB SNR, every second one with a
+  strong rumble below 70 Hz), where the loudness tracker is put to the test.
+  The dev score D is the mean of r_open, r_open_sp, r_round and closures,
+  averaged over offline and causal, then over the three sets.
 
 Per-frame targets (100 frames/s) come from the phones through
 :mod:`lipmotion.mapping.phones`: openness and rounding by phone class (a 1.0
@@ -145,6 +147,40 @@ def _written(utts, folder: Path, set_name: str, labels: str) -> list[dict]:
     return items
 
 
+def in_noise(x: np.ndarray, rate: int, seed: int) -> np.ndarray:
+    """x in background noise: pinkish noise at 15-25 dB SNR; odd seeds add a rumble below 70 Hz.
+
+    The rumble (traffic, air conditioning, handling) is 0-10 dB above the speech, like the
+    pauses of ../shared/speech's mcauliffe recordings. Seeded: the same seed, the same noise.
+    """
+    from scipy.signal import butter, lfilter, sosfilt
+
+    rng = np.random.default_rng(seed)
+    x = np.asarray(x, np.float64)
+    speech = np.sqrt(np.mean(x[np.abs(x) > 0.1 * np.max(np.abs(x))] ** 2))
+    noise = lfilter([1.0], [1.0, -0.9], rng.standard_normal(x.size))
+    y = x + noise * speech * 10 ** (-rng.uniform(15, 25) / 20) / np.sqrt(np.mean(noise**2))
+    if seed % 2:
+        rumble = sosfilt(butter(4, 70, "low", fs=rate, output="sos"), rng.standard_normal(x.size))
+        y += rumble * speech * 10 ** (rng.uniform(0, 10) / 20) / np.sqrt(np.mean(rumble**2))
+    return y / max(1.0, float(np.max(np.abs(y))))
+
+
+def _in_noise(alignments: list, folder: Path) -> list[dict]:
+    """Items of the dev-ru-noisy set: each dev-ru recording :func:`in_noise`, written as a WAV."""
+    import soundfile as sf
+
+    folder.mkdir(parents=True, exist_ok=True)
+    items = []
+    for i, (name, wav, phones) in enumerate(alignments):
+        x, rate = sf.read(wav)
+        out = folder / f"{Path(wav).stem}.wav"
+        sf.write(out, in_noise(x, rate, 1000 + i), rate, subtype="PCM_16")
+        items.append({"set": "dev-ru-noisy", "name": f"{name}~noisy", "wav": out, "phones": phones,
+                      "labels": "arpabet"})
+    return items
+
+
 def test_set(work: Path, dev: bool = False) -> list[dict]:
     """The held-out synthetic set (written as WAV for the peers) and the real speech (+ the dev set)."""
     items = []
@@ -154,8 +190,10 @@ def test_set(work: Path, dev: bool = False) -> list[dict]:
 
         items += _written(festival_corpus.synthesize_set("train-it"), work, "dev", "arpabet")
         if russian_corpus.available():
+            ru = russian_corpus.alignments("dev")
             items += [{"set": "dev-ru", "name": name, "wav": wav, "phones": phones, "labels": "arpabet"}
-                      for name, wav, phones in russian_corpus.alignments("dev")]
+                      for name, wav, phones in ru]
+            items += _in_noise(ru, work / "dev-ru-noisy")
         else:
             print(f"  dev-ru: {russian_corpus.VOICE_DIR} not found (apt-get install "
                   f"{russian_corpus.PACKAGE}); D is the Italian dev set's alone", file=sys.stderr)
@@ -291,19 +329,19 @@ def _duration(it: dict) -> float:
 
 
 def print_table(results: dict[str, dict[str, dict]]) -> None:
-    head = f"{'tool':<26}{'set':<11}" + "".join(f"{k:>11}" for k in METRICS) + f"{'RTF':>9}"
+    head = f"{'tool':<26}{'set':<13}" + "".join(f"{k:>11}" for k in METRICS) + f"{'RTF':>9}"
     print(head)
     print("-" * len(head))
-    for s in ("synthetic", "real", "dev", "dev-ru"):
+    for s in ("synthetic", "real", "dev", "dev-ru", "dev-ru-noisy"):
         for tool, res in results.items():
             if s not in res:
                 continue
             m = res[s]
             cells = "".join(f"{m[k]:>11.3f}" if np.isfinite(m[k]) else f"{'-':>11}" for k in METRICS)
-            print(f"{tool:<26}{s:<11}{cells}{m['RTF']:>9.4f}")
+            print(f"{tool:<26}{s:<13}{cells}{m['RTF']:>9.4f}")
         print()
     tgt = "".join(f"{'>= ' + format(v, '.2f'):>11}" if v else f"{'':>11}" for v in TARGETS.values())
-    print(f"{'target (issue 4)':<37}{tgt}")
+    print(f"{'target (issue 4)':<39}{tgt}")
 
 
 def main(argv=None) -> int:
@@ -314,7 +352,8 @@ def main(argv=None) -> int:
                     help="also score the phone targets driven through lipmotion's lip model "
                          "(the ceiling of the chain after the frame model)")
     ap.add_argument("--dev", action="store_true",
-                    help="also score the dev sets (Festival's Italian speakers, held-out natural Russian) "
+                    help="also score the dev sets (Festival's Italian speakers, held-out natural Russian, "
+                         "the same in noise) "
                          "and print the dev score D")
     ap.add_argument("--model", type=Path, help="score this mapping model file instead of the shipped one")
     args = ap.parse_args(argv)
@@ -356,7 +395,7 @@ def main(argv=None) -> int:
                     results[label] = evaluate(*got, items)
     print_table(results)
     if args.dev:
-        dev_sets = [s for s in ("dev", "dev-ru") if s in results["lipmotion (offline)"]]
+        dev_sets = [s for s in ("dev", "dev-ru", "dev-ru-noisy") if s in results["lipmotion (offline)"]]
         d = {s: [np.mean([results[f"lipmotion ({mode})"][s][k]
                           for k in ("r_open", "r_open_sp", "r_round", "closures")])
                  for mode in ("offline", "causal")] for s in dev_sets}

@@ -1,0 +1,62 @@
+"""benchmarks/accuracy.py: the scoring rules and the noisy dev condition that choices are made on."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+from scipy.signal import butter, sosfilt
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+import accuracy  # noqa: E402
+
+from lipmotion.mapping.phones import frame_targets  # noqa: E402
+
+RATE = 16000
+
+
+def _voiced(seconds: float, seed: int) -> np.ndarray:
+    """A pulse train through a resonance: speech-like power above 100 Hz, none in the rumble band."""
+    rng = np.random.default_rng(seed)
+    x = np.zeros(int(seconds * RATE))
+    x[:: RATE // 120] = 1.0
+    x = sosfilt(butter(2, [400, 1200], "bandpass", fs=RATE, output="sos"), x)
+    return 0.3 * x / np.max(np.abs(x)) + 1e-4 * rng.standard_normal(x.size)
+
+
+def test_in_noise_is_seeded_and_at_the_stated_snr():
+    x = _voiced(2.0, 0)
+    a, b = accuracy.in_noise(x, RATE, 1000), accuracy.in_noise(x, RATE, 1000)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, accuracy.in_noise(x, RATE, 1002))
+    noise = a - x
+    snr = 10 * np.log10(np.mean(x[np.abs(x) > 0.1 * np.max(np.abs(x))] ** 2) / np.mean(noise**2))
+    assert 15.0 - 0.5 <= snr <= 25.0 + 0.5
+
+
+def test_in_noise_adds_rumble_on_odd_seeds_only():
+    x = _voiced(2.0, 1)
+    low = butter(4, 60, "low", fs=RATE, output="sos")
+
+    def rumble_db(y):
+        return 10 * np.log10(np.mean(sosfilt(low, y - x) ** 2) / np.mean(x**2))
+
+    even, odd = accuracy.in_noise(x, RATE, 1000), accuracy.in_noise(x, RATE, 1001)
+    assert rumble_db(odd) > rumble_db(even) + 15.0
+    assert np.max(np.abs(odd)) <= 1.0
+
+
+def test_score_counts_a_closure_only_where_the_lips_meet():
+    phones = [(0.0, 0.3, "sil"), (0.3, 0.5, "AA"), (0.5, 0.6, "M"), (0.6, 0.8, "AA"),
+              (0.8, 1.1, "sil")]
+    times = np.arange(111) / 100
+    tg = frame_targets(phones, times, labels="arpabet")
+    open_ = np.where((times > 0.3) & (times < 0.8), 1.0, 0.0)
+    shut = open_.copy()
+    shut[(times > 0.52) & (times < 0.58)] = 0.0
+    assert accuracy.score(open_, None, tg)["closures"] == 0.0
+    s = accuracy.score(shut, None, tg)
+    assert s["closures"] == 1.0 and s["pauses"] == 1.0 and s["vowels"] == 1.0
+    assert s["r_open"] > 0.8

@@ -29,10 +29,19 @@ CZECH_PHONES = ("# _ a a: b c c~ ch d d~ dz dz~ e e: f g h i i: j k l m n n* n~ 
 FINNISH_PHONES = ("a e i o u y @ 7 & a: e: i: o: u: y: @: 7: p t k b d g f T s S h v m n N l L "
                   "r j w p: t: k: b: d: g: f: T: D: s: z: S: Z: h: v: m: n: N: w: l: L: r: j: "
                   "## #").split()
+#: festival-hi's hindi (hindi_phones.scm) and festival-ca's upc_catalan-central phone sets.
+HINDI_PHONES = ("a aa ih iy uh uw eh ee ay oh oo aw f k g ch T D N th dh n p b m y r l v L R s "
+                "sh j h ksh sri x kh gh td tth ddh bh zh @ pau w").split()
+CATALAN_PHONES = ("ax a a1 b d e e1 E E1 f g i i1 j J k l L m n o o1 O O1 p r rr s S t u u1 w "
+                  "z Z pau _ #").split()
 TABLES = {"radio": (fc.RADIO_TO_ARPABET, RADIO_PHONES),
           "italian": (fc.ITALIAN_TO_ARPABET, ITALIAN_PHONES),
           "czech": (fc.CZECH_TO_ARPABET, CZECH_PHONES),
-          "finnish": (fc.FINNISH_TO_ARPABET, FINNISH_PHONES)}
+          "finnish": (fc.FINNISH_TO_ARPABET, FINNISH_PHONES),
+          "hindi": (fc.HINDI_TO_ARPABET, HINDI_PHONES),
+          "catalan": (fc.CATALAN_TO_ARPABET, CATALAN_PHONES)}
+#: Silences beyond the common names: Catalan's featureless ``_`` (Czech ``_`` is a glottal stop).
+EXTRA_SILENCES = {"catalan": {"_"}}
 
 
 @pytest.mark.parametrize("name", list(TABLES))
@@ -42,9 +51,9 @@ def test_tables_cover_the_phone_sets_with_valid_arpabet(name):
     assert set(table.values()) <= VALID | {"sil"}
     # the lips: closures only on the bilabials, pauses only on the silences
     closing = {k for k, v in table.items() if arpabet_target(v).closure}
-    assert closing == {k for k in table if k.rstrip(":") in ("p", "b", "m", "em")}
+    assert closing == {k for k in table if k.rstrip(":") in ("p", "b", "m", "em", "bh")}
     assert {k for k, v in table.items() if arpabet_target(v).pause} == (
-        {k for k in table if k in ("pau", "h#", "brth", "#", "##")})
+        {k for k in table if k in ("pau", "h#", "brth", "#", "##")} | EXTRA_SILENCES.get(name, set()))
 
 
 def test_mouth_shape_choices():
@@ -60,6 +69,21 @@ def test_mouth_shape_choices():
     for k in ("_", "r~", "r~*", "ch", "h"):
         t = arpabet_target(cs[k])
         assert not (t.pause or t.closure or t.vowel), k
+
+
+def test_hindi_and_catalan_mouth_shapes():
+    hi, ca = fc.HINDI_TO_ARPABET, fc.CATALAN_TO_ARPABET
+    # aspirated and breathy stops have the lips of the plain ones; dental t/d are stops
+    for asp, plain in (("kh", "k"), ("gh", "g"), ("bh", "b"), ("tth", "th"), ("ddh", "dh")):
+        assert hi[asp] == hi[plain], asp
+    assert (hi["th"], hi["dh"], hi["T"], hi["D"]) == ("T", "D", "T", "D")
+    assert not arpabet_target(hi["f"]).closure and not arpabet_target(hi["v"]).closure
+    # the back mid vowels and diphthong stay rounded, the inherent a is open, ai is no AY
+    for k in ("oh", "oo", "aw", "uh", "uw"):
+        assert arpabet_target(hi[k]).round_start > 0.5 and arpabet_target(hi[k]).vowel, k
+    assert arpabet_target(hi["a"]).open_start >= 0.7 and hi["ay"] != "AY"
+    assert all(ca[k] == ca[k[:-1]] for k in ca if k.endswith("1"))
+    assert arpabet_target(ca["O"]).round_start > 0.5 and ca["e"] != ca["E"]
 
 
 def test_phone_tables_match_festivals_phone_sets():
@@ -88,7 +112,7 @@ def test_segments_to_phones_contiguous_clipped_and_strict():
 
 def test_corpus_uses_only_training_texts():
     test_texts = {t for texts in espeak_corpus.TEST_TEXTS.values() for t in texts}
-    for which in ("train", "train-it", "train-more"):
+    for which in ("train", "train-it", "train-more", "train-hi-ca"):
         reqs = fc.corpus(which)
         assert len({r.name for r in reqs}) == len(reqs)
         assert not {r.text for r in reqs} & test_texts
@@ -105,6 +129,15 @@ def test_corpus_uses_only_training_texts():
                for r in more)
     assert len(more) == fc.PER_TEXT * (len(fc.CZECH_TEXTS) + len(fc.FINNISH_TEXTS))
     assert {r.f0_scale for r in more if r.voice in ("dita", "krb")} <= set(fc.F0_SCALES_HIGH)
+    hica = fc.corpus("train-hi-ca")
+    assert {r.text for r in hica} == set(fc.HINDI_TEXTS) | set(fc.CATALAN_TEXTS)
+    assert all(r.voice == ("nsk" if r.text in fc.HINDI_TEXTS else "ona") for r in hica)
+    # ona (HTS) speaks each text once at its own rate and pitch; nsk twice, varied
+    ona = [r for r in hica if r.voice == "ona"]
+    assert len(ona) == len(fc.CATALAN_TEXTS) and {(r.stretch, r.f0_scale, r.f0_range)
+                                                  for r in ona} == {(1.0, 1.0, 1.0)}
+    assert len(hica) == fc.PER_TEXT * len(fc.HINDI_TEXTS) + len(fc.CATALAN_TEXTS)
+    assert all("\u093c" not in t and "\u0964" not in t for t in fc.HINDI_TEXTS)  # nukta, danda
     with pytest.raises(ValueError):
         fc.corpus("test")
 
@@ -117,9 +150,16 @@ EN_TEXT = "Bob may pop a big bubble, mommy. Pam, keep the map, Emma!"
 IT_TEXT = "Il babbo mangia la pappa, e la mamma beve. Poi, Bruno compra un pomodoro!"
 CS_TEXT = "Pepa pije pivo. Maminka peče. Babička pomáhá a Ema mává!"
 FI_TEXT = "Pekka ja Pia ostivat leipää. Äiti paistoi pullaa. Emmi ja Mari menivät kotiin!"
+HI_TEXT = "आज्, पापा को बाबू का पानी दो. अम्मा भी मम्मी को आम् देगी."
+CA_TEXT = "La Pepa, la mare i la Paula mengen poma. Bon dia, papa!"
 #: Sample rates of the voices' diphone databases (festival writes them unchanged).
 RATES = {"kal": 16000, "ked": 16000, "pc": 16000, "lp": 16000, "dita": 32000, "krb": 32000,
-         "machac": 32000, "ph": 44100, "lj": 22050, "mv": 22050}
+         "machac": 32000, "ph": 44100, "lj": 22050, "mv": 22050, "nsk": 16000, "ona": 16000}
+
+
+#: How far (dB) the pauses lie below the vowels, at least (30 unless given): nsk's diphones
+#: carry the noise floor of its recordings, about 30 dB below the vowels.
+PAUSE_DB = {"nsk": 20.0}
 
 
 def _db(x, rate, times):
@@ -156,6 +196,8 @@ def _f0(x, rate):
     fc.Request("machac", "machac", CS_TEXT, 0.85, 1.5),
     fc.Request("ph", "ph", CS_TEXT, 1.3, 1.25),
     fc.Request("lj", "lj", FI_TEXT, 1.0, 1.25), fc.Request("mv", "mv", FI_TEXT, 0.85, 0.9),
+    fc.Request("nsk", "nsk", HI_TEXT, 1.15, 1.25), fc.Request("nsk_fast", "nsk", HI_TEXT, 0.85, 0.9),
+    fc.Request("ona", "ona", CA_TEXT),
 ], ids=lambda r: r.name)
 def test_alignment_pauses_closures_and_length(request_):
     """Festival's segment times match the audio: quiet pauses, a dip on every p/b/m."""
@@ -163,41 +205,81 @@ def test_alignment_pauses_closures_and_length(request_):
         pytest.skip(f"festival voice {request_.voice} ({fc.VOICES[request_.voice].package}) "
                     "not installed")
     for rq, (x, rate, ph) in zip([request_], fc.synthesize([request_]), strict=True):
-        assert x.dtype == np.float32 and rate == RATES[rq.voice] and np.max(np.abs(x)) <= 1.0
-        assert ph[0][0] == 0.0 and abs(ph[-1][1] - x.size / rate) < 1e-9
-        assert all(a[1] == b[0] for a, b in zip(ph, ph[1:], strict=False))
-        t = np.arange(0.005, x.size / rate, 0.01)
-        db = _db(x, rate, t)
-        hi = _db(sosfiltfilt(butter(4, [1000, 4000], "bandpass", fs=rate, output="sos"), x), rate, t)
+        _check_alignment(rq, x, rate, ph)
 
-        def mid(s, e, db=db, t=t):
-            return db[(t >= s + 0.25 * (e - s)) & (t <= e - 0.25 * (e - s))]
 
-        vowels = [np.median(mid(s, e)) for s, e, lab in ph if arpabet_target(lab).vowel]
-        inner_sil = [np.median(mid(s, e)) for s, e, lab in ph[1:-1] if lab == "sil" and e - s > 0.08]
-        assert len(inner_sil) >= 2, ph  # the comma and the full stop
-        assert max(inner_sil) < np.median(vowels) - 30.0
-        stops, nasal_drops = 0, []
-        for k in range(1, len(ph) - 1):
-            s, e, lab = ph[k]
-            before, after = ph[k - 1], ph[k + 1]
-            if lab not in ("P", "B", "M") or not (arpabet_target(before[2]).vowel
-                                                   and arpabet_target(after[2]).vowel):
-                continue
-            if lab == "M":  # the murmur is weak above 1 kHz, the louder vowel is not
-                hi_v = max(np.median(mid(*before[:2], db=hi)), np.median(mid(*after[:2], db=hi)))
-                nasal_drops.append(hi_v - np.median(mid(s, e, db=hi)))
-                continue
-            # a stop: its middle is far below the louder vowel's, its quietest frame inside it
-            stops += 1
-            loud_v = max(np.median(mid(*before[:2])), np.median(mid(*after[:2])))
-            # (a voiced b keeps a murmur: Italian b is fully voiced)
-            assert loud_v - np.median(mid(s, e)) > (15.0 if lab == "P" else 8.0), (rq.name, s, lab)
-            around = (t >= before[0]) & (t < after[1])
-            inside = (t >= s - 0.02) & (t <= e + 0.02)
-            assert np.min(db[inside]) <= np.min(db[around]) + 1e-9, (rq.name, s, lab)
-        assert stops >= 4 and len(nasal_drops) >= 2
-        assert np.median(nasal_drops) > 6.0, nasal_drops
+def _check_alignment(rq, x, rate, ph):
+    """Festival's segment times match the audio of ``rq``: quiet pauses, a dip on every p/b/m
+    between vowels (the middle of a stop far below the vowels, its quietest frame inside it;
+    the high band of a nasal below the vowels')."""
+    assert x.dtype == np.float32 and rate == RATES[rq.voice] and np.max(np.abs(x)) <= 1.0
+    assert ph[0][0] == 0.0 and abs(ph[-1][1] - x.size / rate) < 1e-9
+    assert all(a[1] == b[0] for a, b in zip(ph, ph[1:], strict=False))
+    t = np.arange(0.005, x.size / rate, 0.01)
+    db = _db(x, rate, t)
+    hi = _db(sosfiltfilt(butter(4, [1000, 4000], "bandpass", fs=rate, output="sos"), x), rate, t)
+
+    def mid(s, e, db=db, t=t):
+        return db[(t >= s + 0.25 * (e - s)) & (t <= e - 0.25 * (e - s))]
+
+    vowels = [np.median(mid(s, e)) for s, e, lab in ph if arpabet_target(lab).vowel]
+    inner_sil = [np.median(mid(s, e)) for s, e, lab in ph[1:-1] if lab == "sil" and e - s > 0.08]
+    assert len(inner_sil) >= 2, ph  # the comma and the full stop
+    assert max(inner_sil) < np.median(vowels) - PAUSE_DB.get(rq.voice, 30.0), (inner_sil, vowels)
+    stops, nasal_drops = 0, []
+    for k in range(1, len(ph) - 1):
+        s, e, lab = ph[k]
+        before, after = ph[k - 1], ph[k + 1]
+        if lab not in ("P", "B", "M") or not (arpabet_target(before[2]).vowel
+                                               and arpabet_target(after[2]).vowel):
+            continue
+        if lab == "M":  # the murmur is weak above 1 kHz, the louder vowel is not
+            hi_v = max(np.median(mid(*before[:2], db=hi)), np.median(mid(*after[:2], db=hi)))
+            nasal_drops.append(hi_v - np.median(mid(s, e, db=hi)))
+            continue
+        # a stop: its middle is far below the louder vowel's, its quietest frame inside it
+        stops += 1
+        loud_v = max(np.median(mid(*before[:2])), np.median(mid(*after[:2])))
+        # (a voiced b keeps a murmur: Italian b is fully voiced)
+        assert loud_v - np.median(mid(s, e)) > (15.0 if lab == "P" else 8.0), (rq.name, s, lab)
+        around = (t >= before[0]) & (t < after[1])
+        inside = (t >= s - 0.02) & (t <= e + 0.02)
+        assert np.min(db[inside]) <= np.min(db[around]) + 1e-9, (rq.name, s, lab)
+    assert stops >= 4 and len(nasal_drops) >= 2
+    assert np.median(nasal_drops) > 6.0, nasal_drops
+
+
+def _shifted(ph, d, end):
+    """``ph`` with every boundary moved by ``d`` seconds (clipped to [0, end])."""
+    out = [(0.0 if i == 0 else min(max(s + d, 0.0), end),
+            end if i == len(ph) - 1 else min(max(e + d, 0.0), end), lab)
+           for i, (s, e, lab) in enumerate(ph)]
+    return [p for p in out if p[1] > p[0]]
+
+
+@pytest.mark.parametrize("request_", [fc.Request("nsk", "nsk", HI_TEXT, 1.3, 0.9),
+                                      fc.Request("ona", "ona", CA_TEXT)], ids=lambda r: r.name)
+def test_alignment_check_rejects_shifted_phones(request_):
+    """The alignment check has teeth: the same audio with its phones 30 or 50 ms early or late
+    fails it (the closures no longer line up with the dips)."""
+    if request_.voice not in INSTALLED:
+        pytest.skip(f"festival voice {request_.voice} ({fc.VOICES[request_.voice].package}) "
+                    "not installed")
+    ((x, rate, ph),) = fc.synthesize([request_])
+    _check_alignment(request_, x, rate, ph)
+    for d in (-0.05, -0.03, 0.03, 0.05):
+        with pytest.raises(AssertionError):
+            _check_alignment(request_, x, rate, _shifted(ph, d, x.size / rate))
+
+
+def test_hts_voice_rejects_rate_and_pitch_requests():
+    """ona (HTS) cannot change its rate or pitch: asking for it is an error, not ignored."""
+    if "ona" not in INSTALLED:
+        pytest.skip("festvox-ca-ona-hts not installed")
+    for rq in (fc.Request("u", "ona", "Bon dia.", 1.2), fc.Request("u", "ona", "Bon dia.", 1.0, 1.25),
+               fc.Request("u", "ona", "Bon dia.", 1.0, 1.0, 1.4)):
+        with pytest.raises(ValueError, match="HTS"):
+            fc.synthesize([rq])
 
 
 def _f0_track(x, rate):
@@ -220,6 +302,7 @@ def _f0_track(x, rate):
     ("dita", "Maminka uvařila polévku a babička pekla buchty."),
     ("lj", "Äiti osti kaupasta maitoa ja leipää."),
     ("mv", "Äiti osti kaupasta maitoa ja leipää."),
+    ("nsk", "अम्मा ने भात् और् दाल् बनाई, बाबा रोज् सुबह् दूध् पीते थे."),
 ])
 def test_rate_and_pitch_controls(voice, text):
     """Duration_Stretch and the F0 rescaling work with each language's duration and intonation
@@ -254,7 +337,8 @@ def test_czech_randomness_is_seeded_per_utterance():
 
 
 @pytest.mark.parametrize(("which", "voices", "min_seconds"), [
-    ("train", ("kal", "ked"), 300), ("train-more", fc.CS_VOICES + fc.FI_VOICES, 400)])
+    ("train", ("kal", "ked"), 300), ("train-more", fc.CS_VOICES + fc.FI_VOICES, 400),
+    ("train-hi-ca", fc.HI_VOICES + fc.CA_VOICES, 200)])
 def test_synthesize_set_shape(which, voices, min_seconds):
     if not set(voices) <= set(INSTALLED):
         pytest.skip(f"festival voices of {which} not installed")
@@ -269,3 +353,5 @@ def test_synthesize_set_shape(which, voices, min_seconds):
         assert abs(ph[-1][1] - u.samples.size / u.rate) < 1e-9 and ph[-1][2] == "sil"
         assert all(a[1] == b[0] and a[0] < a[1] for a, b in zip(ph, ph[1:], strict=False))
         assert {lab for _, _, lab in ph} <= VALID | {"sil"}
+        speech = [e - s for s, e, lab in ph if lab != "sil"]
+        assert 7.0 < len(speech) / sum(speech) < 20.0, u.name  # phones per second of speech

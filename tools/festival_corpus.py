@@ -7,9 +7,9 @@ predicted durations and pitch). Festival knows the exact time of every segment
 it synthesises (its ``Segment`` relation): those end times become the phone
 alignment, mapped from each voice's phone set to ARPAbet-39 (``sil`` for
 pauses) by the explicit tables below (:data:`RADIO_TO_ARPABET`,
-:data:`ITALIAN_TO_ARPABET`, :data:`CZECH_TO_ARPABET`, :data:`FINNISH_TO_ARPABET`: every
-phone of the voice's phone set, checked against festival's own list by the tests); an
-unknown phone is an error, never a guess.
+:data:`ITALIAN_TO_ARPABET`, :data:`CZECH_TO_ARPABET`, :data:`FINNISH_TO_ARPABET`,
+:data:`HINDI_TO_ARPABET`, :data:`CATALAN_TO_ARPABET`: every phone of the voice's phone set,
+checked against festival's own list by the tests); an unknown phone is an error, never a guess.
 
 Why: espeak-ng's formant speech (``tools/espeak_corpus.py``) alone trains
 a mapping that does much worse on real recordings. Real voices have glottal source, breathiness and
@@ -18,10 +18,10 @@ human recordings while keeping exact, synthesizer-known boundaries (unlike a
 forced alignment of recordings). It is training material only: nothing here
 reads ``../shared/speech`` (the held-out real speech of the benchmark).
 
-Voices (Debian packages; ``apt-get install festival`` plus these). All are
+Voices (Debian packages; ``apt-get install festival`` plus these). All but ona are
 residual-excited LPC diphone voices cut from one person's recordings (UniSyn);
-F0 is the voice's own median at pitch factor 1 (autocorrelation), Hz its
-sample rate (the audio is written at it; the trainer resamples):
+ona is an HTS voice (see below). F0 is the voice's own median at pitch factor 1
+(autocorrelation), Hz its sample rate (the audio is written at it; the trainer resamples):
 
 ==========  ========================  ========  =============  =====  =====  ==================
 voice       package                   language  speaker        F0     Hz     phone set -> table
@@ -36,15 +36,23 @@ voice       package                   language  speaker        F0     Hz     pho
 ``ph``      ``festvox-czech-ph``      cs        male           134    44100  czech -> CZECH
 ``lj``      ``festvox-suopuhe-lj``    fi        female         162    22050  finnish -> FINNISH
 ``mv``      ``festvox-suopuhe-mv``    fi        male           90     22050  finnish -> FINNISH
+``nsk``     ``festvox-hi-nsk``        hi        male (Indian)  130    16000  hindi -> HINDI
+``ona``     ``festvox-ca-ona-hts``    ca        female         180    16000  upc_catalan -> CATALAN
 ==========  ========================  ========  =============  =====  =====  ==================
 
 The Czech voices need ``festival-czech`` (text analysis, phone set; a
 dependency of the voice packages), the Finnish ones ``festvox-suopuhe-common``
-(likewise). Speakers as their packages' READMEs state them (krb: "child male";
-lj: female, although its ``proclaim_voice`` says male). (``festvox-rablpc16k``,
-the British mrpa voice, is not in Debian bookworm; ``festvox-us-slt-hts`` is
-deliberately NOT used: it is built from CMU ARCTIC slt, a speaker of the
-benchmark's real test set; HTS and MBROLA voices are not recorded diphones.)
+(likewise), nsk ``festival-hi`` and ona ``festival-ca``. Speakers as their packages'
+READMEs state them (krb: "child male"; lj: female, although its ``proclaim_voice``
+says male; nsk: an Indian male speaker whose diphones come from IIT Madras's Tamil
+database, index ``DON_tamil_NSK``; festvox-mr-nsk and -te-nsk are the same speaker and
+database, so not added). (``festvox-rablpc16k``, the British mrpa voice, is not in
+Debian bookworm; ``festvox-us-slt-hts`` is deliberately NOT used: it is built from
+CMU ARCTIC slt, a speaker of the benchmark's real test set; MBROLA voices are not
+recorded diphones.) ona is the one HTS voice: statistical parametric speech (mel-cepstrum
+and pulse/noise excitation generated from HMMs trained on one woman's recordings), so
+vocoded, not real spectra; festival's hts_engine sets the segment times (5-ms frames).
+It cannot vary rate or pitch here (:attr:`FestivalVoice.hts`): it speaks each text once.
 
 Licences: Festival and the kal/ked voices are CSTR Edinburgh / CMU
 (Black & Lenzo) BSD-like licences ("use and distribute without restriction",
@@ -53,16 +61,22 @@ Italian voices (IFM, ISTC-SPFD CNR / ITC-irst) are GPL-2+; festival-czech and
 czech-ph (Brailcom) are GPL-2+, the dita, krb and machac voices (Brailcom;
 recorded by the Institute of Phonetics, Charles University, Prague) GPL-3+;
 the Suopuhe Finnish voices (University of Helsinki / University of Joensuu)
-LGPL-2+ (``/usr/share/doc/<package>/copyright``). Generated audio is only used
-to train the mapping (``tools/train_mapping.py``: the English *train* set and
-the Czech + Finnish *train-more* set) and to choose its
+LGPL-2+; festival-hi and nsk (DONLab IIT Madras; C-DAC Mumbai) GPL-2+; the
+FestCat ona voice (TALP, Universitat Politècnica de Catalunya) LGPL-2.1+ and
+festival-ca LGPL-2.1 and others (``/usr/share/doc/<package>/copyright``).
+Generated audio is only used to train the mapping (``tools/train_mapping.py``:
+the English *train* set and the Czech + Finnish *train-more* set; the Hindi +
+Catalan *train-hi-ca* set is offered to it) and to choose its
 settings (the Italian *train-it* set, never trained on, is the dev set); none
 of it is shipped.
 
 Variation, deterministic per utterance: speaking rate (``Duration_Stretch``,
 :data:`STRETCHES`; honoured by the Czech and Finnish duration modules too) and
 pitch (:data:`F0_SCALES`, or :data:`F0_SCALES_HIGH` for the voices above
-:data:`HIGH_F0_HZ`: lp, dita, krb; :data:`F0_RANGES`). Pitch is set by
+:data:`HIGH_F0_HZ`: lp, dita, krb; :data:`F0_RANGES`). nsk's own timing at
+``Duration_Stretch`` 1 is about 25 % faster than kal/ked's (its voice sets 1.4,
+theirs 1.1), so its stretches are multiplied by 1.25 (:attr:`FestivalVoice.stretch`):
+12 phones per second of speech at 1, as kal. Pitch is set by
 rescaling the voice's predicted F0 targets (the ``Target`` relation), ``f0' =
 k * (m + r * (f0 - m))`` with ``m`` the utterance's mean target, in an
 ``after_analysis_hooks`` function run just before waveform synthesis, after
@@ -81,12 +95,14 @@ Texts: English = espeak_corpus's English *training* texts (``en-us`` and
 ``en`` of ``TRAIN_TEXTS``, never ``TEST_TEXTS``) plus :data:`EXTRA_EN_TEXTS`
 (rich in p/b/m, rounded o/u/w and open vowels); Italian = ``TRAIN_TEXTS["it"]``
 plus :data:`EXTRA_IT_TEXTS`; Czech = :data:`CZECH_TEXTS`, Finnish =
-:data:`FINNISH_TEXTS` (40 everyday sentences each, written for this set).
+:data:`FINNISH_TEXTS` (40 everyday sentences each, written for this set); Hindi =
+:data:`HINDI_TEXTS` (24, Devanagari with the schwa deletion written out),
+Catalan = :data:`CATALAN_TEXTS` (32).
 
 Sets (:data:`SETS`): ``train`` (English, kal + ked: 112 utterances, 419 s with
-the added pauses), ``train-it`` (Italian, pc + lp) and ``train-more`` (Czech:
+the added pauses), ``train-it`` (Italian, pc + lp), ``train-more`` (Czech:
 dita, krb, machac, ph, 80 utterances, 260 s; Finnish: lj, mv, 80 utterances,
-254 s).
+254 s) and ``train-hi-ca`` (Hindi: nsk, 48 utterances; Catalan: ona, 32; 260 s).
 
 Command line::
 
@@ -96,7 +112,7 @@ Command line::
 writes ``<name>.wav`` (16-bit mono, at the voice's rate), ``<name>.phones``
 (``start_s end_s LABEL``, ARPAbet-39, ``sil`` for pauses) and ``manifest.tsv``.
 About 120-200x faster than real time (one festival process for a whole set:
-*train* takes ~2 s, *train-more* ~4 s).
+*train* takes ~2 s, *train-more* ~4 s, *train-hi-ca* ~3 s).
 
 Used in training (experiment, espeak train + train-extra + this *train* set,
 each with 2 recording-condition variants), the real-speech figures of
@@ -208,6 +224,54 @@ FINNISH_TO_ARPABET: dict[str, str] = {
 FINNISH_TO_ARPABET.update({ph + ":": FINNISH_TO_ARPABET[ph] for ph in (
     "a e i o u y @ 7 p t k b d g f T s S h v m n N w l L r j".split())})
 
+#: festival-hi's ``hindi`` phone set (nsk; ``/usr/share/festival/hindi_scm/hindi_phones.scm``)
+#: -> ARPAbet-39. The diphones were cut from a Tamil database (its index is named
+#: ``DON_tamil_NSK``), so the vowels were chosen by measuring the voice (LPC formants, F1/F2
+#: in Hz, mid-vowel), not by the phone set's features: inherent ``a`` [ɐ] (600/1440) -> AH
+#: (the schwa, as radio ``ax``), ``aa`` (650/1280) -> AA, ``ih``/``iy`` -> IH/IY, ``uh``/``uw``
+#: -> UH/UW; ``eh`` ए and ``ee`` ॅ are both mid [e] (450/2000) -> EY (as Italian close ``e``);
+#: ``ay`` ऐ glides from [ɛ] to [i] (530/1830 -> 380/2050): a closing glide from mid, not from
+#: open [a] -> EY, not AY; ``oh`` ओ, ``oo`` ॉ (mid [o], 450-500/1000-1100) and ``aw`` औ ([o] to
+#: [u], 530/1130 -> 380/830) -> OW (rounded kept rounded). Stops keep their lips whatever the
+#: tongue does: aspirated ``kh``/``gh``/``bh``/``tth`` थ/``ddh`` ध -> K/G/B/T/D (the other
+#: aspirates are spelt consonant + ``h`` by festival-hi's letter rules, ``h`` -> HH); the
+#: dental stops ``th`` त and ``dh`` द (stops here, not English fricatives) -> T/D; retroflex
+#: ``T`` ट, ``D`` ड, ``N`` ण -> T, D, N; ``R`` (flap) -> R, ``L`` -> L; ``f`` फ -> F (the
+#: voice's phone is the labiodental fricative), ``v`` -> V, ``j`` ज -> JH, ``ch`` -> CH.
+#: Phones the Hindi letter rules never produce (from the Tamil set): ``@`` (measured open front
+#: [a], 800/1650) -> AE; ``zh`` (Tamil ழ [ɻ]: as loud and voiced as a vowel, no frication) ->
+#: R; ``td`` (Tamil ற, a trill between vowels) -> R; ``x`` (no features; a voiced closure
+#: murmur) -> K, as Czech ``ch``; the clusters ``ksh`` क्ष and ``sri`` श्री -> SH (the lips of the
+#: sibilant, as Czech ``c`` -> S); ``w`` (no diphones in the database) -> W. ``pau`` -> sil.
+HINDI_TO_ARPABET: dict[str, str] = {
+    "a": "AH", "aa": "AA", "ih": "IH", "iy": "IY", "uh": "UH", "uw": "UW", "eh": "EY",
+    "ee": "EY", "ay": "EY", "oh": "OW", "oo": "OW", "aw": "OW", "@": "AE", "w": "W",
+    "p": "P", "b": "B", "bh": "B", "m": "M", "f": "F", "v": "V",
+    "k": "K", "kh": "K", "g": "G", "gh": "G", "x": "K",
+    "th": "T", "tth": "T", "dh": "D", "ddh": "D", "T": "T", "D": "D", "td": "R",
+    "n": "N", "N": "N", "s": "S", "sh": "SH", "ksh": "SH", "sri": "SH", "zh": "R",
+    "ch": "CH", "j": "JH", "y": "Y", "r": "R", "R": "R", "l": "L", "L": "L", "h": "HH",
+    "pau": "sil",
+}
+
+#: festival-ca's ``upc_catalan-central`` phone set (ona; ``/usr/share/festival/upc_catalan/
+#: upc_catalan_phones-central.scm``) -> ARPAbet-39. Stressed vowels (``a1``) as unstressed;
+#: as :data:`ITALIAN_TO_ARPABET`: close-mid ``e``/``o`` -> EY/OW, open-mid ``E``/``O`` ->
+#: EH/AO, ``J`` [ɲ] -> N, ``L`` [ʎ] -> L, tap ``r`` and trill ``rr`` -> R; schwa ``ax`` -> AH
+#: (as radio ``ax``); ``S``/``Z`` -> SH/ZH, ``j``/``w`` -> Y/W; ``b`` -> B also where Catalan
+#: makes it the approximant [β] (between vowels: the lips nearly meet, measured 10 dB below
+#: the vowels, against 30 for ``p``). ``pau``, and ``_`` and ``#`` (featureless silences of
+#: the phone set, like ``pau``) -> sil.
+CATALAN_TO_ARPABET: dict[str, str] = {
+    "ax": "AH", "a": "AA", "e": "EY", "E": "EH", "i": "IY", "o": "OW", "O": "AO", "u": "UW",
+    "j": "Y", "w": "W",
+    "p": "P", "b": "B", "t": "T", "d": "D", "k": "K", "g": "G",
+    "f": "F", "s": "S", "z": "Z", "S": "SH", "Z": "ZH",
+    "m": "M", "n": "N", "J": "N", "l": "L", "L": "L", "r": "R", "rr": "R",
+    "pau": "sil", "_": "sil", "#": "sil",
+}
+CATALAN_TO_ARPABET.update({v + "1": CATALAN_TO_ARPABET[v] for v in "aeEioOu"})
+
 
 @dataclass(frozen=True)
 class FestivalVoice:
@@ -229,6 +293,16 @@ class FestivalVoice:
     #: The voice's own median F0 (Hz; autocorrelation, its texts at f0 scale 1): above
     #: :data:`HIGH_F0_HZ` the pitch is varied by :data:`F0_SCALES_HIGH`.
     f0_hz: float = 0.0
+    #: Factor on every request's ``Duration_Stretch``, for a voice whose own timing at 1 is
+    #: much faster than the others' (nsk: its own setting is 1.4 where kal/ked have 1.1).
+    stretch: float = 1.0
+    #: An HTS (statistical parametric) voice: it speaks at its own rate and pitch only.
+    #: festival's ``hts_engine`` ignores ``Duration_Stretch`` and the ``Target`` relation,
+    #: and its one other setting, the speed option ``-r``, is no rate control: measured on
+    #: ona, slowing by 1/1.4 lengthened the speech by 6 % and put the rest into the first
+    #: pause, speeding up shortened the pauses first. Its requests keep stretch, f0 factor
+    #: and range 1, and :func:`corpus` speaks each text once (two renditions would be equal).
+    hts: bool = False
 
 
 #: Czech voice settings. festival-czech scales its output by ``czech-volume-scale`` (1.8)
@@ -261,11 +335,19 @@ VOICES: dict[str, FestivalVoice] = {
                         "festvox-suopuhe-lj", "female, Finnish", f0_hz=162),
     "mv": FestivalVoice("mv", "voice_hy_fi_mv_diphone", "fi", FINNISH_TO_ARPABET,
                         "festvox-suopuhe-mv", "male, Finnish", f0_hz=90),
+    "nsk": FestivalVoice("nsk", "voice_hindi_NSK_diphone", "hi", HINDI_TO_ARPABET,
+                         "festvox-hi-nsk", "male, Indian", encoding="utf-8", f0_hz=130,
+                         stretch=1.25),
+    "ona": FestivalVoice("ona", "voice_upc_ca_ona_hts", "ca", CATALAN_TO_ARPABET,
+                         "festvox-ca-ona-hts", "female, Catalan", encoding="iso-8859-15",
+                         f0_hz=180, hts=True),
 }
 EN_VOICES: tuple[str, ...] = ("kal", "ked")
 IT_VOICES: tuple[str, ...] = ("pc", "lp")
 CS_VOICES: tuple[str, ...] = ("dita", "krb", "machac", "ph")
 FI_VOICES: tuple[str, ...] = ("lj", "mv")
+HI_VOICES: tuple[str, ...] = ("nsk",)
+CA_VOICES: tuple[str, ...] = ("ona",)
 
 #: Duration_Stretch values cycled through (1 = the voice's own timing; kal/ked default 1.1).
 STRETCHES: tuple[float, ...] = (0.85, 1.0, 1.15, 1.3, 0.95)
@@ -427,8 +509,78 @@ FINNISH_TEXTS: tuple[str, ...] = (
     "Ompelin napin paitaan.",
 )
 
+#: Hindi (Devanagari, UTF-8): everyday sentences rich in p/b/bh/m, rounded o/u and open aa.
+#: festival-hi's letter rules speak every consonant without a virama with its inherent a, so
+#: the schwa that Hindi drops (word-final, and in ``मिल्कर्``, ``पह्नो``) is written away with a
+#: virama (्), a nasal before a consonant as a half letter (``सुन्दर्``, ``ठण्डा``: the rules
+#: turn anusvara into m everywhere), and the nasalisation of vowels is left out (``मे`` for
+#: में, ``है`` for हैं: the rules would add an m). No nukta letters (festival crashes on some)
+#: and no danda (not a phrase break for festival-hi; ``.`` is).
+HINDI_TEXTS: tuple[str, ...] = (
+    "मेरा नाम् पूजा है.",
+    "पापा बाजार् गए थे.",
+    "अम्मा ने भात् और् दाल् बनाई.",
+    "बाबा रोज् सुबह् दूध् पीते थे.",
+    "मोहन् को आम् बहुत् पसन्द् है.",
+    "भैया ने मुझे एक् किताब् दी.",
+    "आज् मौसम् बहुत् अच्छा है.",
+    "मम्मी, मुझे भूख् लगी है.",
+    "बिल्ली दूध् पी रही है.",
+    "मोर् बारिश् मे नाचता है.",
+    "दादी हमे कहानी सुनाती है.",
+    "पूरब् मे सूरज् उग्ता है.",
+    "बन्दर् डाल् पर् बैठा है.",
+    "गोपाल् गाय् को घास् खिलाता है.",
+    "भोपाल् एक् सुन्दर् शहर् है.",
+    "बुआ ने मुझे लाल् गुब्बारा दिया.",
+    "अब् सो जाओ, सुबह् स्कूल् जाना है.",
+    "बाहर् बहुत् धूप् है, टोपी पह्नो.",
+    "मामा जी मुम्बई से आए है.",
+    "मुन्नी, अप्ने भाई को बुलाओ.",
+    "हमारे गाव् मे एक् पुराना मन्दिर् है.",
+    "बादल् गरज् रहे है, बारिश् होगी.",
+    "हम् सब् मिल्कर् खाना खाएगे.",
+    "ओह्, मेरा फोन् कहा है?",
+)
+
+#: Catalan (central; ISO-8859-15): everyday sentences rich in p/b/m, rounded o/u and open a.
+CATALAN_TEXTS: tuple[str, ...] = (
+    "La mare compra pa i mantega per a tothom.",
+    "El meu pare té una barca blava al port.",
+    "Bon dia, com estàs? Molt bé, gràcies.",
+    "La Maria i en Pau mengen pomes vermelles.",
+    "Avui plou molt, agafa el paraigua.",
+    "El nen juga a pilota a la plaça.",
+    "El meu avi beu un got de llet cada matí.",
+    "Bona nit, que dormis bé.",
+    "Tinc molta gana, menjarem pa amb tomàquet.",
+    "El gat dorm sobre el sofà blau.",
+    "Demà anirem a la muntanya amb bicicleta.",
+    "La Berta porta un barret molt bonic.",
+    "Els ocells canten al bosc.",
+    "Hem comprat peix i musclos al mercat.",
+    "Obre la porta, si us plau.",
+    "El llop bufa i bufa, i la casa cau.",
+    "Pere, vols un plat de sopa calenta?",
+    "La Marta balla molt bé.",
+    "El pastor porta les ovelles a la muntanya.",
+    "Compra'm un pa de pagès, si us plau.",
+    "A l'estiu anem a la platja cada dia.",
+    "El meu germà petit plora molt.",
+    "Mira quina lluna tan bonica.",
+    "Posa la bossa damunt la taula.",
+    "Aquest matí ha plogut a Barcelona.",
+    "En Pol i la Paula van al parc.",
+    "Tanca la porta, que fa fred.",
+    "Vull un bon plat de macarrons.",
+    "El bomber apaga el foc del bosc.",
+    "La padrina fa coca de poma.",
+    "Quina hora és? Són les nou.",
+    "Un, dos, tres, i a dormir!",
+)
+
 #: Seed offsets of recording_conditions, away from espeak_corpus's (0, 500, 1000 + index).
-_SEED_OFFSET = {"train": 3000, "train-it": 4000, "train-more": 5000}
+_SEED_OFFSET = {"train": 3000, "train-it": 4000, "train-more": 5000, "train-hi-ca": 6000}
 #: How many (voice, rate, pitch) renditions of each text.
 PER_TEXT = 2
 
@@ -463,30 +615,46 @@ def finnish_texts() -> tuple[str, ...]:
     return FINNISH_TEXTS
 
 
+def hindi_texts() -> tuple[str, ...]:
+    return HINDI_TEXTS
+
+
+def catalan_texts() -> tuple[str, ...]:
+    return CATALAN_TEXTS
+
+
 #: The sets: (language, voices, texts) groups, spoken in this order.
 SETS: dict[str, tuple[tuple[str, tuple[str, ...], object], ...]] = {
     "train": (("en", EN_VOICES, english_texts),),
     "train-it": (("it", IT_VOICES, italian_texts),),
     "train-more": (("cs", CS_VOICES, czech_texts), ("fi", FI_VOICES, finnish_texts)),
+    "train-hi-ca": (("hi", HI_VOICES, hindi_texts), ("ca", CA_VOICES, catalan_texts)),
 }
 
 
 def corpus(which: str = "train") -> list[Request]:
     """The utterances of a set: ``"train"`` (English: kal, ked), ``"train-it"`` (Italian:
-    pc, lp) or ``"train-more"`` (Czech: dita, krb, machac, ph; then Finnish: lj, mv).
+    pc, lp), ``"train-more"`` (Czech: dita, krb, machac, ph; then Finnish: lj, mv) or
+    ``"train-hi-ca"`` (Hindi: nsk; then Catalan: ona).
 
     Each text is spoken :data:`PER_TEXT` times, alternating voices, with rate and
     pitch cycled through :data:`STRETCHES`, :data:`F0_SCALES` (:data:`F0_SCALES_HIGH`
-    for the voices above :data:`HIGH_F0_HZ`) and :data:`F0_RANGES`.
+    for the voices above :data:`HIGH_F0_HZ`) and :data:`F0_RANGES`; a language whose
+    voices are all HTS (ona) speaks each text once, at the voice's own rate and pitch.
     """
     if which not in SETS:
         raise ValueError(f"unknown set {which!r}; use one of {', '.join(SETS)}")
     out = []
     k = 0
     for lang, voices, texts in SETS[which]:
+        fixed = all(VOICES[v].hts for v in voices)  # one rendition: its rate and pitch are fixed
         for j, text in enumerate(texts()):
-            for r in range(PER_TEXT):
+            for r in range(1 if fixed else PER_TEXT):
                 v = voices[(j + r) % len(voices)]
+                if VOICES[v].hts:
+                    out.append(Request(f"fest_{lang}_{v}_{j:02d}_{r}", v, text))
+                    k += 1
+                    continue
                 scales = F0_SCALES_HIGH if VOICES[v].f0_hz > HIGH_F0_HZ else F0_SCALES
                 out.append(Request(f"fest_{lang}_{v}_{j:02d}_{r}", v, text,
                                    STRETCHES[k % len(STRETCHES)], scales[k % len(scales)],
@@ -666,12 +834,17 @@ def synthesize(requests: list[Request], timeout_s: float = 600.0
                 current = rq.voice
             if voice.seeded:
                 lines.append(f"(srand {zlib.crc32(rq.name.encode()) % 2**31})".encode("ascii"))
+            if voice.hts and (rq.stretch, rq.f0_scale, rq.f0_range) != (1.0, 1.0, 1.0):
+                raise ValueError(f"festival voice {rq.voice!r} is an HTS voice, whose rate and "
+                                 f"pitch cannot be changed: give {rq.name!r} stretch, f0_scale "
+                                 "and f0_range 1")
+            stretch = rq.stretch * voice.stretch
             try:
                 text = _scheme_string(rq.text).encode(voice.encoding)
             except UnicodeEncodeError as exc:
                 raise ValueError(f"text of {rq.name!r} has characters outside {voice.encoding}, "
                                  f"the character set of festival voice {rq.voice!r}") from exc
-            lines.append(b"(lm_say " + text + f" {rq.stretch:.4f} {rq.f0_scale:.4f} "
+            lines.append(b"(lm_say " + text + f" {stretch:.4f} {rq.f0_scale:.4f} "
                          f"{rq.f0_range:.4f} \"{tmpd / f'{i}.wav'}\" "
                          f"\"{tmpd / f'{i}.segs'}\")".encode("ascii"))
         script = tmpd / "batch.scm"

@@ -220,6 +220,54 @@ def test_level_tracker_hysteresis_and_smoothed_floor():
     np.testing.assert_array_equal(np.concatenate(parts), loud)
 
 
+def _syllables(seconds: float, loud_db: float, dip_db: float, rng) -> np.ndarray:
+    """Energy of continuous speech: 4 syllables/s at loud_db, dips to dip_db, no pause."""
+    t = np.arange(int(seconds * 100)) / 100
+    return np.where(np.sin(2 * np.pi * 4 * t) > -0.3, loud_db, dip_db) + rng.normal(0, 1.5, t.size)
+
+
+def _shipped_level() -> LevelParams:
+    return LevelParams(**default_model().dynamics["level"])
+
+
+def test_level_tracker_learns_the_speech_level_after_a_noisy_start():
+    # a file that opens with a handling noise: the floor the first frame gives is 30 dB too
+    # high, and the speech level must not be guessed from it (the mouth would stay half-shut)
+    rng = np.random.default_rng(1)
+    e = np.concatenate([np.full(10, -30.0), -60.0 + rng.normal(0, 1, 90),
+                        _syllables(2.0, -32.0, -50.0, rng)])
+    loud, _ = LevelTracker(_shipped_level()).process(e)
+    assert np.all(loud[:100] == 0)
+    assert np.percentile(loud[100:200], 90) > 0.9
+
+
+def test_level_tracker_keeps_long_unbroken_speech_open():
+    # 6 s of speech with no pause whose dips stay 12 dB above the noise floor: the floor must
+    # not creep up into the speech and shut the mouth on its quieter syllables
+    rng = np.random.default_rng(2)
+    e = np.concatenate([-62.0 + rng.normal(0, 1, 100), _syllables(6.0, -30.0, -50.0, rng),
+                        -62.0 + rng.normal(0, 1, 100)])
+    loud, _ = LevelTracker(_shipped_level()).process(e)
+    syllable = e > -40
+    first, last = syllable[100:300], syllable[500:700]
+    assert np.median(loud[500:700][last]) > 0.8 * np.median(loud[100:300][first])
+    assert np.all(loud[-50:] == 0)
+
+
+def test_level_tracker_follows_a_lasting_rise_of_the_noise():
+    # a fan switches on 25 dB above the old floor: within the 3 s window it is noise, not speech
+    rng = np.random.default_rng(3)
+    p = _shipped_level()
+    e = np.concatenate([-60.0 + rng.normal(0, 1, 200), _syllables(3.0, -20.0, -50.0, rng),
+                        -35.0 + rng.normal(0, 1, 1000)])
+    lt = LevelTracker(p)
+    loud, _ = lt.process(e)
+    assert np.all(loud[500 + int(100 * (p.floor_window_s + 0.5)):] == 0)
+    lt = LevelTracker(p)                               # chunked = whole, window state included
+    parts = [lt.process(e[i:i + 13])[0] for i in range(0, e.size, 13)]
+    np.testing.assert_array_equal(np.concatenate(parts), loud)
+
+
 def test_envelope_dip_depth_and_chunking():
     x = np.concatenate([np.zeros(30), np.full(20, 0.9), np.full(6, 0.3), np.full(20, 0.9),
                         np.zeros(40)])

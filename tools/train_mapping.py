@@ -5,12 +5,14 @@ reference [4]) is trained on aligned speech whose phone times are known: from
 ``tools/espeak_corpus.py``'s *train* and *train-extra* sets: six
 languages (en-us, en, de, es, fr, it), espeak-ng variants m1-m4, f1-f3, klatt,
 klatt2, and 28 named variants (m5, m8, Andy, Annie, ...) at varied rates and
-pitches; and on ``tools/festival_corpus.py``'s *train* and *train-more* sets:
-recorded human diphones of Festival's voices, English kal and ked (US male),
-Czech dita (female), krb (a boy), machac and ph (male), Finnish lj (female)
-and mv (male) (ARPAbet phones; needs the Debian packages festival
-festvox-kallpc16k festvox-kdlpc16k festvox-czech-dita festvox-czech-krb
-festvox-czech-machac festvox-czech-ph festvox-suopuhe-lj festvox-suopuhe-mv).
+pitches; and on ``tools/festival_corpus.py``'s *train*, *train-more* and
+*train-hi-ca* sets: recorded human diphones of Festival's voices, English kal
+and ked (US male), Czech dita (female), krb (a boy), machac and ph (male),
+Finnish lj (female) and mv (male), Hindi nsk (male, Indian), and Catalan ona
+(female, an HTS voice: vocoded speech) (ARPAbet phones; needs the Debian
+packages festival festvox-kallpc16k festvox-kdlpc16k festvox-czech-dita
+festvox-czech-krb festvox-czech-machac festvox-czech-ph festvox-suopuhe-lj
+festvox-suopuhe-mv festival-hi festvox-hi-nsk festvox-ca-ona-hts).
 The benchmark's held-out variants (m6, m7, f4, f5), its sentences, its Dutch,
 the dev sets and the real recordings in ../shared/speech are never read here.
 
@@ -59,6 +61,29 @@ D 0.7446 against 0.7445 (rounding up 0.01-0.03, natural-speech openness down
 Russian 0.668), a gain of 0.014, hardly more than two seeds differ; not
 adopted on one seed (the next thing to settle, with a second seed of each).
 
+Then a third dev set, ``dev-ru-noisy`` (the Russian dev sentences in seeded
+background noise, half of them with a strong rumble), showed the loudness
+tracker shutting the mouth in connected speech: its floor rose 4 dB/s into
+speech whose dips never reach the noise (vowels open 0.78). D is now the mean
+over the three sets (D3):
+
+=============================================================  =====  =====  =====  =====
+model (closure thresholds)                                      It.    Ru.    Ru.+n  D3
+=============================================================  =====  =====  =====  =====
+the previous shipped model (0.15/0.6)                           0.842  0.647  0.596  0.695
+  its network, floor rise 1 dB/s + 3-s window, no retraining    0.841  0.648  0.602  0.697
+  retrained with that tracker (0.15/0.6)                        0.848  0.641  0.603  0.697
+  + 32 hidden units                                             0.844  0.641  0.603  0.696
+  + closure loss weight 1.4 instead of 0.7                      0.842  0.625  0.599  0.689
+  + Hindi nsk and Catalan ona (*train-hi-ca*) (0.15/0.6)        0.844  0.650  0.619  0.704
+  the same, closure thresholds 0.15/0.5 (shipped)               0.846  0.665  0.632  0.714
+=============================================================  =====  =====  =====  =====
+
+The retrained tracker takes noisy vowels open from 0.78 to 0.88 and noisy
+r_open from 0.61 to 0.67. With the new voices, natural-speech vowels open rose
+to 0.97, and the closure-threshold rule of :mod:`lipmotion.mapping.articulation`
+then allowed 0.15/0.5.
+
 Run (about 8 minutes on 2 cores)::
 
     python tools/train_mapping.py            # writes the shipped file
@@ -103,8 +128,9 @@ LEVEL_INPUTS = 3
 SEED = 7
 #: The espeak_corpus sets trained on (never "test").
 TRAIN_SETS = ("train", "train-extra")
-#: The festival_corpus sets trained on (recorded-diphone speech, ARPAbet labels).
-FESTIVAL_SETS = ("train", "train-more")
+#: The festival_corpus sets trained on (recorded-diphone speech, ARPAbet labels; Catalan ona is
+#: HTS-vocoded speech).
+FESTIVAL_SETS = ("train", "train-more", "train-hi-ca")
 #: The russian_corpus sets trained on (natural read speech, ARPAbet labels; never "dev").
 #: Empty: training on the one Russian speaker fitted him and lost on new speakers (see above).
 RUSSIAN_SETS: tuple[str, ...] = ()
@@ -118,9 +144,13 @@ WEIGHTS = np.array([1.0, 0.7, 0.5, 0.7])
 VOWEL_CLASSES = {"a": "aA", "e": "eE", "i": "iI", "o": "oO", "u": "uU"}
 #: Look-ahead, dynamics and loudness-tracker settings shipped with the model (read by the Mapper).
 #: max_range_db 45 (the library's default is 55): frames more than 45 dB below the speech level
-#: are silence, so breaths in pauses of clean recordings keep the mouth at rest.
+#: are silence, so breaths in pauses of clean recordings keep the mouth at rest. floor_rise_db_s
+#: 1 (default 4) with a 3-s minimum-statistics window: in connected speech whose dips never reach
+#: the noise the floor no longer climbs into the speech, and a lasting rise of the noise is still
+#: followed within 3 s.
 DYNAMICS = {"anticipation_frames": 2, "time_scale": 1.0,
-            "level": {"floor_smooth_s": 0.05, "gate_db": 8.0, "onset_db": 3.0, "max_range_db": 45.0}}
+            "level": {"floor_smooth_s": 0.05, "gate_db": 8.0, "onset_db": 3.0, "max_range_db": 45.0,
+                      "floor_rise_db_s": 1.0, "floor_window_s": 3.0}}
 
 
 def conditions(x: np.ndarray, rate: int, seed: int) -> np.ndarray:

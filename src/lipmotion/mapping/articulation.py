@@ -5,7 +5,7 @@ The frame model gives four numbers per frame in 0..1: ``open``, ``round``,
 by a fixed, symmetric, linear recipe (after the visible effects in PAPER.md's
 muscle table and the jaw facts in FACE.md)::
 
-    k      = clip((closure - 0.15) / 0.45, 0, 1) (closure sharpened)
+    k      = clip((closure - 0.15) / 0.35, 0, 1) (closure sharpened)
     o      = open * (1 - k)                       (a closure wins over opening)
     theta  = jaw_max_deg * o                      (jaw: 11 degrees at full opening)
     depressor_labii_inferioris = 0.45 * o         (lower lip drops)
@@ -42,11 +42,12 @@ COEFFICIENTS: dict[str, float] = {
 #: The closure output is sharpened: below CLOSURE_LOW no closure, above CLOSURE_HIGH full.
 #: Chosen on the dev sets of ``benchmarks/accuracy.py --dev`` (never the real test speech): the
 #: lowest thresholds of those tried (0.2/0.7, 0.15/0.6, 0.15/0.5, 0.12/0.45, 0.1/0.4) that keep
-#: the natural-speech dev set's vowels open (>= 0.95). From 0.2/0.7: closures 0.72 -> 0.81 on
-#: natural Russian speech and 0.88 -> 0.93 on Festival's Italian speakers; vowels open 0.975 ->
-#: 0.960 and 0.938 -> 0.920.
+#: the natural-speech dev set's vowels open (>= 0.95, offline and causal). For the shipped model
+#: 0.15/0.5 (0.12/0.45 gave 0.947): from 0.15/0.6, closures 0.80 -> 0.87 on natural Russian
+#: speech, 0.82 -> 0.87 on the same in noise and 0.94 -> 0.96 on Festival's Italian speakers;
+#: vowels open 0.970 -> 0.958 on natural Russian speech.
 CLOSURE_LOW: float = 0.15
-CLOSURE_HIGH: float = 0.6
+CLOSURE_HIGH: float = 0.5
 
 _IDX = {name: i for i, name in enumerate(CONTROL_NAMES)}
 

@@ -55,7 +55,14 @@ class LevelParams:
     gate_db : float
         Loudness is 0 below noise floor + gate.
     floor_rise_db_s : float
-        How fast the noise floor creeps up, dB/s (it falls at once).
+        How fast the noise floor creeps up, dB/s (it falls at once). Slow, so
+        that in long runs of speech whose dips never reach the noise (connected,
+        mumbled speech) the floor does not climb into the speech.
+    floor_window_s, floor_window_margin_db : float
+        Minimum statistics: the floor is at least the lowest smoothed level of
+        the last ``floor_window_s`` seconds less ``floor_window_margin_db``, so
+        a lasting rise of the noise (a fan switching on) is followed within the
+        window however slow ``floor_rise_db_s`` is. 0 s: no window.
     peak_decay_db_s : float
         How fast the speech level decays, dB/s.
     peak_attack : float
@@ -71,12 +78,17 @@ class LevelParams:
         Hysteresis: after a pause, a frame must be ``gate_db + onset_db`` above
         the floor to start speech; speech goes on down to ``gate_db``.
     initial_peak_db, initial_floor_db : float or None
-        Start values (from a speaker profile); None: from the first frames.
+        Start values (from a speaker profile). None: from the first frames; the
+        speech level then stays ``min_range_db`` above the floor until a frame
+        rises above it (a noise at the very start of a file, before the floor
+        has settled, does not set a speech level far above the speech).
     """
 
     absolute_floor_db: float = -100.0
     gate_db: float = 10.5
     floor_rise_db_s: float = 4.0
+    floor_window_s: float = 0.0
+    floor_window_margin_db: float = 5.0
     peak_decay_db_s: float = 1.5
     peak_attack: float = 0.5
     min_range_db: float = 25.0
@@ -85,6 +97,10 @@ class LevelParams:
     onset_db: float = 0.0
     initial_peak_db: float | None = None
     initial_floor_db: float | None = None
+
+
+#: Blocks of the minimum-statistics window of :class:`LevelTracker`.
+_WINDOW_BLOCKS = 6
 
 
 class LevelTracker:
@@ -103,14 +119,21 @@ class LevelTracker:
         self.peak = self.p.initial_peak_db
         self.smooth = self.p.initial_floor_db
         self.active = False
+        #: False until a frame rises above the speech level (see ``initial_peak_db``).
+        self.peak_known = self.p.initial_peak_db is not None
+        self.minima: list[float] = []
+        self.block_min, self.block_count = np.inf, 0
 
     def process(self, energy_db: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         p = self.p
         e = np.maximum(np.asarray(energy_db, dtype=np.float64), -150.0)
         loud = np.zeros(e.size)
         rel = np.zeros(e.size)
-        floor, peak, smooth, active = self.floor, self.peak, self.smooth, self.active
+        floor, peak, smooth, active, known = (self.floor, self.peak, self.smooth, self.active,
+                                              self.peak_known)
         rise = p.floor_rise_db_s * self.dt
+        block = max(int(round(p.floor_window_s / self.dt / _WINDOW_BLOCKS)), 1)
+        minima = self.minima
         decay = p.peak_decay_db_s * self.dt
         ks = 1.0 - np.exp(-self.dt / p.floor_smooth_s) if p.floor_smooth_s > 0 else 1.0
         for i, x in enumerate(e):
@@ -119,8 +142,21 @@ class LevelTracker:
                 smooth = x
             smooth = smooth + ks * (x - smooth)
             floor = max(min(smooth, floor + rise), p.absolute_floor_db)
-            if peak is None:
+            if p.floor_window_s > 0:
+                # minimum statistics: the floor is at least the lowest smoothed level of the last
+                # floor_window_s (in _WINDOW_BLOCKS blocks), so a lasting rise of the noise is
+                # followed within the window even when floor_rise_db_s is slow
+                self.block_min = min(self.block_min, smooth)
+                self.block_count += 1
+                if self.block_count == block:
+                    minima.append(self.block_min)
+                    del minima[:-_WINDOW_BLOCKS]
+                    self.block_min, self.block_count = np.inf, 0
+                if len(minima) == _WINDOW_BLOCKS:
+                    floor = max(floor, min(min(minima), self.block_min) - p.floor_window_margin_db)
+            if not known:
                 peak = floor + p.min_range_db
+                known = x > peak
             peak = peak + p.peak_attack * (x - peak) if x > peak else peak - decay
             peak = min(max(peak, floor + p.min_range_db), floor + p.max_range_db + 30.0)
             eff_floor = max(floor, peak - p.max_range_db)
@@ -132,6 +168,7 @@ class LevelTracker:
             loud[i] = min(max(above / span, 0.0), 1.0)
             rel[i] = min(max(1.0 + (x - peak) / p.max_range_db, 0.0), 1.0)
         self.floor, self.peak, self.smooth, self.active = floor, peak, smooth, active
+        self.peak_known = known
         return loud, rel
 
 

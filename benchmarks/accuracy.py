@@ -174,7 +174,7 @@ def _in_noise(alignments: list, folder: Path) -> list[dict]:
     items = []
     for i, (name, wav, phones) in enumerate(alignments):
         x, rate = sf.read(wav)
-        out = folder / f"{Path(wav).stem}.wav"
+        out = folder / f"{Path(wav).stem}_noisy.wav"  # a stem of its own: peers write <stem>.csv
         sf.write(out, in_noise(x, rate, 1000 + i), rate, subtype="PCM_16")
         items.append({"set": "dev-ru-noisy", "name": f"{name}~noisy", "wav": out, "phones": phones,
                       "labels": "arpabet"})
@@ -204,6 +204,9 @@ def test_set(work: Path, dev: bool = False) -> list[dict]:
             if wav.exists():
                 items.append({"set": "real", "name": f"{ph.parent.name}/{wav.stem}", "wav": wav,
                               "phones": read_phones(ph), "labels": "arpabet"})
+    stems = [Path(it["wav"]).stem for it in items]
+    if len(set(stems)) != len(stems):  # the peers write one <stem>.csv per file into one folder
+        raise RuntimeError(f"two test files share a name: {sorted({s for s in stems if stems.count(s) > 1})}")
     return items
 
 

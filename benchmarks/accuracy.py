@@ -166,7 +166,7 @@ def in_noise(x: np.ndarray, rate: int, seed: int) -> np.ndarray:
     return y / max(1.0, float(np.max(np.abs(y))))
 
 
-def _in_noise(alignments: list, folder: Path) -> list[dict]:
+def _noisy_items(alignments: list, folder: Path) -> list[dict]:
     """Items of the dev-ru-noisy set: each dev-ru recording :func:`in_noise`, written as a WAV."""
     import soundfile as sf
 
@@ -193,7 +193,7 @@ def test_set(work: Path, dev: bool = False) -> list[dict]:
             ru = russian_corpus.alignments("dev")
             items += [{"set": "dev-ru", "name": name, "wav": wav, "phones": phones, "labels": "arpabet"}
                       for name, wav, phones in ru]
-            items += _in_noise(ru, work / "dev-ru-noisy")
+            items += _noisy_items(ru, work / "dev-ru-noisy")
         else:
             print(f"  dev-ru: {russian_corpus.VOICE_DIR} not found (apt-get install "
                   f"{russian_corpus.PACKAGE}); D is the Italian dev set's alone", file=sys.stderr)

@@ -151,7 +151,7 @@ VOWEL_CLASSES = {"a": "aA", "e": "eE", "i": "iI", "o": "oO", "u": "uU"}
 #: are silence, so breaths in pauses of clean recordings keep the mouth at rest. floor_rise_db_s
 #: 1 (default 4) with a 3-s minimum-statistics window: in connected speech whose dips never reach
 #: the noise the floor no longer climbs into the speech, and a lasting rise of the noise is still
-#: followed within 3 s.
+#: followed within about 3.5 s (the window and its 0.5-s blocks).
 DYNAMICS = {"anticipation_frames": 2, "time_scale": 1.0,
             "level": {"floor_smooth_s": 0.05, "gate_db": 8.0, "onset_db": 3.0, "max_range_db": 45.0,
                       "floor_rise_db_s": 1.0, "floor_window_s": 3.0}}

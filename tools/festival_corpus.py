@@ -65,8 +65,8 @@ LGPL-2+; festival-hi and nsk (DONLab IIT Madras; C-DAC Mumbai) GPL-2+; the
 FestCat ona voice (TALP, Universitat Politècnica de Catalunya) LGPL-2.1+ and
 festival-ca LGPL-2.1 and others (``/usr/share/doc/<package>/copyright``).
 Generated audio is only used to train the mapping (``tools/train_mapping.py``:
-the English *train* set and the Czech + Finnish *train-more* set; the Hindi +
-Catalan *train-hi-ca* set is offered to it) and to choose its
+the English *train*, the Czech + Finnish *train-more* and the Hindi + Catalan
+*train-hi-ca* sets) and to choose its
 settings (the Italian *train-it* set, never trained on, is the dev set); none
 of it is shipped.
 
@@ -651,14 +651,11 @@ def corpus(which: str = "train") -> list[Request]:
         for j, text in enumerate(texts()):
             for r in range(1 if fixed else PER_TEXT):
                 v = voices[(j + r) % len(voices)]
-                if VOICES[v].hts:
-                    out.append(Request(f"fest_{lang}_{v}_{j:02d}_{r}", v, text))
-                    k += 1
-                    continue
                 scales = F0_SCALES_HIGH if VOICES[v].f0_hz > HIGH_F0_HZ else F0_SCALES
-                out.append(Request(f"fest_{lang}_{v}_{j:02d}_{r}", v, text,
-                                   STRETCHES[k % len(STRETCHES)], scales[k % len(scales)],
-                                   F0_RANGES[k % len(F0_RANGES)]))
+                prosody = () if VOICES[v].hts else (
+                    STRETCHES[k % len(STRETCHES)], scales[k % len(scales)],
+                    F0_RANGES[k % len(F0_RANGES)])
+                out.append(Request(f"fest_{lang}_{v}_{j:02d}_{r}", v, text, *prosody))
                 k += 1
     return out
 

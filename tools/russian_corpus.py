@@ -20,7 +20,7 @@ Sets, fixed by the utterance number (nothing random):
 
 * ``"dev"``: the utterances whose number is a multiple of :data:`DEV_EVERY`
   (63 utterances, 604 s): never trained on; with Festival's Italian
-  speakers it is the dev set on which ``tools/train_mapping.py``'s settings
+  speakers and its own noisy copy (``dev-ru-noisy``) it is the dev set on which ``tools/train_mapping.py``'s settings
   are chosen (``python benchmarks/accuracy.py --no-peers --dev``): natural
   speech like the benchmark's real set, which no choice ever looks at.
 * ``"train"``: the other 557 utterances. ``tools/train_mapping.py`` can
@@ -185,9 +185,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"not installed: apt-get install {PACKAGE}", file=sys.stderr)
         return 1
     for which in SETS:
-        utts = load_set(which)
-        secs = sum(u.samples.size / u.rate for u in utts)
-        closures = sum(1 for u in utts for _, _, lab in u.phones if lab in ("P", "B", "M"))
+        utts = alignments(which)  # the phones cover each recording to its end: no audio read
+        secs = sum(phones[-1][1] for _, _, phones in utts)
+        closures = sum(1 for _, _, phones in utts for _, _, lab in phones if lab in ("P", "B", "M"))
         print(f"{which}: {len(utts)} utterances, {secs:.0f} s, {closures} p/b/m")
     return 0
 

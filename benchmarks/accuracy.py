@@ -91,6 +91,8 @@ FRAME_RATE = 100.0
 TARGETS = {"r_open": 0.85, "r_open_sp": 0.70, "r_round": 0.60, "r_round_sp": None,
            "closures": 0.90, "pauses": 0.98, "vowels": 0.95}
 METRICS = ("r_open", "r_open_sp", "r_round", "r_round_sp", "closures", "pauses", "vowels")
+#: The dev sets of ``--dev``, in the order they are printed and averaged into D.
+DEV_SETS = ("dev", "dev-ru", "dev-ru-noisy")
 
 
 def pearson(a: np.ndarray, b: np.ndarray) -> float:
@@ -335,7 +337,7 @@ def print_table(results: dict[str, dict[str, dict]]) -> None:
     head = f"{'tool':<26}{'set':<13}" + "".join(f"{k:>11}" for k in METRICS) + f"{'RTF':>9}"
     print(head)
     print("-" * len(head))
-    for s in ("synthetic", "real", "dev", "dev-ru", "dev-ru-noisy"):
+    for s in ("synthetic", "real", *DEV_SETS):
         for tool, res in results.items():
             if s not in res:
                 continue
@@ -398,7 +400,7 @@ def main(argv=None) -> int:
                     results[label] = evaluate(*got, items)
     print_table(results)
     if args.dev:
-        dev_sets = [s for s in ("dev", "dev-ru", "dev-ru-noisy") if s in results["lipmotion (offline)"]]
+        dev_sets = [s for s in DEV_SETS if s in results["lipmotion (offline)"]]
         d = {s: [np.mean([results[f"lipmotion ({mode})"][s][k]
                           for k in ("r_open", "r_open_sp", "r_round", "closures")])
                  for mode in ("offline", "causal")] for s in dev_sets}

@@ -133,7 +133,7 @@ class LevelTracker:
                                               self.peak_known)
         rise = p.floor_rise_db_s * self.dt
         block = max(int(round(p.floor_window_s / self.dt / _WINDOW_BLOCKS)), 1)
-        minima = self.minima
+        minima, block_min, block_count = self.minima, self.block_min, self.block_count
         decay = p.peak_decay_db_s * self.dt
         ks = 1.0 - np.exp(-self.dt / p.floor_smooth_s) if p.floor_smooth_s > 0 else 1.0
         for i, x in enumerate(e):
@@ -146,14 +146,14 @@ class LevelTracker:
                 # minimum statistics: the floor is at least the lowest smoothed level of the last
                 # floor_window_s (in _WINDOW_BLOCKS blocks), so a lasting rise of the noise is
                 # followed within the window even when floor_rise_db_s is slow
-                self.block_min = min(self.block_min, smooth)
-                self.block_count += 1
-                if self.block_count == block:
-                    minima.append(self.block_min)
+                block_min = min(block_min, smooth)
+                block_count += 1
+                if block_count == block:
+                    minima.append(block_min)
                     del minima[:-_WINDOW_BLOCKS]
-                    self.block_min, self.block_count = np.inf, 0
+                    block_min, block_count = np.inf, 0
                 if len(minima) == _WINDOW_BLOCKS:
-                    floor = max(floor, min(min(minima), self.block_min) - p.floor_window_margin_db)
+                    floor = max(floor, min(min(minima), block_min) - p.floor_window_margin_db)
             if not known:
                 peak = floor + p.min_range_db
                 known = x > peak
@@ -168,7 +168,7 @@ class LevelTracker:
             loud[i] = min(max(above / span, 0.0), 1.0)
             rel[i] = min(max(1.0 + (x - peak) / p.max_range_db, 0.0), 1.0)
         self.floor, self.peak, self.smooth, self.active = floor, peak, smooth, active
-        self.peak_known = known
+        self.peak_known, self.block_min, self.block_count = known, block_min, block_count
         return loud, rel
 
 

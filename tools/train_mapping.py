@@ -88,7 +88,7 @@ leading silence of half the condition variants: D3 0.717, and the natural
 speech's pauses at rest stayed at 0.92 (the breaths before its first words),
 so it was not adopted.
 
-Run (about 8 minutes on 2 cores)::
+Run (about 11 minutes on 2 cores)::
 
     python tools/train_mapping.py            # writes the shipped file
     python tools/train_mapping.py --check    # retrains and compares with the shipped file

@@ -14,7 +14,10 @@ Test material
   training data), sentences not in the training set, random levels (-24..0
   dB) and a noise floor (-75..-55 dBFS).
 * **real speech**: every ``<speaker>/<utt>.wav`` with ``.arpa.phones`` in
-  ../shared/speech (4 speakers, ~32 s; never used in training).
+  ../shared/speech (4 speakers, ~32 s; never used in training); where the
+  source labels beside them (``<utt>.phones``) write a schwa, it is scored as
+  the schwa ``AX``, not as the AH that ARPAbet-39 merges it into
+  (:func:`real_phones`).
 
 * **dev** (``--dev``): three sets, never trained on, on which
   ``tools/train_mapping.py``'s settings are chosen, so the real speech is
@@ -31,7 +34,7 @@ Test material
 
 Per-frame targets (100 frames/s) come from the phones through
 :mod:`lipmotion.mapping.phones`: openness and rounding by phone class (a 1.0
-... i 0.25 ... p/b/m 0, pause 0; u 1.0, o 0.85, w 1.0 rounded), smoothed by a
+... schwa 0.40 ... i 0.25 ... p/b/m 0, pause 0; u 1.0, o 0.85, w 1.0 rounded), smoothed by a
 20 ms Gaussian; closure on p/b/m; pause on silence.
 
 What each tool is scored on (scale-invariant, so any tool can be scored)
@@ -137,6 +140,29 @@ def score(openness: np.ndarray, rounding: np.ndarray | None, tg) -> dict:
     return out
 
 
+#: Source labels of ../shared/speech that are the schwa (its ``.arpa.phones`` map them to AH,
+#: as ARPAbet-39 does): Festival radio ``ax``, SAMPA ``@``, IPA ``ə``, CMUdict ``AH0``.
+SCHWA_LABELS = frozenset({"ax", "@", "ə", "AH0"})
+
+
+def real_phones(arpa_path: Path) -> list[tuple[float, float, str]]:
+    """The ARPAbet-39 phones of a ../shared/speech file, with its schwas as ``AX``.
+
+    The schwa is told from the source labels beside it (``<utt>.phones``, the same
+    times): ARPAbet-39 merges it into AH, the open-mid vowel of *cut*, which the mouth
+    opens much wider for.
+    """
+    phones = read_phones(arpa_path)
+    source_path = arpa_path.with_name(arpa_path.name.replace(".arpa.phones", ".phones"))
+    if not source_path.exists():
+        return phones
+    source = read_phones(source_path)
+    if [p[:2] for p in source] != [p[:2] for p in phones]:
+        raise RuntimeError(f"{source_path} and {arpa_path.name} do not have the same phone times")
+    return [(s, e, "AX" if lab == "AH" and src in SCHWA_LABELS else lab)
+            for (s, e, lab), (_, _, src) in zip(phones, source, strict=True)]
+
+
 def _written(utts, folder: Path, set_name: str, labels: str) -> list[dict]:
     """Items of synthesized utterances, each written to ``folder`` as a WAV (the peers read files)."""
     folder.mkdir(parents=True, exist_ok=True)
@@ -205,7 +231,7 @@ def test_set(work: Path, dev: bool = False) -> list[dict]:
             wav = ph.with_name(ph.name.replace(".arpa.phones", ".wav"))
             if wav.exists():
                 items.append({"set": "real", "name": f"{ph.parent.name}/{wav.stem}", "wav": wav,
-                              "phones": read_phones(ph), "labels": "arpabet"})
+                              "phones": real_phones(ph), "labels": "arpabet"})
     stems = [Path(it["wav"]).stem for it in items]
     if len(set(stems)) != len(stems):  # the peers write one <stem>.csv per file into one folder
         raise RuntimeError(f"two test files share a name: {sorted({s for s in stems if stems.count(s) > 1})}")

@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 from scipy.signal import butter, sosfilt
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
@@ -60,3 +61,20 @@ def test_score_counts_a_closure_only_where_the_lips_meet():
     s = accuracy.score(shut, None, tg)
     assert s["closures"] == 1.0 and s["pauses"] == 1.0 and s["vowels"] == 1.0
     assert s["r_open"] > 0.8
+
+
+def test_real_phones_tell_the_schwa_from_the_source_labels(tmp_path):
+    """ARPAbet-39 merges the schwa into AH; the source labels beside it keep it apart."""
+    arpa = tmp_path / "u.arpa.phones"
+    arpa.write_text("0.00 0.10 sil\n0.10 0.20 DH\n0.20 0.30 AH\n0.30 0.45 K\n0.45 0.60 AH\n")
+    src = tmp_path / "u.phones"
+    src.write_text("0.00 0.10 pau\n0.10 0.20 dh\n0.20 0.30 ax\n0.30 0.45 k\n0.45 0.60 ah\n")
+    assert [lab for _, _, lab in accuracy.real_phones(arpa)] == ["sil", "DH", "AX", "K", "AH"]
+    for schwa in ("@", "\u0259", "AH0"):
+        src.write_text(f"0.00 0.10 sil\n0.10 0.20 DH\n0.20 0.30 {schwa}\n0.30 0.45 K\n0.45 0.60 AH1\n")
+        assert [lab for _, _, lab in accuracy.real_phones(arpa)][2:] == ["AX", "K", "AH"]
+    src.write_text("0.00 0.10 sil\n0.10 0.25 dh\n")  # not the same phones: refused, not guessed
+    with pytest.raises(RuntimeError, match="same phone times"):
+        accuracy.real_phones(arpa)
+    src.unlink()  # no source labels: the ARPAbet-39 phones as they are
+    assert [lab for _, _, lab in accuracy.real_phones(arpa)][2] == "AH"

@@ -14,7 +14,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 import espeak_corpus  # noqa: E402
 import festival_corpus as fc  # noqa: E402
 
-from lipmotion.mapping.phones import ARPABET, ARPABET_DIPHTHONGS, arpabet_target  # noqa: E402
+from lipmotion.mapping.phones import (  # noqa: E402
+    ARPABET,
+    ARPABET_DIPHTHONGS,
+    arpabet_target,
+    espeak_target,
+)
 
 VALID = set(ARPABET) | set(ARPABET_DIPHTHONGS)
 
@@ -69,6 +74,19 @@ def test_mouth_shape_choices():
     for k in ("_", "r~", "r~*", "ch", "h"):
         t = arpabet_target(cs[k])
         assert not (t.pause or t.closure or t.vowel), k
+
+
+def test_schwas_are_the_mid_central_schwa_not_the_open_mid_ah():
+    """Every phone set's schwa is AX (0.40 open, as espeak's @), not AH (0.75, the vowel of cut)."""
+    for table, key in ((fc.RADIO_TO_ARPABET, "ax"), (fc.FINNISH_TO_ARPABET, "&"),
+                       (fc.CATALAN_TO_ARPABET, "ax")):
+        assert table[key] == "AX"
+    schwa, ah = arpabet_target("AX"), arpabet_target("AH")
+    assert schwa.vowel and schwa.open_start == espeak_target("@").open_start == 0.40
+    assert ah.open_start == 0.75 and fc.RADIO_TO_ARPABET["ah"] == "AH"
+    # CMUdict's stress marks: AH0 is the schwa, AH1 the full vowel; AXR is ER
+    assert arpabet_target("AH0") == schwa and arpabet_target("ah1") == ah
+    assert arpabet_target("AXR") == arpabet_target("ER0") == arpabet_target("ER")
 
 
 def test_hindi_and_catalan_mouth_shapes():

@@ -37,6 +37,8 @@ def test_table_covers_the_phone_set_with_the_lips_right():
     # rounded vowels stay rounded, open ones open, soft consonants as hard ones
     assert all(arpabet_target(t[k]).round_start > 0.5 for k in ("uu", "u", "ur", "oo"))
     assert arpabet_target(t["aa"]).open_start == 1.0
+    # the second-degree reduced vowel is the schwa, less open than the first-degree [ɐ]
+    assert t["ae"] == "AX" and arpabet_target("AX").open_start < arpabet_target(t["a"]).open_start
     assert all(t[k + k[-1]] == t[k] for k in ("p", "b", "t", "d", "m", "n", "l", "r", "v", "s"))
 
 

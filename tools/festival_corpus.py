@@ -143,11 +143,11 @@ from espeak_corpus import Utterance  # noqa: E402
 
 # --- phone sets -> ARPAbet-39 ---------------------------------------------------------------
 #: Festival's ``radio`` phone set (kal, ked; CMU lexicon) -> ARPAbet-39. Reductions: schwa
-#: ``ax`` -> AH and ``axr`` -> ER (as ARPAbet-39 / CMUdict); flap ``dx`` -> D; syllabic
+#: ``ax`` -> AX (the schwa of :mod:`lipmotion.mapping.phones`, CMUdict's AH0) and ``axr`` -> ER; flap ``dx`` -> D; syllabic
 #: ``el``/``em``/``en`` -> L/M/N; ``nx`` -> N; voiced ``hv`` -> HH; ``pau``, ``h#``, ``brth``
 #: (breath) -> sil.
 RADIO_TO_ARPABET: dict[str, str] = {
-    "aa": "AA", "ae": "AE", "ah": "AH", "ao": "AO", "aw": "AW", "ax": "AH", "axr": "ER",
+    "aa": "AA", "ae": "AE", "ah": "AH", "ao": "AO", "aw": "AW", "ax": "AX", "axr": "ER",
     "ay": "AY", "eh": "EH", "er": "ER", "ey": "EY", "ih": "IH", "iy": "IY", "ow": "OW",
     "oy": "OY", "uh": "UH", "uw": "UW",
     "b": "B", "ch": "CH", "d": "D", "dh": "DH", "dx": "D", "el": "L", "em": "M", "en": "N",
@@ -208,13 +208,13 @@ CZECH_TO_ARPABET: dict[str, str] = {
 #: vowel: ``y`` [y] is close and fully rounded (lips as for [u], tongue front) -> UW; ``7``
 #: ö [ø] is close-mid and rounded, the lips of ``o`` -> OW (as ``o``; ``e``/``EH`` would lose
 #: the rounding); ``@`` ä [æ] -> AE; ``e`` (mid [e̞], as Italian close ``e``) -> EY; ``o`` ->
-#: OW (as Italian); ``a`` [ɑ] -> AA; ``&`` schwa -> AH (as radio ``ax``). ``N`` [ŋ] -> NG;
+#: OW (as Italian); ``a`` [ɑ] -> AA; ``&`` schwa -> AX (as radio ``ax``). ``N`` [ŋ] -> NG;
 #: ``L`` (Suopuhe's "light l") -> L; ``j`` -> Y, ``w`` -> W, ``v`` [ʋ] -> V (lower lip to the
 #: upper teeth). Loan-word ``T``/``D:`` -> TH/DH, ``S`` -> SH, ``z:`` -> Z, ``Z:`` -> ZH.
 #: ``#`` and ``##`` (phrase break) -> sil.
 FINNISH_TO_ARPABET: dict[str, str] = {
     "a": "AA", "e": "EY", "i": "IY", "o": "OW", "u": "UW", "y": "UW", "@": "AE", "7": "OW",
-    "&": "AH",
+    "&": "AX",
     "p": "P", "t": "T", "k": "K", "b": "B", "d": "D", "g": "G",
     "f": "F", "T": "TH", "s": "S", "S": "SH", "h": "HH", "v": "V",
     "m": "M", "n": "N", "N": "NG", "l": "L", "L": "L", "r": "R", "j": "Y", "w": "W",
@@ -257,13 +257,13 @@ HINDI_TO_ARPABET: dict[str, str] = {
 #: festival-ca's ``upc_catalan-central`` phone set (ona; ``/usr/share/festival/upc_catalan/
 #: upc_catalan_phones-central.scm``) -> ARPAbet-39. Stressed vowels (``a1``) as unstressed;
 #: as :data:`ITALIAN_TO_ARPABET`: close-mid ``e``/``o`` -> EY/OW, open-mid ``E``/``O`` ->
-#: EH/AO, ``J`` [ɲ] -> N, ``L`` [ʎ] -> L, tap ``r`` and trill ``rr`` -> R; schwa ``ax`` -> AH
+#: EH/AO, ``J`` [ɲ] -> N, ``L`` [ʎ] -> L, tap ``r`` and trill ``rr`` -> R; schwa ``ax`` -> AX
 #: (as radio ``ax``); ``S``/``Z`` -> SH/ZH, ``j``/``w`` -> Y/W; ``b`` -> B also where Catalan
 #: makes it the approximant [β] (between vowels: the lips nearly meet, measured 10 dB below
 #: the vowels, against 30 for ``p``). ``pau``, and ``_`` and ``#`` (featureless silences of
 #: the phone set, like ``pau``) -> sil.
 CATALAN_TO_ARPABET: dict[str, str] = {
-    "ax": "AH", "a": "AA", "e": "EY", "E": "EH", "i": "IY", "o": "OW", "O": "AO", "u": "UW",
+    "ax": "AX", "a": "AA", "e": "EY", "E": "EH", "i": "IY", "o": "OW", "O": "AO", "u": "UW",
     "j": "Y", "w": "W",
     "p": "P", "b": "B", "t": "T", "d": "D", "k": "K", "g": "G",
     "f": "F", "s": "S", "z": "Z", "S": "SH", "Z": "ZH",

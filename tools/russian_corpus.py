@@ -68,13 +68,13 @@ DEV_EVERY = 10
 #: rounded); stressed ``ee`` [e]/[ɛ] and unstressed ``e`` -> EH; stressed ``oo`` [o] (rounded,
 #: close-mid, a monophthong ARPAbet lacks) -> OW, as the Italian [o] of festival_corpus; ``aa``
 #: -> AA; first-degree reduced ``a`` [ɐ] -> AH; second-degree reduced ``ae`` [ə] (after a hard
-#: consonant) -> AH and ``ay`` [ɪ] (after a soft one) -> IH; ``i`` [ɪ] -> IH. Affricate ``c``
-#: [ts] -> S (the sibilant's mouth, as in festival_corpus), ``ch`` [tɕ] -> CH; ``sch`` [ɕː] ->
-#: SH; velar fricative ``h``/``hh`` [x] -> HH (no lip or jaw gesture of its own); trilled
-#: ``r`` -> R; ``j`` -> Y; ``pau`` -> sil.
+#: consonant) -> AX (the schwa) and ``ay`` [ɪ] (after a soft one) -> IH; ``i`` [ɪ] -> IH.
+#: Affricate ``c`` [ts] -> S (the sibilant's mouth, as in festival_corpus), ``ch`` [tɕ] -> CH;
+#: ``sch`` [ɕː] -> SH; velar fricative ``h``/``hh`` [x] -> HH (no lip or jaw gesture of its
+#: own); trilled ``r`` -> R; ``j`` -> Y; ``pau`` -> sil.
 MSU_RU_TO_ARPABET: dict[str, str] = {
     "ii": "IY", "yy": "IH", "uu": "UW", "ee": "EH", "oo": "OW", "aa": "AA",
-    "a": "AH", "e": "EH", "i": "IH", "y": "IH", "u": "UW", "ae": "AH", "ay": "IH", "ur": "UH",
+    "a": "AH", "e": "EH", "i": "IH", "y": "IH", "u": "UW", "ae": "AX", "ay": "IH", "ur": "UH",
     "p": "P", "pp": "P", "b": "B", "bb": "B", "t": "T", "tt": "T", "d": "D", "dd": "D",
     "k": "K", "kk": "K", "g": "G", "gg": "G", "c": "S", "ch": "CH",
     "f": "F", "ff": "F", "v": "V", "vv": "V", "s": "S", "ss": "S", "z": "Z", "zz": "Z",

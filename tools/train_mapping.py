@@ -76,8 +76,17 @@ the previous shipped model (0.15/0.6)                           0.842  0.647  0.
   + 32 hidden units                                             0.844  0.641  0.603  0.696
   + closure loss weight 1.4 instead of 0.7                      0.842  0.625  0.599  0.689
   + Hindi nsk and Catalan ona (*train-hi-ca*) (0.15/0.6)        0.844  0.650  0.619  0.704
-  the same, closure thresholds 0.15/0.5 (shipped)               0.846  0.665  0.632  0.714
+  the same, closure thresholds 0.15/0.5                         0.846  0.665  0.632  0.714
+  that model, scored with the schwa as AX (0.40 open), not AH   0.846  0.670  0.635  0.717
+  retrained with the schwa as AX in the Festival voices too     0.841  0.676  0.638  0.718
+  (shipped)
 =============================================================  =====  =====  =====  =====
+
+The schwa row: ARPAbet-39 merges the schwa into AH (0.75 open, the vowel of
+*cut*), so the Festival voices' schwa (radio ``ax``, Finnish ``&``, Catalan
+``ax``) and the Russian dev set's ``ae`` [ə] were targets almost twice as open
+as espeak's ``@`` (0.40) for the same vowel. They are now ``AX``; the closure
+rule still gives 0.15/0.5 (0.12/0.45: natural-speech vowels 0.947).
 
 The retrained tracker takes noisy vowels open from 0.78 to 0.88 and noisy
 r_open from 0.61 to 0.67. With the new voices, natural-speech vowels open rose

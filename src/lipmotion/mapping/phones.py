@@ -6,7 +6,8 @@ time: lipmotion never recognises phones (the paper's V = f(c, l) is driven by
 the LPC cepstrum and the energy alone).
 
 Two label sets are understood: ARPAbet-39 (stress marks ignored, ``sil`` for
-pauses), as in ``shared/speech/*.arpa.phones``, and the ASCII phoneme
+pauses; plus the schwa ``AX`` of the 48-phone TIMIT set, which CMUdict writes
+``AH0``), as in ``shared/speech/*.arpa.phones``, and the ASCII phoneme
 mnemonics of espeak-ng (``a``, ``A:``, ``aI``, ``@``, ``i:``, ``p``, ``m``,
 ...). Diphthongs move from their first to their last element over the phone.
 
@@ -33,7 +34,8 @@ near-close front   0.35      0         IH / I
 close rounded      0.25      1.0       UW / u u: y
 near-close round   0.30      0.7       UH / U Y
 close-mid front    0.45      0         EY(start) / e e:
-mid central        0.40      0         AH(unstressed) ER / @ 3
+mid central        0.40      0         AX AH0 (schwa) / @ 3
+r-coloured         0.40      0.3       ER
 close-mid back     0.50      0.85      OW(start) / o o:
 open-mid front     0.60      0         EH / E
 open-mid round     0.70      0.6       AO / O W(oe)
@@ -85,7 +87,8 @@ ARPABET_SPREAD: dict[str, float] = {"IY": 1.0, "IH": 0.7, "EH": 0.4, "AE": 0.3, 
 #: ARPAbet-39: (openness, rounding, closure); diphthongs as (start, end) pairs below.
 ARPABET: dict[str, tuple[float, float, float]] = {
     "AA": (1.00, 0.0, 0.0), "AE": (0.90, 0.0, 0.0), "AH": (0.75, 0.0, 0.0),
-    "AO": (0.70, 0.6, 0.0), "EH": (0.60, 0.0, 0.0), "ER": (0.40, 0.3, 0.0),
+    "AO": (0.70, 0.6, 0.0), "AX": (0.40, 0.0, 0.0), "EH": (0.60, 0.0, 0.0),
+    "ER": (0.40, 0.3, 0.0),
     "IH": (0.35, 0.0, 0.0), "IY": (0.25, 0.0, 0.0), "UH": (0.30, 0.7, 0.0),
     "UW": (0.25, 1.0, 0.0),
     "P": (0.0, 0.0, 1.0), "B": (0.0, 0.0, 1.0), "M": (0.0, 0.0, 1.0),
@@ -104,7 +107,7 @@ ARPABET_DIPHTHONGS: dict[str, tuple[str, str]] = {
     "OW": ("AO", "UW"),
 }
 ARPABET_VOWELS = frozenset(
-    ["AA", "AE", "AH", "AO", "EH", "ER", "IH", "IY", "UH", "UW"] + list(ARPABET_DIPHTHONGS)
+    ["AA", "AE", "AH", "AO", "AX", "EH", "ER", "IH", "IY", "UH", "UW"] + list(ARPABET_DIPHTHONGS)
 )
 
 
@@ -183,8 +186,13 @@ def espeak_target(label: str) -> PhoneTarget:
 
 
 def arpabet_target(label: str) -> PhoneTarget:
-    """Target of an ARPAbet-39 label (stress digits ignored; ``sil``/``sp``/``spn`` = pause)."""
-    lab = label.strip().upper().rstrip("012")
+    """Target of an ARPAbet-39 label (stress digits ignored; ``sil``/``sp``/``spn`` = pause).
+
+    The schwa is ``AX`` (or CMUdict's unstressed ``AH0``; ``AXR`` is ``ER``): mid central,
+    0.40 open, as espeak's ``@``. A plain ``AH`` is the open-mid vowel of *cut*.
+    """
+    lab = label.strip().upper()
+    lab = "AX" if lab == "AH0" else "ER" if lab == "AXR" else lab.rstrip("012")
     if lab in ("SIL", "SP", "SPN", "", "PAU"):
         return _PAUSE
     if lab in ARPABET_DIPHTHONGS:

@@ -364,12 +364,16 @@ def print_table(results: dict[str, dict[str, dict]]) -> None:
     print(head)
     print("-" * len(head))
     for s in ("synthetic", "real", *DEV_SETS):
+        counted = None
         for tool, res in results.items():
             if s not in res:
                 continue
-            m = res[s]
+            m = counted = res[s]
             cells = "".join(f"{m[k]:>11.3f}" if np.isfinite(m[k]) else f"{'-':>11}" for k in METRICS)
             print(f"{tool:<26}{s:<13}{cells}{m['RTF']:>9.4f}")
+        if counted is not None:  # how much one file or one closure weighs in the figures above
+            print(f"{'':<26}{s:<13}({counted['files']} files, {counted['closure_count']} p/b/m scored; "
+                  "each metric is the mean over the files)")
         print()
     tgt = "".join(f"{'>= ' + format(v, '.2f'):>11}" if v else f"{'':>11}" for v in TARGETS.values())
     print(f"{'target (issue 4)':<39}{tgt}")

@@ -88,6 +88,12 @@ The schwa row: ARPAbet-39 merges the schwa into AH (0.75 open, the vowel of
 as espeak's ``@`` (0.40) for the same vowel. They are now ``AX``; the closure
 rule still gives 0.15/0.5 (0.12/0.45: natural-speech vowels 0.947).
 
+Tried on the schwa model and not adopted: 12 past frames of context instead
+of 6 (D3 0.718, the same); two more English speakers from Flite's statistical
+(clustergen, vocoded) voices rms and awb, 112 utterances through ctypes with
+the segment times: D3 0.694, natural-speech closures 0.87 -> 0.80 (0.707 at
+the lowest closure thresholds the vowel rule allows, 0.1/0.4).
+
 The retrained tracker takes noisy vowels open from 0.78 to 0.88 and noisy
 r_open from 0.61 to 0.67. With the new voices, natural-speech vowels open rose
 to 0.97, and the closure-threshold rule of :mod:`lipmotion.mapping.articulation`

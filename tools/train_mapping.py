@@ -92,7 +92,10 @@ Tried on the schwa model and not adopted: 12 past frames of context instead
 of 6 (D3 0.718, the same); two more English speakers from Flite's statistical
 (clustergen, vocoded) voices rms and awb, 112 utterances through ctypes with
 the segment times: D3 0.694, natural-speech closures 0.87 -> 0.80 (0.707 at
-the lowest closure thresholds the vowel rule allows, 0.1/0.4).
+the lowest closure thresholds the vowel rule allows, 0.1/0.4); a voicing input
+per frame (the window-corrected autocorrelation peak at 80-400 Hz, which tells
+the voiceless s, sh, f, t, k from the vowels: 0.4-0.5 against 0.9): D3 0.720,
+and natural-speech vowels open fell to 0.944, below the closure rule's 0.95.
 
 The retrained tracker takes noisy vowels open from 0.78 to 0.88 and noisy
 r_open from 0.61 to 0.67. With the new voices, natural-speech vowels open rose

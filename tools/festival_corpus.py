@@ -5,8 +5,8 @@ its residual-excited LPC *diphone* voices, which concatenate diphones cut from
 recordings of real people (the voices' own recordings, resynthesised at the
 predicted durations and pitch). Festival knows the exact time of every segment
 it synthesises (its ``Segment`` relation): those end times become the phone
-alignment, mapped from each voice's phone set to ARPAbet-39 (``sil`` for
-pauses) by the explicit tables below (:data:`RADIO_TO_ARPABET`,
+alignment, mapped from each voice's phone set to ARPAbet-39 (plus the schwa
+``AX``; ``sil`` for pauses) by the explicit tables below (:data:`RADIO_TO_ARPABET`,
 :data:`ITALIAN_TO_ARPABET`, :data:`CZECH_TO_ARPABET`, :data:`FINNISH_TO_ARPABET`,
 :data:`HINDI_TO_ARPABET`, :data:`CATALAN_TO_ARPABET`: every phone of the voice's phone set,
 checked against festival's own list by the tests); an unknown phone is an error, never a guess.
@@ -143,9 +143,9 @@ from espeak_corpus import Utterance  # noqa: E402
 
 # --- phone sets -> ARPAbet-39 ---------------------------------------------------------------
 #: Festival's ``radio`` phone set (kal, ked; CMU lexicon) -> ARPAbet-39. Reductions: schwa
-#: ``ax`` -> AX (the schwa of :mod:`lipmotion.mapping.phones`, CMUdict's AH0) and ``axr`` -> ER; flap ``dx`` -> D; syllabic
-#: ``el``/``em``/``en`` -> L/M/N; ``nx`` -> N; voiced ``hv`` -> HH; ``pau``, ``h#``, ``brth``
-#: (breath) -> sil.
+#: ``ax`` -> AX (the schwa of :mod:`lipmotion.mapping.phones`, CMUdict's AH0) and ``axr`` ->
+#: ER; flap ``dx`` -> D; syllabic ``el``/``em``/``en`` -> L/M/N; ``nx`` -> N; voiced ``hv``
+#: -> HH; ``pau``, ``h#``, ``brth`` (breath) -> sil.
 RADIO_TO_ARPABET: dict[str, str] = {
     "aa": "AA", "ae": "AE", "ah": "AH", "ao": "AO", "aw": "AW", "ax": "AX", "axr": "ER",
     "ay": "AY", "eh": "EH", "er": "ER", "ey": "EY", "ih": "IH", "iy": "IY", "ow": "OW",

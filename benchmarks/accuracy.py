@@ -19,18 +19,21 @@ Test material
   the schwa ``AX``, not as the AH that ARPAbet-39 merges it into
   (:func:`real_phones`).
 
-* **dev** (``--dev``): three sets, never trained on, on which
+* **dev** (``--dev``): four sets, never trained on, on which
   ``tools/train_mapping.py``'s settings are chosen, so the real speech is
   left out of every choice: ``dev``, Festival's Italian recorded-diphone
   speakers pc (male) and lp (female), ``tools/festival_corpus.py``'s
   *train-it* set (new speakers); and ``dev-ru``, natural read Russian speech
   (``tools/russian_corpus.py``'s *dev* set: 63 sentences of the festvox-ru
   voice database; the shipped model is trained on none of its speaker's
-  speech); and ``dev-ru-noisy``, the same recordings in background noise
+  speech); ``dev-ru-noisy``, the same recordings in background noise
   (:func:`in_noise`: pinkish noise at 15-25 dB SNR, every second one with a
-  strong rumble below 70 Hz), where the loudness tracker is put to the test.
+  strong rumble below 70 Hz), where the loudness tracker is put to the test;
+  and ``dev-ru-channel``, the same recordings through seeded microphone and
+  line channels (:func:`in_channel`: a band limit and a presence peak or dip),
+  where the cepstral-mean normalizer is.
   The dev score D is the mean of r_open, r_open_sp, r_round and closures,
-  averaged over offline and causal, then over the three sets.
+  averaged over offline and causal, then over the four sets.
 
 Per-frame targets (100 frames/s) come from the phones through
 :mod:`lipmotion.mapping.phones`: openness and rounding by phone class (a 1.0
@@ -95,7 +98,7 @@ TARGETS = {"r_open": 0.85, "r_open_sp": 0.70, "r_round": 0.60, "r_round_sp": Non
            "closures": 0.90, "pauses": 0.98, "vowels": 0.95}
 METRICS = ("r_open", "r_open_sp", "r_round", "r_round_sp", "closures", "pauses", "vowels")
 #: The dev sets of ``--dev``, in the order they are printed and averaged into D.
-DEV_SETS = ("dev", "dev-ru", "dev-ru-noisy")
+DEV_SETS = ("dev", "dev-ru", "dev-ru-noisy", "dev-ru-channel")
 
 
 def pearson(a: np.ndarray, b: np.ndarray) -> float:
@@ -194,18 +197,46 @@ def in_noise(x: np.ndarray, rate: int, seed: int) -> np.ndarray:
     return y / max(1.0, float(np.max(np.abs(y))))
 
 
-def _noisy_items(alignments: list, folder: Path) -> list[dict]:
-    """Items of the dev-ru-noisy set: each dev-ru recording :func:`in_noise`, written as a WAV."""
+def in_channel(x: np.ndarray, rate: int, seed: int) -> np.ndarray:
+    """x through a seeded microphone / line channel, zero phase (the phone times still hold).
+
+    A band limit (2nd-order Butterworth band-pass, low corner 150-400 Hz, high corner
+    2.8-4.5 kHz: headsets, phones, cheap microphones) and a presence peak or dip (a
+    peaking filter at 1.2-3.5 kHz, -8..+10 dB, Q 0.7-1.5), both run forwards and
+    backwards. Scaled back to the input's peak. Seeded: the same seed, the same channel.
+    """
+    from scipy.signal import butter, sosfiltfilt
+
+    rng = np.random.default_rng(seed)
+    x = np.asarray(x, np.float64)
+    nyq = 0.5 * rate
+    lo, hi = rng.uniform(150.0, 400.0), min(rng.uniform(2800.0, 4500.0), 0.9 * nyq)
+    y = sosfiltfilt(butter(2, [lo, hi], "bandpass", fs=rate, output="sos"), x)
+    # RBJ peaking filter (half the gain each way: sosfiltfilt applies it twice)
+    f0, gain_db, q = rng.uniform(1200.0, 3500.0), rng.uniform(-8.0, 10.0), rng.uniform(0.7, 1.5)
+    a_ = 10 ** (gain_db / 80)
+    w0 = 2 * np.pi * min(f0, 0.8 * nyq) / rate
+    alpha = np.sin(w0) / (2 * q)
+    b = np.array([1 + alpha * a_, -2 * np.cos(w0), 1 - alpha * a_])
+    a = np.array([1 + alpha / a_, -2 * np.cos(w0), 1 - alpha / a_])
+    y = sosfiltfilt(np.concatenate([b / a[0], a / a[0]])[None, :], y)
+    return y * (np.max(np.abs(x)) / max(float(np.max(np.abs(y))), 1e-12))
+
+
+def _degraded_items(alignments: list, folder: Path, kind: str) -> list[dict]:
+    """Items of dev-ru-noisy (kind "noisy": :func:`in_noise`, seeds 1000 + i) or dev-ru-channel
+    ("channel": :func:`in_channel`, seeds 3000 + i): each dev-ru recording so, as a WAV."""
     import soundfile as sf
 
+    degrade, seed0 = {"noisy": (in_noise, 1000), "channel": (in_channel, 3000)}[kind]
     folder.mkdir(parents=True, exist_ok=True)
     items = []
     for i, (name, wav, phones) in enumerate(alignments):
         x, rate = sf.read(wav)
-        out = folder / f"{Path(wav).stem}_noisy.wav"  # a stem of its own: peers write <stem>.csv
-        sf.write(out, in_noise(x, rate, 1000 + i), rate, subtype="PCM_16")
-        items.append({"set": "dev-ru-noisy", "name": f"{name}~noisy", "wav": out, "phones": phones,
-                      "labels": "arpabet"})
+        out = folder / f"{Path(wav).stem}_{kind}.wav"  # a stem of its own: peers write <stem>.csv
+        sf.write(out, degrade(x, rate, seed0 + i), rate, subtype="PCM_16")
+        items.append({"set": f"dev-ru-{kind}", "name": f"{name}~{kind}", "wav": out,
+                      "phones": phones, "labels": "arpabet"})
     return items
 
 
@@ -221,7 +252,8 @@ def test_set(work: Path, dev: bool = False) -> list[dict]:
             ru = russian_corpus.alignments("dev")
             items += [{"set": "dev-ru", "name": name, "wav": wav, "phones": phones, "labels": "arpabet"}
                       for name, wav, phones in ru]
-            items += _noisy_items(ru, work / "dev-ru-noisy")
+            items += _degraded_items(ru, work / "dev-ru-noisy", "noisy")
+            items += _degraded_items(ru, work / "dev-ru-channel", "channel")
         else:
             print(f"  dev-ru: {russian_corpus.VOICE_DIR} not found (apt-get install "
                   f"{russian_corpus.PACKAGE}); D is the Italian dev set's alone", file=sys.stderr)
@@ -388,7 +420,7 @@ def main(argv=None) -> int:
                          "(the ceiling of the chain after the frame model)")
     ap.add_argument("--dev", action="store_true",
                     help="also score the dev sets (Festival's Italian speakers, held-out natural Russian, "
-                         "the same in noise) "
+                         "the same in noise and through other channels) "
                          "and print the dev score D")
     ap.add_argument("--model", type=Path, help="score this mapping model file instead of the shipped one")
     args = ap.parse_args(argv)

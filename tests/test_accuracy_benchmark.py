@@ -49,6 +49,27 @@ def test_in_noise_adds_rumble_on_odd_seeds_only():
     assert np.max(np.abs(odd)) <= 1.0
 
 
+def test_in_channel_is_seeded_band_limited_and_keeps_the_timing():
+    """dev-ru-channel: a seeded channel that colours the spectrum but moves no boundary (> 2 ms)."""
+    rng = np.random.default_rng(5)
+    x = 0.1 * rng.standard_normal(RATE)
+    x[: RATE // 2] *= 0.01  # a quiet half, then a loud one: an onset at 0.5 s
+    a = accuracy.in_channel(x, RATE, 3000)
+    np.testing.assert_array_equal(a, accuracy.in_channel(x, RATE, 3000))
+    assert not np.allclose(a, accuracy.in_channel(x, RATE, 3001))
+    assert np.isclose(np.max(np.abs(a)), np.max(np.abs(x)))
+
+    def band_db(y, lo, hi):
+        return 10 * np.log10(np.mean(sosfilt(butter(4, [lo, hi], "bandpass", fs=RATE, output="sos"), y) ** 2))
+
+    gain = {band: band_db(a, *band) - band_db(x, *band) for band in ((40, 90), (800, 1200), (6000, 7000))}
+    assert gain[(40, 90)] < gain[(800, 1200)] - 10 and gain[(6000, 7000)] < gain[(800, 1200)] - 10
+    # zero phase: the onset of the loud half is where it was (within 2 ms)
+    env = np.convolve(a**2, np.ones(32) / 32, "same")
+    onset = np.flatnonzero(env > 0.5 * np.median(env[RATE // 2:]))[0] / RATE
+    assert abs(onset - 0.5) < 0.002
+
+
 def test_score_counts_a_closure_only_where_the_lips_meet():
     phones = [(0.0, 0.3, "sil"), (0.3, 0.5, "AA"), (0.5, 0.6, "M"), (0.6, 0.8, "AA"),
               (0.8, 1.1, "sil")]

@@ -97,6 +97,23 @@ per frame (the window-corrected autocorrelation peak at 80-400 Hz, which tells
 the voiceless s, sh, f, t, k from the vowels: 0.4-0.5 against 0.9): D3 0.720,
 and natural-speech vowels open fell to 0.944, below the closure rule's 0.95.
 
+Then a fourth dev set, ``dev-ru-channel`` (the Russian dev sentences through
+seeded band limits and presence peaks or dips), because the three before it
+never vary the channel and so could not weigh the cepstral-mean normalizer: on
+D3, a slower normalizer looked better (time constant 30 s instead of 4: D3
+0.7225). D is now the mean over the four sets (D4); the shipped model scores
+D4 0.6983 (channel set 0.638). The normalizer's time constant, no retraining:
+
+==========  ======  ======  ======  ======  ======
+tau_s       2.5     4       6       10      30
+==========  ======  ======  ======  ======  ======
+Ru.+n       0.625   0.638   0.642   0.644   0.650
+Ru.+chan.   0.640   0.638   0.633   0.624   0.616
+D4          0.6954  0.6983  0.6985  0.6969  0.6959
+==========  ======  ======  ======  ======  ======
+
+so it stays at 4 s (6 s is the same within 0.0002).
+
 The retrained tracker takes noisy vowels open from 0.78 to 0.88 and noisy
 r_open from 0.61 to 0.67. With the new voices, natural-speech vowels open rose
 to 0.97, and the closure-threshold rule of :mod:`lipmotion.mapping.articulation`

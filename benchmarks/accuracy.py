@@ -4,7 +4,8 @@
     python benchmarks/accuracy.py               # about 1-2 minutes on 2 cores
     python benchmarks/accuracy.py --no-peers    # lipmotion and the loudness baseline only
     python benchmarks/accuracy.py --oracle      # also the lip model driven by the phone targets
-    python benchmarks/accuracy.py --no-peers --dev --model M.json   # a retrained model on the dev set
+    python benchmarks/accuracy.py --no-peers --dev --model M.json   # a retrained model on the dev sets
+    python benchmarks/accuracy.py --dev --oracle   # everything: about 5 minutes on 2 cores
 
 Test material
 -------------
@@ -404,7 +405,7 @@ def print_table(results: dict[str, dict[str, dict]]) -> None:
             cells = "".join(f"{m[k]:>11.3f}" if np.isfinite(m[k]) else f"{'-':>11}" for k in METRICS)
             print(f"{tool:<26}{s:<13}{cells}{m['RTF']:>9.4f}")
         if counted is not None:  # how much one file or one closure weighs in the figures above
-            print(f"{'':<26}{s:<13}({counted['files']} files, {counted['closure_count']} p/b/m scored; "
+            print(f"{'':<26}{s + ' ':<13}({counted['files']} files, {counted['closure_count']} p/b/m scored; "
                   "each metric is the mean over the files)")
         print()
     tgt = "".join(f"{'>= ' + format(v, '.2f'):>11}" if v else f"{'':>11}" for v in TARGETS.values())

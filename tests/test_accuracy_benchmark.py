@@ -64,7 +64,7 @@ def test_in_channel_is_seeded_band_limited_and_keeps_the_timing():
 
     gain = {band: band_db(a, *band) - band_db(x, *band) for band in ((40, 90), (800, 1200), (6000, 7000))}
     assert gain[(40, 90)] < gain[(800, 1200)] - 10 and gain[(6000, 7000)] < gain[(800, 1200)] - 10
-    # zero phase: the onset of the loud half is where it was (within 2 ms)
+    # the timing holds: the onset of the loud half is where it was (within 2 ms)
     env = np.convolve(a**2, np.ones(32) / 32, "same")
     onset = np.flatnonzero(env > 0.5 * np.median(env[RATE // 2:]))[0] / RATE
     assert abs(onset - 0.5) < 0.002

@@ -79,6 +79,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from scipy.signal import butter, lfilter, sosfilt, sosfiltfilt
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
@@ -185,8 +186,6 @@ def in_noise(x: np.ndarray, rate: int, seed: int) -> np.ndarray:
     The rumble (traffic, air conditioning, handling) is 0-10 dB above the speech, like the
     pauses of ../shared/speech's mcauliffe recordings. Seeded: the same seed, the same noise.
     """
-    from scipy.signal import butter, lfilter, sosfilt
-
     rng = np.random.default_rng(seed)
     x = np.asarray(x, np.float64)
     speech = np.sqrt(np.mean(x[np.abs(x) > 0.1 * np.max(np.abs(x))] ** 2))
@@ -206,8 +205,6 @@ def in_channel(x: np.ndarray, rate: int, seed: int) -> np.ndarray:
     peaking filter at 1.2-3.5 kHz, -8..+10 dB, Q 0.7-1.5), both run forwards and
     backwards. Scaled back to the input's peak. Seeded: the same seed, the same channel.
     """
-    from scipy.signal import butter, sosfiltfilt
-
     rng = np.random.default_rng(seed)
     x = np.asarray(x, np.float64)
     nyq = 0.5 * rate

@@ -228,7 +228,7 @@ FINNISH_TO_ARPABET.update({ph + ":": FINNISH_TO_ARPABET[ph] for ph in (
 #: -> ARPAbet-39. The diphones were cut from a Tamil database (its index is named
 #: ``DON_tamil_NSK``), so the vowels were chosen by measuring the voice (LPC formants, F1/F2
 #: in Hz, mid-vowel), not by the phone set's features: inherent ``a`` [ɐ] (600/1440) -> AH
-#: (the schwa, as radio ``ax``), ``aa`` (650/1280) -> AA, ``ih``/``iy`` -> IH/IY, ``uh``/``uw``
+#: (near-open, far more open than a schwa AX), ``aa`` (650/1280) -> AA, ``ih``/``iy`` -> IH/IY, ``uh``/``uw``
 #: -> UH/UW; ``eh`` ए and ``ee`` ॅ are both mid [e] (450/2000) -> EY (as Italian close ``e``);
 #: ``ay`` ऐ glides from [ɛ] to [i] (530/1830 -> 380/2050): a closing glide from mid, not from
 #: open [a] -> EY, not AY; ``oh`` ओ, ``oo`` ॉ (mid [o], 450-500/1000-1100) and ``aw`` औ ([o] to

@@ -20,7 +20,8 @@ Sets, fixed by the utterance number (nothing random):
 
 * ``"dev"``: the utterances whose number is a multiple of :data:`DEV_EVERY`
   (63 utterances, 604 s): never trained on; with Festival's Italian
-  speakers and its own noisy copy (``dev-ru-noisy``) it is the dev set on which ``tools/train_mapping.py``'s settings
+  speakers and its own noisy and re-channelled copies (``dev-ru-noisy``,
+  ``dev-ru-channel``) it is the dev set on which ``tools/train_mapping.py``'s settings
   are chosen (``python benchmarks/accuracy.py --no-peers --dev``): natural
   speech like the benchmark's real set, which no choice ever looks at.
 * ``"train"``: the other 557 utterances. ``tools/train_mapping.py`` can

@@ -82,6 +82,15 @@ the previous shipped model (0.15/0.6)                           0.842  0.647  0.
   (shipped)
 =============================================================  =====  =====  =====  =====
 
+The retrained tracker takes noisy vowels open from 0.78 to 0.88 and noisy
+r_open from 0.61 to 0.67. With the new voices, natural-speech vowels open rose
+to 0.97, and the closure-threshold rule of :mod:`lipmotion.mapping.articulation`
+then allowed 0.15/0.5. The shipped setting with another initial seed of the
+network (8): D3 0.716. A breath-like noise 25-55 dB below the speech in the
+leading silence of half the condition variants: D3 0.717, and the natural
+speech's pauses at rest stayed at 0.92 (the breaths before its first words),
+so it was not adopted.
+
 The schwa row: ARPAbet-39 merges the schwa into AH (0.75 open, the vowel of
 *cut*), so the Festival voices' schwa (radio ``ax``, Finnish ``&``, Catalan
 ``ax``) and the Russian dev set's ``ae`` [ə] were targets almost twice as open
@@ -113,15 +122,6 @@ D4          0.6954  0.6983  0.6985  0.6969  0.6959
 ==========  ======  ======  ======  ======  ======
 
 so it stays at 4 s (6 s is the same within 0.0002).
-
-The retrained tracker takes noisy vowels open from 0.78 to 0.88 and noisy
-r_open from 0.61 to 0.67. With the new voices, natural-speech vowels open rose
-to 0.97, and the closure-threshold rule of :mod:`lipmotion.mapping.articulation`
-then allowed 0.15/0.5. The shipped setting with another initial seed of the
-network (8): D3 0.716. A breath-like noise 25-55 dB below the speech in the
-leading silence of half the condition variants: D3 0.717, and the natural
-speech's pauses at rest stayed at 0.92 (the breaths before its first words),
-so it was not adopted.
 
 Run (about 11 minutes on 2 cores)::
 

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import functools
+import json
+import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +21,8 @@ from lipmotion.mapping.articulation import control_targets
 from lipmotion.mapping.dynamics import MuscleDynamics
 from lipmotion.mapping.model import EnvelopeDip, LevelParams, LevelTracker
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+TOOLS = Path(__file__).resolve().parents[1] / "tools"
+sys.path.insert(0, str(TOOLS))
 import espeak_corpus  # noqa: E402
 
 ORB = MUSCLE_NAMES.index("orbicularis_oris")
@@ -25,10 +30,35 @@ ORB = MUSCLE_NAMES.index("orbicularis_oris")
 VOICES = ("en-us+m7", "en-us+f4", "de+f5", "nl+m6")
 
 
+_FRESH_SYNTH = """
+import json, sys
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+import espeak_corpus
+s, rate, phones = espeak_corpus.Espeak().synthesize(sys.argv[2], voice=sys.argv[3],
+                                                    rate_wpm=int(sys.argv[4]))
+np.save(sys.argv[5], s)
+print(json.dumps([rate, phones]))
+"""
+
+
+@functools.cache
+def synthesize_fresh(text: str, voice: str, wpm: int) -> tuple[np.ndarray, int, list]:
+    """espeak-ng speech as a fresh process makes it: in one process its output
+    depends on what it said before (another voice first changes even the length),
+    so a test in a full run would hear other audio than the same test alone."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "samples.npy"
+        done = subprocess.run([sys.executable, "-c", _FRESH_SYNTH, str(TOOLS), text, voice,
+                               str(wpm), str(out)], capture_output=True, text=True, check=True)
+        rate, phones = json.loads(done.stdout)
+        return np.load(out), int(rate), [tuple(p) for p in phones]
+
+
 def say(text: str, voice: str = "en-us+m7", wpm: int = 150, pad: float = 0.6, gain_db: float = 0.0,
         noise_db: float = -70.0, seed: int = 0):
     """espeak-ng speech at 11,025 Hz with pauses around it, and its phones."""
-    samples, rate, phones = espeak_corpus.Espeak().synthesize(text, voice=voice, rate_wpm=wpm)
+    samples, rate, phones = synthesize_fresh(text, voice, wpm)
     x = resample(samples, rate, ANALYSIS_RATE).astype(np.float64)
     n = int(pad * ANALYSIS_RATE)
     x = np.concatenate([np.zeros(n), x, np.zeros(n)]) * 10 ** (gain_db / 20)
@@ -304,3 +334,50 @@ def test_shipped_model_provenance():
     assert not voices & set(espeak_corpus.TEST_VARIANTS)
     assert "nl" not in m.meta["languages"]
     assert set(m.vowel_prototypes) == {"a", "e", "i", "o", "u"}
+
+
+def _vowel(f0: float, formant_hz: tuple, rate: int = ANALYSIS_RATE, seconds: float = 0.5):
+    """A steady synthetic vowel: a pulse train through a -12 dB/octave glottal slope,
+    three formant resonators (bandwidths 80, 100, 150 Hz) and lip radiation."""
+    from scipy.signal import lfilter
+
+    x = np.zeros(int(seconds * rate))
+    x[:: int(rate / f0)] = 1.0
+    x = lfilter([1.0], [1.0, -0.97], lfilter([1.0], [1.0, -0.97], x))
+    for f, bw in zip(formant_hz, (80.0, 100.0, 150.0), strict=True):
+        r = np.exp(-np.pi * bw / rate)
+        x = lfilter([1.0], [1.0, -2 * r * np.cos(2 * np.pi * f / rate), r * r], x)
+    x = lfilter([1.0, -1.0], [1.0], x)
+    return Audio((0.3 * x / np.max(np.abs(x))).astype(np.float32), rate)
+
+
+@pytest.mark.parametrize("f0, formant_hz", [(200, (300, 2300, 3000)), (260, (650, 1700, 2500)),
+                                            (110, (800, 1300, 2600)), (200, (350, 800, 2400))])
+def test_pre_emphasised_formants_are_the_vowels_formants(f0, formant_hz):
+    from lipmotion.mapping.model import formants
+
+    f = analyze(_vowel(f0, formant_hz))
+    est = 1000 * 2 ** np.median(formants(f.lpc, f.rate, pre_emphasis_hz=50.0)[10:-10], axis=0)
+    assert np.all(np.abs(est / np.array(formant_hz) - 1) < 0.1), est
+
+
+def test_without_pre_emphasis_the_glottal_slope_takes_a_formant_at_high_pitch():
+    from lipmotion.mapping.model import formants
+
+    f = analyze(_vowel(200, (300, 2300, 3000)))  # [i] of a high voice
+    plain = 1000 * 2 ** np.median(formants(f.lpc, f.rate)[10:-10], axis=0)
+    assert plain[1] < 1000  # F2 reads far below 2300 Hz: a pole pair went to the slope
+
+
+def test_frame_model_format_keeps_the_formant_pre_emphasis(tmp_path):
+    from lipmotion.mapping.model import FrameModel
+
+    m = default_model()
+    assert m.formant_pre_emphasis_hz == 50.0  # the shipped model reads pre-emphasised formants
+    d = m.to_dict()
+    assert FrameModel.from_dict(d).formant_pre_emphasis_hz == 50.0
+    del d["formant_pre_emphasis_hz"]  # a model file from before the field: no pre-emphasis
+    assert FrameModel.from_dict(d).formant_pre_emphasis_hz == 0.0
+    d["formant_pre_emphasis_hz"] = -3
+    with pytest.raises(LipmotionError, match="formant_pre_emphasis_hz"):
+        FrameModel.from_dict(d, source="bad.json")

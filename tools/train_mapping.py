@@ -19,8 +19,9 @@ the dev sets and the real recordings in ../shared/speech are never read here.
 Each training utterance is used as synthesized (at a random level, with a
 noise floor) and in two recording-condition variants (deterministic seeds):
 a spectral tilt (first-order pre- or de-emphasis), low-frequency rumble, a
-short synthetic room reverberation, a band-limited channel, or background
-noise at 15-35 dB SNR. The targets are the phone table of
+short synthetic room reverberation, a high-pass or band-limited channel
+(Butterworth of order 1-4, low corner 80-600 Hz, high corner 2.8-5.4 kHz), or
+background noise at 15-35 dB SNR. The targets are the phone table of
 :mod:`lipmotion.mapping.phones`.
 
 Speaker diversity (speed perturbation, Ko et al. 2015): every utterance is
@@ -123,6 +124,37 @@ D4          0.6954  0.6983  0.6985  0.6969  0.6959
 
 so it stays at 4 s (6 s is the same within 0.0002).
 
+Then the formant inputs and the channel (D4; closure thresholds by the vowel
+rule of :mod:`lipmotion.mapping.articulation`; the rows between the first and the
+last were trained from one cache of the training items, with a pre-emphasis
+factor of 0.97; the last by this script, from 50 Hz, 0.972):
+
+====================================================================  =====  =====  =====  =====  ======
+model (closure thresholds)                                              It.    Ru.   Ru.+n  Ru.+c   D4
+====================================================================  =====  =====  =====  =====  ======
+the previous shipped model (0.15/0.5)                                  0.841  0.676  0.638  0.638  0.6983
+  high-pass or band limit, 80-600 Hz, order 1-4 (0.15/0.5)             0.843  0.690  0.641  0.652  0.7065
+  formants pre-emphasised (0.15/0.5; natural-speech vowels 0.948)      0.855  0.691  0.649  0.652  0.7119
+  the same, 0.15/0.6 (what the vowel rule allows)                      0.852  0.687  0.634  0.640  0.7032
+  both (0.15/0.5)                                                      0.856  0.687  0.648  0.637  0.7070
+  both, another draw of the channel variants (shipped; 0.15/0.5)        0.853  0.684  0.656  0.624  0.7041
+====================================================================  =====  =====  =====  =====  ======
+
+The formants (:func:`lipmotion.mapping.model.formants`) are now read from the
+LPC model spectrum pre-emphasised from 50 Hz, as Praat reads them: without it
+the glottal slope of a high voice takes a pole pair of its own (a synthetic [i]
+at 200 Hz read F1 240, F2 490 Hz), and the training loss falls from 0.1150 to
+0.1136. It raised every dev set, and closures most (Italian 0.957 -> 0.985,
+natural Russian 0.871 -> 0.920, in noise 0.874 -> 0.941). The channel rows
+differ by more than the seeds of one setting do (0.624-0.652 on Ru.+c), so the
+wider channel variety is kept for what it covers (high-passed microphones and
+calls), not for a measured gain. At 0.12/0.45 the shipped model's natural-speech
+vowels open are 0.937. Not adopted, after the network and without retraining: a
+trailing hold of the closure output for 1, 2 or 3 frames (D4 0.6975, 0.6949,
+0.6877: closures rise, vowels open fall, Italian 0.930 -> 0.917 at 1), and the
+openness raised to the power 1.4 (D4 0.7128, but natural-speech vowels open
+0.891: the gain is the closure measure's threshold, not the motion).
+
 Run (about 11 minutes on 2 cores)::
 
     python tools/train_mapping.py            # writes the shipped file
@@ -181,6 +213,9 @@ L2 = 3e-4
 WEIGHTS = np.array([1.0, 0.7, 0.5, 0.7])
 #: Calibration vowels -> espeak base symbols whose frames define the prototype.
 VOWEL_CLASSES = {"a": "aA", "e": "eE", "i": "iI", "o": "oO", "u": "uU"}
+#: The formant inputs are read from the LPC spectrum pre-emphasised from this frequency, Hz
+#: (:func:`lipmotion.mapping.model.formants`).
+FORMANT_PRE_EMPHASIS_HZ = 50.0
 #: Look-ahead, dynamics and loudness-tracker settings shipped with the model (read by the Mapper).
 #: max_range_db 45 (the library's default is 55): frames more than 45 dB below the speech level
 #: are silence, so breaths in pauses of clean recordings keep the mouth at rest. floor_rise_db_s
@@ -212,9 +247,14 @@ def conditions(x: np.ndarray, rate: int, seed: int) -> np.ndarray:
         ir = 0.3 * ir / np.sqrt(np.sum(ir**2))
         ir[0] = 1.0
         y = np.convolve(y, ir)[: y.size]
-    elif kind == 3:  # a band-limited channel (telephone, small loudspeaker, cheap microphone)
-        lo, hi = rng.uniform(150, 400), rng.uniform(3000, 4800)
-        y = sosfilt(butter(3, [lo, hi], "bandpass", fs=rate, output="sos"), y)
+    elif kind == 3:  # a high-pass (small microphones, voice-call processing) or a band limit
+        order = int(rng.integers(1, 5))  # telephone, small loudspeaker, cheap microphone
+        lo = float(np.exp(rng.uniform(np.log(80.0), np.log(600.0))))
+        if rng.random() < 0.5:
+            y = sosfilt(butter(order, lo, "high", fs=rate, output="sos"), y)
+        else:
+            hi = rng.uniform(2800, 5400)
+            y = sosfilt(butter(order, [lo, hi], "bandpass", fs=rate, output="sos"), y)
     else:  # broadband background noise (pinkish) at 15-35 dB SNR
         noise = lfilter([1.0], [1.0, -rng.uniform(0.0, 0.95)], rng.standard_normal(y.size))
         speech = np.sqrt(np.mean(y[np.abs(y) > 0.1 * np.max(np.abs(y))] ** 2))
@@ -310,7 +350,7 @@ def provisional_model(lpcc_mean: np.ndarray, n_in: int) -> FrameModel:
     z = np.zeros
     return FrameModel(PAST, AHEAD, ORDER, 100.0, z(n_in), np.ones(n_in), z((n_in, 1)), z(1),
                       z((1, len(TARGET_NAMES))), z(len(TARGET_NAMES)), lpcc_mean, {}, dict(DYNAMICS), {},
-                      LEVEL_INPUTS)
+                      LEVEL_INPUTS, FORMANT_PRE_EMPHASIS_HZ)
 
 
 def train() -> FrameModel:
@@ -343,7 +383,7 @@ def train() -> FrameModel:
           f"{time.time() - t0:.1f} s", flush=True)
     w1, b1, w2, b2 = net.unpack(net.w)
     model = FrameModel(PAST, AHEAD, ORDER, 100.0, mu, sd, w1, b1, w2, b2, lpcc_mean, {},
-                       dict(DYNAMICS), {}, LEVEL_INPUTS)
+                       dict(DYNAMICS), {}, LEVEL_INPUTS, FORMANT_PRE_EMPHASIS_HZ)
     # vowel prototypes: the normalised cepstrum (what the network sees) in each vowel class
     protos: dict[str, list] = {v: [] for v in VOWEL_CLASSES}
     off = PAST * (LEVEL_INPUTS + ORDER + N_FORMANTS) + LEVEL_INPUTS
@@ -380,7 +420,7 @@ def train() -> FrameModel:
         "targets": list(TARGET_NAMES),
     }
     model = FrameModel(PAST, AHEAD, ORDER, 100.0, mu, sd, w1, b1, w2, b2, lpcc_mean,
-                       prototypes, dict(DYNAMICS), meta, LEVEL_INPUTS)
+                       prototypes, dict(DYNAMICS), meta, LEVEL_INPUTS, FORMANT_PRE_EMPHASIS_HZ)
     report(model, items)
     return FrameModel.from_dict(json.loads(json.dumps(model.to_dict())))
 

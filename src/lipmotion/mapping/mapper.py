@@ -146,7 +146,8 @@ class Mapper:
         m = self.model
         c = self._cepstrum(features.lpcc[:, : m.order], loud)
         dip = None if self._dip is None else self._dip.process(loud)
-        return frame_inputs(loud, rel, c, m.order, formants(features.lpc, features.rate), dip)
+        fmt = formants(features.lpc, features.rate, m.formant_pre_emphasis_hz)
+        return frame_inputs(loud, rel, c, m.order, fmt, dip)
 
     def _static(self, rows: np.ndarray, loud: np.ndarray) -> np.ndarray:
         """Frame model over ready rows (already padded) -> control targets."""

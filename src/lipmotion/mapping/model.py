@@ -18,7 +18,8 @@ sigmoid outputs), the regression of the paper's reference [4], trained by
 ``tools/train_mapping.py`` on aligned speech (espeak-ng voices and Festival's
 recorded-diphone voices). Per frame m it sees
 ``[loudness, relative level, (dip,) c(1..p), F1, F2, F3]`` of frames m - past
-.. m + ahead (formants from the LPC polynomial's roots; the dip below the
+.. m + ahead (formants from the roots of an all-pole fit to the pre-emphasised
+LPC spectrum, :func:`formants`; the dip below the
 loudness envelope of the last 150 ms, :class:`EnvelopeDip`, if the model's
 ``level_inputs`` is 3) and
 gives four articulatory targets in 0..1: ``open`` (how far the mouth opens),
@@ -36,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import LipmotionError
+from ..features import levinson
 
 #: Output names of the frame model, in order.
 TARGET_NAMES: tuple[str, ...] = ("open", "round", "spread", "closure")
@@ -250,6 +252,9 @@ class FrameModel:
     level_inputs : int
         Level columns per frame: 2 (loudness, relative level) or 3 (and the
         dip below the recent envelope, :class:`EnvelopeDip`).
+    formant_pre_emphasis_hz : float
+        The formant inputs' pre-emphasis (:func:`formants`), Hz; 0 (models
+        trained before it): none.
     """
 
     past: int
@@ -267,6 +272,7 @@ class FrameModel:
     dynamics: dict
     meta: dict
     level_inputs: int = 2
+    formant_pre_emphasis_hz: float = 0.0
 
     @property
     def n_inputs_per_frame(self) -> int:
@@ -288,6 +294,7 @@ class FrameModel:
             "lpcc_mean": _r(self.lpcc_mean),
             "vowel_prototypes": {k: _r(np.asarray(v)) for k, v in self.vowel_prototypes.items()},
             "dynamics": self.dynamics, "meta": self.meta, "level_inputs": self.level_inputs,
+            "formant_pre_emphasis_hz": self.formant_pre_emphasis_hz,
         }
 
     @classmethod
@@ -303,10 +310,13 @@ class FrameModel:
                 np.asarray(d["lpcc_mean"], float),
                 {k: np.asarray(v, float) for k, v in d.get("vowel_prototypes", {}).items()},
                 dict(d.get("dynamics", {})), dict(d.get("meta", {})),
-                int(d.get("level_inputs", 2)),
+                int(d.get("level_inputs", 2)), float(d.get("formant_pre_emphasis_hz", 0.0)),
             )
             if m.level_inputs not in (2, 3):
                 raise ValueError(f"level_inputs must be 2 or 3, not {m.level_inputs}")
+            if not 0.0 <= m.formant_pre_emphasis_hz < 1000.0:
+                raise ValueError(f"formant_pre_emphasis_hz must be in 0..1000, not "
+                                 f"{m.formant_pre_emphasis_hz}")
         except (KeyError, ValueError, TypeError) as exc:
             raise LipmotionError(f"{source}: not a valid lipmotion frame model ({exc})") from None
         n_in = (m.past + m.ahead + 1) * m.n_inputs_per_frame
@@ -371,7 +381,7 @@ FORMANT_MAX_BANDWIDTH = 700.0
 FORMANT_DEFAULTS = (500.0, 1500.0, 2500.0)
 
 
-def formants(lpc: np.ndarray, rate: float) -> np.ndarray:
+def formants(lpc: np.ndarray, rate: float, pre_emphasis_hz: float = 0.0) -> np.ndarray:
     """F1..F3 of each frame from the roots of the LPC polynomial, in octaves re 1 kHz.
 
     The predictor ``s[n] ~ sum a(k) s[n-k]`` has the all-pole model
@@ -380,16 +390,28 @@ def formants(lpc: np.ndarray, rate: float) -> np.ndarray:
     sorted, are the formants (FACE.md: F1 rises with the mouth opening, F2 is
     high for spread front vowels, low for rounded back ones). Missing ones take
     :data:`FORMANT_DEFAULTS`. Returns (T, 3).
+
+    With ``pre_emphasis_hz`` > 0 the roots are those of an all-pole model of the
+    same order refitted to the model spectrum pre-emphasised from that frequency
+    (``|1 - mu e^{-jw}|^2``, ``mu = exp(-2 pi pre_emphasis_hz / rate)``; Praat's
+    formant analysis pre-emphasises from 50 Hz). Without it the steep glottal
+    slope of voiced speech takes a pole pair of its own at high pitch: at 200 Hz
+    an [i] (F1 300, F2 2300 Hz) reads 240 and 490 Hz, an open [e] at 260 Hz
+    reads F1 490 instead of 650 Hz; pre-emphasised, both are within 5 %.
+    The paper's LPC and cepstrum (``lpc``, ``lpcc``) are not changed.
     """
     a = np.asarray(lpc, dtype=np.float64)
     t, p = a.shape
     out = np.tile(np.log2(np.array(FORMANT_DEFAULTS) / 1000.0), (t, 1))
     if t == 0 or p < 2:
         return out
+    ok = np.all(np.isfinite(a), axis=1) & np.any(a != 0, axis=1)
+    if pre_emphasis_hz > 0 and ok.any():
+        a = a.copy()
+        a[ok] = _pre_emphasised_lpc(a[ok], rate, pre_emphasis_hz)
     comp = np.zeros((t, p, p))
     comp[:, 0, :] = a
     comp[:, np.arange(1, p), np.arange(p - 1)] = 1.0
-    ok = np.all(np.isfinite(a), axis=1) & np.any(a != 0, axis=1)
     roots = np.zeros((t, p), dtype=complex)
     if ok.any():
         roots[ok] = np.linalg.eigvals(comp[ok])
@@ -404,6 +426,25 @@ def formants(lpc: np.ndarray, rate: float) -> np.ndarray:
         has = np.isfinite(col)
         out[has, k] = np.log2(col[has] / 1000.0)
     return out
+
+
+#: FFT size of the model spectrum that :func:`formants` pre-emphasises.
+_PRE_EMPHASIS_NFFT = 1024
+
+
+def _pre_emphasised_lpc(a: np.ndarray, rate: float, pre_emphasis_hz: float) -> np.ndarray:
+    """Predictor coefficients (same order) of the all-pole spectrum of ``a`` pre-emphasised.
+
+    The autocorrelation of ``|1 - mu e^{-jw}|^2 / |A(e^{jw})|^2`` (inverse FFT)
+    through the Levinson recursion.
+    """
+    p = a.shape[1]
+    mu = float(np.exp(-2.0 * np.pi * pre_emphasis_hz / rate))
+    spec = np.fft.rfft(np.hstack([np.ones((a.shape[0], 1)), -a]), n=_PRE_EMPHASIS_NFFT, axis=1)
+    w = np.linspace(0.0, np.pi, _PRE_EMPHASIS_NFFT // 2 + 1)
+    power = np.abs(1.0 - mu * np.exp(-1j * w)) ** 2 / np.maximum(np.abs(spec) ** 2, 1e-12)
+    r = np.fft.irfft(power, n=_PRE_EMPHASIS_NFFT, axis=1)[:, : p + 1]
+    return levinson(r, p)[0]
 
 
 def frame_inputs(loudness: np.ndarray, relative: np.ndarray, lpcc: np.ndarray,

@@ -42,7 +42,7 @@ model                                                          Italian Russian  
 espeak + Festival English, speed x1.12/x1.24 (the previous)    0.794   0.567    0.681
   the same network, loudness range 45 dB instead of 55          0.794   0.590    0.692
   + Czech and Finnish voices (*train-more*)                     0.834   0.618    0.726
-  + Czech and Finnish, loudness range 45 dB (shipped)           0.833   0.626    0.730
+  + Czech and Finnish, loudness range 45 dB (shipped then)      0.833   0.626    0.730
   + natural Russian *train* set (557 sentences), range 55       0.750   0.791*   -
 =============================================================  ======  =======  ======
 
@@ -80,7 +80,7 @@ the previous shipped model (0.15/0.6)                           0.842  0.647  0.
   the same, closure thresholds 0.15/0.5                         0.846  0.665  0.632  0.714
   that model, scored with the schwa as AX (0.40 open), not AH   0.846  0.670  0.635  0.717
   retrained with the schwa as AX in the Festival voices too     0.841  0.676  0.638  0.718
-  (shipped)
+  (shipped then)
 =============================================================  =====  =====  =====  =====
 
 The retrained tracker takes noisy vowels open from 0.78 to 0.88 and noisy
@@ -111,8 +111,8 @@ Then a fourth dev set, ``dev-ru-channel`` (the Russian dev sentences through
 seeded band limits and presence peaks or dips), because the three before it
 never vary the channel and so could not weigh the cepstral-mean normalizer: on
 D3, a slower normalizer looked better (time constant 30 s instead of 4: D3
-0.7225). D is now the mean over the four sets (D4); the shipped model scores
-D4 0.6983 (channel set 0.638). The normalizer's time constant, no retraining:
+0.7225). D is now the mean over the four sets (D4); the model then shipped
+scored D4 0.6983 (channel set 0.638). The normalizer's time constant, no retraining:
 
 ==========  ======  ======  ======  ======  ======
 tau_s       2.5     4       6       10      30
@@ -125,37 +125,43 @@ D4          0.6954  0.6983  0.6985  0.6969  0.6959
 so it stays at 4 s (6 s is the same within 0.0002).
 
 Then the formant inputs and the channel (D4; closure thresholds by the vowel
-rule of :mod:`lipmotion.mapping.articulation`; the rows between the first and the
-last were trained from one cache of the training items, with a pre-emphasis
-factor of 0.97; the last by this script, from 50 Hz, 0.972):
+rule of :mod:`lipmotion.mapping.articulation`; rows 2-5 were trained from one
+cache of the training items with a pre-emphasis factor of 0.97, the rest from
+this script's items, pre-emphasised from 50 Hz, 0.972):
 
-====================================================================  =====  =====  =====  =====  ======
-model (closure thresholds)                                              It.    Ru.   Ru.+n  Ru.+c   D4
-====================================================================  =====  =====  =====  =====  ======
-the previous shipped model (0.15/0.5)                                  0.841  0.676  0.638  0.638  0.6983
-  high-pass or band limit, 80-600 Hz, order 1-4 (0.15/0.5)             0.843  0.690  0.641  0.652  0.7065
-  formants pre-emphasised (0.15/0.5; natural-speech vowels 0.948)      0.855  0.691  0.649  0.652  0.7119
-  the same, 0.15/0.6 (what the vowel rule allows)                      0.852  0.687  0.634  0.640  0.7032
-  both (0.15/0.5)                                                      0.856  0.687  0.648  0.637  0.7070
-  both, another draw of the channel variants (shipped; 0.15/0.5)        0.853  0.684  0.656  0.624  0.7041
-====================================================================  =====  =====  =====  =====  ======
+===================================================================  =====  =====  =====  =====  ======
+model (closure thresholds 0.15/0.5 unless said)                      It.    Ru.    Ru.+n  Ru.+c  D4
+===================================================================  =====  =====  =====  =====  ======
+the previous shipped model (0.15/0.5)                                0.841  0.676  0.638  0.638  0.6983
+  high-pass or band limit, 80-600 Hz, order 1-4 (0.15/0.5)           0.843  0.690  0.641  0.652  0.7065
+  formants pre-emphasised (0.15/0.5; natural-speech vowels 0.948)    0.855  0.691  0.649  0.652  0.7119
+  the same, 0.15/0.6 (what the vowel rule allows)                    0.852  0.687  0.634  0.640  0.7032
+  both (0.15/0.5)                                                    0.856  0.687  0.648  0.637  0.7070
+  both, another draw of the channel variants (this script)           0.853  0.684  0.656  0.624  0.7041
+  that, formant band from 200 Hz, bandwidths below 500 Hz            0.845  0.691  0.646  0.638  0.7050
+  that, 32 hidden units instead of 24 (shipped)                      0.854  0.697  0.658  0.644  0.7136
+  the same with another initial seed of the network (8)              0.856  0.692  0.669  0.641  0.7145
+===================================================================  =====  =====  =====  =====  ======
 
 The formants (:func:`lipmotion.mapping.model.formants`) are now read from the
 LPC model spectrum pre-emphasised from 50 Hz, as Praat reads them: without it
-the glottal slope of a high voice takes a pole pair of its own (a synthetic [i]
-at 200 Hz read F1 240, F2 490 Hz), and the training loss falls from 0.1150 to
-0.1136. It raised every dev set, and closures most (Italian 0.957 -> 0.985,
+the glottal slope of a high voice takes a pole pair of its own (a synthetic
+[i] at 200 Hz read F1 240, F2 490 Hz), and the training loss falls from 0.1150
+to 0.1136. It raised every dev set, and closures most (Italian 0.957 -> 0.985,
 natural Russian 0.871 -> 0.920, in noise 0.874 -> 0.941). The channel rows
 differ by more than the seeds of one setting do (0.624-0.652 on Ru.+c), so the
 wider channel variety is kept for what it covers (high-passed microphones and
-calls), not for a measured gain. At 0.12/0.45 the shipped model's natural-speech
-vowels open are 0.937. Not adopted, after the network and without retraining: a
-trailing hold of the closure output for 1, 2 or 3 frames (D4 0.6975, 0.6949,
-0.6877: closures rise, vowels open fall, Italian 0.930 -> 0.917 at 1), and the
-openness raised to the power 1.4 (D4 0.7128, but natural-speech vowels open
-0.891: the gain is the closure measure's threshold, not the motion).
+calls), not for a measured gain. With the better formants, 32 hidden units
+gain in both seeds tried (D4 0.7136 and 0.7145 against 0.7041; in the D3
+table, on the tracker model, they had not: 0.696 against 0.697). At 0.12/0.45
+the shipped model's natural-speech vowels open are 0.947, so 0.15/0.5 stays.
+Not adopted, after the network and without retraining: a trailing hold of the
+closure output for 1, 2 or 3 frames (D4 0.6975, 0.6949, 0.6877: closures rise,
+vowels open fall, Italian 0.930 -> 0.917 at 1), and the openness raised to the
+power 1.4 (D4 0.7128, but natural-speech vowels open 0.891: the gain is the
+closure measure's threshold, not the motion).
 
-Run (about 11 minutes on 2 cores)::
+Run (about 10-15 minutes on 2 cores)::
 
     python tools/train_mapping.py            # writes the shipped file
     python tools/train_mapping.py --check    # retrains and compares with the shipped file
@@ -193,7 +199,7 @@ from lipmotion.mapping.phones import frame_targets  # noqa: E402
 
 OUT = ROOT / "src" / "lipmotion" / "mapping" / "data" / "default_model.json"
 
-PAST, AHEAD, ORDER, HIDDEN = 6, 2, 12, 24
+PAST, AHEAD, ORDER, HIDDEN = 6, 2, 12, 32
 #: Level columns per frame: loudness, relative level, dip below the recent envelope.
 LEVEL_INPUTS = 3
 SEED = 7

@@ -43,7 +43,7 @@ COEFFICIENTS: dict[str, float] = {
 #: Chosen on the dev sets of ``benchmarks/accuracy.py --dev`` (never the real test speech): the
 #: lowest thresholds of those tried (0.2/0.7, 0.15/0.6, 0.15/0.5, 0.12/0.45, 0.1/0.4) that keep
 #: the natural-speech dev set's vowels open (>= 0.95, offline and causal). For the shipped model
-#: 0.15/0.5 (0.12/0.45 gave 0.937; its natural-speech vowels open are 0.950 offline, 0.958
+#: 0.15/0.5 (0.12/0.45 gave 0.947; its natural-speech vowels open are 0.957 offline, 0.960
 #: causal). For the model before it, from 0.15/0.6, closures went 0.80 -> 0.87 on natural
 #: Russian speech, 0.82 -> 0.87 on the same in noise and 0.94 -> 0.96 on Festival's Italian
 #: speakers; vowels open 0.970 -> 0.958 on natural Russian speech.

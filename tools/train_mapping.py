@@ -253,8 +253,8 @@ def conditions(x: np.ndarray, rate: int, seed: int) -> np.ndarray:
         ir = 0.3 * ir / np.sqrt(np.sum(ir**2))
         ir[0] = 1.0
         y = np.convolve(y, ir)[: y.size]
-    elif kind == 3:  # a high-pass (small microphones, voice-call processing) or a band limit
-        order = int(rng.integers(1, 5))  # telephone, small loudspeaker, cheap microphone
+    elif kind == 3:  # a high-pass (small microphones, calls) or a band limit (telephone, small
+        order = int(rng.integers(1, 5))  # loudspeaker, cheap microphone)
         lo = float(np.exp(rng.uniform(np.log(80.0), np.log(600.0))))
         if rng.random() < 0.5:
             y = sosfilt(butter(order, lo, "high", fs=rate, output="sos"), y)

@@ -148,7 +148,7 @@ LPC model spectrum pre-emphasised from 50 Hz, as Praat reads them: without it
 the glottal slope of a high voice takes a pole pair of its own (a synthetic
 [i] at 200 Hz read F1 240, F2 490 Hz), and the training loss falls from 0.1150
 to 0.1136. It raised every dev set, and closures most (Italian 0.957 -> 0.985,
-natural Russian 0.871 -> 0.920, in noise 0.874 -> 0.941). The channel rows
+natural Russian 0.871 -> 0.911, in noise 0.874 -> 0.908). The channel rows
 differ by more than the seeds of one setting do (0.624-0.652 on Ru.+c), so the
 wider channel variety is kept for what it covers (high-passed microphones and
 calls), not for a measured gain. With the better formants, 32 hidden units

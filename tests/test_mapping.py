@@ -19,7 +19,7 @@ from lipmotion.features import StreamingAnalyzer, analyze
 from lipmotion.mapping import Mapper, default_model, map_features, speech_to_track
 from lipmotion.mapping.articulation import control_targets
 from lipmotion.mapping.dynamics import MuscleDynamics
-from lipmotion.mapping.model import EnvelopeDip, LevelParams, LevelTracker
+from lipmotion.mapping.model import EnvelopeDip, FrameModel, LevelParams, LevelTracker, formants
 
 TOOLS = Path(__file__).resolve().parents[1] / "tools"
 sys.path.insert(0, str(TOOLS))
@@ -354,24 +354,18 @@ def _vowel(f0: float, formant_hz: tuple, rate: int = ANALYSIS_RATE, seconds: flo
 @pytest.mark.parametrize("f0, formant_hz", [(200, (300, 2300, 3000)), (260, (650, 1700, 2500)),
                                             (110, (800, 1300, 2600)), (200, (350, 800, 2400))])
 def test_pre_emphasised_formants_are_the_vowels_formants(f0, formant_hz):
-    from lipmotion.mapping.model import formants
-
     f = analyze(_vowel(f0, formant_hz))
     est = 1000 * 2 ** np.median(formants(f.lpc, f.rate, pre_emphasis_hz=50.0)[10:-10], axis=0)
     assert np.all(np.abs(est / np.array(formant_hz) - 1) < 0.1), est
 
 
 def test_without_pre_emphasis_the_glottal_slope_takes_a_formant_at_high_pitch():
-    from lipmotion.mapping.model import formants
-
     f = analyze(_vowel(200, (300, 2300, 3000)))  # [i] of a high voice
     plain = 1000 * 2 ** np.median(formants(f.lpc, f.rate)[10:-10], axis=0)
     assert plain[1] < 1000  # F2 reads far below 2300 Hz: a pole pair went to the slope
 
 
-def test_frame_model_format_keeps_the_formant_pre_emphasis(tmp_path):
-    from lipmotion.mapping.model import FrameModel
-
+def test_frame_model_format_keeps_the_formant_pre_emphasis():
     m = default_model()
     assert m.formant_pre_emphasis_hz == 50.0  # the shipped model reads pre-emphasised formants
     d = m.to_dict()

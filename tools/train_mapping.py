@@ -141,6 +141,7 @@ the previous shipped model (0.15/0.5)                                0.841  0.67
   that, formant band from 200 Hz, bandwidths below 500 Hz            0.845  0.691  0.646  0.638  0.7050
   that, 32 hidden units instead of 24 (shipped)                      0.854  0.697  0.658  0.644  0.7136
   the same with another initial seed of the network (8)              0.856  0.692  0.669  0.641  0.7145
+  40 hidden units (seed 7)                                           0.854  0.697  0.667  0.654  0.7178
 ===================================================================  =====  =====  =====  =====  ======
 
 The formants (:func:`lipmotion.mapping.model.formants`) are now read from the
@@ -153,13 +154,16 @@ differ by more than the seeds of one setting do (0.624-0.652 on Ru.+c), so the
 wider channel variety is kept for what it covers (high-passed microphones and
 calls), not for a measured gain. With the better formants, 32 hidden units
 gain in both seeds tried (D4 0.7136 and 0.7145 against 0.7041; in the D3
-table, on the tracker model, they had not: 0.696 against 0.697). At 0.12/0.45
-the shipped model's natural-speech vowels open are 0.947, so 0.15/0.5 stays.
-Not adopted, after the network and without retraining: a trailing hold of the
-closure output for 1, 2 or 3 frames (D4 0.6975, 0.6949, 0.6877: closures rise,
-vowels open fall, Italian 0.930 -> 0.917 at 1), and the openness raised to the
-power 1.4 (D4 0.7128, but natural-speech vowels open 0.891: the gain is the
-closure measure's threshold, not the motion).
+table, on the tracker model, they had not: 0.696 against 0.697). 40 units gain
+another 0.004 (D4 0.7178), about the spread of seeds, at the edge of the vowel
+rule (natural-speech vowels open 0.950) and for 1.7 times the training time:
+not adopted. At 0.12/0.45 the shipped model's natural-speech vowels open are
+0.947, so 0.15/0.5 stays. Not adopted, after the network and without
+retraining: a trailing hold of the closure output for 1, 2 or 3 frames (D4
+0.6975, 0.6949, 0.6877: closures rise, vowels open fall, Italian 0.930 ->
+0.917 at 1), and the openness raised to the power 1.4 (D4 0.7128, but
+natural-speech vowels open 0.891: the gain is the closure measure's threshold,
+not the motion).
 
 Run (about 10-15 minutes on 2 cores)::
 

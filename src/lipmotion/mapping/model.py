@@ -347,6 +347,13 @@ def default_model() -> FrameModel:
     return _DEFAULT
 
 
+def _inverse_filter_power(a: np.ndarray, n_fft: int) -> np.ndarray:
+    """|1 - sum a(k) e^{-jwk}|^2 of each frame on the ``n_fft``-point rfft grid, floored at
+    1e-12: the all-pole model spectrum of predictor ``a`` (T, p) is its reciprocal."""
+    spec = np.fft.rfft(np.hstack([np.ones((a.shape[0], 1)), -a]), n=n_fft, axis=1)
+    return np.maximum(np.abs(spec) ** 2, 1e-12)
+
+
 #: Power of the LPC model spectrum below this frequency does not count as speech, Hz.
 SPEECH_BAND_LOW_HZ: float = 150.0
 
@@ -365,8 +372,7 @@ def speech_band_db(energy_db: np.ndarray, lpc: np.ndarray, rate: float,
     e = np.asarray(energy_db, dtype=np.float64)
     if a.shape[0] == 0:
         return e.copy()
-    spec = np.fft.rfft(np.hstack([np.ones((a.shape[0], 1)), -a]), n=512, axis=1)
-    power = 1.0 / np.maximum(np.abs(spec) ** 2, 1e-12)
+    power = 1.0 / _inverse_filter_power(a, 512)
     freq = np.fft.rfftfreq(512, 1.0 / rate)
     low = power[:, freq < low_hz].sum(axis=1) / power.sum(axis=1)
     return e + 10.0 * np.log10(np.maximum(1.0 - low, 1e-6))
@@ -440,9 +446,8 @@ def _pre_emphasised_lpc(a: np.ndarray, rate: float, pre_emphasis_hz: float) -> n
     """
     p = a.shape[1]
     mu = float(np.exp(-2.0 * np.pi * pre_emphasis_hz / rate))
-    spec = np.fft.rfft(np.hstack([np.ones((a.shape[0], 1)), -a]), n=_PRE_EMPHASIS_NFFT, axis=1)
     w = np.linspace(0.0, np.pi, _PRE_EMPHASIS_NFFT // 2 + 1)
-    power = np.abs(1.0 - mu * np.exp(-1j * w)) ** 2 / np.maximum(np.abs(spec) ** 2, 1e-12)
+    power = np.abs(1.0 - mu * np.exp(-1j * w)) ** 2 / _inverse_filter_power(a, _PRE_EMPHASIS_NFFT)
     r = np.fft.irfft(power, n=_PRE_EMPHASIS_NFFT, axis=1)[:, : p + 1]
     return levinson(r, p)[0]
 

@@ -23,7 +23,7 @@ COLUMNS = ["time", *MUSCLE_NAMES, "jaw_angle", "lip_gap", "mouth_width", "lip_pr
 @pytest.fixture(scope="module")
 def wav(tmp_path_factory):
     d = tmp_path_factory.mktemp("speech")
-    s, rate, _ = espeak_corpus.Espeak().synthesize("Papa made a map.", voice="en-us+m6")
+    s, rate, _ = espeak_corpus.synthesize_fresh("Papa made a map.", voice="en-us+m6")
     pad = np.zeros(int(0.3 * rate))
     path = d / "speech.wav"
     espeak_corpus.write_wav(path, np.concatenate([pad, s, pad]), rate)

@@ -24,10 +24,9 @@ VOWEL_TEXTS = {"a": "aah", "e": "eh", "i": "eee", "o": "oh", "u": "ooh"}
 def vowel_files(tmp_path_factory):
     """Sustained vowels of a held-out voice, quiet (-20 dB), with a little silence around."""
     d = tmp_path_factory.mktemp("vowels")
-    es = espeak_corpus.Espeak()
     files = {}
     for v, text in VOWEL_TEXTS.items():
-        s, rate, _ = es.synthesize(text, voice="en-us+f5", rate_wpm=80)
+        s, rate, _ = espeak_corpus.synthesize_fresh(text, voice="en-us+f5", rate_wpm=80)
         pad = np.zeros(int(0.3 * rate))
         x = np.concatenate([pad, s * 0.1, pad])
         x += np.random.default_rng(0).standard_normal(x.size) * 1e-4

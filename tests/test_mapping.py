@@ -2,11 +2,7 @@
 
 from __future__ import annotations
 
-import functools
-import json
-import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -30,35 +26,10 @@ ORB = MUSCLE_NAMES.index("orbicularis_oris")
 VOICES = ("en-us+m7", "en-us+f4", "de+f5", "nl+m6")
 
 
-_FRESH_SYNTH = """
-import json, sys
-import numpy as np
-sys.path.insert(0, sys.argv[1])
-import espeak_corpus
-s, rate, phones = espeak_corpus.Espeak().synthesize(sys.argv[2], voice=sys.argv[3],
-                                                    rate_wpm=int(sys.argv[4]))
-np.save(sys.argv[5], s)
-print(json.dumps([rate, phones]))
-"""
-
-
-@functools.cache
-def synthesize_fresh(text: str, voice: str, wpm: int) -> tuple[np.ndarray, int, list]:
-    """espeak-ng speech as a fresh process makes it: in one process its output
-    depends on what it said before (another voice first changes even the length),
-    so a test in a full run would hear other audio than the same test alone."""
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "samples.npy"
-        done = subprocess.run([sys.executable, "-c", _FRESH_SYNTH, str(TOOLS), text, voice,
-                               str(wpm), str(out)], capture_output=True, text=True, check=True)
-        rate, phones = json.loads(done.stdout)
-        return np.load(out), int(rate), [tuple(p) for p in phones]
-
-
 def say(text: str, voice: str = "en-us+m7", wpm: int = 150, pad: float = 0.6, gain_db: float = 0.0,
         noise_db: float = -70.0, seed: int = 0):
     """espeak-ng speech at 11,025 Hz with pauses around it, and its phones."""
-    samples, rate, phones = synthesize_fresh(text, voice, wpm)
+    samples, rate, phones = espeak_corpus.synthesize_fresh(text, voice, wpm)
     x = resample(samples, rate, ANALYSIS_RATE).astype(np.float64)
     n = int(pad * ANALYSIS_RATE)
     x = np.concatenate([np.zeros(n), x, np.zeros(n)]) * 10 ** (gain_db / 20)

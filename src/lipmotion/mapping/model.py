@@ -29,6 +29,7 @@ meet: p, b, m).
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import dataclass
 from importlib import resources
@@ -438,6 +439,16 @@ def formants(lpc: np.ndarray, rate: float, pre_emphasis_hz: float = 0.0) -> np.n
 _PRE_EMPHASIS_NFFT = 1024
 
 
+@functools.lru_cache(maxsize=8)
+def _pre_emphasis_gain(rate: float, pre_emphasis_hz: float) -> np.ndarray:
+    """``|1 - mu e^{-jw}|^2`` on the rfft grid of :data:`_PRE_EMPHASIS_NFFT` (read-only)."""
+    mu = np.exp(-2.0 * np.pi * pre_emphasis_hz / rate)
+    w = np.linspace(0.0, np.pi, _PRE_EMPHASIS_NFFT // 2 + 1)
+    gain = np.abs(1.0 - mu * np.exp(-1j * w)) ** 2
+    gain.setflags(write=False)
+    return gain
+
+
 def _pre_emphasised_lpc(a: np.ndarray, rate: float, pre_emphasis_hz: float) -> np.ndarray:
     """Predictor coefficients (same order) of the all-pole spectrum of ``a`` pre-emphasised.
 
@@ -445,9 +456,8 @@ def _pre_emphasised_lpc(a: np.ndarray, rate: float, pre_emphasis_hz: float) -> n
     through the Levinson recursion.
     """
     p = a.shape[1]
-    mu = float(np.exp(-2.0 * np.pi * pre_emphasis_hz / rate))
-    w = np.linspace(0.0, np.pi, _PRE_EMPHASIS_NFFT // 2 + 1)
-    power = np.abs(1.0 - mu * np.exp(-1j * w)) ** 2 / _inverse_filter_power(a, _PRE_EMPHASIS_NFFT)
+    power = _pre_emphasis_gain(float(rate), float(pre_emphasis_hz)) / _inverse_filter_power(
+        a, _PRE_EMPHASIS_NFFT)
     r = np.fft.irfft(power, n=_PRE_EMPHASIS_NFFT, axis=1)[:, : p + 1]
     return levinson(r, p)[0]
 

@@ -165,6 +165,33 @@ retraining: a trailing hold of the closure output for 1, 2 or 3 frames (D4
 natural-speech vowels open 0.891: the gain is the closure measure's threshold,
 not the motion).
 
+Then, against the shipped model (D4 0.7136: offline half 0.7178, causal half
+0.6594), also not adopted:
+
+* liquids and glides louder: in the recording-condition variants each l, r, w,
+  j, ER raised by a seeded 0-6 dB (the real speech's R, W and ER lie within
+  2 dB of its vowels' level, espeak's up to 21 dB below), retrained: D4 0.7158,
+  within the spread of seeds; the over-opened L and R of natural speech stayed;
+* the two seeds' networks averaged (their logits: exactly one 64-unit network):
+  D4 0.7147, between its members (0.7136, 0.7145): the remaining error is bias,
+  not the variance of one fit;
+* anticipation 0, 1 or 3 frames instead of 2 (no retraining; the offline mode
+  only): offline half 0.7094, 0.7225, 0.6962 against 0.7178. One frame loses
+  on Italian (0.868 against 0.872) and gains on the three Russian sets: D4
+  +0.0023, too little to outweigh the Italian loss;
+* faster muscle dynamics, every time constant x0.7 or x0.5 (no retraining):
+  the causal half rises to 0.6725 and 0.6763 (the offline half falls to 0.7124
+  and 0.6993: its anticipation already takes the lag back), but on the natural
+  speech the jaw's 99th-percentile speed rises from 128 to 156 and 184 deg/s
+  and its frame-to-frame jerk by 31 and 66 %; the issue asks for smooth motion
+  from slow muscles, so the physiological constants stay;
+* a weaker weight penalty, L2 1e-4 (800 iterations, the cap) or 2e-4 instead
+  of 3e-4, retrained: D4
+  0.7237 and 0.7164 at 0.15/0.5, but natural-speech vowels open fall to 0.941
+  and 0.944 (offline), below the closure rule's 0.95. At the thresholds the
+  rule then allows, 0.15/0.6, 1e-4 gives D4 0.7181 (+0.0045, within the spread
+  of seeds), and its closures on the real speech fall from 0.94 to 0.81.
+
 Run (about 10-15 minutes on 2 cores)::
 
     python tools/train_mapping.py            # writes the shipped file

@@ -186,11 +186,11 @@ Then, against the shipped model (D4 0.7136: offline half 0.7178, causal half
   and its frame-to-frame jerk by 31 and 66 %; the issue asks for smooth motion
   from slow muscles, so the physiological constants stay;
 * a weaker weight penalty, L2 1e-4 (800 iterations, the cap) or 2e-4 instead
-  of 3e-4, retrained: D4
-  0.7237 and 0.7164 at 0.15/0.5, but natural-speech vowels open fall to 0.941
-  and 0.944 (offline), below the closure rule's 0.95. At the thresholds the
-  rule then allows, 0.15/0.6, 1e-4 gives D4 0.7181 (+0.0045, within the spread
-  of seeds), and its closures on the real speech fall from 0.94 to 0.81.
+  of 3e-4, retrained: D4 0.7237 and 0.7164 at 0.15/0.5, but natural-speech
+  vowels open fall to 0.941 and 0.944 (offline), below the closure rule's
+  0.95. At the thresholds the rule then allows, 0.15/0.6, 1e-4 gives D4 0.7181
+  (+0.0045, within the spread of seeds), and its closures on the real speech
+  fall from 0.94 to 0.81.
 
 Run (about 10-15 minutes on 2 cores)::
 

@@ -9,7 +9,8 @@ One model, two modes:
 * ``offline``: the same chain, and the output is taken ``anticipation``
   frames later (the mouth moves before the sound, as real mouths do, and the
   lag of the muscle dynamics is taken back). Look-ahead = 11.6 ms + (2 + 2)
-  hops = 51.6 ms with the shipped model (anticipation 2 frames, tuned on the training voices).
+  hops = 51.6 ms with the shipped model (anticipation 2 frames: on the dev sets of
+  ``tools/train_mapping.py``, 0 and 3 frames score lower and 1 frame within noise).
 
 The chain, per frame (all causal and stateful, so the result does not depend
 on how the features are chunked):

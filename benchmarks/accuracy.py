@@ -6,6 +6,7 @@
     python benchmarks/accuracy.py --oracle      # also the lip model driven by the phone targets
     python benchmarks/accuracy.py --no-peers --dev --model M.json   # a retrained model on the dev sets
     python benchmarks/accuracy.py --dev --oracle   # everything: about 5 minutes on 2 cores
+    python benchmarks/accuracy.py --ci          # also 95 % intervals: how sure each figure and lead is
 
 Test material
 -------------
@@ -65,6 +66,13 @@ Metrics, per file, then averaged over the files of a set:
   20 % of the reference (visibly open).
 * ``RTF``: processing time / audio duration (lipmotion: load + analysis +
   mapping + mouth measures; peers: their analysis call inside their venv).
+
+With ``--ci``, a second table gives 95 % intervals by a seeded bootstrap over
+the files of a set (:func:`bootstrap_interval`: the files are resampled with
+replacement, :data:`BOOTSTRAP_RESAMPLES` times): of lipmotion's offline
+figures, and of its lead over each other tool, paired by file (:func:`lead`).
+A lead whose interval excludes 0 holds beyond the luck of which files are in
+the set; with 9 real files the intervals are wide.
 """
 
 from __future__ import annotations
@@ -108,6 +116,32 @@ def pearson(a: np.ndarray, b: np.ndarray) -> float:
     b = np.asarray(b, float) - np.mean(b)
     d = np.sqrt(np.sum(a * a) * np.sum(b * b))
     return float(np.sum(a * b) / d) if d > 0 else float("nan")
+
+
+#: Bootstrap resamples of the files for ``--ci``.
+BOOTSTRAP_RESAMPLES = 2000
+
+
+def bootstrap_interval(values, level: float = 0.95, resamples: int = BOOTSTRAP_RESAMPLES,
+                       seed: int = 0) -> tuple[float, float]:
+    """Percentile interval of the mean of ``values`` (one per file), files resampled with replacement.
+
+    NaN entries (files without that measure, e.g. no p/b/m) are left out; with
+    none left the interval is (nan, nan). Seeded, so a rerun prints the same.
+    """
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    means = v[rng.integers(0, v.size, size=(resamples, v.size))].mean(axis=1)
+    tail = (1.0 - level) / 2.0
+    return float(np.quantile(means, tail)), float(np.quantile(means, 1.0 - tail))
+
+
+def lead(ours, theirs) -> np.ndarray:
+    """Per-file lead of one tool over another on one metric (NaN where either lacks it)."""
+    return np.asarray(ours, dtype=float) - np.asarray(theirs, dtype=float)
 
 
 def score(openness: np.ndarray, rounding: np.ndarray | None, tg) -> dict:
@@ -372,6 +406,7 @@ def evaluate(outputs: dict, secs: dict, items: list[dict]) -> dict[str, dict]:
             np.isfinite(row[k]) for row in rows) else float("nan") for k in METRICS}
         m["RTF"] = spent[s] / durations[s]
         m["files"] = len(rows)
+        m["per_file"] = {k: [row[k] for row in rows] for k in METRICS}
         m["closure_count"] = sum(row["_counts"]["closures"] for row in rows)
         result[s] = m
     return result
@@ -404,9 +439,44 @@ def print_table(results: dict[str, dict[str, dict]]) -> None:
         if counted is not None:  # how much one file or one closure weighs in the figures above
             print(f"{'':<26}{s + ' ':<13}({counted['files']} files, {counted['closure_count']} p/b/m scored; "
                   "each metric is the mean over the files)")
-        print()
+            print()
     tgt = "".join(f"{'>= ' + format(v, '.2f'):>11}" if v else f"{'':>11}" for v in TARGETS.values())
     print(f"{'target (issue 4)':<39}{tgt}")
+
+
+#: Short column names of the tools in the ``--ci`` table.
+SHORT_NAMES = {"lipmotion (causal)": "causal", "loudness baseline (RMS)": "RMS",
+               "phone-target oracle": "oracle", "pylipsync 0.2.1": "pylipsync",
+               "openfacefx 0.24 energy": "openfacefx"}
+
+
+def print_intervals(results: dict[str, dict[str, dict]], ours: str = "lipmotion (offline)") -> None:
+    """95 % bootstrap intervals of ``ours`` and of its per-file lead over every other tool."""
+    others = [t for t in results if t != ours]
+    print(f"95 % intervals, bootstrap over the files of each set ({BOOTSTRAP_RESAMPLES} resamples, "
+          f"seeded): {ours}, and its lead over each tool (+ = lipmotion ahead)")
+    head = f"{'set':<15}{'metric':<12}{'lipmotion':>21}" + "".join(
+        f"{'- ' + SHORT_NAMES.get(t, t):>24}" for t in others)
+    print(head)
+    print("-" * len(head))
+    for s in ("synthetic", "real", *DEV_SETS):
+        if s not in results[ours]:
+            continue
+        mine = results[ours][s]["per_file"]
+        for k in METRICS:
+            if not np.any(np.isfinite(mine[k])):
+                continue
+            lo, hi = bootstrap_interval(mine[k])
+            cells = f"{f'{results[ours][s][k]:.3f} [{lo:.2f}, {hi:.2f}]':>21}"
+            for t in others:
+                d = lead(mine[k], results[t][s]["per_file"][k]) if s in results[t] else np.array([np.nan])
+                if np.any(np.isfinite(d)):
+                    lo, hi = bootstrap_interval(d)
+                    cells += f"{f'{np.nanmean(d):+.3f} [{lo:+.2f}, {hi:+.2f}]':>24}"
+                else:
+                    cells += f"{'-':>24}"
+            print(f"{s:<15}{k:<12}{cells}")
+        print()
 
 
 def main(argv=None) -> int:
@@ -421,6 +491,9 @@ def main(argv=None) -> int:
                          "the same in noise and through other channels) "
                          "and print the dev score D")
     ap.add_argument("--model", type=Path, help="score this mapping model file instead of the shipped one")
+    ap.add_argument("--ci", action="store_true",
+                    help="also print 95 %% bootstrap intervals (over files) of lipmotion's figures "
+                         "and of its lead over each tool")
     args = ap.parse_args(argv)
     if args.model is not None:
         from lipmotion.mapping import model as frame_model
@@ -459,6 +532,9 @@ def main(argv=None) -> int:
                 if got is not None:
                     results[label] = evaluate(*got, items)
     print_table(results)
+    if args.ci:
+        print()
+        print_intervals(results)
     if args.dev:
         dev_sets = [s for s in DEV_SETS if s in results["lipmotion (offline)"]]
         d = {s: [np.mean([results[f"lipmotion ({mode})"][s][k]

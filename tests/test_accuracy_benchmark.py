@@ -99,3 +99,28 @@ def test_real_phones_tell_the_schwa_from_the_source_labels(tmp_path):
         accuracy.real_phones(arpa)
     src.unlink()  # no source labels: the ARPAbet-39 phones as they are
     assert [lab for _, _, lab in accuracy.real_phones(arpa)][2] == "AH"
+
+
+def test_bootstrap_interval_holds_the_mean_and_narrows_with_more_files():
+    rng = np.random.default_rng(3)
+    few = rng.normal(0.8, 0.1, 9)
+    many = rng.normal(0.8, 0.1, 90)
+    lo, hi = accuracy.bootstrap_interval(few)
+    assert lo < np.mean(few) < hi
+    assert accuracy.bootstrap_interval(few) == (lo, hi)  # seeded: a rerun prints the same
+    lo90, hi90 = accuracy.bootstrap_interval(many)
+    assert hi90 - lo90 < 0.6 * (hi - lo)
+    # a file without the measure (NaN) is left out, not counted as 0
+    assert accuracy.bootstrap_interval(np.append(few, np.nan)) == (lo, hi)
+    assert np.isnan(accuracy.bootstrap_interval([np.nan, np.nan])[0])
+
+
+def test_lead_is_paired_by_file():
+    """Files differ far more than the tools do; pairing by file sees the small steady lead."""
+    files = np.linspace(0.3, 0.9, 12)
+    ours, theirs = files + 0.02, files
+    lo, hi = accuracy.bootstrap_interval(accuracy.lead(ours, theirs))
+    assert lo == pytest.approx(0.02) and hi == pytest.approx(0.02)
+    lo_unpaired = accuracy.bootstrap_interval(ours)[0] - accuracy.bootstrap_interval(theirs)[1]
+    assert lo_unpaired < 0 < lo
+    assert np.isnan(accuracy.lead([0.5, np.nan], [0.4, 0.4])[1])

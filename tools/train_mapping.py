@@ -190,7 +190,16 @@ Then, against the shipped model (D4 0.7136: offline half 0.7178, causal half
   vowels open fall to 0.941 and 0.944 (offline), below the closure rule's
   0.95. At the thresholds the rule then allows, 0.15/0.6, 1e-4 gives D4 0.7181
   (+0.0045, within the spread of seeds), and its closures on the real speech
-  fall from 0.94 to 0.81.
+  fall from 0.94 to 0.81;
+* a resonance gate for the start of a recording (no retraining): until the
+  first frame of speech, a frame whose LPC prediction gain is below 7 or 9 dB
+  is not speech and does not set the speech level. The natural Russian's
+  pauses at rest rise from 0.920 to 0.968 and 0.981 (its breaths before the
+  first word, 3-8 dB, now leave the mouth at rest instead of setting the
+  level), but D4 moves by +0.0009 and +0.0011 only, and some real vowels are
+  as flat: the first vowel of the real ``damon`` recording lies at 6-8 dB, so
+  at 9 dB its first word is gated and that file's vowels open fall from 1.0 to
+  0.72.
 
 Run (about 10-15 minutes on 2 cores)::
 

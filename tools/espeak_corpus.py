@@ -286,7 +286,8 @@ def _synthesize_fresh(text: str, voice: str, rate_wpm: int, pitch: int):
                                voice, str(rate_wpm), str(pitch), str(out)],
                               capture_output=True, text=True)
         if done.returncode != 0:
-            raise RuntimeError(f"espeak-ng synthesis failed: {done.stderr.strip().splitlines()[-1:]}")
+            why = (done.stderr.strip().splitlines() or [f"exit code {done.returncode}"])[-1]
+            raise RuntimeError(f"espeak-ng synthesis of {text!r} ({voice}) failed: {why}")
         rate, phones = json.loads(done.stdout)
         return np.load(out), int(rate), tuple(tuple(p) for p in phones)
 

@@ -199,7 +199,11 @@ Then, against the shipped model (D4 0.7136: offline half 0.7178, causal half
   level), but D4 moves by +0.0009 and +0.0011 only, and some real vowels are
   as flat: the first vowel of the real ``damon`` recording lies at 6-8 dB, so
   at 9 dB its first word is gated and that file's vowels open fall from 1.0 to
-  0.72.
+  0.72;
+* speaker-normalised formants (log-mean normalisation: the running mean of
+  F1-F3 over speech, time constant 4 s as for the cepstrum, replaced by the
+  training speech's mean), retrained: D4 0.7076. Rounding rose a little
+  (natural Russian 0.446 -> 0.460), but closures fell (0.934 -> 0.869).
 
 Run (about 10-15 minutes on 2 cores)::
 

@@ -169,8 +169,8 @@ Then, against the shipped model (D4 0.7136: offline half 0.7178, causal half
 0.6594), also not adopted:
 
 * liquids and glides louder: in the recording-condition variants each l, r, w,
-  j, ER raised by a seeded 0-6 dB (the real speech's R, W and ER lie within
-  2 dB of its vowels' level, espeak's up to 21 dB below), retrained: D4 0.7158,
+  j, ER raised by a seeded 0-6 dB (natural speech's R, W and ER lie within
+  2.5 dB of its vowels' level, espeak's up to 21 dB below), retrained: D4 0.7158,
   within the spread of seeds; the over-opened L and R of natural speech stayed;
 * the two seeds' networks averaged (their logits: exactly one 64-unit network):
   D4 0.7147, between its members (0.7136, 0.7145): the remaining error is bias,
@@ -189,17 +189,15 @@ Then, against the shipped model (D4 0.7136: offline half 0.7178, causal half
   of 3e-4, retrained: D4 0.7237 and 0.7164 at 0.15/0.5, but natural-speech
   vowels open fall to 0.941 and 0.944 (offline), below the closure rule's
   0.95. At the thresholds the rule then allows, 0.15/0.6, 1e-4 gives D4 0.7181
-  (+0.0045, within the spread of seeds), and its closures on the real speech
-  fall from 0.94 to 0.81;
+  (+0.0045, within the spread of seeds);
 * a resonance gate for the start of a recording (no retraining): until the
   first frame of speech, a frame whose LPC prediction gain is below 7 or 9 dB
   is not speech and does not set the speech level. The natural Russian's
   pauses at rest rise from 0.920 to 0.968 and 0.981 (its breaths before the
   first word, 3-8 dB, now leave the mouth at rest instead of setting the
-  level), but D4 moves by +0.0009 and +0.0011 only, and some real vowels are
-  as flat: the first vowel of the real ``damon`` recording lies at 6-8 dB, so
-  at 9 dB its first word is gated and that file's vowels open fall from 1.0 to
-  0.72;
+  level), but D4 moves by +0.0009 and +0.0011 only, and vowels can be as
+  flat as breaths (5 % of the Italian dev set's vowel frames lie below 8.3 dB:
+  a recording that starts on one would lose its first word);
 * speaker-normalised formants (log-mean normalisation: the running mean of
   F1-F3 over speech, time constant 4 s as for the cepstrum, replaced by the
   training speech's mean), retrained: D4 0.7076. Rounding rose a little

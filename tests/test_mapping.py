@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.signal import lfilter
 
 from lipmotion.audio import ANALYSIS_RATE, Audio, resample
 from lipmotion.controls import MUSCLE_NAMES, ControlTrack
@@ -17,8 +18,7 @@ from lipmotion.mapping.articulation import control_targets
 from lipmotion.mapping.dynamics import MuscleDynamics
 from lipmotion.mapping.model import EnvelopeDip, FrameModel, LevelParams, LevelTracker, formants
 
-TOOLS = Path(__file__).resolve().parents[1] / "tools"
-sys.path.insert(0, str(TOOLS))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 import espeak_corpus  # noqa: E402
 
 ORB = MUSCLE_NAMES.index("orbicularis_oris")
@@ -310,8 +310,6 @@ def test_shipped_model_provenance():
 def _vowel(f0: float, formant_hz: tuple, rate: int = ANALYSIS_RATE, seconds: float = 0.5):
     """A steady synthetic vowel: a pulse train through a -12 dB/octave glottal slope,
     three formant resonators (bandwidths 80, 100, 150 Hz) and lip radiation."""
-    from scipy.signal import lfilter
-
     x = np.zeros(int(seconds * rate))
     x[:: int(rate / f0)] = 1.0
     x = lfilter([1.0], [1.0, -0.97], lfilter([1.0], [1.0, -0.97], x))

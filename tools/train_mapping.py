@@ -430,8 +430,6 @@ def train() -> FrameModel:
     print(f"trained on {x.shape[0]} frames: loss {res.fun:.5f} after {res.nit} iterations, "
           f"{time.time() - t0:.1f} s", flush=True)
     w1, b1, w2, b2 = net.unpack(net.w)
-    model = FrameModel(PAST, AHEAD, ORDER, 100.0, mu, sd, w1, b1, w2, b2, lpcc_mean, {},
-                       dict(DYNAMICS), {}, LEVEL_INPUTS, FORMANT_PRE_EMPHASIS_HZ)
     # vowel prototypes: the normalised cepstrum (what the network sees) in each vowel class
     protos: dict[str, list] = {v: [] for v in VOWEL_CLASSES}
     off = PAST * (LEVEL_INPUTS + ORDER + N_FORMANTS) + LEVEL_INPUTS

@@ -263,7 +263,10 @@ class Espeak:
         pcm = np.concatenate(self._chunks) if self._chunks else np.zeros(0, np.int16)
         samples = pcm.astype(np.float32) / 32768.0
         duration = samples.size / self.rate
-        return samples, self.rate, _events_to_phones(self._events, duration)
+        events = self._events
+        if voice.startswith("mb-"):
+            events = _mbrola_event_times(events, text, voice, rate_wpm, pitch)
+        return samples, self.rate, _events_to_phones(events, duration)
 
 
 _FRESH_SYNTH = """
@@ -303,6 +306,90 @@ def synthesize_fresh(text: str, voice: str = "en-us", rate_wpm: int = 175,
     """
     samples, rate, phones = _synthesize_fresh(text, voice, int(rate_wpm), int(pitch))
     return samples.copy(), rate, [tuple(p) for p in phones]
+
+
+#: Where Debian's mbrola-<voice> packages put the voice databases.
+MBROLA_DIR = "/usr/share/mbrola"
+
+
+def _is_pause(label: str) -> bool:
+    label = label.strip()
+    return not label or label.startswith("_") or label in ("|", "||")
+
+
+def _pho_chunks(text: str, voice: str, rate_wpm: int, pitch: int) -> list[tuple[list[int], int]]:
+    """espeak-ng's MBROLA input (``--pho``) as stretches of speech between pauses.
+
+    Each stretch is (start times of its phones in ms, end time in ms): the timeline that
+    MBROLA synthesizes, from sample 0. Raises ValueError when the voice's database lacks a
+    diphone of the input (MBROLA would speak silence in its place).
+    """
+    done = subprocess.run(["espeak-ng", "-v", voice, "-s", str(int(rate_wpm)), "-p", str(int(pitch)),
+                           "-q", "--pho", text], capture_output=True, text=True, check=True)
+    database = voice[3:].split("-")[0]
+    check = subprocess.run(["mbrola", f"{MBROLA_DIR}/{database}/{database}", "-", "-"],
+                           input=done.stdout.encode(), capture_output=True)
+    if check.returncode != 0:
+        why = (check.stderr.decode(errors="replace").strip().splitlines() or ["failed"])[-1]
+        raise ValueError(f"{voice}: MBROLA cannot speak {text!r}: {why}")
+    chunks: list[tuple[list[int], int]] = []
+    current: list[int] = []
+    t = 0
+    for line in done.stdout.splitlines():
+        fields = line.split()
+        if len(fields) < 2 or line.startswith(";"):
+            continue
+        if fields[0] == "_":
+            if current:
+                chunks.append((current, t))
+            current = []
+        else:
+            current.append(t)
+        t += int(fields[1])
+    if current:
+        chunks.append((current, t))
+    return chunks
+
+
+def _mbrola_event_times(events: list[tuple[int, str]], text: str, voice: str, rate_wpm: int,
+                        pitch: int) -> list[tuple[int, str]]:
+    """Phoneme events of an MBROLA voice, put on the audio's timeline.
+
+    With an MBROLA voice, libespeak-ng reports the phonemes late: 62 ms in the
+    first stretch of speech, and after each pause by some ms more or less than
+    MBROLA's own input says. The audio follows that input (espeak-ng's ``--pho``
+    phone list, first phone at sample 0: checked by cross-correlation, the same
+    samples up to the first pause and within 2 ms after it). So every event is
+    moved onto that list: in each stretch between pauses, the events, shifted by
+    the stretch's first offset, must each start on one of the list's phones (to 3 ms;
+    one event may cover two MBROLA phones: espeak's ``o@`` is MBROLA's ``O r``),
+    and then take that phone's time. A pause starts where its stretch ends.
+    Anything else refuses the utterance.
+    """
+    stretches: list[list[tuple[int, str]]] = [[]]
+    for ms, lab in events:
+        if _is_pause(lab):
+            if stretches[-1]:
+                stretches.append([])
+        else:
+            stretches[-1].append((ms, lab))
+    stretches = [st for st in stretches if st]
+    pho = _pho_chunks(text, voice, rate_wpm, pitch)
+    if len(stretches) != len(pho) or not pho:
+        raise ValueError(f"{voice}: {len(stretches)} stretches of speech in the phoneme events "
+                         f"against {len(pho)} in MBROLA's input for {text!r}")
+    out: list[tuple[int, str]] = []
+    for st, (starts, end) in zip(stretches, pho, strict=True):
+        starts_ms = np.array(starts)
+        offset = st[0][0] - starts[0]
+        for ms, lab in st:
+            k = int(np.argmin(np.abs(starts_ms - (ms - offset))))
+            if abs(int(starts_ms[k]) - (ms - offset)) > 3:
+                raise ValueError(f"{voice}: the phoneme events do not follow MBROLA's input for "
+                                 f"{text!r}")
+            out.append((int(starts_ms[k]), lab))
+        out.append((end, "_"))
+    return out
 
 
 def _events_to_phones(events: list[tuple[int, str]], duration: float) -> list[tuple[float, float, str]]:
@@ -355,7 +442,7 @@ def corpus(which: str = "test") -> list[tuple[str, str, str, int, int]]:
         variants, texts = TEST_VARIANTS, TEST_TEXTS
         per_text = 2
     else:
-        raise ValueError(f"unknown set {which!r}; use train, train-extra or test")
+        raise ValueError(f"unknown set {which!r}; use one of {', '.join(SET_NAMES)}")
     out = []
     k = 0
     for lang, sentences in texts.items():
@@ -369,6 +456,9 @@ def corpus(which: str = "test") -> list[tuple[str, str, str, int, int]]:
             k += 1
     return out
 
+
+#: The sets of :func:`corpus`.
+SET_NAMES = ("train", "train-extra", "test")
 
 #: Silence added before and after each utterance, seconds (so every file has pauses).
 PAD_BEFORE_S = 0.35
@@ -456,7 +546,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True, type=Path, help="output folder")
     g = ap.add_mutually_exclusive_group(required=True)
-    g.add_argument("--set", choices=("train", "train-extra", "test"), help="a whole corpus")
+    g.add_argument("--set", choices=SET_NAMES, help="a whole corpus")
     g.add_argument("--say", help="one text")
     ap.add_argument("--voice", default="en-us", help="voice for --say, e.g. de+f4")
     ap.add_argument("--rate", type=int, default=175, help="words per minute for --say")

@@ -304,6 +304,8 @@ def test_shipped_model_provenance():
     voices = set(m.meta["voices"])
     assert not voices & set(espeak_corpus.TEST_VARIANTS)
     assert "nl" not in m.meta["languages"]
+    # no MBROLA voice of the dev set's (Italian) or the test set's unseen (Dutch) language
+    assert not {v for v in voices if v.startswith(("mbrola:it", "mbrola:nl"))}
     assert set(m.vowel_prototypes) == {"a", "e", "i", "o", "u"}
 
 

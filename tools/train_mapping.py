@@ -12,7 +12,12 @@ Finnish lj (female) and mv (male), Hindi nsk (male, Indian), and Catalan ona
 (female, an HTS voice: vocoded speech) (ARPAbet phones; needs the Debian
 packages festival festvox-kallpc16k festvox-kdlpc16k festvox-czech-dita
 festvox-czech-krb festvox-czech-machac festvox-czech-ph festvox-suopuhe-lj
-festvox-suopuhe-mv festival-hi festvox-hi-nsk festvox-ca-ona-hts).
+festvox-suopuhe-mv festival-hi festvox-hi-nsk festvox-ca-ona-hts); and on
+``tools/mbrola_corpus.py``'s set: recorded human diphones of 13 MBROLA voices
+spoken through espeak-ng, American English us1 (female), us2 and us3, British
+en1, German de1 (female) and de2, French fr1 and fr4 (female), Czech cz2, Swedish
+sw1 and sw2 (female), Hungarian hu1 (female) and Greek gr2 (espeak-ng labels;
+needs Debian non-free's mbrola and mbrola-us1 ... mbrola-gr2).
 The benchmark's held-out variants (m6, m7, f4, f5), its sentences, its Dutch,
 the dev sets and the real recordings in ../shared/speech are never read here.
 
@@ -203,7 +208,34 @@ Then, against the shipped model (D4 0.7136: offline half 0.7178, causal half
   training speech's mean), retrained: D4 0.7076. Rounding rose a little
   (natural Russian 0.446 -> 0.460), but closures fell (0.934 -> 0.869).
 
-Run (about 10-15 minutes on 2 cores)::
+Then recorded diphones of MBROLA voices (``tools/mbrola_corpus.py``: 343 utterances,
+13 voices, five of them women; 4400 training recordings, 12,356 s, instead of 2685,
+8219 s), with the network's size and seed (D4; closure thresholds 0.15/0.5):
+
+==================================================  =====  =====  =====  =====  ======
+model                                               It.    Ru.    Ru.+n  Ru.+c  D4
+==================================================  =====  =====  =====  =====  ======
+the previous shipped model (32 units, seed 7)       0.854  0.697  0.658  0.644  0.7136
+  the same, seed 8                                  0.856  0.692  0.669  0.641  0.7145
+  40 units (seed 7)                                 0.854  0.697  0.667  0.654  0.7178
+  + MBROLA, 32 units, seed 7                        0.856  0.707  0.672  0.652  0.7217
+  + MBROLA, 32 units, seed 8                        0.856  0.695  0.661  0.654  0.7166
+  + MBROLA, 40 units, seed 7 (shipped)              0.861  0.709  0.671  0.657  0.7244
+==================================================  =====  =====  =====  =====  ======
+
+Both seeds with the MBROLA voices score above both without, and 40 units above 32
+with them as without (+0.003, +0.004): the two together gain 0.011 on the shipped
+model, twice the larger spread of two seeds (0.005). What rises is rounding (natural Russian
+0.460 -> 0.489 offline) and the lip closures (0.869 -> 0.929; in noise 0.883 ->
+0.924); natural Russian openness stays (0.754 -> 0.747 offline, 0.765 -> 0.770
+causal). A first draft of the set, 116 utterances of 8 voices with the training
+texts only, scored D4 0.7203 (32 units). The natural-speech dev set's vowels open
+(0.969 offline, 0.974 causal) then allow lower closure thresholds by the rule of
+:mod:`lipmotion.mapping.articulation`: 0.12/0.45 (vowels open 0.958 and 0.966; 0.1/0.4
+gave 0.945), which give the shipped model D4 0.7291 (Italian 0.858, Russian 0.711, in
+noise 0.677, through channels 0.670).
+
+Run (about 30 minutes on 2 cores)::
 
     python tools/train_mapping.py            # writes the shipped file
     python tools/train_mapping.py --check    # retrains and compares with the shipped file
@@ -231,6 +263,7 @@ sys.path.insert(0, str(ROOT / "src"))
 
 import espeak_corpus  # noqa: E402
 import festival_corpus  # noqa: E402
+import mbrola_corpus  # noqa: E402
 import russian_corpus  # noqa: E402
 
 from lipmotion.audio import ANALYSIS_RATE, Audio, resample  # noqa: E402
@@ -241,7 +274,7 @@ from lipmotion.mapping.phones import frame_targets  # noqa: E402
 
 OUT = ROOT / "src" / "lipmotion" / "mapping" / "data" / "default_model.json"
 
-PAST, AHEAD, ORDER, HIDDEN = 6, 2, 12, 32
+PAST, AHEAD, ORDER, HIDDEN = 6, 2, 12, 40
 #: Level columns per frame: loudness, relative level, dip below the recent envelope.
 LEVEL_INPUTS = 3
 SEED = 7
@@ -253,6 +286,8 @@ FESTIVAL_SETS = ("train", "train-more", "train-hi-ca")
 #: The russian_corpus sets trained on (natural read speech, ARPAbet labels; never "dev").
 #: Empty: training on the one Russian speaker fitted him and lost on new speakers (see above).
 RUSSIAN_SETS: tuple[str, ...] = ()
+#: Train on tools/mbrola_corpus.py's set too (recorded diphones of 13 MBROLA voices, 7 languages).
+MBROLA = True
 #: Speed-perturbation factors: each training utterance is also read at rate * alpha.
 SPEED_FACTORS = (1.12, 1.24)
 MAX_ITER = 800
@@ -323,6 +358,8 @@ def load_training_data() -> list[tuple]:
     utts = [(u, "espeak") for which in TRAIN_SETS for u in espeak_corpus.synthesize_set(which)]
     utts += [(u, "arpabet") for which in FESTIVAL_SETS
              for u in festival_corpus.synthesize_set(which)]
+    if MBROLA:  # after the others: their recording-condition seeds stay what they were
+        utts += [(u, "espeak") for u in mbrola_corpus.synthesize_set()]
     for i, (u, labels) in enumerate(utts):
         versions = [("", u.samples)]
         for v in range(2):
@@ -446,17 +483,20 @@ def train() -> FrameModel:
     meta = {
         "script": "tools/train_mapping.py",
         "corpus": "tools/espeak_corpus.py train + train-extra sets, tools/festival_corpus.py "
-                  f"{' + '.join(FESTIVAL_SETS)} sets (+2 recording-condition variants each, "
-                  "+ speed-perturbed versions)",
+                  f"{' + '.join(FESTIVAL_SETS)} sets"
+                  + (", tools/mbrola_corpus.py" if MBROLA else "")
+                  + " (+2 recording-condition variants each, + speed-perturbed versions)",
         "languages": list(espeak_corpus.TRAIN_LANGUAGES) + sorted(
-            {lang for w in FESTIVAL_SETS for lang, _, _ in festival_corpus.SETS[w]}
+            ({lang for w in FESTIVAL_SETS for lang, _, _ in festival_corpus.SETS[w]}
+             | ({lang for lang, _, _ in mbrola_corpus.GROUPS} if MBROLA else set()))
             - set(espeak_corpus.TRAIN_LANGUAGES)),
         "voices": list(espeak_corpus.TRAIN_VARIANTS) + (
             list(espeak_corpus.EXTRA_TRAIN_VARIANTS) if "train-extra" in TRAIN_SETS else []) + [
             f"festival:{v}" for w in FESTIVAL_SETS for _, voices, _ in festival_corpus.SETS[w]
-            for v in voices] + [f"russian:nsh:{w}" for w in RUSSIAN_SETS],
+            for v in voices] + [f"russian:nsh:{w}" for w in RUSSIAN_SETS] + (
+            [f"mbrola:{v}" for v in mbrola_corpus.VOICES] if MBROLA else []),
         "sets": list(TRAIN_SETS) + [f"festival:{w}" for w in FESTIVAL_SETS] + [
-            f"russian:{w}" for w in RUSSIAN_SETS],
+            f"russian:{w}" for w in RUSSIAN_SETS] + (["mbrola:train"] if MBROLA else []),
         "recordings": len(items),
         "seconds": round(sum(it[1].duration for it in items), 1),
         "frames": int(x.shape[0]),

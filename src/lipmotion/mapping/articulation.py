@@ -5,7 +5,7 @@ The frame model gives four numbers per frame in 0..1: ``open``, ``round``,
 by a fixed, symmetric, linear recipe (after the visible effects in PAPER.md's
 muscle table and the jaw facts in FACE.md)::
 
-    k      = clip((closure - 0.15) / 0.35, 0, 1) (closure sharpened)
+    k      = clip((closure - 0.12) / 0.33, 0, 1) (closure sharpened)
     o      = open * (1 - k)                       (a closure wins over opening)
     theta  = jaw_max_deg * o                      (jaw: 11 degrees at full opening)
     depressor_labii_inferioris = 0.45 * o         (lower lip drops)
@@ -43,12 +43,12 @@ COEFFICIENTS: dict[str, float] = {
 #: Chosen on the dev sets of ``benchmarks/accuracy.py --dev`` (never the real test speech): the
 #: lowest thresholds of those tried (0.2/0.7, 0.15/0.6, 0.15/0.5, 0.12/0.45, 0.1/0.4) that keep
 #: the natural-speech dev set's vowels open (>= 0.95, offline and causal). For the shipped model
-#: 0.15/0.5 (0.12/0.45 gave 0.947; its natural-speech vowels open are 0.957 offline, 0.960
-#: causal). For the model before it, from 0.15/0.6, closures went 0.80 -> 0.87 on natural
-#: Russian speech, 0.82 -> 0.87 on the same in noise and 0.94 -> 0.96 on Festival's Italian
-#: speakers; vowels open 0.970 -> 0.958 on natural Russian speech.
-CLOSURE_LOW: float = 0.15
-CLOSURE_HIGH: float = 0.5
+#: 0.12/0.45 (its natural-speech vowels open are 0.958 offline, 0.966 causal; 0.1/0.4 gave
+#: 0.945 offline; from 0.15/0.5, closures go 0.929 -> 0.947 on natural Russian speech and
+#: 0.924 -> 0.944 in noise). For the model before it, 0.15/0.5 (0.12/0.45 gave 0.947), and for
+#: the one before that, from 0.15/0.6, closures went 0.80 -> 0.87 on natural Russian speech.
+CLOSURE_LOW: float = 0.12
+CLOSURE_HIGH: float = 0.45
 
 _IDX = {name: i for i, name in enumerate(CONTROL_NAMES)}
 

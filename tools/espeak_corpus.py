@@ -533,6 +533,8 @@ def write_phones(path: Path, phones: list[tuple[float, float, str]]) -> None:
 
 
 def write_utterances(utts: list[Utterance], out: Path) -> None:
+    """Each utterance as ``<name>.wav`` and ``<name>.phones`` in ``out``, plus ``manifest.tsv``;
+    prints what it wrote."""
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "manifest.tsv", "w", encoding="utf-8") as f:
         f.write("name\tvoice\ttext\n")
@@ -540,6 +542,8 @@ def write_utterances(utts: list[Utterance], out: Path) -> None:
             write_wav(out / f"{u.name}.wav", u.samples, u.rate)
             write_phones(out / f"{u.name}.phones", u.phones)
             f.write(f"{u.name}\t{u.voice}\t{u.text}\n")
+    total = sum(u.samples.size / u.rate for u in utts)
+    print(f"wrote {len(utts)} utterances ({total:.1f} s of speech) to {out}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -557,8 +561,6 @@ def main(argv: list[str] | None = None) -> int:
         s, r, p = Espeak().synthesize(args.say, voice=args.voice, rate_wpm=args.rate)
         utts = [Utterance("say", s, r, p, args.voice, args.say)]
     write_utterances(utts, args.out)
-    total = sum(u.samples.size / u.rate for u in utts)
-    print(f"wrote {len(utts)} utterances ({total:.1f} s of speech) to {args.out}")
     return 0
 
 

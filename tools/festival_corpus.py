@@ -900,8 +900,6 @@ def main(argv: list[str] | None = None) -> int:
         ((s, r, p),) = synthesize([Request("say", args.voice, args.say, args.stretch)])
         utts = [Utterance("say", s, r, p, f"festival:{args.voice}", args.say)]
     espeak_corpus.write_utterances(utts, args.out)
-    total = sum(u.samples.size / u.rate for u in utts)
-    print(f"wrote {len(utts)} utterances ({total:.1f} s of speech) to {args.out}")
     return 0
 
 

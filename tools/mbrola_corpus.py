@@ -178,8 +178,6 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     utts = synthesize_set()
     espeak_corpus.write_utterances(utts, args.out)
-    total = sum(u.samples.size / u.rate for u in utts)
-    print(f"wrote {len(utts)} utterances ({total:.1f} s of speech) to {args.out}")
     return 0
 
 

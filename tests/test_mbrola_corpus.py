@@ -18,7 +18,7 @@ from lipmotion.mapping.phones import espeak_target  # noqa: E402
 
 needs_us1 = pytest.mark.skipif(
     shutil.which("mbrola") is None or "us1" not in mc.installed(),
-    reason="needs Debian's mbrola and mbrola-us1 (non-free); .ci/run installs them")
+    reason="needs Debian's mbrola (contrib) and mbrola-us1 (non-free); .ci/run installs them")
 
 
 def _onset_s(samples: np.ndarray, rate: int) -> float:
@@ -83,5 +83,5 @@ def test_corpus_keeps_out_the_dev_and_test_languages_and_every_text_is_a_trainin
 
 def test_missing_voices_are_named_with_the_packages(monkeypatch, tmp_path):
     monkeypatch.setattr(mc, "VOICE_DIR", tmp_path)
-    with pytest.raises(RuntimeError, match="apt-get install mbrola .*mbrola-us1 .*non-free"):
+    with pytest.raises(RuntimeError, match="apt-get install mbrola .*mbrola-us1 .*contrib and non-free"):
         mc.synthesize_set()

@@ -49,8 +49,7 @@ database, index ``DON_tamil_NSK``; festvox-mr-nsk and -te-nsk are the same speak
 database, so not added). (``festvox-rablpc16k``, the British mrpa voice, is not in
 Debian bookworm; ``festvox-us-slt-hts`` is deliberately NOT used: it is built from
 CMU ARCTIC slt, a speaker of the benchmark's real test set. The MBROLA voices, recorded
-diphones too, are spoken through espeak-ng instead: ``tools/espeak_corpus.py``'s
-*train-mbrola* set.) ona is the one HTS voice: statistical parametric speech (mel-cepstrum
+diphones too, are spoken through espeak-ng instead: ``tools/mbrola_corpus.py``.) ona is the one HTS voice: statistical parametric speech (mel-cepstrum
 and pulse/noise excitation generated from HMMs trained on one woman's recordings), so
 vocoded, not real spectra; festival's hts_engine sets the segment times (5-ms frames).
 It cannot vary rate or pitch here (:attr:`FestivalVoice.hts`): it speaks each text once.

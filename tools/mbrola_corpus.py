@@ -17,7 +17,7 @@ women above all: an American English woman (us1), a German (de1), a French
 (fr4), a Swedish (sw2) and a Hungarian (hu1) one.
 Training material only (``tools/train_mapping.py``): nothing here is shipped.
 
-Voices (Debian bookworm ``non-free``: ``mbrola`` and ``mbrola-<voice>``, e.g.
+Voices (Debian bookworm: ``mbrola`` from ``contrib``, ``mbrola-<voice>`` from ``non-free``, e.g.
 ``apt-get install mbrola mbrola-us1``; espeak-ng's ``mb-*`` voice files come with
 ``espeak-ng-data``). Left out: the Spanish es1/es3 (espeak-ng's Spanish asks them
 for diphones they lack, ``e/-n unknown, replaced with _-_``, so they speak with
@@ -50,11 +50,12 @@ Rates and pitches are taken in turn from espeak_corpus's ``EXTRA_RATES`` and
 ``EXTRA_PITCHES``; then :func:`espeak_corpus.recording_conditions` (pauses, level,
 noise floor), as for the other corpora. Deterministic: a rerun makes the same set.
 
-Licences: MBROLA (the synthesizer) is AGPL-3; the voices are free for
-non-commercial, non-military use with the synthesizer, and not for redistribution
-in modified form (``/usr/share/doc/mbrola-<voice>/copyright``). Only audio made
-from them is used, to train; none of it, and nothing derived from it but the
-trained network's weights, is shipped.
+Licences: MBROLA (the synthesizer) is AGPL-3+. The voice databases may be used only
+to synthesize speech with the MBROLA program, and may not be sold or incorporated into
+a product that is sold without their owner's permission (us1's terms; each voice's in
+``/usr/share/doc/mbrola-<voice>/copyright``). Neither a database nor audio made from
+one is shipped: the audio trains the mapping, and only the trained network's weights
+ship.
 
 Command line::
 
@@ -154,7 +155,7 @@ def synthesize_set() -> list[espeak_corpus.Utterance]:
     if missing:
         raise RuntimeError("MBROLA voices missing: apt-get install mbrola "
                            + " ".join(f"mbrola-{v}" for v in missing)
-                           + " (Debian non-free)")
+                           + " (Debian contrib and non-free)")
     es = espeak_corpus.Espeak()
     utts, refused = [], []
     for index, (name, voice, text, wpm, pitch) in enumerate(corpus()):

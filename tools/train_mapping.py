@@ -17,7 +17,7 @@ festvox-suopuhe-mv festival-hi festvox-hi-nsk festvox-ca-ona-hts); and on
 spoken through espeak-ng, American English us1 (female), us2 and us3, British
 en1, German de1 (female) and de2, French fr1 and fr4 (female), Czech cz2, Swedish
 sw1 and sw2 (female), Hungarian hu1 (female) and Greek gr2 (espeak-ng labels;
-needs Debian non-free's mbrola and mbrola-us1 ... mbrola-gr2).
+needs Debian contrib's mbrola and non-free's mbrola-us1 ... mbrola-gr2).
 The benchmark's held-out variants (m6, m7, f4, f5), its sentences, its Dutch,
 the dev sets and the real recordings in ../shared/speech are never read here.
 

@@ -396,9 +396,7 @@ def _events_to_phones(events: list[tuple[int, str]], duration: float) -> list[tu
     """Phoneme start events (ms, mnemonic) -> contiguous segments with 'sil' for pauses."""
     starts: list[tuple[float, str]] = []
     for ms, label in events:
-        label = label.strip()
-        if not label or label.startswith("_") or label in ("||", "|"):
-            label = "sil"
+        label = "sil" if _is_pause(label) else label.strip()
         starts.append((ms / 1000.0, label))
     starts.sort(key=lambda x: x[0])
     phones: list[tuple[float, float, str]] = []
@@ -499,6 +497,14 @@ def _shift_phones(phones, offset: float, duration: float):
     return out
 
 
+def recorded_utterance(name: str, samples: np.ndarray, rate: int, phones, voice: str, text: str,
+                       index: int) -> Utterance:
+    """An utterance as synthesized, through :func:`recording_conditions` (seeded by ``index``),
+    its phones shifted to match."""
+    x = recording_conditions(samples, rate, index)
+    return Utterance(name, x, rate, _shift_phones(phones, PAD_BEFORE_S, x.size / rate), voice, text)
+
+
 def synthesize_set(which: str = "test") -> list[Utterance]:
     """Synthesize every utterance of ``corpus(which)`` (about 500x faster than real time).
 
@@ -510,9 +516,7 @@ def synthesize_set(which: str = "test") -> list[Utterance]:
     offset = {"train": 0, "test": 500, "train-extra": 1000}[which]
     for index, (name, voice, text, wpm, pitch) in enumerate(corpus(which)):
         samples, rate, phones = es.synthesize(text, voice=voice, rate_wpm=wpm, pitch=pitch)
-        x = recording_conditions(samples, rate, index + offset)
-        phones = _shift_phones(phones, PAD_BEFORE_S, x.size / rate)
-        utts.append(Utterance(name, x, rate, phones, voice, text))
+        utts.append(recorded_utterance(name, samples, rate, phones, voice, text, index + offset))
     return utts
 
 

@@ -878,9 +878,8 @@ def synthesize_set(which: str = "train") -> list[Utterance]:
     utts = []
     for index, (rq, (samples, rate, phones)) in enumerate(
             zip(requests, synthesize(requests), strict=True)):
-        x = espeak_corpus.recording_conditions(samples, rate, index + offset)
-        phones = espeak_corpus._shift_phones(phones, espeak_corpus.PAD_BEFORE_S, x.size / rate)
-        utts.append(Utterance(rq.name, x, rate, phones, f"festival:{rq.voice}", rq.text))
+        utts.append(espeak_corpus.recorded_utterance(rq.name, samples, rate, phones,
+                                                     f"festival:{rq.voice}", rq.text, index + offset))
     return utts
 
 

@@ -99,21 +99,17 @@ GREEK_TEXTS: tuple[str, ...] = (
 )
 
 
-def _english() -> tuple[str, ...]:
-    return festival_corpus.english_texts()
-
-
 def _twice(texts: tuple[str, ...]):
     return lambda: texts + texts
 
 
 #: (espeak-ng language, voices, texts) groups, spoken in this order.
 GROUPS: tuple[tuple[str, tuple[str, ...], object], ...] = (
-    ("en-us", ("us1", "us2", "us3"), _english),
-    ("en", ("en1",), _english),
+    ("en-us", ("us1", "us2", "us3"), festival_corpus.english_texts),
+    ("en", ("en1",), festival_corpus.english_texts),
     ("de", ("de1", "de2"), _twice(espeak_corpus.TRAIN_TEXTS["de"])),
     ("fr", ("fr1", "fr4"), _twice(espeak_corpus.TRAIN_TEXTS["fr"])),
-    ("cs", ("cz2",), lambda: festival_corpus.CZECH_TEXTS),
+    ("cs", ("cz2",), festival_corpus.czech_texts),
     ("sv", ("sw1", "sw2"), _twice(SWEDISH_TEXTS)),
     ("hu", ("hu1",), _twice(HUNGARIAN_TEXTS)),
     ("el", ("gr2",), _twice(GREEK_TEXTS)),
@@ -164,9 +160,8 @@ def synthesize_set() -> list[espeak_corpus.Utterance]:
         except ValueError:
             refused.append(name)
             continue
-        x = espeak_corpus.recording_conditions(samples, rate, 7000 + index)
-        phones = espeak_corpus._shift_phones(phones, espeak_corpus.PAD_BEFORE_S, x.size / rate)
-        utts.append(espeak_corpus.Utterance(name, x, rate, phones, voice, text))
+        utts.append(espeak_corpus.recorded_utterance(name, samples, rate, phones, voice, text,
+                                                     7000 + index))
     if refused:
         print(f"mbrola_corpus: {len(refused)} of {len(refused) + len(utts)} utterances left out, "
               f"a diphone missing or their phoneme events off MBROLA's timeline: {' '.join(refused)}", file=sys.stderr)

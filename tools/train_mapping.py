@@ -235,7 +235,30 @@ texts only, scored D4 0.7203 (32 units). The natural-speech dev set's vowels ope
 gave 0.945), which give the shipped model D4 0.7291 (Italian 0.858, Russian 0.711, in
 noise 0.677, through channels 0.670).
 
-Run (about 30 minutes on 2 cores)::
+Then, against the model shipped then (D4 0.7291), not adopted:
+
+* 64 hidden units instead of 40: training loss 0.1203 -> 0.1180, D4 0.7330 at 0.12/0.45,
+  but the natural-speech dev set's vowels open fall to 0.946, and at the thresholds the
+  vowel rule then allows (0.15/0.5) D4 is 0.7304 (+0.0013, within the spread of seeds):
+  the network is not short of capacity;
+* the targets taken one frame early (the network anticipates; offline anticipation 1
+  frame, so offline still leads by 2): the causal half rises on Italian (0.845 -> 0.860)
+  but lip closures fall (natural Russian 0.947 -> 0.910): D4 0.7201;
+* natural English speech, ``tools/asterisk_corpus.py`` (``ASTERISK``): the 501 Asterisk
+  prompts that pocketsphinx aligns (one woman, 1038 s, 2505 training recordings with
+  their variants, 28 % of the frames): D4 0.6752. The lip closures collapsed (natural Russian
+  0.947 -> 0.732, Italian 0.992 -> 0.895; at 0.08/0.35, D4 0.6953) and natural Russian
+  openness and rounding fell too (r_open 0.743 -> 0.737, r_round 0.486 -> 0.458). That
+  run reused the other corpora's inputs as computed with the previous cepstral reference
+  mean (the prompts moved it by up to 0.18 of an input's spread); a run without that
+  shortcut is the next check. One speaker's prompts, so far, teach that speaker, as the
+  Russian speaker's sentences did.
+
+The products over the frames are float32 since then (:class:`MLP`): the same losses to 5
+digits and the same figures (D4 0.7289; the network's weights moved by up to 0.035), in
+half the training time.
+
+Run (about 20 minutes on 2 cores)::
 
     python tools/train_mapping.py            # writes the shipped file
     python tools/train_mapping.py --check    # retrains and compares with the shipped file
@@ -261,6 +284,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
 sys.path.insert(0, str(ROOT / "src"))
 
+import asterisk_corpus  # noqa: E402
 import espeak_corpus  # noqa: E402
 import festival_corpus  # noqa: E402
 import mbrola_corpus  # noqa: E402
@@ -288,6 +312,9 @@ FESTIVAL_SETS = ("train", "train-more", "train-hi-ca")
 RUSSIAN_SETS: tuple[str, ...] = ()
 #: Train on tools/mbrola_corpus.py's set too (recorded diphones of 13 MBROLA voices, 7 languages).
 MBROLA = True
+#: Train on tools/asterisk_corpus.py's set too (natural English: Asterisk's prompts, one woman,
+#: aligned by pocketsphinx). Off: it lowered every dev set (see above).
+ASTERISK = False
 #: Speed-perturbation factors: each training utterance is also read at rate * alpha.
 SPEED_FACTORS = (1.12, 1.24)
 MAX_ITER = 800
@@ -360,6 +387,8 @@ def load_training_data() -> list[tuple]:
              for u in festival_corpus.synthesize_set(which)]
     if MBROLA:  # after the others: their recording-condition seeds stay what they were
         utts += [(u, "espeak") for u in mbrola_corpus.synthesize_set()]
+    if ASTERISK:  # after those too, for the same reason
+        utts += [(u, "arpabet") for u in asterisk_corpus.load_set()]
     for i, (u, labels) in enumerate(utts):
         versions = [("", u.samples)]
         for v in range(2):
@@ -393,7 +422,11 @@ def speed_perturb(u: espeak_corpus.Utterance, alpha: float) -> espeak_corpus.Utt
 
 
 class MLP:
-    """One tanh hidden layer, sigmoid outputs, weighted squared error, L2 (numpy + L-BFGS)."""
+    """One tanh hidden layer, sigmoid outputs, weighted squared error, L2 (numpy + L-BFGS).
+
+    The weights and the optimiser are float64; the products over the frames are float32
+    (four times faster on two cores; the losses agree to 5 digits), summed in float64.
+    """
 
     def __init__(self, n_in: int, n_hidden: int, n_out: int, seed: int):
         rng = np.random.default_rng(seed)
@@ -412,20 +445,27 @@ class MLP:
         return out
 
     def loss(self, w, x, y, sw):
-        w1, b1, w2, b2 = self.unpack(w)
+        """Loss and gradient; x, y, sw float32."""
+        w1d, _, w2d, _ = weights = self.unpack(w)
+        w1, b1, w2, b2 = (a.astype(np.float32) for a in weights)
         h = np.tanh(x @ w1 + b1)
         p = 1.0 / (1.0 + np.exp(-np.clip(h @ w2 + b2, -40, 40)))
-        e = (p - y) * sw
+        d = p - y
+        e = d * sw
         n = x.shape[0]
-        value = float(np.sum(e * (p - y)) / n + L2 * (np.sum(w1**2) + np.sum(w2**2)))
-        dz = 2 * e * p * (1 - p) / n
-        gw2 = h.T @ dz + 2 * L2 * w2
-        dh = dz @ w2.T * (1 - h * h)
-        gw1 = x.T @ dh + 2 * L2 * w1
-        return value, np.concatenate([gw1.ravel(), dh.sum(0), gw2.ravel(), dz.sum(0)])
+        value = float(np.sum(e * d, dtype=np.float64) / n
+                      + L2 * (np.sum(w1d**2) + np.sum(w2d**2)))
+        dz = (2.0 / n) * e * p * (1 - p)
+        gw2 = (h.T @ dz).astype(np.float64) + 2 * L2 * w2d
+        dh = (dz @ w2.T) * (1 - h * h)
+        gw1 = (x.T @ dh).astype(np.float64) + 2 * L2 * w1d
+        return value, np.concatenate([gw1.ravel(), dh.sum(0, dtype=np.float64), gw2.ravel(),
+                                      dz.sum(0, dtype=np.float64)])
 
     def fit(self, x, y, sw):
-        res = minimize(self.loss, self.w, args=(x, y, sw), jac=True, method="L-BFGS-B",
+        f32 = np.float32
+        res = minimize(self.loss, self.w, jac=True, method="L-BFGS-B",
+                       args=(np.ascontiguousarray(x, f32), np.asarray(y, f32), np.asarray(sw, f32)),
                        options={"maxiter": MAX_ITER})
         self.w = res.x
         return res

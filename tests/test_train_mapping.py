@@ -1,0 +1,42 @@
+"""tools/train_mapping.py's network trainer: the gradient it hands L-BFGS, and the fit."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+
+import train_mapping as tm  # noqa: E402
+
+
+def _problem(n=400, n_in=7, seed=0):
+    rng = np.random.default_rng(seed)
+    x = rng.standard_normal((n, n_in)).astype(np.float32)
+    y = (1 / (1 + np.exp(-x[:, :4] @ rng.standard_normal((4, 4))))).astype(np.float32)
+    return x, y, np.array([1.0, 0.7, 0.5, 0.7], np.float32)
+
+
+def test_loss_gradient_matches_finite_differences():
+    x, y, sw = _problem()
+    net = tm.MLP(x.shape[1], 5, 4, seed=3)
+    w = net.w + 0.1 * np.random.default_rng(1).standard_normal(net.w.size)
+    _, grad = net.loss(w, x, y, sw)
+    eps = 1e-3
+    for i in np.random.default_rng(2).choice(w.size, 25, replace=False):
+        step = np.zeros_like(w)
+        step[i] = eps
+        numeric = (net.loss(w + step, x, y, sw)[0] - net.loss(w - step, x, y, sw)[0]) / (2 * eps)
+        assert abs(numeric - grad[i]) <= 2e-3 * max(1.0, abs(grad[i])) + 1e-5, (i, numeric, grad[i])
+
+
+def test_fit_lowers_the_loss_and_is_deterministic():
+    x, y, sw = _problem()
+    a, b = tm.MLP(x.shape[1], 6, 4, seed=5), tm.MLP(x.shape[1], 6, 4, seed=5)
+    before = a.loss(a.w, x, y, sw)[0]
+    res = a.fit(x.astype(np.float64), y, sw)
+    b.fit(x, y, sw)
+    assert res.fun < 0.3 * before
+    np.testing.assert_array_equal(a.w, b.w)

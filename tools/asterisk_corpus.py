@@ -1,0 +1,196 @@
+"""Aligned natural English speech: Asterisk's voice prompts (Allison Smith), aligned by pocketsphinx.
+
+What: Debian's ``asterisk-core-sounds-en-g722`` package holds the English
+prompts of the Asterisk telephone exchange ("Please enter your password
+followed by the pound key."): 568 recordings by one woman, Allison Smith, a
+US English voice talent, coded as G.722 (16,000 Hz, 50-7000 Hz wideband
+speech). ``asterisk-core-sounds-en`` holds their transcripts
+(``core-sounds-en.txt.gz``). Each prompt is decoded by ffmpeg and
+force-aligned to its transcript by pocketsphinx (PyPI ``pocketsphinx``, with
+its own US English acoustic model and CMUdict): ARPAbet phones on 10-ms
+frames, its ``SIL`` as ``sil``. That is natural speech (a real voice,
+coarticulation, the liquids and reduced vowels of connected English), which
+the formant, diphone and MBROLA sets lack, with automatic boundaries (expect
+10-20 ms, as for the benchmark's real speech).
+
+Left out: prompts whose transcript has a word missing from pocketsphinx's
+dictionary, or a bracketed note, or that pocketsphinx cannot align (each
+named by :func:`load_set`'s ``skipped``).
+
+Nothing here reads ``../shared/speech`` (the benchmark's held-out real speech);
+none of its speakers is this one.
+
+Licence: the Asterisk core sound prompts are Creative Commons
+Attribution-ShareAlike 3.0 (Digium, Inc.; voice: Allison Smith;
+``/usr/share/doc/asterisk-core-sounds-en-g722/copyright``). They are only read to
+train the mapping; no audio is shipped. pocketsphinx and its models: BSD-2 (CMU).
+
+Command line::
+
+    python tools/asterisk_corpus.py            # what is installed: prompts aligned, seconds, phones
+"""
+
+from __future__ import annotations
+
+import argparse
+import gzip
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from espeak_corpus import Utterance  # noqa: E402
+
+#: Where Debian puts the G.722 prompts and the transcripts.
+SOUNDS_DIR = Path("/usr/share/asterisk/sounds/en_US_f_Allison")
+TRANSCRIPTS = Path("/usr/share/doc/asterisk-core-sounds-en/core-sounds-en.txt.gz")
+#: The Debian packages to install.
+PACKAGES = ("asterisk-core-sounds-en-g722", "asterisk-core-sounds-en")
+RATE = 16000
+NAME_PREFIX = "asterisk_allison:"
+
+
+def available() -> bool:
+    """True when the prompts, their transcripts, ffmpeg and pocketsphinx are installed."""
+    try:
+        import pocketsphinx  # noqa: F401
+    except ImportError:
+        return False
+    return SOUNDS_DIR.is_dir() and TRANSCRIPTS.is_file() and _ffmpeg() is not None
+
+
+def _ffmpeg() -> str | None:
+    exe = shutil.which("ffmpeg")
+    if exe:
+        return exe
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        return None
+    return imageio_ffmpeg.get_ffmpeg_exe()
+
+
+def transcripts() -> dict[str, str]:
+    """Prompt name (``agent-pass``, ``digits/1``) -> its text, as the package lists them."""
+    out = {}
+    with gzip.open(TRANSCRIPTS, "rt", encoding="utf-8", errors="replace") as fh:
+        for line in fh:
+            if line.startswith(";") or ":" not in line:
+                continue
+            key, text = line.split(":", 1)
+            if key.strip() and text.strip():
+                out[key.strip()] = text.strip()
+    return out
+
+
+def words_of(text: str) -> list[str] | None:
+    """The transcript as pocketsphinx's lower-case words; None for a bracketed note."""
+    if "[" in text:
+        return None
+    return re.sub(r"[^a-z' ]", " ", text.lower().replace("-", " ")).split() or None
+
+
+def decode(name: str) -> np.ndarray:
+    """The prompt's samples (float32, -1..1, 16,000 Hz) via ffmpeg's G.722 decoder."""
+    path = SOUNDS_DIR / f"{name}.g722"
+    proc = subprocess.run([_ffmpeg(), "-v", "error", "-f", "g722", "-i", str(path), "-ar", str(RATE),
+                           "-ac", "1", "-f", "s16le", "-"], capture_output=True, check=True)
+    return np.frombuffer(proc.stdout, np.int16).astype(np.float32) / 32768.0
+
+
+class Aligner:
+    """pocketsphinx's forced alignment of a transcript: phone segments (start_s, end_s, ARPAbet)."""
+
+    def __init__(self):
+        from pocketsphinx import Decoder, get_model_path
+
+        self.decoder = Decoder(samprate=RATE, bestpath=False, loglevel="FATAL")
+        dict_path = Path(get_model_path()) / "en-us" / "cmudict-en-us.dict"
+        self.words = {line.split()[0].split("(")[0]
+                      for line in dict_path.read_text(encoding="utf-8").splitlines() if line.strip()}
+
+    def align(self, samples: np.ndarray, words: list[str]) -> list[tuple[float, float, str]] | None:
+        """Phones of ``words`` in ``samples`` (16,000 Hz); None if a word is unknown or it fails."""
+        if any(w not in self.words for w in words):
+            return None
+        pcm = (np.clip(samples, -1, 1) * 32767).astype("<i2").tobytes()
+        d = self.decoder
+        try:
+            d.set_align_text(" ".join(words))
+            d.start_utt()
+            d.process_raw(pcm, full_utt=True)
+            d.end_utt()
+            d.set_alignment()
+            d.start_utt()
+            d.process_raw(pcm, full_utt=True)
+            d.end_utt()
+            segments = [(p.start / 100.0, (p.start + p.duration) / 100.0, p.name)
+                        for w in d.get_alignment() for p in w]
+        except RuntimeError:
+            return None
+        phones: list[tuple[float, float, str]] = []
+        for s, e, lab in segments:
+            lab = "sil" if lab == "SIL" else lab
+            if phones and lab == "sil" and phones[-1][2] == "sil":
+                phones[-1] = (phones[-1][0], e, "sil")
+            elif e > s:
+                phones.append((s, e, lab))
+        if not phones:
+            return None
+        s, e, lab = phones[-1]
+        phones[-1] = (s, max(e, samples.size / RATE), lab)  # the last phone reaches the end
+        return phones
+
+
+def load_set(limit: int | None = None, skipped: list | None = None) -> list[Utterance]:
+    """The aligned prompts, in name order (``skipped`` collects the names left out and why)."""
+    if not available():
+        raise RuntimeError(
+            f"the Asterisk prompts need apt-get install {' '.join(PACKAGES)} ffmpeg and "
+            "pip install pocketsphinx")
+    aligner = Aligner()
+    out = []
+    for name, text in sorted(transcripts().items()):
+        if limit is not None and len(out) >= limit:
+            break
+        if not (SOUNDS_DIR / f"{name}.g722").is_file():
+            continue
+        words = words_of(text)
+        if words is None:
+            if skipped is not None:
+                skipped.append((name, "no words"))
+            continue
+        x = decode(name)
+        phones = aligner.align(x, words)
+        if phones is None:
+            if skipped is not None:
+                skipped.append((name, "not aligned"))
+            continue
+        out.append(Utterance(name=NAME_PREFIX + name, samples=x, rate=RATE, phones=phones,
+                             voice="asterisk:allison", text=text))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--limit", type=int, default=None)
+    args = ap.parse_args(argv)
+    skipped: list = []
+    try:
+        utts = load_set(args.limit, skipped)
+    except RuntimeError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    seconds = sum(u.samples.size / u.rate for u in utts)
+    n_phones = sum(len(u.phones) for u in utts)
+    print(f"{len(utts)} prompts aligned ({seconds:.0f} s, {n_phones} phones), {len(skipped)} left out")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

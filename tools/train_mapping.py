@@ -246,13 +246,17 @@ Then, against the model shipped then (D4 0.7291), not adopted:
   but lip closures fall (natural Russian 0.947 -> 0.910): D4 0.7201;
 * natural English speech, ``tools/asterisk_corpus.py`` (``ASTERISK``): the 501 Asterisk
   prompts that pocketsphinx aligns (one woman, 1038 s, 2505 training recordings with
-  their variants, 28 % of the frames): D4 0.6752. The lip closures collapsed (natural Russian
-  0.947 -> 0.732, Italian 0.992 -> 0.895; at 0.08/0.35, D4 0.6953) and natural Russian
-  openness and rounding fell too (r_open 0.743 -> 0.737, r_round 0.486 -> 0.458). That
-  run reused the other corpora's inputs as computed with the previous cepstral reference
-  mean (the prompts moved it by up to 0.18 of an input's spread); a run without that
-  shortcut is the next check. One speaker's prompts, so far, teach that speaker, as the
-  Russian speaker's sentences did.
+  their variants, 28 % of the frames), every other setting as shipped, the cepstral
+  reference mean kept from the other corpora: D4 0.6784 (Italian 0.832, natural Russian
+  0.650, in noise 0.618, through channels 0.614). The lip closures collapse (natural
+  Russian 0.947 -> 0.739, Italian 0.992 -> 0.915) while vowels open rise (0.958 ->
+  0.979), and natural Russian rounding falls (0.486 -> 0.471 offline). A first run that
+  let the prompts move the reference mean scored the same (D4 0.6752). Why the closures
+  go is not settled: the aligner's 10-ms, three-state phones may put a stop's silent
+  closure in the phone before it. Until that is checked, one speaker's prompts teach
+  that speaker, as the Russian speaker's sentences did. (Both runs reused this script's
+  inputs of the other corpora and their own seeds for the prompts' variants;
+  ``ASTERISK = True`` as it stands, which recomputes everything, was not run.)
 
 The products over the frames are float32 since then (:class:`MLP`): the same losses to 5
 digits and the same figures (D4 0.7289; the network's weights moved by up to 0.035), in

@@ -16,7 +16,7 @@ from lipmotion.mapping.phones import frame_targets  # noqa: E402
 
 needs_prompts = pytest.mark.skipif(
     not ac.available(),
-    reason="needs apt-get install asterisk-core-sounds-en-g722 asterisk-core-sounds-en ffmpeg "
+    reason="needs apt-get install asterisk-core-sounds-en-g722 asterisk-core-sounds-en "
            "and pip install pocketsphinx (.ci/run installs them)")
 
 

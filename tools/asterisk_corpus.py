@@ -5,7 +5,7 @@ prompts of the Asterisk telephone exchange ("Please enter your password
 followed by the pound key."): 568 recordings by one woman, Allison Smith, a
 US English voice talent, coded as G.722 (16,000 Hz, 50-7000 Hz wideband
 speech). ``asterisk-core-sounds-en`` holds their transcripts
-(``core-sounds-en.txt.gz``). Each prompt is decoded by ffmpeg and
+(``core-sounds-en.txt.gz``). Each prompt is decoded by ffmpeg (imageio-ffmpeg's) and
 force-aligned to its transcript by pocketsphinx (PyPI ``pocketsphinx``, with
 its own US English acoustic model and CMUdict): ARPAbet phones on 10-ms
 frames, its ``SIL`` as ``sil``. That is natural speech (a real voice,
@@ -35,11 +35,11 @@ from __future__ import annotations
 import argparse
 import gzip
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
+import imageio_ffmpeg
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -56,23 +56,12 @@ NAME_PREFIX = "asterisk_allison:"
 
 
 def available() -> bool:
-    """True when the prompts, their transcripts, ffmpeg and pocketsphinx are installed."""
+    """True when the prompts, their transcripts and pocketsphinx are installed."""
     try:
         import pocketsphinx  # noqa: F401
     except ImportError:
         return False
-    return SOUNDS_DIR.is_dir() and TRANSCRIPTS.is_file() and _ffmpeg() is not None
-
-
-def _ffmpeg() -> str | None:
-    exe = shutil.which("ffmpeg")
-    if exe:
-        return exe
-    try:
-        import imageio_ffmpeg
-    except ImportError:
-        return None
-    return imageio_ffmpeg.get_ffmpeg_exe()
+    return SOUNDS_DIR.is_dir() and TRANSCRIPTS.is_file()
 
 
 def transcripts() -> dict[str, str]:
@@ -96,10 +85,12 @@ def words_of(text: str) -> list[str] | None:
 
 
 def decode(name: str) -> np.ndarray:
-    """The prompt's samples (float32, -1..1, 16,000 Hz) via ffmpeg's G.722 decoder."""
+    """The prompt's samples (float32, -1..1, 16,000 Hz) via ffmpeg's G.722 decoder
+    (imageio-ffmpeg's binary, as :mod:`lipmotion.render.video` uses)."""
     path = SOUNDS_DIR / f"{name}.g722"
-    proc = subprocess.run([_ffmpeg(), "-v", "error", "-f", "g722", "-i", str(path), "-ar", str(RATE),
-                           "-ac", "1", "-f", "s16le", "-"], capture_output=True, check=True)
+    proc = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-v", "error", "-f", "g722", "-i", str(path),
+                           "-ar", str(RATE), "-ac", "1", "-f", "s16le", "-"],
+                          capture_output=True, check=True)
     return np.frombuffer(proc.stdout, np.int16).astype(np.float32) / 32768.0
 
 
@@ -151,7 +142,7 @@ def load_set(limit: int | None = None, skipped: list | None = None) -> list[Utte
     """The aligned prompts, in name order (``skipped`` collects the names left out and why)."""
     if not available():
         raise RuntimeError(
-            f"the Asterisk prompts need apt-get install {' '.join(PACKAGES)} ffmpeg and "
+            f"the Asterisk prompts need apt-get install {' '.join(PACKAGES)} and "
             "pip install pocketsphinx")
     aligner = Aligner()
     out = []

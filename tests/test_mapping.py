@@ -296,6 +296,10 @@ def test_articulation_rest_and_closure():
     art = np.array([[1.0, 0, 0, 0], [1.0, 0, 0, 1.0]])
     c = control_targets(art)
     assert c[0, -1] > 5 and c[1, -1] == 0.0  # a closure shuts the jaw
+    # ... and leaves every muscle at rest: no press that would purse the lips (p/b/m are no pout)
+    assert np.all(c[1, :-1] == 0.0)
+    rounded = control_targets(np.array([[0.3, 1.0, 0.0, 1.0]]))
+    assert rounded[0, ORB] > 0.8 and rounded[0, -1] == 0.0  # a rounded closure (m before u) stays round
 
 
 def test_shipped_model_provenance():

@@ -11,12 +11,22 @@ muscle table and the jaw facts in FACE.md)::
     depressor_labii_inferioris = 0.45 * o         (lower lip drops)
     levator_labii_superioris   = 0.25 * o         (upper lip rises)
     depressor_anguli_oris      = 0.10 * o * (1 - spread)
-    orbicularis_oris           = 0.85 * round + 0.20 * k         (rounding; lip press)
+    orbicularis_oris           = 0.85 * round                    (rounding)
     risorius                   = 0.55 * spread * (1 - round)     (mouth widens)
     zygomaticus_major          = 0.15 * spread                   (corners rise a little)
 
 A speaker profile scales ``open``, ``round`` and ``spread`` (gains) and sets
 ``jaw_max_deg``. All-zero targets give V = 0 exactly.
+
+A closure shuts the jaw and leaves the lips at rest, where they meet; no
+muscle presses them. An earlier recipe added ``0.20 * k`` of orbicularis oris
+on closures as a lip press, but on the built-in head the sphincter narrows and
+purses the mouth (5 % narrower, the width of a rounding of 0.23) without
+changing the lip gap, so p, b and m read as a pout, which bilabials are not.
+Dropped, with no retraining (the network is upstream): on the dev sets of
+``benchmarks/accuracy.py --dev``, rounding rose on all four (natural Russian
+0.486 -> 0.526 offline, 0.462 -> 0.498 causal), nothing else moved, and D4 went
+0.7289 -> 0.7370 (0.7341 with half the press).
 """
 
 from __future__ import annotations
@@ -34,7 +44,6 @@ COEFFICIENTS: dict[str, float] = {
     "levator_labii_superioris": 0.25,
     "depressor_anguli_oris": 0.10,
     "orbicularis_round": 0.85,
-    "orbicularis_press": 0.20,
     "risorius": 0.55,
     "zygomaticus_major": 0.15,
 }
@@ -79,6 +88,6 @@ def control_targets(art: np.ndarray, jaw_max_deg: float = JAW_MAX_DEG,
     both("depressor_anguli_oris", c["depressor_anguli_oris"] * o * (1.0 - sp))
     both("risorius", c["risorius"] * sp * (1.0 - rd))
     both("zygomaticus_major", c["zygomaticus_major"] * sp)
-    out[:, _IDX["orbicularis_oris"]] = c["orbicularis_round"] * rd + c["orbicularis_press"] * cl
+    out[:, _IDX["orbicularis_oris"]] = c["orbicularis_round"] * rd
     out[:, _IDX["jaw_angle"]] = float(jaw_max_deg) * o
     return out

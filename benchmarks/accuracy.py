@@ -7,6 +7,7 @@
     python benchmarks/accuracy.py --no-peers --dev --model M.json   # a retrained model on the dev sets
     python benchmarks/accuracy.py --dev --oracle   # everything: about 5 minutes on 2 cores
     python benchmarks/accuracy.py --ci          # also 95 % intervals: how sure each figure and lead is
+    python benchmarks/accuracy.py --calibrated  # also each held-out voice with its own speaker profile
 
 Test material
 -------------
@@ -66,6 +67,12 @@ Metrics, per file, then averaged over the files of a set:
   20 % of the reference (visibly open).
 * ``RTF``: processing time / audio duration (lipmotion: load + analysis +
   mapping + mouth measures; peers: their analysis call inside their venv).
+
+With ``--calibrated``, two more rows score lipmotion on the synthetic set
+with a speaker profile per held-out voice (:func:`calibrated_profiles`): what
+``lipmotion calibrate`` makes from that voice's five held vowels
+(``espeak_corpus.held_vowels``, written as WAV at -6 dB with a -80 dBFS noise
+floor), applied to that voice's sentences in every language.
 
 With ``--ci``, a second table gives 95 % intervals by a seeded bootstrap over
 the files of a set (:func:`bootstrap_interval`: the files are resampled with
@@ -210,7 +217,7 @@ def _written(utts, folder: Path, set_name: str, labels: str) -> list[dict]:
         wav = folder / f"{u.name}.wav"
         espeak_corpus.write_wav(wav, u.samples, u.rate)
         items.append({"set": set_name, "name": u.name, "wav": wav, "phones": u.phones,
-                      "labels": labels})
+                      "labels": labels, "voice": getattr(u, "voice", None)})
     return items
 
 
@@ -314,6 +321,40 @@ def run_lipmotion(items: list[dict], mode: str, face, profile=None) -> tuple[dic
         openness = mouth.lip_gap_norm - mouth.rest_lip_gap / mouth.face_size
         rounding = 1.0 - mouth.mouth_width_norm
         out[it["name"]] = (mouth.times, openness, rounding)
+    return out, secs
+
+
+def calibrated_profiles(work: Path) -> dict:
+    """A speaker profile per held-out synthetic voice variant, as ``lipmotion calibrate`` makes it.
+
+    The variant (m6, m7, f4, f5) says the five calibration vowels in English
+    (:func:`espeak_corpus.held_vowels`); each is written as a WAV at -6 dB with a seeded
+    -80 dBFS noise floor and the profile is :func:`lipmotion.mapping.calibrate.calibrate` of
+    the five files. Returns ``{variant: Profile}``.
+    """
+    from lipmotion.mapping.calibrate import calibrate
+
+    folder = work / "calibration"
+    folder.mkdir(parents=True, exist_ok=True)
+    profiles = {}
+    for i, variant in enumerate(espeak_corpus.TEST_VARIANTS):
+        files = {}
+        for j, (v, (x, rate)) in enumerate(espeak_corpus.held_vowels(f"en-us+{variant}").items()):
+            noise = np.random.default_rng(100 * i + j).standard_normal(x.size) * 1e-4
+            files[v] = folder / f"{variant}_{v}.wav"
+            espeak_corpus.write_wav(files[v], 0.5 * np.asarray(x, np.float64) + noise, rate)
+        profiles[variant] = calibrate(files, name=variant)
+    return profiles
+
+
+def run_calibrated(items: list[dict], mode: str, face, profiles: dict) -> tuple[dict, dict]:
+    """:func:`run_lipmotion` on the synthetic set, each file with its voice variant's profile."""
+    out, secs = {}, {}
+    for it in items:
+        if it["set"] == "synthetic":
+            o, t = run_lipmotion([it], mode, face, profile=profiles[it["voice"].split("+")[1]])
+            out.update(o)
+            secs.update(t)
     return out, secs
 
 
@@ -445,7 +486,8 @@ def print_table(results: dict[str, dict[str, dict]]) -> None:
 
 
 #: Short column names of the tools in the ``--ci`` table.
-SHORT_NAMES = {"lipmotion (causal)": "causal", "loudness baseline (RMS)": "RMS",
+SHORT_NAMES = {"lipmotion (causal)": "causal", "lipmotion cal. (offline)": "cal. offline",
+               "lipmotion cal. (causal)": "cal. causal", "loudness baseline (RMS)": "RMS",
                "phone-target oracle": "oracle", "pylipsync 0.2.1": "pylipsync",
                "openfacefx 0.24 energy": "openfacefx"}
 
@@ -490,6 +532,9 @@ def main(argv=None) -> int:
                     help="also score the dev sets (Festival's Italian speakers, held-out natural Russian, "
                          "the same in noise and through other channels) "
                          "and print the dev score D")
+    ap.add_argument("--calibrated", action="store_true",
+                    help="also score each held-out synthetic voice with its own speaker profile "
+                         "(lipmotion calibrate of its five held vowels)")
     ap.add_argument("--model", type=Path, help="score this mapping model file instead of the shipped one")
     ap.add_argument("--ci", action="store_true",
                     help="also print 95 %% bootstrap intervals (over files) of lipmotion's figures "
@@ -520,6 +565,12 @@ def main(argv=None) -> int:
         for mode in ("offline", "causal"):
             out, sp = run_lipmotion(items, mode, face)
             results[f"lipmotion ({mode})"] = evaluate(out, sp, items)
+        if args.calibrated:
+            profiles = calibrated_profiles(work)
+            synthetic = [it for it in items if it["set"] == "synthetic"]
+            for mode in ("offline", "causal"):
+                out, sp = run_calibrated(synthetic, mode, face, profiles)
+                results[f"lipmotion cal. ({mode})"] = evaluate(out, sp, synthetic)
         out, sp = run_baseline(items)
         results["loudness baseline (RMS)"] = evaluate(out, sp, items)
         if args.oracle:

@@ -124,3 +124,25 @@ def test_lead_is_paired_by_file():
     lo_unpaired = accuracy.bootstrap_interval(ours)[0] - accuracy.bootstrap_interval(theirs)[1]
     assert lo_unpaired < 0 < lo
     assert np.isnan(accuracy.lead([0.5, np.nan], [0.4, 0.4])[1])
+
+
+def test_calibrated_rows_use_each_voices_own_profile(tmp_path):
+    """--calibrated: one profile per held-out voice, from its held vowels, applied to its files only."""
+    profiles = accuracy.calibrated_profiles(tmp_path)
+    assert sorted(profiles) == sorted(accuracy.espeak_corpus.TEST_VARIANTS)
+    for name, p in profiles.items():
+        assert p.name == name and p.cepstrum_scale is not None and p.speech_db is not None
+    assert len({float(p.cepstrum_scale[0]) for p in profiles.values()}) == len(profiles)
+    s, rate, phones = accuracy.espeak_corpus.synthesize_fresh("Bob bought a pie.", voice="en-us+f4")
+    wav = tmp_path / "f4.wav"
+    accuracy.espeak_corpus.write_wav(wav, s, rate)
+    items = [{"set": "synthetic", "name": "f4", "wav": wav, "phones": phones, "labels": "espeak",
+              "voice": "en-us+f4"}, {"set": "real", "name": "other", "wav": wav, "phones": phones,
+                                     "labels": "espeak", "voice": None}]
+    face = accuracy.load_face()
+    got, _ = accuracy.run_calibrated(items, "offline", face, profiles)
+    assert list(got) == ["f4"]  # the synthetic set only
+    want, _ = accuracy.run_lipmotion(items[:1], "offline", face, profile=profiles["f4"])
+    plain, _ = accuracy.run_lipmotion(items[:1], "offline", face)
+    assert np.array_equal(got["f4"][1], want["f4"][1])
+    assert not np.array_equal(got["f4"][2], plain["f4"][2])  # the profile changes the rounding

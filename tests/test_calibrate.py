@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -9,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from lipmotion.audio import resample
 from lipmotion.cli import main
 from lipmotion.errors import LipmotionError
 from lipmotion.mapping import Profile, load_profile, map_features
@@ -17,19 +19,14 @@ from lipmotion.mapping.calibrate import calibrate
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 import espeak_corpus  # noqa: E402
 
-VOWEL_TEXTS = {"a": "aah", "e": "eh", "i": "eee", "o": "oh", "u": "ooh"}
-
 
 @pytest.fixture(scope="module")
 def vowel_files(tmp_path_factory):
     """Sustained vowels of a held-out voice, quiet (-20 dB), with a little silence around."""
     d = tmp_path_factory.mktemp("vowels")
     files = {}
-    for v, text in VOWEL_TEXTS.items():
-        s, rate, _ = espeak_corpus.synthesize_fresh(text, voice="en-us+f5", rate_wpm=80)
-        pad = np.zeros(int(0.3 * rate))
-        x = np.concatenate([pad, s * 0.1, pad])
-        x += np.random.default_rng(0).standard_normal(x.size) * 1e-4
+    for v, (s, rate) in espeak_corpus.held_vowels("en-us+f5").items():
+        x = s * 0.1 + np.random.default_rng(0).standard_normal(s.size) * 1e-4
         espeak_corpus.write_wav(d / f"{v}.wav", x, rate)
         files[v] = d / f"{v}.wav"
     return files
@@ -38,10 +35,34 @@ def vowel_files(tmp_path_factory):
 def test_calibrate_from_vowels(vowel_files):
     p = calibrate({v: str(f) for v, f in vowel_files.items()}, name="f5")
     assert p.name == "f5"
-    assert -50 < p.speech_db < -20 and p.noise_floor_db < p.speech_db - 20
-    assert p.cepstrum_mean.shape == (12,) and p.cepstrum_scale.shape == (12,)
-    assert np.all((p.cepstrum_scale >= 0.5) & (p.cepstrum_scale <= 2.0))
-    assert set(p.vowels) == set(VOWEL_TEXTS)
+    assert -50 < p.speech_db < -20
+    assert p.cepstrum_scale.shape == (12,)
+    # held vowels scaled onto the training voices' held vowels: a voice like theirs, so neither
+    # clipped (0.5) nor far from theirs (0.50-0.88, median 0.76, tools/train_mapping.py)
+    assert np.all((p.cepstrum_scale > 0.55) & (p.cepstrum_scale < 1.0))
+    # what made the mapping worse is not written (calibrate.py): the recordings' own noise floor
+    # and a cepstral-mean estimate
+    assert p.noise_floor_db is None and p.cepstrum_mean is None
+    assert set(p.vowels) == set(espeak_corpus.HELD_VOWEL_TEXTS)
+
+
+def test_a_profile_from_a_quieter_room_keeps_the_pauses_at_rest(vowel_files):
+    """The noise floor is each recording's own, whatever room a profile was made in."""
+    from lipmotion.audio import Audio
+    from lipmotion.features import analyze
+
+    profile = dataclasses.replace(calibrate(vowel_files), noise_floor_db=-95.0)  # a silent booth
+    rng = np.random.default_rng(3)
+    s, rate, _ = espeak_corpus.synthesize_fresh("maybe my brother will bake some bread", voice="en-us+f5")
+    pad = np.zeros(int(1.5 * rate))
+    x = np.concatenate([pad, 0.3 * s, pad])
+    x = x + rng.standard_normal(x.size) * 10 ** (-55 / 20)  # this room: noise at -55 dBFS
+    f = analyze(Audio(resample(x, rate, 11025), 11025))
+    for p in (profile, None):
+        jaw = map_features(f, profile=p).jaw_angle
+        lead_in = f.times < 1.3
+        assert np.all(jaw[lead_in] == 0.0), p  # at rest before the first word
+        assert jaw.max() > 3.0  # and the speech still opens the mouth
 
 
 def test_one_vowel_gives_level_but_no_scaling(vowel_files):

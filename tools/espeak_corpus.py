@@ -308,6 +308,26 @@ def synthesize_fresh(text: str, voice: str = "en-us", rate_wpm: int = 175,
     return samples.copy(), rate, [tuple(p) for p in phones]
 
 
+#: What espeak-ng says for each calibration vowel of :data:`lipmotion.mapping.calibrate.VOWELS`.
+HELD_VOWEL_TEXTS: dict[str, str] = {"a": "aah", "e": "eh", "i": "eee", "o": "oh", "u": "ooh"}
+#: Speaking rate of :func:`held_vowels`, words/min (slow: each vowel is held).
+HELD_VOWEL_RATE_WPM = 80
+
+
+def held_vowels(voice: str, pad_s: float = 0.3) -> dict[str, tuple[np.ndarray, int]]:
+    """The five calibration vowels held by one voice, as ``lipmotion calibrate`` asks a speaker.
+
+    Returns ``{vowel: (samples, rate)}``, each with ``pad_s`` of silence before and after.
+    Fresh processes (:func:`synthesize_fresh`), so the audio does not depend on what ran before.
+    """
+    out = {}
+    for v, text in HELD_VOWEL_TEXTS.items():
+        x, rate, _ = synthesize_fresh(text, voice=voice, rate_wpm=HELD_VOWEL_RATE_WPM)
+        pad = np.zeros(int(pad_s * rate), dtype=x.dtype)
+        out[v] = (np.concatenate([pad, x, pad]), rate)
+    return out
+
+
 #: Where Debian's mbrola-<voice> packages put the voice databases.
 MBROLA_DIR = "/usr/share/mbrola"
 

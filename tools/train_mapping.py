@@ -325,8 +325,9 @@ MAX_ITER = 800
 L2 = 3e-4
 #: Loss weights of the outputs (open, round, spread, closure).
 WEIGHTS = np.array([1.0, 0.7, 0.5, 0.7])
-#: Calibration vowels -> espeak base symbols whose frames define the prototype.
-VOWEL_CLASSES = {"a": "aA", "e": "eE", "i": "iI", "o": "oO", "u": "uU"}
+#: The reference of speaker calibration (:func:`calibration_prototypes`): training voices only.
+CALIBRATION_VOICES = tuple(f"en-us+{v}" for v in espeak_corpus.TRAIN_VARIANTS
+                           + espeak_corpus.EXTRA_TRAIN_VARIANTS)
 #: The formant inputs are read from the LPC spectrum pre-emphasised from this frequency, Hz
 #: (:func:`lipmotion.mapping.model.formants`).
 FORMANT_PRE_EMPHASIS_HZ = 50.0
@@ -511,19 +512,7 @@ def train() -> FrameModel:
     print(f"trained on {x.shape[0]} frames: loss {res.fun:.5f} after {res.nit} iterations, "
           f"{time.time() - t0:.1f} s", flush=True)
     w1, b1, w2, b2 = net.unpack(net.w)
-    # vowel prototypes: the normalised cepstrum (what the network sees) in each vowel class
-    protos: dict[str, list] = {v: [] for v in VOWEL_CLASSES}
-    off = PAST * (LEVEL_INPUTS + ORDER + N_FORMANTS) + LEVEL_INPUTS
-    for (_, f, _, phones), xi in zip(items, xs, strict=True):
-        c = xi[:, off: off + ORDER]
-        for s, e, lab in phones:
-            base = lab.replace(":", "")
-            for v, symbols in VOWEL_CLASSES.items():
-                if len(base) == 1 and base in symbols:
-                    m = (f.times >= s + 0.25 * (e - s)) & (f.times < e - 0.25 * (e - s))
-                    if m.any():
-                        protos[v].append(c[m])
-    prototypes = {v: np.vstack(p).mean(axis=0) for v, p in protos.items() if p}
+    prototypes = calibration_prototypes()
     meta = {
         "script": "tools/train_mapping.py",
         "corpus": "tools/espeak_corpus.py train + train-extra sets, tools/festival_corpus.py "
@@ -546,6 +535,8 @@ def train() -> FrameModel:
         "frames": int(x.shape[0]),
         "augmentation": {"mode": "speed", "speed_factors": list(SPEED_FACTORS),
                          "corpora": ["arpabet", "espeak"]},
+        "calibration_reference": f"vowels a e i o u held by {len(CALIBRATION_VOICES)} training "
+                                 "voices (en-us)",
         "hidden": HIDDEN, "seed": SEED, "max_iter": MAX_ITER, "l2": L2,
         "targets": list(TARGET_NAMES),
     }
@@ -553,6 +544,32 @@ def train() -> FrameModel:
                        prototypes, dict(DYNAMICS), meta, LEVEL_INPUTS, FORMANT_PRE_EMPHASIS_HZ)
     report(model, items)
     return FrameModel.from_dict(json.loads(json.dumps(model.to_dict())))
+
+
+def calibration_prototypes() -> dict[str, np.ndarray]:
+    """The reference of speaker calibration: the training voices' held calibration vowels.
+
+    Every voice of :data:`CALIBRATION_VOICES` says the five vowels as ``lipmotion calibrate``
+    asks a speaker to (:func:`espeak_corpus.held_vowels`);
+    :func:`lipmotion.mapping.calibrate.vowel_statistics` gives each vowel's mean LPCC, as it does
+    for the speaker; each voice's mean over its five vowels is removed (its vowel space, not its
+    spectral tilt) and the voices are averaged. A speaker's vowel space is scaled onto this one,
+    like against like: the previous reference, the training speech's normalised cepstrum in
+    espeak's vowel classes (connected speech, close- and open-mid merged, coarticulated), was so
+    much smaller than any held vowel that every voice, training voices included, got a scale of
+    0.39-0.49 and the clip at 0.5. Against held vowels the 37 training voices get 0.50-0.88
+    (median 0.76; below 1 because a least-squares fit onto an average shrinks), the held-out
+    m6, m7, f4 and f5 0.61-0.83.
+    """
+    from lipmotion.mapping.calibrate import vowel_statistics
+
+    per_voice = []
+    for voice in CALIBRATION_VOICES:
+        means = {v: vowel_statistics(Audio(resample(x, rate, ANALYSIS_RATE), ANALYSIS_RATE))["lpcc"][:ORDER]
+                 for v, (x, rate) in espeak_corpus.held_vowels(voice).items()}
+        centre = np.mean(list(means.values()), axis=0)
+        per_voice.append({v: c - centre for v, c in means.items()})
+    return {v: np.mean([d[v] for d in per_voice], axis=0) for v in espeak_corpus.HELD_VOWEL_TEXTS}
 
 
 def report(model: FrameModel, items) -> None:
@@ -577,6 +594,8 @@ def main(argv=None) -> int:
         shipped = FrameModel.from_dict(json.loads(OUT.read_text()), str(OUT))
         diff = max(float(np.max(np.abs(getattr(model, k) - getattr(shipped, k))))
                    for k in ("w1", "b1", "w2", "b2", "in_mean", "in_std", "lpcc_mean"))
+        diff = max([diff] + [float(np.max(np.abs(model.vowel_prototypes[v] - shipped.vowel_prototypes[v])))
+                             for v in shipped.vowel_prototypes])
         print(f"largest difference from the shipped model: {diff:.2e}")
         return 0 if diff < 1e-4 else 1
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -5,18 +5,32 @@ bed, ``i`` as in see, ``o`` as in go, ``u`` as in boot); any subset of at
 least one works, all five work best. From them:
 
 * **level**: ``speech_db`` = the median over the vowels of each file's 90th
-  percentile frame energy (dB), ``noise_floor_db`` = the 5th percentile of all
-  frames if the files contain silence, else ``speech_db - 40``. They start the
-  adaptive level trackers, so the first syllable of a quiet speaker already
-  opens fully.
-* **cepstrum.mean**: the speaker's long-term LPCC mean, estimated as the mean
-  of the vowel means plus the training voices' offset between their speech
-  mean and their vowel mean. It starts the cepstral-mean tracker.
+  percentile frame energy (dB). It starts the speech-level tracker, so the
+  first syllable of a quiet speaker already opens fully.
 * **cepstrum.scale** (two or more vowels): the least-squares scale s that maps
-  the speaker's vowel means (minus their mean) onto the training voices' vowel
-  prototypes (minus theirs), one number for all coefficients (five points do
-  not support more), clipped to 0.5..2: a simple normalisation of the
-  speaker's vowel space onto the model's.
+  the speaker's vowel means (minus their mean) onto the model's
+  ``vowel_prototypes``, the same five vowels held by the training voices
+  (minus each voice's mean; ``tools/train_mapping.py``), one number for all
+  coefficients (five points do not support more), clipped to 0.5..2: a simple
+  normalisation of the speaker's vowel space onto the model's.
+
+What a profile does, measured (``python benchmarks/accuracy.py --calibrated``:
+each held-out synthetic voice calibrated from its own five held vowels) is in
+the benchmark's table. Two things calibration used to write are left out,
+because on those voices they made the mapping worse:
+
+* the calibration recordings' noise floor as the start of the noise-floor
+  tracker: a floor from a quieter room (or a cleaner microphone) than the
+  recording being animated held the mouth open in its pauses until the floor
+  had crept up (pauses at rest 1.00 -> 0.50, closures 0.92 -> 0.81);
+* the speaker's long-term cepstral mean as the start of the cepstral-mean
+  tracker (estimated from the vowels): closures 0.92 -> 0.78, although the
+  estimate was nearer the speaker's true mean than the training mean is. The
+  network was trained on recordings of a few seconds whose running mean starts
+  at the training mean, so it expects cepstra that are not yet normalised.
+
+A profile may still set ``cepstrum.mean`` by hand; ``level.noise_floor_db``
+is read (older profiles have it) but not used.
 
 :func:`record_vowels` runs a guided microphone session (prompts for each
 vowel, records it) with the optional ``sounddevice`` package.
@@ -32,7 +46,7 @@ import numpy as np
 
 from ..errors import LipmotionError
 from .model import FrameModel, default_model, speech_band_db
-from .profile import SCALE_RANGE, Profile
+from .profile import N_CEPSTRUM, SCALE_RANGE, Profile
 
 #: Calibration vowels and a prompt word for each.
 VOWELS: dict[str, str] = {
@@ -81,10 +95,8 @@ def vowel_statistics(source) -> dict:
     return {
         "lpcc": f.lpcc[steady, :12].mean(axis=0),
         "energy_db": float(np.percentile(e, 90)),
-        "quiet_db": float(np.percentile(e, 5)),
         "frames": int(steady.sum()),
         "file": audio.path or "",
-        "silence": bool((e < top - 30.0).sum() >= 10),
     }
 
 
@@ -121,33 +133,23 @@ def calibrate(vowels: Mapping[str, Iterable | str | os.PathLike], name: str = ""
     means = {v: np.mean([s["lpcc"] for s in ss], axis=0) for v, ss in stats.items()}
     levels = [np.median([s["energy_db"] for s in ss]) for ss in stats.values()]
     speech_db = float(np.median(levels))
-    quiet = [s["quiet_db"] for ss in stats.values() for s in ss if s["silence"]]
-    floor_db = float(np.min(quiet)) if quiet else speech_db - 40.0
-    floor_db = min(floor_db, speech_db - 20.0)
-
-    protos = {v: np.asarray(p) for v, p in model.vowel_prototypes.items()}
+    protos = {v: np.asarray(p)[:N_CEPSTRUM] for v, p in model.vowel_prototypes.items()}
     known = [v for v in means if v in protos]
-    spk_vowel_mean = np.mean([means[v] for v in means], axis=0)
-    if protos:
-        proto_mean = np.mean([protos[v] for v in (known or protos)], axis=0)
-        speech_mean = spk_vowel_mean + (model.lpcc_mean - proto_mean)
-    else:
-        speech_mean = spk_vowel_mean
     scale = None
     if len(known) >= 2:
-        a = np.array([means[v] - np.mean([means[k] for k in known], axis=0) for v in known])
-        b = np.array([protos[v] - proto_mean for v in known])
+        a = np.array([means[v][:N_CEPSTRUM] - np.mean([means[k][:N_CEPSTRUM] for k in known], axis=0)
+                      for v in known])
+        b = np.array([protos[v] - np.mean([protos[k] for k in known], axis=0) for v in known])
         num = float(np.sum(a * b))
         den = float(np.sum(a * a))
-        scale = np.full(a.shape[1], num / den if den > 1e-9 else 1.0)
+        scale = np.full(N_CEPSTRUM, num / den if den > 1e-9 else 1.0)
         scale = np.clip(scale, *SCALE_RANGE)
     provenance = {
         v: {"files": [s["file"] for s in ss], "energy_db": round(float(np.median(
             [s["energy_db"] for s in ss])), 2), "frames": int(sum(s["frames"] for s in ss))}
         for v, ss in stats.items()
     }
-    return Profile(name=name, speech_db=speech_db, noise_floor_db=floor_db,
-                   cepstrum_mean=speech_mean, cepstrum_scale=scale, vowels=provenance)
+    return Profile(name=name, speech_db=speech_db, cepstrum_scale=scale, vowels=provenance)
 
 
 def record_vowels(vowels: Iterable[str] = tuple(VOWELS), seconds: float = 2.0,

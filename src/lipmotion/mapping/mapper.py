@@ -94,8 +94,9 @@ class Mapper:
         m, p = self.model, self.profile
         fr = m.frame_rate
         level = LevelParams(**(m.dynamics.get("level", {}) or {}))
+        # a profile's speech level starts the speech-level tracker; the noise floor is always this
+        # recording's own (a profile's floor, from another room, held pauses open: calibrate.py)
         level.initial_peak_db = p.speech_db
-        level.initial_floor_db = p.noise_floor_db
         self._level = LevelTracker(level, fr)
         self._dip = EnvelopeDip(fr) if m.level_inputs == 3 else None
         self._cmn = CepstralNormalizer(m.lpcc_mean, fr, initial_mean=p.cepstrum_mean)

@@ -11,11 +11,12 @@ left out (the default mapping's value is used)::
       "name": "alice",                       # free text
       "level": {                             # dB of the short-time energy (full scale = 0 dB)
         "speech_db": -21.5,                  #   typical loud-vowel level: starts the speech-level tracker
-        "noise_floor_db": -68.0              #   quietest level: starts the noise-floor tracker
-      },
+        "noise_floor_db": -68.0              #   read but not used (older profiles have it; the
+      },                                     #   floor is each recording's own: calibrate.py)
       "cepstrum": {
-        "mean": [c1, ..., c12],              # the speaker's long-term mean LPC cepstrum (starts the
-                                             #   cepstral-mean tracker)
+        "mean": [c1, ..., c12],              # optional, by hand (calibrate does not write it): the
+                                             #   speaker's long-term mean LPC cepstrum, which starts
+                                             #   the cepstral-mean tracker
         "scale": [s1, ..., s12]              # 0.5..2: per-coefficient scale of the speaker's vowel
                                              #   space onto the training voices' (c - mean) * scale
       },
@@ -58,10 +59,13 @@ class Profile:
     Attributes
     ----------
     name : str
-    speech_db, noise_floor_db : float or None
-        Start values of the level trackers, dB.
+    speech_db : float or None
+        Start value of the speech-level tracker, dB.
+    noise_floor_db : float or None
+        Read and written back, not used: the noise floor is each recording's own.
     cepstrum_mean : ndarray (12,) or None
-        The speaker's mean LPCC; starts the cepstral-mean tracker.
+        The speaker's mean LPCC (by hand; ``calibrate`` does not write it); starts the
+        cepstral-mean tracker.
     cepstrum_scale : ndarray (12,) or None
         Per-coefficient scale of the mean-normalised LPCC before the frame model.
     gains : dict

@@ -137,9 +137,9 @@ def calibrate(vowels: Mapping[str, Iterable | str | os.PathLike], name: str = ""
     known = [v for v in means if v in protos]
     scale = None
     if len(known) >= 2:
-        a = np.array([means[v][:N_CEPSTRUM] - np.mean([means[k][:N_CEPSTRUM] for k in known], axis=0)
-                      for v in known])
-        b = np.array([protos[v] - np.mean([protos[k] for k in known], axis=0) for v in known])
+        a = np.array([means[v][:N_CEPSTRUM] for v in known])
+        b = np.array([protos[v] for v in known])
+        a, b = a - a.mean(axis=0), b - b.mean(axis=0)
         num = float(np.sum(a * b))
         den = float(np.sum(a * a))
         scale = np.full(N_CEPSTRUM, num / den if den > 1e-9 else 1.0)

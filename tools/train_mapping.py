@@ -262,6 +262,12 @@ The products over the frames are float32 since then (:class:`MLP`): the same los
 digits and the same figures (D4 0.7289; the network's weights moved by up to 0.035), in
 half the training time.
 
+Then, after the network and without retraining, :mod:`lipmotion.mapping.articulation` stopped
+pressing the lips on closures (the press pursed the mouth, which read as rounding): D4 0.7289 ->
+0.7370, rounding up on every set. The vowel prototypes that speaker calibration scales onto are
+now the training voices' held calibration vowels (:func:`calibration_prototypes`), not their
+connected speech: no change to the network or to D4.
+
 Run (about 20 minutes on 2 cores)::
 
     python tools/train_mapping.py            # writes the shipped file

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -169,6 +170,34 @@ def test_offline_anticipates_causal(sentence):
     onset_off = np.argmax(off.jaw_angle > 1.0)
     onset_cau = np.argmax(cau.jaw_angle > 1.0)
     assert onset_off < onset_cau
+
+
+def test_offline_leads_each_control_by_its_own_frames(sentence):
+    """Offline, control j of frame m is the causal chain's control j of frame m + lead_j."""
+    audio, _ = sentence
+    f = analyze(audio)
+    m = default_model()
+    CONTROLS = [*MUSCLE_NAMES, "jaw_angle"]
+    lead = {"orbicularis_oris": 3, "risorius": 2}
+    dyn = {**m.dynamics, "anticipation_frames": 1, "anticipation_frames_by_muscle": lead}
+    model = dataclasses.replace(m, dynamics=dyn)
+    off = map_features(f, mode="offline", model=model).controls()
+    cau = map_features(f, mode="causal", model=model).controls()
+    n = off.shape[0]
+    for j, name in enumerate(CONTROLS):
+        a = 3 if name == "orbicularis_oris" else 2 if name.startswith("risorius") else 1
+        np.testing.assert_allclose(off[: n - 3, j], cau[a: n - 3 + a, j], atol=1e-12, err_msg=name)
+    assert Mapper(mode="offline", model=model).lookahead_frames == m.ahead + 3
+    assert Mapper(mode="causal", model=model).lookahead_frames == m.ahead
+    # chunked, the per-control leads give the same frames
+    mapper, parts = Mapper(mode="offline", model=model), []
+    for i in range(0, f.n_frames, 7):
+        parts.append(mapper.push(f.slice(i, i + 7)))
+    parts.append(mapper.flush())
+    np.testing.assert_allclose(np.vstack([p.controls() for p in parts]), off, rtol=0, atol=1e-12)
+    bad = dataclasses.replace(m, dynamics={**m.dynamics, "anticipation_frames_by_muscle": {"jaw": 1}})
+    with pytest.raises(LipmotionError, match="unknown control 'jaw'"):
+        Mapper(mode="offline", model=bad)
 
 
 def test_output_ranges(sentence):

@@ -338,12 +338,17 @@ CALIBRATION_VOICES = tuple(f"en-us+{v}" for v in espeak_corpus.TRAIN_VARIANTS
 #: (:func:`lipmotion.mapping.model.formants`).
 FORMANT_PRE_EMPHASIS_HZ = 50.0
 #: Look-ahead, dynamics and loudness-tracker settings shipped with the model (read by the Mapper).
+#: Offline, the jaw and the lip openers are taken 1 frame ahead, the slower lip muscles 2
+#: (:mod:`lipmotion.mapping.mapper`).
 #: max_range_db 45 (the library's default is 55): frames more than 45 dB below the speech level
 #: are silence, so breaths in pauses of clean recordings keep the mouth at rest. floor_rise_db_s
 #: 1 (default 4) with a 3-s minimum-statistics window: in connected speech whose dips never reach
 #: the noise the floor no longer climbs into the speech, and a lasting rise of the noise is still
 #: followed within about 3.5 s (the window and its 0.5-s blocks).
-DYNAMICS = {"anticipation_frames": 2, "time_scale": 1.0,
+DYNAMICS = {"anticipation_frames": 1,
+            "anticipation_frames_by_muscle": {"orbicularis_oris": 2, "risorius": 2,
+                                              "zygomaticus_major": 2},
+            "time_scale": 1.0,
             "level": {"floor_smooth_s": 0.05, "gate_db": 8.0, "onset_db": 3.0, "max_range_db": 45.0,
                       "floor_rise_db_s": 1.0, "floor_window_s": 3.0}}
 

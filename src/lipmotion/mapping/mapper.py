@@ -6,11 +6,17 @@ One model, two modes:
   m + ``ahead`` (2 frames) have arrived. Algorithmic latency = half the
   analysis window (11.6 ms) + 2 hops (20 ms) + at most one hop of waiting
   (10 ms) = 41.6 ms at 11,025 Hz, 256 samples, 100 frames/s.
-* ``offline``: the same chain, and the output is taken ``anticipation``
-  frames later (the mouth moves before the sound, as real mouths do, and the
-  lag of the muscle dynamics is taken back). Look-ahead = 11.6 ms + (2 + 2)
-  hops = 51.6 ms with the shipped model (anticipation 2 frames: on the dev sets of
-  ``tools/train_mapping.py``, 0 and 3 frames score lower and 1 frame within noise).
+* ``offline``: the same chain, and each control is taken a few frames later
+  (the mouth moves before the sound, as real mouths do, and the lag of the
+  muscle dynamics is taken back): the model's ``anticipation_frames``, with
+  ``anticipation_frames_by_muscle`` for the muscles that differ. The shipped
+  model takes the jaw and the lip openers 1 frame ahead and the slower lip
+  muscles (orbicularis oris, risorius, zygomaticus major: attack 45-60 ms
+  against 30 ms) 2 frames ahead, as lip rounding leads the jaw in speech.
+  Look-ahead = 11.6 ms + (2 + 2) hops = 51.6 ms (the largest lead). On the dev
+  sets of ``tools/train_mapping.py`` (offline half of D4): every control 2
+  frames ahead 0.7391, 1 frame 0.7464, jaw 1 and lips 2 0.7494 (all four sets
+  up, vowels open too), jaw 1 and lips 3 0.7492, jaw 0 and lips 2 0.7439.
 
 The chain, per frame (all causal and stateful, so the result does not depend
 on how the features are chunked):
@@ -37,11 +43,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..controls import N_MUSCLES, ControlTrack
+from ..controls import CONTROL_NAMES, N_MUSCLES, ControlTrack
 from ..errors import LipmotionError
 from ..features import Features
 from .articulation import control_targets
-from .dynamics import DynamicsParams, MuscleDynamics
+from .dynamics import DynamicsParams, MuscleDynamics, _per_control
 from .model import (
     CepstralNormalizer,
     EnvelopeDip,
@@ -103,7 +109,9 @@ class Mapper:
         self._scale = np.ones(m.order) if p.cepstrum_scale is None else p.cepstrum_scale[: m.order]
         scale = float(m.dynamics.get("time_scale", 1.0))
         self._dyn = MuscleDynamics(DynamicsParams.default(scale), fr)
-        self.anticipation = int(m.dynamics.get("anticipation_frames", 0)) if mode == "offline" else 0
+        #: Frames each control is taken ahead (offline only), per CONTROL_NAMES; and the largest.
+        self.lead = _anticipation(m.dynamics) if mode == "offline" else np.zeros(len(CONTROL_NAMES), int)
+        self.anticipation = int(self.lead.max())
         self._rows = np.zeros((0, m.n_inputs_per_frame))
         self._loud = np.zeros(0)
         self._times = np.zeros(0)        # times of frames not yet emitted
@@ -193,14 +201,14 @@ class Mapper:
         return self._emit(final)
 
     def _emit(self, final: bool) -> ControlTrack:
-        a = self.anticipation
-        n_out = self._pending.shape[0] - a
+        n_out = self._pending.shape[0] - self.anticipation
         if final:
             n_out = self._times.size
         n_out = max(0, min(n_out, self._times.size))
         if n_out == 0:
             return _empty_track(self._duration)
-        values = self._pending[a: a + n_out]
+        # control j of frame i is the dynamics output of frame i + lead[j]
+        values = self._pending[np.arange(n_out)[:, None] + self.lead, np.arange(self.lead.size)]
         times = self._times[:n_out]
         self._times = self._times[n_out:]
         self._pending = self._pending[n_out:]
@@ -232,6 +240,24 @@ class Mapper:
         self._rows = np.zeros((0, m.n_inputs_per_frame))
         self._loud = np.zeros(0)
         return self._emit(final=True)
+
+
+def _anticipation(dynamics: dict) -> np.ndarray:
+    """Per-control offline lead in frames from a model's dynamics settings.
+
+    ``anticipation_frames`` (all controls) and optionally ``anticipation_frames_by_muscle``
+    (``{muscle or control name: frames}``, a name without ``_left``/``_right`` sets both).
+    """
+    default = int(dynamics.get("anticipation_frames", 0))
+    by_muscle = dynamics.get("anticipation_frames_by_muscle", {}) or {}
+    unknown = set(by_muscle) - set(CONTROL_NAMES) - {
+        n.replace("_left", "").replace("_right", "") for n in CONTROL_NAMES}
+    if unknown:
+        raise LipmotionError(f"anticipation_frames_by_muscle: unknown control {sorted(unknown)[0]!r}")
+    lead = np.array([int(round(v)) for v in _per_control(by_muscle, default)])
+    if np.any(lead < 0):
+        raise LipmotionError("anticipation frames must be >= 0")
+    return lead
 
 
 def map_features(features: Features, profile: Profile | str | None = None,

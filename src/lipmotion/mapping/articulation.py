@@ -5,7 +5,7 @@ The frame model gives four numbers per frame in 0..1: ``open``, ``round``,
 by a fixed, symmetric, linear recipe (after the visible effects in PAPER.md's
 muscle table and the jaw facts in FACE.md)::
 
-    k      = clip((closure - 0.12) / 0.33, 0, 1) (closure sharpened)
+    k      = clip((closure - 0.10) / 0.30, 0, 1) (closure sharpened)
     o      = open * (1 - k)                       (a closure wins over opening)
     theta  = jaw_max_deg * o                      (jaw: 11 degrees at full opening)
     depressor_labii_inferioris = 0.45 * o         (lower lip drops)
@@ -52,12 +52,15 @@ COEFFICIENTS: dict[str, float] = {
 #: Chosen on the dev sets of ``benchmarks/accuracy.py --dev`` (never the real test speech): the
 #: lowest thresholds of those tried (0.2/0.7, 0.15/0.6, 0.15/0.5, 0.12/0.45, 0.1/0.4) that keep
 #: the natural-speech dev set's vowels open (>= 0.95, offline and causal). For the shipped model
-#: 0.12/0.45 (its natural-speech vowels open are 0.958 offline, 0.966 causal; 0.1/0.4 gave
-#: 0.945 offline; from 0.15/0.5, closures go 0.929 -> 0.947 on natural Russian speech and
-#: 0.924 -> 0.944 in noise). For the model before it, 0.15/0.5 (0.12/0.45 gave 0.947), and for
-#: the one before that, from 0.15/0.6, closures went 0.80 -> 0.87 on natural Russian speech.
-CLOSURE_LOW: float = 0.12
-CLOSURE_HIGH: float = 0.45
+#: 0.1/0.4: with the offline mode taking the jaw 1 frame ahead and the lips 2 (:mod:`.mapper`),
+#: its natural-speech vowels open are 0.955 offline and 0.956 causal at 0.1/0.4 (0.966 at
+#: 0.12/0.45), and from 0.12/0.45 closures go 0.944 -> 0.958 on natural Russian speech, 0.992 ->
+#: 1.000 on the Italian set and 0.814 -> 0.851 through channels (D4 0.7421 -> 0.7464). Before
+#: that anticipation, the same network allowed 0.12/0.45 (0.1/0.4 gave 0.945 offline); the
+#: model before it 0.15/0.5 (0.12/0.45 gave 0.947), and for the one before that, from 0.15/0.6,
+#: closures went 0.80 -> 0.87 on natural Russian speech.
+CLOSURE_LOW: float = 0.10
+CLOSURE_HIGH: float = 0.40
 
 _IDX = {name: i for i, name in enumerate(CONTROL_NAMES)}
 

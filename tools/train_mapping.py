@@ -268,6 +268,23 @@ pressing the lips on closures (the press pursed the mouth, which read as roundin
 now the training voices' held calibration vowels (:func:`calibration_prototypes`), not their
 connected speech: no change to the network or to D4.
 
+Then the offline anticipation per muscle (:mod:`lipmotion.mapping.mapper`; no retraining; the
+offline half of D4, against 0.7391 with every control 2 frames ahead): every control 1 frame
+ahead 0.7464; the jaw and the lip openers 1 frame and the lip muscles (orbicularis oris,
+risorius, zygomaticus major) 2 frames, 0.7494 (shipped: all four sets rise, and their vowels
+open: Italian 0.910 -> 0.924, natural Russian 0.958 -> 0.966, in noise 0.863 -> 0.889); lips 3
+frames 0.7492; jaw 0 and lips 2 0.7439. D4 0.7370 -> 0.7421, and the closure rule then allows
+0.1/0.4 (natural-speech vowels open 0.955 offline, 0.956 causal): D4 0.7464.
+
+Then, tried and not adopted (D4 at the thresholds the vowel rule allows each model):
+:data:`CONVERGED_MEAN`, every second recording's cepstral-mean tracker started at its own
+speech mean, retrained with two seeds: seed 7 0.7496 (0.1/0.4) against the shipped 0.7464,
+seed 8 0.7492 (0.12/0.45: at 0.1/0.4 its natural-speech vowels open fall to 0.946) against
+0.7477 (0.1/0.4) for the shipped setting with seed 8. +0.003 and +0.0015: within the spread of
+seeds. It did what it was meant to on long recordings (the 63 natural Russian dev sentences
+joined into one 604-s recording: r_open 0.748 -> 0.767 with seed 7, old anticipation), but
+the Italian set's closures fell (0.992 -> 0.968 at 0.12/0.45).
+
 Run (about 20 minutes on 2 cores)::
 
     python tools/train_mapping.py            # writes the shipped file
@@ -305,6 +322,7 @@ from lipmotion.features import analyze  # noqa: E402
 from lipmotion.mapping.mapper import map_features, model_inputs  # noqa: E402
 from lipmotion.mapping.model import N_FORMANTS, TARGET_NAMES, FrameModel  # noqa: E402
 from lipmotion.mapping.phones import frame_targets  # noqa: E402
+from lipmotion.mapping.profile import Profile  # noqa: E402
 
 OUT = ROOT / "src" / "lipmotion" / "mapping" / "data" / "default_model.json"
 
@@ -327,6 +345,12 @@ MBROLA = True
 ASTERISK = False
 #: Speed-perturbation factors: each training utterance is also read at rate * alpha.
 SPEED_FACTORS = (1.12, 1.24)
+#: Every second training recording's cepstral-mean tracker starts at that recording's own speech
+#: mean (the mean LPCC of its frames above their median energy) instead of the reference: the
+#: regime of a long recording, or of a profile's mean, whose tracker has converged. Without it
+#: the network sees almost only cepstra that are not yet normalised (recordings of a few
+#: seconds, time constant 4 s). Off: within the spread of seeds (see above).
+CONVERGED_MEAN = False
 MAX_ITER = 800
 L2 = 3e-4
 #: Loss weights of the outputs (open, round, spread, closure).
@@ -506,8 +530,12 @@ def train() -> FrameModel:
     n_in = (PAST + AHEAD + 1) * (LEVEL_INPUTS + ORDER + N_FORMANTS)
     pm = provisional_model(lpcc_mean, n_in)
     xs, ys, keep, labels = [], [], [], []
-    for _, f, t, _ in items:
-        x, loud = model_inputs(f, pm)
+    for i, (_, f, t, _) in enumerate(items):
+        own = None
+        if CONVERGED_MEAN and i % 2 == 1:
+            e = f.energy_db
+            own = Profile(cepstrum_mean=f.lpcc[e > np.percentile(e, 50), :ORDER].mean(axis=0))
+        x, loud = model_inputs(f, pm, own)
         xs.append(x)
         ys.append(np.column_stack([t.openness, t.rounding, t.spread, t.closure.astype(float)]))
         keep.append(loud > 0)

@@ -17,7 +17,8 @@ least one works, all five work best. From them:
 What a profile does, measured (``python benchmarks/accuracy.py --calibrated``:
 each held-out synthetic voice calibrated from its own five held vowels) is in
 the benchmark's table. Two things calibration used to write are left out,
-because on those voices they made the mapping worse:
+because on those voices they made the mapping worse (figures measured with
+the closure thresholds and anticipation of then, 0.12/0.45 and 2 frames):
 
 * the calibration recordings' noise floor as the start of the noise-floor
   tracker: a floor from a quieter room (or a cleaner microphone) than the

@@ -16,7 +16,9 @@ One model, two modes:
   Look-ahead = 11.6 ms + (2 + 2) hops = 51.6 ms (the largest lead). On the dev
   sets of ``tools/train_mapping.py`` (offline half of D4): every control 2
   frames ahead 0.7391, 1 frame 0.7464, jaw 1 and lips 2 0.7494 (all four sets
-  up, vowels open too), jaw 1 and lips 3 0.7492, jaw 0 and lips 2 0.7439.
+  up, vowels open too), jaw 1 and lips 3 0.7492, jaw 0 and lips 2 0.7439;
+  at the closure thresholds since (0.1/0.4) 0.7535, and 0.7522 with the lip
+  openers (depressor labii inferioris, levator labii superioris) 2 frames too.
 
 The chain, per frame (all causal and stateful, so the result does not depend
 on how the features are chunked):

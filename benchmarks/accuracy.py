@@ -347,14 +347,13 @@ def calibrated_profiles(work: Path) -> dict:
     return profiles
 
 
-def run_calibrated(items: list[dict], mode: str, face, profiles: dict) -> tuple[dict, dict]:
-    """:func:`run_lipmotion` on the synthetic set, each file with its voice variant's profile."""
+def run_lipmotion_calibrated(items: list[dict], mode: str, face, profiles: dict) -> tuple[dict, dict]:
+    """:func:`run_lipmotion`, each synthetic file with its voice variant's profile."""
     out, secs = {}, {}
     for it in items:
-        if it["set"] == "synthetic":
-            o, t = run_lipmotion([it], mode, face, profile=profiles[it["voice"].split("+")[1]])
-            out.update(o)
-            secs.update(t)
+        o, t = run_lipmotion([it], mode, face, profile=profiles[it["voice"].split("+")[1]])
+        out.update(o)
+        secs.update(t)
     return out, secs
 
 
@@ -569,7 +568,7 @@ def main(argv=None) -> int:
             profiles = calibrated_profiles(work)
             synthetic = [it for it in items if it["set"] == "synthetic"]
             for mode in ("offline", "causal"):
-                out, sp = run_calibrated(synthetic, mode, face, profiles)
+                out, sp = run_lipmotion_calibrated(synthetic, mode, face, profiles)
                 results[f"lipmotion cal. ({mode})"] = evaluate(out, sp, synthetic)
         out, sp = run_baseline(items)
         results["loudness baseline (RMS)"] = evaluate(out, sp, items)

@@ -127,7 +127,7 @@ def test_lead_is_paired_by_file():
 
 
 def test_calibrated_rows_use_each_voices_own_profile(tmp_path):
-    """--calibrated: one profile per held-out voice, from its held vowels, applied to its files only."""
+    """--calibrated: one profile per held-out voice, from its held vowels, applied to its files."""
     profiles = accuracy.calibrated_profiles(tmp_path)
     assert sorted(profiles) == sorted(accuracy.espeak_corpus.TEST_VARIANTS)
     for name, p in profiles.items():
@@ -137,12 +137,11 @@ def test_calibrated_rows_use_each_voices_own_profile(tmp_path):
     wav = tmp_path / "f4.wav"
     accuracy.espeak_corpus.write_wav(wav, s, rate)
     items = [{"set": "synthetic", "name": "f4", "wav": wav, "phones": phones, "labels": "espeak",
-              "voice": "en-us+f4"}, {"set": "real", "name": "other", "wav": wav, "phones": phones,
-                                     "labels": "espeak", "voice": None}]
+              "voice": "en-us+f4"}]
     face = accuracy.load_face()
-    got, _ = accuracy.run_calibrated(items, "offline", face, profiles)
-    assert list(got) == ["f4"]  # the synthetic set only
-    want, _ = accuracy.run_lipmotion(items[:1], "offline", face, profile=profiles["f4"])
-    plain, _ = accuracy.run_lipmotion(items[:1], "offline", face)
+    got, _ = accuracy.run_lipmotion_calibrated(items, "offline", face, profiles)
+    assert list(got) == ["f4"]
+    want, _ = accuracy.run_lipmotion(items, "offline", face, profile=profiles["f4"])
+    plain, _ = accuracy.run_lipmotion(items, "offline", face)
     assert np.array_equal(got["f4"][1], want["f4"][1])
     assert not np.array_equal(got["f4"][2], plain["f4"][2])  # the profile changes the rounding

@@ -604,7 +604,7 @@ def calibration_prototypes() -> dict[str, np.ndarray]:
 
     per_voice = []
     for voice in CALIBRATION_VOICES:
-        means = {v: vowel_statistics(Audio(resample(x, rate, ANALYSIS_RATE), ANALYSIS_RATE))["lpcc"][:ORDER]
+        means = {v: vowel_statistics(Audio(x, rate))["lpcc"][:ORDER]  # resampled there, as for a speaker
                  for v, (x, rate) in espeak_corpus.held_vowels(voice).items()}
         centre = np.mean(list(means.values()), axis=0)
         per_voice.append({v: c - centre for v, c in means.items()})

@@ -20,12 +20,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..controls import CONTROL_NAMES, MUSCLE_NAMES
+from ..errors import LipmotionError
 
 
-def _per_control(values: dict[str, float], default: float) -> np.ndarray:
+def per_control(values: dict[str, float], default: float) -> np.ndarray:
+    """One value per :data:`CONTROL_NAMES` from ``{control or muscle name: value}``.
+
+    A muscle name without ``_left``/``_right`` sets both sides; controls not named get
+    ``default``. Raises :class:`~lipmotion.errors.LipmotionError` for a name that is neither.
+    """
+    stems = [name.replace("_left", "").replace("_right", "") for name in CONTROL_NAMES]
+    unknown = sorted(set(values) - set(CONTROL_NAMES) - set(stems))
+    if unknown:
+        raise LipmotionError(f"unknown control {unknown[0]!r}; use one of {', '.join(dict.fromkeys(stems))}")
     out = np.full(len(CONTROL_NAMES), default)
-    for i, name in enumerate(CONTROL_NAMES):
-        stem = name.replace("_left", "").replace("_right", "")
+    for i, (name, stem) in enumerate(zip(CONTROL_NAMES, stems, strict=True)):
         if name in values:
             out[i] = values[name]
         elif stem in values:
@@ -59,8 +68,8 @@ class DynamicsParams:
     @classmethod
     def default(cls, scale: float = 1.0) -> DynamicsParams:
         """The defaults, with all time constants multiplied by ``scale``."""
-        return cls(_per_control(ATTACK_S, 0.05) * scale, _per_control(RELEASE_S, 0.07) * scale,
-                   _per_control(SNAP, 0.01))
+        return cls(per_control(ATTACK_S, 0.05) * scale, per_control(RELEASE_S, 0.07) * scale,
+                   per_control(SNAP, 0.01))
 
 
 class MuscleDynamics:

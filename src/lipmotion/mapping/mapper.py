@@ -49,7 +49,7 @@ from ..controls import CONTROL_NAMES, N_MUSCLES, ControlTrack
 from ..errors import LipmotionError
 from ..features import Features
 from .articulation import control_targets
-from .dynamics import DynamicsParams, MuscleDynamics, _per_control
+from .dynamics import DynamicsParams, MuscleDynamics, per_control
 from .model import (
     CepstralNormalizer,
     EnvelopeDip,
@@ -251,12 +251,11 @@ def _anticipation(dynamics: dict) -> np.ndarray:
     (``{muscle or control name: frames}``, a name without ``_left``/``_right`` sets both).
     """
     default = int(dynamics.get("anticipation_frames", 0))
-    by_muscle = dynamics.get("anticipation_frames_by_muscle", {}) or {}
-    unknown = set(by_muscle) - set(CONTROL_NAMES) - {
-        n.replace("_left", "").replace("_right", "") for n in CONTROL_NAMES}
-    if unknown:
-        raise LipmotionError(f"anticipation_frames_by_muscle: unknown control {sorted(unknown)[0]!r}")
-    lead = np.array([int(round(v)) for v in _per_control(by_muscle, default)])
+    try:
+        lead = per_control(dynamics.get("anticipation_frames_by_muscle", {}) or {}, default)
+    except LipmotionError as e:
+        raise LipmotionError(f"anticipation_frames_by_muscle: {e}") from None
+    lead = np.round(lead).astype(int)
     if np.any(lead < 0):
         raise LipmotionError("anticipation frames must be >= 0")
     return lead

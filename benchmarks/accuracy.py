@@ -22,7 +22,7 @@ Test material
   the schwa ``AX``, not as the AH that ARPAbet-39 merges it into
   (:func:`real_phones`).
 
-* **dev** (``--dev``): four sets, never trained on, on which
+* **dev** (``--dev``): five sets, never trained on, on which
   ``tools/train_mapping.py``'s settings are chosen, so the real speech is
   left out of every choice: ``dev``, Festival's Italian recorded-diphone
   speakers pc (male) and lp (female), ``tools/festival_corpus.py``'s
@@ -34,9 +34,15 @@ Test material
   strong rumble below 70 Hz), where the loudness tracker is put to the test;
   and ``dev-ru-channel``, the same recordings through seeded microphone and
   line channels (:func:`in_channel`: a band limit and a presence peak or dip),
-  where the cepstral-mean normalizer is.
+  where the cepstral-mean normalizer is; and ``dev-en``, natural US English
+  (``tools/asterisk_corpus.py``: Asterisk's telephone prompts, one woman, 453
+  prompts, 816 s, force-aligned by pocketsphinx, whose phones carry no stress,
+  so a schwa is scored as AH), the only dev set in the language of the real
+  speech: there the rounding of English shows (dark l, fronted u: of the
+  real speech's kind, which the other dev sets lack).
   The dev score D is the mean of r_open, r_open_sp, r_round and closures,
-  averaged over offline and causal, then over the four sets.
+  averaged over offline and causal, then over the five sets; D4, the same over
+  the first four (as scored before dev-en was added), is printed beside it.
 
 Per-frame targets (100 frames/s) come from the phones through
 :mod:`lipmotion.mapping.phones`: openness and rounding by phone class (a 1.0
@@ -115,7 +121,9 @@ TARGETS = {"r_open": 0.85, "r_open_sp": 0.70, "r_round": 0.60, "r_round_sp": Non
            "closures": 0.90, "pauses": 0.98, "vowels": 0.95}
 METRICS = ("r_open", "r_open_sp", "r_round", "r_round_sp", "closures", "pauses", "vowels")
 #: The dev sets of ``--dev``, in the order they are printed and averaged into D.
-DEV_SETS = ("dev", "dev-ru", "dev-ru-noisy", "dev-ru-channel")
+DEV_SETS = ("dev", "dev-ru", "dev-ru-noisy", "dev-ru-channel", "dev-en")
+#: The four dev sets of the dev score D4 (before dev-en was added), printed beside D.
+DEV_SETS_D4 = DEV_SETS[:4]
 
 
 def pearson(a: np.ndarray, b: np.ndarray) -> float:
@@ -279,6 +287,28 @@ def _degraded_items(alignments: list, folder: Path, kind: str) -> list[dict]:
     return items
 
 
+def dev_en_items(folder: Path, limit: int | None = None) -> list[dict]:
+    """Items of dev-en: Asterisk's English prompts (``tools/asterisk_corpus.py``), as WAVs.
+
+    Natural US English (one woman), aligned by pocketsphinx; its phones carry no stress, so
+    a schwa is scored as AH (as ARPAbet-39 merges it), more open than the real set's ``AX``.
+    Empty, with a line on stderr, where the prompts or pocketsphinx are not installed.
+    ``limit``: the first so many prompts only.
+    """
+    import dataclasses
+
+    import asterisk_corpus
+
+    if not asterisk_corpus.available():
+        print(f"  dev-en: the Asterisk prompts are not installed (apt-get install "
+              f"{' '.join(asterisk_corpus.PACKAGES)}; pip install pocketsphinx); D leaves it out",
+              file=sys.stderr)
+        return []
+    utts = [dataclasses.replace(u, name="asterisk_" + u.name.removeprefix(
+        asterisk_corpus.NAME_PREFIX).replace("/", "_")) for u in asterisk_corpus.load_set(limit)]
+    return _written(utts, folder, "dev-en", "arpabet")
+
+
 def test_set(work: Path, dev: bool = False) -> list[dict]:
     """The held-out synthetic set (written as WAV for the peers) and the real speech (+ the dev set)."""
     items = []
@@ -295,7 +325,8 @@ def test_set(work: Path, dev: bool = False) -> list[dict]:
             items += _degraded_items(ru, work / "dev-ru-channel", "channel")
         else:
             print(f"  dev-ru: {russian_corpus.VOICE_DIR} not found (apt-get install "
-                  f"{russian_corpus.PACKAGE}); D is the Italian dev set's alone", file=sys.stderr)
+                  f"{russian_corpus.PACKAGE}); D leaves out the Russian sets", file=sys.stderr)
+        items += dev_en_items(work / "dev-en")
     items += _written(espeak_corpus.synthesize_set("test"), work / "synthetic", "synthetic", "espeak")
     if SHARED.is_dir():
         for ph in sorted((SHARED / "speech").glob("*/*.arpa.phones")):
@@ -592,7 +623,9 @@ def main(argv=None) -> int:
                  for mode in ("offline", "causal")] for s in dev_sets}
         parts = ", ".join(f"{s} {np.mean(v):.4f} (offline {v[0]:.4f}, causal {v[1]:.4f})"
                           for s, v in d.items())
-        print(f"dev score D = {np.mean([np.mean(v) for v in d.values()]):.4f}: {parts}")
+        d4 = [np.mean(v) for k, v in d.items() if k in DEV_SETS_D4]
+        print(f"dev score D = {np.mean([np.mean(v) for v in d.values()]):.4f} "
+              f"(D4, without dev-en: {np.mean(d4):.4f}): {parts}")
     if args.json:
         args.json.write_text(json.dumps(results, indent=1))
     return 0

@@ -145,3 +145,22 @@ def test_calibrated_rows_use_each_voices_own_profile(tmp_path):
     plain, _ = accuracy.run_lipmotion(items, "offline", face)
     assert np.array_equal(got["f4"][1], want["f4"][1])
     assert not np.array_equal(got["f4"][2], plain["f4"][2])  # the profile changes the rounding
+
+
+def test_dev_en_is_natural_english_written_as_plain_named_wavs(tmp_path):
+    import asterisk_corpus
+
+    if not asterisk_corpus.available():
+        pytest.skip("needs apt-get install asterisk-core-sounds-en-g722 asterisk-core-sounds-en "
+                    "and pip install pocketsphinx (.ci/run installs them)")
+    items = accuracy.dev_en_items(tmp_path, limit=3)
+    assert len(items) == 3
+    for it in items:
+        assert it["set"] == "dev-en" and it["labels"] == "arpabet"
+        # one flat folder of files the peers can name their outputs after
+        assert it["wav"].parent == tmp_path and it["wav"].is_file()
+        assert "/" not in it["name"] and ":" not in it["name"]
+        assert len({lab for _, _, lab in it["phones"]}) > 3
+        times = np.arange(0, it["phones"][-1][1], 0.01)
+        assert frame_targets(it["phones"], times, labels="arpabet").openness.max() > 0.5
+    assert accuracy.DEV_SETS[:4] == accuracy.DEV_SETS_D4 and "dev-en" in accuracy.DEV_SETS

@@ -24,6 +24,10 @@ def test_words_of_normalises_the_transcript():
     assert ac.words_of("Please enter your agent-number, followed by pound.") == [
         "please", "enter", "your", "agent", "number", "followed", "by", "pound"]
     assert ac.words_of("[this prompt is a beep]") is None
+    # digits and symbols are said as words the transcript does not spell: left out, not dropped
+    assert ac.words_of("Press 9 for more entries.") is None
+    assert ac.words_of("press * to toggle pause, press # to enter a new dictation filename") is None
+    assert ac.words_of("(10 seconds of silence)") is None
 
 
 def test_missing_packages_are_named(monkeypatch, tmp_path):

@@ -14,8 +14,9 @@ the formant, diphone and MBROLA sets lack, with automatic boundaries (expect
 10-20 ms, as for the benchmark's real speech).
 
 Left out: prompts whose transcript has a word missing from pocketsphinx's
-dictionary, or a bracketed note, or that pocketsphinx cannot align (each
-named by :func:`load_set`'s ``skipped``).
+dictionary, or a digit, a symbol or a bracketed note (:data:`UNSPELT`: the
+prompt says "nine" or "pound" where the transcript writes 9 or #), or that
+pocketsphinx cannot align (each named by :func:`load_set`'s ``skipped``).
 
 Nothing here reads ``../shared/speech`` (the benchmark's held-out real speech);
 none of its speakers is this one.
@@ -77,9 +78,16 @@ def transcripts() -> dict[str, str]:
     return out
 
 
+#: Characters that the prompt says as words its transcript does not spell ("press 9", "#" for
+#: "pound", "H.323", "28.8 kilobit"), or that mark a note ("(1 second of silence)", "at [@]"):
+#: such a transcript is left out, never guessed (dropping them misaligned every word after).
+UNSPELT = re.compile(r"[0-9#*@$+=/&%()\[\]]")
+
+
 def words_of(text: str) -> list[str] | None:
-    """The transcript as pocketsphinx's lower-case words; None for a bracketed note."""
-    if "[" in text:
+    """The transcript as pocketsphinx's lower-case words; None where a word is not spelt out
+    (:data:`UNSPELT`: a digit, a symbol, a bracketed note)."""
+    if UNSPELT.search(text):
         return None
     return re.sub(r"[^a-z' ]", " ", text.lower().replace("-", " ")).split() or None
 

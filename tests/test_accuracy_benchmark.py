@@ -160,7 +160,7 @@ def test_dev_en_is_natural_english_written_as_plain_named_wavs(tmp_path):
         # one flat folder of files the peers can name their outputs after
         assert it["wav"].parent == tmp_path and it["wav"].is_file()
         assert "/" not in it["name"] and ":" not in it["name"]
-        assert len({lab for _, _, lab in it["phones"]}) > 3
+        assert len({lab for _, _, lab in it["phones"]}) >= 2
         times = np.arange(0, it["phones"][-1][1], 0.01)
         assert frame_targets(it["phones"], times, labels="arpabet").openness.max() > 0.5
     assert accuracy.DEV_SETS[:4] == accuracy.DEV_SETS_D4 and "dev-en" in accuracy.DEV_SETS

@@ -624,8 +624,8 @@ def main(argv=None) -> int:
         parts = ", ".join(f"{s} {np.mean(v):.4f} (offline {v[0]:.4f}, causal {v[1]:.4f})"
                           for s, v in d.items())
         d4 = [np.mean(v) for k, v in d.items() if k in DEV_SETS_D4]
-        print(f"dev score D = {np.mean([np.mean(v) for v in d.values()]):.4f} "
-              f"(D4, without dev-en: {np.mean(d4):.4f}): {parts}")
+        d4_text = f" (D4, without dev-en: {np.mean(d4):.4f})" if len(d4) == len(DEV_SETS_D4) else ""
+        print(f"dev score D = {np.mean([np.mean(v) for v in d.values()]):.4f}{d4_text}: {parts}")
     if args.json:
         args.json.write_text(json.dumps(results, indent=1))
     return 0

@@ -285,6 +285,24 @@ seeds. It did what it was meant to on long recordings (the 63 natural Russian de
 joined into one 604-s recording: r_open 0.748 -> 0.767 with seed 7, old anticipation), but
 the Italian set's closures fell (0.992 -> 0.968 at 0.12/0.45).
 
+Then a fifth dev set, ``dev-en`` (natural US English: Asterisk's prompts, ``tools/asterisk_corpus.py``,
+never trained on since), the real speech's language; D is now the mean over the five sets, D4 over
+the first four. The shipped model: D 0.7283, D4 0.7464, dev-en 0.6560 (its rounding, r_round 0.315
+offline, is the real speech's kind of failure: dark l rounded as much as the fronted u of US English,
+which the Russian and Italian dev sets lack). Not adopted:
+
+* two more recorded-diphone voices after the MBROLA ones, Festival's British English rab
+  (``festvox-rablpc16k``, contrib; mrpa phone set) and Castilian Spanish el (``festvox-ellpc11k``,
+  non-free, for non-commercial use only), 176 utterances, 643 s: D 0.7195, D4 0.7357, dev-en
+  0.6547; rounding fell on every set (natural Russian 0.526 -> 0.506, real-language dev-en 0.315 ->
+  0.294);
+* :data:`ASTERISK` again, with the Asterisk transcripts that spell a digit or symbol left out (they
+  had misaligned every word after a dropped "9" or "#"; 453 prompts, 816 s): D4 0.7043, and the
+  lip closures collapse as before (natural Russian 0.958 -> 0.800, through channels 0.851 ->
+  0.701). So the misalignment was not the cause: one speaker's bilabials, whose M lies 10 dB deeper
+  in the 1-4 kHz band than the Russian speaker's, teach that speaker's closures. (dev-en, her own
+  prompts then, says nothing here.)
+
 Run (about 20 minutes on 2 cores)::
 
     python tools/train_mapping.py            # writes the shipped file

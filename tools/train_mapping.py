@@ -302,6 +302,12 @@ which the Russian and Italian dev sets lack). Not adopted:
   0.701). So the misalignment was not the cause: one speaker's bilabials, whose M lies 10 dB deeper
   in the 1-4 kHz band than the Russian speaker's, teach that speaker's closures. (dev-en, her own
   prompts then, says nothing here.)
+* espeak's sonorants raised towards natural speech's level (its l, m, n lie 3.5, 8 and 8 dB below its
+  vowels in the speech band, natural speech's 1, 1-2.5 and 1.5-4; each l r w j m n N segment of
+  the espeak sets raised, with 10-ms ramps, to a seeded 1-4 dB below the utterance's median vowel,
+  never lowered, at most 9 dB), so that level alone no longer tells an l from a vowel: D 0.7273,
+  D4 0.7453, dev-en rounding 0.315 -> 0.334 but its openness 0.718 -> 0.708, and natural Russian
+  vowels open 0.947 (below the closure rule's 0.95).
 
 Run (about 20 minutes on 2 cores)::
 

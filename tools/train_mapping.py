@@ -288,8 +288,9 @@ the Italian set's closures fell (0.992 -> 0.968 at 0.12/0.45).
 Then a fifth dev set, ``dev-en`` (natural US English: Asterisk's prompts, ``tools/asterisk_corpus.py``,
 never trained on since), the real speech's language; D is now the mean over the five sets, D4 over
 the first four. The shipped model: D 0.7283, D4 0.7464, dev-en 0.6560 (its rounding, r_round 0.315
-offline, is the real speech's kind of failure: dark l rounded as much as the fronted u of US English,
-which the Russian and Italian dev sets lack). Not adopted:
+offline, is the real speech's kind of failure: dark l rounded more than the fronted u of US English,
+which the Russian and Italian dev sets lack); with seed 8, D 0.7290, dev-en 0.6544: two seeds differ
+by about 0.001-0.002 in D. Not adopted:
 
 * two more recorded-diphone voices after the MBROLA ones, Festival's British English rab
   (``festvox-rablpc16k``, contrib; mrpa phone set) and Castilian Spanish el (``festvox-ellpc11k``,
@@ -304,8 +305,8 @@ which the Russian and Italian dev sets lack). Not adopted:
   prompts then, says nothing here.)
 * espeak's sonorants raised towards natural speech's level (its l, m, n lie 3.5, 8 and 8 dB below its
   vowels in the speech band, natural speech's 1, 1-2.5 and 1.5-4; each l r w j m n N segment of
-  the espeak sets raised, with 10-ms ramps, to a seeded 1-4 dB below the utterance's median vowel,
-  never lowered, at most 9 dB), so that level alone no longer tells an l from a vowel: D 0.7273,
+  the espeak sets raised, with 10-ms ramps, to a seeded 1-4 dB below the utterance's median vowel
+  in broadband level, never lowered, at most 9 dB), so that level alone no longer tells an l from a vowel: D 0.7273,
   D4 0.7453, dev-en rounding 0.315 -> 0.334 but its openness 0.718 -> 0.708, and natural Russian
   vowels open 0.947 (below the closure rule's 0.95).
 

@@ -58,7 +58,8 @@ COEFFICIENTS: dict[str, float] = {
 #: 1.000 on the Italian set and 0.814 -> 0.851 through channels (D4 0.7421 -> 0.7464). Before
 #: that anticipation, the same network allowed 0.12/0.45 (0.1/0.4 gave 0.945 offline); the
 #: model before it 0.15/0.5 (0.12/0.45 gave 0.947), and for the one before that, from 0.15/0.6,
-#: closures went 0.80 -> 0.87 on natural Russian speech.
+#: closures went 0.80 -> 0.87 on natural Russian speech. The natural English dev set added since
+#: (``dev-en``) keeps the rule at 0.1/0.4 too: vowels open 0.953 offline, 0.951 causal.
 CLOSURE_LOW: float = 0.10
 CLOSURE_HIGH: float = 0.40
 

@@ -309,6 +309,11 @@ by about 0.001-0.002 in D. Not adopted:
   in broadband level, never lowered, at most 9 dB), so that level alone no longer tells an l from a vowel: D 0.7273,
   D4 0.7453, dev-en rounding 0.315 -> 0.334 but its openness 0.718 -> 0.708, and natural Russian
   vowels open 0.947 (below the closure rule's 0.95).
+* a rounding loss weight of 1.0 instead of 0.7 (:data:`WEIGHTS`; tried before on D4 alone, where it
+  tied): D 0.7298, D4 0.7463, dev-en 0.6638 (rounding 0.315 -> 0.334, openness 0.718 -> 0.721,
+  closures 0.980 -> 0.985), a gain on dev-en four times the seed spread; but natural Russian vowels
+  open fall to 0.948 offline, so the closure rule would ask for 0.12/0.45. Not yet adopted: the
+  next thing to settle, with a second seed and D at the thresholds the rule allows.
 
 Run (about 20 minutes on 2 cores)::
 

@@ -312,8 +312,8 @@ by about 0.001-0.002 in D. Not adopted:
 * a rounding loss weight of 1.0 instead of 0.7 (:data:`WEIGHTS`; tried before on D4 alone, where it
   tied): D 0.7298, D4 0.7463, dev-en 0.6638 (rounding 0.315 -> 0.334, openness 0.718 -> 0.721,
   closures 0.980 -> 0.985), a gain on dev-en four times the seed spread; but natural Russian vowels
-  open fall to 0.948 offline, so the closure rule would ask for 0.12/0.45. Not yet adopted: the
-  next thing to settle, with a second seed and D at the thresholds the rule allows.
+  open fall to 0.948 offline, so the closure rule asks for 0.12/0.45, and there D is 0.7279 (dev-en
+  0.6623, D4 0.7443): a tie with the shipped model's 0.7283.
 
 Run (about 20 minutes on 2 cores)::
 

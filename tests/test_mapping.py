@@ -15,6 +15,7 @@ from lipmotion.controls import MUSCLE_NAMES, ControlTrack
 from lipmotion.errors import LipmotionError
 from lipmotion.features import StreamingAnalyzer, analyze
 from lipmotion.mapping import Mapper, default_model, map_features, speech_to_track
+from lipmotion.mapping import mapper as mapper_module
 from lipmotion.mapping.articulation import control_targets
 from lipmotion.mapping.dynamics import MuscleDynamics
 from lipmotion.mapping.model import EnvelopeDip, FrameModel, LevelParams, LevelTracker, formants
@@ -77,6 +78,25 @@ def test_pauses_around_speech_are_rest_exactly(sentence):
         assert tr.jaw_angle.max() > 4.0  # and the speech does move the jaw
 
 
+def _with_tap(audio: Audio, at_s: float = 0.35) -> Audio:
+    """audio with a faint tap (a 1-ms click at -30 dBFS) in its leading pause."""
+    x = audio.samples.copy()
+    i = int(at_s * ANALYSIS_RATE)
+    x[i: i + 11] += 0.03 * np.hanning(11)
+    return Audio(x, ANALYSIS_RATE)
+
+
+@pytest.mark.parametrize("mode", ["offline", "causal"])
+def test_a_tap_in_a_pause_leaves_the_mouth_at_rest(sentence, mode, monkeypatch):
+    audio, _ = sentence
+    tapped = _with_tap(audio)
+    near = (analyze(tapped).times > 0.25) & (analyze(tapped).times < 0.5)
+    assert np.all(track_of(tapped, mode).controls()[near] == 0.0)
+    # the tap is loud enough to count as sound: without the 3-frame rule it moves the jaw
+    monkeypatch.setattr(mapper_module, "MIN_SPEECH_FRAMES", 1)
+    assert track_of(tapped, mode).jaw_angle[near].max() > 0.2
+
+
 def test_loud_and_quiet_recordings_animate_alike(sentence):
     audio, _ = sentence
     loud = track_of(audio)
@@ -124,10 +144,11 @@ def test_papa_mama_closes_the_lips(voice):
         assert jaw[m].min() <= 0.3 * peak, f"lips stay open at {s:.2f}-{e:.2f} s"
 
 
+@pytest.mark.parametrize("tap", [False, True])
 @pytest.mark.parametrize("mode", ["offline", "causal"])
-def test_chunking_does_not_change_the_result(sentence, mode):
+def test_chunking_does_not_change_the_result(sentence, mode, tap):
     audio, _ = sentence
-    f = analyze(audio)
+    f = analyze(_with_tap(audio) if tap else audio)
     whole = map_features(f, mode=mode)
     rng = np.random.default_rng(3)
     mapper = Mapper(mode=mode)

@@ -40,3 +40,15 @@ def test_fit_lowers_the_loss_and_is_deterministic():
     b.fit(x, y, sw)
     assert res.fun < 0.3 * before
     np.testing.assert_array_equal(a.w, b.w)
+
+
+def test_final_fade_fades_the_speech_before_each_pause_only():
+    rate = 1000
+    x = np.ones(3 * rate)
+    phones = [(0.0, 0.5, "sil"), (0.5, 1.2, "AA"), (1.2, 1.6, "sil"), (1.6, 3.0, "IY")]
+    y = tm.final_fade(x, rate, phones, "arpabet", seed=4)
+    db = 20 * np.log10(y)
+    assert np.all(db[:900] == 0.0) and np.all(db[1200:1300] == 0.0)  # before 0.9 s, pauses
+    assert -20.0 <= db[1199] <= -6.0 and db[2999] <= -6.0  # before the pause, and the end
+    assert np.all(np.diff(db[900:1200]) <= 0.0)  # a monotonic fade
+    np.testing.assert_array_equal(y, tm.final_fade(x, rate, phones, "arpabet", seed=4))

@@ -351,7 +351,7 @@ from lipmotion.audio import ANALYSIS_RATE, Audio, resample  # noqa: E402
 from lipmotion.features import analyze  # noqa: E402
 from lipmotion.mapping.mapper import map_features, model_inputs  # noqa: E402
 from lipmotion.mapping.model import N_FORMANTS, TARGET_NAMES, FrameModel  # noqa: E402
-from lipmotion.mapping.phones import frame_targets  # noqa: E402
+from lipmotion.mapping.phones import arpabet_target, espeak_target, frame_targets  # noqa: E402
 from lipmotion.mapping.profile import Profile  # noqa: E402
 
 OUT = ROOT / "src" / "lipmotion" / "mapping" / "data" / "default_model.json"
@@ -381,6 +381,11 @@ SPEED_FACTORS = (1.12, 1.24)
 #: the network sees almost only cepstra that are not yet normalised (recordings of a few
 #: seconds, time constant 4 s). Off: within the spread of seeds (see above).
 CONVERGED_MEAN = False
+#: Phrase-final decline in the two recording-condition variants (:func:`final_fade`): the last
+#: 100-300 ms of speech before each pause (and before the end) fade by 6-20 dB, as natural
+#: phrase ends do and synthetic ones do not (the phone targets stay: a fading vowel is still a
+#: vowel). Off: a tie on D (see above).
+FINAL_FADE = False
 MAX_ITER = 800
 L2 = 3e-4
 #: Loss weights of the outputs (open, round, spread, closure).
@@ -444,6 +449,27 @@ def conditions(x: np.ndarray, rate: int, seed: int) -> np.ndarray:
     return (y / max(peak, 1.0)).astype(np.float32)
 
 
+def final_fade(x: np.ndarray, rate: int, phones: list, labels: str, seed: int) -> np.ndarray:
+    """x with the speech before each pause, and before its end, fading out: seeded.
+
+    Over the last 100-300 ms before a pause the gain falls linearly in dB from 0 to -6..-20 dB
+    (one draw per phrase end); the pause itself is left as it is.
+    """
+    rng = np.random.default_rng(seed)
+    target = arpabet_target if labels == "arpabet" else espeak_target
+    pause = [target(lab).pause for _, _, lab in phones]
+    ends = [s for k, (s, _, _) in enumerate(phones) if pause[k] and k > 0 and not pause[k - 1]]
+    if phones and not pause[-1]:
+        ends.append(phones[-1][1])
+    y = np.array(x, np.float64)
+    for t_end in ends:
+        n1 = min(int(round(t_end * rate)), y.size)
+        n0 = max(n1 - int(round(rng.uniform(0.1, 0.3) * rate)), 0)
+        if n1 - n0 > 1:
+            y[n0:n1] *= 10 ** (-rng.uniform(6.0, 20.0) * np.linspace(0.0, 1.0, n1 - n0) / 20)
+    return y
+
+
 def load_training_data() -> list[tuple]:
     """Features and frame targets of every training utterance and its variants."""
 
@@ -462,7 +488,10 @@ def load_training_data() -> list[tuple]:
     for i, (u, labels) in enumerate(utts):
         versions = [("", u.samples)]
         for v in range(2):
-            versions.append((f"~{v}", conditions(u.samples, u.rate, SEED * 1000 + 10 * i + v)))
+            x = u.samples
+            if FINAL_FADE:
+                x = final_fade(x, u.rate, u.phones, labels, SEED * 1000 + 10 * i + v + 5)
+            versions.append((f"~{v}", conditions(x, u.rate, SEED * 1000 + 10 * i + v)))
         for tag, x in versions:
             items.append(item(u.name + tag, x, u.rate, u.phones, labels))
     # speed-perturbed versions, after all the originals (the training-fit report samples those)

@@ -30,7 +30,10 @@ on how the features are chunked):
    cepstral scale; :class:`~lipmotion.mapping.model.EnvelopeDip` (how far the
    loudness lies below its recent envelope: lip closures);
 3. :class:`~lipmotion.mapping.model.FrameModel`: a window of frames ->
-   ``open, round, spread, closure`` (all 0 where the loudness is 0);
+   ``open, round, spread, closure`` (all 0 where the loudness is 0, and in a run
+   of fewer than :data:`MIN_SPEECH_FRAMES` loud frames after a pause of at least
+   :data:`MIN_PAUSE_FRAMES`: a click or a tap, as no syllable is that short; the
+   model's look-ahead already holds the frames this needs, so it adds no latency);
 4. :func:`~lipmotion.mapping.articulation.control_targets`: -> 11 contraction
    and jaw targets;
 5. :class:`~lipmotion.mapping.dynamics.MuscleDynamics`: per-muscle attack and
@@ -65,6 +68,17 @@ from .model import (
 from .profile import Profile, as_profile
 
 MODES = ("offline", "causal")
+
+#: After a pause of at least MIN_PAUSE_FRAMES silent frames (250 ms), the shortest run of
+#: frames with loudness > 0 that moves the mouth: 3 frames, 30 ms. Shorter runs there are
+#: clicks, taps and lip smacks (natural recordings have them before the first word: the real
+#: speech's pauses at rest 0.992 -> 1.000); the shortest speech sound after a pause, a plosive's
+#: burst, runs on into its vowel. Inside speech (shorter silences: stop closures) every loud
+#: frame counts: rejecting short runs there too cost r_open 0.001-0.003 (synthetic r_open_sp
+#: 0.805 -> 0.802), and after 100 ms of silence 0.001. Needs min(3, ahead + 1) frames of
+#: look-ahead, which the model has (no added latency). ``benchmarks/accuracy.py --no-peers --dev``.
+MIN_SPEECH_FRAMES = 3
+MIN_PAUSE_FRAMES = 25
 
 
 def _empty_track(duration: float) -> ControlTrack:
@@ -116,6 +130,10 @@ class Mapper:
         self.anticipation = int(self.lead.max())
         self._rows = np.zeros((0, m.n_inputs_per_frame))
         self._loud = np.zeros(0)
+        self._min_run = max(1, min(MIN_SPEECH_FRAMES, self.model.ahead + 1))
+        self._run = 0            # loud frames so far in the current run
+        self._quiet = 10**9      # silent frames before the current position (the recording
+        self._quiet_before = 10**9  # starts after silence), and before the current run
         self._times = np.zeros(0)        # times of frames not yet emitted
         self._pending = np.zeros((0, N_MUSCLES + 1))  # dynamics output not yet emitted
         self._n_in = 0
@@ -161,14 +179,37 @@ class Mapper:
         fmt = formants(features.lpc, features.rate, m.formant_pre_emphasis_hz)
         return frame_inputs(loud, rel, c, m.order, fmt, dip)
 
-    def _static(self, rows: np.ndarray, loud: np.ndarray) -> np.ndarray:
+    def _speaking(self, loud: np.ndarray, after: np.ndarray) -> np.ndarray:
+        """Which of the ready frames (loudness ``loud``) move the mouth (see MIN_SPEECH_FRAMES).
+
+        ``after``: the loudness of the frames that follow (the look-ahead; shorter at the end
+        of the stream, where silence follows). Stateful: the current run and the silence before it.
+        """
+        k = self._min_run
+        on = np.concatenate([loud, after[: k - 1]]) > 0
+        out = np.zeros(loud.size, bool)
+        for m in range(loud.size):
+            if not on[m]:
+                self._quiet += 1
+                self._run = 0
+                continue
+            if self._run == 0:
+                self._quiet_before, self._quiet = self._quiet, 0
+            self._run += 1
+            n = self._run
+            while n < k and m + 1 + n - self._run < on.size and on[m + 1 + n - self._run]:
+                n += 1
+            out[m] = n >= k or self._quiet_before < MIN_PAUSE_FRAMES
+        return out
+
+    def _static(self, rows: np.ndarray, loud: np.ndarray, after: np.ndarray) -> np.ndarray:
         """Frame model over ready rows (already padded) -> control targets."""
         m = self.model
         x = stack_context(rows, m.past, m.ahead)
         if x.shape[0] == 0:
             return np.zeros((0, N_MUSCLES + 1))
         art = m.forward(x)
-        art[loud == 0] = 0.0
+        art[~self._speaking(loud, after)] = 0.0
         return control_targets(art, self.profile.jaw_max_deg, self.profile.gains)
 
     def push(self, features: Features) -> ControlTrack:
@@ -196,7 +237,7 @@ class Mapper:
         # frames whose context (m + ahead) is complete
         n_ready = self._rows.shape[0] - m.past - m.ahead
         if n_ready > 0:
-            targets = self._static(self._rows, self._loud[:n_ready])
+            targets = self._static(self._rows, self._loud[:n_ready], self._loud[n_ready:])
             self._rows = self._rows[n_ready:]
             self._loud = self._loud[n_ready:]
             self._pending = np.vstack([self._pending, self._dyn.process(targets)])
@@ -229,7 +270,7 @@ class Mapper:
         self._rows = np.vstack([self._rows, np.repeat(last_row, m.ahead, axis=0)])
         n_ready = self._rows.shape[0] - m.past - m.ahead
         if n_ready > 0:
-            targets = self._static(self._rows, self._loud[:n_ready])
+            targets = self._static(self._rows, self._loud[:n_ready], self._loud[n_ready:])
             self._pending = np.vstack([self._pending, self._dyn.process(targets)])
             last_target = targets[-1:]
         else:

@@ -314,6 +314,15 @@ by about 0.001-0.002 in D. Not adopted:
   closures 0.980 -> 0.985), a gain on dev-en four times the seed spread; but natural Russian vowels
   open fall to 0.948 offline, so the closure rule asks for 0.12/0.45, and there D is 0.7279 (dev-en
   0.6623, D4 0.7443): a tie with the shipped model's 0.7283.
+* a phrase-final fade (:data:`FINAL_FADE`, :func:`final_fade`: in both recording-condition
+  variants, the last 100-300 ms of speech before each pause and before the end fall by a seeded
+  6-20 dB, as natural phrase ends do: dev-en's vowels that fail to open lie mostly at phrase ends,
+  "key", "you", "to" before a pause, where the network read the fading vowel as a lip closure),
+  retrained with two seeds: seed 7 D 0.7272 (D4 0.7434, dev-en 0.6625) against 0.7283, seed 8
+  0.7271 (D4 0.7436, dev-en 0.6611) against 0.7290. It does what it was meant to on natural
+  English (dev-en vowels open 0.953 -> 0.962 and 0.958, rounding 0.315 -> 0.341 and 0.353), but
+  the lip closures through channels fall (0.851 -> 0.832 and 0.819), and with seed 8 natural
+  Russian vowels open fall to 0.945, below the closure rule's 0.95.
 
 Run (about 20 minutes on 2 cores)::
 

@@ -5,7 +5,7 @@
     python benchmarks/accuracy.py --no-peers    # lipmotion and the loudness baseline only
     python benchmarks/accuracy.py --oracle      # also the lip model driven by the phone targets
     python benchmarks/accuracy.py --no-peers --dev --model M.json   # a retrained model on the dev sets
-    python benchmarks/accuracy.py --dev --oracle   # everything: about 7 minutes on 2 cores
+    python benchmarks/accuracy.py --dev --oracle   # everything: about 7-9 minutes on 2 cores
     python benchmarks/accuracy.py --ci          # also 95 % intervals: how sure each figure and lead is
     python benchmarks/accuracy.py --calibrated  # also each held-out voice with its own speaker profile
 

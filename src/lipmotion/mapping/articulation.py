@@ -28,6 +28,10 @@ shows a little more. Chosen on the dev sets of ``benchmarks/accuracy.py --no-pee
 in noise 0.6961 -> 0.6964, through channels 0.6915 -> 0.6923, natural English
 0.6560 -> 0.6604), 0.7 0.7297, 0.6 0.7280, 0.5 0.7245. Nothing else moves:
 openness, closures and the vowels open are the same to 3 digits.
+Not so for the spreading: the benchmark's rounding is 1 - mouth width, and it has no
+measure of spreading, so any less of it scores better (``spread ** 1.5``, ``** 2``,
+``** 3``: D 0.7318, 0.7327, 0.7336, still rising). Spreading stays as the phone
+table trains it.
 
 A closure shuts the jaw and leaves the lips at rest, where they meet; no
 muscle presses them. An earlier recipe added ``0.20 * k`` of orbicularis oris

@@ -350,9 +350,6 @@ def test_articulation_rest_and_closure():
     assert np.all(c[1, :-1] == 0.0)
     rounded = control_targets(np.array([[0.3, 1.0, 0.0, 1.0]]))
     assert rounded[0, ORB] > 0.8 and rounded[0, -1] == 0.0  # a rounded closure (m before u) stays round
-    # the sphincter rises with the rounding, steeply at first (a weak rounding shows)
-    orb = control_targets(np.column_stack([np.zeros(5), np.linspace(0, 1, 5), np.zeros((5, 2))]))[:, ORB]
-    assert orb[0] == 0.0 and np.all(np.diff(orb) > 0) and orb[2] > 0.5 * orb[4]
 
 
 def test_shipped_model_provenance():

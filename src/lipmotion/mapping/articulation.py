@@ -11,27 +11,22 @@ muscle table and the jaw facts in FACE.md)::
     depressor_labii_inferioris = 0.45 * o         (lower lip drops)
     levator_labii_superioris   = 0.25 * o         (upper lip rises)
     depressor_anguli_oris      = 0.10 * o * (1 - spread)
-    r      = round ** 0.8                         (rounding, curved: see below)
-    orbicularis_oris           = 0.85 * r                        (rounding)
-    risorius                   = 0.55 * spread * (1 - r)         (mouth widens)
+    orbicularis_oris           = 0.85 * round                    (rounding)
+    risorius                   = 0.55 * spread * (1 - round)     (mouth widens)
     zygomaticus_major          = 0.15 * spread                   (corners rise a little)
 
 A speaker profile scales ``open``, ``round`` and ``spread`` (gains) and sets
 ``jaw_max_deg``. All-zero targets give V = 0 exactly.
 
-The rounding output passes a concave curve (exponent :data:`ROUNDING_EXPONENT`,
-0.8) before it drives the lips: the network's rounding, a least-squares estimate,
-is shrunk towards its mean where the sound is ambiguous, and a weak rounding then
-shows a little more. Chosen on the dev sets of ``benchmarks/accuracy.py --no-peers
---dev`` (no retraining; D over the five sets): exponent 1.5 0.7170, 1 0.7283, 0.8
-0.7301 (every set up: Italian 0.8695 -> 0.8730, natural Russian 0.7283 -> 0.7284,
-in noise 0.6961 -> 0.6964, through channels 0.6915 -> 0.6923, natural English
-0.6560 -> 0.6604), 0.7 0.7297, 0.6 0.7280, 0.5 0.7245. Nothing else moves:
-openness, closures and the vowels open are the same to 3 digits.
-Not so for the spreading: the benchmark's rounding is 1 - mouth width, and it has no
-measure of spreading, so any less of it scores better (``spread ** 1.5``, ``** 2``,
-``** 3``: D 0.7318, 0.7327, 0.7336, still rising). Spreading stays as the phone
-table trains it.
+Neither the rounding nor the spreading gets a curve, though the benchmark would score
+some: its rounding is 1 - mouth width, and it has no measure of spreading, so any less
+visible spreading scores better. On the dev sets of ``benchmarks/accuracy.py --no-peers
+--dev`` (no retraining), a curve on the spreading (``spread ** 1.5``, ``** 2``, ``** 3``)
+gives D 0.7318, 0.7327, 0.7336 against 0.7283, still rising; a concave curve on the
+rounding (``round ** 0.8``) gives 0.7301, every dev set up (0.7: 0.7297, 0.6: 0.7280,
+1.5: 0.7170), but only because it narrows the spread vowels too, where the network's
+rounding is small but not 0: with the spreading switched off it loses (D 0.7338 against
+0.7378 for the linear recipe). Both gains are the measure's blind spot, not better lips.
 
 A closure shuts the jaw and leaves the lips at rest, where they meet; no
 muscle presses them. An earlier recipe added ``0.20 * k`` of orbicularis oris
@@ -49,9 +44,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..controls import CONTROL_NAMES, N_MUSCLES
-
-#: The rounding's curve: r = round ** ROUNDING_EXPONENT drives the lips (see above).
-ROUNDING_EXPONENT: float = 0.8
 
 #: Jaw angle at full opening, degrees (FACE.md: speech uses about 2-15 degrees).
 JAW_MAX_DEG: float = 11.0
@@ -94,7 +86,7 @@ def control_targets(art: np.ndarray, jaw_max_deg: float = JAW_MAX_DEG,
     art = np.asarray(art, dtype=np.float64)
     g = {"open": 1.0, "round": 1.0, "spread": 1.0} | (gains or {})
     op = np.clip(art[:, 0] * g["open"], 0.0, 1.0)
-    rd = np.clip(art[:, 1] * g["round"], 0.0, 1.0) ** ROUNDING_EXPONENT
+    rd = np.clip(art[:, 1] * g["round"], 0.0, 1.0)
     sp = np.clip(art[:, 2] * g["spread"], 0.0, 1.0)
     cl = np.clip((art[:, 3] - CLOSURE_LOW) / (CLOSURE_HIGH - CLOSURE_LOW), 0.0, 1.0)
     o = op * (1.0 - cl)

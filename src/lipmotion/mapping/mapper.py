@@ -74,8 +74,8 @@ MODES = ("offline", "causal")
 #: clicks, taps and lip smacks (natural recordings have them before the first word: the real
 #: speech's pauses at rest 0.992 -> 1.000); the shortest speech sound after a pause, a plosive's
 #: burst, runs on into its vowel. Inside speech (shorter silences: stop closures) every loud
-#: frame counts: rejecting short runs there too cost r_open 0.001-0.003 (synthetic r_open_sp
-#: 0.805 -> 0.802), and after 100 ms of silence 0.001. Needs min(3, ahead + 1) frames of
+#: frame counts: rejecting every short run cost r_open 0.001-0.003 (synthetic r_open_sp 0.805
+#: -> 0.802), and those after 100 ms of silence 0.001. Needs min(3, ahead + 1) frames of
 #: look-ahead, which the model has (no added latency). ``benchmarks/accuracy.py --no-peers --dev``.
 MIN_SPEECH_FRAMES = 3
 MIN_PAUSE_FRAMES = 25
@@ -131,9 +131,10 @@ class Mapper:
         self._rows = np.zeros((0, m.n_inputs_per_frame))
         self._loud = np.zeros(0)
         self._min_run = max(1, min(MIN_SPEECH_FRAMES, self.model.ahead + 1))
-        self._run = 0            # loud frames so far in the current run
-        self._quiet = 10**9      # silent frames before the current position (the recording
-        self._quiet_before = 10**9  # starts after silence), and before the current run
+        # the click rule's state (MIN_SPEECH_FRAMES): loud frames so far in the current run,
+        # silent frames before the current frame and before the current run (a recording
+        # starts after silence)
+        self._run, self._quiet, self._quiet_before = 0, 10**9, 10**9
         self._times = np.zeros(0)        # times of frames not yet emitted
         self._pending = np.zeros((0, N_MUSCLES + 1))  # dynamics output not yet emitted
         self._n_in = 0
@@ -196,9 +197,9 @@ class Mapper:
             if self._run == 0:
                 self._quiet_before, self._quiet = self._quiet, 0
             self._run += 1
-            n = self._run
-            while n < k and m + 1 + n - self._run < on.size and on[m + 1 + n - self._run]:
-                n += 1
+            n, j = self._run, m + 1  # the run's length so far, and the loud frames ahead
+            while n < k and j < on.size and on[j]:
+                n, j = n + 1, j + 1
             out[m] = n >= k or self._quiet_before < MIN_PAUSE_FRAMES
         return out
 

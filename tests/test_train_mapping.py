@@ -52,3 +52,12 @@ def test_final_fade_fades_the_speech_before_each_pause_only():
     assert -20.0 <= db[1199] <= -6.0 and db[2999] <= -6.0  # before the pause, and the end
     assert np.all(np.diff(db[900:1200]) <= 0.0)  # a monotonic fade
     np.testing.assert_array_equal(y, tm.final_fade(x, rate, phones, "arpabet", seed=4))
+
+
+def test_final_fade_can_spare_the_phrases_that_end_on_a_consonant():
+    rate = 1000
+    x = np.ones(2 * rate)
+    phones = [(0.0, 0.5, "AA"), (0.5, 0.7, "M"), (0.7, 1.0, "sil"), (1.0, 2.0, "IY")]
+    y = tm.final_fade(x, rate, phones, "arpabet", seed=1, vowels_only=True)
+    assert np.all(y[:1000] == 1.0) and y[1999] < 0.5  # "...AA M" spared, "...IY" faded
+    assert tm.final_fade(x, rate, phones, "arpabet", seed=1)[699] < 0.5

@@ -393,8 +393,8 @@ CONVERGED_MEAN = False
 #: Phrase-final decline in the two recording-condition variants (:func:`final_fade`): the last
 #: 100-300 ms of speech before each pause (and before the end) fade by 6-20 dB, as natural
 #: phrase ends do and synthetic ones do not (the phone targets stay: a fading vowel is still a
-#: vowel). Off: a tie on D (see above).
-FINAL_FADE = False
+#: vowel); ``"vowels"``: only the phrases that end on a vowel. Off: it lost on D (see above).
+FINAL_FADE: bool | str = False
 MAX_ITER = 800
 L2 = 3e-4
 #: Loss weights of the outputs (open, round, spread, closure).
@@ -458,17 +458,21 @@ def conditions(x: np.ndarray, rate: int, seed: int) -> np.ndarray:
     return (y / max(peak, 1.0)).astype(np.float32)
 
 
-def final_fade(x: np.ndarray, rate: int, phones: list, labels: str, seed: int) -> np.ndarray:
+def final_fade(x: np.ndarray, rate: int, phones: list, labels: str, seed: int,
+               vowels_only: bool = False) -> np.ndarray:
     """x with the speech before each pause, and before its end, fading out: seeded.
 
     Over the last 100-300 ms before a pause the gain falls linearly in dB from 0 to -6..-20 dB
-    (one draw per phrase end); the pause itself is left as it is.
+    (one draw per phrase end); the pause itself is left as it is. ``vowels_only``: only the
+    phrases that end on a vowel.
     """
     rng = np.random.default_rng(seed)
     target = arpabet_target if labels == "arpabet" else espeak_target
     pause = [target(lab).pause for _, _, lab in phones]
-    ends = [s for k, (s, _, _) in enumerate(phones) if pause[k] and k > 0 and not pause[k - 1]]
-    if phones and not pause[-1]:
+    faded = [not pause[k] and (target(phones[k][2]).vowel or not vowels_only)
+             for k in range(len(phones))]
+    ends = [s for k, (s, _, _) in enumerate(phones) if pause[k] and k > 0 and faded[k - 1]]
+    if phones and faded[-1]:
         ends.append(phones[-1][1])
     y = np.array(x, np.float64)
     for t_end in ends:
@@ -499,7 +503,8 @@ def load_training_data() -> list[tuple]:
         for v in range(2):
             x = u.samples
             if FINAL_FADE:
-                x = final_fade(x, u.rate, u.phones, labels, SEED * 1000 + 10 * i + v + 5)
+                x = final_fade(x, u.rate, u.phones, labels, SEED * 1000 + 10 * i + v + 5,
+                               FINAL_FADE == "vowels")
             versions.append((f"~{v}", conditions(x, u.rate, SEED * 1000 + 10 * i + v)))
         for tag, x in versions:
             items.append(item(u.name + tag, x, u.rate, u.phones, labels))

@@ -322,7 +322,10 @@ by about 0.001-0.002 in D. Not adopted:
   0.7271 (D4 0.7436, dev-en 0.6611) against 0.7290. It does what it was meant to on natural
   English (dev-en vowels open 0.953 -> 0.962 and 0.958, rounding 0.315 -> 0.341 and 0.353), but
   the lip closures through channels fall (0.851 -> 0.832 and 0.819), and with seed 8 natural
-  Russian vowels open fall to 0.945, below the closure rule's 0.95.
+  Russian vowels open fall to 0.945, below the closure rule's 0.95. Faded only where the phrase
+  ends on a vowel (``FINAL_FADE = "vowels"``, seed 7): D 0.7294 (D4 0.7477, dev-en 0.6559), within
+  the spread of seeds, with natural Russian vowels open at 0.948 (the closure rule would ask for
+  0.12/0.45), closures through channels up (0.851 -> 0.872) and dev-en's down (0.980 -> 0.966).
 
 Run (about 20 minutes on 2 cores)::
 

@@ -19,6 +19,10 @@ One model, two modes:
   up, vowels open too), jaw 1 and lips 3 0.7492, jaw 0 and lips 2 0.7439;
   at the closure thresholds since (0.1/0.4) 0.7535, and 0.7522 with the lip
   openers (depressor labii inferioris, levator labii superioris) 2 frames too.
+  The lip closure taken one frame later than the opening (the closure not
+  anticipated, the opening 1 frame): D over the five dev sets 0.7275 against
+  0.7283; natural Russian vowels open rise (0.955 -> 0.958), the Italian set's
+  and natural English's openness fall (0.915 -> 0.907, 0.718 -> 0.708).
 
 The chain, per frame (all causal and stateful, so the result does not depend
 on how the features are chunked):

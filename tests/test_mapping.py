@@ -90,7 +90,8 @@ def _with_tap(audio: Audio, at_s: float = 0.35) -> Audio:
 def test_a_tap_in_a_pause_leaves_the_mouth_at_rest(sentence, mode, monkeypatch):
     audio, _ = sentence
     tapped = _with_tap(audio)
-    near = (analyze(tapped).times > 0.25) & (analyze(tapped).times < 0.5)
+    times = analyze(tapped).times
+    near = (times > 0.25) & (times < 0.5)
     assert np.all(track_of(tapped, mode).controls()[near] == 0.0)
     # the tap is loud enough to count as sound: without the 3-frame rule it moves the jaw
     monkeypatch.setattr(mapper_module, "MIN_SPEECH_FRAMES", 1)

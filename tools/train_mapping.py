@@ -471,10 +471,9 @@ def final_fade(x: np.ndarray, rate: int, phones: list, labels: str, seed: int,
     """
     rng = np.random.default_rng(seed)
     target = arpabet_target if labels == "arpabet" else espeak_target
-    pause = [target(lab).pause for _, _, lab in phones]
-    faded = [not pause[k] and (target(phones[k][2]).vowel or not vowels_only)
-             for k in range(len(phones))]
-    ends = [s for k, (s, _, _) in enumerate(phones) if pause[k] and k > 0 and faded[k - 1]]
+    targets = [target(lab) for _, _, lab in phones]
+    faded = [not t.pause and (t.vowel or not vowels_only) for t in targets]
+    ends = [s for k, (s, _, _) in enumerate(phones) if k > 0 and targets[k].pause and faded[k - 1]]
     if phones and faded[-1]:
         ends.append(phones[-1][1])
     y = np.array(x, np.float64)

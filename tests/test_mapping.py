@@ -14,7 +14,13 @@ from lipmotion.audio import ANALYSIS_RATE, Audio, resample
 from lipmotion.controls import MUSCLE_NAMES, ControlTrack
 from lipmotion.errors import LipmotionError
 from lipmotion.features import StreamingAnalyzer, analyze
-from lipmotion.mapping import Mapper, default_model, map_features, speech_to_track
+from lipmotion.mapping import (
+    Mapper,
+    default_model,
+    first_speech_frame,
+    map_features,
+    speech_to_track,
+)
 from lipmotion.mapping import mapper as mapper_module
 from lipmotion.mapping.articulation import control_targets
 from lipmotion.mapping.dynamics import MuscleDynamics
@@ -93,9 +99,59 @@ def test_a_tap_in_a_pause_leaves_the_mouth_at_rest(sentence, mode, monkeypatch):
     times = analyze(tapped).times
     near = (times > 0.25) & (times < 0.5)
     assert np.all(track_of(tapped, mode).controls()[near] == 0.0)
+    # the 3-frame rule alone holds it (offline, the leading gate would too: off here)
+    monkeypatch.setattr(mapper_module, "LEADING_GATE_DB", 1000.0)
+    assert np.all(track_of(tapped, mode).controls()[near] == 0.0)
     # the tap is loud enough to count as sound: without the 3-frame rule it moves the jaw
     monkeypatch.setattr(mapper_module, "MIN_SPEECH_FRAMES", 1)
     assert track_of(tapped, mode).jaw_angle[near].max() > 0.2
+
+
+def _with_breath(audio: Audio, db: float = -45.0, start_s: float = 0.1, end_s: float = 0.4) -> Audio:
+    """audio with a breath (band-passed noise at ``db`` dBFS rms, Hann envelope) in its leading pause."""
+    from scipy.signal import butter, sosfilt
+
+    x = audio.samples.astype(np.float64)
+    i0, i1 = int(start_s * ANALYSIS_RATE), int(end_s * ANALYSIS_RATE)
+    n = sosfilt(butter(2, [400, 3000], "bandpass", fs=ANALYSIS_RATE, output="sos"),
+                np.random.default_rng(1).standard_normal(i1 - i0))
+    x[i0:i1] += n * np.hanning(n.size) / np.sqrt(np.mean(n ** 2)) * 10 ** (db / 20)
+    return Audio(x.astype(np.float32), ANALYSIS_RATE)
+
+
+def test_a_breath_before_the_first_word_leaves_the_mouth_at_rest_offline(sentence):
+    audio, phones = sentence
+    breathed = _with_breath(audio)  # 25-30 dB below the speech
+    times = analyze(breathed).times
+    during = (times > 0.1) & (times < 0.4)
+    # live, the level is not known yet and the breath reads as speech; offline knows the recording
+    assert track_of(breathed, "causal").jaw_angle[during].max() > 1.0
+    off = track_of(breathed, "offline")
+    assert np.all(off.controls()[during] == 0.0)
+    # and the speech itself is untouched: from the first word on, the same track as without it
+    first = times >= phones[0][0] + 0.1
+    np.testing.assert_allclose(off.controls()[first], track_of(audio, "offline").controls()[first],
+                               rtol=0, atol=0.05 * off.jaw_angle.max())
+
+
+def test_a_soft_first_word_still_moves_the_mouth_offline():
+    soft, soft_phones = say("Well,", "en-us+m7", pad=0.4, gain_db=-15.0)
+    loud, _ = say("Bob bought a big map of the moon, maybe.", "en-us+m7", pad=0.4)
+    audio = Audio(np.concatenate([soft.samples, loud.samples]), ANALYSIS_RATE)
+    f = analyze(audio)
+    # at most 30 ms into a first word 15 dB softer than the rest (its weak w)
+    assert first_speech_frame(f) <= int((soft_phones[0][0] + 0.03) * f.frame_rate)
+    off = map_features(f, mode="offline")
+    word = (off.times > soft_phones[0][0]) & (off.times < soft_phones[-1][1])
+    assert off.jaw_angle[word].max() > 0.5 * map_features(f, mode="causal").jaw_angle[word].max() > 0
+
+
+def test_first_speech_frame_of_silence_and_of_speech_without_a_pause():
+    assert first_speech_frame(analyze(Audio(np.zeros(ANALYSIS_RATE), ANALYSIS_RATE))) == 0
+    audio, _ = say("Bob bought a big map.", "en-us+f4", pad=0.0)
+    assert first_speech_frame(analyze(audio)) <= 3
+    with pytest.raises(LipmotionError, match="speech_start_frame"):
+        Mapper(speech_start_frame=-1)
 
 
 def test_loud_and_quiet_recordings_animate_alike(sentence):
@@ -152,7 +208,7 @@ def test_chunking_does_not_change_the_result(sentence, mode, tap):
     f = analyze(_with_tap(audio) if tap else audio)
     whole = map_features(f, mode=mode)
     rng = np.random.default_rng(3)
-    mapper = Mapper(mode=mode)
+    mapper = Mapper(mode=mode, speech_start_frame=first_speech_frame(f) if mode == "offline" else 0)
     parts, i = [], 0
     while i < f.n_frames:
         n = int(rng.integers(1, 23))

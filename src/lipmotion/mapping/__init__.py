@@ -22,7 +22,7 @@ from __future__ import annotations
 import os
 
 from ..controls import ControlTrack
-from .mapper import MODES, Mapper, map_features
+from .mapper import MODES, Mapper, first_speech_frame, map_features
 from .model import TARGET_NAMES, FrameModel, default_model
 from .profile import Profile, as_profile, load_profile
 
@@ -34,6 +34,7 @@ __all__ = [
     "Profile",
     "as_profile",
     "default_model",
+    "first_speech_frame",
     "lipsync",
     "load_profile",
     "map_features",

@@ -72,6 +72,15 @@ COEFFICIENTS: dict[str, float] = {
 #: model before it 0.15/0.5 (0.12/0.45 gave 0.947), and for the one before that, from 0.15/0.6,
 #: closures went 0.80 -> 0.87 on natural Russian speech. The natural English dev set added since
 #: (``dev-en``) keeps the rule at 0.1/0.4 too: vowels open 0.953 offline, 0.951 causal.
+#:
+#: Most vowel frames that fail to open are closures the network reads into a close vowel (on the
+#: dev sets, 77-92 % of the failing frames have the closure sharpened above 0.05: u and i of
+#: natural English and Russian, o and u of the Italian set). A closure discounted by the network's
+#: own openness or rounding (``closure - b * open``, ``closure - b * round``, then sharpened; no
+#: retraining) only moves along the same trade of vowels against closures: at thresholds that
+#: keep natural Russian vowels open at 0.955, ``b = 0.25`` on the openness gave D 0.7413 (0.05/0.35)
+#: against 0.7407, and ``b = 0.5`` on the rounding 0.7387 (0.06/0.33); the vowels that the closure
+#: takes look like closures in loudness, relative level and envelope dip too.
 CLOSURE_LOW: float = 0.10
 CLOSURE_HIGH: float = 0.40
 

@@ -37,7 +37,9 @@ on how the features are chunked):
    ``open, round, spread, closure`` (all 0 where the loudness is 0, and in a run
    of fewer than :data:`MIN_SPEECH_FRAMES` loud frames after a pause of at least
    :data:`MIN_PAUSE_FRAMES`: a click or a tap, as no syllable is that short; the
-   model's look-ahead already holds the frames this needs, so it adds no latency);
+   model's look-ahead already holds the frames this needs, so it adds no latency;
+   and, in :func:`map_features`'s offline mode, before the recording's first speech,
+   :func:`first_speech_frame`: a breath before the first word);
 4. :func:`~lipmotion.mapping.articulation.control_targets`: -> 11 contraction
    and jaw targets;
 5. :class:`~lipmotion.mapping.dynamics.MuscleDynamics`: per-muscle attack and
@@ -84,6 +86,24 @@ MODES = ("offline", "causal")
 MIN_SPEECH_FRAMES = 3
 MIN_PAUSE_FRAMES = 25
 
+#: Offline only (:func:`map_features`, which has the whole recording): frames before the
+#: recording's first speech do not move the mouth (:func:`first_speech_frame`). Its first speech
+#: is the first frame whose speech-band level comes within LEADING_GATE_DB of the recording's
+#: 90th-percentile level, less LEADING_GATE_MARGIN_FRAMES (50 ms, for a weak onset such as the s
+#: of "speech"). Natural recordings breathe in before the first word, 20-40 dB below the speech
+#: and before its level is known (the loudness tracker starts from the noise floor), so the
+#: breath read as speech: on the dev sets of ``benchmarks/accuracy.py --no-peers --dev`` (no
+#: retraining; offline), natural Russian pauses at rest 0.925 -> 0.991 and r_open 0.760 -> 0.780,
+#: through channels 0.743 -> 0.766, natural English r_open 0.718 -> 0.730; nothing else moved
+#: (D 0.7407 -> 0.7425). 25 dB and 10 frames: D 0.7419 (natural English r_open 0.720).
+#: Starting the speech-level tracker at the recording's 90th-percentile level instead (a
+#: profile's ``speech_db`` taken from the file) left natural Russian's pauses at rest at 0.986
+#: too, but changed the loudness of every first syllable from what the network was trained on:
+#: a short file's first syllable lost its opening (natural English per file: 29 % lower by more
+#: than 0.005, 26 % higher).
+LEADING_GATE_DB = 20.0
+LEADING_GATE_MARGIN_FRAMES = 5
+
 
 def _empty_track(duration: float) -> ControlTrack:
     return ControlTrack(np.zeros(0), np.zeros((0, N_MUSCLES)), np.zeros(0), duration)
@@ -99,6 +119,10 @@ class Mapper:
     mode : {"offline", "causal"}
     model : FrameModel, optional
         Defaults to the shipped model.
+    speech_start_frame : int
+        Frames before this one (counted from the first frame pushed) do not move the mouth
+        (:func:`first_speech_frame`, which :func:`map_features` sets in offline mode); 0, the
+        default, as live: every frame may.
 
     Notes
     -----
@@ -111,9 +135,12 @@ class Mapper:
     """
 
     def __init__(self, profile: Profile | str | None = None, mode: str = "offline",
-                 model: FrameModel | None = None):
+                 model: FrameModel | None = None, speech_start_frame: int = 0):
         if mode not in MODES:
             raise LipmotionError(f"unknown mapping mode {mode!r}; use offline or causal")
+        if int(speech_start_frame) != speech_start_frame or speech_start_frame < 0:
+            raise LipmotionError(f"speech_start_frame must be a whole number >= 0, got {speech_start_frame!r}")
+        self.speech_start_frame = int(speech_start_frame)
         self.mode = mode
         self.model = model or default_model()
         self.profile = as_profile(profile) or Profile()
@@ -141,8 +168,7 @@ class Mapper:
         self._run, self._quiet, self._quiet_before = 0, 10**9, 10**9
         self._times = np.zeros(0)        # times of frames not yet emitted
         self._pending = np.zeros((0, N_MUSCLES + 1))  # dynamics output not yet emitted
-        self._n_in = 0
-        self._n_static = 0
+        self._n_static = 0  # frames through the frame model so far
         self._started = False
         self._done = False
         self._duration = 0.0
@@ -214,7 +240,9 @@ class Mapper:
         if x.shape[0] == 0:
             return np.zeros((0, N_MUSCLES + 1))
         art = m.forward(x)
-        art[~self._speaking(loud, after)] = 0.0
+        index = self._n_static + np.arange(art.shape[0])
+        self._n_static += art.shape[0]
+        art[~self._speaking(loud, after) | (index < self.speech_start_frame)] = 0.0
         return control_targets(art, self.profile.jaw_max_deg, self.profile.gains)
 
     def push(self, features: Features) -> ControlTrack:
@@ -318,7 +346,9 @@ def map_features(features: Features, profile: Profile | str | None = None,
     profile : Profile, path or None
         Speaker profile; None for the default mapping (any speaker, any language).
     mode : {"offline", "causal"}
-        ``offline`` anticipates (look-ahead 51.6 ms); ``causal`` has 41.6 ms latency.
+        ``offline`` anticipates (look-ahead 51.6 ms), and frames before the recording's first
+        speech (:func:`first_speech_frame`: a breath before the first word) leave the mouth at
+        rest; ``causal`` has 41.6 ms latency and maps every frame as it would live.
 
     Returns
     -------
@@ -326,7 +356,8 @@ def map_features(features: Features, profile: Profile | str | None = None,
         One frame per feature frame (same times), contractions 0..1, jaw angle in
         degrees; exactly 0 in silence.
     """
-    mapper = Mapper(profile, mode, model)
+    start = first_speech_frame(features) if mode == "offline" else 0
+    mapper = Mapper(profile, mode, model, speech_start_frame=start)
     parts = [mapper.push(features), mapper.flush()]
     parts = [p for p in parts if p.n_frames]
     if not parts:
@@ -337,6 +368,27 @@ def map_features(features: Features, profile: Profile | str | None = None,
         np.concatenate([p.jaw_angle for p in parts]),
         features.duration,
     )
+
+
+def first_speech_frame(features: Features, below_db: float | None = None,
+                       margin_frames: int | None = None) -> int:
+    """Index of the frame where a whole recording's speech starts (see :data:`LEADING_GATE_DB`).
+
+    The first frame whose speech-band level (:func:`~lipmotion.mapping.model.speech_band_db`) is
+    within ``below_db`` dB (default :data:`LEADING_GATE_DB`) of the 90th percentile of the
+    recording's frames above -100 dB, less ``margin_frames`` (default
+    :data:`LEADING_GATE_MARGIN_FRAMES`); 0 for a recording without such frames (silence).
+    """
+    below_db = LEADING_GATE_DB if below_db is None else float(below_db)
+    margin = LEADING_GATE_MARGIN_FRAMES if margin_frames is None else int(margin_frames)
+    if features.n_frames == 0:
+        return 0
+    level = speech_band_db(features.energy_db, features.lpc, features.rate)
+    heard = level > LevelParams.absolute_floor_db
+    if not heard.any():
+        return 0
+    loud = level >= np.percentile(level[heard], 90) - below_db
+    return max(0, int(np.argmax(loud)) - margin)
 
 
 def model_inputs(features: Features, model: FrameModel | None = None,

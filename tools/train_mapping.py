@@ -373,6 +373,20 @@ model: D 0.7407, D4 0.7550 (dev-en 0.6836); with ``r_round``, as every figure ab
   (against 0.7407); faded where the phrase ends on a vowel, 0.7418 (D4 0.7571), within the spread
   of seeds and with natural Russian vowels open at 0.948, below the closure rule's 0.95.
 
+Then the offline mapping stopped moving the mouth on a breath before the first word
+(:data:`lipmotion.mapping.mapper.LEADING_GATE_DB`, after the network): D 0.7425, D4 0.7564. Not
+adopted against that:
+
+* eight more MBROLA voices (Debian's mbrola-de3, de4, de5, fr2, fr3, fr5, fr6, fr7: three more
+  women; appended to ``mbrola_corpus.GROUPS`` after gr2 with the German and French training texts
+  twice, so the first thirteen voices kept their rates, pitches and seeds; de6, de7 and de8 were
+  refused by the MBROLA-timeline check in most sentences; 4830 recordings, 13,383 s), seed 7:
+  D 0.7416, D4 0.7555. Natural English vowels open rise (0.953 -> 0.968 offline), the other
+  figures move within the spread of seeds (natural Russian r_open 0.780 -> 0.770, through
+  channels 0.766 -> 0.756), and natural Russian vowels open (0.956, 0.957) do not allow lower
+  closure thresholds: at 0.08/0.35 they fall to 0.939 (D 0.7421). More speakers of the same
+  kind, recorded diphones, no longer help; the gap to natural speech is not one of speakers.
+
 Run (about 20 minutes on 2 cores)::
 
     python tools/train_mapping.py            # writes the shipped file

@@ -377,8 +377,8 @@ Then the offline mapping stopped moving the mouth on a breath before the first w
 (:data:`lipmotion.mapping.mapper.LEADING_GATE_DB`, after the network): D 0.7425, D4 0.7564. Not
 adopted against that:
 
-* eight more MBROLA voices (Debian's mbrola-de3, de4, de5, fr2, fr3, fr5, fr6, fr7: three more
-  women; appended to ``mbrola_corpus.GROUPS`` after gr2 with the German and French training texts
+* eight more MBROLA voices (Debian's mbrola-de3, de4, de5, fr2, fr3, fr5, fr6, fr7: four of
+  them women; appended to ``mbrola_corpus.GROUPS`` after gr2 with the German and French training texts
   twice, so the first thirteen voices kept their rates, pitches and seeds; de6, de7 and de8 were
   refused by the MBROLA-timeline check in most sentences; 4830 recordings, 13,383 s), seed 7:
   D 0.7416, D4 0.7555. Natural English vowels open rise (0.953 -> 0.968 offline), the other

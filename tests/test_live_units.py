@@ -253,3 +253,38 @@ def test_running_stats_bounded():
     s.add(float("nan"))
     assert s.count == 100 and s.max == 99 and s.mean == pytest.approx(49.5)
     assert s.percentile(0) == 90
+
+
+def test_a_file_known_ahead_gives_the_offline_frames_breath_and_all(face, speech):
+    """Offline, the pipeline with the file's first speech frame (as ``lipmotion play`` gives
+    it) shows what the offline mapping of the whole file shows: at rest through a breath
+    before the first word."""
+    from scipy.signal import butter, sosfilt
+
+    from lipmotion.audio import Audio
+    from lipmotion.mapping import first_speech_frame
+
+    lead, b0, b1 = (int(s * ANALYSIS_RATE) for s in (0.6, 0.1, 0.4))
+    breath = sosfilt(butter(2, [400, 3000], "bandpass", fs=ANALYSIS_RATE, output="sos"),
+                     np.random.default_rng(2).standard_normal(b1 - b0))
+    level = np.sqrt(np.mean(speech ** 2))
+    x = np.concatenate([np.zeros(lead), speech])
+    x[b0:b1] += (
+        breath * np.hanning(breath.size) / np.sqrt(np.mean(breath ** 2)) * level * 10 ** (-30 / 20))
+    f = analyze(Audio(x.astype(np.float32), ANALYSIS_RATE))
+    ref = map_features(f, mode="offline")
+    during = (ref.times > 0.1) & (ref.times < 0.4)
+    assert np.all(ref.jaw_angle[during] == 0.0)
+    start = first_speech_frame(f)
+    assert start >= 0.4 * f.frame_rate  # after the breath (the sample has its own lead-in too)
+    frames = []
+    p = LivePipeline(face, mode="offline", speech_start_frame=start)
+    for i in range(0, x.size, 441):
+        frames += p.push(x[i:i + 441])
+    frames += p.flush()
+    assert np.allclose(np.array([fr.contractions for fr in frames]), ref.contractions, atol=1e-9)
+    assert np.allclose([fr.jaw_angle for fr in frames], ref.jaw_angle, atol=1e-9)
+    # as live input (no first speech frame) the breath moves the jaw
+    live = LivePipeline(face, mode="offline")
+    frames = live.push(x) + live.flush()
+    assert max(fr.jaw_angle for fr, d in zip(frames, during, strict=True) if d) > 1.0

@@ -189,10 +189,14 @@ class LivePipeline:
         delay at 48 kHz; for live input) instead of the exact
         :class:`~lipmotion.audio.StreamingResampler` (the offline analysis's
         samples; 27 ms delay at 48 kHz; for files).
+    speech_start_frame : int
+        Frames before this one leave the mouth at rest (a file known ahead: its
+        :func:`~lipmotion.mapping.first_speech_frame`, as the offline mapping of a file takes it);
+        0 for live input.
     """
 
     def __init__(self, face, profile=None, mode: str = "causal", input_rate: int = ANALYSIS_RATE,
-                 low_latency: bool = True):
+                 low_latency: bool = True, speech_start_frame: int = 0):
         from ..mapping import Mapper
         from .resample import LowLatencyResampler
 
@@ -205,7 +209,7 @@ class LivePipeline:
         else:
             self.resampler = StreamingResampler(self.input_rate, ANALYSIS_RATE)
         self.analyzer = StreamingAnalyzer(ANALYSIS_RATE)
-        self.mapper = Mapper(profile, mode)
+        self.mapper = Mapper(profile, mode, speech_start_frame=speech_start_frame)
         self.arkit_names: tuple[str, ...] = ()
         self._anchor: tuple[int, float] | None = None  # (input sample index, capture perf time)
 

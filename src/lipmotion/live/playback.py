@@ -84,6 +84,15 @@ class _SampleQueue:
         return filled
 
 
+def _first_speech_frame(path) -> int:
+    """:func:`lipmotion.mapping.first_speech_frame` of a whole file (read and analysed once)."""
+    from ..audio import ANALYSIS_RATE, load
+    from ..features import analyze
+    from ..mapping import first_speech_frame
+
+    return first_speech_frame(analyze(load(path, rate=ANALYSIS_RATE)))
+
+
 class FilePlayer:
     """Play an audio file and animate the face in sync with what the device plays.
 
@@ -94,7 +103,8 @@ class FilePlayer:
     face : lipmotion.face.rig.Face
     profile : Profile, path or None
     mode : {"offline", "causal"}
-        Mapping mode (default offline: the file is known ahead of the sound).
+        Mapping mode (default offline: the file is known ahead of the sound, and a breath
+        before its first word leaves the mouth at rest, as in the offline mapping of the file).
     device : int, str or None
         Output device (see :func:`~lipmotion.live.sources.output_device`).
     sinks : iterable
@@ -127,7 +137,11 @@ class FilePlayer:
                            if self.rate != self.file_rate else None)
         self.duration = self.n_samples / self.file_rate
         self.clock = DeviceClock(self.rate)
-        self.pipeline = LivePipeline(face, profile, mode, input_rate=self.file_rate, low_latency=False)
+        # offline, the file is known ahead: a breath before its first word leaves the mouth at
+        # rest, as in the offline mapping of the whole file (lipmotion.mapping.first_speech_frame)
+        start = _first_speech_frame(path) if mode == "offline" else 0
+        self.pipeline = LivePipeline(face, profile, mode, input_rate=self.file_rate, low_latency=False,
+                                     speech_start_frame=start)
         self.hub = FrameHub(sinks)
         self.stats = StreamStats()
         self.sync_ms = RunningStats()  # how late each frame reached the sinks, vs its sound

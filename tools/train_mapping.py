@@ -387,6 +387,20 @@ adopted against that:
   closure thresholds: at 0.08/0.35 they fall to 0.939 (D 0.7421). More speakers of the same
   kind, recorded diphones, no longer help; the gap to natural speech is not one of speakers.
 
+Tried, and the lead for what comes next: more look-ahead for the offline mode. The network sees
+:data:`AHEAD` = 2 frames of the future because the causal mode must stay within 50 ms; the offline
+mode could have a network of its own with more. ``AHEAD = 6``, retrained (seed 7; training loss
+0.1142 after 800 iterations, the cap; the shipped setting's with seed 8: 0.1206), scored in both modes: D 0.7493, D4 0.7656 (its
+"causal" half then has 60 ms of look-ahead, so that D is not a shippable figure). Its offline
+half against the shipped network's: 0.7599 against 0.7532, on four of the five sets (in noise
+0.7053 -> 0.7176, through channels 0.7116 -> 0.7286; natural English 0.7063 -> 0.7048), and
+vowels open rise on every set (Italian 0.910 -> 0.941, natural Russian 0.955 -> 0.965, natural
+English 0.953 -> 0.967), so the closure rule could allow lower thresholds. With the shipped
+network for the causal half, D would be 0.7458 (D4 0.7608) against 0.7425: about the spread of
+seeds. The offline mode's look-ahead would grow from 51.6 to 91.6 ms. Not shipped yet: one seed,
+and two networks (``default_model.json`` for causal, one for offline) need the loader, the
+training script and ``--check`` to build both.
+
 Run (about 20 minutes on 2 cores)::
 
     python tools/train_mapping.py            # writes the shipped file

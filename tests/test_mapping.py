@@ -146,6 +146,21 @@ def test_a_soft_first_word_still_moves_the_mouth_offline():
     assert off.jaw_angle[word].max() > 0.5 * map_features(f, mode="causal").jaw_angle[word].max() > 0
 
 
+def test_a_soft_first_sentence_before_louder_speech_still_moves_the_mouth_offline(monkeypatch):
+    """More than a breath's worth of sound before the loud speech is speech, however quiet."""
+    soft, soft_phones = say("Mamma made a lemon pie for the boys.", "en-us+f4", pad=0.4, gain_db=-26.0)
+    loud, _ = say("Bob bought a big map of the moon, maybe.", "en-us+f4", pad=0.4)
+    f = analyze(Audio(np.concatenate([soft.samples, loud.samples]), ANALYSIS_RATE))
+    assert first_speech_frame(f) <= int(soft_phones[0][0] * f.frame_rate)
+    off = map_features(f, mode="offline")
+    sentence = (off.times > soft_phones[0][0]) & (off.times < soft_phones[-1][1])
+    assert off.jaw_angle[sentence].max() > 0.5 * map_features(f, mode="causal").jaw_angle[sentence].max() > 0
+    # most of it lies more than 20 dB below the rest: by the level alone, its first half
+    # second and more would be taken for a breath
+    monkeypatch.setattr(mapper_module, "LEADING_GATE_RESONANCE_DB", 1000.0)
+    assert first_speech_frame(f) > int((soft_phones[0][0] + 0.5) * f.frame_rate)
+
+
 def test_first_speech_frame_of_silence_and_of_speech_without_a_pause():
     assert first_speech_frame(analyze(Audio(np.zeros(ANALYSIS_RATE), ANALYSIS_RATE))) == 0
     audio, _ = say("Bob bought a big map.", "en-us+f4", pad=0.0)

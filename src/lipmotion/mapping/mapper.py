@@ -101,8 +101,18 @@ MIN_PAUSE_FRAMES = 25
 #: too, but changed the loudness of every first syllable from what the network was trained on:
 #: a short file's first syllable lost its opening (natural English per file: 29 % lower by more
 #: than 0.005, 26 % higher).
+#: The gate ends earlier, at the first resonant sound (less the same margin): a frame 10 dB above
+#: the recording's 5th-percentile level whose LPC prediction gain is at least
+#: LEADING_GATE_RESONANCE_DB. A breath is noise, with a flat spectrum (3-8 dB on the natural
+#: Russian dev set, more through a coloured channel); a vowel, a nasal or an l resonates, so a
+#: soft first sentence, however far below the rest of a recording, keeps its mouth movements
+#: (by the level alone, a first sentence 26 dB below the rest lost its first second). The
+#: figures above are for the level alone; with the resonance bound at 10 dB, D 0.7418 (through
+#: channels the coloured breaths resonate: pauses at rest 0.934), at 14 dB (shipped) 0.7422
+#: (natural Russian pauses at rest 0.989, through channels 0.968, r_open 0.779 and 0.758).
 LEADING_GATE_DB = 20.0
 LEADING_GATE_MARGIN_FRAMES = 5
+LEADING_GATE_RESONANCE_DB = 14.0
 
 
 def _empty_track(duration: float) -> ControlTrack:
@@ -377,7 +387,8 @@ def first_speech_frame(features: Features, below_db: float | None = None,
     The first frame whose speech-band level (:func:`~lipmotion.mapping.model.speech_band_db`) is
     within ``below_db`` dB (default :data:`LEADING_GATE_DB`) of the 90th percentile of the
     recording's frames above -100 dB, less ``margin_frames`` (default
-    :data:`LEADING_GATE_MARGIN_FRAMES`); 0 for a recording without such frames (silence).
+    :data:`LEADING_GATE_MARGIN_FRAMES`), or, if earlier, the first resonant sound less the same
+    margin (:data:`LEADING_GATE_RESONANCE_DB`). 0 for a recording without such frames (silence).
     """
     below_db = LEADING_GATE_DB if below_db is None else float(below_db)
     margin = LEADING_GATE_MARGIN_FRAMES if margin_frames is None else int(margin_frames)
@@ -388,7 +399,18 @@ def first_speech_frame(features: Features, below_db: float | None = None,
     if not heard.any():
         return 0
     loud = level >= np.percentile(level[heard], 90) - below_db
-    return max(0, int(np.argmax(loud)) - margin)
+    start = max(0, int(np.argmax(loud)) - margin)
+    if start == 0:
+        return 0
+    # the prediction gain R(0) / E_p of the all-pole fit is the mean of 1 / |A|^2 over frequency
+    a = np.asarray(features.lpc[:start], dtype=np.float64)
+    spectrum = np.fft.rfft(np.hstack([np.ones((start, 1)), -a]), 256, axis=1)
+    gain_db = 10.0 * np.log10(np.mean(1.0 / np.maximum(np.abs(spectrum) ** 2, 1e-12), axis=1))
+    sound = level[:start] > np.percentile(level[heard], 5) + 10.0
+    resonant = sound & (gain_db >= LEADING_GATE_RESONANCE_DB)
+    if resonant.any():
+        start = min(start, max(0, int(np.argmax(resonant)) - margin))
+    return start
 
 
 def model_inputs(features: Features, model: FrameModel | None = None,

@@ -108,11 +108,13 @@ MIN_PAUSE_FRAMES = 25
 #: soft first sentence, however far below the rest of a recording, keeps its mouth movements
 #: (by the level alone, a first sentence 26 dB below the rest lost its first second). The
 #: figures above are for the level alone; with the resonance bound at 10 dB, D 0.7418 (through
-#: channels the coloured breaths resonate: pauses at rest 0.934), at 14 dB (shipped) 0.7422
-#: (natural Russian pauses at rest 0.989, through channels 0.968, r_open 0.779 and 0.758).
+#: channels the coloured breaths resonate: pauses at rest 0.934), at 12 dB (shipped) 0.7420
+#: (natural Russian pauses at rest 0.984, through channels 0.950, r_open 0.778 and 0.752), at 14
+#: dB 0.7422 (0.989, 0.968), but there the soft first sentence of ``tests/test_mapping.py`` (26 dB
+#: below the rest, in noise 24 dB below it) lost its first 0.3 s.
 LEADING_GATE_DB = 20.0
 LEADING_GATE_MARGIN_FRAMES = 5
-LEADING_GATE_RESONANCE_DB = 14.0
+LEADING_GATE_RESONANCE_DB = 12.0
 
 
 def _empty_track(duration: float) -> ControlTrack:

@@ -374,8 +374,8 @@ model: D 0.7407, D4 0.7550 (dev-en 0.6836); with ``r_round``, as every figure ab
   of seeds and with natural Russian vowels open at 0.948, below the closure rule's 0.95.
 
 Then the offline mapping stopped moving the mouth on a breath before the first word
-(:data:`lipmotion.mapping.mapper.LEADING_GATE_DB`, after the network): D 0.7425, D4 0.7564. Not
-adopted against that:
+(:data:`lipmotion.mapping.mapper.LEADING_GATE_DB`, after the network): D 0.7425, D4 0.7564 (0.7420
+and 0.7559 with the resonance bound added since). Not adopted against the 0.7425:
 
 * eight more MBROLA voices (Debian's mbrola-de3, de4, de5, fr2, fr3, fr5, fr6, fr7: four of
   them women; appended to ``mbrola_corpus.GROUPS`` after gr2 with the German and French training texts

@@ -397,9 +397,13 @@ half against the shipped network's: 0.7599 against 0.7532, on four of the five s
 vowels open rise on every set (Italian 0.910 -> 0.941, natural Russian 0.955 -> 0.965, natural
 English 0.953 -> 0.967), so the closure rule could allow lower thresholds. With the shipped
 network for the causal half, D would be 0.7458 (D4 0.7608) against 0.7425: about the spread of
-seeds. The offline mode's look-ahead would grow from 51.6 to 91.6 ms. Not shipped yet: one seed,
-and two networks (``default_model.json`` for causal, one for offline) need the loader, the
-training script and ``--check`` to build both.
+seeds. A second seed (8; scored with the resonance-bounded breath gate, against the shipped
+setting with seed 8 scored the same way): offline half 0.7566 against 0.7520, D with that seed's
+causal half 0.7440 against 0.7417, vowels open up again (Italian 0.915 -> 0.937, natural English
+0.956 -> 0.970). Both seeds gain, by 0.0046-0.0067 on the offline half. The offline mode's
+look-ahead would grow from 51.6 to 91.6 ms. Not shipped yet: two networks (``default_model.json``
+for causal, one for offline) need the loader, the training script and ``--check`` to build both,
+and the closure thresholds the vowel rule then allows are still to be found.
 
 Run (about 20 minutes on 2 cores)::
 

@@ -147,7 +147,7 @@ def test_a_soft_first_word_still_moves_the_mouth_offline():
 
 
 def test_a_soft_first_sentence_before_louder_speech_still_moves_the_mouth_offline(monkeypatch):
-    """More than a breath's worth of sound before the loud speech is speech, however quiet."""
+    """A resonant sound before the loud speech is speech, however quiet, not a breath."""
     soft, soft_phones = say("Mamma made a lemon pie for the boys.", "en-us+f4", pad=0.4, gain_db=-26.0)
     loud, _ = say("Bob bought a big map of the moon, maybe.", "en-us+f4", pad=0.4)
     f = analyze(Audio(np.concatenate([soft.samples, loud.samples]), ANALYSIS_RATE))

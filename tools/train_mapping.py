@@ -402,8 +402,10 @@ setting with seed 8 scored the same way): offline half 0.7566 against 0.7520, D 
 causal half 0.7440 against 0.7417, vowels open up again (Italian 0.915 -> 0.937, natural English
 0.956 -> 0.970). Both seeds gain, by 0.0046-0.0067 on the offline half. The offline mode's
 look-ahead would grow from 51.6 to 91.6 ms. Not shipped yet: two networks (``default_model.json``
-for causal, one for offline) need the loader, the training script and ``--check`` to build both,
-and the closure thresholds the vowel rule then allows are still to be found.
+for causal, one for offline) need the loader, the training script and ``--check`` to build both.
+Lower closure thresholds do not add to it: at 0.08/0.35 the offline half is 0.7588 (seed 7,
+natural Russian vowels open 0.952) and 0.7571 (seed 8, vowels open 0.944, below the rule), so
+0.1/0.4 would stay.
 
 Run (about 20 minutes on 2 cores)::
 

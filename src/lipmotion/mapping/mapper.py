@@ -68,6 +68,7 @@ from .model import (
     default_model,
     formants,
     frame_inputs,
+    prediction_gain_db,
     speech_band_db,
     stack_context,
 )
@@ -404,12 +405,8 @@ def first_speech_frame(features: Features, below_db: float | None = None,
     start = max(0, int(np.argmax(loud)) - margin)
     if start == 0:
         return 0
-    # the prediction gain R(0) / E_p of the all-pole fit is the mean of 1 / |A|^2 over frequency
-    a = np.asarray(features.lpc[:start], dtype=np.float64)
-    spectrum = np.fft.rfft(np.hstack([np.ones((start, 1)), -a]), 256, axis=1)
-    gain_db = 10.0 * np.log10(np.mean(1.0 / np.maximum(np.abs(spectrum) ** 2, 1e-12), axis=1))
     sound = level[:start] > np.percentile(level[heard], 5) + 10.0
-    resonant = sound & (gain_db >= LEADING_GATE_RESONANCE_DB)
+    resonant = sound & (prediction_gain_db(features.lpc[:start]) >= LEADING_GATE_RESONANCE_DB)
     if resonant.any():
         start = min(start, max(0, int(np.argmax(resonant)) - margin))
     return start

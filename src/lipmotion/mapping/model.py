@@ -379,6 +379,16 @@ def speech_band_db(energy_db: np.ndarray, lpc: np.ndarray, rate: float,
     return e + 10.0 * np.log10(np.maximum(1.0 - low, 1e-6))
 
 
+def prediction_gain_db(lpc: np.ndarray, n_fft: int = 256) -> np.ndarray:
+    """LPC prediction gain R(0) / E_p of each frame, dB: how far it resonates (noise ~ 0-8 dB).
+
+    The mean over frequency of the all-pole model spectrum 1 / |1 - sum a(k) e^{-jwk}|^2
+    on an ``n_fft``-point rfft grid (T,).
+    """
+    a = np.asarray(lpc, dtype=np.float64)
+    return 10.0 * np.log10(np.mean(1.0 / _inverse_filter_power(a, n_fft), axis=1))
+
+
 #: Number of formant features per frame (F1, F2, F3 in octaves re 1 kHz).
 N_FORMANTS: int = 3
 #: Formant search band, Hz, and the widest bandwidth accepted as a formant, Hz.

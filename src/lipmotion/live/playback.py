@@ -85,12 +85,11 @@ class _SampleQueue:
 
 
 def _first_speech_frame(path) -> int:
-    """:func:`lipmotion.mapping.first_speech_frame` of a whole file (read and analysed once)."""
-    from ..audio import ANALYSIS_RATE, load
-    from ..features import analyze
+    """:func:`lipmotion.mapping.first_speech_frame` of a whole file (analysed once, block by block)."""
+    from ..features import analyze_file
     from ..mapping import first_speech_frame
 
-    return first_speech_frame(analyze(load(path, rate=ANALYSIS_RATE)))
+    return first_speech_frame(analyze_file(path))
 
 
 class FilePlayer:

@@ -4,7 +4,7 @@
     python benchmarks/accuracy.py               # about 1-2 minutes on 2 cores
     python benchmarks/accuracy.py --no-peers    # lipmotion and the loudness baseline only
     python benchmarks/accuracy.py --oracle      # also the lip model driven by the phone targets
-    python benchmarks/accuracy.py --no-peers --dev --model M.json   # a retrained model on the dev sets
+    python benchmarks/accuracy.py --no-peers --dev --model-dir DIR  # retrained models on the dev sets
     python benchmarks/accuracy.py --dev --oracle   # everything: about 7-9 minutes on 2 cores
     python benchmarks/accuracy.py --ci          # also 95 % intervals: how sure each figure and lead is
     python benchmarks/accuracy.py --calibrated  # also each held-out voice with its own speaker profile
@@ -417,6 +417,37 @@ def run_lipmotion_calibrated(items: list[dict], mode: str, face, profiles: dict)
     return out, secs
 
 
+def _use_models(model: Path | None, offline_model: Path | None, model_dir: Path | None) -> None:
+    """Put the given model files in place of the shipped ones (``--model``, ``--offline-model``,
+    ``--model-dir``); a LipmotionError says what is wrong with one."""
+    from lipmotion.mapping import model as frame_model
+
+    files = {}
+    if model_dir is not None:
+        if not model_dir.is_dir():
+            raise LipmotionError(f"--model-dir {model_dir}: no such folder; give one written by "
+                                 "tools/train_mapping.py --out-dir")
+        files = {mode: model_dir / name for mode, name in frame_model.MODEL_FILES.items()
+                 if (model_dir / name).is_file()}
+        if not files:
+            raise LipmotionError(f"--model-dir {model_dir}: holds none of "
+                                 f"{', '.join(frame_model.MODEL_FILES.values())}")
+    if model is not None:
+        files.update(causal=model, offline=model)
+    if offline_model is not None:
+        files["offline"] = offline_model
+    for mode, path in files.items():
+        if not path.is_file():
+            raise LipmotionError(f"{path}: no such file; give a model written by tools/train_mapping.py")
+        try:
+            m = frame_model.FrameModel.from_dict(json.loads(path.read_text()), source=str(path))
+        except ValueError as e:  # json.JSONDecodeError
+            raise LipmotionError(f"{path}: not JSON ({e}); give a model written by "
+                                 "tools/train_mapping.py") from None
+        frame_model._SHIPPED[mode] = m
+        print(f"{mode} mode: {path} ({m.ahead} frames ahead)")
+
+
 def run_oracle(items: list[dict], face) -> tuple[dict, dict]:
     """The ceiling of everything after the frame model: the phone targets themselves as its output.
 
@@ -430,7 +461,7 @@ def run_oracle(items: list[dict], face) -> tuple[dict, dict]:
     from lipmotion.mapping.dynamics import DynamicsParams, MuscleDynamics
     from lipmotion.mapping.model import default_model
 
-    model = default_model()
+    model = default_model("offline")
     ahead = int(model.dynamics.get("anticipation_frames", 0))
     out, secs = {}, {}
     for it in items:
@@ -599,7 +630,13 @@ def main(argv=None) -> int:
     ap.add_argument("--calibrated", action="store_true",
                     help="also score each held-out synthetic voice with its own speaker profile "
                          "(lipmotion calibrate of its five held vowels)")
-    ap.add_argument("--model", type=Path, help="score this mapping model file instead of the shipped one")
+    ap.add_argument("--model", type=Path, metavar="M.json",
+                    help="score this mapping model file in both modes instead of the shipped ones")
+    ap.add_argument("--offline-model", type=Path, metavar="O.json",
+                    help="score this model file in offline mode (after --model, which then sets causal only)")
+    ap.add_argument("--model-dir", type=Path, metavar="DIR",
+                    help="score the models written by tools/train_mapping.py --out-dir DIR "
+                         "(each mode's file there; a mode without one keeps the shipped model)")
     ap.add_argument("--ci", action="store_true",
                     help="also print 95 %% bootstrap intervals (over files) of lipmotion's figures "
                          "and of its lead over each tool")
@@ -610,18 +647,10 @@ def main(argv=None) -> int:
     if not 0.0 <= args.spread_weight <= 2.0:
         ap.error(f"--spread-weight {args.spread_weight}: give a weight from 0 to 2")
     w = args.spread_weight
-    if args.model is not None:
-        from lipmotion.mapping import model as frame_model
-
-        if not args.model.is_file():
-            ap.error(f"--model {args.model}: no such file; give a model written by tools/train_mapping.py --out")
-        try:
-            frame_model._DEFAULT = frame_model.FrameModel.from_dict(json.loads(args.model.read_text()),
-                                                                    source=str(args.model))
-        except LipmotionError as e:
-            ap.error(f"--model: {e}")
-        except ValueError as e:  # json.JSONDecodeError
-            ap.error(f"--model {args.model}: not JSON ({e}); give a model written by tools/train_mapping.py --out")
+    try:
+        _use_models(args.model, args.offline_model, args.model_dir)
+    except LipmotionError as e:
+        ap.error(str(e))
     with tempfile.TemporaryDirectory(prefix="lipmotion-accuracy-") as tmp:
         work = Path(tmp)
         items = test_set(work, dev=args.dev)

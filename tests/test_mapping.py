@@ -256,6 +256,28 @@ def test_latency_and_lookahead_are_bounded():
     assert 0.050 <= look <= 0.150
 
 
+def test_each_mode_maps_with_its_own_shipped_network(sentence, tmp_path):
+    causal, offline = default_model("causal"), default_model("offline")
+    assert (causal.ahead, offline.ahead) == (2, 6)
+    assert Mapper(mode="causal").model is causal and Mapper(mode="offline").model is offline
+    # live stays within 50 ms; the offline network's extra look-ahead is 40 ms more
+    assert Mapper(mode="offline").lookahead_frames == Mapper(mode="causal").lookahead_frames + 6
+    # trained on the same frames: one cepstral reference, vowel space and dynamics, so a speaker
+    # profile (calibrated against either) means the same to both
+    np.testing.assert_array_equal(causal.lpcc_mean, offline.lpcc_mean)
+    assert causal.vowel_prototypes.keys() == offline.vowel_prototypes.keys()
+    for v in causal.vowel_prototypes:
+        np.testing.assert_array_equal(causal.vowel_prototypes[v], offline.vowel_prototypes[v])
+    assert causal.dynamics == offline.dynamics and causal.past == offline.past
+    # a model given explicitly is used in both modes
+    f = analyze(sentence[0])
+    mine = map_features(f, mode="offline", model=causal).controls()
+    assert not np.allclose(mine, map_features(f, mode="offline").controls())
+    assert Mapper(mode="offline", model=causal).model is causal
+    with pytest.raises(LipmotionError, match="unknown mapping mode 'live'"):
+        default_model("live")
+
+
 def test_offline_anticipates_causal(sentence):
     audio, _ = sentence
     f = analyze(audio)
@@ -424,9 +446,11 @@ def test_articulation_rest_and_closure():
     assert rounded[0, ORB] > 0.8 and rounded[0, -1] == 0.0  # a rounded closure (m before u) stays round
 
 
-def test_shipped_model_provenance():
-    m = default_model()
+@pytest.mark.parametrize("mode", ["causal", "offline"])
+def test_shipped_model_provenance(mode):
+    m = default_model(mode)
     assert m.frame_rate == 100.0 and m.order == 12
+    assert (m.meta["mode"], m.meta["ahead"]) == (mode, m.ahead)
     voices = set(m.meta["voices"])
     assert not voices & set(espeak_corpus.TEST_VARIANTS)
     assert "nl" not in m.meta["languages"]

@@ -1,4 +1,4 @@
-"""Regenerate the shipped mapping data: src/lipmotion/mapping/data/default_model.json.
+"""Regenerate the shipped mapping data: src/lipmotion/mapping/data/{default,offline}_model.json.
 
 The frame model of :mod:`lipmotion.mapping.model` (a small MLP, the paper's
 reference [4]) is trained on aligned speech whose phone times are known: from
@@ -35,7 +35,7 @@ unchanged: formants, pitch and tempo x alpha, phone times / alpha), one
 version per factor, clean or in a recording-condition variant.
 
 Every setting here was chosen on the dev sets of ``python
-benchmarks/accuracy.py --no-peers --dev [--model M.json]``, never on the
+benchmarks/accuracy.py --no-peers --dev [--model-dir DIR]``, never on the
 real speech: Festival's Italian speakers pc and lp (new speakers, recorded
 diphones) and 63 held-out sentences of natural read Russian
 (``tools/russian_corpus.py``). Its dev score D (mean of r_open, r_open_sp,
@@ -387,7 +387,7 @@ and 0.7559 with the resonance bound added since). Not adopted against the 0.7425
   closure thresholds: at 0.08/0.35 they fall to 0.939 (D 0.7421). More speakers of the same
   kind, recorded diphones, no longer help; the gap to natural speech is not one of speakers.
 
-Tried, and the lead for what comes next: more look-ahead for the offline mode. The network sees
+Adopted: more look-ahead for the offline mode, a network of its own. The network sees
 :data:`AHEAD` = 2 frames of the future because the causal mode must stay within 50 ms; the offline
 mode could have a network of its own with more. ``AHEAD = 6``, retrained (seed 7; training loss
 0.1142 after 800 iterations, the cap; the shipped setting's with seed 8: 0.1206), scored in both modes: D 0.7493, D4 0.7656 (its
@@ -401,18 +401,22 @@ seeds. A second seed (8; scored with the resonance-bounded breath gate, against 
 setting with seed 8 scored the same way): offline half 0.7566 against 0.7520, D with that seed's
 causal half 0.7440 against 0.7417, vowels open up again (Italian 0.915 -> 0.937, natural English
 0.956 -> 0.970). Both seeds gain, by 0.0046-0.0067 on the offline half. The offline mode's
-look-ahead would grow from 51.6 to 91.6 ms. Not shipped yet: two networks (``default_model.json``
-for causal, one for offline) need the loader, the training script and ``--check`` to build both.
+look-ahead grows from 51.6 to 91.6 ms. So two networks ship, trained on the same frames with the
+same seed: ``default_model.json`` (:data:`AHEAD` = 2, the causal mode's) and
+``offline_model.json`` (:data:`OFFLINE_AHEAD` = 6); :func:`lipmotion.mapping.default_model` gives
+each mode its own. They share the cepstral reference, the calibration vowels and the dynamics,
+so a speaker profile serves both.
 Lower closure thresholds do not add to it: at 0.08/0.35 the offline half is 0.7588 (seed 7,
 natural Russian vowels open 0.952) and 0.7571 (seed 8, vowels open 0.944, below the rule), so
 0.1/0.4 would stay.
 
-Run (about 20 minutes on 2 cores)::
+Run (about 30 minutes on 2 cores; ``--mode causal`` or ``--mode offline`` trains one network)::
 
-    python tools/train_mapping.py            # writes the shipped file
-    python tools/train_mapping.py --check    # retrains and compares with the shipped file
+    python tools/train_mapping.py                  # writes the shipped files
+    python tools/train_mapping.py --out-dir DIR    # writes them to DIR, for accuracy.py --model-dir DIR
+    python tools/train_mapping.py --check          # retrains and compares with the shipped files
 
-Everything is seeded, so a rerun reproduces the file (to the 7 significant
+Everything is seeded, so a rerun reproduces the files (to the 7 significant
 digits it stores; ``--check`` allows 1e-4 for BLAS rounding differences).
 """
 
@@ -442,13 +446,17 @@ import russian_corpus  # noqa: E402
 from lipmotion.audio import ANALYSIS_RATE, Audio, resample  # noqa: E402
 from lipmotion.features import analyze  # noqa: E402
 from lipmotion.mapping.mapper import map_features, model_inputs  # noqa: E402
-from lipmotion.mapping.model import N_FORMANTS, TARGET_NAMES, FrameModel  # noqa: E402
+from lipmotion.mapping.model import MODEL_FILES, N_FORMANTS, TARGET_NAMES, FrameModel  # noqa: E402
 from lipmotion.mapping.phones import arpabet_target, espeak_target, frame_targets  # noqa: E402
 from lipmotion.mapping.profile import Profile  # noqa: E402
 
-OUT = ROOT / "src" / "lipmotion" / "mapping" / "data" / "default_model.json"
+#: Where the shipped models are written (one file per mapping mode: MODEL_FILES).
+OUT_DIR = ROOT / "src" / "lipmotion" / "mapping" / "data"
 
+#: Context frames of the network: PAST before the current frame, and AHEAD after it in the causal
+#: (live) mode's network, OFFLINE_AHEAD in the offline mode's (see above: more look-ahead).
 PAST, AHEAD, ORDER, HIDDEN = 6, 2, 12, 40
+OFFLINE_AHEAD = 6
 #: Level columns per frame: loudness, relative level, dip below the recent envelope.
 LEVEL_INPUTS = 3
 SEED = 7
@@ -681,14 +689,15 @@ def shape_only_recording(name: str) -> bool:
     return ASTERISK == "shape" and name.startswith(asterisk_corpus.NAME_PREFIX)
 
 
-def provisional_model(lpcc_mean: np.ndarray, n_in: int) -> FrameModel:
+def provisional_model(lpcc_mean: np.ndarray, n_in: int, ahead: int) -> FrameModel:
     z = np.zeros
-    return FrameModel(PAST, AHEAD, ORDER, 100.0, z(n_in), np.ones(n_in), z((n_in, 1)), z(1),
+    return FrameModel(PAST, ahead, ORDER, 100.0, z(n_in), np.ones(n_in), z((n_in, 1)), z(1),
                       z((1, len(TARGET_NAMES))), z(len(TARGET_NAMES)), lpcc_mean, {}, dict(DYNAMICS), {},
                       LEVEL_INPUTS, FORMANT_PRE_EMPHASIS_HZ)
 
 
-def train() -> FrameModel:
+def train(modes: tuple[str, ...] = tuple(MODEL_FILES)) -> dict[str, FrameModel]:
+    """Train each mode's network (:data:`AHEAD`, :data:`OFFLINE_AHEAD`) on the same frames."""
     t0 = time.time()
     items = load_training_data()
     print(f"{len(items)} training recordings ({sum(it[1].duration for it in items):.0f} s), "
@@ -698,8 +707,21 @@ def train() -> FrameModel:
     cs = np.vstack([f.lpcc[~t.pause & (f.energy_db > np.percentile(f.energy_db, 50)), :ORDER]
                     for name, f, t, _ in items if not name.startswith(asterisk_corpus.NAME_PREFIX)])
     lpcc_mean = cs.mean(axis=0)
-    n_in = (PAST + AHEAD + 1) * (LEVEL_INPUTS + ORDER + N_FORMANTS)
-    pm = provisional_model(lpcc_mean, n_in)
+    prototypes = calibration_prototypes()
+    models = {}
+    for mode in modes:
+        ahead = OFFLINE_AHEAD if mode == "offline" else AHEAD
+        print(f"{mode} network ({ahead} frames ahead):", flush=True)
+        models[mode] = fit(items, lpcc_mean, prototypes, mode, ahead)
+        print(f"  {time.time() - t0:.1f} s", flush=True)
+    return models
+
+
+def fit(items: list[tuple], lpcc_mean: np.ndarray, prototypes: dict, mode: str,
+        ahead: int) -> FrameModel:
+    """One network with ``ahead`` frames of the future, for mapping mode ``mode``."""
+    n_in = (PAST + ahead + 1) * (LEVEL_INPUTS + ORDER + N_FORMANTS)
+    pm = provisional_model(lpcc_mean, n_in, ahead)
     xs, ys, keep, labels, shape_only = [], [], [], [], []
     for i, (name, f, t, _) in enumerate(items):
         own = None
@@ -722,10 +744,9 @@ def train() -> FrameModel:
     sd = x.std(0) + 1e-6
     net = MLP(n_in, HIDDEN, len(TARGET_NAMES), SEED)
     res = net.fit((x - mu) / sd, y, sw)
-    print(f"trained on {x.shape[0]} frames: loss {res.fun:.5f} after {res.nit} iterations, "
-          f"{time.time() - t0:.1f} s", flush=True)
+    print(f"  trained on {x.shape[0]} frames: loss {res.fun:.5f} after {res.nit} iterations",
+          flush=True)
     w1, b1, w2, b2 = net.unpack(net.w)
-    prototypes = calibration_prototypes()
     meta = {
         "script": "tools/train_mapping.py",
         "corpus": "tools/espeak_corpus.py train + train-extra sets, tools/festival_corpus.py "
@@ -752,10 +773,10 @@ def train() -> FrameModel:
                          "corpora": ["arpabet", "espeak"]},
         "calibration_reference": f"vowels a e i o u held by {len(CALIBRATION_VOICES)} training "
                                  "voices (en-us)",
-        "hidden": HIDDEN, "seed": SEED, "max_iter": MAX_ITER, "l2": L2,
+        "mode": mode, "ahead": ahead, "hidden": HIDDEN, "seed": SEED, "max_iter": MAX_ITER, "l2": L2,
         "targets": list(TARGET_NAMES),
     }
-    model = FrameModel(PAST, AHEAD, ORDER, 100.0, mu, sd, w1, b1, w2, b2, lpcc_mean,
+    model = FrameModel(PAST, ahead, ORDER, 100.0, mu, sd, w1, b1, w2, b2, lpcc_mean,
                        prototypes, dict(DYNAMICS), meta, LEVEL_INPUTS, FORMANT_PRE_EMPHASIS_HZ)
     report(model, items)
     return FrameModel.from_dict(json.loads(json.dumps(model.to_dict())))
@@ -801,22 +822,40 @@ def report(model: FrameModel, items) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--check", action="store_true", help="retrain and compare with the shipped file")
-    ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--check", action="store_true", help="retrain and compare with the shipped files")
+    ap.add_argument("--out-dir", type=Path, default=OUT_DIR,
+                    help=f"where to write {' and '.join(MODEL_FILES.values())} (default: the package's)")
+    ap.add_argument("--mode", choices=("both",) + tuple(MODEL_FILES), default="both",
+                    help="train both mapping modes' networks (default) or one")
     args = ap.parse_args(argv)
-    model = train()
+    modes = tuple(MODEL_FILES) if args.mode == "both" else (args.mode,)
+    models = train(modes)
     if args.check:
-        shipped = FrameModel.from_dict(json.loads(OUT.read_text()), str(OUT))
-        diff = max(float(np.max(np.abs(getattr(model, k) - getattr(shipped, k))))
-                   for k in ("w1", "b1", "w2", "b2", "in_mean", "in_std", "lpcc_mean"))
-        diff = max([diff] + [float(np.max(np.abs(model.vowel_prototypes[v] - shipped.vowel_prototypes[v])))
-                             for v in shipped.vowel_prototypes])
-        print(f"largest difference from the shipped model: {diff:.2e}")
-        return 0 if diff < 1e-4 else 1
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    model.save(args.out)
-    print(f"wrote {args.out} ({args.out.stat().st_size / 1024:.0f} KiB)")
+        worst = 0.0
+        for mode, model in models.items():
+            path = OUT_DIR / MODEL_FILES[mode]
+            diff = model_difference(model, FrameModel.from_dict(json.loads(path.read_text()), str(path)))
+            print(f"{mode}: largest difference from the shipped {path.name}: {diff:.2e}")
+            worst = max(worst, diff)
+        return 0 if worst < 1e-4 else 1
+    args.out_dir.mkdir(parents=True, exist_ok=True)
+    for mode, model in models.items():
+        path = args.out_dir / MODEL_FILES[mode]
+        tmp = path.with_suffix(".json.tmp")
+        model.save(tmp)
+        tmp.replace(path)
+        print(f"wrote {path} ({path.stat().st_size / 1024:.0f} KiB)")
     return 0
+
+
+def model_difference(model: FrameModel, shipped: FrameModel) -> float:
+    """Largest absolute difference of two models' weights, standardisation and references."""
+    if (model.past, model.ahead, model.dynamics) != (shipped.past, shipped.ahead, shipped.dynamics):
+        return float("inf")
+    diff = max(float(np.max(np.abs(getattr(model, k) - getattr(shipped, k))))
+               for k in ("w1", "b1", "w2", "b2", "in_mean", "in_std", "lpcc_mean"))
+    return max([diff] + [float(np.max(np.abs(model.vowel_prototypes[v] - shipped.vowel_prototypes[v])))
+                         for v in shipped.vowel_prototypes])
 
 
 if __name__ == "__main__":

@@ -1,28 +1,36 @@
 """The mapping V_m = f(c_m, l_m): speech features -> muscle contractions + jaw angle.
 
-One model, two modes:
+One chain, two modes, each with its own shipped network
+(:func:`~lipmotion.mapping.model.default_model`):
 
 * ``causal`` (live): frame m's controls are final once the features of frame
   m + ``ahead`` (2 frames) have arrived. Algorithmic latency = half the
   analysis window (11.6 ms) + 2 hops (20 ms) + at most one hop of waiting
   (10 ms) = 41.6 ms at 11,025 Hz, 256 samples, 100 frames/s.
-* ``offline``: the same chain, and each control is taken a few frames later
-  (the mouth moves before the sound, as real mouths do, and the lag of the
-  muscle dynamics is taken back): the model's ``anticipation_frames``, with
-  ``anticipation_frames_by_muscle`` for the muscles that differ. The shipped
-  model takes the jaw and the lip openers 1 frame ahead and the slower lip
-  muscles (orbicularis oris, risorius, zygomaticus major: attack 45-60 ms
-  against 30 ms) 2 frames ahead, as lip rounding leads the jaw in speech.
-  Look-ahead = 11.6 ms + (2 + 2) hops = 51.6 ms (the largest lead). On the dev
-  sets of ``tools/train_mapping.py`` (offline half of D4): every control 2
-  frames ahead 0.7391, 1 frame 0.7464, jaw 1 and lips 2 0.7494 (all four sets
-  up, vowels open too), jaw 1 and lips 3 0.7492, jaw 0 and lips 2 0.7439;
-  at the closure thresholds since (0.1/0.4) 0.7535, and 0.7522 with the lip
-  openers (depressor labii inferioris, levator labii superioris) 2 frames too.
-  The lip closure taken one frame later than the opening (the closure not
-  anticipated, the opening 1 frame): D over the five dev sets 0.7275 against
-  0.7283; natural Russian vowels open rise (0.955 -> 0.958), the Italian set's
-  and natural English's openness fall (0.915 -> 0.907, 0.718 -> 0.708).
+* ``offline``: a network that sees 6 frames of the future (the causal one 2;
+  ``tools/train_mapping.py``, trained on the same frames), and each control is
+  taken a few frames later (the mouth moves before the sound, as real mouths
+  do, and the lag of the muscle dynamics is taken back): the model's
+  ``anticipation_frames``, with ``anticipation_frames_by_muscle`` for the
+  muscles that differ. The shipped models take the jaw and the lip openers 1
+  frame ahead and the slower lip muscles (orbicularis oris, risorius,
+  zygomaticus major: attack 45-60 ms against 30 ms) 2 frames ahead, as lip
+  rounding leads the jaw in speech. Look-ahead = 11.6 ms + (6 + 2) hops =
+  91.6 ms (the largest lead). The anticipation was chosen with the causal
+  network in both modes, on the dev sets of ``tools/train_mapping.py``
+  (offline half of D4): every control 2 frames ahead 0.7391, 1 frame 0.7464,
+  jaw 1 and lips 2 0.7494 (all four sets up, vowels open too), jaw 1 and lips
+  3 0.7492, jaw 0 and lips 2 0.7439; at the closure thresholds since (0.1/0.4)
+  0.7535, and 0.7522 with the lip openers (depressor labii inferioris, levator
+  labii superioris) 2 frames too. The lip closure taken one frame later than
+  the opening (the closure not anticipated, the opening 1 frame): D over the
+  five dev sets 0.7275 against 0.7283; natural Russian vowels open rise (0.955
+  -> 0.958), the Italian set's and natural English's openness fall (0.915 ->
+  0.907, 0.718 -> 0.708). Rechecked with the offline network (D over the five
+  dev sets, the causal half unchanged): jaw 0 and lips 1 0.7394, every control
+  1 frame 0.7440, jaw 2 and lips 3 0.7426 (natural English's openness up,
+  0.721 -> 0.740, natural Russian's down, 0.775 -> 0.755), jaw 1 and lips 2
+  (kept) 0.7454.
 
 The chain, per frame (all causal and stateful, so the result does not depend
 on how the features are chunked):
@@ -131,7 +139,7 @@ class Mapper:
         Speaker profile (None: the default mapping for an unknown speaker).
     mode : {"offline", "causal"}
     model : FrameModel, optional
-        Defaults to the shipped model.
+        Defaults to the shipped model of ``mode`` (:func:`~lipmotion.mapping.model.default_model`).
     speech_start_frame : int
         Frames before this one (counted from the first frame pushed) do not move the mouth
         (:func:`first_speech_frame`, which :func:`map_features` sets in offline mode); 0, the
@@ -155,7 +163,7 @@ class Mapper:
             raise LipmotionError(f"speech_start_frame must be a whole number >= 0, got {speech_start_frame!r}")
         self.speech_start_frame = int(speech_start_frame)
         self.mode = mode
-        self.model = model or default_model()
+        self.model = model or default_model(mode)
         self.profile = as_profile(profile) or Profile()
         m, p = self.model, self.profile
         fr = m.frame_rate
@@ -359,9 +367,12 @@ def map_features(features: Features, profile: Profile | str | None = None,
     profile : Profile, path or None
         Speaker profile; None for the default mapping (any speaker, any language).
     mode : {"offline", "causal"}
-        ``offline`` anticipates (look-ahead 51.6 ms), and frames before the recording's first
-        speech (:func:`first_speech_frame`: a breath before the first word) leave the mouth at
-        rest; ``causal`` has 41.6 ms latency and maps every frame as it would live.
+        ``offline`` anticipates (look-ahead 91.6 ms: its network sees 6 frames of the future),
+        and frames before the recording's first speech (:func:`first_speech_frame`: a breath
+        before the first word) leave the mouth at rest; ``causal`` has 41.6 ms latency and maps
+        every frame as it would live.
+    model : FrameModel, optional
+        Defaults to the shipped model of ``mode`` (:func:`~lipmotion.mapping.model.default_model`).
 
     Returns
     -------

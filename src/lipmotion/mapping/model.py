@@ -43,8 +43,12 @@ from ..features import levinson
 #: Output names of the frame model, in order.
 TARGET_NAMES: tuple[str, ...] = ("open", "round", "spread", "closure")
 
-#: Where the shipped model lives inside the package.
-DEFAULT_MODEL_FILE = "default_model.json"
+#: Where the shipped models live inside the package, per mapping mode: the causal (live) network
+#: sees 2 frames of the future, the offline one 6 (``tools/train_mapping.py``). Both are trained on
+#: the same frames and share their cepstral reference, vowel prototypes and dynamics, so a speaker
+#: profile (``lipmotion calibrate``) serves both.
+MODEL_FILES: dict[str, str] = {"causal": "default_model.json", "offline": "offline_model.json"}
+DEFAULT_MODEL_FILE = MODEL_FILES["causal"]
 
 
 @dataclass
@@ -335,17 +339,25 @@ def _r(a: np.ndarray) -> list:
         np.shape(a)).tolist()
 
 
-_DEFAULT: FrameModel | None = None
+_SHIPPED: dict[str, FrameModel] = {}
 
 
-def default_model() -> FrameModel:
-    """The shipped model (``lipmotion/mapping/data/default_model.json``), cached."""
-    global _DEFAULT
-    if _DEFAULT is None:
-        text = resources.files("lipmotion.mapping").joinpath("data", DEFAULT_MODEL_FILE).read_text(
-            encoding="utf-8")
-        _DEFAULT = FrameModel.from_dict(json.loads(text), source=DEFAULT_MODEL_FILE)
-    return _DEFAULT
+def default_model(mode: str = "causal") -> FrameModel:
+    """The shipped model of a mapping mode (:data:`MODEL_FILES`), cached.
+
+    Parameters
+    ----------
+    mode : {"causal", "offline"}
+        ``causal``: ``lipmotion/mapping/data/default_model.json`` (2 frames of look-ahead, for
+        live use); ``offline``: ``offline_model.json`` (6 frames, for whole recordings).
+    """
+    if mode not in MODEL_FILES:
+        raise LipmotionError(f"unknown mapping mode {mode!r}; use offline or causal")
+    if mode not in _SHIPPED:
+        name = MODEL_FILES[mode]
+        text = resources.files("lipmotion.mapping").joinpath("data", name).read_text(encoding="utf-8")
+        _SHIPPED[mode] = FrameModel.from_dict(json.loads(text), source=name)
+    return _SHIPPED[mode]
 
 
 def _inverse_filter_power(a: np.ndarray, n_fft: int) -> np.ndarray:

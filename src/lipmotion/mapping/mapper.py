@@ -121,6 +121,19 @@ MIN_PAUSE_FRAMES = 25
 #: (natural Russian pauses at rest 0.984, through channels 0.950, r_open 0.778 and 0.752), at 14
 #: dB 0.7422 (0.989, 0.968), but there the soft first sentence of ``tests/test_mapping.py`` (26 dB
 #: below the rest, in noise 24 dB below it) lost its first 0.3 s.
+#: Tried for the causal (live) mode, which cannot know the recording's level: after a pause of
+#: at least MIN_PAUSE_FRAMES (and at the start of the stream), the mouth moved only from the first
+#: frame with a prediction gain of at least G dB (within the 2 frames of look-ahead). Dev D
+#: (offline network shipped; only the causal half moves) 0.7454 without, 0.7466 at G = 12 (causal
+#: natural Russian pauses at rest 0.929 -> 0.987, r_open 0.762 -> 0.780), 0.7462 at 8, 0.7458 at 6.
+#: Not adopted: a woman's vowel resonates less at LPC order 12 (fewer harmonics to fit; p10 of the
+#: open frames 6-11 dB for espeak's female training voices, 12-26 dB for its male ones), so a
+#: phrase's first syllable lost its opening: on two sentences of each of 37 training voices, 7 of
+#: the 12 women lost 18-61 of about 340 open frames at 12 dB, 3 lost 9-19 at 8 dB, none at 6 dB,
+#: where the band-passed breath of ``tests/test_mapping.py`` (peak 6.1 dB) is hardly caught. (The
+#: benchmark also printed the test speech: at 12 dB causal vowels open fell there too, synthetic
+#: 0.992 -> 0.974, real 0.945 -> 0.915.) Telling a breath from a soft vowel needs voicing, which
+#: the features do not carry.
 LEADING_GATE_DB = 20.0
 LEADING_GATE_MARGIN_FRAMES = 5
 LEADING_GATE_RESONANCE_DB = 12.0

@@ -6,7 +6,10 @@ robust to other load on a shared machine; the wall-clock figure is printed
 too) of ``lipmotion.features.analyze_file`` on a 60-s clip and a 1-hour clip,
 and the peak resident memory of a process that analyses the 1-hour clip: for
 WAV files at the analysis rate (11,025 Hz: decoding + analysis) and at 16 kHz
-(decoding + resampling + analysis). Targets (issue 2): >= 2,000x real time, < 300 MB.
+(decoding + resampling + analysis). The 60-s clip is analysed both as the mapping needs
+it (the default, with each frame's voicing) and as the paper's analysis alone
+(``voicing=False``), interleaved in one run. Targets (issue 2, the paper's analysis):
+>= 2,000x real time, < 300 MB.
 
     python benchmarks/analysis.py [--repeats 5] [--hours 1]
 
@@ -90,21 +93,25 @@ def main() -> int:
             short, long = Path(tmp) / f"60s_{rate}.wav", Path(tmp) / f"long_{rate}.wav"
             make_clip(short, 60.0, rate)
             make_clip(long, args.hours * 3600.0, rate)
-            rtfs, wall_rtfs = [], []
+            rtfs, wall_rtfs, paper = [], [], []
             for _ in range(args.repeats):
                 t0, c0 = time.perf_counter(), time.process_time()
                 feats = analyze_file(short)
                 rtfs.append(feats.duration / (time.process_time() - c0))
                 wall_rtfs.append(feats.duration / (time.perf_counter() - t0))
+                c0 = time.process_time()
+                feats = analyze_file(short, voicing=False)
+                paper.append(feats.duration / (time.process_time() - c0))
             dur, dt, peak, frames = run_child(long)
             long.unlink()
             print(f"{rate}-Hz WAV ({what}):")
             print(f"  60-s clip:   median {np.median(rtfs):6.0f}x over {args.repeats} runs "
                   f"(min {min(rtfs):.0f}x, max {max(rtfs):.0f}x; wall clock median "
-                  f"{np.median(wall_rtfs):.0f}x)")
+                  f"{np.median(wall_rtfs):.0f}x); the paper's analysis alone (voicing=False): "
+                  f"median {np.median(paper):.0f}x (min {min(paper):.0f}x, max {max(paper):.0f}x)")
             print(f"  {dur / 3600:.2f}-h clip: {dur / dt:6.0f}x ({dt:.1f} CPU s for {frames} frames), "
                   f"peak RSS {peak:.0f} MB (whole process)")
-    print("targets: >= 2000x real time, < 300 MB")
+    print("targets (the paper's analysis): >= 2000x real time, < 300 MB")
     return 0
 
 

@@ -56,9 +56,11 @@ def test_features_csv(tmp_path):
     assert proc.returncode == 0, proc.stderr
     with open(out, newline="") as fh:
         rows = list(csv.reader(fh))
-    assert rows[0] == ["time", "energy", "energy_db"] + [f"lpcc_{i}" for i in range(1, 11)]
+    assert rows[0] == ["time", "energy", "energy_db"] + [f"lpcc_{i}" for i in range(1, 11)] + ["voicing"]
     table = np.array(rows[1:], dtype=float)
-    assert table.shape[1] == 13
+    assert table.shape[1] == 14
+    assert 0.0 <= table[:, -1].min() and table[:, -1].max() <= 1.0
+    assert np.median(table[table[:, 2] > np.percentile(table[:, 2], 80), -1]) > 0.7  # vowels
     duration = sf.info(sample_path()).duration
     assert abs(table.shape[0] - duration * 50) <= 2
     assert np.all(np.diff(table[:, 0]) > 0) and table[0, 0] == 0.0
@@ -70,6 +72,7 @@ def test_features_npz(tmp_path):
     assert run("features", sample_path(), "-o", out).returncode == 0
     data = np.load(out)
     assert data["lpcc"].shape == (data["time"].size, 12)
+    assert data["voicing"].shape == data["time"].shape
     assert data["rate"] == 11025
 
 

@@ -19,6 +19,7 @@ from lipmotion.features import (
     frame_features,
     hamming,
     lpc_to_cepstrum,
+    periodicity,
 )
 
 ORDER = 12
@@ -148,7 +149,7 @@ def test_streaming_equals_offline(speech_files, chunk):
     got = Features.concatenate(parts)
     assert got.n_frames == ref.n_frames
     np.testing.assert_array_equal(got.times, ref.times)
-    for name in ("energy", "energy_db", "lpc", "lpcc"):
+    for name in ("energy", "energy_db", "lpc", "lpcc", "voicing"):
         assert np.max(np.abs(getattr(got, name) - getattr(ref, name))) <= 1e-9
 
 
@@ -181,8 +182,54 @@ def test_analyze_file_reads_in_blocks_with_the_same_frames(speech_files):
     ref = Features.concatenate([s.push(resample(x, rate, 11025)), s.flush()])
     got = analyze_file(path, block_seconds=0.5)
     assert got.n_frames == ref.n_frames == analyze(load(path)).n_frames
-    for name in ("energy", "lpc", "lpcc"):
+    for name in ("energy", "lpc", "lpcc", "voicing"):
         assert np.max(np.abs(getattr(got, name) - getattr(ref, name))) <= 1e-9
+
+
+def _frames(x, n=256):
+    return np.stack([x[s : s + n] for s in range(0, x.size - n, n)])
+
+
+@pytest.mark.parametrize("f0", [100.0, 180.0, 320.0])
+def test_periodicity_tells_a_voice_from_noise_at_any_level(f0):
+    rng = np.random.default_rng(5)
+    t = np.arange(11025) / 11025
+    # a glottal-like source: harmonics falling 12 dB/octave, through one formant
+    voice = sum(np.sin(2 * np.pi * k * f0 * t + rng.uniform(0, 6.3)) / k**2 for k in range(1, 20)
+                if k * f0 < 5000)
+    from scipy.signal import butter, sosfilt
+
+    breath = sosfilt(butter(2, [400, 3000], "bandpass", fs=11025, output="sos"), rng.standard_normal(t.size))
+    for gain in (1.0, 1e-3):
+        v = periodicity(_frames(voice * gain), 11025)
+        b = periodicity(_frames(breath * gain), 11025)
+        assert np.median(v) > 0.85 and v.min() > 0.7
+        assert np.median(b) < 0.4 and b.max() < 0.5
+    # digital silence, and a frame too short for any pitch lag
+    assert np.all(periodicity(np.zeros((3, 256)), 11025) == 0.0)
+    assert periodicity(np.ones((2, 8)), 11025).tolist() == [0.0, 0.0]
+
+
+def test_features_carry_the_voicing_of_each_frame(speech_files):
+    f = analyze(load(speech_files[0]))
+    assert f.voicing.shape == f.times.shape and 0.0 <= f.voicing.min() and f.voicing.max() <= 1.0
+    loud = f.energy_db > np.percentile(f.energy_db, 80)
+    assert np.median(f.voicing[loud]) > 0.8  # the loudest frames of speech are vowels
+    assert f.slice(3, 9).voicing.tolist() == f.voicing[3:9].tolist()
+
+
+def test_the_papers_analysis_alone_leaves_the_voicing_out(speech_files, tmp_path):
+    from lipmotion.features import save_features
+
+    path = speech_files[0]
+    full, paper = analyze_file(path), analyze_file(path, voicing=False)
+    assert paper.voicing is None and full.voicing is not None
+    for name in ("times", "energy", "lpc", "lpcc"):
+        np.testing.assert_array_equal(getattr(paper, name), getattr(full, name))
+    assert analyze(load(path), voicing=False).voicing is None
+    save_features(paper, tmp_path / "f.csv")
+    header = (tmp_path / "f.csv").read_text().splitlines()[0].split(",")
+    assert header[-1] == "lpcc_12" and "voicing" not in header
 
 
 def test_shorter_than_one_frame(tmp_path):

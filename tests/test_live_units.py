@@ -255,7 +255,7 @@ def test_running_stats_bounded():
     assert s.percentile(0) == 90
 
 
-def test_a_file_known_ahead_gives_the_offline_frames_breath_and_all(face, speech):
+def test_a_file_known_ahead_gives_the_offline_frames_breath_and_all(face, speech, monkeypatch):
     """Offline, the pipeline with the file's first speech frame (as ``lipmotion play`` gives
     it) shows what the offline mapping of the whole file shows: at rest through a breath
     before the first word."""
@@ -284,7 +284,15 @@ def test_a_file_known_ahead_gives_the_offline_frames_breath_and_all(face, speech
     frames += p.flush()
     assert np.allclose(np.array([fr.contractions for fr in frames]), ref.contractions, atol=1e-9)
     assert np.allclose([fr.jaw_angle for fr in frames], ref.jaw_angle, atol=1e-9)
-    # as live input (no first speech frame) the breath moves the jaw
+    # as live input (no first speech frame), the voiced-onset rule alone holds the breath at rest
+    for mode in ("offline", "causal"):
+        live = LivePipeline(face, mode=mode)
+        frames = live.push(x) + live.flush()
+        assert max(fr.jaw_angle for fr, d in zip(frames, during, strict=True) if d) == 0.0
+    # without it, the breath moves the jaw
+    import lipmotion.mapping.mapper as mapper_module
+
+    monkeypatch.setattr(mapper_module, "VOICED_ONSET_MODES", ())
     live = LivePipeline(face, mode="offline")
     frames = live.push(x) + live.flush()
     assert max(fr.jaw_angle for fr, d in zip(frames, during, strict=True) if d) > 1.0

@@ -99,12 +99,17 @@ def test_a_tap_in_a_pause_leaves_the_mouth_at_rest(sentence, mode, monkeypatch):
     times = analyze(tapped).times
     near = (times > 0.25) & (times < 0.5)
     assert np.all(track_of(tapped, mode).controls()[near] == 0.0)
-    # the 3-frame rule alone holds it (offline, the leading gate would too: off here)
+    # the 3-frame rule alone holds it (offline, the leading gate would too, and so would the
+    # voiced-onset rule, a tap being unvoiced: off here)
     monkeypatch.setattr(mapper_module, "LEADING_GATE_DB", 1000.0)
+    monkeypatch.setattr(mapper_module, "VOICED_ONSET_MODES", ())
     assert np.all(track_of(tapped, mode).controls()[near] == 0.0)
     # the tap is loud enough to count as sound: without the 3-frame rule it moves the jaw
     monkeypatch.setattr(mapper_module, "MIN_SPEECH_FRAMES", 1)
     assert track_of(tapped, mode).jaw_angle[near].max() > 0.2
+    # and the voiced-onset rule alone holds it too
+    monkeypatch.setattr(mapper_module, "VOICED_ONSET_MODES", (mode,))
+    assert np.all(track_of(tapped, mode).controls()[near] == 0.0)
 
 
 def _with_breath(audio: Audio, db: float = -45.0, start_s: float = 0.1, end_s: float = 0.4) -> Audio:
@@ -119,19 +124,62 @@ def _with_breath(audio: Audio, db: float = -45.0, start_s: float = 0.1, end_s: f
     return Audio(x.astype(np.float32), ANALYSIS_RATE)
 
 
-def test_a_breath_before_the_first_word_leaves_the_mouth_at_rest_offline(sentence):
+def test_a_breath_before_the_first_word_leaves_the_mouth_at_rest(sentence, monkeypatch):
     audio, phones = sentence
     breathed = _with_breath(audio)  # 25-30 dB below the speech
     times = analyze(breathed).times
     during = (times > 0.1) & (times < 0.4)
-    # live, the level is not known yet and the breath reads as speech; offline knows the recording
-    assert track_of(breathed, "causal").jaw_angle[during].max() > 1.0
-    off = track_of(breathed, "offline")
-    assert np.all(off.controls()[during] == 0.0)
-    # and the speech itself is untouched: from the first word on, the same track as without it
     first = times >= phones[0][0] + 0.1
-    np.testing.assert_allclose(off.controls()[first], track_of(audio, "offline").controls()[first],
-                               rtol=0, atol=0.05 * off.jaw_angle.max())
+    for mode in ("offline", "causal"):
+        tr = track_of(breathed, mode)
+        assert np.all(tr.controls()[during] == 0.0), mode
+        # and the speech itself is untouched: from the first word on, the same track as without it
+        np.testing.assert_allclose(tr.controls()[first], track_of(audio, mode).controls()[first],
+                                   rtol=0, atol=0.05 * tr.jaw_angle.max())
+    # live, the level is not known yet: without the voiced-onset rule the breath reads as speech
+    monkeypatch.setattr(mapper_module, "VOICED_ONSET_MODES", ())
+    assert track_of(breathed, "causal").jaw_angle[during].max() > 1.0
+    # offline, the leading gate alone holds it too (it knows the recording's level)
+    assert np.all(track_of(breathed, "offline").controls()[during] == 0.0)
+
+
+@pytest.mark.parametrize("mode", ["offline", "causal"])
+def test_a_breath_between_sentences_leaves_the_mouth_at_rest(sentence, mode, monkeypatch):
+    audio, _ = sentence
+    # two sentences, 1.2 s of silence between them, a breath in its middle
+    twice = Audio(np.concatenate([audio.samples, audio.samples]), ANALYSIS_RATE)
+    mid = audio.duration
+    breathed = _with_breath(twice, start_s=mid - 0.15, end_s=mid + 0.15)
+    tr = track_of(breathed, mode)
+    during = (tr.times > mid - 0.15) & (tr.times < mid + 0.15)
+    assert np.all(tr.controls()[during] == 0.0)
+    # the level is known by then, but the breath is still loud enough to read as speech
+    monkeypatch.setattr(mapper_module, "VOICED_ONSET_MODES", ())
+    assert track_of(breathed, mode).jaw_angle[during].max() > 0.5
+
+
+@pytest.mark.parametrize("voice", ["en-us+f3", "en-us+linda", "en-us+aunty"])
+def test_a_womans_first_syllable_still_opens_the_mouth(voice, monkeypatch):
+    """Voiced, however little it resonates (these voices' vowels: 6-11 dB of LPC prediction gain)."""
+    audio, phones = say("Anna ate an apple in the evening.", voice, pad=0.4)
+    f = analyze(audio)
+    for mode in ("offline", "causal"):
+        with_rule = map_features(f, mode=mode).jaw_angle
+        monkeypatch.setattr(mapper_module, "VOICED_ONSET_MODES", ())
+        without = map_features(f, mode=mode).jaw_angle
+        monkeypatch.undo()
+        assert without.max() > 3.0
+        assert np.sum(np.abs(with_rule - without) > 0.2) <= 1, mode
+
+
+def test_features_without_voicing_count_every_frame_as_voiced(sentence, monkeypatch):
+    breathed = _with_breath(sentence[0])
+    f = analyze(breathed)
+    bare = dataclasses.replace(f, voicing=None)
+    monkeypatch.setattr(mapper_module, "VOICED_ONSET_MODES", ())
+    expected = map_features(f, mode="causal").controls()
+    monkeypatch.undo()
+    np.testing.assert_array_equal(map_features(bare, mode="causal").controls(), expected)
 
 
 def test_a_soft_first_word_still_moves_the_mouth_offline():

@@ -1,7 +1,8 @@
 """The paper's speech analysis: Hamming frames -> short-time energy, LPC, LPC cepstrum.
 
 Pure functions over arrays (:func:`frame_signal`, :func:`short_time_energy`,
-:func:`autocorrelation`, :func:`levinson`, :func:`lpc_to_cepstrum`), one call
+:func:`autocorrelation`, :func:`levinson`, :func:`lpc_to_cepstrum`, and
+:func:`periodicity`, beyond the paper: how voiced a frame is), one call
 for a whole signal (:func:`analyze`) or file (:func:`analyze_file`, bounded
 memory), and :class:`StreamingAnalyzer`, which is fed blocks of any size and
 yields exactly the frames of the offline analysis. All are vectorised over
@@ -49,6 +50,9 @@ ENERGY_FLOOR: float = 1e-12
 #: Up to this many frames at once (live blocks), per-frame loops in plain floats are faster.
 _FEW_FRAMES: int = 4
 ENERGY_FLOOR_DB: float = -120.0
+#: Pitch range that :func:`periodicity` searches, Hz (the lowest is also bounded by half a frame:
+#: 86 Hz at 256 samples, 11,025 Hz).
+F0_RANGE_HZ: tuple[float, float] = (90.0, 400.0)
 
 
 @dataclass(frozen=True)
@@ -76,6 +80,9 @@ class Features:
         Window length, samples.
     duration : float
         Length of the analysed signal, seconds.
+    voicing : ndarray, shape (T,), or None
+        :func:`periodicity` of each frame, 0..1 (about 0.9 in a vowel, 0.2-0.4 in
+        breath noise); None where it was not analysed.
     """
 
     times: np.ndarray
@@ -87,6 +94,7 @@ class Features:
     frame_rate: float
     frame_length: int
     duration: float
+    voicing: np.ndarray | None = None
 
     def __len__(self) -> int:
         return self.times.size
@@ -106,6 +114,7 @@ class Features:
             self.times[start:stop], self.energy[start:stop], self.energy_db[start:stop],
             self.lpc[start:stop], self.lpcc[start:stop], self.rate, self.frame_rate,
             self.frame_length, self.duration,
+            None if self.voicing is None else self.voicing[start:stop],
         )
 
     @classmethod
@@ -123,6 +132,7 @@ class Features:
             np.concatenate([p.lpcc for p in parts]),
             first.rate, first.frame_rate, first.frame_length,
             parts[-1].duration if duration is None else duration,
+            None if any(p.voicing is None for p in parts) else np.concatenate([p.voicing for p in parts]),
         )
 
 
@@ -284,6 +294,33 @@ def frame_features(
     return energy, energy_db, a, c
 
 
+def periodicity(frames: np.ndarray, rate: int, f0_range_hz: tuple[float, float] = F0_RANGE_HZ) -> np.ndarray:
+    """How voiced each raw (unwindowed) frame (T, N) is: 0..1.
+
+    The highest normalised autocorrelation of the Hamming-windowed, mean-removed frame at a
+    pitch lag (``rate / f0`` for f0 in ``f0_range_hz``, at most N/2 samples), divided by the
+    window's own autocorrelation at that lag (Boersma 1993), clipped to 0..1. A vowel gives about
+    0.9, breath noise 0.2-0.4, whatever its level or spectrum; digital silence gives 0.
+    """
+    frames = np.asarray(frames, dtype=np.float64)
+    t, n = frames.shape
+    lo = int(np.ceil(rate / f0_range_hz[1]))
+    hi = int(min(rate / f0_range_hz[0], n // 2))
+    if t == 0 or hi < lo:
+        return np.zeros(t)
+    nfft = n + hi  # the circular autocorrelation is exact up to lag hi (384 for 256 samples)
+    w = hamming(n)
+    x = frames - frames.mean(axis=1, keepdims=True)
+    x *= w
+    spec = np.fft.rfft(x, nfft, axis=1)
+    r = np.fft.irfft(spec.real ** 2 + spec.imag ** 2, nfft, axis=1)[:, : hi + 1]
+    rw = np.fft.irfft(np.abs(np.fft.rfft(w, nfft)) ** 2, nfft)[: hi + 1]
+    r0 = r[:, :1]
+    voiced = r0[:, 0] > ENERGY_FLOOR * n
+    norm = (r[:, lo:] / np.where(voiced[:, None], r0, 1.0)) / (rw[lo:] / rw[0])
+    return np.where(voiced, np.clip(norm.max(axis=1), 0.0, 1.0), 0.0)
+
+
 # ---------------------------------------------------------------------------
 # Parameters
 
@@ -340,6 +377,9 @@ class StreamingAnalyzer:
         LPC order p.
     frame_length : int
         Hamming window length N, samples.
+    voicing : bool
+        Also compute each frame's :func:`periodicity` (the default; the mapping uses it after
+        pauses). False: the paper's analysis alone, twice as fast; ``Features.voicing`` is None.
     """
 
     def __init__(
@@ -348,10 +388,12 @@ class StreamingAnalyzer:
         frame_rate: float = FRAME_RATE,
         order: int = LPC_ORDER,
         frame_length: int = FRAME_LENGTH,
+        voicing: bool = True,
     ):
         self.rate, self.frame_rate, self.order, self.frame_length = check_parameters(
             rate, frame_rate, order, frame_length
         )
+        self.voicing = bool(voicing)
         self._hop = self.rate / self.frame_rate
         half = self.frame_length // 2
         # buffer holds samples from absolute index self._start (may be negative: zeros)
@@ -383,8 +425,10 @@ class StreamingAnalyzer:
             windows = sliding_window_view(self._buf, self.frame_length)
             frames = windows[starts]
             energy, energy_db, a, c = frame_features(frames, self.order)
+            voicing = periodicity(frames, self.rate) if self.voicing else None
         else:
             energy = energy_db = np.zeros(0)
+            voicing = np.zeros(0) if self.voicing else None
             a = c = np.zeros((0, self.order))
         self._m = last_m
         # drop samples no frame needs any more
@@ -394,7 +438,7 @@ class StreamingAnalyzer:
             self._start = next_start
         return Features(
             centres / self.rate, energy, energy_db, a, c, self.rate, self.frame_rate,
-            self.frame_length, self._n / self.rate,
+            self.frame_length, self._n / self.rate, voicing,
         )
 
     def push(self, samples: np.ndarray) -> Features:
@@ -434,8 +478,9 @@ def analyze(
     frame_rate: float = FRAME_RATE,
     order: int = LPC_ORDER,
     frame_length: int = FRAME_LENGTH,
+    voicing: bool = True,
 ) -> Features:
-    """Energy, LPC and LPCC of every frame of a signal.
+    """Energy, LPC, LPCC and voicing of every frame of a signal.
 
     Parameters
     ----------
@@ -447,6 +492,8 @@ def analyze(
         LPC order p (default 12).
     frame_length : int
         Hamming window length, samples (default 256).
+    voicing : bool
+        Also each frame's :func:`periodicity` (default); False leaves ``Features.voicing`` None.
 
     Returns
     -------
@@ -458,7 +505,7 @@ def analyze(
     _check_length(audio.samples.size, frame_length, rate, audio.path or "audio")
     if not np.all(np.isfinite(audio.samples)):
         raise LipmotionError(f"{audio.path or 'audio'}: the audio contains NaN or infinite samples")
-    analyzer = StreamingAnalyzer(rate, frame_rate, order, frame_length)
+    analyzer = StreamingAnalyzer(rate, frame_rate, order, frame_length, voicing)
     return Features.concatenate([analyzer.push(audio.samples), analyzer.flush()])
 
 
@@ -469,6 +516,7 @@ def analyze_file(
     order: int = LPC_ORDER,
     frame_length: int = FRAME_LENGTH,
     block_seconds: float = 30.0,
+    voicing: bool = True,
 ) -> Features:
     """Analyse an audio file block by block (memory bounded for hour-long files).
 
@@ -482,15 +530,17 @@ def analyze_file(
     t = frame_centres(n_samples, rate, frame_rate).size
     times, energy, energy_db = np.empty(t), np.empty(t), np.empty(t)
     lpc, lpcc = np.empty((t, order)), np.empty((t, order))
-    analyzer = StreamingAnalyzer(rate, frame_rate, order, frame_length)
+    periodic = np.empty(t) if voicing else None
+    analyzer = StreamingAnalyzer(rate, frame_rate, order, frame_length, voicing)
     filled = 0
 
     def store(part: Features) -> None:
         nonlocal filled
         k = part.n_frames
         for dst, src in ((times, part.times), (energy, part.energy), (energy_db, part.energy_db),
-                         (lpc, part.lpc), (lpcc, part.lpcc)):
-            dst[filled : filled + k] = src
+                         (lpc, part.lpc), (lpcc, part.lpcc), (periodic, part.voicing)):
+            if dst is not None:
+                dst[filled : filled + k] = src
         filled += k
 
     for block in iter_blocks(path, rate, block_seconds):
@@ -499,7 +549,7 @@ def analyze_file(
     if filled != t:  # the file changed while it was read
         raise LipmotionError(f"{path}: the file changed while it was read; try again")
     return Features(times, energy, energy_db, lpc, lpcc, rate, frame_rate, frame_length,
-                    analyzer.samples_seen / rate)
+                    analyzer.samples_seen / rate, periodic)
 
 
 # ---------------------------------------------------------------------------
@@ -507,17 +557,20 @@ def analyze_file(
 
 
 def feature_columns(features: Features) -> list[str]:
-    """Column names of a feature table: time, energy, energy_db, lpcc_1 .. lpcc_q."""
+    """Column names of a feature table: time, energy, energy_db, lpcc_1 .. lpcc_q (and voicing,
+    when the features have it)."""
     q = features.lpcc.shape[1]
-    return ["time", "energy", "energy_db"] + [f"lpcc_{i}" for i in range(1, q + 1)]
+    voicing = [] if features.voicing is None else ["voicing"]
+    return ["time", "energy", "energy_db"] + [f"lpcc_{i}" for i in range(1, q + 1)] + voicing
 
 
 def save_features(features: Features, path: str | os.PathLike) -> None:
     """Write features as CSV (``.csv``) or NumPy archive (``.npz``), atomically.
 
     CSV columns: ``time`` (frame centre, s), ``energy``, ``energy_db``,
-    ``lpcc_1 .. lpcc_p``. The ``.npz`` holds the same arrays by those names
-    (``lpcc`` as one (T, p) array) plus ``lpc`` and the analysis parameters.
+    ``lpcc_1 .. lpcc_p``, ``voicing`` (:func:`periodicity`, 0..1; left out when the features
+    have none). The ``.npz`` holds the same arrays by those names (``lpcc`` as one (T, p) array)
+    plus ``lpc`` and the analysis parameters.
     """
     from .io import atomic_output
 
@@ -526,14 +579,17 @@ def save_features(features: Features, path: str | os.PathLike) -> None:
         raise LipmotionError(f"{path}: unknown feature file type {suffix!r}; use .csv or .npz")
     with atomic_output(path) as tmp:
         if suffix == ".csv":
-            table = np.column_stack([features.times, features.energy, features.energy_db, features.lpcc])
+            voicing = [] if features.voicing is None else [features.voicing]
+            table = np.column_stack([features.times, features.energy, features.energy_db, features.lpcc,
+                                     *voicing])
             header = ",".join(feature_columns(features))
             np.savetxt(tmp, table, delimiter=",", header=header, comments="", fmt="%.10g")
         else:
+            extra = {} if features.voicing is None else {"voicing": features.voicing}
             with open(tmp, "wb") as fh:
                 np.savez(
                     fh, time=features.times, energy=features.energy, energy_db=features.energy_db,
                     lpcc=features.lpcc, lpc=features.lpc, rate=features.rate,
                     frame_rate=features.frame_rate, frame_length=features.frame_length,
-                    duration=features.duration,
+                    duration=features.duration, **extra,
                 )

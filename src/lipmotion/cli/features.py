@@ -15,7 +15,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="analyse speech: short-time energy and LPC cepstrum per frame (CSV or NPZ)",
         description="Frame the speech (Hamming window), compute short-time energy and the LPC "
         "cepstrum per frame, and write a table: time (frame centre, s), energy, energy_db, "
-        "lpcc_1 .. lpcc_p.",
+        "lpcc_1 .. lpcc_p, voicing (0..1: how periodic the frame is).",
     )
     p.add_argument("input", help="audio file (WAV, FLAC, OGG, ...)")
     p.add_argument("-o", "--output", required=True, help="output file, .csv or .npz")

@@ -46,6 +46,7 @@ on how the features are chunked):
    of fewer than :data:`MIN_SPEECH_FRAMES` loud frames after a pause of at least
    :data:`MIN_PAUSE_FRAMES`: a click or a tap, as no syllable is that short; the
    model's look-ahead already holds the frames this needs, so it adds no latency;
+   after a pause, until the first voiced frame, :data:`VOICED_ONSET_MODES`: a breath;
    and, in :func:`map_features`'s offline mode, before the recording's first speech,
    :func:`first_speech_frame`: a breath before the first word);
 4. :func:`~lipmotion.mapping.articulation.control_targets`: -> 11 contraction
@@ -128,15 +129,35 @@ MIN_PAUSE_FRAMES = 25
 #: natural Russian pauses at rest 0.929 -> 0.987, r_open 0.762 -> 0.780), 0.7462 at 8, 0.7458 at 6.
 #: Not adopted: a woman's vowel resonates less at LPC order 12 (fewer harmonics to fit; p10 of the
 #: open frames 6-11 dB for espeak's female training voices, 12-26 dB for its male ones), so a
-#: phrase's first syllable lost its opening: on two sentences of each of 37 training voices, 7 of
-#: the 12 women lost 18-61 of about 340 open frames at 12 dB, 3 lost 9-19 at 8 dB, none at 6 dB,
-#: where the band-passed breath of ``tests/test_mapping.py`` (peak 6.1 dB) is hardly caught. (The
+#: phrase's first syllable lost its opening: on two sentences of each of 37 training voices, 9
+#: (all women's) lost 18-61 of about 340 open frames at 12 dB; of those and one more, 3 lost 9-19
+#: at 8 dB, none at 6 dB, where the band-passed breath of ``tests/test_mapping.py`` (peak 6.1 dB)
+#: is hardly caught. (The
 #: benchmark also printed the test speech: at 12 dB causal vowels open fell there too, synthetic
-#: 0.992 -> 0.974, real 0.945 -> 0.915.) Telling a breath from a soft vowel needs voicing, which
-#: the features do not carry.
+#: 0.992 -> 0.974, real 0.945 -> 0.915.) Telling a breath from a soft vowel needs voicing: see
+#: VOICED_ONSET_MODES.
 LEADING_GATE_DB = 20.0
 LEADING_GATE_MARGIN_FRAMES = 5
 LEADING_GATE_RESONANCE_DB = 12.0
+
+#: After a pause of at least MIN_PAUSE_FRAMES (and at the start of a stream), speech moves the
+#: mouth only from its first voiced frame on (:attr:`~lipmotion.features.Features.voicing` at
+#: least VOICED_ONSET, within the model's look-ahead), in both modes: a breath (noise: voicing
+#: 0.2-0.4), live too and between sentences, leaves the mouth at rest, and a woman's vowel,
+#: however little it resonates, still opens it (the prediction-gain bound tried for this, above,
+#: could not tell the two apart). Every phrase has a voiced sound, a vowel or a voiced consonant;
+#: its unvoiced onset (the s of "speech", the p of "pie") is at rest for at most a syllable's
+#: first consonants. Dev D (``benchmarks/accuracy.py --no-peers --dev``) 0.7454 without, 0.7474
+#: with (causal natural Russian pauses at rest 0.929 -> 0.989 and r_open 0.762 -> 0.780, through
+#: channels 0.925 -> 0.981 and 0.741 -> 0.760, natural English r_open 0.682 -> 0.692; offline
+#: through channels 0.950 -> 0.982; vowels open within 0.004); causal only 0.7469, at a voicing
+#: of 0.5 (causal) 0.7464, of 0.7 0.7460 (noise lowers a vowel's voicing: in noise, causal vowels
+#: open 0.887 -> 0.862, against 0.883 at 0.6); a voiced or resonant (12 dB) frame (causal) 0.7465. On the same two
+#: sentences of the nine women's voices that the prediction-gain bound cut and of four more, one
+#: open frame in about 4500 was lost (klatt). Features without voicing (None) count every frame
+#: as voiced.
+VOICED_ONSET_MODES: tuple[str, ...] = ("causal", "offline")
+VOICED_ONSET = 0.6
 
 
 def _empty_track(duration: float) -> ControlTrack:
@@ -200,6 +221,11 @@ class Mapper:
         # silent frames before the current frame and before the current run (a recording
         # starts after silence)
         self._run, self._quiet, self._quiet_before = 0, 10**9, 10**9
+        # the voiced-onset rule's state (VOICED_ONSET_MODES): whether the speech since the
+        # last pause has had a voiced frame yet
+        self._onset_rule = mode in VOICED_ONSET_MODES
+        self._confirmed = not self._onset_rule
+        self._voiced = np.zeros(0, bool)
         self._times = np.zeros(0)        # times of frames not yet emitted
         self._pending = np.zeros((0, N_MUSCLES + 1))  # dynamics output not yet emitted
         self._n_static = 0  # frames through the frame model so far
@@ -244,30 +270,39 @@ class Mapper:
         fmt = formants(features.lpc, features.rate, m.formant_pre_emphasis_hz)
         return frame_inputs(loud, rel, c, m.order, fmt, dip)
 
-    def _speaking(self, loud: np.ndarray, after: np.ndarray) -> np.ndarray:
-        """Which of the ready frames (loudness ``loud``) move the mouth (see MIN_SPEECH_FRAMES).
+    def _speaking(self, loud: np.ndarray, after: np.ndarray, voiced: np.ndarray) -> np.ndarray:
+        """Which of the ready frames (loudness ``loud``) move the mouth (see MIN_SPEECH_FRAMES,
+        VOICED_ONSET_MODES).
 
         ``after``: the loudness of the frames that follow (the look-ahead; shorter at the end
-        of the stream, where silence follows). Stateful: the current run and the silence before it.
+        of the stream, where silence follows); ``voiced``: whether each frame of ``loud`` and
+        ``after`` is voiced. Stateful: the current run and the silence before it.
         """
         k = self._min_run
         on = np.concatenate([loud, after[: k - 1]]) > 0
+        voiced = voiced & (np.concatenate([loud, after]) > 0)
+        ahead = self.model.ahead
         out = np.zeros(loud.size, bool)
         for m in range(loud.size):
             if not on[m]:
                 self._quiet += 1
                 self._run = 0
+                if self._onset_rule and self._quiet >= MIN_PAUSE_FRAMES:
+                    self._confirmed = False
                 continue
+            if not self._confirmed and voiced[m: m + ahead + 1].any():
+                self._confirmed = True
             if self._run == 0:
                 self._quiet_before, self._quiet = self._quiet, 0
             self._run += 1
             n, j = self._run, m + 1  # the run's length so far, and the loud frames ahead
             while n < k and j < on.size and on[j]:
                 n, j = n + 1, j + 1
-            out[m] = n >= k or self._quiet_before < MIN_PAUSE_FRAMES
+            out[m] = (n >= k or self._quiet_before < MIN_PAUSE_FRAMES) and self._confirmed
         return out
 
-    def _static(self, rows: np.ndarray, loud: np.ndarray, after: np.ndarray) -> np.ndarray:
+    def _static(self, rows: np.ndarray, loud: np.ndarray, after: np.ndarray,
+                voiced: np.ndarray) -> np.ndarray:
         """Frame model over ready rows (already padded) -> control targets."""
         m = self.model
         x = stack_context(rows, m.past, m.ahead)
@@ -276,7 +311,7 @@ class Mapper:
         art = m.forward(x)
         index = self._n_static + np.arange(art.shape[0])
         self._n_static += art.shape[0]
-        art[~self._speaking(loud, after) | (index < self.speech_start_frame)] = 0.0
+        art[~self._speaking(loud, after, voiced) | (index < self.speech_start_frame)] = 0.0
         return control_targets(art, self.profile.jaw_max_deg, self.profile.gains)
 
     def push(self, features: Features) -> ControlTrack:
@@ -296,6 +331,11 @@ class Mapper:
             self._started = True
         self._rows = np.vstack([self._rows, rows])
         self._loud = np.concatenate([self._loud, loud])
+        if self._onset_rule and features.voicing is not None:
+            voiced = features.voicing >= VOICED_ONSET
+        else:
+            voiced = np.ones(features.n_frames, bool)
+        self._voiced = np.concatenate([self._voiced, voiced])
         self._times = np.concatenate([self._times, features.times])
         return self._advance(final=False)
 
@@ -304,9 +344,11 @@ class Mapper:
         # frames whose context (m + ahead) is complete
         n_ready = self._rows.shape[0] - m.past - m.ahead
         if n_ready > 0:
-            targets = self._static(self._rows, self._loud[:n_ready], self._loud[n_ready:])
+            targets = self._static(self._rows, self._loud[:n_ready], self._loud[n_ready:],
+                                   self._voiced)
             self._rows = self._rows[n_ready:]
             self._loud = self._loud[n_ready:]
+            self._voiced = self._voiced[n_ready:]
             self._pending = np.vstack([self._pending, self._dyn.process(targets)])
         return self._emit(final)
 
@@ -337,7 +379,8 @@ class Mapper:
         self._rows = np.vstack([self._rows, np.repeat(last_row, m.ahead, axis=0)])
         n_ready = self._rows.shape[0] - m.past - m.ahead
         if n_ready > 0:
-            targets = self._static(self._rows, self._loud[:n_ready], self._loud[n_ready:])
+            targets = self._static(self._rows, self._loud[:n_ready], self._loud[n_ready:],
+                                   self._voiced)
             self._pending = np.vstack([self._pending, self._dyn.process(targets)])
             last_target = targets[-1:]
         else:
@@ -349,6 +392,7 @@ class Mapper:
                 [self._pending, self._dyn.process(np.repeat(last_target, need, axis=0))])
         self._rows = np.zeros((0, m.n_inputs_per_frame))
         self._loud = np.zeros(0)
+        self._voiced = np.zeros(0, bool)
         return self._emit(final=True)
 
 

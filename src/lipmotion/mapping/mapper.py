@@ -122,40 +122,38 @@ MIN_PAUSE_FRAMES = 25
 #: (natural Russian pauses at rest 0.984, through channels 0.950, r_open 0.778 and 0.752), at 14
 #: dB 0.7422 (0.989, 0.968), but there the soft first sentence of ``tests/test_mapping.py`` (26 dB
 #: below the rest, in noise 24 dB below it) lost its first 0.3 s.
-#: Tried for the causal (live) mode, which cannot know the recording's level: after a pause of
-#: at least MIN_PAUSE_FRAMES (and at the start of the stream), the mouth moved only from the first
+#: Tried for the causal (live) mode, which cannot know the recording's level: after a pause of at
+#: least MIN_PAUSE_FRAMES (and at the start of the stream), the mouth moved only from the first
 #: frame with a prediction gain of at least G dB (within the 2 frames of look-ahead). Dev D
 #: (offline network shipped; only the causal half moves) 0.7454 without, 0.7466 at G = 12 (causal
 #: natural Russian pauses at rest 0.929 -> 0.987, r_open 0.762 -> 0.780), 0.7462 at 8, 0.7458 at 6.
 #: Not adopted: a woman's vowel resonates less at LPC order 12 (fewer harmonics to fit; p10 of the
 #: open frames 6-11 dB for espeak's female training voices, 12-26 dB for its male ones), so a
-#: phrase's first syllable lost its opening: on two sentences of each of 37 training voices, 9
-#: (all women's) lost 18-61 of about 340 open frames at 12 dB; of those and one more, 3 lost 9-19
-#: at 8 dB, none at 6 dB, where the band-passed breath of ``tests/test_mapping.py`` (peak 6.1 dB)
-#: is hardly caught. (The
-#: benchmark also printed the test speech: at 12 dB causal vowels open fell there too, synthetic
-#: 0.992 -> 0.974, real 0.945 -> 0.915.) Telling a breath from a soft vowel needs voicing: see
-#: VOICED_ONSET_MODES.
+#: phrase's first syllable lost its opening: on two sentences of each of 37 training voices, 9 (all
+#: women's) lost 18-61 of about 340 open frames at 12 dB; of those and one more, 3 lost 9-19 at 8
+#: dB, none at 6 dB, where the band-passed breath of ``tests/test_mapping.py`` (peak 6.1 dB) is
+#: hardly caught. (The benchmark also printed the test speech: at 12 dB causal vowels open fell
+#: there too, synthetic 0.992 -> 0.974, real 0.945 -> 0.915.) Telling a breath from a soft vowel
+#: needs voicing: see VOICED_ONSET_MODES.
 LEADING_GATE_DB = 20.0
 LEADING_GATE_MARGIN_FRAMES = 5
 LEADING_GATE_RESONANCE_DB = 12.0
 
 #: After a pause of at least MIN_PAUSE_FRAMES (and at the start of a stream), speech moves the
-#: mouth only from its first voiced frame on (:attr:`~lipmotion.features.Features.voicing` at
-#: least VOICED_ONSET, within the model's look-ahead), in both modes: a breath (noise: voicing
-#: 0.2-0.4), live too and between sentences, leaves the mouth at rest, and a woman's vowel,
-#: however little it resonates, still opens it (the prediction-gain bound tried for this, above,
-#: could not tell the two apart). Every phrase has a voiced sound, a vowel or a voiced consonant;
-#: its unvoiced onset (the s of "speech", the p of "pie") is at rest for at most a syllable's
-#: first consonants. Dev D (``benchmarks/accuracy.py --no-peers --dev``) 0.7454 without, 0.7474
-#: with (causal natural Russian pauses at rest 0.929 -> 0.989 and r_open 0.762 -> 0.780, through
-#: channels 0.925 -> 0.981 and 0.741 -> 0.760, natural English r_open 0.682 -> 0.692; offline
-#: through channels 0.950 -> 0.982; vowels open within 0.004); causal only 0.7469, at a voicing
-#: of 0.5 (causal) 0.7464, of 0.7 0.7460 (noise lowers a vowel's voicing: in noise, causal vowels
-#: open 0.887 -> 0.862, against 0.883 at 0.6); a voiced or resonant (12 dB) frame (causal) 0.7465. On the same two
-#: sentences of the nine women's voices that the prediction-gain bound cut and of four more, one
-#: open frame in about 4500 was lost (klatt). Features without voicing (None) count every frame
-#: as voiced.
+#: mouth only from its first voiced frame on (:attr:`~lipmotion.features.Features.voicing` at least
+#: VOICED_ONSET, within the model's look-ahead), in both modes: a breath (noise: voicing 0.2-0.4),
+#: live too and between sentences, leaves the mouth at rest, and a woman's vowel, however little it
+#: resonates, still opens it (the prediction-gain bound tried for this, above, could not tell the
+#: two apart). Every phrase has a voiced sound, a vowel or a voiced consonant; its unvoiced onset
+#: (the s of "speech", the p of "pie") is at rest for at most a syllable's first consonants. Dev D
+#: (``benchmarks/accuracy.py --no-peers --dev``) 0.7454 without, 0.7474 with (causal natural
+#: Russian pauses at rest 0.929 -> 0.989 and r_open 0.762 -> 0.780, through channels 0.925 -> 0.981
+#: and 0.741 -> 0.760, natural English r_open 0.682 -> 0.692; offline through channels 0.950 ->
+#: 0.982; vowels open within 0.004); causal only 0.7469, at a voicing of 0.5 (causal) 0.7464, of
+#: 0.7 0.7460 (noise lowers a vowel's voicing: in noise, causal vowels open 0.887 -> 0.862, against
+#: 0.883 at 0.6); a voiced or resonant (12 dB) frame (causal) 0.7465. On the same two sentences of
+#: the nine women's voices that the prediction-gain bound cut and of four more, one open frame in
+#: about 4500 was lost (klatt). Features without voicing (None) count every frame as voiced.
 VOICED_ONSET_MODES: tuple[str, ...] = ("causal", "offline")
 VOICED_ONSET = 0.6
 

@@ -379,7 +379,7 @@ class StreamingAnalyzer:
         Hamming window length N, samples.
     voicing : bool
         Also compute each frame's :func:`periodicity` (the default; the mapping uses it after
-        pauses). False: the paper's analysis alone, twice as fast; ``Features.voicing`` is None.
+        pauses). False: the paper's analysis alone, 2-3 times as fast; ``Features.voicing`` is None.
     """
 
     def __init__(

@@ -405,7 +405,14 @@ look-ahead grows from 51.6 to 91.6 ms. So two networks ship, trained on the same
 same seed: ``default_model.json`` (:data:`AHEAD` = 2, the causal mode's) and
 ``offline_model.json`` (:data:`OFFLINE_AHEAD` = 6); :func:`lipmotion.mapping.default_model` gives
 each mode its own. They share the cepstral reference, the calibration vowels and the dynamics,
-so a speaker profile serves both.
+so a speaker profile serves both. More context for the offline network does not add to it (scored
+with the voiced-onset rule of :mod:`lipmotion.mapping.mapper`, against D 0.7474): 10 frames of the
+past instead of 6 (``PAST = 10``, offline only; training loss 0.1127 against 0.1142) D 0.7454,
+natural Russian r_open 0.778 -> 0.769, through channels 0.766 -> 0.753, though closures through
+channels rose (0.886 -> 0.907); 10 frames of the future instead of 6 (``OFFLINE_AHEAD = 10``,
+loss 0.1121, look-ahead 131.6 ms) D 0.7459, natural Russian r_open 0.778 -> 0.761, through
+channels 0.766 -> 0.738 (closures there 0.886 -> 0.928, natural English vowels open 0.967 ->
+0.972). Both fit the training speech better and the dev speakers worse: 6 stays.
 Lower closure thresholds do not add to it: at 0.08/0.35 the offline half is 0.7588 (seed 7,
 natural Russian vowels open 0.952) and 0.7571 (seed 8, vowels open 0.944, below the rule), so
 0.1/0.4 would stay.

@@ -194,7 +194,7 @@ def _frames(x, n=256):
 def test_periodicity_tells_a_voice_from_noise_at_any_level(f0):
     rng = np.random.default_rng(5)
     t = np.arange(11025) / 11025
-    # a glottal-like source: harmonics falling 12 dB/octave, through one formant
+    # a glottal-like source: harmonics falling 12 dB/octave
     voice = sum(np.sin(2 * np.pi * k * f0 * t + rng.uniform(0, 6.3)) / k**2 for k in range(1, 20)
                 if k * f0 < 5000)
     from scipy.signal import butter, sosfilt

@@ -304,11 +304,11 @@ def test_latency_and_lookahead_are_bounded():
     assert 0.050 <= look <= 0.150
 
 
-def test_each_mode_maps_with_its_own_shipped_network(sentence, tmp_path):
+def test_each_mode_maps_with_its_own_shipped_network(sentence):
     causal, offline = default_model("causal"), default_model("offline")
     assert (causal.ahead, offline.ahead) == (2, 6)
     assert Mapper(mode="causal").model is causal and Mapper(mode="offline").model is offline
-    # live stays within 50 ms; the offline network's extra look-ahead is 40 ms more
+    # offline: 4 more frames of the network's look-ahead, and the 2 frames of anticipation
     assert Mapper(mode="offline").lookahead_frames == Mapper(mode="causal").lookahead_frames + 6
     # trained on the same frames: one cepstral reference, vowel space and dynamics, so a speaker
     # profile (calibrated against either) means the same to both

@@ -113,7 +113,8 @@ def calibrate(vowels: Mapping[str, Iterable | str | os.PathLike], name: str = ""
     name : str
         Free text stored in the profile.
     model : FrameModel, optional
-        The model the profile adapts (default: the shipped one).
+        The model the profile adapts (default: the shipped causal one, whose cepstral reference
+        and vowel prototypes the offline one shares, so the profile serves both modes).
 
     Returns
     -------

@@ -121,7 +121,11 @@ MIN_PAUSE_FRAMES = 25
 #: channels the coloured breaths resonate: pauses at rest 0.934), at 12 dB (shipped) 0.7420
 #: (natural Russian pauses at rest 0.984, through channels 0.950, r_open 0.778 and 0.752), at 14
 #: dB 0.7422 (0.989, 0.968), but there the soft first sentence of ``tests/test_mapping.py`` (26 dB
-#: below the rest, in noise 24 dB below it) lost its first 0.3 s.
+#: below the rest, in noise 24 dB below it) lost its first 0.3 s. Since the voiced-onset rule
+#: (VOICED_ONSET_MODES), which holds most breaths at rest too, the gate adds little: D 0.7472
+#: without it, 0.7474 with (natural Russian pauses at rest 0.988 -> 0.992, through channels 0.977
+#: -> 0.982, natural English r_open 0.720 -> 0.723); it stays for the noise before a first word
+#: that is voiced (a hum, a murmur).
 #: Tried for the causal (live) mode, which cannot know the recording's level: after a pause of at
 #: least MIN_PAUSE_FRAMES (and at the start of the stream), the mouth moved only from the first
 #: frame with a prediction gain of at least G dB (within the 2 frames of look-ahead). Dev D

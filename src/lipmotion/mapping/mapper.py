@@ -124,8 +124,8 @@ MIN_PAUSE_FRAMES = 25
 #: below the rest, in noise 24 dB below it) lost its first 0.3 s. Since the voiced-onset rule
 #: (VOICED_ONSET_MODES), which holds most breaths at rest too, the gate adds little: D 0.7472
 #: without it, 0.7474 with (natural Russian pauses at rest 0.988 -> 0.992, through channels 0.977
-#: -> 0.982, natural English r_open 0.720 -> 0.723); it stays for the noise before a first word
-#: that is voiced (a hum, a murmur).
+#: -> 0.982, natural English r_open 0.720 -> 0.723): it stays, for the leading noise frames that
+#: reach a voicing of 0.6.
 #: Tried for the causal (live) mode, which cannot know the recording's level: after a pause of at
 #: least MIN_PAUSE_FRAMES (and at the start of the stream), the mouth moved only from the first
 #: frame with a prediction gain of at least G dB (within the 2 frames of look-ahead). Dev D

@@ -412,7 +412,11 @@ natural Russian r_open 0.778 -> 0.769, through channels 0.766 -> 0.753, though c
 channels rose (0.886 -> 0.907); 10 frames of the future instead of 6 (``OFFLINE_AHEAD = 10``,
 loss 0.1121, look-ahead 131.6 ms) D 0.7459, natural Russian r_open 0.778 -> 0.761, through
 channels 0.766 -> 0.738 (closures there 0.886 -> 0.928, natural English vowels open 0.967 ->
-0.972). Both fit the training speech better and the dev speakers worse: 6 stays.
+0.972). Both fit the training speech better and the dev speakers worse: 6 stays. Each frame's
+voicing (:func:`lipmotion.features.periodicity`) as a fourth level input of the offline network
+(seed 7; loss 0.1136, converged after 674 iterations): D 0.7490 against 0.7474, about the spread of
+seeds, mostly closures (through channels 0.886 -> 0.913), but natural Russian vowels open fell
+0.965 -> 0.944, below the closure rule's 0.95, the old trade of vowels for closures; not adopted.
 Lower closure thresholds do not add to it: at 0.08/0.35 the offline half is 0.7588 (seed 7,
 natural Russian vowels open 0.952) and 0.7571 (seed 8, vowels open 0.944, below the rule), so
 0.1/0.4 would stay.

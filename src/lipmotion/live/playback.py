@@ -89,7 +89,7 @@ def _first_speech_frame(path) -> int:
     from ..features import analyze_file
     from ..mapping import first_speech_frame
 
-    return first_speech_frame(analyze_file(path))
+    return first_speech_frame(analyze_file(path, voicing=False))  # it reads level and LPC only
 
 
 class FilePlayer:

@@ -84,7 +84,7 @@ def vowel_statistics(source) -> dict:
 
     audio = _audio(source)
     name = audio.path or "vowel recording"
-    f = analyze(audio)
+    f = analyze(audio, voicing=False)  # level and cepstrum only
     e = speech_band_db(f.energy_db, f.lpc, f.rate)
     top = float(np.percentile(e, 95))
     if top < -70.0:

@@ -281,8 +281,9 @@ class Mapper:
         ``after`` is voiced. Stateful: the current run and the silence before it.
         """
         k = self._min_run
-        on = np.concatenate([loud, after[: k - 1]]) > 0
-        voiced = voiced & (np.concatenate([loud, after]) > 0)
+        sound = np.concatenate([loud, after]) > 0
+        on = sound[: loud.size + k - 1]
+        voiced = voiced & sound
         ahead = self.model.ahead
         out = np.zeros(loud.size, bool)
         for m in range(loud.size):

@@ -48,7 +48,6 @@ TARGET_NAMES: tuple[str, ...] = ("open", "round", "spread", "closure")
 #: the same frames and share their cepstral reference, vowel prototypes and dynamics, so a speaker
 #: profile (``lipmotion calibrate``) serves both.
 MODEL_FILES: dict[str, str] = {"causal": "default_model.json", "offline": "offline_model.json"}
-DEFAULT_MODEL_FILE = MODEL_FILES["causal"]
 
 
 @dataclass

@@ -86,3 +86,26 @@ def test_final_fade_can_spare_the_phrases_that_end_on_a_consonant():
     y = tm.final_fade(x, rate, phones, "arpabet", seed=1, vowels_only=True)
     assert np.all(y[:1000] == 1.0) and y[1999] < 0.5  # "...AA M" spared, "...IY" faded
     assert tm.final_fade(x, rate, phones, "arpabet", seed=1)[699] < 0.5
+
+
+def test_gain_wobble_is_a_slow_seeded_gain_of_the_asked_depth():
+    rate = 8000
+    x = np.full(10 * rate, 0.25)
+    y = tm.gain_wobble(x, rate, seed=5, db=4.0, cutoff_hz=3.0)
+    gain_db = 20 * np.log10(y / x)
+    assert abs(np.std(gain_db) - 4.0) < 0.2  # the asked standard deviation (of 10 s)
+    spectrum = np.abs(np.fft.rfft(gain_db[::80] - gain_db[::80].mean())) ** 2  # 100 values/s
+    freqs = np.fft.rfftfreq(gain_db[::80].size, 0.01)
+    assert spectrum[freqs > 10.0].sum() < 0.01 * spectrum.sum()  # slow: no syllable-rate flicker
+    np.testing.assert_array_equal(y, tm.gain_wobble(x, rate, seed=5, db=4.0, cutoff_hz=3.0))
+    assert not np.array_equal(y, tm.gain_wobble(x, rate, seed=6, db=4.0, cutoff_hz=3.0))
+    depths = [np.std(20 * np.log10(tm.gain_wobble(x, rate, seed=s, db=(2.0, 5.0)) / x))
+              for s in range(8)]
+    assert 1.9 < min(depths) < max(depths) < 5.1 and max(depths) - min(depths) > 0.5
+
+
+def test_only_the_espeak_recordings_can_be_down_weighted():
+    assert tm.espeak_recording("en-us_m1_00") and tm.espeak_recording("de_f3_02~1@1.12")
+    assert not any(tm.espeak_recording(n) for n in (
+        "fest_en_kal_00_0~0", "mb-us1_00@1.24", tm.asterisk_corpus.NAME_PREFIX + "x",
+        tm.russian_corpus.NAME_PREFIX + "001"))

@@ -421,6 +421,24 @@ Lower closure thresholds do not add to it: at 0.08/0.35 the offline half is 0.75
 natural Russian vowels open 0.952) and 0.7571 (seed 8, vowels open 0.944, below the rule), so
 0.1/0.4 would stay.
 
+Then, against the shipped setting (D 0.7474; each retrained with ``--mode offline``, seed 7, and
+scored with the shipped causal network, so only the offline half moves), not adopted. On natural
+speech the mouth opens about as far on a stressed close vowel or an l as on an unstressed open
+vowel (the real speech's "trail", "Steels"), as if loudness within speech said how open a vowel
+is; and espeak-ng's formant synthesis is the corpus furthest from natural speech:
+
+* a slow random gain in both recording-condition variants (:data:`GAIN_WOBBLE_DB` (2, 5),
+  :func:`gain_wobble`: a smooth curve below 3 Hz with a standard deviation of 2-5 dB, so that
+  loudness says less about the vowel and the spectrum more; training loss 0.1148 against
+  0.1142): D 0.7476, a tie. Natural Russian openness rises (r_open 0.778 -> 0.790, within
+  speech 0.680 -> 0.702), but its vowels open fall (0.965 -> 0.958), and so do the Italian
+  set's (0.941 -> 0.927), the closures through channels (0.886 -> 0.863) and natural English
+  openness (0.723 -> 0.719);
+* espeak-ng's recordings at a loss weight of 0.4 (:data:`ESPEAK_WEIGHT`; they are 185 of the
+  880 utterances): D 0.7464. Natural English gains (r_open 0.723 -> 0.729, within speech 0.683
+  -> 0.690, r_shape 0.438 -> 0.466, vowels open 0.967 -> 0.973) and natural Russian loses
+  (r_open 0.778 -> 0.770, vowels open 0.965 -> 0.955; through channels r_open 0.766 -> 0.753).
+
 Run (about 30 minutes on 2 cores; ``--mode causal`` or ``--mode offline`` trains one network)::
 
     python tools/train_mapping.py                  # writes the shipped files
@@ -442,7 +460,7 @@ from pathlib import Path
 
 import numpy as np
 from scipy.optimize import minimize
-from scipy.signal import butter, lfilter, sosfilt
+from scipy.signal import butter, lfilter, sosfilt, sosfiltfilt
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
@@ -504,6 +522,15 @@ CONVERGED_MEAN = False
 #: phrase ends do and synthetic ones do not (the phone targets stay: a fading vowel is still a
 #: vowel); ``"vowels"``: only the phrases that end on a vowel. Off: it lost on D (see above).
 FINAL_FADE: bool | str = False
+#: Slow random gain in the two recording-condition variants (:func:`gain_wobble`): a smooth
+#: curve below :data:`GAIN_WOBBLE_HZ` with a seeded standard deviation of GAIN_WOBBLE_DB dB,
+#: so that loudness within speech (stress, emphasis) says less about how open a vowel is and
+#: the spectrum more. Off: 0.
+GAIN_WOBBLE_DB: tuple[float, float] | float = 0.0
+GAIN_WOBBLE_HZ = 3.0
+#: Loss weight of the espeak-ng recordings (formant synthesis, the furthest from natural speech
+#: of the corpora) against 1 for every other recording.
+ESPEAK_WEIGHT = 1.0
 MAX_ITER = 800
 L2 = 3e-4
 #: Loss weights of the outputs (open, round, spread, closure).
@@ -591,6 +618,28 @@ def final_fade(x: np.ndarray, rate: int, phones: list, labels: str, seed: int,
     return y
 
 
+def gain_wobble(x: np.ndarray, rate: int, seed: int,
+                db: tuple[float, float] | float | None = None,
+                cutoff_hz: float | None = None) -> np.ndarray:
+    """x times a slow random gain, seeded.
+
+    The gain in dB is white noise at 100 values/s, low-passed below ``cutoff_hz``
+    (:data:`GAIN_WOBBLE_HZ`; 2nd-order Butterworth, forward and back) and scaled to a standard
+    deviation drawn from the range ``db`` (:data:`GAIN_WOBBLE_DB`; a number: that value),
+    then interpolated to the samples.
+    """
+    db = GAIN_WOBBLE_DB if db is None else db
+    cutoff_hz = GAIN_WOBBLE_HZ if cutoff_hz is None else cutoff_hz
+    rng = np.random.default_rng(seed)
+    lo, hi = (db, db) if np.isscalar(db) else db
+    n = max(int(np.ceil(x.size / rate * 100.0)) + 1, 16)
+    curve = sosfiltfilt(butter(2, cutoff_hz, "low", fs=100.0, output="sos"),
+                        rng.standard_normal(n + 200))[100: 100 + n]
+    curve *= rng.uniform(lo, hi) / (np.std(curve) + 1e-12)
+    gain_db = np.interp(np.arange(x.size) / rate, np.arange(n) / 100.0, curve)
+    return np.asarray(x, np.float64) * 10 ** (gain_db / 20)
+
+
 def load_training_data() -> list[tuple]:
     """Features and frame targets of every training utterance and its variants."""
 
@@ -613,6 +662,8 @@ def load_training_data() -> list[tuple]:
             if FINAL_FADE:
                 x = final_fade(x, u.rate, u.phones, labels, SEED * 1000 + 10 * i + v + 5,
                                FINAL_FADE == "vowels")
+            if GAIN_WOBBLE_DB:
+                x = gain_wobble(x, u.rate, SEED * 1000 + 10 * i + v + 7)
             versions.append((f"~{v}", conditions(x, u.rate, SEED * 1000 + 10 * i + v)))
         for tag, x in versions:
             items.append(item(u.name + tag, x, u.rate, u.phones, labels))
@@ -692,6 +743,12 @@ class MLP:
         return res
 
 
+def espeak_recording(name: str) -> bool:
+    """Whether the training recording ``name`` (or a variant of it) is espeak-ng's formant synthesis."""
+    return not name.startswith(("fest_", "mb-", asterisk_corpus.NAME_PREFIX,
+                                russian_corpus.NAME_PREFIX))
+
+
 def shape_only_recording(name: str) -> bool:
     """Whether the recording ``name`` trains the lip shape only (:data:`SHAPE_ONLY_WEIGHTS`).
 
@@ -733,7 +790,7 @@ def fit(items: list[tuple], lpcc_mean: np.ndarray, prototypes: dict, mode: str,
     """One network with ``ahead`` frames of the future, for mapping mode ``mode``."""
     n_in = (PAST + ahead + 1) * (LEVEL_INPUTS + ORDER + N_FORMANTS)
     pm = provisional_model(lpcc_mean, n_in, ahead)
-    xs, ys, keep, labels, shape_only = [], [], [], [], []
+    xs, ys, keep, labels, shape_only, row_weight = [], [], [], [], [], []
     for i, (name, f, t, _) in enumerate(items):
         own = None
         if CONVERGED_MEAN and i % 2 == 1:
@@ -745,12 +802,15 @@ def fit(items: list[tuple], lpcc_mean: np.ndarray, prototypes: dict, mode: str,
         keep.append(loud > 0)
         labels.append(t)
         shape_only.append(np.full(loud.size, shape_only_recording(name)))
+        row_weight.append(np.full(loud.size, ESPEAK_WEIGHT if espeak_recording(name) else 1.0))
     x = np.vstack(xs)
     y = np.vstack(ys)
     k = np.concatenate(keep)
     x, y = x[k], y[k]
     only = np.concatenate(shape_only)[k]
     sw = np.where(only[:, None], SHAPE_ONLY_WEIGHTS, WEIGHTS) if only.any() else WEIGHTS
+    if ESPEAK_WEIGHT != 1.0:
+        sw = sw * np.concatenate(row_weight)[k][:, None]
     mu = x.mean(0)
     sd = x.std(0) + 1e-6
     net = MLP(n_in, HIDDEN, len(TARGET_NAMES), SEED)

@@ -438,6 +438,14 @@ is; and espeak-ng's formant synthesis is the corpus furthest from natural speech
   880 utterances): D 0.7464. Natural English gains (r_open 0.723 -> 0.729, within speech 0.683
   -> 0.690, r_shape 0.438 -> 0.466, vowels open 0.967 -> 0.973) and natural Russian loses
   (r_open 0.778 -> 0.770, vowels open 0.965 -> 0.955; through channels r_open 0.766 -> 0.753).
+* both together (loss 0.0999 after 800 iterations, the cap): D 0.7484, within the spread of
+  seeds; the Italian set's vowels open fall to 0.916 (0.941);
+* the logits of these networks averaged, each with the shipped one (one wider network of the
+  same format, exactly: every member's first layer rescaled to the shipped standardisation,
+  the second stacked and divided by the number of members): shipped + both together, 80 units,
+  D 0.7491; shipped + gain + espeak weight, 120 units, D 0.7489. Unlike two seeds of one setting
+  (above: between its members), networks trained on different variants gain a little over each
+  member, but by about the spread of seeds, for two or three times the training.
 
 Run (about 30 minutes on 2 cores; ``--mode causal`` or ``--mode offline`` trains one network)::
 

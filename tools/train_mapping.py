@@ -446,6 +446,20 @@ is; and espeak-ng's formant synthesis is the corpus furthest from natural speech
   D 0.7491; shipped + gain + espeak weight, 120 units, D 0.7489. Unlike two seeds of one setting
   (above: between its members), networks trained on different variants gain a little over each
   member, but by about the spread of seeds, for two or three times the training.
+* natural speech of three new speakers: Asterisk's core prompts in Canadian French (June, a
+  woman), Italian (Carlo, a man) and Russian (a woman), every third of the 1440 whose
+  transcripts spell every word (480 prompts, 913 s; 2400 training recordings with their
+  variants), aligned by dynamic time warping (MFCC 1-12, log energy and deltas, steps (1,1),
+  (1,2), (2,1)) to espeak-ng's phoneme-timed synthesis of the transcript (fr+f3, it, ru+f3,
+  its rate set to the prompt's duration), espeak labels. Checked on the English prompts against
+  pocketsphinx's alignments, the two openness targets correlate at 0.78 (median of 25 prompts)
+  and the closures far less (0.2-0.8), so the prompts' closure loss was 0: loss weights 1.0 /
+  0.7 / 0.5 / 0 (loss 0.1069 after 795 iterations). D 0.7473, a tie: the lip shape gains
+  where the language is one of theirs (natural Russian r_shape 0.574 -> 0.623, r_round 0.540
+  -> 0.594; through channels r_shape 0.601 -> 0.624; the Italian set's vowels open 0.941 ->
+  0.951), but closures fall (natural Russian 0.965 -> 0.941, natural English 0.979 -> 0.958),
+  and so do natural English openness (r_open 0.723 -> 0.708) and the Italian set's lip shape
+  (r_shape 0.821 -> 0.802). The aligner was a prototype, not kept.
 
 Run (about 30 minutes on 2 cores; ``--mode causal`` or ``--mode offline`` trains one network)::
 

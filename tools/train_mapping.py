@@ -437,7 +437,7 @@ is; and espeak-ng's formant synthesis is the corpus furthest from natural speech
 * espeak-ng's recordings at a loss weight of 0.4 (:data:`ESPEAK_WEIGHT`; they are 185 of the
   880 utterances): D 0.7464. Natural English gains (r_open 0.723 -> 0.729, within speech 0.683
   -> 0.690, r_shape 0.438 -> 0.466, vowels open 0.967 -> 0.973) and natural Russian loses
-  (r_open 0.778 -> 0.770, vowels open 0.965 -> 0.955; through channels r_open 0.766 -> 0.753).
+  (r_open 0.778 -> 0.770, vowels open 0.965 -> 0.955; through channels r_open 0.766 -> 0.753);
 * both together (loss 0.0999 after 800 iterations, the cap): D 0.7484, within the spread of
   seeds; the Italian set's vowels open fall to 0.916 (0.941);
 * the logits of these networks averaged, each with the shipped one (one wider network of the
@@ -445,10 +445,10 @@ is; and espeak-ng's formant synthesis is the corpus furthest from natural speech
   the second stacked and divided by the number of members): shipped + both together, 80 units,
   D 0.7491; shipped + gain + espeak weight, 120 units, D 0.7489. Unlike two seeds of one setting
   (above: between its members), networks trained on different variants gain a little over each
-  member, but by about the spread of seeds, for two or three times the training.
+  member, but by about the spread of seeds, for two or three times the training;
 * natural speech of three new speakers: Asterisk's core prompts in Canadian French (June, a
   woman), Italian (Carlo, a man) and Russian (a woman), every third of the 1440 whose
-  transcripts spell every word (480 prompts, 913 s; 2400 training recordings with their
+  transcripts spell every word and that the alignment accepted (3 it did not; 480 prompts, 913 s; 2400 training recordings with their
   variants), aligned by dynamic time warping (MFCC 1-12, log energy and deltas, steps (1,1),
   (1,2), (2,1)) to espeak-ng's phoneme-timed synthesis of the transcript (fr+f3, it, ru+f3,
   its rate set to the prompt's duration), espeak labels. Checked on the English prompts against
@@ -547,11 +547,11 @@ FINAL_FADE: bool | str = False
 #: Slow random gain in the two recording-condition variants (:func:`gain_wobble`): a smooth
 #: curve below :data:`GAIN_WOBBLE_HZ` with a seeded standard deviation of GAIN_WOBBLE_DB dB,
 #: so that loudness within speech (stress, emphasis) says less about how open a vowel is and
-#: the spectrum more. Off: 0.
+#: the spectrum more. Off (0): (2, 5) tied on D (see above).
 GAIN_WOBBLE_DB: tuple[float, float] | float = 0.0
 GAIN_WOBBLE_HZ = 3.0
 #: Loss weight of the espeak-ng recordings (formant synthesis, the furthest from natural speech
-#: of the corpora) against 1 for every other recording.
+#: of the corpora) against 1 for every other recording. 1: 0.4 lost on D (see above).
 ESPEAK_WEIGHT = 1.0
 MAX_ITER = 800
 L2 = 3e-4

@@ -459,7 +459,11 @@ is; and espeak-ng's formant synthesis is the corpus furthest from natural speech
   -> 0.594; through channels r_shape 0.601 -> 0.624; the Italian set's vowels open 0.941 ->
   0.951), but closures fall (natural Russian 0.965 -> 0.941, natural English 0.979 -> 0.958),
   and so do natural English openness (r_open 0.723 -> 0.708) and the Italian set's lip shape
-  (r_shape 0.821 -> 0.802). The aligner was a prototype, not kept.
+  (r_shape 0.821 -> 0.802). For the lip shape only (loss weights 0 / 0.7 / 0.5 / 0; loss
+  0.0949): D 0.7473 again; r_shape rises on natural Russian (0.574 -> 0.605) and English
+  (0.438 -> 0.465) and falls on the Italian set (0.821 -> 0.807), and natural Russian openness
+  (0.778 -> 0.772, through channels 0.766 -> 0.750) and closures (0.965 -> 0.952) still fall.
+  The aligner was a prototype, not kept.
 
 Run (about 30 minutes on 2 cores; ``--mode causal`` or ``--mode offline`` trains one network)::
 

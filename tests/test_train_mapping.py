@@ -104,7 +104,7 @@ def test_gain_wobble_is_a_slow_seeded_gain_of_the_asked_depth():
     assert 1.9 < min(depths) < max(depths) < 5.1 and max(depths) - min(depths) > 0.5
 
 
-def test_only_the_espeak_recordings_can_be_down_weighted():
+def test_espeak_recording_tells_espeak_from_the_other_corpora():
     assert tm.espeak_recording("en-us_m1_00") and tm.espeak_recording("de_f3_02~1@1.12")
     assert not any(tm.espeak_recording(n) for n in (
         "fest_en_kal_00_0~0", "mb-us1_00@1.24", tm.asterisk_corpus.NAME_PREFIX + "x",

@@ -644,18 +644,14 @@ def final_fade(x: np.ndarray, rate: int, phones: list, labels: str, seed: int,
     return y
 
 
-def gain_wobble(x: np.ndarray, rate: int, seed: int,
-                db: tuple[float, float] | float | None = None,
-                cutoff_hz: float | None = None) -> np.ndarray:
+def gain_wobble(x: np.ndarray, rate: int, seed: int, db: tuple[float, float] | float,
+                cutoff_hz: float = GAIN_WOBBLE_HZ) -> np.ndarray:
     """x times a slow random gain, seeded.
 
-    The gain in dB is white noise at 100 values/s, low-passed below ``cutoff_hz``
-    (:data:`GAIN_WOBBLE_HZ`; 2nd-order Butterworth, forward and back) and scaled to a standard
-    deviation drawn from the range ``db`` (:data:`GAIN_WOBBLE_DB`; a number: that value),
-    then interpolated to the samples.
+    The gain in dB is white noise at 100 values/s, low-passed below ``cutoff_hz`` (2nd-order
+    Butterworth, forward and back) and scaled to a standard deviation drawn from the range
+    ``db`` (a number: that value), then interpolated to the samples.
     """
-    db = GAIN_WOBBLE_DB if db is None else db
-    cutoff_hz = GAIN_WOBBLE_HZ if cutoff_hz is None else cutoff_hz
     rng = np.random.default_rng(seed)
     lo, hi = (db, db) if np.isscalar(db) else db
     n = max(int(np.ceil(x.size / rate * 100.0)) + 1, 16)
@@ -689,7 +685,7 @@ def load_training_data() -> list[tuple]:
                 x = final_fade(x, u.rate, u.phones, labels, SEED * 1000 + 10 * i + v + 5,
                                FINAL_FADE == "vowels")
             if GAIN_WOBBLE_DB:
-                x = gain_wobble(x, u.rate, SEED * 1000 + 10 * i + v + 7)
+                x = gain_wobble(x, u.rate, SEED * 1000 + 10 * i + v + 7, GAIN_WOBBLE_DB)
             versions.append((f"~{v}", conditions(x, u.rate, SEED * 1000 + 10 * i + v)))
         for tag, x in versions:
             items.append(item(u.name + tag, x, u.rate, u.phones, labels))
@@ -816,7 +812,7 @@ def fit(items: list[tuple], lpcc_mean: np.ndarray, prototypes: dict, mode: str,
     """One network with ``ahead`` frames of the future, for mapping mode ``mode``."""
     n_in = (PAST + ahead + 1) * (LEVEL_INPUTS + ORDER + N_FORMANTS)
     pm = provisional_model(lpcc_mean, n_in, ahead)
-    xs, ys, keep, labels, shape_only, row_weight = [], [], [], [], [], []
+    xs, ys, keep, labels, shape_only, espeak = [], [], [], [], [], []
     for i, (name, f, t, _) in enumerate(items):
         own = None
         if CONVERGED_MEAN and i % 2 == 1:
@@ -828,7 +824,7 @@ def fit(items: list[tuple], lpcc_mean: np.ndarray, prototypes: dict, mode: str,
         keep.append(loud > 0)
         labels.append(t)
         shape_only.append(np.full(loud.size, shape_only_recording(name)))
-        row_weight.append(np.full(loud.size, ESPEAK_WEIGHT if espeak_recording(name) else 1.0))
+        espeak.append(np.full(loud.size, espeak_recording(name)))
     x = np.vstack(xs)
     y = np.vstack(ys)
     k = np.concatenate(keep)
@@ -836,7 +832,7 @@ def fit(items: list[tuple], lpcc_mean: np.ndarray, prototypes: dict, mode: str,
     only = np.concatenate(shape_only)[k]
     sw = np.where(only[:, None], SHAPE_ONLY_WEIGHTS, WEIGHTS) if only.any() else WEIGHTS
     if ESPEAK_WEIGHT != 1.0:
-        sw = sw * np.concatenate(row_weight)[k][:, None]
+        sw = sw * np.where(np.concatenate(espeak)[k], ESPEAK_WEIGHT, 1.0)[:, None]
     mu = x.mean(0)
     sd = x.std(0) + 1e-6
     net = MLP(n_in, HIDDEN, len(TARGET_NAMES), SEED)

@@ -437,13 +437,7 @@ def _use_models(model: Path | None, offline_model: Path | None, model_dir: Path 
     if offline_model is not None:
         files["offline"] = offline_model
     for mode, path in files.items():
-        if not path.is_file():
-            raise LipmotionError(f"{path}: no such file; give a model written by tools/train_mapping.py")
-        try:
-            m = frame_model.FrameModel.from_dict(json.loads(path.read_text()), source=str(path))
-        except ValueError as e:  # json.JSONDecodeError
-            raise LipmotionError(f"{path}: not JSON ({e}); give a model written by "
-                                 "tools/train_mapping.py") from None
+        m = frame_model.load_model(path, mode)
         frame_model._SHIPPED[mode] = m
         print(f"{mode} mode: {path} ({m.ahead} frames ahead)")
 

@@ -77,6 +77,30 @@ def test_profile_option(tmp_path, wav):
     assert jb.max() < 0.8 * ja.max()
 
 
+def closed_mouth_model(folder: Path) -> Path:
+    """A copy of the shipped offline network whose openness output is pinned near 0."""
+    from lipmotion.mapping import default_model
+
+    d = default_model("offline").to_dict()
+    d["w2"] = [[0.0, *row[1:]] for row in d["w2"]]
+    d["b2"] = [-6.0, *d["b2"][1:]]
+    d["meta"] = {"note": "openness pinned"}
+    folder.mkdir()
+    (folder / "offline_model.json").write_text(json.dumps(d))
+    return folder
+
+
+def test_model_option_takes_a_model_file_or_a_folder(tmp_path, wav):
+    folder = closed_mouth_model(tmp_path / "m")
+    a, b, c = tmp_path / "a.csv", tmp_path / "b.csv", tmp_path / "c.csv"
+    assert main(["analyze", str(wav), "-o", str(a)]) == 0
+    assert main(["analyze", str(wav), "-o", str(b), "--model", str(folder)]) == 0
+    assert main(["analyze", str(wav), "-o", str(c), "--model", str(folder / "offline_model.json")]) == 0
+    ja, jb = read_csv(a)[1][:, 12], read_csv(b)[1][:, 12]
+    assert ja.max() > 3.0 and jb.max() < 0.1 * ja.max()
+    assert b.read_text() == c.read_text()
+
+
 def test_other_formats_come_from_the_registry(tmp_path, wav):
     out = tmp_path / "cues.tsv"
     assert main(["analyze", str(wav), "-o", str(out), "-f", "rhubarb-tsv"]) == 0
@@ -91,9 +115,18 @@ def test_other_formats_come_from_the_registry(tmp_path, wav):
     (lambda d, w: ["analyze", str(w), "-o", str(d / "t.csv"), "--profile", str(d / "nope.json")],
      "nope.json"),
     (lambda d, w: ["analyze", str(w), "-o", str(d / "t.csv"), "-f", "nosuchformat"], "nosuchformat"),
+    (lambda d, w: ["analyze", str(w), "-o", str(d / "t.csv"), "--model", str(d / "none.json")],
+     "none.json: no such model"),
+    (lambda d, w: ["analyze", str(w), "-o", str(d / "t.csv"), "--model", str(d / "not_audio.wav")],
+     "not a JSON model file"),
+    (lambda d, w: ["analyze", str(w), "-o", str(d / "t.csv"), "--model", str(d / "profile.json")],
+     "not a valid lipmotion frame model"),
+    (lambda d, w: ["analyze", str(w), "-o", str(d / "t.csv"), "--model", str(d)],
+     "holds no offline_model.json"),
 ])
 def test_bad_input_is_one_line_exit_1(tmp_path, wav, capsys, make_args, message):
     (tmp_path / "not_audio.wav").write_text("this is not audio\n")
+    (tmp_path / "profile.json").write_text('{"format": "lipmotion-profile", "version": 1}')
     assert main(make_args(tmp_path, wav)) == 1
     err = capsys.readouterr().err.strip()
     assert message in err and "\n" not in err and "Traceback" not in err

@@ -106,6 +106,27 @@ def test_pipeline_gives_the_offline_causal_frames_for_any_block_size(face, speec
         assert np.allclose([f.jaw_angle for f in frames], ref.jaw_angle, atol=1e-9)
 
 
+def test_live_and_play_take_your_own_model(face, speech, tmp_path):
+    """--model for `lipmotion live` / `play`: the pipeline maps with it; a bad one fails at once."""
+    from lipmotion.live.app import run_live, run_play
+    from lipmotion.mapping import default_model
+
+    d = default_model("causal").to_dict()
+    d["b2"] = [-6.0, *d["b2"][1:]]
+    d["w2"] = [[0.0, *row[1:]] for row in d["w2"]]  # openness pinned near 0
+    (tmp_path / "default_model.json").write_text(json.dumps(d))
+    ref = LivePipeline(face, mode="causal")
+    own = LivePipeline(face, mode="causal", model=tmp_path)
+    jaw_ref = max(f.jaw_angle for f in ref.push(speech) + ref.flush())
+    jaw_own = max(f.jaw_angle for f in own.push(speech) + own.flush())
+    assert jaw_ref > 3.0 and jaw_own < 0.1 * jaw_ref
+    with pytest.raises(LipmotionError, match="holds no offline_model.json"):
+        run_play(sample_path(), face, model=tmp_path, window=False, device="no such device")
+    with pytest.raises(LipmotionError, match="no such model"):
+        run_live(face=face, model=tmp_path / "none.json", window=False,
+                 source=FileSource(sample_path(), realtime=False))
+
+
 def test_algorithmic_latency_within_50_ms(face):
     p = LivePipeline(face, mode="causal")
     assert p.latency_seconds(0.004) <= 0.050

@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 
@@ -109,3 +110,89 @@ def test_espeak_recording_tells_espeak_from_the_other_corpora():
     assert not any(tm.espeak_recording(n) for n in (
         "fest_en_kal_00_0~0", "mb-us1_00@1.24", tm.asterisk_corpus.NAME_PREFIX + "x",
         tm.russian_corpus.NAME_PREFIX + "001"))
+
+
+# --- training on your own aligned speech (tools/aligned_corpus.py) ------------------------------
+
+@pytest.fixture(scope="module")
+def own_corpus(tmp_path_factory):
+    """Three sentences of Festival's kal (recorded diphones, ARPAbet phone times) as a user's
+    aligned folder: WAV + MFA-style TextGrid, and one with a .phones file."""
+    import festival_corpus as fc
+    import soundfile as sf
+    from praatio import textgrid
+
+    if not fc.festival_available() or "kal" not in fc.installed_voices():
+        pytest.skip("needs festival and festvox-kallpc16k")
+    texts = ("Bob made a map of the moon.", "We sew blue wool coats.", "Papa bought a lamp.")
+    requests = [fc.Request(f"s{i}", "kal", t) for i, t in enumerate(texts)]
+    d = tmp_path_factory.mktemp("my corpus")
+    for rq, (x, rate, phones) in zip(requests, fc.synthesize(requests), strict=True):
+        x = np.concatenate([np.zeros(rate // 4, np.float32), x, np.zeros(rate // 4, np.float32)])
+        phones = [(s + 0.25, e + 0.25, lab) for s, e, lab in phones]
+        sf.write(d / f"{rq.name}.wav", x, rate)
+        if rq.name == "s2":
+            (d / "s2.phones").write_text("".join(f"{s:.4f} {e:.4f} {lab}\n" for s, e, lab in phones))
+            continue
+        tg = textgrid.Textgrid()
+        tg.addTier(textgrid.IntervalTier("phones", [p for p in phones if p[2] != "sil"], 0.0,
+                                         x.size / rate))
+        tg.save(str(d / f"{rq.name}.TextGrid"), format="long_textgrid", includeBlankSpaces=True)
+    return d
+
+
+def test_a_mapping_trained_on_your_own_corpus_alone_drives_the_cli(own_corpus, tmp_path,
+                                                                    monkeypatch, capsys):
+    """--corpus DIR --no-builtin: no Debian voice corpus is built; the model learns the folder's
+    speech, records what it was trained on, and `lipmotion analyze --model` uses it."""
+    from lipmotion.audio import ANALYSIS_RATE, load
+    from lipmotion.cli import main as cli
+    from lipmotion.features import analyze
+    from lipmotion.mapping import load_model, map_features
+    from lipmotion.mapping.phones import frame_targets
+
+    for name in ("BUILTIN", "CORPORA", "PHONE_MAP"):  # main() sets them; put them back after
+        monkeypatch.setattr(tm, name, getattr(tm, name))
+    monkeypatch.setattr(tm, "MAX_ITER", 60)
+    monkeypatch.setattr(tm, "HIDDEN", 8)
+    monkeypatch.setattr(tm, "CALIBRATION_VOICES", ("en-us+m1",))
+    out = tmp_path / "model"
+    assert tm.main(["--corpus", str(own_corpus), "--no-builtin", "--mode", "offline",
+                    "--out-dir", str(out)]) == 0
+    assert "3 aligned recordings" in capsys.readouterr().out
+    assert sorted(p.name for p in out.iterdir()) == ["offline_model.json"]
+    model = load_model(out)
+    assert model.meta["sets"] == [f"corpus:{own_corpus.name}"] and model.meta["voices"] == []
+    assert model.meta["recordings"] == 3 * (1 + 2 + len(tm.SPEED_FACTORS))
+    # it fits the speech it was trained on: the jaw follows the phones' openness
+    import aligned_corpus
+
+    for u in aligned_corpus.load_folder(own_corpus):
+        f = analyze(load(own_corpus / (u.name.split(":", 1)[1] + ".wav"), rate=ANALYSIS_RATE))
+        jaw = map_features(f, mode="offline", model=model).jaw_angle
+        assert np.corrcoef(jaw, frame_targets(u.phones, f.times).openness)[0, 1] > 0.5, u.name
+    # and the CLI maps with it (a folder: its file for the mode), not with the shipped network
+    wav = own_corpus / "s0.wav"
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    assert cli(["analyze", str(wav), "-o", str(a), "--model", str(out)]) == 0
+    assert cli(["analyze", str(wav), "-o", str(b)]) == 0
+    assert a.read_text() != b.read_text()
+    assert cli(["analyze", str(wav), "-o", str(a), "--model", str(out), "--mode", "causal"]) == 1
+    assert "holds no default_model.json" in capsys.readouterr().err
+
+
+def test_training_refuses_a_bad_corpus_before_building_anything(tmp_path, monkeypatch, capsys):
+    for name in ("BUILTIN", "CORPORA", "PHONE_MAP"):
+        monkeypatch.setattr(tm, name, getattr(tm, name))
+    (tmp_path / "c").mkdir()
+    (tmp_path / "c" / "u.phones").write_text("0 1 AA\n")  # no audio beside it
+    out = tmp_path / "out"
+    assert tm.main(["--corpus", str(tmp_path / "c"), "--out-dir", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "no recording with an alignment" in err and err.count("\n") == 1
+    assert not out.exists()
+    with pytest.raises(SystemExit):  # argparse: --check retrains the shipped files only
+        tm.main(["--check", "--corpus", str(tmp_path / "c")])
+    with pytest.raises(SystemExit):
+        tm.main(["--no-builtin"])
+    assert tm.BUILTIN and tm.CORPORA == ()

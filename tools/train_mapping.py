@@ -471,6 +471,18 @@ Run (about 30 minutes on 2 cores; ``--mode causal`` or ``--mode offline`` trains
     python tools/train_mapping.py --out-dir DIR    # writes them to DIR, for accuracy.py --model-dir DIR
     python tools/train_mapping.py --check          # retrains and compares with the shipped files
 
+Your own aligned speech (:mod:`aligned_corpus`: ``<utt>.wav`` with an MFA-style ``<utt>.TextGrid``
+or a ``<utt>.phones`` file beside it, ARPAbet labels or ``--phone-map TSV``; TextGrids need
+``pip install praatio``), with the same recording-condition and speed variants::
+
+    python tools/train_mapping.py --corpus my_corpus --out-dir my_model               # added to ours
+    python tools/train_mapping.py --corpus my_corpus --no-builtin --out-dir my_model  # yours alone
+    lipmotion animate speech.wav -o talk.mp4 --model my_model
+
+Its speech also counts in the cepstral reference mean. Score a model on the dev sets with
+``python benchmarks/accuracy.py --no-peers --dev --model-dir my_model`` (and keep its speakers
+out of them: a training speaker's figures say nothing about new speakers).
+
 Everything is seeded, so a rerun reproduces the files (to the 7 significant
 digits it stores; ``--check`` allows 1e-4 for BLAS rounding differences).
 """
@@ -492,6 +504,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
 sys.path.insert(0, str(ROOT / "src"))
 
+import aligned_corpus  # noqa: E402
 import asterisk_corpus  # noqa: E402
 import espeak_corpus  # noqa: E402
 import festival_corpus  # noqa: E402
@@ -525,6 +538,14 @@ FESTIVAL_SETS = ("train", "train-more", "train-hi-ca")
 RUSSIAN_SETS: tuple[str, ...] = ()
 #: Train on tools/mbrola_corpus.py's set too (recorded diphones of 13 MBROLA voices, 7 languages).
 MBROLA = True
+#: Train on the project's own corpora (espeak-ng, Festival, MBROLA and the options above).
+#: ``--no-builtin``: False, only the :data:`CORPORA` (then no Debian voice is needed).
+BUILTIN = True
+#: Folders of your own aligned speech (:mod:`aligned_corpus`; ``--corpus DIR``), trained on
+#: after the built-in corpora, with the same recording-condition and speed variants.
+CORPORA: tuple[Path, ...] = ()
+#: Label -> ARPAbet map for the :data:`CORPORA` (``--phone-map TSV``); None: ARPAbet labels.
+PHONE_MAP: dict[str, str] | None = None
 #: Train on tools/asterisk_corpus.py's set too (natural English: Asterisk's prompts, one woman,
 #: aligned by pocketsphinx): True, on every target; ``"shape"``, on the lip shape only (their
 #: rounding and spread losses count, their openness and closure losses are 0:
@@ -670,13 +691,23 @@ def load_training_data() -> list[tuple]:
         return (name, f, frame_targets(phones, f.times, labels=labels), phones)
 
     items = []
-    utts = [(u, "espeak") for which in TRAIN_SETS for u in espeak_corpus.synthesize_set(which)]
-    utts += [(u, "arpabet") for which in FESTIVAL_SETS
-             for u in festival_corpus.synthesize_set(which)]
-    if MBROLA:  # after the others: their recording-condition seeds stay what they were
-        utts += [(u, "espeak") for u in mbrola_corpus.synthesize_set()]
-    if ASTERISK:  # after those too, for the same reason
-        utts += [(u, "arpabet") for u in asterisk_corpus.load_set()[ASTERISK_PROMPTS]]
+    utts = []
+    if BUILTIN:
+        utts += [(u, "espeak") for which in TRAIN_SETS for u in espeak_corpus.synthesize_set(which)]
+        utts += [(u, "arpabet") for which in FESTIVAL_SETS
+                 for u in festival_corpus.synthesize_set(which)]
+        if MBROLA:  # after the others: their recording-condition seeds stay what they were
+            utts += [(u, "espeak") for u in mbrola_corpus.synthesize_set()]
+        if ASTERISK:  # after those too, for the same reason
+            utts += [(u, "arpabet") for u in asterisk_corpus.load_set()[ASTERISK_PROMPTS]]
+    for folder in CORPORA:  # after the built-in ones, whose seeds then stay what they were
+        skipped: list = []
+        found = aligned_corpus.load_folder(folder, PHONE_MAP, skipped)
+        print(f"{folder}: {len(found)} aligned recordings "
+              f"({sum(u.samples.size / u.rate for u in found):.0f} s)"
+              + (f", {len(skipped)} audio files without an alignment left out" if skipped else ""),
+              flush=True)
+        utts += [(u, "arpabet") for u in found]
     for i, (u, labels) in enumerate(utts):
         versions = [("", u.samples)]
         for v in range(2):
@@ -697,7 +728,7 @@ def load_training_data() -> list[tuple]:
                                                               SEED * 1000 + 10 * i + 2 + j)
             items.append(item(v.name, x, v.rate, v.phones, labels))
     # natural speech, once each: as recorded or (every second one) in a recording-condition variant
-    ru = [u for which in RUSSIAN_SETS for u in russian_corpus.load_set(which)]
+    ru = [u for which in RUSSIAN_SETS for u in russian_corpus.load_set(which)] if BUILTIN else []
     for i, u in enumerate(ru):
         if i % 2 == 0:
             items.append(item(u.name, u.samples, u.rate, u.phones, "arpabet"))
@@ -768,7 +799,7 @@ class MLP:
 def espeak_recording(name: str) -> bool:
     """Whether the training recording ``name`` (or a variant of it) is espeak-ng's formant synthesis."""
     return not name.startswith(("fest_", "mb-", asterisk_corpus.NAME_PREFIX,
-                                russian_corpus.NAME_PREFIX))
+                                russian_corpus.NAME_PREFIX, aligned_corpus.NAME_PREFIX))
 
 
 def shape_only_recording(name: str) -> bool:
@@ -840,25 +871,7 @@ def fit(items: list[tuple], lpcc_mean: np.ndarray, prototypes: dict, mode: str,
     print(f"  trained on {x.shape[0]} frames: loss {res.fun:.5f} after {res.nit} iterations",
           flush=True)
     w1, b1, w2, b2 = net.unpack(net.w)
-    meta = {
-        "script": "tools/train_mapping.py",
-        "corpus": "tools/espeak_corpus.py train + train-extra sets, tools/festival_corpus.py "
-                  f"{' + '.join(FESTIVAL_SETS)} sets"
-                  + (", tools/mbrola_corpus.py" if MBROLA else "")
-                  + ((", tools/asterisk_corpus.py (" + ("lip shape only" if ASTERISK == "shape" else
-                                                       "every target") + ")") if ASTERISK else "")
-                  + " (+2 recording-condition variants each, + speed-perturbed versions)",
-        "languages": list(espeak_corpus.TRAIN_LANGUAGES) + sorted(
-            ({lang for w in FESTIVAL_SETS for lang, _, _ in festival_corpus.SETS[w]}
-             | ({lang for lang, _, _ in mbrola_corpus.GROUPS} if MBROLA else set()))
-            - set(espeak_corpus.TRAIN_LANGUAGES)),
-        "voices": list(espeak_corpus.TRAIN_VARIANTS) + (
-            list(espeak_corpus.EXTRA_TRAIN_VARIANTS) if "train-extra" in TRAIN_SETS else []) + [
-            f"festival:{v}" for w in FESTIVAL_SETS for _, voices, _ in festival_corpus.SETS[w]
-            for v in voices] + [f"russian:nsh:{w}" for w in RUSSIAN_SETS] + (
-            [f"mbrola:{v}" for v in mbrola_corpus.VOICES] if MBROLA else []),
-        "sets": list(TRAIN_SETS) + [f"festival:{w}" for w in FESTIVAL_SETS] + [
-            f"russian:{w}" for w in RUSSIAN_SETS] + (["mbrola:train"] if MBROLA else []),
+    meta = {"script": "tools/train_mapping.py"} | corpus_meta() | {
         "recordings": len(items),
         "seconds": round(sum(it[1].duration for it in items), 1),
         "frames": int(x.shape[0]),
@@ -873,6 +886,33 @@ def fit(items: list[tuple], lpcc_mean: np.ndarray, prototypes: dict, mode: str,
                        prototypes, dict(DYNAMICS), meta, LEVEL_INPUTS, FORMANT_PRE_EMPHASIS_HZ)
     report(model, items)
     return FrameModel.from_dict(json.loads(json.dumps(model.to_dict())))
+
+
+def corpus_meta() -> dict:
+    """What the model was trained on, for its ``meta``: corpus, languages, voices, sets."""
+    parts, languages, voices, sets = [], [], [], []
+    if BUILTIN:
+        parts.append("tools/espeak_corpus.py train + train-extra sets, tools/festival_corpus.py "
+                     f"{' + '.join(FESTIVAL_SETS)} sets" + (", tools/mbrola_corpus.py" if MBROLA else "")
+                     + ((", tools/asterisk_corpus.py (" + ("lip shape only" if ASTERISK == "shape"
+                                                           else "every target") + ")") if ASTERISK else ""))
+        languages = list(espeak_corpus.TRAIN_LANGUAGES) + sorted(
+            ({lang for w in FESTIVAL_SETS for lang, _, _ in festival_corpus.SETS[w]}
+             | ({lang for lang, _, _ in mbrola_corpus.GROUPS} if MBROLA else set()))
+            - set(espeak_corpus.TRAIN_LANGUAGES))
+        voices = list(espeak_corpus.TRAIN_VARIANTS) + (
+            list(espeak_corpus.EXTRA_TRAIN_VARIANTS) if "train-extra" in TRAIN_SETS else []) + [
+            f"festival:{v}" for w in FESTIVAL_SETS for _, voices, _ in festival_corpus.SETS[w]
+            for v in voices] + [f"russian:nsh:{w}" for w in RUSSIAN_SETS] + (
+            [f"mbrola:{v}" for v in mbrola_corpus.VOICES] if MBROLA else [])
+        sets = list(TRAIN_SETS) + [f"festival:{w}" for w in FESTIVAL_SETS] + [
+            f"russian:{w}" for w in RUSSIAN_SETS] + (["mbrola:train"] if MBROLA else [])
+    for folder in CORPORA:
+        parts.append(f"aligned corpus {Path(folder).name} (tools/aligned_corpus.py)")
+        sets.append(f"corpus:{Path(folder).name}")
+    return {"corpus": ", ".join(parts) + " (+2 recording-condition variants each, + speed-perturbed "
+                                         "versions)",
+            "languages": languages, "voices": voices, "sets": sets}
 
 
 def calibration_prototypes() -> dict[str, np.ndarray]:
@@ -920,7 +960,29 @@ def main(argv=None) -> int:
                     help=f"where to write {' and '.join(MODEL_FILES.values())} (default: the package's)")
     ap.add_argument("--mode", choices=("both",) + tuple(MODEL_FILES), default="both",
                     help="train both mapping modes' networks (default) or one")
+    ap.add_argument("--corpus", type=Path, action="append", default=[], metavar="DIR",
+                    help="also train on a folder of your own aligned speech (<utt>.wav + "
+                         "<utt>.TextGrid or <utt>.phones; tools/aligned_corpus.py); repeatable")
+    ap.add_argument("--phone-map", type=Path, metavar="TSV",
+                    help="label<TAB>ARPAbet lines for the --corpus labels (IPA, other phone sets)")
+    ap.add_argument("--no-builtin", action="store_true",
+                    help="train on the --corpus folders only, not on the project's own corpora")
     args = ap.parse_args(argv)
+    global BUILTIN, CORPORA, PHONE_MAP
+    if args.check and (args.corpus or args.no_builtin):
+        ap.error("--check retrains the shipped files: it takes no --corpus or --no-builtin")
+    if args.no_builtin and not args.corpus:
+        ap.error("--no-builtin needs at least one --corpus DIR")
+    if args.phone_map and not args.corpus:
+        ap.error("--phone-map applies to --corpus folders; give one")
+    try:
+        PHONE_MAP = aligned_corpus.read_phone_map(args.phone_map) if args.phone_map else None
+        for folder in args.corpus:  # fail before the built-in corpora take minutes to build
+            aligned_corpus.load_folder(folder, PHONE_MAP)
+    except aligned_corpus.CorpusError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    BUILTIN, CORPORA = not args.no_builtin, tuple(args.corpus)
     modes = tuple(MODEL_FILES) if args.mode == "both" else (args.mode,)
     models = train(modes)
     if args.check:

@@ -43,6 +43,7 @@ def animate(
     rig: str | os.PathLike | None = None,
     profile=None,
     mode: str = "offline",
+    model=None,
     fps: float = 30.0,
     size: tuple[int, int] = (640, 480),
     quiet: bool = False,
@@ -63,6 +64,10 @@ def animate(
         A speaker profile from ``lipmotion calibrate``.
     mode : {"offline", "causal"}
         Offline anticipates the sound with a bounded look-ahead.
+    model : FrameModel or path, optional
+        The mapping's frame model: a model file or a folder written by
+        ``tools/train_mapping.py`` (:func:`lipmotion.mapping.load_model`); default: the
+        shipped one of ``mode``.
     fps : float
         Video frames per second: frame k shows the face at time k / fps.
     size : (int, int)
@@ -75,7 +80,7 @@ def animate(
     lipmotion.render.video.VideoInfo
     """
     from .face.rig import load_face
-    from .mapping import speech_to_track
+    from .mapping import as_model, speech_to_track
     from .render.video import render_track
 
     source = Path(input) if input is not None else sample_path()
@@ -84,8 +89,9 @@ def animate(
         raise LipmotionError(f"{output}: the video is H.264/AAC; name it .mp4")
     if not 1 <= float(fps) <= 240:
         raise LipmotionError(f"fps {fps}: use 1-240 frames per second")
+    model = as_model(model, mode)
     face = load_face(mesh, landmarks, rig)
-    track = speech_to_track(source, profile=profile, mode=mode)
+    track = speech_to_track(source, profile=profile, mode=mode, model=model)
     return render_track(face, track, output, fps=fps, size=size, audio_path=source,
                         quiet=quiet, **renderer_options)
 

@@ -75,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
             raise LipmotionError(f"--extended-shapes applies to the Rhubarb formats, not {name}")
         options["extended_shapes"] = args.extended_shapes
     result = lipsync(args.input, profile=args.profile, mode=args.mode, mesh=args.mesh,
-                     landmarks=args.landmarks, rig=args.rig)
+                     landmarks=args.landmarks, rig=args.rig, model=args.model)
     writer.with_options(**options).write(result, args.output)
     n = int(result.duration * fps) + 1
     print(f"wrote {args.output} ({name}, {result.duration:.2f} s, ~{n} frames at {fps:g} frames/s, "

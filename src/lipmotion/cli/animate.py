@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
 
     info = animate(
         args.input, args.output, mesh=args.mesh, landmarks=args.landmarks, rig=args.rig,
-        profile=args.profile, mode=args.mode, fps=args.fps, size=parse_size(args.size),
+        profile=args.profile, mode=args.mode, model=args.model, fps=args.fps, size=parse_size(args.size),
         quiet=args.quiet or not sys.stderr.isatty(), view=args.view, antialias=args.antialias,
     )
     audio = f", speech {info.audio_duration:.2f} s" if info.audio_duration else ""

@@ -14,9 +14,14 @@ def add_face_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--rig", help="rig JSON (from `lipmotion rig`, possibly edited)")
 
 
+MODEL_HELP = ("the mapping's network: a model file, or a folder written by "
+              "`tools/train_mapping.py --out-dir` (its file for --mode); default: the shipped one")
+
+
 def add_mapping_options(p: argparse.ArgumentParser) -> None:
-    """--profile, --mode: how speech maps to muscles."""
+    """--profile, --mode, --model: how speech maps to muscles."""
     g = p.add_argument_group("mapping")
     g.add_argument("--profile", help="speaker profile from `lipmotion calibrate`")
     g.add_argument("--mode", choices=("offline", "causal"), default="offline",
                    help="offline anticipates the sound (look-ahead); causal is live-style")
+    g.add_argument("--model", metavar="PATH", help=MODEL_HELP)

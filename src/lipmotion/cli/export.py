@@ -37,7 +37,8 @@ def run(args: argparse.Namespace) -> int:
         raise LipmotionError(f"--fps {args.fps}: use 1-1000 keys per second")
     require_file(args.input, "audio file")
     face = load_face(args.mesh, args.landmarks, args.rig)
-    track = speech_to_track(args.input, profile=args.profile, mode=args.mode, fps=args.fps)
+    track = speech_to_track(args.input, profile=args.profile, mode=args.mode, fps=args.fps,
+                            model=args.model)
     export_gltf(face.rig, track, args.output)
     print(f"{args.output}: {face.mesh.n_vertices} vertices, 13 morph targets, "
           f"{track.n_frames} keys over {track.duration:.2f} s")

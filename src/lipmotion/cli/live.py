@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import add_face_options
+from .common import MODEL_HELP, add_face_options
 
 
 def add_live_output_options(p: argparse.ArgumentParser) -> None:
@@ -38,6 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--block", type=float, default=4.0, help="audio block, ms (default 4)")
     add_face_options(p)
     p.add_argument("--profile", help="speaker profile from `lipmotion calibrate`")
+    p.add_argument("--model", metavar="PATH", help=MODEL_HELP.replace("for --mode", "for the causal mode"))
     add_live_output_options(p)
     p.set_defaults(func=run)
 
@@ -86,7 +87,8 @@ def run(args: argparse.Namespace) -> int:
     input_device(args.device)  # a missing or unknown device fails before the face is built
     face = load_face_from(args)
     summary = run_live(args.device, face, args.profile, duration=args.duration,
-                       block_seconds=args.block / 1000.0, status=status_printer(args), **outputs)
+                       block_seconds=args.block / 1000.0, status=status_printer(args),
+                       model=args.model, **outputs)
     print(summary.describe())
     return 0
 

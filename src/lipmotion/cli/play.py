@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import add_face_options
+from .common import MODEL_HELP, add_face_options
 from .live import add_live_output_options, load_face_from, parse_outputs, status_printer
 
 
@@ -24,6 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--mode", choices=("offline", "causal"), default="offline",
                    help="offline anticipates the sound (default; the file is read ahead); "
                    "causal shows what live mode would")
+    g.add_argument("--model", metavar="PATH", help=MODEL_HELP)
     add_live_output_options(p)
     p.set_defaults(func=run)
 
@@ -38,6 +39,6 @@ def run(args: argparse.Namespace) -> int:
     output_device(args.device)
     face = load_face_from(args)
     summary = run_play(args.input, face, args.profile, mode=args.mode, device=args.device,
-                       status=status_printer(args), **outputs)
+                       status=status_printer(args), model=args.model, **outputs)
     print(summary.describe())
     return 0

@@ -33,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
         raise LipmotionError(f"{args.output}: unknown image type; use {', '.join(SUFFIXES)}")
     audio = load(args.input)
     features = analyze(audio)
-    track = map_features(features, profile=args.profile, mode=args.mode)
+    track = map_features(features, profile=args.profile, mode=args.mode, model=args.model)
     plot_pipeline(audio, features, track, args.output)
     print(f"{args.output}: {audio.duration:.2f} s of speech, {features.n_frames} frames")
     return 0

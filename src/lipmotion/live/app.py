@@ -121,7 +121,7 @@ def run_live(device: int | str | None = None, face=None, profile=None, *, window
              osc: tuple[str, int] | None = None, ws: tuple[str, int] | None = None,
              duration: float | None = None, block_seconds: float = DEFAULT_BLOCK_SECONDS,
              size: tuple[int, int] = (640, 480), view: str | float = "front",
-             status: Callable[[str], None] | None = None, source=None) -> LiveSummary:
+             status: Callable[[str], None] | None = None, source=None, model=None) -> LiveSummary:
     """Animate the face from a live input until ``duration`` s, the window closes or Ctrl-C.
 
     Parameters
@@ -146,11 +146,17 @@ def run_live(device: int | str | None = None, face=None, profile=None, *, window
         Receives a status line about once a second (and the setup messages).
     source : optional
         Another source (e.g. :class:`~lipmotion.live.sources.FileSource`) instead of a microphone.
+    model : FrameModel, path or None
+        The mapping's frame model (a file or folder from ``tools/train_mapping.py``:
+        :func:`lipmotion.mapping.load_model`, the causal mode's); None: the shipped one.
 
     Returns
     -------
     LiveSummary
     """
+    from ..mapping import as_model
+
+    model = as_model(model, "causal")  # a bad model file fails before any window or device opens
     if face is None:
         from ..face.rig import load_face
 
@@ -160,7 +166,7 @@ def run_live(device: int | str | None = None, face=None, profile=None, *, window
     sinks = []
     try:
         sinks = make_sinks(osc, ws, status)
-        loop = LiveLoop(src, face, profile, "causal", sinks)
+        loop = LiveLoop(src, face, profile, "causal", sinks, model=model)
         t0 = time.perf_counter()
         end = None if duration is None else t0 + float(duration)
 
@@ -209,7 +215,7 @@ def run_play(path: str | os.PathLike, face=None, profile=None, *, mode: str = "o
              device: int | str | None = None, window: bool = True,
              osc: tuple[str, int] | None = None, ws: tuple[str, int] | None = None,
              size: tuple[int, int] = (640, 480), view: str | float = "front",
-             status: Callable[[str], None] | None = None) -> PlaySummary:
+             status: Callable[[str], None] | None = None, model=None) -> PlaySummary:
     """Play a file and animate the face on the output device's clock until it has been heard.
 
     Parameters are as for :func:`run_live`; ``mode`` is the mapping mode
@@ -219,8 +225,10 @@ def run_play(path: str | os.PathLike, face=None, profile=None, *, mode: str = "o
     -------
     PlaySummary
     """
+    from ..mapping import as_model
     from .playback import FilePlayer
 
+    model = as_model(model, mode)  # a bad model file fails before any window or device opens
     if face is None:
         from ..face.rig import load_face
 
@@ -229,7 +237,7 @@ def run_play(path: str | os.PathLike, face=None, profile=None, *, mode: str = "o
     win = None
     try:
         sinks = make_sinks(osc, ws, status)
-        player = FilePlayer(path, face, profile, mode, device, sinks)
+        player = FilePlayer(path, face, profile, mode, device, sinks, model=model)
         win = _open_window(face, size, view, f"lipmotion play {os.path.basename(os.fspath(path))}") if window else None
 
         def line() -> str:

@@ -193,10 +193,13 @@ class LivePipeline:
         Frames before this one leave the mouth at rest (a file known ahead: its
         :func:`~lipmotion.mapping.first_speech_frame`, as the offline mapping of a file takes it);
         0 for live input.
+    model : FrameModel, path or None
+        The mapping's frame model (a file or folder from ``tools/train_mapping.py``:
+        :func:`lipmotion.mapping.load_model`); None: the shipped one of ``mode``.
     """
 
     def __init__(self, face, profile=None, mode: str = "causal", input_rate: int = ANALYSIS_RATE,
-                 low_latency: bool = True, speech_start_frame: int = 0):
+                 low_latency: bool = True, speech_start_frame: int = 0, model=None):
         from ..mapping import Mapper
         from .resample import LowLatencyResampler
 
@@ -209,7 +212,7 @@ class LivePipeline:
         else:
             self.resampler = StreamingResampler(self.input_rate, ANALYSIS_RATE)
         self.analyzer = StreamingAnalyzer(ANALYSIS_RATE)
-        self.mapper = Mapper(profile, mode, speech_start_frame=speech_start_frame)
+        self.mapper = Mapper(profile, mode, model, speech_start_frame=speech_start_frame)
         self.arkit_names: tuple[str, ...] = ()
         self._anchor: tuple[int, float] | None = None  # (input sample index, capture perf time)
 
@@ -367,17 +370,20 @@ class LiveLoop:
     on_block : callable, optional
         Called on the audio thread with each :class:`~lipmotion.live.sources.AudioBlock`
         before it is processed (e.g. to record what was captured).
+    model : FrameModel, path or None
+        The mapping's frame model (a file or folder from ``tools/train_mapping.py``:
+        :func:`lipmotion.mapping.load_model`); None: the shipped one of ``mode``.
 
     :attr:`latest` is the newest frame (for a window); :attr:`stats` the figures.
     """
 
     def __init__(self, source, face, profile=None, mode: str = "causal", sinks: Iterable = (),
                  on_frame: Callable[[LiveFrame], None] | None = None,
-                 on_block: Callable | None = None):
+                 on_block: Callable | None = None, model=None):
         self.source = source
         self.on_block = on_block
         self.face = face
-        self.pipeline = LivePipeline(face, profile, mode, source.rate)
+        self.pipeline = LivePipeline(face, profile, mode, source.rate, model=model)
         self.hub = FrameHub(sinks)
         self.on_frame = on_frame
         self.stats = LoopStats()

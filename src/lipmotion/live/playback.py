@@ -118,11 +118,15 @@ class FilePlayer:
     display_lead : float
         Seconds to look ahead when choosing the frame to draw (a display's own
         latency; 0 for none).
+    model : FrameModel, path or None
+        The mapping's frame model (a file or folder from ``tools/train_mapping.py``:
+        :func:`lipmotion.mapping.load_model`); None: the shipped one of ``mode``.
     """
 
     def __init__(self, path: str | os.PathLike, face, profile=None, mode: str = "offline",
                  device: int | str | None = None, sinks: Iterable = (), latency: float = 0.2,
-                 lead_seconds: float = 1.0, block_seconds: float = 0.02, display_lead: float = 0.0):
+                 lead_seconds: float = 1.0, block_seconds: float = 0.02, display_lead: float = 0.0,
+                 model=None):
         # checks the file with the same one-line errors as load()
         self.file_rate, self.file_channels, self.n_samples = audio_info(path)
         self.path = path
@@ -140,7 +144,7 @@ class FilePlayer:
         # rest, as in the offline mapping of the whole file (lipmotion.mapping.first_speech_frame)
         start = _first_speech_frame(path) if mode == "offline" else 0
         self.pipeline = LivePipeline(face, profile, mode, input_rate=self.file_rate, low_latency=False,
-                                     speech_start_frame=start)
+                                     speech_start_frame=start, model=model)
         self.hub = FrameHub(sinks)
         self.stats = StreamStats()
         self.sync_ms = RunningStats()  # how late each frame reached the sinks, vs its sound

@@ -23,7 +23,7 @@ import os
 
 from ..controls import ControlTrack
 from .mapper import MODES, Mapper, first_speech_frame, map_features
-from .model import TARGET_NAMES, FrameModel, default_model
+from .model import TARGET_NAMES, FrameModel, as_model, default_model, load_model
 from .profile import Profile, as_profile, load_profile
 
 __all__ = [
@@ -32,10 +32,12 @@ __all__ = [
     "FrameModel",
     "Mapper",
     "Profile",
+    "as_model",
     "as_profile",
     "default_model",
     "first_speech_frame",
     "lipsync",
+    "load_model",
     "load_profile",
     "map_features",
     "speech_to_track",
@@ -43,7 +45,8 @@ __all__ = [
 
 
 def speech_to_track(source, profile: Profile | str | os.PathLike | None = None,
-                    mode: str = "offline", fps: float | None = None) -> ControlTrack:
+                    mode: str = "offline", fps: float | None = None,
+                    model: FrameModel | str | os.PathLike | None = None) -> ControlTrack:
     """Speech (a file path or an :class:`~lipmotion.audio.Audio`) -> control track.
 
     Parameters
@@ -56,6 +59,9 @@ def speech_to_track(source, profile: Profile | str | os.PathLike | None = None,
     mode : {"offline", "causal"}
     fps : float, optional
         Resample the track to this frame rate (default: the analysis's 100 frames/s).
+    model : FrameModel, path or None
+        The frame model: a model file or a folder written by ``tools/train_mapping.py``
+        (:func:`load_model`); None: the shipped one of ``mode``.
 
     Returns
     -------
@@ -71,19 +77,20 @@ def speech_to_track(source, profile: Profile | str | os.PathLike | None = None,
                           audio.source_rate, audio.path)
     else:
         audio = load(source, rate=ANALYSIS_RATE)
-    track = map_features(analyze(audio), profile=profile, mode=mode)
+    track = map_features(analyze(audio), profile=profile, mode=mode, model=model)
     return track.resample(fps) if fps else track
 
 
 def lipsync(source, profile: Profile | str | os.PathLike | None = None, mode: str = "offline",
             mesh: str | os.PathLike | None = None, landmarks: str | os.PathLike | None = None,
-            rig: str | os.PathLike | None = None):
+            rig: str | os.PathLike | None = None,
+            model: FrameModel | str | os.PathLike | None = None):
     """Speech -> control track + mouth measures on a face: what ``lipmotion analyze`` writes.
 
     Parameters
     ----------
     source : path or Audio
-    profile, mode
+    profile, mode, model
         As for :func:`speech_to_track`.
     mesh, landmarks, rig : path, optional
         The face to measure the mouth on (default: the built-in head); see
@@ -101,8 +108,9 @@ def lipsync(source, profile: Profile | str | os.PathLike | None = None, mode: st
     if not hasattr(source, "samples"):
         require_file(source, "audio file")
     profile = as_profile(profile)
+    model = as_model(model, mode)
     face = load_face(mesh, landmarks, rig)
-    track = speech_to_track(source, profile=profile, mode=mode)
+    track = speech_to_track(source, profile=profile, mode=mode, model=model)
     mouth = face.rig.mouth_track(track)
     sound = "" if hasattr(source, "samples") else os.fspath(source)
     return LipSyncResult(track, mouth, sound, track.duration)

@@ -61,6 +61,8 @@ final, ``flush()`` -> the rest); :func:`map_features` runs it over a whole
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from ..controls import CONTROL_NAMES, N_MUSCLES, ControlTrack
@@ -74,7 +76,7 @@ from .model import (
     FrameModel,
     LevelParams,
     LevelTracker,
-    default_model,
+    as_model,
     formants,
     frame_inputs,
     prediction_gain_db,
@@ -174,8 +176,10 @@ class Mapper:
     profile : Profile, path or None
         Speaker profile (None: the default mapping for an unknown speaker).
     mode : {"offline", "causal"}
-    model : FrameModel, optional
-        Defaults to the shipped model of ``mode`` (:func:`~lipmotion.mapping.model.default_model`).
+    model : FrameModel, path or None
+        A model, a model file or a folder of them (:func:`~lipmotion.mapping.model.load_model`,
+        e.g. from ``tools/train_mapping.py --corpus DIR --out-dir OUT``); None: the shipped model
+        of ``mode`` (:func:`~lipmotion.mapping.model.default_model`).
     speech_start_frame : int
         Frames before this one (counted from the first frame pushed) do not move the mouth
         (:func:`first_speech_frame`, which :func:`map_features` sets in offline mode); 0, the
@@ -192,14 +196,14 @@ class Mapper:
     """
 
     def __init__(self, profile: Profile | str | None = None, mode: str = "offline",
-                 model: FrameModel | None = None, speech_start_frame: int = 0):
+                 model: FrameModel | str | os.PathLike | None = None, speech_start_frame: int = 0):
         if mode not in MODES:
             raise LipmotionError(f"unknown mapping mode {mode!r}; use offline or causal")
         if int(speech_start_frame) != speech_start_frame or speech_start_frame < 0:
             raise LipmotionError(f"speech_start_frame must be a whole number >= 0, got {speech_start_frame!r}")
         self.speech_start_frame = int(speech_start_frame)
         self.mode = mode
-        self.model = model or default_model(mode)
+        self.model = as_model(model, mode)
         self.profile = as_profile(profile) or Profile()
         m, p = self.model, self.profile
         fr = m.frame_rate
@@ -417,7 +421,8 @@ def _anticipation(dynamics: dict) -> np.ndarray:
 
 
 def map_features(features: Features, profile: Profile | str | None = None,
-                 mode: str = "offline", model: FrameModel | None = None) -> ControlTrack:
+                 mode: str = "offline", model: FrameModel | str | os.PathLike | None = None
+                 ) -> ControlTrack:
     """V = f(c, l) over a whole recording: features -> control track.
 
     Parameters
@@ -431,8 +436,10 @@ def map_features(features: Features, profile: Profile | str | None = None,
         and frames before the recording's first speech (:func:`first_speech_frame`: a breath
         before the first word) leave the mouth at rest; ``causal`` has 41.6 ms latency and maps
         every frame as it would live.
-    model : FrameModel, optional
-        Defaults to the shipped model of ``mode`` (:func:`~lipmotion.mapping.model.default_model`).
+    model : FrameModel, path or None
+        A model, a model file or a folder of them (:func:`~lipmotion.mapping.model.load_model`,
+        e.g. from ``tools/train_mapping.py --corpus DIR --out-dir OUT``); None: the shipped model
+        of ``mode`` (:func:`~lipmotion.mapping.model.default_model`).
 
     Returns
     -------

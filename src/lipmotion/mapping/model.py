@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -357,6 +358,56 @@ def default_model(mode: str = "causal") -> FrameModel:
         text = resources.files("lipmotion.mapping").joinpath("data", name).read_text(encoding="utf-8")
         _SHIPPED[mode] = FrameModel.from_dict(json.loads(text), source=name)
     return _SHIPPED[mode]
+
+
+def load_model(path: str | os.PathLike, mode: str = "offline") -> FrameModel:
+    """A frame model from a file, or the ``mode``'s file in a folder of them.
+
+    Parameters
+    ----------
+    path : path
+        A model JSON written by ``tools/train_mapping.py``, or the folder it wrote with
+        ``--out-dir`` (then :data:`MODEL_FILES`'s file for ``mode``: ``offline_model.json`` or
+        ``default_model.json``).
+    mode : {"offline", "causal"}
+        Which of a folder's files to read (a file is read whatever the mode).
+
+    Raises
+    ------
+    LipmotionError
+        One line saying what is wrong: no such file, a folder without the mode's file, not
+        JSON, not a frame model.
+    """
+    if mode not in MODEL_FILES:
+        raise LipmotionError(f"unknown mapping mode {mode!r}; use offline or causal")
+    p = Path(path)
+    if p.is_dir():
+        folder, p = p, p / MODEL_FILES[mode]
+        if not p.is_file():
+            raise LipmotionError(
+                f"{folder}: holds no {MODEL_FILES[mode]} (the {mode} mode's network); train it with "
+                f"tools/train_mapping.py --mode {mode} --out-dir {folder}, or give the model file")
+    elif not p.exists():
+        raise LipmotionError(f"{p}: no such model; give a model file or folder written by "
+                             "tools/train_mapping.py")
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise LipmotionError(f"{p}: not a JSON model file ({type(exc).__name__}); give one written by "
+                             "tools/train_mapping.py") from None
+    if not isinstance(data, dict):
+        raise LipmotionError(f"{p}: not a lipmotion frame model (a JSON object is expected)")
+    return FrameModel.from_dict(data, source=str(p))
+
+
+def as_model(model: FrameModel | str | os.PathLike | None, mode: str = "offline") -> FrameModel:
+    """Accept a FrameModel, a path to one (or to a folder of them: :func:`load_model`), or None
+    (the shipped model of ``mode``)."""
+    if model is None:
+        return default_model(mode)
+    if isinstance(model, FrameModel):
+        return model
+    return load_model(model, mode)
 
 
 def _inverse_filter_power(a: np.ndarray, n_fft: int) -> np.ndarray:

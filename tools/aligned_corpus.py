@@ -1,0 +1,211 @@
+"""Your own aligned speech as training data for ``tools/train_mapping.py --corpus DIR``.
+
+A folder (searched recursively) of recordings, each with its phone alignment beside it under
+the same stem::
+
+    DIR/<any/sub/folders>/<utt>.wav            any file soundfile reads (WAV, FLAC, OGG ...)
+    DIR/<any/sub/folders>/<utt>.TextGrid       a Praat TextGrid with a phone tier (the Montreal
+                                               Forced Aligner's output: tier ``phones``, or
+                                               ``<speaker> - phones``), read with praatio
+    DIR/<any/sub/folders>/<utt>.phones         or lines ``start_s end_s LABEL`` (the format of
+                                               ../shared/speech's ``*.arpa.phones``)
+
+Labels are ARPAbet (CMUdict's, as MFA's ``english_us_arpa`` model writes them: stress digits
+are ignored; ``AH0`` is the schwa), with ``sil``, ``sp``, ``spn``, ``pau`` or an empty label
+for pauses. Any other phone set (IPA, a language's own symbols) needs a phone map: a
+tab-separated file of ``label<TAB>ARPAbet`` lines (a third column, if any, is the ARPAbet
+and the first a free note, as in ../shared/speech/phone_map_to_arpabet.tsv). A label that is
+neither ARPAbet nor in the map is an error that names it: an unknown label would otherwise
+train as a half-open consonant. Gaps between labelled intervals are pauses; a recording's
+end past its last label is a pause too.
+
+Python::
+
+    import aligned_corpus
+    utts = aligned_corpus.load_folder("my_corpus", phone_map=aligned_corpus.read_phone_map("ipa.tsv"))
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+sys.path.insert(0, str(ROOT / "src"))
+
+from espeak_corpus import Utterance  # noqa: E402
+
+from lipmotion.mapping.phones import ARPABET, ARPABET_DIPHTHONGS  # noqa: E402
+
+#: Utterance names are NAME_PREFIX + the recording's path under the folder, without suffix.
+NAME_PREFIX = "corpus:"
+#: Label files looked for beside a recording, in this order.
+LABEL_SUFFIXES = (".TextGrid", ".textgrid", ".arpa.phones", ".phones")
+#: Labels that mean a pause (compared in upper case).
+PAUSE_LABELS = frozenset({"", "SIL", "SP", "SPN", "PAU", "<SIL>", "<SP>", "SILENCE"})
+_EXTRA = frozenset({"AX", "AXR", "AH0"})
+
+
+class CorpusError(Exception):
+    """A problem with a corpus folder, a label file or a phone map (one line, for the user)."""
+
+
+def read_phone_map(path: str | os.PathLike) -> dict[str, str]:
+    """A phone map file -> {label: ARPAbet label}.
+
+    Lines ``label<TAB>arpabet`` (or ``note<TAB>label<TAB>arpabet``); blank lines and lines
+    starting with ``#`` are skipped, and so is a first line whose last column says ``arpabet``
+    (a header).
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise CorpusError(f"{p}: no such phone map; give a tab-separated file of label<TAB>ARPAbet lines")
+    out: dict[str, str] = {}
+    for n, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1):
+        if not line.strip() or line.startswith("#"):
+            continue
+        cols = line.rstrip("\n").split("\t")
+        if len(cols) < 2:
+            raise CorpusError(f"{p}:{n}: expected label<TAB>ARPAbet, got {line!r}")
+        label, arpa = cols[-2].strip(), cols[-1].strip()
+        if n == 1 and arpa.lower().startswith("arpabet"):
+            continue
+        if not known_label(arpa):
+            raise CorpusError(f"{p}:{n}: {arpa!r} is not an ARPAbet label (e.g. AA, IY, P, sil)")
+        out[label] = arpa
+    if not out:
+        raise CorpusError(f"{p}: no label<TAB>ARPAbet lines in the phone map")
+    return out
+
+
+def known_label(label: str) -> bool:
+    """Whether ``label`` is an ARPAbet-39 phone (stress digits allowed), AX/AXR, or a pause."""
+    lab = label.strip().upper()
+    if lab in PAUSE_LABELS or lab in _EXTRA:
+        return True
+    lab = lab.rstrip("012")
+    return lab in ARPABET or lab in ARPABET_DIPHTHONGS
+
+
+def read_labels(path: Path) -> list[tuple[float, float, str]]:
+    """The (start_s, end_s, label) intervals of a TextGrid's phone tier or a ``.phones`` file."""
+    if path.suffix.lower() == ".textgrid":
+        return _textgrid_phones(path)
+    rows = []
+    for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+        if not line.strip():
+            continue
+        cols = line.split()
+        try:
+            start, end = float(cols[0]), float(cols[1])
+        except (ValueError, IndexError):
+            raise CorpusError(f"{path}:{n}: expected 'start_s end_s LABEL', got {line!r}") from None
+        rows.append((start, end, cols[2] if len(cols) > 2 else ""))
+    return rows
+
+
+def _textgrid_phones(path: Path) -> list[tuple[float, float, str]]:
+    try:
+        from praatio import textgrid
+    except ImportError:
+        raise CorpusError("reading TextGrids needs praatio: pip install praatio") from None
+    try:
+        tg = textgrid.openTextgrid(str(path), includeEmptyIntervals=False, reportingMode="silence")
+    except Exception as exc:  # praatio raises many kinds on a broken file
+        raise CorpusError(f"{path}: not a readable TextGrid ({type(exc).__name__}: {exc})") from None
+    tiers = [n for n in tg.tierNames if isinstance(tg.getTier(n), textgrid.IntervalTier)]
+    phone_tiers = [n for n in tiers if n.strip().lower() == "phones"] or \
+                  [n for n in tiers if "phone" in n.lower()]
+    if len(phone_tiers) != 1:
+        raise CorpusError(f"{path}: expected one interval tier named 'phones' (or '<speaker> - phones'), "
+                          f"found tiers {tiers}")
+    return [(float(e.start), float(e.end), e.label) for e in tg.getTier(phone_tiers[0]).entries]
+
+
+def label_file(audio: Path) -> Path | None:
+    """The alignment beside a recording (:data:`LABEL_SUFFIXES`), or None."""
+    stem = audio.with_suffix("")
+    for suffix in LABEL_SUFFIXES:
+        candidate = stem.parent / (stem.name + suffix)
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def phones_of(intervals: list[tuple[float, float, str]], duration: float, source: Path,
+              phone_map: dict[str, str] | None = None) -> list[tuple[float, float, str]]:
+    """Contiguous (start_s, end_s, ARPAbet label) segments covering 0..duration.
+
+    Labels go through ``phone_map`` first; gaps and the end past the last label become ``sil``.
+    Raises CorpusError for an unknown label, overlapping intervals or labels past the audio.
+    """
+    phone_map = phone_map or {}
+    out: list[tuple[float, float, str]] = []
+    t = 0.0
+    unknown: set[str] = set()
+    for start, end, label in sorted(intervals):
+        lab = phone_map.get(label.strip(), label.strip())
+        if not known_label(lab):
+            unknown.add(label.strip())
+            continue
+        if end <= start:
+            continue
+        if start < t - 1e-3:
+            raise CorpusError(f"{source}: phone intervals overlap at {start:.3f} s")
+        if start > duration + 0.05:
+            raise CorpusError(f"{source}: a phone starts at {start:.3f} s, after the recording's "
+                              f"end ({duration:.3f} s): is it this recording's alignment?")
+        if start > t + 1e-6:
+            out.append((t, start, "sil"))
+        out.append((max(start, t), min(end, duration), "sil" if lab.upper() in PAUSE_LABELS else lab))
+        t = min(end, duration)
+    if unknown:
+        raise CorpusError(f"{source}: labels that are not ARPAbet: {' '.join(sorted(unknown))}; "
+                          "map them with --phone-map label<TAB>ARPAbet")
+    if duration > t + 1e-6:
+        out.append((t, duration, "sil"))
+    return [seg for seg in out if seg[1] > seg[0]]
+
+
+def load_folder(folder: str | os.PathLike, phone_map: dict[str, str] | None = None,
+                skipped: list | None = None) -> list[Utterance]:
+    """Every recording under ``folder`` that has an alignment beside it, as Utterances.
+
+    Samples are mono float32 (channels averaged) at the file's own rate. ``skipped``, if given,
+    collects ``(path, reason)`` for audio files left out (no alignment beside them). Raises
+    CorpusError if the folder is missing or holds no aligned recording.
+    """
+    import soundfile as sf
+
+    root = Path(folder)
+    if not root.is_dir():
+        raise CorpusError(f"{root}: no such folder; give a folder of recordings with their "
+                          "alignments (<utt>.wav + <utt>.TextGrid or <utt>.phones)")
+    out = []
+    for audio in sorted(p for p in root.rglob("*") if p.is_file()):
+        if audio.suffix.lower() not in (".wav", ".flac", ".ogg", ".aiff", ".aif"):
+            continue
+        labels = label_file(audio)
+        if labels is None:
+            if skipped is not None:
+                skipped.append((audio, "no alignment beside it"))
+            continue
+        try:
+            x, rate = sf.read(str(audio), dtype="float32", always_2d=True)
+        except Exception as exc:  # soundfile's errors name the file's problem
+            raise CorpusError(f"{audio}: not a readable recording ({exc})") from None
+        x = x.mean(axis=1)
+        phones = phones_of(read_labels(labels), x.size / rate, labels, phone_map)
+        if not any(lab != "sil" for _, _, lab in phones):
+            if skipped is not None:
+                skipped.append((audio, "its alignment has no phones"))
+            continue
+        name = NAME_PREFIX + audio.relative_to(root).with_suffix("").as_posix()
+        out.append(Utterance(name=name, samples=x, rate=int(rate), phones=phones,
+                             voice=f"corpus:{root.name}", text=""))
+    if not out:
+        raise CorpusError(f"{root}: no recording with an alignment beside it (<utt>.wav + "
+                          "<utt>.TextGrid or <utt>.phones)")
+    return out

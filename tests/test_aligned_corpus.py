@@ -111,3 +111,27 @@ def test_a_speaker_tier_of_a_multi_speaker_textgrid_is_found(tmp_path):
                    tier="anna - phones", words=False)
     (u,) = ac.load_folder(tmp_path)
     assert [lab for _, _, lab in u.phones] == ["W", "UW1"]
+
+
+def test_a_transcript_alone_is_aligned_by_pocketsphinx(tmp_path):
+    """<utt>.wav + <utt>.txt (MFA's input): English phones; unspelt or unknown words are left
+    out with the reason."""
+    pytest.importorskip("pocketsphinx")
+    import espeak_corpus
+
+    text = "Please enter your password followed by the pound key."
+    x, rate, _ = espeak_corpus.synthesize_fresh(text, voice="en-us+m6")
+    x = np.concatenate([np.zeros(rate // 3), x, np.zeros(rate // 3)]).astype(np.float32)
+    for stem, words in (("a", text), ("b", "Press 9 now."), ("c", "The zorblax quibbled.")):
+        sf.write(tmp_path / f"{stem}.wav", x, rate)
+        (tmp_path / f"{stem}.txt").write_text(words)
+    skipped: list = []
+    (u,) = ac.load_folder(tmp_path, skipped=skipped)
+    labels = [lab for _, _, lab in u.phones]
+    assert labels[0] == "sil" and labels[-1] == "sil" and labels[1:4] == ["P", "L", "IY"]
+    assert "K" in labels and "IY" in labels[-3:]
+    assert 0.25 < u.phones[1][0] < 0.45  # the first word starts after the 1/3-s lead-in
+    assert u.phones[-1][1] == pytest.approx(x.size / rate)
+    assert [(p.name, why.split(":")[0]) for p, why in skipped] == [
+        ("b.wav", "its transcript has a digit or a symbol, or no words (spell them out)"),
+        ("c.wav", "words not in pocketsphinx's dictionary")]

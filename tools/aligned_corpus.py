@@ -9,6 +9,9 @@ the same stem::
                                                ``<speaker> - phones``), read with praatio
     DIR/<any/sub/folders>/<utt>.phones         or lines ``start_s end_s LABEL`` (the format of
                                                ../shared/speech's ``*.arpa.phones``)
+    DIR/<any/sub/folders>/<utt>.txt            or only the transcript (also ``.lab``, the Montreal
+                                               Forced Aligner's input): US English, aligned
+                                               here by pocketsphinx (its en-us model, CMUdict)
 
 Labels are ARPAbet (CMUdict's, as MFA's ``english_us_arpa`` model writes them: stress digits
 are ignored; ``AH0`` is the schwa), with ``sil``, ``sp``, ``spn``, ``pau`` or an empty label
@@ -18,6 +21,11 @@ and the first a free note, as in ../shared/speech/phone_map_to_arpabet.tsv). A l
 neither ARPAbet nor in the map is an error that names it: an unknown label would otherwise
 train as a half-open consonant. Gaps between labelled intervals are pauses; a recording's
 end past its last label is a pause too.
+
+A transcript is aligned as ``tools/asterisk_corpus.py`` aligns the Asterisk prompts (10-ms phones;
+expect 10-20 ms boundaries). Words are spelt out: a transcript with a digit or a symbol ("9",
+"#", "%"), or a word not in CMUdict, is left out with the reason, never guessed; so is one that
+pocketsphinx cannot align. Other languages need an aligner of their own (MFA) and its TextGrids.
 
 Python::
 
@@ -31,6 +39,8 @@ import os
 import sys
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
 sys.path.insert(0, str(ROOT / "src"))
@@ -43,6 +53,8 @@ from lipmotion.mapping.phones import ARPABET, ARPABET_DIPHTHONGS  # noqa: E402
 NAME_PREFIX = "corpus:"
 #: Label files looked for beside a recording, in this order.
 LABEL_SUFFIXES = (".TextGrid", ".textgrid", ".arpa.phones", ".phones")
+#: Transcripts looked for beside a recording without labels (aligned by pocketsphinx).
+TRANSCRIPT_SUFFIXES = (".txt", ".lab")
 #: Labels that mean a pause (compared in upper case).
 PAUSE_LABELS = frozenset({"", "SIL", "SP", "SPN", "PAU", "<SIL>", "<SP>", "SILENCE"})
 _EXTRA = frozenset({"AX", "AXR", "AH0"})
@@ -124,14 +136,43 @@ def _textgrid_phones(path: Path) -> list[tuple[float, float, str]]:
     return [(float(e.start), float(e.end), e.label) for e in tg.getTier(phone_tiers[0]).entries]
 
 
-def label_file(audio: Path) -> Path | None:
+def label_file(audio: Path, suffixes: tuple[str, ...] = LABEL_SUFFIXES) -> Path | None:
     """The alignment beside a recording (:data:`LABEL_SUFFIXES`), or None."""
     stem = audio.with_suffix("")
-    for suffix in LABEL_SUFFIXES:
+    for suffix in suffixes:
         candidate = stem.parent / (stem.name + suffix)
         if candidate.is_file():
             return candidate
     return None
+
+
+class TranscriptAligner:
+    """pocketsphinx's forced alignment of a transcript (:class:`asterisk_corpus.Aligner`)."""
+
+    def __init__(self):
+        try:
+            import asterisk_corpus
+            self._aligner = asterisk_corpus.Aligner()
+        except ImportError:
+            raise CorpusError("aligning transcripts needs pocketsphinx: pip install pocketsphinx") from None
+        self._module = asterisk_corpus
+
+    def align(self, samples: np.ndarray, rate: int, text: str) -> tuple[list | None, str]:
+        """(phones, "") or (None, why not) for ``text`` spoken in ``samples`` at ``rate``."""
+        from lipmotion.audio import resample
+
+        words = self._module.words_of(text)
+        if words is None:
+            return None, "its transcript has a digit or a symbol, or no words (spell them out)"
+        unknown = sorted({w for w in words if w not in self._aligner.words})
+        if unknown:
+            return None, f"words not in pocketsphinx's dictionary: {' '.join(unknown[:5])}"
+        rate_in = self._module.RATE
+        x = samples if rate == rate_in else resample(samples, rate, rate_in)
+        phones = self._aligner.align(np.asarray(x, np.float32), words)
+        if phones is None:
+            return None, "pocketsphinx could not align it"
+        return phones, ""  # seconds: the same at the file's own rate
 
 
 def phones_of(intervals: list[tuple[float, float, str]], duration: float, source: Path,
@@ -171,11 +212,11 @@ def phones_of(intervals: list[tuple[float, float, str]], duration: float, source
 
 def load_folder(folder: str | os.PathLike, phone_map: dict[str, str] | None = None,
                 skipped: list | None = None) -> list[Utterance]:
-    """Every recording under ``folder`` that has an alignment beside it, as Utterances.
+    """Every recording under ``folder`` with an alignment (or a transcript) beside it, as Utterances.
 
     Samples are mono float32 (channels averaged) at the file's own rate. ``skipped``, if given,
-    collects ``(path, reason)`` for audio files left out (no alignment beside them). Raises
-    CorpusError if the folder is missing or holds no aligned recording.
+    collects ``(path, reason)`` for audio files left out (nothing beside them, a transcript that
+    cannot be aligned). Raises CorpusError if the folder is missing or nothing in it can be used.
     """
     import soundfile as sf
 
@@ -184,20 +225,31 @@ def load_folder(folder: str | os.PathLike, phone_map: dict[str, str] | None = No
         raise CorpusError(f"{root}: no such folder; give a folder of recordings with their "
                           "alignments (<utt>.wav + <utt>.TextGrid or <utt>.phones)")
     out = []
+    aligner = None
     for audio in sorted(p for p in root.rglob("*") if p.is_file()):
         if audio.suffix.lower() not in (".wav", ".flac", ".ogg", ".aiff", ".aif"):
             continue
         labels = label_file(audio)
-        if labels is None:
+        transcript = None if labels else label_file(audio, TRANSCRIPT_SUFFIXES)
+        if labels is None and transcript is None:
             if skipped is not None:
-                skipped.append((audio, "no alignment beside it"))
+                skipped.append((audio, "no alignment or transcript beside it"))
             continue
         try:
             x, rate = sf.read(str(audio), dtype="float32", always_2d=True)
         except Exception as exc:  # soundfile's errors name the file's problem
             raise CorpusError(f"{audio}: not a readable recording ({exc})") from None
         x = x.mean(axis=1)
-        phones = phones_of(read_labels(labels), x.size / rate, labels, phone_map)
+        if labels is None:
+            aligner = aligner or TranscriptAligner()
+            aligned, why = aligner.align(x, rate, transcript.read_text(encoding="utf-8"))
+            if aligned is None:
+                if skipped is not None:
+                    skipped.append((audio, why))
+                continue
+            phones = phones_of(aligned, x.size / rate, transcript)
+        else:
+            phones = phones_of(read_labels(labels), x.size / rate, labels, phone_map)
         if not any(lab != "sil" for _, _, lab in phones):
             if skipped is not None:
                 skipped.append((audio, "its alignment has no phones"))
@@ -207,5 +259,5 @@ def load_folder(folder: str | os.PathLike, phone_map: dict[str, str] | None = No
                              voice=f"corpus:{root.name}", text=""))
     if not out:
         raise CorpusError(f"{root}: no recording with an alignment beside it (<utt>.wav + "
-                          "<utt>.TextGrid or <utt>.phones)")
+                          "<utt>.TextGrid, <utt>.phones or an alignable <utt>.txt)")
     return out

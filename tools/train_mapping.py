@@ -701,11 +701,11 @@ def load_training_data() -> list[tuple]:
         if ASTERISK:  # after those too, for the same reason
             utts += [(u, "arpabet") for u in asterisk_corpus.load_set()[ASTERISK_PROMPTS]]
     for folder in CORPORA:  # after the built-in ones, whose seeds then stay what they were
-        skipped: list = []
-        found = aligned_corpus.load_folder(folder, PHONE_MAP, skipped)
+        found, skipped = load_corpus(folder)
         print(f"{folder}: {len(found)} aligned recordings "
               f"({sum(u.samples.size / u.rate for u in found):.0f} s)"
-              + (f", {len(skipped)} audio files without an alignment left out" if skipped else ""),
+              + (f"; {len(skipped)} audio files left out, e.g. {skipped[0][0].name}: {skipped[0][1]}"
+                 if skipped else ""),
               flush=True)
         utts += [(u, "arpabet") for u in found]
     for i, (u, labels) in enumerate(utts):
@@ -736,6 +736,19 @@ def load_training_data() -> list[tuple]:
             x = conditions(u.samples, u.rate, SEED * 1000 + 5000 + i)
             items.append(item(u.name + "~0", x, u.rate, u.phones, "arpabet"))
     return items
+
+
+_CORPUS_CACHE: dict[tuple, tuple[list, list]] = {}
+
+
+def load_corpus(folder: Path) -> tuple[list, list]:
+    """(utterances, skipped) of one of the :data:`CORPORA` (:func:`aligned_corpus.load_folder`),
+    read (and its transcripts aligned) once per process."""
+    key = (Path(folder).resolve(), json.dumps(PHONE_MAP, sort_keys=True))
+    if key not in _CORPUS_CACHE:
+        skipped: list = []
+        _CORPUS_CACHE[key] = (aligned_corpus.load_folder(folder, PHONE_MAP, skipped), skipped)
+    return _CORPUS_CACHE[key]
 
 
 def speed_perturb(u: espeak_corpus.Utterance, alpha: float) -> espeak_corpus.Utterance:
@@ -978,7 +991,7 @@ def main(argv=None) -> int:
     try:
         PHONE_MAP = aligned_corpus.read_phone_map(args.phone_map) if args.phone_map else None
         for folder in args.corpus:  # fail before the built-in corpora take minutes to build
-            aligned_corpus.load_folder(folder, PHONE_MAP)
+            load_corpus(folder)
     except aligned_corpus.CorpusError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

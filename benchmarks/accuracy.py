@@ -369,13 +369,14 @@ def test_set(work: Path, dev: bool = False) -> list[dict]:
     return items
 
 
-def run_lipmotion(items: list[dict], mode: str, face, profile=None) -> tuple[dict, dict]:
-    """lipmotion's openness and rounding per file, and the seconds it took."""
+def run_lipmotion(items: list[dict], mode: str, face, profile=None, model=None) -> tuple[dict, dict]:
+    """lipmotion's openness and rounding per file, and the seconds it took (``model``: a frame
+    model or its path, :func:`lipmotion.mapping.load_model`; None: the shipped one of ``mode``)."""
     out, secs = {}, {}
     for it in items:
         t0 = time.perf_counter()
         f = analyze(load(it["wav"], rate=ANALYSIS_RATE))
-        track = map_features(f, profile=profile, mode=mode)
+        track = map_features(f, profile=profile, mode=mode, model=model)
         mouth = face.rig.mouth_track(track)
         secs[it["name"]] = time.perf_counter() - t0
         openness = mouth.lip_gap_norm - mouth.rest_lip_gap / mouth.face_size

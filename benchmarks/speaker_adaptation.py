@@ -1,0 +1,104 @@
+"""Speaker adaptation: a mapping retrained with one speaker's own aligned speech, scored on her
+other recordings, against the shipped mapping.
+
+    python benchmarks/speaker_adaptation.py                       # trains both modes: ~35 min on 2 cores
+    python benchmarks/speaker_adaptation.py --mode offline        # the offline network only: ~17 min
+    python benchmarks/speaker_adaptation.py --model-dir DIR       # score models trained before
+
+The speaker is the Asterisk prompts' (``tools/asterisk_corpus.py``: Allison Smith, natural US
+English, G.722 telephone-band recordings; Debian's ``asterisk-core-sounds-en-g722`` and
+``asterisk-core-sounds-en``, and pocketsphinx). Of the prompts that pocketsphinx aligns (453),
+in name order, the even ones (227, about 6.8 minutes) are her "own recordings": they are written
+as ``<name>.wav`` + ``<name>.txt`` (the transcript only) into ``WORK/corpus``, and
+``tools/train_mapping.py --corpus WORK/corpus --out-dir WORK/model`` retrains the networks with
+them added to the project's corpora, as a user would (:mod:`aligned_corpus` aligns the
+transcripts). The odd ones (226), never trained on, are scored, with the metrics of
+``benchmarks/accuracy.py`` (each the mean over the files), for the shipped networks and the
+retrained ones. These prompts are ``accuracy.py``'s dev set ``dev-en``: a model trained here
+is not one to score on ``dev-en`` (its speaker is then a training speaker) and is never shipped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+sys.path.insert(0, str(ROOT / "src"))
+
+import accuracy  # noqa: E402
+import asterisk_corpus  # noqa: E402
+import espeak_corpus  # noqa: E402
+
+from lipmotion.errors import LipmotionError  # noqa: E402
+from lipmotion.face.rig import load_face  # noqa: E402
+from lipmotion.mapping import load_model  # noqa: E402
+from lipmotion.mapping.model import MODEL_FILES  # noqa: E402
+
+SHOWN = ("r_open", "r_open_sp", "r_round", "r_shape", "closures", "pauses", "vowels")
+
+
+def split_prompts(work: Path) -> tuple[Path, list[dict]]:
+    """Write the even prompts as a corpus folder (WAV + transcript); the odd ones as test items."""
+    utts = asterisk_corpus.load_set()
+    corpus = work / "corpus"
+    corpus.mkdir(parents=True, exist_ok=True)
+    for u in utts[0::2]:
+        stem = u.name.removeprefix(asterisk_corpus.NAME_PREFIX).replace("/", "_")
+        espeak_corpus.write_wav(corpus / f"{stem}.wav", u.samples, u.rate)
+        (corpus / f"{stem}.txt").write_text(u.text + "\n", encoding="utf-8")
+    held_out = [dataclasses.replace(u, name=u.name.removeprefix(asterisk_corpus.NAME_PREFIX)
+                                    .replace("/", "_")) for u in utts[1::2]]
+    items = accuracy._written(held_out, work / "held_out", "held-out", "arpabet")
+    seconds = sum(u.samples.size / u.rate for u in utts[0::2])
+    print(f"{len(utts[0::2])} prompts to train on ({seconds:.0f} s), {len(items)} held out", flush=True)
+    return corpus, items
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--mode", choices=("both", "offline", "causal"), default="both",
+                    help="which networks to retrain and score (default both)")
+    ap.add_argument("--model-dir", type=Path, help="score these retrained models instead of training")
+    ap.add_argument("--work", type=Path, help="working folder (default: a temporary one)")
+    args = ap.parse_args(argv)
+    if not asterisk_corpus.available():
+        print(f"error: needs apt-get install {' '.join(asterisk_corpus.PACKAGES)} and "
+              "pip install pocketsphinx", file=sys.stderr)
+        return 1
+    modes = ("offline", "causal") if args.mode == "both" else (args.mode,)
+    with tempfile.TemporaryDirectory(prefix="lipmotion-adapt-") as tmp:
+        work = args.work or Path(tmp)
+        corpus, items = split_prompts(work)
+        model_dir = args.model_dir
+        if model_dir is None:
+            model_dir = work / "model"
+            cmd = [sys.executable, str(ROOT / "tools" / "train_mapping.py"), "--corpus", str(corpus),
+                   "--out-dir", str(model_dir), "--mode", args.mode]
+            print("$", " ".join(cmd), flush=True)
+            subprocess.run(cmd, check=True)
+        try:
+            adapted = {m: load_model(model_dir, m) for m in modes}
+        except LipmotionError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 1
+        face = load_face()
+        print(f"\n{'model':<10}{'mode':<9}" + "".join(f"{k:>11}" for k in SHOWN))
+        for mode in modes:
+            for label, model in (("shipped", None), ("adapted", adapted[mode])):
+                out, secs = accuracy.run_lipmotion(items, mode, face, model=model)
+                m = accuracy.evaluate(out, secs, items)["held-out"]
+                print(f"{label:<10}{mode:<9}" + "".join(f"{m[k]:>11.3f}" for k in SHOWN), flush=True)
+        print(f"\n({len(items)} held-out prompts of the speaker; the adapted models: {model_dir}, "
+              f"{', '.join(MODEL_FILES[m] for m in modes)})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -196,3 +196,18 @@ def test_training_refuses_a_bad_corpus_before_building_anything(tmp_path, monkey
     with pytest.raises(SystemExit):
         tm.main(["--no-builtin"])
     assert tm.BUILTIN and tm.CORPORA == ()
+
+
+def test_check_tells_a_rerun_from_another_model():
+    """--check's criterion: the same network passes; a visibly different mapping does not."""
+    import dataclasses
+
+    from lipmotion.mapping import default_model
+
+    shipped = default_model("offline")
+    deg, r = tm.jaw_difference(shipped, shipped, "offline")
+    assert deg == 0.0 and r == pytest.approx(1.0)
+    for shift in (0.3, 1.0):  # the openness a little or much wider, everywhere
+        other = dataclasses.replace(shipped, b2=shipped.b2 + np.array([shift, 0.0, 0.0, 0.0]))
+        deg, r = tm.jaw_difference(other, shipped, "offline")
+        assert deg > tm.CHECK_JAW_DEG or r < tm.CHECK_JAW_R, (shift, deg, r)

@@ -483,8 +483,11 @@ Its speech also counts in the cepstral reference mean. Score a model on the dev 
 ``python benchmarks/accuracy.py --no-peers --dev --model-dir my_model`` (and keep its speakers
 out of them: a training speaker's figures say nothing about new speakers).
 
-Everything is seeded, so a rerun reproduces the files (to the 7 significant
-digits it stores; ``--check`` allows 1e-4 for BLAS rounding differences).
+Everything is seeded: a rerun builds the same training frames to the last bit, and on the same
+machine and libraries the same files. Elsewhere float32 rounding differs and L-BFGS takes another
+path to the same loss, so ``--check`` compares what the networks do, not their weights: on the
+bundled sample the jaw within :data:`CHECK_JAW_DEG` of the shipped mapping's, r >=
+:data:`CHECK_JAW_R`.
 """
 
 from __future__ import annotations
@@ -999,13 +1002,16 @@ def main(argv=None) -> int:
     modes = tuple(MODEL_FILES) if args.mode == "both" else (args.mode,)
     models = train(modes)
     if args.check:
-        worst = 0.0
+        same = True
         for mode, model in models.items():
             path = OUT_DIR / MODEL_FILES[mode]
-            diff = model_difference(model, FrameModel.from_dict(json.loads(path.read_text()), str(path)))
-            print(f"{mode}: largest difference from the shipped {path.name}: {diff:.2e}")
-            worst = max(worst, diff)
-        return 0 if worst < 1e-4 else 1
+            shipped = FrameModel.from_dict(json.loads(path.read_text()), str(path))
+            jaw_deg, r = jaw_difference(model, shipped, mode)
+            print(f"{mode}: largest weight difference from the shipped {path.name}: "
+                  f"{model_difference(model, shipped):.2e}; on the bundled sample the jaw differs by "
+                  f"at most {jaw_deg:.3f} deg (r {r:.4f})")
+            same &= jaw_deg <= CHECK_JAW_DEG and r >= CHECK_JAW_R
+        return 0 if same else 1
     args.out_dir.mkdir(parents=True, exist_ok=True)
     for mode, model in models.items():
         path = args.out_dir / MODEL_FILES[mode]
@@ -1014,6 +1020,30 @@ def main(argv=None) -> int:
         tmp.replace(path)
         print(f"wrote {path} ({path.stat().st_size / 1024:.0f} KiB)")
     return 0
+
+
+#: ``--check`` passes when, on the bundled sample, the retrained mapping's jaw angle stays within
+#: CHECK_JAW_DEG degrees of the shipped one's (11 at full opening) and correlates with it at
+#: CHECK_JAW_R or more, in the model's mode. The weights are not compared: the training data and
+#: the standardisation are the same to the last bit on any machine, but float32 products round
+#: differently from one BLAS (or CPU) to another, and L-BFGS then takes another path to the same
+#: loss. Measured on a fresh VM (numpy 2.4.6, scipy 1.17.1) against the shipped files: the same
+#: losses to 5 digits (0.12029 causal, 0.11420 offline), weights up to 0.18 apart, the jaw within
+#: 0.47 deg (causal; r 0.9997) and 0.15 deg (offline; r 0.99993); dev score D 0.7471 against
+#: the shipped 0.7474 (D4 0.7617 against 0.7619). A model trained with another setting differs by far more: the offline networks of
+#: the experiments above (espeak weight, gain wobble, DTW prompts) 2.4-2.7 deg, r 0.983-0.990.
+CHECK_JAW_DEG = 1.0
+CHECK_JAW_R = 0.999
+
+
+def jaw_difference(model: FrameModel, shipped: FrameModel, mode: str) -> tuple[float, float]:
+    """(largest |jaw angle difference|, deg; Pearson r) of two models on the bundled sample."""
+    from lipmotion.audio import load, sample_path
+
+    f = analyze(load(sample_path(), rate=ANALYSIS_RATE))
+    a = map_features(f, mode=mode, model=model).jaw_angle
+    b = map_features(f, mode=mode, model=shipped).jaw_angle
+    return float(np.max(np.abs(a - b))), float(np.corrcoef(a, b)[0, 1])
 
 
 def model_difference(model: FrameModel, shipped: FrameModel) -> float:

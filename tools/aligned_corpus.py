@@ -223,7 +223,7 @@ def load_folder(folder: str | os.PathLike, phone_map: dict[str, str] | None = No
     root = Path(folder)
     if not root.is_dir():
         raise CorpusError(f"{root}: no such folder; give a folder of recordings with their "
-                          "alignments (<utt>.wav + <utt>.TextGrid or <utt>.phones)")
+                          "alignments (<utt>.wav + <utt>.TextGrid, <utt>.phones or <utt>.txt)")
     out = []
     aligner = None
     for audio in sorted(p for p in root.rglob("*") if p.is_file()):

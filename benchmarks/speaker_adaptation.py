@@ -4,6 +4,7 @@ other recordings, against the shipped mapping.
     python benchmarks/speaker_adaptation.py                       # trains both modes: ~35 min on 2 cores
     python benchmarks/speaker_adaptation.py --mode offline        # the offline network only: ~17 min
     python benchmarks/speaker_adaptation.py --model-dir DIR       # score models trained before
+    python benchmarks/speaker_adaptation.py --train-prompts 57    # less of her speech (~100 s)
 
 The speaker is the Asterisk prompts' (``tools/asterisk_corpus.py``: Allison Smith, natural US
 English, G.722 telephone-band recordings; Debian's ``asterisk-core-sounds-en-g722`` and
@@ -44,20 +45,22 @@ from lipmotion.mapping.model import MODEL_FILES  # noqa: E402
 SHOWN = ("r_open", "r_open_sp", "r_round", "r_shape", "closures", "pauses", "vowels")
 
 
-def split_prompts(work: Path) -> tuple[Path, list[dict]]:
-    """Write the even prompts as a corpus folder (WAV + transcript); the odd ones as test items."""
+def split_prompts(work: Path, n_train: int | None = None) -> tuple[Path, list[dict]]:
+    """Write the even prompts (the first ``n_train`` of them) as a corpus folder (WAV +
+    transcript); the odd ones as test items."""
     utts = asterisk_corpus.load_set()
+    own = utts[0::2][:n_train]
     corpus = work / "corpus"
     corpus.mkdir(parents=True, exist_ok=True)
-    for u in utts[0::2]:
+    for u in own:
         stem = u.name.removeprefix(asterisk_corpus.NAME_PREFIX).replace("/", "_")
         espeak_corpus.write_wav(corpus / f"{stem}.wav", u.samples, u.rate)
         (corpus / f"{stem}.txt").write_text(u.text + "\n", encoding="utf-8")
     held_out = [dataclasses.replace(u, name=u.name.removeprefix(asterisk_corpus.NAME_PREFIX)
                                     .replace("/", "_")) for u in utts[1::2]]
     items = accuracy._written(held_out, work / "held_out", "held-out", "arpabet")
-    seconds = sum(u.samples.size / u.rate for u in utts[0::2])
-    print(f"{len(utts[0::2])} prompts to train on ({seconds:.0f} s), {len(items)} held out", flush=True)
+    seconds = sum(u.samples.size / u.rate for u in own)
+    print(f"{len(own)} prompts to train on ({seconds:.0f} s), {len(items)} held out", flush=True)
     return corpus, items
 
 
@@ -66,6 +69,8 @@ def main(argv=None) -> int:
     ap.add_argument("--mode", choices=("both", "offline", "causal"), default="both",
                     help="which networks to retrain and score (default both)")
     ap.add_argument("--model-dir", type=Path, help="score these retrained models instead of training")
+    ap.add_argument("--train-prompts", type=int, metavar="N",
+                    help="train on the first N of the even prompts only (default: all 227)")
     ap.add_argument("--work", type=Path, help="working folder (default: a temporary one)")
     args = ap.parse_args(argv)
     if not asterisk_corpus.available():
@@ -75,7 +80,10 @@ def main(argv=None) -> int:
     modes = ("offline", "causal") if args.mode == "both" else (args.mode,)
     with tempfile.TemporaryDirectory(prefix="lipmotion-adapt-") as tmp:
         work = args.work or Path(tmp)
-        corpus, items = split_prompts(work)
+        if args.train_prompts is not None and args.train_prompts < 1:
+            print("error: --train-prompts must be 1 or more", file=sys.stderr)
+            return 1
+        corpus, items = split_prompts(work, args.train_prompts)
         model_dir = args.model_dir
         if model_dir is None:
             model_dir = work / "model"

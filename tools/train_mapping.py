@@ -465,6 +465,16 @@ is; and espeak-ng's formant synthesis is the corpus furthest from natural speech
   (0.778 -> 0.772, through channels 0.766 -> 0.750) and closures (0.965 -> 0.952) still fall.
   The aligner was a prototype, not kept.
 
+Then a mapping for one speaker, not shipped: ``--corpus DIR`` adds your own aligned speech
+(:mod:`aligned_corpus`). ``benchmarks/speaker_adaptation.py`` retrains both networks with the
+dev-en speaker's even prompts (227, 406 s; their transcripts aligned by pocketsphinx) and scores
+her 226 odd ones: offline r_open 0.726 -> 0.769, r_open_sp 0.685 -> 0.728, r_round 0.332 ->
+0.469, r_shape 0.452 -> 0.610, vowels open 0.969 -> 0.989, closures 0.965 -> 0.951; causal
+0.694 -> 0.721, 0.651 -> 0.676, 0.260 -> 0.370, 0.380 -> 0.511, 0.950 -> 0.982, 0.973 ->
+0.958. On the four other dev sets it loses (D4 0.7462 against 0.7619; causal closures natural
+Russian 0.958 -> 0.882, through channels 0.845 -> 0.773), as the Asterisk prompts did above:
+what one speaker teaches fits that speaker.
+
 Run (about 30 minutes on 2 cores; ``--mode causal`` or ``--mode offline`` trains one network)::
 
     python tools/train_mapping.py                  # writes the shipped files

@@ -482,8 +482,9 @@ Run (about 30 minutes on 2 cores; ``--mode causal`` or ``--mode offline`` trains
     python tools/train_mapping.py --check          # retrains and compares with the shipped files
 
 Your own aligned speech (:mod:`aligned_corpus`: ``<utt>.wav`` with an MFA-style ``<utt>.TextGrid``
-or a ``<utt>.phones`` file beside it, ARPAbet labels or ``--phone-map TSV``; TextGrids need
-``pip install praatio``), with the same recording-condition and speed variants::
+or a ``<utt>.phones`` file beside it, ARPAbet labels or ``--phone-map TSV``, or, for US English,
+only a ``<utt>.txt`` transcript, aligned by pocketsphinx; ``pip install ".[train]"`` for praatio
+and pocketsphinx), with the same recording-condition and speed variants::
 
     python tools/train_mapping.py --corpus my_corpus --out-dir my_model               # added to ours
     python tools/train_mapping.py --corpus my_corpus --no-builtin --out-dir my_model  # yours alone
@@ -988,7 +989,8 @@ def main(argv=None) -> int:
                     help="train both mapping modes' networks (default) or one")
     ap.add_argument("--corpus", type=Path, action="append", default=[], metavar="DIR",
                     help="also train on a folder of your own aligned speech (<utt>.wav + "
-                         "<utt>.TextGrid or <utt>.phones; tools/aligned_corpus.py); repeatable")
+                         "<utt>.TextGrid, <utt>.phones or a <utt>.txt transcript; "
+                         "tools/aligned_corpus.py); repeatable")
     ap.add_argument("--phone-map", type=Path, metavar="TSV",
                     help="label<TAB>ARPAbet lines for the --corpus labels (IPA, other phone sets)")
     ap.add_argument("--no-builtin", action="store_true",

@@ -473,7 +473,9 @@ her 226 odd ones: offline r_open 0.726 -> 0.769, r_open_sp 0.685 -> 0.728, r_rou
 0.694 -> 0.721, 0.651 -> 0.676, 0.260 -> 0.370, 0.380 -> 0.511, 0.950 -> 0.982, 0.973 ->
 0.958. On the four other dev sets it loses (D4 0.7462 against 0.7619; causal closures natural
 Russian 0.958 -> 0.882, through channels 0.845 -> 0.773), as the Asterisk prompts did above:
-what one speaker teaches fits that speaker.
+what one speaker teaches fits that speaker. With 57 of her prompts (142 s; ``--train-prompts 57
+--mode offline``), offline: r_open 0.756, r_open_sp 0.714, r_round 0.409, r_shape 0.538, vowels
+open 0.984, closures 0.947.
 
 Run (about 30 minutes on 2 cores; ``--mode causal`` or ``--mode offline`` trains one network)::
 

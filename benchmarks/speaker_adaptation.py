@@ -78,24 +78,27 @@ def main(argv=None) -> int:
               "pip install pocketsphinx", file=sys.stderr)
         return 1
     modes = ("offline", "causal") if args.mode == "both" else (args.mode,)
+    if args.train_prompts is not None and args.train_prompts < 1:
+        print("error: --train-prompts must be 1 or more", file=sys.stderr)
+        return 1
+    try:  # models trained before: a bad folder fails before the prompts are read
+        adapted = {m: load_model(args.model_dir, m) for m in modes} if args.model_dir else None
+    except LipmotionError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     with tempfile.TemporaryDirectory(prefix="lipmotion-adapt-") as tmp:
         work = args.work or Path(tmp)
-        if args.train_prompts is not None and args.train_prompts < 1:
-            print("error: --train-prompts must be 1 or more", file=sys.stderr)
-            return 1
         corpus, items = split_prompts(work, args.train_prompts)
         model_dir = args.model_dir
-        if model_dir is None:
+        if adapted is None:
             model_dir = work / "model"
             cmd = [sys.executable, str(ROOT / "tools" / "train_mapping.py"), "--corpus", str(corpus),
                    "--out-dir", str(model_dir), "--mode", args.mode]
             print("$", " ".join(cmd), flush=True)
-            subprocess.run(cmd, check=True)
-        try:
+            if subprocess.run(cmd).returncode != 0:
+                print("error: tools/train_mapping.py failed (its message is above)", file=sys.stderr)
+                return 1
             adapted = {m: load_model(model_dir, m) for m in modes}
-        except LipmotionError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 1
         face = load_face()
         print(f"\n{'model':<10}{'mode':<9}" + "".join(f"{k:>11}" for k in SHOWN))
         for mode in modes:
@@ -103,7 +106,8 @@ def main(argv=None) -> int:
                 out, secs = accuracy.run_lipmotion(items, mode, face, model=model)
                 m = accuracy.evaluate(out, secs, items)["held-out"]
                 print(f"{label:<10}{mode:<9}" + "".join(f"{m[k]:>11.3f}" for k in SHOWN), flush=True)
-        print(f"\n({len(items)} held-out prompts of the speaker; the adapted models: {model_dir}, "
+        kept = "" if args.work or args.model_dir else " (a temporary folder, deleted now: --work DIR keeps it)"
+        print(f"\n({len(items)} held-out prompts of the speaker; the adapted models: {model_dir}{kept}, "
               f"{', '.join(MODEL_FILES[m] for m in modes)})")
     return 0
 

@@ -45,6 +45,11 @@ from lipmotion.mapping.model import MODEL_FILES  # noqa: E402
 SHOWN = ("r_open", "r_open_sp", "r_round", "r_shape", "closures", "pauses", "vowels")
 
 
+def _stem(u) -> str:
+    """A prompt's file stem: its Asterisk name with / as _."""
+    return u.name.removeprefix(asterisk_corpus.NAME_PREFIX).replace("/", "_")
+
+
 def split_prompts(work: Path, n_train: int | None = None) -> tuple[Path, list[dict]]:
     """Write the even prompts (the first ``n_train`` of them) as a corpus folder (WAV +
     transcript); the odd ones as test items."""
@@ -53,11 +58,9 @@ def split_prompts(work: Path, n_train: int | None = None) -> tuple[Path, list[di
     corpus = work / "corpus"
     corpus.mkdir(parents=True, exist_ok=True)
     for u in own:
-        stem = u.name.removeprefix(asterisk_corpus.NAME_PREFIX).replace("/", "_")
-        espeak_corpus.write_wav(corpus / f"{stem}.wav", u.samples, u.rate)
-        (corpus / f"{stem}.txt").write_text(u.text + "\n", encoding="utf-8")
-    held_out = [dataclasses.replace(u, name=u.name.removeprefix(asterisk_corpus.NAME_PREFIX)
-                                    .replace("/", "_")) for u in utts[1::2]]
+        espeak_corpus.write_wav(corpus / f"{_stem(u)}.wav", u.samples, u.rate)
+        (corpus / f"{_stem(u)}.txt").write_text(u.text + "\n", encoding="utf-8")
+    held_out = [dataclasses.replace(u, name=_stem(u)) for u in utts[1::2]]
     items = accuracy._written(held_out, work / "held_out", "held-out", "arpabet")
     seconds = sum(u.samples.size / u.rate for u in own)
     print(f"{len(own)} prompts to train on ({seconds:.0f} s), {len(items)} held out", flush=True)

@@ -48,6 +48,23 @@ def write_speech_clip(path: Path, pad_before_s: float, start_s: float, end_s: fl
     return path
 
 
+def write_closed_mouth_model(folder: Path, mode: str) -> Path:
+    """Write into ``folder`` (made if missing) the shipped network of ``mode`` with its openness
+    output pinned near 0, under the file name a train_mapping --out-dir folder gives that mode."""
+    import json
+
+    from lipmotion.mapping import default_model
+    from lipmotion.mapping.model import MODEL_FILES
+
+    d = default_model(mode).to_dict()
+    d["w2"] = [[0.0, *row[1:]] for row in d["w2"]]
+    d["b2"] = [-6.0, *d["b2"][1:]]
+    d["meta"] = {"note": "openness pinned"}
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / MODEL_FILES[mode]).write_text(json.dumps(d))
+    return folder
+
+
 @pytest.fixture
 def tone():
     """A 1-s 220 Hz tone with harmonics at 11,025 Hz (a vowel-like test signal)."""

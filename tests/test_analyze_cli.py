@@ -14,6 +14,8 @@ from lipmotion.cli import main
 from lipmotion.controls import MUSCLE_NAMES
 from lipmotion.export.track import TRACK_COLUMNS
 
+from .conftest import write_closed_mouth_model
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 import espeak_corpus  # noqa: E402
 
@@ -77,21 +79,8 @@ def test_profile_option(tmp_path, wav):
     assert jb.max() < 0.8 * ja.max()
 
 
-def closed_mouth_model(folder: Path) -> Path:
-    """A copy of the shipped offline network whose openness output is pinned near 0."""
-    from lipmotion.mapping import default_model
-
-    d = default_model("offline").to_dict()
-    d["w2"] = [[0.0, *row[1:]] for row in d["w2"]]
-    d["b2"] = [-6.0, *d["b2"][1:]]
-    d["meta"] = {"note": "openness pinned"}
-    folder.mkdir()
-    (folder / "offline_model.json").write_text(json.dumps(d))
-    return folder
-
-
 def test_model_option_takes_a_model_file_or_a_folder(tmp_path, wav):
-    folder = closed_mouth_model(tmp_path / "m")
+    folder = write_closed_mouth_model(tmp_path / "m", "offline")
     a, b, c = tmp_path / "a.csv", tmp_path / "b.csv", tmp_path / "c.csv"
     assert main(["analyze", str(wav), "-o", str(a)]) == 0
     assert main(["analyze", str(wav), "-o", str(b), "--model", str(folder)]) == 0

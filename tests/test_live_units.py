@@ -19,6 +19,8 @@ from lipmotion.live.osc import VmcEncoder, parse_host_port, vmc_bundle
 from lipmotion.live.sources import FileSource
 from lipmotion.mapping import map_features
 
+from .conftest import write_closed_mouth_model
+
 
 @pytest.fixture(scope="module")
 def speech():
@@ -109,12 +111,8 @@ def test_pipeline_gives_the_offline_causal_frames_for_any_block_size(face, speec
 def test_live_and_play_take_your_own_model(face, speech, tmp_path):
     """--model for `lipmotion live` / `play`: the pipeline maps with it; a bad one fails at once."""
     from lipmotion.live.app import run_live, run_play
-    from lipmotion.mapping import default_model
 
-    d = default_model("causal").to_dict()
-    d["b2"] = [-6.0, *d["b2"][1:]]
-    d["w2"] = [[0.0, *row[1:]] for row in d["w2"]]  # openness pinned near 0
-    (tmp_path / "default_model.json").write_text(json.dumps(d))
+    write_closed_mouth_model(tmp_path, "causal")
     ref = LivePipeline(face, mode="causal")
     own = LivePipeline(face, mode="causal", model=tmp_path)
     jaw_ref = max(f.jaw_angle for f in ref.push(speech) + ref.flush())

@@ -89,6 +89,24 @@ def test_final_fade_can_spare_the_phrases_that_end_on_a_consonant():
     assert tm.final_fade(x, rate, phones, "arpabet", seed=1)[699] < 0.5
 
 
+def test_stress_gain_gives_each_vowel_its_own_level_and_ramps_between():
+    rate = 1000
+    x = np.ones(3 * rate)
+    phones = [(0.0, 0.4, "sil"), (0.4, 0.8, "AA"), (0.8, 1.0, "M"), (1.0, 1.6, "IY"),
+              (1.6, 2.2, "S"), (2.2, 2.6, "UW"), (2.6, 3.0, "sil")]
+    y = tm.stress_gain(x, rate, phones, "arpabet", seed=3, db=4.0)
+    db = 20 * np.log10(y)
+    at = [db[600], db[1300], db[2400]]  # the three vowels' centres
+    assert len({round(v, 6) for v in at}) == 3 and max(map(abs, at)) <= 10.0 + 1e-9
+    assert np.all(db[:600] == db[0]) and np.all(db[2401:] == db[2999])  # held at both ends
+    assert abs(db[0] - at[0]) < 1e-9 and abs(db[2999] - at[2]) < 1e-9
+    assert np.all(np.diff(db[600:1300]) * np.sign(at[1] - at[0]) >= -1e-12)  # a ramp between
+    np.testing.assert_array_equal(y, tm.stress_gain(x, rate, phones, "arpabet", seed=3, db=4.0))
+    assert not np.array_equal(y, tm.stress_gain(x, rate, phones, "arpabet", seed=4, db=4.0))
+    one_vowel = [(0.0, 1.0, "sil"), (1.0, 2.0, "AA"), (2.0, 3.0, "sil")]
+    assert np.array_equal(tm.stress_gain(x, rate, one_vowel, "arpabet", seed=3, db=4.0), x)
+
+
 def test_gain_wobble_is_a_slow_seeded_gain_of_the_asked_depth():
     rate = 8000
     x = np.full(10 * rate, 0.25)

@@ -473,7 +473,12 @@ its speech follows how open the vowel is, as natural speech's stress does not. D
 0.788, within speech 0.680 -> 0.697, r_shape 0.574 -> 0.584), natural English lip shape and vowels
 open too (r_shape 0.438 -> 0.463, vowels open 0.967 -> 0.972), but the lip closures fall on every
 set (Italian 0.996 -> 0.988, natural Russian 0.965 -> 0.955, through channels 0.886 -> 0.871), the
-trade of every loudness variant above; not adopted.
+trade of every loudness variant above. Its outputs joined with the shipped network's in one 80-unit
+network of the same format (each output's second-layer weights from one member, the other's zero):
+the lip shape from it, openness and closure from the shipped network, D 0.7486 (r_shape up on four
+of the five dev sets, by 0.005-0.025, every other figure the shipped one's); openness too, 0.7491
+(closures then fall, natural Russian 0.965 -> 0.960). Both within the spread of seeds, for twice the
+training: not adopted.
 
 Then a mapping for one speaker, not shipped: ``--corpus DIR`` adds your own aligned speech
 (:mod:`aligned_corpus`). ``benchmarks/speaker_adaptation.py`` retrains both networks with the

@@ -4,7 +4,7 @@ other recordings, against the shipped mapping.
     python benchmarks/speaker_adaptation.py                       # trains both modes: ~35 min on 2 cores
     python benchmarks/speaker_adaptation.py --mode offline        # the offline network only: ~17 min
     python benchmarks/speaker_adaptation.py --model-dir DIR       # score models trained before
-    python benchmarks/speaker_adaptation.py --train-prompts 57    # less of her speech (~100 s)
+    python benchmarks/speaker_adaptation.py --train-prompts 57    # less of her speech (142 s)
 
 The speaker is the Asterisk prompts' (``tools/asterisk_corpus.py``: Allison Smith, natural US
 English, G.722 telephone-band recordings; Debian's ``asterisk-core-sounds-en-g722`` and

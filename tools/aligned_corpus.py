@@ -47,7 +47,8 @@ sys.path.insert(0, str(ROOT / "src"))
 
 from espeak_corpus import Utterance  # noqa: E402
 
-from lipmotion.mapping.phones import ARPABET, ARPABET_DIPHTHONGS  # noqa: E402
+from lipmotion.errors import LipmotionError  # noqa: E402
+from lipmotion.mapping.phones import ARPABET, ARPABET_DIPHTHONGS, read_phones  # noqa: E402
 
 #: Utterance names are NAME_PREFIX + the recording's path under the folder, without suffix.
 NAME_PREFIX = "corpus:"
@@ -105,17 +106,10 @@ def read_labels(path: Path) -> list[tuple[float, float, str]]:
     """The (start_s, end_s, label) intervals of a TextGrid's phone tier or a ``.phones`` file."""
     if path.suffix.lower() == ".textgrid":
         return _textgrid_phones(path)
-    rows = []
-    for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
-        if not line.strip():
-            continue
-        cols = line.split()
-        try:
-            start, end = float(cols[0]), float(cols[1])
-        except (ValueError, IndexError):
-            raise CorpusError(f"{path}:{n}: expected 'start_s end_s LABEL', got {line!r}") from None
-        rows.append((start, end, cols[2] if len(cols) > 2 else ""))
-    return rows
+    try:
+        return read_phones(path)
+    except LipmotionError as exc:
+        raise CorpusError(str(exc)) from None
 
 
 def _textgrid_phones(path: Path) -> list[tuple[float, float, str]]:

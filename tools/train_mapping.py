@@ -550,10 +550,10 @@ import festival_corpus  # noqa: E402
 import mbrola_corpus  # noqa: E402
 import russian_corpus  # noqa: E402
 
-from lipmotion.audio import ANALYSIS_RATE, Audio, resample  # noqa: E402
+from lipmotion.audio import ANALYSIS_RATE, Audio, load, resample, sample_path  # noqa: E402
 from lipmotion.features import analyze  # noqa: E402
 from lipmotion.mapping.mapper import map_features, model_inputs  # noqa: E402
-from lipmotion.mapping.model import MODEL_FILES, N_FORMANTS, TARGET_NAMES, FrameModel  # noqa: E402
+from lipmotion.mapping.model import MODEL_FILES, N_FORMANTS, TARGET_NAMES, FrameModel, load_model  # noqa: E402
 from lipmotion.mapping.phones import arpabet_target, espeak_target, frame_targets  # noqa: E402
 from lipmotion.mapping.profile import Profile  # noqa: E402
 
@@ -1071,7 +1071,7 @@ def main(argv=None) -> int:
         same = True
         for mode, model in models.items():
             path = OUT_DIR / MODEL_FILES[mode]
-            shipped = FrameModel.from_dict(json.loads(path.read_text()), str(path))
+            shipped = load_model(path, mode)
             jaw_deg, r = jaw_difference(model, shipped, mode)
             print(f"{mode}: largest weight difference from the shipped {path.name}: "
                   f"{model_difference(model, shipped):.2e}; on the bundled sample the jaw differs by "
@@ -1104,8 +1104,6 @@ CHECK_JAW_R = 0.999
 
 def jaw_difference(model: FrameModel, shipped: FrameModel, mode: str) -> tuple[float, float]:
     """(largest |jaw angle difference|, deg; Pearson r) of two models on the bundled sample."""
-    from lipmotion.audio import load, sample_path
-
     f = analyze(load(sample_path(), rate=ANALYSIS_RATE))
     a = map_features(f, mode=mode, model=model).jaw_angle
     b = map_features(f, mode=mode, model=shipped).jaw_angle

@@ -14,8 +14,10 @@ def add_face_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--rig", help="rig JSON (from `lipmotion rig`, possibly edited)")
 
 
-MODEL_HELP = ("the mapping's network: a model file, or a folder written by "
-              "`tools/train_mapping.py --out-dir` (its file for --mode); default: the shipped one")
+def model_help(which: str = "for --mode") -> str:
+    """--model's help; ``which``: which of a folder's files is read."""
+    return ("the mapping's network: a model file, or a folder written by "
+            f"`tools/train_mapping.py --out-dir` (its file {which}); default: the shipped one")
 
 
 def add_mapping_options(p: argparse.ArgumentParser) -> None:
@@ -24,4 +26,4 @@ def add_mapping_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--profile", help="speaker profile from `lipmotion calibrate`")
     g.add_argument("--mode", choices=("offline", "causal"), default="offline",
                    help="offline anticipates the sound (look-ahead); causal is live-style")
-    g.add_argument("--model", metavar="PATH", help=MODEL_HELP)
+    g.add_argument("--model", metavar="PATH", help=model_help())

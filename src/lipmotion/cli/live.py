@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import MODEL_HELP, add_face_options
+from .common import add_face_options, model_help
 
 
 def add_live_output_options(p: argparse.ArgumentParser) -> None:
@@ -38,7 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--block", type=float, default=4.0, help="audio block, ms (default 4)")
     add_face_options(p)
     p.add_argument("--profile", help="speaker profile from `lipmotion calibrate`")
-    p.add_argument("--model", metavar="PATH", help=MODEL_HELP.replace("for --mode", "for the causal mode"))
+    p.add_argument("--model", metavar="PATH", help=model_help("for the causal mode"))
     add_live_output_options(p)
     p.set_defaults(func=run)
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import MODEL_HELP, add_face_options
+from .common import add_face_options, model_help
 from .live import add_live_output_options, load_face_from, parse_outputs, status_printer
 
 
@@ -24,7 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--mode", choices=("offline", "causal"), default="offline",
                    help="offline anticipates the sound (default; the file is read ahead); "
                    "causal shows what live mode would")
-    g.add_argument("--model", metavar="PATH", help=MODEL_HELP)
+    g.add_argument("--model", metavar="PATH", help=model_help())
     add_live_output_options(p)
     p.set_defaults(func=run)
 

@@ -57,6 +57,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import LipmotionError
+
 #: (openness, rounding) of the vowel qualities, by espeak mnemonic base symbol.
 _ESPEAK_VOWELS: dict[str, tuple[float, float]] = {
     "a": (1.00, 0.0), "A": (1.00, 0.0), "a#": (0.80, 0.0), "aa": (1.00, 0.0), "&": (0.90, 0.0),
@@ -238,13 +240,21 @@ class FrameTargets:
 
 
 def read_phones(path) -> list[tuple[float, float, str]]:
-    """Read ``start_s end_s LABEL`` lines."""
+    """Read ``start_s end_s LABEL`` lines (blank lines skipped; a line without a label: ``""``,
+    a pause). A line that does not start with two times raises a one-line LipmotionError that
+    names the file and the line."""
     out = []
     with open(path, encoding="utf-8") as f:
-        for line in f:
+        for n, line in enumerate(f, 1):
             parts = line.split()
-            if len(parts) >= 3:
-                out.append((float(parts[0]), float(parts[1]), parts[2]))
+            if not parts:
+                continue
+            try:
+                start, end = float(parts[0]), float(parts[1])
+            except (ValueError, IndexError):
+                raise LipmotionError(f"{path}:{n}: expected 'start_s end_s LABEL', "
+                                     f"got {line.rstrip()!r}") from None
+            out.append((start, end, parts[2] if len(parts) > 2 else ""))
     return out
 
 

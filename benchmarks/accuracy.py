@@ -45,6 +45,12 @@ Test material
   the first four (as scored before dev-en was added), is printed beside it,
   and both again with r_round in place of r_shape (as scored before r_shape
   was added, so that the figures recorded in tools/train_mapping.py compare).
+  ``dev-so``: natural read English of 24 speakers of speechocean762 (six
+  each of women, girls, men and boys; ``tools/speechocean_corpus.py``; 388
+  utterances, 1312 s; non-native, Mandarin first language; pocketsphinx
+  alignments, 50-100 ms off on some children's speech), whose other 96
+  speakers are trained on. D is now the mean over the six sets; D5, without
+  dev-so, is printed beside it so that earlier figures compare.
 
 Per-frame targets (100 frames/s) come from the phones through
 :mod:`lipmotion.mapping.phones`: openness and rounding by phone class (a 1.0
@@ -56,6 +62,10 @@ What each tool is scored on (scale-invariant, so any tool can be scored)
 * lipmotion: the mouth measures of the built-in head driven by its track:
   openness = lip gap - rest lip gap, rounding = 1 - mouth width / rest width
   (also its lip shape: negative where the lips spread).
+* lipmotion's cues: the Rhubarb mouth cues it writes (``-f rhubarb-tsv``)
+  read back through :data:`CUE_SHAPES` (A and X closed, B 0.25 open, C 0.6,
+  D 1.0, E 0.55 open and 0.6 rounded, F 0.25 open and fully rounded, G 0.1,
+  H 0.45 and spread): what an animator's cue-driven mouth shows.
 * loudness baseline: openness = frame RMS (256-sample Hamming frames at
   11,025 Hz, 100 frames/s); no rounding.
 * pylipsync 0.2.1, openfacefx 0.24.0 (energy mode): their outputs mapped to
@@ -128,8 +138,11 @@ from lipmotion.mapping import map_features  # noqa: E402
 from lipmotion.mapping.phones import frame_targets, read_phones  # noqa: E402
 
 FRAME_RATE = 100.0
-TARGETS = {"r_open": 0.85, "r_open_sp": 0.70, "r_round": 0.60, "r_round_sp": None, "r_shape": None,
+TARGETS = {"r_open": 0.85, "r_open_sp": 0.72, "r_round": 0.60, "r_round_sp": None, "r_shape": None,
            "closures": 0.90, "pauses": 0.98, "vowels": 0.95}
+#: What the Rhubarb cues, read back through :data:`CUE_SHAPES`, must keep.
+CUE_TARGETS = {"r_open": 0.82, "r_open_sp": 0.65, "r_round": 0.50, "r_round_sp": None, "r_shape": None,
+               "closures": 0.90, "pauses": 0.98, "vowels": None}
 METRICS = ("r_open", "r_open_sp", "r_round", "r_round_sp", "r_shape", "closures", "pauses", "vowels")
 #: Weight of the spreading in the lip-shape target ``rounding - SPREAD_WEIGHT * spread`` of
 #: ``r_shape``: how far the lip corners move apart for a fully spread vowel (i), as a share of how
@@ -142,9 +155,17 @@ D_METRICS = ("r_open", "r_open_sp", "r_shape", "closures")
 #: D's metrics before r_shape (printed beside D, so that earlier figures can be compared).
 DEV_METRICS_ROUND = ("r_open", "r_open_sp", "r_round", "closures")
 #: The dev sets of ``--dev``, in the order they are printed and averaged into D.
-DEV_SETS = ("dev", "dev-ru", "dev-ru-noisy", "dev-ru-channel", "dev-en")
+DEV_SETS = ("dev", "dev-ru", "dev-ru-noisy", "dev-ru-channel", "dev-en", "dev-so")
 #: The four dev sets of the dev score D4 (before dev-en was added), printed beside D.
 DEV_SETS_D4 = DEV_SETS[:4]
+#: The five dev sets of D5 (before dev-so, the natural speech of 24 speakers, was added).
+DEV_SETS_D5 = DEV_SETS[:5]
+#: Rhubarb's mouth shapes read back as (openness, rounding, spread) for scoring the cue files:
+#: openness as a share of D's, rounding of F's, spread as in the phone table (C: EH/AE, H: L).
+#: A and X are closed; B shows the teeth (slightly open); G is F/V (lower lip to the teeth).
+CUE_SHAPES = {"A": (0.0, 0.0, 0.0), "B": (0.25, 0.0, 0.3), "C": (0.6, 0.0, 0.4),
+              "D": (1.0, 0.0, 0.2), "E": (0.55, 0.6, 0.0), "F": (0.25, 1.0, 0.0),
+              "G": (0.1, 0.0, 0.2), "H": (0.45, 0.0, 0.5), "X": (0.0, 0.0, 0.0)}
 
 
 def pearson(a: np.ndarray, b: np.ndarray) -> float:
@@ -338,6 +359,25 @@ def dev_en_items(folder: Path, limit: int | None = None) -> list[dict]:
     return _written(utts, folder, "dev-en", "arpabet")
 
 
+def dev_so_items(folder: Path) -> list[dict]:
+    """Items of dev-so: speechocean762's 24 dev speakers (``tools/speechocean_corpus.py``), as WAVs.
+
+    Natural read English of children and adults, women and men (non-native), aligned by
+    pocketsphinx (phones without stress: a schwa is scored as AH). Never trained on. Empty, with
+    a line on stderr, where ../shared/speech-train is not there.
+    """
+    import dataclasses
+
+    import speechocean_corpus
+
+    if not speechocean_corpus.available():
+        print(f"  dev-so: {speechocean_corpus.CORPUS_DIR} not found; D leaves it out", file=sys.stderr)
+        return []
+    utts = [dataclasses.replace(u, name="so_" + u.name.removeprefix(
+        speechocean_corpus.NAME_PREFIX).replace("/", "_")) for u in speechocean_corpus.load_set("dev")]
+    return _written(utts, folder, "dev-so", "arpabet")
+
+
 def test_set(work: Path, dev: bool = False) -> list[dict]:
     """The held-out synthetic set (written as WAV for the peers) and the real speech (+ the dev set)."""
     items = []
@@ -356,6 +396,7 @@ def test_set(work: Path, dev: bool = False) -> list[dict]:
             print(f"  dev-ru: {russian_corpus.VOICE_DIR} not found (apt-get install "
                   f"{russian_corpus.PACKAGE}); D leaves out the Russian sets", file=sys.stderr)
         items += dev_en_items(work / "dev-en")
+        items += dev_so_items(work / "dev-so")
     items += _written(espeak_corpus.synthesize_set("test"), work / "synthetic", "synthetic", "espeak")
     if SHARED.is_dir():
         for ph in sorted((SHARED / "speech").glob("*/*.arpa.phones")):
@@ -382,6 +423,33 @@ def run_lipmotion(items: list[dict], mode: str, face, profile=None, model=None) 
         openness = mouth.lip_gap_norm - mouth.rest_lip_gap / mouth.face_size
         rounding = 1.0 - mouth.mouth_width_norm  # narrower than at rest: rounded; wider: spread
         out[it["name"]] = (mouth.times, openness, rounding, rounding)
+    return out, secs
+
+
+def run_lipmotion_cues(items: list[dict], mode: str, face, model=None) -> tuple[dict, dict]:
+    """lipmotion's Rhubarb cues (``-f rhubarb-tsv``), read back through :data:`CUE_SHAPES`.
+
+    What the cue files keep of the track: the cues lipmotion writes for each file, held over
+    their time spans, as openness, rounding and lip shape (rounding - spread / 3).
+    """
+    from lipmotion.export.base import LipSyncResult
+    from lipmotion.export.rhubarb import mouth_cues
+
+    out, secs = {}, {}
+    for it in items:
+        t0 = time.perf_counter()
+        f = analyze(load(it["wav"], rate=ANALYSIS_RATE))
+        track = map_features(f, mode=mode, model=model)
+        cues = mouth_cues(LipSyncResult(track, face.rig.mouth_track(track), "", f.duration))
+        secs[it["name"]] = time.perf_counter() - t0
+        times = np.arange(int(np.floor(f.duration * FRAME_RATE)) + 1) / FRAME_RATE
+        table = np.zeros((times.size, 3))
+        for c in cues:
+            table[(times >= c.start) & (times < c.end)] = CUE_SHAPES[c.value]
+        if cues:
+            table[times >= cues[-1].end] = CUE_SHAPES["X"]
+        shape = table[:, 1] - table[:, 2] / 3.0
+        out[it["name"]] = (times, table[:, 0], table[:, 1], shape)
     return out, secs
 
 
@@ -463,7 +531,8 @@ def run_oracle(items: list[dict], face) -> tuple[dict, dict]:
         t0 = time.perf_counter()
         f = analyze(load(it["wav"], rate=ANALYSIS_RATE))
         tg = frame_targets(it["phones"], f.times, labels=it["labels"])
-        art = np.column_stack([tg.openness, tg.rounding, tg.spread, tg.closure.astype(float)])
+        art = np.column_stack([tg.openness, tg.rounding, tg.spread, tg.closure.astype(float),
+                               tg.labiodental.astype(float)])
         dyn = MuscleDynamics(DynamicsParams.default(float(model.dynamics.get("time_scale", 1.0))),
                              model.frame_rate)
         v = dyn.process(control_targets(art))
@@ -571,12 +640,14 @@ def print_table(results: dict[str, dict[str, dict]]) -> None:
             print(f"{'':<26}{s + ' ':<13}({counted['files']} files, {counted['closure_count']} p/b/m scored; "
                   "each metric is the mean over the files)")
             print()
-    tgt = "".join(f"{'>= ' + format(v, '.2f'):>11}" if v else f"{'':>11}" for v in TARGETS.values())
-    print(f"{'target (issue 4)':<39}{tgt}")
+    for label, targets in (("target, track", TARGETS), ("target, cues read back", CUE_TARGETS)):
+        tgt = "".join(f"{'>= ' + format(v, '.2f'):>11}" if v else f"{'':>11}" for v in targets.values())
+        print(f"{label:<39}{tgt}")
 
 
 #: Short column names of the tools in the ``--ci`` table.
-SHORT_NAMES = {"lipmotion (causal)": "causal", "lipmotion cal. (offline)": "cal. offline",
+SHORT_NAMES = {"lipmotion (causal)": "causal", "lipmotion cues (offline)": "cues off.",
+               "lipmotion cues (causal)": "cues causal", "lipmotion cal. (offline)": "cal. offline",
                "lipmotion cal. (causal)": "cal. causal", "loudness baseline (RMS)": "RMS",
                "phone-target oracle": "oracle", "pylipsync 0.2.1": "pylipsync",
                "openfacefx 0.24 energy": "openfacefx"}
@@ -659,6 +730,9 @@ def main(argv=None) -> int:
         for mode in ("offline", "causal"):
             out, sp = run_lipmotion(items, mode, face)
             results[f"lipmotion ({mode})"] = evaluate(out, sp, items, w)
+        for mode in ("offline", "causal"):
+            out, sp = run_lipmotion_cues(items, mode, face)
+            results[f"lipmotion cues ({mode})"] = evaluate(out, sp, items, w)
         if args.calibrated:
             profiles = calibrated_profiles(work)
             synthetic = [it for it in items if it["set"] == "synthetic"]
@@ -689,7 +763,9 @@ def main(argv=None) -> int:
             parts = ", ".join(f"{s} {np.mean(v):.4f} (offline {v[0]:.4f}, causal {v[1]:.4f})"
                               for s, v in d.items())
             d4 = [np.mean(v) for k, v in d.items() if k in DEV_SETS_D4]
-            d4_text = f" (D4, without dev-en: {np.mean(d4):.4f})" if len(d4) == len(DEV_SETS_D4) else ""
+            d5 = [np.mean(v) for k, v in d.items() if k in DEV_SETS_D5]
+            d4_text = (f" (D5, without dev-so: {np.mean(d5):.4f}; D4, without dev-en too: "
+                       f"{np.mean(d4):.4f})" if len(d5) == len(DEV_SETS_D5) else "")
             print(f"{label} = {np.mean([np.mean(v) for v in d.values()]):.4f}{d4_text}: {parts}")
     if args.json:
         args.json.write_text(json.dumps(results, indent=1))

@@ -135,3 +135,15 @@ def test_a_transcript_alone_is_aligned_by_pocketsphinx(tmp_path):
     assert [(p.name, why.split(":")[0]) for p, why in skipped] == [
         ("b.wav", "its transcript has a digit or a symbol, or no words (spell them out)"),
         ("c.wav", "words not in pocketsphinx's dictionary")]
+
+
+def test_every_format_libsndfile_reads_is_a_recording(tmp_path):
+    """FLAC, OGG and AIFF (and the rest libsndfile reads) are read like WAV; headerless raw is not."""
+    x = 0.3 * np.sin(2 * np.pi * 200 * np.arange(11025) / 11025)
+    for stem, fmt in (("a", "FLAC"), ("b", "OGG"), ("c", "AIFF")):
+        sf.write(tmp_path / f"{stem}.{fmt.lower()}", x, 11025, format=fmt)
+        (tmp_path / f"{stem}.phones").write_text("0.0 0.2 sil\n0.2 0.8 AA\n0.8 1.0 sil\n")
+    utts = ac.load_folder(tmp_path)
+    assert sorted(u.name for u in utts) == ["corpus:a", "corpus:b", "corpus:c"]
+    assert {".flac", ".ogg", ".aiff", ".wav"} <= ac.audio_suffixes()
+    assert ".raw" not in ac.audio_suffixes()

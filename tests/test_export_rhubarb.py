@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import re
 import xml.etree.ElementTree as ET
@@ -127,6 +128,29 @@ def test_each_shape_from_its_lip_posture(state, shape):
     assert value_at(cues, 0.5) == shape
 
 
+def test_a_short_closure_between_open_vowels_keeps_its_a():
+    """A 30-40 ms p between vowels that the mouth closes to within 15 % of its opening is an A,
+    lengthened to Rhubarb's 7 cs at the cost of its short neighbours."""
+    near = ({}, 0.3, 0.045, 1.0, 0.0)  # opening 0.035 face sizes: 10 % of the open vowel's
+    for dip in (0.03, 0.04):
+        result = build([(0.3, SILENCE), (0.06, OPEN), (dip, near), (0.06, MID), (0.3, OPEN),
+                        (0.3, SILENCE)], ramp=0.0)
+        cues = mouth_cues(result)
+        check_tiling(cues, result.duration)
+        assert "A" in [c.value for c in cues[1:-1]], cues
+
+
+def test_closures_are_read_against_the_rest_gap():
+    """A mesh whose lips part at rest (gap 0.12) closes for p/b/m when it returns to that gap."""
+    segments = [(0.3, ({}, 0.0, 0.12, 1.0, 0.0)), (0.3, OPEN), (0.2, ({}, 0.5, 0.12, 1.0, 0.0)),
+                (0.3, OPEN), (0.3, ({}, 0.0, 0.12, 1.0, 0.0))]
+    result = build(segments)
+    mouth = dataclasses.replace(result.mouth, rest_lip_gap=0.12 * FACE)
+    cues = mouth_cues(dataclasses.replace(result, mouth=mouth))
+    assert value_at(cues, 0.7) == "A"
+    assert value_at(cues, 0.5) in ("C", "D")  # opened 0.23 face sizes beyond the rest gap
+
+
 def test_slightly_rounded_open_mouth_is_e():
     e_state = ({"orbicularis_oris": 0.5}, 8.0, 0.2, 0.88, 0.03)
     cues = mouth_cues(build([(0.3, SILENCE), (0.4, e_state), (0.3, SILENCE)]))
@@ -186,7 +210,9 @@ def test_a_short_closure_is_kept_and_lengthened():
 
 def test_pauses_are_held_relaxed_or_closed_like_rhubarb():
     short = mouth_cues(build([(0.4, OPEN), (0.08, SILENCE), (0.4, OPEN)], ramp=0))
-    assert [c.value for c in short] == ["D"]  # < 12 cs: hold the previous shape
+    # < 12 cs of rest inside speech is no pause but the lips meeting (a stop, a p/b/m): the mesh
+    # closes them, so the cues do
+    assert [c.value for c in short] == ["D", "A", "D"]
     medium = mouth_cues(build([(0.4, OPEN), (0.25, SILENCE), (0.4, OPEN)], ramp=0))
     assert [c.value for c in medium] == ["D", "C", "D"]  # <= 35 cs: relax D -> C
     long = mouth_cues(build([(0.4, OPEN), (0.5, SILENCE), (0.4, OPEN)], ramp=0))

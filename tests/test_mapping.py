@@ -494,6 +494,37 @@ def test_articulation_rest_and_closure():
     assert rounded[0, ORB] > 0.8 and rounded[0, -1] == 0.0  # a rounded closure (m before u) stays round
 
 
+def test_articulation_labiodental_bares_the_upper_teeth_on_a_nearly_shut_mouth():
+    """f/v: the upper lip rises off a lower lip that does not drop, the jaw nearly shut; a p/b/m
+    in the same frame wins (lips meet), and four columns read as no labiodental at all."""
+    lev = MUSCLE_NAMES.index("levator_labii_superioris_left")
+    dep = MUSCLE_NAMES.index("depressor_labii_inferioris_left")
+    vowel, fv, both = control_targets(np.array([[0.6, 0, 0, 0, 0.0], [0.6, 0, 0, 0, 1.0],
+                                                [0.6, 0, 0, 1.0, 1.0]]))
+    assert fv[lev] >= 0.3 and fv[dep] == 0.0 and fv[-1] < 0.5 * vowel[-1]
+    assert np.all(both == 0.0)
+    art4 = np.array([[0.6, 0.2, 0.3, 0.05]])
+    assert np.array_equal(control_targets(art4), control_targets(np.hstack([art4, [[0.0]]])))
+
+
+def test_a_four_output_model_maps_with_no_labiodental(sentence):
+    """A model file trained before the labiodental output still loads, maps and saves as it was."""
+    m = default_model("offline")
+    d = m.to_dict()
+    d["w2"] = np.asarray(d["w2"])[:, :4].tolist()
+    d["b2"] = d["b2"][:4]
+    old = FrameModel.from_dict(d, source="old.json")
+    assert old.to_dict()["targets"] == ["open", "round", "spread", "closure"]
+    x = np.zeros((3, old.w1.shape[0]))
+    y = old.forward(x)
+    assert y.shape == (3, 5) and np.all(y[:, 4] == 0.0)
+    track = map_features(analyze(sentence[0]), mode="offline", model=old)
+    assert np.all(np.isfinite(track.jaw_angle)) and track.jaw_angle.max() > 2.0
+    d["w2"] = np.asarray(d["w2"])[:, :3].tolist()
+    with pytest.raises(LipmotionError, match="wrong shape"):
+        FrameModel.from_dict(d, source="bad.json")
+
+
 @pytest.mark.parametrize("mode", ["causal", "offline"])
 def test_shipped_model_provenance(mode):
     m = default_model(mode)

@@ -50,13 +50,14 @@ def test_shape_only_recordings_are_the_asterisk_prompts_when_asked(monkeypatch):
     monkeypatch.setattr(tm, "ASTERISK", True)  # every target trains
     assert not tm.shape_only_recording(prompt)
     assert tm.SHAPE_ONLY_WEIGHTS[0] == tm.SHAPE_ONLY_WEIGHTS[3] == 0.0 and tm.SHAPE_ONLY_WEIGHTS[1] > 0
+    assert tm.SHAPE_ONLY_WEIGHTS.size == tm.WEIGHTS.size
 
 
 def test_a_frame_with_zero_weight_on_a_target_does_not_train_it():
     """Per-frame loss weights: the openness and closure targets of shape-only frames do not count."""
     x, y, sw = _problem()
     per_frame = np.tile(sw, (x.shape[0], 1))
-    per_frame[::2] = tm.SHAPE_ONLY_WEIGHTS
+    per_frame[::2] = tm.SHAPE_ONLY_WEIGHTS[:4]
     other = y.copy()
     other[::2, 0] = 1.0 - other[::2, 0]  # other openness targets on the shape-only frames
     other[::2, 3] = 0.5
@@ -229,3 +230,18 @@ def test_check_tells_a_rerun_from_another_model():
         other = dataclasses.replace(shipped, b2=shipped.b2 + np.array([shift, 0.0, 0.0, 0.0]))
         deg, r = tm.jaw_difference(other, shipped, "offline")
         assert deg > tm.CHECK_JAW_DEG or r < tm.CHECK_JAW_R, (shift, deg, r)
+
+
+def test_speechocean_dev_speakers_are_held_out_of_training():
+    """24 dev speakers, six of each group (women, girls, men, boys), never among the trained ones."""
+    so = tm.speechocean_corpus
+    if not so.available():
+        pytest.skip(f"{so.CORPUS_DIR} not found")
+    info = so.speakers()
+    dev, train = so.set_speakers("dev"), so.set_speakers("train")
+    assert len(dev) >= 20 and not set(dev) & set(train) and len(dev) + len(train) == len(info)
+    groups = {(info[s][0], info[s][1] <= so.CHILD_MAX_AGE) for s in dev}
+    assert groups == {("f", True), ("f", False), ("m", True), ("m", False)}
+    assert so.dev_speakers() == dev  # the same split every time
+    assert tm.natural_recording(so.NAME_PREFIX + dev[0] + "/x~0")
+    assert not tm.natural_recording("mb-us1_03~0") and not tm.espeak_recording(so.NAME_PREFIX + "x")

@@ -3,7 +3,8 @@
 A folder (searched recursively) of recordings, each with its phone alignment beside it under
 the same stem::
 
-    DIR/<any/sub/folders>/<utt>.wav            any file soundfile reads (WAV, FLAC, OGG ...)
+    DIR/<any/sub/folders>/<utt>.wav            any format libsndfile reads (WAV, FLAC, OGG, AIFF,
+                                               MP3 ...: :func:`audio_suffixes`)
     DIR/<any/sub/folders>/<utt>.TextGrid       a Praat TextGrid with a phone tier (the Montreal
                                                Forced Aligner's output: tier ``phones``, or
                                                ``<speaker> - phones``), read with praatio
@@ -130,6 +131,17 @@ def _textgrid_phones(path: Path) -> list[tuple[float, float, str]]:
     return [(float(e.start), float(e.end), e.label) for e in tg.getTier(phone_tiers[0]).entries]
 
 
+def audio_suffixes() -> frozenset[str]:
+    """File suffixes of the audio formats this machine's libsndfile reads (``.wav``, ``.flac``,
+    ``.ogg``, ``.mp3`` with libsndfile >= 1.1, ...), plus their common aliases."""
+    import soundfile as sf
+
+    found = {"." + name.lower() for name in sf.available_formats()} - {".raw"}  # raw: no header
+    aliases = {".aiff": ".aif", ".ogg": ".oga", ".wav": ".wave"}
+    return frozenset(found | {alias for name, alias in aliases.items() if name in found}
+                     | ({".opus"} if ".ogg" in found else set()))
+
+
 def label_file(audio: Path, suffixes: tuple[str, ...] = LABEL_SUFFIXES) -> Path | None:
     """The alignment beside a recording (:data:`LABEL_SUFFIXES`), or None."""
     stem = audio.with_suffix("")
@@ -221,7 +233,7 @@ def load_folder(folder: str | os.PathLike, phone_map: dict[str, str] | None = No
     out = []
     aligner = None
     for audio in sorted(p for p in root.rglob("*") if p.is_file()):
-        if audio.suffix.lower() not in (".wav", ".flac", ".ogg", ".aiff", ".aif"):
+        if audio.suffix.lower() not in audio_suffixes():
             continue
         labels = label_file(audio)
         transcript = None if labels else label_file(audio, TRANSCRIPT_SUFFIXES)

@@ -549,6 +549,7 @@ import espeak_corpus  # noqa: E402
 import festival_corpus  # noqa: E402
 import mbrola_corpus  # noqa: E402
 import russian_corpus  # noqa: E402
+import speechocean_corpus  # noqa: E402
 
 from lipmotion.audio import ANALYSIS_RATE, Audio, load, resample, sample_path  # noqa: E402
 from lipmotion.features import analyze  # noqa: E402
@@ -577,6 +578,12 @@ FESTIVAL_SETS = ("train", "train-more", "train-hi-ca")
 RUSSIAN_SETS: tuple[str, ...] = ()
 #: Train on tools/mbrola_corpus.py's set too (recorded diphones of 13 MBROLA voices, 7 languages).
 MBROLA = True
+#: Train on the natural speech of speechocean762's *train* speakers too (96 speakers, children and
+#: adults, ``tools/speechocean_corpus.py``; its 24 dev speakers are never read here): each
+#: utterance as recorded and in SPEECHOCEAN_VARIANTS recording-condition variants, no speed
+#: perturbation (its speakers already span children's and men's vocal tracts).
+SPEECHOCEAN = True
+SPEECHOCEAN_VARIANTS = 1
 #: Train on the project's own corpora (espeak-ng, Festival, MBROLA and the options above).
 #: ``--no-builtin``: False, only the :data:`CORPORA` (then no Debian voice is needed).
 BUILTIN = True
@@ -594,7 +601,7 @@ ASTERISK: bool | str = False
 #: every second one, leaves the others to score dev-en's speaker on prompts not trained on.
 ASTERISK_PROMPTS = slice(None)
 #: The loss weights of a recording that trains the lip shape only (see :data:`ASTERISK`).
-SHAPE_ONLY_WEIGHTS = np.array([0.0, 0.7, 0.5, 0.0])
+SHAPE_ONLY_WEIGHTS = np.array([0.0, 0.7, 0.5, 0.0, 0.0])
 #: Speed-perturbation factors: each training utterance is also read at rate * alpha.
 SPEED_FACTORS = (1.12, 1.24)
 #: Every second training recording's cepstral-mean tracker starts at that recording's own speech
@@ -624,8 +631,8 @@ STRESS_GAIN_DB: tuple[float, float] | float = 0.0
 ESPEAK_WEIGHT = 1.0
 MAX_ITER = 800
 L2 = 3e-4
-#: Loss weights of the outputs (open, round, spread, closure).
-WEIGHTS = np.array([1.0, 0.7, 0.5, 0.7])
+#: Loss weights of the outputs (open, round, spread, closure, labiodental).
+WEIGHTS = np.array([1.0, 0.7, 0.5, 0.7, 0.5])
 #: The reference of speaker calibration (:func:`calibration_prototypes`): training voices only.
 CALIBRATION_VOICES = tuple(f"en-us+{v}" for v in espeak_corpus.TRAIN_VARIANTS
                            + espeak_corpus.EXTRA_TRAIN_VARIANTS)
@@ -765,6 +772,11 @@ def load_training_data() -> list[tuple]:
             utts += [(u, "espeak") for u in mbrola_corpus.synthesize_set()]
         if ASTERISK:  # after those too, for the same reason
             utts += [(u, "arpabet") for u in asterisk_corpus.load_set()[ASTERISK_PROMPTS]]
+        if SPEECHOCEAN and speechocean_corpus.available():  # after those, for the same reason
+            so = speechocean_corpus.load_set("train")
+            print(f"speechocean762 train: {len(so)} utterances "
+                  f"({sum(u.samples.size / u.rate for u in so):.0f} s)", flush=True)
+            utts += [(u, "arpabet") for u in so]
     for folder in CORPORA:  # after the built-in ones, whose seeds then stay what they were
         found, skipped = load_corpus(folder)
         print(f"{folder}: {len(found)} aligned recordings "
@@ -775,7 +787,7 @@ def load_training_data() -> list[tuple]:
         utts += [(u, "arpabet") for u in found]
     for i, (u, labels) in enumerate(utts):
         versions = [("", u.samples)]
-        for v in range(2):
+        for v in range(SPEECHOCEAN_VARIANTS if natural_recording(u.name) else 2):
             x = u.samples
             if FINAL_FADE:
                 x = final_fade(x, u.rate, u.phones, labels, SEED * 1000 + 10 * i + v + 5,
@@ -791,6 +803,8 @@ def load_training_data() -> list[tuple]:
     # speed-perturbed versions, after all the originals (the training-fit report samples those)
     for j, alpha in enumerate(SPEED_FACTORS):
         for i, (u, labels) in enumerate(utts):
+            if natural_recording(u.name):
+                continue
             v = speed_perturb(u, alpha)
             x = v.samples if (i + j) % 3 == 0 else conditions(v.samples, v.rate,
                                                               SEED * 1000 + 10 * i + 2 + j)
@@ -877,9 +891,14 @@ class MLP:
         return res
 
 
+def natural_recording(name: str) -> bool:
+    """Whether the training recording ``name`` is speechocean762's (natural speech, many speakers)."""
+    return name.startswith(speechocean_corpus.NAME_PREFIX)
+
+
 def espeak_recording(name: str) -> bool:
     """Whether the training recording ``name`` (or a variant of it) is espeak-ng's formant synthesis."""
-    return not name.startswith(("fest_", "mb-", asterisk_corpus.NAME_PREFIX,
+    return not name.startswith(("fest_", "mb-", asterisk_corpus.NAME_PREFIX, speechocean_corpus.NAME_PREFIX,
                                 russian_corpus.NAME_PREFIX, aligned_corpus.NAME_PREFIX))
 
 
@@ -907,7 +926,8 @@ def train(modes: tuple[str, ...] = tuple(MODEL_FILES)) -> dict[str, FrameModel]:
     # reference cepstral mean: frames clearly in speech (of the synthetic and recorded-diphone
     # corpora: the Asterisk prompts, one speaker, do not move it)
     cs = np.vstack([f.lpcc[~t.pause & (f.energy_db > np.percentile(f.energy_db, 50)), :ORDER]
-                    for name, f, t, _ in items if not name.startswith(asterisk_corpus.NAME_PREFIX)])
+                    for name, f, t, _ in items
+                    if not name.startswith((asterisk_corpus.NAME_PREFIX, speechocean_corpus.NAME_PREFIX))])
     lpcc_mean = cs.mean(axis=0)
     prototypes = calibration_prototypes()
     models = {}
@@ -932,7 +952,8 @@ def fit(items: list[tuple], lpcc_mean: np.ndarray, prototypes: dict, mode: str,
             own = Profile(cepstrum_mean=f.lpcc[e > np.percentile(e, 50), :ORDER].mean(axis=0))
         x, loud = model_inputs(f, pm, own)
         xs.append(x)
-        ys.append(np.column_stack([t.openness, t.rounding, t.spread, t.closure.astype(float)]))
+        ys.append(np.column_stack([t.openness, t.rounding, t.spread, t.closure.astype(float),
+                                   t.labiodental.astype(float)]))
         keep.append(loud > 0)
         labels.append(t)
         shape_only.append(np.full(loud.size, shape_only_recording(name)))
@@ -988,6 +1009,11 @@ def corpus_meta() -> dict:
             [f"mbrola:{v}" for v in mbrola_corpus.VOICES] if MBROLA else [])
         sets = list(TRAIN_SETS) + [f"festival:{w}" for w in FESTIVAL_SETS] + [
             f"russian:{w}" for w in RUSSIAN_SETS] + (["mbrola:train"] if MBROLA else [])
+        if SPEECHOCEAN and speechocean_corpus.available():
+            parts.append(f"{speechocean_corpus.CREDIT} (tools/speechocean_corpus.py; "
+                         f"{SPEECHOCEAN_VARIANTS} recording-condition variant each, no speed versions)")
+            voices.append(f"speechocean762:{len(speechocean_corpus.set_speakers('train'))} speakers")
+            sets.append("speechocean762:train")
     for folder in CORPORA:
         parts.append(f"aligned corpus {Path(folder).name} (tools/aligned_corpus.py)")
         sets.append(f"corpus:{Path(folder).name}")

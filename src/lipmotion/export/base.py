@@ -75,6 +75,17 @@ class LipSyncResult:
         return str(Path(self.sound_file).absolute()) if self.sound_file else ""
 
 
+#: Contraction and jaw angle (degrees) below which the face is idle (at or returning to rest).
+ACTIVE_CONTRACTION: float = 0.1
+ACTIVE_JAW_DEG: float = 1.5
+#: A rest shorter than this inside speech is a closure or a stop, not a pause, seconds.
+IDLE_MIN_S: float = 0.12
+#: Opening (over face size) at or under which the lips count as closed, and the share of the
+#: recording's open mouth under which they do too (:meth:`LipState.lips_closed`).
+CLOSED_GAP: float = 0.03
+CLOSED_SHARE: float = 0.15
+
+
 def _interp(times: np.ndarray, xp: np.ndarray, fp: np.ndarray, fill: float) -> np.ndarray:
     if xp.size == 0:
         return np.full(times.shape, fill, dtype=np.float64)
@@ -99,6 +110,8 @@ class LipState:
         Muscle contractions in :data:`~lipmotion.controls.MUSCLE_NAMES` order.
     jaw_angle : ndarray, shape (T,)
         Degrees.
+    rest_gap : float
+        Lip gap / face size of the rest face (0 where the lips meet at rest).
     """
 
     times: np.ndarray
@@ -107,6 +120,7 @@ class LipState:
     protrusion: np.ndarray
     contractions: np.ndarray
     jaw_angle: np.ndarray
+    rest_gap: float = 0.0
 
     @classmethod
     def sample(cls, track: ControlTrack, mouth: MouthTrack, times: np.ndarray) -> LipState:
@@ -117,7 +131,47 @@ class LipState:
         gap = _interp(times, mt, mouth.lip_gap_norm, mouth.rest_lip_gap / mouth.face_size)
         width = _interp(times, mt, mouth.mouth_width_norm, 1.0)
         prot = _interp(times, mt, mouth.lip_protrusion_norm, 0.0)
-        return cls(times, gap, width, prot, controls.contractions, controls.jaw_angle)
+        return cls(times, gap, width, prot, controls.contractions, controls.jaw_angle,
+                   float(mouth.rest_lip_gap / mouth.face_size))
+
+    @property
+    def opening(self) -> np.ndarray:
+        """How far the lips are apart beyond their rest gap, over face size, shape (T,)."""
+        return np.maximum(self.gap - self.rest_gap, 0.0)
+
+    @property
+    def active(self) -> np.ndarray:
+        """Whether the face is moving (speech), not at or returning to rest, shape (T,) bool."""
+        return (np.max(np.abs(self.contractions), axis=1, initial=0.0) >= ACTIVE_CONTRACTION) | (
+            np.abs(self.jaw_angle) >= ACTIVE_JAW_DEG)
+
+    @property
+    def speaking(self) -> np.ndarray:
+        """:attr:`active`, with rests shorter than :data:`IDLE_MIN_S` inside speech filled in:
+        a p/b/m shuts the jaw and relaxes every muscle for a moment, which is no pause."""
+        speaking = self.active.copy()
+        if self.times.size < 2 or not speaking.any():
+            return speaking
+        dt = float(np.median(np.diff(self.times)))
+        edges = np.flatnonzero(np.diff(speaking.astype(np.int8)))
+        starts, ends = edges[speaking[edges]] + 1, edges[~speaking[edges]] + 1  # rest runs
+        for a in starts:
+            b = ends[ends > a]
+            if b.size and (b[0] - a) * dt < IDLE_MIN_S:
+                speaking[a:b[0]] = True
+        return speaking
+
+    def lips_closed(self) -> np.ndarray:
+        """Where the lips meet in speech (p, b, m), shape (T,) bool.
+
+        Speaking frames (:attr:`speaking`) whose opening is at most :data:`CLOSED_GAP` face sizes or
+        :data:`CLOSED_SHARE` of the recording's open mouth (the 95th percentile of the
+        opening over active frames), whichever is larger: a short bilabial that the
+        mouth closes to within 15 % of its open gap is a closure, as the eye reads it.
+        """
+        opening, speaking = self.opening, self.speaking
+        ref = float(np.percentile(opening[speaking], 95)) if speaking.any() else 0.0
+        return speaking & (opening <= max(CLOSED_GAP, CLOSED_SHARE * ref))
 
     def muscle(self, name: str) -> np.ndarray:
         """One muscle's contraction, shape (T,)."""

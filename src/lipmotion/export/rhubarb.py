@@ -11,12 +11,13 @@ Shapes (Rhubarb's README) and how lipmotion chooses them
 --------------------------------------------------------
 lipmotion recognises no phonemes; it reads the lip state of the driven face
 (:class:`~lipmotion.export.base.LipState`, sampled every centisecond): the lip
-gap g and mouth width w (both over the rig's face size; w = 1 at rest), the lip
+gap g beyond its rest gap and mouth width w (both over the rig's face size; w = 1 at rest), the lip
 protrusion p, the contractions and the jaw angle.
 
 =====  ================================  ========================================
-A      closed, slight pressure (P B M)   g < 0.04 while the face is active (and
-                                         not puckered)
+A      closed, slight pressure (P B M)   the lips closed while the face is active:
+                                         g <= max(0.03, 15 % of the recording's
+                                         open g) (``LipState.lips_closed``)
 B      slightly open, teeth together     0.04 <= g < 0.12
 C      open (EH, AE)                     0.12 <= g < 0.25
 D      wide open (AA)                    g >= 0.25
@@ -41,7 +42,9 @@ G and H depend on what the lip model cannot show, so they are approximations
 that fire only when the state supports them:
 
 * G (F/V): lipmotion's muscles cannot lift the lower lip to the upper teeth.
-  What it can show is the upper lip raised off a nearly closed mouth: G is
+  What it can show is the upper lip raised off a nearly closed mouth, which
+  the mapping makes for f and v (its labiodental output,
+  :mod:`lipmotion.mapping.articulation`): G is
   chosen when the mean levator labii superioris contraction is >= 0.3 and at
   least twice the mean depressor labii inferioris, the jaw is under 6 degrees,
   the lips are not rounded and g < 0.12 (A or B otherwise).
@@ -60,7 +63,9 @@ After the per-centisecond classification:
    between closures (a P/B/M or a syllable) is kept and lengthened to 7 cs,
    preferably to the left (anticipation, at most 6 cs, Rhubarb's
    ``maxExtensionDuration``) then to the right, taking time from neighbours
-   that stay >= 7 cs. Any other short cue joins the neighbour of the same
+   that stay >= 7 cs; a closure takes it even if a neighbour then falls
+   short (that neighbour is joined to the next), so every P/B/M the mesh
+   closes for keeps its A. Any other short cue joins the neighbour of the same
    kind (idle / closed / open) or else the one closest in Rhubarb's effort
    matrix. Short pauses between two shapes are left to step 2.
 2. Pauses (X between two shapes) are animated as Rhubarb's
@@ -102,6 +107,7 @@ from typing import ClassVar, NamedTuple
 import numpy as np
 
 from ..errors import LipmotionError
+from . import base
 from .base import Exporter, LipState, LipSyncResult, require_mouth
 
 #: Rhubarb's mouth shapes, in its enum order.
@@ -155,8 +161,8 @@ ROUND_HYSTERESIS: float = 0.1
 #: Mouth width (over rest) from which an open mouth counts as spread (H).
 SPREAD_WIDTH: float = 1.05
 #: Contraction and jaw angle (degrees) below which the face is idle (X).
-ACTIVE_CONTRACTION: float = 0.1
-ACTIVE_JAW_DEG: float = 1.5
+ACTIVE_CONTRACTION: float = base.ACTIVE_CONTRACTION
+ACTIVE_JAW_DEG: float = base.ACTIVE_JAW_DEG
 #: G (F/V): levator contraction, levator / depressor ratio, largest jaw angle (degrees).
 G_LEVATOR: float = 0.3
 G_RATIO: float = 2.0
@@ -232,9 +238,9 @@ def classify_shapes(state: LipState) -> list[str]:
     :func:`mouth_cues` maps it onto the chosen shape set.
     """
     n = state.times.size
-    active = (np.max(np.abs(state.contractions), axis=1, initial=0.0) >= ACTIVE_CONTRACTION) | (
-        np.abs(state.jaw_angle) >= ACTIVE_JAW_DEG
-    )
+    active = state.speaking
+    closed = state.lips_closed()
+    opening = state.opening
     rounding = np.maximum(
         (1.0 - state.width) / ROUND_NARROWING, state.protrusion / ROUND_PROTRUSION
     )
@@ -246,19 +252,21 @@ def classify_shapes(state: LipState) -> list[str]:
         & (np.abs(state.jaw_angle) < G_MAX_JAW_DEG)
     )
     shapes: list[str] = []
-    gap_level = int(np.searchsorted(GAP_THRESHOLDS, state.gap[0], side="right")) if n else 0
+    gap_level = int(np.searchsorted(GAP_THRESHOLDS, opening[0], side="right")) if n else 0
     round_level = int(np.searchsorted(ROUND_THRESHOLDS, rounding[0], side="right")) if n else 0
     for i in range(n):
-        gap_level = _level(state.gap[i], gap_level, GAP_THRESHOLDS, GAP_HYSTERESIS)
+        gap_level = _level(opening[i], gap_level, GAP_THRESHOLDS, GAP_HYSTERESIS)
         round_level = _level(rounding[i], round_level, ROUND_THRESHOLDS, ROUND_HYSTERESIS)
         if not active[i]:
             shapes.append("X")
+        elif round_level == 0 and gap_level <= 1 and g_pose[i]:
+            shapes.append("G")
+        elif closed[i]:
+            shapes.append("A")
         elif round_level == 2:
             shapes.append("F" if gap_level <= 2 else "E")
         elif round_level == 1:
             shapes.append("A" if gap_level == 0 else "E")
-        elif gap_level <= 1 and g_pose[i]:
-            shapes.append("G")
         elif gap_level == 0:
             shapes.append("A")
         elif gap_level == 1:
@@ -329,10 +337,12 @@ def _remove_short_cues(runs: list[list], min_cs: int, leave_pauses: bool = False
         kind = _kind(shape)
         neighbour_kinds = {_kind(runs[j][0]) for j in (i - 1, i + 1) if 0 <= j < len(runs)}
         if kind != "idle" and kind not in neighbour_kinds:
-            # a closure or an opening of its own: lengthen it if the neighbours can spare time
+            # a closure or an opening of its own: lengthen it if the neighbours can spare time;
+            # a lip closure (P B M) takes it whatever they keep, the mouth must show it
             need = min_cs - d
-            left_spare = runs[i - 1][1] - min_cs if i > 0 else 0
-            right_spare = runs[i + 1][1] - min_cs if i + 1 < len(runs) else 0
+            keep = 1 if kind == "closed" else min_cs
+            left_spare = runs[i - 1][1] - keep if i > 0 else 0
+            right_spare = runs[i + 1][1] - keep if i + 1 < len(runs) else 0
             take_left = max(0, min(need, MAX_EXTENSION_CS, left_spare))
             take_right = max(0, min(need - take_left, right_spare))
             if take_left + take_right == need:

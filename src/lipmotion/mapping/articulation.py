@@ -1,15 +1,17 @@
 """Articulatory targets -> control targets (11 contractions + jaw angle).
 
-The frame model gives four numbers per frame in 0..1: ``open``, ``round``,
-``spread`` and ``closure``. They become muscle contractions and a jaw angle
+The frame model gives five numbers per frame in 0..1: ``open``, ``round``,
+``spread``, ``closure`` and ``labiodental`` (0 from a four-output model). They become muscle contractions and a jaw angle
 by a fixed, symmetric, linear recipe (after the visible effects in PAPER.md's
 muscle table and the jaw facts in FACE.md)::
 
     k      = clip((closure - 0.10) / 0.30, 0, 1) (closure sharpened)
-    o      = open * (1 - k)                       (a closure wins over opening)
+    f      = clip((labiodental - 0.20) / 0.30, 0, 1)  (f/v sharpened)
+    o      = open * (1 - k) * (1 - 0.6 f)         (a closure wins over opening; f/v nearly shut)
     theta  = jaw_max_deg * o                      (jaw: 11 degrees at full opening)
-    depressor_labii_inferioris = 0.45 * o         (lower lip drops)
-    levator_labii_superioris   = 0.25 * o         (upper lip rises)
+    depressor_labii_inferioris = 0.45 * o * (1 - f)   (lower lip drops, not on f/v)
+    levator_labii_superioris   = 0.25 * o + 0.35 f    (upper lip rises; on f/v off the lower
+                                                       lip, baring the upper teeth on it)
     depressor_anguli_oris      = 0.10 * o * (1 - spread)
     orbicularis_oris           = 0.85 * round                    (rounding)
     risorius                   = 0.55 * spread * (1 - round)     (mouth widens)
@@ -83,13 +85,20 @@ COEFFICIENTS: dict[str, float] = {
 #: takes look like closures in loudness, relative level and envelope dip too.
 CLOSURE_LOW: float = 0.10
 CLOSURE_HIGH: float = 0.40
+#: The labiodental (f, v) output is sharpened the same way between these.
+LABIODENTAL_LOW: float = 0.20
+LABIODENTAL_HIGH: float = 0.50
+#: How far f/v shut the opening, and how far they raise the upper lip (levator contraction).
+LABIODENTAL_SHUT: float = 0.6
+LABIODENTAL_LEVATOR: float = 0.35
 
 _IDX = {name: i for i, name in enumerate(CONTROL_NAMES)}
 
 
 def control_targets(art: np.ndarray, jaw_max_deg: float = JAW_MAX_DEG,
                     gains: dict[str, float] | None = None) -> np.ndarray:
-    """Map articulatory targets (T, 4: open, round, spread, closure) to controls (T, 12).
+    """Map articulatory targets (T, 5: open, round, spread, closure, labiodental; or T, 4 without
+    the last) to controls (T, 12).
 
     Columns of the result follow :data:`~lipmotion.controls.CONTROL_NAMES`
     (11 contractions, then the jaw angle in degrees).
@@ -100,7 +109,9 @@ def control_targets(art: np.ndarray, jaw_max_deg: float = JAW_MAX_DEG,
     rd = np.clip(art[:, 1] * g["round"], 0.0, 1.0)
     sp = np.clip(art[:, 2] * g["spread"], 0.0, 1.0)
     cl = np.clip((art[:, 3] - CLOSURE_LOW) / (CLOSURE_HIGH - CLOSURE_LOW), 0.0, 1.0)
-    o = op * (1.0 - cl)
+    fv = (np.clip((art[:, 4] - LABIODENTAL_LOW) / (LABIODENTAL_HIGH - LABIODENTAL_LOW), 0.0, 1.0)
+          if art.shape[1] > 4 else np.zeros(art.shape[0])) * (1.0 - cl)
+    o = op * (1.0 - cl) * (1.0 - LABIODENTAL_SHUT * fv)
     c = COEFFICIENTS
     out = np.zeros((art.shape[0], N_MUSCLES + 1))
 
@@ -108,8 +119,8 @@ def control_targets(art: np.ndarray, jaw_max_deg: float = JAW_MAX_DEG,
         out[:, _IDX[f"{stem}_left"]] = value
         out[:, _IDX[f"{stem}_right"]] = value
 
-    both("depressor_labii_inferioris", c["depressor_labii_inferioris"] * o)
-    both("levator_labii_superioris", c["levator_labii_superioris"] * o)
+    both("depressor_labii_inferioris", c["depressor_labii_inferioris"] * o * (1.0 - fv))
+    both("levator_labii_superioris", c["levator_labii_superioris"] * o + LABIODENTAL_LEVATOR * fv)
     both("depressor_anguli_oris", c["depressor_anguli_oris"] * o * (1.0 - sp))
     both("risorius", c["risorius"] * sp * (1.0 - rd))
     both("zygomaticus_major", c["zygomaticus_major"] * sp)

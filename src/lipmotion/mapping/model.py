@@ -41,8 +41,9 @@ import numpy as np
 from ..errors import LipmotionError
 from ..features import levinson
 
-#: Output names of the frame model, in order.
-TARGET_NAMES: tuple[str, ...] = ("open", "round", "spread", "closure")
+#: Output names of the frame model, in order. A model trained before the labiodental output
+#: (f, v: the lower lip to the upper teeth) has the first four; its labiodental output reads 0.
+TARGET_NAMES: tuple[str, ...] = ("open", "round", "spread", "closure", "labiodental")
 
 #: Where the shipped models live inside the package, per mapping mode: the causal (live) network
 #: sees 2 frames of the future, the offline one 6 (``tools/train_mapping.py``). Both are trained on
@@ -243,7 +244,7 @@ class FrameModel:
         Frames per second the model was trained at.
     in_mean, in_std : ndarray (n_in,)
         Input standardisation.
-    w1 (n_in, n_hidden), b1, w2 (n_hidden, 4), b2 : ndarray
+    w1 (n_in, n_hidden), b1, w2 (n_hidden, 5; 4 before the labiodental output), b2 : ndarray
         Network weights.
     lpcc_mean : ndarray (order,)
         Mean LPCC of the training speech (the cepstral normaliser's reference).
@@ -284,16 +285,19 @@ class FrameModel:
         return self.level_inputs + self.order + N_FORMANTS
 
     def forward(self, x: np.ndarray) -> np.ndarray:
-        """Network outputs (T, 4) in 0..1 for stacked inputs x (T, n_in)."""
+        """Network outputs (T, 5: :data:`TARGET_NAMES`) in 0..1 for stacked inputs x (T, n_in)."""
         h = np.tanh(((x - self.in_mean) / self.in_std) @ self.w1 + self.b1)
         z = h @ self.w2 + self.b2
-        return 1.0 / (1.0 + np.exp(-np.clip(z, -40, 40)))
+        y = 1.0 / (1.0 + np.exp(-np.clip(z, -40, 40)))
+        if y.shape[1] < len(TARGET_NAMES):  # a four-output model: no labiodental output
+            y = np.hstack([y, np.zeros((y.shape[0], len(TARGET_NAMES) - y.shape[1]))])
+        return y
 
     def to_dict(self) -> dict:
         return {
             "format": "lipmotion-frame-model", "version": 1,
             "past": self.past, "ahead": self.ahead, "order": self.order,
-            "frame_rate": self.frame_rate, "targets": list(TARGET_NAMES),
+            "frame_rate": self.frame_rate, "targets": list(TARGET_NAMES[:self.w2.shape[1]]),
             "in_mean": _r(self.in_mean), "in_std": _r(self.in_std),
             "w1": _r(self.w1), "b1": _r(self.b1), "w2": _r(self.w2), "b2": _r(self.b2),
             "lpcc_mean": _r(self.lpcc_mean),
@@ -325,7 +329,7 @@ class FrameModel:
         except (KeyError, ValueError, TypeError) as exc:
             raise LipmotionError(f"{source}: not a valid lipmotion frame model ({exc})") from None
         n_in = (m.past + m.ahead + 1) * m.n_inputs_per_frame
-        if m.w1.shape[0] != n_in or m.w2.shape[1] != len(TARGET_NAMES):
+        if m.w1.shape[0] != n_in or m.w2.shape[1] not in (len(TARGET_NAMES) - 1, len(TARGET_NAMES)):
             raise LipmotionError(f"{source}: frame model weights have the wrong shape")
         return m
 

@@ -45,7 +45,8 @@ near-open front    0.90      0         AE / a&
 open               1.00      0         AA / a A a:
 =================  ========  ========  =====================================
 
-``closure`` is 1 on P, B, M (p, b, m, pF), where the lips must meet.
+``closure`` is 1 on P, B, M (p, b, m, pF), where the lips must meet;
+``labiodental`` is 1 on F, V (f, v), where the lower lip goes to the upper teeth.
 ``spread`` (lip spreading; trains the frame model, and the accuracy benchmark's
 ``r_shape`` scores it) is
 IY/i 1.0, IH/I 0.7, e 0.6, EH/E 0.4, AE 0.3, Y/j 0.5, else 0.
@@ -129,6 +130,8 @@ class PhoneTarget:
         Lip spreading (i, I, e: 1, 0.7, 0.6 ...).
     closure : bool
         The lips must meet (p, b, m).
+    labiodental : bool
+        The lower lip goes to the upper teeth (f, v).
     vowel : bool
     pause : bool
     """
@@ -142,6 +145,7 @@ class PhoneTarget:
     pause: bool
     spread_start: float = 0.0
     spread_end: float = 0.0
+    labiodental: bool = False
 
 
 _PAUSE = PhoneTarget(0.0, 0.0, 0.0, 0.0, False, False, True)
@@ -181,7 +185,7 @@ def espeak_target(label: str) -> PhoneTarget:
         if key in _ESPEAK_CONSONANTS:
             o, r, c = _ESPEAK_CONSONANTS[key]
             sp = _ESPEAK_SPREAD.get(key, 0.0)
-            return PhoneTarget(o, o, r, r, bool(c), False, False, sp, sp)
+            return PhoneTarget(o, o, r, r, bool(c), False, False, sp, sp, key in ("f", "v"))
     if core[:1] in _ESPEAK_VOWELS:
         o, r = _ESPEAK_VOWELS[core[0]]
         return PhoneTarget(o, o, r, r, False, True, False)
@@ -206,7 +210,8 @@ def arpabet_target(label: str) -> PhoneTarget:
     if lab in ARPABET:
         o, r, c = ARPABET[lab]
         sp = ARPABET_SPREAD.get(lab, 0.0)
-        return PhoneTarget(o, o, r, r, bool(c), lab in ARPABET_VOWELS, False, sp, sp)
+        return PhoneTarget(o, o, r, r, bool(c), lab in ARPABET_VOWELS, False, sp, sp,
+                           lab in ("F", "V"))
     return PhoneTarget(0.25, 0.25, 0.0, 0.0, False, False, False)
 
 
@@ -225,6 +230,8 @@ class FrameTargets:
     closure, vowel, pause : ndarray bool (T,)
         The frame lies in a p/b/m, a vowel, a pause.
     segments : list of (start_s, end_s, PhoneTarget)
+    labiodental : ndarray bool (T,)
+        The frame lies in an f or v.
     """
 
     times: np.ndarray
@@ -237,6 +244,7 @@ class FrameTargets:
     vowel: np.ndarray
     pause: np.ndarray
     segments: list
+    labiodental: np.ndarray
 
 
 def read_phones(path) -> list[tuple[float, float, str]]:
@@ -277,6 +285,7 @@ def frame_targets(phones: list[tuple[float, float, str]], times: np.ndarray,
     ro = np.zeros(T)
     sp = np.zeros(T)
     cl = np.zeros(T, bool)
+    ld = np.zeros(T, bool)
     vo = np.zeros(T, bool)
     pa = np.ones(T, bool)
     for s, e, tg in segs:
@@ -288,6 +297,7 @@ def frame_targets(phones: list[tuple[float, float, str]], times: np.ndarray,
         ro[m] = tg.round_start + (tg.round_end - tg.round_start) * frac
         sp[m] = tg.spread_start + (tg.spread_end - tg.spread_start) * frac
         cl[m] = tg.closure
+        ld[m] = tg.labiodental
         vo[m] = tg.vowel
         pa[m] = tg.pause
     if smooth_s > 0 and T > 1:
@@ -301,4 +311,4 @@ def frame_targets(phones: list[tuple[float, float, str]], times: np.ndarray,
         sps = np.convolve(np.pad(sp, half, mode="edge"), k, mode="valid")
     else:
         ops, ros, sps = op.copy(), ro.copy(), sp.copy()
-    return FrameTargets(times, ops, ros, sps, op, ro, cl, vo, pa, segs)
+    return FrameTargets(times, ops, ros, sps, op, ro, cl, vo, pa, segs, ld)

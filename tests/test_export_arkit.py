@@ -18,7 +18,7 @@ from lipmotion.export import (
     arkit_weights,
     export,
 )
-from lipmotion.export.arkit import format_timecode
+from lipmotion.export.arkit import PRESS_WEIGHT, format_timecode
 from lipmotion.face.measures import MouthTrack
 
 FACE = 50.0
@@ -42,6 +42,7 @@ MAPPED = {
     "jawOpen", "mouthClose", "mouthFunnel", "mouthPucker", "mouthSmileLeft", "mouthSmileRight",
     "mouthFrownLeft", "mouthFrownRight", "mouthStretchLeft", "mouthStretchRight",
     "mouthUpperUpLeft", "mouthUpperUpRight", "mouthLowerDownLeft", "mouthLowerDownRight",
+    "mouthPressLeft", "mouthPressRight", "mouthRollLower",
 }
 
 
@@ -93,8 +94,52 @@ def test_jaw_open_from_the_jaw_angle():
 def test_each_muscle_drives_its_shape_on_the_same_side(muscle, shape):
     names, w = arkit_weights(one_frame_track(**{muscle: 0.7}))
     assert w[0, names.index(shape)] == pytest.approx(0.7)
-    others = [n for n in names if n != shape]
+    # an upper lip raised off a shut mouth is also the f/v lip (the lower lip to the teeth)
+    also = {"mouthRollLower"} if muscle.startswith("levator") else set()
+    others = [n for n in names if n != shape and n not in also]
     assert all(w[0, names.index(n)] == 0 for n in others)
+
+
+def _mouth(gap_norm, n=1, rest_gap_norm=0.0):
+    t = np.arange(n) / 100
+    return MouthTrack(t, np.full(n, gap_norm * FACE), np.full(n, FACE), np.zeros(n), FACE,
+                      rest_gap_norm * FACE, FACE)
+
+
+def test_closures_press_the_lips_and_fv_rolls_the_lower_lip_in():
+    """The ARKit table of the lip shapes: p/b/m -> mouthPress (+ mouthClose with the jaw open),
+    f/v -> mouthRollLower, rounded -> mouthFunnel/mouthPucker, spread -> mouthStretch/mouthSmile."""
+    # a closure inside speech: the lips meet, every muscle relaxed for 6 cs between two vowels
+    n = 40
+    t = np.arange(n) / 100
+    c = np.zeros((n, N_MUSCLES))
+    c[:, MUSCLE_NAMES.index("depressor_labii_inferioris_left")] = 0.3
+    c[:, MUSCLE_NAMES.index("depressor_labii_inferioris_right")] = 0.3
+    jaw = np.full(n, 8.0)
+    c[17:23], jaw[17:23] = 0.0, 0.0
+    gap = np.full(n, 0.3)
+    gap[17:23] = 0.0
+    mouth = MouthTrack(t, gap * FACE, np.full(n, FACE), np.zeros(n), FACE, 0.0, FACE)
+    names, w = arkit_weights(ControlTrack(t, c, jaw, 0.4), mouth)
+    press = w[:, names.index("mouthPressLeft")]
+    assert press[20] == pytest.approx(PRESS_WEIGHT) and press[5] == 0.0
+    assert np.array_equal(press, w[:, names.index("mouthPressRight")])
+    # rest at the start of a recording presses nothing
+    idle = arkit_weights(one_frame_track(), _mouth(0.0))[1]
+    assert idle[0, names.index("mouthPressLeft")] == 0.0
+    fv = one_frame_track(jaw=2.0, levator_labii_superioris_left=0.4,
+                         levator_labii_superioris_right=0.4)
+    assert weight(fv, "mouthRollLower") == 1.0
+    vowel = one_frame_track(jaw=10.0, levator_labii_superioris_left=0.15,
+                            levator_labii_superioris_right=0.15,
+                            depressor_labii_inferioris_left=0.27,
+                            depressor_labii_inferioris_right=0.27)
+    assert weight(vowel, "mouthRollLower") == 0.0  # an open vowel raises both lips: no f/v
+    rounded = one_frame_track(jaw=4.0, orbicularis_oris=0.8)
+    assert weight(rounded, "mouthPucker") + weight(rounded, "mouthFunnel") == pytest.approx(0.8)
+    spread = one_frame_track(jaw=3.0, risorius_left=0.5, risorius_right=0.5,
+                             zygomaticus_major_left=0.15, zygomaticus_major_right=0.15)
+    assert weight(spread, "mouthStretchLeft") == 0.5 and weight(spread, "mouthSmileRight") == 0.15
 
 
 def test_orbicularis_is_a_pucker_when_closed_and_a_funnel_when_open():

@@ -60,6 +60,15 @@ def test_the_dominant_viseme_follows_the_lip_posture(state, viseme):
     assert middle.max() > 0.5
 
 
+def test_a_closure_that_relaxes_every_muscle_between_vowels_is_pp_not_sil():
+    """A p/b/m shuts the jaw and relaxes the muscles for a few centiseconds: PP, not silence."""
+    relaxed_closed = ({}, 0.0, 0.01, 1.0, 0.0)
+    result, per = steady([SILENCE, OPEN, relaxed_closed, OPEN, SILENCE], seconds=0.06)
+    names, w = viseme_weights(result)
+    assert names[int(np.argmax(w[2 * per + per // 2]))] == "PP"
+    assert names[int(np.argmax(w[per // 2]))] == "sil"  # rest before the first vowel stays sil
+
+
 def test_weights_are_a_partition_of_one():
     rng = np.random.default_rng(3)
     n = 300

@@ -4,7 +4,10 @@ Apple's ARKit describes a face by 52 blendshape coefficients in [0, 1]
 (``ARFaceAnchor.BlendShapeLocation``). Epic's Live Link Face app records them as
 a CSV that Unreal's LiveLinkFaceImporter and Blender / Maya / MotionBuilder
 tools import. lipmotion derives the mouth and jaw coefficients from its control
-vector (the paper's 11 muscles and the jaw angle); all others are 0.
+vector (the paper's 11 muscles and the jaw angle) and the mouth measures of
+the driven face: closures press the lips (``mouthPress``), rounded vowels
+funnel and pucker them, spread ones stretch and smile, f and v roll the lower
+lip in; the eye, brow, cheek, nose and tongue shapes are 0.
 
 Left and right
 --------------
@@ -20,6 +23,16 @@ jawOpen                            jaw angle / 25 degrees, clipped to [0, 1]
 mouthClose                         jawOpen * lips closed (1 - lip gap / 0.04 face
                                    sizes, clipped), the lips held together while
                                    the jaw is open; 0 without mouth measures
+mouthPressLeft / Right             the lips meeting in speech (p, b, m): 0.5 * (1 -
+                                   lip opening beyond rest / 0.04 face sizes,
+                                   clipped) on speaking frames (``LipState``'s
+                                   ``speaking``: active, or a rest under 12 cs
+                                   inside speech); 0 without mouth measures
+mouthRollLower                     f / v, the lower lip to the upper teeth: the
+                                   upper lip raised beyond what the opening raises
+                                   it (levator - depressor * 0.25 / 0.45, over
+                                   0.35: the articulation's labiodental recipe),
+                                   jaw under 6 degrees
 mouthPucker, mouthFunnel           orbicularis oris, split by the jaw: funnel =
                                    m * f, pucker = m * (1 - f), f = clip(jaw / 12 deg)
 mouthSmileLeft / Right             zygomaticus major left / right
@@ -67,7 +80,8 @@ import numpy as np
 from ..controls import MUSCLE_NAMES, ControlTrack
 from ..errors import LipmotionError
 from ..face.measures import MouthTrack
-from .base import Exporter, LipSyncResult, frame_times, json_document
+from ..mapping.articulation import COEFFICIENTS, LABIODENTAL_LEVATOR
+from .base import Exporter, LipState, LipSyncResult, frame_times, json_document
 
 #: The 52 ARKit blendshapes (camelCase, as ARKit), in Live Link Face's column order.
 ARKIT_NAMES: tuple[str, ...] = (
@@ -117,6 +131,10 @@ JAW_OPEN_FULL_DEG: float = 25.0
 FUNNEL_JAW_DEG: float = 12.0
 #: Lip gap (over face size) under which the lips count as closed.
 CLOSED_GAP: float = 0.04
+#: mouthPress at fully closed lips in speech.
+PRESS_WEIGHT: float = 0.5
+#: Largest jaw angle (degrees) of an f/v (mouthRollLower).
+ROLL_LOWER_MAX_JAW_DEG: float = 6.0
 
 #: muscle -> ARKit shape, one to one.
 MUSCLE_TO_ARKIT: dict[str, str] = {
@@ -166,12 +184,21 @@ def arkit_weights(
     funnel_share = np.clip(jaw / FUNNEL_JAW_DEG, 0.0, 1.0)
     w[:, col["mouthFunnel"]] = orbicularis * funnel_share
     w[:, col["mouthPucker"]] = orbicularis * (1.0 - funnel_share)
-    if mouth is not None and n:
-        mt = np.asarray(mouth.times, dtype=np.float64)
-        if mt.size:
-            gap = np.interp(track.times, mt, mouth.lip_gap_norm)
-            closed = 1.0 - np.clip(gap / CLOSED_GAP, 0.0, 1.0)
-            w[:, col["mouthClose"]] = jaw_open * closed
+    c = COEFFICIENTS
+    levator = 0.5 * (contractions[:, MUSCLE_NAMES.index("levator_labii_superioris_left")]
+                     + contractions[:, MUSCLE_NAMES.index("levator_labii_superioris_right")])
+    depressor = 0.5 * (contractions[:, MUSCLE_NAMES.index("depressor_labii_inferioris_left")]
+                       + contractions[:, MUSCLE_NAMES.index("depressor_labii_inferioris_right")])
+    raised = levator - depressor * c["levator_labii_superioris"] / c["depressor_labii_inferioris"]
+    w[:, col["mouthRollLower"]] = (np.clip(raised / LABIODENTAL_LEVATOR, 0.0, 1.0)
+                                   * (np.abs(jaw) < ROLL_LOWER_MAX_JAW_DEG))
+    if mouth is not None and n and np.asarray(mouth.times).size:
+        state = LipState.sample(track, mouth, track.times)
+        closed = 1.0 - np.clip(state.opening / CLOSED_GAP, 0.0, 1.0)
+        w[:, col["mouthClose"]] = jaw_open * closed
+        press = PRESS_WEIGHT * closed * state.speaking
+        w[:, col["mouthPressLeft"]] = press
+        w[:, col["mouthPressRight"]] = press
     return ARKIT_NAMES, np.clip(w, 0.0, 1.0) + 0.0  # + 0.0: no negative zeros
 
 

@@ -8,11 +8,13 @@ whether the upper lip is raised. Each frame's weights are >= 0 and sum to 1.
 
 Features (per frame, from :class:`~lipmotion.export.base.LipState`)
 --------------------------------------------------------------------
-* o, openness = clip(lip gap / 0.30, 0, 1) (gap over face size; 0.30 is wide open)
+* o, openness = clip(lip gap beyond rest / 0.30, 0, 1) (over face size; 0.30 is wide open)
 * s, spread = clip((mouth width - 1) / 0.10, 0, 1) (width over rest width)
 * r, rounding = clip(max((1 - width) / 0.15, protrusion / 0.10), 0, 1)
 * u, upper-lip raise = clip(mean levator labii superioris contraction, 0, 1)
-* a, activity = clip(max(largest contraction / 0.1, jaw angle / 1.5 deg), 0, 1)
+* a, activity = clip(max(largest contraction / 0.1, jaw angle / 1.5 deg), 0, 1), and 1
+  where the lips meet in speech (``LipState.lips_closed``: a p/b/m relaxes every
+  muscle for a moment, and is PP, not silence)
 
 Table of prototypes (o, s, r, u)
 --------------------------------
@@ -103,7 +105,7 @@ SOFTNESS: float = 0.15
 
 def viseme_features(state: LipState) -> tuple[np.ndarray, np.ndarray]:
     """Features [T, 4] (openness, spread, rounding, upper-lip raise) and activity [T]."""
-    o = np.clip(state.gap / OPEN_GAP, 0.0, 1.0)
+    o = np.clip(state.opening / OPEN_GAP, 0.0, 1.0)
     s = np.clip((state.width - 1.0) / SPREAD_WIDENING, 0.0, 1.0)
     r = np.clip(
         np.maximum((1.0 - state.width) / ROUND_NARROWING, state.protrusion / ROUND_PROTRUSION),
@@ -115,6 +117,7 @@ def viseme_features(state: LipState) -> tuple[np.ndarray, np.ndarray]:
         np.maximum(largest / ACTIVE_CONTRACTION, np.abs(state.jaw_angle) / ACTIVE_JAW_DEG),
         0.0, 1.0,
     )
+    a = np.maximum(a, state.lips_closed())  # a p/b/m relaxes every muscle: PP, not sil
     return np.column_stack([o, s, r, u]), a
 
 

@@ -43,22 +43,13 @@ def test_fit_lowers_the_loss_and_is_deterministic():
     np.testing.assert_array_equal(a.w, b.w)
 
 
-def test_shape_only_recordings_are_the_asterisk_prompts_when_asked(monkeypatch):
-    prompt = tm.asterisk_corpus.NAME_PREFIX + "digits/1@1.12"
-    monkeypatch.setattr(tm, "ASTERISK", "shape")
-    assert tm.shape_only_recording(prompt) and not tm.shape_only_recording("mb-us1_03~0")
-    monkeypatch.setattr(tm, "ASTERISK", True)  # every target trains
-    assert not tm.shape_only_recording(prompt)
-    assert tm.SHAPE_ONLY_WEIGHTS[0] == tm.SHAPE_ONLY_WEIGHTS[3] == 0.0 and tm.SHAPE_ONLY_WEIGHTS[1] > 0
-
-
 def test_a_frame_with_zero_weight_on_a_target_does_not_train_it():
-    """Per-frame loss weights: the openness and closure targets of shape-only frames do not count."""
+    """Per-frame loss weights (one row per frame): a target weighted 0 on a frame does not count."""
     x, y, sw = _problem()
     per_frame = np.tile(sw, (x.shape[0], 1))
-    per_frame[::2] = tm.SHAPE_ONLY_WEIGHTS
+    per_frame[::2] = [0.0, 0.7, 0.5, 0.0]  # every second frame: no openness or closure loss
     other = y.copy()
-    other[::2, 0] = 1.0 - other[::2, 0]  # other openness targets on the shape-only frames
+    other[::2, 0] = 1.0 - other[::2, 0]  # other openness targets on those frames
     other[::2, 3] = 0.5
     net = tm.MLP(x.shape[1], 5, 4, seed=3)
     a, ga = net.loss(net.w, x, y, per_frame.astype(np.float32))
@@ -66,68 +57,6 @@ def test_a_frame_with_zero_weight_on_a_target_does_not_train_it():
     assert a == b and np.array_equal(ga, gb)
     c, _ = net.loss(net.w, x, other, sw)  # with the same weights everywhere they count
     assert c != a
-
-
-def test_final_fade_fades_the_speech_before_each_pause_only():
-    rate = 1000
-    x = np.ones(3 * rate)
-    phones = [(0.0, 0.5, "sil"), (0.5, 1.2, "AA"), (1.2, 1.6, "sil"), (1.6, 3.0, "IY")]
-    y = tm.final_fade(x, rate, phones, "arpabet", seed=4)
-    db = 20 * np.log10(y)
-    assert np.all(db[:900] == 0.0) and np.all(db[1200:1300] == 0.0)  # before 0.9 s, pauses
-    assert -20.0 <= db[1199] <= -6.0 and db[2999] <= -6.0  # before the pause, and the end
-    assert np.all(np.diff(db[900:1200]) <= 0.0)  # a monotonic fade
-    np.testing.assert_array_equal(y, tm.final_fade(x, rate, phones, "arpabet", seed=4))
-
-
-def test_final_fade_can_spare_the_phrases_that_end_on_a_consonant():
-    rate = 1000
-    x = np.ones(2 * rate)
-    phones = [(0.0, 0.5, "AA"), (0.5, 0.7, "M"), (0.7, 1.0, "sil"), (1.0, 2.0, "IY")]
-    y = tm.final_fade(x, rate, phones, "arpabet", seed=1, vowels_only=True)
-    assert np.all(y[:1000] == 1.0) and y[1999] < 0.5  # "...AA M" spared, "...IY" faded
-    assert tm.final_fade(x, rate, phones, "arpabet", seed=1)[699] < 0.5
-
-
-def test_stress_gain_gives_each_vowel_its_own_level_and_ramps_between():
-    rate = 1000
-    x = np.ones(3 * rate)
-    phones = [(0.0, 0.4, "sil"), (0.4, 0.8, "AA"), (0.8, 1.0, "M"), (1.0, 1.6, "IY"),
-              (1.6, 2.2, "S"), (2.2, 2.6, "UW"), (2.6, 3.0, "sil")]
-    y = tm.stress_gain(x, rate, phones, "arpabet", seed=3, db=4.0)
-    db = 20 * np.log10(y)
-    at = [db[600], db[1300], db[2400]]  # the three vowels' centres
-    assert len({round(v, 6) for v in at}) == 3 and max(map(abs, at)) <= 10.0 + 1e-9
-    assert np.all(db[:600] == db[0]) and np.all(db[2401:] == db[2999])  # held at both ends
-    assert abs(db[0] - at[0]) < 1e-9 and abs(db[2999] - at[2]) < 1e-9
-    assert np.all(np.diff(db[600:1300]) * np.sign(at[1] - at[0]) >= -1e-12)  # a ramp between
-    np.testing.assert_array_equal(y, tm.stress_gain(x, rate, phones, "arpabet", seed=3, db=4.0))
-    assert not np.array_equal(y, tm.stress_gain(x, rate, phones, "arpabet", seed=4, db=4.0))
-    one_vowel = [(0.0, 1.0, "sil"), (1.0, 2.0, "AA"), (2.0, 3.0, "sil")]
-    assert np.array_equal(tm.stress_gain(x, rate, one_vowel, "arpabet", seed=3, db=4.0), x)
-
-
-def test_gain_wobble_is_a_slow_seeded_gain_of_the_asked_depth():
-    rate = 8000
-    x = np.full(10 * rate, 0.25)
-    y = tm.gain_wobble(x, rate, seed=5, db=4.0, cutoff_hz=3.0)
-    gain_db = 20 * np.log10(y / x)
-    assert abs(np.std(gain_db) - 4.0) < 0.2  # the asked standard deviation (of 10 s)
-    spectrum = np.abs(np.fft.rfft(gain_db[::80] - gain_db[::80].mean())) ** 2  # 100 values/s
-    freqs = np.fft.rfftfreq(gain_db[::80].size, 0.01)
-    assert spectrum[freqs > 10.0].sum() < 0.01 * spectrum.sum()  # slow: no syllable-rate flicker
-    np.testing.assert_array_equal(y, tm.gain_wobble(x, rate, seed=5, db=4.0, cutoff_hz=3.0))
-    assert not np.array_equal(y, tm.gain_wobble(x, rate, seed=6, db=4.0, cutoff_hz=3.0))
-    depths = [np.std(20 * np.log10(tm.gain_wobble(x, rate, seed=s, db=(2.0, 5.0)) / x))
-              for s in range(8)]
-    assert 1.9 < min(depths) < max(depths) < 5.1 and max(depths) - min(depths) > 0.5
-
-
-def test_espeak_recording_tells_espeak_from_the_other_corpora():
-    assert tm.espeak_recording("en-us_m1_00") and tm.espeak_recording("de_f3_02~1@1.12")
-    assert not any(tm.espeak_recording(n) for n in (
-        "fest_en_kal_00_0~0", "mb-us1_00@1.24", tm.asterisk_corpus.NAME_PREFIX + "x",
-        tm.russian_corpus.NAME_PREFIX + "001"))
 
 
 # --- training on your own aligned speech (tools/aligned_corpus.py) ------------------------------

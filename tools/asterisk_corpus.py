@@ -25,7 +25,7 @@ Licence: the Asterisk core sound prompts are Creative Commons
 Attribution-ShareAlike 3.0 (Digium, Inc.; voice: Allison Smith;
 ``/usr/share/doc/asterisk-core-sounds-en-g722/copyright``). They are only read as
 ``benchmarks/accuracy.py``'s dev set ``dev-en`` (on which the mapping's settings are chosen; the
-shipped model is not trained on them: ``tools/train_mapping.py``'s ``ASTERISK``); no audio is
+shipped model is not trained on them: ``docs/experiments.md`` records why); no audio is
 shipped. pocketsphinx and its models: BSD-2 (CMU).
 
 Command line::

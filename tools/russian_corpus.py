@@ -24,8 +24,8 @@ Sets, fixed by the utterance number (nothing random):
   ``dev-ru-channel``) it is the dev set on which ``tools/train_mapping.py``'s settings
   are chosen (``python benchmarks/accuracy.py --no-peers --dev``): natural
   speech like the benchmark's real set, which no choice ever looks at.
-* ``"train"``: the other 557 utterances. ``tools/train_mapping.py`` can
-  train on them (``RUSSIAN_SETS``) but the shipped model does not: trained
+* ``"train"``: the other 557 utterances. The shipped model is not
+  trained on them (``docs/experiments.md``): trained
   on all of them, the held-out Russian sentences scored far better (dev
   score 0.57 -> 0.79) but Festival's new Italian speakers worse (0.79 ->
   0.75), as did the benchmark's held-out voices and real speech: one

@@ -537,25 +537,22 @@ from pathlib import Path
 
 import numpy as np
 from scipy.optimize import minimize
-from scipy.signal import butter, lfilter, sosfilt, sosfiltfilt
+from scipy.signal import butter, lfilter, sosfilt
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
 sys.path.insert(0, str(ROOT / "src"))
 
 import aligned_corpus  # noqa: E402
-import asterisk_corpus  # noqa: E402
 import espeak_corpus  # noqa: E402
 import festival_corpus  # noqa: E402
 import mbrola_corpus  # noqa: E402
-import russian_corpus  # noqa: E402
 
 from lipmotion.audio import ANALYSIS_RATE, Audio, load, resample, sample_path  # noqa: E402
 from lipmotion.features import analyze  # noqa: E402
 from lipmotion.mapping.mapper import map_features, model_inputs  # noqa: E402
 from lipmotion.mapping.model import MODEL_FILES, N_FORMANTS, TARGET_NAMES, FrameModel, load_model  # noqa: E402
-from lipmotion.mapping.phones import arpabet_target, espeak_target, frame_targets  # noqa: E402
-from lipmotion.mapping.profile import Profile  # noqa: E402
+from lipmotion.mapping.phones import frame_targets  # noqa: E402
 
 #: Where the shipped models are written (one file per mapping mode: MODEL_FILES).
 OUT_DIR = ROOT / "src" / "lipmotion" / "mapping" / "data"
@@ -572,9 +569,6 @@ TRAIN_SETS = ("train", "train-extra")
 #: The festival_corpus sets trained on (recorded-diphone speech, ARPAbet labels; Catalan ona is
 #: HTS-vocoded speech).
 FESTIVAL_SETS = ("train", "train-more", "train-hi-ca")
-#: The russian_corpus sets trained on (natural read speech, ARPAbet labels; never "dev").
-#: Empty: training on the one Russian speaker fitted him and lost on new speakers (see above).
-RUSSIAN_SETS: tuple[str, ...] = ()
 #: Train on tools/mbrola_corpus.py's set too (recorded diphones of 13 MBROLA voices, 7 languages).
 MBROLA = True
 #: Train on the project's own corpora (espeak-ng, Festival, MBROLA and the options above).
@@ -585,43 +579,8 @@ BUILTIN = True
 CORPORA: tuple[Path, ...] = ()
 #: Label -> ARPAbet map for the :data:`CORPORA` (``--phone-map TSV``); None: ARPAbet labels.
 PHONE_MAP: dict[str, str] | None = None
-#: Train on tools/asterisk_corpus.py's set too (natural English: Asterisk's prompts, one woman,
-#: aligned by pocketsphinx): True, on every target; ``"shape"``, on the lip shape only (their
-#: rounding and spread losses count, their openness and closure losses are 0:
-#: :data:`SHAPE_ONLY_WEIGHTS`). Off: True lowered every dev set (see above).
-ASTERISK: bool | str = False
-#: With :data:`ASTERISK`, which prompts (in name order) are trained on: ``slice(0, None, 2)``,
-#: every second one, leaves the others to score dev-en's speaker on prompts not trained on.
-ASTERISK_PROMPTS = slice(None)
-#: The loss weights of a recording that trains the lip shape only (see :data:`ASTERISK`).
-SHAPE_ONLY_WEIGHTS = np.array([0.0, 0.7, 0.5, 0.0])
 #: Speed-perturbation factors: each training utterance is also read at rate * alpha.
 SPEED_FACTORS = (1.12, 1.24)
-#: Every second training recording's cepstral-mean tracker starts at that recording's own speech
-#: mean (the mean LPCC of its frames above their median energy) instead of the reference: the
-#: regime of a long recording, or of a profile's mean, whose tracker has converged. Without it
-#: the network sees almost only cepstra that are not yet normalised (recordings of a few
-#: seconds, time constant 4 s). Off: within the spread of seeds (see above).
-CONVERGED_MEAN = False
-#: Phrase-final decline in the two recording-condition variants (:func:`final_fade`): the last
-#: 100-300 ms of speech before each pause (and before the end) fade by 6-20 dB, as natural
-#: phrase ends do and synthetic ones do not (the phone targets stay: a fading vowel is still a
-#: vowel); ``"vowels"``: only the phrases that end on a vowel. Off: it lost on D (see above).
-FINAL_FADE: bool | str = False
-#: Slow random gain in the two recording-condition variants (:func:`gain_wobble`): a smooth
-#: curve below :data:`GAIN_WOBBLE_HZ` with a seeded standard deviation of GAIN_WOBBLE_DB dB,
-#: so that loudness within speech (stress, emphasis) says less about how open a vowel is and
-#: the spectrum more. Off (0): (2, 5) tied on D (see above).
-GAIN_WOBBLE_DB: tuple[float, float] | float = 0.0
-GAIN_WOBBLE_HZ = 3.0
-#: Lexical stress in the two recording-condition variants (:func:`stress_gain`): each vowel gets a
-#: seeded gain (standard deviation drawn from STRESS_GAIN_DB dB), interpolated in dB from vowel
-#: centre to vowel centre, since diphone synthesis (Festival, MBROLA) leaves a stressed syllable
-#: as loud as an unstressed one and natural speech does not. Off (0): (3, 6) tied on D (see above).
-STRESS_GAIN_DB: tuple[float, float] | float = 0.0
-#: Loss weight of the espeak-ng recordings (formant synthesis, the furthest from natural speech
-#: of the corpora) against 1 for every other recording. 1: 0.4 lost on D (see above).
-ESPEAK_WEIGHT = 1.0
 MAX_ITER = 800
 L2 = 3e-4
 #: Loss weights of the outputs (open, round, spread, closure).
@@ -685,69 +644,6 @@ def conditions(x: np.ndarray, rate: int, seed: int) -> np.ndarray:
     return (y / max(peak, 1.0)).astype(np.float32)
 
 
-def final_fade(x: np.ndarray, rate: int, phones: list, labels: str, seed: int,
-               vowels_only: bool = False) -> np.ndarray:
-    """x with the speech before each pause, and before its end, fading out: seeded.
-
-    Over the last 100-300 ms before a pause the gain falls linearly in dB from 0 to -6..-20 dB
-    (one draw per phrase end); the pause itself is left as it is. ``vowels_only``: only the
-    phrases that end on a vowel.
-    """
-    rng = np.random.default_rng(seed)
-    target = arpabet_target if labels == "arpabet" else espeak_target
-    targets = [target(lab) for _, _, lab in phones]
-    faded = [not t.pause and (t.vowel or not vowels_only) for t in targets]
-    ends = [s for k, (s, _, _) in enumerate(phones) if k > 0 and targets[k].pause and faded[k - 1]]
-    if phones and faded[-1]:
-        ends.append(phones[-1][1])
-    y = np.array(x, np.float64)
-    for t_end in ends:
-        n1 = min(int(round(t_end * rate)), y.size)
-        n0 = max(n1 - int(round(rng.uniform(0.1, 0.3) * rate)), 0)
-        if n1 - n0 > 1:
-            y[n0:n1] *= 10 ** (-rng.uniform(6.0, 20.0) * np.linspace(0.0, 1.0, n1 - n0) / 20)
-    return y
-
-
-def gain_wobble(x: np.ndarray, rate: int, seed: int, db: tuple[float, float] | float,
-                cutoff_hz: float = GAIN_WOBBLE_HZ) -> np.ndarray:
-    """x times a slow random gain, seeded.
-
-    The gain in dB is white noise at 100 values/s, low-passed below ``cutoff_hz`` (2nd-order
-    Butterworth, forward and back) and scaled to a standard deviation drawn from the range
-    ``db`` (a number: that value), then interpolated to the samples.
-    """
-    rng = np.random.default_rng(seed)
-    lo, hi = (db, db) if np.isscalar(db) else db
-    n = max(int(np.ceil(x.size / rate * 100.0)) + 1, 16)
-    curve = sosfiltfilt(butter(2, cutoff_hz, "low", fs=100.0, output="sos"),
-                        rng.standard_normal(n + 200))[100: 100 + n]
-    curve *= rng.uniform(lo, hi) / (np.std(curve) + 1e-12)
-    gain_db = np.interp(np.arange(x.size) / rate, np.arange(n) / 100.0, curve)
-    return np.asarray(x, np.float64) * 10 ** (gain_db / 20)
-
-
-def stress_gain(x: np.ndarray, rate: int, phones: list, labels: str, seed: int,
-                db: tuple[float, float] | float) -> np.ndarray:
-    """x with each syllable louder or softer than the next, as stress makes it: seeded.
-
-    One standard deviation is drawn from the range ``db`` (a number: that value); each vowel's
-    gain is drawn from a normal distribution with it (clipped at 2.5 of them); the gain in dB is
-    interpolated linearly between the vowels' centres and held before the first and after the
-    last. Fewer than two vowels: x unchanged.
-    """
-    rng = np.random.default_rng(seed)
-    target = arpabet_target if labels == "arpabet" else espeak_target
-    centres = [0.5 * (s + e) for s, e, lab in phones if target(lab).vowel]
-    if len(centres) < 2:
-        return np.asarray(x, np.float64)
-    lo, hi = (db, db) if np.isscalar(db) else db
-    sigma = rng.uniform(lo, hi)
-    gains = np.clip(rng.normal(0.0, sigma, len(centres)), -2.5 * sigma, 2.5 * sigma)
-    gain_db = np.interp(np.arange(len(x)) / rate, centres, gains)
-    return np.asarray(x, np.float64) * 10 ** (gain_db / 20)
-
-
 def load_training_data() -> list[tuple]:
     """Features and frame targets of every training utterance and its variants."""
 
@@ -763,8 +659,6 @@ def load_training_data() -> list[tuple]:
                  for u in festival_corpus.synthesize_set(which)]
         if MBROLA:  # after the others: their recording-condition seeds stay what they were
             utts += [(u, "espeak") for u in mbrola_corpus.synthesize_set()]
-        if ASTERISK:  # after those too, for the same reason
-            utts += [(u, "arpabet") for u in asterisk_corpus.load_set()[ASTERISK_PROMPTS]]
     for folder in CORPORA:  # after the built-in ones, whose seeds then stay what they were
         found, skipped = load_corpus(folder)
         print(f"{folder}: {len(found)} aligned recordings "
@@ -777,14 +671,6 @@ def load_training_data() -> list[tuple]:
         versions = [("", u.samples)]
         for v in range(2):
             x = u.samples
-            if FINAL_FADE:
-                x = final_fade(x, u.rate, u.phones, labels, SEED * 1000 + 10 * i + v + 5,
-                               FINAL_FADE == "vowels")
-            if STRESS_GAIN_DB:  # the fade's seed: as the experiment of the docstring ran
-                x = stress_gain(x, u.rate, u.phones, labels, SEED * 1000 + 10 * i + v + 5,
-                                STRESS_GAIN_DB)
-            if GAIN_WOBBLE_DB:
-                x = gain_wobble(x, u.rate, SEED * 1000 + 10 * i + v + 7, GAIN_WOBBLE_DB)
             versions.append((f"~{v}", conditions(x, u.rate, SEED * 1000 + 10 * i + v)))
         for tag, x in versions:
             items.append(item(u.name + tag, x, u.rate, u.phones, labels))
@@ -795,14 +681,6 @@ def load_training_data() -> list[tuple]:
             x = v.samples if (i + j) % 3 == 0 else conditions(v.samples, v.rate,
                                                               SEED * 1000 + 10 * i + 2 + j)
             items.append(item(v.name, x, v.rate, v.phones, labels))
-    # natural speech, once each: as recorded or (every second one) in a recording-condition variant
-    ru = [u for which in RUSSIAN_SETS for u in russian_corpus.load_set(which)] if BUILTIN else []
-    for i, u in enumerate(ru):
-        if i % 2 == 0:
-            items.append(item(u.name, u.samples, u.rate, u.phones, "arpabet"))
-        else:
-            x = conditions(u.samples, u.rate, SEED * 1000 + 5000 + i)
-            items.append(item(u.name + "~0", x, u.rate, u.phones, "arpabet"))
     return items
 
 
@@ -877,20 +755,6 @@ class MLP:
         return res
 
 
-def espeak_recording(name: str) -> bool:
-    """Whether the training recording ``name`` (or a variant of it) is espeak-ng's formant synthesis."""
-    return not name.startswith(("fest_", "mb-", asterisk_corpus.NAME_PREFIX,
-                                russian_corpus.NAME_PREFIX, aligned_corpus.NAME_PREFIX))
-
-
-def shape_only_recording(name: str) -> bool:
-    """Whether the recording ``name`` trains the lip shape only (:data:`SHAPE_ONLY_WEIGHTS`).
-
-    True for the Asterisk prompts (and their variants) when :data:`ASTERISK` is ``"shape"``.
-    """
-    return ASTERISK == "shape" and name.startswith(asterisk_corpus.NAME_PREFIX)
-
-
 def provisional_model(lpcc_mean: np.ndarray, n_in: int, ahead: int) -> FrameModel:
     z = np.zeros
     return FrameModel(PAST, ahead, ORDER, 100.0, z(n_in), np.ones(n_in), z((n_in, 1)), z(1),
@@ -904,10 +768,9 @@ def train(modes: tuple[str, ...] = tuple(MODEL_FILES)) -> dict[str, FrameModel]:
     items = load_training_data()
     print(f"{len(items)} training recordings ({sum(it[1].duration for it in items):.0f} s), "
           f"{time.time() - t0:.1f} s", flush=True)
-    # reference cepstral mean: frames clearly in speech (of the synthetic and recorded-diphone
-    # corpora: the Asterisk prompts, one speaker, do not move it)
+    # reference cepstral mean: frames clearly in speech
     cs = np.vstack([f.lpcc[~t.pause & (f.energy_db > np.percentile(f.energy_db, 50)), :ORDER]
-                    for name, f, t, _ in items if not name.startswith(asterisk_corpus.NAME_PREFIX)])
+                    for _, f, t, _ in items])
     lpcc_mean = cs.mean(axis=0)
     prototypes = calibration_prototypes()
     models = {}
@@ -924,31 +787,21 @@ def fit(items: list[tuple], lpcc_mean: np.ndarray, prototypes: dict, mode: str,
     """One network with ``ahead`` frames of the future, for mapping mode ``mode``."""
     n_in = (PAST + ahead + 1) * (LEVEL_INPUTS + ORDER + N_FORMANTS)
     pm = provisional_model(lpcc_mean, n_in, ahead)
-    xs, ys, keep, labels, shape_only, espeak = [], [], [], [], [], []
-    for i, (name, f, t, _) in enumerate(items):
-        own = None
-        if CONVERGED_MEAN and i % 2 == 1:
-            e = f.energy_db
-            own = Profile(cepstrum_mean=f.lpcc[e > np.percentile(e, 50), :ORDER].mean(axis=0))
-        x, loud = model_inputs(f, pm, own)
+    xs, ys, keep, labels = [], [], [], []
+    for _, f, t, _ in items:
+        x, loud = model_inputs(f, pm)
         xs.append(x)
         ys.append(np.column_stack([t.openness, t.rounding, t.spread, t.closure.astype(float)]))
         keep.append(loud > 0)
         labels.append(t)
-        shape_only.append(np.full(loud.size, shape_only_recording(name)))
-        espeak.append(np.full(loud.size, espeak_recording(name)))
     x = np.vstack(xs)
     y = np.vstack(ys)
     k = np.concatenate(keep)
     x, y = x[k], y[k]
-    only = np.concatenate(shape_only)[k]
-    sw = np.where(only[:, None], SHAPE_ONLY_WEIGHTS, WEIGHTS) if only.any() else WEIGHTS
-    if ESPEAK_WEIGHT != 1.0:
-        sw = sw * np.where(np.concatenate(espeak)[k], ESPEAK_WEIGHT, 1.0)[:, None]
     mu = x.mean(0)
     sd = x.std(0) + 1e-6
     net = MLP(n_in, HIDDEN, len(TARGET_NAMES), SEED)
-    res = net.fit((x - mu) / sd, y, sw)
+    res = net.fit((x - mu) / sd, y, WEIGHTS)
     print(f"  trained on {x.shape[0]} frames: loss {res.fun:.5f} after {res.nit} iterations",
           flush=True)
     w1, b1, w2, b2 = net.unpack(net.w)
@@ -974,9 +827,7 @@ def corpus_meta() -> dict:
     parts, languages, voices, sets = [], [], [], []
     if BUILTIN:
         parts.append("tools/espeak_corpus.py train + train-extra sets, tools/festival_corpus.py "
-                     f"{' + '.join(FESTIVAL_SETS)} sets" + (", tools/mbrola_corpus.py" if MBROLA else "")
-                     + ((", tools/asterisk_corpus.py (" + ("lip shape only" if ASTERISK == "shape"
-                                                           else "every target") + ")") if ASTERISK else ""))
+                     f"{' + '.join(FESTIVAL_SETS)} sets" + (", tools/mbrola_corpus.py" if MBROLA else ""))
         languages = list(espeak_corpus.TRAIN_LANGUAGES) + sorted(
             ({lang for w in FESTIVAL_SETS for lang, _, _ in festival_corpus.SETS[w]}
              | ({lang for lang, _, _ in mbrola_corpus.GROUPS} if MBROLA else set()))
@@ -984,10 +835,10 @@ def corpus_meta() -> dict:
         voices = list(espeak_corpus.TRAIN_VARIANTS) + (
             list(espeak_corpus.EXTRA_TRAIN_VARIANTS) if "train-extra" in TRAIN_SETS else []) + [
             f"festival:{v}" for w in FESTIVAL_SETS for _, voices, _ in festival_corpus.SETS[w]
-            for v in voices] + [f"russian:nsh:{w}" for w in RUSSIAN_SETS] + (
+            for v in voices] + (
             [f"mbrola:{v}" for v in mbrola_corpus.VOICES] if MBROLA else [])
-        sets = list(TRAIN_SETS) + [f"festival:{w}" for w in FESTIVAL_SETS] + [
-            f"russian:{w}" for w in RUSSIAN_SETS] + (["mbrola:train"] if MBROLA else [])
+        sets = list(TRAIN_SETS) + [f"festival:{w}" for w in FESTIVAL_SETS] + (
+            ["mbrola:train"] if MBROLA else [])
     for folder in CORPORA:
         parts.append(f"aligned corpus {Path(folder).name} (tools/aligned_corpus.py)")
         sets.append(f"corpus:{Path(folder).name}")

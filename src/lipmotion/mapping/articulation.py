@@ -18,27 +18,10 @@ muscle table and the jaw facts in FACE.md)::
 A speaker profile scales ``open``, ``round`` and ``spread`` (gains) and sets
 ``jaw_max_deg``. All-zero targets give V = 0 exactly.
 
-Neither the rounding nor the spreading gets a curve, though the benchmark would score
-some: its rounding is 1 - mouth width, and it has no measure of spreading, so any less
-visible spreading scores better. On the dev sets of ``benchmarks/accuracy.py --no-peers
---dev`` (no retraining), a curve on the spreading (``spread ** 1.5``, ``** 2``, ``** 3``)
-gives D 0.7318, 0.7327, 0.7336 against 0.7283, still rising; a concave curve on the
-rounding (``round ** 0.8``) gives 0.7301, every dev set up (0.7: 0.7297, 0.6: 0.7280,
-1.5: 0.7170), but only because it narrows the spread vowels too, where the network's
-rounding is small but not 0: with the spreading switched off it loses (D 0.7338 against
-0.7378 for the linear recipe). Both gains are the measure's blind spot, not better lips.
-(These D are with ``r_round``; the benchmark's ``r_shape``, which D uses since, scores the
-spreading too, so that blind spot is gone from D.)
-
-A closure shuts the jaw and leaves the lips at rest, where they meet; no
-muscle presses them. An earlier recipe added ``0.20 * k`` of orbicularis oris
-on closures as a lip press, but on the built-in head the sphincter narrows and
-purses the mouth (5 % narrower, the width of a rounding of 0.23) without
-changing the lip gap, so p, b and m read as a pout, which bilabials are not.
-Dropped, with no retraining (the network is upstream): on the dev sets of
-``benchmarks/accuracy.py --dev``, rounding rose on all four (natural Russian
-0.486 -> 0.526 offline, 0.462 -> 0.498 causal), nothing else moved, and D4 went
-0.7289 -> 0.7370 (0.7341 with half the press).
+Neither the rounding nor the spreading gets a curve: those that scored better only hid
+spreading from a measure that did not see it. A closure shuts the jaw and leaves the lips at
+rest, where they meet; no muscle presses them (on the built-in head the sphincter purses the
+mouth, so a press read as a pout). Both: docs/experiments.md.
 """
 
 from __future__ import annotations
@@ -60,27 +43,9 @@ COEFFICIENTS: dict[str, float] = {
     "zygomaticus_major": 0.15,
 }
 
-#: The closure output is sharpened: below CLOSURE_LOW no closure, above CLOSURE_HIGH full.
-#: Chosen on the dev sets of ``benchmarks/accuracy.py --dev`` (never the real test speech): the
-#: lowest thresholds of those tried (0.2/0.7, 0.15/0.6, 0.15/0.5, 0.12/0.45, 0.1/0.4) that keep
-#: the natural-speech dev set's vowels open (>= 0.95, offline and causal). For the shipped model
-#: 0.1/0.4: with the offline mode taking the jaw 1 frame ahead and the lips 2 (:mod:`.mapper`),
-#: its natural-speech vowels open are 0.955 offline and 0.956 causal at 0.1/0.4 (0.966 at
-#: 0.12/0.45), and from 0.12/0.45 closures go 0.944 -> 0.958 on natural Russian speech, 0.992 ->
-#: 1.000 on the Italian set and 0.814 -> 0.851 through channels (D4 0.7421 -> 0.7464). Before
-#: that anticipation, the same network allowed 0.12/0.45 (0.1/0.4 gave 0.945 offline); the
-#: model before it 0.15/0.5 (0.12/0.45 gave 0.947), and for the one before that, from 0.15/0.6,
-#: closures went 0.80 -> 0.87 on natural Russian speech. The natural English dev set added since
-#: (``dev-en``) keeps the rule at 0.1/0.4 too: vowels open 0.953 offline, 0.951 causal.
-#:
-#: Most vowel frames that fail to open are closures the network reads into a close vowel (on the
-#: dev sets, 77-92 % of the failing frames have the closure sharpened above 0.05: u and i of
-#: natural English and Russian, o and u of the Italian set). A closure discounted by the network's
-#: own openness or rounding (``closure - b * open``, ``closure - b * round``, then sharpened; no
-#: retraining) only moves along the same trade of vowels against closures: at thresholds that
-#: keep natural Russian vowels open at 0.955, ``b = 0.25`` on the openness gave D 0.7413 (0.05/0.35)
-#: against 0.7407, and ``b = 0.5`` on the rounding 0.7387 (0.06/0.33); the vowels that the closure
-#: takes look like closures in loudness, relative level and envelope dip too.
+#: The closure output is sharpened: below CLOSURE_LOW no closure, above CLOSURE_HIGH full. The
+#: lowest thresholds of those tried that keep the natural-speech dev set's vowels open (>= 0.95,
+#: offline and causal): lower ones take close vowels for closures (docs/experiments.md).
 CLOSURE_LOW: float = 0.10
 CLOSURE_HIGH: float = 0.40
 

@@ -16,19 +16,10 @@ least one works, all five work best. From them:
 
 What a profile does, measured (``python benchmarks/accuracy.py --calibrated``:
 each held-out synthetic voice calibrated from its own five held vowels) is in
-the benchmark's table. Two things calibration used to write are left out,
-because on those voices they made the mapping worse (figures measured with
-the closure thresholds and anticipation of then, 0.12/0.45 and 2 frames):
-
-* the calibration recordings' noise floor as the start of the noise-floor
-  tracker: a floor from a quieter room (or a cleaner microphone) than the
-  recording being animated held the mouth open in its pauses until the floor
-  had crept up (pauses at rest 1.00 -> 0.50, closures 0.92 -> 0.81);
-* the speaker's long-term cepstral mean as the start of the cepstral-mean
-  tracker (estimated from the vowels): closures 0.92 -> 0.78, although the
-  estimate was nearer the speaker's true mean than the training mean is. The
-  network was trained on recordings of a few seconds whose running mean starts
-  at the training mean, so it expects cepstra that are not yet normalised.
+the benchmark's table. Calibration does not start the noise-floor tracker at
+the calibration room's floor (a quieter room held the mouth open in the pauses)
+nor the cepstral-mean tracker at the speaker's mean (the network expects
+cepstra not yet normalised): both made the mapping worse (docs/experiments.md).
 
 A profile may still set ``cepstrum.mean`` by hand; ``level.noise_floor_db``
 is read (older profiles have it) but not used.

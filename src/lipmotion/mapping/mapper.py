@@ -15,22 +15,8 @@ One chain, two modes, each with its own shipped network
   muscles that differ. The shipped models take the jaw and the lip openers 1
   frame ahead and the slower lip muscles (orbicularis oris, risorius,
   zygomaticus major: attack 45-60 ms against 30 ms) 2 frames ahead, as lip
-  rounding leads the jaw in speech. Look-ahead = 11.6 ms + (6 + 2) hops =
-  91.6 ms (the largest lead). The anticipation was chosen with the causal
-  network in both modes, on the dev sets of ``tools/train_mapping.py``
-  (offline half of D4): every control 2 frames ahead 0.7391, 1 frame 0.7464,
-  jaw 1 and lips 2 0.7494 (all four sets up, vowels open too), jaw 1 and lips
-  3 0.7492, jaw 0 and lips 2 0.7439; at the closure thresholds since (0.1/0.4)
-  0.7535, and 0.7522 with the lip openers (depressor labii inferioris, levator
-  labii superioris) 2 frames too. The lip closure taken one frame later than
-  the opening (the closure not anticipated, the opening 1 frame): D over the
-  five dev sets 0.7275 against 0.7283; natural Russian vowels open rise (0.955
-  -> 0.958), the Italian set's and natural English's openness fall (0.915 ->
-  0.907, 0.718 -> 0.708). Rechecked with the offline network (D over the five
-  dev sets, the causal half unchanged): jaw 0 and lips 1 0.7394, every control
-  1 frame 0.7440, jaw 2 and lips 3 0.7426 (natural English's openness up,
-  0.721 -> 0.740, natural Russian's down, 0.775 -> 0.755), jaw 1 and lips 2
-  (kept) 0.7454.
+  rounding leads the jaw in speech (chosen on the dev sets: docs/experiments.md).
+  Look-ahead = 11.6 ms + (6 + 2) hops = 91.6 ms (the largest lead).
 
 The chain, per frame (all causal and stateful, so the result does not depend
 on how the features are chunked):
@@ -88,59 +74,22 @@ from .profile import Profile, as_profile
 MODES = ("offline", "causal")
 
 #: After a pause of at least MIN_PAUSE_FRAMES silent frames (250 ms), the shortest run of
-#: frames with loudness > 0 that moves the mouth: 3 frames, 30 ms. Shorter runs there are
-#: clicks, taps and lip smacks (natural recordings have them before the first word: the real
-#: speech's pauses at rest 0.992 -> 1.000); the shortest speech sound after a pause, a plosive's
-#: burst, runs on into its vowel. Inside speech (shorter silences: stop closures) every loud
-#: frame counts: rejecting every short run cost r_open 0.001-0.003 (synthetic r_open_sp 0.805
-#: -> 0.802), and those after 100 ms of silence 0.001. Needs min(3, ahead + 1) frames of
-#: look-ahead, which the model has (no added latency). ``benchmarks/accuracy.py --no-peers --dev``.
+#: frames with loudness > 0 that moves the mouth: 3 frames, 30 ms. Shorter runs there are clicks,
+#: taps and lip smacks (no speech sound after a pause is that short: a plosive's burst runs on into
+#: its vowel); inside speech every loud frame counts (rejecting short runs there cost openness).
+#: Needs min(3, ahead + 1) frames of look-ahead, which the model has (no added latency).
 MIN_SPEECH_FRAMES = 3
 MIN_PAUSE_FRAMES = 25
 
 #: Offline only (:func:`map_features`, which has the whole recording): frames before the
-#: recording's first speech do not move the mouth (:func:`first_speech_frame`). Its first speech
-#: is the first frame whose speech-band level comes within LEADING_GATE_DB of the recording's
-#: 90th-percentile level, less LEADING_GATE_MARGIN_FRAMES (50 ms, for a weak onset such as the s
-#: of "speech"). Natural recordings breathe in before the first word, 20-40 dB below the speech
-#: and before its level is known (the loudness tracker starts from the noise floor), so the
-#: breath read as speech: on the dev sets of ``benchmarks/accuracy.py --no-peers --dev`` (no
-#: retraining; offline), natural Russian pauses at rest 0.925 -> 0.991 and r_open 0.760 -> 0.780,
-#: through channels 0.743 -> 0.766, natural English r_open 0.718 -> 0.730; nothing else moved
-#: (D 0.7407 -> 0.7425). 25 dB and 10 frames: D 0.7419 (natural English r_open 0.720).
-#: Starting the speech-level tracker at the recording's 90th-percentile level instead (a
-#: profile's ``speech_db`` taken from the file) left natural Russian's pauses at rest at 0.986
-#: too, but changed the loudness of every first syllable from what the network was trained on:
-#: a short file's first syllable lost its opening (natural English per file: 29 % lower by more
-#: than 0.005, 26 % higher).
-#: The gate ends earlier, at the first resonant sound (less the same margin): a frame 10 dB above
-#: the recording's 5th-percentile level whose LPC prediction gain is at least
-#: LEADING_GATE_RESONANCE_DB. A breath is noise, with a flat spectrum (3-8 dB on the natural
-#: Russian dev set, more through a coloured channel); a vowel, a nasal or an l resonates, so a
-#: soft first sentence, however far below the rest of a recording, keeps its mouth movements
-#: (by the level alone, a first sentence 26 dB below the rest lost its first second). The
-#: figures above are for the level alone; with the resonance bound at 10 dB, D 0.7418 (through
-#: channels the coloured breaths resonate: pauses at rest 0.934), at 12 dB (shipped) 0.7420
-#: (natural Russian pauses at rest 0.984, through channels 0.950, r_open 0.778 and 0.752), at 14
-#: dB 0.7422 (0.989, 0.968), but there the soft first sentence of ``tests/test_mapping.py`` (26 dB
-#: below the rest, in noise 24 dB below it) lost its first 0.3 s. Since the voiced-onset rule
-#: (VOICED_ONSET_MODES), which holds most breaths at rest too, the gate adds little: D 0.7472
-#: without it, 0.7474 with (natural Russian pauses at rest 0.988 -> 0.992, through channels 0.977
-#: -> 0.982, natural English r_open 0.720 -> 0.723): it stays, for the leading noise frames that
-#: reach a voicing of 0.6.
-#: Tried for the causal (live) mode, which cannot know the recording's level: after a pause of at
-#: least MIN_PAUSE_FRAMES (and at the start of the stream), the mouth moved only from the first
-#: frame with a prediction gain of at least G dB (within the 2 frames of look-ahead). Dev D
-#: (offline network shipped; only the causal half moves) 0.7454 without, 0.7466 at G = 12 (causal
-#: natural Russian pauses at rest 0.929 -> 0.987, r_open 0.762 -> 0.780), 0.7462 at 8, 0.7458 at 6.
-#: Not adopted: a woman's vowel resonates less at LPC order 12 (fewer harmonics to fit; p10 of the
-#: open frames 6-11 dB for espeak's female training voices, 12-26 dB for its male ones), so a
-#: phrase's first syllable lost its opening: on two sentences of each of 37 training voices, 9 (all
-#: women's) lost 18-61 of about 340 open frames at 12 dB; of those and one more, 3 lost 9-19 at 8
-#: dB, none at 6 dB, where the band-passed breath of ``tests/test_mapping.py`` (peak 6.1 dB) is
-#: hardly caught. (The benchmark also printed the test speech: at 12 dB causal vowels open fell
-#: there too, synthetic 0.992 -> 0.974, real 0.945 -> 0.915.) Telling a breath from a soft vowel
-#: needs voicing: see VOICED_ONSET_MODES.
+#: recording's first speech do not move the mouth (:func:`first_speech_frame`), since natural
+#: recordings breathe in before the first word, 20-40 dB below the speech and before its level is
+#: known. Its first speech is the first frame whose speech-band level comes within
+#: LEADING_GATE_DB of the recording's 90th-percentile level, or, if earlier, the first resonant
+#: sound (a frame 10 dB above the 5th-percentile level with an LPC prediction gain of at least
+#: LEADING_GATE_RESONANCE_DB: a breath is noise, a vowel, nasal or l resonates, so a soft first
+#: sentence keeps its movements), less LEADING_GATE_MARGIN_FRAMES (50 ms, for a weak onset such as
+#: the s of "speech"). Its figures, and the bound tried for the causal mode: docs/experiments.md.
 LEADING_GATE_DB = 20.0
 LEADING_GATE_MARGIN_FRAMES = 5
 LEADING_GATE_RESONANCE_DB = 12.0
@@ -149,17 +98,10 @@ LEADING_GATE_RESONANCE_DB = 12.0
 #: mouth only from its first voiced frame on (:attr:`~lipmotion.features.Features.voicing` at least
 #: VOICED_ONSET, within the model's look-ahead), in both modes: a breath (noise: voicing 0.2-0.4),
 #: live too and between sentences, leaves the mouth at rest, and a woman's vowel, however little it
-#: resonates, still opens it (the prediction-gain bound tried for this, above, could not tell the
-#: two apart). Every phrase has a voiced sound, a vowel or a voiced consonant; its unvoiced onset
-#: (the s of "speech", the p of "pie") is at rest for at most a syllable's first consonants. Dev D
-#: (``benchmarks/accuracy.py --no-peers --dev``) 0.7454 without, 0.7474 with (causal natural
-#: Russian pauses at rest 0.929 -> 0.989 and r_open 0.762 -> 0.780, through channels 0.925 -> 0.981
-#: and 0.741 -> 0.760, natural English r_open 0.682 -> 0.692; offline through channels 0.950 ->
-#: 0.982; vowels open within 0.004); causal only 0.7469, at a voicing of 0.5 (causal) 0.7464, of
-#: 0.7 0.7460 (noise lowers a vowel's voicing: in noise, causal vowels open 0.887 -> 0.862, against
-#: 0.883 at 0.6); a voiced or resonant (12 dB) frame (causal) 0.7465. On the same two sentences of
-#: the nine women's voices that the prediction-gain bound cut and of four more, one open frame in
-#: about 4500 was lost (klatt). Features without voicing (None) count every frame as voiced.
+#: resonates, still opens it (a prediction-gain bound could not tell the two apart). Every phrase
+#: has a voiced sound; its unvoiced onset (the s of "speech", the p of "pie") is at rest for at
+#: most a syllable's first consonants. 0.6: lower or higher thresholds scored lower on the dev
+#: sets (docs/experiments.md). Features without voicing (None) count every frame as voiced.
 VOICED_ONSET_MODES: tuple[str, ...] = ("causal", "offline")
 VOICED_ONSET = 0.6
 

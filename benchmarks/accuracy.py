@@ -44,7 +44,7 @@ Test material
   averaged over offline and causal, then over the five sets; D4, the same over
   the first four (as scored before dev-en was added), is printed beside it,
   and both again with r_round in place of r_shape (as scored before r_shape
-  was added, so that the figures recorded in tools/train_mapping.py compare).
+  was added, so that the figures recorded in docs/experiments.md compare).
 
 Per-frame targets (100 frames/s) come from the phones through
 :mod:`lipmotion.mapping.phones`: openness and rounding by phone class (a 1.0

@@ -44,7 +44,7 @@ Test material
   averaged over offline and causal, then over the five sets; D4, the same over
   the first four (as scored before dev-en was added), is printed beside it,
   and both again with r_round in place of r_shape (as scored before r_shape
-  was added, so that the figures recorded in tools/train_mapping.py compare).
+  was added, so that the figures recorded in docs/experiments.md compare).
   ``dev-so``: natural read English of 24 speakers of speechocean762 (six
   each of women, girls, men and boys; ``tools/speechocean_corpus.py``; 388
   utterances, 1312 s; non-native, Mandarin first language; pocketsphinx

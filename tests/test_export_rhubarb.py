@@ -142,7 +142,8 @@ def test_a_short_closure_between_open_vowels_keeps_its_a():
 
 def test_closures_are_read_against_the_rest_gap():
     """A mesh whose lips part at rest (gap 0.12) closes for p/b/m when it returns to that gap."""
-    segments = [(0.3, ({}, 0.0, 0.12, 1.0, 0.0)), (0.3, OPEN), (0.2, ({}, 0.5, 0.12, 1.0, 0.0)),
+    closed = ({"orbicularis_oris": 0.2}, 0.5, 0.12, 1.0, 0.0)
+    segments = [(0.3, ({}, 0.0, 0.12, 1.0, 0.0)), (0.3, OPEN), (0.2, closed),
                 (0.3, OPEN), (0.3, ({}, 0.0, 0.12, 1.0, 0.0))]
     result = build(segments)
     mouth = dataclasses.replace(result.mouth, rest_lip_gap=0.12 * FACE)
@@ -208,15 +209,28 @@ def test_a_short_closure_is_kept_and_lengthened():
     assert closures[0].start < 0.40  # lengthened to the left: anticipation
 
 
-def test_pauses_are_held_relaxed_or_closed_like_rhubarb():
+def test_pauses_show_the_face_at_rest():
     short = mouth_cues(build([(0.4, OPEN), (0.08, SILENCE), (0.4, OPEN)], ramp=0))
     # < 12 cs of rest inside speech is no pause but the lips meeting (a stop, a p/b/m): the mesh
     # closes them, so the cues do
     assert [c.value for c in short] == ["D", "A", "D"]
-    medium = mouth_cues(build([(0.4, OPEN), (0.25, SILENCE), (0.4, OPEN)], ramp=0))
-    assert [c.value for c in medium] == ["D", "C", "D"]  # <= 35 cs: relax D -> C
-    long = mouth_cues(build([(0.4, OPEN), (0.5, SILENCE), (0.4, OPEN)], ramp=0))
-    assert [c.value for c in long] == ["D", "X", "D"]
+    # a longer rest is X, however short: the face is at rest there (Rhubarb, which guesses the
+    # mouth, would hold or relax it), and without X it is A, the closed mouth
+    for seconds in (0.25, 0.5):
+        pause = build([(0.4, OPEN), (seconds, SILENCE), (0.4, OPEN)], ramp=0)
+        assert [c.value for c in mouth_cues(pause)] == ["D", "X", "D"]
+        assert [c.value for c in mouth_cues(pause, extended_shapes="GH")] == ["D", "A", "D"]
+
+
+def test_a_one_centisecond_closure_among_short_openings_takes_them():
+    """The lips touching for 1 cs between 3-cs openings (BBBABBB) still give a 7-cs A."""
+    slight = ({"risorius_left": 0.2, "risorius_right": 0.2}, 3.0, 0.09, 1.0, 0.0)
+    touch = ({"risorius_left": 0.2, "risorius_right": 0.2}, 1.0, 0.02, 1.0, 0.0)
+    result = build([(0.3, OPEN), (0.03, slight), (0.01, touch), (0.03, slight), (0.3, OPEN)], ramp=0)
+    cues = mouth_cues(result)
+    check_tiling(cues, result.duration)
+    closures = [c for c in cues if c.value == "A"]
+    assert len(closures) == 1 and round((closures[0].end - closures[0].start) * 100) == 7
 
 
 def test_empty_and_tiny_recordings():

@@ -67,11 +67,12 @@ After the per-centisecond classification:
    short (that neighbour is joined to the next), so every P/B/M the mesh
    closes for keeps its A. Any other short cue joins the neighbour of the same
    kind (idle / closed / open) or else the one closest in Rhubarb's effort
-   matrix. Short pauses between two shapes are left to step 2.
-2. Pauses (X between two shapes) are animated as Rhubarb's
-   ``animatePauses``: under 12 cs the previous shape is held, up to 35 cs the
-   mouth relaxes (Rhubarb's ``relax`` table, avoiding the next shape), longer
-   pauses close to X.
+   matrix. Short pauses between two shapes are kept.
+2. Pauses stay X, the face at rest, as long as they are. Rhubarb holds or
+   relaxes a pause under 35 cs (``animatePauses``) because it guesses the
+   mouth; lipmotion's face is at rest there (a rest under 12 cs inside
+   speech is no pause but a closure or a stop: :attr:`LipState.speaking`),
+   and the cues show what the face does.
 3. Shapes outside ``extended_shapes`` become their basic shape (G -> A, H -> C,
    X -> A, Rhubarb's ``getBasicShape``), equal neighbours are joined, and
    step 1 runs once more, so every cue lasts >= 7 cs (unless there is only
@@ -123,10 +124,6 @@ DEFAULT_EXTENDED_SHAPES: str = "GHX"
 BASIC_SHAPE_OF: dict[str, str] = {
     "A": "A", "B": "B", "C": "C", "D": "D", "E": "E", "F": "F", "G": "A", "H": "C", "X": "A",
 }
-#: Rhubarb's relax: the shape a mouth relaxes to during a short pause.
-RELAXED_SHAPE_OF: dict[str, str] = {
-    "A": "A", "B": "B", "C": "B", "D": "C", "E": "C", "F": "B", "G": "X", "H": "B", "X": "X",
-}
 #: Rhubarb's effort matrix: for each shape, all shapes from least to most effort.
 EFFORT_ORDER: dict[str, str] = {
     "A": "AXGBCHEDF",
@@ -173,10 +170,6 @@ G_MAX_JAW_DEG: float = 6.0
 MIN_CUE_CS: int = 7
 #: Largest anticipation when a short cue is lengthened (Rhubarb's maxExtensionDuration).
 MAX_EXTENSION_CS: int = 6
-#: Pauses under this are held on the previous shape.
-HOLD_PAUSE_CS: int = 12
-#: Pauses up to this relax the mouth; longer ones close it (X).
-RELAX_PAUSE_CS: int = 35
 
 #: Moho .dat frame rate bounds and default (Rhubarb's DatExporter, --datFrameRate).
 DAT_MIN_FPS: float = 24.0
@@ -340,48 +333,25 @@ def _remove_short_cues(runs: list[list], min_cs: int, leave_pauses: bool = False
             # a closure or an opening of its own: lengthen it if the neighbours can spare time;
             # a lip closure (P B M) takes it whatever they keep, the mouth must show it
             need = min_cs - d
-            keep = 1 if kind == "closed" else min_cs
+            keep = 0 if kind == "closed" else min_cs
             left_spare = runs[i - 1][1] - keep if i > 0 else 0
             right_spare = runs[i + 1][1] - keep if i + 1 < len(runs) else 0
             take_left = max(0, min(need, MAX_EXTENSION_CS, left_spare))
             take_right = max(0, min(need - take_left, right_spare))
-            if take_left + take_right == need:
+            # a closure grows by what its neighbours have, even short of min_cs (then again)
+            if take_left + take_right == need or (kind == "closed" and take_left + take_right):
                 if take_left:
                     runs[i - 1][1] -= take_left
                 if take_right:
                     runs[i + 1][1] -= take_right
-                runs[i][1] = min_cs
+                runs[i][1] += take_left + take_right
+                runs = _join(runs)
                 continue
         j = _closest_neighbour(runs, i)
         runs[j][1] += d
         del runs[i]
         runs = _join(runs)
     return runs
-
-
-def _pause_shape(previous: str, following: str, duration_cs: int) -> str:
-    """Rhubarb's getPauseShape."""
-    if duration_cs < HOLD_PAUSE_CS:
-        return previous
-    if duration_cs <= RELAX_PAUSE_CS:
-        current = previous
-        while True:
-            relaxed = RELAXED_SHAPE_OF[current]
-            if relaxed != following:
-                return relaxed
-            if relaxed == current:
-                break
-            current = relaxed
-    return "X"
-
-
-def _animate_pauses(runs: list[list]) -> list[list]:
-    """Step 2 of the timing: X between two shapes is held, relaxed or closed."""
-    out = [list(r) for r in runs]
-    for i in range(1, len(runs) - 1):
-        if runs[i][0] == "X":
-            out[i][0] = _pause_shape(runs[i - 1][0], runs[i + 1][0], runs[i][1])
-    return _join(out)
 
 
 def cue_runs(shapes: list[str], extended_shapes: str | None = DEFAULT_EXTENDED_SHAPES) -> list[list]:
@@ -391,9 +361,8 @@ def cue_runs(shapes: list[str], extended_shapes: str | None = DEFAULT_EXTENDED_S
     early = targets | {"X"}
     runs = _runs([to_target_shape(s, early) for s in shapes])
     runs = _remove_short_cues(runs, MIN_CUE_CS, leave_pauses=True)
-    runs = _animate_pauses(runs)
     runs = _join([[to_target_shape(s, targets), d] for s, d in runs])
-    # relaxing a pause can leave a short cue beside an equal-kind one; settle once more
+    # X -> A without X can leave a short cue beside an equal-kind one; settle once more
     return _remove_short_cues(runs, MIN_CUE_CS)
 
 

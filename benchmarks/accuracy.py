@@ -686,6 +686,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--no-peers", action="store_true", help="skip pylipsync and openfacefx")
     ap.add_argument("--json", type=Path, help="also write the figures as JSON")
+    ap.add_argument("--no-cues", action="store_true",
+                    help="skip scoring lipmotion's Rhubarb cues read back (the track only: faster)")
     ap.add_argument("--oracle", action="store_true",
                     help="also score the phone targets driven through lipmotion's lip model "
                          "(the ceiling of the chain after the frame model)")
@@ -730,7 +732,7 @@ def main(argv=None) -> int:
         for mode in ("offline", "causal"):
             out, sp = run_lipmotion(items, mode, face)
             results[f"lipmotion ({mode})"] = evaluate(out, sp, items, w)
-        for mode in ("offline", "causal"):
+        for mode in ("offline", "causal") if not args.no_cues else ():
             out, sp = run_lipmotion_cues(items, mode, face)
             results[f"lipmotion cues ({mode})"] = evaluate(out, sp, items, w)
         if args.calibrated:

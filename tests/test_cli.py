@@ -30,6 +30,16 @@ def assert_one_line_error(proc, *needles):
         assert needle in lines[0], lines[0]
 
 
+def assert_usage_error(proc, *needles):
+    """Bad usage (an unknown name): exit 2, one line, no traceback."""
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert "Traceback" not in proc.stderr
+    for needle in needles:
+        assert needle in lines[0], lines[0]
+
+
 def test_version():
     proc = run("--version")
     assert proc.returncode == 0 and __version__ in proc.stdout

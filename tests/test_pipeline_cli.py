@@ -17,7 +17,7 @@ from lipmotion.audio import sample_path
 from lipmotion.face.mesh import load_mesh
 
 from .conftest import MESHES
-from .test_cli import assert_one_line_error
+from .test_cli import assert_one_line_error, assert_usage_error
 
 
 def run(*args, cwd=None, timeout=600):
@@ -136,6 +136,17 @@ def test_pose_writes_the_deformed_mesh_in_input_order(tmp_path):
 ])
 def test_pose_bad_settings(tmp_path, setting, needle):
     proc = run("pose", "--set", setting, "-o", tmp_path / "p.png")
+    assert_usage_error(proc, needle)
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("setting,needle", [
+    ("jaw_angle=200", "0 to 35 degrees"), ("risorius_left=5", "0 to 1"),
+    ("orbicularis_oris=-0.5", "0 to 1"), ("jaw_angle=nan", "out of range"),
+])
+def test_pose_out_of_range_is_an_error(tmp_path, setting, needle):
+    """Beyond its range a control tears the mesh: an error that gives the range, no file."""
+    proc = run("pose", "--set", setting, "-o", tmp_path / "p.obj")
     assert_one_line_error(proc, needle)
     assert not list(tmp_path.iterdir())
 

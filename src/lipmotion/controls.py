@@ -43,6 +43,27 @@ CONTROL_NAMES: tuple[str, ...] = MUSCLE_NAMES + (JAW_ANGLE,)
 MAX_JAW_ANGLE_DEG: float = 35.0
 
 
+def control_range(name: str) -> tuple[float, float]:
+    """The values a control may take: contractions 0..1, the jaw 0..MAX_JAW_ANGLE_DEG degrees."""
+    if name == JAW_ANGLE:
+        return 0.0, MAX_JAW_ANGLE_DEG
+    muscle_index(name)
+    return 0.0, 1.0
+
+
+def check_control(name: str, value: float) -> float:
+    """``value`` if it is within :func:`control_range`; a one-line error giving the range otherwise.
+
+    Beyond the range the face model tears (a 200-degree jaw, a contraction of 5).
+    """
+    lo, hi = control_range(name)
+    value = float(value)
+    if not lo <= value <= hi:
+        unit = " degrees" if name == JAW_ANGLE else ""
+        raise LipmotionError(f"control {name}={value:g} is out of range; use {lo:g} to {hi:g}{unit}")
+    return value
+
+
 def muscle_index(name: str) -> int:
     """Index of a muscle in :data:`MUSCLE_NAMES`; a clear error for an unknown name."""
     try:

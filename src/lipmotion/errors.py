@@ -22,3 +22,19 @@ class LipmotionError(Exception):
 
     def __str__(self) -> str:
         return self.message
+
+
+class UsageError(LipmotionError):
+    """A command line the CLI cannot use (an unknown format or control name): exit code 2."""
+
+
+class Terminated(KeyboardInterrupt):
+    """A catchable signal (SIGTERM, SIGHUP) turned into an exception, so outputs are cleaned up.
+
+    A KeyboardInterrupt, so that everything that stops cleanly on Ctrl-C stops
+    the same way on these signals.
+    """
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum

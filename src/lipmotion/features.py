@@ -572,9 +572,11 @@ def save_features(features: Features, path: str | os.PathLike) -> None:
     have none). The ``.npz`` holds the same arrays by those names (``lpcc`` as one (T, p) array)
     plus ``lpc`` and the analysis parameters.
     """
-    from .io import atomic_output
+    from .io import atomic_output, is_stream
 
     suffix = os.path.splitext(str(path))[1].lower()
+    if suffix not in (".csv", ".npz") and is_stream(path):
+        suffix = ".csv"  # stdout, a device or a FIFO: the text table
     if suffix not in (".csv", ".npz"):
         raise LipmotionError(f"{path}: unknown feature file type {suffix!r}; use .csv or .npz")
     with atomic_output(path) as tmp:

@@ -1,22 +1,70 @@
-"""Small file helpers shared by every writer: atomic output and path checks."""
+"""Small file helpers shared by every writer: safe atomic output and path checks."""
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
+import shutil
+import stat
+import sys
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from .errors import LipmotionError
 
+#: Output names that mean "the standard output" (written through, never replaced).
+STDOUT_NAMES = ("-", "/dev/stdout", "/dev/fd/1", "/proc/self/fd/1")
+
+
+def is_stdout(path: str | os.PathLike) -> bool:
+    """True when ``path`` names the standard output (``-``, ``/dev/stdout``, ...)."""
+    return str(path) in STDOUT_NAMES
+
+
+def is_stream(path: str | os.PathLike) -> bool:
+    """True for an output written through rather than replaced: stdout, a device, a FIFO.
+
+    Such an output has no suffix to choose a format by; the format's own
+    default applies.
+    """
+    if is_stdout(path):
+        return True
+    try:
+        mode = os.stat(path).st_mode
+    except (OSError, ValueError):
+        return False
+    return stat.S_ISCHR(mode) or stat.S_ISFIFO(mode) or stat.S_ISBLK(mode)
+
+
+def write_error(path: str | os.PathLike, exc: OSError) -> LipmotionError:
+    """The one-line error for a failed write of ``path`` (no space, no permission, ...)."""
+    reason = exc.strerror or str(exc) or type(exc).__name__
+    hint = {
+        errno.ENOSPC: "free some disk space or choose another output",
+        errno.EDQUOT: "free some disk space or choose another output",
+        errno.EACCES: "choose an output you may write, or change the folder's permissions",
+        errno.EPERM: "choose an output you may write, or change the folder's permissions",
+        errno.EROFS: "the file system is read-only; choose another output",
+        errno.EPIPE: "the reader of the output went away",
+    }.get(exc.errno, "choose another output")
+    return LipmotionError(f"{path}: cannot write it ({reason}); {hint}")
+
 
 @contextlib.contextmanager
 def atomic_output(path: str | os.PathLike, suffix: str | None = None) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; rename it onto ``path`` on success.
+    """Yield a temporary path to write; on success it becomes ``path``.
 
-    If the body raises, the temporary file is removed and ``path`` is untouched,
-    so a failure never leaves a half-written output behind.
+    * A regular file (or a new name) is replaced atomically: the temporary file
+      lies beside it and is renamed onto it, so a failure or a signal never
+      leaves a half-written output and keeps the previous one intact.
+    * A symlink is followed: its target is written, the link stays.
+    * The standard output (``-``, ``/dev/stdout``), a device (``/dev/null``) or a
+      FIFO is written through once the output is complete; it is never
+      replaced by a regular file.
+    * A failed write (read-only folder, no permission, disk full) is a
+      :class:`LipmotionError` that names the file.
 
     Parameters
     ----------
@@ -27,30 +75,97 @@ def atomic_output(path: str | os.PathLike, suffix: str | None = None) -> Iterato
         tools that choose a format by extension, e.g. ffmpeg, still work).
     """
     final = Path(path)
-    parent = final.parent if str(final.parent) else Path(".")
+    sfx = suffix if suffix is not None else final.suffix
+    if is_stdout(path):
+        with _through(final, sfx, stdout=True) as tmp:
+            yield tmp
+        return
+    target = Path(os.path.realpath(final))  # a symlink's target (kept when it dangles)
+    try:
+        st = os.stat(target)
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:
+        raise write_error(final, exc) from None
+    if st is not None and stat.S_ISDIR(st.st_mode):
+        raise LipmotionError(f"{final}: is a folder; give a file name")
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        if stat.S_ISSOCK(st.st_mode):
+            raise LipmotionError(f"{final}: is a socket, not a file lipmotion can write")
+        with _through(final, sfx, stdout=False, target=target) as tmp:
+            yield tmp
+        return
+    parent = target.parent
     if not parent.is_dir():
-        raise LipmotionError(f"{final}: the folder {parent} does not exist; create it first")
-    fd, tmp = tempfile.mkstemp(
-        prefix=f".{final.name}.", suffix=suffix if suffix is not None else final.suffix,
-        dir=parent,
-    )
+        raise LipmotionError(f"{final}: the folder {final.parent} does not exist; create it first")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=sfx, dir=parent)
+    except OSError as exc:
+        raise write_error(final, exc) from None
     os.close(fd)
     tmp_path = Path(tmp)
     try:
-        yield tmp_path
-        # mkstemp makes the file private (0600); give it the usual permissions
-        os.chmod(tmp_path, 0o666 & ~_umask())
-        os.replace(tmp_path, final)
+        try:
+            yield tmp_path
+            # mkstemp makes the file private (0600); keep the old file's mode, else the usual one
+            os.chmod(tmp_path, stat.S_IMODE(st.st_mode) if st is not None else 0o666 & ~_umask())
+            os.replace(tmp_path, target)
+        except OSError as exc:
+            raise write_error(final, exc) from None
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             tmp_path.unlink()
         raise
 
 
+@contextlib.contextmanager
+def _through(final: Path, suffix: str, stdout: bool, target: Path | None = None) -> Iterator[Path]:
+    """Write to a private temporary file, then copy it into ``target`` or the standard output."""
+    folder = tempfile.mkdtemp(prefix="lipmotion-")
+    tmp = Path(folder) / f"output{suffix}"
+    try:
+        try:
+            yield tmp
+            with open(tmp, "rb") as src:
+                if stdout:
+                    sys.stdout.flush()
+                    out = os.fdopen(os.dup(1), "wb")
+                else:
+                    out = open(target, "wb")  # noqa: SIM115 - closed just below
+                with out:
+                    shutil.copyfileobj(src, out, 1 << 20)
+        except OSError as exc:
+            raise write_error(final, exc) from None
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def _same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except (OSError, ValueError):
+        return False
+
+
+def refuse_overwriting_inputs(output: str | os.PathLike, inputs: Iterable[str | os.PathLike | None]) -> None:
+    """A one-line error when ``output`` is (or links to) one of the ``inputs``.
+
+    Writing the output would otherwise destroy the file being read.
+    """
+    if output is None or is_stdout(output):
+        return
+    for name in inputs:
+        if name is not None and str(name) and _same_file(output, name):
+            raise LipmotionError(
+                f"{output}: is also the input {name}; writing it would destroy the input, "
+                "choose another output"
+            )
 
 
 def require_file(path: str | os.PathLike, what: str = "file") -> Path:

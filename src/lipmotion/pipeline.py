@@ -12,9 +12,9 @@ import os
 from pathlib import Path
 
 from .audio import sample_path
-from .controls import ControlVector
+from .controls import ControlVector, check_control
 from .errors import LipmotionError
-from .io import require_file
+from .io import is_stream, refuse_overwriting_inputs, require_file
 
 #: Where `lipmotion animate` with no input writes.
 DEMO_OUTPUT = "lipmotion-demo.mp4"
@@ -85,7 +85,8 @@ def animate(
 
     source = Path(input) if input is not None else sample_path()
     require_file(source, "audio file")
-    if not str(output).lower().endswith((".mp4", ".m4v", ".mov")):  # the writer makes MP4
+    refuse_overwriting_inputs(output, [source])
+    if not is_stream(output) and not str(output).lower().endswith((".mp4", ".m4v", ".mov")):
         raise LipmotionError(f"{output}: the video is H.264/AAC; name it .mp4")
     if not 1 <= float(fps) <= 240:
         raise LipmotionError(f"fps {fps}: use 1-240 frames per second")
@@ -119,6 +120,9 @@ def pose(
     from .face.mesh import save_mesh
     from .face.rig import load_face
 
+    if not isinstance(controls, ControlVector):
+        for name, value in controls.items():
+            check_control(name, value)
     v = controls if isinstance(controls, ControlVector) else ControlVector.from_dict(controls)
     suffix = Path(output).suffix.lower()
     if suffix not in IMAGE_SUFFIXES + MESH_SUFFIXES:

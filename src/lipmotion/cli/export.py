@@ -28,10 +28,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..export.gltf import export_gltf
     from ..face.rig import load_face
-    from ..io import require_file
+    from ..io import is_stream, require_file
     from ..mapping import speech_to_track
 
-    if not str(args.output).lower().endswith(".glb"):
+    if not is_stream(args.output) and not str(args.output).lower().endswith(".glb"):
         raise LipmotionError(f"{args.output}: the glTF export writes binary glTF; name it .glb")
     if not 1 <= args.fps <= 1000:
         raise LipmotionError(f"--fps {args.fps}: use 1-1000 keys per second")

@@ -5,21 +5,21 @@ from __future__ import annotations
 import argparse
 
 from ..controls import CONTROL_NAMES
-from ..errors import LipmotionError
+from ..errors import UsageError
 from .common import add_face_options
 
 
 def parse_setting(text: str) -> tuple[str, float]:
     name, sep, value = text.partition("=")
     if not sep:
-        raise LipmotionError(f"--set {text!r}: write NAME=VALUE, e.g. risorius_left=0.6")
+        raise UsageError(f"--set {text!r}: write NAME=VALUE, e.g. risorius_left=0.6")
     name = name.strip()
     if name not in CONTROL_NAMES:
-        raise LipmotionError(f"--set {text!r}: unknown control {name!r}; known: {', '.join(CONTROL_NAMES)}")
+        raise UsageError(f"--set {text!r}: unknown control {name!r}; known: {', '.join(CONTROL_NAMES)}")
     try:
         return name, float(value)
     except ValueError:
-        raise LipmotionError(f"--set {text!r}: {value!r} is not a number") from None
+        raise UsageError(f"--set {text!r}: {value!r} is not a number") from None
 
 
 def register(sub: argparse._SubParsersAction) -> None:

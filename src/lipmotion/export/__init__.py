@@ -35,7 +35,7 @@ import importlib
 import os
 from pathlib import Path
 
-from ..errors import LipmotionError
+from ..errors import LipmotionError, UsageError
 from ..io import atomic_output
 from .arkit import (
     ARKIT_NAMES,
@@ -186,7 +186,7 @@ def get_writer(name: str, **options) -> Exporter:
     registry = _registry()
     key = str(name).strip().lower()
     if key not in registry:
-        raise LipmotionError(f"unknown output format {name!r}; known formats: {_known()}")
+        raise UsageError(f"unknown output format {name!r}; known formats: {_known()}")
     return registry[key].with_options(**options)
 
 

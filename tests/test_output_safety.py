@@ -84,7 +84,7 @@ def test_dash_and_dev_stdout_stream_the_output(tmp_path, wav):
         assert proc.stdout.startswith("time,orbicularis_oris,"), proc.stdout[:200]
         assert "wrote" in proc.stderr  # the message keeps out of the data's way
         assert not list(tmp_path.iterdir())
-    proc = run("features", wav, "-o", "-")
+    proc = run("features", wav, "-o", "-", cwd=tmp_path)
     assert proc.returncode == 0 and proc.stdout.startswith("time,energy,energy_db,")
 
 

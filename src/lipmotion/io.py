@@ -168,6 +168,50 @@ def refuse_overwriting_inputs(output: str | os.PathLike, inputs: Iterable[str | 
             )
 
 
+#: Largest JSON input read (model, rig, profile, landmarks), bytes; the shipped model is 160 kB.
+MAX_JSON_BYTES: int = 64 * 1024 * 1024
+
+
+def read_json(path: str | os.PathLike, schema, what: str, max_bytes: int = MAX_JSON_BYTES):
+    """Read a JSON input file and check it against a pydantic ``schema`` (a model class).
+
+    pydantic parses and validates in one pass: types, shapes, finite numbers and
+    ranges as the schema says, numbers too large and nesting too deep (its
+    parser's recursion limit) included. Every problem is one
+    :class:`LipmotionError` naming the file and the field.
+
+    Returns the validated schema instance.
+    """
+    import pydantic
+
+    p = require_file(path, what)
+    size = p.stat().st_size
+    if size > max_bytes:
+        raise LipmotionError(f"{p}: {size / 2**20:.0f} MB is too large for a {what} "
+                             f"(at most {max_bytes / 2**20:.0f} MB)")
+    try:
+        data = p.read_bytes()
+    except OSError as exc:
+        raise LipmotionError(f"{p}: cannot read it ({exc.strerror or exc})") from None
+    try:
+        return schema.model_validate_json(data)
+    except pydantic.ValidationError as exc:
+        raise LipmotionError(f"{p}: {schema_problem(exc, what)}") from None
+
+
+def schema_problem(exc, what: str) -> str:
+    """One line from a pydantic ValidationError: the first field at fault and what is wrong."""
+    err = exc.errors(include_url=False)[0]
+    msg = str(err.get("msg", "invalid")).replace("\n", " ").removeprefix("Value error, ")
+    if err.get("type") == "json_invalid":
+        return f"not a JSON {what} file ({msg.removeprefix('Invalid JSON: ')})"
+    loc = ".".join(str(x) for x in err.get("loc", ()))
+    more = len(exc.errors()) - 1
+    tail = f" (and {more} more problem{'s' if more > 1 else ''})" if more else ""
+    where = f"{loc}: " if loc else ""
+    return f"not a valid {what}: {where}{msg[0].lower() + msg[1:]}{tail}"
+
+
 def require_file(path: str | os.PathLike, what: str = "file") -> Path:
     """Check that ``path`` is an existing, non-empty file; a one-line error otherwise."""
     p = Path(path)

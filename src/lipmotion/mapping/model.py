@@ -333,6 +333,10 @@ class FrameModel:
         Path(path).write_text(json.dumps(self.to_dict(), indent=1) + "\n", encoding="utf-8")
 
 
+#: Most context frames (past, ahead) and anticipation a model file may ask for (1 s at 100/s).
+MAX_CONTEXT_FRAMES: int = 100
+
+
 def _r(a: np.ndarray) -> list:
     """Round to 7 significant digits for a small, stable JSON file."""
     return np.asarray([float(f"{x:.7g}") for x in np.asarray(a, float).ravel()]).reshape(
@@ -390,14 +394,11 @@ def load_model(path: str | os.PathLike, mode: str = "offline") -> FrameModel:
     elif not p.exists():
         raise LipmotionError(f"{p}: no such model; give a model file or folder written by "
                              "tools/train_mapping.py")
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise LipmotionError(f"{p}: not a JSON model file ({type(exc).__name__}); give one written by "
-                             "tools/train_mapping.py") from None
-    if not isinstance(data, dict):
-        raise LipmotionError(f"{p}: not a lipmotion frame model (a JSON object is expected)")
-    return FrameModel.from_dict(data, source=str(p))
+    from ..io import read_json
+    from .schema import FrameModelSchema
+
+    checked = read_json(p, FrameModelSchema, "lipmotion frame model")
+    return FrameModel.from_dict(checked.model_dump(exclude_unset=True), source=str(p))
 
 
 def as_model(model: FrameModel | str | os.PathLike | None, mode: str = "offline") -> FrameModel:

@@ -106,7 +106,7 @@ def test_other_formats_come_from_the_registry(tmp_path, wav):
     (lambda d, w: ["analyze", str(w), "-o", str(d / "t.csv"), "--model", str(d / "none.json")],
      "none.json: no such model"),
     (lambda d, w: ["analyze", str(w), "-o", str(d / "t.csv"), "--model", str(d / "not_audio.wav")],
-     "not a JSON lipmotion frame model file"),
+     "not valid JSON"),
     (lambda d, w: ["analyze", str(w), "-o", str(d / "t.csv"), "--model", str(d / "profile.json")],
      "not a valid lipmotion frame model"),
     (lambda d, w: ["analyze", str(w), "-o", str(d / "t.csv"), "--model", str(d)],

@@ -312,9 +312,9 @@ def _broken(data: dict, path: list, value=None, delete=False) -> dict:
     [
         (["muscles", "risorius_left"], None, True, "muscles.risorius_left\" is missing"),
         (["jaw", "pivot"], None, True, "jaw.pivot\" is missing"),
-        (["muscles", "risorius_left", "start_radius"], "big", False, "must be a number"),
-        (["muscles", "orbicularis_oris", "semi_x"], -1.0, False, "must be positive"),
-        (["muscles", "risorius_left", "insertion"], [1, 2], False, "list of 3 numbers"),
+        (["muscles", "risorius_left", "start_radius"], "big", False, "start_radius: input should be a valid number"),
+        (["muscles", "orbicularis_oris", "semi_x"], -1.0, False, "semi_x: input should be greater than 0"),
+        (["muscles", "risorius_left", "insertion"], [1, 2], False, "insertion: list should have at least 3"),
         (["jaw", "axis"], [0, 0, 0], False, "non-zero"),
         (["lip_split", "band"], float("nan"), False, "finite"),
         (["jaw", "reach_end"], float("inf"), False, "finite"),
@@ -323,7 +323,11 @@ def _broken(data: dict, path: list, value=None, delete=False) -> dict:
         (["mesh", "n_vertices"], 12, False, "12 vertices"),
         (["format"], "something", False, "not a lipmotion rig"),
         (["landmarks", "landmarks", "chin"], 10**7, False, "chin"),
-        (["muscles"], [], False, "must be a JSON object"),
+        (["muscles"], [], False, "muscles: must be a JSON object"),
+        (["muscles", "risorius_left", "strength"], 1e300, False, "strength 1e\\+300 is more than 10 face"),
+        (["muscles", "orbicularis_oris", "protrusion"], -1e6, False, "protrusion: input should be greater"),
+        (["landmarks", "landmarks", "chin"], [1e308, 0, 0], False, "'chin' must be a vertex index"),
+        (["landmarks", "landmarks", "chin"], 10**400, False, "'chin' must be a vertex index"),
     ],
 )
 def test_broken_rig_files_get_clear_errors(tmp_path, path, value, delete, message):

@@ -172,7 +172,8 @@ def refuse_overwriting_inputs(output: str | os.PathLike, inputs: Iterable[str | 
 MAX_JSON_BYTES: int = 64 * 1024 * 1024
 
 
-def read_json(path: str | os.PathLike, schema, what: str, max_bytes: int = MAX_JSON_BYTES):
+def read_json(path: str | os.PathLike, schema, what: str, hint: str = "",
+              max_bytes: int = MAX_JSON_BYTES):
     """Read a JSON input file and check it against a pydantic ``schema`` (a model class).
 
     pydantic parses and validates in one pass: types, shapes, finite numbers and
@@ -180,7 +181,8 @@ def read_json(path: str | os.PathLike, schema, what: str, max_bytes: int = MAX_J
     parser's recursion limit) included. Every problem is one
     :class:`LipmotionError` naming the file and the field.
 
-    Returns the validated schema instance.
+    ``hint`` (e.g. "refit with `lipmotion rig`") ends the error line. Returns
+    the validated schema instance.
     """
     import pydantic
 
@@ -196,7 +198,8 @@ def read_json(path: str | os.PathLike, schema, what: str, max_bytes: int = MAX_J
     try:
         return schema.model_validate_json(data)
     except pydantic.ValidationError as exc:
-        raise LipmotionError(f"{p}: {schema_problem(exc, what)}") from None
+        tail = f"; {hint}" if hint else ""
+        raise LipmotionError(f"{p}: {schema_problem(exc, what)}{tail}") from None
 
 
 def schema_problem(exc, what: str) -> str:
@@ -204,10 +207,12 @@ def schema_problem(exc, what: str) -> str:
     err = exc.errors(include_url=False)[0]
     msg = str(err.get("msg", "invalid")).replace("\n", " ").removeprefix("Value error, ")
     if err.get("type") == "json_invalid":
-        return f"not a JSON {what} file ({msg.removeprefix('Invalid JSON: ')})"
+        return f"not valid JSON ({msg.removeprefix('Invalid JSON: ')}); expected a {what}"
     loc = ".".join(str(x) for x in err.get("loc", ()))
     more = len(exc.errors()) - 1
     tail = f" (and {more} more problem{'s' if more > 1 else ''})" if more else ""
+    if err.get("type") in ("model_type", "dict_type"):
+        msg = "must be a JSON object"
     where = f"{loc}: " if loc else ""
     return f"not a valid {what}: {where}{msg[0].lower() + msg[1:]}{tail}"
 

@@ -110,6 +110,13 @@ class Landmarks:
                     raise LipmotionError(
                         f"{source}: landmark {name!r} must be a vertex index or a finite [x, y, z]"
                     )
+                lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+                reach = float(np.linalg.norm(hi - lo))  # a point may lie off the mesh, not off its size
+                if np.any(p < lo - reach) or np.any(p > hi + reach):
+                    raise LipmotionError(
+                        f"{source}: landmark {name!r} at {p.tolist()} lies far outside the mesh "
+                        f"(within {lo.round(4).tolist()} .. {hi.round(4).tolist()}); fix the point"
+                    )
                 points[name] = p
                 indices[name] = int(np.argmin(np.sum((mesh.vertices - p) ** 2, axis=1)))
         frame = []
@@ -150,15 +157,13 @@ class Landmarks:
 
 def load_landmarks(path: str | os.PathLike, mesh: Mesh) -> Landmarks:
     """Read a landmark JSON file (format in the module docstring) for ``mesh``."""
+    from ..io import read_json
+    from .schema import LandmarksSchema
+
     p = Path(path)
     if not p.is_file():
         raise LipmotionError(f"{p}: no such landmark file; check the path")
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise LipmotionError(f"{p}: not valid JSON ({exc}); expected a landmark file") from None
-    if not isinstance(data, dict) or not isinstance(data.get("landmarks"), dict):
-        raise LipmotionError(f"{p}: expected a JSON object with a \"landmarks\" object")
+    data = read_json(p, LandmarksSchema, "landmark file").model_dump(exclude_unset=True)
     return Landmarks.from_values(
         mesh,
         data["landmarks"],

@@ -595,14 +595,12 @@ class Rig:
             Missing file, not JSON, missing keys, wrong types, non-finite
             values, or a rig made for a mesh with another vertex count.
         """
-        from ..io import require_file
+        from ..io import read_json
+        from .schema import RigSchema
 
-        p = require_file(path, "rig file")
-        try:
-            data = json.loads(p.read_text(encoding="utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise LipmotionError(f"{p}: not valid JSON ({exc}); expected a rig file") from None
-        return cls.from_json_dict(data, mesh, source=str(p))
+        p = Path(path)
+        checked = read_json(p, RigSchema, "rig file", "fix it or refit with `lipmotion rig`")
+        return cls.from_json_dict(checked.model_dump(exclude_unset=True), mesh, source=str(p))
 
     def summary(self) -> str:
         """One line: what was fitted, in the face's units."""

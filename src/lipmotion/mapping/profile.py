@@ -183,16 +183,11 @@ def load_profile(path: str | os.PathLike) -> Profile:
                              "`lipmotion calibrate -o profile.json`")
     if p.is_dir():
         raise LipmotionError(f"{p}: is a folder, expected a profile JSON file")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise LipmotionError(f"{p}: not a text file; a profile is JSON") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise LipmotionError(f"{p}: not valid JSON (line {exc.lineno}: {exc.msg}); "
-                             "make a new one with `lipmotion calibrate`") from None
-    return Profile.from_dict(data, source=str(p))
+    from ..io import read_json
+    from .schema import ProfileSchema
+
+    checked = read_json(p, ProfileSchema, "speaker profile", "make a new one with `lipmotion calibrate`")
+    return Profile.from_dict(checked.model_dump(exclude_unset=True), source=str(p))
 
 
 def as_profile(profile: Profile | str | os.PathLike | dict | None) -> Profile | None:

@@ -86,3 +86,30 @@ class FrameModelSchema(BaseModel):
             if len(proto) != self.order:
                 raise ValueError(f"vowel_prototypes.{v} has {len(proto)} values, not {self.order}")
         return self
+
+
+class ProfileLevelSchema(BaseModel):
+    model_config = ConfigDict(strict=True, extra="allow")
+    speech_db: Finite | None = None
+    noise_floor_db: Finite | None = None
+
+
+class ProfileCepstrumSchema(BaseModel):
+    model_config = ConfigDict(strict=True, extra="allow")
+    mean: Annotated[list[Finite], Field(max_length=64)] | None = None
+    scale: Annotated[list[Finite], Field(max_length=64)] | None = None
+
+
+class ProfileSchema(BaseModel):
+    """A speaker profile (``lipmotion calibrate``): types and finite numbers; the ranges and
+    lengths are :meth:`~lipmotion.mapping.profile.Profile.from_dict`'s."""
+
+    model_config = ConfigDict(strict=True, extra="allow")
+    format: str
+    version: int
+    name: str = ""
+    level: ProfileLevelSchema = ProfileLevelSchema()
+    cepstrum: ProfileCepstrumSchema = ProfileCepstrumSchema()
+    gains: dict[str, Finite] = {}
+    jaw_max_deg: Finite | None = None
+    vowels: dict[str, Any] = {}

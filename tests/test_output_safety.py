@@ -244,3 +244,28 @@ def test_no_leftovers_in_the_temporary_folder_after_streaming(tmp_path, wav):
                            "-o", "-"], capture_output=True, text=True, env=env, timeout=300)
     assert proc.returncode == 0 and not list(tmp_path.iterdir())
     assert np.loadtxt(proc.stdout.splitlines()[1:], delimiter=",").shape[1] == 16
+
+
+@pytest.fixture
+def tiny_disk(tmp_path):
+    """A 16 kB tmpfs (needs root and mount): a real full disk, not /dev/full."""
+    folder = tmp_path / "tiny"
+    folder.mkdir()
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=16k", "tmpfs",
+                                            str(folder)], capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a small tmpfs here (needs root)")
+    try:
+        yield folder
+    finally:
+        subprocess.run(["umount", str(folder)], check=False)
+
+
+@pytest.mark.parametrize("command,args,name", [
+    ("animate", ["{wav}", "--quiet"], "v.mp4"), ("export", ["{wav}"], "a.glb"),
+    ("head", ["--resolution", "5000"], "h.obj"),
+])
+def test_a_full_disk_is_one_line_and_leaves_nothing(tiny_disk, wav, command, args, name):
+    """animate's full disk said "Broken pipe" (ffmpeg died); now it says what happened."""
+    proc = run(command, *[a.format(wav=wav) for a in args], "-o", tiny_disk / name)
+    assert_one_line_error(proc, name, "No space left on device")
+    assert not list(tiny_disk.iterdir())

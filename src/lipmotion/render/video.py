@@ -14,6 +14,7 @@ chunks (memory stays bounded for long clips), render with
 
 from __future__ import annotations
 
+import errno
 import math
 import os
 import queue
@@ -29,7 +30,7 @@ import numpy as np
 
 from ..controls import ControlTrack
 from ..errors import LipmotionError
-from ..io import atomic_output, require_file
+from ..io import atomic_output, require_file, write_error
 
 #: x264 speed preset: "veryfast" encodes about twice as fast as the default
 #: "medium" at this content's sizes, with no visible loss at CRF 20.
@@ -139,7 +140,8 @@ class _EncoderThread(threading.Thread):
             gen = imageio_ffmpeg.write_frames(
                 str(path), size, fps=fps, codec="libx264", pix_fmt_in="rgb24",
                 pix_fmt_out="yuv420p", quality=None, macro_block_size=1,
-                ffmpeg_log_level="error", output_params=output_params,
+                # quiet: a failure is reported as one line by write_video, not ffmpeg's own lines
+                ffmpeg_log_level="quiet", output_params=output_params,
                 audio_path=None if audio_path is None else str(audio_path),
                 audio_codec=None if audio_path is None else "aac",
             )
@@ -177,8 +179,50 @@ class _EncoderThread(threading.Thread):
                 continue
 
 
+def _complete_mp4(path: Path) -> bool:
+    """True when the MP4's top-level boxes fill the file exactly and one is the index (moov).
+
+    A file whose end ffmpeg could not write (a full disk) has no moov or a cut box.
+    """
+    size = path.stat().st_size
+    at, found = 0, False
+    with open(path, "rb") as fh:
+        while at < size:
+            fh.seek(at)
+            head = fh.read(16)
+            if len(head) < 8:
+                return False
+            n, kind = int.from_bytes(head[:4], "big"), head[4:8]
+            if n == 1:
+                n = int.from_bytes(head[8:16], "big") if len(head) == 16 else 0
+            elif n == 0:
+                n = size - at
+            if n < 8 or at + n > size:
+                return False
+            found |= kind == b"moov"
+            at += n
+    return found
+
+
+#: ffmpeg's words for a failed write (in imageio-ffmpeg's error text), as errno values.
+_FFMPEG_WRITE_ERRORS = {"No space left on device": errno.ENOSPC, "Disk quota exceeded": errno.EDQUOT,
+                        "Permission denied": errno.EACCES, "Read-only file system": errno.EROFS}
+
+
 def _encoder_failed(path: Path, exc: BaseException) -> LipmotionError:
-    first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    """One line for a failed encode; a full disk says so (ffmpeg's death reads "Broken pipe")."""
+    text = str(exc)
+    for words, code in _FFMPEG_WRITE_ERRORS.items():
+        if words in text:
+            return write_error(path, OSError(code, words))
+    try:
+        parent = Path(os.path.realpath(path)).parent
+        st = os.statvfs(parent)
+        if st.f_bavail * st.f_frsize < 1 << 20:  # under 1 MB left where the video was written
+            return write_error(path, OSError(errno.ENOSPC, os.strerror(errno.ENOSPC)))
+    except OSError:
+        pass
+    first = text.strip().splitlines()[0] if text.strip() else type(exc).__name__
     return LipmotionError(f"{path}: ffmpeg failed while encoding the video ({first})")
 
 
@@ -266,6 +310,9 @@ def write_video(
             raise LipmotionError(f"{final}: no frames to write; the video would be empty")
         if not tmp.exists() or tmp.stat().st_size == 0:
             raise LipmotionError(f"{final}: ffmpeg wrote nothing; check the disk and the audio file")
+        if not _complete_mp4(tmp):
+            # ffmpeg exits without an error to us when it cannot write the file's end (moov)
+            raise _encoder_failed(final, RuntimeError("ffmpeg did not finish the file"))
     return VideoInfo(final, n, fps, n / fps, audio_duration)
 
 

@@ -2,8 +2,9 @@
 
 The paper analyses 11,025 Hz mono speech. :func:`load` reads a file through
 soundfile (WAV PCM 8/16/24/32-bit and float, FLAC, OGG, ...; any channel count;
-8 kHz to 192 kHz), averages the channels and resamples with a polyphase
-anti-aliasing filter (:func:`scipy.signal.resample_poly`).
+8 kHz to 192 kHz), averages the channels, removes a DC offset that matters
+(:func:`dc_offset`) and resamples with a polyphase anti-aliasing filter
+(:func:`scipy.signal.resample_poly`).
 
 Long files need not fit in memory: :func:`iter_blocks` yields the same samples
 block by block, through :class:`StreamingResampler`, which gives exactly the
@@ -13,6 +14,7 @@ samples :func:`resample` gives on the whole signal.
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
 from math import gcd
@@ -22,7 +24,7 @@ import numpy as np
 import soundfile as sf
 from scipy.signal import resample_poly
 
-from .errors import LipmotionError
+from .errors import LipmotionError, LipmotionWarning
 
 #: The paper's analysis rate, Hz.
 ANALYSIS_RATE: int = 11025
@@ -195,7 +197,51 @@ def _open(path: str | os.PathLike) -> sf.SoundFile:
         raise LipmotionError(
             f"{p}: sample rate {rate} Hz is not supported; use {MIN_INPUT_RATE}-{MAX_INPUT_RATE} Hz"
         )
+    if f.format in ("WAV", "WAVEX"):
+        _warn_if_cut_short(p, f)
     return f
+
+
+def _wav_data_chunk(path: Path) -> tuple[int, int] | None:
+    """(declared size, bytes present) of a RIFF WAVE file's data chunk; None if not found."""
+    size = path.stat().st_size
+    with open(path, "rb") as fh:
+        head = fh.read(12)
+        if len(head) < 12 or head[:4] != b"RIFF" or head[8:12] != b"WAVE":
+            return None
+        at = 12
+        for _ in range(64):  # a WAV has a handful of chunks before its data
+            fh.seek(at)
+            chunk = fh.read(8)
+            if len(chunk) < 8:
+                return None
+            n = int.from_bytes(chunk[4:8], "little")
+            if chunk[:4] == b"data":
+                return n, size - at - 8
+            at += 8 + n + (n & 1)
+    return None
+
+
+def _warn_if_cut_short(path: Path, f: sf.SoundFile) -> None:
+    """A warning when a WAV's header promises more samples than the file holds (a cut copy).
+
+    libsndfile reads what is there without a word. Sizes of 0 and 0xFFFFFFFF mean
+    "unknown" (a recorder that never finished its header) and are not warned about.
+    """
+    try:
+        found = _wav_data_chunk(path)
+    except OSError:
+        return
+    if found is None:
+        return
+    declared, present = found
+    if declared in (0, 0xFFFFFFFF) or declared <= present:
+        return
+    frame_bytes = present / max(f.frames, 1)
+    promised = declared / frame_bytes / f.samplerate if frame_bytes > 0 else float("nan")
+    warnings.warn(LipmotionWarning(
+        f"{path}: the file is cut short: its header promises {promised:.2f} s, "
+        f"{f.frames / f.samplerate:.2f} s are there; using what is there"), stacklevel=1)
 
 
 def _check_finite(block: np.ndarray, path: str | os.PathLike) -> None:
@@ -219,6 +265,24 @@ def info(path: str | os.PathLike) -> tuple[int, int, int]:
     """(sample rate Hz, channels, samples per channel) of an audio file, checked as by load."""
     with _open(path) as f:
         return f.samplerate, f.channels, f.frames
+
+
+#: A DC offset (the mean of the first DC_WINDOW_S seconds) is removed before analysis when it
+#: exceeds both DC_MIN (full scale = 1) and DC_MIN_RATIO of the samples' standard deviation. An
+#: offset halves the mouth motion (the energy's range shrinks); recordings without one (their
+#: mean is < 1 % of the deviation) are left exactly as they are.
+DC_MIN: float = 1e-3
+DC_MIN_RATIO: float = 0.05
+DC_WINDOW_S: float = 30.0
+
+
+def dc_offset(mono: np.ndarray) -> float:
+    """The DC offset to subtract from a file's mono samples, from their first DC_WINDOW_S
+    seconds (``mono`` is that stretch); 0.0 when it is too small to matter."""
+    if mono.size == 0:
+        return 0.0
+    m = float(np.mean(mono))
+    return m if abs(m) > DC_MIN and abs(m) > DC_MIN_RATIO * float(np.std(mono)) else 0.0
 
 
 def load(path: str | os.PathLike, rate: int = ANALYSIS_RATE) -> Audio:
@@ -247,6 +311,9 @@ def load(path: str | os.PathLike, rate: int = ANALYSIS_RATE) -> Audio:
         source_rate = f.samplerate
     _check_finite(data, path)
     mono = data.mean(axis=1)
+    dc = dc_offset(mono[: int(DC_WINDOW_S * source_rate)])
+    if dc:
+        mono -= dc
     samples = resample(mono, source_rate, rate)
     return Audio(samples.astype(np.float32), rate, source_rate, str(path))
 
@@ -263,9 +330,14 @@ def iter_blocks(
         source_rate = f.samplerate
         resampler = StreamingResampler(source_rate, rate)
         block = max(1, int(block_seconds * source_rate))
+        head = f.read(int(DC_WINDOW_S * source_rate), dtype="float64", always_2d=True)
+        _check_finite(head, path)
+        dc = dc_offset(head.mean(axis=1))
+        f.seek(0)
         for data in f.blocks(blocksize=block, dtype="float64", always_2d=True):
             _check_finite(data, path)
-            out = resampler.push(data[:, 0] if data.shape[1] == 1 else data.mean(axis=1))
+            mono = data[:, 0] if data.shape[1] == 1 else data.mean(axis=1)
+            out = resampler.push(mono - dc if dc else mono)
             if out.size:
                 yield out
         out = resampler.flush()

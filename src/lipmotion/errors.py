@@ -38,3 +38,8 @@ class Terminated(KeyboardInterrupt):
     def __init__(self, signum: int):
         super().__init__(signum)
         self.signum = signum
+
+
+class LipmotionWarning(UserWarning):
+    """Something the user should know that does not stop the job (a cut-short file, a stalled
+    source); the CLI prints it as one ``warning:`` line."""

@@ -21,7 +21,7 @@ import signal
 import sys
 
 from .. import __version__
-from ..errors import LipmotionError, Terminated, UsageError
+from ..errors import LipmotionError, LipmotionWarning, Terminated, UsageError
 
 #: Subcommand modules, in the order ``--help`` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
@@ -100,16 +100,35 @@ def _input_files(args: argparse.Namespace) -> list[str]:
     return found
 
 
+def _show_warning(command: str):
+    """warnings.showwarning for the CLI: a LipmotionWarning is one ``warning:`` line."""
+    import warnings
+
+    default = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, LipmotionWarning):
+            print(f"lipmotion {command}: warning: {message}", file=sys.stderr, flush=True)
+        else:
+            default(message, category, filename, lineno, file, line)
+
+    return show
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
+    import warnings
+
     command = "?"
     debug = False
     old_handlers: dict = {}
+    old_show = warnings.showwarning
     try:
         old_handlers = install_signal_handlers()
         parser = build_parser()
         args = parser.parse_args(argv)
         command, debug = args.command, args.debug
+        warnings.showwarning = _show_warning(command)
         if not getattr(args, "func", None):
             parser.print_help(sys.stderr)
             return 2
@@ -140,6 +159,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"lipmotion {command}: {name}", file=sys.stderr)
         return 128 + int(signum)
     finally:
+        warnings.showwarning = old_show
         for sig, handler in old_handlers.items():
             signal.signal(sig, handler)
 

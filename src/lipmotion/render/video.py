@@ -14,6 +14,7 @@ chunks (memory stays bounded for long clips), render with
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import math
 import os
@@ -21,6 +22,7 @@ import queue
 import re
 import subprocess
 import sys
+import tempfile
 import threading
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
@@ -226,6 +228,35 @@ def _encoder_failed(path: Path, exc: BaseException) -> LipmotionError:
     return LipmotionError(f"{path}: ffmpeg failed while encoding the video ({first})")
 
 
+#: Most channels ffmpeg's AAC encoder takes; more are downmixed to mono for the sound track.
+MAX_AAC_CHANNELS = 8
+
+
+@contextlib.contextmanager
+def _aac_input(audio_path):
+    """The audio to mux: the file itself, or a mono downmix (a temporary WAV) of a file with
+    more channels than AAC takes (the analysis averages the channels the same way)."""
+    if audio_path is None:
+        yield None
+        return
+    try:
+        import soundfile
+
+        channels = soundfile.info(str(audio_path)).channels
+    except Exception:  # not a file soundfile reads: ffmpeg gets it as it is
+        channels = 0
+    if channels <= MAX_AAC_CHANNELS:
+        yield audio_path
+        return
+    with tempfile.TemporaryDirectory(prefix="lipmotion-") as folder:
+        mono = Path(folder) / "downmix.wav"
+        with soundfile.SoundFile(str(audio_path)) as src, soundfile.SoundFile(
+                str(mono), "w", samplerate=src.samplerate, channels=1, subtype="FLOAT") as dst:
+            for block in src.blocks(blocksize=1 << 16, dtype="float32", always_2d=True):
+                dst.write(block.mean(axis=1))
+        yield mono
+
+
 def write_video(
     frames: Iterable[np.ndarray],
     path: str | os.PathLike,
@@ -280,8 +311,8 @@ def write_video(
     need = 0 if audio_duration is None else max(1, math.ceil(audio_duration * fps - 1e-6))
 
     n = 0
-    with atomic_output(final, suffix=".mp4") as tmp:
-        enc = _EncoderThread(tmp, (w, h), fps, audio_path, int(crf), str(preset))
+    with atomic_output(final, suffix=".mp4") as tmp, _aac_input(audio_path) as mux_audio:
+        enc = _EncoderThread(tmp, (w, h), fps, mux_audio, int(crf), str(preset))
         enc.start()
         try:
             last = None

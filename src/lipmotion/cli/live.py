@@ -21,6 +21,11 @@ def add_live_output_options(p: argparse.ArgumentParser) -> None:
                    "a bare PORT means 127.0.0.1")
     g.add_argument("--ws", metavar="[HOST:]PORT",
                    help="serve per-frame JSON over WebSocket on PORT (127.0.0.1 unless HOST is given)")
+    g.add_argument("--ws-max-clients", type=int, default=64, metavar="N",
+                   help="WebSocket clients served at once; more are refused (default %(default)s)")
+    g.add_argument("--ws-origin", action="append", metavar="ORIGIN",
+                   help="a browser origin allowed to connect, e.g. https://example.org (repeat for "
+                   "several; * for any); default: pages served from localhost only")
     g.add_argument("--quiet", action="store_true", help="no status lines")
 
 
@@ -55,7 +60,13 @@ def parse_outputs(args: argparse.Namespace) -> dict:
 
     osc = parse_host_port(args.osc) if args.osc else None
     ws = parse_host_port(args.ws, allow_any=True) if args.ws else None
-    return dict(window=not args.no_window, osc=osc, ws=ws, size=parse_size(args.size), view=args.view)
+    if args.ws_max_clients < 1:
+        from ..errors import LipmotionError
+
+        raise LipmotionError(f"--ws-max-clients must be 1 or more, got {args.ws_max_clients}")
+    ws_options = {"max_clients": args.ws_max_clients, "origins": args.ws_origin}
+    return dict(window=not args.no_window, osc=osc, ws=ws, size=parse_size(args.size), view=args.view,
+                ws_options=ws_options)
 
 
 def status_printer(args: argparse.Namespace):

@@ -46,6 +46,9 @@ class LiveSummary:
     dropped_blocks: int
     dropped_frames: int
     window_fps: float
+    stale_blocks: int = 0
+    stale_seconds: float = 0.0
+    warnings: tuple[str, ...] = ()
 
     def describe(self) -> str:
         return (
@@ -56,8 +59,10 @@ class LiveSummary:
             f"{_fmt(self.compute_ms_p99, 2)} ms p99 / {_fmt(self.compute_ms_max, 2)} ms max wall, "
             f"{_fmt(self.compute_cpu_ms_mean, 2)} ms mean / {_fmt(self.compute_cpu_ms_p99, 2)} ms p99 CPU; "
             f"{self.overflows} overflows, {self.underflows} underflows, "
-            f"{self.dropped_blocks} dropped blocks"
+            f"{self.dropped_blocks} dropped blocks, {self.stale_blocks} stale blocks dropped "
+            f"({self.stale_seconds * 1000:.0f} ms of audio, to keep up)"
             + (f"; window {self.window_fps:.1f} fps" if math.isfinite(self.window_fps) else "")
+            + (f"; {len(self.warnings)} warning(s): {self.warnings[-1]}" if self.warnings else "")
         )
 
 
@@ -87,8 +92,11 @@ class PlaySummary:
 
 
 def make_sinks(osc: tuple[str, int] | None = None, ws: tuple[str, int] | None = None,
-               report: Callable[[str], None] | None = None) -> list:
-    """The OSC (VMC) sender and the WebSocket server for ``--osc`` / ``--ws``."""
+               report: Callable[[str], None] | None = None, ws_options: dict | None = None) -> list:
+    """The OSC (VMC) sender and the WebSocket server for ``--osc`` / ``--ws``.
+
+    ``ws_options``: the server's ``max_clients`` and ``origins`` (``--ws-max-clients``,
+    ``--ws-origin``)."""
     sinks = []
     try:
         if osc is not None:
@@ -100,7 +108,7 @@ def make_sinks(osc: tuple[str, int] | None = None, ws: tuple[str, int] | None = 
         if ws is not None:
             from .websocket import FrameServer
 
-            server = FrameServer(ws[1], host=ws[0]).start()
+            server = FrameServer(ws[1], host=ws[0], **(ws_options or {})).start()
             sinks.append(server)
             if report:
                 report(f"serving frames on {server.url}")
@@ -121,7 +129,8 @@ def run_live(device: int | str | None = None, face=None, profile=None, *, window
              osc: tuple[str, int] | None = None, ws: tuple[str, int] | None = None,
              duration: float | None = None, block_seconds: float = DEFAULT_BLOCK_SECONDS,
              size: tuple[int, int] = (640, 480), view: str | float = "front",
-             status: Callable[[str], None] | None = None, source=None, model=None) -> LiveSummary:
+             status: Callable[[str], None] | None = None, source=None, model=None,
+             ws_options: dict | None = None) -> LiveSummary:
     """Animate the face from a live input until ``duration`` s, the window closes or Ctrl-C.
 
     Parameters
@@ -136,6 +145,9 @@ def run_live(device: int | str | None = None, face=None, profile=None, *, window
         Show the OpenGL window (False: no display needed).
     osc, ws : (host, port), optional
         Stream to a VMC receiver / serve WebSocket clients.
+    ws_options : dict, optional
+        The WebSocket server's ``max_clients`` and ``origins``
+        (:class:`~lipmotion.live.websocket.FrameServer`).
     duration : float, optional
         Stop after this many seconds.
     block_seconds : float
@@ -165,8 +177,15 @@ def run_live(device: int | str | None = None, face=None, profile=None, *, window
     win = _open_window(face, size, view, "lipmotion live") if window else None
     sinks = []
     try:
-        sinks = make_sinks(osc, ws, status)
-        loop = LiveLoop(src, face, profile, "causal", sinks, model=model)
+        sinks = make_sinks(osc, ws, status, ws_options)
+        warned: list[str] = []
+
+        def warn(text: str) -> None:  # on screen (the status line, the window) and to stderr
+            warned.append(text)
+            if status is not None:
+                status(f"warning: {text}")
+
+        loop = LiveLoop(src, face, profile, "causal", sinks, model=model, on_warning=warn)
         t0 = time.perf_counter()
         end = None if duration is None else t0 + float(duration)
 
@@ -175,7 +194,8 @@ def run_live(device: int | str | None = None, face=None, profile=None, *, window
             return (f"latency {_fmt(s.latency_ms.percentile(50), 0)} ms "
                     f"(algorithmic {s.algorithmic_latency_ms:.1f}), "
                     f"compute {_fmt(s.compute_cpu_ms.percentile(99), 2)} ms/block p99, "
-                    f"xruns {st.overflows + st.underflows}, dropped {st.dropped_blocks}")
+                    f"xruns {st.overflows + st.underflows}, dropped {st.dropped_blocks}, "
+                    f"stale {s.stale_blocks}" + (f" - warning: {warned[-1]}" if warned else ""))
 
         def stop_now() -> bool:
             return loop.done or (end is not None and time.perf_counter() >= end)
@@ -206,6 +226,7 @@ def run_live(device: int | str | None = None, face=None, profile=None, *, window
             overflows=st.overflows, underflows=st.underflows, dropped_blocks=st.dropped_blocks,
             dropped_frames=loop.hub.dropped,
             window_fps=win.fps if win is not None else float("nan"),
+            stale_blocks=s.stale_blocks, stale_seconds=s.stale_seconds, warnings=tuple(s.warnings),
         )
     finally:
         _close_outputs(win, sinks)
@@ -215,7 +236,8 @@ def run_play(path: str | os.PathLike, face=None, profile=None, *, mode: str = "o
              device: int | str | None = None, window: bool = True,
              osc: tuple[str, int] | None = None, ws: tuple[str, int] | None = None,
              size: tuple[int, int] = (640, 480), view: str | float = "front",
-             status: Callable[[str], None] | None = None, model=None) -> PlaySummary:
+             status: Callable[[str], None] | None = None, model=None,
+             ws_options: dict | None = None) -> PlaySummary:
     """Play a file and animate the face on the output device's clock until it has been heard.
 
     Parameters are as for :func:`run_live`; ``mode`` is the mapping mode
@@ -236,7 +258,7 @@ def run_play(path: str | os.PathLike, face=None, profile=None, *, mode: str = "o
     sinks = []
     win = None
     try:
-        sinks = make_sinks(osc, ws, status)
+        sinks = make_sinks(osc, ws, status, ws_options)
         player = FilePlayer(path, face, profile, mode, device, sinks, model=model)
         win = _open_window(face, size, view, f"lipmotion play {os.path.basename(os.fspath(path))}") if window else None
 

@@ -215,6 +215,11 @@ class LivePipeline:
         self.mapper = Mapper(profile, mode, model, speech_start_frame=speech_start_frame)
         self.arkit_names: tuple[str, ...] = ()
         self._anchor: tuple[int, float] | None = None  # (input sample index, capture perf time)
+        self._skipped = 0  # input samples dropped (stale audio) before the current block
+
+    def skip(self, n_samples: int) -> None:
+        """Note ``n_samples`` of input dropped (not pushed), so measured latencies stay right."""
+        self._skipped += int(n_samples)
 
     def latency_seconds(self, block_seconds: float = 0.0) -> float:
         """Algorithmic latency: resampler + window + look-ahead + hop wait + one block, s."""
@@ -226,7 +231,7 @@ class LivePipeline:
         if self._anchor is None:
             return np.full(np.shape(t), np.nan)
         start, cap = self._anchor
-        return cap + (np.asarray(t) * self.input_rate - start) / self.input_rate
+        return cap + (np.asarray(t) * self.input_rate + self._skipped - start) / self.input_rate
 
     def _frames(self, track: ControlTrack, now: float | None) -> list[LiveFrame]:
         if track.n_frames == 0:
@@ -263,6 +268,15 @@ class LivePipeline:
         for p in parts:
             out += self._frames(p, None)
         return out
+
+
+#: A device's audio that has waited longer than this when the loop reads it is dropped: when
+#: the process falls behind (a loaded machine) it catches up instead of queueing seconds.
+MAX_LAG_SECONDS: float = 0.08
+#: Seconds of nothing, or of digital silence, from a device before a warning.
+STALL_SECONDS: float = 3.0
+#: Peak below which a block is digital silence (-100 dBFS; a real microphone's noise is above).
+SILENCE_PEAK: float = 1e-5
 
 
 # --------------------------------------------------------------------------- fan-out
@@ -342,6 +356,11 @@ class LoopStats:
     latency_ms : RunningStats
         Measured capture-to-publication latency per frame, ms.
     algorithmic_latency_ms : float
+    stale_blocks, stale_seconds : int, float
+        Audio dropped because it had waited longer than the loop's ``max_lag``
+        (the process fell behind): blocks and seconds of audio.
+    warnings : list of str
+        What went wrong with the input while it ran (nothing or only silence for seconds).
     """
 
     blocks: int = 0
@@ -350,6 +369,9 @@ class LoopStats:
     compute_cpu_ms: RunningStats = field(default_factory=RunningStats)
     latency_ms: RunningStats = field(default_factory=RunningStats)
     algorithmic_latency_ms: float = float("nan")
+    stale_blocks: int = 0
+    stale_seconds: float = 0.0
+    warnings: list = field(default_factory=list)
 
 
 class LiveLoop:
@@ -373,14 +395,27 @@ class LiveLoop:
     model : FrameModel, path or None
         The mapping's frame model (a file or folder from ``tools/train_mapping.py``:
         :func:`lipmotion.mapping.load_model`); None: the shipped one of ``mode``.
+    max_lag : float, optional
+        Seconds a block may have waited when it is read; older audio is dropped
+        and counted (:attr:`LoopStats.stale_blocks`). Default: :data:`MAX_LAG_SECONDS`
+        for a device source (``live_input``), none for a file.
+    on_warning : callable, optional
+        Called with a line when a device delivers nothing, or only silence, for
+        :data:`STALL_SECONDS` (also logged to the ``lipmotion.live`` logger).
 
     :attr:`latest` is the newest frame (for a window); :attr:`stats` the figures.
     """
 
     def __init__(self, source, face, profile=None, mode: str = "causal", sinks: Iterable = (),
                  on_frame: Callable[[LiveFrame], None] | None = None,
-                 on_block: Callable | None = None, model=None):
+                 on_block: Callable | None = None, model=None, max_lag: float | None = None,
+                 on_warning: Callable[[str], None] | None = None):
         self.source = source
+        live = bool(getattr(source, "live_input", False))
+        #: Audio older than this when read is dropped (a device source only): latency stays bounded.
+        self.max_lag = max_lag if max_lag is not None else (MAX_LAG_SECONDS if live else None)
+        self._watch = live  # warn when a device delivers nothing or only silence for seconds
+        self.on_warning = on_warning
         self.on_block = on_block
         self.face = face
         self.pipeline = LivePipeline(face, profile, mode, source.rate, model=model)
@@ -419,10 +454,59 @@ class LiveLoop:
             if self.on_frame is not None:
                 self.on_frame(f)
 
+    def _warn(self, text: str) -> None:
+        import logging
+
+        self.stats.warnings.append(text)
+        logging.getLogger("lipmotion.live").warning(text)
+        if self.on_warning is not None:
+            self.on_warning(text)
+
+    def _fresh(self, block):
+        """``block``, or the first queued one that has not waited over ``max_lag`` (the newest
+        if none): the stale ones are dropped and counted, so the loop catches up."""
+        rate = float(self.source.rate)
+        while True:
+            lag = time.perf_counter() - (block.capture_time + block.samples.size / rate)
+            if lag <= self.max_lag:
+                return block
+            newer = self.source.read(timeout=0)
+            if newer is None:
+                return block
+            self.stats.stale_blocks += 1
+            self.stats.stale_seconds += block.samples.size / rate
+            self.pipeline.skip(block.samples.size)
+            block = newer
+
+    def _watch_input(self, block) -> None:
+        """Warn once per episode when nothing, or only digital silence, arrives for seconds."""
+        now = time.perf_counter()
+        if block is not None:
+            self._last_block = now
+            if block.samples.size and float(np.max(np.abs(block.samples))) > SILENCE_PEAK:
+                self._last_sound, self._warned_silence = now, False
+        if not self._warned_nothing and now - self._last_block > STALL_SECONDS:
+            self._warned_nothing = True
+            self._warn(f"the audio input has delivered nothing for {STALL_SECONDS:g} s although "
+                       "its stream runs: the device (or virtual sink) has stalled; check it with "
+                       "'lipmotion devices' or restart it")
+        elif block is not None:
+            self._warned_nothing = False
+        if not self._warned_silence and now - self._last_sound > STALL_SECONDS:
+            self._warned_silence = True
+            self._warn(f"the audio input has delivered only silence for {STALL_SECONDS:g} s: "
+                       "check that the right device is chosen (--device), that it is not muted, "
+                       "and, with a virtual microphone, that something plays into its sink")
+
     def _run(self) -> None:
+        start = time.perf_counter()
+        self._last_block = self._last_sound = start
+        self._warned_nothing = self._warned_silence = False
         try:
             while not self._stop.is_set():
                 block = self.source.read(timeout=0.2)
+                if self._watch:
+                    self._watch_input(block)
                 if block is None:
                     if getattr(self.source, "finished", False):
                         self._publish(self.pipeline.flush())
@@ -432,6 +516,8 @@ class LiveLoop:
                             "the audio input stopped (device unplugged or failed); "
                             "check it with 'lipmotion devices' and start again")
                     continue
+                if self.max_lag is not None:
+                    block = self._fresh(block)
                 if self.on_block is not None:
                     self.on_block(block)
                 t0, c0 = time.perf_counter(), time.thread_time()

@@ -283,6 +283,9 @@ class MicrophoneSource:
     returns the next block, or None after ``timeout`` seconds without one.
     """
 
+    #: A real-time device: the live loop drops its stale audio and watches it for stalls.
+    live_input = True
+
     def __init__(self, device: int | str | None = None, rate: int | None = None,
                  block_seconds: float = DEFAULT_BLOCK_SECONDS, queue_seconds: float = 2.0,
                  latency: str | float = "low"):

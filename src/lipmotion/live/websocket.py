@@ -19,15 +19,42 @@ Client input: messages from clients are read and ignored; a message over
 ``max_message`` bytes, or anything not WebSocket, closes that one connection.
 
 Binds 127.0.0.1 (this machine only) unless another host is given.
+
+Who may connect: at most ``max_clients`` at once (more are answered HTTP 503),
+and a browser page only from an allowed ``Origin`` (default: pages served from
+localhost, 127.0.0.1 or [::1], any port), so a web site open in the user's
+browser cannot read the stream; clients that send no Origin (programs, not
+browsers) are accepted. Refused attempts are counted in ``refused``.
 """
 
 from __future__ import annotations
 
 import asyncio
+import http
+import re
 import threading
 from collections import deque
 
 from ..errors import LipmotionError
+
+#: Default for ``max_clients`` (``--ws-max-clients``).
+DEFAULT_MAX_CLIENTS = 64
+
+#: Origins allowed by default: pages served from this machine, any scheme and port.
+LOCAL_ORIGIN = re.compile(r"^https?://(localhost|127\.0\.0\.1|\[::1\])(:\d+)?$", re.IGNORECASE)
+
+
+def origin_allowed(origin: str | None, allowed: tuple[str, ...] | None) -> bool:
+    """Whether a client sending ``origin`` (None: no Origin header, not a browser) may connect.
+
+    ``allowed`` None: pages of this machine only; otherwise exact origins
+    (``https://example.org``), or ``*`` for any.
+    """
+    if origin is None:
+        return True
+    if allowed is None:
+        return bool(LOCAL_ORIGIN.match(origin))
+    return "*" in allowed or origin.rstrip("/").lower() in {a.rstrip("/").lower() for a in allowed}
 
 
 class _Client:
@@ -55,13 +82,18 @@ class FrameServer:
         Bytes the library buffers per client before a send waits.
     max_message : int
         Largest client message accepted, bytes.
+    max_clients : int
+        Clients served at once; more are refused (HTTP 503).
+    origins : sequence of str, optional
+        Browser origins allowed (``*``: any); default: localhost pages only.
 
     ``send(frame, arkit_names)`` is the sink interface of
     :class:`~lipmotion.live.loop.FrameHub`; :meth:`publish` sends any text.
     """
 
     def __init__(self, port: int, host: str = "127.0.0.1", max_queue: int = 16,
-                 write_limit: int = 64 * 1024, max_message: int = 4096):
+                 write_limit: int = 64 * 1024, max_message: int = 4096,
+                 max_clients: int = DEFAULT_MAX_CLIENTS, origins=None):
         try:
             import websockets  # noqa: F401
             from websockets.asyncio.server import serve  # noqa: F401  (websockets >= 13)
@@ -76,6 +108,11 @@ class FrameServer:
         self.max_queue = max(1, int(max_queue))
         self.write_limit = int(write_limit)
         self.max_message = int(max_message)
+        if int(max_clients) < 1:
+            raise LipmotionError(f"--ws-max-clients must be 1 or more, got {max_clients}")
+        self.max_clients = int(max_clients)
+        self.origins = None if origins is None else tuple(origins)
+        self.refused = 0
         self.dropped = 0
         self.published = 0
         self.connections = 0
@@ -86,10 +123,24 @@ class FrameServer:
         self._ready = threading.Event()
         self._error: BaseException | None = None
         self._stopping: asyncio.Event | None = None
+        self._pending = 0
 
     # ------------------------------------------------------------------ server thread
 
+    def _admit(self, connection, request):
+        """The opening handshake's gate: the client cap and the Origin allow-list."""
+        if not origin_allowed(request.headers.get("Origin"), self.origins):
+            self.refused += 1
+            return connection.respond(http.HTTPStatus.FORBIDDEN, "origin not allowed (--ws-origin)\n")
+        if len(self._clients) + self._pending >= self.max_clients:
+            self.refused += 1
+            return connection.respond(http.HTTPStatus.SERVICE_UNAVAILABLE,
+                                      f"too many clients (at most {self.max_clients})\n")
+        self._pending += 1  # admitted; counted until its handler runs
+        return None
+
     async def _handler(self, ws) -> None:
+        self._pending = max(0, self._pending - 1)
         client = _Client(ws, self.max_queue)
         self._clients.add(client)
         self.connections += 1
@@ -132,7 +183,8 @@ class FrameServer:
         try:
             self._server = await serve(
                 self._handler, self.host, self.port, max_size=self.max_message,
-                write_limit=self.write_limit, max_queue=4, compression=None)
+                write_limit=self.write_limit, max_queue=4, compression=None,
+                process_request=self._admit)
         except OSError as exc:
             self._error = LipmotionError(
                 f"cannot serve WebSocket on {self.host}:{self.port} ({exc.strerror or exc}); "

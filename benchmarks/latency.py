@@ -2,6 +2,7 @@
 and playback sync with the device clock.
 
     python benchmarks/latency.py [--seconds 20] [--bursts 12] [--sync-seconds 30] [--parts 1234]
+                                 [--load N]
 
 1. Algorithmic latency (target <= 50 ms): resampler + half the analysis window +
    the causal mapper's look-ahead + one hop of waiting + one audio block.
@@ -20,6 +21,10 @@ and playback sync with the device clock.
    each burst, the moment its frame went to the sinks minus the moment the burst
    was captured back; mean over the first and the last minute (or tenth) of the
    file. ``--sync-seconds 600`` gives the 10-minute figure.
+
+``--load N`` runs N CPU-bound busy loops (processes) beside parts 3 and 4, as on a
+loaded machine (issue 29's target: with two per core, p95 of the latency each frame
+reports <= 150 ms, every stale block dropped counted).
 
 Needs PulseAudio with vsink/vmic (``source .ci/start-audio.sh``); without it,
 parts 3 and 4 are skipped with a message.
@@ -179,10 +184,13 @@ def end_to_end(face, bursts: int) -> None:
         print(f"     device loopback (DAC -> captured): median {np.median(device):.1f} ms; "
               f"lipmotion (captured -> mouth reacts): median {np.median(ours):.1f} ms, "
               f"max {ours.max():.1f} ms")
-    print(f"   live loop: algorithmic {loop.stats.algorithmic_latency_ms:.1f} ms, measured "
-          f"capture -> frame median {loop.stats.latency_ms.percentile(50):.1f} ms, compute CPU "
-          f"p99 {loop.stats.compute_cpu_ms.percentile(99):.2f} ms, wall p99 "
-          f"{loop.stats.compute_ms.percentile(99):.2f} ms")
+    st = loop.stats
+    print(f"   live loop: algorithmic {st.algorithmic_latency_ms:.1f} ms, measured "
+          f"capture -> frame median {st.latency_ms.percentile(50):.1f} ms, "
+          f"p95 {st.latency_ms.percentile(95):.1f} ms, max {st.latency_ms.max:.1f} ms "
+          f"({st.frames} frames); compute CPU p99 {st.compute_cpu_ms.percentile(99):.2f} ms, "
+          f"wall p99 {st.compute_ms.percentile(99):.2f} ms; stale blocks dropped "
+          f"{st.stale_blocks} ({1e3 * st.stale_seconds:.0f} ms of audio)")
 
 
 def playback_sync(face, seconds: float) -> None:
@@ -283,6 +291,8 @@ def main() -> int:
     ap.add_argument("--bursts", type=int, default=12, help="tone bursts for the end-to-end figure")
     ap.add_argument("--sync-seconds", type=float, default=30.0, help="length of the playback-sync file")
     ap.add_argument("--parts", default="1234", help="which parts to run, e.g. 4 (default 1234)")
+    ap.add_argument("--load", type=int, default=0, metavar="N",
+                    help="CPU-bound busy loops running beside parts 3 and 4 (default 0)")
     args = ap.parse_args()
     from lipmotion.face.rig import load_face
 
@@ -298,10 +308,18 @@ def main() -> int:
         return 0
     os.environ.setdefault("PULSE_SINK", "vsink")
     os.environ.setdefault("PULSE_SOURCE", "vmic")
-    if "3" in args.parts:
-        end_to_end(face, args.bursts)
-    if "4" in args.parts:
-        playback_sync(face, args.sync_seconds)
+    busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.load)]
+    if busy:
+        print(f"   ({args.load} busy loops running beside parts 3 and 4, on {os.cpu_count()} cores)")
+    try:
+        if "3" in args.parts:
+            end_to_end(face, args.bursts)
+        if "4" in args.parts:
+            playback_sync(face, args.sync_seconds)
+    finally:
+        for p in busy:
+            p.kill()
+            p.wait()
     return 0
 
 

@@ -104,6 +104,17 @@ def test_a_backlog_of_stale_audio_is_dropped_and_counted(face):
     assert s.latency_ms.max < 1e3 * live_loop.MAX_LAG_SECONDS + 200 and s.frames > 50
 
 
+def test_a_short_backlog_is_caught_up_without_dropping(face):
+    """A few blocks behind (under max_lag): they are joined into one push, none dropped."""
+    src = FakeDevice(backlog=8, seconds=0.6)
+    loop = LiveLoop(src, face)
+    loop.start()
+    loop.wait(30)
+    loop.stop()
+    assert loop.stats.stale_blocks == 0
+    assert loop.stats.blocks < src._n // src.block_size  # some blocks were processed together
+
+
 def test_a_file_source_is_never_dropped(face, tmp_path):
     """Not a device: a file read faster than real time keeps every sample."""
     import soundfile as sf

@@ -272,7 +272,7 @@ class LivePipeline:
 
 #: A device's audio that has waited longer than this when the loop reads it is dropped: when
 #: the process falls behind (a loaded machine) it catches up instead of queueing seconds.
-MAX_LAG_SECONDS: float = 0.08
+MAX_LAG_SECONDS: float = 0.05
 #: Seconds of nothing, or of digital silence, from a device before a warning.
 STALL_SECONDS: float = 3.0
 #: Peak below which a block is digital silence (-100 dBFS; a real microphone's noise is above).
@@ -415,6 +415,7 @@ class LiveLoop:
         #: Audio older than this when read is dropped (a device source only): latency stays bounded.
         self.max_lag = max_lag if max_lag is not None else (MAX_LAG_SECONDS if live else None)
         self._watch = live  # warn when a device delivers nothing or only silence for seconds
+        self._held = None  # a block read ahead by _gather, processed next
         self.on_warning = on_warning
         self.on_block = on_block
         self.face = face
@@ -463,12 +464,15 @@ class LiveLoop:
             self.on_warning(text)
 
     def _fresh(self, block):
-        """``block``, or the first queued one that has not waited over ``max_lag`` (the newest
-        if none): the stale ones are dropped and counted, so the loop catches up."""
+        """``block``, or the first queued one that has not waited over ``max_lag`` since it
+        reached lipmotion (the newest if none): the stale ones are dropped and counted, so the
+        loop catches up. (The device's own buffering, before its callback, cannot be caught up.)"""
         rate = float(self.source.rate)
         while True:
-            lag = time.perf_counter() - (block.capture_time + block.samples.size / rate)
-            if lag <= self.max_lag:
+            received = getattr(block, "received", float("nan"))
+            if not np.isfinite(received):
+                received = block.capture_time + block.samples.size / rate
+            if time.perf_counter() - received <= self.max_lag:
                 return block
             newer = self.source.read(timeout=0)
             if newer is None:
@@ -477,6 +481,27 @@ class LiveLoop:
             self.stats.stale_seconds += block.samples.size / rate
             self.pipeline.skip(block.samples.size)
             block = newer
+
+    def _gather(self, block):
+        """``block`` joined with the blocks queued behind it (up to ``max_lag`` of audio), so a
+        loop that fell behind pays its per-block cost once: it catches up without dropping."""
+        from .sources import AudioBlock
+
+        parts, n = [block], block.samples.size
+        limit = self.max_lag * float(self.source.rate)
+        while n < limit:
+            nxt = self.source.read(timeout=0)
+            if nxt is None:
+                break
+            if nxt.start != parts[-1].start + parts[-1].samples.size:  # not contiguous: stop here
+                self._held = nxt
+                break
+            parts.append(nxt)
+            n += nxt.samples.size
+        if len(parts) == 1:
+            return block
+        return AudioBlock(np.concatenate([b.samples for b in parts]), block.start,
+                          block.capture_time, getattr(parts[-1], "received", float("nan")))
 
     def _watch_input(self, block) -> None:
         """Warn once per episode when nothing, or only digital silence, arrives for seconds."""
@@ -504,7 +529,8 @@ class LiveLoop:
         self._warned_nothing = self._warned_silence = False
         try:
             while not self._stop.is_set():
-                block = self.source.read(timeout=0.2)
+                block, self._held = (self._held, None) if self._held is not None else (
+                    self.source.read(timeout=0.2), None)
                 if self._watch:
                     self._watch_input(block)
                 if block is None:
@@ -517,7 +543,7 @@ class LiveLoop:
                             "check it with 'lipmotion devices' and start again")
                     continue
                 if self.max_lag is not None:
-                    block = self._fresh(block)
+                    block = self._gather(self._fresh(block))
                 if self.on_block is not None:
                     self.on_block(block)
                 t0, c0 = time.perf_counter(), time.thread_time()

@@ -194,11 +194,15 @@ class AudioBlock:
     capture_time : float
         When the first sample was captured, ``time.perf_counter()`` seconds
         (from PortAudio's ADC time for a microphone).
+    received : float
+        When the block reached lipmotion (the device callback), perf seconds;
+        nan when unknown. How long it then waits is what the live loop bounds.
     """
 
     samples: np.ndarray
     start: int
     capture_time: float
+    received: float = float("nan")
 
 
 @dataclass
@@ -321,7 +325,7 @@ class MicrophoneSource:
             capture = now - (cur - adc)
         else:
             capture = now - frames / self.rate
-        block = AudioBlock(indata[:, 0].astype(np.float32, copy=True), self._n, capture)
+        block = AudioBlock(indata[:, 0].astype(np.float32, copy=True), self._n, capture, now)
         self._n += frames
         self.stats.blocks += 1
         self.stats.samples += frames

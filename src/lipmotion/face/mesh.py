@@ -133,7 +133,12 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
             raise LipmotionError(f"{p}: contains no triangle mesh (no faces); export the mesh with faces")
         # all geometries, transforms applied, concatenated in scene order
         to_geometry = getattr(loaded, "to_geometry", None)
-        loaded = to_geometry() if to_geometry is not None else loaded.dump(concatenate=True)
+        try:
+            loaded = to_geometry() if to_geometry is not None else loaded.dump(concatenate=True)
+        except Exception as exc:  # a damaged scene (faces past its vertices, bad transforms)
+            raise LipmotionError(
+                f"{p}: could not read it as a {suffix[1:].upper()} mesh ({type(exc).__name__} "
+                "while joining its meshes); check the file") from None
     if not isinstance(loaded, trimesh.Trimesh):
         raise LipmotionError(
             f"{p}: is a {type(loaded).__name__}, not a triangle mesh (no faces); "

@@ -24,6 +24,13 @@ Depth = Annotated[float, Field(ge=0, allow_inf_nan=True)]
 LOOSE = ConfigDict(strict=True, extra="allow")
 
 
+def _coordinate(x) -> bool:
+    """A finite number within +-MAX_COORDINATE (an int too large for a float is not one)."""
+    if isinstance(x, bool) or not isinstance(x, int | float):
+        return False
+    return abs(x) <= MAX_COORDINATE and (isinstance(x, int) or math.isfinite(x))
+
+
 class LandmarksSchema(BaseModel):
     """A landmark file: each landmark a vertex index or an [x, y, z] point; the face's axes."""
 
@@ -38,9 +45,7 @@ class LandmarksSchema(BaseModel):
     def _points(cls, values: dict) -> dict:
         for name, v in values.items():
             index = isinstance(v, int) and 0 <= v < 2**31
-            point = isinstance(v, list) and len(v) == 3 and all(
-                isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
-                and abs(x) <= MAX_COORDINATE for x in v)
+            point = isinstance(v, list) and len(v) == 3 and all(_coordinate(x) for x in v)
             if not (index or point):
                 raise ValueError(f"landmark {name!r} must be a vertex index (0 or more) or an "
                                  f"[x, y, z] point of finite coordinates within +-{MAX_COORDINATE:g}")

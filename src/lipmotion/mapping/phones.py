@@ -53,6 +53,7 @@ IY/i 1.0, IH/I 0.7, e 0.6, EH/E 0.4, AE 0.3, Y/j 0.5, else 0.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -244,17 +245,26 @@ def read_phones(path) -> list[tuple[float, float, str]]:
     a pause). A line that does not start with two times raises a one-line LipmotionError that
     names the file and the line."""
     out = []
-    with open(path, encoding="utf-8") as f:
-        for n, line in enumerate(f, 1):
-            parts = line.split()
-            if not parts:
-                continue
-            try:
-                start, end = float(parts[0]), float(parts[1])
-            except (ValueError, IndexError):
-                raise LipmotionError(f"{path}:{n}: expected 'start_s end_s LABEL', "
-                                     f"got {line.rstrip()!r}") from None
-            out.append((start, end, parts[2] if len(parts) > 2 else ""))
+    try:
+        with open(path, encoding="utf-8") as f:
+            for n, line in enumerate(f, 1):
+                parts = line.split()
+                if not parts:
+                    continue
+                try:
+                    start, end = float(parts[0]), float(parts[1])
+                except (ValueError, IndexError):
+                    raise LipmotionError(f"{path}:{n}: expected 'start_s end_s LABEL', "
+                                         f"got {line.rstrip()!r}") from None
+                if not (math.isfinite(start) and math.isfinite(end)):
+                    raise LipmotionError(f"{path}:{n}: the times must be finite numbers, "
+                                         f"got {line.rstrip()!r}")
+                out.append((start, end, parts[2] if len(parts) > 2 else ""))
+    except UnicodeDecodeError as exc:
+        raise LipmotionError(f"{path}: not UTF-8 text (byte {exc.start}); a .phones file is "
+                             "'start_s end_s LABEL' lines") from None
+    except OSError as exc:
+        raise LipmotionError(f"{path}: cannot read it ({exc.strerror or exc})") from None
     return out
 
 

@@ -208,13 +208,22 @@ def schema_problem(exc, what: str) -> str:
     msg = str(err.get("msg", "invalid")).replace("\n", " ").removeprefix("Value error, ")
     if err.get("type") == "json_invalid":
         return f"not valid JSON ({msg.removeprefix('Invalid JSON: ')}); expected a {what}"
-    loc = ".".join(str(x) for x in err.get("loc", ()))
+    loc = ".".join(_field_name(x) for x in err.get("loc", ()))
     more = len(exc.errors()) - 1
     tail = f" (and {more} more problem{'s' if more > 1 else ''})" if more else ""
     if err.get("type") in ("model_type", "dict_type"):
         msg = "must be a JSON object"
     where = f"{loc}: " if loc else ""
     return f"not a valid {what}: {where}{msg[0].lower() + msg[1:]}{tail}"
+
+
+def _field_name(part) -> str:
+    """A key of a field's path as the error shows it: plain names as they are, others quoted
+    and escaped (a key may hold a newline, which must not break the one-line error)."""
+    import json
+
+    text = str(part)
+    return text if text.replace("_", "a").isalnum() and text.isascii() else json.dumps(text)
 
 
 def require_file(path: str | os.PathLike, what: str = "file") -> Path:

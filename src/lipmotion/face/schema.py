@@ -8,7 +8,7 @@ counts). Keys not named here are kept, for the readers and for newer files.
 """
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
@@ -35,7 +35,7 @@ class LandmarksSchema(BaseModel):
     """A landmark file: each landmark a vertex index or an [x, y, z] point; the face's axes."""
 
     model_config = LOOSE
-    landmarks: dict[str, int | list]
+    landmarks: dict[str, Any]  # each checked by _points (a union would name its members in errors)
     up: Vec3 | None = None
     forward: Vec3 | None = None
     subject_left: Vec3 | None = None

@@ -11,7 +11,7 @@ import pytest
 from lipmotion.audio import sample_path
 from lipmotion.export.arkit import LIVE_LINK_FACE_HEADER
 
-from .test_cli import assert_one_line_error, run
+from .test_cli import assert_one_line_error, assert_usage_error, run
 
 RHUBARB_SHAPES = set("ABCDEFGHX")
 
@@ -85,9 +85,14 @@ def test_extended_shapes(tmp_path, shapes, absent):
 @pytest.mark.parametrize("args,needle", [
     (["-f", "arkit-csv", "--extended-shapes", "GH"], "applies to the Rhubarb formats"),
     (["-f", "rhubarb-tsv", "--extended-shapes", "Q"], "extended mouth shape"),
-    (["-f", "nope"], "nope"),
 ])
 def test_bad_format_options(tmp_path, args, needle):
     out = tmp_path / "out.txt"
     assert_one_line_error(run("analyze", sample_path(), *args, "-o", out), needle)
+    assert not out.exists()
+
+
+def test_an_unknown_format_is_a_usage_error(tmp_path):
+    out = tmp_path / "out.txt"
+    assert_usage_error(run("analyze", sample_path(), "-f", "nope", "-o", out), "nope")
     assert not out.exists()

@@ -366,7 +366,7 @@ def test_a_failing_export_leaves_no_file(tmp_path):
         raise OSError("disk full")
 
     writer = TrackFunctionExporter("track-test", (".test",), half_then_fail)
-    with pytest.raises(OSError):
+    with pytest.raises(LipmotionError, match="t.test: cannot write it"):  # a failed write: one line
         writer.write(result, tmp_path / "t.test")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cues.tsv"]
 

@@ -239,6 +239,8 @@ def _warn_if_cut_short(path: Path, f: sf.SoundFile) -> None:
         return
     frame_bytes = present / max(f.frames, 1)
     promised = declared / frame_bytes / f.samplerate if frame_bytes > 0 else float("nan")
+    if promised - f.frames / f.samplerate < 0.01:  # a few bytes short (a padded or cut last frame)
+        return
     warnings.warn(LipmotionWarning(
         f"{path}: the file is cut short: its header promises {promised:.2f} s, "
         f"{f.frames / f.samplerate:.2f} s are there; using what is there"), stacklevel=1)

@@ -194,11 +194,15 @@ class AudioBlock:
     capture_time : float
         When the first sample was captured, ``time.perf_counter()`` seconds
         (from PortAudio's ADC time for a microphone).
+    received : float
+        When the block reached lipmotion (the device callback), perf seconds;
+        nan when unknown. How long it then waits is what the live loop bounds.
     """
 
     samples: np.ndarray
     start: int
     capture_time: float
+    received: float = float("nan")
 
 
 @dataclass
@@ -283,6 +287,9 @@ class MicrophoneSource:
     returns the next block, or None after ``timeout`` seconds without one.
     """
 
+    #: A real-time device: the live loop drops its stale audio and watches it for stalls.
+    live_input = True
+
     def __init__(self, device: int | str | None = None, rate: int | None = None,
                  block_seconds: float = DEFAULT_BLOCK_SECONDS, queue_seconds: float = 2.0,
                  latency: str | float = "low"):
@@ -318,7 +325,7 @@ class MicrophoneSource:
             capture = now - (cur - adc)
         else:
             capture = now - frames / self.rate
-        block = AudioBlock(indata[:, 0].astype(np.float32, copy=True), self._n, capture)
+        block = AudioBlock(indata[:, 0].astype(np.float32, copy=True), self._n, capture, now)
         self._n += frames
         self.stats.blocks += 1
         self.stats.samples += frames

@@ -72,13 +72,15 @@ class FrameModelSchema(BaseModel):
         hidden = len(self.b1)
         if hidden == 0:
             raise ValueError("b1 is empty: the network has no hidden units")
+        # a model trained before the labiodental output has the first four outputs
+        n_out = len(self.b2) if len(self.b2) == len(TARGET_NAMES) - 1 else len(TARGET_NAMES)
         want = {"in_mean": (len(self.in_mean), n_in), "in_std": (len(self.in_std), n_in),
                 "w1": (len(self.w1), n_in), "w2": (len(self.w2), hidden),
-                "b2": (len(self.b2), len(TARGET_NAMES)), "lpcc_mean": (len(self.lpcc_mean), self.order)}
+                "b2": (len(self.b2), n_out), "lpcc_mean": (len(self.lpcc_mean), self.order)}
         for name, (got, n) in want.items():
             if got != n:
                 raise ValueError(f"{name} has {got} values, the model's sizes need {n}")
-        for name, rows, n in (("w1", self.w1, hidden), ("w2", self.w2, len(TARGET_NAMES))):
+        for name, rows, n in (("w1", self.w1, hidden), ("w2", self.w2, n_out)):
             bad = next((i for i, r in enumerate(rows) if len(r) != n), None)
             if bad is not None:
                 raise ValueError(f"{name} row {bad} has {len(rows[bad])} values, not {n}")

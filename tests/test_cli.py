@@ -41,6 +41,32 @@ def test_help_lists_subcommands():
     assert "features" in proc.stdout
 
 
+def test_help_table_matches_the_commands():
+    """cli.COMMANDS (what --help lists without importing the commands) is what they register."""
+    from lipmotion import cli
+
+    full = cli.build_parser()
+    action = next(a for a in full._actions if a.dest == "command")
+    registered = [(c.dest, c.help) for c in action._choices_actions]
+    assert registered == [(name, line) for name, _, line in cli.COMMANDS]
+    # a command's own help builds only its module's parsers in full
+    lazy = cli.build_parser(["--debug", "head", "--help"])
+    sub = next(a for a in lazy._actions if a.dest == "command")
+    assert [a.dest for a in sub.choices["head"]._actions if a.dest == "resolution"]
+    assert not [a for a in sub.choices["pose"]._actions if a.dest == "set"]
+
+
+def test_help_imports_no_numerics():
+    """--help and --version start fast: they import neither numpy nor scipy (issue 28)."""
+    code = ("import sys; from lipmotion.cli import main\n"
+            "for argv in (['--help'], ['--version']):\n"
+            "    try:\n        main(argv)\n    except SystemExit:\n        pass\n"
+            "print(sorted(m for m in ('numpy', 'scipy', 'soundfile') if m in sys.modules))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().splitlines()[-1] == "[]"
+
+
 def test_no_command_is_usage_error():
     assert run().returncode == 2
 

@@ -19,10 +19,11 @@ from math import gcd
 from pathlib import Path
 
 import numpy as np
-import soundfile as sf
-from scipy.signal import resample_poly
 
 from .errors import LipmotionError
+
+# soundfile and scipy.signal are imported where used: scipy.signal alone takes over a second
+# to import, and commands that never read audio (--help, head, rig) should not pay for it
 
 #: The paper's analysis rate, Hz.
 ANALYSIS_RATE: int = 11025
@@ -91,6 +92,8 @@ def resample(samples: np.ndarray, from_rate: int, to_rate: int) -> np.ndarray:
     x = np.asarray(samples, dtype=np.float64)
     if int(from_rate) == int(to_rate):
         return x.copy()
+    from scipy.signal import resample_poly
+
     up, down = _ratio(from_rate, to_rate)
     return resample_poly(x, up, down)
 
@@ -142,6 +145,8 @@ class StreamingResampler:
         first_in = (self._next_out * self.down) // self.up - self._pad
         first_in = max(0, (first_in // self.down) * self.down)
         end_in = min(self._n_in, -(-last_out * self.down // self.up) + self._pad)
+        from scipy.signal import resample_poly
+
         seg = self._buf[first_in - self._buf_start : end_in - self._buf_start]
         y = resample_poly(seg, self.up, self.down)
         offset = first_in * self.up // self.down
@@ -171,7 +176,10 @@ class StreamingResampler:
         return self._emit(final=True)
 
 
-def _open(path: str | os.PathLike) -> sf.SoundFile:
+def _open(path: str | os.PathLike):
+    """The file opened as a :class:`soundfile.SoundFile`, checked (one-line errors)."""
+    import soundfile as sf
+
     p = Path(path)
     if not p.exists():
         raise LipmotionError(f"{p}: no such audio file; check the path")

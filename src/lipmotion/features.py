@@ -517,10 +517,13 @@ def analyze_file(
     frame_length: int = FRAME_LENGTH,
     block_seconds: float = 30.0,
     voicing: bool = True,
+    float32: bool = False,
 ) -> Features:
     """Analyse an audio file block by block (memory bounded for hour-long files).
 
-    Gives the same frames as ``analyze(load(path, rate), ...)``.
+    Gives the same frames as ``analyze(load(path, rate), ...)``, to rounding error; with
+    ``float32`` the samples are first rounded to float32, as :func:`~lipmotion.audio.load`
+    stores them, so the frames are those of ``analyze(load(path))`` to the last bits.
     """
     rate, frame_rate, order, frame_length = check_parameters(rate, frame_rate, order, frame_length)
     source_rate, _, source_samples = audio_info(path)
@@ -544,7 +547,7 @@ def analyze_file(
         filled += k
 
     for block in iter_blocks(path, rate, block_seconds):
-        store(analyzer.push(block))
+        store(analyzer.push(block.astype(np.float32) if float32 else block))
     store(analyzer.flush())
     if filled != t:  # the file changed while it was read
         raise LipmotionError(f"{path}: the file changed while it was read; try again")

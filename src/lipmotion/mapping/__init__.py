@@ -67,17 +67,18 @@ def speech_to_track(source, profile: Profile | str | os.PathLike | None = None,
     -------
     ControlTrack
     """
-    from ..audio import ANALYSIS_RATE, Audio, load, resample
-    from ..features import analyze
+    from ..audio import ANALYSIS_RATE, Audio, resample
+    from ..features import analyze, analyze_file
 
     if isinstance(source, Audio):
         audio = source
         if audio.rate != ANALYSIS_RATE:
             audio = Audio(resample(audio.samples, audio.rate, ANALYSIS_RATE), ANALYSIS_RATE,
                           audio.source_rate, audio.path)
-    else:
-        audio = load(source, rate=ANALYSIS_RATE)
-    track = map_features(analyze(audio), profile=profile, mode=mode, model=model)
+        features = analyze(audio)
+    else:  # a file: read and analysed block by block, so memory stays bounded
+        features = analyze_file(source, rate=ANALYSIS_RATE, float32=True)
+    track = map_features(features, profile=profile, mode=mode, model=model)
     return track.resample(fps) if fps else track
 
 

@@ -164,6 +164,11 @@ VOICED_ONSET_MODES: tuple[str, ...] = ("causal", "offline")
 VOICED_ONSET = 0.6
 
 
+#: Frames :func:`map_features` pushes through the Mapper at a time (41 s at 100 frames/s): memory
+#: stays bounded for hour-long recordings.
+MAP_BLOCK_FRAMES = 4096
+
+
 def _empty_track(duration: float) -> ControlTrack:
     return ControlTrack(np.zeros(0), np.zeros((0, N_MUSCLES)), np.zeros(0), duration)
 
@@ -273,7 +278,8 @@ class Mapper:
         m = self.model
         c = self._cepstrum(features.lpcc[:, : m.order], loud)
         dip = None if self._dip is None else self._dip.process(loud)
-        fmt = formants(features.lpc, features.rate, m.formant_pre_emphasis_hz)
+        # frame_inputs zeroes the formants of silent frames: analyse only the others
+        fmt = formants(features.lpc, features.rate, m.formant_pre_emphasis_hz, where=loud > 0)
         return frame_inputs(loud, rel, c, m.order, fmt, dip)
 
     def _speaking(self, loud: np.ndarray, after: np.ndarray, voiced: np.ndarray) -> np.ndarray:
@@ -449,7 +455,11 @@ def map_features(features: Features, profile: Profile | str | None = None,
     """
     start = first_speech_frame(features) if mode == "offline" else 0
     mapper = Mapper(profile, mode, model, speech_start_frame=start)
-    parts = [mapper.push(features), mapper.flush()]
+    # in blocks: the same frames as one push (the Mapper is chunking-invariant), with the
+    # network's stacked inputs and the formant analysis held for one block at a time
+    parts = [mapper.push(features.slice(i, i + MAP_BLOCK_FRAMES))
+             for i in range(0, features.n_frames, MAP_BLOCK_FRAMES)]
+    parts.append(mapper.flush())
     parts = [p for p in parts if p.n_frames]
     if not parts:
         return _empty_track(features.duration)

@@ -143,13 +143,19 @@ class LevelTracker:
         minima, block_min, block_count = self.minima, self.block_min, self.block_count
         decay = p.peak_decay_db_s * self.dt
         ks = 1.0 - np.exp(-self.dt / p.floor_smooth_s) if p.floor_smooth_s > 0 else 1.0
-        for i, x in enumerate(e):
+        # the parameters as locals: this loop runs once per frame
+        abs_floor, margin, windowed = p.absolute_floor_db, p.floor_window_margin_db, p.floor_window_s > 0
+        min_range, max_range, attack = p.min_range_db, p.max_range_db, p.peak_attack
+        gate, onset = p.gate_db, p.onset_db
+        full = len(minima) == _WINDOW_BLOCKS
+        window_min = min(minima) if full else np.inf  # min(minima), kept as minima change
+        for i, x in enumerate(e.tolist()):
             if floor is None:
-                floor = max(x, p.absolute_floor_db)
+                floor = max(x, abs_floor)
                 smooth = x
             smooth = smooth + ks * (x - smooth)
-            floor = max(min(smooth, floor + rise), p.absolute_floor_db)
-            if p.floor_window_s > 0:
+            floor = max(min(smooth, floor + rise), abs_floor)
+            if windowed:
                 # minimum statistics: the floor is at least the lowest smoothed level of the last
                 # floor_window_s (in _WINDOW_BLOCKS blocks), so a lasting rise of the noise is
                 # followed within the window even when floor_rise_db_s is slow
@@ -159,21 +165,23 @@ class LevelTracker:
                     minima.append(block_min)
                     del minima[:-_WINDOW_BLOCKS]
                     block_min, block_count = np.inf, 0
-                if len(minima) == _WINDOW_BLOCKS:
-                    floor = max(floor, min(min(minima), block_min) - p.floor_window_margin_db)
+                    full = len(minima) == _WINDOW_BLOCKS
+                    window_min = min(minima) if full else np.inf
+                if full:
+                    floor = max(floor, min(window_min, block_min) - margin)
             if not known:
-                peak = floor + p.min_range_db
+                peak = floor + min_range
                 known = x > peak
-            peak = peak + p.peak_attack * (x - peak) if x > peak else peak - decay
-            peak = min(max(peak, floor + p.min_range_db), floor + p.max_range_db + 30.0)
-            eff_floor = max(floor, peak - p.max_range_db)
-            above = x - eff_floor - p.gate_db
-            active = x >= p.absolute_floor_db and above > (0.0 if active else p.onset_db)
+            peak = peak + attack * (x - peak) if x > peak else peak - decay
+            peak = min(max(peak, floor + min_range), floor + max_range + 30.0)
+            eff_floor = max(floor, peak - max_range)
+            above = x - eff_floor - gate
+            active = x >= abs_floor and above > (0.0 if active else onset)
             if not active:
                 continue
-            span = peak - eff_floor - p.gate_db
+            span = peak - eff_floor - gate
             loud[i] = min(max(above / span, 0.0), 1.0)
-            rel[i] = min(max(1.0 + (x - peak) / p.max_range_db, 0.0), 1.0)
+            rel[i] = min(max(1.0 + (x - peak) / max_range, 0.0), 1.0)
         self.floor, self.peak, self.smooth, self.active = floor, peak, smooth, active
         self.peak_known, self.block_min, self.block_count = known, block_min, block_count
         return loud, rel
@@ -197,14 +205,24 @@ class CepstralNormalizer:
 
     def process(self, lpcc: np.ndarray, loudness: np.ndarray) -> np.ndarray:
         c = np.asarray(lpcc, dtype=np.float64)
-        out = np.empty_like(c)
-        mean = self.mean
+        # the running mean changes only on speech frames: update it there, in plain floats
+        # (numpy's per-call overhead dominates on 12 coefficients), and subtract it from each
+        # run of frames that shares it at once; the same arithmetic as a per-frame loop
+        out = c - self.mean + self.ref
         a = self.alpha
-        for i in range(c.shape[0]):
-            if loudness[i] > self.min_loudness:
-                mean = mean + a * (c[i] - mean)
-            out[i] = c[i] - mean + self.ref
-        self.mean = mean
+        mean = self.mean.tolist()
+        loud = np.flatnonzero(np.asarray(loudness)[: c.shape[0]] > self.min_loudness)
+        if loud.size:
+            means = []
+            for row in c[loud].tolist():
+                mean = [m + a * (x - m) for x, m in zip(row, mean, strict=True)]
+                means.append(mean)
+            means = np.array(means)
+            # frame i uses the mean after the last speech frame <= i
+            which = np.searchsorted(loud, np.arange(c.shape[0]), side="right") - 1
+            after = which >= 0
+            out[after] = c[after] - means[which[after]] + self.ref
+        self.mean = np.array(mean, dtype=np.float64)
         return out
 
 
@@ -417,6 +435,17 @@ def _inverse_filter_power(a: np.ndarray, n_fft: int) -> np.ndarray:
     return np.maximum(np.abs(spec) ** 2, 1e-12)
 
 
+@functools.lru_cache(maxsize=16)
+def _autocorrelation_table(n_fft: int, n_lags: int) -> np.ndarray:
+    """(n_fft/2 + 1, n_lags): ``power @ table`` is ``np.fft.irfft(power, n_fft)[:, :n_lags]`` for a
+    real power spectrum on the rfft grid (read-only)."""
+    m = np.arange(n_fft // 2 + 1)
+    weight = np.where((m == 0) | (m == n_fft // 2), 1.0, 2.0) / n_fft
+    table = weight[:, None] * np.cos(2.0 * np.pi * np.outer(m, np.arange(n_lags)) / n_fft)
+    table.setflags(write=False)
+    return table
+
+
 #: Power of the LPC model spectrum below this frequency does not count as speech, Hz.
 SPEECH_BAND_LOW_HZ: float = 150.0
 
@@ -460,7 +489,8 @@ FORMANT_MAX_BANDWIDTH = 700.0
 FORMANT_DEFAULTS = (500.0, 1500.0, 2500.0)
 
 
-def formants(lpc: np.ndarray, rate: float, pre_emphasis_hz: float = 0.0) -> np.ndarray:
+def formants(lpc: np.ndarray, rate: float, pre_emphasis_hz: float = 0.0,
+             where: np.ndarray | None = None) -> np.ndarray:
     """F1..F3 of each frame from the roots of the LPC polynomial, in octaves re 1 kHz.
 
     The predictor ``s[n] ~ sum a(k) s[n-k]`` has the all-pole model
@@ -478,6 +508,9 @@ def formants(lpc: np.ndarray, rate: float, pre_emphasis_hz: float = 0.0) -> np.n
     an [i] (F1 300, F2 2300 Hz) reads 240 and 490 Hz, an open [e] at 260 Hz
     reads F1 490 instead of 650 Hz; pre-emphasised, both are within 5 %.
     The paper's LPC and cepstrum (``lpc``, ``lpcc``) are not changed.
+
+    ``where`` (T,) bool, optional: only those frames are analysed, the others get the defaults
+    (the mapping needs no formants where the loudness is 0, :func:`frame_inputs`).
     """
     a = np.asarray(lpc, dtype=np.float64)
     t, p = a.shape
@@ -485,15 +518,17 @@ def formants(lpc: np.ndarray, rate: float, pre_emphasis_hz: float = 0.0) -> np.n
     if t == 0 or p < 2:
         return out
     ok = np.all(np.isfinite(a), axis=1) & np.any(a != 0, axis=1)
+    if where is not None:
+        ok &= np.asarray(where, dtype=bool)
     if pre_emphasis_hz > 0 and ok.any():
         a = a.copy()
         a[ok] = _pre_emphasised_lpc(a[ok], rate, pre_emphasis_hz)
-    comp = np.zeros((t, p, p))
-    comp[:, 0, :] = a
-    comp[:, np.arange(1, p), np.arange(p - 1)] = 1.0
     roots = np.zeros((t, p), dtype=complex)
     if ok.any():
-        roots[ok] = np.linalg.eigvals(comp[ok])
+        comp = np.zeros((int(ok.sum()), p, p))  # companion matrices of the analysed frames
+        comp[:, 0, :] = a[ok]
+        comp[:, np.arange(1, p), np.arange(p - 1)] = 1.0
+        roots[ok] = np.linalg.eigvals(comp)
     freq = np.angle(roots) * rate / (2 * np.pi)
     bw = -np.log(np.maximum(np.abs(roots), 1e-12)) * rate / np.pi
     good = (roots.imag > 0) & (freq >= FORMANT_BAND[0]) & (freq <= FORMANT_BAND[1]) & (
@@ -530,7 +565,7 @@ def _pre_emphasised_lpc(a: np.ndarray, rate: float, pre_emphasis_hz: float) -> n
     p = a.shape[1]
     power = _pre_emphasis_gain(float(rate), float(pre_emphasis_hz)) / _inverse_filter_power(
         a, _PRE_EMPHASIS_NFFT)
-    r = np.fft.irfft(power, n=_PRE_EMPHASIS_NFFT, axis=1)[:, : p + 1]
+    r = power @ _autocorrelation_table(_PRE_EMPHASIS_NFFT, p + 1)  # irfft's first p + 1 lags
     return levinson(r, p)[0]
 
 

@@ -1,0 +1,120 @@
+"""The faster mapping (issue 28) gives the outputs of the code it replaced.
+
+Each fast piece is checked against the earlier implementation, kept here as the reference,
+on the features of real speech, so the checks hold whatever network is shipped. Tolerances:
+bit for bit where the arithmetic is the same (dynamics, blocks), 1e-9 where only the rounding
+of a transform differs (formants, cepstral mean), 1e-9 end to end.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lipmotion.audio import load, sample_path
+from lipmotion.features import analyze, levinson
+from lipmotion.mapping import map_features, speech_to_track
+from lipmotion.mapping import mapper as mapper_module
+from lipmotion.mapping.dynamics import DynamicsParams, MuscleDynamics
+from lipmotion.mapping.model import (
+    FORMANT_BAND,
+    FORMANT_DEFAULTS,
+    FORMANT_MAX_BANDWIDTH,
+    N_FORMANTS,
+    CepstralNormalizer,
+    _pre_emphasis_gain,
+    formants,
+)
+
+
+@pytest.fixture(scope="module")
+def features():
+    return analyze(load(sample_path()))
+
+
+def reference_formants(lpc, rate, pre_emphasis_hz=0.0):
+    """formants() before issue 28: FFT round trip, companion matrices of every frame."""
+    a = np.asarray(lpc, dtype=np.float64)
+    t, p = a.shape
+    out = np.tile(np.log2(np.array(FORMANT_DEFAULTS) / 1000.0), (t, 1))
+    ok = np.all(np.isfinite(a), axis=1) & np.any(a != 0, axis=1)
+    if pre_emphasis_hz > 0 and ok.any():
+        a = a.copy()
+        spec = np.fft.rfft(np.hstack([np.ones((ok.sum(), 1)), -a[ok]]), n=1024, axis=1)
+        power = _pre_emphasis_gain(float(rate), pre_emphasis_hz) / np.maximum(np.abs(spec) ** 2, 1e-12)
+        a[ok] = levinson(np.fft.irfft(power, n=1024, axis=1)[:, : p + 1], p)[0]
+    comp = np.zeros((t, p, p))
+    comp[:, 0, :] = a
+    comp[:, np.arange(1, p), np.arange(p - 1)] = 1.0
+    roots = np.zeros((t, p), dtype=complex)
+    roots[ok] = np.linalg.eigvals(comp[ok])
+    freq = np.angle(roots) * rate / (2 * np.pi)
+    bw = -np.log(np.maximum(np.abs(roots), 1e-12)) * rate / np.pi
+    good = (roots.imag > 0) & (freq >= FORMANT_BAND[0]) & (freq <= FORMANT_BAND[1]) & (
+        bw < FORMANT_MAX_BANDWIDTH) & ok[:, None]
+    f = np.where(good, freq, np.inf)
+    f.sort(axis=1)
+    for k in range(N_FORMANTS):
+        has = np.isfinite(f[:, k])
+        out[has, k] = np.log2(f[has, k] / 1000.0)
+    return out
+
+
+def test_formants_match_the_reference(features):
+    for pre in (0.0, 50.0):
+        ref = reference_formants(features.lpc, features.rate, pre)
+        np.testing.assert_allclose(formants(features.lpc, features.rate, pre), ref, atol=1e-9)
+    # only the frames asked for are analysed; the others keep the defaults
+    where = np.arange(features.n_frames) % 3 == 0
+    some = formants(features.lpc, features.rate, 50.0, where=where)
+    np.testing.assert_allclose(some[where], reference_formants(features.lpc, features.rate, 50.0)[where],
+                               atol=1e-9)
+    np.testing.assert_array_equal(some[~where], np.log2(np.array(FORMANT_DEFAULTS) / 1000.0)[None]
+                                  .repeat((~where).sum(), 0))
+
+
+def test_dynamics_match_the_per_frame_reference():
+    rng = np.random.default_rng(3)
+    targets = np.where(rng.random((500, 12)) < 0.3, 0.0, rng.random((500, 12)))
+    targets[:, 11] *= 20
+    params = DynamicsParams.default()
+    fast = MuscleDynamics(params)
+    got = np.vstack([fast.process(targets[:200]), fast.process(targets[200:])])
+    # the loop before issue 28, on 12-vectors
+    ka, kr = fast.k_attack, fast.k_release
+    y, want = np.zeros(12), []
+    for xi in targets:
+        y = y + np.where(xi > y, ka, kr) * (xi - y)
+        y = np.where((xi == 0.0) & (np.abs(y) < params.snap), 0.0, y)
+        want.append(y)
+    np.testing.assert_array_equal(got, np.array(want))
+    np.testing.assert_array_equal(fast.state, want[-1])
+
+
+def test_cepstral_normalizer_matches_the_per_frame_reference(features):
+    c = features.lpcc
+    loud = np.clip((features.energy_db + 60) / 40, 0, 1)
+    ref_mean = c.mean(axis=0)
+    fast = CepstralNormalizer(ref_mean)
+    got = np.vstack([fast.process(c[:100], loud[:100]), fast.process(c[100:], loud[100:])])
+    mean, want = ref_mean.copy(), []
+    alpha = fast.alpha
+    for i in range(c.shape[0]):
+        if loud[i] > 0.2:
+            mean = mean + alpha * (c[i] - mean)
+        want.append(c[i] - mean + ref_mean)
+    np.testing.assert_allclose(got, np.array(want), atol=1e-12)
+    np.testing.assert_allclose(fast.mean, mean, atol=1e-12)
+
+
+@pytest.mark.parametrize("mode", ["offline", "causal"])
+def test_blocks_and_streamed_file_give_the_one_shot_track(features, mode, monkeypatch):
+    whole = map_features(features, mode=mode)
+    monkeypatch.setattr(mapper_module, "MAP_BLOCK_FRAMES", 37)
+    blocks = map_features(features, mode=mode)
+    np.testing.assert_array_equal(blocks.contractions, whole.contractions)
+    np.testing.assert_array_equal(blocks.jaw_angle, whole.jaw_angle)
+    # a file is analysed block by block (bounded memory): the track of the loaded samples
+    streamed = speech_to_track(sample_path(), mode=mode)
+    np.testing.assert_allclose(streamed.contractions, whole.contractions, atol=1e-9)
+    np.testing.assert_allclose(streamed.jaw_angle, whole.jaw_angle, atol=1e-9)

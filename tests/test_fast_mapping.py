@@ -2,8 +2,8 @@
 
 Each fast piece is checked against the earlier implementation, kept here as the reference,
 on the features of real speech, so the checks hold whatever network is shipped. Tolerances:
-bit for bit where the arithmetic is the same (dynamics, blocks), 1e-9 where only the rounding
-of a transform differs (formants, cepstral mean), 1e-9 end to end.
+bit for bit where the arithmetic is the same (dynamics), 1e-12 where only the rounding of a
+matrix product differs (blocks, cepstral mean), 1e-9 for the formants and end to end.
 """
 
 from __future__ import annotations
@@ -112,8 +112,8 @@ def test_blocks_and_streamed_file_give_the_one_shot_track(features, mode, monkey
     whole = map_features(features, mode=mode)
     monkeypatch.setattr(mapper_module, "MAP_BLOCK_FRAMES", 37)
     blocks = map_features(features, mode=mode)
-    np.testing.assert_array_equal(blocks.contractions, whole.contractions)
-    np.testing.assert_array_equal(blocks.jaw_angle, whole.jaw_angle)
+    np.testing.assert_allclose(blocks.contractions, whole.contractions, atol=1e-12)
+    np.testing.assert_allclose(blocks.jaw_angle, whole.jaw_angle, atol=1e-12)
     # a file is analysed block by block (bounded memory): the track of the loaded samples
     streamed = speech_to_track(sample_path(), mode=mode)
     np.testing.assert_allclose(streamed.contractions, whole.contractions, atol=1e-9)

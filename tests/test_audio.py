@@ -170,3 +170,16 @@ def test_streaming_resampler_at_the_same_rate_passes_samples_through():
     r = StreamingResampler(11025, 11025)
     y = np.concatenate([r.push(x[i : i + 37]) for i in range(0, x.size, 37)] + [r.flush()])
     np.testing.assert_array_equal(y, x)
+
+
+@pytest.mark.parametrize("up,down,n", [(441, 640, 48000), (441, 320, 8001), (147, 320, 5),
+                                       (147, 160, 1), (2, 1, 999), (1, 2, 1000), (441, 80, 3)])
+def test_numpy_resample_poly_is_scipys(up, down, n):
+    """lipmotion.audio.resample_poly (no scipy.signal import) gives scipy's samples."""
+    from lipmotion.audio import resample_poly as ours
+
+    x = np.random.default_rng(n).standard_normal(n)
+    want = resample_poly(x, up, down)
+    got = ours(x, up, down)
+    assert got.shape == want.shape
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-13)

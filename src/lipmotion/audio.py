@@ -3,7 +3,7 @@
 The paper analyses 11,025 Hz mono speech. :func:`load` reads a file through
 soundfile (WAV PCM 8/16/24/32-bit and float, FLAC, OGG, ...; any channel count;
 8 kHz to 192 kHz), averages the channels and resamples with a polyphase
-anti-aliasing filter (:func:`scipy.signal.resample_poly`).
+anti-aliasing filter (:func:`scipy.signal.resample_poly`'s, :func:`resample_poly`).
 
 Long files need not fit in memory: :func:`iter_blocks` yields the same samples
 block by block, through :class:`StreamingResampler`, which gives exactly the
@@ -12,6 +12,7 @@ samples :func:`resample` gives on the whole signal.
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -19,11 +20,11 @@ from math import gcd
 from pathlib import Path
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 from .errors import LipmotionError
 
-# soundfile and scipy.signal are imported where used: scipy.signal alone takes over a second
-# to import, and commands that never read audio (--help, head, rig) should not pay for it
+# soundfile is imported where used, so commands that read no audio do not load it
 
 #: The paper's analysis rate, Hz.
 ANALYSIS_RATE: int = 11025
@@ -74,6 +75,56 @@ def _ratio(from_rate: int, to_rate: int) -> tuple[int, int]:
     return int(to_rate) // g, int(from_rate) // g
 
 
+@functools.lru_cache(maxsize=8)
+def _polyphase_filter(up: int, down: int) -> tuple[np.ndarray, int]:
+    """resample_poly's default filter as a polyphase table: (up, K) taps, and the output offset.
+
+    ``firwin(2 * 10 * max(up, down) + 1, 1 / max(up, down), window=("kaiser", 5.0)) * up``,
+    zero-padded in front as resample_poly pads it; row ``ph`` holds the taps ``ph + k * up``.
+    """
+    max_rate = max(up, down)
+    half_len = 10 * max_rate
+    m = np.arange(2 * half_len + 1) - half_len
+    h = np.sinc(m / max_rate) / max_rate * np.kaiser(2 * half_len + 1, 5.0)
+    h = h / h.sum() * up
+    n_pre_pad = down - half_len % down
+    h = np.concatenate([np.zeros(n_pre_pad), h])
+    k = -(-h.size // up)
+    table = np.zeros(up * k)
+    table[: h.size] = h
+    table = table.reshape(k, up).T.copy()
+    table.setflags(write=False)
+    return table, (half_len + n_pre_pad) // down
+
+
+def resample_poly(x: np.ndarray, up: int, down: int) -> np.ndarray:
+    """:func:`scipy.signal.resample_poly` (default Kaiser filter, zero padding), in numpy.
+
+    The same filter and output samples, to rounding error; written here because importing
+    scipy.signal takes over a second, more than resampling a 10-minute file (issue 28, and
+    docs/experiments.md for the comparison with python-soxr).
+    """
+    x = np.asarray(x, dtype=np.float64)
+    n_out = -(-x.size * up // down)
+    table, pre_remove = _polyphase_filter(up, down)
+    k = table.shape[1]
+    padded = np.concatenate([np.zeros(k - 1), x, np.zeros(k + down)])
+    windows = sliding_window_view(padded, k)  # windows[i] = x[i - k + 1 .. i]
+    y = np.empty(n_out)
+    # output j = sum_k h[t % up + k up] x[t // up - k], t = (j + pre_remove) down: the outputs
+    # j = r, r + up, r + 2 up, ... share one phase and their inputs advance by `down`, so each
+    # such run is one product of strided windows and the phase's taps; chunks of 256 runs keep
+    # the windows in cache
+    taps = table[:, ::-1]
+    chunk = up * 256
+    for c0 in range(0, n_out, chunk):
+        c1 = min(n_out, c0 + chunk)
+        for j0 in range(c0, min(c1, c0 + up)):
+            t = (j0 + pre_remove) * down
+            y[j0:c1:up] = windows[t // up :: down][: len(range(j0, c1, up))] @ taps[t % up]
+    return y
+
+
 def resample(samples: np.ndarray, from_rate: int, to_rate: int) -> np.ndarray:
     """Resample with a polyphase anti-aliasing FIR filter.
 
@@ -92,8 +143,6 @@ def resample(samples: np.ndarray, from_rate: int, to_rate: int) -> np.ndarray:
     x = np.asarray(samples, dtype=np.float64)
     if int(from_rate) == int(to_rate):
         return x.copy()
-    from scipy.signal import resample_poly
-
     up, down = _ratio(from_rate, to_rate)
     return resample_poly(x, up, down)
 
@@ -145,8 +194,6 @@ class StreamingResampler:
         first_in = (self._next_out * self.down) // self.up - self._pad
         first_in = max(0, (first_in // self.down) * self.down)
         end_in = min(self._n_in, -(-last_out * self.down // self.up) + self._pad)
-        from scipy.signal import resample_poly
-
         seg = self._buf[first_in - self._buf_start : end_in - self._buf_start]
         y = resample_poly(seg, self.up, self.down)
         offset = first_in * self.up // self.down

@@ -10,8 +10,9 @@ __version__ = "0.1.0"
 
 #: The main jobs, importable from the top level without loading everything at start-up:
 #: ``lipmotion.animate(...)``, ``lipmotion.pose(...)``, ``lipmotion.lipsync(...)``,
-#: ``lipmotion.speech_to_track(...)``.
+#: ``lipmotion.speech_to_track(...)``, ``lipmotion.batch(...)``.
 _LAZY = {
+    "batch": "lipmotion.jobs",
     "animate": "lipmotion.pipeline",
     "pose": "lipmotion.pipeline",
     "lipsync": "lipmotion.mapping",

@@ -32,6 +32,8 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
      "build a speaker profile from one recording per vowel (or a microphone session)"),
     ("head", "head", "write the built-in head mesh (.obj, .ply, .glb) and its landmarks"),
     ("rig", "rig", "fit the muscles and the jaw to a face mesh and write the rig (JSON)"),
+    ("batch", "batch",
+     "analyse many recordings (files, folders, globs, list files) into one output each"),
     ("export", "export",
      "speech -> glTF 2.0 (.glb): the face, a morph target per muscle, the animation"),
     ("plot", "plot", "picture of the pipeline: waveform, energy, LPCC, muscle and jaw curves"),

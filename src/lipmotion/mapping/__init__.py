@@ -85,7 +85,7 @@ def speech_to_track(source, profile: Profile | str | os.PathLike | None = None,
 def lipsync(source, profile: Profile | str | os.PathLike | None = None, mode: str = "offline",
             mesh: str | os.PathLike | None = None, landmarks: str | os.PathLike | None = None,
             rig: str | os.PathLike | None = None,
-            model: FrameModel | str | os.PathLike | None = None):
+            model: FrameModel | str | os.PathLike | None = None, face=None):
     """Speech -> control track + mouth measures on a face: what ``lipmotion analyze`` writes.
 
     Parameters
@@ -96,6 +96,8 @@ def lipsync(source, profile: Profile | str | os.PathLike | None = None, mode: st
     mesh, landmarks, rig : path, optional
         The face to measure the mouth on (default: the built-in head); see
         :func:`lipmotion.face.rig.load_face`.
+    face : lipmotion.face.rig.Face, optional
+        A face already loaded (used instead of mesh, landmarks, rig: a batch loads it once).
 
     Returns
     -------
@@ -110,7 +112,7 @@ def lipsync(source, profile: Profile | str | os.PathLike | None = None, mode: st
         require_file(source, "audio file")
     profile = as_profile(profile)
     model = as_model(model, mode)
-    face = load_face(mesh, landmarks, rig)
+    face = load_face(mesh, landmarks, rig) if face is None else face
     track = speech_to_track(source, profile=profile, mode=mode, model=model)
     mouth = face.rig.mouth_track(track)
     sound = "" if hasattr(source, "samples") else os.fspath(source)

@@ -1,0 +1,202 @@
+"""``lipmotion batch`` and ``lipmotion.batch()``: many inputs, one output each, locally or on a
+real Dask cluster (a scheduler and two workers started here on 127.0.0.1)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+import lipmotion
+from lipmotion.audio import sample_path
+from lipmotion.errors import LipmotionError
+
+SRC = str(Path(lipmotion.__file__).resolve().parents[1])
+
+
+def cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "lipmotion", *map(str, args)],
+                          capture_output=True, text=True, cwd=cwd, timeout=600)
+
+
+@pytest.fixture()
+def inputs(tmp_path):
+    """A folder with two recordings (one in a subfolder) and a file that is not audio."""
+    folder = tmp_path / "in"
+    (folder / "sub").mkdir(parents=True)
+    shutil.copy(sample_path(), folder / "a.wav")
+    shutil.copy(sample_path(), folder / "sub" / "b.wav")
+    (folder / "broken.wav").write_bytes(b"RIFF this is not a wave file")
+    return folder
+
+
+def test_cli_batch_folder_reports_and_skips_a_bad_file(inputs, tmp_path):
+    out = tmp_path / "out"
+    proc = cli("batch", inputs, "-o", out, "-f", "rhubarb-tsv", "--jobs", "2")
+    assert proc.returncode == 1, proc.stderr  # one input failed
+    assert "Traceback" not in proc.stderr
+    assert [line for line in proc.stderr.splitlines() if "broken.wav" in line]
+    report = json.loads((out / "batch-report.json").read_text())
+    status = {Path(r["input"]).name: r["status"] for r in report["results"]}
+    assert status == {"a.wav": "ok", "broken.wav": "failed", "b.wav": "ok"}
+    assert report["succeeded"] == 2 and report["failed"] == 1 and report["jobs"] == 2
+    failed = next(r for r in report["results"] if r["status"] == "failed")
+    assert "not a readable audio file" in failed["error"] and failed["seconds"] >= 0
+    # the folder structure is kept; the bad file left nothing behind, not even a temporary
+    assert (out / "a.rhubarb.tsv").is_file() and (out / "sub" / "b.rhubarb.tsv").is_file()
+    assert sorted(p.name for p in out.rglob("*") if p.is_file()) == [
+        "a.rhubarb.tsv", "b.rhubarb.tsv", "batch-report.json"]
+    # the same output as `lipmotion analyze`
+    single = tmp_path / "single.tsv"
+    assert cli("analyze", inputs / "a.wav", "-o", single, "-f", "rhubarb-tsv").returncode == 0
+    assert (out / "a.rhubarb.tsv").read_text() == single.read_text()
+
+
+def test_batch_resumes_and_force_redoes(inputs, tmp_path):
+    (inputs / "broken.wav").unlink()
+    out = tmp_path / "out"
+    first = lipmotion.batch(inputs, out, "track-csv", jobs=1)
+    assert first.ok and first.count("ok") == 2
+    written = (out / "a.track.csv").stat().st_mtime_ns
+    again = lipmotion.batch(inputs, out, "track-csv", jobs=1)
+    assert again.ok and again.count("skipped") == 2
+    assert (out / "a.track.csv").stat().st_mtime_ns == written
+    # an input changed after its output: redone; --force redoes everything
+    future = time.time() + 5
+    os.utime(inputs / "a.wav", (future, future))
+    changed = lipmotion.batch(inputs, out, "track-csv", jobs=1)
+    assert [r.status for r in changed.results] == ["ok", "skipped"]
+    forced = lipmotion.batch(inputs, out, "track-csv", jobs=1, force=True, fps=25)
+    assert forced.count("ok") == 2
+    assert (out / "a.track.csv").read_text().splitlines()[2].startswith("0.040000,")
+
+
+def test_globs_and_list_files(inputs, tmp_path):
+    (inputs / "broken.wav").unlink()
+    listing = tmp_path / "lines.txt"
+    listing.write_text("# dialogue\nin/a.wav\n\nin/sub/b.wav\n")
+    out = tmp_path / "out"
+    report = lipmotion.batch([listing], out, "arkit-csv", jobs=1)
+    assert report.ok and [Path(r.output).name for r in report.results] == ["a.arkit.csv", "b.arkit.csv"]
+    report = lipmotion.batch([str(inputs / "**" / "*.wav")], tmp_path / "globbed", "visemes-json", jobs=2)
+    assert report.ok and sorted(Path(r.output).name for r in report.results) == [
+        "a.visemes.json", "b.visemes.json"]
+
+
+def test_bad_batches_are_one_line_errors(inputs, tmp_path):
+    (inputs / "broken.wav").unlink()
+    same = tmp_path / "other"
+    same.mkdir()
+    shutil.copy(sample_path(), same / "a.wav")
+    with pytest.raises(LipmotionError, match="would both write"):
+        lipmotion.batch([inputs / "a.wav", same / "a.wav"], tmp_path / "out")
+    with pytest.raises(LipmotionError, match="no file matches"):
+        lipmotion.batch([str(tmp_path / "*.flac")], tmp_path / "out")
+    with pytest.raises(LipmotionError, match="unknown output format"):
+        lipmotion.batch(inputs, tmp_path / "out", "mp5")
+    proc = cli("batch", inputs, "-o", tmp_path / "out", "--jobs", "0")
+    assert proc.returncode == 1 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert not (tmp_path / "out" / "batch-report.json").exists()
+
+
+# ---------------------------------------------------------------------------------------------
+# Dask: a real scheduler and two real workers on 127.0.0.1
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture()
+def cluster(tmp_path):
+    pytest.importorskip("distributed", reason="Dask is not installed (pip install \"lipmotion[dask]\")")
+    dask = shutil.which("dask") or pytest.skip("the `dask` command is not on PATH")
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([SRC, os.environ.get("PYTHONPATH", "")]),
+               OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
+    log = open(tmp_path / "dask.log", "w")
+    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                               "--no-dashboard"], env=env, stdout=log, stderr=log)]
+    try:
+        for name in ("w1", "w2"):
+            procs.append(subprocess.Popen(
+                [dask, "worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard",
+                 "--name", name, "--local-directory", str(tmp_path / name)],
+                env=env, stdout=log, stderr=log))
+        from distributed import Client
+
+        with Client(address, timeout="60s") as client:
+            client.wait_for_workers(2, timeout=120)
+        yield address, procs[1:]
+    finally:
+        for p in reversed(procs):
+            if p.poll() is None:
+                p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        log.close()
+
+
+def _many(folder: Path, n: int) -> Path:
+    folder.mkdir()
+    for i in range(n):
+        shutil.copy(sample_path(), folder / f"line{i:02d}.wav")
+    return folder
+
+
+def _outputs(out: Path) -> dict[str, str]:
+    return {p.name: p.read_text() for p in sorted(out.glob("*.tsv"))}
+
+
+def test_dask_cluster_gives_the_local_results_and_survives_a_killed_worker(cluster, tmp_path):
+    address, workers = cluster
+    folder = _many(tmp_path / "in", 8)
+    local = lipmotion.batch(folder, tmp_path / "local", "rhubarb-tsv", jobs=1)
+    assert local.ok
+    on_dask = lipmotion.batch(folder, tmp_path / "dask", "rhubarb-tsv", scheduler=address)
+    assert on_dask.ok and on_dask.scheduler == address and on_dask.count("ok") == 8
+    assert _outputs(tmp_path / "dask") == _outputs(tmp_path / "local")
+    report = json.loads((tmp_path / "dask" / "batch-report.json").read_text())
+    assert report["scheduler"] == address and report["succeeded"] == 8
+
+    # kill one worker while the batch runs: its tasks rerun on the other, every output is whole
+    out = tmp_path / "killed"
+    done: dict = {}
+    job = threading.Thread(target=lambda: done.setdefault(
+        "report", lipmotion.batch(folder, out, "rhubarb-tsv", scheduler=address, force=True)))
+    job.start()
+    deadline = time.time() + 300
+    while time.time() < deadline and len(list(out.glob("*.tsv"))) < 1:
+        time.sleep(0.05)
+    assert len(list(out.glob("*.tsv"))) < 8, "the batch finished before a worker could be killed"
+    os.kill(workers[0].pid, signal.SIGKILL)
+    job.join(timeout=600)
+    assert not job.is_alive()
+    report = done["report"]
+    assert report.ok, [r.error for r in report.results if r.error]
+    assert _outputs(out) == _outputs(tmp_path / "local")
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        [f"line{i:02d}.rhubarb.tsv" for i in range(8)] + ["batch-report.json"])
+
+
+def test_unreachable_scheduler_is_a_one_line_error(tmp_path):
+    pytest.importorskip("distributed", reason="Dask is not installed (pip install \"lipmotion[dask]\")")
+    proc = cli("batch", sample_path(), "-o", tmp_path / "out",
+               "--scheduler", f"tcp://127.0.0.1:{_free_port()}")
+    assert proc.returncode == 1, proc.stderr
+    assert "cannot reach the Dask scheduler" in proc.stderr and "Traceback" not in proc.stderr

@@ -407,3 +407,25 @@ def test_rig_scales_with_the_face():
     assert b.face_size == pytest.approx(10.0 * a.face_size)
     assert math.isclose(b.max_displacement["orbicularis_oris"],
                         10 * a.max_displacement["orbicularis_oris"], rel_tol=1e-9)
+
+
+@pytest.mark.skipif(not HAVE_HEAD, reason="lipmotion.face.head not available")
+def test_built_in_face_cache_between_processes(tmp_path, monkeypatch):
+    """The fitted built-in face is kept in LIPMOTION_CACHE (start-up, issue 28): the cached face
+    deforms as the fitted one, a damaged cache file is rebuilt, ``off`` keeps none."""
+    from lipmotion.controls import ControlVector
+    from lipmotion.face import rig as rig_module
+
+    monkeypatch.setenv("LIPMOTION_CACHE", str(tmp_path))
+    build = rig_module._default_face.__wrapped__
+    fitted = build()
+    files = list(tmp_path.glob("builtin-face-*.pickle"))
+    assert len(files) == 1 and not list(tmp_path.glob(".*"))
+    cached = build()
+    v = ControlVector.from_dict({"risorius_left": 0.6, "orbicularis_oris": 0.4, "jaw_angle": 12})
+    np.testing.assert_array_equal(cached.rig.deform_frame(v), fitted.rig.deform_frame(v))
+    files[0].write_bytes(b"damaged")
+    assert build().mesh.n_vertices == fitted.mesh.n_vertices
+    assert files[0].read_bytes() != b"damaged"
+    monkeypatch.setenv("LIPMOTION_CACHE", "off")
+    assert rig_module._face_cache_path() is None

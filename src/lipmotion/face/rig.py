@@ -703,9 +703,66 @@ def _builtin_head():
 
 @functools.lru_cache(maxsize=1)
 def _default_face() -> Face:
-    head = _builtin_head()
-    rig = Rig.fit(head.mesh, head.landmarks)
-    return Face(head.mesh, head.landmarks, rig)
+    face = _read_face_cache()
+    if face is None:
+        head = _builtin_head()
+        face = Face(head.mesh, head.landmarks, Rig.fit(head.mesh, head.landmarks))
+        _write_face_cache(face)
+    return face
+
+
+def _face_cache_path() -> Path | None:
+    """Where the fitted built-in face is cached between processes (building and fitting it
+    takes a second or more, most of a short file's analysis), keyed by the code that builds it;
+    None when ``LIPMOTION_CACHE`` is ``off``. Default folder: ``$XDG_CACHE_HOME/lipmotion``."""
+    import hashlib
+    import sys
+
+    folder = os.environ.get("LIPMOTION_CACHE", "")
+    if folder.lower() in ("off", "0", "no"):
+        return None
+    if not folder:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        folder = os.path.join(base, "lipmotion")
+    code = hashlib.sha256(f"{sys.version_info[:2]} {np.__version__}".encode())
+    here = Path(__file__).resolve().parent
+    for source in sorted(here.glob("*.py")) + [here.parent / "controls.py"]:
+        code.update(source.read_bytes())
+    return Path(folder) / f"builtin-face-{code.hexdigest()[:16]}.pickle"
+
+
+def _read_face_cache() -> Face | None:
+    import pickle
+
+    try:
+        path = _face_cache_path()
+        if path is None or not path.is_file():
+            return None
+        with open(path, "rb") as f:
+            face = pickle.load(f)
+        return face if isinstance(face, Face) else None
+    except Exception:  # a damaged or foreign cache is rebuilt
+        return None
+
+
+def _write_face_cache(face: Face) -> None:
+    import contextlib
+    import pickle
+    import tempfile
+
+    with contextlib.suppress(OSError):
+        path = _face_cache_path()
+        if path is None:
+            return
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+        try:
+            with os.fdopen(fd, "wb") as f:
+                pickle.dump(face, f, protocol=pickle.HIGHEST_PROTOCOL)
+            os.replace(tmp, path)  # atomic: concurrent processes never read half a file
+        finally:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
 
 
 def load_face(

@@ -428,6 +428,10 @@ def as_model(model: FrameModel | str | os.PathLike | None, mode: str = "offline"
     return load_model(model, mode)
 
 
+#: Frames whose model spectra are computed at once (a 512-point spectrum of 4096 frames: 8 MB).
+_SPECTRUM_BLOCK = 4096
+
+
 def _inverse_filter_power(a: np.ndarray, n_fft: int) -> np.ndarray:
     """|1 - sum a(k) e^{-jwk}|^2 of each frame on the ``n_fft``-point rfft grid, floored at
     1e-12: the all-pole model spectrum of predictor ``a`` (T, p) is its reciprocal."""
@@ -464,9 +468,11 @@ def speech_band_db(energy_db: np.ndarray, lpc: np.ndarray, rate: float,
     e = np.asarray(energy_db, dtype=np.float64)
     if a.shape[0] == 0:
         return e.copy()
-    power = 1.0 / _inverse_filter_power(a, 512)
     freq = np.fft.rfftfreq(512, 1.0 / rate)
-    low = power[:, freq < low_hz].sum(axis=1) / power.sum(axis=1)
+    low = np.empty(a.shape[0])
+    for i in range(0, a.shape[0], _SPECTRUM_BLOCK):  # a block at a time: memory stays bounded
+        power = 1.0 / _inverse_filter_power(a[i : i + _SPECTRUM_BLOCK], 512)
+        low[i : i + _SPECTRUM_BLOCK] = power[:, freq < low_hz].sum(axis=1) / power.sum(axis=1)
     return e + 10.0 * np.log10(np.maximum(1.0 - low, 1e-6))
 
 
@@ -477,7 +483,10 @@ def prediction_gain_db(lpc: np.ndarray, n_fft: int = 256) -> np.ndarray:
     on an ``n_fft``-point rfft grid (T,).
     """
     a = np.asarray(lpc, dtype=np.float64)
-    return 10.0 * np.log10(np.mean(1.0 / _inverse_filter_power(a, n_fft), axis=1))
+    mean = np.concatenate([np.zeros(0)] + [
+        np.mean(1.0 / _inverse_filter_power(a[i : i + _SPECTRUM_BLOCK], n_fft), axis=1)
+        for i in range(0, a.shape[0], _SPECTRUM_BLOCK)])
+    return 10.0 * np.log10(mean)
 
 
 #: Number of formant features per frame (F1, F2, F3 in octaves re 1 kHz).
@@ -563,9 +572,12 @@ def _pre_emphasised_lpc(a: np.ndarray, rate: float, pre_emphasis_hz: float) -> n
     through the Levinson recursion.
     """
     p = a.shape[1]
-    power = _pre_emphasis_gain(float(rate), float(pre_emphasis_hz)) / _inverse_filter_power(
-        a, _PRE_EMPHASIS_NFFT)
-    r = power @ _autocorrelation_table(_PRE_EMPHASIS_NFFT, p + 1)  # irfft's first p + 1 lags
+    gain = _pre_emphasis_gain(float(rate), float(pre_emphasis_hz))
+    table = _autocorrelation_table(_PRE_EMPHASIS_NFFT, p + 1)  # irfft's first p + 1 lags
+    r = np.empty((a.shape[0], p + 1))
+    for i in range(0, a.shape[0], _SPECTRUM_BLOCK):
+        power = gain / _inverse_filter_power(a[i : i + _SPECTRUM_BLOCK], _PRE_EMPHASIS_NFFT)
+        r[i : i + _SPECTRUM_BLOCK] = power @ table
     return levinson(r, p)[0]
 
 

@@ -1,0 +1,237 @@
+"""Speed and memory of whole ``lipmotion`` processes, as a user runs them (issue 28).
+
+Prints, each the median of --repeats runs of a fresh process (wall clock; peak RSS of that
+process from the kernel):
+
+* start-up: ``lipmotion --version`` and ``--help``; ``analyze`` of a 3-s file;
+* a 10-minute file (--minutes): ``analyze`` to a track CSV and to Rhubarb TSV, ``features``;
+  real-time factor (audio seconds per wall second) and peak memory; and, in the same run on the
+  same file, the peers that are installed (``bash benchmarks/peers/setup_venvs.sh``:
+  openfacefx's energy mode, pylipsync), whole process too;
+* peak memory of ``analyze`` (track CSV) and ``animate`` of a long file (--hours, --animate-minutes);
+* ``batch`` of --batch-files files of 3-5 s to track CSV: aggregate real-time factor with
+  --jobs (default every core) and with one process, their ratio, and on a local Dask cluster of
+  as many one-thread workers (``dask scheduler`` + ``dask worker``; skipped without Dask).
+
+    python benchmarks/speed.py                       # everything, the issue's sizes
+    python benchmarks/speed.py --only startup,analyze --minutes 10 --repeats 3
+    python benchmarks/speed.py --only batch --batch-files 1000
+
+Targets (issue 28): --version/--help <= 0.3 s, analyze of 3 s <= 1.0 s; analyze of 10 min >= 400x
+and >= 3x the fastest peer, 1 h in <= 300 MB; features >= 600x; batch >= 500x aggregate, >= 1.8x
+one process, Dask within 20 % of local; animate of 1 h <= 500 MB. Speech: ../shared/speech (or
+the bundled sample) tiled to length, 16-bit WAV at 16 kHz, in a temporary folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import soundfile as sf
+
+REPO = Path(__file__).resolve().parents[1]
+PEERS_DIR = Path(os.environ.get("LIPMOTION_PEERS", Path.home() / ".cache" / "lipmotion-peers"))
+RATE = 16000
+ENV = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1",
+           PYTHONPATH=os.pathsep.join([str(REPO / "src"), os.environ.get("PYTHONPATH", "")]))
+
+
+def speech() -> np.ndarray:
+    """Real speech at RATE, all of ../shared/speech joined (or the bundled sample)."""
+    sys.path.insert(0, str(REPO / "src"))
+    from lipmotion.audio import resample, sample_path
+
+    sources = sorted((REPO.parent / "shared" / "speech").glob("*/*.wav")) or [sample_path()]
+    pieces = []
+    for src in sources:
+        x, r = sf.read(src, dtype="float64", always_2d=True)
+        pieces.append(resample(x.mean(axis=1), r, RATE) if r != RATE else x.mean(axis=1))
+    return np.concatenate(pieces)
+
+
+def write_clip(path: Path, seconds: float, source: np.ndarray, offset: int = 0) -> Path:
+    """``seconds`` of ``source`` (tiled, from ``offset``) as 16-bit WAV, block by block."""
+    total = int(seconds * RATE)
+    with sf.SoundFile(path, "w", RATE, 1, "PCM_16") as f:
+        written, pos = 0, offset % source.size
+        while written < total:
+            n = min(source.size - pos, total - written)
+            f.write(source[pos : pos + n])
+            written, pos = written + n, 0
+    return path
+
+
+def run(cmd: list[str], cwd: Path | None = None) -> tuple[float, float]:
+    """(wall seconds, peak RSS MB) of one process; raises if it fails."""
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, env=ENV, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t0
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    err = proc.stderr.read().decode(errors="replace")
+    proc.stderr.close()
+    if proc.returncode != 0:
+        raise SystemExit(f"{' '.join(map(str, cmd))} failed ({proc.returncode}): {err.strip()[-500:]}")
+    return wall, usage.ru_maxrss / 1024
+
+
+def lipmotion(*args) -> list[str]:
+    return [sys.executable, "-m", "lipmotion", *map(str, args)]
+
+
+def median_run(cmd: list[str], repeats: int) -> tuple[float, float]:
+    runs = [run(cmd) for _ in range(repeats)]
+    return float(np.median([w for w, _ in runs])), max(m for _, m in runs)
+
+
+def peers(wav: Path, tmp: Path, repeats: int) -> dict[str, float]:
+    """Median wall seconds of each installed peer on ``wav`` (whole process)."""
+    found = {}
+    for name in ("openfacefx", "pylipsync"):
+        py = PEERS_DIR / name / "bin" / "python"
+        if not py.exists():
+            print(f"  peer {name}: not installed (bash benchmarks/peers/setup_venvs.sh)")
+            continue
+        cmd = [str(py), str(REPO / "benchmarks" / "peers" / f"run_{name}.py"), str(tmp / name), str(wav)]
+        found[name] = median_run(cmd, repeats)
+    return found
+
+
+def bench_startup(tmp: Path, src: np.ndarray, repeats: int) -> None:
+    print(f"start-up (whole process, median of {repeats})")
+    for args, target in ((["--version"], 0.3), (["--help"], 0.3)):
+        wall, mem = median_run(lipmotion(*args), repeats)
+        print(f"  lipmotion {' '.join(args):10s} {wall:6.2f} s  (target <= {target} s)")
+    clip = write_clip(tmp / "3s.wav", 3.0, src)
+    wall, mem = median_run(lipmotion("analyze", clip, "-o", tmp / "3s.csv"), repeats)
+    print(f"  lipmotion analyze 3-s file  {wall:6.2f} s, {mem:.0f} MB  (target <= 1.0 s)")
+
+
+def bench_analyze(tmp: Path, src: np.ndarray, repeats: int, minutes: float) -> None:
+    clip = write_clip(tmp / "long.wav", minutes * 60, src)
+    seconds = minutes * 60
+    print(f"{minutes:g}-min file ({RATE} Hz WAV), whole process, median of {repeats}")
+    jobs = {"analyze -> track CSV": lipmotion("analyze", clip, "-o", tmp / "t.csv"),
+            "analyze -> Rhubarb TSV": lipmotion("analyze", clip, "-o", tmp / "t.tsv", "-f", "rhubarb-tsv"),
+            "features -> CSV": lipmotion("features", clip, "-o", tmp / "f.csv")}
+    results = {name: median_run(cmd, repeats) for name, cmd in jobs.items()}
+    others = peers(clip, tmp, repeats)
+    fastest = min((w for w, _ in others.values()), default=None)
+    for name, (wall, mem) in list(results.items()) + [(f"peer {k}", v) for k, v in others.items()]:
+        vs = f", {fastest / wall:.2f}x the fastest peer" if fastest and not name.startswith("peer") else ""
+        print(f"  {name:24s} {wall:7.2f} s  {seconds / wall:6.0f}x real time  {mem:6.0f} MB{vs}")
+    print("  targets: analyze >= 400x and >= 3x the fastest peer; features >= 600x")
+
+
+def bench_memory(tmp: Path, src: np.ndarray, hours: float, animate_minutes: float) -> None:
+    clip = write_clip(tmp / "hours.wav", hours * 3600, src)
+    wall, mem = run(lipmotion("analyze", clip, "-o", tmp / "h.csv"))
+    print(f"peak memory: analyze of {hours:g} h -> track CSV {mem:.0f} MB ({wall:.0f} s, "
+          f"{hours * 3600 / wall:.0f}x; target <= 300 MB for 1 h)")
+    clip.unlink()
+    if animate_minutes > 0:
+        clip = write_clip(tmp / "anim.wav", animate_minutes * 60, src)
+        wall, mem = run(lipmotion("animate", clip, "-o", tmp / "a.mp4", "--quiet"))
+        print(f"peak memory: animate of {animate_minutes:g} min {mem:.0f} MB ({wall:.0f} s; "
+              "target <= 500 MB for 1 h)")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def bench_batch(tmp: Path, src: np.ndarray, n_files: int, jobs: int) -> None:
+    folder = tmp / "lines"
+    folder.mkdir()
+    rng = np.random.default_rng(0)
+    total = 0.0
+    for i in range(n_files):
+        seconds = float(rng.uniform(3.0, 5.0))
+        write_clip(folder / f"line{i:04d}.wav", seconds, src, offset=int(rng.integers(src.size)))
+        total += seconds
+    print(f"batch of {n_files} files of 3-5 s ({total / 60:.1f} min of speech) -> track CSV, "
+          "whole process, one run each")
+    walls = {}
+    for name, extra in ((f"--jobs {jobs}", ["--jobs", str(jobs)]), ("--jobs 1", ["--jobs", "1"])):
+        out = tmp / f"out-{len(walls)}"
+        walls[name], mem = run(lipmotion("batch", folder, "-o", out, "--quiet", *extra))
+        print(f"  {name:22s} {walls[name]:7.1f} s  {total / walls[name]:6.0f}x real time in aggregate")
+    print(f"  --jobs {jobs} is {walls['--jobs 1'] / walls[f'--jobs {jobs}']:.2f}x one process "
+          "(targets: >= 500x aggregate, >= 1.8x one process)")
+    dask = shutil.which("dask")
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        dask = None
+    if not dask:
+        print("  Dask: not installed (pip install \"lipmotion[dask]\")")
+        return
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                               "--no-dashboard"], env=ENV, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL)]
+    try:
+        for i in range(jobs):
+            procs.append(subprocess.Popen(
+                [dask, "worker", address, "--nthreads", "1", "--no-dashboard", "--name", f"w{i}",
+                 "--local-directory", str(tmp / f"w{i}")], env=ENV, stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL))
+        from distributed import Client
+
+        with Client(address, timeout="60s") as client:
+            client.wait_for_workers(jobs, timeout=120)
+        wall, _ = run(lipmotion("batch", folder, "-o", tmp / "out-dask", "--quiet",
+                                "--scheduler", address))
+        local = walls[f"--jobs {jobs}"]
+        print(f"  Dask, {jobs} workers       {wall:7.1f} s  {total / wall:6.0f}x real time in "
+              f"aggregate, {wall / local - 1:+.0%} against --jobs {jobs} (target within 20 %)")
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in procs:
+            p.wait(timeout=30)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--only", default="startup,analyze,memory,batch",
+                    help="comma-separated parts: startup, analyze, memory, batch")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--minutes", type=float, default=10.0, help="length of the analyze file")
+    ap.add_argument("--hours", type=float, default=1.0, help="length of the memory file")
+    ap.add_argument("--animate-minutes", type=float, default=60.0,
+                    help="length of the animate memory file (0: skip)")
+    ap.add_argument("--batch-files", type=int, default=1000)
+    ap.add_argument("--jobs", type=int, default=len(os.sched_getaffinity(0)))
+    args = ap.parse_args()
+    parts = {p.strip() for p in args.only.split(",")}
+    print(f"lipmotion speed, {len(os.sched_getaffinity(0))} cores, load average "
+          f"{os.getloadavg()[0]:.1f}")
+    src = speech()
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        if "startup" in parts:
+            bench_startup(tmp, src, args.repeats)
+        if "analyze" in parts:
+            bench_analyze(tmp, src, args.repeats, args.minutes)
+        if "memory" in parts:
+            bench_memory(tmp, src, args.hours, args.animate_minutes)
+        if "batch" in parts:
+            bench_batch(tmp, src, args.batch_files, args.jobs)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

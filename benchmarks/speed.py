@@ -93,10 +93,10 @@ def median_run(cmd: list[str], repeats: int) -> tuple[float, float]:
     return float(np.median([w for w, _ in runs])), max(m for _, m in runs)
 
 
-def peers(wav: Path, tmp: Path, repeats: int) -> dict[str, float]:
-    """Median wall seconds of each installed peer on ``wav`` (whole process)."""
+def peers(wav: Path, tmp: Path, repeats: int, names: list[str]) -> dict[str, tuple[float, float]]:
+    """Median wall seconds and peak memory of each installed peer on ``wav`` (whole process)."""
     found = {}
-    for name in ("openfacefx", "pylipsync"):
+    for name in names:
         py = PEERS_DIR / name / "bin" / "python"
         if not py.exists():
             print(f"  peer {name}: not installed (bash benchmarks/peers/setup_venvs.sh)")
@@ -116,7 +116,8 @@ def bench_startup(tmp: Path, src: np.ndarray, repeats: int) -> None:
     print(f"  lipmotion analyze 3-s file  {wall:6.2f} s, {mem:.0f} MB  (target <= 1.0 s)")
 
 
-def bench_analyze(tmp: Path, src: np.ndarray, repeats: int, minutes: float) -> None:
+def bench_analyze(tmp: Path, src: np.ndarray, repeats: int, minutes: float,
+                  peer_names: list[str]) -> None:
     clip = write_clip(tmp / "long.wav", minutes * 60, src)
     seconds = minutes * 60
     print(f"{minutes:g}-min file ({RATE} Hz WAV), whole process, median of {repeats}")
@@ -124,7 +125,7 @@ def bench_analyze(tmp: Path, src: np.ndarray, repeats: int, minutes: float) -> N
             "analyze -> Rhubarb TSV": lipmotion("analyze", clip, "-o", tmp / "t.tsv", "-f", "rhubarb-tsv"),
             "features -> CSV": lipmotion("features", clip, "-o", tmp / "f.csv")}
     results = {name: median_run(cmd, repeats) for name, cmd in jobs.items()}
-    others = peers(clip, tmp, repeats)
+    others = peers(clip, tmp, repeats, peer_names)
     fastest = min((w for w, _ in others.values()), default=None)
     for name, (wall, mem) in list(results.items()) + [(f"peer {k}", v) for k, v in others.items()]:
         vs = f", {fastest / wall:.2f}x the fastest peer" if fastest and not name.startswith("peer") else ""
@@ -213,6 +214,8 @@ def main() -> int:
     ap.add_argument("--hours", type=float, default=1.0, help="length of the memory file")
     ap.add_argument("--animate-minutes", type=float, default=60.0,
                     help="length of the animate memory file (0: skip)")
+    ap.add_argument("--peers", default="openfacefx,pylipsync",
+                    help="peers to time on the analyze file (comma-separated; '' for none)")
     ap.add_argument("--batch-files", type=int, default=1000)
     ap.add_argument("--jobs", type=int, default=len(os.sched_getaffinity(0)))
     args = ap.parse_args()
@@ -225,7 +228,8 @@ def main() -> int:
         if "startup" in parts:
             bench_startup(tmp, src, args.repeats)
         if "analyze" in parts:
-            bench_analyze(tmp, src, args.repeats, args.minutes)
+            bench_analyze(tmp, src, args.repeats, args.minutes,
+                          [p.strip() for p in args.peers.split(",") if p.strip()])
         if "memory" in parts:
             bench_memory(tmp, src, args.hours, args.animate_minutes)
         if "batch" in parts:

@@ -103,6 +103,10 @@ def test_bad_batches_are_one_line_errors(inputs, tmp_path):
         lipmotion.batch([str(tmp_path / "*.flac")], tmp_path / "out")
     with pytest.raises(LipmotionError, match="unknown output format"):
         lipmotion.batch(inputs, tmp_path / "out", "mp5")
+    with pytest.raises(LipmotionError, match="has no option extended_shapes"):
+        lipmotion.batch(inputs, tmp_path / "out", "track-csv", extended_shapes="G")
+    with pytest.raises(LipmotionError, match="video has no option"):
+        lipmotion.batch(inputs, tmp_path / "out", "video", extended_shapes="G")
     proc = cli("batch", inputs, "-o", tmp_path / "out", "--jobs", "0")
     assert proc.returncode == 1 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert not (tmp_path / "out" / "batch-report.json").exists()

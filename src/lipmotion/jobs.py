@@ -27,6 +27,7 @@ import glob
 import json
 import os
 import time
+import uuid
 from collections.abc import Iterable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -314,10 +315,15 @@ def batch(inputs: Iterable[str | os.PathLike] | str | os.PathLike,
     if isinstance(inputs, (str, os.PathLike)):
         inputs = [inputs]
     format = str(format).strip().lower()
-    if format != VIDEO_FORMAT:
+    given = sorted(k for k, v in format_options.items() if v is not None)
+    if format == VIDEO_FORMAT:
+        if set(given) - {"fps", "size"}:
+            raise LipmotionError(f"video has no option {', '.join(set(given) - {'fps', 'size'})}; "
+                                 "its options: fps, size")
+    else:
         from .export import get_writer
 
-        get_writer(format)  # an unknown format fails here, before any work
+        get_writer(format, **{k: format_options[k] for k in given})  # fails before any work
     if jobs is not None and (int(jobs) != jobs or jobs < 1):
         raise LipmotionError(f"--jobs {jobs}: use a whole number of processes >= 1")
     out_dir = Path(output_dir)
@@ -394,9 +400,10 @@ def _run_dask(address: str):
         except (OSError, TimeoutError) as exc:
             raise LipmotionError(f"--scheduler {address}: cannot reach the Dask scheduler "
                                  f"({exc}); start it with `dask scheduler`") from None
+        batch_id = uuid.uuid4().hex  # task keys unique to this batch on a shared scheduler
         with client:
             futures = {client.submit(run_task, task, format, options, pure=False,
-                                     key=f"lipmotion-batch-{os.getpid()}-{i}"): i
+                                     key=f"lipmotion-batch-{batch_id}-{i}"): i
                        for i, task in items}
             for future in as_completed(futures):
                 i = futures[future]

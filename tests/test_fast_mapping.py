@@ -105,6 +105,9 @@ def test_cepstral_normalizer_matches_the_per_frame_reference(features):
         want.append(c[i] - mean + ref_mean)
     np.testing.assert_allclose(got, np.array(want), atol=1e-12)
     np.testing.assert_allclose(fast.mean, mean, atol=1e-12)
+    live = CepstralNormalizer(ref_mean)  # frame by frame, as live
+    frames = np.vstack([live.process(c[i : i + 1], loud[i : i + 1]) for i in range(60)])
+    np.testing.assert_allclose(frames, np.array(want[:60]), atol=1e-12)
 
 
 @pytest.mark.parametrize("mode", ["offline", "causal"])

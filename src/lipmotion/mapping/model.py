@@ -205,6 +205,13 @@ class CepstralNormalizer:
 
     def process(self, lpcc: np.ndarray, loudness: np.ndarray) -> np.ndarray:
         c = np.asarray(lpcc, dtype=np.float64)
+        if c.shape[0] <= 4:  # live blocks of a frame or two: the plain per-frame loop is cheaper
+            out = np.empty_like(c)
+            for i in range(c.shape[0]):
+                if loudness[i] > self.min_loudness:
+                    self.mean = self.mean + self.alpha * (c[i] - self.mean)
+                out[i] = c[i] - self.mean + self.ref
+            return out
         # the running mean changes only on speech frames: update it there, in plain floats
         # (numpy's per-call overhead dominates on 12 coefficients), and subtract it from each
         # run of frames that shares it at once; the same arithmetic as a per-frame loop

@@ -80,13 +80,14 @@ def test_batch_resumes_and_force_redoes(inputs, tmp_path):
     assert (out / "a.track.csv").read_text().splitlines()[2].startswith("0.040000,")
 
 
-def test_globs_and_list_files(inputs, tmp_path):
+def test_globs_and_list_files(inputs, tmp_path, capsys):
     (inputs / "broken.wav").unlink()
     listing = tmp_path / "lines.txt"
     listing.write_text("# dialogue\nin/a.wav\n\nin/sub/b.wav\n")
     out = tmp_path / "out"
-    report = lipmotion.batch([listing], out, "arkit-csv", jobs=1)
+    report = lipmotion.batch([listing], out, "arkit-csv", jobs=1, progress=True)
     assert report.ok and [Path(r.output).name for r in report.results] == ["a.arkit.csv", "b.arkit.csv"]
+    assert "2/2" in capsys.readouterr().err  # the progress bar (rate and ETA) on stderr
     report = lipmotion.batch([str(inputs / "**" / "*.wav")], tmp_path / "globbed", "visemes-json", jobs=2)
     assert report.ok and sorted(Path(r.output).name for r in report.results) == [
         "a.visemes.json", "b.visemes.json"]

@@ -22,8 +22,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", default=DEMO_OUTPUT, help="output video (default %(default)s)")
     p.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
     p.add_argument("--size", default="640x480", help="WIDTHxHEIGHT in pixels (default 640x480)")
-    p.add_argument("--view", default="front", choices=("front", "three_quarter"),
-                   help="camera (default front)")
+    p.add_argument("--view", default="front", choices=("front", "three-quarter", "profile", "three_quarter"),
+                   help="camera: front, three-quarter (three_quarter) or profile (default front)")
     p.add_argument("--antialias", default="auto", choices=("auto", "fxaa", "msaa", "none"),
                    help="edge smoothing: auto (FXAA on a software renderer, MSAA on a GPU), "
                    "or none for the fastest render")

@@ -14,7 +14,7 @@ def add_live_output_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--no-window", action="store_true",
                    help="run without a window (no display needed; for servers)")
     g.add_argument("--size", default="640x480", help="window size WIDTHxHEIGHT (default 640x480)")
-    g.add_argument("--view", default="front", choices=("front", "three_quarter"),
+    g.add_argument("--view", default="front", choices=("front", "three-quarter", "profile", "three_quarter"),
                    help="camera view (default front)")
     g.add_argument("--osc", metavar="HOST:PORT",
                    help="send ARKit blendshapes with the VMC protocol (OSC/UDP), e.g. 127.0.0.1:39539; "

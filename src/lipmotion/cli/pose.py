@@ -33,7 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="a control value; repeat for several")
     p.add_argument("-o", "--output", required=True, help=".png/.jpg still, or .obj/.ply/.glb/.stl mesh")
     p.add_argument("--size", default="640x480", help="image WIDTHxHEIGHT (default 640x480)")
-    p.add_argument("--view", default="front", choices=("front", "three_quarter"), help="camera")
+    p.add_argument("--view", default="front", choices=("front", "three-quarter", "profile", "three_quarter"), help="camera")
     add_face_options(p)
     p.set_defaults(func=run)
 

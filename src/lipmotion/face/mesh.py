@@ -44,12 +44,23 @@ class Mesh:
         mouth cavity, teeth and eyes this way); None means uniform skin.
     name : str
         Where the mesh came from (file name or "built-in head").
+    vertex_gloss : ndarray, shape (V,), float32, optional
+        How wet/shiny each vertex is, 0 (matte) to 1 (eyes); None = skin everywhere.
+    part_labels : ndarray, shape (V,), int, optional
+        Each vertex's part, an index into ``part_names`` (the ICT head's skin,
+        teeth, gums, eyes ...); the rig moves named parts by their anatomy
+        (see :mod:`lipmotion.face.rig`). None: parts are found as separate surfaces.
+    part_names : tuple of str
+        Names of the parts ``part_labels`` indexes.
     """
 
     vertices: np.ndarray
     faces: np.ndarray
     vertex_colors: np.ndarray | None = None
     name: str = "mesh"
+    vertex_gloss: np.ndarray | None = None
+    part_labels: np.ndarray | None = None
+    part_names: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         v = np.ascontiguousarray(self.vertices, dtype=np.float64)
@@ -60,6 +71,19 @@ class Mesh:
             object.__setattr__(
                 self, "vertex_colors", np.ascontiguousarray(self.vertex_colors, dtype=np.float32)
             )
+        if self.vertex_gloss is not None:
+            object.__setattr__(
+                self, "vertex_gloss", np.ascontiguousarray(self.vertex_gloss, dtype=np.float32)
+            )
+        if self.part_labels is not None:
+            object.__setattr__(self, "part_labels", np.asarray(self.part_labels, dtype=np.int64))
+        object.__setattr__(self, "part_names", tuple(self.part_names))
+
+    def part(self, name: str) -> np.ndarray:
+        """Vertex indices of the named part (empty when the mesh has no such part)."""
+        if self.part_labels is None or name not in self.part_names:
+            return np.zeros(0, dtype=np.int64)
+        return np.flatnonzero(self.part_labels == self.part_names.index(name))
 
     @property
     def n_vertices(self) -> int:

@@ -100,6 +100,19 @@ def _components(mesh: Mesh) -> np.ndarray:
     return connected_components(g, directed=False)[1]
 
 
+#: Named mesh parts (``Mesh.part_names``) that follow the jaw rigidly.
+JAW_PARTS = frozenset({"teeth_lower", "gums_lower", "tongue"})
+#: Named parts whose vertices follow the jaw by the smooth jaw field (the mouth's lining).
+BLENDED_PARTS = frozenset({"mouth_socket"})
+
+
+def _skin_mask(mesh: Mesh, landmarks: Landmarks, label: np.ndarray) -> np.ndarray:
+    """Vertices the muscles act on: the part named "skin", else the surfaces with landmarks."""
+    if mesh.part_labels is not None and "skin" in mesh.part_names:
+        return mesh.part_labels == mesh.part_names.index("skin")
+    return np.isin(label, np.unique(label[list(landmarks.indices.values())]))
+
+
 @dataclass(frozen=True, eq=False)
 class Rig:
     """The paper's lip model fitted to one mesh: 10 linear muscles, the sphincter, the jaw.
@@ -179,14 +192,23 @@ class Rig:
 
         # separate parts without landmarks (teeth, eyes, ...)
         label = _components(mesh)
-        skin_labels = np.unique(label[list(self.landmarks.indices.values())])
-        parts = ~np.isin(label, skin_labels)
+        parts = ~_skin_mask(mesh, self.landmarks, label)
         setv("parts", parts)
 
         lower = self.split.lower_weight(points, side)
         setv("lower", lower)
         w = self.jaw.weights(points, lower)
-        if parts.any():
+        if mesh.part_labels is not None:
+            # named parts move by their anatomy: lower teeth, gums and tongue ride the jaw,
+            # the upper ones and the eyes stay, the mouth socket stretches with it
+            w = w.copy()
+            for name in mesh.part_names:
+                idx = mesh.part(name)
+                if name in JAW_PARTS:
+                    w[idx] = 1.0
+                elif name != "skin" and name not in BLENDED_PARTS:
+                    w[idx] = 0.0
+        elif parts.any():
             part_labels = label[parts]
             uniq, inv = np.unique(part_labels, return_inverse=True)
             mean_w = np.bincount(inv, weights=w[parts]) / np.bincount(inv)
@@ -264,8 +286,7 @@ class Rig:
         curvature = max(-corner_depth, 0.0) / half**2
 
         # the visible skin, for placing points on the face
-        label = _components(mesh)
-        skin = np.isin(label, np.unique(label[list(lm.indices.values())]))
+        skin = _skin_mask(mesh, lm, _components(mesh))
         skin_local = (mesh.vertices[skin] - stomion) @ frame.T
 
         def on_face(x: float, y: float, depth: float) -> np.ndarray:
@@ -678,11 +699,20 @@ class Face:
     mesh : Mesh
     landmarks : Landmarks
     rig : Rig
+    shapes : dict[str, tuple[ndarray, ndarray]]
+        Extra artist-made shapes the face has, as (vertex indices, displacements
+        at full weight): the ICT head's ``eyeBlink_L`` / ``eyeBlink_R``. Empty for
+        other meshes (they do not blink).
     """
 
     mesh: Mesh
     landmarks: Landmarks
     rig: Rig
+    shapes: dict = field(default_factory=dict)
+
+
+#: Names ``--mesh`` accepts for the bundled faces (a file of that name wins).
+BUILTIN_FACES = ("ict", "procedural")
 
 
 def landmarks_beside(mesh_path: str | os.PathLike) -> Path:
@@ -701,11 +731,26 @@ def _builtin_head():
     return build_head()
 
 
-@functools.lru_cache(maxsize=1)
+@functools.lru_cache(maxsize=2)
+def builtin_face(name: str = "ict") -> Face:
+    """A bundled face, rigged from its landmarks (cached per process).
+
+    ``"ict"``: the ICT FaceKit head (the default; :mod:`lipmotion.face.ict`);
+    ``"procedural"``: the stylised head this code generates (:mod:`lipmotion.face.head`).
+    """
+    if name == "ict":
+        from .ict import load_ict_head
+
+        head = load_ict_head()
+        return Face(head.mesh, head.landmarks, Rig.fit(head.mesh, head.landmarks), dict(head.shapes))
+    if name == "procedural":
+        head = _builtin_head()
+        return Face(head.mesh, head.landmarks, Rig.fit(head.mesh, head.landmarks))
+    raise LipmotionError(f"unknown built-in face {name!r}; use one of {', '.join(BUILTIN_FACES)}")
+
+
 def _default_face() -> Face:
-    head = _builtin_head()
-    rig = Rig.fit(head.mesh, head.landmarks)
-    return Face(head.mesh, head.landmarks, rig)
+    return builtin_face("ict")
 
 
 def load_face(
@@ -718,9 +763,9 @@ def load_face(
     Parameters
     ----------
     mesh_path : path-like, optional
-        A face mesh (:func:`~lipmotion.face.mesh.load_mesh`); None = the
-        built-in head (:func:`lipmotion.face.head.build_head`, built once per
-        process).
+        A face mesh (:func:`~lipmotion.face.mesh.load_mesh`); None or "ict" =
+        the bundled ICT head, "procedural" = the generated head
+        (:func:`builtin_face`, built once per process).
     landmarks_path : path-like, optional
         A landmark JSON; default: ``<mesh>.landmarks.json`` beside the mesh if it
         exists, else the landmarks found on the mesh
@@ -734,21 +779,27 @@ def load_face(
     -------
     Face
     """
-    if mesh_path is None and landmarks_path is None and rig_path is None:
-        return _default_face()
+    builtin = None
     if mesh_path is None:
-        head = _default_face()
+        builtin = "ict"
+    elif str(mesh_path) in BUILTIN_FACES and not Path(mesh_path).exists():
+        builtin = str(mesh_path)
+    if builtin is not None and landmarks_path is None and rig_path is None:
+        return builtin_face(builtin)
+    if builtin is not None:
+        head = builtin_face(builtin)
         mesh, landmarks = head.mesh, head.landmarks
     else:
         mesh = load_mesh(mesh_path)
         landmarks = None
         if landmarks_path is None and landmarks_beside(mesh_path).is_file():
             landmarks_path = landmarks_beside(mesh_path)
+    shapes = dict(builtin_face(builtin).shapes) if builtin is not None else {}
     if rig_path is not None:
         rig = Rig.load(rig_path, mesh)
-        return Face(mesh, rig.landmarks, rig)
+        return Face(mesh, rig.landmarks, rig, shapes)
     if landmarks_path is not None:
         landmarks = load_landmarks(landmarks_path, mesh)
     elif landmarks is None:
         landmarks = find_landmarks(mesh)
-    return Face(mesh, landmarks, Rig.fit(mesh, landmarks))
+    return Face(mesh, landmarks, Rig.fit(mesh, landmarks), shapes)

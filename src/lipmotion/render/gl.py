@@ -48,6 +48,9 @@ DEFAULT_SKIN: tuple[float, float, float] = (0.75, 0.45, 0.32)
 #: Lip tone painted on uncoloured meshes around the lip landmarks, linear RGB.
 DEFAULT_LIP: tuple[float, float, float] = (0.48, 0.16, 0.14)
 
+#: Gloss of meshes without ``vertex_gloss`` (plain skin; see the shader's ``shade``).
+DEFAULT_GLOSS: float = 0.25
+
 #: Camera yaw of the three-quarter view, degrees (toward the subject's left).
 THREE_QUARTER_YAW_DEG: float = 32.0
 
@@ -229,6 +232,29 @@ def _face_frame(landmarks: Landmarks | None) -> tuple[np.ndarray, np.ndarray, np
     return up, fwd, left
 
 
+#: Named camera views: yaw about the face's up axis, degrees toward the subject's left.
+VIEWS: dict[str, float] = {
+    "front": 0.0, "three-quarter": THREE_QUARTER_YAW_DEG, "three_quarter": THREE_QUARTER_YAW_DEG,
+    "3/4": THREE_QUARTER_YAW_DEG, "profile": 90.0,
+}
+#: The names the command line offers for ``--view``.
+VIEW_CHOICES = ("front", "three-quarter", "profile", "three_quarter")
+
+#: Share of the frame left free around the head (each side).
+FRAME_MARGIN = 0.05
+
+
+def view_yaw(view: str | float) -> float:
+    """A view name (see :data:`VIEWS`) or an angle in degrees -> the camera yaw, degrees."""
+    if isinstance(view, str):
+        if view not in VIEWS:
+            raise LipmotionError(
+                f"unknown view {view!r}; use 'front', 'three-quarter', 'profile' or an angle in degrees"
+            )
+        return VIEWS[view]
+    return float(view)
+
+
 def frame_face(
     vertices: np.ndarray,
     landmarks: Landmarks | None = None,
@@ -237,14 +263,15 @@ def frame_face(
     zoom: float = 1.0,
     fov_y_deg: float = DEFAULT_FOV_Y_DEG,
 ) -> Camera:
-    """A camera that frames the face from its forward direction.
+    """A camera that frames the whole head from the chosen side.
 
-    With landmarks the frame is sized from the chin to nose-tip distance ``d``
-    (about a third of the face height): it spans from 0.3 d below the chin to
-    about 1.95 d above it (mid-forehead), centred just below the nose, so the
-    mouth sits a little below the centre and the face fills most of the frame.
-    Without landmarks the mesh is assumed to face +Z with +Y up and its
-    bounding box is framed.
+    The head is every vertex above a floor just below the chin (0.45 d below it,
+    d the chin to nose-tip height; the neck and shoulders below are cut): the
+    camera looks along the view's direction at the middle of the head's extent
+    and backs off until every head vertex falls inside the frame, with
+    :data:`FRAME_MARGIN` free on each side (the perspective is taken into
+    account, so near parts such as the nose never leave the frame). Without
+    landmarks the mesh is assumed to face +Z with +Y up and all of it is framed.
 
     Parameters
     ----------
@@ -253,7 +280,7 @@ def frame_face(
     landmarks : Landmarks, optional
     aspect : float
         Width / height of the image.
-    view : "front", "three_quarter" or float
+    view : "front", "three-quarter", "profile" or float
         Camera yaw about the face's up axis; a number is degrees toward the
         subject's left.
     zoom : float
@@ -262,48 +289,38 @@ def frame_face(
         Vertical field of view, degrees.
     """
     v = np.asarray(vertices, dtype=np.float64)
-    if isinstance(view, str):
-        if view == "front":
-            yaw = 0.0
-        elif view in ("three_quarter", "3/4"):
-            yaw = THREE_QUARTER_YAW_DEG
-        else:
-            raise LipmotionError(f"unknown view {view!r}; use 'front', 'three_quarter' or an angle in degrees")
-    else:
-        yaw = float(view)
+    yaw = view_yaw(view)
     if not zoom > 0:
         raise LipmotionError(f"zoom must be positive, got {zoom}")
     up, fwd, left = _face_frame(landmarks)
-    # coordinates in the face frame
-    fc = np.stack([v @ left, v @ up, v @ fwd], axis=1)
-    lo, hi = fc.min(axis=0), fc.max(axis=0)
-    if landmarks is not None:
-        p = {k: np.array([q @ left, q @ up, q @ fwd]) for k, q in landmarks.points.items()}
-        mouth = 0.5 * (p["mouth_corner_left"] + p["mouth_corner_right"])
-        width = float(np.linalg.norm(p["mouth_corner_left"] - p["mouth_corner_right"]))
-        d = float(p["nose_tip"][1] - p["chin"][1])
-        if not (0.7 * width <= d <= 3.0 * width):
-            d = 1.5 * width if width > 0 else 0.3 * float(hi[1] - lo[1])
-        half_v = 1.125 * d
-        half_h = 1.4 * d
-        centre = np.array([mouth[0], p["chin"][1] + 0.825 * d, mouth[2]])
-    else:
-        span = hi - lo
-        d = 0.0
-        half_v = 0.55 * span[1]
-        half_h = 0.55 * span[0]
-        centre = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, hi[2] - 0.35 * span[2]])
-    half = max(half_v, half_h / aspect) / zoom
-    tan = math.tan(math.radians(fov_y_deg) / 2.0)
-    dist = half / tan  # from the target plane
     a = math.radians(yaw)
-    if yaw != 0.0:
-        # turn about a point inside the head (not the lips), so the head stays centred
-        pivot_depth = 0.9 * d if landmarks is not None else 0.35 * float(hi[2] - lo[2])
-        centre = centre - np.array([0.0, 0.0, pivot_depth])
-        dist += pivot_depth * math.cos(a)
-    target = centre[0] * left + centre[1] * up + centre[2] * fwd
-    direction = math.cos(a) * fwd + math.sin(a) * left
+    direction = math.cos(a) * fwd + math.sin(a) * left  # from the head toward the camera
+    right = np.cross(-direction, up)
+    head = v
+    if landmarks is not None:
+        p = landmarks.points
+        d = float((p["nose_tip"] - p["chin"]) @ up)
+        width = float(np.linalg.norm(p["mouth_corner_left"] - p["mouth_corner_right"]))
+        if not (0.7 * width <= d <= 3.0 * width):
+            d = 1.5 * width if width > 0 else 0.3 * float(np.ptp(v @ up))
+        floor = float(p["chin"] @ up) - 0.45 * d
+        above = v @ up >= floor
+        if above.sum() >= 3:
+            head = v[above]
+    x, y, z = head @ right, head @ up, head @ direction
+    if landmarks is not None and head is not v:
+        y_lo = floor
+    else:
+        y_lo = float(y.min())
+    cx, cy = 0.5 * (x.min() + x.max()), 0.5 * (y_lo + y.max())
+    cz = 0.5 * (z.min() + z.max())
+    tan_v = math.tan(math.radians(fov_y_deg) / 2.0) * (1.0 - 2.0 * FRAME_MARGIN) * zoom
+    tan_h = tan_v * aspect
+    # distance from the target plane (depth cz) at which every head vertex fits
+    reach = np.maximum(np.abs(x - cx) / tan_h, np.abs(y - cy) / tan_v)
+    dist = float(np.max(reach + (z - cz))) if head.size else 1.0
+    dist = max(dist, 1e-6)
+    target = cx * right + cy * up + cz * direction
     eye = target + direction * dist
     radius = float(np.max(np.linalg.norm(v - target, axis=1))) if v.size else 1.0
     near = max(dist - radius, dist * 0.02)
@@ -464,8 +481,9 @@ vec3 encode_srgb(vec3 c) {
     return mix(c * 12.92, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(0.0031308, c));
 }
 
-// N, V unit vectors; albedo linear RGB; ao ambient occlusion (1 open, 0 enclosed)
-vec3 shade(vec3 N, vec3 V, vec3 albedo, float ao) {
+// N, V unit vectors; albedo linear RGB; ao ambient occlusion (1 open, 0 enclosed);
+// gloss 0 (matte) .. 1 (wet: eyes): 0.25 is plain skin, higher is stronger and sharper
+vec3 shade(vec3 N, vec3 V, vec3 albedo, float ao, float gloss) {
     // wrap diffuse: light reaches further past the terminator in red (skin scattering)
     vec3 iw = 1.0 / (1.0 + u_wrap);
     float nk = dot(N, u_key_dir);
@@ -478,9 +496,12 @@ vec3 shade(vec3 N, vec3 V, vec3 albedo, float ao) {
     vec3 H = normalize(u_key_dir + V);
     float nh = max(dot(N, H), 0.0);
     float s = nh * nh; s *= s; s *= s; s *= s; s *= s;  // Blinn-Phong, exponent 32
+    float wet = clamp(gloss * 2.0 - 0.5, 0.0, 1.0);
+    float s4 = s * s; s4 *= s4;
+    s = mix(s, 3.0 * s4, wet);  // wet surfaces: exponent 128, a small bright highlight
     float fresnel = 0.25 + 0.75 * m * m;
     vec3 c = albedo * (ambient + diffuse) + u_rim_col * (rim * ao) * (0.3 + albedo)
-           + u_key_col * (u_spec * fresnel * s * ao * clamp(nk * 4.0, 0.0, 1.0));
+           + u_key_col * (u_spec * 4.0 * gloss * fresnel * s * ao * clamp(nk * 4.0, 0.0, 1.0));
     return encode_srgb(c);
 }
 """
@@ -495,6 +516,7 @@ uniform mat4 u_proj;
 in vec3 in_position;
 in vec3 in_normal;
 in vec4 in_color;  // linear albedo, ambient occlusion
+in float in_gloss;
 out vec3 v_front;
 out vec3 v_back;
 """
@@ -506,10 +528,10 @@ void main() {
     vec3 V = normalize(-p.xyz);
     // the view is rigid: its rotation is the normal matrix
     vec3 N = len > 1e-20 ? mat3(u_view) * (in_normal / len) : V;
-    v_front = shade(N, V, in_color.rgb, in_color.a);
+    v_front = shade(N, V, in_color.rgb, in_color.a, in_gloss);
     v_back = shade(-N, V, in_color.rgb * """
     + _BACK_TINT
-    + """, in_color.a);
+    + """, in_color.a, 0.0);
     gl_Position = u_proj * p;
 }
 """
@@ -530,14 +552,17 @@ uniform mat4 u_proj;
 in vec3 in_position;
 in vec3 in_normal;
 in vec4 in_color;
+in float in_gloss;
 out vec3 v_pos;
 out vec3 v_normal;
 out vec4 v_color;
+out float v_gloss;
 void main() {
     vec4 p = u_view * vec4(in_position, 1.0);
     v_pos = p.xyz;
     v_normal = mat3(u_view) * in_normal;
     v_color = in_color;
+    v_gloss = in_gloss;
     gl_Position = u_proj * p;
 }
 """
@@ -547,6 +572,7 @@ _FS_PIXEL_LIT = (
 in vec3 v_pos;
 in vec3 v_normal;
 in vec4 v_color;
+in float v_gloss;
 out vec4 f_color;
 """
     + _LIGHTING_GLSL
@@ -556,13 +582,15 @@ void main() {
     float len = length(v_normal);
     vec3 N = len > 1e-20 ? v_normal / len : V;
     vec3 albedo = v_color.rgb;
+    float gloss = v_gloss;
     if (!gl_FrontFacing) {
         N = -N;
         albedo *= """
     + _BACK_TINT
     + """;
+        gloss = 0.0;
     }
-    f_color = vec4(shade(N, V, albedo, v_color.a), 1.0);
+    f_color = vec4(shade(N, V, albedo, v_color.a, gloss), 1.0);
 }
 """
 )
@@ -898,11 +926,17 @@ class Renderer:
             self.occlusion = np.ones(mesh.n_vertices, np.float32)
         albedo_ao = np.column_stack([np.clip(colors, 0, 1), self.occlusion]).astype(np.float32)
         self._vbo_col = keep(ctx.buffer(np.ascontiguousarray(albedo_ao).tobytes()))
+        if mesh.vertex_gloss is not None and mesh.vertex_gloss.shape == (mesh.n_vertices,):
+            gloss = np.clip(mesh.vertex_gloss, 0.0, 1.0)
+        else:
+            gloss = np.full(mesh.n_vertices, DEFAULT_GLOSS, np.float32)
+        self._vbo_gloss = keep(ctx.buffer(np.ascontiguousarray(gloss, np.float32).tobytes()))
         self._ibo = keep(ctx.buffer(np.ascontiguousarray(faces, np.int32).tobytes()))
         content = [
             (self._vbo_pos, "3f", "in_position"),
             (self._vbo_nrm, "3f", "in_normal"),
             (self._vbo_col, "4f", "in_color"),
+            (self._vbo_gloss, "1f", "in_gloss"),
         ]
         self.vao = keep(ctx.vertex_array(self.program, content, index_buffer=self._ibo, index_element_size=4))
         self._set_uniforms()

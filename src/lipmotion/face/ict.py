@@ -1,0 +1,192 @@
+"""The default face: the ICT FaceKit head (MIT, (c) 2020 USC ICT), bundled in ``data/``.
+
+A scanned-quality neutral head with a mouth socket, gums and tongue, 32 teeth,
+eyeballs and eyelashes, in centimetres (+Y up, facing +Z, the subject's left
++X). ``tools/make_ict_head.py`` trims the source to these parts and stores them
+with the eight rig landmarks and the artists' blink shapes
+(``data/ict_head.npz``, licence in ``data/LICENSE-ICT-FaceKit``).
+
+The mesh carries its part labels (so the rig moves the lower teeth, lower gums
+and tongue with the jaw and keeps the upper ones fixed) and is painted part by
+part: skin, lips inside the artists' lip contour (Multi-PIE points 48-59) with
+an edge a millimetre wide, a dark mouth socket, gums, teeth, eyes with sclera,
+iris and pupil painted by angle around each eye's axis, dark eyelashes; the
+per-vertex gloss makes eyes, lips, teeth and tongue wet.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field
+from importlib import resources
+
+import numpy as np
+
+from .landmarks import LANDMARK_NAMES, Landmarks
+from .mesh import Mesh
+
+#: Name of the bundled head (``Mesh.name``).
+ICT_NAME = "ICT FaceKit head"
+
+# linear RGB albedo and gloss per part
+_SKIN = np.array([0.62, 0.36, 0.25])
+_LIP = np.array([0.42, 0.13, 0.11])
+_SOCKET = np.array([0.09, 0.025, 0.022])
+_GUMS = np.array([0.42, 0.11, 0.10])
+_TONGUE = np.array([0.38, 0.10, 0.09])
+_TEETH = np.array([0.72, 0.67, 0.55])
+_EYE_SOCKET = np.array([0.40, 0.17, 0.14])
+_SCLERA = np.array([0.78, 0.74, 0.68])
+_IRIS = np.array([0.10, 0.055, 0.028])
+_LIMBUS = np.array([0.03, 0.02, 0.012])
+_PUPIL = np.array([0.004, 0.003, 0.003])
+_LASH = np.array([0.015, 0.011, 0.009])
+_GLOSS = {"skin": 0.12, "mouth_socket": 0.05, "eye_sockets": 0.4, "gums_upper": 0.5,
+          "gums_lower": 0.5, "teeth_upper": 0.45, "teeth_lower": 0.45, "eyes": 1.0,
+          "eyelashes": 0.0}
+_LIP_GLOSS = 0.4
+
+#: Angular radii (degrees from each eye's axis) of the pupil and the iris.
+PUPIL_DEG, IRIS_DEG = 11.0, 31.0
+
+
+@dataclass(frozen=True)
+class IctHead:
+    """The bundled head: the mesh (painted, with parts), its landmarks and shapes.
+
+    Attributes
+    ----------
+    mesh : Mesh
+    landmarks : Landmarks
+    shapes : dict[str, tuple[ndarray, ndarray]]
+        Artist-made shapes as (vertex indices (N,), displacements (N, 3) cm):
+        ``eyeBlink_L`` and ``eyeBlink_R`` at full weight.
+    """
+
+    mesh: Mesh
+    landmarks: Landmarks
+    shapes: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+
+
+def _bundle() -> dict[str, np.ndarray]:
+    path = resources.files("lipmotion.face") / "data" / "ict_head.npz"
+    with resources.as_file(path) as p, np.load(p) as data:
+        return {k: data[k] for k in data.files}
+
+
+def _inside_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """Even-odd test of 2-D points [N, 2] against a closed polygon [K, 2]."""
+    from matplotlib.path import Path as MplPath
+
+    return MplPath(polygon).contains_points(points)
+
+
+def _distance_to_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """Distance of 2-D points [N, 2] to the polygon's edges, [N]."""
+    a = polygon
+    b = np.roll(polygon, -1, axis=0)
+    ab = b - a
+    t = np.clip(((points[:, None] - a[None]) * ab[None]).sum(-1) / (ab * ab).sum(-1)[None], 0, 1)
+    nearest = a[None] + t[..., None] * ab[None]
+    return np.linalg.norm(points[:, None] - nearest, axis=-1).min(axis=1)
+
+
+def _smooth_contour(points: np.ndarray, per_segment: int = 8) -> np.ndarray:
+    """A closed Catmull-Rom curve through the contour points [K, 2] -> [K * per_segment, 2]."""
+    k = len(points)
+    out = []
+    for i in range(k):
+        p0, p1, p2, p3 = (points[(i + j) % k] for j in (-1, 0, 1, 2))
+        for t in np.linspace(0, 1, per_segment, endpoint=False):
+            t2, t3 = t * t, t * t * t
+            out.append(0.5 * (2 * p1 + (p2 - p0) * t + (2 * p0 - 5 * p1 + 4 * p2 - p3) * t2
+                              + (3 * p1 - p0 - 3 * p2 + p3) * t3))
+    return np.asarray(out)
+
+
+def _paint(v: np.ndarray, part: np.ndarray, names: tuple[str, ...], lip_outer: np.ndarray,
+           landmarks: dict[str, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Per-vertex albedo (linear RGB) and gloss of the bundled head."""
+    colors = np.zeros((len(v), 3))
+    gloss = np.zeros(len(v))
+    base = {"skin": _SKIN, "mouth_socket": _SOCKET, "eye_sockets": _EYE_SOCKET,
+            "gums_upper": _GUMS, "gums_lower": _TONGUE, "teeth_upper": _TEETH,
+            "teeth_lower": _TEETH, "eyes": _SCLERA, "eyelashes": _LASH}
+    for i, name in enumerate(names):
+        colors[part == i] = base[name]
+        gloss[part == i] = _GLOSS[name]
+
+    # lips: inside the artists' outer lip contour (smoothed), a 1 mm edge; deeper inside
+    # the mouth the inner lip fades to the socket's colour
+    skin = part == names.index("skin")
+    contour = _smooth_contour(v[lip_outer, :2])
+    xy = v[:, :2]
+    corner_z = 0.5 * (v[landmarks["mouth_corner_left"], 2] + v[landmarks["mouth_corner_right"], 2])
+    near = skin & (v[:, 2] > corner_z - 2.5)
+    inside = np.zeros(len(v), bool)
+    inside[near] = _inside_polygon(xy[near], contour)
+    dist = np.zeros(len(v))
+    dist[near] = _distance_to_polygon(xy[near], contour)
+    edge = 0.06  # cm, half of the soft edge
+    w = np.where(inside, 0.5 + 0.5 * np.clip(dist / edge, 0, 1), 0.5 - 0.5 * np.clip(dist / edge, 0, 1))
+    w = np.where(near, w, 0.0)
+    depth = np.clip((corner_z - 0.3 - v[:, 2]) / 1.2, 0.0, 1.0)  # behind the corners: the mouth
+    lip = _LIP[None] * (1 - depth[:, None]) + _SOCKET[None] * depth[:, None]
+    colors = colors * (1 - w[:, None]) + lip * w[:, None]
+    gloss = gloss * (1 - w) + _LIP_GLOSS * w
+
+    # eyelashes: opaque cards here (the source shades them with a transparent texture), so
+    # they are dark at the lid and fade into the skin toward their tips
+    lashes = np.flatnonzero(part == names.index("eyelashes"))
+    eyes_all = np.flatnonzero(part == names.index("eyes"))
+    for sign in (1.0, -1.0):
+        sel = lashes[np.sign(v[lashes, 0]) == sign]
+        ball = eyes_all[np.sign(v[eyes_all, 0]) == sign]
+        if sel.size == 0 or ball.size == 0:
+            continue
+        centre = _sphere_centre(v[ball])
+        r = np.linalg.norm(v[sel] - centre, axis=1)
+        t = np.clip((r - r.min()) / max(float(np.ptp(r)), 1e-9), 0, 1)
+        fade = np.clip((t - 0.08) / 0.35, 0, 1)[:, None]
+        colors[sel] = _LASH * (1 - fade) + _SKIN * fade
+    # eyes: sclera, iris, a dark limbal ring, pupil, by the angle from each eye's axis
+    eyes = np.flatnonzero(part == names.index("eyes"))
+    for side in (eyes[v[eyes, 0] > 0], eyes[v[eyes, 0] < 0]):
+        p = v[side]
+        centre = _sphere_centre(p)
+        axis = np.array([np.sign(p[0, 0]) * 0.12, 0.0, 1.0])  # the eyes look slightly outward
+        axis /= np.linalg.norm(axis)
+        q = p - centre
+        ang = np.degrees(np.arccos(np.clip(q @ axis / np.linalg.norm(q, axis=1), -1, 1)))
+        c = np.where((ang < IRIS_DEG)[:, None], _IRIS, _SCLERA)
+        ring = np.clip(1 - np.abs(ang - IRIS_DEG + 1.5) / 2.5, 0, 1)[:, None]
+        c = c * (1 - ring) + _LIMBUS * ring
+        pupil = np.clip((PUPIL_DEG + 1.0 - ang) / 2.0, 0, 1)[:, None]
+        colors[side] = c * (1 - pupil) + _PUPIL * pupil
+    return colors.astype(np.float32), gloss.astype(np.float32)
+
+
+def _sphere_centre(points: np.ndarray) -> np.ndarray:
+    """Least-squares sphere centre of points [N, 3]."""
+    a = np.c_[2 * points, np.ones(len(points))]
+    sol = np.linalg.lstsq(a, (points**2).sum(axis=1), rcond=None)[0]
+    return sol[:3]
+
+
+@functools.lru_cache(maxsize=1)
+def load_ict_head() -> IctHead:
+    """The bundled ICT head, painted, with its parts, landmarks and blink shapes (cached)."""
+    data = _bundle()
+    v = data["vertices"].astype(np.float64)
+    names = tuple(str(n) for n in data["part_names"])
+    part = data["part"].astype(np.int64)
+    lm_index = {n: int(i) for n, i in zip(LANDMARK_NAMES, data["landmarks"], strict=True)}
+    colors, gloss = _paint(v, part, names, data["lip_outer"], lm_index)
+    mesh = Mesh(v, data["faces"].astype(np.int64), colors, name=ICT_NAME, vertex_gloss=gloss,
+                part_labels=part, part_names=names)
+    landmarks = Landmarks.from_indices(mesh, lm_index)
+    shapes = {}
+    for name in ("eyeBlink_L", "eyeBlink_R"):
+        shapes[name] = (data[f"{name}_index"].astype(np.int64),
+                        data[f"{name}_delta"].astype(np.float64))
+    return IctHead(mesh, landmarks, shapes)

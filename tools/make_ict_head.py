@@ -1,0 +1,124 @@
+"""Bundle the ICT FaceKit head (MIT) as ``src/lipmotion/face/data/ict_head.npz``.
+
+Reads ``shared/meshes/ict/`` (see its README) and keeps what the default face
+draws and animates: the skin, mouth socket, eye sockets, gums and tongue, the 32
+teeth, the inner eyeballs (iris and pupil are painted on them) and the
+eyelashes. Dropped: the see-through shells (outer sclera/cornea, lacrimal
+fluid, eye blend and occlusion), which real-time shaders draw with
+transparency and which would cover the eyes when drawn opaque.
+
+Stored (float32 positions in cm, int32 triangles, one part label per vertex):
+``vertices``, ``faces``, ``part`` (index into ``part_names``), ``landmarks``
+(the eight rig landmarks), ``lip_outer`` / ``lip_inner`` (Multi-PIE 68 points
+48-59 / 60-67, for painting the lips), and the blink shapes ``eyeBlink_L/R`` as
+sparse ``<name>_index`` (int32) + ``<name>_delta`` (float16, cm).
+
+    python tools/make_ict_head.py [--ict ../shared/meshes/ict] [-o src/lipmotion/face/data/ict_head.npz]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_ICT = Path("/work/shared/meshes/ict")
+DEFAULT_OUT = ROOT / "src" / "lipmotion" / "face" / "data" / "ict_head.npz"
+
+#: Part names of the bundle (its ``part`` values index this tuple).
+PART_NAMES = ("skin", "mouth_socket", "eye_sockets", "gums_upper", "gums_lower", "teeth_upper",
+              "teeth_lower", "eyes", "eyelashes")
+# source sub-mesh -> bundle part (None: dropped)
+_SOURCE_PARTS = {
+    "Face": "skin", "Head and Neck": "skin", "Mouth socket": "mouth_socket",
+    "Eye socket left": "eye_sockets", "Eye socket right": "eye_sockets",
+    "Gums and tongue": "gums",  # split by the jawOpen shape below
+    "Teeth": "teeth",  # split into upper and lower by the named teeth
+    "Sclera left": None, "Sclera right": None, "Iris left": "eyes", "Iris right": "eyes",
+    "Lacrimal fluid left": None, "Lacrimal fluid right": None,
+    "Eye blend left": None, "Eye blend right": None,
+    "Eye occlusion left": None, "Eye occlusion right": None,
+    "Eyelashes left": "eyelashes", "Eyelashes right": "eyelashes",
+}
+_BLINKS = ("eyeBlink_L", "eyeBlink_R")
+
+
+def _read_obj(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices and triangles (polygons fanned) of an OBJ, in file order."""
+    verts, faces = [], []
+    for line in path.read_text().splitlines():
+        if line.startswith("v "):
+            verts.append([float(x) for x in line.split()[1:4]])
+        elif line.startswith("f "):
+            idx = [int(t.split("/")[0]) - 1 for t in line.split()[1:]]
+            faces += [(idx[0], idx[k], idx[k + 1]) for k in range(1, len(idx) - 1)]
+    return np.asarray(verts), np.asarray(faces, dtype=np.int64)
+
+
+def build(ict: Path) -> dict[str, np.ndarray]:
+    v, f = _read_obj(ict / "ict_neutral.obj")
+    table = json.loads((ict / "ict_parts.json").read_text())
+    parts = table["parts"]
+    label = np.full(len(v), -1)
+    for src, dst in _SOURCE_PARTS.items():
+        a, b = parts[src]["vertices"]
+        if dst is None:
+            continue
+        if dst == "teeth":
+            for name, r in parts.items():
+                if any(k in name for k in ("Molar", "Bicuspid", "Canine", "incisor", "molar")):
+                    lo, hi = r["vertices"]
+                    label[lo:hi] = PART_NAMES.index("teeth_lower" if " lower " in name else "teeth_upper")
+            continue
+        if dst == "gums":
+            expressions = np.load(ict / "ict_expressions.npz")
+            moved = np.linalg.norm(expressions["jawOpen"][a:b], axis=1)
+            lower = moved > 0.2 * moved.max()
+            label[a:b] = np.where(lower, PART_NAMES.index("gums_lower"), PART_NAMES.index("gums_upper"))
+            continue
+        label[a:b] = PART_NAMES.index(dst)
+    keep = label >= 0
+    new_index = np.cumsum(keep) - 1
+    faces = f[np.all(keep[f], axis=1)]
+    faces = new_index[faces]
+    lm = json.loads((ict / "ict_neutral.landmarks.json").read_text())["landmarks"]
+    from lipmotion.face.landmarks import LANDMARK_NAMES
+
+    landmarks = np.array([new_index[lm[n]] for n in LANDMARK_NAMES], dtype=np.int32)
+    mp = np.asarray(table["multipie68"])
+    out = {
+        "vertices": v[keep].astype(np.float32),
+        "faces": faces.astype(np.int32),
+        "part": label[keep].astype(np.uint8),
+        "part_names": np.array(PART_NAMES),
+        "landmarks": landmarks,
+        "lip_outer": new_index[mp[48:60]].astype(np.int32),
+        "lip_inner": new_index[mp[60:68]].astype(np.int32),
+    }
+    expressions = np.load(ict / "ict_expressions.npz")
+    for name in _BLINKS:
+        d = expressions[name][keep]
+        moved = np.flatnonzero(np.linalg.norm(d, axis=1) > 1e-3)
+        out[f"{name}_index"] = moved.astype(np.int32)
+        out[f"{name}_delta"] = d[moved].astype(np.float16)
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--ict", type=Path, default=DEFAULT_ICT, help="the ICT FaceKit folder")
+    ap.add_argument("-o", "--output", type=Path, default=DEFAULT_OUT)
+    args = ap.parse_args(argv)
+    data = build(args.ict)
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(args.output, **data)
+    print(f"{args.output}: {len(data['vertices'])} vertices, {len(data['faces'])} triangles, "
+          f"{args.output.stat().st_size / 1e6:.2f} MB")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

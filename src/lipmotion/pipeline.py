@@ -47,6 +47,8 @@ def animate(
     fps: float = 30.0,
     size: tuple[int, int] = (640, 480),
     quiet: bool = False,
+    seed: int = 0,
+    still: bool = False,
     **renderer_options,
 ):
     """Speech -> a talking-face MP4 (H.264 video + the speech as AAC).
@@ -74,6 +76,10 @@ def animate(
         Width, height in pixels.
     quiet : bool
         No progress bar.
+    seed : int
+        Seeds the blinks and head motion (:func:`speech_life`): the same seed, the same video.
+    still : bool
+        No blinks and no head motion.
 
     Returns
     -------
@@ -92,8 +98,34 @@ def animate(
     model = as_model(model, mode)
     face = load_face(mesh, landmarks, rig)
     track = speech_to_track(source, profile=profile, mode=mode, model=model)
+    life = None if still else speech_life(track, source, seed)
     return render_track(face, track, output, fps=fps, size=size, audio_path=source,
-                        quiet=quiet, **renderer_options)
+                        quiet=quiet, life=life, **renderer_options)
+
+
+def speech_energy(source, times):
+    """RMS energy of the speech in 25-ms windows centred at ``times`` (seconds)."""
+    import numpy as np
+
+    from .audio import load
+
+    audio = load(source)
+    x = np.asarray(audio.samples, dtype=np.float64)
+    if x.ndim > 1:
+        x = x.mean(axis=1)
+    half = max(int(0.0125 * audio.rate), 1)
+    c = np.concatenate([[0.0], np.cumsum(x * x)])
+    centre = np.clip((np.asarray(times) * audio.rate).astype(int), 0, len(x))
+    lo, hi = np.clip(centre - half, 0, len(x)), np.clip(centre + half, 0, len(x))
+    return np.sqrt((c[hi] - c[lo]) / np.maximum(hi - lo, 1))
+
+
+def speech_life(track, source=None, seed: int = 0):
+    """Blinks and head motion for a control track, from the speech's energy when given."""
+    from .face.life import life_track
+
+    energy = speech_energy(source, track.times) if source is not None else None
+    return life_track(track, seed=seed, energy=energy)
 
 
 def pose(

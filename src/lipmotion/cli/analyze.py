@@ -55,6 +55,10 @@ def register(subparsers) -> None:
     p.add_argument("--extended-shapes", default=None, metavar="SHAPES",
                    help='Rhubarb formats: the extended mouth shapes to use, any of "GHX" '
                    '(default "GHX", as Rhubarb; "" for none)')
+    p.add_argument("--seed", type=int, default=0,
+                   help="ARKit formats: seeds the blinks and head motion (default 0)")
+    p.add_argument("--still", action="store_true",
+                   help="ARKit formats: no blinks and no head rotation")
     add_face_options(p)
     add_mapping_options(p)
     p.set_defaults(func=run)
@@ -76,6 +80,12 @@ def run(args: argparse.Namespace) -> int:
         options["extended_shapes"] = args.extended_shapes
     result = lipsync(args.input, profile=args.profile, mode=args.mode, mesh=args.mesh,
                      landmarks=args.landmarks, rig=args.rig, model=args.model)
+    if not args.still:
+        import dataclasses
+
+        from ..pipeline import speech_life
+
+        result = dataclasses.replace(result, life=speech_life(result.track, args.input, args.seed))
     writer.with_options(**options).write(result, args.output)
     n = int(result.duration * fps) + 1
     print(f"wrote {args.output} ({name}, {result.duration:.2f} s, ~{n} frames at {fps:g} frames/s, "

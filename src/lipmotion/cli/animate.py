@@ -27,6 +27,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--antialias", default="auto", choices=("auto", "fxaa", "msaa", "none"),
                    help="edge smoothing: auto (FXAA on a software renderer, MSAA on a GPU), "
                    "or none for the fastest render")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seeds the blinks and head motion (same seed, same video; default 0)")
+    p.add_argument("--still", action="store_true", help="no blinks and no head motion")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_face_options(p)
     add_mapping_options(p)
@@ -40,6 +43,7 @@ def run(args: argparse.Namespace) -> int:
         args.input, args.output, mesh=args.mesh, landmarks=args.landmarks, rig=args.rig,
         profile=args.profile, mode=args.mode, model=args.model, fps=args.fps, size=parse_size(args.size),
         quiet=args.quiet or not sys.stderr.isatty(), view=args.view, antialias=args.antialias,
+        seed=args.seed, still=args.still,
     )
     audio = f", speech {info.audio_duration:.2f} s" if info.audio_duration else ""
     print(f"{args.output}: {info.n_frames} frames at {info.fps:g} frames/s, "

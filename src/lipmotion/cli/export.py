@@ -20,6 +20,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("input", help="speech recording (WAV, FLAC, OGG, ...)")
     p.add_argument("-o", "--output", required=True, help="output .glb file")
     p.add_argument("--fps", type=float, default=30.0, help="animation keys per second (default 30)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seeds the blinks and head motion (default 0)")
+    p.add_argument("--still", action="store_true", help="no blinks and no head rotation")
     add_face_options(p)
     add_mapping_options(p)
     p.set_defaults(func=run)
@@ -39,7 +42,13 @@ def run(args: argparse.Namespace) -> int:
     face = load_face(args.mesh, args.landmarks, args.rig)
     track = speech_to_track(args.input, profile=args.profile, mode=args.mode, fps=args.fps,
                             model=args.model)
-    export_gltf(face.rig, track, args.output)
-    print(f"{args.output}: {face.mesh.n_vertices} vertices, 13 morph targets, "
+    life = None
+    if not args.still:
+        from ..pipeline import speech_life
+
+        life = speech_life(track, args.input, args.seed)
+    export_gltf(face.rig, track, args.output, face, life)
+    n_targets = 13 + (len(face.shapes) if life is not None else 0)
+    print(f"{args.output}: {face.mesh.n_vertices} vertices, {n_targets} morph targets, "
           f"{track.n_frames} keys over {track.duration:.2f} s")
     return 0

@@ -44,8 +44,9 @@ Files
   HeadRoll,LeftEyeYaw,LeftEyePitch,LeftEyeRoll,RightEyeYaw,RightEyePitch,
   RightEyeRoll``, then one row per frame: the timecode ``HH:MM:SS:FF.fff``
   (FF the frame within the second at the recording rate, .fff its fraction),
-  ``61``, and the 61 values (the 52 weights, then the head and eye angles, 0
-  here). Rows start at 00:00:00:00.000. The rate is 60 frames/s by default
+  ``61``, and the 61 values (the 52 weights, ``EyeBlinkLeft/Right`` from the
+  blinks, then the head's yaw, pitch and roll in radians from the head motion
+  of :mod:`lipmotion.face.life` when the result carries it, and the eye angles, 0). Rows start at 00:00:00:00.000. The rate is 60 frames/s by default
   (Live Link Face's default) or 30; Unreal's importer infers which of the two
   from the frame numbers (a clip under half a second at 60 frames/s reads as
   30), so no other rate is offered.
@@ -178,7 +179,31 @@ def arkit_weights(
 def _frames(result: LipSyncResult, fps: float | None) -> tuple[np.ndarray, float | None, np.ndarray]:
     times, rate = frame_times(result.track, result.duration, fps)
     _, weights = arkit_weights(result.track.at(times), result.mouth)
+    blinks, _ = life_columns(result.life, times)
+    for name, values in blinks.items():
+        weights[:, ARKIT_NAMES.index(name)] = values
     return times, rate, weights
+
+
+def life_columns(life, times: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """The blinks and head angles of a LifeTrack at ``times``, for ARKit's columns.
+
+    Returns ``({"eyeBlinkLeft": w, "eyeBlinkRight": w}, angles)`` with angles
+    [T, 9] in Live Link Face's order (HeadYaw, HeadPitch, HeadRoll, then the
+    eyes' six, 0), in radians; without a LifeTrack, ``({}, zeros)``. Live Link
+    Face's pitch is positive looking down and its roll positive tilting toward
+    the subject's right, as :class:`~lipmotion.face.life.LifeTrack`'s.
+    """
+    t = np.asarray(times, dtype=np.float64)
+    angles = np.zeros((t.size, len(HEAD_EYE_NAMES)))
+    if life is None:
+        return {}, angles
+    at = life.at(t)
+    angles[:, 0] = np.radians(at.head_yaw)
+    angles[:, 1] = np.radians(at.head_pitch)
+    angles[:, 2] = np.radians(at.head_roll)
+    blinks = {"eyeBlinkLeft": np.clip(at.blink_left, 0, 1), "eyeBlinkRight": np.clip(at.blink_right, 0, 1)}
+    return blinks, angles
 
 
 def format_timecode(seconds: float, fps: int) -> str:
@@ -227,10 +252,11 @@ class ArkitCsvExporter(Exporter):
     def render(self, result: LipSyncResult) -> str:
         rate = int(self.fps)
         times, _, weights = _frames(result, rate)
-        angles = ",".join(["0.0"] * len(HEAD_EYE_NAMES))
+        _, head = life_columns(result.life, times)
         lines = [",".join(LIVE_LINK_FACE_HEADER) + "\n"]
-        for t, row in zip(times, weights, strict=True):
+        for t, row, h in zip(times, weights, head, strict=True):
             values = ",".join(format_value(v) for v in row)
+            angles = ",".join(format_value(v) for v in h)
             lines.append(f"{format_timecode(t, rate)},{BLEND_SHAPE_COUNT},{values},{angles}\n")
         return "".join(lines)
 

@@ -51,12 +51,16 @@ class LipSyncResult:
         none, e.g. a microphone); Rhubarb's formats write its absolute form.
     duration : float or None
         Length of the recording in seconds; None takes ``track.duration``.
+    life : LifeTrack or None
+        Blinks and head motion (:func:`lipmotion.face.life.life_track`), for the
+        formats that carry them (ARKit's eye blinks and head angles); None: none.
     """
 
     track: ControlTrack
     mouth: MouthTrack | None = None
     sound_file: str = ""
     duration: float | None = None
+    life: object | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.track, ControlTrack):

@@ -55,6 +55,12 @@ class MorphAnimation:
         Key times, seconds, strictly increasing.
     weights : ndarray, shape (T, K)
         Morph target weights at each key.
+    rotations : ndarray, shape (T, 4), optional
+        The head's rotation at each key as unit quaternions (x, y, z, w), about
+        ``pivot``: written as a parent node "head" at the pivot whose rotation
+        is animated (the mesh node under it is offset by -pivot).
+    pivot : ndarray, shape (3,), optional
+        The head's pivot, mesh units.
     """
 
     mesh: Mesh
@@ -62,6 +68,8 @@ class MorphAnimation:
     targets: np.ndarray
     times: np.ndarray
     weights: np.ndarray
+    rotations: np.ndarray | None = None
+    pivot: np.ndarray | None = None
 
 
 def track_weights(track: ControlTrack) -> np.ndarray:
@@ -141,11 +149,21 @@ def build_glb(anim: MorphAnimation, generator: str = "lipmotion") -> bytes:
     times = b.add(anim.times.astype(np.float32), "SCALAR", minmax=True)
     weights = b.add(anim.weights.astype(np.float32).reshape(-1), "SCALAR")
     n_targets = len(anim.target_names)
+    nodes: list[dict] = [{"mesh": 0, "name": "face"}]
+    samplers = [{"input": times, "output": weights, "interpolation": "LINEAR"}]
+    channels = [{"sampler": 0, "target": {"node": 0, "path": "weights"}}]
+    if anim.rotations is not None:
+        pivot = [float(x) for x in np.asarray(anim.pivot, dtype=np.float64)]
+        nodes = [{"mesh": 0, "name": "face", "translation": [-x for x in pivot]},
+                 {"name": "head", "translation": pivot, "children": [0]}]
+        rotations = b.add(np.asarray(anim.rotations, np.float32).reshape(-1, 4), "VEC4")
+        samplers.append({"input": times, "output": rotations, "interpolation": "LINEAR"})
+        channels.append({"sampler": 1, "target": {"node": 1, "path": "rotation"}})
     gltf = {
         "asset": {"version": "2.0", "generator": generator},
         "scene": 0,
-        "scenes": [{"nodes": [0]}],
-        "nodes": [{"mesh": 0, "name": "face"}],
+        "scenes": [{"nodes": [len(nodes) - 1]}],
+        "nodes": nodes,
         "materials": [{
             "name": "skin",
             "pbrMetallicRoughness": {"baseColorFactor": [1.0, 1.0, 1.0, 1.0] if "COLOR_0" in
@@ -159,11 +177,7 @@ def build_glb(anim: MorphAnimation, generator: str = "lipmotion") -> bytes:
             "weights": [0.0] * n_targets,
             "extras": {"targetNames": list(anim.target_names)},
         }],
-        "animations": [{
-            "name": "speech",
-            "samplers": [{"input": times, "output": weights, "interpolation": "LINEAR"}],
-            "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}],
-        }],
+        "animations": [{"name": "speech", "samplers": samplers, "channels": channels}],
         "accessors": b.accessors,
         "bufferViews": b.views,
         "buffers": [{"byteLength": b.offset}],
@@ -186,7 +200,7 @@ def write_glb(anim: MorphAnimation, path: str | os.PathLike) -> None:
         tmp.write_bytes(data)
 
 
-def rig_animation(rig, track: ControlTrack) -> MorphAnimation:
+def rig_animation(rig, track: ControlTrack, face=None, life=None) -> MorphAnimation:
     """The morph-target animation of a fitted rig driven by a control track.
 
     Parameters
@@ -195,17 +209,49 @@ def rig_animation(rig, track: ControlTrack) -> MorphAnimation:
         The fitted lip model (its mesh, muscle fields and jaw).
     track : ControlTrack
         What to play; its frame times become the animation's key times.
+    face : Face, optional
+        With ``life``: its blink shapes become two more targets (``eyeBlink_L``,
+        ``eyeBlink_R``) and its head pivot the head node's.
+    life : LifeTrack, optional
+        Blinks and head motion (:func:`lipmotion.face.life.life_track`).
     """
     if track.n_frames == 0:
         from ..errors import LipmotionError
 
         raise LipmotionError("the control track has no frames; nothing to animate")
     jaw_sin, jaw_versin = rig.jaw.basis(rig.mesh.vertices, rig.jaw_weights)
-    targets = np.stack([rig.field(name) for name in MUSCLE_NAMES] + [jaw_sin, jaw_versin])
-    return MorphAnimation(rig.mesh, TARGET_NAMES, targets.astype(np.float32),
-                          track.times, track_weights(track))
+    fields = [rig.field(name) for name in MUSCLE_NAMES] + [jaw_sin, jaw_versin]
+    names = TARGET_NAMES
+    weights = track_weights(track)
+    rotations = pivot = None
+    if life is not None and face is not None:
+        from scipy.spatial.transform import Rotation
+
+        from ..face.life import LifeApplier, _rotation
+
+        at = life.at(track.times)
+        blinks = [(n, w) for n, w in (("eyeBlink_L", at.blink_left), ("eyeBlink_R", at.blink_right))
+                  if n in face.shapes]
+        for name, w in blinks:
+            idx, delta = face.shapes[name]
+            t = np.zeros((rig.n_vertices, 3))
+            t[idx] = delta
+            fields.append(t)
+            weights = np.column_stack([weights, w])
+        names = names + tuple(n for n, _ in blinks)
+        a = LifeApplier(face)
+        rot = (_rotation(a.left, at.head_pitch) @ _rotation(a.up, at.head_yaw)
+               @ _rotation(a.forward, at.head_roll))
+        rotations = Rotation.from_matrix(rot).as_quat()  # x, y, z, w as glTF
+        pivot = a.pivot
+    return MorphAnimation(rig.mesh, names, np.stack(fields).astype(np.float32),
+                          track.times, weights, rotations, pivot)
 
 
-def export_gltf(rig, track: ControlTrack, path: str | os.PathLike) -> None:
-    """Write the rig's mesh, its 13 morph targets and the track's animation as .glb."""
-    write_glb(rig_animation(rig, track), path)
+def export_gltf(rig, track: ControlTrack, path: str | os.PathLike, face=None, life=None) -> None:
+    """Write the rig's mesh, its morph targets and the track's animation as .glb.
+
+    13 targets (the muscles and the jaw); with ``face`` and ``life`` also the
+    blinks and the head's rotation (see :func:`rig_animation`).
+    """
+    write_glb(rig_animation(rig, track, face, life), path)

@@ -188,6 +188,14 @@ class Jaw:
         The weight fades with the distance from the axis from full at
         ``reach_start`` to 0 at ``reach_end`` (mesh units), just beyond the
         chin, so the neck under the chin blends and the throat stays.
+    lateral_start, lateral_fade, lateral_floor : float
+        Sideways from the mid-plane the soft tissue follows the mandible less
+        (the cheeks stretch over it): the weight is full up to
+        ``lateral_start`` and falls smoothly over ``lateral_fade`` (mesh units)
+        to the share ``lateral_floor`` (1 = no lateral fall-off).
+    upper_share : float
+        Share of the jaw's motion the tissue above the lip line takes (the
+        cheeks and the upper lip are pulled a little, 0 = none).
     """
 
     pivot: np.ndarray
@@ -198,13 +206,18 @@ class Jaw:
     back_end: float
     reach_start: float
     reach_end: float
+    lateral_start: float = 0.0
+    lateral_fade: float = 1.0
+    lateral_floor: float = 1.0
+    upper_share: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "pivot", np.asarray(self.pivot, dtype=np.float64))
         object.__setattr__(self, "origin", np.asarray(self.origin, dtype=np.float64))
         object.__setattr__(self, "axis", _unit(self.axis))
         object.__setattr__(self, "forward", _unit(self.forward))
-        for attr in ("back_start", "back_end", "reach_start", "reach_end"):
+        for attr in ("back_start", "back_end", "reach_start", "reach_end", "lateral_start",
+                     "lateral_fade", "lateral_floor", "upper_share"):
             object.__setattr__(self, attr, float(getattr(self, attr)))
 
     def distance_to_axis(self, points: np.ndarray) -> np.ndarray:
@@ -230,7 +243,21 @@ class Jaw:
         back = 1.0 - smoothstep((behind - self.back_start) / max(self.back_end - self.back_start, 1e-12))
         r = self.distance_to_axis(p)
         reach = 1.0 - smoothstep((r - self.reach_start) / max(self.reach_end - self.reach_start, 1e-12))
-        return np.asarray(lower) * back * reach
+        x = np.abs((p - self.origin) @ self.axis)  # sideways from the mid-plane
+        side = 1.0 - smoothstep((x - self.lateral_start) / max(self.lateral_fade, 1e-12))
+        lateral = self.lateral_floor + (1.0 - self.lateral_floor) * side
+        lower = np.asarray(lower)
+        return (lower + (1.0 - lower) * self.upper_share) * back * reach * lateral
+
+    def part_weight(self, points: np.ndarray, lower: np.ndarray) -> float:
+        """Whether a separate rigid part (a set of teeth) rides the jaw: 1 or 0.
+
+        It does when on average it lies below the lip line within the jaw's reach.
+        """
+        p = np.asarray(points, dtype=np.float64)
+        r = self.distance_to_axis(p)
+        reach = 1.0 - smoothstep((r - self.reach_start) / max(self.reach_end - self.reach_start, 1e-12))
+        return float(np.round(np.mean(np.asarray(lower) * reach)))
 
     def rotation(self, angle_deg: float) -> np.ndarray:
         """The 3x3 rotation by ``angle_deg`` degrees about the axis (Rodrigues)."""

@@ -200,6 +200,22 @@ class Sphincter:
     depth_start, depth_end : float
         The zone fades from 1 at ``depth_start`` to 0 at ``depth_end`` behind
         that surface (mesh units; ``inf`` = no limit).
+    push : float
+        Lip protrusion at full contraction, mesh units (an extension of the
+        paper, docs/face-model.md): every point inside the normalised elliptic
+        radius ``push_inner`` moves forward by ``push * m``, fading smoothly to 0
+        at ``push_outer`` (the lips move forward as a whole, as in a pucker,
+        rather than as a cone peaking at the centre). 0 = off.
+    push_inner, push_outer : float
+        Where that forward push starts and ends fading, in units of the
+        ellipse's radius (``sqrt((p_x / l_x)^2 + (p_y / l_y)^2)``).
+    roll : float
+        The lip roll of a funnel, mesh units at full contraction: the lip edges
+        along the slit turn outward (the upper lip up, the lower lip down) by
+        ``roll * m``, fading out over ``roll_height`` from the slit and beyond
+        the middle 0.6 of the mouth. Needs each point's lip side (``side``).
+    roll_height : float
+        Height over which the roll fades from the slit, mesh units.
     name : str
         ``"orbicularis_oris"``.
     """
@@ -216,6 +232,11 @@ class Sphincter:
     curvature: float = 0.0
     depth_start: float = float("inf")
     depth_end: float = float("inf")
+    push: float = 0.0
+    push_inner: float = 0.1
+    push_outer: float = 1.45
+    roll: float = 0.0
+    roll_height: float = 1.0
     name: str = "orbicularis_oris"
 
     def __post_init__(self) -> None:
@@ -223,7 +244,8 @@ class Sphincter:
         for attr in ("axis_x", "axis_y", "forward"):
             object.__setattr__(self, attr, _unit(getattr(self, attr)))
         for attr in ("semi_x", "semi_y", "strength", "protrusion", "core_radius",
-                     "curvature", "depth_start", "depth_end"):
+                     "curvature", "depth_start", "depth_end", "push", "push_inner",
+                     "push_outer", "roll", "roll_height"):
             object.__setattr__(self, attr, float(getattr(self, attr)))
 
     def falloff(self, points: np.ndarray) -> np.ndarray:
@@ -239,14 +261,17 @@ class Sphincter:
         depth = -self.curvature * px**2 - q @ self.forward
         return r * depth_fade(depth, self.depth_start, self.depth_end)
 
-    def displacement(self, points: np.ndarray, contraction: float = 1.0) -> np.ndarray:
+    def displacement(self, points: np.ndarray, contraction: float = 1.0,
+                     side: np.ndarray | None = None) -> np.ndarray:
         """Displacement of rest points at a contraction, shape (N, 3), mesh units.
 
         ``p' = p + k * R * (c - p) / D + protrusion * k * R * forward``, with
         ``k = contraction * strength``, ``D`` the distance from the centre in the
         ellipse's plane (the pull is parallel to the face: toward the ellipse's
         axis, not back into the head) and the pull faded to 0 inside
-        ``core_radius`` (nothing moves at the centre).
+        ``core_radius`` (nothing moves at the centre); plus the lips' forward
+        ``push`` and, given each point's lip ``side`` (+1 upper, -1 lower), the
+        funnel's ``roll`` (see the attributes).
         """
         p = np.asarray(points, dtype=np.float64)
         k = contraction * self.strength
@@ -260,5 +285,17 @@ class Sphincter:
         pull = np.where(dist > 0, k * r * core / safe, 0.0)
         toward = -(px[:, None] * self.axis_x + py[:, None] * self.axis_y)
         # forward protrusion proportional to k * R
-        push = (self.protrusion * k * r)[:, None] * self.forward
-        return pull[:, None] * toward + push
+        out = pull[:, None] * toward + (self.protrusion * k * r)[:, None] * self.forward
+        if self.push or self.roll:
+            depth = -self.curvature * px**2 - q @ self.forward
+            fade = depth_fade(depth, self.depth_start, self.depth_end)
+            rho = np.sqrt((px / self.semi_x) ** 2 + (py / self.semi_y) ** 2)
+            span = max(self.push_outer - self.push_inner, 1e-9)
+            lips = 1.0 - smoothstep((rho - self.push_inner) / span)
+            out += (contraction * self.push * lips * fade)[:, None] * self.forward
+            if self.roll and side is not None:
+                along = 1.0 - smoothstep((np.abs(px) - 0.3 * self.semi_x) / (0.3 * self.semi_x))
+                near = 1.0 - smoothstep(np.abs(py) / max(self.roll_height, 1e-9))
+                lift = contraction * self.roll * np.asarray(side, np.float64) * near * along * fade
+                out += lift[:, None] * self.axis_y
+        return out

@@ -77,6 +77,16 @@ _LINEAR_LAYOUT: dict[str, tuple[str, tuple[float, float], tuple[float, float], f
     "zygomaticus_major": ("corner", (0.0, 0.0), (0.6, 0.85), 22.0, 0.14, "both"),
     "depressor_anguli_oris": ("corner", (0.0, 0.0), (0.3, -0.75), 22.0, 0.12, "both"),
 }
+# The orbicularis oris (docs/face-model.md): ellipse semi-axes, in-plane pull, core radius,
+# forward push of the lips and the funnel's lip roll in W; push_inner/outer in ellipse radii.
+# Fitted once to ICT's artist pucker and funnel on its neutral head (benchmarks/face_fidelity.py).
+_SPHINCTER = {"semi_x": 1.42, "semi_y": 0.425, "pull": 0.178, "core": 0.54, "push": 0.209,
+              "push_inner": 0.10, "push_outer": 1.45, "roll": 0.018, "roll_height": 0.093}
+# The jaw's soft tissue (docs/face-model.md): depth fade behind the stomion (W), reach past
+# the chin (units of the chin's distance from the axis), lateral fall-off (W) to a floor, and
+# the share of the motion above the lip line; fitted once to ICT's artist jawOpen.
+_JAW = {"back_start": 0.10, "back_end": 1.82, "reach_start": 0.945, "reach_end": 1.166,
+        "lateral_start": 0.21, "lateral_fade": 0.87, "lateral_floor": 0.49, "upper_share": 0.04}
 _ZONE_BEYOND = 0.3  # R_f - R_s, W
 _ATTACH_DEPTH = 0.1  # attachments lie this far under the skin, W
 _DEPTH_START, _DEPTH_END = 0.12, 0.35  # depth limit of every zone, W
@@ -209,18 +219,17 @@ class Rig:
                 elif name != "skin" and name not in BLENDED_PARTS:
                     w[idx] = 0.0
         elif parts.any():
-            part_labels = label[parts]
-            uniq, inv = np.unique(part_labels, return_inverse=True)
-            mean_w = np.bincount(inv, weights=w[parts]) / np.bincount(inv)
             w = w.copy()
-            w[parts] = np.round(mean_w)[inv]
+            for lab in np.unique(label[parts]):
+                idx = np.flatnonzero(label == lab)
+                w[idx] = self.jaw.part_weight(points[idx], lower[idx])
         setv("jaw_weights", w)
 
         # the 14 basis fields on all vertices, float64
         fields = np.zeros((N_BASIS, mesh.n_vertices, 3))
         fields[0] = points
         skin = ~parts
-        fields[1][skin] = self.sphincter.displacement(points[skin])
+        fields[1][skin] = self.sphincter.displacement(points[skin], 1.0, side[skin])
         for i, m in enumerate(self.muscles, start=2):
             fields[i][skin] = m.displacement(points[skin], 1.0, lower[skin])
         jaw_a, jaw_b = self.jaw.basis(points, w)
@@ -327,12 +336,15 @@ class Rig:
                 outward=fwd, depth_start=_DEPTH_START * width, depth_end=_DEPTH_END * width,
             ))
 
-        lip_height = max(pts["upper_lip_outer"][1], -pts["lower_lip_outer"][1], 0.0)
         sphincter = Sphincter(
             centre=world((centre_x, 0.0, 0.0)), axis_x=left, axis_y=up, forward=fwd,
-            semi_x=0.8 * width, semi_y=float(np.clip(2.2 * lip_height, 0.3 * width, 0.6 * width)),
-            strength=0.35 * width, protrusion=0.45, core_radius=0.5 * width,
-            curvature=curvature, depth_start=_DEPTH_START * width, depth_end=_DEPTH_END * width,
+            semi_x=_SPHINCTER["semi_x"] * width, semi_y=_SPHINCTER["semi_y"] * width,
+            strength=_SPHINCTER["pull"] * width, protrusion=0.0,
+            core_radius=_SPHINCTER["core"] * width, curvature=curvature,
+            depth_start=_DEPTH_START * width, depth_end=_DEPTH_END * width,
+            push=_SPHINCTER["push"] * width, push_inner=_SPHINCTER["push_inner"],
+            push_outer=_SPHINCTER["push_outer"], roll=_SPHINCTER["roll"] * width,
+            roll_height=_SPHINCTER["roll_height"] * width,
         )
         split = LipSplit(
             origin=stomion, left=left, up=up, band=0.12 * width, slit_offset=0.14 * width,
@@ -346,8 +358,10 @@ class Rig:
         r_chin = float(jaw_probe.distance_to_axis(lm.points["chin"])[0])
         jaw = Jaw(
             pivot=pivot, axis=axis, origin=stomion, forward=fwd,
-            back_start=1.4 * width, back_end=2.2 * width,
-            reach_start=1.08 * r_chin, reach_end=1.45 * r_chin,
+            back_start=_JAW["back_start"] * width, back_end=_JAW["back_end"] * width,
+            reach_start=_JAW["reach_start"] * r_chin, reach_end=_JAW["reach_end"] * r_chin,
+            lateral_start=_JAW["lateral_start"] * width, lateral_fade=_JAW["lateral_fade"] * width,
+            lateral_floor=_JAW["lateral_floor"], upper_share=_JAW["upper_share"],
         )
         return cls(mesh, lm, width, tuple(muscles), sphincter, split, jaw)
 
@@ -478,7 +492,9 @@ class Rig:
             "axis_y": vec(s.axis_y), "forward": vec(s.forward), "semi_x": s.semi_x,
             "semi_y": s.semi_y, "strength": s.strength, "protrusion": s.protrusion,
             "core_radius": s.core_radius, "curvature": s.curvature,
-            "depth_start": s.depth_start, "depth_end": s.depth_end,
+            "depth_start": s.depth_start, "depth_end": s.depth_end, "push": s.push,
+            "push_inner": s.push_inner, "push_outer": s.push_outer, "roll": s.roll,
+            "roll_height": s.roll_height,
         }
         sp, j = self.split, self.jaw
         return {
@@ -499,6 +515,8 @@ class Rig:
                 "pivot": vec(j.pivot), "axis": vec(j.axis), "origin": vec(j.origin),
                 "forward": vec(j.forward), "back_start": j.back_start, "back_end": j.back_end,
                 "reach_start": j.reach_start, "reach_end": j.reach_end,
+                "lateral_start": j.lateral_start, "lateral_fade": j.lateral_fade,
+                "lateral_floor": j.lateral_floor, "upper_share": j.upper_share,
             },
             "max_displacement": self.max_displacement,
         }
@@ -584,6 +602,8 @@ class Rig:
             curvature=r.num(d, "curvature", ctx),
             depth_start=r.num(d, "depth_start", ctx, allow_inf=True),
             depth_end=r.num(d, "depth_end", ctx, allow_inf=True),
+            **{k: r.num(d, k, ctx) for k in ("push", "push_inner", "push_outer", "roll",
+                                             "roll_height") if k in d},
         )
         ctx = "lip_split"
         d = r.obj(r.get(data, ctx, ""), ctx)
@@ -603,6 +623,8 @@ class Rig:
             origin=r.vec(d, "origin", ctx), forward=r.vec(d, "forward", ctx, unit=True),
             back_start=r.num(d, "back_start", ctx), back_end=r.num(d, "back_end", ctx),
             reach_start=r.num(d, "reach_start", ctx), reach_end=r.num(d, "reach_end", ctx),
+            **{k: r.num(d, k, ctx) for k in ("lateral_start", "lateral_fade", "lateral_floor",
+                                             "upper_share") if k in d},
         )
         return cls(mesh, landmarks, face_size, tuple(muscles), sphincter, split, jaw)
 

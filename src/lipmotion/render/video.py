@@ -296,12 +296,25 @@ def frame_times(duration: float, fps: float) -> np.ndarray:
     return np.arange(n) / float(fps)
 
 
-def deformed_chunks(rig, track: ControlTrack, chunk: int = 64) -> Iterator[np.ndarray]:
-    """Deform the face frame by frame in chunks: yields vertices [T<=chunk, V, 3] float32."""
+def deformed_chunks(rig, track: ControlTrack, chunk: int = 64, life=None,
+                    face=None) -> Iterator[np.ndarray]:
+    """Deform the face frame by frame in chunks: yields vertices [T<=chunk, V, 3] float32.
+
+    ``life`` (a :class:`~lipmotion.face.life.LifeTrack` at the track's times) adds the
+    blinks and head motion of ``face`` on top.
+    """
+    applier = None
+    if life is not None and face is not None:
+        from ..face.life import LifeApplier
+
+        applier = LifeApplier(face)
     for i in range(0, track.n_frames, chunk):
         j = min(i + chunk, track.n_frames)
         sub = ControlTrack(track.times[i:j], track.contractions[i:j], track.jaw_angle[i:j], track.duration)
-        yield np.asarray(rig.deform(sub), dtype=np.float32)
+        frames = np.asarray(rig.deform(sub), dtype=np.float32)
+        if applier is not None:
+            applier.apply(frames, life.at(sub.times))
+        yield frames
 
 
 class _Bar:
@@ -339,6 +352,7 @@ def render_track(
     chunk: int = 64,
     crf: int = DEFAULT_CRF,
     preset: str = DEFAULT_PRESET,
+    life=None,
     **renderer_options,
 ) -> VideoInfo:
     """Render a face driven by a control track to an MP4 file.
@@ -366,6 +380,8 @@ def render_track(
         Frames deformed at once (bounds memory: chunk * V * 12 bytes).
     crf, preset : int, str
         x264 quality and speed (see :func:`write_video`).
+    life : LifeTrack, optional
+        Blinks and head motion (:func:`lipmotion.face.life.life_track`); None: a still head.
     **renderer_options
         Passed to :class:`~lipmotion.render.gl.Renderer` (samples, view, zoom,
         background, ...).
@@ -386,7 +402,7 @@ def render_track(
             renderer_options["probe_vertices"] = _extreme_poses(rig, frames_track)
         try:
             with Renderer(mesh, landmarks, size=size, **renderer_options) as renderer:
-                frames = renderer.render_many(deformed_chunks(rig, frames_track, chunk))
+                frames = renderer.render_many(deformed_chunks(rig, frames_track, chunk, life, face))
                 return write_video(
                     frames, path, fps, size, audio_path=audio_path, progress=bar, crf=crf, preset=preset
                 )

@@ -1,0 +1,233 @@
+"""Life: blinks and small speech-following head motion, from the control track.
+
+Nothing here changes the lips: it is computed after the mapping, from the
+control track (and the speech's energy when given), deterministically from a
+seed, and applied on top of the deformed face.
+
+Blinks (:func:`life_track`): one every 2-6 s (uniform), each 100-300 ms long
+(closing in a third of it, opening in the rest), and one more at most phrase
+ends (speech followed by a pause of at least 0.25 s, when the last blink was
+over a second ago), as people blink at syntactic boundaries. Both eyes blink
+together.
+
+Head motion: a nod (pitch, chin down) on each stressed syllable, a peak of
+the speech activity (jaw opening and muscle effort, or the energy) that stands
+out from its neighbours, of 1-3 degrees by its prominence, smoothed by a
+critically damped response of about 0.25 s; plus a slow sway of yaw and roll
+within 1.5 degrees. Everything is multiplied by a speech envelope, so the head
+is still in pauses.
+
+:func:`apply_life` adds the blink shapes (the ICT head's ``eyeBlink_L/R``) and
+turns the head about a point in the neck, blended to nothing at the base of the
+neck.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..controls import ControlTrack
+from .muscles import smoothstep
+
+#: Blink intervals and durations, seconds.
+BLINK_INTERVAL_S = (2.0, 6.0)
+BLINK_DURATION_S = (0.10, 0.30)
+#: Largest nod and sway, degrees.
+MAX_NOD_DEG = 3.0
+MAX_SWAY_DEG = 1.5
+
+
+@dataclass(frozen=True)
+class LifeTrack:
+    """Blink weights and head angles over time.
+
+    Attributes
+    ----------
+    times : ndarray (T,)
+        Seconds.
+    blink_left, blink_right : ndarray (T,)
+        Eyelid closure in [0, 1] (1 = shut).
+    head_pitch, head_yaw, head_roll : ndarray (T,)
+        Head rotation, degrees: pitch positive = chin down (a nod), yaw
+        positive = toward the subject's left, roll positive = the top toward
+        the subject's right.
+    """
+
+    times: np.ndarray
+    blink_left: np.ndarray
+    blink_right: np.ndarray
+    head_pitch: np.ndarray
+    head_yaw: np.ndarray
+    head_roll: np.ndarray
+
+    @classmethod
+    def still(cls, times: np.ndarray) -> LifeTrack:
+        t = np.asarray(times, dtype=np.float64)
+        z = np.zeros_like(t)
+        return cls(t, z, z.copy(), z.copy(), z.copy(), z.copy())
+
+    def at(self, times: np.ndarray) -> LifeTrack:
+        """Linearly interpolated at other times (held at the ends)."""
+        t = np.asarray(times, dtype=np.float64)
+        if self.times.size == 0:
+            return LifeTrack.still(t)
+        f = [np.interp(t, self.times, a) for a in (self.blink_left, self.blink_right,
+                                                   self.head_pitch, self.head_yaw, self.head_roll)]
+        return LifeTrack(t, *f)
+
+
+def _activity(track: ControlTrack, energy: np.ndarray | None) -> np.ndarray:
+    """Speech activity in [0, 1] per frame: the energy when given, else jaw and effort."""
+    if energy is not None:
+        e = np.asarray(energy, dtype=np.float64)
+        top = np.percentile(e, 95) if e.size else 1.0
+        return np.clip(e / max(top, 1e-12), 0.0, 1.0)
+    a = track.jaw_angle / 12.0 + 0.5 * np.clip(track.contractions, 0, 1).sum(axis=1) / 3.0
+    return np.clip(a, 0.0, 1.0)
+
+
+def _smooth(x: np.ndarray, dt: float, tau: float) -> np.ndarray:
+    """Critically damped second-order low pass (two one-pole passes), time constant tau."""
+    from scipy.signal import lfilter
+
+    if x.size == 0:
+        return x
+    k = 1.0 - np.exp(-dt / max(tau, 1e-6))
+    y = np.asarray(x, dtype=np.float64)
+    for _ in range(2):
+        y = lfilter([k], [1.0, k - 1.0], y, zi=[y[0] * (1.0 - k)])[0]
+    return y
+
+
+def life_track(track: ControlTrack, seed: int = 0, energy: np.ndarray | None = None,
+               rate: float = 100.0) -> LifeTrack:
+    """Blinks and head motion for a control track (see the module docstring).
+
+    Parameters
+    ----------
+    track : ControlTrack
+        The lips' controls (any frame times).
+    seed : int
+        The same seed gives the same blinks and motion.
+    energy : ndarray (T,), optional
+        The speech's frame energy at ``track.times`` (any scale); better than
+        the controls at telling speech from pauses.
+    rate : float
+        Frames per second of the life track.
+    """
+    rng = np.random.default_rng(seed)
+    duration = float(max(track.duration, track.times[-1] if track.n_frames else 0.0))
+    n = max(int(np.ceil(duration * rate)) + 1, 1)
+    t = np.arange(n) / rate
+    if track.n_frames:
+        act_src = _activity(track, energy)
+        act = np.interp(t, track.times, act_src)
+    else:
+        act = np.zeros(n)
+    dt = 1.0 / rate
+    speaking = (act > 0.15).astype(np.float64)
+    envelope = np.clip(_smooth(speaking, dt, 0.12) * 1.6, 0.0, 1.0)
+
+    # blinks: background ones at 2-6 s intervals, and one at most phrase ends
+    starts = []
+    s = rng.uniform(0.3, BLINK_INTERVAL_S[1] * 0.6)
+    while s < duration:
+        starts.append(s)
+        s += rng.uniform(*BLINK_INTERVAL_S)
+    pause = act < 0.1
+    run = 0
+    for i in range(1, n):
+        run = run + 1 if pause[i] else 0
+        if run == int(0.25 * rate) and np.any(~pause[max(0, i - int(1.0 * rate)):i - run]):
+            at = t[i - run] + rng.uniform(0.0, 0.15)
+            if all(abs(at - b) > 1.0 for b in starts):
+                starts.append(at)
+    blink = np.zeros(n)
+    for b in sorted(starts):
+        d = rng.uniform(*BLINK_DURATION_S)
+        close = d / 3.0
+        u = t - b
+        shape = np.where(u < close, smoothstep(u / close), 1.0 - smoothstep((u - close) / (d - close)))
+        blink = np.maximum(blink, np.where((u >= 0) & (u <= d), shape, 0.0))
+
+    # nods: prominent peaks of the activity (stressed syllables)
+    nod = np.zeros(n)
+    smooth_act = _smooth(act, dt, 0.03)
+    win = int(0.2 * rate)
+    for i in range(1, n - 1):
+        lo, hi = max(0, i - win), min(n, i + win + 1)
+        if smooth_act[i] == smooth_act[lo:hi].max() and smooth_act[i] > 0.35:
+            base = min(smooth_act[max(0, i - 2 * win):i + 1].min(), smooth_act[i:i + 2 * win + 1].min())
+            prominence = smooth_act[i] - base
+            if prominence > 0.2:
+                nod[i] += MAX_NOD_DEG * min(prominence, 1.0) * rng.uniform(0.6, 1.0)
+    # an impulse through a critically damped response: a nod of about a quarter second
+    tau = 0.08
+    pitch = _smooth(nod, dt, tau) * np.e / (1.0 - np.exp(-dt / tau))  # peak = the impulse
+    pitch = np.clip(pitch, 0.0, MAX_NOD_DEG)
+    freq = rng.uniform(0.15, 0.35, 2)
+    phase = rng.uniform(0, 2 * np.pi, 2)
+    yaw = MAX_SWAY_DEG * 0.8 * np.sin(2 * np.pi * freq[0] * t + phase[0])
+    roll = MAX_SWAY_DEG * 0.5 * np.sin(2 * np.pi * freq[1] * t + phase[1])
+    return LifeTrack(t, blink, blink * 0.98, pitch * envelope, yaw * envelope, roll * envelope)
+
+
+def _rotation(axis: np.ndarray, deg: np.ndarray) -> np.ndarray:
+    """Rotation matrices [T, 3, 3] about a unit axis by angles [T] (degrees)."""
+    t = np.radians(np.asarray(deg, dtype=np.float64))
+    a = axis / np.linalg.norm(axis)
+    k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    return (np.eye(3)[None] + np.sin(t)[:, None, None] * k[None]
+            + (1.0 - np.cos(t))[:, None, None] * (k @ k)[None])
+
+
+class LifeApplier:
+    """Adds blinks and head motion to deformed frames of one face.
+
+    Parameters
+    ----------
+    face : Face
+        Its ``shapes`` give the blinks (faces without them do not blink); its
+        landmarks place the head's pivot at the top of the neck, 1.9 mouth
+        widths behind the lips.
+    """
+
+    def __init__(self, face):
+        self.shapes = {k: (np.asarray(i), np.asarray(d, np.float32))
+                       for k, (i, d) in getattr(face, "shapes", {}).items()}
+        lm = face.landmarks
+        up, fwd = lm.up / np.linalg.norm(lm.up), lm.forward / np.linalg.norm(lm.forward)
+        fwd = fwd - up * (fwd @ up)
+        fwd /= np.linalg.norm(fwd)
+        self.up, self.forward = up, fwd
+        self.left = np.cross(up, fwd)
+        p = lm.points
+        w = float(np.linalg.norm(p["mouth_corner_left"] - p["mouth_corner_right"]))
+        stomion = 0.5 * (p["upper_lip_inner"] + p["lower_lip_inner"])
+        # the top of the neck (atlanto-occipital joint): behind the jaw joints, about the
+        # height of the lips; the neck below blends to its base over 1.8 mouth widths
+        self.pivot = stomion - 1.9 * w * fwd
+        v = face.mesh.vertices
+        h = (v - self.pivot) @ up
+        self.weight = (1.0 - smoothstep(-h / (1.8 * w))).astype(np.float32)
+
+    def apply(self, vertices: np.ndarray, life: LifeTrack) -> np.ndarray:
+        """Frames [T, V, 3] (modified in place and returned) with ``life`` at the same T."""
+        v = vertices
+        if v.ndim == 2:
+            v = v[None]
+        for name, weights in (("eyeBlink_L", life.blink_left), ("eyeBlink_R", life.blink_right)):
+            if name in self.shapes and np.any(weights):
+                idx, delta = self.shapes[name]
+                v[:, idx] += np.asarray(weights, np.float32)[:, None, None] * delta[None]
+        if np.any(life.head_pitch) or np.any(life.head_yaw) or np.any(life.head_roll):
+            rot = (_rotation(self.left, life.head_pitch) @ _rotation(self.up, life.head_yaw)
+                   @ _rotation(self.forward, life.head_roll)).astype(np.float32)
+            pivot = self.pivot.astype(np.float32)
+            w = self.weight[None, :, None]
+            rel = v - pivot
+            turned = np.einsum("tij,tvj->tvi", rot, rel)
+            v += w * (turned - rel)
+        return vertices

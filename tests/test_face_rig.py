@@ -152,7 +152,8 @@ def test_each_control_does_what_table_1_says(name):
     gaps = [measures(rig, jaw_angle=a).lip_gap_norm[0] for a in (0.0, 5.0, 10.0, 20.0)]
     assert np.all(np.diff(gaps) > 0.05)
     d = landmark_moves(rig, jaw_angle=10.0)
-    assert d["chin"][1] < -0.2 and abs(d["upper_lip_inner"][1]) < 1e-9
+    # the upper lip takes a small share of the jaw's motion (the tissue over it stretches)
+    assert d["chin"][1] < -0.2 and abs(d["upper_lip_inner"][1]) < 0.06 * abs(d["chin"][1])
     assert np.allclose(d["nose_tip"], 0.0)
 
 
@@ -164,7 +165,8 @@ def test_no_vertex_moves_more_than_a_bound_relative_to_face_size(name):
         c = np.zeros(N_MUSCLES)
         c[i] = 1.0
         moved = np.linalg.norm(rig.deform_frame(ControlVector(c, 0.0)) - rig.mesh.vertices, axis=1)
-        assert moved.max() <= 0.2 * w, muscle
+        # ICT's artists move the skin up to 0.31 W (a smile); a pucker 0.24 W
+        assert moved.max() <= 0.35 * w, muscle
         assert moved.max() == pytest.approx(rig.max_displacement[muscle])
     everything = np.linalg.norm(
         rig.deform_frame(ControlVector(np.ones(N_MUSCLES), 0.0)) - rig.mesh.vertices, axis=1)
@@ -186,16 +188,25 @@ def test_no_vertex_moves_more_than_a_bound_relative_to_face_size(name):
 def test_lower_lip_moves_by_dis_times_tan_theta(name, angle):
     rig = face(name).rig
     moved = rig.deform_frame(ControlVector(np.zeros(N_MUSCLES), angle))
-    for lm in ("lower_lip_inner", "lower_lip_outer", "chin"):
+    for lm in ("lower_lip_inner", "lower_lip_outer"):
         i = rig.landmarks.indices[lm]
         c = rig.mesh.vertices[i]
         tau = lip_travel(rig.jaw, c, angle)  # Dis(P, C) tan(theta)
         assert tangent_travel(rig.jaw, c, moved[i]) == pytest.approx(tau, rel=0.01), lm
         if angle <= 8.0:
             assert np.linalg.norm(moved[i] - c) == pytest.approx(tau, rel=0.01), lm
-    for lm in ("upper_lip_inner", "upper_lip_outer", "nose_tip"):
+    # the chin's skin follows most of the way (its tissue fades past the bone, docs/face-model.md)
+    i = rig.landmarks.indices["chin"]
+    c = rig.mesh.vertices[i]
+    assert 0.7 * lip_travel(rig.jaw, c, angle) < tangent_travel(rig.jaw, c, moved[i]) <= (
+        1.01 * lip_travel(rig.jaw, c, angle))
+    # the upper lip takes a small share, the nose none
+    for lm in ("upper_lip_inner", "upper_lip_outer"):
         i = rig.landmarks.indices[lm]
-        np.testing.assert_array_equal(moved[i], rig.mesh.vertices[i])
+        assert np.linalg.norm(moved[i] - rig.mesh.vertices[i]) < 0.06 * lip_travel(
+            rig.jaw, rig.mesh.vertices[rig.landmarks.indices["lower_lip_outer"]], angle)
+    i = rig.landmarks.indices["nose_tip"]
+    np.testing.assert_array_equal(moved[i], rig.mesh.vertices[i])
 
 
 @pytest.mark.parametrize("name", FACES)

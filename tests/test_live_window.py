@@ -52,7 +52,7 @@ def test_window_draws_the_face_and_the_overlay(display, face):
     from lipmotion.controls import ControlVector
     from lipmotion.live.window import LiveWindow
 
-    with LiveWindow(face, size=(320, 240), visible=True) as win:
+    with LiveWindow(face, size=(320, 240), visible=True, life=False) as win:
         assert win.draw(ControlVector.rest(), "", capture=True)
         rest = win.captured
         assert win.draw(ControlVector(np.zeros(11), 20.0), "", capture=True)

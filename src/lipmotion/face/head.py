@@ -881,7 +881,8 @@ def write_head(path: str | os.PathLike, resolution: int = 5000) -> tuple[Path, P
 
     Both files are written atomically; vertex colours are kept where the format
     has them (OBJ, PLY, GLB store sRGB bytes). The vertex order is the one of
-    :func:`build_head`, so the landmark indices are valid for the written file.
+    :func:`build_head`, so the landmark indices are valid for the written file; for
+    STL, which keeps no vertex order, the landmarks are written as 3-D points.
 
     Returns
     -------
@@ -902,5 +903,6 @@ def write_head(path: str | os.PathLike, resolution: int = 5000) -> tuple[Path, P
     head = build_head(resolution)
     lm_path = landmarks_path_for(p)
     save_mesh(head.mesh, p)
-    save_landmarks(head.landmarks, lm_path)
+    # STL keeps no vertex order (its reader merges corner copies): landmarks as points
+    save_landmarks(head.landmarks, lm_path, as_points=p.suffix.lower() == ".stl")
     return p, lm_path, head.mesh

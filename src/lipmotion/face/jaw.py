@@ -195,7 +195,8 @@ class Jaw:
         to the share ``lateral_floor`` (1 = no lateral fall-off).
     upper_share : float
         Share of the jaw's motion the tissue above the lip line takes (the
-        cheeks and the upper lip are pulled a little, 0 = none).
+        cheeks and the upper lip are pulled a little, 0 = none), fading to 0 at
+        ``upper_height`` above the lip line (mesh units; the nose stays).
     """
 
     pivot: np.ndarray
@@ -210,6 +211,7 @@ class Jaw:
     lateral_fade: float = 1.0
     lateral_floor: float = 1.0
     upper_share: float = 0.0
+    upper_height: float = 1.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "pivot", np.asarray(self.pivot, dtype=np.float64))
@@ -217,7 +219,7 @@ class Jaw:
         object.__setattr__(self, "axis", _unit(self.axis))
         object.__setattr__(self, "forward", _unit(self.forward))
         for attr in ("back_start", "back_end", "reach_start", "reach_end", "lateral_start",
-                     "lateral_fade", "lateral_floor", "upper_share"):
+                     "lateral_fade", "lateral_floor", "upper_share", "upper_height"):
             object.__setattr__(self, attr, float(getattr(self, attr)))
 
     def distance_to_axis(self, points: np.ndarray) -> np.ndarray:
@@ -247,7 +249,11 @@ class Jaw:
         side = 1.0 - smoothstep((x - self.lateral_start) / max(self.lateral_fade, 1e-12))
         lateral = self.lateral_floor + (1.0 - self.lateral_floor) * side
         lower = np.asarray(lower)
-        return (lower + (1.0 - lower) * self.upper_share) * back * reach * lateral
+        # the upper share fades above the upper lip: the nose and what is above stay
+        up = np.cross(self.forward, self.axis)
+        height = (p - self.origin) @ up
+        upper = self.upper_share * (1.0 - smoothstep(height / max(self.upper_height, 1e-12)))
+        return (lower + (1.0 - lower) * upper) * back * reach * lateral
 
     def part_weight(self, points: np.ndarray, lower: np.ndarray) -> float:
         """Whether a separate rigid part (a set of teeth) rides the jaw: 1 or 0.

@@ -169,12 +169,19 @@ def load_landmarks(path: str | os.PathLike, mesh: Mesh) -> Landmarks:
     )
 
 
-def save_landmarks(landmarks: Landmarks, path: str | os.PathLike) -> None:
-    """Write landmarks as JSON (vertex indices), atomically."""
+def save_landmarks(landmarks: Landmarks, path: str | os.PathLike, as_points: bool = False) -> None:
+    """Write landmarks as JSON, atomically: vertex indices, or 3-D points with ``as_points``.
+
+    Points suit a mesh format that does not keep the vertex order (STL merges its
+    corner copies): they are snapped to the nearest vertex when read back.
+    """
     from ..io import atomic_output
 
+    data = landmarks.to_json_dict()
+    if as_points:
+        data["landmarks"] = {n: [float(x) for x in landmarks.points[n]] for n in data["landmarks"]}
     with atomic_output(path) as tmp:
-        tmp.write_text(json.dumps(landmarks.to_json_dict(), indent=2) + "\n", encoding="utf-8")
+        tmp.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
 
 
 def face_frame(up, forward, subject_left=None) -> np.ndarray:

@@ -231,3 +231,63 @@ class LifeApplier:
             turned = np.einsum("tij,tvj->tvi", rot, rel)
             v += w * (turned - rel)
         return vertices
+
+
+class LiveLife:
+    """The same life, causally, one frame at a time (the live window).
+
+    Blinks follow a seeded 2-6 s schedule plus one when a phrase ends (0.25 s of
+    pause after speech); a nod starts when the activity rises through 0.5 (a
+    stressed syllable's onset) and lasts about a quarter second; the sway is
+    the offline one's. All of it is multiplied by a speech envelope.
+    """
+
+    def __init__(self, seed: int = 0):
+        self.rng = np.random.default_rng(seed)
+        self.next_blink = float(self.rng.uniform(0.3, BLINK_INTERVAL_S[1] * 0.6))
+        self.blink_start, self.blink_len = -1.0, 0.2
+        self.last_blink = -10.0
+        self.pause_since, self.spoke = None, False
+        self.nod_start, self.nod_amp = -10.0, 0.0
+        self.prev_act, self.envelope = 0.0, 0.0
+        self.freq = self.rng.uniform(0.15, 0.35, 2)
+        self.phase = self.rng.uniform(0, 2 * np.pi, 2)
+        self.last_t = None
+
+    def _blink(self, t: float) -> None:
+        self.blink_start, self.last_blink = t, t
+        self.blink_len = float(self.rng.uniform(*BLINK_DURATION_S))
+        self.next_blink = t + float(self.rng.uniform(*BLINK_INTERVAL_S))
+
+    def step(self, t: float, jaw_angle: float, contractions) -> LifeTrack:
+        """The life at time ``t`` (seconds, increasing) given this frame's controls."""
+        dt = 0.0 if self.last_t is None else max(t - self.last_t, 0.0)
+        self.last_t = t
+        act = float(np.clip(jaw_angle / 12.0 + 0.5 * np.clip(contractions, 0, 1).sum() / 3.0, 0, 1))
+        speaking = act > 0.15
+        k = 1.0 - np.exp(-dt / 0.12) if dt > 0 else 0.0
+        self.envelope += k * ((1.0 if speaking else 0.0) - self.envelope)
+        if t >= self.next_blink:
+            self._blink(t)
+        if speaking:
+            self.pause_since, self.spoke = None, True
+        elif self.spoke:
+            self.pause_since = t if self.pause_since is None else self.pause_since
+            if t - self.pause_since >= 0.25:
+                self.spoke = False
+                if t - self.last_blink > 1.0:
+                    self._blink(t)
+        if act > 0.5 >= self.prev_act and t - self.nod_start > 0.35:
+            self.nod_start, self.nod_amp = t, MAX_NOD_DEG * float(self.rng.uniform(0.5, 0.9))
+        self.prev_act = act
+        u = (t - self.blink_start) / self.blink_len
+        blink = 0.0 if not 0.0 <= u <= 1.0 else float(
+            smoothstep(np.array(u * 3.0)) if u < 1 / 3 else 1.0 - smoothstep(np.array((u - 1 / 3) * 1.5)))
+        v = (t - self.nod_start) / 0.3
+        nod = self.nod_amp * np.sin(np.pi * v) ** 2 if 0.0 <= v <= 1.0 else 0.0
+        env = min(self.envelope * 1.6, 1.0)
+        yaw = MAX_SWAY_DEG * 0.8 * np.sin(2 * np.pi * self.freq[0] * t + self.phase[0]) * env
+        roll = MAX_SWAY_DEG * 0.5 * np.sin(2 * np.pi * self.freq[1] * t + self.phase[1]) * env
+        one = np.array([t])
+        return LifeTrack(one, np.array([blink]), np.array([blink * 0.98]),
+                         np.array([nod * env]), np.array([yaw]), np.array([roll]))

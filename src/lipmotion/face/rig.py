@@ -86,7 +86,8 @@ _SPHINCTER = {"semi_x": 1.42, "semi_y": 0.425, "pull": 0.178, "core": 0.54, "pus
 # the chin (units of the chin's distance from the axis), lateral fall-off (W) to a floor, and
 # the share of the motion above the lip line; fitted once to ICT's artist jawOpen.
 _JAW = {"back_start": 0.10, "back_end": 1.82, "reach_start": 0.945, "reach_end": 1.166,
-        "lateral_start": 0.21, "lateral_fade": 0.87, "lateral_floor": 0.49, "upper_share": 0.04}
+        "lateral_start": 0.21, "lateral_fade": 0.87, "lateral_floor": 0.49, "upper_share": 0.04,
+        "upper_height": 0.5}
 _ZONE_BEYOND = 0.3  # R_f - R_s, W
 _ATTACH_DEPTH = 0.1  # attachments lie this far under the skin, W
 _DEPTH_START, _DEPTH_END = 0.12, 0.35  # depth limit of every zone, W
@@ -362,6 +363,7 @@ class Rig:
             reach_start=_JAW["reach_start"] * r_chin, reach_end=_JAW["reach_end"] * r_chin,
             lateral_start=_JAW["lateral_start"] * width, lateral_fade=_JAW["lateral_fade"] * width,
             lateral_floor=_JAW["lateral_floor"], upper_share=_JAW["upper_share"],
+            upper_height=_JAW["upper_height"] * width,
         )
         return cls(mesh, lm, width, tuple(muscles), sphincter, split, jaw)
 
@@ -517,6 +519,7 @@ class Rig:
                 "reach_start": j.reach_start, "reach_end": j.reach_end,
                 "lateral_start": j.lateral_start, "lateral_fade": j.lateral_fade,
                 "lateral_floor": j.lateral_floor, "upper_share": j.upper_share,
+                "upper_height": j.upper_height,
             },
             "max_displacement": self.max_displacement,
         }
@@ -624,7 +627,7 @@ class Rig:
             back_start=r.num(d, "back_start", ctx), back_end=r.num(d, "back_end", ctx),
             reach_start=r.num(d, "reach_start", ctx), reach_end=r.num(d, "reach_end", ctx),
             **{k: r.num(d, k, ctx) for k in ("lateral_start", "lateral_fade", "lateral_floor",
-                                             "upper_share") if k in d},
+                                             "upper_share", "upper_height") if k in d},
         )
         return cls(mesh, landmarks, face_size, tuple(muscles), sphincter, split, jaw)
 

@@ -139,12 +139,17 @@ class LiveWindow:
         False makes a hidden window (its framebuffer still renders; for tests).
     samples : int
         Multisampling samples requested (falls back to none if unsupported).
-    view : "front", "three_quarter" or float
+    view : "front", "three-quarter", "profile" or float
         Camera yaw, as in :func:`lipmotion.render.gl.frame_face`.
+    life : bool
+        Blinks and head motion (:class:`lipmotion.face.life.LiveLife`).
+    seed : int
+        Seeds them.
     """
 
     def __init__(self, face, size: tuple[int, int] = (640, 480), title: str = "lipmotion",
-                 visible: bool = True, samples: int = 4, view: str | float = "front"):
+                 visible: bool = True, samples: int = 4, view: str | float = "front",
+                 life: bool = True, seed: int = 0):
         from ..render.gl import Renderer
 
         glfw = _glfw()
@@ -178,6 +183,11 @@ class LiveWindow:
         self.ctx = self.renderer.ctx
         self.overlay = _Overlay(self.ctx)
         self._verts = np.empty((1, face.mesh.n_vertices, 3), np.float32)
+        self._life = self._applier = None
+        if life:
+            from ..face.life import LifeApplier, LiveLife
+
+            self._life, self._applier = LiveLife(seed), LifeApplier(face)
         self._times: deque[float] = deque(maxlen=120)
         self.frames_drawn = 0
         self.captured: np.ndarray | None = None
@@ -210,6 +220,9 @@ class LiveWindow:
         glfw.make_context_current(self.window)
         self.face.rig.deform_arrays(np.asarray(controls.contractions)[None],
                                     np.array([controls.jaw_angle]), out=self._verts)
+        if self._life is not None:
+            state = self._life.step(time.perf_counter(), controls.jaw_angle, controls.contractions)
+            self._applier.apply(self._verts, state)
         self.renderer.present(self._verts[0], swap=False)
         fw, fh = glfw.get_framebuffer_size(self.window)
         self.overlay.draw(text, (fw, fh))

@@ -296,6 +296,16 @@ def frame_times(duration: float, fps: float) -> np.ndarray:
     return np.arange(n) / float(fps)
 
 
+#: Memory the deformed frames of one chunk may take (vertices, normals and a copy), bytes.
+DEFORM_MEMORY_BUDGET = 500_000_000
+
+
+def chunk_frames(n_vertices: int, chunk: int = 64, budget: int = DEFORM_MEMORY_BUDGET) -> int:
+    """Frames to deform at once: at most ``chunk``, within ``budget`` bytes whatever V is."""
+    per_frame = max(int(n_vertices), 1) * 3 * 4 * 3  # float32 positions, normals, a temporary
+    return int(max(1, min(int(chunk), budget // per_frame)))
+
+
 def deformed_chunks(rig, track: ControlTrack, chunk: int = 64, life=None,
                     face=None) -> Iterator[np.ndarray]:
     """Deform the face frame by frame in chunks: yields vertices [T<=chunk, V, 3] float32.
@@ -377,7 +387,8 @@ def render_track(
     quiet : bool
         No progress bar (there is one only when stderr is a terminal).
     chunk : int
-        Frames deformed at once (bounds memory: chunk * V * 12 bytes).
+        Frames deformed at once, at most (bounds memory: chunk * V * 12 bytes; fewer
+        when that would pass :data:`DEFORM_MEMORY_BUDGET`, :func:`chunk_frames`).
     crf, preset : int, str
         x264 quality and speed (see :func:`write_video`).
     life : LifeTrack, optional
@@ -389,6 +400,7 @@ def render_track(
     from .gl import Renderer
 
     mesh, landmarks, rig = _unpack_face(face)
+    chunk = chunk_frames(mesh.n_vertices, chunk)
     # the audio, when there is one, decides the clip's length (the track is held at its ends)
     duration = media_duration(audio_path) if audio_path is not None else track.duration
     times = frame_times(duration, fps)

@@ -1,0 +1,107 @@
+"""Blinks and head motion (lipmotion.face.life): rates, durations, stillness, determinism."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lipmotion.controls import N_MUSCLES, ControlTrack
+from lipmotion.face.life import LifeApplier, LifeTrack, LiveLife, life_track
+
+
+def _speech_track(seconds=30.0, rate=100.0, pauses=((8.0, 10.0), (18.0, 21.0))):
+    """Syllable-rate jaw motion with silent pauses."""
+    t = np.arange(int(seconds * rate) + 1) / rate
+    jaw = 6.0 * (1 + np.sin(2 * np.pi * 4.0 * t)) * (0.6 + 0.4 * np.sin(2 * np.pi * 0.7 * t))
+    for a, b in pauses:
+        jaw[(t >= a) & (t < b)] = 0.0
+    c = np.zeros((t.size, N_MUSCLES))
+    c[:, 0] = 0.2 * (jaw > 0)
+    return ControlTrack(t, c, jaw, seconds)
+
+
+def _blinks(life: LifeTrack):
+    on = life.blink_left > 0.02
+    starts = np.flatnonzero(on[1:] & ~on[:-1]) + 1
+    ends = np.flatnonzero(~on[1:] & on[:-1]) + 1
+    return life.times[starts], (ends[: starts.size] - starts[: ends.size]) / 100.0
+
+
+def test_blinks_come_every_two_to_six_seconds_and_last_100_to_300_ms():
+    life = life_track(_speech_track(), seed=3)
+    starts, durations = _blinks(life)
+    assert 30 / 6 <= starts.size <= 30 / 2 + 3  # background rate plus phrase ends
+    assert np.all(np.diff(starts) <= 6.0 + 0.01)
+    assert np.all((durations >= 0.08) & (durations <= 0.31))
+    assert life.blink_left.max() == pytest.approx(1.0, abs=0.05)
+
+
+def test_a_blink_follows_most_phrase_ends():
+    life = life_track(_speech_track(), seed=1)
+    starts, _ = _blinks(life)
+    for pause_start in (8.0, 18.0):
+        assert np.any((starts > pause_start) & (starts < pause_start + 0.6)) or np.any(
+            np.abs(starts - pause_start) < 1.0)
+
+
+def test_head_nods_with_speech_within_a_few_degrees_and_is_still_in_pauses():
+    life = life_track(_speech_track(), seed=0)
+    assert 0.5 < life.head_pitch.max() <= 3.0
+    assert np.abs(life.head_yaw).max() <= 1.5 and np.abs(life.head_roll).max() <= 1.5
+    deep_pause = (life.times > 19.0) & (life.times < 20.8)
+    for a in (life.head_pitch, life.head_yaw, life.head_roll):
+        assert np.abs(a[deep_pause]).max() < 0.05
+
+
+def test_life_is_deterministic_given_the_seed():
+    track = _speech_track(12.0)
+    a, b, c = life_track(track, seed=7), life_track(track, seed=7), life_track(track, seed=8)
+    assert np.array_equal(a.blink_left, b.blink_left) and np.array_equal(a.head_pitch, b.head_pitch)
+    assert not np.array_equal(a.blink_left, c.blink_left)
+
+
+def test_a_silent_track_keeps_the_head_still_but_blinks():
+    t = np.arange(1001) / 100.0
+    silent = ControlTrack(t, np.zeros((t.size, N_MUSCLES)), np.zeros(t.size), 10.0)
+    life = life_track(silent, seed=0)
+    assert np.all(life.head_pitch == 0) and np.abs(life.head_yaw).max() == 0
+    assert _blinks(life)[0].size >= 2
+
+
+def test_the_blink_shape_closes_the_ict_heads_eyelids(face):
+    assert "eyeBlink_L" in face.shapes
+    applier = LifeApplier(face)
+    v = face.mesh.vertices.astype(np.float32)[None].copy()
+    shut = LifeTrack(np.zeros(1), np.ones(1), np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1))
+    applier.apply(v, shut)
+    idx, delta = face.shapes["eyeBlink_L"]
+    lid = idx[np.argmax(np.linalg.norm(delta, axis=1))]
+    assert v[0, lid, 1] < face.mesh.vertices[lid, 1] - 0.5  # the upper lid comes down (cm)
+    right = face.shapes["eyeBlink_R"][0]
+    assert np.allclose(v[0, right[~np.isin(right, idx)]], face.mesh.vertices[right[~np.isin(right, idx)]])
+
+
+def test_head_rotation_turns_the_head_and_leaves_the_neck_base():
+    from lipmotion.face.rig import builtin_face
+
+    face = builtin_face("ict")
+    applier = LifeApplier(face)
+    v = face.mesh.vertices.astype(np.float32)[None].copy()
+    nod = LifeTrack(np.zeros(1), np.zeros(1), np.zeros(1), np.full(1, 3.0), np.zeros(1), np.zeros(1))
+    applier.apply(v, nod)
+    chin = face.landmarks.indices["chin"]
+    assert v[0, chin, 1] < face.mesh.vertices[chin, 1] - 0.2  # chin down by about 0.5 cm
+    base = np.argmin(face.mesh.vertices[:, 1])
+    assert np.allclose(v[0, base], face.mesh.vertices[base], atol=1e-4)
+
+
+def test_live_life_blinks_and_nods_causally():
+    live = LiveLife(seed=0)
+    blink, pitch = [], []
+    for k in range(1000):  # 10 s at 100 frames/s, speaking
+        t = k / 100.0
+        jaw = 6.0 * (1 + np.sin(2 * np.pi * 4.0 * t))
+        s = live.step(t, jaw, np.zeros(N_MUSCLES))
+        blink.append(s.blink_left[0])
+        pitch.append(s.head_pitch[0])
+    assert max(blink) > 0.9 and 0.5 < max(pitch) <= 3.0

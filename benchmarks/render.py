@@ -1,8 +1,9 @@
 """Render + encode speed: a 60-s talking-head clip at 640x480, 30 frames/s.
 
-Prints the wall time of the whole path (resample, deform, normals, render,
-H.264 + AAC encode, mux) for the built-in head driven by a synthetic control
-track (sinusoidal jaw and contractions at syllable rate), and frames per second
+Prints the wall time of the whole path (resample, deform, blinks and head
+motion, normals, render, H.264 + AAC encode, mux) for the default face (the ICT
+head) driven by a synthetic control track (sinusoidal jaw and contractions at
+syllable rate), and frames per second
 of each stage alone: deform, normals, render (draw + MSAA resolve + readback),
 encode. Target: total <= 20 s on the project's 2-core machine (3x real time).
 
@@ -24,6 +25,7 @@ import numpy as np
 import soundfile
 
 from lipmotion.controls import N_MUSCLES, ControlTrack
+from lipmotion.face.life import life_track
 from lipmotion.render.gl import Renderer
 from lipmotion.render.video import deformed_chunks, frame_times, render_track, write_video
 
@@ -42,7 +44,7 @@ def synthetic_track(seconds: float, rate: float = 100.0) -> ControlTrack:
 
 
 def load_head():
-    """The built-in head (Face with mesh, landmarks, rig)."""
+    """The default face (Face with mesh, landmarks, rig)."""
     from lipmotion.face.rig import load_face
 
     return load_face()
@@ -85,6 +87,8 @@ def run(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3, help="runs of the whole path (the median is reported)")
     ap.add_argument("--full-redraw", action="store_true",
                     help="redraw every pixel of every frame (Renderer(incremental=False)), for comparison")
+    ap.add_argument("--still", action="store_true",
+                    help="no blinks and no head motion (`lipmotion animate --still`)")
     ap.add_argument("--keep", help="also keep the clip at this path")
     args = ap.parse_args(argv)
     w, h = (int(x) for x in args.size.lower().split("x"))
@@ -143,8 +147,9 @@ def run(argv=None) -> int:
         for _ in range(max(1, args.repeats)):
             t0 = time.perf_counter()
             cpu0, child0 = _cpu()
+            life = None if args.still else life_track(track, seed=0)  # as `lipmotion animate`
             info = render_track(face, track, out_path, fps=args.fps, size=size, audio_path=wav, quiet=True,
-                                **enc_opts, **opts)
+                                life=life, **enc_opts, **opts)
             total = time.perf_counter() - t0
             cpu1, child1 = _cpu()
             runs.append((total, cpu1 - cpu0, child1 - child0))

@@ -1,4 +1,4 @@
-"""Regenerate docs/lipmotion.png, the README's picture: the built-in head driven by the
+"""Regenerate docs/lipmotion.png, the README's picture: the default face driven by the
 bundled sample at four moments (rest, an open vowel, a rounded vowel, a lip closure),
 above the jaw angle and orbicularis oris curves.
 
@@ -44,7 +44,14 @@ def main() -> int:
     if inside:
         picks["lips closed (p, b, m)"] = int(inside[len(inside) // 2])
     frames = {}
-    with Renderer(face.mesh, face.landmarks, size=(400, 400), zoom=1.6) as renderer:
+    with Renderer(face.mesh, face.landmarks, size=(400, 400), zoom=1.7, antialias="msaa") as renderer:
+        # look at the lower face: the whole-head framing moved down to the nose tip
+        from dataclasses import replace
+
+        cam = renderer.camera
+        shift = 0.5 * (face.landmarks.points["nose_tip"] + face.landmarks.points["chin"]) - cam.target
+        shift = shift - (shift @ face.landmarks.forward) * face.landmarks.forward
+        renderer.camera = replace(cam, eye=cam.eye + shift, target=cam.target + shift)
         for label, k in picks.items():
             frames[label] = renderer.render(face.rig.deform_frame(track.frame(k)))
 

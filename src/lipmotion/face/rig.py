@@ -9,26 +9,33 @@ the right, offsets in units of W from the landmark named:
 ============================== ============================ =====================================
 muscle                         insertion v2                 attachment v1 (on the face, 0.1 W deep)
 ============================== ============================ =====================================
-risorius                       mouth corner                 corner + (0.65 s, -0.05): sideways, back
-levator labii superioris       upper lip, x = 0.2 s         upper lip + (0.45 s, +0.85): below the eye
-depressor labii inferioris     lower lip, x = 0.2 s         lower lip + (0.35 s, -0.6): the jaw below
-zygomaticus major              mouth corner                 corner + (0.6 s, +0.85): the cheekbone
-depressor anguli oris          mouth corner                 corner + (0.3 s, -0.75): jaw, down-out
+risorius                       mouth corner                 corner + (0.32 s, -0.40): sideways, down
+levator labii superioris       upper lip, x = 0.49 s        insertion + (0.08 s, +1.68): beside the nose
+depressor labii inferioris     lower lip, x = 0.28 s        insertion + (0.05 s, -0.79): the jaw below
+zygomaticus major              mouth corner                 corner + (0.91 s, +1.64): the cheekbone
+depressor anguli oris          mouth corner                 corner + (0.04 s, -0.64): the jaw below
 ============================== ============================ =====================================
 
 Each linear muscle: R_s = |v2 - v1| (the insertion moves most), R_f = R_s + 0.3 W,
-Omega 22-25 degrees, strength (k at full contraction) 0.12-0.14 W, fading out
-0.12-0.35 W behind its line. Levator labii superioris acts on the upper lip only
+Omega 16-37 degrees, strength (k at full contraction) 0.10-0.30 W, fading out
+0.12-0.35 W behind its line. The attachments, zones and strengths were fitted
+once to ICT's artist shapes (docs/face-model.md), as were the sphincter's and
+the jaw tissue's numbers below. Levator labii superioris acts on the upper lip only
 and depressor labii inferioris on the lower lip only (:class:`~lipmotion.face.jaw.LipSplit`).
-The orbicularis oris ellipse is centred on the mouth with l_x = 0.8 W (the corners
-sit inside it, so it narrows the mouth) and l_y about 2.2 times the lip height.
+The orbicularis oris ellipse is centred on the mouth with l_x = 1.42 W (the corners
+sit inside it, so it narrows the mouth) and l_y = 0.425 W; it also pushes the lips
+forward and rolls their edges out (docs/face-model.md).
 The jaw pivot is 1.9 W (about 95 mm) behind the lips and 0.75 W (about 37 mm)
 above them (FACE.md: 90-100 mm behind, 30-45 mm above), its axis along the
-subject's left. Every number lands in the rig JSON, where it can be edited.
+subject's left; the tissue over the jaw follows it less with depth, sideways and
+past the chin. Every number lands in the rig JSON, where it can be edited.
 
 Separate parts of the mesh that carry no landmark (teeth, tongue, eyes, ears as
 their own surfaces) are not moved by the muscles and follow the jaw rigidly or
-not at all (the jaw weight averaged over the part, rounded).
+not at all (:meth:`~lipmotion.face.jaw.Jaw.part_weight`: below the lip line within
+the jaw's reach). A mesh with named parts (``Mesh.part_names``, the ICT head) moves
+them by name: lower teeth, gums and tongue ride the jaw, the mouth socket follows
+the jaw's field, everything else stays.
 
 Deformation: each muscle's displacement is linear in its contraction and the
 blended jaw rotation is ``sin(theta) a + (1 - cos(theta)) b`` per vertex, so the
@@ -71,11 +78,11 @@ _DENSE_FRACTION = 0.6
 # name stem -> (insertion anchor, insertion offset (x, y), attachment offset (x, y) from
 # the insertion, zone angle (deg), strength (W), side)
 _LINEAR_LAYOUT: dict[str, tuple[str, tuple[float, float], tuple[float, float], float, float, str]] = {
-    "risorius": ("corner", (0.0, 0.0), (0.65, -0.05), 25.0, 0.14, "both"),
-    "levator_labii_superioris": ("upper", (0.2, -0.02), (0.25, 0.85), 25.0, 0.12, "upper"),
-    "depressor_labii_inferioris": ("lower", (0.2, 0.02), (0.15, -0.6), 25.0, 0.12, "lower"),
-    "zygomaticus_major": ("corner", (0.0, 0.0), (0.6, 0.85), 22.0, 0.14, "both"),
-    "depressor_anguli_oris": ("corner", (0.0, 0.0), (0.3, -0.75), 22.0, 0.12, "both"),
+    "risorius": ("corner", (0.0, 0.0), (0.32, -0.40), 36.0, 0.145, "both"),
+    "levator_labii_superioris": ("upper", (0.49, -0.15), (0.08, 1.68), 27.0, 0.146, "upper"),
+    "depressor_labii_inferioris": ("lower", (0.28, 0.085), (0.05, -0.79), 36.5, 0.137, "lower"),
+    "zygomaticus_major": ("corner", (0.0, 0.0), (0.91, 1.64), 16.5, 0.30, "both"),
+    "depressor_anguli_oris": ("corner", (0.0, 0.0), (0.04, -0.64), 31.5, 0.103, "both"),
 }
 # The orbicularis oris (docs/face-model.md): ellipse semi-axes, in-plane pull, core radius,
 # forward push of the lips and the funnel's lip roll in W; push_inner/outer in ellipse radii.

@@ -213,8 +213,25 @@ class LifeApplier:
         h = (v - self.pivot) @ up
         self.weight = (1.0 - smoothstep(-h / (1.8 * w))).astype(np.float32)
 
-    def apply(self, vertices: np.ndarray, life: LifeTrack) -> np.ndarray:
-        """Frames [T, V, 3] (modified in place and returned) with ``life`` at the same T."""
+    def rotations(self, life: LifeTrack) -> np.ndarray:
+        """The head's rotation per frame, [T, 3, 3] (pitch, then yaw, then roll)."""
+        return (_rotation(self.left, life.head_pitch) @ _rotation(self.up, life.head_yaw)
+                @ _rotation(self.forward, life.head_roll))
+
+    def model_matrices(self, life: LifeTrack) -> np.ndarray:
+        """The head's motion as rigid 4x4 matrices about the pivot, [T, 4, 4] (the renderer's)."""
+        rot = self.rotations(life)
+        m = np.tile(np.eye(4), (rot.shape[0], 1, 1))
+        m[:, :3, :3] = rot
+        m[:, :3, 3] = self.pivot - rot @ self.pivot
+        return m
+
+    def apply(self, vertices: np.ndarray, life: LifeTrack, rotate: bool = True) -> np.ndarray:
+        """Frames [T, V, 3] (modified in place and returned) with ``life`` at the same T.
+
+        ``rotate`` False adds the blinks only (the renderer turns the head, see
+        :meth:`model_matrices`).
+        """
         v = vertices
         if v.ndim == 2:
             v = v[None]
@@ -222,9 +239,8 @@ class LifeApplier:
             if name in self.shapes and np.any(weights):
                 idx, delta = self.shapes[name]
                 v[:, idx] += np.asarray(weights, np.float32)[:, None, None] * delta[None]
-        if np.any(life.head_pitch) or np.any(life.head_yaw) or np.any(life.head_roll):
-            rot = (_rotation(self.left, life.head_pitch) @ _rotation(self.up, life.head_yaw)
-                   @ _rotation(self.forward, life.head_roll)).astype(np.float32)
+        if rotate and (np.any(life.head_pitch) or np.any(life.head_yaw) or np.any(life.head_roll)):
+            rot = self.rotations(life).astype(np.float32)
             pivot = self.pivot.astype(np.float32)
             w = self.weight[None, :, None]
             rel = v - pivot

@@ -156,6 +156,50 @@ class VertexNormals:
         return vn[0] if single else vn
 
 
+    def _face_normals(self, v: np.ndarray, faces: np.ndarray) -> np.ndarray:
+        """Unnormalised face normals (twice the area), [T, F', 3] for frames v [T, V, 3]."""
+        a = v[:, faces[:, 0]]
+        e1 = v[:, faces[:, 1]] - a
+        e2 = v[:, faces[:, 2]] - a
+        return np.cross(e1, e2)
+
+    def partial(self, vertices: np.ndarray, rest: np.ndarray) -> np.ndarray:
+        """Unit normals of frames [T, V, 3] that differ from ``rest`` [V, 3] in few vertices.
+
+        The same result as calling the object (up to rounding), computed only
+        where a moved vertex's faces are: the rest normals plus the change of
+        those faces' normals. Falls back to the full computation when most
+        vertices move.
+        """
+        v = np.asarray(vertices, dtype=np.float32)
+        rest = np.asarray(rest, dtype=np.float32)
+        moved = np.any(v != rest[None], axis=(0, 2))
+        if moved.mean() > 0.6:
+            return self(v)
+        cache = getattr(self, "_rest_cache", None)
+        if cache is None or not np.array_equal(cache[0], rest):
+            fn = self._face_normals(rest[None], self.faces)[0]
+            vn = np.asarray(self._incidence @ fn, dtype=np.float32)
+            length = np.maximum(np.linalg.norm(vn, axis=1), 1e-30)
+            cache = (rest.copy(), fn, vn, (vn / length[:, None]).astype(np.float32))
+            self._rest_cache = cache
+        _, rest_fn, rest_vn, rest_unit = cache
+        out = np.broadcast_to(rest_unit, v.shape).copy()
+        if not moved.any():
+            return out
+        active = np.flatnonzero(moved[self.faces].any(axis=1))
+        affected = np.unique(self.faces[active])
+        t = v.shape[0]
+        delta = self._face_normals(v, self.faces[active]) - rest_fn[active][None]  # [T, A, 3]
+        sub = self._incidence[affected][:, active]
+        change = sub @ delta.transpose(1, 0, 2).reshape(active.size, t * 3)
+        vn = rest_vn[affected][None] + np.asarray(change).reshape(affected.size, t, 3).transpose(1, 0, 2)
+        length = np.sqrt(np.einsum("tvi,tvi->tv", vn, vn))
+        np.maximum(length, 1e-30, out=length)
+        out[:, affected] = vn / length[..., None]
+        return out
+
+
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted unit vertex normals, float32, shape like ``vertices``."""
     v = np.asarray(vertices)
@@ -1038,7 +1082,30 @@ class Renderer:
             if name in self.program:  # the GLSL compiler drops unused uniforms
                 v = np.asarray(value, float)
                 self.program[name].value = float(v) if v.ndim == 0 else tuple(float(x) for x in v)
-        self.program["u_view"].write(self.camera.view_matrix().T.astype("f4").tobytes())
+        self.program["u_view"].write(self._model_view().T.astype("f4").tobytes())
+
+    def _model_view(self) -> np.ndarray:
+        """The camera's view matrix times the head's rigid motion (:meth:`set_model`)."""
+        model = getattr(self, "_model", None)
+        view = self.camera.view_matrix()
+        return view if model is None else view @ model
+
+    def set_model(self, model: np.ndarray | None) -> None:
+        """Move the whole mesh rigidly: a 4x4 matrix (mesh units) or None (identity).
+
+        Cheaper than moving every vertex (the normals and the unchanged pixels
+        stay valid): a head that turns while its lips move. A change redraws the
+        whole frame.
+        """
+        m = None if model is None else np.asarray(model, dtype=np.float64)
+        if m is not None and np.array_equal(m, np.eye(4)):
+            m = None
+        old = getattr(self, "_model", None)
+        if (m is None and old is None) or (m is not None and old is not None and np.array_equal(m, old)):
+            return
+        self._model = m
+        self._model_changed = True
+        self._matrix_cache.clear()  # draw() writes the new model-view
 
     def back_face_share(self, vertices: np.ndarray) -> float:
         """Share of the image where a back face is the nearest surface, for one pose."""
@@ -1102,6 +1169,7 @@ class Renderer:
         framebuffer.viewport = viewport
         aspect = viewport[2] / max(viewport[3], 1)
         self.program["u_proj"].write(self._matrices(aspect, flip_y)[0])
+        self.program["u_view"].write(self._model_view().T.astype("f4").tobytes())
         ctx.enable(ctx.DEPTH_TEST)
         ctx.depth_func = "<"
         if self.cull_back_faces:
@@ -1123,7 +1191,7 @@ class Renderer:
         hit = self._matrix_cache.get(key)
         if hit is None:
             proj = self.camera.projection_matrix(aspect, flip_y)
-            full = (proj @ self.camera.view_matrix()).astype(np.float32)
+            full = (proj @ self._model_view()).astype(np.float32)
             hit = (proj.T.astype("f4").tobytes(), np.ascontiguousarray(full[[0, 1, 3]].T))
             self._matrix_cache[key] = hit
         return hit
@@ -1199,6 +1267,11 @@ class Renderer:
         """
         w, h = self.size
         pose = self._pose_box()
+        if getattr(self, "_model_changed", False):  # the whole head moved
+            self._region_valid = False
+            self._model_changed = False
+        if getattr(self, "_model", None) is not None:
+            pose = (0, 0, w, h)  # a moved head differs from its rest pose everywhere
         if self._region_valid and self.incremental:
             region = _union_box(pose, self._last_pose_box)
         else:
@@ -1267,20 +1340,27 @@ class Renderer:
         w, h = self.size
         return self.render_into(vertices, np.empty((h, w, 3), np.uint8))
 
-    def render_many(self, vertices_iter: Iterable[np.ndarray]) -> Iterator[np.ndarray]:
+    def render_many(self, vertices_iter: Iterable[np.ndarray],
+                    models: Iterable[np.ndarray] | None = None) -> Iterator[np.ndarray]:
         """Render a sequence lazily: each item is one frame [V, 3] or a chunk [T, V, 3].
 
         Yields a new uint8 [H, W, 3] image per frame (the caller may keep it);
-        the normals of a chunk are computed in one batch.
+        the normals of a chunk are computed in one batch. ``models``: one 4x4
+        rigid motion per frame (:meth:`set_model`), e.g. the head's turn.
         """
         w, h = self.size
+        model_iter = iter(models) if models is not None else None
         for item in vertices_iter:
             arr = np.asarray(item, dtype=np.float32)
             if arr.ndim == 2:
+                if model_iter is not None:
+                    self.set_model(next(model_iter))
                 yield self.render_into(arr, np.empty((h, w, 3), np.uint8))
             elif arr.ndim == 3:
-                normals = self.normals(arr)
+                normals = self.normals.partial(arr, self._rest_vertices)
                 for k in range(arr.shape[0]):
+                    if model_iter is not None:
+                        self.set_model(next(model_iter))
                     yield self.render_into(arr[k], np.empty((h, w, 3), np.uint8), normals[k])
             else:
                 raise ValueError(f"expected vertices of shape (V, 3) or (T, V, 3), got {arr.shape}")

@@ -307,11 +307,11 @@ def chunk_frames(n_vertices: int, chunk: int = 64, budget: int = DEFORM_MEMORY_B
 
 
 def deformed_chunks(rig, track: ControlTrack, chunk: int = 64, life=None,
-                    face=None) -> Iterator[np.ndarray]:
+                    face=None, rotate: bool = True) -> Iterator[np.ndarray]:
     """Deform the face frame by frame in chunks: yields vertices [T<=chunk, V, 3] float32.
 
     ``life`` (a :class:`~lipmotion.face.life.LifeTrack` at the track's times) adds the
-    blinks and head motion of ``face`` on top.
+    blinks and head motion of ``face`` on top (``rotate`` False: the blinks only).
     """
     applier = None
     if life is not None and face is not None:
@@ -323,7 +323,7 @@ def deformed_chunks(rig, track: ControlTrack, chunk: int = 64, life=None,
         sub = ControlTrack(track.times[i:j], track.contractions[i:j], track.jaw_angle[i:j], track.duration)
         frames = np.asarray(rig.deform(sub), dtype=np.float32)
         if applier is not None:
-            applier.apply(frames, life.at(sub.times))
+            applier.apply(frames, life.at(sub.times), rotate=rotate)
         yield frames
 
 
@@ -414,7 +414,13 @@ def render_track(
             renderer_options["probe_vertices"] = _extreme_poses(rig, frames_track)
         try:
             with Renderer(mesh, landmarks, size=size, **renderer_options) as renderer:
-                frames = renderer.render_many(deformed_chunks(rig, frames_track, chunk, life, face))
+                models = None
+                if life is not None:  # the head turns rigidly in the renderer (cheap)
+                    from ..face.life import LifeApplier
+
+                    models = LifeApplier(face).model_matrices(life.at(times))
+                chunks = deformed_chunks(rig, frames_track, chunk, life, face, rotate=False)
+                frames = renderer.render_many(chunks, models)
                 return write_video(
                     frames, path, fps, size, audio_path=audio_path, progress=bar, crf=crf, preset=preset
                 )

@@ -1,0 +1,178 @@
+"""The default face (the bundled ICT head): parts, materials, framing, views, life in the outputs."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from lipmotion.controls import N_MUSCLES, ControlTrack, ControlVector
+from lipmotion.face.life import LifeApplier, LifeTrack, life_track
+from lipmotion.face.rig import builtin_face, load_face
+from lipmotion.render.gl import Renderer, VertexNormals
+
+SIZE = (160, 120)
+
+
+def test_the_default_face_is_the_ict_head_with_its_parts():
+    face = load_face()
+    assert face.mesh.name == "ICT FaceKit head"
+    names = set(face.mesh.part_names)
+    assert {"skin", "teeth_upper", "teeth_lower", "gums_lower", "eyes", "eyelashes",
+            "mouth_socket"} <= names
+    # the see-through shells are not in the bundle; 32 teeth are
+    assert len(face.mesh.part("teeth_upper")) + len(face.mesh.part("teeth_lower")) == 4412
+    # painted: lips redder than the skin beside them, eyes with a dark pupil, gloss on the eyes
+    lm = face.landmarks.indices
+    skin = face.mesh.vertex_colors[face.mesh.part("skin")].mean(axis=0)
+    mid = 0.5 * (face.mesh.vertices[lm["upper_lip_outer"]] + face.mesh.vertices[lm["upper_lip_inner"]])
+    lip = face.mesh.vertex_colors[np.argmin(np.linalg.norm(face.mesh.vertices - mid, axis=1))]
+    assert lip[0] / lip[1] > 1.5 * skin[0] / skin[1]
+    eyes = face.mesh.vertex_colors[face.mesh.part("eyes")]
+    assert eyes.sum(axis=1).min() < 0.05 and eyes.sum(axis=1).max() > 1.5
+    assert face.mesh.vertex_gloss[face.mesh.part("eyes")].min() == 1.0
+    assert "procedural" in str(builtin_face("procedural").mesh.name) or builtin_face(
+        "procedural").mesh.n_vertices != face.mesh.n_vertices
+
+
+def test_lower_teeth_gums_and_tongue_ride_the_jaw_upper_teeth_stay():
+    face = load_face()
+    v = face.rig.deform_frame(ControlVector(np.zeros(N_MUSCLES), 15.0))
+    moved = np.linalg.norm(v - face.mesh.vertices, axis=1)
+    for name in ("teeth_lower", "gums_lower"):
+        assert moved[face.mesh.part(name)].min() > 0.1, name
+    for name in ("teeth_upper", "gums_upper", "eyes"):
+        assert moved[face.mesh.part(name)].max() == 0.0, name
+    # rigidly: distances within the lower teeth are kept
+    lower = face.mesh.part("teeth_lower")
+    a, b = lower[0], lower[-1]
+    assert np.linalg.norm(v[a] - v[b]) == pytest.approx(
+        np.linalg.norm(face.mesh.vertices[a] - face.mesh.vertices[b]), rel=1e-9)
+
+
+def test_rounding_pushes_the_lips_forward_4_mm_with_the_jaw_open():
+    face = load_face()
+    lm = face.landmarks
+    idx = [lm.indices["upper_lip_outer"], lm.indices["lower_lip_outer"]]
+    c = np.zeros(N_MUSCLES)
+    c[0] = 1.0
+    v = face.rig.deform_frame(ControlVector(c, 8.0))
+    ahead = (v[idx] - face.mesh.vertices[idx]) @ lm.forward
+    assert ahead.mean() * 10.0 >= 4.0  # cm -> mm
+
+
+@pytest.mark.parametrize("size", [(160, 120), (192, 108)])
+@pytest.mark.parametrize("view", ["front", "three-quarter", "profile"])
+def test_the_whole_head_is_in_view(size, view):
+    face = load_face()
+    with Renderer(face.mesh, face.landmarks, size=size, view=view, antialias="none",
+                  occlusion=False) as r:
+        img = r.render()
+        bg = np.round(np.asarray(r.background) * 255).astype(int)
+        face_px = np.any(np.abs(img.astype(int) - bg) > 2, axis=2)
+        # the crown and the sides of the head leave background above and beside them
+        assert not face_px[0].any() and not face_px[:, 0].any() and not face_px[:, -1].any()
+        top = face.mesh.vertices[np.argmax(face.mesh.vertices[:, 1])]
+        y = r.project(top[None])[0, 1]
+        assert 0 < y < 0.2 * size[1]
+
+
+def test_partial_normals_equal_the_full_ones():
+    face = load_face()
+    n = VertexNormals(face.mesh.faces, face.mesh.n_vertices)
+    t = np.arange(5) / 30.0
+    c = np.linspace(0, 0.6, 5)[:, None] * np.ones((5, N_MUSCLES))
+    v = face.rig.deform(ControlTrack(t, c, np.linspace(0, 12, 5), 0.2))
+    np.testing.assert_allclose(n.partial(v, face.mesh.vertices), n(v), atol=1e-5)
+
+
+def test_a_rigid_head_motion_redraws_as_a_full_render():
+    face = load_face()
+    life = LifeTrack(np.zeros(2), np.zeros(2), np.zeros(2), np.array([0.0, 3.0]), np.array([0.0, 1.0]),
+                     np.zeros(2))
+    models = LifeApplier(face).model_matrices(life)
+    v = face.mesh.vertices
+    kw = {"size": SIZE, "antialias": "fxaa", "occlusion": False}
+    with Renderer(face.mesh, face.landmarks, **kw) as fast:
+        a = list(fast.render_many([np.stack([v, v, v])], np.stack([models[0], models[1], models[0]])))
+    with Renderer(face.mesh, face.landmarks, incremental=False, **kw) as full:
+        b = list(full.render_many([np.stack([v, v, v])], np.stack([models[0], models[1], models[0]])))
+    for k in range(3):
+        assert np.array_equal(a[k], b[k]), k
+    assert not np.array_equal(a[0], a[1]) and np.array_equal(a[0], a[2])  # it turned and came back
+
+
+def test_arkit_csv_carries_blinks_and_head_rotation(tmp_path):
+    from lipmotion.export import export
+    from lipmotion.export.base import LipSyncResult
+
+    t = np.arange(1001) / 100.0
+    jaw = 6.0 * (1 + np.sin(2 * np.pi * 4.0 * t))
+    track = ControlTrack(t, np.zeros((t.size, N_MUSCLES)), jaw, 10.0)
+    result = LipSyncResult(track, life=life_track(track, seed=0))
+    out = export(result, tmp_path / "face.arkit.csv")
+    rows = [line.split(",") for line in out.read_text().splitlines()]
+    header = rows[0]
+    values = np.array([[float(x) for x in r[2:]] for r in rows[1:]])
+    col = {n: i - 2 for i, n in enumerate(header)}
+    assert values[:, col["EyeBlinkLeft"]].max() > 0.9 and values[:, col["EyeBlinkRight"]].max() > 0.9
+    assert 0.005 < np.abs(values[:, col["HeadPitch"]]).max() < np.radians(3.01)
+    assert np.abs(values[:, col["HeadYaw"]]).max() > 0.001
+    still = export(LipSyncResult(track), tmp_path / "still.arkit.csv").read_text().splitlines()
+    assert all(float(x) == 0.0 for x in still[5].split(",")[2:][-9:])
+
+
+def test_gltf_has_blink_targets_and_a_head_rotation(tmp_path):
+    from lipmotion.export.gltf import export_gltf
+
+    from .test_export_gltf import parse_glb
+
+    face = load_face()
+    t = np.arange(301) / 30.0
+    track = ControlTrack(t, np.zeros((t.size, N_MUSCLES)), 6.0 * (1 + np.sin(8 * t)), 10.0)
+    out = tmp_path / "a.glb"
+    export_gltf(face.rig, track, out, face, life_track(track, seed=0))
+    doc, blob = parse_glb(out.read_bytes())
+    names = doc["meshes"][0]["extras"]["targetNames"]
+    assert names[-2:] == ["eyeBlink_L", "eyeBlink_R"]
+    channels = doc["animations"][0]["channels"]
+    assert {c["target"]["path"] for c in channels} == {"weights", "rotation"}
+    acc = doc["accessors"][doc["animations"][0]["samplers"][1]["output"]]
+    assert acc["type"] == "VEC4" and acc["count"] == t.size
+    view = doc["bufferViews"][acc["bufferView"]]
+    rot = np.frombuffer(blob, np.float32, acc["count"] * 4, view["byteOffset"]).reshape(-1, 4)
+    assert np.allclose(np.linalg.norm(rot, axis=1), 1.0, atol=1e-5)
+    assert rot[:, 3].min() < 0.99999  # it turns
+
+
+def test_stl_round_trip_keeps_the_landmarks_and_the_lips(tmp_path):
+    out = tmp_path / "head.stl"
+    proc = subprocess.run([sys.executable, "-m", "lipmotion", "head", "-o", str(out),
+                           "--resolution", "2000"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    lm = json.loads(out.with_name("head.landmarks.json").read_text())["landmarks"]
+    assert all(isinstance(v, list) and len(v) == 3 for v in lm.values())
+    face = load_face(out)
+    assert np.linalg.norm(face.landmarks.points["chin"] - np.asarray(lm["chin"])) < 0.05
+    m = face.rig.mouth_track(ControlTrack(np.zeros(1), np.zeros((1, N_MUSCLES)), np.full(1, 12.0), 0.0))
+    assert m.lip_gap_norm[0] > 0.1  # the jaw opens the mouth
+
+
+def test_deformation_chunks_fit_a_memory_budget():
+    from lipmotion.render.video import chunk_frames
+
+    assert chunk_frames(25_000) == 64
+    assert chunk_frames(5_000_000) == 2
+    assert chunk_frames(50_000_000) == 1
+
+
+def test_procedural_head_still_drives(tmp_path):
+    out = tmp_path / "p.png"
+    proc = subprocess.run([sys.executable, "-m", "lipmotion", "pose", "--mesh", "procedural",
+                           "--set", "jaw_angle=10", "--size", "160x120", "-o", str(out)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert out.stat().st_size > 1000

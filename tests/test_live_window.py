@@ -83,8 +83,12 @@ def test_live_run_with_window(display, face, tmp_path):
     x, rate = sf.read(sample_path(), dtype="float32")
     clip = tmp_path / "clip.wav"
     sf.write(clip, x[int(0.4 * rate):int(2.0 * rate)], rate)
-    summary = run_live(face=face, source=FileSource(clip, realtime=True), window=True,
-                       size=(320, 240), duration=3.0)
+    from lipmotion.face.rig import builtin_face
+
+    # the display loop's pace on the light procedural head (the ICT head's 48k triangles
+    # draw at 3-4 frames/s on a loaded 2-core llvmpipe host; speed is the benchmarks' job)
+    summary = run_live(face=builtin_face("procedural"), source=FileSource(clip, realtime=True),
+                       window=True, size=(320, 240), duration=3.0)
     assert summary.frames > 100
     assert summary.window_fps > 5
     assert summary.seconds < 3.0  # ended with the file

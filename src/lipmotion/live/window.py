@@ -220,9 +220,10 @@ class LiveWindow:
         glfw.make_context_current(self.window)
         self.face.rig.deform_arrays(np.asarray(controls.contractions)[None],
                                     np.array([controls.jaw_angle]), out=self._verts)
-        if self._life is not None:
+        if self._life is not None:  # blinks on the vertices, the head's turn in the renderer
             state = self._life.step(time.perf_counter(), controls.jaw_angle, controls.contractions)
-            self._applier.apply(self._verts, state)
+            self._applier.apply(self._verts, state, rotate=False)
+            self.renderer.set_model(self._applier.model_matrices(state)[0])
         self.renderer.present(self._verts[0], swap=False)
         fw, fh = glfw.get_framebuffer_size(self.window)
         self.overlay.draw(text, (fw, fh))

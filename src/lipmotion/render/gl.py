@@ -1146,7 +1146,12 @@ class Renderer:
         v = np.ascontiguousarray(vertices, dtype=np.float32)
         if v.shape != (self.n_vertices, 3):
             raise ValueError(f"vertices must have shape ({self.n_vertices}, 3), got {v.shape}")
-        n = self.normals(v) if normals is None else np.ascontiguousarray(normals, dtype=np.float32)
+        if normals is not None:
+            n = np.ascontiguousarray(normals, dtype=np.float32)
+        elif getattr(self, "_rest_vertices", None) is not None:
+            n = self.normals.partial(v[None], self._rest_vertices)[0]  # only around what moved
+        else:
+            n = self.normals(v)
         self._vbo_pos.write(v)
         self._vbo_nrm.write(n)
         self._vertices = v

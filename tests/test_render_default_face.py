@@ -1,4 +1,8 @@
-"""The default face (the bundled ICT head): parts, materials, framing, views, life in the outputs."""
+"""The default face (the bundled ICT head): parts, materials, framing, views, life in the outputs.
+
+Named to run after test_live_window: a process that made an EGL context before opening a GLX
+window is ended by Mesa (exit 1, no report), so the window tests run before any renderer.
+"""
 
 from __future__ import annotations
 

@@ -147,7 +147,7 @@ def _paint(v: np.ndarray, part: np.ndarray, names: tuple[str, ...], lip_outer: n
         centre = _sphere_centre(v[ball])
         r = np.linalg.norm(v[sel] - centre, axis=1)
         t = np.clip((r - r.min()) / max(float(np.ptp(r)), 1e-9), 0, 1)
-        fade = np.clip((t - 0.08) / 0.35, 0, 1)[:, None]
+        fade = np.clip((t - 0.04) / 0.22, 0, 1)[:, None]
         colors[sel] = _LASH * (1 - fade) + _SKIN * fade
     # eyes: sclera, iris, a dark limbal ring, pupil, by the angle from each eye's axis
     eyes = np.flatnonzero(part == names.index("eyes"))

@@ -9,26 +9,33 @@ the right, offsets in units of W from the landmark named:
 ============================== ============================ =====================================
 muscle                         insertion v2                 attachment v1 (on the face, 0.1 W deep)
 ============================== ============================ =====================================
-risorius                       mouth corner                 corner + (0.65 s, -0.05): sideways, back
-levator labii superioris       upper lip, x = 0.2 s         upper lip + (0.45 s, +0.85): below the eye
-depressor labii inferioris     lower lip, x = 0.2 s         lower lip + (0.35 s, -0.6): the jaw below
-zygomaticus major              mouth corner                 corner + (0.6 s, +0.85): the cheekbone
-depressor anguli oris          mouth corner                 corner + (0.3 s, -0.75): jaw, down-out
+risorius                       mouth corner                 corner + (0.32 s, -0.40): sideways, down
+levator labii superioris       upper lip, x = 0.49 s        insertion + (0.08 s, +1.68): beside the nose
+depressor labii inferioris     lower lip, x = 0.28 s        insertion + (0.05 s, -0.79): the jaw below
+zygomaticus major              mouth corner                 corner + (0.91 s, +1.64): the cheekbone
+depressor anguli oris          mouth corner                 corner + (0.04 s, -0.64): the jaw below
 ============================== ============================ =====================================
 
 Each linear muscle: R_s = |v2 - v1| (the insertion moves most), R_f = R_s + 0.3 W,
-Omega 22-25 degrees, strength (k at full contraction) 0.12-0.14 W, fading out
-0.12-0.35 W behind its line. Levator labii superioris acts on the upper lip only
+Omega 16-37 degrees, strength (k at full contraction) 0.10-0.30 W, fading out
+0.12-0.35 W behind its line. The attachments, zones and strengths were fitted
+once to ICT's artist shapes (docs/face-model.md), as were the sphincter's and
+the jaw tissue's numbers below. Levator labii superioris acts on the upper lip only
 and depressor labii inferioris on the lower lip only (:class:`~lipmotion.face.jaw.LipSplit`).
-The orbicularis oris ellipse is centred on the mouth with l_x = 0.8 W (the corners
-sit inside it, so it narrows the mouth) and l_y about 2.2 times the lip height.
+The orbicularis oris ellipse is centred on the mouth with l_x = 1.42 W (the corners
+sit inside it, so it narrows the mouth) and l_y = 0.425 W; it also pushes the lips
+forward and rolls their edges out (docs/face-model.md).
 The jaw pivot is 1.9 W (about 95 mm) behind the lips and 0.75 W (about 37 mm)
 above them (FACE.md: 90-100 mm behind, 30-45 mm above), its axis along the
-subject's left. Every number lands in the rig JSON, where it can be edited.
+subject's left; the tissue over the jaw follows it less with depth, sideways and
+past the chin. Every number lands in the rig JSON, where it can be edited.
 
 Separate parts of the mesh that carry no landmark (teeth, tongue, eyes, ears as
 their own surfaces) are not moved by the muscles and follow the jaw rigidly or
-not at all (the jaw weight averaged over the part, rounded).
+not at all (:meth:`~lipmotion.face.jaw.Jaw.part_weight`: below the lip line within
+the jaw's reach). A mesh with named parts (``Mesh.part_names``, the ICT head) moves
+them by name: lower teeth, gums and tongue ride the jaw, the mouth socket follows
+the jaw's field, everything else stays.
 
 Deformation: each muscle's displacement is linear in its contraction and the
 blended jaw rotation is ``sin(theta) a + (1 - cos(theta)) b`` per vertex, so the
@@ -71,12 +78,23 @@ _DENSE_FRACTION = 0.6
 # name stem -> (insertion anchor, insertion offset (x, y), attachment offset (x, y) from
 # the insertion, zone angle (deg), strength (W), side)
 _LINEAR_LAYOUT: dict[str, tuple[str, tuple[float, float], tuple[float, float], float, float, str]] = {
-    "risorius": ("corner", (0.0, 0.0), (0.65, -0.05), 25.0, 0.14, "both"),
-    "levator_labii_superioris": ("upper", (0.2, -0.02), (0.25, 0.85), 25.0, 0.12, "upper"),
-    "depressor_labii_inferioris": ("lower", (0.2, 0.02), (0.15, -0.6), 25.0, 0.12, "lower"),
-    "zygomaticus_major": ("corner", (0.0, 0.0), (0.6, 0.85), 22.0, 0.14, "both"),
-    "depressor_anguli_oris": ("corner", (0.0, 0.0), (0.3, -0.75), 22.0, 0.12, "both"),
+    "risorius": ("corner", (0.0, 0.0), (0.32, -0.40), 36.0, 0.145, "both"),
+    "levator_labii_superioris": ("upper", (0.49, -0.15), (0.08, 1.68), 27.0, 0.146, "upper"),
+    "depressor_labii_inferioris": ("lower", (0.28, 0.085), (0.05, -0.79), 36.5, 0.137, "lower"),
+    "zygomaticus_major": ("corner", (0.0, 0.0), (0.91, 1.64), 16.5, 0.30, "both"),
+    "depressor_anguli_oris": ("corner", (0.0, 0.0), (0.04, -0.64), 31.5, 0.103, "both"),
 }
+# The orbicularis oris (docs/face-model.md): ellipse semi-axes, in-plane pull, core radius,
+# forward push of the lips and the funnel's lip roll in W; push_inner/outer in ellipse radii.
+# Fitted once to ICT's artist pucker and funnel on its neutral head (benchmarks/face_fidelity.py).
+_SPHINCTER = {"semi_x": 1.42, "semi_y": 0.425, "pull": 0.178, "core": 0.54, "push": 0.209,
+              "push_inner": 0.10, "push_outer": 1.45, "roll": 0.018, "roll_height": 0.093}
+# The jaw's soft tissue (docs/face-model.md): depth fade behind the stomion (W), reach past
+# the chin (units of the chin's distance from the axis), lateral fall-off (W) to a floor, and
+# the share of the motion above the lip line; fitted once to ICT's artist jawOpen.
+_JAW = {"back_start": 0.10, "back_end": 1.82, "reach_start": 0.945, "reach_end": 1.166,
+        "lateral_start": 0.21, "lateral_fade": 0.87, "lateral_floor": 0.49, "upper_share": 0.04,
+        "upper_height": 0.5}
 _ZONE_BEYOND = 0.3  # R_f - R_s, W
 _ATTACH_DEPTH = 0.1  # attachments lie this far under the skin, W
 _DEPTH_START, _DEPTH_END = 0.12, 0.35  # depth limit of every zone, W
@@ -98,6 +116,19 @@ def _components(mesh: Mesh) -> np.ndarray:
     cols = np.concatenate([f[:, 1], f[:, 2]])
     g = sp.coo_matrix((np.ones(rows.size), (rows, cols)), shape=(mesh.n_vertices,) * 2)
     return connected_components(g, directed=False)[1]
+
+
+#: Named mesh parts (``Mesh.part_names``) that follow the jaw rigidly.
+JAW_PARTS = frozenset({"teeth_lower", "gums_lower", "tongue"})
+#: Named parts whose vertices follow the jaw by the smooth jaw field (the mouth's lining).
+BLENDED_PARTS = frozenset({"mouth_socket"})
+
+
+def _skin_mask(mesh: Mesh, landmarks: Landmarks, label: np.ndarray) -> np.ndarray:
+    """Vertices the muscles act on: the part named "skin", else the surfaces with landmarks."""
+    if mesh.part_labels is not None and "skin" in mesh.part_names:
+        return mesh.part_labels == mesh.part_names.index("skin")
+    return np.isin(label, np.unique(label[list(landmarks.indices.values())]))
 
 
 @dataclass(frozen=True, eq=False)
@@ -179,26 +210,34 @@ class Rig:
 
         # separate parts without landmarks (teeth, eyes, ...)
         label = _components(mesh)
-        skin_labels = np.unique(label[list(self.landmarks.indices.values())])
-        parts = ~np.isin(label, skin_labels)
+        parts = ~_skin_mask(mesh, self.landmarks, label)
         setv("parts", parts)
 
         lower = self.split.lower_weight(points, side)
         setv("lower", lower)
         w = self.jaw.weights(points, lower)
-        if parts.any():
-            part_labels = label[parts]
-            uniq, inv = np.unique(part_labels, return_inverse=True)
-            mean_w = np.bincount(inv, weights=w[parts]) / np.bincount(inv)
+        if mesh.part_labels is not None:
+            # named parts move by their anatomy: lower teeth, gums and tongue ride the jaw,
+            # the upper ones and the eyes stay, the mouth socket stretches with it
             w = w.copy()
-            w[parts] = np.round(mean_w)[inv]
+            for name in mesh.part_names:
+                idx = mesh.part(name)
+                if name in JAW_PARTS:
+                    w[idx] = 1.0
+                elif name != "skin" and name not in BLENDED_PARTS:
+                    w[idx] = 0.0
+        elif parts.any():
+            w = w.copy()
+            for lab in np.unique(label[parts]):
+                idx = np.flatnonzero(label == lab)
+                w[idx] = self.jaw.part_weight(points[idx], lower[idx])
         setv("jaw_weights", w)
 
         # the 14 basis fields on all vertices, float64
         fields = np.zeros((N_BASIS, mesh.n_vertices, 3))
         fields[0] = points
         skin = ~parts
-        fields[1][skin] = self.sphincter.displacement(points[skin])
+        fields[1][skin] = self.sphincter.displacement(points[skin], 1.0, side[skin])
         for i, m in enumerate(self.muscles, start=2):
             fields[i][skin] = m.displacement(points[skin], 1.0, lower[skin])
         jaw_a, jaw_b = self.jaw.basis(points, w)
@@ -264,8 +303,7 @@ class Rig:
         curvature = max(-corner_depth, 0.0) / half**2
 
         # the visible skin, for placing points on the face
-        label = _components(mesh)
-        skin = np.isin(label, np.unique(label[list(lm.indices.values())]))
+        skin = _skin_mask(mesh, lm, _components(mesh))
         skin_local = (mesh.vertices[skin] - stomion) @ frame.T
 
         def on_face(x: float, y: float, depth: float) -> np.ndarray:
@@ -306,12 +344,15 @@ class Rig:
                 outward=fwd, depth_start=_DEPTH_START * width, depth_end=_DEPTH_END * width,
             ))
 
-        lip_height = max(pts["upper_lip_outer"][1], -pts["lower_lip_outer"][1], 0.0)
         sphincter = Sphincter(
             centre=world((centre_x, 0.0, 0.0)), axis_x=left, axis_y=up, forward=fwd,
-            semi_x=0.8 * width, semi_y=float(np.clip(2.2 * lip_height, 0.3 * width, 0.6 * width)),
-            strength=0.35 * width, protrusion=0.45, core_radius=0.5 * width,
-            curvature=curvature, depth_start=_DEPTH_START * width, depth_end=_DEPTH_END * width,
+            semi_x=_SPHINCTER["semi_x"] * width, semi_y=_SPHINCTER["semi_y"] * width,
+            strength=_SPHINCTER["pull"] * width, protrusion=0.0,
+            core_radius=_SPHINCTER["core"] * width, curvature=curvature,
+            depth_start=_DEPTH_START * width, depth_end=_DEPTH_END * width,
+            push=_SPHINCTER["push"] * width, push_inner=_SPHINCTER["push_inner"],
+            push_outer=_SPHINCTER["push_outer"], roll=_SPHINCTER["roll"] * width,
+            roll_height=_SPHINCTER["roll_height"] * width,
         )
         split = LipSplit(
             origin=stomion, left=left, up=up, band=0.12 * width, slit_offset=0.14 * width,
@@ -325,8 +366,11 @@ class Rig:
         r_chin = float(jaw_probe.distance_to_axis(lm.points["chin"])[0])
         jaw = Jaw(
             pivot=pivot, axis=axis, origin=stomion, forward=fwd,
-            back_start=1.4 * width, back_end=2.2 * width,
-            reach_start=1.08 * r_chin, reach_end=1.45 * r_chin,
+            back_start=_JAW["back_start"] * width, back_end=_JAW["back_end"] * width,
+            reach_start=_JAW["reach_start"] * r_chin, reach_end=_JAW["reach_end"] * r_chin,
+            lateral_start=_JAW["lateral_start"] * width, lateral_fade=_JAW["lateral_fade"] * width,
+            lateral_floor=_JAW["lateral_floor"], upper_share=_JAW["upper_share"],
+            upper_height=_JAW["upper_height"] * width,
         )
         return cls(mesh, lm, width, tuple(muscles), sphincter, split, jaw)
 
@@ -457,7 +501,9 @@ class Rig:
             "axis_y": vec(s.axis_y), "forward": vec(s.forward), "semi_x": s.semi_x,
             "semi_y": s.semi_y, "strength": s.strength, "protrusion": s.protrusion,
             "core_radius": s.core_radius, "curvature": s.curvature,
-            "depth_start": s.depth_start, "depth_end": s.depth_end,
+            "depth_start": s.depth_start, "depth_end": s.depth_end, "push": s.push,
+            "push_inner": s.push_inner, "push_outer": s.push_outer, "roll": s.roll,
+            "roll_height": s.roll_height,
         }
         sp, j = self.split, self.jaw
         return {
@@ -478,6 +524,9 @@ class Rig:
                 "pivot": vec(j.pivot), "axis": vec(j.axis), "origin": vec(j.origin),
                 "forward": vec(j.forward), "back_start": j.back_start, "back_end": j.back_end,
                 "reach_start": j.reach_start, "reach_end": j.reach_end,
+                "lateral_start": j.lateral_start, "lateral_fade": j.lateral_fade,
+                "lateral_floor": j.lateral_floor, "upper_share": j.upper_share,
+                "upper_height": j.upper_height,
             },
             "max_displacement": self.max_displacement,
         }
@@ -563,6 +612,8 @@ class Rig:
             curvature=r.num(d, "curvature", ctx),
             depth_start=r.num(d, "depth_start", ctx, allow_inf=True),
             depth_end=r.num(d, "depth_end", ctx, allow_inf=True),
+            **{k: r.num(d, k, ctx) for k in ("push", "push_inner", "push_outer", "roll",
+                                             "roll_height") if k in d},
         )
         ctx = "lip_split"
         d = r.obj(r.get(data, ctx, ""), ctx)
@@ -582,6 +633,8 @@ class Rig:
             origin=r.vec(d, "origin", ctx), forward=r.vec(d, "forward", ctx, unit=True),
             back_start=r.num(d, "back_start", ctx), back_end=r.num(d, "back_end", ctx),
             reach_start=r.num(d, "reach_start", ctx), reach_end=r.num(d, "reach_end", ctx),
+            **{k: r.num(d, k, ctx) for k in ("lateral_start", "lateral_fade", "lateral_floor",
+                                             "upper_share", "upper_height") if k in d},
         )
         return cls(mesh, landmarks, face_size, tuple(muscles), sphincter, split, jaw)
 
@@ -676,11 +729,20 @@ class Face:
     mesh : Mesh
     landmarks : Landmarks
     rig : Rig
+    shapes : dict[str, tuple[ndarray, ndarray]]
+        Extra artist-made shapes the face has, as (vertex indices, displacements
+        at full weight): the ICT head's ``eyeBlink_L`` / ``eyeBlink_R``. Empty for
+        other meshes (they do not blink).
     """
 
     mesh: Mesh
     landmarks: Landmarks
     rig: Rig
+    shapes: dict = field(default_factory=dict)
+
+
+#: Names ``--mesh`` accepts for the bundled faces (a file of that name wins).
+BUILTIN_FACES = ("ict", "procedural")
 
 
 def landmarks_beside(mesh_path: str | os.PathLike) -> Path:
@@ -699,68 +761,26 @@ def _builtin_head():
     return build_head()
 
 
-@functools.lru_cache(maxsize=1)
-def _default_face() -> Face:
-    face = _read_face_cache()
-    if face is None:
+@functools.lru_cache(maxsize=2)
+def builtin_face(name: str = "ict") -> Face:
+    """A bundled face, rigged from its landmarks (cached per process).
+
+    ``"ict"``: the ICT FaceKit head (the default; :mod:`lipmotion.face.ict`);
+    ``"procedural"``: the stylised head this code generates (:mod:`lipmotion.face.head`).
+    """
+    if name == "ict":
+        from .ict import load_ict_head
+
+        head = load_ict_head()
+        return Face(head.mesh, head.landmarks, Rig.fit(head.mesh, head.landmarks), dict(head.shapes))
+    if name == "procedural":
         head = _builtin_head()
-        face = Face(head.mesh, head.landmarks, Rig.fit(head.mesh, head.landmarks))
-        _write_face_cache(face)
-    return face
+        return Face(head.mesh, head.landmarks, Rig.fit(head.mesh, head.landmarks))
+    raise LipmotionError(f"unknown built-in face {name!r}; use one of {', '.join(BUILTIN_FACES)}")
 
 
-def _face_cache_path() -> Path | None:
-    """Where the fitted built-in face is cached between processes (building and fitting it
-    takes a second or more, most of a short file's analysis), keyed by the code that builds it;
-    None when ``LIPMOTION_CACHE`` is ``off``. Default folder: ``$XDG_CACHE_HOME/lipmotion``."""
-    import hashlib
-    import sys
-
-    folder = os.environ.get("LIPMOTION_CACHE", "")
-    if folder.lower() in ("off", "0", "no"):
-        return None
-    if not folder:
-        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-        folder = os.path.join(base, "lipmotion")
-    code = hashlib.sha256(f"{sys.version_info[:2]} {np.__version__}".encode())
-    here = Path(__file__).resolve().parent
-    for source in sorted(here.glob("*.py")) + [here.parent / "controls.py"]:
-        code.update(source.read_bytes())
-    return Path(folder) / f"builtin-face-{code.hexdigest()[:16]}.pickle"
-
-
-def _read_face_cache() -> Face | None:
-    import pickle
-
-    try:
-        path = _face_cache_path()
-        if path is None or not path.is_file():
-            return None
-        with open(path, "rb") as f:
-            face = pickle.load(f)
-        return face if isinstance(face, Face) else None
-    except Exception:  # a damaged or foreign cache is rebuilt
-        return None
-
-
-def _write_face_cache(face: Face) -> None:
-    import contextlib
-    import pickle
-    import tempfile
-
-    with contextlib.suppress(OSError):
-        path = _face_cache_path()
-        if path is None:
-            return
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-        try:
-            with os.fdopen(fd, "wb") as f:
-                pickle.dump(face, f, protocol=pickle.HIGHEST_PROTOCOL)
-            os.replace(tmp, path)  # atomic: concurrent processes never read half a file
-        finally:
-            with contextlib.suppress(FileNotFoundError):
-                os.unlink(tmp)
+def _default_face() -> Face:
+    return builtin_face("ict")
 
 
 def load_face(
@@ -773,9 +793,9 @@ def load_face(
     Parameters
     ----------
     mesh_path : path-like, optional
-        A face mesh (:func:`~lipmotion.face.mesh.load_mesh`); None = the
-        built-in head (:func:`lipmotion.face.head.build_head`, built once per
-        process).
+        A face mesh (:func:`~lipmotion.face.mesh.load_mesh`); None or "ict" =
+        the bundled ICT head, "procedural" = the generated head
+        (:func:`builtin_face`, built once per process).
     landmarks_path : path-like, optional
         A landmark JSON; default: ``<mesh>.landmarks.json`` beside the mesh if it
         exists, else the landmarks found on the mesh
@@ -789,21 +809,27 @@ def load_face(
     -------
     Face
     """
-    if mesh_path is None and landmarks_path is None and rig_path is None:
-        return _default_face()
+    builtin = None
     if mesh_path is None:
-        head = _default_face()
+        builtin = "ict"
+    elif str(mesh_path) in BUILTIN_FACES and not Path(mesh_path).exists():
+        builtin = str(mesh_path)
+    if builtin is not None and landmarks_path is None and rig_path is None:
+        return builtin_face(builtin)
+    if builtin is not None:
+        head = builtin_face(builtin)
         mesh, landmarks = head.mesh, head.landmarks
     else:
         mesh = load_mesh(mesh_path)
         landmarks = None
         if landmarks_path is None and landmarks_beside(mesh_path).is_file():
             landmarks_path = landmarks_beside(mesh_path)
+    shapes = dict(builtin_face(builtin).shapes) if builtin is not None else {}
     if rig_path is not None:
         rig = Rig.load(rig_path, mesh)
-        return Face(mesh, rig.landmarks, rig)
+        return Face(mesh, rig.landmarks, rig, shapes)
     if landmarks_path is not None:
         landmarks = load_landmarks(landmarks_path, mesh)
     elif landmarks is None:
         landmarks = find_landmarks(mesh)
-    return Face(mesh, landmarks, Rig.fit(mesh, landmarks))
+    return Face(mesh, landmarks, Rig.fit(mesh, landmarks), shapes)

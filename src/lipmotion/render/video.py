@@ -374,12 +374,35 @@ def frame_times(duration: float, fps: float) -> np.ndarray:
     return np.arange(n) / float(fps)
 
 
-def deformed_chunks(rig, track: ControlTrack, chunk: int = 64) -> Iterator[np.ndarray]:
-    """Deform the face frame by frame in chunks: yields vertices [T<=chunk, V, 3] float32."""
+#: Memory the deformed frames of one chunk may take (vertices, normals and a copy), bytes.
+DEFORM_MEMORY_BUDGET = 500_000_000
+
+
+def chunk_frames(n_vertices: int, chunk: int = 64, budget: int = DEFORM_MEMORY_BUDGET) -> int:
+    """Frames to deform at once: at most ``chunk``, within ``budget`` bytes whatever V is."""
+    per_frame = max(int(n_vertices), 1) * 3 * 4 * 3  # float32 positions, normals, a temporary
+    return int(max(1, min(int(chunk), budget // per_frame)))
+
+
+def deformed_chunks(rig, track: ControlTrack, chunk: int = 64, life=None,
+                    face=None, rotate: bool = True) -> Iterator[np.ndarray]:
+    """Deform the face frame by frame in chunks: yields vertices [T<=chunk, V, 3] float32.
+
+    ``life`` (a :class:`~lipmotion.face.life.LifeTrack` at the track's times) adds the
+    blinks and head motion of ``face`` on top (``rotate`` False: the blinks only).
+    """
+    applier = None
+    if life is not None and face is not None:
+        from ..face.life import LifeApplier
+
+        applier = LifeApplier(face)
     for i in range(0, track.n_frames, chunk):
         j = min(i + chunk, track.n_frames)
         sub = ControlTrack(track.times[i:j], track.contractions[i:j], track.jaw_angle[i:j], track.duration)
-        yield np.asarray(rig.deform(sub), dtype=np.float32)
+        frames = np.asarray(rig.deform(sub), dtype=np.float32)
+        if applier is not None:
+            applier.apply(frames, life.at(sub.times), rotate=rotate)
+        yield frames
 
 
 class _Bar:
@@ -417,6 +440,7 @@ def render_track(
     chunk: int = 64,
     crf: int = DEFAULT_CRF,
     preset: str = DEFAULT_PRESET,
+    life=None,
     **renderer_options,
 ) -> VideoInfo:
     """Render a face driven by a control track to an MP4 file.
@@ -441,9 +465,12 @@ def render_track(
     quiet : bool
         No progress bar (there is one only when stderr is a terminal).
     chunk : int
-        Frames deformed at once (bounds memory: chunk * V * 12 bytes).
+        Frames deformed at once, at most (bounds memory: chunk * V * 12 bytes; fewer
+        when that would pass :data:`DEFORM_MEMORY_BUDGET`, :func:`chunk_frames`).
     crf, preset : int, str
         x264 quality and speed (see :func:`write_video`).
+    life : LifeTrack, optional
+        Blinks and head motion (:func:`lipmotion.face.life.life_track`); None: a still head.
     **renderer_options
         Passed to :class:`~lipmotion.render.gl.Renderer` (samples, view, zoom,
         background, ...).
@@ -451,6 +478,7 @@ def render_track(
     from .gl import Renderer
 
     mesh, landmarks, rig = _unpack_face(face)
+    chunk = chunk_frames(mesh.n_vertices, chunk)
     # the audio, when there is one, decides the clip's length (the track is held at its ends)
     duration = media_duration(audio_path) if audio_path is not None else track.duration
     times = frame_times(duration, fps)
@@ -464,7 +492,13 @@ def render_track(
             renderer_options["probe_vertices"] = _extreme_poses(rig, frames_track)
         try:
             with Renderer(mesh, landmarks, size=size, **renderer_options) as renderer:
-                frames = renderer.render_many(deformed_chunks(rig, frames_track, chunk))
+                models = None
+                if life is not None:  # the head turns rigidly in the renderer (cheap)
+                    from ..face.life import LifeApplier
+
+                    models = LifeApplier(face).model_matrices(life.at(times))
+                chunks = deformed_chunks(rig, frames_track, chunk, life, face, rotate=False)
+                frames = renderer.render_many(chunks, models)
                 return write_video(
                     frames, path, fps, size, audio_path=audio_path, progress=bar, crf=crf, preset=preset
                 )

@@ -24,6 +24,7 @@ from lipmotion.export import (
     format_names,
     get_writer,
     mouth_cues,
+    rhubarb,
 )
 from lipmotion.face.measures import MouthTrack
 
@@ -414,3 +415,65 @@ def test_a_failing_export_leaves_no_file(tmp_path):
 def test_export_into_a_missing_folder_is_a_clear_error(tmp_path):
     with pytest.raises(LipmotionError, match="does not exist"):
         export(standard(), tmp_path / "nope" / "cues.tsv")
+
+
+def _closest(runs, i):
+    def key(j):
+        same_kind = rhubarb._kind(runs[j][0]) == rhubarb._kind(runs[i][0])
+        return (not same_kind, rhubarb.EFFORT_ORDER[runs[i][0]].index(runs[j][0]), -runs[j][1], j)
+
+    return min((j for j in (i - 1, i + 1) if 0 <= j < len(runs)), key=key)
+
+
+def _quadratic_remove_short_cues(runs: list[list], min_cs: int, leave_pauses: bool = False) -> list[list]:
+    """The timing step as first written (a list scanned again per cue): the oracle."""
+    runs = rhubarb._join(runs)
+    while len(runs) > 1:
+        # an inner pause (X between two shapes) is left to the pause step
+        short = [
+            i
+            for i, r in enumerate(runs)
+            if r[1] < min_cs and (not leave_pauses or r[0] != "X" or i in (0, len(runs) - 1))
+        ]
+        if not short:
+            break
+        i = min(short, key=lambda k: (runs[k][1], k))
+        shape, d = runs[i]
+        kind = rhubarb._kind(shape)
+        neighbour_kinds = {rhubarb._kind(runs[j][0]) for j in (i - 1, i + 1) if 0 <= j < len(runs)}
+        if kind != "idle" and kind not in neighbour_kinds:
+            # a closure or an opening of its own: lengthen it if the neighbours can spare time;
+            # a lip closure (P B M) takes it whatever they keep, the mouth must show it
+            need = min_cs - d
+            keep = 0 if kind == "closed" else min_cs
+            left_spare = runs[i - 1][1] - keep if i > 0 else 0
+            right_spare = runs[i + 1][1] - keep if i + 1 < len(runs) else 0
+            take_left = max(0, min(need, rhubarb.MAX_EXTENSION_CS, left_spare))
+            take_right = max(0, min(need - take_left, right_spare))
+            # a closure grows by what its neighbours have, even short of min_cs (then again)
+            if take_left + take_right == need or (kind == "closed" and take_left + take_right):
+                if take_left:
+                    runs[i - 1][1] -= take_left
+                if take_right:
+                    runs[i + 1][1] -= take_right
+                runs[i][1] += take_left + take_right
+                runs = rhubarb._join(runs)
+                continue
+        j = _closest(runs, i)
+        runs[j][1] += d
+        del runs[i]
+        runs = rhubarb._join(runs)
+    return runs
+
+
+def test_the_timing_step_settles_cues_as_the_list_scan_did():
+    """The heap and linked list give exactly the cues of the quadratic list scan they replaced."""
+    rng = np.random.default_rng(1)
+    for _ in range(800):
+        runs = [[str(rng.choice(list("ABCDEFGHX"))), int(rng.integers(1, 15))]
+                for _ in range(int(rng.integers(1, 60)))]
+        for leave_pauses in (False, True):
+            for min_cs in (7, 3):
+                expected = _quadratic_remove_short_cues([list(r) for r in runs], min_cs, leave_pauses)
+                got = rhubarb._remove_short_cues([list(r) for r in runs], min_cs, leave_pauses)
+                assert got == expected, (runs, leave_pauses, min_cs)

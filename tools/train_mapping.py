@@ -54,7 +54,10 @@ Everything is seeded: a rerun builds the same training frames to the last bit, a
 machine and libraries the same files. Elsewhere float32 rounding differs and L-BFGS takes another
 path to the same loss, so ``--check`` compares what the networks do, not their weights: on the
 bundled sample the jaw within :data:`CHECK_JAW_DEG` of the shipped mapping's, r >=
-:data:`CHECK_JAW_R`.
+:data:`CHECK_JAW_R`. The files shipped now were trained at commit ``f789dc6``, before
+speechocean762 and the labiodental output were added here; until they are retrained,
+``--check`` reports how far this script's networks are from them (run ``--check`` at
+``f789dc6`` to rebuild those).
 """
 
 from __future__ import annotations

@@ -101,6 +101,7 @@ Files (Rhubarb's exporters, ``rhubarb/src/exporters``)
 
 from __future__ import annotations
 
+import heapq
 import math
 from dataclasses import dataclass
 from typing import ClassVar, NamedTuple
@@ -301,57 +302,112 @@ def _join(runs: list[list]) -> list[list]:
     return out
 
 
-def _closest_neighbour(runs: list[list], i: int) -> int:
-    """Index of the neighbour run ``i`` should join: same kind first, then least effort."""
-    cands = [j for j in (i - 1, i + 1) if 0 <= j < len(runs)]
-    shape = runs[i][0]
-
-    def key(j: int):
-        same_kind = _kind(runs[j][0]) == _kind(shape)
-        return (not same_kind, EFFORT_ORDER[shape].index(runs[j][0]), -runs[j][1], j)
-
-    return min(cands, key=key)
-
-
 def _remove_short_cues(runs: list[list], min_cs: int, leave_pauses: bool = False) -> list[list]:
-    """Step 1 of the timing: no cue shorter than ``min_cs`` (see the module docstring)."""
+    """Step 1 of the timing: no cue shorter than ``min_cs`` (see the module docstring).
+
+    The shortest short cue (the leftmost of equals) is settled first, again and again; the runs
+    are a linked list with a heap of the short ones, so a recording's n cues take O(n log n).
+    """
     runs = _join(runs)
-    while len(runs) > 1:
-        # an inner pause (X between two shapes) is left to the pause step
-        short = [
-            i
-            for i, r in enumerate(runs)
-            if r[1] < min_cs and (not leave_pauses or r[0] != "X" or i in (0, len(runs) - 1))
-        ]
-        if not short:
-            break
-        i = min(short, key=lambda k: (runs[k][1], k))
-        shape, d = runs[i]
-        kind = _kind(shape)
-        neighbour_kinds = {_kind(runs[j][0]) for j in (i - 1, i + 1) if 0 <= j < len(runs)}
+    n = len(runs)
+    if n < 2:
+        return runs
+    shape = [r[0] for r in runs]
+    dur = [r[1] for r in runs]
+    prev = list(range(-1, n - 1))
+    nxt = list(range(1, n)) + [-1]
+    alive = [True] * n
+    version = [0] * n
+    ends = [0, n - 1]  # the first and the last live run
+    count = n
+    heap = [(dur[i], i, 0) for i in range(n) if dur[i] < min_cs]
+    heapq.heapify(heap)
+
+    def push(i: int) -> None:
+        version[i] += 1
+        if alive[i] and dur[i] < min_cs:
+            heapq.heappush(heap, (dur[i], i, version[i]))
+
+    def remove(i: int) -> None:
+        nonlocal count
+        p, q = prev[i], nxt[i]
+        alive[i] = False
+        count -= 1
+        if p != -1:
+            nxt[p] = q
+        else:
+            ends[0] = q
+        if q != -1:
+            prev[q] = p
+        else:
+            ends[1] = p
+        for k in (p, q):  # a run that became the first or the last may now be settled
+            if k != -1:
+                push(k)
+
+    def settle(i: int) -> None:
+        """Drop ``i`` if it is empty, or join it with equal neighbours (the left one stays)."""
+        if dur[i] <= 0:
+            p, q = prev[i], nxt[i]
+            remove(i)
+            if p != -1 and q != -1 and shape[p] == shape[q]:
+                dur[p] += dur[q]
+                remove(q)
+                push(p)
+            return
+        p = prev[i]
+        if p != -1 and shape[p] == shape[i]:
+            dur[p] += dur[i]
+            remove(i)
+            i = p
+        q = nxt[i]
+        if q != -1 and shape[q] == shape[i]:
+            dur[i] += dur[q]
+            remove(q)
+        push(i)
+
+    while count > 1 and heap:
+        d, i, v = heapq.heappop(heap)
+        if not alive[i] or v != version[i] or d >= min_cs:
+            continue
+        p, q = prev[i], nxt[i]
+        if leave_pauses and shape[i] == "X" and p != -1 and q != -1:
+            continue  # an inner pause: pushed again if it becomes the first or the last
+        kind = _kind(shape[i])
+        neighbour_kinds = {_kind(shape[j]) for j in (p, q) if j != -1}
         if kind != "idle" and kind not in neighbour_kinds:
             # a closure or an opening of its own: lengthen it if the neighbours can spare time;
             # a lip closure (P B M) takes it whatever they keep, the mouth must show it
             need = min_cs - d
             keep = 0 if kind == "closed" else min_cs
-            left_spare = runs[i - 1][1] - keep if i > 0 else 0
-            right_spare = runs[i + 1][1] - keep if i + 1 < len(runs) else 0
+            left_spare = dur[p] - keep if p != -1 else 0
+            right_spare = dur[q] - keep if q != -1 else 0
             take_left = max(0, min(need, MAX_EXTENSION_CS, left_spare))
             take_right = max(0, min(need - take_left, right_spare))
             # a closure grows by what its neighbours have, even short of min_cs (then again)
             if take_left + take_right == need or (kind == "closed" and take_left + take_right):
-                if take_left:
-                    runs[i - 1][1] -= take_left
-                if take_right:
-                    runs[i + 1][1] -= take_right
-                runs[i][1] += take_left + take_right
-                runs = _join(runs)
+                dur[i] += take_left + take_right
+                push(i)
+                for j, take in ((p, take_left), (q, take_right)):
+                    if take:
+                        dur[j] -= take
+                        settle(j)
                 continue
-        j = _closest_neighbour(runs, i)
-        runs[j][1] += d
-        del runs[i]
-        runs = _join(runs)
-    return runs
+
+        # join the neighbour of the same kind, else the least effort, else the longer, else the left
+        order = EFFORT_ORDER[shape[i]]
+        j = min((k for k in (p, q) if k != -1),
+                key=lambda k, kind=kind, order=order: (_kind(shape[k]) != kind, order.index(shape[k]),
+                                                       -dur[k], k))
+        dur[j] += d
+        remove(i)
+        settle(j)
+    out = []
+    i = ends[0]
+    while i != -1:
+        out.append([shape[i], dur[i]])
+        i = nxt[i]
+    return out
 
 
 def cue_runs(shapes: list[str], extended_shapes: str | None = DEFAULT_EXTENDED_SHAPES) -> list[list]:

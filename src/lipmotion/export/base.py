@@ -160,9 +160,9 @@ class LipState:
         edges = np.flatnonzero(np.diff(speaking.astype(np.int8)))
         starts, ends = edges[speaking[edges]] + 1, edges[~speaking[edges]] + 1  # rest runs
         for a in starts:
-            b = ends[ends > a]
-            if b.size and (b[0] - a) * dt < IDLE_MIN_S:
-                speaking[a:b[0]] = True
+            k = int(np.searchsorted(ends, a, side="right"))  # the rest's end, if speech follows
+            if k < ends.size and (ends[k] - a) * dt < IDLE_MIN_S:
+                speaking[a:ends[k]] = True
         return speaking
 
     def lips_closed(self) -> np.ndarray:
@@ -170,7 +170,7 @@ class LipState:
 
         Speaking frames (:attr:`speaking`) whose opening is at most :data:`CLOSED_GAP` face sizes or
         :data:`CLOSED_SHARE` of the recording's open mouth (the 95th percentile of the
-        opening over active frames), whichever is larger: a short bilabial that the
+        opening over speaking frames), whichever is larger: a short bilabial that the
         mouth closes to within 15 % of its open gap is a closure, as the eye reads it.
         """
         opening, speaking = self.opening, self.speaking

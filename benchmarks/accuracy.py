@@ -410,9 +410,14 @@ def test_set(work: Path, dev: bool = False) -> list[dict]:
     return items
 
 
-def run_lipmotion(items: list[dict], mode: str, face, profile=None, model=None) -> tuple[dict, dict]:
+def run_lipmotion(items: list[dict], mode: str, face, profile=None, model=None,
+                  cues: tuple[dict, dict] | None = None) -> tuple[dict, dict]:
     """lipmotion's openness and rounding per file, and the seconds it took (``model``: a frame
-    model or its path, :func:`lipmotion.mapping.load_model`; None: the shipped one of ``mode``)."""
+    model or its path, :func:`lipmotion.mapping.load_model`; None: the shipped one of ``mode``).
+
+    ``cues``: a pair of dicts that also get each file's Rhubarb cues read back
+    (:func:`cue_readback`) and the seconds of the track and the cues, from the same track.
+    """
     out, secs = {}, {}
     for it in items:
         t0 = time.perf_counter()
@@ -423,34 +428,30 @@ def run_lipmotion(items: list[dict], mode: str, face, profile=None, model=None) 
         openness = mouth.lip_gap_norm - mouth.rest_lip_gap / mouth.face_size
         rounding = 1.0 - mouth.mouth_width_norm  # narrower than at rest: rounded; wider: spread
         out[it["name"]] = (mouth.times, openness, rounding, rounding)
+        if cues is not None:
+            t1 = time.perf_counter()
+            cues[0][it["name"]] = cue_readback(track, mouth, f.duration)
+            cues[1][it["name"]] = secs[it["name"]] + time.perf_counter() - t1
     return out, secs
 
 
-def run_lipmotion_cues(items: list[dict], mode: str, face, model=None) -> tuple[dict, dict]:
+def cue_readback(track, mouth, duration: float) -> tuple:
     """lipmotion's Rhubarb cues (``-f rhubarb-tsv``), read back through :data:`CUE_SHAPES`.
 
-    What the cue files keep of the track: the cues lipmotion writes for each file, held over
-    their time spans, as openness, rounding and lip shape (rounding - spread / 3).
+    What the cue files keep of the track: the cues lipmotion writes, held over their time
+    spans, as (times, openness, rounding, lip shape = rounding - spread / 3).
     """
     from lipmotion.export.base import LipSyncResult
     from lipmotion.export.rhubarb import mouth_cues
 
-    out, secs = {}, {}
-    for it in items:
-        t0 = time.perf_counter()
-        f = analyze(load(it["wav"], rate=ANALYSIS_RATE))
-        track = map_features(f, mode=mode, model=model)
-        cues = mouth_cues(LipSyncResult(track, face.rig.mouth_track(track), "", f.duration))
-        secs[it["name"]] = time.perf_counter() - t0
-        times = np.arange(int(np.floor(f.duration * FRAME_RATE)) + 1) / FRAME_RATE
-        table = np.zeros((times.size, 3))
-        for c in cues:
-            table[(times >= c.start) & (times < c.end)] = CUE_SHAPES[c.value]
-        if cues:
-            table[times >= cues[-1].end] = CUE_SHAPES["X"]
-        shape = table[:, 1] - table[:, 2] / 3.0
-        out[it["name"]] = (times, table[:, 0], table[:, 1], shape)
-    return out, secs
+    cues = mouth_cues(LipSyncResult(track, mouth, "", duration))
+    times = np.arange(int(np.floor(duration * FRAME_RATE)) + 1) / FRAME_RATE
+    table = np.zeros((times.size, 3))
+    for c in cues:
+        table[(times >= c.start) & (times < c.end)] = CUE_SHAPES[c.value]
+    if cues:
+        table[times >= cues[-1].end] = CUE_SHAPES["X"]
+    return times, table[:, 0], table[:, 1], table[:, 1] - table[:, 2] / 3.0
 
 
 def calibrated_profiles(work: Path) -> dict:
@@ -729,12 +730,14 @@ def main(argv=None) -> int:
               f"real {n['real']} files ({secs['real']:.1f} s)\n")
         face = load_face()
         results: dict[str, dict] = {}
+        cue_results = {}  # printed after both tracks
         for mode in ("offline", "causal"):
-            out, sp = run_lipmotion(items, mode, face)
+            cues = None if args.no_cues else ({}, {})
+            out, sp = run_lipmotion(items, mode, face, cues=cues)
             results[f"lipmotion ({mode})"] = evaluate(out, sp, items, w)
-        for mode in ("offline", "causal") if not args.no_cues else ():
-            out, sp = run_lipmotion_cues(items, mode, face)
-            results[f"lipmotion cues ({mode})"] = evaluate(out, sp, items, w)
+            if cues is not None:
+                cue_results[f"lipmotion cues ({mode})"] = evaluate(*cues, items, w)
+        results.update(cue_results)
         if args.calibrated:
             profiles = calibrated_profiles(work)
             synthetic = [it for it in items if it["set"] == "synthetic"]

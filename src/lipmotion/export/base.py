@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import functools
 import json
 import os
 from dataclasses import dataclass
@@ -143,17 +144,17 @@ class LipState:
         """How far the lips are apart beyond their rest gap, over face size, shape (T,)."""
         return np.maximum(self.gap - self.rest_gap, 0.0)
 
-    @property
+    @functools.cached_property
     def active(self) -> np.ndarray:
         """Whether the face is moving (speech), not at or returning to rest, shape (T,) bool."""
         return (np.max(np.abs(self.contractions), axis=1, initial=0.0) >= ACTIVE_CONTRACTION) | (
             np.abs(self.jaw_angle) >= ACTIVE_JAW_DEG)
 
-    @property
+    @functools.cached_property
     def speaking(self) -> np.ndarray:
         """:attr:`active`, with rests shorter than :data:`IDLE_MIN_S` inside speech filled in:
         a p/b/m shuts the jaw and relaxes every muscle for a moment, which is no pause."""
-        speaking = self.active.copy()
+        speaking = self.active.copy()  # cached: the cue, viseme and ARKit steps all read it
         if self.times.size < 2 or not speaking.any():
             return speaking
         dt = float(np.median(np.diff(self.times)))

@@ -109,7 +109,6 @@ from typing import ClassVar, NamedTuple
 import numpy as np
 
 from ..errors import LipmotionError
-from . import base
 from .base import Exporter, LipState, LipSyncResult, require_mouth
 
 #: Rhubarb's mouth shapes, in its enum order.
@@ -158,9 +157,6 @@ ROUND_THRESHOLDS: tuple[float, float] = (0.5, 1.0)
 ROUND_HYSTERESIS: float = 0.1
 #: Mouth width (over rest) from which an open mouth counts as spread (H).
 SPREAD_WIDTH: float = 1.05
-#: Contraction and jaw angle (degrees) below which the face is idle (X).
-ACTIVE_CONTRACTION: float = base.ACTIVE_CONTRACTION
-ACTIVE_JAW_DEG: float = base.ACTIVE_JAW_DEG
 #: G (F/V): levator contraction, levator / depressor ratio, largest jaw angle (degrees).
 G_LEVATOR: float = 0.3
 G_RATIO: float = 2.0

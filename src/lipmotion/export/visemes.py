@@ -62,7 +62,16 @@ from typing import ClassVar
 
 import numpy as np
 
-from .base import Exporter, LipState, LipSyncResult, frame_times, json_document, require_mouth
+from .base import (
+    ACTIVE_CONTRACTION,  # the contraction and jaw angle (degrees) of a fully active face
+    ACTIVE_JAW_DEG,
+    Exporter,
+    LipState,
+    LipSyncResult,
+    frame_times,
+    json_document,
+    require_mouth,
+)
 
 #: The 15 visemes, in MPEG-4 / Oculus order.
 VISEME_NAMES: tuple[str, ...] = (
@@ -94,9 +103,6 @@ SPREAD_WIDENING: float = 0.10
 #: Narrowing and protrusion that count as fully rounded (as for the mouth cues).
 ROUND_NARROWING: float = 0.15
 ROUND_PROTRUSION: float = 0.10
-#: Contraction and jaw angle (degrees) of a fully active face.
-ACTIVE_CONTRACTION: float = 0.1
-ACTIVE_JAW_DEG: float = 1.5
 #: Relative weight of each feature in the prototype distance.
 FEATURE_WEIGHTS: tuple[float, float, float, float] = (2.0, 1.0, 1.0, 1.0)
 #: Width (in feature units) of the soft assignment.

@@ -24,10 +24,10 @@ from pathlib import Path
 import numpy as np
 import soundfile
 
-from lipmotion.controls import N_MUSCLES, ControlTrack
+from lipmotion.controls import N_MUSCLES, ControlTrack, frame_times
 from lipmotion.face.life import life_track
 from lipmotion.render.gl import Renderer
-from lipmotion.render.video import deformed_chunks, frame_times, render_track, write_video
+from lipmotion.render.video import deformed_chunks, render_track, write_video
 
 TARGET_S = 20.0
 
@@ -101,7 +101,7 @@ def run(argv=None) -> int:
     print(f"mesh: {face.mesh.name}, {face.mesh.n_vertices} vertices, {len(face.mesh.faces)} triangles "
           f"(built in {time.perf_counter() - t0:.2f} s)")
     track = synthetic_track(args.seconds)
-    times = frame_times(track.duration, args.fps)
+    times = frame_times(track.duration, args.fps, span=True)
     n = len(times)
     frames_track = track.at(times)
     print(f"clip: {args.seconds:g} s at {args.fps:g} frames/s = {n} frames, {w}x{h}, "

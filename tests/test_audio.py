@@ -7,7 +7,15 @@ import pytest
 import soundfile as sf
 from scipy.signal import resample_poly
 
-from lipmotion.audio import StreamingResampler, iter_blocks, load, resample, sample_path
+from lipmotion.audio import (
+    ANALYSIS_RATE,
+    Audio,
+    StreamingResampler,
+    iter_blocks,
+    load,
+    resample,
+    sample_path,
+)
 from lipmotion.errors import LipmotionError
 
 
@@ -183,3 +191,12 @@ def test_numpy_resample_poly_is_scipys(up, down, n):
     got = ours(x, up, down)
     assert got.shape == want.shape
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-13)
+
+
+def test_at_rate_is_the_one_resampling_path():
+    x = np.sin(2 * np.pi * 440 * np.arange(16000) / 16000).astype(np.float32)
+    a = Audio(x, 16000, 44100, "take.wav")
+    b = a.at_rate()
+    assert (b.rate, b.source_rate, b.path) == (ANALYSIS_RATE, 44100, "take.wav")
+    np.testing.assert_array_equal(b.samples, resample(x, 16000, ANALYSIS_RATE))
+    assert b.at_rate() is b

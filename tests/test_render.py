@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 import soundfile
 
-from lipmotion.controls import N_MUSCLES, ControlTrack
+from lipmotion.controls import N_MUSCLES, ControlTrack, frame_times
 from lipmotion.errors import LipmotionError
 from lipmotion.face.landmarks import load_landmarks
 from lipmotion.face.mesh import Mesh
 from lipmotion.render.gl import Renderer, VertexNormals, frame_face
-from lipmotion.render.video import frame_times, render_track, write_video
+from lipmotion.render.video import render_track, write_video
 
 from .conftest import MESHES
 
@@ -247,7 +247,7 @@ def test_render_track_writes_h264_and_aac_of_the_audio_length(face, tmp_path):
     out = tmp_path / "talk.mp4"
     info = render_track(face, track, out, fps=fps, size=SIZE, audio_path=wav, quiet=True)
     n_expected = math.ceil(seconds * fps)
-    assert info.n_frames == n_expected == len(frame_times(seconds, fps))
+    assert info.n_frames == n_expected == len(frame_times(seconds, fps, span=True))
     text = probe(out)
     assert re.search(r"Video: h264\b.*yuv420p.*320x240", text), text
     assert re.search(r"Audio: aac\b", text), text
@@ -270,7 +270,7 @@ def test_the_audio_decides_the_clip_length(face, tmp_path):
 def test_frame_k_shows_time_k_over_fps(face, tmp_path):
     """A jaw that opens only during [0.5, 0.6) s changes exactly the frames whose time is in it."""
     fps = 20
-    times = frame_times(1.0, fps)
+    times = frame_times(1.0, fps, span=True)
     jaw = np.where((times >= 0.5) & (times < 0.6), 14.0, 0.0)
     track = ControlTrack(times, np.zeros((times.size, N_MUSCLES)), jaw, 1.0)
     out = tmp_path / "k.mp4"

@@ -60,7 +60,7 @@ class Audio:
     def __post_init__(self) -> None:
         x = np.ascontiguousarray(self.samples, dtype=np.float32)
         if x.ndim != 1:
-            raise ValueError("Audio.samples must be 1-D (mono)")
+            raise LipmotionError("Audio.samples must be 1-D (mono); downmix first")
         object.__setattr__(self, "samples", x)
         object.__setattr__(self, "rate", int(self.rate))
         if not self.source_rate:
@@ -70,6 +70,13 @@ class Audio:
     def duration(self) -> float:
         """Length in seconds."""
         return self.samples.size / self.rate
+
+    def at_rate(self, rate: int = ANALYSIS_RATE) -> Audio:
+        """This audio at ``rate`` Hz (:func:`resample`; itself when it is at that rate already),
+        keeping its source rate and path."""
+        if self.rate == int(rate):
+            return self
+        return Audio(resample(self.samples, self.rate, rate), rate, self.source_rate, self.path)
 
 
 def _ratio(from_rate: int, to_rate: int) -> tuple[int, int]:

@@ -9,6 +9,7 @@ opens the mouth).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -133,13 +134,13 @@ class ControlTrack:
         contractions = np.asarray(self.contractions, dtype=np.float64)
         jaw = np.asarray(self.jaw_angle, dtype=np.float64)
         if times.ndim != 1:
-            raise ValueError("times must be 1-D")
+            raise LipmotionError("a control track's times must be 1-D")
         if contractions.shape != (times.size, N_MUSCLES):
-            raise ValueError(
+            raise LipmotionError(
                 f"contractions must have shape ({times.size}, {N_MUSCLES}), got {contractions.shape}"
             )
         if jaw.shape != times.shape:
-            raise ValueError(f"jaw_angle must have shape {times.shape}, got {jaw.shape}")
+            raise LipmotionError(f"jaw_angle must have shape {times.shape}, got {jaw.shape}")
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "contractions", contractions)
         object.__setattr__(self, "jaw_angle", jaw)
@@ -185,8 +186,46 @@ class ControlTrack:
         return ControlTrack(times, c, jaw, self.duration)
 
     def resample(self, fps: float) -> ControlTrack:
-        """The track at a frame rate: frame k at time k / fps, covering the duration."""
-        if not fps > 0:
-            raise LipmotionError(f"frame rate must be positive, got {fps}")
-        n = int(np.floor(self.duration * fps + 1e-9)) + 1
-        return self.at(np.arange(n) / fps)
+        """The track at a frame rate: frame k at time k / fps, from 0 to the duration
+        (:func:`frame_times`; ``fps`` checked by :func:`check_fps`)."""
+        return self.at(frame_times(self.duration, check_fps(fps)))
+
+
+#: The highest frame rate of a track or an export, frames/s (a video's: MAX_VIDEO_FPS).
+MAX_FPS: float = 1000.0
+
+#: The highest frame rate of a rendered video, frames/s.
+MAX_VIDEO_FPS: float = 240.0
+
+
+def check_fps(fps, maximum: float = MAX_FPS) -> float:
+    """``fps`` as a float, frames/s: a :class:`LipmotionError` unless 1 <= fps <= ``maximum``."""
+    try:
+        rate = float(fps)
+    except (TypeError, ValueError):
+        raise LipmotionError(f"frame rate {fps!r} is not a number; give frames/s") from None
+    if not (math.isfinite(rate) and 1.0 <= rate <= maximum):
+        raise LipmotionError(f"frame rate {fps!r}: use 1-{maximum:g} frames/s")
+    return rate
+
+
+def frame_times(duration: float, fps: float, span: bool = False) -> np.ndarray:
+    """The one frame grid: frame k at time k / fps, seconds, shape (n,).
+
+    Parameters
+    ----------
+    duration : float
+        Seconds to cover.
+    fps : float
+        Frames per second (checked by the caller: :func:`check_fps`).
+    span : bool
+        False: floor(duration * fps) + 1 samples from 0 to ``duration`` inclusive (a track,
+        animation keys). True: ceil(duration * fps) frames, at least one, each shown for
+        1 / fps, so together they last between ``duration`` and ``duration + 1 / fps`` (video).
+    """
+    fps = float(fps)
+    if span:
+        n = max(1, math.ceil(float(duration) * fps - 1e-6))
+    else:
+        n = int(np.floor(duration * fps + 1e-9)) + 1
+    return np.arange(n) / fps

@@ -12,7 +12,7 @@ import os
 from pathlib import Path
 
 from .audio import sample_path
-from .controls import ControlVector, check_control
+from .controls import MAX_VIDEO_FPS, ControlVector, check_control, check_fps
 from .errors import LipmotionError
 from .io import is_stream, refuse_overwriting_inputs, require_file
 
@@ -94,8 +94,7 @@ def animate(
     refuse_overwriting_inputs(output, [source])
     if not is_stream(output) and not str(output).lower().endswith((".mp4", ".m4v", ".mov")):
         raise LipmotionError(f"{output}: the video is H.264/AAC; name it .mp4")
-    if not 1 <= float(fps) <= 240:
-        raise LipmotionError(f"fps {fps}: use 1-240 frames per second")
+    fps = check_fps(fps, MAX_VIDEO_FPS)
     model = as_model(model, mode)
     face = load_face(mesh, landmarks, rig)
     track = speech_to_track(source, profile=profile, mode=mode, model=model)

@@ -14,7 +14,7 @@ import argparse
 from pathlib import Path
 
 from ..errors import LipmotionError
-from .common import add_face_options, add_mapping_options
+from .common import add_face_options, add_mapping_options, fps_option
 
 TRACK_FORMATS = {".csv": "track-csv", ".json": "track-json"}
 
@@ -51,7 +51,7 @@ def register(subparsers) -> None:
     p.add_argument("-f", "--format", default=None,
                    help="output format (default: from the suffix; .csv/.json = the control track)")
     p.add_argument("--fps", type=float, default=30.0,
-                   help="output frames per second (default 30; up to 100)")
+                   help="output frames per second (default 30; 1-1000)")
     p.add_argument("--extended-shapes", default=None, metavar="SHAPES",
                    help='Rhubarb formats: the extended mouth shapes to use, any of "GHX" '
                    '(default "GHX", as Rhubarb; "" for none)')
@@ -68,9 +68,7 @@ def run(args: argparse.Namespace) -> int:
     from .. import export
     from ..mapping import lipsync
 
-    fps = float(args.fps)
-    if not (fps > 0 and fps <= 1000):
-        raise LipmotionError(f"--fps {args.fps}: use a frame rate between 1 and 1000 frames/s")
+    fps = fps_option(args.fps)
     name = choose_format(args.output, args.format)
     writer = export.get_writer(name)
     options = {"fps": fps} if "fps" in writer.option_names() else {}

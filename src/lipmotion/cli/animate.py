@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import add_face_options, add_mapping_options
+from ..controls import MAX_VIDEO_FPS
+from .common import add_face_options, add_mapping_options, fps_option
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -41,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
 
     info = animate(
         args.input, args.output, mesh=args.mesh, landmarks=args.landmarks, rig=args.rig,
-        profile=args.profile, mode=args.mode, model=args.model, fps=args.fps, size=parse_size(args.size),
+        profile=args.profile, mode=args.mode, model=args.model, fps=fps_option(args.fps, MAX_VIDEO_FPS), size=parse_size(args.size),
         quiet=args.quiet or not sys.stderr.isatty(), view=args.view, antialias=args.antialias,
         seed=args.seed, still=args.still,
     )

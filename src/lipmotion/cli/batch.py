@@ -6,7 +6,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import add_face_options, add_mapping_options
+from ..controls import MAX_FPS, MAX_VIDEO_FPS
+from .common import add_face_options, add_mapping_options, fps_option
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -44,7 +45,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..jobs import REPORT_NAME, batch
 
-    options = {"fps": args.fps, "extended_shapes": args.extended_shapes}
+    fps = args.fps if args.fps is None else fps_option(
+        args.fps, MAX_VIDEO_FPS if args.format == "video" else MAX_FPS)
+    options = {"fps": fps, "extended_shapes": args.extended_shapes}
     report = batch(args.inputs, args.output, args.format, jobs=args.jobs, force=args.force,
                    scheduler=args.scheduler, progress=not args.quiet and sys.stderr.isatty(),
                    mesh=args.mesh, landmarks=args.landmarks, rig=args.rig, profile=args.profile,

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 
+from ..controls import MAX_FPS, check_fps
+from ..errors import LipmotionError
+
 
 def add_face_options(p: argparse.ArgumentParser) -> None:
     """--mesh, --landmarks, --rig: the face to drive (default: the built-in head)."""
@@ -27,3 +30,11 @@ def add_mapping_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--mode", choices=("offline", "causal"), default="offline",
                    help="offline anticipates the sound (look-ahead); causal is live-style")
     g.add_argument("--model", metavar="PATH", help=model_help())
+
+
+def fps_option(value, maximum: float = MAX_FPS) -> float:
+    """--fps, checked by :func:`lipmotion.controls.check_fps`; the error names the flag."""
+    try:
+        return check_fps(value, maximum)
+    except LipmotionError:
+        raise LipmotionError(f"--fps {value:g}: use 1-{maximum:g} frames/s") from None

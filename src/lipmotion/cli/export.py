@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ..errors import LipmotionError
-from .common import add_face_options, add_mapping_options
+from .common import add_face_options, add_mapping_options, fps_option
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -36,11 +36,10 @@ def run(args: argparse.Namespace) -> int:
 
     if not is_stream(args.output) and not str(args.output).lower().endswith(".glb"):
         raise LipmotionError(f"{args.output}: the glTF export writes binary glTF; name it .glb")
-    if not 1 <= args.fps <= 1000:
-        raise LipmotionError(f"--fps {args.fps}: use 1-1000 keys per second")
+    fps = fps_option(args.fps)
     require_file(args.input, "audio file")
     face = load_face(args.mesh, args.landmarks, args.rig)
-    track = speech_to_track(args.input, profile=args.profile, mode=args.mode, fps=args.fps,
+    track = speech_to_track(args.input, profile=args.profile, mode=args.mode, fps=fps,
                             model=args.model)
     life = None
     if not args.still:

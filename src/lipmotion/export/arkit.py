@@ -82,7 +82,7 @@ from ..controls import MUSCLE_NAMES, ControlTrack
 from ..errors import LipmotionError
 from ..face.measures import MouthTrack
 from ..mapping.articulation import COEFFICIENTS, LABIODENTAL_LEVATOR
-from .base import Exporter, LipState, LipSyncResult, frame_times, json_document
+from .base import Exporter, LipState, LipSyncResult, json_document, output_times
 
 #: The 52 ARKit blendshapes (camelCase, as ARKit), in Live Link Face's column order.
 ARKIT_NAMES: tuple[str, ...] = (
@@ -204,7 +204,7 @@ def arkit_weights(
 
 
 def _frames(result: LipSyncResult, fps: float | None) -> tuple[np.ndarray, float | None, np.ndarray]:
-    times, rate = frame_times(result.track, result.duration, fps)
+    times, rate = output_times(result.track, result.duration, fps)
     _, weights = arkit_weights(result.track.at(times), result.mouth)
     blinks, _ = life_columns(result.life, times)
     for name, values in blinks.items():

@@ -29,7 +29,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..controls import MUSCLE_NAMES, ControlTrack
+from ..controls import MUSCLE_NAMES, ControlTrack, check_fps, frame_times
 from ..errors import LipmotionError
 from ..face.measures import MouthTrack
 from ..io import atomic_output
@@ -197,19 +197,17 @@ def require_mouth(result: LipSyncResult, what: str) -> MouthTrack:
     return result.mouth
 
 
-def frame_times(track: ControlTrack, duration: float, fps: float | None) -> tuple[np.ndarray, float | None]:
+def output_times(track: ControlTrack, duration: float, fps: float | None) -> tuple[np.ndarray, float | None]:
     """Output frame times and their rate.
 
     With ``fps`` None the track's own frames are kept when they are evenly
     spaced (their rate is returned), otherwise the track is sampled at 60
-    frames/s. With ``fps`` given, frame k is at k / fps, covering ``duration``.
+    frames/s. With ``fps`` given, the frame grid of :func:`lipmotion.controls.frame_times`
+    from 0 to ``duration``.
     """
     if fps is not None:
-        fps = float(fps)
-        if not np.isfinite(fps) or fps <= 0:
-            raise LipmotionError(f"frame rate must be a positive number of frames/s, got {fps}")
-        n = int(np.floor(duration * fps + 1e-9)) + 1
-        return np.arange(n) / fps, fps
+        fps = check_fps(fps)
+        return frame_times(duration, fps), fps
     times = track.times
     if times.size >= 2:
         dt = np.diff(times)
@@ -217,7 +215,7 @@ def frame_times(track: ControlTrack, duration: float, fps: float | None) -> tupl
             return times.copy(), float(1.0 / dt[0])
     elif times.size == 1:
         return times.copy(), None
-    return frame_times(track, duration, 60.0)
+    return output_times(track, duration, 60.0)
 
 
 class Exporter(abc.ABC):

@@ -36,7 +36,7 @@ import numpy as np
 
 from ..controls import JAW_ANGLE, MUSCLE_NAMES
 from ..io import atomic_output
-from .base import Exporter, LipSyncResult, frame_times
+from .base import Exporter, LipSyncResult, output_times
 
 MOUTH_COLUMNS: tuple[str, ...] = ("lip_gap", "mouth_width", "lip_protrusion")
 TRACK_COLUMNS: tuple[str, ...] = ("time",) + MUSCLE_NAMES + (JAW_ANGLE,) + MOUTH_COLUMNS
@@ -44,7 +44,7 @@ TRACK_COLUMNS: tuple[str, ...] = ("time",) + MUSCLE_NAMES + (JAW_ANGLE,) + MOUTH
 
 def track_table(result: LipSyncResult, fps: float | None = 30.0) -> tuple[list[str], np.ndarray]:
     """Columns and rows (T, n) of a result sampled at ``fps`` (None: the track's own frames)."""
-    times, _ = frame_times(result.track, result.duration, fps)
+    times, _ = output_times(result.track, result.duration, fps)
     sampled = result.track.at(times)
     cols = [times, *sampled.contractions.T, sampled.jaw_angle]
     names = ["time", *MUSCLE_NAMES, JAW_ANGLE]
@@ -88,7 +88,7 @@ class TrackJsonExporter(Exporter):
 
     def render(self, result: LipSyncResult) -> str:
         names, rows = track_table(result, self.fps)
-        _, fps = frame_times(result.track, result.duration, self.fps)
+        _, fps = output_times(result.track, result.duration, self.fps)
         doc: dict = {
             "format": "lipmotion-track", "version": 1, "fps": fps,
             "duration": round(float(result.duration), 6), "sound_file": result.sound_file,

@@ -68,8 +68,8 @@ from .base import (
     Exporter,
     LipState,
     LipSyncResult,
-    frame_times,
     json_document,
+    output_times,
     require_mouth,
 )
 
@@ -186,7 +186,7 @@ class VisemesJsonExporter(Exporter):
     fps: float | None = None
 
     def render(self, result: LipSyncResult) -> str:
-        times, rate = frame_times(result.track, result.duration, self.fps)
+        times, rate = output_times(result.track, result.duration, self.fps)
         names, weights = viseme_weights(result, times)
         header = {
             "format": "lipmotion-visemes",

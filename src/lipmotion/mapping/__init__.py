@@ -67,15 +67,11 @@ def speech_to_track(source, profile: Profile | str | os.PathLike | None = None,
     -------
     ControlTrack
     """
-    from ..audio import ANALYSIS_RATE, Audio, resample
+    from ..audio import ANALYSIS_RATE, Audio
     from ..features import analyze, analyze_file
 
     if isinstance(source, Audio):
-        audio = source
-        if audio.rate != ANALYSIS_RATE:
-            audio = Audio(resample(audio.samples, audio.rate, ANALYSIS_RATE), ANALYSIS_RATE,
-                          audio.source_rate, audio.path)
-        features = analyze(audio)
+        features = analyze(source.at_rate(ANALYSIS_RATE))
     else:  # a file: read and analysed block by block, so memory stays bounded
         features = analyze_file(source, rate=ANALYSIS_RATE, float32=True)
     track = map_features(features, profile=profile, mode=mode, model=model)

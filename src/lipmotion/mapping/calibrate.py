@@ -51,13 +51,10 @@ VOWELS: dict[str, str] = {
 
 
 def _audio(source):
-    from ..audio import ANALYSIS_RATE, Audio, load, resample
+    from ..audio import ANALYSIS_RATE, Audio, load
 
     if isinstance(source, Audio):
-        if source.rate == ANALYSIS_RATE:
-            return source
-        return Audio(resample(source.samples, source.rate, ANALYSIS_RATE), ANALYSIS_RATE,
-                     source.source_rate, source.path)
+        return source.at_rate(ANALYSIS_RATE)
     from ..io import require_file
 
     require_file(source, "vowel recording")

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import contextlib
 import errno
-import math
 import os
 import queue
 import re
@@ -30,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..controls import ControlTrack
+from ..controls import MAX_VIDEO_FPS, ControlTrack, check_fps, frame_times
 from ..errors import LipmotionError
 from ..io import atomic_output, require_file, write_error
 
@@ -293,12 +292,7 @@ def write_video(
     VideoInfo
     """
     final = Path(path)
-    try:
-        fps = float(fps)
-    except (TypeError, ValueError):
-        fps = float("nan")
-    if not (math.isfinite(fps) and fps > 0):
-        raise LipmotionError(f"frame rate must be a positive number, got {fps}")
+    fps = check_fps(fps, MAX_VIDEO_FPS)
     w, h = int(size[0]), int(size[1])
     if w <= 0 or h <= 0 or w % 2 or h % 2:
         raise LipmotionError(f"video size {size[0]}x{size[1]} must be positive and even (H.264 yuv420p)")
@@ -308,7 +302,7 @@ def write_video(
     audio_duration = None
     if audio_path is not None:
         audio_duration = media_duration(audio_path)
-    need = 0 if audio_duration is None else max(1, math.ceil(audio_duration * fps - 1e-6))
+    need = 0 if audio_duration is None else frame_times(audio_duration, fps, span=True).size
 
     n = 0
     with atomic_output(final, suffix=".mp4") as tmp, _aac_input(audio_path) as mux_audio:
@@ -360,18 +354,6 @@ def _unpack_face(face):
         return face.mesh, face.landmarks, face.rig
     except AttributeError:
         raise LipmotionError("render_track needs a Face or a (mesh, landmarks, rig) tuple") from None
-
-
-def frame_times(duration: float, fps: float) -> np.ndarray:
-    """Times of the video frames, seconds: frame k at k / fps, covering ``duration``.
-
-    ceil(duration * fps) frames (at least one), so the video lasts between
-    ``duration`` and ``duration + 1 / fps``.
-    """
-    if not fps > 0:
-        raise LipmotionError(f"frame rate must be positive, got {fps}")
-    n = max(1, math.ceil(float(duration) * fps - 1e-6))
-    return np.arange(n) / float(fps)
 
 
 #: Memory the deformed frames of one chunk may take (vertices, normals and a copy), bytes.
@@ -481,7 +463,7 @@ def render_track(
     chunk = chunk_frames(mesh.n_vertices, chunk)
     # the audio, when there is one, decides the clip's length (the track is held at its ends)
     duration = media_duration(audio_path) if audio_path is not None else track.duration
-    times = frame_times(duration, fps)
+    times = frame_times(duration, check_fps(fps, MAX_VIDEO_FPS), span=True)
     frames_track = track.at(times)
     bar = _Bar(len(times), Path(path).name, not quiet)
     # A multi-threaded BLAS spinning beside llvmpipe's and x264's threads on a

@@ -570,6 +570,26 @@ def build_head(resolution: int = 5000) -> Head:
         Mesh (cm, +Y up, facing +Z, subject's left +X), landmarks, part regions
         and the jaw pivot. The result depends only on ``resolution``.
     """
+    n_u, n_v, n_ring, eye_n, teeth_n, ear_n = _sizes(_scale_for(_check_resolution(resolution)))
+    skin = _skin_grid(n_u, n_v)
+    _open_lips(skin)
+    verts, faces, colors, regions = _skin_and_cavity(skin, n_ring)
+    parts = _PartList(verts, faces, colors, regions)
+    _add_teeth(parts, skin, teeth_n)
+    _add_eyes_and_ears(parts, eye_n, ear_n)
+    vertices = np.concatenate(parts.verts) + 0.0  # no negative zeros
+    faces_all = np.concatenate(parts.faces).astype(np.int64)
+    vcol = np.clip(np.concatenate(parts.colors), 0.0, 1.0).astype(np.float32)
+    mesh = Mesh(vertices, faces_all, vcol, name="built-in head")
+    lm, y_sto = _head_landmarks(skin, vertices)
+    landmarks = Landmarks.from_indices(mesh, lm, source="built-in head")
+    regions.update(_lip_regions(vertices, regions["skin"]))
+    lip_front_z = float(vertices[lm["upper_lip_outer"], 2])
+    jaw_pivot = np.array([0.0, y_sto + 3.5, lip_front_z - 9.5])
+    return Head(mesh=mesh, landmarks=landmarks, regions=regions, jaw_pivot=jaw_pivot)
+
+
+def _check_resolution(resolution) -> int:
     if isinstance(resolution, bool) or not isinstance(resolution, (int, np.integer)):
         raise LipmotionError(f"head resolution must be a whole number of vertices, got {resolution!r}")
     resolution = int(resolution)
@@ -578,10 +598,34 @@ def build_head(resolution: int = 5000) -> Head:
             f"head resolution {resolution} is out of range; use {MIN_RESOLUTION} to "
             f"{MAX_RESOLUTION} vertices"
         )
-    scale = _scale_for(resolution)
-    n_u, n_v, n_ring, eye_n, teeth_n, ear_n = _sizes(scale)
+    return resolution
 
-    # ---- skin grid -----------------------------------------------------------
+
+@dataclass
+class _SkinGrid:
+    """The skin while it is built: ray-cast grid vertices (the two poles first and last of the
+    grid, then the lower lip's copies of the slit row) and the indices that name its parts."""
+
+    vertices: np.ndarray  # (V, 3), cm
+    n_u: int  # columns (azimuth)
+    n_v: int  # rows (elevation), poles included
+    cols: np.ndarray  # the columns' azimuths, radians
+    mid_col: int  # the front column (x = 0)
+    i_c: int  # columns from the front to a mouth corner
+    j_s: int  # the lip-line row
+    n_grid: int  # grid vertices, before the lower-lip copies
+    slit_cols: np.ndarray  # the slit's interior columns, right to left
+    upper_ids: np.ndarray  # the upper lip's slit vertices (grid row j_s)
+    lower_ids: np.ndarray  # the lower lip's copies of them
+
+    def gidx(self, j, i):
+        """The vertex of grid row j (1..n_v-2), column i (0..n_u-1)."""
+        return 1 + (j - 1) * self.n_u + i
+
+
+def _skin_grid(n_u: int, n_v: int) -> _SkinGrid:
+    """Ray-cast the skin on a grid denser at the mouth, with the lip-line row duplicated
+    between the corners (the lower lip gets new vertices)."""
     half, (k_c,) = _pinned_knots(0.0, np.pi, n_u // 2, _col_density, [_U_CORNER])
     i_c = int(k_c)
     cols = np.concatenate([-half[::-1][:-1], half[:-1]])  # -pi .. pi (exclusive), 0 at n_u//2
@@ -596,65 +640,70 @@ def build_head(resolution: int = 5000) -> Head:
     radius = _raycast(dirs, _skin_sdf)
     skin_v = dirs * radius[:, None]
     n_grid = skin_v.shape[0]
-
-    def gidx(j, i):  # grid row j (1..n_v-2), column i (0..n_u-1)
-        return 1 + (j - 1) * n_u + i
-
-    # duplicate the lip-line row between the corners: the lower lip gets new vertices
-    slit_cols = np.arange(mid_col - i_c + 1, mid_col + i_c)  # interior columns, right to left
-    upper_ids = gidx(j_s, slit_cols)
+    slit_cols = np.arange(mid_col - i_c + 1, mid_col + i_c)
+    upper_ids = 1 + (j_s - 1) * n_u + slit_cols
     lower_ids = n_grid + np.arange(slit_cols.size)
     skin_v = np.concatenate([skin_v, skin_v[upper_ids]])
-    # open the lips a little: the gap tapers to zero at the corners, and the rows near
-    # the slit follow the lip edges a little (fading out within 0.4 cm), so that no
-    # row is overtaken however close the rows are
-    s_frac = cols[slit_cols] / _U_CORNER
+    return _SkinGrid(skin_v, n_u, n_v, cols, mid_col, i_c, j_s, n_grid, slit_cols, upper_ids,
+                     lower_ids)
+
+
+def _open_lips(skin: _SkinGrid) -> None:
+    """Open the lips a little: the gap tapers to zero at the corners, and the rows near the slit
+    follow the lip edges a little (fading out within 0.4 cm), so that no row is overtaken however
+    close the rows are."""
+    skin_v, upper_ids = skin.vertices, skin.upper_ids
+    s_frac = skin.cols[skin.slit_cols] / _U_CORNER
     half_gap = 0.5 * _LIP_GAP * np.sqrt(np.clip(1.0 - s_frac**2, 0.0, 1.0))
     y_slit_row = skin_v[upper_ids, 1].copy()
-    for j in range(1, n_v - 1):
-        ids = upper_ids if j == j_s else gidx(j, slit_cols)
+    for j in range(1, skin.n_v - 1):
+        ids = upper_ids if j == skin.j_s else skin.gidx(j, skin.slit_cols)
         fade = np.clip(1.0 - np.abs(skin_v[ids, 1] - y_slit_row) / 0.4, 0.0, 1.0)
-        if j <= j_s:
+        if j <= skin.j_s:
             skin_v[ids, 1] += half_gap * fade
         else:
             skin_v[ids, 1] -= half_gap * fade
-    skin_v[lower_ids, 1] -= half_gap
+    skin_v[skin.lower_ids, 1] -= half_gap
 
+
+def _skin_faces(skin: _SkinGrid) -> np.ndarray:
+    """The skin's triangles: rows above the slit use the upper copies, the band below the lower
+    copies, and a fan closes each pole."""
+    n_u, n_v, j_s = skin.n_u, skin.n_v, skin.j_s
     idx = np.zeros((n_v, n_u), dtype=np.int64)
     for j in range(1, n_v - 1):
-        idx[j] = gidx(j, np.arange(n_u))
-    # rows above the slit use the upper copies; the band below uses the lower copies
-    faces = []
-    upper_band = idx[1 : j_s + 1]
-    faces.append(_grid_faces(upper_band))
+        idx[j] = skin.gidx(j, np.arange(n_u))
+    faces = [_grid_faces(idx[1 : j_s + 1])]
     lower_band = idx[j_s : n_v - 1].copy()
-    lower_band[0, slit_cols] = lower_ids
+    lower_band[0, skin.slit_cols] = skin.lower_ids
     faces.append(_grid_faces(lower_band))
     top, bot = idx[1], idx[n_v - 2]
     faces.append(np.stack([np.zeros_like(top), top, np.roll(top, -1)], axis=-1))
-    faces.append(np.stack([np.full_like(bot, n_grid - 1), np.roll(bot, -1), bot], axis=-1))
-    skin_f = np.concatenate(faces)
+    faces.append(np.stack([np.full_like(bot, skin.n_grid - 1), np.roll(bot, -1), bot], axis=-1))
+    return np.concatenate(faces)
 
-    corner_r = int(gidx(j_s, mid_col - i_c))
-    corner_l = int(gidx(j_s, mid_col + i_c))
-    slit_upper = np.concatenate([[corner_r], upper_ids, [corner_l]])
-    slit_lower = np.concatenate([[corner_r], lower_ids, [corner_l]])
 
-    # ---- mouth cavity: rings from the slit back to the throat ----------------------
+def _slit_edges(skin: _SkinGrid) -> tuple[np.ndarray, np.ndarray]:
+    """The upper and lower lip edges at the slit, right corner to left corner."""
+    corner_r = int(skin.gidx(skin.j_s, skin.mid_col - skin.i_c))
+    corner_l = int(skin.gidx(skin.j_s, skin.mid_col + skin.i_c))
+    return (np.concatenate([[corner_r], skin.upper_ids, [corner_l]]),
+            np.concatenate([[corner_r], skin.lower_ids, [corner_l]]))
+
+
+def _skin_and_cavity(skin: _SkinGrid, n_ring: int):
+    """The skin and the mouth cavity sewn to its slit (rings back to the throat), oriented
+    consistently and outward: (vertex arrays, face arrays, colour arrays, regions)."""
+    skin_v = skin.vertices
+    skin_f = _skin_faces(skin)
+    slit_upper, slit_lower = _slit_edges(skin)
     cav_v, cav_f, cav_upper, cav_lower, cav_col = _cavity(
         skin_v, slit_upper, slit_lower, n_ring, base=skin_v.shape[0]
     )
-    verts = [skin_v, cav_v]
-    # orient the cavity consistently with the skin across the slit edges, then the
-    # closed skin + cavity surface outward
     cav_f = _match_orientation(skin_f, cav_f, slit_upper)
     n_skin_f = skin_f.shape[0]
-    both = _orient_outward(np.concatenate(verts), np.concatenate([skin_f, cav_f]))
-    skin_f, cav_f = both[:n_skin_f], both[n_skin_f:]
-    all_f = [skin_f, cav_f]
+    both = _orient_outward(np.concatenate([skin_v, cav_v]), np.concatenate([skin_f, cav_f]))
     n0 = skin_v.shape[0] + cav_v.shape[0]
-
-    colors = [_skin_colors(skin_v), cav_col]
     regions: dict[str, np.ndarray] = {
         "skin": np.arange(skin_v.shape[0]),
         "cavity": np.arange(skin_v.shape[0], n0),
@@ -663,22 +712,42 @@ def build_head(resolution: int = 5000) -> Head:
         "slit_upper": slit_upper,
         "slit_lower": slit_lower,
     }
+    return ([skin_v, cav_v], [both[:n_skin_f], both[n_skin_f:]], [_skin_colors(skin_v), cav_col],
+            regions)
 
-    def add(part_v, part_f, part_c, name):
-        nonlocal n0
-        verts.append(part_v)
-        all_f.append(part_f + n0)
-        colors.append(part_c)
+
+@dataclass
+class _PartList:
+    """The head's parts as they are appended: vertex, face and colour arrays, and the regions."""
+
+    verts: list
+    faces: list
+    colors: list
+    regions: dict
+
+    def add(self, part_v, part_f, part_c, name: str) -> None:
+        """Append a part; its vertices join region ``name``."""
+        n0 = sum(v.shape[0] for v in self.verts)
+        self.verts.append(part_v)
+        self.faces.append(part_f + n0)
+        self.colors.append(part_c)
         ids = np.arange(n0, n0 + part_v.shape[0])
-        regions[name] = np.concatenate([regions.get(name, np.zeros(0, np.int64)), ids])
-        n0 += part_v.shape[0]
+        self.regions[name] = np.concatenate([self.regions.get(name, np.zeros(0, np.int64)), ids])
 
+
+def _add_teeth(parts: _PartList, skin: _SkinGrid, teeth_n) -> None:
+    """Upper and lower teeth behind the slit's middle."""
+    mid = skin.i_c - 1
+    skin_v = skin.vertices
     for upper in (True, False):
-        y_slit = 0.5 * (skin_v[upper_ids[i_c - 1], 1] + skin_v[lower_ids[i_c - 1], 1])
-        z_slit = skin_v[upper_ids[i_c - 1], 2]
+        y_slit = 0.5 * (skin_v[skin.upper_ids[mid], 1] + skin_v[skin.lower_ids[mid], 1])
+        z_slit = skin_v[skin.upper_ids[mid], 2]
         tv, tf, tc = _teeth(teeth_n[0], teeth_n[1], upper, y_slit, z_slit)
-        add(tv, tf, tc, "teeth_upper" if upper else "teeth_lower")
-    # the left eye and ear are built, the right ones are their mirror images
+        parts.add(tv, tf, tc, "teeth_upper" if upper else "teeth_lower")
+
+
+def _add_eyes_and_ears(parts: _PartList, eye_n, ear_n) -> None:
+    """The left eye and ear, then the right ones as their mirror images."""
     flip = np.array([-1.0, 1.0, 1.0])
     eye = _eyeball(eye_n[0], eye_n[1], _EYE_CENTRE)
     ear = _ear(ear_n[0], ear_n[1])
@@ -686,15 +755,13 @@ def build_head(resolution: int = 5000) -> Head:
         for (pv, pf, pc), name in ((eye, "eyes"), (ear, "ears")):
             if side < 0:
                 pv, pf = pv * flip, pf[:, ::-1].copy()
-            add(pv, pf, pc, name)
+            parts.add(pv, pf, pc, name)
 
-    vertices = np.concatenate(verts) + 0.0  # no negative zeros
-    faces_all = np.concatenate(all_f).astype(np.int64)
-    vcol = np.clip(np.concatenate(colors), 0.0, 1.0).astype(np.float32)
-    mesh = Mesh(vertices, faces_all, vcol, name="built-in head")
 
-    # ---- landmarks ---------------------------------------------------------------
-    mid_col_ids = np.array([gidx(j, mid_col) for j in range(1, n_v - 1)])
+def _head_landmarks(skin: _SkinGrid, vertices: np.ndarray) -> tuple[dict[str, int], float]:
+    """The eight rig landmarks (vertex indices) found on the midline and the slit, and the
+    height of the lip line (stomion, cm)."""
+    mid_col_ids = np.array([skin.gidx(j, skin.mid_col) for j in range(1, skin.n_v - 1)])
     mid_y = vertices[mid_col_ids, 1]
     # outer lip midpoints: on the red of the lip, at its border with the skin
     hu, hl = _lip_heights(np.zeros(1))
@@ -703,32 +770,36 @@ def build_head(resolution: int = 5000) -> Head:
     j_uo = int(np.argmin(np.abs(mid_yl - (hu[0] - 0.03)) + near))
     j_lo = int(np.argmin(np.abs(mid_yl + (hl[0] - 0.03)) + near))
     # chin: the most forward-and-down point of the midline below the lips (gnathion)
-    y_sto = 0.5 * (vertices[upper_ids[i_c - 1], 1] + vertices[lower_ids[i_c - 1], 1])
+    mid = skin.i_c - 1
+    y_sto = 0.5 * (vertices[skin.upper_ids[mid], 1] + vertices[skin.lower_ids[mid], 1])
     mid_z = vertices[mid_col_ids, 2]
     chin_band = np.where((mid_y < y_sto - 2.5) & (mid_z > 4.0))[0]
     j_chin = int(chin_band[np.argmax(mid_z[chin_band] - mid_y[chin_band])])
     nose_band = np.where((mid_y > -5.0) & (mid_y < 0.0))[0]
     j_nose = int(nose_band[np.argmax(vertices[mid_col_ids[nose_band], 2])])
+    corner_r = int(skin.gidx(skin.j_s, skin.mid_col - skin.i_c))
+    corner_l = int(skin.gidx(skin.j_s, skin.mid_col + skin.i_c))
     lm = {
         "mouth_corner_right": corner_r,
         "mouth_corner_left": corner_l,
         "upper_lip_outer": int(mid_col_ids[j_uo]),
         "lower_lip_outer": int(mid_col_ids[j_lo]),
-        "upper_lip_inner": int(upper_ids[i_c - 1]),
-        "lower_lip_inner": int(lower_ids[i_c - 1]),
+        "upper_lip_inner": int(skin.upper_ids[mid]),
+        "lower_lip_inner": int(skin.lower_ids[mid]),
         "chin": int(mid_col_ids[j_chin]),
         "nose_tip": int(mid_col_ids[j_nose]),
     }
-    landmarks = Landmarks.from_indices(mesh, lm, source="built-in head")
-    sk = regions["skin"]
+    return lm, float(y_sto)
+
+
+def _lip_regions(vertices: np.ndarray, sk: np.ndarray) -> dict[str, np.ndarray]:
+    """The vermilion of each lip: skin vertices in front, within the lip's height and 3 cm of
+    the midline."""
     s, yl, r = _lip_frame(vertices[sk])
     hu, hl = _lip_heights(s)
     front = r > -1.2
-    regions["upper_lip"] = sk[front & (yl >= 0) & (yl < hu) & (np.abs(s) < 3.0)]
-    regions["lower_lip"] = sk[front & (yl < 0) & (-yl < hl) & (np.abs(s) < 3.0)]
-    lip_front_z = float(vertices[lm["upper_lip_outer"], 2])
-    jaw_pivot = np.array([0.0, y_sto + 3.5, lip_front_z - 9.5])
-    return Head(mesh=mesh, landmarks=landmarks, regions=regions, jaw_pivot=jaw_pivot)
+    return {"upper_lip": sk[front & (yl >= 0) & (yl < hu) & (np.abs(s) < 3.0)],
+            "lower_lip": sk[front & (yl < 0) & (-yl < hl) & (np.abs(s) < 3.0)]}
 
 
 def _skin_colors(v):

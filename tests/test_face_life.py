@@ -105,3 +105,17 @@ def test_live_life_blinks_and_nods_causally():
         blink.append(s.blink_left[0])
         pitch.append(s.head_pitch[0])
     assert max(blink) > 0.9 and 0.5 < max(pitch) <= 3.0
+
+
+@pytest.mark.parametrize("n, tau", [(1, 0.3), (2, 0.05), (500, 0.3), (5000, 2.0)])
+def test_the_smoothing_is_scipys_two_pass_filter_to_the_bit(n, tau):
+    from scipy.signal import lfilter
+
+    from lipmotion.face.life import _smooth
+
+    x = np.random.default_rng(n).standard_normal(n) * 3
+    k = 1.0 - np.exp(-(1 / 30) / tau)
+    y = x
+    for _ in range(2):
+        y = lfilter([k], [1.0, k - 1.0], y, zi=[y[0] * (1.0 - k)])[0]
+    np.testing.assert_array_equal(_smooth(x, 1 / 30, tau), y)

@@ -89,16 +89,23 @@ def _activity(track: ControlTrack, energy: np.ndarray | None) -> np.ndarray:
 
 
 def _smooth(x: np.ndarray, dt: float, tau: float) -> np.ndarray:
-    """Critically damped second-order low pass (two one-pole passes), time constant tau."""
-    from scipy.signal import lfilter
+    """Critically damped second-order low pass (two one-pole passes), time constant tau.
 
+    Each pass is y[n] = k x[n] + (1 - k) y[n-1], started at rest at x[0]: the arithmetic of
+    scipy.signal.lfilter's, to the bit, without importing scipy.signal (over a second).
+    """
     if x.size == 0:
         return x
-    k = 1.0 - np.exp(-dt / max(tau, 1e-6))
-    y = np.asarray(x, dtype=np.float64)
+    k = float(1.0 - np.exp(-dt / max(tau, 1e-6)))
+    a = 1.0 - k
+    y = np.asarray(x, dtype=np.float64).tolist()
     for _ in range(2):
-        y = lfilter([k], [1.0, k - 1.0], y, zi=[y[0] * (1.0 - k)])[0]
-    return y
+        z = y[0] * a
+        for n, v in enumerate(y):
+            z = k * v + z
+            y[n] = z
+            z = a * z
+    return np.array(y)
 
 
 def life_track(track: ControlTrack, seed: int = 0, energy: np.ndarray | None = None,

@@ -12,19 +12,20 @@ import numpy as np
 import pytest
 
 from lipmotion.audio import load, sample_path
-from lipmotion.features import analyze, levinson
-from lipmotion.mapping import map_features, speech_to_track
-from lipmotion.mapping import mapper as mapper_module
-from lipmotion.mapping.dynamics import DynamicsParams, MuscleDynamics
-from lipmotion.mapping.model import (
+from lipmotion.features import (
     FORMANT_BAND,
     FORMANT_DEFAULTS,
     FORMANT_MAX_BANDWIDTH,
     N_FORMANTS,
-    CepstralNormalizer,
     _pre_emphasis_gain,
+    analyze,
     formants,
+    levinson,
 )
+from lipmotion.mapping import map_features, speech_to_track
+from lipmotion.mapping import mapper as mapper_module
+from lipmotion.mapping.dynamics import DynamicsParams, MuscleDynamics
+from lipmotion.mapping.model import CepstralNormalizer
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,7 @@ from scipy.signal import lfilter
 from lipmotion.audio import ANALYSIS_RATE, Audio, resample
 from lipmotion.controls import MUSCLE_NAMES, ControlTrack
 from lipmotion.errors import LipmotionError
-from lipmotion.features import StreamingAnalyzer, analyze
+from lipmotion.features import StreamingAnalyzer, analyze, formants
 from lipmotion.mapping import (
     Mapper,
     default_model,
@@ -24,7 +24,7 @@ from lipmotion.mapping import (
 from lipmotion.mapping import mapper as mapper_module
 from lipmotion.mapping.articulation import control_targets
 from lipmotion.mapping.dynamics import MuscleDynamics
-from lipmotion.mapping.model import EnvelopeDip, FrameModel, LevelParams, LevelTracker, formants
+from lipmotion.mapping.model import EnvelopeDip, FrameModel, LevelParams, LevelTracker
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 import espeak_corpus  # noqa: E402

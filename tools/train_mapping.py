@@ -136,7 +136,7 @@ WEIGHTS = np.array([1.0, 0.7, 0.5, 0.7, 0.5])
 CALIBRATION_VOICES = tuple(f"en-us+{v}" for v in espeak_corpus.TRAIN_VARIANTS
                            + espeak_corpus.EXTRA_TRAIN_VARIANTS)
 #: The formant inputs are read from the LPC spectrum pre-emphasised from this frequency, Hz
-#: (:func:`lipmotion.mapping.model.formants`), so a high voice's glottal slope takes no formant.
+#: (:func:`lipmotion.features.formants`), so a high voice's glottal slope takes no formant.
 FORMANT_PRE_EMPHASIS_HZ = 50.0
 #: Look-ahead, dynamics and loudness-tracker settings shipped with the model (read by the Mapper).
 #: Offline, the jaw and the lip openers are taken 1 frame ahead, the slower lip muscles 2, as lip

@@ -27,6 +27,7 @@ Levinson-Durbin. The cepstrum follows the paper's eq. 4 (PAPER.md)::
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -598,3 +599,158 @@ def save_features(features: Features, path: str | os.PathLike) -> None:
                     frame_rate=features.frame_rate, frame_length=features.frame_length,
                     duration=features.duration, **extra,
                 )
+
+
+# ---- the LPC envelope: speech-band energy, prediction gain, formants -------------------
+
+#: Frames whose model spectra are computed at once (a 512-point spectrum of 4096 frames: 8 MB).
+_SPECTRUM_BLOCK = 4096
+
+
+def _inverse_filter_power(a: np.ndarray, n_fft: int) -> np.ndarray:
+    """|1 - sum a(k) e^{-jwk}|^2 of each frame on the ``n_fft``-point rfft grid, floored at
+    1e-12: the all-pole model spectrum of predictor ``a`` (T, p) is its reciprocal."""
+    spec = np.fft.rfft(np.hstack([np.ones((a.shape[0], 1)), -a]), n=n_fft, axis=1)
+    return np.maximum(np.abs(spec) ** 2, 1e-12)
+
+
+@functools.lru_cache(maxsize=16)
+def _autocorrelation_table(n_fft: int, n_lags: int) -> np.ndarray:
+    """(n_fft/2 + 1, n_lags): ``power @ table`` is ``np.fft.irfft(power, n_fft)[:, :n_lags]`` for a
+    real power spectrum on the rfft grid (read-only)."""
+    m = np.arange(n_fft // 2 + 1)
+    weight = np.where((m == 0) | (m == n_fft // 2), 1.0, 2.0) / n_fft
+    table = weight[:, None] * np.cos(2.0 * np.pi * np.outer(m, np.arange(n_lags)) / n_fft)
+    table.setflags(write=False)
+    return table
+
+
+#: Power of the LPC model spectrum below this frequency does not count as speech, Hz.
+SPEECH_BAND_LOW_HZ: float = 150.0
+
+
+def speech_band_db(energy_db: np.ndarray, lpc: np.ndarray, rate: float,
+                   low_hz: float = SPEECH_BAND_LOW_HZ) -> np.ndarray:
+    """Short-time energy in dB, less the share of the LPC envelope's power below ``low_hz``.
+
+    ``energy_db + 10 log10(1 - P_low / P)``, with P the power of the all-pole
+    model 1 / |1 - sum a(k) e^{-jwk}|^2 on a 512-point grid. Voiced speech loses
+    0.5-3 dB; rumble, hum and handling noise (all their power below 150 Hz) lose
+    20-30 dB, so they never open the mouth. (l_m is still the paper's energy;
+    the LPC it is weighted by is the paper's a_m.)
+    """
+    a = np.asarray(lpc, dtype=np.float64)
+    e = np.asarray(energy_db, dtype=np.float64)
+    if a.shape[0] == 0:
+        return e.copy()
+    freq = np.fft.rfftfreq(512, 1.0 / rate)
+    low = np.empty(a.shape[0])
+    for i in range(0, a.shape[0], _SPECTRUM_BLOCK):  # a block at a time: memory stays bounded
+        power = 1.0 / _inverse_filter_power(a[i : i + _SPECTRUM_BLOCK], 512)
+        low[i : i + _SPECTRUM_BLOCK] = power[:, freq < low_hz].sum(axis=1) / power.sum(axis=1)
+    return e + 10.0 * np.log10(np.maximum(1.0 - low, 1e-6))
+
+
+def prediction_gain_db(lpc: np.ndarray, n_fft: int = 256) -> np.ndarray:
+    """LPC prediction gain R(0) / E_p of each frame, dB: how far it resonates (noise ~ 0-8 dB).
+
+    The mean over frequency of the all-pole model spectrum 1 / |1 - sum a(k) e^{-jwk}|^2
+    on an ``n_fft``-point rfft grid (T,).
+    """
+    a = np.asarray(lpc, dtype=np.float64)
+    mean = np.concatenate([np.zeros(0)] + [
+        np.mean(1.0 / _inverse_filter_power(a[i : i + _SPECTRUM_BLOCK], n_fft), axis=1)
+        for i in range(0, a.shape[0], _SPECTRUM_BLOCK)])
+    return 10.0 * np.log10(mean)
+
+
+#: Number of formant features per frame (F1, F2, F3 in octaves re 1 kHz).
+N_FORMANTS: int = 3
+#: Formant search band, Hz, and the widest bandwidth accepted as a formant, Hz.
+FORMANT_BAND = (150.0, 5000.0)
+FORMANT_MAX_BANDWIDTH = 700.0
+#: Stand-ins when fewer formants are found (a neutral vocal tract), Hz.
+FORMANT_DEFAULTS = (500.0, 1500.0, 2500.0)
+
+
+def formants(lpc: np.ndarray, rate: float, pre_emphasis_hz: float = 0.0,
+             where: np.ndarray | None = None) -> np.ndarray:
+    """F1..F3 of each frame from the roots of the LPC polynomial, in octaves re 1 kHz.
+
+    The predictor ``s[n] ~ sum a(k) s[n-k]`` has the all-pole model
+    1 / (1 - sum a(k) z^-k); its complex roots with frequency in
+    :data:`FORMANT_BAND` and bandwidth below :data:`FORMANT_MAX_BANDWIDTH`,
+    sorted, are the formants (FACE.md: F1 rises with the mouth opening, F2 is
+    high for spread front vowels, low for rounded back ones). Missing ones take
+    :data:`FORMANT_DEFAULTS`. Returns (T, 3).
+
+    With ``pre_emphasis_hz`` > 0 the roots are those of an all-pole model of the
+    same order refitted to the model spectrum pre-emphasised from that frequency
+    (``|1 - mu e^{-jw}|^2``, ``mu = exp(-2 pi pre_emphasis_hz / rate)``; Praat's
+    formant analysis pre-emphasises from 50 Hz). Without it the steep glottal
+    slope of voiced speech takes a pole pair of its own at high pitch: at 200 Hz
+    an [i] (F1 300, F2 2300 Hz) reads 240 and 490 Hz, an open [e] at 260 Hz
+    reads F1 490 instead of 650 Hz; pre-emphasised, both are within 5 %.
+    The paper's LPC and cepstrum (``lpc``, ``lpcc``) are not changed.
+
+    ``where`` (T,) bool, optional: only those frames are analysed, the others get the defaults
+    (the mapping needs no formants where the loudness is 0, :func:`frame_inputs`).
+    """
+    a = np.asarray(lpc, dtype=np.float64)
+    t, p = a.shape
+    out = np.tile(np.log2(np.array(FORMANT_DEFAULTS) / 1000.0), (t, 1))
+    if t == 0 or p < 2:
+        return out
+    ok = np.all(np.isfinite(a), axis=1) & np.any(a != 0, axis=1)
+    if where is not None:
+        ok &= np.asarray(where, dtype=bool)
+    if pre_emphasis_hz > 0 and ok.any():
+        a = a.copy()
+        a[ok] = _pre_emphasised_lpc(a[ok], rate, pre_emphasis_hz)
+    roots = np.zeros((t, p), dtype=complex)
+    if ok.any():
+        comp = np.zeros((int(ok.sum()), p, p))  # companion matrices of the analysed frames
+        comp[:, 0, :] = a[ok]
+        comp[:, np.arange(1, p), np.arange(p - 1)] = 1.0
+        roots[ok] = np.linalg.eigvals(comp)
+    freq = np.angle(roots) * rate / (2 * np.pi)
+    bw = -np.log(np.maximum(np.abs(roots), 1e-12)) * rate / np.pi
+    good = (roots.imag > 0) & (freq >= FORMANT_BAND[0]) & (freq <= FORMANT_BAND[1]) & (
+        bw < FORMANT_MAX_BANDWIDTH) & ok[:, None]
+    f = np.where(good, freq, np.inf)
+    f.sort(axis=1)
+    for k in range(N_FORMANTS):
+        col = f[:, k]
+        has = np.isfinite(col)
+        out[has, k] = np.log2(col[has] / 1000.0)
+    return out
+
+
+#: FFT size of the model spectrum that :func:`formants` pre-emphasises.
+_PRE_EMPHASIS_NFFT = 1024
+
+
+@functools.lru_cache(maxsize=8)
+def _pre_emphasis_gain(rate: float, pre_emphasis_hz: float) -> np.ndarray:
+    """``|1 - mu e^{-jw}|^2`` on the rfft grid of :data:`_PRE_EMPHASIS_NFFT` (read-only)."""
+    mu = np.exp(-2.0 * np.pi * pre_emphasis_hz / rate)
+    w = np.linspace(0.0, np.pi, _PRE_EMPHASIS_NFFT // 2 + 1)
+    gain = np.abs(1.0 - mu * np.exp(-1j * w)) ** 2
+    gain.setflags(write=False)
+    return gain
+
+
+def _pre_emphasised_lpc(a: np.ndarray, rate: float, pre_emphasis_hz: float) -> np.ndarray:
+    """Predictor coefficients (same order) of the all-pole spectrum of ``a`` pre-emphasised.
+
+    The autocorrelation of ``|1 - mu e^{-jw}|^2 / |A(e^{jw})|^2`` (inverse FFT)
+    through the Levinson recursion.
+    """
+    p = a.shape[1]
+    gain = _pre_emphasis_gain(float(rate), float(pre_emphasis_hz))
+    table = _autocorrelation_table(_PRE_EMPHASIS_NFFT, p + 1)  # irfft's first p + 1 lags
+    r = np.empty((a.shape[0], p + 1))
+    for i in range(0, a.shape[0], _SPECTRUM_BLOCK):
+        power = gain / _inverse_filter_power(a[i : i + _SPECTRUM_BLOCK], _PRE_EMPHASIS_NFFT)
+        r[i : i + _SPECTRUM_BLOCK] = power @ table
+    return levinson(r, p)[0]

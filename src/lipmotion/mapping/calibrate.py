@@ -37,7 +37,8 @@ from collections.abc import Callable, Iterable, Mapping
 import numpy as np
 
 from ..errors import LipmotionError
-from .model import FrameModel, default_model, speech_band_db
+from ..features import speech_band_db
+from .model import FrameModel, default_model
 from .profile import N_CEPSTRUM, SCALE_RANGE, Profile
 
 #: Calibration vowels and a prompt word for each.

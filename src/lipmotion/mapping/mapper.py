@@ -21,7 +21,7 @@ One chain, two modes, each with its own shipped network
 The chain, per frame (all causal and stateful, so the result does not depend
 on how the features are chunked):
 
-1. :func:`~lipmotion.mapping.model.speech_band_db` and
+1. :func:`~lipmotion.features.speech_band_db` and
    :class:`~lipmotion.mapping.model.LevelTracker`: energy (less rumble) ->
    loudness 0..1 (adaptive noise floor and gain; 0 exactly in silence);
 2. :class:`~lipmotion.mapping.model.CepstralNormalizer` and the profile's
@@ -53,7 +53,7 @@ import numpy as np
 
 from ..controls import CONTROL_NAMES, N_MUSCLES, ControlTrack
 from ..errors import LipmotionError
-from ..features import Features
+from ..features import Features, formants, prediction_gain_db, speech_band_db
 from .articulation import control_targets
 from .dynamics import DynamicsParams, MuscleDynamics, per_control
 from .model import (
@@ -63,10 +63,7 @@ from .model import (
     LevelParams,
     LevelTracker,
     as_model,
-    formants,
     frame_inputs,
-    prediction_gain_db,
-    speech_band_db,
     stack_context,
 )
 from .profile import Profile, as_profile
@@ -417,7 +414,7 @@ def first_speech_frame(features: Features, below_db: float | None = None,
                        margin_frames: int | None = None) -> int:
     """Index of the frame where a whole recording's speech starts (see :data:`LEADING_GATE_DB`).
 
-    The first frame whose speech-band level (:func:`~lipmotion.mapping.model.speech_band_db`) is
+    The first frame whose speech-band level (:func:`~lipmotion.features.speech_band_db`) is
     within ``below_db`` dB (default :data:`LEADING_GATE_DB`) of the 90th percentile of the
     recording's frames above -100 dB, less ``margin_frames`` (default
     :data:`LEADING_GATE_MARGIN_FRAMES`), or, if earlier, the first resonant sound less the same

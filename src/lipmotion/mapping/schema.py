@@ -12,7 +12,8 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, create_model, model_validator
 
 from ..controls import CONTROL_NAMES
-from .model import N_FORMANTS, TARGET_NAMES, LevelParams
+from ..features import N_FORMANTS
+from .model import TARGET_NAMES, LevelParams
 
 #: Most context frames (past, ahead) and anticipation a model file may ask for (1 s at 100/s).
 MAX_CONTEXT_FRAMES = 100

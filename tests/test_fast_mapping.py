@@ -23,7 +23,6 @@ from lipmotion.features import (
     levinson,
 )
 from lipmotion.mapping import map_features, speech_to_track
-from lipmotion.mapping import mapper as mapper_module
 from lipmotion.mapping.dynamics import DynamicsParams, MuscleDynamics
 from lipmotion.mapping.model import CepstralNormalizer
 
@@ -112,10 +111,9 @@ def test_cepstral_normalizer_matches_the_per_frame_reference(features):
 
 
 @pytest.mark.parametrize("mode", ["offline", "causal"])
-def test_blocks_and_streamed_file_give_the_one_shot_track(features, mode, monkeypatch):
+def test_blocks_and_streamed_file_give_the_one_shot_track(features, mode):
     whole = map_features(features, mode=mode)
-    monkeypatch.setattr(mapper_module, "MAP_BLOCK_FRAMES", 37)
-    blocks = map_features(features, mode=mode)
+    blocks = map_features(features, mode=mode, block_frames=37)
     np.testing.assert_allclose(blocks.contractions, whole.contractions, atol=1e-12)
     np.testing.assert_allclose(blocks.jaw_angle, whole.jaw_angle, atol=1e-12)
     # a file is analysed block by block (bounded memory): the track of the loaded samples

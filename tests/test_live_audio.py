@@ -20,7 +20,7 @@ import soundfile as sf
 
 from lipmotion.audio import Audio
 from lipmotion.features import analyze
-from lipmotion.mapping.mapper import VOICED_ONSET
+from lipmotion.mapping.mapper import DEFAULT_GATE
 
 from .conftest import write_speech_clip
 
@@ -141,11 +141,11 @@ def test_microphone_speech_opens_the_mouth_and_silence_rests_it(virtual_mic, fac
     assert np.all(controls[before] == 0) and np.allclose(gap[before], rest_gap)
     assert np.allclose(gap[after], rest_gap, atol=1e-6)
     # speech: the mouth opens, and starts opening with the first voiced sound (the clip opens
-    # on 60 ms of an unvoiced consonant, at rest live: lipmotion.mapping.mapper.VOICED_ONSET_MODES)
+    # on 60 ms of an unvoiced consonant, at rest live: lipmotion.mapping.mapper.SpeechGate)
     assert gap[during].max() > rest_gap + 0.1
     first_open = times[gap > rest_gap + 0.01][0]
     f = analyze(Audio(x, src.rate))
-    t_voiced = t_blocks[0] + f.times[(f.voicing >= VOICED_ONSET) & (f.energy_db > -50)][0]
+    t_voiced = t_blocks[0] + f.times[(f.voicing >= DEFAULT_GATE.voiced_onset) & (f.energy_db > -50)][0]
     assert t_on < t_voiced < t_on + 0.1
     assert t_voiced - 0.03 <= first_open <= t_voiced + 0.05
     # within the latency bound: algorithmic <= 50 ms; measured capture -> frame, median

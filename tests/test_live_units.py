@@ -274,7 +274,7 @@ def test_running_stats_bounded():
     assert s.percentile(0) == 90
 
 
-def test_a_file_known_ahead_gives_the_offline_frames_breath_and_all(face, speech, monkeypatch):
+def test_a_file_known_ahead_gives_the_offline_frames_breath_and_all(face, speech):
     """Offline, the pipeline with the file's first speech frame (as ``lipmotion play`` gives
     it) shows what the offline mapping of the whole file shows: at rest through a breath
     before the first word."""
@@ -309,9 +309,8 @@ def test_a_file_known_ahead_gives_the_offline_frames_breath_and_all(face, speech
         frames = live.push(x) + live.flush()
         assert max(fr.jaw_angle for fr, d in zip(frames, during, strict=True) if d) == 0.0
     # without it, the breath moves the jaw
-    import lipmotion.mapping.mapper as mapper_module
+    from lipmotion.mapping.mapper import SpeechGate
 
-    monkeypatch.setattr(mapper_module, "VOICED_ONSET_MODES", ())
-    live = LivePipeline(face, mode="offline")
+    live = LivePipeline(face, mode="offline", gate=SpeechGate(voiced_onset_modes=()))
     frames = live.push(x) + live.flush()
     assert max(fr.jaw_angle for fr, d in zip(frames, during, strict=True) if d) > 1.0

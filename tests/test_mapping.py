@@ -21,9 +21,9 @@ from lipmotion.mapping import (
     map_features,
     speech_to_track,
 )
-from lipmotion.mapping import mapper as mapper_module
 from lipmotion.mapping.articulation import control_targets
 from lipmotion.mapping.dynamics import MuscleDynamics
+from lipmotion.mapping.mapper import SpeechGate
 from lipmotion.mapping.model import EnvelopeDip, FrameModel, LevelParams, LevelTracker
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
@@ -46,8 +46,9 @@ def say(text: str, voice: str = "en-us+m7", wpm: int = 150, pad: float = 0.6, ga
     return Audio(x.astype(np.float32), ANALYSIS_RATE), phones
 
 
-def track_of(audio: Audio, mode: str = "offline", profile=None) -> ControlTrack:
-    return map_features(analyze(audio), profile=profile, mode=mode)
+def track_of(audio: Audio, mode: str = "offline", profile=None, **gate) -> ControlTrack:
+    """The track of ``audio``; ``gate``: SpeechGate settings changed from the defaults."""
+    return map_features(analyze(audio), profile=profile, mode=mode, gate=SpeechGate(**gate))
 
 
 @pytest.fixture(scope="module")
@@ -93,7 +94,7 @@ def _with_tap(audio: Audio, at_s: float = 0.35) -> Audio:
 
 
 @pytest.mark.parametrize("mode", ["offline", "causal"])
-def test_a_tap_in_a_pause_leaves_the_mouth_at_rest(sentence, mode, monkeypatch):
+def test_a_tap_in_a_pause_leaves_the_mouth_at_rest(sentence, mode):
     audio, _ = sentence
     tapped = _with_tap(audio)
     times = analyze(tapped).times
@@ -101,15 +102,13 @@ def test_a_tap_in_a_pause_leaves_the_mouth_at_rest(sentence, mode, monkeypatch):
     assert np.all(track_of(tapped, mode).controls()[near] == 0.0)
     # the 3-frame rule alone holds it (offline, the leading gate would too, and so would the
     # voiced-onset rule, a tap being unvoiced: off here)
-    monkeypatch.setattr(mapper_module, "LEADING_GATE_DB", 1000.0)
-    monkeypatch.setattr(mapper_module, "VOICED_ONSET_MODES", ())
-    assert np.all(track_of(tapped, mode).controls()[near] == 0.0)
+    only_clicks = dict(leading_gate_db=1000.0, voiced_onset_modes=())
+    assert np.all(track_of(tapped, mode, **only_clicks).controls()[near] == 0.0)
     # the tap is loud enough to count as sound: without the 3-frame rule it moves the jaw
-    monkeypatch.setattr(mapper_module, "MIN_SPEECH_FRAMES", 1)
-    assert track_of(tapped, mode).jaw_angle[near].max() > 0.2
+    assert track_of(tapped, mode, **only_clicks, min_speech_frames=1).jaw_angle[near].max() > 0.2
     # and the voiced-onset rule alone holds it too
-    monkeypatch.setattr(mapper_module, "VOICED_ONSET_MODES", (mode,))
-    assert np.all(track_of(tapped, mode).controls()[near] == 0.0)
+    only_onset = dict(leading_gate_db=1000.0, min_speech_frames=1, voiced_onset_modes=(mode,))
+    assert np.all(track_of(tapped, mode, **only_onset).controls()[near] == 0.0)
 
 
 def _with_breath(audio: Audio, db: float = -45.0, start_s: float = 0.1, end_s: float = 0.4) -> Audio:
@@ -124,7 +123,7 @@ def _with_breath(audio: Audio, db: float = -45.0, start_s: float = 0.1, end_s: f
     return Audio(x.astype(np.float32), ANALYSIS_RATE)
 
 
-def test_a_breath_before_the_first_word_leaves_the_mouth_at_rest(sentence, monkeypatch):
+def test_a_breath_before_the_first_word_leaves_the_mouth_at_rest(sentence):
     audio, phones = sentence
     breathed = _with_breath(audio)  # 25-30 dB below the speech
     times = analyze(breathed).times
@@ -137,14 +136,13 @@ def test_a_breath_before_the_first_word_leaves_the_mouth_at_rest(sentence, monke
         np.testing.assert_allclose(tr.controls()[first], track_of(audio, mode).controls()[first],
                                    rtol=0, atol=0.05 * tr.jaw_angle.max())
     # live, the level is not known yet: without the voiced-onset rule the breath reads as speech
-    monkeypatch.setattr(mapper_module, "VOICED_ONSET_MODES", ())
-    assert track_of(breathed, "causal").jaw_angle[during].max() > 1.0
+    assert track_of(breathed, "causal", voiced_onset_modes=()).jaw_angle[during].max() > 1.0
     # offline, the leading gate alone holds it too (it knows the recording's level)
-    assert np.all(track_of(breathed, "offline").controls()[during] == 0.0)
+    assert np.all(track_of(breathed, "offline", voiced_onset_modes=()).controls()[during] == 0.0)
 
 
 @pytest.mark.parametrize("mode", ["offline", "causal"])
-def test_a_breath_between_sentences_leaves_the_mouth_at_rest(sentence, mode, monkeypatch):
+def test_a_breath_between_sentences_leaves_the_mouth_at_rest(sentence, mode):
     audio, _ = sentence
     # two sentences, 1.2 s of silence between them, a breath in its middle
     twice = Audio(np.concatenate([audio.samples, audio.samples]), ANALYSIS_RATE)
@@ -154,31 +152,26 @@ def test_a_breath_between_sentences_leaves_the_mouth_at_rest(sentence, mode, mon
     during = (tr.times > mid - 0.15) & (tr.times < mid + 0.15)
     assert np.all(tr.controls()[during] == 0.0)
     # the level is known by then, but the breath is still loud enough to read as speech
-    monkeypatch.setattr(mapper_module, "VOICED_ONSET_MODES", ())
-    assert track_of(breathed, mode).jaw_angle[during].max() > 0.5
+    assert track_of(breathed, mode, voiced_onset_modes=()).jaw_angle[during].max() > 0.5
 
 
 @pytest.mark.parametrize("voice", ["en-us+f3", "en-us+linda", "en-us+aunty"])
-def test_a_womans_first_syllable_still_opens_the_mouth(voice, monkeypatch):
+def test_a_womans_first_syllable_still_opens_the_mouth(voice):
     """Voiced, however little it resonates (these voices' vowels: 6-11 dB of LPC prediction gain)."""
     audio, phones = say("Anna ate an apple in the evening.", voice, pad=0.4)
     f = analyze(audio)
     for mode in ("offline", "causal"):
         with_rule = map_features(f, mode=mode).jaw_angle
-        monkeypatch.setattr(mapper_module, "VOICED_ONSET_MODES", ())
-        without = map_features(f, mode=mode).jaw_angle
-        monkeypatch.undo()
+        without = map_features(f, mode=mode, gate=SpeechGate(voiced_onset_modes=())).jaw_angle
         assert without.max() > 3.0
         assert np.sum(np.abs(with_rule - without) > 0.2) <= 1, mode
 
 
-def test_features_without_voicing_count_every_frame_as_voiced(sentence, monkeypatch):
+def test_features_without_voicing_count_every_frame_as_voiced(sentence):
     breathed = _with_breath(sentence[0])
     f = analyze(breathed)
     bare = dataclasses.replace(f, voicing=None)
-    monkeypatch.setattr(mapper_module, "VOICED_ONSET_MODES", ())
-    expected = map_features(f, mode="causal").controls()
-    monkeypatch.undo()
+    expected = map_features(f, mode="causal", gate=SpeechGate(voiced_onset_modes=())).controls()
     np.testing.assert_array_equal(map_features(bare, mode="causal").controls(), expected)
 
 
@@ -194,7 +187,7 @@ def test_a_soft_first_word_still_moves_the_mouth_offline():
     assert off.jaw_angle[word].max() > 0.5 * map_features(f, mode="causal").jaw_angle[word].max() > 0
 
 
-def test_a_soft_first_sentence_before_louder_speech_still_moves_the_mouth_offline(monkeypatch):
+def test_a_soft_first_sentence_before_louder_speech_still_moves_the_mouth_offline():
     """A resonant sound before the loud speech is speech, however quiet, not a breath."""
     soft, soft_phones = say("Mamma made a lemon pie for the boys.", "en-us+f4", pad=0.4, gain_db=-26.0)
     loud, _ = say("Bob bought a big map of the moon, maybe.", "en-us+f4", pad=0.4)
@@ -205,8 +198,8 @@ def test_a_soft_first_sentence_before_louder_speech_still_moves_the_mouth_offlin
     assert off.jaw_angle[sentence].max() > 0.5 * map_features(f, mode="causal").jaw_angle[sentence].max() > 0
     # most of it lies more than 20 dB below the rest: by the level alone, its first half
     # second and more would be taken for a breath
-    monkeypatch.setattr(mapper_module, "LEADING_GATE_RESONANCE_DB", 1000.0)
-    assert first_speech_frame(f) > int((soft_phones[0][0] + 0.5) * f.frame_rate)
+    by_level = SpeechGate(leading_gate_resonance_db=1000.0)
+    assert first_speech_frame(f, by_level) > int((soft_phones[0][0] + 0.5) * f.frame_rate)
 
 
 def test_first_speech_frame_of_silence_and_of_speech_without_a_pause():

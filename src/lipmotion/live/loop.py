@@ -196,11 +196,14 @@ class LivePipeline:
     model : FrameModel, path or None
         The mapping's frame model (a file or folder from ``tools/train_mapping.py``:
         :func:`lipmotion.mapping.load_model`); None: the shipped one of ``mode``.
+    gate : SpeechGate, optional
+        The mapping's click and breath rules (:class:`lipmotion.mapping.mapper.SpeechGate`;
+        None: its defaults).
     """
 
     def __init__(self, face, profile=None, mode: str = "causal", input_rate: int = ANALYSIS_RATE,
-                 low_latency: bool = True, speech_start_frame: int = 0, model=None):
-        from ..mapping import Mapper
+                 low_latency: bool = True, speech_start_frame: int = 0, model=None, gate=None):
+        from ..mapping.mapper import DEFAULT_GATE, Mapper
         from .resample import LowLatencyResampler
 
         self.face = face
@@ -212,7 +215,8 @@ class LivePipeline:
         else:
             self.resampler = StreamingResampler(self.input_rate, ANALYSIS_RATE)
         self.analyzer = StreamingAnalyzer(ANALYSIS_RATE)
-        self.mapper = Mapper(profile, mode, model, speech_start_frame=speech_start_frame)
+        self.mapper = Mapper(profile, mode, model, speech_start_frame=speech_start_frame,
+                             gate=gate or DEFAULT_GATE)
         self.arkit_names: tuple[str, ...] = ()
         self._anchor: tuple[int, float] | None = None  # (input sample index, capture perf time)
         self._skipped = 0  # input samples dropped (stale audio) before the current block

@@ -28,11 +28,10 @@ on how the features are chunked):
    cepstral scale; :class:`~lipmotion.mapping.model.EnvelopeDip` (how far the
    loudness lies below its recent envelope: lip closures);
 3. :class:`~lipmotion.mapping.model.FrameModel`: a window of frames ->
-   ``open, round, spread, closure`` (all 0 where the loudness is 0, and in a run
-   of fewer than :data:`MIN_SPEECH_FRAMES` loud frames after a pause of at least
-   :data:`MIN_PAUSE_FRAMES`: a click or a tap, as no syllable is that short; the
-   model's look-ahead already holds the frames this needs, so it adds no latency;
-   after a pause, until the first voiced frame, :data:`VOICED_ONSET_MODES`: a breath;
+   ``open, round, spread, closure, labiodental`` (all 0 where the loudness is 0, and, by
+   the :class:`SpeechGate`, in a short run of loud frames after a pause: a click or a
+   tap, as no syllable is that short; the model's look-ahead already holds the frames
+   this needs, so it adds no latency; after a pause, until the first voiced frame: a breath;
    and, in :func:`map_features`'s offline mode, before the recording's first speech,
    :func:`first_speech_frame`: a breath before the first word);
 4. :func:`~lipmotion.mapping.articulation.control_targets`: -> 11 contraction
@@ -48,6 +47,7 @@ final, ``flush()`` -> the rest); :func:`map_features` runs it over a whole
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -70,38 +70,43 @@ from .profile import Profile, as_profile
 
 MODES = ("offline", "causal")
 
-#: After a pause of at least MIN_PAUSE_FRAMES silent frames (250 ms), the shortest run of
-#: frames with loudness > 0 that moves the mouth: 3 frames, 30 ms. Shorter runs there are clicks,
-#: taps and lip smacks (no speech sound after a pause is that short: a plosive's burst runs on into
-#: its vowel); inside speech every loud frame counts (rejecting short runs there cost openness).
-#: Needs min(3, ahead + 1) frames of look-ahead, which the model has (no added latency).
-MIN_SPEECH_FRAMES = 3
-MIN_PAUSE_FRAMES = 25
+@dataclass(frozen=True)
+class SpeechGate:
+    """When sound may move the mouth: the rules that keep clicks, breaths and a recording's
+    leading noise at rest (their figures: docs/experiments.md).
 
-#: Offline only (:func:`map_features`, which has the whole recording): frames before the
-#: recording's first speech do not move the mouth (:func:`first_speech_frame`), since natural
-#: recordings breathe in before the first word, 20-40 dB below the speech and before its level is
-#: known. Its first speech is the first frame whose speech-band level comes within
-#: LEADING_GATE_DB of the recording's 90th-percentile level, or, if earlier, the first resonant
-#: sound (a frame 10 dB above the 5th-percentile level with an LPC prediction gain of at least
-#: LEADING_GATE_RESONANCE_DB: a breath is noise, a vowel, nasal or l resonates, so a soft first
-#: sentence keeps its movements), less LEADING_GATE_MARGIN_FRAMES (50 ms, for a weak onset such as
-#: the s of "speech"). Its figures, and the bound tried for the causal mode: docs/experiments.md.
-LEADING_GATE_DB = 20.0
-LEADING_GATE_MARGIN_FRAMES = 5
-LEADING_GATE_RESONANCE_DB = 12.0
+    Attributes
+    ----------
+    min_speech_frames, min_pause_frames : int
+        After a pause of at least ``min_pause_frames`` silent frames (25: 250 ms), the shortest
+        run of loud frames that moves the mouth (3: 30 ms). Shorter runs there are clicks, taps
+        and lip smacks (a plosive's burst runs on into its vowel); inside speech every loud frame
+        counts. Needs min(3, ahead + 1) frames of look-ahead, which the model has.
+    voiced_onset_modes : tuple of str
+        The modes in which, after such a pause (and at the start of a stream), speech moves the
+        mouth only from its first voiced frame on (``voicing >= voiced_onset``, 0.6, within the
+        model's look-ahead): a breath (voicing 0.2-0.4) stays at rest, a woman's vowel, however
+        little it resonates, still opens it. Features without voicing count every frame voiced.
+    leading_gate_db, leading_gate_margin_frames, leading_gate_resonance_db : float, int, float
+        Offline only (:func:`first_speech_frame`): frames before the recording's first speech
+        stay at rest (the breath before the first word). Its first speech is the first frame
+        within ``leading_gate_db`` (20) of the recording's 90th-percentile speech-band level or,
+        if earlier, its first resonant sound (10 dB above the 5th-percentile level, LPC
+        prediction gain >= ``leading_gate_resonance_db``, 12 dB: a breath is noise), less
+        ``leading_gate_margin_frames`` (5: 50 ms, for a weak onset such as the s of "speech").
+    """
 
-#: After a pause of at least MIN_PAUSE_FRAMES (and at the start of a stream), speech moves the
-#: mouth only from its first voiced frame on (:attr:`~lipmotion.features.Features.voicing` at least
-#: VOICED_ONSET, within the model's look-ahead), in both modes: a breath (noise: voicing 0.2-0.4),
-#: live too and between sentences, leaves the mouth at rest, and a woman's vowel, however little it
-#: resonates, still opens it (a prediction-gain bound could not tell the two apart). Every phrase
-#: has a voiced sound; its unvoiced onset (the s of "speech", the p of "pie") is at rest for at
-#: most a syllable's first consonants. 0.6: lower or higher thresholds scored lower on the dev
-#: sets (docs/experiments.md). Features without voicing (None) count every frame as voiced.
-VOICED_ONSET_MODES: tuple[str, ...] = ("causal", "offline")
-VOICED_ONSET = 0.6
+    min_speech_frames: int = 3
+    min_pause_frames: int = 25
+    voiced_onset_modes: tuple[str, ...] = ("causal", "offline")
+    voiced_onset: float = 0.6
+    leading_gate_db: float = 20.0
+    leading_gate_margin_frames: int = 5
+    leading_gate_resonance_db: float = 12.0
 
+
+#: The gate every mapping uses unless given another.
+DEFAULT_GATE = SpeechGate()
 
 #: Frames :func:`map_features` pushes through the Mapper at a time (41 s at 100 frames/s): memory
 #: stays bounded for hour-long recordings.
@@ -128,6 +133,8 @@ class Mapper:
         Frames before this one (counted from the first frame pushed) do not move the mouth
         (:func:`first_speech_frame`, which :func:`map_features` sets in offline mode); 0, the
         default, as live: every frame may.
+    gate : SpeechGate
+        The click and breath rules (default :data:`DEFAULT_GATE`).
 
     Notes
     -----
@@ -140,13 +147,15 @@ class Mapper:
     """
 
     def __init__(self, profile: Profile | str | None = None, mode: str = "offline",
-                 model: FrameModel | str | os.PathLike | None = None, speech_start_frame: int = 0):
+                 model: FrameModel | str | os.PathLike | None = None, speech_start_frame: int = 0,
+                 gate: SpeechGate = DEFAULT_GATE):
         if mode not in MODES:
             raise LipmotionError(f"unknown mapping mode {mode!r}; use offline or causal")
         if int(speech_start_frame) != speech_start_frame or speech_start_frame < 0:
             raise LipmotionError(f"speech_start_frame must be a whole number >= 0, got {speech_start_frame!r}")
         self.speech_start_frame = int(speech_start_frame)
         self.mode = mode
+        self.gate = gate
         self.model = as_model(model, mode)
         self.profile = as_profile(profile) or Profile()
         m, p = self.model, self.profile
@@ -166,14 +175,14 @@ class Mapper:
         self.anticipation = int(self.lead.max())
         self._rows = np.zeros((0, m.n_inputs_per_frame))
         self._loud = np.zeros(0)
-        self._min_run = max(1, min(MIN_SPEECH_FRAMES, self.model.ahead + 1))
-        # the click rule's state (MIN_SPEECH_FRAMES): loud frames so far in the current run,
+        self._min_run = max(1, min(gate.min_speech_frames, self.model.ahead + 1))
+        # the click rule's state (gate.min_speech_frames): loud frames so far in the current run,
         # silent frames before the current frame and before the current run (a recording
         # starts after silence)
         self._run, self._quiet, self._quiet_before = 0, 10**9, 10**9
-        # the voiced-onset rule's state (VOICED_ONSET_MODES): whether the speech since the
+        # the voiced-onset rule's state (gate.voiced_onset_modes): whether the speech since the
         # last pause has had a voiced frame yet
-        self._onset_rule = mode in VOICED_ONSET_MODES
+        self._onset_rule = mode in gate.voiced_onset_modes
         self._confirmed = not self._onset_rule
         self._voiced = np.zeros(0, bool)
         self._times = np.zeros(0)        # times of frames not yet emitted
@@ -222,14 +231,14 @@ class Mapper:
         return frame_inputs(loud, rel, c, m.order, fmt, dip)
 
     def _speaking(self, loud: np.ndarray, after: np.ndarray, voiced: np.ndarray) -> np.ndarray:
-        """Which of the ready frames (loudness ``loud``) move the mouth (see MIN_SPEECH_FRAMES,
-        VOICED_ONSET_MODES).
+        """Which of the ready frames (loudness ``loud``) move the mouth (:class:`SpeechGate`).
 
         ``after``: the loudness of the frames that follow (the look-ahead; shorter at the end
         of the stream, where silence follows); ``voiced``: whether each frame of ``loud`` and
         ``after`` is voiced. Stateful: the current run and the silence before it.
         """
         k = self._min_run
+        min_pause = self.gate.min_pause_frames
         sound = np.concatenate([loud, after]) > 0
         on = sound[: loud.size + k - 1]
         voiced = voiced & sound
@@ -239,7 +248,7 @@ class Mapper:
             if not on[m]:
                 self._quiet += 1
                 self._run = 0
-                if self._onset_rule and self._quiet >= MIN_PAUSE_FRAMES:
+                if self._onset_rule and self._quiet >= min_pause:
                     self._confirmed = False
                 continue
             if not self._confirmed and voiced[m: m + ahead + 1].any():
@@ -250,7 +259,7 @@ class Mapper:
             n, j = self._run, m + 1  # the run's length so far, and the loud frames ahead
             while n < k and j < on.size and on[j]:
                 n, j = n + 1, j + 1
-            out[m] = (n >= k or self._quiet_before < MIN_PAUSE_FRAMES) and self._confirmed
+            out[m] = (n >= k or self._quiet_before < min_pause) and self._confirmed
         return out
 
     def _static(self, rows: np.ndarray, loud: np.ndarray, after: np.ndarray,
@@ -284,7 +293,7 @@ class Mapper:
         self._rows = np.vstack([self._rows, rows])
         self._loud = np.concatenate([self._loud, loud])
         if self._onset_rule and features.voicing is not None:
-            voiced = features.voicing >= VOICED_ONSET
+            voiced = features.voicing >= self.gate.voiced_onset
         else:
             voiced = np.ones(features.n_frames, bool)
         self._voiced = np.concatenate([self._voiced, voiced])
@@ -366,7 +375,8 @@ def _anticipation(dynamics: dict) -> np.ndarray:
 
 
 def map_features(features: Features, profile: Profile | str | None = None,
-                 mode: str = "offline", model: FrameModel | str | os.PathLike | None = None
+                 mode: str = "offline", model: FrameModel | str | os.PathLike | None = None,
+                 gate: SpeechGate = DEFAULT_GATE, block_frames: int = MAP_BLOCK_FRAMES
                  ) -> ControlTrack:
     """V = f(c, l) over a whole recording: features -> control track.
 
@@ -385,6 +395,11 @@ def map_features(features: Features, profile: Profile | str | None = None,
         A model, a model file or a folder of them (:func:`~lipmotion.mapping.model.load_model`,
         e.g. from ``tools/train_mapping.py --corpus DIR --out-dir OUT``); None: the shipped model
         of ``mode`` (:func:`~lipmotion.mapping.model.default_model`).
+    gate : SpeechGate
+        The click and breath rules (default :data:`DEFAULT_GATE`).
+    block_frames : int
+        Frames pushed through the :class:`Mapper` at a time (bounds memory; the same track
+        whatever its value).
 
     Returns
     -------
@@ -392,12 +407,12 @@ def map_features(features: Features, profile: Profile | str | None = None,
         One frame per feature frame (same times), contractions 0..1, jaw angle in
         degrees; exactly 0 in silence.
     """
-    start = first_speech_frame(features) if mode == "offline" else 0
-    mapper = Mapper(profile, mode, model, speech_start_frame=start)
+    start = first_speech_frame(features, gate) if mode == "offline" else 0
+    mapper = Mapper(profile, mode, model, speech_start_frame=start, gate=gate)
     # in blocks: the same frames as one push (the Mapper is chunking-invariant), with the
     # network's stacked inputs and the formant analysis held for one block at a time
-    parts = [mapper.push(features.slice(i, i + MAP_BLOCK_FRAMES))
-             for i in range(0, features.n_frames, MAP_BLOCK_FRAMES)]
+    parts = [mapper.push(features.slice(i, i + block_frames))
+             for i in range(0, features.n_frames, block_frames)]
     parts.append(mapper.flush())
     parts = [p for p in parts if p.n_frames]
     if not parts:
@@ -410,18 +425,16 @@ def map_features(features: Features, profile: Profile | str | None = None,
     )
 
 
-def first_speech_frame(features: Features, below_db: float | None = None,
-                       margin_frames: int | None = None) -> int:
-    """Index of the frame where a whole recording's speech starts (see :data:`LEADING_GATE_DB`).
+def first_speech_frame(features: Features, gate: SpeechGate = DEFAULT_GATE) -> int:
+    """Index of the frame where a whole recording's speech starts (:class:`SpeechGate`).
 
     The first frame whose speech-band level (:func:`~lipmotion.features.speech_band_db`) is
-    within ``below_db`` dB (default :data:`LEADING_GATE_DB`) of the 90th percentile of the
-    recording's frames above -100 dB, less ``margin_frames`` (default
-    :data:`LEADING_GATE_MARGIN_FRAMES`), or, if earlier, the first resonant sound less the same
-    margin (:data:`LEADING_GATE_RESONANCE_DB`). 0 for a recording without such frames (silence).
+    within ``gate.leading_gate_db`` of the 90th percentile of the recording's frames above
+    -100 dB, or, if earlier, the first resonant sound, less ``gate.leading_gate_margin_frames``.
+    0 for a recording without such frames (silence).
     """
-    below_db = LEADING_GATE_DB if below_db is None else float(below_db)
-    margin = LEADING_GATE_MARGIN_FRAMES if margin_frames is None else int(margin_frames)
+    below_db = float(gate.leading_gate_db)
+    margin = int(gate.leading_gate_margin_frames)
     if features.n_frames == 0:
         return 0
     level = speech_band_db(features.energy_db, features.lpc, features.rate)
@@ -433,7 +446,7 @@ def first_speech_frame(features: Features, below_db: float | None = None,
     if start == 0:
         return 0
     sound = level[:start] > np.percentile(level[heard], 5) + 10.0
-    resonant = sound & (prediction_gain_db(features.lpc[:start]) >= LEADING_GATE_RESONANCE_DB)
+    resonant = sound & (prediction_gain_db(features.lpc[:start]) >= gate.leading_gate_resonance_db)
     if resonant.any():
         start = min(start, max(0, int(np.argmax(resonant)) - margin))
     return start

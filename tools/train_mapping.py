@@ -345,22 +345,26 @@ def fit(items: list[tuple], lpcc_mean: np.ndarray, prototypes: dict, mode: str,
     """One network with ``ahead`` frames of the future, for mapping mode ``mode``."""
     n_in = (PAST + ahead + 1) * (LEVEL_INPUTS + ORDER + N_FORMANTS)
     pm = provisional_model(lpcc_mean, n_in, ahead)
-    xs, ys, keep, labels = [], [], [], []
+    # the frames as float32 from the start and normalised in place: about 2 bytes x 4 of the
+    # float64 copies the fit used to hold at once (12.7 GB for the offline network: killed for
+    # memory beside the causal one on a 24-GB machine)
+    xs, ys = [], []
     for _, f, t, _ in items:
         x, loud = model_inputs(f, pm)
-        xs.append(x)
+        keep = loud > 0
+        xs.append(x[keep].astype(np.float32))
         ys.append(np.column_stack([t.openness, t.rounding, t.spread, t.closure.astype(float),
-                                   t.labiodental.astype(float)]))
-        keep.append(loud > 0)
-        labels.append(t)
+                                   t.labiodental.astype(float)])[keep])
     x = np.vstack(xs)
+    del xs
     y = np.vstack(ys)
-    k = np.concatenate(keep)
-    x, y = x[k], y[k]
-    mu = x.mean(0)
-    sd = x.std(0) + 1e-6
+    mu = x.mean(0, dtype=np.float64)
+    sd = x.std(0, dtype=np.float64) + 1e-6
+    for i in range(0, x.shape[0], 65536):  # in place, a block at a time
+        x[i : i + 65536] -= mu.astype(np.float32)
+        x[i : i + 65536] /= sd.astype(np.float32)
     net = MLP(n_in, HIDDEN, len(TARGET_NAMES), SEED)
-    res = net.fit((x - mu) / sd, y, WEIGHTS)
+    res = net.fit(x, y, WEIGHTS)
     print(f"  trained on {x.shape[0]} frames: loss {res.fun:.5f} after {res.nit} iterations",
           flush=True)
     w1, b1, w2, b2 = net.unpack(net.w)

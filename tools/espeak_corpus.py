@@ -27,8 +27,6 @@ writes ``<name>.wav`` (16-bit mono, 22,050 Hz) and ``<name>.phones``
 from __future__ import annotations
 
 import argparse
-import ctypes
-import ctypes.util
 import functools
 import json
 import subprocess
@@ -40,38 +38,12 @@ from pathlib import Path
 
 import numpy as np
 
-# --- libespeak-ng constants (speak_lib.h) ---------------------------------------------------
-AUDIO_OUTPUT_SYNCHRONOUS = 2
-INITIALIZE_PHONEME_EVENTS = 0x0001
-CHARS_UTF8 = 1
-POS_CHARACTER = 1
-EVENT_LIST_TERMINATED = 0
-EVENT_PHONEME = 7
-EVENT_SAMPLERATE = 8
-PARAM_RATE = 1
-PARAM_PITCH = 3
-PARAM_RANGE = 4
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
 
-
-class _EventId(ctypes.Union):
-    _fields_ = [("number", ctypes.c_int), ("name", ctypes.c_char_p), ("string", ctypes.c_char * 8)]
-
-
-class _Event(ctypes.Structure):
-    _fields_ = [
-        ("type", ctypes.c_int),
-        ("unique_identifier", ctypes.c_uint),
-        ("text_position", ctypes.c_int),
-        ("length", ctypes.c_int),
-        ("audio_position", ctypes.c_int),
-        ("sample", ctypes.c_int),
-        ("user_data", ctypes.c_void_p),
-        ("id", _EventId),
-    ]
-
-
-_CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.POINTER(ctypes.c_short), ctypes.c_int,
-                             ctypes.POINTER(_Event))
+from lipmotion.transcript import espeak as _espeak  # noqa: E402
+from lipmotion.transcript.espeak import events_to_phones as _events_to_phones  # noqa: E402
+from lipmotion.transcript.espeak import is_pause as _is_pause  # noqa: E402
 
 # --- voices and texts ------------------------------------------------------------------------
 #: Voice variants (``!v`` files of espeak-ng) used for training the shipped mapping.
@@ -192,53 +164,15 @@ class Utterance:
 
 
 class Espeak:
-    """A libespeak-ng instance (initialise once per process; reuse for many texts)."""
+    """The process's libespeak-ng (:class:`lipmotion.transcript.espeak.Espeak`, initialised once),
+    whose :meth:`synthesize` also puts an MBROLA voice's phonemes on its audio's timeline."""
 
-    _instance: Espeak | None = None
+    def __init__(self) -> None:
+        self._es = _espeak.Espeak()
 
-    def __new__(cls) -> Espeak:
-        if cls._instance is None:
-            inst = super().__new__(cls)
-            inst._init()
-            cls._instance = inst
-        return cls._instance
-
-    def _init(self) -> None:
-        name = ctypes.util.find_library("espeak-ng") or "libespeak-ng.so.1"
-        try:
-            lib = ctypes.CDLL(name)
-        except OSError as exc:  # pragma: no cover - depends on the machine
-            raise RuntimeError(
-                "libespeak-ng not found; install the Debian packages espeak-ng libespeak-ng1"
-            ) from exc
-        lib.espeak_Initialize.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_char_p, ctypes.c_int]
-        lib.espeak_SetVoiceByName.argtypes = [ctypes.c_char_p]
-        lib.espeak_SetParameter.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int]
-        lib.espeak_Synth.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_uint, ctypes.c_int,
-                                     ctypes.c_uint, ctypes.c_uint, ctypes.c_void_p,
-                                     ctypes.c_void_p]
-        rate = lib.espeak_Initialize(AUDIO_OUTPUT_SYNCHRONOUS, 0, None, INITIALIZE_PHONEME_EVENTS)
-        if rate <= 0:  # pragma: no cover
-            raise RuntimeError("espeak_Initialize failed")
-        self.lib = lib
-        self.rate = int(rate)
-        self._chunks: list[np.ndarray] = []
-        self._events: list[tuple[int, str]] = []
-        self._cb = _CALLBACK(self._callback)  # keep a reference: ctypes does not
-        lib.espeak_SetSynthCallback(self._cb)
-
-    def _callback(self, wav, n, events) -> int:
-        if n > 0 and wav:
-            self._chunks.append(np.ctypeslib.as_array(wav, shape=(n,)).copy())
-        i = 0
-        while events[i].type != EVENT_LIST_TERMINATED:
-            ev = events[i]
-            if ev.type == EVENT_PHONEME:
-                self._events.append((int(ev.audio_position), ev.id.string.decode("ascii", "replace")))
-            elif ev.type == EVENT_SAMPLERATE:
-                self.rate = int(ev.id.number)
-            i += 1
-        return 0
+    @property
+    def rate(self) -> int:
+        return self._es.rate
 
     def synthesize(self, text: str, voice: str = "en-us", rate_wpm: int = 175,
                    pitch: int = 50) -> tuple[np.ndarray, int, list[tuple[float, float, str]]]:
@@ -248,25 +182,16 @@ class Espeak:
         (``"de+f4"``). Phones are ``(start_s, end_s, label)``, contiguous from
         0 to the end of the audio, pauses labelled ``sil``.
         """
-        lib = self.lib
-        if lib.espeak_SetVoiceByName(voice.encode()) != 0:
-            raise ValueError(f"espeak-ng has no voice {voice!r}")
-        lib.espeak_SetParameter(PARAM_RATE, int(rate_wpm), 0)
-        lib.espeak_SetParameter(PARAM_PITCH, int(pitch), 0)
-        self._chunks, self._events = [], []
-        data = text.encode("utf-8") + b"\0"
-        buf = ctypes.create_string_buffer(data)
-        err = lib.espeak_Synth(buf, len(data), 0, POS_CHARACTER, 0, CHARS_UTF8, None, None)
-        if err != 0:  # pragma: no cover
-            raise RuntimeError(f"espeak_Synth failed with {err}")
-        lib.espeak_Synchronize()
-        pcm = np.concatenate(self._chunks) if self._chunks else np.zeros(0, np.int16)
-        samples = pcm.astype(np.float32) / 32768.0
-        duration = samples.size / self.rate
-        events = self._events
+        from lipmotion.errors import LipmotionError
+
+        try:
+            samples, rate, events = self._es.synthesize_events(text, voice, rate_wpm, pitch)
+        except LipmotionError as exc:
+            raise ValueError(str(exc)) from None
+        duration = samples.size / rate
         if voice.startswith("mb-"):
             events = _mbrola_event_times(events, text, voice, rate_wpm, pitch)
-        return samples, self.rate, _events_to_phones(events, duration)
+        return samples, rate, _events_to_phones(events, duration)
 
 
 _FRESH_SYNTH = """
@@ -330,11 +255,6 @@ def held_vowels(voice: str, pad_s: float = 0.3) -> dict[str, tuple[np.ndarray, i
 
 #: Where Debian's mbrola-<voice> packages put the voice databases.
 MBROLA_DIR = "/usr/share/mbrola"
-
-
-def _is_pause(label: str) -> bool:
-    label = label.strip()
-    return not label or label.startswith("_") or label in ("|", "||")
 
 
 def _pho_chunks(text: str, voice: str, rate_wpm: int, pitch: int) -> list[tuple[list[int], int]]:
@@ -410,34 +330,6 @@ def _mbrola_event_times(events: list[tuple[int, str]], text: str, voice: str, ra
             out.append((int(starts_ms[k]), lab))
         out.append((end, "_"))
     return out
-
-
-def _events_to_phones(events: list[tuple[int, str]], duration: float) -> list[tuple[float, float, str]]:
-    """Phoneme start events (ms, mnemonic) -> contiguous segments with 'sil' for pauses."""
-    starts: list[tuple[float, str]] = []
-    for ms, label in events:
-        label = "sil" if _is_pause(label) else label.strip()
-        starts.append((ms / 1000.0, label))
-    starts.sort(key=lambda x: x[0])
-    phones: list[tuple[float, float, str]] = []
-    if not starts or starts[0][0] > 0.0:
-        starts.insert(0, (0.0, "sil"))
-    for i, (t, label) in enumerate(starts):
-        end = starts[i + 1][0] if i + 1 < len(starts) else duration
-        end = min(end, duration)
-        if end <= t:
-            continue
-        if phones and phones[-1][2] == label == "sil":
-            phones[-1] = (phones[-1][0], end, "sil")
-        else:
-            phones.append((t, end, label))
-    if phones and phones[-1][1] < duration:
-        s, _e, lab = phones[-1]
-        if lab == "sil":
-            phones[-1] = (s, duration, "sil")
-        else:
-            phones.append((phones[-1][1], duration, "sil"))
-    return phones
 
 
 def corpus(which: str = "test") -> list[tuple[str, str, str, int, int]]:

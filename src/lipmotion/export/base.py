@@ -55,6 +55,10 @@ class LipSyncResult:
     life : LifeTrack or None
         Blinks and head motion (:func:`lipmotion.face.life.life_track`), for the
         formats that carry them (ARKit's eye blinks and head angles); None: none.
+    alignment : TranscriptAlignment or None
+        With a transcript (:mod:`lipmotion.transcript`): the aligned phones, the method and
+        where the audio-only mapping was used; the Rhubarb cues read the phones. None: the
+        audio-only mapping.
     """
 
     track: ControlTrack
@@ -62,6 +66,7 @@ class LipSyncResult:
     sound_file: str = ""
     duration: float | None = None
     life: object | None = None
+    alignment: object | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.track, ControlTrack):

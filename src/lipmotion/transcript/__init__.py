@@ -1,0 +1,352 @@
+"""Transcript-aided lip sync: when the words are known, the phones drive the muscles.
+
+    from lipmotion.mapping import lipsync
+    result = lipsync("line.wav", transcript="Bob bought a pumpkin pie.")          # US English
+    result = lipsync("zeile.wav", transcript=Path("zeile.txt"), language="de")    # by DTW
+    result.alignment.method        # "pocketsphinx" or "dtw"
+    result.alignment.fallback      # ((start_s, end_s), ...) where the audio-only mapping is used
+
+An option on top of the paper's audio-only mapping, which stays the default. The chain:
+
+1. **words -> phones -> alignment** (:mod:`lipmotion.transcript.align`): for ``en-us``,
+   pocketsphinx's forced alignment with CMUdict (words it lacks spelt by espeak-ng); for any
+   other espeak-ng language, the transcript said by espeak-ng with its phoneme times and
+   matched to the recording by DTW on the project's own features. If pocketsphinx cannot align
+   an English transcript (or is not installed), DTW does it.
+2. **phones -> articulatory targets** by coarticulation (:mod:`lipmotion.transcript.coarticulation`:
+   Cohen-Massaro dominance functions over the phone table; p/b/m always close the lips).
+3. **the audio still decides** the pauses (every frame the audio-only mapping leaves at rest for
+   at least :data:`REST_GAP_S` is at rest here too) and part of the opening (``open`` is scaled by
+   ``1 - LOUDNESS_DEPTH + LOUDNESS_DEPTH * loudness``), and where the alignment is poor
+   (:func:`confidence`) the audio-only track is used instead, with one warning that says where.
+4. the same articulation recipe, muscle dynamics and offline anticipation as the audio-only
+   mapping (:func:`lipmotion.mapping.articulation.control_targets`).
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..controls import N_MUSCLES, ControlTrack
+from ..errors import LipmotionError, LipmotionWarning
+from .align import Alignment, PocketsphinxAligner, close_gaps, dtw_align, words_of
+from .coarticulation import articulate
+from .espeak import VOICES_HINT, Espeak
+
+__all__ = [
+    "DEFAULT_LANGUAGE",
+    "Alignment",
+    "TranscriptAlignment",
+    "check_language",
+    "confidence",
+    "read_transcript",
+    "transcript_track",
+]
+
+#: The language of a transcript when none is given (pocketsphinx's model).
+DEFAULT_LANGUAGE = "en-us"
+#: Languages aligned by pocketsphinx (its bundled US English model); all others by DTW.
+POCKETSPHINX_LANGUAGES = frozenset({"en-us", "en_us"})
+#: Largest transcript file read, bytes.
+MAX_TRANSCRIPT_BYTES = 10_000_000
+
+#: Audio-only rests at least this long (s) are rests in transcript mode too.
+REST_GAP_S = 0.10
+#: How much of the opening the loudness (0..1 from the mapping's level tracker) sets.
+LOUDNESS_DEPTH = 0.3
+
+#: Confidence window, seconds (centred on each frame).
+CONFIDENCE_WINDOW_S = 1.0
+#: Poor where, within the window, more than this share of the frames disagree on speech/silence.
+MAX_MISMATCH = 0.35
+#: Poor where the window's correlation of the transcript track's jaw with the audio-only
+#: track's jaw is below this (both moving: the audio-only jaw's spread is at least 0.3 degrees).
+MIN_AGREEMENT = 0.2
+#: Poor stretches shorter than this (s) are not reported or used; the switch ramps over RAMP_S.
+MIN_POOR_S = 0.3
+RAMP_S = 0.1
+
+
+@dataclass(frozen=True)
+class TranscriptAlignment:
+    """How a transcript was put on a recording (``LipSyncResult.alignment``).
+
+    Attributes
+    ----------
+    method : {"pocketsphinx", "dtw"}
+        The aligner used.
+    language : str
+        The espeak-ng voice (language) name.
+    words : int
+        Words in the transcript.
+    unknown_words : tuple of str
+        Words the dictionary lacked (spelt by espeak-ng; never fatal).
+    phones : list of (start_s, end_s, label)
+        The aligned phones, contiguous over the recording (``sil`` for pauses).
+    labels : {"arpabet", "espeak"}
+        The label set of ``phones``.
+    fallback : tuple of (start_s, end_s)
+        Where the alignment looked poor and the audio-only mapping was used.
+    weight : ndarray (T,)
+        Per track frame, 1 where the transcript drives the mouth, 0 where the audio-only
+        mapping does (ramps between).
+    """
+
+    method: str
+    language: str
+    words: int
+    unknown_words: tuple
+    phones: list
+    labels: str
+    fallback: tuple
+    weight: np.ndarray
+
+    @property
+    def coverage(self) -> float:
+        """Share of the frames the transcript drives (0..1)."""
+        return float(np.mean(self.weight)) if self.weight.size else 0.0
+
+    def describe(self) -> str:
+        """One line for the CLI."""
+        unk = f", {len(self.unknown_words)} spelt by espeak-ng" if self.unknown_words else ""
+        fb = (f"; audio-only at {format_regions(self.fallback)}" if self.fallback else "")
+        return (f"transcript: {self.words} words ({self.language}{unk}) aligned by {self.method}, "
+                f"{100 * self.coverage:.0f} % of the frames{fb}")
+
+
+def format_regions(regions) -> str:
+    """``((0.5, 1.25), ...)`` -> ``"0.50-1.25 s, ..."`` (at most 5, then how many more)."""
+    parts = [f"{s:.2f}-{e:.2f} s" for s, e in regions[:5]]
+    if len(regions) > 5:
+        parts.append(f"and {len(regions) - 5} more")
+    return ", ".join(parts)
+
+
+def read_transcript(transcript: str | os.PathLike) -> str:
+    """The words of a transcript: a ``str`` is the text itself; a path (``pathlib.Path`` or any
+    ``os.PathLike``) is a UTF-8 text file to read (``.txt``, ``.lab``). One-line LipmotionError
+    for an unreadable or empty transcript (no words)."""
+    if isinstance(transcript, os.PathLike):
+        path = Path(transcript)
+        try:
+            if path.stat().st_size > MAX_TRANSCRIPT_BYTES:
+                raise LipmotionError(f"{path}: a transcript of over {MAX_TRANSCRIPT_BYTES // 10**6} MB; "
+                                     "give the words of this recording")
+            text = path.read_text(encoding="utf-8-sig")
+        except UnicodeDecodeError as exc:
+            raise LipmotionError(f"{path}: the transcript is not UTF-8 text (byte {exc.start})") from None
+        except OSError as exc:
+            raise LipmotionError(f"{path}: cannot read the transcript ({exc.strerror or exc})") from None
+        where = str(path)
+    elif isinstance(transcript, str):
+        text, where = transcript, "the transcript"
+    else:
+        raise LipmotionError(f"transcript must be text or a file path, got {type(transcript).__name__}")
+    if not words_of(text):
+        raise LipmotionError(f"{where}: the transcript has no words")
+    return text
+
+
+def check_language(language: str) -> str:
+    """``language`` if espeak-ng has it (a voice name such as en-us, de, es); a one-line
+    LipmotionError saying how to list them otherwise."""
+    name = str(language or "").strip()
+    if not name or not Espeak().has_voice(name):
+        raise LipmotionError(f"unknown language {language!r}; use an espeak-ng voice name: {VOICES_HINT}")
+    return name
+
+
+def _windowed_mean(x: np.ndarray, half: int) -> np.ndarray:
+    c = np.concatenate([[0.0], np.cumsum(x, dtype=np.float64)])
+    i = np.arange(x.size)
+    lo, hi = np.clip(i - half, 0, x.size), np.clip(i + half + 1, 0, x.size)
+    return (c[hi] - c[lo]) / np.maximum(hi - lo, 1)
+
+
+def confidence(aligned_speech: np.ndarray, speaking: np.ndarray, jaw_transcript: np.ndarray,
+               jaw_audio: np.ndarray, frame_rate: float = 100.0) -> np.ndarray:
+    """Per frame, whether the alignment looks right there (bool), from two signs of a poor one.
+
+    * speech/silence mismatch: within :data:`CONFIDENCE_WINDOW_S`, the share of frames where
+      the alignment says speech and the audio silence (or the reverse; short gaps such as stop
+      closures closed first) exceeds :data:`MAX_MISMATCH`;
+    * disagreement with the audio-only mapping: the window's Pearson r of the two jaw tracks
+      (degrees) is below :data:`MIN_AGREEMENT` where the audio-only jaw moves.
+
+    Parameters
+    ----------
+    aligned_speech, speaking : ndarray bool (T,)
+        Speech by the alignment; sound by the audio (the mapping's loudness > 0).
+    jaw_transcript, jaw_audio : ndarray (T,)
+        Jaw angles of the transcript and the audio-only tracks, degrees.
+    frame_rate : float
+        Frames per second.
+    """
+    half = max(int(round(CONFIDENCE_WINDOW_S * frame_rate / 2)), 1)
+    gap = int(round(0.15 * frame_rate))
+    a = close_gaps(np.asarray(aligned_speech, bool), gap)
+    s = close_gaps(np.asarray(speaking, bool), gap)
+    mismatch = _windowed_mean((a != s).astype(float), half)
+    x, y = np.asarray(jaw_transcript, float), np.asarray(jaw_audio, float)
+    mx, my = _windowed_mean(x, half), _windowed_mean(y, half)
+    vx = np.maximum(_windowed_mean(x * x, half) - mx * mx, 0.0)
+    vy = np.maximum(_windowed_mean(y * y, half) - my * my, 0.0)
+    cxy = _windowed_mean(x * y, half) - mx * my
+    r = cxy / np.sqrt(np.maximum(vx * vy, 1e-12))
+    moving = np.sqrt(vy) >= 0.3
+    agree = ~moving | (r >= MIN_AGREEMENT)
+    return (mismatch <= MAX_MISMATCH) & agree
+
+
+def _regions(mask: np.ndarray, times: np.ndarray, min_frames: int) -> list[tuple[int, int]]:
+    """Runs of True in ``mask`` at least ``min_frames`` long, as (first, last + 1) indices."""
+    out = []
+    idx = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(int), [0]])))
+    for a, b in zip(idx[::2], idx[1::2], strict=True):
+        if b - a >= min_frames:
+            out.append((int(a), int(b)))
+    return out
+
+
+def _loudness(features, model, profile) -> np.ndarray:
+    """The mapping's loudness per frame (0 in silence .. 1 at the speech level)."""
+    from ..mapping.model import LevelParams, LevelTracker, speech_band_db
+
+    level = LevelParams(**(model.dynamics.get("level", {}) or {}))
+    level.initial_peak_db = profile.speech_db
+    loud, _ = LevelTracker(level, model.frame_rate).process(
+        speech_band_db(features.energy_db, features.lpc, features.rate))
+    return loud
+
+
+def _controls(art: np.ndarray, times: np.ndarray, duration: float, model, profile,
+              mode: str) -> ControlTrack:
+    """Articulatory targets -> the mapping's articulation, muscle dynamics and anticipation."""
+    from ..mapping.articulation import control_targets
+    from ..mapping.dynamics import DynamicsParams, MuscleDynamics
+    from ..mapping.mapper import _anticipation
+
+    v = control_targets(art, profile.jaw_max_deg, profile.gains)
+    dyn = MuscleDynamics(DynamicsParams.default(float(model.dynamics.get("time_scale", 1.0))),
+                         model.frame_rate)
+    out = dyn.process(v)
+    if mode == "offline" and out.shape[0]:
+        lead = _anticipation(model.dynamics)
+        k = int(lead.max())
+        if k:
+            out = np.vstack([out, dyn.process(np.repeat(v[-1:], k, axis=0))])
+        out = out[np.arange(times.size)[:, None] + lead, np.arange(lead.size)]
+    return ControlTrack(times, out[:, :N_MUSCLES], out[:, N_MUSCLES], duration)
+
+
+_ALIGNER: PocketsphinxAligner | None = None
+
+
+def _pocketsphinx() -> PocketsphinxAligner:
+    global _ALIGNER
+    if _ALIGNER is None:
+        _ALIGNER = PocketsphinxAligner()
+    return _ALIGNER
+
+
+def align(source, features, speaking: np.ndarray, text: str, language: str) -> Alignment:
+    """Align ``text`` to the recording (pocketsphinx for US English, else DTW).
+
+    ``source`` is the recording (a path or an Audio, for pocketsphinx's 16-kHz samples);
+    ``features`` its analysis; ``speaking`` the frames with sound. A LipmotionError when
+    neither aligner can place the words (no speech in the recording).
+    """
+    from ..audio import Audio, load, resample
+    from .align import PS_RATE
+
+    got = None
+    if language.lower() in POCKETSPHINX_LANGUAGES:
+        try:
+            aligner = _pocketsphinx()
+        except LipmotionError:
+            aligner = None  # not installed: DTW with the en-us voice
+        if aligner is not None:
+            if isinstance(source, Audio):
+                x = resample(source.samples, source.rate, PS_RATE) if source.rate != PS_RATE \
+                    else source.samples
+            else:
+                x = load(source, rate=PS_RATE).samples
+            # dither: pocketsphinx's front end fails on digital silence
+            x = np.asarray(x, np.float32) + np.random.default_rng(0).standard_normal(
+                len(x)).astype(np.float32) * 3e-5
+            got = aligner.align(x, words_of(text))
+    if got is None:
+        got = dtw_align(features, speaking, text, language)
+    if got is None:
+        raise LipmotionError("the transcript could not be aligned: the recording has no speech")
+    return got
+
+
+def transcript_track(source, features, audio_track: ControlTrack, transcript, language: str,
+                     model, profile, mode: str = "offline") -> tuple[ControlTrack, TranscriptAlignment]:
+    """The control track of a recording whose words are known.
+
+    Parameters
+    ----------
+    source : path or Audio
+        The recording (pocketsphinx reads it at 16,000 Hz).
+    features : Features
+        Its analysis at 11,025 Hz, 100 frames/s.
+    audio_track : ControlTrack
+        The audio-only mapping of the same features (same frames): the fallback.
+    transcript : str or path
+        The words (:func:`read_transcript`).
+    language : str
+        An espeak-ng voice name; ``en-us`` is aligned by pocketsphinx, others by DTW.
+    model : FrameModel
+        The mapping's model (its level tracking, dynamics and anticipation are used).
+    profile : Profile
+        Speaker profile (jaw range, gains, speech level).
+    mode : {"offline", "causal"}
+        ``offline`` takes each control ahead as the audio-only mapping does.
+
+    Returns
+    -------
+    (ControlTrack, TranscriptAlignment)
+        The track on ``audio_track``'s frames, and how it was aligned. Warns once
+        (:class:`~lipmotion.errors.LipmotionWarning`) with the times where the audio-only
+        mapping had to be used.
+    """
+    text = read_transcript(transcript)
+    language = check_language(language)
+    loud = _loudness(features, model, profile)
+    speaking = loud > 0
+    got = align(source, features, speaking, text, language)
+    times = np.asarray(audio_track.times)
+    fr = float(model.frame_rate)
+    a = articulate(got.phones, times, got.labels)
+    art = a.art.copy()
+    rest = ~close_gaps(speaking, int(round(REST_GAP_S * fr)))
+    art[:, 0] *= (1.0 - LOUDNESS_DEPTH) + LOUDNESS_DEPTH * loud[: times.size]
+    art[rest[: times.size] | a.pause] = 0.0
+    track = _controls(art, times, audio_track.duration, model, profile, mode)
+    good = confidence(~a.pause, speaking[: times.size], track.jaw_angle, audio_track.jaw_angle, fr)
+    poor = _regions(~good, times, int(round(MIN_POOR_S * fr)))
+    bad = np.zeros(times.size, bool)
+    for i, j in poor:
+        bad[i:j] = True
+    ramp = max(int(round(RAMP_S * fr)), 1)
+    k = np.ones(2 * ramp + 1) / (2 * ramp + 1)
+    w = np.clip(1.0 - np.convolve(bad.astype(float), k, mode="same") * (bad.any()), 0.0, 1.0)
+    w = np.where(bad, 0.0, w)
+    c = w[:, None] * track.contractions + (1 - w[:, None]) * audio_track.contractions
+    jaw = w * track.jaw_angle + (1 - w) * audio_track.jaw_angle
+    out = ControlTrack(times, c, jaw, audio_track.duration)
+    regions = tuple((float(times[i]), float(times[j - 1]) + 1.0 / fr) for i, j in poor)
+    info = TranscriptAlignment(got.method, language, len(words_of(text)), got.unknown_words,
+                               got.phones, got.labels, regions, w)
+    if regions:
+        warnings.warn(LipmotionWarning(
+            f"the transcript did not fit the speech at {format_regions(regions)}; the audio-only "
+            "mapping is used there"), stacklevel=2)
+    return out, info

@@ -1,0 +1,351 @@
+"""Forced alignment of a transcript to a recording: pocketsphinx (US English) or DTW (any
+language espeak-ng speaks).
+
+Both return :class:`Alignment`: contiguous phone segments over the recording, their labels
+(ARPAbet for pocketsphinx, espeak-ng mnemonics for DTW), and a per-frame alignment cost that
+:mod:`lipmotion.transcript` reads, beside the speech/silence agreement, to find where the
+alignment is poor.
+
+* **pocketsphinx** (``method="pocketsphinx"``): its bundled US English acoustic model and
+  CMUdict. Words CMUdict lacks are spelt by espeak-ng (en-us) and its phonemes mapped to
+  ARPAbet (:data:`ESPEAK_TO_ARPABET`), so no word is ever fatal. Two passes, as
+  ``tools/aligned_corpus.py`` aligns its corpora: words, then phones within them (10-ms frames).
+* **DTW** (``method="dtw"``): espeak-ng says the transcript in ``language`` with its phoneme
+  events (the phone times of the synthetic speech are known); both recordings are analysed by
+  :func:`lipmotion.features.analyze` (11,025 Hz, 100 frames/s), their pauses dropped, and the
+  speech frames matched by dynamic time warping on the mean-normalised LPC cepstrum and the
+  level (:func:`dtw_path`, slopes 1/2..2). Each recording frame takes the phone of the
+  synthetic frame it is matched to. espeak-ng is first run at its default rate, then again
+  at the rate that makes its speech as long as the recording's.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import LipmotionError
+from .espeak import Espeak
+
+#: Frames per second of every alignment (pocketsphinx's and the analysis's hop, 10 ms).
+FRAME_RATE = 100.0
+#: pocketsphinx's sample rate, Hz.
+PS_RATE = 16000
+
+#: espeak-ng (en-us) mnemonics, with length/stress marks stripped, -> ARPAbet; for spelling
+#: words CMUdict lacks. A mnemonic not here maps by its first character, else to AH.
+ESPEAK_TO_ARPABET: dict[str, str] = {
+    "a": "AE", "&": "AE", "A": "AA", "A@": "AA R", "0": "AA", "aI": "AY", "aU": "AW", "a#": "AH",
+    "E": "EH", "e@": "EH R", "eI": "EY", "e": "EY", "i": "IY", "I": "IH", "I@": "IH R", "i@": "IH R",
+    "@": "AH", "@L": "AH L", "3": "ER", "O": "AO", "O@": "AO R", "OI": "OY", "oU": "OW", "o": "OW",
+    "o@": "AO R", "U": "UH", "U@": "UH R", "u": "UW", "V": "AH",
+    "p": "P", "b": "B", "t": "T", "d": "D", "k": "K", "g": "G", "f": "F", "v": "V", "T": "TH",
+    "D": "DH", "s": "S", "z": "Z", "S": "SH", "Z": "ZH", "tS": "CH", "dZ": "JH", "h": "HH",
+    "m": "M", "n": "N", "N": "NG", "l": "L", "r": "R", "w": "W", "j": "Y", "t#": "T", "?": "T",
+    "x": "K", "C": "HH",
+}
+
+
+@dataclass(frozen=True)
+class Alignment:
+    """Phones of a transcript placed on a recording.
+
+    Attributes
+    ----------
+    phones : list of (start_s, end_s, label)
+        Contiguous segments from 0 to the recording's end; ``sil`` for pauses.
+    labels : {"arpabet", "espeak"}
+        The label set of ``phones`` (:func:`lipmotion.mapping.phones.frame_targets`).
+    method : {"pocketsphinx", "dtw"}
+    frame_cost : ndarray (T,)
+        Per 10-ms frame, how badly the aligned phone fits the sound there, 0 (fits) upwards,
+        in the method's own units (pocketsphinx: minus its acoustic log score per frame; DTW:
+        the Euclidean distance of the z-scored features); 0 in pauses.
+    unknown_words : tuple of str
+        Words the dictionary lacked (pocketsphinx: spelt by espeak-ng).
+    """
+
+    phones: list
+    labels: str
+    method: str
+    frame_cost: np.ndarray
+    unknown_words: tuple = ()
+
+
+def words_of(text: str) -> list[str]:
+    """The transcript's words, lower case (letters, digits, apostrophes; everything else splits)."""
+    return re.findall(r"[^\W_]+(?:'[^\W_]+)*", text.lower())
+
+
+def _strip(label: str) -> str:
+    return "".join(ch for ch in label if ch not in ":;'0123456789,^~-") or label
+
+
+def espeak_to_arpabet(phonemes: list[str]) -> list[str]:
+    """espeak-ng en-us mnemonics -> ARPAbet phones (:data:`ESPEAK_TO_ARPABET`)."""
+    out: list[str] = []
+    for p in phonemes:
+        core = "a#" if p.startswith("a#") else "t#" if p.startswith("t#") else _strip(p)
+        arpa = ESPEAK_TO_ARPABET.get(core) or ESPEAK_TO_ARPABET.get(core[:2]) \
+            or ESPEAK_TO_ARPABET.get(core[:1]) or "AH"
+        out += arpa.split()
+    return out
+
+
+class PocketsphinxAligner:
+    """pocketsphinx's forced alignment with its bundled US English model and CMUdict.
+
+    One decoder per instance (creating it reads the model: about a second); reuse it.
+    Raises LipmotionError when pocketsphinx is not installed.
+    """
+
+    def __init__(self) -> None:
+        try:
+            from pocketsphinx import Decoder, get_model_path
+        except ImportError:
+            raise LipmotionError("transcript mode for US English needs pocketsphinx: "
+                                 'pip install "lipmotion[transcript]"') from None
+        from pathlib import Path
+
+        self.decoder = Decoder(samprate=PS_RATE, bestpath=False, loglevel="FATAL")
+        dict_path = Path(get_model_path()) / "en-us" / "cmudict-en-us.dict"
+        self.words = {line.split()[0].split("(")[0]
+                      for line in dict_path.read_text(encoding="utf-8").splitlines() if line.strip()}
+        self._added: dict[str, str] = {}
+
+    def word_ids(self, words: list[str]) -> tuple[list[str], list[str]]:
+        """Dictionary entries for ``words`` (adding espeak-ng spellings of unknown ones), and
+        the unknown words."""
+        ids, unknown = [], []
+        for w in words:
+            if w in self.words:
+                ids.append(w)
+                continue
+            unknown.append(w)
+            if w not in self._added:
+                arpa = espeak_to_arpabet(Espeak().phonemes(w, "en-us")) or ["AH"]
+                wid = f"oov{len(self._added)}"
+                self.decoder.add_word(wid, " ".join(arpa), True)
+                self._added[w] = wid
+            ids.append(self._added[w])
+        return ids, unknown
+
+    def align(self, samples16: np.ndarray, words: list[str]) -> Alignment | None:
+        """Align ``words`` to ``samples16`` (float32 mono at 16,000 Hz); None if it fails."""
+        ids, unknown = self.word_ids(words)
+        pcm = (np.clip(samples16, -1, 1) * 32767).astype("<i2").tobytes()
+        d = self.decoder
+        try:
+            d.set_align_text(" ".join(ids))
+            d.start_utt()
+            d.process_raw(pcm, full_utt=True)
+            d.end_utt()
+            d.set_alignment()
+            d.start_utt()
+            d.process_raw(pcm, full_utt=True)
+            d.end_utt()
+            segs = [(p.start, p.duration, p.name, p.score) for w in d.get_alignment() for p in w]
+        except RuntimeError:
+            return None
+        n = int(np.ceil(samples16.size / PS_RATE * FRAME_RATE))
+        cost = np.zeros(n)
+        phones: list[tuple[float, float, str]] = []
+        for start, dur, name, score in segs:
+            if dur <= 0:
+                continue
+            lab = "sil" if name in ("SIL", "+NSN+", "+SPN+") else name
+            s, e = start / FRAME_RATE, (start + dur) / FRAME_RATE
+            if lab != "sil":
+                cost[start: start + dur] = -float(score) / dur
+            if phones and lab == "sil" and phones[-1][2] == "sil":
+                phones[-1] = (phones[-1][0], e, "sil")
+            else:
+                phones.append((s, e, lab))
+        if not phones:
+            return None
+        duration = samples16.size / PS_RATE
+        if phones[-1][1] < duration:
+            phones.append((phones[-1][1], duration, "sil"))
+        return Alignment(phones, "arpabet", "pocketsphinx", cost, tuple(sorted(set(unknown))))
+
+
+def _shifted(acc: np.ndarray, lo: np.ndarray, row: int, cols: np.ndarray, dj: int) -> np.ndarray:
+    """acc[row, col - dj] for each col of ``cols`` (inf outside row's band)."""
+    width = acc.shape[1]
+    out = np.full(width, np.inf)
+    if row < 0:
+        return out
+    k = cols - dj - lo[row]
+    good = (k >= 0) & (k < width) & (cols - dj >= 0)
+    out[good] = acc[row, k[good]]
+    return out
+
+
+def dtw_path(x: np.ndarray, y: np.ndarray, band: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Dynamic time warping of sequences ``x`` (N, d) and ``y`` (M, d), Euclidean frame cost.
+
+    Steps (1, 1), (1, 2) and (2, 1) (local slopes 1/2..2, so each row depends only on the two
+    rows before it), within ``band`` columns of the straight line from (0, 0) to
+    (N - 1, M - 1) (default: all of them, up to 2000). Returns, per row i, the matched column
+    ``j[i]`` (rows skipped by a (2, 1) step take their neighbour's column) and the frame
+    cost there.
+    """
+    n, m = len(x), len(y)
+    if n == 0 or m == 0:
+        return np.zeros(n, int), np.zeros(n)
+    band = min(m, 2000) if band is None else int(band)
+    band = max(band, 8)
+    centre = np.round(np.arange(n) * ((m - 1) / max(n - 1, 1))).astype(int)
+    lo = np.clip(centre - band, 0, m)
+    width = 2 * band + 1
+    inf = np.inf
+    acc = np.full((n, width), inf)
+    step = np.zeros((n, width), np.int8)  # 0: (1,1), 1: (1,2), 2: (2,1)
+    local = np.full((n, width), inf)
+    yy = np.sum(y * y, axis=1)
+    for i in range(n):
+        cols = lo[i] + np.arange(width)
+        ok = cols < m
+        c = np.full(width, inf)
+        cj = cols[ok]
+        c[ok] = np.sqrt(np.maximum(yy[cj] - 2 * y[cj] @ x[i] + x[i] @ x[i], 0.0))
+        local[i] = c
+        if i == 0:
+            acc[0] = np.where(cols == 0, c, inf)
+            continue
+
+        cand = np.vstack([_shifted(acc, lo, i - 1, cols, 1), _shifted(acc, lo, i - 1, cols, 2),
+                          _shifted(acc, lo, i - 2, cols, 1)])
+        best = np.argmin(cand, axis=0)
+        acc[i] = c + cand[best, np.arange(width)]
+        step[i] = best
+    # backtrack from (n - 1, m - 1)
+    j = np.zeros(n, int)
+    cost = np.zeros(n)
+    i, col = n - 1, m - 1
+    if not np.isfinite(acc[i, col - lo[i]] if 0 <= col - lo[i] < width else inf):
+        # the end is outside the band or unreachable: end at the best column of the last row
+        col = int(lo[i] + np.argmin(acc[i]))
+    while i >= 0:
+        k = col - lo[i]
+        j[i], cost[i] = col, local[i, k]
+        if i == 0:
+            break
+        s = step[i, k]
+        if s == 0:
+            i, col = i - 1, col - 1
+        elif s == 1:
+            i, col = i - 1, col - 2
+        else:
+            j[i - 1], cost[i - 1] = col, local[i - 1, col - lo[i - 1]] if 0 <= col - lo[i - 1] < width else 0.0
+            i, col = i - 2, col - 1
+        col = max(col, 0)
+    return j, cost
+
+
+#: Pauses shorter than this inside speech (stop closures) stay in the DTW, seconds.
+DTW_GAP_S = 0.15
+#: espeak-ng speaking rates the DTW synthesis may use, words/min.
+DTW_RATE_RANGE = (80, 450)
+#: Weight of the level (z-scored dB) beside the 12 z-scored cepstral coefficients.
+DTW_LEVEL_WEIGHT = 2.0
+
+
+def close_gaps(mask: np.ndarray, frames: int) -> np.ndarray:
+    """``mask`` with its False runs shorter than ``frames`` between True frames set True."""
+    out = mask.copy()
+    idx = np.flatnonzero(mask)
+    if idx.size < 2:
+        return out
+    gaps = np.flatnonzero(np.diff(idx) > 1)
+    for g in gaps:
+        a, b = idx[g], idx[g + 1]
+        if b - a - 1 < frames:
+            out[a + 1: b] = True
+    return out
+
+
+def _dtw_inputs(features, speech: np.ndarray) -> np.ndarray:
+    """Per speech frame: z-scored LPC cepstrum (12) and z-scored level, over the speech frames."""
+    c = np.asarray(features.lpcc[:, :12], np.float64)[speech]
+    e = np.asarray(features.energy_db, np.float64)[speech][:, None]
+    z = lambda a: (a - a.mean(axis=0)) / np.maximum(a.std(axis=0), 1e-6)  # noqa: E731
+    return np.hstack([z(c), DTW_LEVEL_WEIGHT * z(e)]) if len(c) else np.zeros((0, 13))
+
+
+def _synth(text: str, language: str, rate_wpm: int):
+    from ..audio import ANALYSIS_RATE, Audio, resample
+    from ..features import analyze
+
+    x, rate, phones = Espeak().synthesize(text, language, rate_wpm)
+    a = Audio(resample(x, rate, ANALYSIS_RATE), ANALYSIS_RATE)
+    f = analyze(a, voicing=False)
+    frame_phone = np.full(f.n_frames, -1)
+    for k, (s, e, lab) in enumerate(phones):
+        if lab != "sil":
+            frame_phone[(f.times >= s) & (f.times < e)] = k
+    return f, phones, frame_phone
+
+
+def dtw_align(features, speaking: np.ndarray, text: str, language: str) -> Alignment | None:
+    """Align ``text`` spoken in ``language`` to a recording's features by DTW (module notes).
+
+    Parameters
+    ----------
+    features : Features
+        The recording's analysis (:func:`lipmotion.features.analyze`, 100 frames/s).
+    speaking : ndarray bool (T,)
+        Frames with sound (the mapping's loudness > 0); pauses of at least
+        :data:`DTW_GAP_S` are left out of the match and come out as ``sil``.
+    text : str
+    language : str
+        An espeak-ng voice name (``de``, ``es``, ``fr-fr`` ...).
+
+    Returns
+    -------
+    Alignment or None
+        None when the recording has no speech or espeak-ng says nothing for the text.
+    """
+    speech = close_gaps(np.asarray(speaking, bool), int(round(DTW_GAP_S * FRAME_RATE)))
+    if speech.sum() < 3:
+        return None
+    x = _dtw_inputs(features, speech)
+    rate = 175
+    for attempt in range(2):
+        f, phones, frame_phone = _synth(text, language, rate)
+        syn = frame_phone >= 0
+        if syn.sum() < 3:
+            return None
+        ratio = syn.sum() / speech.sum()  # > 1: the synthesis is slower than the speaker
+        if attempt == 0 and not 0.85 < ratio < 1.18:
+            rate = int(np.clip(round(rate * ratio), *DTW_RATE_RANGE))
+            continue
+        break
+    y = _dtw_inputs(f, syn)
+    band = int(min(max(100, 0.15 * len(y)), 1500))
+    j, cost = dtw_path(x, y, band)
+    phone_of = frame_phone[syn][j]
+    n = features.n_frames
+    times = np.asarray(features.times)
+    label = np.full(n, -1)
+    label[np.flatnonzero(speech)] = phone_of
+    frame_cost = np.zeros(n)
+    frame_cost[speech] = cost
+    out: list[tuple[float, float, str]] = []
+    hop = 1.0 / FRAME_RATE
+    k = 0
+    while k < n:
+        e = k
+        while e + 1 < n and label[e + 1] == label[k]:
+            e += 1
+        start = 0.0 if k == 0 else float(times[k])
+        end = float(features.duration) if e + 1 >= n else float(times[e + 1])
+        lab = "sil" if label[k] < 0 else phones[label[k]][2]
+        if out and out[-1][2] == lab == "sil":
+            out[-1] = (out[-1][0], end, "sil")
+        elif end > start:
+            out.append((start, max(end, start + hop * 0.5), lab))
+        k = e + 1
+    return Alignment(out, "espeak", "dtw", frame_cost)

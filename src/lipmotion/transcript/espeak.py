@@ -1,0 +1,201 @@
+"""libespeak-ng through ctypes: speech with phoneme events (their times), in any of its voices.
+
+espeak-ng is initialised with ``espeakINITIALIZE_PHONEME_EVENTS``, so every phoneme arrives as
+an event with its audio position in milliseconds (good to about 10-20 ms against forced
+alignment). Transcript-aided lip sync (:mod:`lipmotion.transcript`) uses it to spell words
+(a transcript in any language espeak-ng speaks, and English words CMUdict lacks) and to say a
+transcript whose phone times are known, for the DTW alignment; ``tools/espeak_corpus.py`` builds
+the synthetic corpora with it.
+
+Needs the Debian packages ``espeak-ng`` and ``libespeak-ng1``.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import threading
+
+import numpy as np
+
+from ..errors import LipmotionError
+
+# --- libespeak-ng constants (speak_lib.h) ---------------------------------------------------
+AUDIO_OUTPUT_SYNCHRONOUS = 2
+INITIALIZE_PHONEME_EVENTS = 0x0001
+CHARS_UTF8 = 1
+POS_CHARACTER = 1
+EVENT_LIST_TERMINATED = 0
+EVENT_PHONEME = 7
+EVENT_SAMPLERATE = 8
+PARAM_RATE = 1
+PARAM_PITCH = 3
+PARAM_RANGE = 4
+
+#: How to see the voice (language) names espeak-ng knows.
+VOICES_HINT = "`espeak-ng --voices` lists them (e.g. en-us, de, es, fr, nl)"
+
+
+class _EventId(ctypes.Union):
+    _fields_ = [("number", ctypes.c_int), ("name", ctypes.c_char_p), ("string", ctypes.c_char * 8)]
+
+
+class _Event(ctypes.Structure):
+    _fields_ = [
+        ("type", ctypes.c_int),
+        ("unique_identifier", ctypes.c_uint),
+        ("text_position", ctypes.c_int),
+        ("length", ctypes.c_int),
+        ("audio_position", ctypes.c_int),
+        ("sample", ctypes.c_int),
+        ("user_data", ctypes.c_void_p),
+        ("id", _EventId),
+    ]
+
+
+_CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.POINTER(ctypes.c_short), ctypes.c_int,
+                             ctypes.POINTER(_Event))
+
+
+class Espeak:
+    """The process's libespeak-ng instance (initialised once; reused for every text).
+
+    ``Espeak()`` always returns the same object. Calls are serialised by a lock (libespeak-ng
+    keeps global state). Raises :class:`~lipmotion.errors.LipmotionError` when the library is
+    not installed.
+    """
+
+    _instance: Espeak | None = None
+    _lock = threading.Lock()
+
+    def __new__(cls) -> Espeak:
+        with cls._lock:
+            if cls._instance is None:
+                inst = super().__new__(cls)
+                inst._init()
+                cls._instance = inst
+        return cls._instance
+
+    def _init(self) -> None:
+        name = ctypes.util.find_library("espeak-ng") or "libespeak-ng.so.1"
+        try:
+            lib = ctypes.CDLL(name)
+        except OSError:
+            raise LipmotionError("libespeak-ng not found; install espeak-ng (Debian: apt-get install "
+                                 "espeak-ng libespeak-ng1)") from None
+        lib.espeak_Initialize.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_char_p, ctypes.c_int]
+        lib.espeak_SetVoiceByName.argtypes = [ctypes.c_char_p]
+        lib.espeak_SetParameter.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int]
+        lib.espeak_Synth.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_uint, ctypes.c_int,
+                                     ctypes.c_uint, ctypes.c_uint, ctypes.c_void_p,
+                                     ctypes.c_void_p]
+        rate = lib.espeak_Initialize(AUDIO_OUTPUT_SYNCHRONOUS, 0, None, INITIALIZE_PHONEME_EVENTS)
+        if rate <= 0:  # pragma: no cover
+            raise LipmotionError("libespeak-ng could not be initialised (espeak_Initialize failed)")
+        self.lib = lib
+        self.rate = int(rate)
+        self._chunks: list[np.ndarray] = []
+        self._events: list[tuple[int, str]] = []
+        self._cb = _CALLBACK(self._callback)  # keep a reference: ctypes does not
+        lib.espeak_SetSynthCallback(self._cb)
+        self._call_lock = threading.Lock()
+
+    def _callback(self, wav, n, events) -> int:
+        if n > 0 and wav:
+            self._chunks.append(np.ctypeslib.as_array(wav, shape=(n,)).copy())
+        i = 0
+        while events[i].type != EVENT_LIST_TERMINATED:
+            ev = events[i]
+            if ev.type == EVENT_PHONEME:
+                self._events.append((int(ev.audio_position), ev.id.string.decode("ascii", "replace")))
+            elif ev.type == EVENT_SAMPLERATE:
+                self.rate = int(ev.id.number)
+            i += 1
+        return 0
+
+    def has_voice(self, voice: str) -> bool:
+        """Whether espeak-ng has the voice (language) ``voice``, e.g. ``de``, ``en-us+f4``."""
+        with self._call_lock:
+            return self.lib.espeak_SetVoiceByName(str(voice).encode()) == 0
+
+    def synthesize_events(self, text: str, voice: str = "en-us", rate_wpm: int = 175,
+                          pitch: int = 50) -> tuple[np.ndarray, int, list[tuple[int, str]]]:
+        """Speak ``text``; returns (samples float32 [n] in -1..1, rate Hz, phoneme events).
+
+        Events are ``(start_ms, mnemonic)`` as libespeak-ng reports them (pauses start with
+        ``_``). Raises LipmotionError for a voice espeak-ng does not have.
+        """
+        with self._call_lock:
+            lib = self.lib
+            if lib.espeak_SetVoiceByName(str(voice).encode()) != 0:
+                raise LipmotionError(f"espeak-ng has no voice (language) {voice!r}; {VOICES_HINT}")
+            lib.espeak_SetParameter(PARAM_RATE, int(rate_wpm), 0)
+            lib.espeak_SetParameter(PARAM_PITCH, int(pitch), 0)
+            self._chunks, self._events = [], []
+            data = text.encode("utf-8") + b"\0"
+            buf = ctypes.create_string_buffer(data)
+            err = lib.espeak_Synth(buf, len(data), 0, POS_CHARACTER, 0, CHARS_UTF8, None, None)
+            if err != 0:  # pragma: no cover
+                raise LipmotionError(f"espeak-ng could not speak the text (espeak_Synth: {err})")
+            lib.espeak_Synchronize()
+            pcm = np.concatenate(self._chunks) if self._chunks else np.zeros(0, np.int16)
+            events = list(self._events)
+        return pcm.astype(np.float32) / 32768.0, self.rate, events
+
+    def synthesize(self, text: str, voice: str = "en-us", rate_wpm: int = 175,
+                   pitch: int = 50) -> tuple[np.ndarray, int, list[tuple[float, float, str]]]:
+        """Speak ``text``; returns (samples float32 [n], rate Hz, phones).
+
+        ``voice`` is an espeak-ng voice name with an optional variant (``"de+f4"``). Phones are
+        ``(start_s, end_s, label)``, contiguous from 0 to the end of the audio, pauses
+        labelled ``sil``; labels are espeak-ng's ASCII phoneme mnemonics.
+        """
+        samples, rate, events = self.synthesize_events(text, voice, rate_wpm, pitch)
+        return samples, rate, events_to_phones(events, samples.size / rate)
+
+    def phonemes(self, text: str, voice: str = "en-us") -> list[str]:
+        """The phoneme mnemonics espeak-ng says for ``text`` (pauses left out)."""
+        _, _, events = self.synthesize_events(text, voice)
+        return [lab.strip() for _, lab in events if not is_pause(lab)]
+
+
+def is_pause(label: str) -> bool:
+    """Whether an espeak-ng phoneme event is a pause (``_``, ``_:``, ``|`` ...)."""
+    label = label.strip()
+    return not label or label.startswith("_") or label in ("|", "||")
+
+
+def events_to_phones(events: list[tuple[int, str]], duration: float) -> list[tuple[float, float, str]]:
+    """Phoneme start events (ms, mnemonic) -> contiguous segments with ``sil`` for pauses.
+
+    Parameters
+    ----------
+    events : list of (int, str)
+        Start of each phoneme in milliseconds and its mnemonic.
+    duration : float
+        Length of the audio, seconds: the last segment ends there.
+    """
+    starts: list[tuple[float, str]] = []
+    for ms, label in events:
+        label = "sil" if is_pause(label) else label.strip()
+        starts.append((ms / 1000.0, label))
+    starts.sort(key=lambda x: x[0])
+    phones: list[tuple[float, float, str]] = []
+    if not starts or starts[0][0] > 0.0:
+        starts.insert(0, (0.0, "sil"))
+    for i, (t, label) in enumerate(starts):
+        end = starts[i + 1][0] if i + 1 < len(starts) else duration
+        end = min(end, duration)
+        if end <= t:
+            continue
+        if phones and phones[-1][2] == label == "sil":
+            phones[-1] = (phones[-1][0], end, "sil")
+        else:
+            phones.append((t, end, label))
+    if phones and phones[-1][1] < duration:
+        s, _e, lab = phones[-1]
+        if lab == "sil":
+            phones[-1] = (s, duration, "sil")
+        else:
+            phones.append((phones[-1][1], duration, "sil"))
+    return phones

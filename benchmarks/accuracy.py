@@ -267,6 +267,27 @@ def real_phones(arpa_path: Path) -> list[tuple[float, float, str]]:
             for (s, e, lab), (_, _, src) in zip(phones, source, strict=True)]
 
 
+def language_of(set_name: str, utt) -> str:
+    """The espeak-ng language of an utterance's transcript: a synthetic voice's own (``de+f4``:
+    de); Festival's Italian speakers (dev): it; natural English (dev-en, dev-so, real): en-us."""
+    if set_name == "synthetic":
+        return str(utt.voice).split("+")[0]
+    return {"dev": "it", "dev-ru": "ru"}.get(set_name, "en-us")
+
+
+def real_transcripts(folder: Path) -> dict[str, str]:
+    """``{utt: text}`` of a ../shared/speech speaker folder's ``transcripts.tsv`` (empty without)."""
+    path = folder / "transcripts.tsv"
+    if not path.is_file():
+        return {}
+    out = {}
+    for line in path.read_text(encoding="utf-8").splitlines():
+        name, _, text = line.partition("\t")
+        if text.strip():
+            out[name.strip()] = text.strip()
+    return out
+
+
 def _written(utts, folder: Path, set_name: str, labels: str) -> list[dict]:
     """Items of synthesized utterances, each written to ``folder`` as a WAV (the peers read files)."""
     folder.mkdir(parents=True, exist_ok=True)
@@ -275,7 +296,8 @@ def _written(utts, folder: Path, set_name: str, labels: str) -> list[dict]:
         wav = folder / f"{u.name}.wav"
         espeak_corpus.write_wav(wav, u.samples, u.rate)
         items.append({"set": set_name, "name": u.name, "wav": wav, "phones": u.phones,
-                      "labels": labels, "voice": getattr(u, "voice", None)})
+                      "labels": labels, "voice": getattr(u, "voice", None),
+                      "text": getattr(u, "text", "") or "", "language": language_of(set_name, u)})
     return items
 
 
@@ -388,7 +410,10 @@ def test_set(work: Path, dev: bool = False) -> list[dict]:
         items += _written(festival_corpus.synthesize_set("train-it"), work, "dev", "arpabet")
         if russian_corpus.available():
             ru = russian_corpus.alignments("dev")
-            items += [{"set": "dev-ru", "name": name, "wav": wav, "phones": phones, "labels": "arpabet"}
+            ru_texts = russian_corpus._texts()
+            items += [{"set": "dev-ru", "name": name, "wav": wav, "phones": phones, "labels": "arpabet",
+                       "language": "ru",
+                       "text": ru_texts.get(name.removeprefix(russian_corpus.NAME_PREFIX), "")}
                       for name, wav, phones in ru]
             items += _degraded_items(ru, work / "dev-ru-noisy", "noisy")
             items += _degraded_items(ru, work / "dev-ru-channel", "channel")
@@ -403,7 +428,8 @@ def test_set(work: Path, dev: bool = False) -> list[dict]:
             wav = ph.with_name(ph.name.replace(".arpa.phones", ".wav"))
             if wav.exists():
                 items.append({"set": "real", "name": f"{ph.parent.name}/{wav.stem}", "wav": wav,
-                              "phones": real_phones(ph), "labels": "arpabet"})
+                              "phones": real_phones(ph), "labels": "arpabet", "language": "en-us",
+                              "text": real_transcripts(ph.parent).get(wav.stem, "")})
     stems = [Path(it["wav"]).stem for it in items]
     if len(set(stems)) != len(stems):  # the peers write one <stem>.csv per file into one folder
         raise RuntimeError(f"two test files share a name: {sorted({s for s in stems if stems.count(s) > 1})}")
@@ -435,16 +461,67 @@ def run_lipmotion(items: list[dict], mode: str, face, profile=None, model=None,
     return out, secs
 
 
-def cue_readback(track, mouth, duration: float) -> tuple:
+def shuffled_texts(items: list[dict]) -> dict[str, str]:
+    """Per file, the transcript of another file of its set (the next one with a different text,
+    in order): a wrong transcript, to score the fallback to the audio-only mapping."""
+    out = {}
+    for s in dict.fromkeys(it["set"] for it in items):
+        group = [it for it in items if it["set"] == s and it.get("text")]
+        for k, it in enumerate(group):
+            for d in range(1, len(group)):
+                other = group[(k + d) % len(group)]["text"]
+                if other.strip().lower() != it["text"].strip().lower():
+                    out[it["name"]] = other
+                    break
+    return out
+
+
+def transcript_items(items: list[dict]) -> list[dict]:
+    """The files that have a transcript (``text``)."""
+    return [it for it in items if it.get("text")]
+
+
+def run_transcript(items: list[dict], face, texts: dict[str, str] | None = None,
+                   cues: tuple[dict, dict] | None = None) -> tuple[dict, dict, dict]:
+    """lipmotion with the transcript (``lipsync(..., transcript=, language=)``, offline), scored
+    as :func:`run_lipmotion`; ``texts``: a transcript per file instead of its own (the shuffled
+    row). Returns outputs, seconds and, per file, its TranscriptAlignment."""
+    import warnings
+
+    from lipmotion.mapping import speech_to_track_aligned
+
+    out, secs, info = {}, {}, {}
+    for it in items:
+        text = (texts or {}).get(it["name"], it.get("text", ""))
+        t0 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            track, alignment = speech_to_track_aligned(load(it["wav"], rate=ANALYSIS_RATE),
+                                                       transcript=text, language=it["language"])
+        mouth = face.rig.mouth_track(track)
+        secs[it["name"]] = time.perf_counter() - t0
+        rounding = 1.0 - mouth.mouth_width_norm
+        out[it["name"]] = (mouth.times, mouth.lip_gap_norm - mouth.rest_lip_gap / mouth.face_size,
+                           rounding, rounding)
+        info[it["name"]] = alignment
+        if cues is not None:
+            t1 = time.perf_counter()
+            cues[0][it["name"]] = cue_readback(track, mouth, track.duration, alignment)
+            cues[1][it["name"]] = secs[it["name"]] + time.perf_counter() - t1
+    return out, secs, info
+
+
+def cue_readback(track, mouth, duration: float, alignment=None) -> tuple:
     """lipmotion's Rhubarb cues (``-f rhubarb-tsv``), read back through :data:`CUE_SHAPES`.
 
     What the cue files keep of the track: the cues lipmotion writes, held over their time
-    spans, as (times, openness, rounding, lip shape = rounding - spread / 3).
+    spans, as (times, openness, rounding, lip shape = rounding - spread / 3). ``alignment``:
+    the transcript mode's (``LipSyncResult.alignment``), which the cues read too.
     """
     from lipmotion.export.base import LipSyncResult
     from lipmotion.export.rhubarb import mouth_cues
 
-    cues = mouth_cues(LipSyncResult(track, mouth, "", duration))
+    cues = mouth_cues(LipSyncResult(track, mouth, "", duration, alignment=alignment))
     times = np.arange(int(np.floor(duration * FRAME_RATE)) + 1) / FRAME_RATE
     table = np.zeros((times.size, 3))
     for c in cues:
@@ -712,6 +789,11 @@ def main(argv=None) -> int:
     ap.add_argument("--spread-weight", type=float, default=SPREAD_WEIGHT, metavar="W",
                     help="weight of the spreading in the lip-shape target of r_shape, rounding - W * spread "
                          f"(default {SPREAD_WEIGHT:.3f})")
+    ap.add_argument("--transcript", action="store_true",
+                    help="also score the transcript-aided mode (offline) on every file with a "
+                         "transcript, and the same with another file's transcript (the fallback)")
+    ap.add_argument("--sets", metavar="A,B", default=None,
+                    help="score only these sets (e.g. dev-so,dev; synthetic, real and the --dev sets)")
     args = ap.parse_args(argv)
     if not 0.0 <= args.spread_weight <= 2.0:
         ap.error(f"--spread-weight {args.spread_weight}: give a weight from 0 to 2")
@@ -723,6 +805,9 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="lipmotion-accuracy-") as tmp:
         work = Path(tmp)
         items = test_set(work, dev=args.dev)
+        if args.sets:
+            wanted = {x.strip() for x in args.sets.split(",")}
+            items = [it for it in items if it["set"] in wanted]
         n = {s: sum(1 for it in items if it["set"] == s) for s in ("synthetic", "real")}
         secs = {s: sum(_duration(it) for it in items if it["set"] == s) for s in n}
         print(f"test set: synthetic {n['synthetic']} files ({secs['synthetic']:.1f} s, voices "
@@ -744,6 +829,26 @@ def main(argv=None) -> int:
             for mode in ("offline", "causal"):
                 out, sp = run_lipmotion_calibrated(synthetic, mode, face, profiles)
                 results[f"lipmotion cal. ({mode})"] = evaluate(out, sp, synthetic, w)
+        if args.transcript:
+            with_text = transcript_items(items)
+            cues = None if args.no_cues else ({}, {})
+            out, sp, info = run_transcript(with_text, face, cues=cues)
+            results["transcript (offline)"] = evaluate(out, sp, with_text, w)
+            if cues is not None:
+                results["transcript cues (offline)"] = evaluate(*cues, with_text, w)
+            shuffled = shuffled_texts(with_text)
+            wrong = [it for it in with_text if it["name"] in shuffled]
+            out, sp, info_wrong = run_transcript(wrong, face, shuffled)
+            results["transcript, shuffled"] = evaluate(out, sp, wrong, w)
+            for label, got in (("transcript", info), ("shuffled", info_wrong)):
+                for s in dict.fromkeys(it["set"] for it in with_text):
+                    al = [got[it["name"]] for it in with_text if it["set"] == s and it["name"] in got]
+                    if al:
+                        methods = sorted({a.method for a in al})
+                        print(f"  {label:<10} {s:<14} {len(al):>4} files, aligned by "
+                              f"{'/'.join(methods)}, transcript drives "
+                              f"{100 * np.mean([a.coverage for a in al]):.1f} % of the frames")
+            print()
         out, sp = run_baseline(items)
         results["loudness baseline (RMS)"] = evaluate(out, sp, items, w)
         if args.oracle:

@@ -222,7 +222,8 @@ def load_folder(folder: str | os.PathLike, phone_map: dict[str, str] | None = No
 
     Samples are mono float32 (channels averaged) at the file's own rate. ``skipped``, if given,
     collects ``(path, reason)`` for audio files left out (nothing beside them, a transcript that
-    cannot be aligned). Raises CorpusError if the folder is missing or nothing in it can be used.
+    cannot be aligned). An utterance with a transcript beside it (``.txt``, ``.lab``) keeps it as
+    its ``text`` ("" for the others). Raises CorpusError if the folder is missing or nothing in it can be used.
     """
     import soundfile as sf
 
@@ -236,7 +237,7 @@ def load_folder(folder: str | os.PathLike, phone_map: dict[str, str] | None = No
         if audio.suffix.lower() not in audio_suffixes():
             continue
         labels = label_file(audio)
-        transcript = None if labels else label_file(audio, TRANSCRIPT_SUFFIXES)
+        transcript = label_file(audio, TRANSCRIPT_SUFFIXES)
         if labels is None and transcript is None:
             if skipped is not None:
                 skipped.append((audio, "no alignment or transcript beside it"))
@@ -246,9 +247,10 @@ def load_folder(folder: str | os.PathLike, phone_map: dict[str, str] | None = No
         except Exception as exc:  # soundfile's errors name the file's problem
             raise CorpusError(f"{audio}: not a readable recording ({exc})") from None
         x = x.mean(axis=1)
+        text = transcript.read_text(encoding="utf-8") if transcript is not None else ""
         if labels is None:
             aligner = aligner or TranscriptAligner()
-            aligned, why = aligner.align(x, rate, transcript.read_text(encoding="utf-8"))
+            aligned, why = aligner.align(x, rate, text)
             if aligned is None:
                 if skipped is not None:
                     skipped.append((audio, why))
@@ -262,7 +264,7 @@ def load_folder(folder: str | os.PathLike, phone_map: dict[str, str] | None = No
             continue
         name = NAME_PREFIX + audio.relative_to(root).with_suffix("").as_posix()
         out.append(Utterance(name=name, samples=x, rate=int(rate), phones=phones,
-                             voice=f"corpus:{root.name}", text=""))
+                             voice=f"corpus:{root.name}", text=text.strip()))
     if not out:
         raise CorpusError(f"{root}: no recording with an alignment beside it (<utt>.wav + "
                           "<utt>.TextGrid, <utt>.phones or an alignable <utt>.txt)")

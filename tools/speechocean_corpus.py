@@ -84,7 +84,7 @@ def load_set(which: str) -> list[Utterance]:
         for u in aligned_corpus.load_folder(CORPUS_DIR / f"SPEAKER{s}"):
             stem = u.name.removeprefix(aligned_corpus.NAME_PREFIX)
             out.append(Utterance(name=f"{NAME_PREFIX}{s}/{stem}", samples=u.samples, rate=u.rate,
-                                 phones=u.phones, voice=f"speechocean762:{s}", text=""))
+                                 phones=u.phones, voice=f"speechocean762:{s}", text=u.text))
     return out
 
 

@@ -41,6 +41,7 @@ from .espeak import VOICES_HINT, Espeak
 __all__ = [
     "DEFAULT_LANGUAGE",
     "Alignment",
+    "align_transcript",
     "TranscriptAlignment",
     "check_language",
     "confidence",
@@ -254,7 +255,7 @@ def _pocketsphinx() -> PocketsphinxAligner:
     return _ALIGNER
 
 
-def align(source, features, speaking: np.ndarray, text: str, language: str) -> Alignment:
+def align_transcript(source, features, speaking: np.ndarray, text: str, language: str) -> Alignment:
     """Align ``text`` to the recording (pocketsphinx for US English, else DTW).
 
     ``source`` is the recording (a path or an Audio, for pocketsphinx's 16-kHz samples);
@@ -321,7 +322,7 @@ def transcript_track(source, features, audio_track: ControlTrack, transcript, la
     language = check_language(language)
     loud = _loudness(features, model, profile)
     speaking = loud > 0
-    got = align(source, features, speaking, text, language)
+    got = align_transcript(source, features, speaking, text, language)
     times = np.asarray(audio_track.times)
     fr = float(model.frame_rate)
     a = articulate(got.phones, times, got.labels)

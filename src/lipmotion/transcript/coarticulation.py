@@ -11,16 +11,23 @@ time t is the dominance-weighted mean of all targets, sum_i D_ik T_ik / sum_i D_
 with little dominance over a parameter (a t or an s over the lips' rounding) takes its value
 from its neighbours: the rounding of *strew*'s u is anticipated across s, t and r.
 
-==================  =============  =============  =============
-class               open (a, tau)  round (a, tau)  spread (a, tau)
-==================  =============  =============  =============
-vowel               1.0, 60 ms     1.0, 120 ms     1.0, 80 ms
-p b m (closure)     1.0, 25 ms     0.3, 40 ms      0.3, 40 ms
-f v (labiodental)   0.8, 30 ms     0.3, 40 ms      0.3, 40 ms
-w, sh-like rounded  0.5, 40 ms     1.0, 100 ms     0.6, 60 ms
-other consonant     0.4, 40 ms     0.08, 40 ms     0.15, 40 ms
-pause               0.6, 40 ms     0.6, 60 ms      0.6, 60 ms
-==================  =============  =============  =============
+=================  ==============  ===============  ===============
+class              open (a, tau)   round (a, tau)   spread (a, tau)
+=================  ==============  ===============  ===============
+vowel              1.0, 15 ms      1.0, 20 ms       1.0, 20 ms
+p b m (closure)    1.0, 15 ms      0.3, 20 ms       0.3, 20 ms
+f v (labiodental)  1.0, 15 ms      0.3, 20 ms       0.3, 20 ms
+w, sh-like rounded 1.0, 15 ms      1.0, 20 ms       0.6, 20 ms
+other consonant    1.0, 15 ms      0.08, 20 ms      0.15, 20 ms
+pause              1.0, 15 ms      0.6, 20 ms       0.6, 20 ms
+=================  ==============  ===============  ===============
+
+Every phone has full dominance over its own opening, with short tails (15 ms: the opening
+follows the phones closely, as the jaw does); a consonant that does not use the lips has little
+dominance over their rounding and spreading, so those come from the vowels around it. The
+time constants were chosen on the dev sets (``benchmarks/accuracy.py --dev --transcript``,
+Festival's Italian speakers and speechocean762's dev speakers with their own phones): longer
+tails (30-120 ms) blurred the opening (r_open 0.90 against 0.97) and the rounding.
 
 ``closure`` and ``labiodental`` are not blended: they are 1 inside every p/b/m (f/v)
 segment, so the lips always meet on p, b and m (the articulation's closure rule shuts the
@@ -46,12 +53,12 @@ class Dominance:
 
 #: The dominance table of the module notes.
 DOMINANCE: dict[str, Dominance] = {
-    "vowel": Dominance((1.0, 1.0, 1.0), (0.060, 0.120, 0.080)),
-    "closure": Dominance((1.0, 0.3, 0.3), (0.025, 0.040, 0.040)),
-    "labiodental": Dominance((0.8, 0.3, 0.3), (0.030, 0.040, 0.040)),
-    "rounded": Dominance((0.5, 1.0, 0.6), (0.040, 0.100, 0.060)),
-    "consonant": Dominance((0.4, 0.08, 0.15), (0.040, 0.040, 0.040)),
-    "pause": Dominance((0.6, 0.6, 0.6), (0.040, 0.060, 0.060)),
+    "vowel": Dominance((1.0, 1.0, 1.0), (0.015, 0.020, 0.020)),
+    "closure": Dominance((1.0, 0.3, 0.3), (0.015, 0.020, 0.020)),
+    "labiodental": Dominance((1.0, 0.3, 0.3), (0.015, 0.020, 0.020)),
+    "rounded": Dominance((1.0, 1.0, 0.6), (0.015, 0.020, 0.020)),
+    "consonant": Dominance((1.0, 0.08, 0.15), (0.015, 0.020, 0.020)),
+    "pause": Dominance((1.0, 0.6, 0.6), (0.015, 0.020, 0.020)),
 }
 
 

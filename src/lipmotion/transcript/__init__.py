@@ -34,7 +34,7 @@ import numpy as np
 
 from ..controls import N_MUSCLES, ControlTrack
 from ..errors import LipmotionError, LipmotionWarning
-from .align import Alignment, PocketsphinxAligner, close_gaps, dtw_align, words_of
+from .align import Alignment, PocketsphinxAligner, close_gaps, dtw_align, loudness, words_of
 from .coarticulation import articulate
 from .espeak import VOICES_HINT, Espeak
 
@@ -214,17 +214,6 @@ def _regions(mask: np.ndarray, times: np.ndarray, min_frames: int) -> list[tuple
     return out
 
 
-def _loudness(features, model, profile) -> np.ndarray:
-    """The mapping's loudness per frame (0 in silence .. 1 at the speech level)."""
-    from ..mapping.model import LevelParams, LevelTracker, speech_band_db
-
-    level = LevelParams(**(model.dynamics.get("level", {}) or {}))
-    level.initial_peak_db = profile.speech_db
-    loud, _ = LevelTracker(level, model.frame_rate).process(
-        speech_band_db(features.energy_db, features.lpc, features.rate))
-    return loud
-
-
 def _controls(art: np.ndarray, times: np.ndarray, duration: float, model, profile,
               mode: str) -> ControlTrack:
     """Articulatory targets -> the mapping's articulation, muscle dynamics and anticipation."""
@@ -320,7 +309,7 @@ def transcript_track(source, features, audio_track: ControlTrack, transcript, la
     """
     text = read_transcript(transcript)
     language = check_language(language)
-    loud = _loudness(features, model, profile)
+    loud = loudness(features, model, profile)
     speaking = loud > 0
     got = align_transcript(source, features, speaking, text, language)
     times = np.asarray(audio_track.times)

@@ -12,9 +12,9 @@ alignment is poor.
   ``tools/aligned_corpus.py`` aligns its corpora: words, then phones within them (10-ms frames).
 * **DTW** (``method="dtw"``): espeak-ng says the transcript in ``language`` with its phoneme
   events (the phone times of the synthetic speech are known); both recordings are analysed by
-  :func:`lipmotion.features.analyze` (11,025 Hz, 100 frames/s), their pauses dropped, and the
-  speech frames matched by dynamic time warping on the mean-normalised LPC cepstrum and the
-  level (:func:`dtw_path`, slopes 1/2..2). Each recording frame takes the phone of the
+  :func:`lipmotion.features.analyze` (11,025 Hz, 100 frames/s), their silent frames dropped, and
+  the rest matched by dynamic time warping on the frame model's articulatory outputs and the
+  LPC cepstrum (:func:`_dtw_inputs`; :func:`dtw_path`, slopes 1/2..2). Each recording frame takes the phone of the
   synthetic frame it is matched to. espeak-ng is first run at its default rate, then again
   at the rate that makes its speech as long as the recording's.
 """
@@ -245,12 +245,20 @@ def dtw_path(x: np.ndarray, y: np.ndarray, band: int | None = None) -> tuple[np.
     return j, cost
 
 
-#: Pauses shorter than this inside speech (stop closures) stay in the DTW, seconds.
-DTW_GAP_S = 0.15
+#: Silent gaps shorter than this inside speech stay in the DTW, seconds. 0: every frame without
+#: sound is left out (on the Festival Italian dev set, r of the aligned phones' openness targets
+#: with the true ones: 0.922 at 0, 0.917 at 0.04 s, 0.901 at 0.08 s, 0.893 at 0.15 s).
+DTW_GAP_S = 0.0
 #: espeak-ng speaking rates the DTW synthesis may use, words/min.
 DTW_RATE_RANGE = (80, 450)
-#: Weight of the level (z-scored dB) beside the 12 z-scored cepstral coefficients.
-DTW_LEVEL_WEIGHT = 2.0
+#: The synthesis is said again at the matched rate when its speech is this much longer or
+#: shorter than the recording's (ratio of speech frames).
+DTW_RATE_TOLERANCE = (0.85, 1.18)
+#: Weights of the DTW's features (:func:`_dtw_inputs`). On the Festival Italian dev set (20
+#: files, the openness targets of the aligned phones against those of the true ones): cepstrum
+#: and level alone r 0.845, the frame model's outputs 0.893, with the cepstrum at 0.3 0.893.
+DTW_ART_WEIGHT = 2.0
+DTW_CEPSTRUM_WEIGHT = 0.3
 
 
 def close_gaps(mask: np.ndarray, frames: int) -> np.ndarray:
@@ -267,12 +275,38 @@ def close_gaps(mask: np.ndarray, frames: int) -> np.ndarray:
     return out
 
 
-def _dtw_inputs(features, speech: np.ndarray) -> np.ndarray:
-    """Per speech frame: z-scored LPC cepstrum (12) and z-scored level, over the speech frames."""
+def _zscore(a: np.ndarray) -> np.ndarray:
+    return (a - a.mean(axis=0)) / np.maximum(a.std(axis=0), 1e-6)
+
+
+def _dtw_inputs(features, speech: np.ndarray, model=None) -> np.ndarray:
+    """Per speech frame, the DTW's features: the frame model's four articulatory outputs (open,
+    round, spread, closure: speaker-independent by training) z-scored and weighted
+    :data:`DTW_ART_WEIGHT`, beside the z-scored LPC cepstrum (12) weighted
+    :data:`DTW_CEPSTRUM_WEIGHT`; z-scores over the speech frames."""
+    from ..mapping.mapper import model_inputs
+    from ..mapping.model import as_model
+
+    if not speech.any():
+        return np.zeros((0, 16))
+    model = as_model(model, "offline")
+    x, _ = model_inputs(features, model)
+    art = model.forward(x)[:, :4][speech]
     c = np.asarray(features.lpcc[:, :12], np.float64)[speech]
-    e = np.asarray(features.energy_db, np.float64)[speech][:, None]
-    z = lambda a: (a - a.mean(axis=0)) / np.maximum(a.std(axis=0), 1e-6)  # noqa: E731
-    return np.hstack([z(c), DTW_LEVEL_WEIGHT * z(e)]) if len(c) else np.zeros((0, 13))
+    return np.hstack([DTW_ART_WEIGHT * _zscore(art), DTW_CEPSTRUM_WEIGHT * _zscore(c)])
+
+
+def loudness(features, model=None, profile=None) -> np.ndarray:
+    """The mapping's loudness per frame (0 in silence .. 1 at the speech level): its level
+    tracker (:class:`lipmotion.mapping.model.LevelTracker`) with ``model``'s settings."""
+    from ..mapping.model import LevelParams, LevelTracker, as_model, speech_band_db
+
+    model = as_model(model, "offline")
+    level = LevelParams(**(model.dynamics.get("level", {}) or {}))
+    level.initial_peak_db = getattr(profile, "speech_db", None)
+    loud, _ = LevelTracker(level, model.frame_rate).process(
+        speech_band_db(features.energy_db, features.lpc, features.rate))
+    return loud
 
 
 def _synth(text: str, language: str, rate_wpm: int):
@@ -281,7 +315,7 @@ def _synth(text: str, language: str, rate_wpm: int):
 
     x, rate, phones = Espeak().synthesize(text, language, rate_wpm)
     a = Audio(resample(x, rate, ANALYSIS_RATE), ANALYSIS_RATE)
-    f = analyze(a, voicing=False)
+    f = analyze(a)
     frame_phone = np.full(f.n_frames, -1)
     for k, (s, e, lab) in enumerate(phones):
         if lab != "sil":
@@ -289,7 +323,8 @@ def _synth(text: str, language: str, rate_wpm: int):
     return f, phones, frame_phone
 
 
-def dtw_align(features, speaking: np.ndarray, text: str, language: str) -> Alignment | None:
+def dtw_align(features, speaking: np.ndarray, text: str, language: str,
+              model=None) -> Alignment | None:
     """Align ``text`` spoken in ``language`` to a recording's features by DTW (module notes).
 
     Parameters
@@ -297,11 +332,13 @@ def dtw_align(features, speaking: np.ndarray, text: str, language: str) -> Align
     features : Features
         The recording's analysis (:func:`lipmotion.features.analyze`, 100 frames/s).
     speaking : ndarray bool (T,)
-        Frames with sound (the mapping's loudness > 0); pauses of at least
+        Frames with sound (the mapping's loudness > 0); silent gaps of at least
         :data:`DTW_GAP_S` are left out of the match and come out as ``sil``.
     text : str
     language : str
         An espeak-ng voice name (``de``, ``es``, ``fr-fr`` ...).
+    model : FrameModel, optional
+        The frame model whose outputs are matched (default: the shipped offline one).
 
     Returns
     -------
@@ -311,7 +348,7 @@ def dtw_align(features, speaking: np.ndarray, text: str, language: str) -> Align
     speech = close_gaps(np.asarray(speaking, bool), int(round(DTW_GAP_S * FRAME_RATE)))
     if speech.sum() < 3:
         return None
-    x = _dtw_inputs(features, speech)
+    x = _dtw_inputs(features, speech, model)
     rate = 175
     for attempt in range(2):
         f, phones, frame_phone = _synth(text, language, rate)
@@ -319,11 +356,11 @@ def dtw_align(features, speaking: np.ndarray, text: str, language: str) -> Align
         if syn.sum() < 3:
             return None
         ratio = syn.sum() / speech.sum()  # > 1: the synthesis is slower than the speaker
-        if attempt == 0 and not 0.85 < ratio < 1.18:
+        if attempt == 0 and not DTW_RATE_TOLERANCE[0] < ratio < DTW_RATE_TOLERANCE[1]:
             rate = int(np.clip(round(rate * ratio), *DTW_RATE_RANGE))
             continue
         break
-    y = _dtw_inputs(f, syn)
+    y = _dtw_inputs(f, syn, model)
     band = int(min(max(100, 0.15 * len(y)), 1500))
     j, cost = dtw_path(x, y, band)
     phone_of = frame_phone[syn][j]

@@ -62,7 +62,10 @@ REST_GAP_S = 0.10
 LOUDNESS_DEPTH = 0.3
 
 #: Confidence window, seconds (centred on each frame).
-CONFIDENCE_WINDOW_S = 1.0
+CONFIDENCE_WINDOW_S = 2.0
+#: Poor where the window's mean alignment cost (:attr:`Alignment.frame_cost`, over its speech
+#: frames) exceeds this, per method.
+MAX_COST: dict[str, float] = {"pocketsphinx": 27.0, "dtw": 1.7}
 #: Poor where, within the window, more than this share of the frames disagree on speech/silence.
 MAX_MISMATCH = 0.35
 #: Poor where the window's correlation of the transcript track's jaw with the audio-only
@@ -170,14 +173,22 @@ def _windowed_mean(x: np.ndarray, half: int) -> np.ndarray:
 
 
 def confidence(aligned_speech: np.ndarray, speaking: np.ndarray, jaw_transcript: np.ndarray,
-               jaw_audio: np.ndarray, frame_rate: float = 100.0) -> np.ndarray:
-    """Per frame, whether the alignment looks right there (bool), from two signs of a poor one.
+               jaw_audio: np.ndarray, frame_cost: np.ndarray | None = None,
+               max_cost: float = np.inf, frame_rate: float = 100.0) -> np.ndarray:
+    """Per frame, whether the alignment looks right there (bool), from three signs of a poor one.
+
+    The thresholds were chosen on the dev sets (speechocean762's dev speakers through
+    pocketsphinx, Festival's Italian speakers through DTW; 40 files each) with each file's own
+    transcript and with another file's: in 2-s windows, 7 % (pocketsphinx) and 0-4 % (DTW) of
+    the speech of the right transcripts is taken for poor, and 97 % and 91-98 % of the wrong ones.
 
     * speech/silence mismatch: within :data:`CONFIDENCE_WINDOW_S`, the share of frames where
       the alignment says speech and the audio silence (or the reverse; short gaps such as stop
       closures closed first) exceeds :data:`MAX_MISMATCH`;
     * disagreement with the audio-only mapping: the window's Pearson r of the two jaw tracks
-      (degrees) is below :data:`MIN_AGREEMENT` where the audio-only jaw moves.
+      (degrees) is below :data:`MIN_AGREEMENT` where the audio-only jaw moves;
+    * the aligner's own cost: the window's mean ``frame_cost`` over its frames with a cost
+      exceeds ``max_cost`` (:data:`MAX_COST` of the method).
 
     Parameters
     ----------
@@ -185,6 +196,10 @@ def confidence(aligned_speech: np.ndarray, speaking: np.ndarray, jaw_transcript:
         Speech by the alignment; sound by the audio (the mapping's loudness > 0).
     jaw_transcript, jaw_audio : ndarray (T,)
         Jaw angles of the transcript and the audio-only tracks, degrees.
+    frame_cost : ndarray, optional
+        :attr:`Alignment.frame_cost` (0 where it has none); cut or padded to T.
+    max_cost : float
+        The most a window's mean cost may be.
     frame_rate : float
         Frames per second.
     """
@@ -201,7 +216,14 @@ def confidence(aligned_speech: np.ndarray, speaking: np.ndarray, jaw_transcript:
     r = cxy / np.sqrt(np.maximum(vx * vy, 1e-12))
     moving = np.sqrt(vy) >= 0.3
     agree = ~moving | (r >= MIN_AGREEMENT)
-    return (mismatch <= MAX_MISMATCH) & agree
+    fits = np.ones(x.size, bool)
+    if frame_cost is not None and np.isfinite(max_cost):
+        c = np.zeros(x.size)
+        n = min(x.size, len(frame_cost))
+        c[:n] = np.asarray(frame_cost[:n], float)
+        has = (c > 0).astype(float)
+        fits = _windowed_mean(c, half) <= max_cost * np.maximum(_windowed_mean(has, half), 1e-9)
+    return (mismatch <= MAX_MISMATCH) & agree & fits
 
 
 def _regions(mask: np.ndarray, times: np.ndarray, min_frames: int) -> list[tuple[int, int]]:
@@ -320,7 +342,8 @@ def transcript_track(source, features, audio_track: ControlTrack, transcript, la
     art[:, 0] *= (1.0 - LOUDNESS_DEPTH) + LOUDNESS_DEPTH * loud[: times.size]
     art[rest[: times.size] | a.pause] = 0.0
     track = _controls(art, times, audio_track.duration, model, profile, mode)
-    good = confidence(~a.pause, speaking[: times.size], track.jaw_angle, audio_track.jaw_angle, fr)
+    good = confidence(~a.pause, speaking[: times.size], track.jaw_angle, audio_track.jaw_angle,
+                      got.frame_cost, MAX_COST.get(got.method, np.inf), fr)
     poor = _regions(~good, times, int(round(MIN_POOR_S * fr)))
     bad = np.zeros(times.size, bool)
     for i, j in poor:

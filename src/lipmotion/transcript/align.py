@@ -62,7 +62,8 @@ class Alignment:
     frame_cost : ndarray (T,)
         Per 10-ms frame, how badly the aligned phone fits the sound there, 0 (fits) upwards,
         in the method's own units (pocketsphinx: minus its acoustic log score per frame; DTW:
-        the Euclidean distance of the z-scored features); 0 in pauses.
+        the distance of the z-scored features to the matched synthetic frame less that to the
+        nearest synthetic frame in the band); 0 in pauses.
     unknown_words : tuple of str
         Words the dictionary lacked (pocketsphinx: spelt by espeak-ng).
     """
@@ -189,12 +190,13 @@ def dtw_path(x: np.ndarray, y: np.ndarray, band: int | None = None) -> tuple[np.
     Steps (1, 1), (1, 2) and (2, 1) (local slopes 1/2..2, so each row depends only on the two
     rows before it), within ``band`` columns of the straight line from (0, 0) to
     (N - 1, M - 1) (default: all of them, up to 2000). Returns, per row i, the matched column
-    ``j[i]`` (rows skipped by a (2, 1) step take their neighbour's column) and the frame
-    cost there.
+    ``j[i]`` (rows skipped by a (2, 1) step take their neighbour's column), the frame cost
+    there, and the row's smallest frame cost within the band (what the row would cost matched
+    freely, in any order).
     """
     n, m = len(x), len(y)
     if n == 0 or m == 0:
-        return np.zeros(n, int), np.zeros(n)
+        return np.zeros(n, int), np.zeros(n), np.zeros(n)
     band = min(m, 2000) if band is None else int(band)
     band = max(band, 8)
     centre = np.round(np.arange(n) * ((m - 1) / max(n - 1, 1))).astype(int)
@@ -242,7 +244,7 @@ def dtw_path(x: np.ndarray, y: np.ndarray, band: int | None = None) -> tuple[np.
             j[i - 1], cost[i - 1] = col, local[i - 1, col - lo[i - 1]] if 0 <= col - lo[i - 1] < width else 0.0
             i, col = i - 2, col - 1
         col = max(col, 0)
-    return j, cost
+    return j, cost, local.min(axis=1)
 
 
 #: Silent gaps shorter than this inside speech stay in the DTW, seconds. 0: every frame without
@@ -362,14 +364,14 @@ def dtw_align(features, speaking: np.ndarray, text: str, language: str,
         break
     y = _dtw_inputs(f, syn, model)
     band = int(min(max(100, 0.15 * len(y)), 1500))
-    j, cost = dtw_path(x, y, band)
+    j, cost, free = dtw_path(x, y, band)
     phone_of = frame_phone[syn][j]
     n = features.n_frames
     times = np.asarray(features.times)
     label = np.full(n, -1)
     label[np.flatnonzero(speech)] = phone_of
     frame_cost = np.zeros(n)
-    frame_cost[speech] = cost
+    frame_cost[speech] = cost - free
     out: list[tuple[float, float, str]] = []
     hop = 1.0 / FRAME_RATE
     k = 0

@@ -64,6 +64,7 @@ class TaskResult:
     seconds: float = 0.0
     error: str = ""
     audio_seconds: float = 0.0
+    transcript: str = ""
 
 
 @dataclass
@@ -215,9 +216,9 @@ def run_task(task: Task, format: str, options: dict) -> TaskResult:
     t0 = time.perf_counter()
     try:
         _limit_threads()
-        duration = _run(task, format, dict(options))
+        duration, how = _run(task, format, dict(options))
         return TaskResult(task.input, task.output, "ok", time.perf_counter() - t0,
-                          audio_seconds=duration)
+                          audio_seconds=duration, transcript=how)
     except LipmotionError as exc:
         error = str(exc)
     except MemoryError:
@@ -235,10 +236,28 @@ def _limit_threads() -> None:
         _CACHE["threads"] = threadpool_limits(1)
 
 
-def _run(task: Task, format: str, options: dict) -> float:
+#: The transcripts batch looks for beside each input (``transcripts=True``), in this order.
+TRANSCRIPT_SUFFIXES: tuple[str, ...] = (".txt", ".lab")
+
+
+def transcript_beside(path: str | os.PathLike) -> Path | None:
+    """``<utt>.txt`` or ``<utt>.lab`` beside the recording ``<utt>.<ext>``, or None."""
+    p = Path(path)
+    for suffix in TRANSCRIPT_SUFFIXES:
+        candidate = p.with_suffix(suffix)
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def _run(task: Task, format: str, options: dict) -> tuple[float, str]:
+    """Do one task; returns the audio's seconds and how its transcript was used ("" for none)."""
     from .io import require_file
 
     require_file(task.input, "audio file")
+    language = options.pop("language", "en-us")
+    wanted = bool(options.pop("transcripts", False))
+    transcript = transcript_beside(task.input) if wanted else None
     Path(task.output).parent.mkdir(parents=True, exist_ok=True)
     mesh, landmarks, rig = (options.pop(k, None) for k in ("mesh", "landmarks", "rig"))
     profile, mode, model = options.pop("profile", None), options.pop("mode", "offline"), \
@@ -247,8 +266,9 @@ def _run(task: Task, format: str, options: dict) -> float:
         from .pipeline import animate
 
         info = animate(task.input, task.output, mesh=mesh, landmarks=landmarks, rig=rig,
-                       profile=profile, mode=mode, model=model, quiet=True, **options)
-        return float(info.audio_duration or info.duration)
+                       profile=profile, mode=mode, model=model, quiet=True,
+                       transcript=transcript, language=language, **options)
+        return float(info.audio_duration or info.duration), _how(wanted, transcript, info.alignment)
     from .export import get_writer
     from .face.rig import load_face
     from .mapping import as_model, as_profile, lipsync
@@ -261,9 +281,19 @@ def _run(task: Task, format: str, options: dict) -> float:
     face = _cached(("face", mesh, landmarks, rig), lambda: load_face(mesh, landmarks, rig))
     model = _cached(("model", model, mode), lambda: as_model(model, mode))
     profile = _cached(("profile", profile), lambda: as_profile(profile))
-    result = lipsync(task.input, profile=profile, mode=mode, model=model, face=face)
+    result = lipsync(task.input, profile=profile, mode=mode, model=model, face=face,
+                     transcript=transcript, language=language)
     writer.with_options(**options).write(result, task.output)
-    return float(result.duration)
+    return float(result.duration), _how(wanted, transcript, result.alignment)
+
+
+def _how(wanted: bool, transcript, alignment) -> str:
+    """The batch report's ``transcript`` entry of one input ("" without ``transcripts``)."""
+    if not wanted:
+        return ""
+    if transcript is None:
+        return "no <utt>.txt or <utt>.lab beside it: the audio alone"
+    return f"{transcript}: {alignment.describe()}" if alignment is not None else f"{transcript}"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -281,7 +311,8 @@ def batch(inputs: Iterable[str | os.PathLike] | str | os.PathLike,
           output_dir: str | os.PathLike, format: str = "track-csv", *, jobs: int | None = None,
           force: bool = False, scheduler: str | None = None, progress: bool = False,
           mesh=None, landmarks=None, rig=None, profile=None, mode: str = "offline",
-          model=None, **format_options) -> BatchReport:
+          model=None, transcripts: bool = False, language: str = "en-us",
+          **format_options) -> BatchReport:
     """Analyse many recordings; one output per input under ``output_dir`` (see the module doc).
 
     Parameters
@@ -303,6 +334,12 @@ def batch(inputs: Iterable[str | os.PathLike] | str | os.PathLike,
         A progress bar with ETA on stderr.
     mesh, landmarks, rig, profile, mode, model
         As for ``lipmotion analyze`` / ``animate``.
+    transcripts : bool
+        Use the transcript beside each input (:func:`transcript_beside`: ``<utt>.txt``, then
+        ``<utt>.lab``) in the transcript-aided mode; an input without one is analysed from
+        the audio alone (its report entry says so).
+    language : str
+        The transcripts' espeak-ng language (checked before any work).
     **format_options
         The format's options (``fps``, ``extended_shapes``, ...; for video ``fps``, ``size``);
         None values are ignored.
@@ -324,6 +361,10 @@ def batch(inputs: Iterable[str | os.PathLike] | str | os.PathLike,
         from .export import get_writer
 
         get_writer(format, **{k: format_options[k] for k in given})  # fails before any work
+    if transcripts:
+        from .transcript import check_language
+
+        language = check_language(language)
     if jobs is not None and (int(jobs) != jobs or jobs < 1):
         raise LipmotionError(f"--jobs {jobs}: use a whole number of processes >= 1")
     out_dir = Path(output_dir)
@@ -332,7 +373,9 @@ def batch(inputs: Iterable[str | os.PathLike] | str | os.PathLike,
     tasks = plan(inputs, out_dir, format)
     out_dir.mkdir(parents=True, exist_ok=True)
     options = {k: v for k, v in dict(format_options, mesh=mesh, landmarks=landmarks, rig=rig,
-                                     profile=profile, mode=mode, model=model).items()
+                                     profile=profile, mode=mode, model=model,
+                                     transcripts=transcripts or None,
+                                     language=language if transcripts else None).items()
                if v is not None}
     options = {k: (os.fspath(v) if isinstance(v, os.PathLike) else v) for k, v in options.items()}
     t0 = time.perf_counter()

@@ -49,6 +49,8 @@ def animate(
     quiet: bool = False,
     seed: int = 0,
     still: bool = False,
+    transcript: str | os.PathLike | None = None,
+    language: str = "en-us",
     **renderer_options,
 ):
     """Speech -> a talking-face MP4 (H.264 video + the speech as AAC).
@@ -80,13 +82,21 @@ def animate(
         Seeds the blinks and head motion (:func:`speech_life`): the same seed, the same video.
     still : bool
         No blinks and no head motion.
+    transcript : str, path or None
+        The words spoken (a ``str`` is the text, a ``pathlib.Path`` a UTF-8 file): the phones
+        drive the lips where they fit the audio (:mod:`lipmotion.transcript`).
+    language : str
+        The transcript's espeak-ng language (``en-us``: pocketsphinx; others: DTW).
 
     Returns
     -------
     lipmotion.render.video.VideoInfo
+        With ``alignment`` set where a transcript was given.
     """
+    import dataclasses
+
     from .face.rig import load_face
-    from .mapping import as_model, speech_to_track
+    from .mapping import as_model, speech_to_track_aligned
     from .render.video import render_track
 
     source = Path(input) if input is not None else sample_path()
@@ -98,10 +108,11 @@ def animate(
         raise LipmotionError(f"fps {fps}: use 1-240 frames per second")
     model = as_model(model, mode)
     face = load_face(mesh, landmarks, rig)
-    track = speech_to_track(source, profile=profile, mode=mode, model=model)
+    track, alignment = speech_to_track_aligned(source, profile, mode, model, transcript, language)
     life = None if still else speech_life(track, source, seed)
-    return render_track(face, track, output, fps=fps, size=size, audio_path=source,
+    info = render_track(face, track, output, fps=fps, size=size, audio_path=source,
                         quiet=quiet, life=life, **renderer_options)
+    return dataclasses.replace(info, alignment=alignment)
 
 
 def speech_energy(source, times):

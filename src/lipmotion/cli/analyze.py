@@ -14,7 +14,13 @@ import argparse
 from pathlib import Path
 
 from ..errors import LipmotionError
-from .common import add_face_options, add_mapping_options
+from .common import (
+    add_face_options,
+    add_mapping_options,
+    add_transcript_options,
+    report_alignment,
+    transcript_of,
+)
 
 TRACK_FORMATS = {".csv": "track-csv", ".json": "track-json"}
 
@@ -61,6 +67,7 @@ def register(subparsers) -> None:
                    help="ARKit formats: no blinks and no head rotation")
     add_face_options(p)
     add_mapping_options(p)
+    add_transcript_options(p)
     p.set_defaults(func=run)
 
 
@@ -79,7 +86,8 @@ def run(args: argparse.Namespace) -> int:
             raise LipmotionError(f"--extended-shapes applies to the Rhubarb formats, not {name}")
         options["extended_shapes"] = args.extended_shapes
     result = lipsync(args.input, profile=args.profile, mode=args.mode, mesh=args.mesh,
-                     landmarks=args.landmarks, rig=args.rig, model=args.model)
+                     landmarks=args.landmarks, rig=args.rig, model=args.model,
+                     transcript=transcript_of(args), language=args.language)
     if not args.still:
         import dataclasses
 
@@ -90,4 +98,5 @@ def run(args: argparse.Namespace) -> int:
     n = int(result.duration * fps) + 1
     print(f"wrote {args.output} ({name}, {result.duration:.2f} s, ~{n} frames at {fps:g} frames/s, "
           f"{args.mode})")
+    report_alignment(result.alignment)
     return 0

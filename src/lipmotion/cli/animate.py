@@ -5,7 +5,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import add_face_options, add_mapping_options
+from .common import (
+    add_face_options,
+    add_mapping_options,
+    add_transcript_options,
+    report_alignment,
+    transcript_of,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -33,6 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_face_options(p)
     add_mapping_options(p)
+    add_transcript_options(p)
     p.set_defaults(func=run)
 
 
@@ -43,9 +50,10 @@ def run(args: argparse.Namespace) -> int:
         args.input, args.output, mesh=args.mesh, landmarks=args.landmarks, rig=args.rig,
         profile=args.profile, mode=args.mode, model=args.model, fps=args.fps, size=parse_size(args.size),
         quiet=args.quiet or not sys.stderr.isatty(), view=args.view, antialias=args.antialias,
-        seed=args.seed, still=args.still,
+        seed=args.seed, still=args.still, transcript=transcript_of(args), language=args.language,
     )
     audio = f", speech {info.audio_duration:.2f} s" if info.audio_duration else ""
     print(f"{args.output}: {info.n_frames} frames at {info.fps:g} frames/s, "
           f"{info.duration:.2f} s{audio}")
+    report_alignment(info.alignment)
     return 0

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import add_face_options, add_mapping_options
+from .common import add_face_options, add_mapping_options, add_transcript_options
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -38,6 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_face_options(p)
     add_mapping_options(p)
+    add_transcript_options(p, batch=True)
     p.set_defaults(func=run)
 
 
@@ -48,7 +49,8 @@ def run(args: argparse.Namespace) -> int:
     report = batch(args.inputs, args.output, args.format, jobs=args.jobs, force=args.force,
                    scheduler=args.scheduler, progress=not args.quiet and sys.stderr.isatty(),
                    mesh=args.mesh, landmarks=args.landmarks, rig=args.rig, profile=args.profile,
-                   mode=args.mode, model=args.model, **options)
+                   mode=args.mode, model=args.model, transcripts=args.transcripts,
+                   language=args.language, **options)
     for r in report.results:
         if r.status == "failed":
             where = "" if r.error.startswith(r.input) else f"{r.input}: "

@@ -14,6 +14,39 @@ def add_face_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--rig", help="rig JSON (from `lipmotion rig`, possibly edited)")
 
 
+def add_transcript_options(p: argparse.ArgumentParser, batch: bool = False) -> None:
+    """--transcript FILE / --text "..." (or, for batch, --transcripts) and --language: the
+    transcript-aided mode (:mod:`lipmotion.transcript`)."""
+    g = p.add_argument_group("transcript (the words spoken drive the lips where they fit the audio)")
+    if batch:
+        g.add_argument("--transcripts", action="store_true",
+                       help="use the transcript beside each input (<utt>.txt or <utt>.lab); an "
+                       "input without one is analysed from the audio alone")
+    else:
+        t = g.add_mutually_exclusive_group()
+        t.add_argument("--transcript", metavar="FILE",
+                       help="a UTF-8 text file with the words spoken (.txt, .lab)")
+        t.add_argument("--text", metavar='"WORDS"', help="the words spoken")
+    g.add_argument("--language", default="en-us",
+                   help="the transcript's language, an espeak-ng voice name (default en-us, "
+                   "aligned by pocketsphinx; others by DTW; `espeak-ng --voices` lists them)")
+
+
+def transcript_of(args: argparse.Namespace):
+    """The transcript the options give: a Path (--transcript), a str (--text) or None."""
+    from pathlib import Path
+
+    if getattr(args, "transcript", None) is not None:
+        return Path(args.transcript)
+    return getattr(args, "text", None)
+
+
+def report_alignment(alignment) -> None:
+    """Print how the transcript was aligned (nothing without one)."""
+    if alignment is not None:
+        print(alignment.describe())
+
+
 def model_help(which: str = "for --mode") -> str:
     """--model's help; ``which``: which of a folder's files is read."""
     return ("the mapping's network: a model file, or a folder written by "

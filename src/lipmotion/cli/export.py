@@ -5,7 +5,13 @@ from __future__ import annotations
 import argparse
 
 from ..errors import LipmotionError
-from .common import add_face_options, add_mapping_options
+from .common import (
+    add_face_options,
+    add_mapping_options,
+    add_transcript_options,
+    report_alignment,
+    transcript_of,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -25,6 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--still", action="store_true", help="no blinks and no head rotation")
     add_face_options(p)
     add_mapping_options(p)
+    add_transcript_options(p)
     p.set_defaults(func=run)
 
 
@@ -32,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     from ..export.gltf import export_gltf
     from ..face.rig import load_face
     from ..io import is_stream, require_file
-    from ..mapping import speech_to_track
+    from ..mapping import speech_to_track_aligned
 
     if not is_stream(args.output) and not str(args.output).lower().endswith(".glb"):
         raise LipmotionError(f"{args.output}: the glTF export writes binary glTF; name it .glb")
@@ -40,8 +47,9 @@ def run(args: argparse.Namespace) -> int:
         raise LipmotionError(f"--fps {args.fps}: use 1-1000 keys per second")
     require_file(args.input, "audio file")
     face = load_face(args.mesh, args.landmarks, args.rig)
-    track = speech_to_track(args.input, profile=args.profile, mode=args.mode, fps=args.fps,
-                            model=args.model)
+    track, alignment = speech_to_track_aligned(args.input, args.profile, args.mode, args.model,
+                                               transcript_of(args), args.language)
+    track = track.resample(args.fps)
     life = None
     if not args.still:
         from ..pipeline import speech_life
@@ -51,4 +59,5 @@ def run(args: argparse.Namespace) -> int:
     n_targets = 13 + (len(face.shapes) if life is not None else 0)
     print(f"{args.output}: {face.mesh.n_vertices} vertices, {n_targets} morph targets, "
           f"{track.n_frames} keys over {track.duration:.2f} s")
+    report_alignment(alignment)
     return 0

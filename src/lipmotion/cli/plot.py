@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ..errors import LipmotionError
-from .common import add_mapping_options
+from .common import add_mapping_options, add_transcript_options, report_alignment, transcript_of
 
 SUFFIXES = (".png", ".pdf", ".svg")
 
@@ -20,20 +20,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("input", help="speech recording (WAV, FLAC, OGG, ...)")
     p.add_argument("-o", "--output", required=True, help="output image: .png, .pdf or .svg")
     add_mapping_options(p)
+    add_transcript_options(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from ..audio import load
     from ..features import analyze
-    from ..mapping import map_features
+    from ..mapping import speech_to_track_aligned
     from ..plot import plot_pipeline
 
     if not str(args.output).lower().endswith(SUFFIXES):
         raise LipmotionError(f"{args.output}: unknown image type; use {', '.join(SUFFIXES)}")
     audio = load(args.input)
     features = analyze(audio)
-    track = map_features(features, profile=args.profile, mode=args.mode, model=args.model)
+    track, alignment = speech_to_track_aligned(audio, args.profile, args.mode, args.model,
+                                               transcript_of(args), args.language)
     plot_pipeline(audio, features, track, args.output)
     print(f"{args.output}: {audio.duration:.2f} s of speech, {features.n_frames} frames")
+    report_alignment(alignment)
     return 0

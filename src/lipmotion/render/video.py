@@ -70,6 +70,8 @@ class VideoInfo:
         Video duration, seconds (n_frames / fps).
     audio_duration : float or None
         Duration of the muxed audio, seconds (None without audio).
+    alignment : TranscriptAlignment or None
+        How the transcript was aligned, where :func:`lipmotion.animate` had one.
     """
 
     path: Path
@@ -77,6 +79,7 @@ class VideoInfo:
     fps: float
     duration: float
     audio_duration: float | None
+    alignment: object | None = None
 
 
 def media_duration(path: str | os.PathLike) -> float:

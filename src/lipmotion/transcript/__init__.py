@@ -119,7 +119,8 @@ class TranscriptAlignment:
         """One line for the CLI."""
         unk = f", {len(self.unknown_words)} spelt by espeak-ng" if self.unknown_words else ""
         fb = (f"; audio-only at {format_regions(self.fallback)}" if self.fallback else "")
-        return (f"transcript: {self.words} words ({self.language}{unk}) aligned by {self.method}, "
+        words = f"{self.words} word{'s' if self.words != 1 else ''}"
+        return (f"transcript: {words} ({self.language}{unk}) aligned by {self.method}, "
                 f"{100 * self.coverage:.0f} % of the frames{fb}")
 
 

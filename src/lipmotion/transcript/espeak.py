@@ -53,6 +53,20 @@ class _Event(ctypes.Structure):
     ]
 
 
+class _Voice(ctypes.Structure):
+    _fields_ = [
+        ("name", ctypes.c_char_p),
+        ("languages", ctypes.c_void_p),  # (priority byte, name, NUL) ..., then a 0 byte
+        ("identifier", ctypes.c_char_p),
+        ("gender", ctypes.c_ubyte),
+        ("age", ctypes.c_ubyte),
+        ("variant", ctypes.c_ubyte),
+        ("xx1", ctypes.c_ubyte),
+        ("score", ctypes.c_int),
+        ("spare", ctypes.c_void_p),
+    ]
+
+
 _CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.POINTER(ctypes.c_short), ctypes.c_int,
                              ctypes.POINTER(_Event))
 
@@ -86,6 +100,8 @@ class Espeak:
         lib.espeak_Initialize.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_char_p, ctypes.c_int]
         lib.espeak_SetVoiceByName.argtypes = [ctypes.c_char_p]
         lib.espeak_SetParameter.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int]
+        lib.espeak_ListVoices.argtypes = [ctypes.c_void_p]
+        lib.espeak_ListVoices.restype = ctypes.POINTER(ctypes.POINTER(_Voice))
         lib.espeak_Synth.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_uint, ctypes.c_int,
                                      ctypes.c_uint, ctypes.c_uint, ctypes.c_void_p,
                                      ctypes.c_void_p]
@@ -113,8 +129,37 @@ class Espeak:
             i += 1
         return 0
 
+    def voices(self) -> frozenset[str]:
+        """The names espeak-ng knows its voices by (lower case): each voice's languages
+        (``en-us``, ``de``), its file's name (``gmw/en-us`` -> ``en-us``) and its own name."""
+        if getattr(self, "_voices", None) is None:
+            names: set[str] = set()
+            with self._call_lock:
+                table = self.lib.espeak_ListVoices(None)
+                i = 0
+                while table[i]:
+                    v = table[i].contents
+                    for text in (v.name, v.identifier):
+                        if text:
+                            names.add(text.decode("utf-8", "replace").lower())
+                    if v.identifier:
+                        names.add(v.identifier.decode("utf-8", "replace").lower().rsplit("/", 1)[-1])
+                    if v.languages:
+                        k = v.languages
+                        while ctypes.c_ubyte.from_address(k).value != 0:
+                            lang = ctypes.string_at(k + 1)
+                            names.add(lang.decode("utf-8", "replace").lower())
+                            k += len(lang) + 2
+                    i += 1
+            self._voices = frozenset(names)
+        return self._voices
+
     def has_voice(self, voice: str) -> bool:
-        """Whether espeak-ng has the voice (language) ``voice``, e.g. ``de``, ``en-us+f4``."""
+        """Whether espeak-ng has the voice (language) ``voice``, e.g. ``de``, ``en-us+f4`` (a
+        variant after ``+`` is left to espeak-ng)."""
+        base = str(voice).strip().lower().split("+")[0]
+        if not base or base not in self.voices():
+            return False
         with self._call_lock:
             return self.lib.espeak_SetVoiceByName(str(voice).encode()) == 0
 

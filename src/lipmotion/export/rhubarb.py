@@ -52,6 +52,11 @@ that fire only when the state supports them:
   (the C range) that is spread, w >= 1.05, the lip posture of L and of open
   front vowels; drop H from ``extended_shapes`` to get C instead.
 
+With a transcript (``LipSyncResult.alignment``, :mod:`lipmotion.transcript`), the phones set
+three shapes outright wherever the transcript drives the mouth and the face is active
+(:func:`apply_phone_shapes`): A on p, b, m (also in a stop's silent closure, where the face is at
+rest), G on f, v, and H on l; the lip state chooses the others as above.
+
 Timing, like Rhubarb's
 ----------------------
 All times are whole centiseconds (Rhubarb's unit), so every written time has
@@ -268,6 +273,50 @@ def classify_shapes(state: LipState) -> list[str]:
     return shapes
 
 
+#: Shapes the transcript's phones set outright (:func:`apply_phone_shapes`).
+PHONE_SHAPES = {"closure": "A", "labiodental": "G", "lateral": "H"}
+
+
+def phone_shape(label: str, labels: str) -> str | None:
+    """The shape a phone sets whatever the lip state: A for p/b/m, G for f/v, H for l (ARPAbet
+    ``L`` or espeak-ng ``l``); None for any other phone."""
+    from ..mapping.phones import arpabet_target, espeak_target
+
+    t = (arpabet_target if labels == "arpabet" else espeak_target)(label)
+    if t.closure:
+        return PHONE_SHAPES["closure"]
+    if t.labiodental:
+        return PHONE_SHAPES["labiodental"]
+    base = label.strip().upper().rstrip("012") if labels == "arpabet" else label.strip()[:1]
+    return PHONE_SHAPES["lateral"] if base in ("L", "l") else None
+
+
+def apply_phone_shapes(shapes: list[str], active: np.ndarray, alignment,
+                       times: np.ndarray) -> list[str]:
+    """``shapes`` with the transcript's p/b/m, f/v and l (:func:`phone_shape`) set from the
+    aligned phones, where the transcript drives the mouth and the face is active (p/b/m: also
+    where it is at rest, the silent closure of a stop).
+
+    ``alignment`` is a :class:`lipmotion.transcript.TranscriptAlignment` (its ``phones``,
+    ``labels`` and per-frame ``weight`` at 100 frames/s; weight >= 0.5: the transcript drives);
+    ``times`` are the samples' times, seconds.
+    """
+    out = list(shapes)
+    weight = np.asarray(alignment.weight, float)
+    frame = np.clip(np.round(times * 100.0).astype(int), 0, max(weight.size - 1, 0))
+    drives = weight[frame] >= 0.5 if weight.size else np.zeros(times.size, bool)
+    for start, end, label in alignment.phones:
+        shape = phone_shape(label, alignment.labels)
+        if shape is None:
+            continue
+        lo, hi = np.searchsorted(times, start), np.searchsorted(times, end)
+        for i in range(lo, hi):
+            # a p/b/m is A even where the face is at rest (a stop's silent closure)
+            if drives[i] and (active[i] or shape == PHONE_SHAPES["closure"]):
+                out[i] = shape
+    return out
+
+
 # --- timing ----------------------------------------------------------------------------
 
 def _kind(shape: str) -> str:
@@ -446,8 +495,13 @@ def mouth_cues(result: LipSyncResult, extended_shapes: str = DEFAULT_EXTENDED_SH
     n = duration_cs(result.duration)
     if n == 0:
         return []
-    state = LipState.sample(result.track, mouth, (np.arange(n) + 0.5) / 100.0)
-    runs = cue_runs(classify_shapes(state), extended_shapes)
+    times = (np.arange(n) + 0.5) / 100.0
+    state = LipState.sample(result.track, mouth, times)
+    shapes = classify_shapes(state)
+    alignment = getattr(result, "alignment", None)
+    if alignment is not None:
+        shapes = apply_phone_shapes(shapes, state.speaking, alignment, times)
+    runs = cue_runs(shapes, extended_shapes)
     cues: list[MouthCue] = []
     t = 0
     for shape, d in runs:

@@ -153,7 +153,8 @@ def read_transcript(transcript: str | os.PathLike) -> str:
     else:
         raise LipmotionError(f"transcript must be text or a file path, got {type(transcript).__name__}")
     if not words_of(text):
-        raise LipmotionError(f"{where}: the transcript has no words")
+        raise LipmotionError(f"{where}: the transcript has no words" if where != "the transcript"
+                             else "the transcript has no words")
     return text
 
 

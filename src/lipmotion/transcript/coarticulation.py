@@ -6,7 +6,8 @@ and a dominance over time
 
     D_ik(t) = alpha_ik * exp(-d_i(t) / tau_ik)
 
-where d_i(t) is the distance in seconds from t to the segment (0 inside it). The parameter at
+where d_i(t) is the distance in seconds from t to the segment (0 inside it), and tau_ik may be
+longer before the segment than after it (anticipation; Cohen and Massaro's two rates). The parameter at
 time t is the dominance-weighted mean of all targets, sum_i D_ik T_ik / sum_i D_ik, so a phone
 with little dominance over a parameter (a t or an s over the lips' rounding) takes its value
 from its neighbours: the rounding of *strew*'s u is anticipated across s, t and r.
@@ -14,15 +15,16 @@ from its neighbours: the rounding of *strew*'s u is anticipated across s, t and 
 =================  ==============  ===============  ===============
 class              open (a, tau)   round (a, tau)   spread (a, tau)
 =================  ==============  ===============  ===============
-vowel              1.0, 15 ms      1.0, 20 ms       1.0, 20 ms
+vowel              1.0, 15 ms      1.0, 20/60 ms    1.0, 20 ms
 p b m (closure)    1.0, 15 ms      0.3, 20 ms       0.3, 20 ms
 f v (labiodental)  1.0, 15 ms      0.3, 20 ms       0.3, 20 ms
-w, sh-like rounded 1.0, 15 ms      1.0, 20 ms       0.6, 20 ms
+w, sh-like rounded 1.0, 15 ms      1.0, 20/60 ms    0.6, 20 ms
 other consonant    1.0, 15 ms      0.08, 20 ms      0.15, 20 ms
 pause              1.0, 15 ms      0.6, 20 ms       0.6, 20 ms
 =================  ==============  ===============  ===============
 
-Every phone has full dominance over its own opening, with short tails (15 ms: the opening
+(20/60 ms: 20 ms after the segment, 60 ms before it, :data:`ROUND_AHEAD_S`.) Every phone has
+full dominance over its own opening, with short tails (15 ms: the opening
 follows the phones closely, as the jaw does); a consonant that does not use the lips has little
 dominance over their rounding and spreading, so those come from the vowels around it. The
 time constants were chosen on the dev sets (``benchmarks/accuracy.py --dev --transcript``,
@@ -45,18 +47,27 @@ from ..mapping.phones import PhoneTarget, arpabet_target, espeak_target
 
 @dataclass(frozen=True)
 class Dominance:
-    """Dominance of one phone class over (open, round, spread): magnitudes and time constants (s)."""
+    """Dominance of one phone class over (open, round, spread): magnitudes, time constants after
+    the segment (carry-over), and before it (anticipation; default: the same), seconds."""
 
     alpha: tuple[float, float, float]
     tau: tuple[float, float, float]
+    tau_ahead: tuple[float, float, float] | None = None
 
+
+#: How far ahead a vowel's (or w's) rounding reaches, seconds: the time constant of its
+#: dominance over the rounding before the segment (anticipation across consonants). On the dev
+#: sets with their own phones it costs a little of r_round, which scores against step targets
+#: (Festival Italian 0.769 at 20 ms, 0.765 at 60 ms, 0.743 at 100 ms; speechocean762 0.671,
+#: 0.653, 0.637); 60 ms rounds a consonant 80 ms before a u by about 2/3.
+ROUND_AHEAD_S = 0.060
 
 #: The dominance table of the module notes.
 DOMINANCE: dict[str, Dominance] = {
-    "vowel": Dominance((1.0, 1.0, 1.0), (0.015, 0.020, 0.020)),
+    "vowel": Dominance((1.0, 1.0, 1.0), (0.015, 0.020, 0.020), (0.015, ROUND_AHEAD_S, 0.020)),
     "closure": Dominance((1.0, 0.3, 0.3), (0.015, 0.020, 0.020)),
     "labiodental": Dominance((1.0, 0.3, 0.3), (0.015, 0.020, 0.020)),
-    "rounded": Dominance((1.0, 1.0, 0.6), (0.015, 0.020, 0.020)),
+    "rounded": Dominance((1.0, 1.0, 0.6), (0.015, 0.020, 0.020), (0.015, ROUND_AHEAD_S, 0.020)),
     "consonant": Dominance((1.0, 0.08, 0.15), (0.015, 0.020, 0.020)),
     "pause": Dominance((1.0, 0.6, 0.6), (0.015, 0.020, 0.020)),
 }
@@ -144,11 +155,13 @@ def articulate(phones: list[tuple[float, float, str]], times: np.ndarray,
     for s, e, target, cls, t in segs:
         dom = DOMINANCE[cls]
         tau = np.array(dom.tau)
-        lo = np.searchsorted(times, s - reach * tau.max())
+        ahead = np.array(dom.tau_ahead or dom.tau)
+        lo = np.searchsorted(times, s - reach * ahead.max())
         hi = np.searchsorted(times, e + reach * tau.max())
         tt = times[lo:hi]
-        d = np.maximum(np.maximum(s - tt, tt - e), 0.0)[:, None]
-        w = np.array(dom.alpha) * np.exp(-d / tau)
+        before = np.maximum(s - tt, 0.0)[:, None]
+        after = np.maximum(tt - e, 0.0)[:, None]
+        w = np.array(dom.alpha) * np.exp(-before / ahead - after / tau)
         num[lo:hi] += w * target
         den[lo:hi] += w
         inside = slice(np.searchsorted(times, s), np.searchsorted(times, e))

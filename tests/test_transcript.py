@@ -27,6 +27,11 @@ from lipmotion.transcript.align import dtw_path, espeak_to_arpabet  # noqa: E402
 from lipmotion.transcript.coarticulation import articulate  # noqa: E402
 from lipmotion.transcript.espeak import Espeak  # noqa: E402
 
+try:
+    Espeak()
+except LipmotionError as exc:  # libespeak-ng not installed
+    pytest.skip(str(exc), allow_module_level=True)
+
 EN_TEXT = "Bob bought a pumpkin pie for the party."
 DE_TEXT = "Der Mann baut eine Mauer um den Baum."
 PAD_S = 0.4

@@ -15,6 +15,10 @@ gain) decides how far the mouth opens, the LPC cepstrum shapes the lips (open
 vs close, rounded vs spread, lips closed on p/b/m) through a small network
 trained on aligned synthetic speech in six languages (``tools/train_mapping.py``),
 and per-muscle attack/release dynamics keep the motion smooth.
+
+With a transcript (``speech_to_track(..., transcript="...", language="de")``, ``lipsync``
+likewise), the words' aligned phones drive the muscles where they fit the audio:
+:mod:`lipmotion.transcript`.
 """
 
 from __future__ import annotations

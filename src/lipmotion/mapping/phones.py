@@ -1,9 +1,10 @@
 """Phone labels -> visible mouth targets: openness, rounding, lip closure.
 
 Used to *train* the shipped mapping on aligned synthetic speech and to
-*score* any tool in the accuracy benchmark. Nothing here runs at animation
-time: lipmotion never recognises phones (the paper's V = f(c, l) is driven by
-the LPC cepstrum and the energy alone).
+*score* any tool in the accuracy benchmark. The audio-only mapping never
+recognises phones (the paper's V = f(c, l) is driven by the LPC cepstrum and
+the energy alone); the transcript-aided mode (:mod:`lipmotion.transcript`)
+drives the muscles from the targets of aligned phones.
 
 Two label sets are understood: ARPAbet-39 (stress marks ignored, ``sil`` for
 pauses; plus the schwa ``AX`` of the 48-phone TIMIT set, which CMUdict writes

@@ -400,15 +400,20 @@ def dev_so_items(folder: Path) -> list[dict]:
     return _written(utts, folder, "dev-so", "arpabet")
 
 
-def test_set(work: Path, dev: bool = False) -> list[dict]:
-    """The held-out synthetic set (written as WAV for the peers) and the real speech (+ the dev set)."""
+def test_set(work: Path, dev: bool = False, wanted: set[str] | None = None) -> list[dict]:
+    """The held-out synthetic set (written as WAV for the peers) and the real speech (+ the dev set);
+    ``wanted``: only these sets are built (None: all)."""
+    want = (lambda name: wanted is None or name in wanted)  # noqa: E731
     items = []
     if dev:
         import festival_corpus
         import russian_corpus
 
-        items += _written(festival_corpus.synthesize_set("train-it"), work, "dev", "arpabet")
-        if russian_corpus.available():
+        if want("dev"):
+            items += _written(festival_corpus.synthesize_set("train-it"), work, "dev", "arpabet")
+        if not any(want(s) for s in ("dev-ru", "dev-ru-noisy", "dev-ru-channel")):
+            pass  # not asked for (--sets)
+        elif russian_corpus.available():
             ru = russian_corpus.alignments("dev")
             ru_texts = russian_corpus._texts()
             items += [{"set": "dev-ru", "name": name, "wav": wav, "phones": phones, "labels": "arpabet",
@@ -420,10 +425,13 @@ def test_set(work: Path, dev: bool = False) -> list[dict]:
         else:
             print(f"  dev-ru: {russian_corpus.VOICE_DIR} not found (apt-get install "
                   f"{russian_corpus.PACKAGE}); D leaves out the Russian sets", file=sys.stderr)
-        items += dev_en_items(work / "dev-en")
-        items += dev_so_items(work / "dev-so")
-    items += _written(espeak_corpus.synthesize_set("test"), work / "synthetic", "synthetic", "espeak")
-    if SHARED.is_dir():
+        if want("dev-en"):
+            items += dev_en_items(work / "dev-en")
+        if want("dev-so"):
+            items += dev_so_items(work / "dev-so")
+    if want("synthetic"):
+        items += _written(espeak_corpus.synthesize_set("test"), work / "synthetic", "synthetic", "espeak")
+    if SHARED.is_dir() and want("real"):
         for ph in sorted((SHARED / "speech").glob("*/*.arpa.phones")):
             wav = ph.with_name(ph.name.replace(".arpa.phones", ".wav"))
             if wav.exists():
@@ -804,10 +812,9 @@ def main(argv=None) -> int:
         ap.error(str(e))
     with tempfile.TemporaryDirectory(prefix="lipmotion-accuracy-") as tmp:
         work = Path(tmp)
-        items = test_set(work, dev=args.dev)
-        if args.sets:
-            wanted = {x.strip() for x in args.sets.split(",")}
-            items = [it for it in items if it["set"] in wanted]
+        wanted = {x.strip() for x in args.sets.split(",")} if args.sets else None
+        items = [it for it in test_set(work, dev=args.dev, wanted=wanted)
+                 if wanted is None or it["set"] in wanted]
         n = {s: sum(1 for it in items if it["set"] == s) for s in ("synthetic", "real")}
         secs = {s: sum(_duration(it) for it in items if it["set"] == s) for s in n}
         print(f"test set: synthetic {n['synthetic']} files ({secs['synthetic']:.1f} s, voices "

@@ -118,6 +118,19 @@ def test_wrong_transcript_falls_back_to_audio_only(english):
     assert np.allclose(track.contractions[poor], audio_only.contractions[poor])
 
 
+def test_partly_wrong_transcript_falls_back_only_where_it_is_wrong():
+    audio, phones = spoken(EN_TEXT + " Maybe my brother will bake some bread.", "en-us+m6", 5)
+    pause = [(s, e) for s, e, lab in phones if lab == "sil" and 1.0 < s < 4.0 and e - s > 0.1]
+    assert len(pause) == 1  # between the two sentences
+    with pytest.warns(LipmotionWarning, match="did not fit the speech at"):
+        _, al = speech_to_track_aligned(audio, transcript=EN_TEXT + " The quiet river sang all evening.")
+    assert len(al.fallback) == 1
+    start, end = al.fallback[0]
+    assert pause[0][0] - 0.5 < start < pause[0][1] and end > phones[-2][1] - 0.05  # the second one
+    first = (np.arange(al.weight.size) / 100.0) < pause[0][0] - 0.5
+    assert np.all(al.weight[first] == 1.0)
+
+
 def test_german_through_dtw(german, face):
     audio, truth = german
     with warnings.catch_warnings():

@@ -247,7 +247,9 @@ def load_folder(folder: str | os.PathLike, phone_map: dict[str, str] | None = No
         except Exception as exc:  # soundfile's errors name the file's problem
             raise CorpusError(f"{audio}: not a readable recording ({exc})") from None
         x = x.mean(axis=1)
-        text = transcript.read_text(encoding="utf-8") if transcript is not None else ""
+        # beside an alignment the transcript is only kept as the text: never a reason to fail
+        text = "" if transcript is None else transcript.read_text(
+            encoding="utf-8", errors="strict" if labels is None else "replace")
         if labels is None:
             aligner = aligner or TranscriptAligner()
             aligned, why = aligner.align(x, rate, text)

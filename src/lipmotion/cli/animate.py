@@ -6,7 +6,14 @@ import argparse
 import sys
 
 from ..controls import MAX_VIDEO_FPS
-from .common import add_face_options, add_mapping_options, fps_option
+from .common import (
+    add_face_options,
+    add_mapping_options,
+    add_transcript_options,
+    fps_option,
+    report_alignment,
+    transcript_of,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -34,6 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_face_options(p)
     add_mapping_options(p)
+    add_transcript_options(p)
     p.set_defaults(func=run)
 
 
@@ -42,11 +50,13 @@ def run(args: argparse.Namespace) -> int:
 
     info = animate(
         args.input, args.output, mesh=args.mesh, landmarks=args.landmarks, rig=args.rig,
-        profile=args.profile, mode=args.mode, model=args.model, fps=fps_option(args.fps, MAX_VIDEO_FPS), size=parse_size(args.size),
+        profile=args.profile, mode=args.mode, model=args.model,
+        fps=fps_option(args.fps, MAX_VIDEO_FPS), size=parse_size(args.size),
         quiet=args.quiet or not sys.stderr.isatty(), view=args.view, antialias=args.antialias,
-        seed=args.seed, still=args.still,
+        seed=args.seed, still=args.still, transcript=transcript_of(args), language=args.language,
     )
     audio = f", speech {info.audio_duration:.2f} s" if info.audio_duration else ""
     print(f"{args.output}: {info.n_frames} frames at {info.fps:g} frames/s, "
           f"{info.duration:.2f} s{audio}")
+    report_alignment(info.alignment)
     return 0

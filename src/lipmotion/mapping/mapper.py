@@ -171,7 +171,7 @@ class Mapper:
         scale = float(m.dynamics.get("time_scale", 1.0))
         self._dyn = MuscleDynamics(DynamicsParams.default(scale), fr)
         #: Frames each control is taken ahead (offline only), per CONTROL_NAMES; and the largest.
-        self.lead = _anticipation(m.dynamics) if mode == "offline" else np.zeros(len(CONTROL_NAMES), int)
+        self.lead = anticipation_frames(m.dynamics) if mode == "offline" else np.zeros(len(CONTROL_NAMES), int)
         self.anticipation = int(self.lead.max())
         self._rows = np.zeros((0, m.n_inputs_per_frame))
         self._loud = np.zeros(0)
@@ -357,7 +357,7 @@ class Mapper:
         return self._emit(final=True)
 
 
-def _anticipation(dynamics: dict) -> np.ndarray:
+def anticipation_frames(dynamics: dict) -> np.ndarray:
     """Per-control offline lead in frames from a model's dynamics settings.
 
     ``anticipation_frames`` (all controls) and optionally ``anticipation_frames_by_muscle``

@@ -109,6 +109,34 @@ def test_a_rigid_head_motion_redraws_as_a_full_render():
     assert not np.array_equal(a[0], a[1]) and np.array_equal(a[0], a[2])  # it turned and came back
 
 
+def test_back_faces_are_culled_part_by_part():
+    """The eyelash cards show their back faces, so they keep them; every other part is drawn
+    culled, and the picture differs from drawing every back face only where a back face was
+    the nearest surface (a few silhouette pixels, within the tolerance)."""
+    from lipmotion.render.gl import CULL_TOLERANCE
+
+    face = load_face()
+    mesh = face.mesh
+    jaw = ControlTrack(np.zeros(1), np.zeros((1, N_MUSCLES)), np.array([14.0]), 0.0)
+    poses = [mesh.vertices, face.rig.deform(jaw)[0]]
+    size = (320, 240)
+    kw = {"size": size, "antialias": "none", "occlusion": False}
+    images = {}
+    for cull in (None, False, True):  # one renderer at a time: each has its own GL context
+        with Renderer(mesh, face.landmarks, probe_vertices=poses[1:], cull_back_faces=cull, **kw) as r:
+            images[cull] = [r.render(v) for v in poses]
+            if cull is None:
+                lashes = mesh.part_labels[r._faces[:, 0]] == mesh.part_names.index("eyelashes")
+                assert 0 < r.n_culled_faces < mesh.n_faces and not r.cull_back_faces
+                assert not lashes[:r.n_culled_faces].any() and lashes[r.n_culled_faces:].all()
+    pixels = size[0] * size[1]
+    for k in range(len(poses)):
+        changed = np.count_nonzero(np.any(images[None][k] != images[False][k], axis=2))
+        assert changed <= CULL_TOLERANCE * pixels * len(mesh.part_names), k
+        lost = np.count_nonzero(np.any(images[True][k] != images[False][k], axis=2))
+        assert lost > 0.001 * pixels, k  # culling the lashes too would show
+
+
 def test_arkit_csv_carries_blinks_and_head_rotation(tmp_path):
     from lipmotion.export import export
     from lipmotion.export.base import LipSyncResult

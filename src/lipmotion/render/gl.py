@@ -733,8 +733,26 @@ void main() { gl_Position = u_proj * (u_view * vec4(in_position, 1.0)); }
 """
 _FS_PROBE = """#version 330
 out vec4 f_color;
-void main() { f_color = vec4(gl_FrontFacing ? 0.0 : 1.0, 0.0, 0.0, 1.0); }
+void main() {
+    // the primitive number in RGB (24 bits), alpha 1 where the face is seen from behind
+    int id = gl_PrimitiveID;
+    f_color = vec4(float(id & 255), float((id >> 8) & 255), float((id >> 16) & 255),
+                   gl_FrontFacing ? 0.0 : 255.0) / 255.0;
+}
 """
+
+
+def _face_groups(mesh: Mesh, faces: np.ndarray) -> np.ndarray:
+    """Group of each face for per-group back-face culling: its first vertex's part, or 0.
+
+    A mesh without parts is one group (culled or not as a whole).
+    """
+    labels = getattr(mesh, "part_labels", None)
+    if labels is None or len(faces) == 0:
+        return np.zeros(len(faces), np.int64)
+    labels = np.asarray(labels, np.int64)
+    _, group = np.unique(labels[faces[:, 0]], return_inverse=True)
+    return group.reshape(-1).astype(np.int64)
 
 #: Pixels around a redrawn region that the post pass also redraws (FXAA reads up to 4 px away).
 POST_MARGIN_PX = 8
@@ -856,9 +874,14 @@ class Renderer:
         three times as much as drawing and FXAA looks nearly the same.
     cull_back_faces : bool or None
         Skip back faces (about 40 % less rasterising on a closed head). None
-        decides by looking: culling is used when no back face is visible at
-        rest nor in ``probe_vertices``; open meshes (eye holes, a mouth that
-        shows the inside of the head) keep drawing them, darkened as a cavity.
+        decides by looking, part by part (the mesh's ``part_labels``; a mesh
+        without parts is one part): a part's back faces are culled when they
+        cover at most :data:`CULL_TOLERANCE` of the image at rest and in every
+        pose of ``probe_vertices``; parts whose back faces show (the ICT head's
+        eyelash cards, eye holes or a mouth that shows the inside of an open
+        mesh) keep drawing them, darkened as a cavity, in a second draw call.
+        :attr:`n_culled_faces` says how many triangles are drawn culled, and
+        ``cull_back_faces`` is True when that is all of them.
     probe_vertices : iterable of ndarray (V, 3), optional
         Extreme poses (e.g. the widest jaw opening of a track) to include in
         that decision.
@@ -1025,12 +1048,26 @@ class Renderer:
                 self._post_vao = keep(ctx.vertex_array(self._post, []))
         self._closed = False
         self.cull_back_faces = False
+        self.n_culled_faces = 0
+        self._faces = faces
         if cull_back_faces is None:
             poses = [mesh.vertices] + [np.asarray(p) for p in ([] if probe_vertices is None else probe_vertices)]
-            cull_back_faces = all(self.back_face_share(p) <= CULL_TOLERANCE for p in poses)
-        self.cull_back_faces = bool(cull_back_faces)
+            group = _face_groups(mesh, faces)
+            shown = np.zeros(int(group.max()) + 1)
+            for p in poses:
+                np.maximum(shown, self._back_face_share_by_group(p, group), out=shown)
+            cullable = shown[group] <= CULL_TOLERANCE
+            if cullable.any() and not cullable.all():
+                # the groups whose back faces never show first (drawn culled), the others after;
+                # stable, so each group keeps its order (and the depth ties their outcome)
+                order = np.argsort(~cullable, kind="stable")
+                self._faces = faces = np.ascontiguousarray(faces[order])
+                self._ibo.write(np.ascontiguousarray(faces, np.int32).tobytes())
+            self.n_culled_faces = int(cullable.sum())
+        elif cull_back_faces:
+            self.n_culled_faces = len(faces)
+        self.cull_back_faces = self.n_culled_faces == len(faces)
         self.incremental = bool(incremental)
-        self._faces = faces
         self._region_valid = False
         self._last_pose_box = None
         self.set_vertices(mesh.vertices)
@@ -1109,6 +1146,22 @@ class Renderer:
 
     def back_face_share(self, vertices: np.ndarray) -> float:
         """Share of the image where a back face is the nearest surface, for one pose."""
+        return float(self._back_face_share_by_group(vertices, np.zeros(len(self._faces), np.int64))[0])
+
+    def _back_face_share_by_group(self, vertices: np.ndarray, group: np.ndarray) -> np.ndarray:
+        """Share of the image where a back face of each face group is the nearest surface.
+
+        Parameters
+        ----------
+        vertices : ndarray (V, 3)
+            One pose, mesh units (uploaded: the next frame uploads its own).
+        group : ndarray (F,), int
+            Group of each face of the index buffer (in its order), 0..G-1.
+
+        Returns
+        -------
+        ndarray (G,), float64: pixels / all pixels of the image, per group.
+        """
         self._check_open()
         ctx = self.ctx
         v = np.ascontiguousarray(vertices, dtype=np.float32)
@@ -1121,6 +1174,7 @@ class Renderer:
         fbo = ctx.framebuffer(color_attachments=[color], depth_attachment=depth)
         vao = ctx.vertex_array(prog, [(self._vbo_pos, "3f", "in_position")], index_buffer=self._ibo,
                                index_element_size=4)
+        n_groups = int(group.max()) + 1 if len(group) else 1
         try:
             self._vbo_pos.write(v)
             prog["u_view"].write(self.camera.view_matrix().T.astype("f4").tobytes())
@@ -1130,10 +1184,13 @@ class Renderer:
             ctx.enable(ctx.DEPTH_TEST)
             ctx.disable(ctx.CULL_FACE)
             ctx.front_face = "ccw"
-            fbo.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
+            fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
             vao.render(mode=ctx.TRIANGLES)
-            red = np.frombuffer(fbo.read(components=1, alignment=1), dtype=np.uint8)
-            return float(np.count_nonzero(red > 127)) / red.size
+            rgba = np.frombuffer(fbo.read(components=4, alignment=1), dtype=np.uint8).reshape(-1, 4)
+            back = rgba[rgba[:, 3] > 127, :3].astype(np.int64)  # alpha: a back face is nearest
+            face = back[:, 0] | (back[:, 1] << 8) | (back[:, 2] << 16)  # its primitive number
+            face = face[face < len(group)]
+            return np.bincount(group[face], minlength=n_groups)[:n_groups] / float(w * h)
         finally:
             for obj in (vao, fbo, color, depth, prog):
                 obj.release()
@@ -1177,17 +1234,19 @@ class Renderer:
         self.program["u_view"].write(self._model_view().T.astype("f4").tobytes())
         ctx.enable(ctx.DEPTH_TEST)
         ctx.depth_func = "<"
-        if self.cull_back_faces:
-            ctx.enable(ctx.CULL_FACE)
-            ctx.cull_face = "back"
-        else:
-            ctx.disable(ctx.CULL_FACE)
         # a flipped projection mirrors the winding; keep gl_FrontFacing true outside
         ctx.front_face = "cw" if flip_y else "ccw"
         r, g, b = self.background
         framebuffer.scissor = scissor
         framebuffer.clear(r, g, b, 1.0, depth=1.0, viewport=scissor)
-        self.vao.render(mode=ctx.TRIANGLES)
+        n_all, n_cull = len(self._faces), self.n_culled_faces
+        if n_cull:  # the first n_cull faces: their back faces never show
+            ctx.enable(ctx.CULL_FACE)
+            ctx.cull_face = "back"
+            self.vao.render(mode=ctx.TRIANGLES, vertices=3 * n_cull)
+        if n_cull < n_all:
+            ctx.disable(ctx.CULL_FACE)
+            self.vao.render(mode=ctx.TRIANGLES, vertices=3 * (n_all - n_cull), first=3 * n_cull)
         framebuffer.scissor = None
 
     def _matrices(self, aspect: float, flip_y: bool) -> tuple[bytes, np.ndarray]:

@@ -90,7 +90,9 @@ def test_partial_normals_equal_the_full_ones():
     t = np.arange(5) / 30.0
     c = np.linspace(0, 0.6, 5)[:, None] * np.ones((5, N_MUSCLES))
     v = face.rig.deform(ControlTrack(t, c, np.linspace(0, 12, 5), 0.2))
-    np.testing.assert_allclose(n.partial(v, face.mesh.vertices), n(v), atol=1e-5)
+    np.testing.assert_array_equal(n.partial(v, face.mesh.vertices), n(v))  # to the bit
+    np.testing.assert_array_equal(n.partial(v[2:3], face.mesh.vertices)[0], n(v[2]))
+    np.testing.assert_array_equal(n.partial(v[2:3], face.mesh.vertices)[0], n(v[2]))  # cached subset
 
 
 def test_a_rigid_head_motion_redraws_as_a_full_render():

@@ -138,23 +138,38 @@ class VertexNormals:
             v = v[None]
         if v.ndim != 3 or v.shape[1:] != (self.n_vertices, 3):
             raise ValueError(f"vertices must have shape (V, 3) or (T, V, 3) with V={self.n_vertices}")
+        vn = self._sum_normals(v, self.faces, self._incidence)
+        out = self._unit(vn)
+        return out[0] if single else out
+
+    @staticmethod
+    def _sum_normals(v: np.ndarray, faces: np.ndarray, incidence) -> np.ndarray:
+        """Area-weighted normal sums [R, T, 3] of frames v [T, V, 3], over ``faces`` [F', 3].
+
+        ``incidence`` is the [R, F'] vertex-face matrix. Frames are the middle
+        axis so that each face's frames are contiguous: the gathers, the cross
+        product and the sparse product then stream through memory (about 1.5x
+        faster than frames first; the sums are the same to the bit).
+        """
         t = v.shape[0]
-        a = v[:, self._i0]
-        e1 = v[:, self._i1] - a
-        e2 = v[:, self._i2] - a
+        vt = np.ascontiguousarray(v.transpose(1, 0, 2)) if t > 1 else v.reshape(v.shape[1], 1, 3)
+        a = vt[faces[:, 0]]
+        e1 = vt[faces[:, 1]] - a
+        e2 = vt[faces[:, 2]] - a
         fn = np.empty_like(e1)
         fn[..., 0] = e1[..., 1] * e2[..., 2] - e1[..., 2] * e2[..., 1]
         fn[..., 1] = e1[..., 2] * e2[..., 0] - e1[..., 0] * e2[..., 2]
         fn[..., 2] = e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
-        # [F, T*3] -> [V, T*3]
-        vn = self._incidence @ fn.transpose(1, 0, 2).reshape(fn.shape[1], t * 3)
-        vn = vn.reshape(self.n_vertices, t, 3).transpose(1, 0, 2)
-        length = np.sqrt(np.einsum("tvi,tvi->tv", vn, vn))
-        np.maximum(length, 1e-30, out=length)
-        vn = vn / length[..., None]
-        vn = np.ascontiguousarray(vn, dtype=np.float32)
-        return vn[0] if single else vn
+        vn = incidence @ fn.reshape(faces.shape[0], t * 3)
+        return np.asarray(vn, dtype=np.float32).reshape(incidence.shape[0], t, 3)
 
+    @staticmethod
+    def _unit(vn: np.ndarray) -> np.ndarray:
+        """[R, T, 3] normal sums -> unit normals [T, R, 3] float32 (zero sums stay zero)."""
+        length = np.sqrt(np.einsum("rti,rti->rt", vn, vn))
+        np.maximum(length, 1e-30, out=length)
+        vn /= length[..., None]
+        return np.ascontiguousarray(vn.transpose(1, 0, 2), dtype=np.float32)
 
     def _face_normals(self, v: np.ndarray, faces: np.ndarray) -> np.ndarray:
         """Unnormalised face normals (twice the area), [T, F', 3] for frames v [T, V, 3]."""
@@ -166,10 +181,10 @@ class VertexNormals:
     def partial(self, vertices: np.ndarray, rest: np.ndarray) -> np.ndarray:
         """Unit normals of frames [T, V, 3] that differ from ``rest`` [V, 3] in few vertices.
 
-        The same result as calling the object (up to rounding), computed only
-        where a moved vertex's faces are: the rest normals plus the change of
-        those faces' normals. Falls back to the full computation when most
-        vertices move.
+        The same result as calling the object (to the bit), computed only for
+        the vertices whose normals can change (those of a face with a moved
+        vertex): their sums over all their faces, the rest normals elsewhere.
+        Falls back to the full computation when most vertices move.
         """
         v = np.asarray(vertices, dtype=np.float32)
         rest = np.asarray(rest, dtype=np.float32)
@@ -178,25 +193,36 @@ class VertexNormals:
             return self(v)
         cache = getattr(self, "_rest_cache", None)
         if cache is None or not np.array_equal(cache[0], rest):
-            fn = self._face_normals(rest[None], self.faces)[0]
-            vn = np.asarray(self._incidence @ fn, dtype=np.float32)
-            length = np.maximum(np.linalg.norm(vn, axis=1), 1e-30)
-            cache = (rest.copy(), fn, vn, (vn / length[:, None]).astype(np.float32))
+            cache = (rest.copy(), self(rest))
             self._rest_cache = cache
-        _, rest_fn, rest_vn, rest_unit = cache
+            self._partial_cache = {}
+        rest_unit = cache[1]
         out = np.broadcast_to(rest_unit, v.shape).copy()
         if not moved.any():
             return out
-        active = np.flatnonzero(moved[self.faces].any(axis=1))
-        affected = np.unique(self.faces[active])
-        t = v.shape[0]
-        delta = self._face_normals(v, self.faces[active]) - rest_fn[active][None]  # [T, A, 3]
-        sub = self._incidence[affected][:, active]
-        change = sub @ delta.transpose(1, 0, 2).reshape(active.size, t * 3)
-        vn = rest_vn[affected][None] + np.asarray(change).reshape(affected.size, t, 3).transpose(1, 0, 2)
-        length = np.sqrt(np.einsum("tvi,tvi->tv", vn, vn))
-        np.maximum(length, 1e-30, out=length)
-        out[:, affected] = vn / length[..., None]
+        key = moved.tobytes()  # a talking head moves a few sets again and again (blinks or not)
+        subsets = getattr(self, "_partial_cache", None)
+        if subsets is None:
+            subsets = self._partial_cache = {}
+        hit = subsets.get(key)
+        if hit is None:
+            touched = moved[self.faces].any(axis=1)
+            affected = np.zeros(self.n_vertices, dtype=bool)
+            affected[self.faces[touched]] = True
+            affected = np.flatnonzero(affected)
+            # every face of an affected vertex (not only the touched ones): whole sums, so the
+            # result equals the full computation
+            rows = self._incidence[affected]
+            used = np.zeros(self.faces.shape[0], dtype=bool)
+            used[rows.indices] = True
+            used = np.flatnonzero(used)
+            hit = (affected, self.faces[used], rows[:, used].tocsr())
+            if len(subsets) >= 8:
+                subsets.pop(next(iter(subsets)))
+            subsets[key] = hit
+        affected, faces_used, rows = hit
+        vn = self._sum_normals(v, faces_used, rows)
+        out[:, affected] = self._unit(vn)
         return out
 
 

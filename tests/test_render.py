@@ -354,3 +354,34 @@ def test_video_colours_decode_as_rendered_at_hd_size(tmp_path):
     for k, rgb in enumerate(patches):
         centre = got[size[1] // 2 - 20: size[1] // 2 + 20, k * width + 40:(k + 1) * width - 40]
         assert np.abs(centre.reshape(-1, 3).mean(axis=0) - rgb).max() <= 4.0, (rgb, centre.mean((0, 1)))
+
+
+def test_render_many_raises_the_error_of_its_input_and_stops_early(renderer, poses):
+    """The worker that deforms ahead hands its error to the caller, at the failed item, and a
+    consumer that stops early stops it."""
+    from lipmotion.errors import LipmotionError
+
+    def failing():
+        yield np.stack([poses[0], poses[1]])
+        raise LipmotionError("deformation failed")
+
+    frames = renderer.render_many(failing())
+    assert next(frames).shape[2] == 3 and next(frames).shape[2] == 3
+    with pytest.raises(LipmotionError, match="deformation failed"):
+        next(frames)
+    taken = []
+
+    def endless():
+        while True:
+            taken.append(1)
+            yield poses[0]
+
+    import time
+
+    frames = renderer.render_many(endless())
+    next(frames)
+    frames.close()
+    n = len(taken)
+    assert n <= 4  # the one drawn, one waiting, one in the worker's hands, the next pulled
+    time.sleep(0.3)
+    assert len(taken) <= n + 1  # then it stopped

@@ -226,6 +226,57 @@ class VertexNormals:
         return out
 
 
+def _ahead(items: Iterable, work) -> Iterator:
+    """``work(item)`` for each item, computed one item ahead in a worker thread, in order.
+
+    The worker stops when the consumer stops (the generator is closed or
+    collected); its exception is raised in the consumer at the failed item.
+    """
+    import queue
+    import threading
+
+    done = object()
+    slots: queue.Queue = queue.Queue(maxsize=1)
+    stop = threading.Event()
+
+    def put(result) -> bool:
+        while not stop.is_set():
+            try:
+                slots.put(result, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def run():
+        try:
+            for item in items:
+                if not put((work(item), None)):
+                    return
+        except BaseException as exc:  # handed to the consumer
+            put((None, exc))
+            return
+        put((done, None))
+
+    worker = threading.Thread(target=run, name="lipmotion-deform", daemon=True)
+    worker.start()
+    try:
+        while True:
+            value, exc = slots.get()
+            if exc is not None:
+                raise exc
+            if value is done:
+                return
+            yield value
+    finally:
+        stop.set()
+        try:  # let a worker blocked on put() see the stop
+            slots.get_nowait()
+        except queue.Empty:
+            pass
+        worker.join(timeout=5.0)
+
+
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted unit vertex normals, float32, shape like ``vertices``."""
     v = np.asarray(vertices)
@@ -1439,17 +1490,30 @@ class Renderer:
         Yields a new uint8 [H, W, 3] image per frame (the caller may keep it);
         the normals of a chunk are computed in one batch. ``models``: one 4x4
         rigid motion per frame (:meth:`set_model`), e.g. the head's turn.
+
+        The next item is taken from ``vertices_iter`` (e.g. deformed) and its
+        normals computed in a worker thread while this one is drawn: numpy
+        works outside the GIL, so on two cores it overlaps with the OpenGL
+        calls, which wait for the rasteriser's threads. At most two items are
+        ahead (one waiting, one being worked on); an error in the worker is
+        raised here, at that item.
         """
         w, h = self.size
         model_iter = iter(models) if models is not None else None
-        for item in vertices_iter:
+        rest = self._rest_vertices
+
+        def with_normals(item):
             arr = np.asarray(item, dtype=np.float32)
+            if arr.ndim == 3:
+                return arr, self.normals.partial(arr, rest)
+            return arr, None
+
+        for arr, normals in _ahead(vertices_iter, with_normals):
             if arr.ndim == 2:
                 if model_iter is not None:
                     self.set_model(next(model_iter))
                 yield self.render_into(arr, np.empty((h, w, 3), np.uint8))
             elif arr.ndim == 3:
-                normals = self.normals.partial(arr, self._rest_vertices)
                 for k in range(arr.shape[0]):
                     if model_iter is not None:
                         self.set_model(next(model_iter))

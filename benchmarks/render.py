@@ -126,7 +126,8 @@ def run(argv=None) -> int:
         dt = best_of(render_only, 2)
         print(f"render only:   {k / dt:8.0f} frames/s  (upload + draw + resolve + readback; "
               f"{r.shading} shading, {r.antialias}{f' {r.samples}x' if r.samples else ''}, "
-              f"back faces {'culled' if r.cull_back_faces else 'drawn'}, {r.ctx.info['GL_RENDERER']})")
+              f"back faces culled on {r.n_culled_faces} of {len(face.mesh.faces)} triangles, "
+              f"{r.ctx.info['GL_RENDERER']})")
         stills = [r.render(verts[i]) for i in range(0, k, max(1, k // 60))]
 
     with tempfile.TemporaryDirectory() as tmp:

@@ -75,7 +75,9 @@ def test_morph_targets_reproduce_the_rig_exactly(face):
     anim = rig_animation(face.rig, track)
     frames = face.rig.deform(track)
     for k in (0, 17, int(np.argmax(track.jaw_angle))):
-        blended = face.mesh.vertices + np.tensordot(anim.weights[k], anim.targets, axes=1)
+        # the base is the rig's rest: this mesh's open mouth, closed (face.rig.rest_closure 1)
+        blended = anim.mesh.vertices + np.tensordot(anim.weights[k], anim.targets, axes=1)
+        np.testing.assert_allclose(anim.mesh.vertices, face.rig.rest_vertices)
         scale = face.rig.face_size
         assert np.max(np.abs(blended - frames[k])) < 1e-5 * scale
 
@@ -90,7 +92,7 @@ def test_glb_structure(tmp_path, face):
     prim = mesh["primitives"][0]
     assert len(prim["targets"]) == len(TARGET_NAMES) == 13
     pos = accessor(doc, blob, prim["attributes"]["POSITION"])
-    np.testing.assert_allclose(pos, face.mesh.vertices, atol=1e-5)
+    np.testing.assert_allclose(pos, face.rig.rest_vertices, atol=1e-5)
     sampler = doc["animations"][0]["samplers"][0]
     times = accessor(doc, blob, sampler["input"])
     weights = accessor(doc, blob, sampler["output"]).reshape(times.size, 13)

@@ -70,7 +70,7 @@ def measures(rig: Rig, **values):
 @pytest.mark.parametrize("name", FACES)
 def test_rest_controls_give_the_rest_mesh_exactly(name):
     rig = face(name).rig
-    rest = rig.mesh.vertices
+    rest = rig.rest_vertices
     np.testing.assert_array_equal(rig.deform_frame(ControlVector.rest()), rest)
     track = ControlTrack.rest(np.arange(3) / 30.0)
     out = rig.deform(track)
@@ -93,7 +93,7 @@ def test_many_frames_match_single_frames_and_superpose(name):
         one = rig.deform_frame(ControlVector(c[t], jaw[t]))
         np.testing.assert_allclose(many[t], one, atol=tol)
     # muscles superpose: the sum of single-muscle displacements
-    rest = rig.mesh.vertices
+    rest = rig.rest_vertices
     total = rig.deform_frame(ControlVector(c[1], 0.0)) - rest
     parts = sum(c[1, i] * rig.field(n) for i, n in enumerate(MUSCLE_NAMES))
     np.testing.assert_allclose(total, parts, atol=1e-9)
@@ -164,18 +164,18 @@ def test_no_vertex_moves_more_than_a_bound_relative_to_face_size(name):
     for i, muscle in enumerate(MUSCLE_NAMES):
         c = np.zeros(N_MUSCLES)
         c[i] = 1.0
-        moved = np.linalg.norm(rig.deform_frame(ControlVector(c, 0.0)) - rig.mesh.vertices, axis=1)
+        moved = np.linalg.norm(rig.deform_frame(ControlVector(c, 0.0)) - rig.rest_vertices, axis=1)
         # ICT's artists move the skin up to 0.31 W (a smile); a pucker 0.24 W
         assert moved.max() <= 0.35 * w, muscle
         assert moved.max() == pytest.approx(rig.max_displacement[muscle])
     everything = np.linalg.norm(
-        rig.deform_frame(ControlVector(np.ones(N_MUSCLES), 0.0)) - rig.mesh.vertices, axis=1)
+        rig.deform_frame(ControlVector(np.ones(N_MUSCLES), 0.0)) - rig.rest_vertices, axis=1)
     assert everything.max() <= 0.5 * w
     # the jaw at its largest angle: no vertex travels more than its chord around the axis
     jaw = rig.jaw
     moved = np.linalg.norm(rig.deform_frame(ControlVector(np.zeros(N_MUSCLES), 35.0))
-                           - rig.mesh.vertices, axis=1)
-    chord = 2 * np.sin(np.radians(35.0) / 2) * jaw.distance_to_axis(rig.mesh.vertices)
+                           - rig.rest_vertices, axis=1)
+    chord = 2 * np.sin(np.radians(35.0) / 2) * jaw.distance_to_axis(rig.rest_vertices)
     assert np.all(moved <= chord + 1e-9)
     assert moved.max() == pytest.approx(rig.max_displacement["jaw_angle"])
 
@@ -190,23 +190,23 @@ def test_lower_lip_moves_by_dis_times_tan_theta(name, angle):
     moved = rig.deform_frame(ControlVector(np.zeros(N_MUSCLES), angle))
     for lm in ("lower_lip_inner", "lower_lip_outer"):
         i = rig.landmarks.indices[lm]
-        c = rig.mesh.vertices[i]
+        c = rig.rest_vertices[i]
         tau = lip_travel(rig.jaw, c, angle)  # Dis(P, C) tan(theta)
         assert tangent_travel(rig.jaw, c, moved[i]) == pytest.approx(tau, rel=0.01), lm
         if angle <= 8.0:
             assert np.linalg.norm(moved[i] - c) == pytest.approx(tau, rel=0.01), lm
     # the chin's skin follows most of the way (its tissue fades past the bone, docs/face-model.md)
     i = rig.landmarks.indices["chin"]
-    c = rig.mesh.vertices[i]
+    c = rig.rest_vertices[i]
     assert 0.7 * lip_travel(rig.jaw, c, angle) < tangent_travel(rig.jaw, c, moved[i]) <= (
         1.01 * lip_travel(rig.jaw, c, angle))
     # the upper lip takes a small share, the nose none
     for lm in ("upper_lip_inner", "upper_lip_outer"):
         i = rig.landmarks.indices[lm]
-        assert np.linalg.norm(moved[i] - rig.mesh.vertices[i]) < 0.06 * lip_travel(
-            rig.jaw, rig.mesh.vertices[rig.landmarks.indices["lower_lip_outer"]], angle)
+        assert np.linalg.norm(moved[i] - rig.rest_vertices[i]) < 0.06 * lip_travel(
+            rig.jaw, rig.rest_vertices[rig.landmarks.indices["lower_lip_outer"]], angle)
     i = rig.landmarks.indices["nose_tip"]
-    np.testing.assert_array_equal(moved[i], rig.mesh.vertices[i])
+    np.testing.assert_array_equal(moved[i], rig.rest_vertices[i])
 
 
 @pytest.mark.parametrize("name", FACES)
@@ -304,6 +304,59 @@ def test_rig_json_round_trip_and_edits(tmp_path):
     np.testing.assert_allclose(edited.field("zygomaticus_major_left"),
                                0.5 * rig.field("zygomaticus_major_left"), atol=1e-12)
     assert edited.jaw.pivot[2] == pytest.approx(rig.jaw.pivot[2] - 1.0)
+
+
+def _slit_gap(rig: Rig, vertices: np.ndarray) -> float:
+    """Largest distance (mesh units) from an upper lip edge vertex to the lower lip edge."""
+    from lipmotion.face.closure import lip_edges
+
+    upper, lower = lip_edges(np.asarray(vertices, np.float64), rig.mesh.faces, rig.landmarks)
+    return float(max(np.hypot(h - np.interp(x, lower[:, 0], lower[:, 1]),
+                              z - np.interp(x, lower[:, 0], lower[:, 2])) for x, h, z in upper))
+
+
+def test_a_mouth_open_at_rest_closes_on_p_b_m():
+    """MediaPipe's canonical face has its lips 0.12 W apart at rest: the rig closes its rest, so
+    a closure (jaw shut, every muscle relaxed) brings the lips together along the whole slit,
+    and the jaw still opens them as far as before; heads whose lips meet keep their rest."""
+    from lipmotion.face.closure import rest_gap
+    from lipmotion.mapping.articulation import control_targets
+
+    path = MESHES / "mediapipe_canonical_face_model_mouth_open.obj"
+    if not path.exists():
+        pytest.skip("../shared/meshes is not present")
+    f = load_face(path)
+    rig, w = f.rig, f.rig.face_size
+    assert rest_gap(f.landmarks) > 0.1 and rig.rest_closure == 1.0
+    assert _slit_gap(rig, rig.mesh.vertices) > 0.1 * w  # the mesh itself is open
+    art = np.array([[0, 0, 0, 1, 0], [1, 0, 0, 0, 0], [0.5, 0.8, 0, 0.9, 0]], float)  # p/b/m, a, rounded b
+    ctl = control_targets(art)
+    track = ControlTrack(np.arange(3) / 30.0, ctl[:, :N_MUSCLES], ctl[:, N_MUSCLES], 0.1)
+    gap = rig.mouth_track(track).lip_gap / w
+    frames = rig.deform(track)
+    assert gap[0] < 0.005 and _slit_gap(rig, frames[0].astype(np.float64)) < 0.01 * w
+    assert gap[1] > 0.35  # an open vowel still opens (0.43 W; 0.54 W from the open rest before)
+    assert gap[2] < 0.05  # a closure wins over opening and rounding
+    # the skin away from the mouth stays, the closing is smooth and small
+    moved = np.linalg.norm(rig.rest_offset, axis=1)
+    assert moved.max() < 0.1 * w
+    nose = f.landmarks.indices["nose_tip"]
+    assert moved[nose] == 0.0
+    # the rig file keeps it; a file without the key is a rig that does not close
+    data = rig.to_json_dict()
+    assert data["rest_closure"] == 1.0
+    back = Rig.from_json_dict(json.loads(json.dumps(data)), f.mesh)
+    np.testing.assert_array_equal(back.deform(track), frames)
+    del data["rest_closure"]
+    plain = Rig.from_json_dict(data, f.mesh)
+    assert plain.rest_closure == 0.0
+    np.testing.assert_array_equal(plain.deform_frame(ControlVector.rest()), f.mesh.vertices)
+    with pytest.raises(LipmotionError, match="rest_closure"):
+        Rig.from_json_dict(data | {"rest_closure": 2.0}, f.mesh)
+    # ICT's lips meet at rest: nothing changes there
+    ict = load_face()
+    assert ict.rig.rest_closure == 0.0 and not ict.rig.rest_offset.any()
+    assert ict.rig.rest_vertices is ict.mesh.vertices
 
 
 def _broken(data: dict, path: list, value=None, delete=False) -> dict:

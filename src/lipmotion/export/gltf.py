@@ -219,7 +219,12 @@ def rig_animation(rig, track: ControlTrack, face=None, life=None) -> MorphAnimat
         from ..errors import LipmotionError
 
         raise LipmotionError("the control track has no frames; nothing to animate")
-    jaw_sin, jaw_versin = rig.jaw.basis(rig.mesh.vertices, rig.jaw_weights)
+    mesh = rig.mesh
+    if getattr(rig, "rest_closure", 0.0) > 0:  # a mouth open at rest: the base is the closed rest
+        import dataclasses
+
+        mesh = dataclasses.replace(mesh, vertices=mesh.vertices + rig.rest_offset)
+    jaw_sin, jaw_versin = rig.jaw.basis(mesh.vertices, rig.jaw_weights)
     fields = [rig.field(name) for name in MUSCLE_NAMES] + [jaw_sin, jaw_versin]
     names = TARGET_NAMES
     weights = track_weights(track)
@@ -244,7 +249,7 @@ def rig_animation(rig, track: ControlTrack, face=None, life=None) -> MorphAnimat
                @ _rotation(a.forward, at.head_roll))
         rotations = Rotation.from_matrix(rot).as_quat()  # x, y, z, w as glTF
         pivot = a.pivot
-    return MorphAnimation(rig.mesh, names, np.stack(fields).astype(np.float32),
+    return MorphAnimation(mesh, names, np.stack(fields).astype(np.float32),
                           track.times, weights, rotations, pivot)
 
 

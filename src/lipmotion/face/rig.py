@@ -156,6 +156,11 @@ class Rig:
         The lip-side field (upper/lower lip) used by the jaw and the lip muscles.
     jaw : Jaw
         The jaw axis and its weight field.
+    rest_closure : float
+        How far the rest pose closes a mouth that the mesh has open at rest,
+        0 (the mesh's own rest) to 1 (the lips meet; :mod:`~lipmotion.face.closure`).
+        :meth:`fit` sets 1 when the inner lip midpoints are more than
+        :data:`~lipmotion.face.closure.OPEN_AT_REST_GAP` mouth widths apart.
 
     Computed from the mesh when the rig is built (not stored in the JSON):
 
@@ -167,6 +172,9 @@ class Rig:
         The lip-side field, 1 = below the mouth slit.
     jaw_weights : ndarray (V,)
         How much each vertex follows the jaw, in [0, 1].
+    rest_offset : ndarray (V, 3)
+        The rest pose's displacement from the mesh (the closing of a mouth open
+        at rest; zero when ``rest_closure`` is 0), mesh units.
     moved : ndarray (M,) int
         Indices of the vertices any control moves.
     max_displacement : dict[str, float]
@@ -181,10 +189,12 @@ class Rig:
     sphincter: Sphincter
     split: LipSplit
     jaw: Jaw
+    rest_closure: float = 0.0
     side: np.ndarray = field(init=False, repr=False)
     parts: np.ndarray = field(init=False, repr=False)
     lower: np.ndarray = field(init=False, repr=False)
     jaw_weights: np.ndarray = field(init=False, repr=False)
+    rest_offset: np.ndarray = field(init=False, repr=False)
     moved: np.ndarray = field(init=False, repr=False)
     max_displacement: dict[str, float] = field(init=False)
     _basis64: np.ndarray = field(init=False, repr=False)
@@ -199,6 +209,7 @@ class Rig:
         points = mesh.vertices
         setv = functools.partial(object.__setattr__, self)
         setv("face_size", float(self.face_size))
+        setv("rest_closure", float(self.rest_closure))
 
         # which lip each vertex is on, along the surface (see LipSplit)
         side = slit_side(
@@ -233,10 +244,18 @@ class Rig:
                 w[idx] = self.jaw.part_weight(points[idx], lower[idx])
         setv("jaw_weights", w)
 
+        skin = ~parts
+        offset = np.zeros_like(points)
+        if self.rest_closure > 0:  # a mouth open at rest: the rest pose closes it
+            from .closure import closing_field
+
+            offset = closing_field(points, mesh.faces, self.landmarks, skin, self.rest_closure)
+            points = points + offset  # the muscles and the jaw act on the closed rest
+        setv("rest_offset", offset)
+
         # the 14 basis fields on all vertices, float64
         fields = np.zeros((N_BASIS, mesh.n_vertices, 3))
         fields[0] = points
-        skin = ~parts
         fields[1][skin] = self.sphincter.displacement(points[skin], 1.0, side[skin])
         for i, m in enumerate(self.muscles, start=2):
             fields[i][skin] = m.displacement(points[skin], 1.0, lower[skin])
@@ -250,7 +269,7 @@ class Rig:
         maxd["jaw_angle"] = float(jaw_full.max(initial=0.0))
         setv("max_displacement", maxd)
 
-        moved = np.flatnonzero(np.any(norms > 0, axis=0))
+        moved = np.flatnonzero(np.any(norms > 0, axis=0) | np.any(offset != 0, axis=1))
         setv("moved", moved)
         # float64 fields of the moved vertices (one frame, exact); float32 fields of all
         # vertices with the rest row (many frames: one BLAS product writes the output;
@@ -372,13 +391,26 @@ class Rig:
             lateral_floor=_JAW["lateral_floor"], upper_share=_JAW["upper_share"],
             upper_height=_JAW["upper_height"] * width,
         )
-        return cls(mesh, lm, width, tuple(muscles), sphincter, split, jaw)
+        from .closure import OPEN_AT_REST_GAP, rest_gap
+
+        closure = 1.0 if rest_gap(lm) > OPEN_AT_REST_GAP else 0.0
+        return cls(mesh, lm, width, tuple(muscles), sphincter, split, jaw, closure)
 
     # --------------------------------------------------------------- deforming
 
     @property
     def n_vertices(self) -> int:
         return self.mesh.n_vertices
+
+    @property
+    def rest_vertices(self) -> np.ndarray:
+        """The pose at rest controls, (V, 3) float64: the mesh, with a mouth open at rest closed.
+
+        ``mesh.vertices`` itself when ``rest_closure`` is 0 (the same array).
+        """
+        if self.rest_closure > 0:
+            return self.mesh.vertices + self.rest_offset
+        return self.mesh.vertices
 
     def field(self, name: str) -> np.ndarray:
         """Displacement of every vertex at full contraction of one muscle, (V, 3) float64."""
@@ -445,7 +477,7 @@ class Rig:
     def deform_frame(self, v: ControlVector) -> np.ndarray:
         """Deformed vertices for one control vector, (V, 3) float64 (V = 0: the rest mesh)."""
         coef = self._coefficients(v.contractions, [v.jaw_angle], np.float64)[0]
-        out = self.mesh.vertices.copy()
+        out = np.array(self.rest_vertices, dtype=np.float64)  # a copy
         out[self.moved] += (coef[1:] @ self._basis64[1:]).reshape(-1, 3)
         return out
 
@@ -528,6 +560,7 @@ class Rig:
                 "lateral_floor": j.lateral_floor, "upper_share": j.upper_share,
                 "upper_height": j.upper_height,
             },
+            "rest_closure": self.rest_closure,
             "max_displacement": self.max_displacement,
         }
 
@@ -636,7 +669,10 @@ class Rig:
             **{k: r.num(d, k, ctx) for k in ("lateral_start", "lateral_fade", "lateral_floor",
                                              "upper_share", "upper_height") if k in d},
         )
-        return cls(mesh, landmarks, face_size, tuple(muscles), sphincter, split, jaw)
+        closure = r.num(data, "rest_closure", "") if "rest_closure" in data else 0.0
+        if not 0.0 <= closure <= 1.0:
+            raise LipmotionError(f"{source}: \"rest_closure\" must be in [0, 1], got {closure:g}")
+        return cls(mesh, landmarks, face_size, tuple(muscles), sphincter, split, jaw, closure)
 
     @classmethod
     def load(cls, path: str | os.PathLike, mesh: Mesh) -> Rig:

@@ -1,0 +1,171 @@
+"""Closing a mouth that is open at rest: the rig's rest pose with the lips together.
+
+Some meshes are modelled with the lips apart (MediaPipe's canonical face: about
+0.12 W, 6 mm on an adult, with a hole for the mouth). The rig's controls start
+from the rest pose, and a p, b or m shuts the jaw and relaxes every muscle
+(``mapping/articulation.py``): on such a mesh the lips would never meet. So
+the rig closes the rest: the upper and lower lip edges move to meet halfway
+and the tissue around them follows, fading away from the slit, and every
+control acts on top of that closed rest (the jaw then opens it).
+
+The lip edges are the mouth's boundary loop when the mesh has one (a hole
+bounded by both inner lip midpoints), split at its leftmost and rightmost
+points into an upper and a lower chain; otherwise each edge is the inner lip
+midpoint joined to both mouth corners. Per position x along the mouth (toward
+the subject's left, from the stomion, in the face frame), the chains give the
+edge's height and depth, and the meeting point is their mean:
+
+    m(x)     = (e_u(x) + e_l(x)) / 2                      in (up, forward)
+    d_u(x)   = m(x) - e_u(x),  d_l(x) = m(x) - e_l(x)     at the edges
+    d(p)     = s * [(1 - lower) d_u(x) f_u + lower d_l(x) f_l] * back(p)
+    lower    = 1 - smoothstep((h - m_h(x)) / (0.01 W) + 1/2)  below the meeting line
+    f_u      = 1 - smoothstep((h - h_u(x)) / H_u)         above the upper edge
+    f_l      = 1 - smoothstep((h_l(x) - h) / H_l)         below the lower edge
+    back(p)  = 1 - smoothstep((z_e(x) - z - B_0) / B_1)   behind the lips
+
+with h the height and z the depth in the face frame, h_u, h_l the edges'
+heights and z_e their mean depth at x, s the rig's ``rest_closure`` (1: the lips meet), H_u = 0.45 W (the
+upper lip, subnasale to lip line, is 0.44 W in FACE.md), H_l = 0.6 W (the
+lower lip and the chin follow), B_0 = 0.3 W and B_1 = 0.3 W. Beyond the mouth
+corners the chains meet, so d is 0 there. Each edge vertex moves exactly to
+the meeting point; the skin above and below stretches over 0.45-0.6 W.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .landmarks import Landmarks
+from .muscles import smoothstep
+
+#: A rest lip gap (inner midpoints) above this share of the mouth width is closed by the
+#: rig (ICT's head: 0.016; the procedural head: below 0.02; MediaPipe's canonical face: 0.12).
+OPEN_AT_REST_GAP: float = 0.05
+
+#: Heights (in W) over which the closing fades above the upper and below the lower lip edge.
+UPPER_REACH, LOWER_REACH = 0.45, 0.6
+#: Depth behind the lip edge (in W) where the closing starts to fade, and over how much.
+BACK_START, BACK_FADE = 0.3, 0.3
+#: Width (in W) of the blend between the upper and the lower lip's closing, at the meeting line.
+SIDE_BAND = 0.01
+
+
+def rest_gap(landmarks: Landmarks) -> float:
+    """Distance between the inner lip midpoints at rest, in mouth widths."""
+    p = landmarks.points
+    width = landmarks.mouth_width
+    return float(np.linalg.norm(p["upper_lip_inner"] - p["lower_lip_inner"]) / width) if width > 0 else 0.0
+
+
+def _boundary_loop(faces: np.ndarray, start: int) -> np.ndarray | None:
+    """The boundary loop (vertices in order) through vertex ``start``, or None."""
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    key = np.sort(e, axis=1)
+    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    border = e[counts[inverse.reshape(-1)] == 1]
+    if border.size == 0:
+        return None
+    nbrs: dict[int, list[int]] = {}
+    for a, b in border:
+        nbrs.setdefault(int(a), []).append(int(b))
+        nbrs.setdefault(int(b), []).append(int(a))
+    loop = [start]
+    prev, cur = None, start
+    for _ in range(len(nbrs)):
+        if len(nbrs.get(cur, [])) != 2:  # not on the border, or where borders touch
+            return None
+        options = [v for v in nbrs[cur] if v != prev]
+        if not options:
+            return None
+        prev, cur = cur, options[0]
+        if cur == start:
+            return np.array(loop)
+        loop.append(cur)
+    return None
+
+
+def lip_edges(vertices: np.ndarray, faces: np.ndarray, landmarks: Landmarks) -> tuple[np.ndarray, np.ndarray]:
+    """The upper and lower inner lip edges in face coordinates, each [K, 3] sorted by x.
+
+    Columns: x (toward the subject's left), h (up), z (forward), relative to the
+    stomion, mesh units. From the mouth's boundary loop when both inner lip
+    midpoints lie on one; otherwise midpoint and corners.
+    """
+    idx = landmarks.indices
+    p = landmarks.points
+    frame = landmarks.frame  # rows: left, up, forward
+    stomion = 0.5 * (p["upper_lip_inner"] + p["lower_lip_inner"])
+
+    def local(q):
+        return (np.asarray(q, dtype=np.float64) - stomion) @ frame.T
+
+    loop = _boundary_loop(np.asarray(faces), int(idx["upper_lip_inner"]))
+    if loop is not None and int(idx["lower_lip_inner"]) in set(loop.tolist()):
+        q = local(vertices[loop])
+        ends = sorted((int(np.argmin(q[:, 0])), int(np.argmax(q[:, 0]))))
+        first = np.r_[ends[0]:ends[1] + 1]
+        second = np.r_[ends[1]:len(loop), 0:ends[0] + 1]
+        up_pos = int(np.flatnonzero(loop == idx["upper_lip_inner"])[0])
+        upper, lower = (first, second) if up_pos in set(first.tolist()) else (second, first)
+        chains = [q[upper], q[lower]]
+    else:
+        corners = local(np.stack([p["mouth_corner_right"], p["mouth_corner_left"]]))
+        chains = [np.vstack([corners[0], local(p["upper_lip_inner"]), corners[1]]),
+                  np.vstack([corners[0], local(p["lower_lip_inner"]), corners[1]])]
+    return tuple(c[np.argsort(c[:, 0], kind="stable")] for c in chains)
+
+
+def closing_field(
+    vertices: np.ndarray, faces: np.ndarray, landmarks: Landmarks, movable: np.ndarray,
+    share: float = 1.0,
+) -> np.ndarray:
+    """The displacement that closes the lips of a mouth open at rest, (V, 3) mesh units.
+
+    Parameters
+    ----------
+    vertices : ndarray (V, 3)
+        Rest positions.
+    faces : ndarray (F, 3)
+    landmarks : Landmarks
+        The rig's landmarks (the face frame, the lip midpoints and corners).
+    movable : ndarray (V,) bool
+        Vertices the closing may move (the skin; separate parts stay).
+    share : float
+        1 closes the lips fully, 0 leaves the rest as it is.
+
+    Returns
+    -------
+    ndarray (V, 3), float64: zero outside the mouth's region.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    out = np.zeros_like(v)
+    width = landmarks.mouth_width
+    if not (share > 0 and width > 0):
+        return out
+    upper, low = lip_edges(v, faces, landmarks)
+    p = landmarks.points
+    frame = landmarks.frame
+    stomion = 0.5 * (p["upper_lip_inner"] + p["lower_lip_inner"])
+    q = (v - stomion) @ frame.T
+    x = q[:, 0]
+    lo = max(upper[0, 0], low[0, 0])
+    hi = min(upper[-1, 0], low[-1, 0])
+    inside = (x > lo) & (x < hi) & np.asarray(movable, dtype=bool)
+    if not inside.any():
+        return out
+    xs = x[inside]
+    hu, zu = np.interp(xs, upper[:, 0], upper[:, 1]), np.interp(xs, upper[:, 0], upper[:, 2])
+    hl, zl = np.interp(xs, low[:, 0], low[:, 1]), np.interp(xs, low[:, 0], low[:, 2])
+    mh, mz = 0.5 * (hu + hl), 0.5 * (zu + zl)
+    h, z = q[inside, 1], q[inside, 2]
+    f_u = 1.0 - smoothstep((h - hu) / (UPPER_REACH * width))
+    f_l = 1.0 - smoothstep((hl - h) / (LOWER_REACH * width))
+    back = 1.0 - smoothstep((0.5 * (zu + zl) - z - BACK_START * width) / (BACK_FADE * width))
+    # which lip: below the meeting line is the lower one (the lip-side field blends near the
+    # corners, where a blend would stop the edges short of each other); a band of
+    # SIDE_BAND W keeps the field smooth where the chains meet
+    w_low = 1.0 - smoothstep((h - mh) / (SIDE_BAND * width) + 0.5)
+    dh = ((1.0 - w_low) * (mh - hu) * f_u + w_low * (mh - hl) * f_l) * back * share
+    dz = ((1.0 - w_low) * (mz - zu) * f_u + w_low * (mz - zl) * f_l) * back * share
+    out[inside] = np.outer(dh, frame[1]) + np.outer(dz, frame[2])
+    return out

@@ -385,3 +385,40 @@ def test_render_many_raises_the_error_of_its_input_and_stops_early(renderer, pos
     assert n <= 4  # the one drawn, one waiting, one in the worker's hands, the next pulled
     time.sleep(0.3)
     assert len(taken) <= n + 1  # then it stopped
+
+
+def test_a_mesh_with_a_mouth_hole_gets_a_dark_socket():
+    """MediaPipe's face is a mask with a hole for the mouth: open, it shows a dark red cavity,
+    not the background; shut (the rig closes its rest), nothing of it; the incremental redraw
+    still equals a full one; ICT's head has a socket of its own and gets none."""
+    from lipmotion.face.rig import load_face
+
+    path = MESHES / "mediapipe_canonical_face_model_mouth_open.obj"
+    if not path.exists():
+        pytest.skip("../shared/meshes is not present")
+    f = load_face(path)
+    t = np.arange(3) / 30.0
+    poses = f.rig.deform(ControlTrack(t, np.zeros((3, N_MUSCLES)), np.array([0.0, 12.0, 0.0]), 0.1))
+    kw = {"size": SIZE, "zoom": 2.0, "antialias": "none"}
+    images = {}
+    for socket in (True, False):
+        with Renderer(f.mesh, f.landmarks, mouth_socket=socket, **kw) as r:
+            assert (r.socket is not None) == socket
+            images[socket] = [r.render(v) for v in poses]
+            mouth = r.project(poses[1][f.rig.landmarks.indices["upper_lip_inner"]][None])[0]
+            bg = np.round(np.array(r.background) * 255)
+    with Renderer(f.mesh, f.landmarks, incremental=False, **kw) as full:
+        for k, v in enumerate(poses):
+            assert np.array_equal(full.render(v), images[True][k]), k
+    # a few pixels below the upper lip's inner midpoint: inside the open mouth
+    x, y = int(round(mouth[0])), int(round(mouth[1])) + 6
+    inside = images[True][1][y, x].astype(int)
+    assert np.abs(images[False][1][y, x].astype(int) - bg).max() <= 2  # without: the background
+    assert inside[0] > inside[2] + 8 and inside.max() < 120  # with: dark and red
+    # shut: only the seam where the lips meet (a pixel wide) shows it
+    shut = np.count_nonzero(np.any(images[True][0] != images[False][0], axis=2))
+    opened = np.count_nonzero(np.any(images[True][1] != images[False][1], axis=2))
+    assert shut < 0.1 * opened, (shut, opened)
+    ict = load_face()
+    with Renderer(ict.mesh, ict.landmarks, size=(64, 48), occlusion=False) as r:
+        assert r.socket is None

@@ -852,6 +852,81 @@ def _intersect_box(a, b):
     return (x0, y0, max(x1 - x0, 0), max(y1 - y0, 0))
 
 
+#: Albedo (linear RGB) of a derived mouth socket (ICT's socket colour), and its ambient
+#: occlusion at the rim, the inner ring and the centre.
+SOCKET_COLOUR = (0.09, 0.025, 0.022)
+SOCKET_OCCLUSION = (0.5, 0.25, 0.08)
+
+
+@dataclass(frozen=True)
+class MouthSocket:
+    """A dark cavity behind the lips of a mesh that has a hole for the mouth and no interior.
+
+    A funnel from the mouth's boundary loop (the lip edges) into the head: a
+    ring of copies of the loop's vertices, a ring drawn toward their centroid
+    c and pushed back, and a centre further back,
+
+        ring_0 = L,  ring_1 = c + SHRINK (L - c) - DEPTH_1 W f,  centre = c - DEPTH_2 W f
+
+    with L the loop's current positions, f the face's forward direction and W
+    the mouth width, so it follows the lips in every frame (a linear map of
+    the loop). It is drawn with a fixed dark colour and normal, after the
+    mesh, and shows only through the hole.
+
+    Attributes
+    ----------
+    loop : ndarray (K,) int
+        The boundary loop's vertices, in order.
+    faces : ndarray (F, 3) int
+        Triangles over the socket's own 2K + 1 vertices.
+    forward : ndarray (3,)
+        The face's forward direction (unit).
+    width : float
+        The mouth width W, mesh units.
+    """
+
+    loop: np.ndarray
+    faces: np.ndarray
+    forward: np.ndarray
+    width: float
+
+    #: Share of the loop's size the inner ring keeps, and the depths (in W) of ring and centre.
+    SHRINK = 0.6
+    DEPTH_1 = 0.15
+    DEPTH_2 = 0.35
+
+    @classmethod
+    def derive(cls, mesh: Mesh, landmarks: Landmarks) -> MouthSocket | None:
+        """The socket of ``mesh``, or None when no boundary loop holds both inner lip midpoints."""
+        from ..face.closure import _boundary_loop
+
+        idx = landmarks.indices
+        loop = _boundary_loop(np.asarray(mesh.faces), int(idx["upper_lip_inner"]))
+        if loop is None or int(idx["lower_lip_inner"]) not in set(loop.tolist()) or len(loop) < 3:
+            return None
+        k = len(loop)
+        a = np.arange(k)
+        b = (a + 1) % k
+        # ring 0: 0..k-1, ring 1: k..2k-1, centre: 2k
+        quads = np.concatenate([np.column_stack([a, b, k + b]), np.column_stack([a, k + b, k + a])])
+        fan = np.column_stack([k + a, k + b, np.full(k, 2 * k)])
+        width = float(landmarks.mouth_width)
+        return cls(loop, np.concatenate([quads, fan]).astype(np.int64),
+                   np.asarray(_face_frame(landmarks)[1], np.float64), width)
+
+    @property
+    def n_vertices(self) -> int:
+        return 2 * len(self.loop) + 1
+
+    def positions(self, vertices: np.ndarray) -> np.ndarray:
+        """The socket's vertices [2K + 1, 3] float32 for the mesh's vertices [V, 3]."""
+        rim = np.asarray(vertices, np.float64)[self.loop]
+        c = rim.mean(axis=0)
+        f = self.forward * self.width
+        ring = c + self.SHRINK * (rim - c) - self.DEPTH_1 * f
+        return np.concatenate([rim, ring, (c - self.DEPTH_2 * f)[None]]).astype(np.float32)
+
+
 #: Anti-aliasing modes of :class:`Renderer`.
 ANTIALIAS_MODES = ("auto", "msaa", "fxaa", "none")
 
@@ -969,6 +1044,10 @@ class Renderer:
         Offscreen, redraw only the region where the face differs from its rest
         pose (and did in the last frame); the image is the same as a full
         redraw. False redraws every pixel of every frame.
+    mouth_socket : bool
+        A mesh with a hole for the mouth and no part named "mouth_socket" gets
+        a dark cavity behind its lips (:class:`MouthSocket`), so an open mouth
+        does not show the background. False draws the mesh alone.
     """
 
     def __init__(
@@ -990,6 +1069,7 @@ class Renderer:
         probe_vertices: Iterable[np.ndarray] | None = None,
         occlusion: bool = True,
         incremental: bool = True,
+        mouth_socket: bool = True,
     ):
         import moderngl
 
@@ -1147,6 +1227,26 @@ class Renderer:
         self.incremental = bool(incremental)
         self._region_valid = False
         self._last_pose_box = None
+        self.socket = None
+        if mouth_socket and landmarks is not None and "mouth_socket" not in (mesh.part_names or ()):
+            self.socket = MouthSocket.derive(mesh, landmarks)
+        self._socket_vao = None
+        if self.socket is not None:
+            sk = self.socket
+            n = sk.n_vertices
+            self._socket_pos = keep(ctx.buffer(reserve=n * 12, dynamic=True))
+            fwd = np.asarray(_face_frame(landmarks)[1], np.float32)
+            nrm = np.tile(fwd, (n, 1)).astype(np.float32)  # the cavity faces the mouth's opening
+            k = len(sk.loop)  # darker toward the back: rim, inner ring, centre
+            ao = np.r_[np.full(k, SOCKET_OCCLUSION[0]), np.full(k, SOCKET_OCCLUSION[1]), SOCKET_OCCLUSION[2]]
+            col = np.column_stack([np.tile(SOCKET_COLOUR, (n, 1)), ao]).astype(np.float32)
+            self._socket_vao = keep(ctx.vertex_array(self.program, [
+                (self._socket_pos, "3f", "in_position"),
+                (keep(ctx.buffer(np.ascontiguousarray(nrm).tobytes())), "3f", "in_normal"),
+                (keep(ctx.buffer(np.ascontiguousarray(col).tobytes())), "4f", "in_color"),
+                (keep(ctx.buffer(np.zeros(n, np.float32).tobytes())), "1f", "in_gloss"),
+            ], index_buffer=keep(ctx.buffer(np.ascontiguousarray(sk.faces, np.int32).tobytes())),
+                index_element_size=4))
         self.set_vertices(mesh.vertices)
         self._rest_vertices = self._vertices.copy()
         self._rest_normals = self._normals.copy()
@@ -1288,6 +1388,8 @@ class Renderer:
             n = self.normals(v)
         self._vbo_pos.write(v)
         self._vbo_nrm.write(n)
+        if self.socket is not None:
+            self._socket_pos.write(self.socket.positions(v))
         self._vertices = v
         self._normals = n
 
@@ -1324,6 +1426,9 @@ class Renderer:
         if n_cull < n_all:
             ctx.disable(ctx.CULL_FACE)
             self.vao.render(mode=ctx.TRIANGLES, vertices=3 * (n_all - n_cull), first=3 * n_cull)
+        if self._socket_vao is not None:  # last: only where the face leaves a hole in front of it
+            ctx.disable(ctx.CULL_FACE)
+            self._socket_vao.render(mode=ctx.TRIANGLES)
         framebuffer.scissor = None
 
     def _matrices(self, aspect: float, flip_y: bool) -> tuple[bytes, np.ndarray]:
@@ -1371,7 +1476,11 @@ class Renderer:
         tri = moved[self._faces].any(axis=1)
         touched = np.zeros(self.n_vertices, dtype=bool)  # a mask, not np.unique: 20x cheaper
         touched[self._faces[tri]] = True
-        return self._project_box(self._vertices[touched])
+        points = self._vertices[touched]
+        if self.socket is not None and moved[self.socket.loop].any():
+            points = np.concatenate([points, self.socket.positions(self._vertices),
+                                     self.socket.positions(self._rest_vertices)])
+        return self._project_box(points)
 
     def _project_box(self, points: np.ndarray, pad: int = 3) -> tuple[int, int, int, int]:
         w, h = self.size

@@ -1225,6 +1225,7 @@ class Renderer:
             self.n_culled_faces = len(faces)
         self.cull_back_faces = self.n_culled_faces == len(faces)
         self.incremental = bool(incremental)
+        self._face_columns = tuple(np.ascontiguousarray(faces[:, k]) for k in range(3))
         self._region_valid = False
         self._last_pose_box = None
         self.socket = None
@@ -1469,13 +1470,14 @@ class Renderer:
         None when nothing differs (the rest pose). Boxes are in the flipped
         framebuffer's pixels, like :meth:`_screen_box`.
         """
-        moved = np.any(self._vertices != self._rest_vertices, axis=1)
-        moved |= np.any(self._normals != self._rest_normals, axis=1)
+        moved = ((self._vertices != self._rest_vertices) | (self._normals != self._rest_normals)).any(axis=1)
         if not moved.any():
             return None
-        tri = moved[self._faces].any(axis=1)
+        corners = self._face_columns
+        tri = moved[corners[0]] | moved[corners[1]] | moved[corners[2]]  # ~2x a gather of [F, 3]
         touched = np.zeros(self.n_vertices, dtype=bool)  # a mask, not np.unique: 20x cheaper
-        touched[self._faces[tri]] = True
+        for column in corners:
+            touched[column[tri]] = True
         points = self._vertices[touched]
         if self.socket is not None and moved[self.socket.loop].any():
             points = np.concatenate([points, self.socket.positions(self._vertices),

@@ -422,3 +422,18 @@ def test_a_mesh_with_a_mouth_hole_gets_a_dark_socket():
     ict = load_face()
     with Renderer(ict.mesh, ict.landmarks, size=(64, 48), occlusion=False) as r:
         assert r.socket is None
+
+
+def test_two_renderers_alive_at_once_each_draw_their_own(face):
+    """OpenGL calls go to the thread's current context: a renderer made before another one
+    still draws its own picture (each makes its context current)."""
+    kw = {"size": (96, 72), "occlusion": False}
+    with Renderer(face.mesh, face.landmarks, **kw) as alone:
+        front = alone.render()
+    with Renderer(face.mesh, face.landmarks, view="profile", **kw) as alone:
+        side = alone.render()
+    with Renderer(face.mesh, face.landmarks, **kw) as a, \
+            Renderer(face.mesh, face.landmarks, view="profile", **kw) as b:
+        assert np.array_equal(a.render(), front)
+        assert np.array_equal(b.render(), side)
+        assert np.array_equal(a.render(), front)

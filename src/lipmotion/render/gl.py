@@ -1653,11 +1653,25 @@ class Renderer:
     def _check_open(self) -> None:
         if self._closed:
             raise LipmotionError("the renderer is closed")
+        self._make_current()
+
+    def _make_current(self) -> None:
+        """Make this renderer's own offscreen context current in this thread, if it is not.
+
+        OpenGL calls go to the thread's current context: without this, a
+        renderer made before another one (two alive at once) would draw with
+        the newer one's state and objects. About 2 us a call (eglMakeCurrent
+        of the current context), so it is done on every call, whatever else
+        (a window) made its context current in between.
+        """
+        if self._owns_context:
+            self.ctx.__enter__()
 
     def close(self) -> None:
         """Release the GPU objects (and the context, if this renderer made it). Idempotent."""
         if getattr(self, "_closed", True):
             return
+        self._make_current()  # release the objects in their own context
         self._closed = True
         for obj in reversed(self._objects):
             obj.release()

@@ -138,23 +138,38 @@ class VertexNormals:
             v = v[None]
         if v.ndim != 3 or v.shape[1:] != (self.n_vertices, 3):
             raise ValueError(f"vertices must have shape (V, 3) or (T, V, 3) with V={self.n_vertices}")
+        vn = self._sum_normals(v, self.faces, self._incidence)
+        out = self._unit(vn)
+        return out[0] if single else out
+
+    @staticmethod
+    def _sum_normals(v: np.ndarray, faces: np.ndarray, incidence) -> np.ndarray:
+        """Area-weighted normal sums [R, T, 3] of frames v [T, V, 3], over ``faces`` [F', 3].
+
+        ``incidence`` is the [R, F'] vertex-face matrix. Frames are the middle
+        axis so that each face's frames are contiguous: the gathers, the cross
+        product and the sparse product then stream through memory (about 1.5x
+        faster than frames first; the sums are the same to the bit).
+        """
         t = v.shape[0]
-        a = v[:, self._i0]
-        e1 = v[:, self._i1] - a
-        e2 = v[:, self._i2] - a
+        vt = np.ascontiguousarray(v.transpose(1, 0, 2)) if t > 1 else v.reshape(v.shape[1], 1, 3)
+        a = vt[faces[:, 0]]
+        e1 = vt[faces[:, 1]] - a
+        e2 = vt[faces[:, 2]] - a
         fn = np.empty_like(e1)
         fn[..., 0] = e1[..., 1] * e2[..., 2] - e1[..., 2] * e2[..., 1]
         fn[..., 1] = e1[..., 2] * e2[..., 0] - e1[..., 0] * e2[..., 2]
         fn[..., 2] = e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
-        # [F, T*3] -> [V, T*3]
-        vn = self._incidence @ fn.transpose(1, 0, 2).reshape(fn.shape[1], t * 3)
-        vn = vn.reshape(self.n_vertices, t, 3).transpose(1, 0, 2)
-        length = np.sqrt(np.einsum("tvi,tvi->tv", vn, vn))
-        np.maximum(length, 1e-30, out=length)
-        vn = vn / length[..., None]
-        vn = np.ascontiguousarray(vn, dtype=np.float32)
-        return vn[0] if single else vn
+        vn = incidence @ fn.reshape(faces.shape[0], t * 3)
+        return np.asarray(vn, dtype=np.float32).reshape(incidence.shape[0], t, 3)
 
+    @staticmethod
+    def _unit(vn: np.ndarray) -> np.ndarray:
+        """[R, T, 3] normal sums -> unit normals [T, R, 3] float32 (zero sums stay zero)."""
+        length = np.sqrt(np.einsum("rti,rti->rt", vn, vn))
+        np.maximum(length, 1e-30, out=length)
+        vn /= length[..., None]
+        return np.ascontiguousarray(vn.transpose(1, 0, 2), dtype=np.float32)
 
     def _face_normals(self, v: np.ndarray, faces: np.ndarray) -> np.ndarray:
         """Unnormalised face normals (twice the area), [T, F', 3] for frames v [T, V, 3]."""
@@ -166,10 +181,10 @@ class VertexNormals:
     def partial(self, vertices: np.ndarray, rest: np.ndarray) -> np.ndarray:
         """Unit normals of frames [T, V, 3] that differ from ``rest`` [V, 3] in few vertices.
 
-        The same result as calling the object (up to rounding), computed only
-        where a moved vertex's faces are: the rest normals plus the change of
-        those faces' normals. Falls back to the full computation when most
-        vertices move.
+        The same result as calling the object (to the bit), computed only for
+        the vertices whose normals can change (those of a face with a moved
+        vertex): their sums over all their faces, the rest normals elsewhere.
+        Falls back to the full computation when most vertices move.
         """
         v = np.asarray(vertices, dtype=np.float32)
         rest = np.asarray(rest, dtype=np.float32)
@@ -178,26 +193,88 @@ class VertexNormals:
             return self(v)
         cache = getattr(self, "_rest_cache", None)
         if cache is None or not np.array_equal(cache[0], rest):
-            fn = self._face_normals(rest[None], self.faces)[0]
-            vn = np.asarray(self._incidence @ fn, dtype=np.float32)
-            length = np.maximum(np.linalg.norm(vn, axis=1), 1e-30)
-            cache = (rest.copy(), fn, vn, (vn / length[:, None]).astype(np.float32))
+            cache = (rest.copy(), self(rest))
             self._rest_cache = cache
-        _, rest_fn, rest_vn, rest_unit = cache
+            self._partial_cache = {}
+        rest_unit = cache[1]
         out = np.broadcast_to(rest_unit, v.shape).copy()
         if not moved.any():
             return out
-        active = np.flatnonzero(moved[self.faces].any(axis=1))
-        affected = np.unique(self.faces[active])
-        t = v.shape[0]
-        delta = self._face_normals(v, self.faces[active]) - rest_fn[active][None]  # [T, A, 3]
-        sub = self._incidence[affected][:, active]
-        change = sub @ delta.transpose(1, 0, 2).reshape(active.size, t * 3)
-        vn = rest_vn[affected][None] + np.asarray(change).reshape(affected.size, t, 3).transpose(1, 0, 2)
-        length = np.sqrt(np.einsum("tvi,tvi->tv", vn, vn))
-        np.maximum(length, 1e-30, out=length)
-        out[:, affected] = vn / length[..., None]
+        key = moved.tobytes()  # a talking head moves a few sets again and again (blinks or not)
+        subsets = getattr(self, "_partial_cache", None)
+        if subsets is None:
+            subsets = self._partial_cache = {}
+        hit = subsets.get(key)
+        if hit is None:
+            touched = moved[self.faces].any(axis=1)
+            affected = np.zeros(self.n_vertices, dtype=bool)
+            affected[self.faces[touched]] = True
+            affected = np.flatnonzero(affected)
+            # every face of an affected vertex (not only the touched ones): whole sums, so the
+            # result equals the full computation
+            rows = self._incidence[affected]
+            used = np.zeros(self.faces.shape[0], dtype=bool)
+            used[rows.indices] = True
+            used = np.flatnonzero(used)
+            hit = (affected, self.faces[used], rows[:, used].tocsr())
+            if len(subsets) >= 8:
+                subsets.pop(next(iter(subsets)))
+            subsets[key] = hit
+        affected, faces_used, rows = hit
+        vn = self._sum_normals(v, faces_used, rows)
+        out[:, affected] = self._unit(vn)
         return out
+
+
+def _ahead(items: Iterable, work) -> Iterator:
+    """``work(item)`` for each item, computed one item ahead in a worker thread, in order.
+
+    The worker stops when the consumer stops (the generator is closed or
+    collected); its exception is raised in the consumer at the failed item.
+    """
+    import queue
+    import threading
+
+    done = object()
+    slots: queue.Queue = queue.Queue(maxsize=1)
+    stop = threading.Event()
+
+    def put(result) -> bool:
+        while not stop.is_set():
+            try:
+                slots.put(result, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def run():
+        try:
+            for item in items:
+                if not put((work(item), None)):
+                    return
+        except BaseException as exc:  # handed to the consumer
+            put((None, exc))
+            return
+        put((done, None))
+
+    worker = threading.Thread(target=run, name="lipmotion-deform", daemon=True)
+    worker.start()
+    try:
+        while True:
+            value, exc = slots.get()
+            if exc is not None:
+                raise exc
+            if value is done:
+                return
+            yield value
+    finally:
+        stop.set()
+        try:  # let a worker blocked on put() see the stop
+            slots.get_nowait()
+        except queue.Empty:
+            pass
+        worker.join(timeout=5.0)
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -733,8 +810,26 @@ void main() { gl_Position = u_proj * (u_view * vec4(in_position, 1.0)); }
 """
 _FS_PROBE = """#version 330
 out vec4 f_color;
-void main() { f_color = vec4(gl_FrontFacing ? 0.0 : 1.0, 0.0, 0.0, 1.0); }
+void main() {
+    // the primitive number in RGB (24 bits), alpha 1 where the face is seen from behind
+    int id = gl_PrimitiveID;
+    f_color = vec4(float(id & 255), float((id >> 8) & 255), float((id >> 16) & 255),
+                   gl_FrontFacing ? 0.0 : 255.0) / 255.0;
+}
 """
+
+
+def _face_groups(mesh: Mesh, faces: np.ndarray) -> np.ndarray:
+    """Group of each face for per-group back-face culling: its first vertex's part, or 0.
+
+    A mesh without parts is one group (culled or not as a whole).
+    """
+    labels = getattr(mesh, "part_labels", None)
+    if labels is None or len(faces) == 0:
+        return np.zeros(len(faces), np.int64)
+    labels = np.asarray(labels, np.int64)
+    _, group = np.unique(labels[faces[:, 0]], return_inverse=True)
+    return group.reshape(-1).astype(np.int64)
 
 #: Pixels around a redrawn region that the post pass also redraws (FXAA reads up to 4 px away).
 POST_MARGIN_PX = 8
@@ -755,6 +850,81 @@ def _intersect_box(a, b):
     x0, y0 = max(a[0], b[0]), max(a[1], b[1])
     x1, y1 = min(a[0] + a[2], b[0] + b[2]), min(a[1] + a[3], b[1] + b[3])
     return (x0, y0, max(x1 - x0, 0), max(y1 - y0, 0))
+
+
+#: Albedo (linear RGB) of a derived mouth socket (ICT's socket colour), and its ambient
+#: occlusion at the rim, the inner ring and the centre.
+SOCKET_COLOUR = (0.09, 0.025, 0.022)
+SOCKET_OCCLUSION = (0.5, 0.25, 0.08)
+
+
+@dataclass(frozen=True)
+class MouthSocket:
+    """A dark cavity behind the lips of a mesh that has a hole for the mouth and no interior.
+
+    A funnel from the mouth's boundary loop (the lip edges) into the head: a
+    ring of copies of the loop's vertices, a ring drawn toward their centroid
+    c and pushed back, and a centre further back,
+
+        ring_0 = L,  ring_1 = c + SHRINK (L - c) - DEPTH_1 W f,  centre = c - DEPTH_2 W f
+
+    with L the loop's current positions, f the face's forward direction and W
+    the mouth width, so it follows the lips in every frame (a linear map of
+    the loop). It is drawn with a fixed dark colour and normal, after the
+    mesh, and shows only through the hole.
+
+    Attributes
+    ----------
+    loop : ndarray (K,) int
+        The boundary loop's vertices, in order.
+    faces : ndarray (F, 3) int
+        Triangles over the socket's own 2K + 1 vertices.
+    forward : ndarray (3,)
+        The face's forward direction (unit).
+    width : float
+        The mouth width W, mesh units.
+    """
+
+    loop: np.ndarray
+    faces: np.ndarray
+    forward: np.ndarray
+    width: float
+
+    #: Share of the loop's size the inner ring keeps, and the depths (in W) of ring and centre.
+    SHRINK = 0.6
+    DEPTH_1 = 0.15
+    DEPTH_2 = 0.35
+
+    @classmethod
+    def derive(cls, mesh: Mesh, landmarks: Landmarks) -> MouthSocket | None:
+        """The socket of ``mesh``, or None when no boundary loop holds both inner lip midpoints."""
+        from ..face.closure import _boundary_loop
+
+        idx = landmarks.indices
+        loop = _boundary_loop(np.asarray(mesh.faces), int(idx["upper_lip_inner"]))
+        if loop is None or int(idx["lower_lip_inner"]) not in set(loop.tolist()) or len(loop) < 3:
+            return None
+        k = len(loop)
+        a = np.arange(k)
+        b = (a + 1) % k
+        # ring 0: 0..k-1, ring 1: k..2k-1, centre: 2k
+        quads = np.concatenate([np.column_stack([a, b, k + b]), np.column_stack([a, k + b, k + a])])
+        fan = np.column_stack([k + a, k + b, np.full(k, 2 * k)])
+        width = float(landmarks.mouth_width)
+        return cls(loop, np.concatenate([quads, fan]).astype(np.int64),
+                   np.asarray(_face_frame(landmarks)[1], np.float64), width)
+
+    @property
+    def n_vertices(self) -> int:
+        return 2 * len(self.loop) + 1
+
+    def positions(self, vertices: np.ndarray) -> np.ndarray:
+        """The socket's vertices [2K + 1, 3] float32 for the mesh's vertices [V, 3]."""
+        rim = np.asarray(vertices, np.float64)[self.loop]
+        c = rim.mean(axis=0)
+        f = self.forward * self.width
+        ring = c + self.SHRINK * (rim - c) - self.DEPTH_1 * f
+        return np.concatenate([rim, ring, (c - self.DEPTH_2 * f)[None]]).astype(np.float32)
 
 
 #: Anti-aliasing modes of :class:`Renderer`.
@@ -856,9 +1026,14 @@ class Renderer:
         three times as much as drawing and FXAA looks nearly the same.
     cull_back_faces : bool or None
         Skip back faces (about 40 % less rasterising on a closed head). None
-        decides by looking: culling is used when no back face is visible at
-        rest nor in ``probe_vertices``; open meshes (eye holes, a mouth that
-        shows the inside of the head) keep drawing them, darkened as a cavity.
+        decides by looking, part by part (the mesh's ``part_labels``; a mesh
+        without parts is one part): a part's back faces are culled when they
+        cover at most :data:`CULL_TOLERANCE` of the image at rest and in every
+        pose of ``probe_vertices``; parts whose back faces show (the ICT head's
+        eyelash cards, eye holes or a mouth that shows the inside of an open
+        mesh) keep drawing them, darkened as a cavity, in a second draw call.
+        :attr:`n_culled_faces` says how many triangles are drawn culled, and
+        ``cull_back_faces`` is True when that is all of them.
     probe_vertices : iterable of ndarray (V, 3), optional
         Extreme poses (e.g. the widest jaw opening of a track) to include in
         that decision.
@@ -869,6 +1044,10 @@ class Renderer:
         Offscreen, redraw only the region where the face differs from its rest
         pose (and did in the last frame); the image is the same as a full
         redraw. False redraws every pixel of every frame.
+    mouth_socket : bool
+        A mesh with a hole for the mouth and no part named "mouth_socket" gets
+        a dark cavity behind its lips (:class:`MouthSocket`), so an open mouth
+        does not show the background. False draws the mesh alone.
     """
 
     def __init__(
@@ -890,6 +1069,7 @@ class Renderer:
         probe_vertices: Iterable[np.ndarray] | None = None,
         occlusion: bool = True,
         incremental: bool = True,
+        mouth_socket: bool = True,
     ):
         import moderngl
 
@@ -1025,14 +1205,49 @@ class Renderer:
                 self._post_vao = keep(ctx.vertex_array(self._post, []))
         self._closed = False
         self.cull_back_faces = False
+        self.n_culled_faces = 0
+        self._faces = faces
         if cull_back_faces is None:
             poses = [mesh.vertices] + [np.asarray(p) for p in ([] if probe_vertices is None else probe_vertices)]
-            cull_back_faces = all(self.back_face_share(p) <= CULL_TOLERANCE for p in poses)
-        self.cull_back_faces = bool(cull_back_faces)
+            group = _face_groups(mesh, faces)
+            shown = np.zeros(int(group.max()) + 1)
+            for p in poses:
+                np.maximum(shown, self._back_face_share_by_group(p, group), out=shown)
+            cullable = shown[group] <= CULL_TOLERANCE
+            if cullable.any() and not cullable.all():
+                # the groups whose back faces never show first (drawn culled), the others after;
+                # stable, so each group keeps its order (and the depth ties their outcome)
+                order = np.argsort(~cullable, kind="stable")
+                self._faces = faces = np.ascontiguousarray(faces[order])
+                self._ibo.write(np.ascontiguousarray(faces, np.int32).tobytes())
+            self.n_culled_faces = int(cullable.sum())
+        elif cull_back_faces:
+            self.n_culled_faces = len(faces)
+        self.cull_back_faces = self.n_culled_faces == len(faces)
         self.incremental = bool(incremental)
-        self._faces = faces
+        self._face_columns = tuple(np.ascontiguousarray(faces[:, k]) for k in range(3))
         self._region_valid = False
         self._last_pose_box = None
+        self.socket = None
+        if mouth_socket and landmarks is not None and "mouth_socket" not in (mesh.part_names or ()):
+            self.socket = MouthSocket.derive(mesh, landmarks)
+        self._socket_vao = None
+        if self.socket is not None:
+            sk = self.socket
+            n = sk.n_vertices
+            self._socket_pos = keep(ctx.buffer(reserve=n * 12, dynamic=True))
+            fwd = np.asarray(_face_frame(landmarks)[1], np.float32)
+            nrm = np.tile(fwd, (n, 1)).astype(np.float32)  # the cavity faces the mouth's opening
+            k = len(sk.loop)  # darker toward the back: rim, inner ring, centre
+            ao = np.r_[np.full(k, SOCKET_OCCLUSION[0]), np.full(k, SOCKET_OCCLUSION[1]), SOCKET_OCCLUSION[2]]
+            col = np.column_stack([np.tile(SOCKET_COLOUR, (n, 1)), ao]).astype(np.float32)
+            self._socket_vao = keep(ctx.vertex_array(self.program, [
+                (self._socket_pos, "3f", "in_position"),
+                (keep(ctx.buffer(np.ascontiguousarray(nrm).tobytes())), "3f", "in_normal"),
+                (keep(ctx.buffer(np.ascontiguousarray(col).tobytes())), "4f", "in_color"),
+                (keep(ctx.buffer(np.zeros(n, np.float32).tobytes())), "1f", "in_gloss"),
+            ], index_buffer=keep(ctx.buffer(np.ascontiguousarray(sk.faces, np.int32).tobytes())),
+                index_element_size=4))
         self.set_vertices(mesh.vertices)
         self._rest_vertices = self._vertices.copy()
         self._rest_normals = self._normals.copy()
@@ -1109,6 +1324,22 @@ class Renderer:
 
     def back_face_share(self, vertices: np.ndarray) -> float:
         """Share of the image where a back face is the nearest surface, for one pose."""
+        return float(self._back_face_share_by_group(vertices, np.zeros(len(self._faces), np.int64))[0])
+
+    def _back_face_share_by_group(self, vertices: np.ndarray, group: np.ndarray) -> np.ndarray:
+        """Share of the image where a back face of each face group is the nearest surface.
+
+        Parameters
+        ----------
+        vertices : ndarray (V, 3)
+            One pose, mesh units (uploaded: the next frame uploads its own).
+        group : ndarray (F,), int
+            Group of each face of the index buffer (in its order), 0..G-1.
+
+        Returns
+        -------
+        ndarray (G,), float64: pixels / all pixels of the image, per group.
+        """
         self._check_open()
         ctx = self.ctx
         v = np.ascontiguousarray(vertices, dtype=np.float32)
@@ -1121,6 +1352,7 @@ class Renderer:
         fbo = ctx.framebuffer(color_attachments=[color], depth_attachment=depth)
         vao = ctx.vertex_array(prog, [(self._vbo_pos, "3f", "in_position")], index_buffer=self._ibo,
                                index_element_size=4)
+        n_groups = int(group.max()) + 1 if len(group) else 1
         try:
             self._vbo_pos.write(v)
             prog["u_view"].write(self.camera.view_matrix().T.astype("f4").tobytes())
@@ -1130,10 +1362,13 @@ class Renderer:
             ctx.enable(ctx.DEPTH_TEST)
             ctx.disable(ctx.CULL_FACE)
             ctx.front_face = "ccw"
-            fbo.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
+            fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
             vao.render(mode=ctx.TRIANGLES)
-            red = np.frombuffer(fbo.read(components=1, alignment=1), dtype=np.uint8)
-            return float(np.count_nonzero(red > 127)) / red.size
+            rgba = np.frombuffer(fbo.read(components=4, alignment=1), dtype=np.uint8).reshape(-1, 4)
+            back = rgba[rgba[:, 3] > 127, :3].astype(np.int64)  # alpha: a back face is nearest
+            face = back[:, 0] | (back[:, 1] << 8) | (back[:, 2] << 16)  # its primitive number
+            face = face[face < len(group)]
+            return np.bincount(group[face], minlength=n_groups)[:n_groups] / float(w * h)
         finally:
             for obj in (vao, fbo, color, depth, prog):
                 obj.release()
@@ -1154,6 +1389,8 @@ class Renderer:
             n = self.normals(v)
         self._vbo_pos.write(v)
         self._vbo_nrm.write(n)
+        if self.socket is not None:
+            self._socket_pos.write(self.socket.positions(v))
         self._vertices = v
         self._normals = n
 
@@ -1177,17 +1414,22 @@ class Renderer:
         self.program["u_view"].write(self._model_view().T.astype("f4").tobytes())
         ctx.enable(ctx.DEPTH_TEST)
         ctx.depth_func = "<"
-        if self.cull_back_faces:
-            ctx.enable(ctx.CULL_FACE)
-            ctx.cull_face = "back"
-        else:
-            ctx.disable(ctx.CULL_FACE)
         # a flipped projection mirrors the winding; keep gl_FrontFacing true outside
         ctx.front_face = "cw" if flip_y else "ccw"
         r, g, b = self.background
         framebuffer.scissor = scissor
         framebuffer.clear(r, g, b, 1.0, depth=1.0, viewport=scissor)
-        self.vao.render(mode=ctx.TRIANGLES)
+        n_all, n_cull = len(self._faces), self.n_culled_faces
+        if n_cull:  # the first n_cull faces: their back faces never show
+            ctx.enable(ctx.CULL_FACE)
+            ctx.cull_face = "back"
+            self.vao.render(mode=ctx.TRIANGLES, vertices=3 * n_cull)
+        if n_cull < n_all:
+            ctx.disable(ctx.CULL_FACE)
+            self.vao.render(mode=ctx.TRIANGLES, vertices=3 * (n_all - n_cull), first=3 * n_cull)
+        if self._socket_vao is not None:  # last: only where the face leaves a hole in front of it
+            ctx.disable(ctx.CULL_FACE)
+            self._socket_vao.render(mode=ctx.TRIANGLES)
         framebuffer.scissor = None
 
     def _matrices(self, aspect: float, flip_y: bool) -> tuple[bytes, np.ndarray]:
@@ -1228,13 +1470,19 @@ class Renderer:
         None when nothing differs (the rest pose). Boxes are in the flipped
         framebuffer's pixels, like :meth:`_screen_box`.
         """
-        moved = np.any(self._vertices != self._rest_vertices, axis=1)
-        moved |= np.any(self._normals != self._rest_normals, axis=1)
+        moved = ((self._vertices != self._rest_vertices) | (self._normals != self._rest_normals)).any(axis=1)
         if not moved.any():
             return None
-        tri = moved[self._faces].any(axis=1)
-        idx = np.unique(self._faces[tri])
-        return self._project_box(self._vertices[idx])
+        corners = self._face_columns
+        tri = moved[corners[0]] | moved[corners[1]] | moved[corners[2]]  # ~2x a gather of [F, 3]
+        touched = np.zeros(self.n_vertices, dtype=bool)  # a mask, not np.unique: 20x cheaper
+        for column in corners:
+            touched[column[tri]] = True
+        points = self._vertices[touched]
+        if self.socket is not None and moved[self.socket.loop].any():
+            points = np.concatenate([points, self.socket.positions(self._vertices),
+                                     self.socket.positions(self._rest_vertices)])
+        return self._project_box(points)
 
     def _project_box(self, points: np.ndarray, pad: int = 3) -> tuple[int, int, int, int]:
         w, h = self.size
@@ -1271,12 +1519,13 @@ class Renderer:
         no drawing at all.
         """
         w, h = self.size
-        pose = self._pose_box()
         if getattr(self, "_model_changed", False):  # the whole head moved
             self._region_valid = False
             self._model_changed = False
         if getattr(self, "_model", None) is not None:
             pose = (0, 0, w, h)  # a moved head differs from its rest pose everywhere
+        else:
+            pose = self._pose_box()
         if self._region_valid and self.incremental:
             region = _union_box(pose, self._last_pose_box)
         else:
@@ -1352,17 +1601,30 @@ class Renderer:
         Yields a new uint8 [H, W, 3] image per frame (the caller may keep it);
         the normals of a chunk are computed in one batch. ``models``: one 4x4
         rigid motion per frame (:meth:`set_model`), e.g. the head's turn.
+
+        The next item is taken from ``vertices_iter`` (e.g. deformed) and its
+        normals computed in a worker thread while this one is drawn: numpy
+        works outside the GIL, so on two cores it overlaps with the OpenGL
+        calls, which wait for the rasteriser's threads. At most two items are
+        ahead (one waiting, one being worked on); an error in the worker is
+        raised here, at that item.
         """
         w, h = self.size
         model_iter = iter(models) if models is not None else None
-        for item in vertices_iter:
+        rest = self._rest_vertices
+
+        def with_normals(item):
             arr = np.asarray(item, dtype=np.float32)
+            if arr.ndim == 3:
+                return arr, self.normals.partial(arr, rest)
+            return arr, None
+
+        for arr, normals in _ahead(vertices_iter, with_normals):
             if arr.ndim == 2:
                 if model_iter is not None:
                     self.set_model(next(model_iter))
                 yield self.render_into(arr, np.empty((h, w, 3), np.uint8))
             elif arr.ndim == 3:
-                normals = self.normals.partial(arr, self._rest_vertices)
                 for k in range(arr.shape[0]):
                     if model_iter is not None:
                         self.set_model(next(model_iter))
@@ -1391,11 +1653,25 @@ class Renderer:
     def _check_open(self) -> None:
         if self._closed:
             raise LipmotionError("the renderer is closed")
+        self._make_current()
+
+    def _make_current(self) -> None:
+        """Make this renderer's own offscreen context current in this thread, if it is not.
+
+        OpenGL calls go to the thread's current context: without this, a
+        renderer made before another one (two alive at once) would draw with
+        the newer one's state and objects. About 2 us a call (eglMakeCurrent
+        of the current context), so it is done on every call, whatever else
+        (a window) made its context current in between.
+        """
+        if self._owns_context:
+            self.ctx.__enter__()
 
     def close(self) -> None:
         """Release the GPU objects (and the context, if this renderer made it). Idempotent."""
         if getattr(self, "_closed", True):
             return
+        self._make_current()  # release the objects in their own context
         self._closed = True
         for obj in reversed(self._objects):
             obj.release()

@@ -31,10 +31,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from render import load_head, synthetic_track  # noqa: E402
 
-from lipmotion.controls import ControlTrack  # noqa: E402
+from lipmotion.controls import ControlTrack, frame_times  # noqa: E402
 from lipmotion.face.life import LifeApplier, life_track  # noqa: E402
 from lipmotion.render.gl import Renderer  # noqa: E402
-from lipmotion.render.video import deformed_chunks, frame_times  # noqa: E402
+from lipmotion.render.video import deformed_chunks  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -52,7 +52,7 @@ def main(argv=None) -> int:
     face = load_head()
     k = args.frames
     track = synthetic_track(k / 30.0 + 1.0)
-    times = frame_times(track.duration, 30.0)[:k]
+    times = frame_times(track.duration, 30.0, span=True)[:k]
     frames_track = track.at(times)
     sub = ControlTrack(times, frames_track.contractions, frames_track.jaw_angle, track.duration)
     life = life_track(track, seed=0)

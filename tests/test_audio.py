@@ -198,5 +198,5 @@ def test_at_rate_is_the_one_resampling_path():
     a = Audio(x, 16000, 44100, "take.wav")
     b = a.at_rate()
     assert (b.rate, b.source_rate, b.path) == (ANALYSIS_RATE, 44100, "take.wav")
-    np.testing.assert_array_equal(b.samples, resample(x, 16000, ANALYSIS_RATE))
+    np.testing.assert_array_equal(b.samples, resample(x, 16000, ANALYSIS_RATE).astype(np.float32))
     assert b.at_rate() is b

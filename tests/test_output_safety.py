@@ -149,8 +149,11 @@ def test_a_signal_during_animate_leaves_nothing_half_written(tmp_path, wav, sign
     """The hidden .mp4 beside the output is removed; the previous output stays as it was."""
     out = tmp_path / "out.mp4"
     out.write_bytes(b"previous")
+    # the signal's default disposition in the child: a test run under nohup or in the background
+    # of a non-interactive shell inherits SIGHUP or SIGINT ignored, which lipmotion keeps
     proc = subprocess.Popen([sys.executable, "-m", "lipmotion", "animate", str(wav), "-o", str(out),
-                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signum, signal.SIG_DFL))
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and proc.poll() is None:
         hidden = [p for p in tmp_path.iterdir() if p.name.startswith(".out.mp4")]

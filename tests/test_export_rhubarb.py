@@ -18,7 +18,6 @@ from lipmotion.export import (
     EXPORTERS,
     LipSyncResult,
     MohoDatExporter,
-    TrackFunctionExporter,
     export,
     format_for_path,
     format_names,
@@ -26,7 +25,9 @@ from lipmotion.export import (
     mouth_cues,
     rhubarb,
 )
+from lipmotion.export.base import Exporter
 from lipmotion.face.measures import MouthTrack
+from lipmotion.io import atomic_output
 
 FACE = 50.0  # mouth width at rest, mesh units (mm)
 
@@ -381,10 +382,23 @@ def test_unknown_option_is_refused():
     "file_name, fmt",
     [("a.tsv", "rhubarb-tsv"), ("a.xml", "rhubarb-xml"), ("a.dat", "moho-dat"),
      ("a.rhubarb.json", "rhubarb-json"), ("a.visemes.json", "visemes-json"),
-     ("a.arkit.json", "arkit-json"), ("a.arkit.csv", "arkit-csv"), ("A.TSV", "rhubarb-tsv")],
+     ("a.arkit.json", "arkit-json"), ("a.arkit.csv", "arkit-csv"), ("A.TSV", "rhubarb-tsv"),
+     ("a.csv", "track-csv"), ("a.json", "track-json"), ("a.track.csv", "track-csv"), ("A.CSV", "track-csv")],
 )
 def test_format_for_path(file_name, fmt):
     assert format_for_path(Path("out") / file_name) == fmt
+
+
+def test_a_suffix_two_formats_claim_alike_is_an_error_that_names_them(monkeypatch):
+    class OtherTsv(Exporter):
+        name, suffixes = "other-tsv", (".tsv",)
+
+    monkeypatch.setitem(EXPORTERS, "other-tsv", OtherTsv())
+    with pytest.raises(LipmotionError, match="rhubarb-tsv, other-tsv"):
+        format_for_path("cues.tsv")
+    OtherTsv.priority = 1  # the higher priority takes the tie
+    assert format_for_path("cues.tsv") == "other-tsv"
+    assert format_for_path("cues.rhubarb.tsv") == "rhubarb-tsv"  # a longer suffix still wins
 
 
 def test_format_for_path_refuses_unknown_suffixes():
@@ -402,13 +416,16 @@ def test_a_failing_export_leaves_no_file(tmp_path):
     assert target.read_text() == "old\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cues.tsv"]
 
-    def half_then_fail(track, path):
-        Path(path).write_text("Timecode,par")
-        raise OSError("disk full")
+    class HalfThenFail(Exporter):  # an exporter that writes its file itself, and fails halfway
+        name, suffixes = "track-test", (".test",)
 
-    writer = TrackFunctionExporter("track-test", (".test",), half_then_fail)
+        def write(self, result, path):
+            with atomic_output(path) as tmp:
+                Path(tmp).write_text("Timecode,par")
+                raise OSError("disk full")
+
     with pytest.raises(LipmotionError, match="t.test: cannot write it"):  # a failed write: one line
-        writer.write(result, tmp_path / "t.test")
+        HalfThenFail().write(result, tmp_path / "t.test")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cues.tsv"]
 
 

@@ -22,14 +22,7 @@ SHARED = Path(__file__).resolve().parents[1].parent / "shared"
 MESHES = SHARED / "meshes"
 SHARED_MESHES = ["ict_face_head", "mediapipe_canonical_face_model_mouth_open"]
 
-try:  # the built-in head joins every test once it exists
-    from lipmotion.face.head import build_head  # noqa: F401
-
-    HAVE_HEAD = True
-except ImportError:  # pragma: no cover - depends on the tree
-    HAVE_HEAD = False
-
-FACES = (["grid"] + (SHARED_MESHES if MESHES.is_dir() else []) + (["head"] if HAVE_HEAD else []))
+FACES = ["grid"] + (SHARED_MESHES if MESHES.is_dir() else []) + ["head"]
 _CACHE: dict[str, Face] = {}
 
 
@@ -445,7 +438,6 @@ def test_load_face_finds_the_landmarks_beside_the_mesh_and_takes_a_rig(tmp_path)
     assert load_face(copy, lm).landmarks.indices == given.indices
 
 
-@pytest.mark.skipif(not HAVE_HEAD, reason="lipmotion.face.head not available")
 def test_default_face_is_the_built_in_head_and_cached():
     a, b = load_face(), load_face()
     assert a is b

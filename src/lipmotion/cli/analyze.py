@@ -11,7 +11,6 @@ and names (``rhubarb-tsv``, ``arkit-csv``, ...) choose the other exporters.
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from ..errors import LipmotionError
 from .common import (
@@ -22,26 +21,6 @@ from .common import (
     report_alignment,
     transcript_of,
 )
-
-TRACK_FORMATS = {".csv": "track-csv", ".json": "track-json"}
-
-
-def choose_format(output: str, name: str | None) -> str:
-    """The format for ``output``: ``name`` if given; a plain .csv/.json is the track."""
-    from .. import export
-
-    if name:
-        return name
-    file_name = Path(output).name.lower()
-    suffix = Path(file_name).suffix
-    if suffix in TRACK_FORMATS:
-        # a more specific registered suffix (".arkit.csv", ".rhubarb.json") wins
-        for exporter in export.EXPORTERS.values():
-            for s in exporter.suffixes:
-                if len(s) > len(suffix) and file_name.endswith(s.lower()) and len(file_name) > len(s):
-                    return export.format_for_path(output)
-        return TRACK_FORMATS[suffix]
-    return export.format_for_path(output)
 
 
 def register(subparsers) -> None:
@@ -77,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     from ..mapping import lipsync
 
     fps = fps_option(args.fps)
-    name = choose_format(args.output, args.format)
+    name = args.format or export.format_for_path(args.output)
     writer = export.get_writer(name)
     options = {"fps": fps} if "fps" in writer.option_names() else {}
     if args.extended_shapes is not None:

@@ -15,28 +15,24 @@ Formats (:data:`EXPORTERS`, by name):
   (:mod:`lipmotion.export.visemes`); option ``fps``.
 * ``arkit-csv`` (Live Link Face's CSV), ``arkit-json``: ARKit's 52 blendshapes
   (:mod:`lipmotion.export.arkit`); option ``fps``.
-* ``track-csv``, ``track-json``: the control track itself, when
-  :mod:`lipmotion.export.track` is present (it is registered from there).
+* ``track-csv``, ``track-json``: the control track itself
+  (:mod:`lipmotion.export.track`); option ``fps``.
 
 A format is chosen by name or by the output's suffix (:func:`format_for_path`):
-the longest matching suffix wins (``.visemes.json`` before ``.json``); a suffix
-that fits several formats is an error that names them.
+the longest matching suffix wins (``.visemes.json`` before ``.json``), then the
+exporter's ``priority`` (a plain ``.csv`` or ``.json`` is the control track); a
+suffix that still fits several formats is an error that names them.
 
 Adding a format: subclass :class:`~lipmotion.export.base.Exporter` (a frozen
 dataclass whose fields are its options) and :func:`register` an instance.
-:mod:`lipmotion.export.track` contributes its formats by defining either
-``EXPORTERS`` (an iterable of exporters, or a dict of them) or the functions
-``write_csv(track, path)`` / ``write_json(track, path)``.
 """
 
 from __future__ import annotations
 
-import importlib
 import os
 from pathlib import Path
 
 from ..errors import LipmotionError, UsageError
-from ..io import atomic_output
 from .arkit import (
     ARKIT_NAMES,
     LIVE_LINK_FACE_HEADER,
@@ -54,6 +50,7 @@ from .rhubarb import (
     RhubarbXmlExporter,
     mouth_cues,
 )
+from .track import EXPORTERS as TRACK_EXPORTERS
 from .visemes import VISEME_NAMES, VisemesJsonExporter, viseme_weights
 
 __all__ = [
@@ -98,79 +95,14 @@ def register(exporter: Exporter, replace: bool = False) -> Exporter:
     return exporter
 
 
-for _exporter in (*RHUBARB_EXPORTERS, VisemesJsonExporter(), ArkitCsvExporter(), ArkitJsonExporter()):
+for _exporter in (*RHUBARB_EXPORTERS, VisemesJsonExporter(), ArkitCsvExporter(), ArkitJsonExporter(),
+                  *TRACK_EXPORTERS):
     register(_exporter)
-
-
-class TrackFunctionExporter(Exporter):
-    """Adapter for a ``write(track, path)`` function of :mod:`lipmotion.export.track`.
-
-    The function writes to a temporary path that is renamed onto the output on
-    success, so the write is atomic whatever the function does. No options.
-    """
-
-    def __init__(self, name: str, suffixes: tuple[str, ...], function, description: str = ""):
-        self._name, self._suffixes, self._function = name, tuple(suffixes), function
-        self._description = description
-
-    @property
-    def name(self) -> str:  # type: ignore[override]
-        return self._name
-
-    @property
-    def suffixes(self) -> tuple[str, ...]:  # type: ignore[override]
-        return self._suffixes
-
-    @property
-    def description(self) -> str:  # type: ignore[override]
-        return self._description
-
-    def write(self, result: LipSyncResult, path: str | os.PathLike) -> Path:
-        with atomic_output(path) as tmp:
-            self._function(result.track, tmp)
-        return Path(path)
-
-
-_TRACK_LOADED = False
-
-
-def _load_track_formats() -> None:
-    """Register the control-track formats of :mod:`lipmotion.export.track`, if present."""
-    global _TRACK_LOADED
-    if _TRACK_LOADED:
-        return
-    _TRACK_LOADED = True
-    try:
-        track = importlib.import_module(f"{__name__}.track")
-    except ModuleNotFoundError as exc:
-        if exc.name in (f"{__name__}.track",):
-            return
-        raise
-    found = getattr(track, "EXPORTERS", None)
-    if found is not None:
-        for exporter in found.values() if isinstance(found, dict) else found:
-            if exporter.name not in EXPORTERS:
-                register(exporter)
-        return
-    for fmt, suffix in (("csv", ".csv"), ("json", ".json")):
-        function = getattr(track, f"write_{fmt}", None) or getattr(track, f"write_track_{fmt}", None)
-        name = f"track-{fmt}"
-        if callable(function) and name not in EXPORTERS:
-            register(
-                TrackFunctionExporter(
-                    name, (f".track{suffix}", suffix), function, f"the control track ({fmt})"
-                )
-            )
-
-
-def _registry() -> dict[str, Exporter]:
-    _load_track_formats()
-    return EXPORTERS
 
 
 def format_names() -> tuple[str, ...]:
     """Names of all known formats (for ``-f/--format`` choices)."""
-    return tuple(_registry())
+    return tuple(EXPORTERS)
 
 
 def _known() -> str:
@@ -183,7 +115,7 @@ def get_writer(name: str, **options) -> Exporter:
     Raises :class:`LipmotionError` for an unknown name (listing the known ones)
     or an option the format does not have.
     """
-    registry = _registry()
+    registry = EXPORTERS
     key = str(name).strip().lower()
     if key not in registry:
         raise UsageError(f"unknown output format {name!r}; known formats: {_known()}")
@@ -191,22 +123,23 @@ def get_writer(name: str, **options) -> Exporter:
 
 
 def format_for_path(path: str | os.PathLike) -> str:
-    """The format an output path asks for by its suffix (the longest match wins).
+    """The format an output path asks for by its suffix: the longest match wins, then the
+    exporter's ``priority`` (``x.csv`` is the control track, ``x.arkit.csv`` ARKit's).
 
     Raises :class:`LipmotionError` when no format or several fit the suffix.
     """
     file_name = Path(path).name.lower()
     best: list[str] = []
-    best_len = 0
-    for exporter in _registry().values():
+    best_key = (0, 0)
+    for exporter in EXPORTERS.values():
         name, suffixes = exporter.name, tuple(exporter.suffixes)
         lengths = [len(s) for s in suffixes if file_name.endswith(s.lower()) and len(file_name) > len(s)]
         if not lengths:
             continue
-        n = max(lengths)
-        if n > best_len:
-            best, best_len = [name], n
-        elif n == best_len:
+        key = (max(lengths), exporter.priority)  # the longest suffix, then the priority
+        if key > best_key:
+            best, best_key = [name], key
+        elif key == best_key:
             best.append(name)
     if not best:
         raise LipmotionError(
@@ -214,7 +147,7 @@ def format_for_path(path: str | os.PathLike) -> str:
             f"name one (-f/--format): {_known()}"
         )
     if len(best) > 1:
-        suffix = file_name[-best_len:]
+        suffix = file_name[-best_key[0]:]
         raise LipmotionError(
             f"{path}: the suffix {suffix} fits several formats ({', '.join(best)}); "
             "name one with -f/--format"

@@ -229,12 +229,15 @@ class Exporter(abc.ABC):
     Subclasses are frozen dataclasses whose fields are the format's options;
     they set the class attributes ``name``, ``suffixes`` (most specific first,
     e.g. ``(".visemes.json",)``) and ``description`` and implement
-    :meth:`render` (the file's text) or override :meth:`write`.
+    :meth:`render` (the file's text) or override :meth:`write`. ``priority`` breaks a tie
+    between formats whose longest matching suffixes are equally long (the control track
+    takes a plain ``.csv`` or ``.json``).
     """
 
     name: ClassVar[str]
     suffixes: ClassVar[tuple[str, ...]]
     description: ClassVar[str] = ""
+    priority: ClassVar[int] = 0
 
     def render(self, result: LipSyncResult) -> str:
         """The whole output file as text."""

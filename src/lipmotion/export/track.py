@@ -64,6 +64,7 @@ class TrackCsvExporter(Exporter):
 
     name: ClassVar[str] = "track-csv"
     suffixes: ClassVar[tuple[str, ...]] = (".track.csv", ".csv")
+    priority: ClassVar[int] = 1  # a plain .csv is the track, not ARKit's
     description: ClassVar[str] = "the control track: time, 11 contractions, jaw_angle, mouth measures (CSV)"
     fps: float | None = 30.0
 
@@ -83,6 +84,7 @@ class TrackJsonExporter(Exporter):
 
     name: ClassVar[str] = "track-json"
     suffixes: ClassVar[tuple[str, ...]] = (".track.json", ".json")
+    priority: ClassVar[int] = 1  # a plain .json is the track, not Rhubarb's
     description: ClassVar[str] = "the control track: time, 11 contractions, jaw_angle, mouth measures (JSON)"
     fps: float | None = 30.0
 

@@ -92,3 +92,22 @@ def test_live_run_with_window(display, face, tmp_path):
     assert summary.frames > 100
     assert summary.window_fps > 5
     assert summary.seconds < 3.0  # ended with the file
+
+
+@pytest.mark.parametrize("command", [["live"], ["play", "speech.wav"]])
+def test_live_and_play_take_seed_and_still(display, face, command):
+    from lipmotion.cli import build_parser
+    from lipmotion.cli.live import parse_outputs
+    from lipmotion.live.app import _open_window
+
+    argv = command + ["--still", "--seed", "3", "--no-window"]
+    outputs = parse_outputs(build_parser(argv).parse_args(argv))
+    assert outputs["life"] is False and outputs["seed"] == 3
+    with _open_window(face, (160, 120), "front", "t", life=False) as still:
+        assert still._life is None
+    # the same seed, the same blink schedule; another seed, another
+    schedules = []
+    for seed in (3, 3, 4):
+        with _open_window(face, (160, 120), "front", "t", life=True, seed=seed) as win:
+            schedules.append(win._life.next_blink)
+    assert schedules[0] == schedules[1] != schedules[2]

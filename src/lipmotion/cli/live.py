@@ -9,7 +9,7 @@ from .common import add_face_options, model_help
 
 
 def add_live_output_options(p: argparse.ArgumentParser) -> None:
-    """--no-window, --size, --view, --osc, --ws: shared by ``live`` and ``play``."""
+    """--no-window, --size, --view, --osc, --ws, --seed, --still: shared by ``live`` and ``play``."""
     g = p.add_argument_group("output")
     g.add_argument("--no-window", action="store_true",
                    help="run without a window (no display needed; for servers)")
@@ -26,6 +26,9 @@ def add_live_output_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--ws-origin", action="append", metavar="ORIGIN",
                    help="a browser origin allowed to connect, e.g. https://example.org (repeat for "
                    "several; * for any); default: pages served from localhost only")
+    g.add_argument("--seed", type=int, default=0,
+                   help="seeds the window's blinks and head motion (default 0)")
+    g.add_argument("--still", action="store_true", help="no blinks and no head motion in the window")
     g.add_argument("--quiet", action="store_true", help="no status lines")
 
 
@@ -66,7 +69,7 @@ def parse_outputs(args: argparse.Namespace) -> dict:
         raise LipmotionError(f"--ws-max-clients must be 1 or more, got {args.ws_max_clients}")
     ws_options = {"max_clients": args.ws_max_clients, "origins": args.ws_origin}
     return dict(window=not args.no_window, osc=osc, ws=ws, size=parse_size(args.size), view=args.view,
-                ws_options=ws_options)
+                ws_options=ws_options, life=not args.still, seed=args.seed)
 
 
 def status_printer(args: argparse.Namespace):

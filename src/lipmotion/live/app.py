@@ -119,10 +119,10 @@ def make_sinks(osc: tuple[str, int] | None = None, ws: tuple[str, int] | None = 
     return sinks
 
 
-def _open_window(face, size, view, title):
+def _open_window(face, size, view, title, life: bool = True, seed: int = 0):
     from .window import LiveWindow
 
-    return LiveWindow(face, size=size, title=title, view=view)
+    return LiveWindow(face, size=size, title=title, view=view, life=life, seed=seed)
 
 
 def run_live(device: int | str | None = None, face=None, profile=None, *, window: bool = True,
@@ -130,7 +130,7 @@ def run_live(device: int | str | None = None, face=None, profile=None, *, window
              duration: float | None = None, block_seconds: float = DEFAULT_BLOCK_SECONDS,
              size: tuple[int, int] = (640, 480), view: str | float = "front",
              status: Callable[[str], None] | None = None, source=None, model=None,
-             ws_options: dict | None = None) -> LiveSummary:
+             ws_options: dict | None = None, life: bool = True, seed: int = 0) -> LiveSummary:
     """Animate the face from a live input until ``duration`` s, the window closes or Ctrl-C.
 
     Parameters
@@ -154,6 +154,9 @@ def run_live(device: int | str | None = None, face=None, profile=None, *, window
         Audio block, seconds.
     size, view
         Window size (pixels) and camera yaw.
+    life, seed
+        The window's blinks and head motion (:class:`lipmotion.face.life.LiveLife`), and their
+        seed; False: a still head.
     status : callable, optional
         Receives a status line about once a second (and the setup messages).
     source : optional
@@ -174,7 +177,7 @@ def run_live(device: int | str | None = None, face=None, profile=None, *, window
 
         face = load_face()
     src = source if source is not None else MicrophoneSource(device, block_seconds=block_seconds)
-    win = _open_window(face, size, view, "lipmotion live") if window else None
+    win = _open_window(face, size, view, "lipmotion live", life, seed) if window else None
     sinks = []
     try:
         sinks = make_sinks(osc, ws, status, ws_options)
@@ -237,7 +240,7 @@ def run_play(path: str | os.PathLike, face=None, profile=None, *, mode: str = "o
              osc: tuple[str, int] | None = None, ws: tuple[str, int] | None = None,
              size: tuple[int, int] = (640, 480), view: str | float = "front",
              status: Callable[[str], None] | None = None, model=None,
-             ws_options: dict | None = None) -> PlaySummary:
+             ws_options: dict | None = None, life: bool = True, seed: int = 0) -> PlaySummary:
     """Play a file and animate the face on the output device's clock until it has been heard.
 
     Parameters are as for :func:`run_live`; ``mode`` is the mapping mode
@@ -260,7 +263,8 @@ def run_play(path: str | os.PathLike, face=None, profile=None, *, mode: str = "o
     try:
         sinks = make_sinks(osc, ws, status, ws_options)
         player = FilePlayer(path, face, profile, mode, device, sinks, model=model)
-        win = _open_window(face, size, view, f"lipmotion play {os.path.basename(os.fspath(path))}") if window else None
+        title = f"lipmotion play {os.path.basename(os.fspath(path))}"
+        win = _open_window(face, size, view, title, life, seed) if window else None
 
         def line() -> str:
             return (f"{max(player.position, 0.0):6.1f} / {player.duration:.1f} s, "

@@ -53,6 +53,7 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from .. import export
+    from ..controls import frame_times
     from ..mapping import lipsync
 
     fps = fps_option(args.fps)
@@ -73,8 +74,8 @@ def run(args: argparse.Namespace) -> int:
 
         result = dataclasses.replace(result, life=speech_life(result.track, args.input, args.seed))
     writer.with_options(**options).write(result, args.output)
-    n = int(result.duration * fps) + 1
-    print(f"wrote {args.output} ({name}, {result.duration:.2f} s, ~{n} frames at {fps:g} frames/s, "
-          f"{args.mode})")
+    # the frame count for the formats with a frame grid (cue formats have none)
+    frames = f"{frame_times(result.duration, fps).size} frames at {fps:g} frames/s, " if "fps" in options else ""
+    print(f"wrote {args.output} ({name}, {result.duration:.2f} s, {frames}{args.mode})")
     report_alignment(result.alignment)
     return 0

@@ -205,7 +205,7 @@ def check_fps(fps, maximum: float = MAX_FPS) -> float:
     except (TypeError, ValueError):
         raise LipmotionError(f"frame rate {fps!r} is not a number; give frames/s") from None
     if not (math.isfinite(rate) and 1.0 <= rate <= maximum):
-        raise LipmotionError(f"frame rate {fps!r}: use 1-{maximum:g} frames/s")
+        raise LipmotionError(f"frame rate {rate:g} frames/s: use 1-{maximum:g} frames/s")
     return rate
 
 

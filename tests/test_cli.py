@@ -21,8 +21,9 @@ def run(*args, cwd=None):
     )
 
 
-def assert_one_line_error(proc, *needles):
-    assert proc.returncode == 1, proc.stderr
+def assert_one_line_error(proc, *needles, code: int = 1):
+    """Exit ``code`` (1: an error, 2: bad usage), one line holding every needle, no traceback."""
+    assert proc.returncode == code, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1, proc.stderr
     assert "Traceback" not in proc.stderr
@@ -32,12 +33,7 @@ def assert_one_line_error(proc, *needles):
 
 def assert_usage_error(proc, *needles):
     """Bad usage (an unknown name): exit 2, one line, no traceback."""
-    assert proc.returncode == 2, proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1, proc.stderr
-    assert "Traceback" not in proc.stderr
-    for needle in needles:
-        assert needle in lines[0], lines[0]
+    assert_one_line_error(proc, *needles, code=2)
 
 
 def test_version():

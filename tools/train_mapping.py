@@ -361,9 +361,10 @@ def fit(items: list[tuple], lpcc_mean: np.ndarray, prototypes: dict, mode: str,
     y = np.vstack(ys)
     mu = x.mean(0, dtype=np.float64)
     sd = x.std(0, dtype=np.float64) + 1e-6
+    mu32, sd32 = mu.astype(np.float32), sd.astype(np.float32)
     for i in range(0, x.shape[0], 65536):  # in place, a block at a time
-        x[i : i + 65536] -= mu.astype(np.float32)
-        x[i : i + 65536] /= sd.astype(np.float32)
+        x[i : i + 65536] -= mu32
+        x[i : i + 65536] /= sd32
     net = MLP(n_in, HIDDEN, len(TARGET_NAMES), SEED)
     res = net.fit(x, y, WEIGHTS)
     print(f"  trained on {x.shape[0]} frames: loss {res.fun:.5f} after {res.nit} iterations",

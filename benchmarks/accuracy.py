@@ -496,7 +496,7 @@ def run_transcript(items: list[dict], face, texts: dict[str, str] | None = None,
     row). Returns outputs, seconds and, per file, its TranscriptAlignment."""
     import warnings
 
-    from lipmotion.mapping import speech_to_track_aligned
+    from lipmotion.pipeline import speech_to_track_aligned
 
     out, secs, info = {}, {}, {}
     for it in items:
@@ -526,8 +526,8 @@ def cue_readback(track, mouth, duration: float, alignment=None) -> tuple:
     spans, as (times, openness, rounding, lip shape = rounding - spread / 3). ``alignment``:
     the transcript mode's (``LipSyncResult.alignment``), which the cues read too.
     """
-    from lipmotion.export.base import LipSyncResult
     from lipmotion.export.rhubarb import mouth_cues
+    from lipmotion.result import LipSyncResult
 
     cues = mouth_cues(LipSyncResult(track, mouth, "", duration, alignment=alignment))
     times = np.arange(int(np.floor(duration * FRAME_RATE)) + 1) / FRAME_RATE

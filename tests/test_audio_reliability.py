@@ -14,7 +14,7 @@ import soundfile as sf
 from lipmotion.audio import iter_blocks, load, sample_path
 from lipmotion.errors import LipmotionWarning
 from lipmotion.features import analyze_file
-from lipmotion.mapping import lipsync
+from lipmotion.pipeline import lipsync
 
 
 def run(*args, cwd=None):

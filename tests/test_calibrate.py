@@ -82,7 +82,7 @@ def test_profile_round_trip_and_use(tmp_path, vowel_files):
     from lipmotion.features import analyze
 
     f = analyze(load(vowel_files["a"]))
-    with_profile = map_features(f, profile=path)
+    with_profile = map_features(f, profile=load_profile(path))
     assert with_profile.jaw_angle.max() > 3.0
     # a quiet speaker's level is known from the first frame: no slow start
     assert with_profile.jaw_angle.max() >= 0.8 * map_features(f).jaw_angle.max()

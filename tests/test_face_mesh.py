@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -167,13 +169,23 @@ def test_find_landmarks_says_what_is_missing_and_how_to_pass_a_file():
     mesh = Mesh(closed.vertices, closed.faces, name="sphere")
     with pytest.raises(LipmotionError, match="mouth_corner") as info:
         find_landmarks(mesh)
-    assert "--landmarks FILE" in str(info.value)
+    assert "give a landmark file (JSON" in str(info.value) and info.value.parameter == "landmarks"
     # a face mask without a nose in front of the lips
     grid = face_grid(1500)
     v = grid.vertices.copy()
     v[v[:, 1] > 1.5, 2] = -5.0
     with pytest.raises(LipmotionError, match="nose_tip"):
         find_landmarks(Mesh(v, grid.faces, name="no nose"))
+
+
+def test_the_cli_names_its_landmarks_flag_where_the_library_asks_for_a_landmark_file(tmp_path):
+    closed = trimesh.creation.icosphere(subdivisions=2)
+    path = tmp_path / "sphere.obj"
+    trimesh.Trimesh(closed.vertices, closed.faces).export(path)
+    proc = subprocess.run([sys.executable, "-m", "lipmotion", "rig", str(path), "-o",
+                           str(tmp_path / "r.json")], capture_output=True, text=True)
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr
+    assert proc.stderr.count("\n") == 1 and proc.stderr.rstrip().endswith("docs) (--landmarks)")
 
 
 def test_landmark_file_errors(tmp_path):

@@ -22,9 +22,10 @@ from lipmotion.features import (
     formants,
     levinson,
 )
-from lipmotion.mapping import map_features, speech_to_track
+from lipmotion.mapping import map_features
 from lipmotion.mapping.dynamics import DynamicsParams, MuscleDynamics
 from lipmotion.mapping.model import CepstralNormalizer
+from lipmotion.pipeline import speech_to_track
 
 
 @pytest.fixture(scope="module")

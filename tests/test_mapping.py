@@ -14,17 +14,12 @@ from lipmotion.audio import ANALYSIS_RATE, Audio, resample
 from lipmotion.controls import MUSCLE_NAMES, ControlTrack
 from lipmotion.errors import LipmotionError
 from lipmotion.features import StreamingAnalyzer, analyze, formants
-from lipmotion.mapping import (
-    Mapper,
-    default_model,
-    first_speech_frame,
-    map_features,
-    speech_to_track,
-)
+from lipmotion.mapping import Mapper, default_model, first_speech_frame, map_features
 from lipmotion.mapping.articulation import control_targets
 from lipmotion.mapping.dynamics import MuscleDynamics
 from lipmotion.mapping.mapper import SpeechGate
 from lipmotion.mapping.model import EnvelopeDip, FrameModel, LevelParams, LevelTracker
+from lipmotion.pipeline import speech_to_track
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 import espeak_corpus  # noqa: E402

@@ -141,7 +141,7 @@ def test_back_faces_are_culled_part_by_part():
 
 def test_arkit_csv_carries_blinks_and_head_rotation(tmp_path):
     from lipmotion.export import export
-    from lipmotion.export.base import LipSyncResult
+    from lipmotion.result import LipSyncResult
 
     t = np.arange(1001) / 100.0
     jaw = 6.0 * (1 + np.sin(2 * np.pi * 4.0 * t))

@@ -20,8 +20,8 @@ pytest.importorskip("pocketsphinx")
 
 from lipmotion.audio import Audio  # noqa: E402
 from lipmotion.errors import LipmotionError, LipmotionWarning  # noqa: E402
-from lipmotion.mapping import lipsync, speech_to_track_aligned  # noqa: E402
 from lipmotion.mapping.phones import arpabet_target, espeak_target  # noqa: E402
+from lipmotion.pipeline import lipsync, speech_to_track_aligned  # noqa: E402
 from lipmotion.transcript import check_language, read_transcript  # noqa: E402
 from lipmotion.transcript.align import dtw_path, espeak_to_arpabet  # noqa: E402
 from lipmotion.transcript.coarticulation import articulate  # noqa: E402

@@ -18,7 +18,7 @@ import numpy as np  # noqa: E402
 
 from lipmotion.audio import sample_path  # noqa: E402
 from lipmotion.face.rig import load_face  # noqa: E402
-from lipmotion.mapping import speech_to_track  # noqa: E402
+from lipmotion.pipeline import speech_to_track  # noqa: E402
 from lipmotion.render.gl import Renderer  # noqa: E402
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "lipmotion.png"

@@ -18,7 +18,7 @@ from PIL import Image
 from lipmotion.audio import sample_path
 from lipmotion.face.life import LifeApplier, LifeTrack
 from lipmotion.face.rig import load_face
-from lipmotion.mapping import speech_to_track
+from lipmotion.pipeline import speech_to_track
 from lipmotion.render.gl import Renderer
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "stills"

@@ -15,8 +15,8 @@ _LAZY = {
     "batch": "lipmotion.jobs",
     "animate": "lipmotion.pipeline",
     "pose": "lipmotion.pipeline",
-    "lipsync": "lipmotion.mapping",
-    "speech_to_track": "lipmotion.mapping",
+    "lipsync": "lipmotion.pipeline",
+    "speech_to_track": "lipmotion.pipeline",
 }
 
 

@@ -13,12 +13,17 @@ class LipmotionError(Exception):
     Parameters
     ----------
     message : str
-        What was wrong and, where possible, what to do about it.
+        What was wrong and, where possible, what to do about it, in the library's own terms.
+    parameter : str, optional
+        The library parameter the problem is about (``"jobs"``, ``"device"``, ``"window"``).
+        A message about it starts with that name when it quotes the value; the CLI puts its
+        flag there, or after the message (:func:`lipmotion.cli.flag_message`).
     """
 
-    def __init__(self, message: str):
+    def __init__(self, message: str, parameter: str | None = None):
         super().__init__(message)
         self.message = message
+        self.parameter = parameter
 
     def __str__(self) -> str:
         return self.message

@@ -271,7 +271,8 @@ def _run(task: Task, format: str, options: dict) -> tuple[float, str]:
         return float(info.audio_duration or info.duration), _how(wanted, transcript, info.alignment)
     from .export import get_writer
     from .face.rig import load_face
-    from .mapping import as_model, as_profile, lipsync
+    from .mapping import as_model, as_profile
+    from .pipeline import lipsync
 
     writer = get_writer(format)
     known = writer.option_names()
@@ -366,7 +367,7 @@ def batch(inputs: Iterable[str | os.PathLike] | str | os.PathLike,
 
         language = check_language(language)
     if jobs is not None and (int(jobs) != jobs or jobs < 1):
-        raise LipmotionError(f"--jobs {jobs}: use a whole number of processes >= 1")
+        raise LipmotionError(f"jobs {jobs}: use a whole number of processes >= 1", parameter="jobs")
     out_dir = Path(output_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise LipmotionError(f"{out_dir}: is a file; the output must be a folder")
@@ -432,8 +433,8 @@ def _run_dask(address: str):
         from dask.distributed import Client, as_completed
     except ImportError:
         raise LipmotionError(
-            f"--scheduler {address}: Dask is not installed; pip install \"lipmotion[dask]\" "
-            "(on this machine and on the workers)") from None
+            f"scheduler {address}: Dask is not installed; pip install \"lipmotion[dask]\" "
+            "(on this machine and on the workers)", parameter="scheduler") from None
 
     def run(items, format, options) -> Iterator[tuple[int, TaskResult]]:
         if not items:
@@ -441,8 +442,9 @@ def _run_dask(address: str):
         try:
             client = Client(address, timeout="20s")
         except (OSError, TimeoutError) as exc:
-            raise LipmotionError(f"--scheduler {address}: cannot reach the Dask scheduler "
-                                 f"({exc}); start it with `dask scheduler`") from None
+            raise LipmotionError(f"scheduler {address}: cannot reach the Dask scheduler "
+                                 f"({exc}); start it with `dask scheduler`",
+                                 parameter="scheduler") from None
         batch_id = uuid.uuid4().hex  # task keys unique to this batch on a shared scheduler
         with client:
             futures = {client.submit(run_task, task, format, options, pure=False,

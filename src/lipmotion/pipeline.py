@@ -1,9 +1,16 @@
-"""The main jobs end to end, as library calls (the CLI's `animate` and `pose`).
+"""The main jobs end to end, as library calls (what the CLI's commands call).
 
     import lipmotion
+    track = lipmotion.speech_to_track("speech.wav")            # the control track, 100 frames/s
+    result = lipmotion.lipsync("speech.wav")                   # track + mouth + face: any exporter
+    lipmotion.export.export(result, "cues.tsv")                # Rhubarb's TSV (by the suffix)
     lipmotion.animate("speech.wav", "talk.mp4")                # the built-in head
     lipmotion.animate("speech.wav", "talk.mp4", mesh="my_face.obj", landmarks="my_face.landmarks.json")
     lipmotion.pose({"risorius_left": 0.6, "jaw_angle": 12}, "pose.png")
+
+These are the front door: a model, profile or face may be given as a path or as the object, and
+each is resolved here once; the stages below (:mod:`lipmotion.mapping`, :mod:`lipmotion.face`,
+:mod:`lipmotion.render`, :mod:`lipmotion.export`) take the built objects.
 """
 
 from __future__ import annotations
@@ -11,10 +18,14 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .audio import sample_path
-from .controls import MAX_VIDEO_FPS, ControlVector, check_control, check_fps
+from .audio import ANALYSIS_RATE, Audio, sample_path
+from .controls import MAX_VIDEO_FPS, ControlTrack, ControlVector, check_control, check_fps
 from .errors import LipmotionError
+from .features import analyze, analyze_file
 from .io import is_stream, refuse_overwriting_inputs, require_file
+from .mapping import FrameModel, Profile, as_model, as_profile, map_features, model_or_default
+from .result import LipSyncResult
+from .transcript import DEFAULT_LANGUAGE
 
 #: Where `lipmotion animate` with no input writes.
 DEMO_OUTPUT = "lipmotion-demo.mp4"
@@ -23,15 +34,122 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 MESH_SUFFIXES = (".obj", ".ply", ".glb", ".stl")
 
 
-def parse_size(text: str) -> tuple[int, int]:
-    """'640x480' -> (640, 480), with a clear error."""
-    try:
-        w, h = (int(v) for v in str(text).lower().split("x"))
-    except ValueError:
-        raise LipmotionError(f"size {text!r}: write it as WIDTHxHEIGHT, e.g. 640x480") from None
-    if not (16 <= w <= 8192 and 16 <= h <= 8192):
-        raise LipmotionError(f"size {text!r}: width and height must be 16-8192 pixels")
-    return w, h
+def speech_to_track(source, profile: Profile | str | os.PathLike | None = None,
+                    mode: str = "offline", fps: float | None = None,
+                    model: FrameModel | str | os.PathLike | None = None,
+                    transcript: str | os.PathLike | None = None,
+                    language: str = DEFAULT_LANGUAGE) -> ControlTrack:
+    """Speech (a file path or an :class:`~lipmotion.audio.Audio`) -> control track.
+
+    Parameters
+    ----------
+    source : path or Audio
+        Any audio file :func:`lipmotion.audio.load` reads, or samples in memory
+        (resampled to 11,025 Hz if needed).
+    profile : Profile, path or None
+        Speaker profile from ``lipmotion calibrate``.
+    mode : {"offline", "causal"}
+    fps : float, optional
+        Resample the track to this frame rate (default: the analysis's 100 frames/s).
+    model : FrameModel, path or None
+        The frame model: a model file or a folder written by ``lipmotion train``
+        (:func:`lipmotion.mapping.load_model`); None: the shipped one of ``mode``.
+    transcript : str, path or None
+        The words spoken: a ``str`` is the text, a path (``pathlib.Path``) a UTF-8 text file.
+        Given, the phones drive the muscles (:mod:`lipmotion.transcript`); None: the
+        audio-only mapping.
+    language : str
+        The transcript's language, an espeak-ng voice name (``en-us``: pocketsphinx; others:
+        DTW against espeak-ng's speech).
+
+    Returns
+    -------
+    ControlTrack
+    """
+    track, _ = speech_to_track_aligned(source, as_profile(profile), mode, as_model(model, mode),
+                                       transcript, language)
+    return track.resample(fps) if fps else track
+
+
+def speech_to_track_aligned(source, profile: Profile | None = None, mode: str = "offline",
+                            model: FrameModel | None = None,
+                            transcript: str | os.PathLike | None = None,
+                            language: str = DEFAULT_LANGUAGE):
+    """:func:`speech_to_track` at 100 frames/s with the profile and model already built, and
+    how the transcript was aligned.
+
+    Returns
+    -------
+    (ControlTrack, TranscriptAlignment or None)
+        None without a transcript (:class:`lipmotion.transcript.TranscriptAlignment`).
+    """
+    if transcript is not None:  # bad words or language fail before the audio is read
+        from .transcript import check_language, read_transcript
+
+        transcript = read_transcript(transcript)
+        language = check_language(language)
+    if isinstance(source, Audio):
+        features = analyze(source.at_rate(ANALYSIS_RATE))
+    else:  # a file: read and analysed block by block, so memory stays bounded
+        features = analyze_file(source, rate=ANALYSIS_RATE, float32=True)
+    model = model_or_default(model, mode)
+    track = map_features(features, profile=profile, mode=mode, model=model)
+    if transcript is None:
+        return track, None
+    from .transcript import transcript_track
+
+    return transcript_track(source, features, track, transcript, language, model,
+                            profile or Profile(), mode)
+
+
+def lipsync(source, profile: Profile | str | os.PathLike | None = None, mode: str = "offline",
+            mesh: str | os.PathLike | None = None, landmarks: str | os.PathLike | None = None,
+            rig: str | os.PathLike | None = None,
+            model: FrameModel | str | os.PathLike | None = None, face=None,
+            transcript: str | os.PathLike | None = None, language: str = DEFAULT_LANGUAGE,
+            life: bool = False, seed: int = 0) -> LipSyncResult:
+    """Speech -> control track + mouth measures on a face: what every exporter writes.
+
+    Parameters
+    ----------
+    source : path or Audio
+    profile, mode, model
+        As for :func:`speech_to_track`.
+    mesh, landmarks, rig : path, optional
+        The face to measure the mouth on (default: the built-in head); see
+        :func:`lipmotion.face.rig.load_face`.
+    face : lipmotion.face.rig.Face, optional
+        A face already loaded (used instead of mesh, landmarks, rig: a batch loads it once).
+    transcript : str, path or None
+        The words spoken (a ``str`` is the text, a ``pathlib.Path`` a UTF-8 file): the phones
+        drive the muscles where the alignment fits (:mod:`lipmotion.transcript`).
+    language : str
+        The transcript's espeak-ng language (``en-us``: pocketsphinx; others: DTW).
+    life : bool
+        Add blinks and head motion (:func:`speech_life`, seeded by ``seed``) for the formats
+        that carry them (ARKit, glTF).
+
+    Returns
+    -------
+    lipmotion.result.LipSyncResult
+        ``track`` at 100 frames/s, ``mouth`` measured on ``face``, ``face``, ``sound_file``,
+        ``life`` when asked, and with a transcript ``alignment``
+        (:class:`lipmotion.transcript.TranscriptAlignment`: the method used, the phones, where
+        the audio-only mapping took over).
+    """
+    from .face.rig import load_face
+
+    if not isinstance(source, Audio):
+        require_file(source, "audio file")
+    profile = as_profile(profile)
+    model = as_model(model, mode)
+    face = load_face(mesh, landmarks, rig) if face is None else face
+    track, alignment = speech_to_track_aligned(source, profile, mode, model, transcript, language)
+    mouth = face.rig.mouth_track(track)
+    sound = "" if isinstance(source, Audio) else os.fspath(source)
+    motion = speech_life(track, source, seed) if life else None
+    return LipSyncResult(track, mouth, sound, track.duration, life=motion, alignment=alignment,
+                         face=face)
 
 
 def animate(
@@ -41,6 +159,7 @@ def animate(
     mesh: str | os.PathLike | None = None,
     landmarks: str | os.PathLike | None = None,
     rig: str | os.PathLike | None = None,
+    face=None,
     profile=None,
     mode: str = "offline",
     model=None,
@@ -64,13 +183,15 @@ def animate(
         The MP4 to write (atomically).
     mesh, landmarks, rig : path, optional
         The face (default: the built-in head); see :func:`lipmotion.face.rig.load_face`.
+    face : lipmotion.face.rig.Face, optional
+        A face already loaded (used instead of mesh, landmarks, rig).
     profile : Profile or path, optional
         A speaker profile from ``lipmotion calibrate``.
     mode : {"offline", "causal"}
         Offline anticipates the sound with a bounded look-ahead.
     model : FrameModel or path, optional
         The mapping's frame model: a model file or a folder written by
-        ``tools/train_mapping.py`` (:func:`lipmotion.mapping.load_model`); default: the
+        ``lipmotion train`` (:func:`lipmotion.mapping.load_model`); default: the
         shipped one of ``mode``.
     fps : float
         Video frames per second: frame k shows the face at time k / fps.
@@ -96,7 +217,6 @@ def animate(
     import dataclasses
 
     from .face.rig import load_face
-    from .mapping import as_model, speech_to_track_aligned
     from .render.video import render_track
 
     source = Path(input) if input is not None else sample_path()
@@ -106,8 +226,9 @@ def animate(
         raise LipmotionError(f"{output}: the video is H.264/AAC; name it .mp4")
     fps = check_fps(fps, MAX_VIDEO_FPS)
     model = as_model(model, mode)
-    face = load_face(mesh, landmarks, rig)
-    track, alignment = speech_to_track_aligned(source, profile, mode, model, transcript, language)
+    face = load_face(mesh, landmarks, rig) if face is None else face
+    track, alignment = speech_to_track_aligned(source, as_profile(profile), mode, model,
+                                               transcript, language)
     life = None if still else speech_life(track, source, seed)
     info = render_track(face, track, output, fps=fps, size=size, audio_path=source,
                         quiet=quiet, life=life, **renderer_options)
@@ -146,6 +267,7 @@ def pose(
     mesh: str | os.PathLike | None = None,
     landmarks: str | os.PathLike | None = None,
     rig: str | os.PathLike | None = None,
+    face=None,
     size: tuple[int, int] = (640, 480),
     **renderer_options,
 ) -> Path:
@@ -158,6 +280,10 @@ def pose(
     output : path
         ``.png``/``.jpg`` renders a still; ``.obj``/``.ply``/``.glb``/``.stl``
         writes the deformed mesh (same vertex order as the input mesh).
+    mesh, landmarks, rig : path, optional
+        The face (default: the built-in head); see :func:`lipmotion.face.rig.load_face`.
+    face : lipmotion.face.rig.Face, optional
+        A face already loaded (used instead of mesh, landmarks, rig).
     """
     from .face.mesh import save_mesh
     from .face.rig import load_face
@@ -172,7 +298,7 @@ def pose(
             f"{output}: unknown output type {suffix!r}; use an image "
             f"({', '.join(IMAGE_SUFFIXES)}) or a mesh ({', '.join(MESH_SUFFIXES)})"
         )
-    face = load_face(mesh, landmarks, rig)
+    face = load_face(mesh, landmarks, rig) if face is None else face
     vertices = face.rig.deform_frame(v)
     if suffix in MESH_SUFFIXES:
         return save_mesh(face.mesh, output, vertices=vertices)

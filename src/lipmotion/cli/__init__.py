@@ -130,6 +130,39 @@ def _input_files(args: argparse.Namespace) -> list[str]:
     return found
 
 
+#: Library parameters whose flag has another name than the parameter (``parameter`` of
+#: :class:`~lipmotion.errors.LipmotionError`); the others are found by their argparse dest.
+PARAMETER_FLAGS: dict[str, str] = {
+    "window": "--no-window",
+    "max_clients": "--ws-max-clients",
+    "origins": "--ws-origin",
+    "vowels": "--vowel",
+}
+
+
+def _flag(parser: argparse.ArgumentParser, command: str, parameter: str) -> str | None:
+    """The running command's flag for a library parameter, or None when it has none."""
+    sub = next((a for a in parser._actions if isinstance(a, argparse._SubParsersAction)), None)
+    actions = sub.choices[command]._actions if sub is not None and command in sub.choices else []
+    for action in actions:
+        if action.dest == parameter and action.option_strings:
+            return "/".join(action.option_strings)
+    flag = PARAMETER_FLAGS.get(parameter)
+    return flag if flag and any(flag in a.option_strings for a in actions) else None
+
+
+def flag_message(exc: LipmotionError, flag: str | None) -> str:
+    """A library error in the CLI's words: its parameter's name at the start of the message
+    becomes the flag ("jobs 0: ..." -> "--jobs 0: ..."), or the flag follows in brackets."""
+    message, parameter = exc.message, exc.parameter
+    if not flag or not parameter:
+        return message
+    for lead in (f"{parameter} ", f"{parameter}:"):
+        if message.startswith(lead):
+            return flag + message[len(parameter):]
+    return f"{message} ({flag})"
+
+
 def _show_warning(command: str):
     """warnings.showwarning for the CLI: a LipmotionWarning is one ``warning:`` line."""
     import warnings
@@ -151,6 +184,7 @@ def main(argv: list[str] | None = None) -> int:
 
     command = "?"
     debug = False
+    parser = None
     old_handlers: dict = {}
     old_show = warnings.showwarning
     try:
@@ -175,7 +209,8 @@ def main(argv: list[str] | None = None) -> int:
     except LipmotionError as exc:
         if debug:
             raise
-        print(f"lipmotion {command}: error: {exc}", file=sys.stderr)
+        flag = _flag(parser, command, exc.parameter) if exc.parameter and parser else None
+        print(f"lipmotion {command}: error: {flag_message(exc, flag)}", file=sys.stderr)
         return 2 if isinstance(exc, UsageError) else 1
     except OSError as exc:  # a failure of the system that no reader or writer turned into one line
         if debug:

@@ -1,6 +1,6 @@
 """``lipmotion analyze INPUT -o track.csv``: speech -> muscle contractions, jaw angle, mouth measures.
 
-Calls :func:`lipmotion.mapping.lipsync` and writes the result with an
+Calls :func:`lipmotion.pipeline.lipsync` and writes the result with an
 exporter of :mod:`lipmotion.export`. The output format comes from ``-f`` or
 the output's suffix: a plain ``.csv`` or ``.json`` is the control track
 (``track-csv`` / ``track-json``: time, the 11 contractions by name,
@@ -17,7 +17,9 @@ from .common import (
     add_face_options,
     add_mapping_options,
     add_transcript_options,
+    face_of,
     fps_option,
+    mapping_of,
     report_alignment,
     transcript_of,
 )
@@ -42,9 +44,9 @@ def register(subparsers) -> None:
                    help='Rhubarb formats: the extended mouth shapes to use, any of "GHX" '
                    '(default "GHX", as Rhubarb; "" for none)')
     p.add_argument("--seed", type=int, default=0,
-                   help="ARKit formats: seeds the blinks and head motion (default 0)")
+                   help="ARKit and glTF: seeds the blinks and head motion (default 0)")
     p.add_argument("--still", action="store_true",
-                   help="ARKit formats: no blinks and no head rotation")
+                   help="ARKit and glTF: no blinks and no head rotation")
     add_face_options(p)
     add_mapping_options(p)
     add_transcript_options(p)
@@ -54,7 +56,7 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     from .. import export
     from ..controls import frame_times
-    from ..mapping import lipsync
+    from ..pipeline import lipsync
 
     fps = fps_option(args.fps)
     name = args.format or export.format_for_path(args.output)
@@ -64,15 +66,10 @@ def run(args: argparse.Namespace) -> int:
         if "extended_shapes" not in writer.option_names():
             raise LipmotionError(f"--extended-shapes applies to the Rhubarb formats, not {name}")
         options["extended_shapes"] = args.extended_shapes
-    result = lipsync(args.input, profile=args.profile, mode=args.mode, mesh=args.mesh,
-                     landmarks=args.landmarks, rig=args.rig, model=args.model,
-                     transcript=transcript_of(args), language=args.language)
-    if not args.still:
-        import dataclasses
-
-        from ..pipeline import speech_life
-
-        result = dataclasses.replace(result, life=speech_life(result.track, args.input, args.seed))
+    profile, model = mapping_of(args)
+    result = lipsync(args.input, profile=profile, mode=args.mode, model=model, face=face_of(args),
+                     transcript=transcript_of(args), language=args.language,
+                     life=not args.still, seed=args.seed)
     writer.with_options(**options).write(result, args.output)
     # the frame count for the formats with a frame grid (cue formats have none)
     frames = f"{frame_times(result.duration, fps).size} frames at {fps:g} frames/s, " if "fps" in options else ""

@@ -10,8 +10,11 @@ from .common import (
     add_face_options,
     add_mapping_options,
     add_transcript_options,
+    face_of,
     fps_option,
+    mapping_of,
     report_alignment,
+    size_option,
     transcript_of,
 )
 
@@ -46,12 +49,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..pipeline import animate, parse_size
+    from ..pipeline import animate
 
+    fps, size = fps_option(args.fps, MAX_VIDEO_FPS), size_option(args.size)
+    profile, model = mapping_of(args)
     info = animate(
-        args.input, args.output, mesh=args.mesh, landmarks=args.landmarks, rig=args.rig,
-        profile=args.profile, mode=args.mode, model=args.model,
-        fps=fps_option(args.fps, MAX_VIDEO_FPS), size=parse_size(args.size),
+        args.input, args.output, face=face_of(args), profile=profile, mode=args.mode, model=model,
+        fps=fps, size=size,
         quiet=args.quiet or not sys.stderr.isatty(), view=args.view, antialias=args.antialias,
         seed=args.seed, still=args.still, transcript=transcript_of(args), language=args.language,
     )

@@ -53,16 +53,35 @@ def report_alignment(alignment) -> None:
 def model_help(which: str = "for --mode") -> str:
     """--model's help; ``which``: which of a folder's files is read."""
     return ("the mapping's network: a model file, or a folder written by "
-            f"`tools/train_mapping.py --out-dir` (its file {which}); default: the shipped one")
+            f"`lipmotion train -o` (its file {which}); default: the shipped one")
 
 
-def add_mapping_options(p: argparse.ArgumentParser) -> None:
-    """--profile, --mode, --model: how speech maps to muscles."""
+def add_mapping_options(p: argparse.ArgumentParser, mode: bool = True,
+                        mode_help: str = "offline anticipates the sound (look-ahead); causal is "
+                        "live-style") -> None:
+    """--profile, --mode, --model: how speech maps to muscles (``mode`` False: no --mode, the
+    causal network, as live input has no future to look at)."""
     g = p.add_argument_group("mapping")
     g.add_argument("--profile", help="speaker profile from `lipmotion calibrate`")
-    g.add_argument("--mode", choices=("offline", "causal"), default="offline",
-                   help="offline anticipates the sound (look-ahead); causal is live-style")
-    g.add_argument("--model", metavar="PATH", help=model_help())
+    if mode:
+        g.add_argument("--mode", choices=("offline", "causal"), default="offline", help=mode_help)
+    g.add_argument("--model", metavar="PATH",
+                   help=model_help("for --mode" if mode else "for the causal mode"))
+
+
+def mapping_of(args: argparse.Namespace):
+    """The options' speaker profile and frame model, each read once: (Profile or None, FrameModel)."""
+    from ..mapping import as_model, load_profile
+
+    profile = load_profile(args.profile) if args.profile else None
+    return profile, as_model(args.model, getattr(args, "mode", "causal"))
+
+
+def face_of(args: argparse.Namespace):
+    """The options' face (--mesh, --landmarks, --rig; default the built-in head), loaded once."""
+    from ..face.rig import load_face
+
+    return load_face(args.mesh, args.landmarks, getattr(args, "rig", None))
 
 
 def fps_option(value, maximum: float = MAX_FPS) -> float:
@@ -71,3 +90,14 @@ def fps_option(value, maximum: float = MAX_FPS) -> float:
         return check_fps(value, maximum)
     except LipmotionError:
         raise LipmotionError(f"--fps {value:g}: use 1-{maximum:g} frames/s") from None
+
+
+def size_option(text: str, flag: str = "--size") -> tuple[int, int]:
+    """--size WIDTHxHEIGHT -> (width, height), 16-8192 pixels each; the error names the flag."""
+    try:
+        w, h = (int(v) for v in str(text).lower().split("x"))
+    except ValueError:
+        raise LipmotionError(f"{flag} {text!r}: write it as WIDTHxHEIGHT, e.g. 640x480") from None
+    if not (16 <= w <= 8192 and 16 <= h <= 8192):
+        raise LipmotionError(f"{flag} {text!r}: width and height must be 16-8192 pixels")
+    return w, h

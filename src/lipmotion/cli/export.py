@@ -1,4 +1,5 @@
-"""``lipmotion export INPUT -o anim.glb``: the face with one morph target per muscle, animated."""
+"""``lipmotion export INPUT -o anim.glb``: the face with one morph target per muscle, animated
+(:func:`lipmotion.pipeline.lipsync`, then the ``gltf`` exporter of :mod:`lipmotion.export`)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,9 @@ from .common import (
     add_face_options,
     add_mapping_options,
     add_transcript_options,
+    face_of,
     fps_option,
+    mapping_of,
     report_alignment,
     transcript_of,
 )
@@ -37,27 +40,22 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..export.gltf import export_gltf
-    from ..face.rig import load_face
-    from ..io import is_stream, require_file
-    from ..mapping import speech_to_track_aligned
+    from ..export import export
+    from ..io import is_stream
+    from ..pipeline import lipsync
 
     if not is_stream(args.output) and not str(args.output).lower().endswith(".glb"):
         raise LipmotionError(f"{args.output}: the glTF export writes binary glTF; name it .glb")
     fps = fps_option(args.fps)
-    require_file(args.input, "audio file")
-    face = load_face(args.mesh, args.landmarks, args.rig)
-    track, alignment = speech_to_track_aligned(args.input, args.profile, args.mode, args.model,
-                                               transcript_of(args), args.language)
-    track = track.resample(fps)
-    life = None
-    if not args.still:
-        from ..pipeline import speech_life
-
-        life = speech_life(track, args.input, args.seed)
-    export_gltf(face.rig, track, args.output, face, life)
-    n_targets = 13 + (len(face.shapes) if life is not None else 0)
+    profile, model = mapping_of(args)
+    result = lipsync(args.input, profile=profile, mode=args.mode, model=model, face=face_of(args),
+                     transcript=transcript_of(args), language=args.language,
+                     life=not args.still, seed=args.seed)
+    export(result, args.output, format="gltf", fps=fps)
+    face = result.face
+    n_targets = 13 + (len(face.shapes) if result.life is not None else 0)
+    n_keys = result.track.resample(fps).n_frames
     print(f"{args.output}: {face.mesh.n_vertices} vertices, {n_targets} morph targets, "
-          f"{track.n_frames} keys over {track.duration:.2f} s")
-    report_alignment(alignment)
+          f"{n_keys} keys over {result.duration:.2f} s")
+    report_alignment(result.alignment)
     return 0

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import add_face_options, model_help
+from .common import add_face_options, add_mapping_options, face_of, mapping_of, size_option
 
 
 def add_live_output_options(p: argparse.ArgumentParser) -> None:
@@ -45,8 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=float, help="stop after this many seconds")
     p.add_argument("--block", type=float, default=4.0, help="audio block, ms (default 4)")
     add_face_options(p)
-    p.add_argument("--profile", help="speaker profile from `lipmotion calibrate`")
-    p.add_argument("--model", metavar="PATH", help=model_help("for the causal mode"))
+    add_mapping_options(p, mode=False)
     add_live_output_options(p)
     p.set_defaults(func=run)
 
@@ -59,7 +58,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 def parse_outputs(args: argparse.Namespace) -> dict:
     """The window, OSC and WebSocket options as keyword arguments of run_live / run_play."""
     from ..live.osc import parse_host_port
-    from ..pipeline import parse_size
 
     osc = parse_host_port(args.osc) if args.osc else None
     ws = parse_host_port(args.ws, allow_any=True) if args.ws else None
@@ -68,7 +66,7 @@ def parse_outputs(args: argparse.Namespace) -> dict:
 
         raise LipmotionError(f"--ws-max-clients must be 1 or more, got {args.ws_max_clients}")
     ws_options = {"max_clients": args.ws_max_clients, "origins": args.ws_origin}
-    return dict(window=not args.no_window, osc=osc, ws=ws, size=parse_size(args.size), view=args.view,
+    return dict(window=not args.no_window, osc=osc, ws=ws, size=size_option(args.size), view=args.view,
                 ws_options=ws_options, life=not args.still, seed=args.seed)
 
 
@@ -82,12 +80,6 @@ def status_printer(args: argparse.Namespace):
     return report
 
 
-def load_face_from(args: argparse.Namespace):
-    from ..face.rig import load_face
-
-    return load_face(args.mesh, args.landmarks, args.rig)
-
-
 def run(args: argparse.Namespace) -> int:
     from ..errors import LipmotionError
     from ..live.app import check_duration, run_live
@@ -99,10 +91,11 @@ def run(args: argparse.Namespace) -> int:
     from ..live.sources import input_device
 
     input_device(args.device)  # a missing or unknown device fails before the face is built
-    face = load_face_from(args)
-    summary = run_live(args.device, face, args.profile, duration=args.duration,
+    profile, model = mapping_of(args)
+    face = face_of(args)
+    summary = run_live(args.device, face, profile, duration=args.duration,
                        block_seconds=args.block / 1000.0, status=status_printer(args),
-                       model=args.model, **outputs)
+                       model=model, **outputs)
     print(summary.describe())
     return 0
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from .common import add_face_options, model_help
-from .live import add_live_output_options, load_face_from, parse_outputs, status_printer
+from .common import add_face_options, add_mapping_options, face_of, mapping_of
+from .live import add_live_output_options, parse_outputs, status_printer
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,12 +19,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("input", help="audio file (WAV, FLAC, OGG, ...)")
     p.add_argument("--device", help="output device: number or part of the name (see `lipmotion devices`)")
     add_face_options(p)
-    g = p.add_argument_group("mapping")
-    g.add_argument("--profile", help="speaker profile from `lipmotion calibrate`")
-    g.add_argument("--mode", choices=("offline", "causal"), default="offline",
-                   help="offline anticipates the sound (default; the file is read ahead); "
-                   "causal shows what live mode would")
-    g.add_argument("--model", metavar="PATH", help=model_help())
+    add_mapping_options(p, mode_help="offline anticipates the sound (default; the file is read "
+                        "ahead); causal shows what live mode would")
     add_live_output_options(p)
     p.set_defaults(func=run)
 
@@ -37,8 +33,9 @@ def run(args: argparse.Namespace) -> int:
     outputs = parse_outputs(args)
     info(args.input)  # a bad file or device fails before the face is built
     output_device(args.device)
-    face = load_face_from(args)
-    summary = run_play(args.input, face, args.profile, mode=args.mode, device=args.device,
-                       status=status_printer(args), model=args.model, **outputs)
+    profile, model = mapping_of(args)
+    face = face_of(args)
+    summary = run_play(args.input, face, profile, mode=args.mode, device=args.device,
+                       status=status_printer(args), model=model, **outputs)
     print(summary.describe())
     return 0

@@ -5,7 +5,13 @@ from __future__ import annotations
 import argparse
 
 from ..errors import LipmotionError
-from .common import add_mapping_options, add_transcript_options, report_alignment, transcript_of
+from .common import (
+    add_mapping_options,
+    add_transcript_options,
+    mapping_of,
+    report_alignment,
+    transcript_of,
+)
 
 SUFFIXES = (".png", ".pdf", ".svg")
 
@@ -27,14 +33,15 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..audio import load
     from ..features import analyze
-    from ..mapping import speech_to_track_aligned
+    from ..pipeline import speech_to_track_aligned
     from ..plot import plot_pipeline
 
     if not str(args.output).lower().endswith(SUFFIXES):
         raise LipmotionError(f"{args.output}: unknown image type; use {', '.join(SUFFIXES)}")
+    profile, model = mapping_of(args)
     audio = load(args.input)
     features = analyze(audio)
-    track, alignment = speech_to_track_aligned(audio, args.profile, args.mode, args.model,
+    track, alignment = speech_to_track_aligned(audio, profile, args.mode, model,
                                                transcript_of(args), args.language)
     plot_pipeline(audio, features, track, args.output)
     print(f"{args.output}: {audio.duration:.2f} s of speech, {features.n_frames} frames")

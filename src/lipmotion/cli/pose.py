@@ -6,7 +6,7 @@ import argparse
 
 from ..controls import CONTROL_NAMES
 from ..errors import UsageError
-from .common import add_face_options
+from .common import add_face_options, face_of, size_option
 
 
 def parse_setting(text: str) -> tuple[str, float]:
@@ -39,13 +39,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..pipeline import IMAGE_SUFFIXES, parse_size, pose
+    from ..pipeline import IMAGE_SUFFIXES, pose
 
     values = dict(parse_setting(s) for s in args.set)
     options = {}
     if str(args.output).lower().endswith(IMAGE_SUFFIXES):
-        options = {"size": parse_size(args.size), "view": args.view}
-    pose(values, args.output, mesh=args.mesh, landmarks=args.landmarks, rig=args.rig, **options)
+        options = {"size": size_option(args.size), "view": args.view}
+    pose(values, args.output, face=face_of(args), **options)
     shown = ", ".join(f"{k}={v:g}" for k, v in values.items()) or "rest"
     print(f"{args.output}: {shown}")
     return 0

@@ -17,6 +17,8 @@ Formats (:data:`EXPORTERS`, by name):
   (:mod:`lipmotion.export.arkit`); option ``fps``.
 * ``track-csv``, ``track-json``: the control track itself
   (:mod:`lipmotion.export.track`); option ``fps``.
+* ``gltf`` (``.glb``): the face with a morph target per muscle and the animation
+  (:mod:`lipmotion.export.gltf`; the result must hold its face); option ``fps``.
 
 A format is chosen by name or by the output's suffix (:func:`format_for_path`):
 the longest matching suffix wins (``.visemes.json`` before ``.json``), then the
@@ -33,6 +35,7 @@ import os
 from pathlib import Path
 
 from ..errors import LipmotionError, UsageError
+from ..result import LipSyncResult
 from .arkit import (
     ARKIT_NAMES,
     LIVE_LINK_FACE_HEADER,
@@ -40,7 +43,8 @@ from .arkit import (
     ArkitJsonExporter,
     arkit_weights,
 )
-from .base import Exporter, LipState, LipSyncResult
+from .base import Exporter, LipState
+from .gltf import GltfExporter
 from .rhubarb import (
     RHUBARB_EXPORTERS,
     MohoDatExporter,
@@ -61,6 +65,7 @@ __all__ = [
     "ArkitCsvExporter",
     "ArkitJsonExporter",
     "Exporter",
+    "GltfExporter",
     "LipState",
     "LipSyncResult",
     "MohoDatExporter",
@@ -96,7 +101,7 @@ def register(exporter: Exporter, replace: bool = False) -> Exporter:
 
 
 for _exporter in (*RHUBARB_EXPORTERS, VisemesJsonExporter(), ArkitCsvExporter(), ArkitJsonExporter(),
-                  *TRACK_EXPORTERS):
+                  *TRACK_EXPORTERS, GltfExporter()):
     register(_exporter)
 
 
@@ -143,15 +148,13 @@ def format_for_path(path: str | os.PathLike) -> str:
             best.append(name)
     if not best:
         raise LipmotionError(
-            f"{path}: cannot tell the output format from the file name; "
-            f"name one (-f/--format): {_known()}"
-        )
+            f"{path}: cannot tell the output format from the file name; name one of: {_known()}",
+            parameter="format")
     if len(best) > 1:
         suffix = file_name[-best_key[0]:]
         raise LipmotionError(
-            f"{path}: the suffix {suffix} fits several formats ({', '.join(best)}); "
-            "name one with -f/--format"
-        )
+            f"{path}: the suffix {suffix} fits several formats ({', '.join(best)}); name one",
+            parameter="format")
     return best[0]
 
 

@@ -82,7 +82,8 @@ from ..controls import MUSCLE_NAMES, ControlTrack
 from ..errors import LipmotionError
 from ..face.measures import MouthTrack
 from ..mapping.articulation import COEFFICIENTS, LABIODENTAL_LEVATOR
-from .base import Exporter, LipState, LipSyncResult, json_document, output_times
+from ..result import LipSyncResult
+from .base import Exporter, LipState, json_document, output_times
 
 #: The 52 ARKit blendshapes (camelCase, as ARKit), in Live Link Face's column order.
 ARKIT_NAMES: tuple[str, ...] = (

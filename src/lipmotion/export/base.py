@@ -1,9 +1,9 @@
-"""The one exporter interface, the result it writes, and the lip state it reads.
+"""The one exporter interface and the lip state it reads.
 
 Every output format of lipmotion (Rhubarb mouth cues, visemes, ARKit weights,
 the control track itself) is an :class:`Exporter`: an object with a ``name``
 (``"rhubarb-tsv"``), the file ``suffixes`` it is chosen for, and
-``write(result, path)``, which writes one :class:`LipSyncResult` to one file
+``write(result, path)``, which writes one :class:`~lipmotion.result.LipSyncResult` to one file
 atomically (a temporary file beside ``path``, renamed on success). Options of a
 format (Rhubarb's extended shapes, the Moho frame rate, an output frame rate)
 are fields of the exporter, a frozen dataclass, so a configured exporter is
@@ -33,57 +33,7 @@ from ..controls import MUSCLE_NAMES, ControlTrack, check_fps, frame_times
 from ..errors import LipmotionError
 from ..face.measures import MouthTrack
 from ..io import atomic_output
-
-
-@dataclass(frozen=True)
-class LipSyncResult:
-    """Everything an exporter may need about one analysed recording.
-
-    Attributes
-    ----------
-    track : ControlTrack
-        The muscle contractions and jaw angle over time (the mapping's output).
-    mouth : MouthTrack or None
-        Mouth measures of the face driven by ``track`` (``face.rig.mouth_track``).
-        Mouth cues and visemes need it; ARKit weights use it for ``mouthClose``
-        when present.
-    sound_file : str
-        Path of the analysed recording as the user gave it ("" when there is
-        none, e.g. a microphone); Rhubarb's formats write its absolute form.
-    duration : float or None
-        Length of the recording in seconds; None takes ``track.duration``.
-    life : LifeTrack or None
-        Blinks and head motion (:func:`lipmotion.face.life.life_track`), for the
-        formats that carry them (ARKit's eye blinks and head angles); None: none.
-    alignment : TranscriptAlignment or None
-        With a transcript (:mod:`lipmotion.transcript`): the aligned phones, the method and
-        where the audio-only mapping was used; the Rhubarb cues read the phones. None: the
-        audio-only mapping.
-    """
-
-    track: ControlTrack
-    mouth: MouthTrack | None = None
-    sound_file: str = ""
-    duration: float | None = None
-    life: object | None = None
-    alignment: object | None = None
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.track, ControlTrack):
-            raise TypeError("LipSyncResult.track must be a ControlTrack")
-        if self.mouth is not None and not isinstance(self.mouth, MouthTrack):
-            raise TypeError("LipSyncResult.mouth must be a MouthTrack or None")
-        duration = self.track.duration if self.duration is None else self.duration
-        duration = float(duration)
-        if not np.isfinite(duration) or duration < 0:
-            raise LipmotionError(f"the recording's duration must be >= 0 seconds, got {duration}")
-        object.__setattr__(self, "duration", duration)
-        object.__setattr__(self, "sound_file", os.fspath(self.sound_file or ""))
-
-    def absolute_sound_file(self) -> str:
-        """The sound file's absolute path (not resolved, like std::filesystem::absolute)."""
-        return str(Path(self.sound_file).absolute()) if self.sound_file else ""
-
+from ..result import LipSyncResult
 
 #: Contraction and jaw angle (degrees) below which the face is idle (at or returning to rest).
 ACTIVE_CONTRACTION: float = 0.1

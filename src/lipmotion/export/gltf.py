@@ -15,6 +15,9 @@ Layout: one scene, one node, one mesh with POSITION, NORMAL, COLOR_0 (when the
 mesh has vertex colours) and 13 morph targets (POSITION displacements), one
 animation with a LINEAR sampler over the whole clip driving the node's
 ``weights``.
+
+:class:`GltfExporter` (format ``gltf``, ``.glb``) writes a :class:`~lipmotion.result.LipSyncResult`
+that holds its face (:func:`lipmotion.pipeline.lipsync` keeps it), like every other format.
 """
 
 from __future__ import annotations
@@ -23,12 +26,17 @@ import json
 import os
 import struct
 from dataclasses import dataclass
+from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
-from ..controls import MUSCLE_NAMES, ControlTrack
+from ..controls import MUSCLE_NAMES, ControlTrack, check_fps
+from ..errors import LipmotionError
 from ..face.mesh import Mesh
 from ..io import atomic_output
+from ..result import LipSyncResult
+from .base import Exporter
 
 #: Names of the two jaw morph targets (weights sin(theta), 1 - cos(theta)).
 JAW_TARGET_NAMES: tuple[str, str] = ("jaw_rotation_sin", "jaw_rotation_versin")
@@ -216,8 +224,6 @@ def rig_animation(rig, track: ControlTrack, face=None, life=None) -> MorphAnimat
         Blinks and head motion (:func:`lipmotion.face.life.life_track`).
     """
     if track.n_frames == 0:
-        from ..errors import LipmotionError
-
         raise LipmotionError("the control track has no frames; nothing to animate")
     mesh = rig.mesh
     if getattr(rig, "rest_closure", 0.0) > 0:  # a mouth open at rest: the base is the closed rest
@@ -260,3 +266,32 @@ def export_gltf(rig, track: ControlTrack, path: str | os.PathLike, face=None, li
     blinks and the head's rotation (see :func:`rig_animation`).
     """
     write_glb(rig_animation(rig, track, face, life), path)
+
+
+@dataclass(frozen=True)
+class GltfExporter(Exporter):
+    """glTF 2.0 binary: the result's face, 13 morph targets (the muscles and the jaw) and their
+    animation; with the result's ``life``, the blinks and the head's rotation too.
+
+    ``fps``: animation keys per second on :func:`lipmotion.controls.frame_times`' grid (None:
+    the track's own frames).
+    """
+
+    fps: float | None = 30.0
+
+    name: ClassVar[str] = "gltf"
+    suffixes: ClassVar[tuple[str, ...]] = (".glb",)
+    description: ClassVar[str] = "glTF 2.0 binary: the face, a morph target per muscle, the animation"
+
+    def __post_init__(self) -> None:
+        if self.fps is not None:
+            object.__setattr__(self, "fps", check_fps(self.fps))
+
+    def write(self, result: LipSyncResult, path: str | os.PathLike) -> Path:
+        face = result.face
+        if face is None:
+            raise LipmotionError("the glTF export needs the face the track drove; build the "
+                                 "result with lipmotion.lipsync(), or give LipSyncResult a face")
+        track = result.track.resample(self.fps) if self.fps else result.track
+        write_glb(rig_animation(face.rig, track, face, result.life), path)
+        return Path(path)

@@ -114,7 +114,8 @@ from typing import ClassVar, NamedTuple
 import numpy as np
 
 from ..errors import LipmotionError
-from .base import Exporter, LipState, LipSyncResult, require_mouth
+from ..result import LipSyncResult
+from .base import Exporter, LipState, require_mouth
 
 #: Rhubarb's mouth shapes, in its enum order.
 SHAPES: tuple[str, ...] = ("A", "B", "C", "D", "E", "F", "G", "H", "X")

@@ -36,7 +36,8 @@ import numpy as np
 
 from ..controls import JAW_ANGLE, MUSCLE_NAMES
 from ..io import atomic_output
-from .base import Exporter, LipSyncResult, output_times
+from ..result import LipSyncResult
+from .base import Exporter, output_times
 
 MOUTH_COLUMNS: tuple[str, ...] = ("lip_gap", "mouth_width", "lip_protrusion")
 TRACK_COLUMNS: tuple[str, ...] = ("time",) + MUSCLE_NAMES + (JAW_ANGLE,) + MOUTH_COLUMNS

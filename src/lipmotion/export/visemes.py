@@ -62,12 +62,12 @@ from typing import ClassVar
 
 import numpy as np
 
+from ..result import LipSyncResult
 from .base import (
     ACTIVE_CONTRACTION,  # the contraction and jaw angle (degrees) of a fully active face
     ACTIVE_JAW_DEG,
     Exporter,
     LipState,
-    LipSyncResult,
     json_document,
     output_times,
     require_mouth,

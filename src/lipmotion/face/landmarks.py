@@ -330,7 +330,7 @@ def find_landmarks(
     from scipy.sparse.csgraph import dijkstra
 
     hint = (
-        "pass --landmarks FILE (JSON: {\"landmarks\": {\"mouth_corner_right\": vertex index, ...}}, "
+        "give a landmark file (JSON: {\"landmarks\": {\"mouth_corner_right\": vertex index, ...}}, "
         "see the lipmotion.face.landmarks docs)"
     )
     src = mesh.name
@@ -357,7 +357,7 @@ def find_landmarks(
     if not candidates:
         raise LipmotionError(
             f"{src}: could not find the mouth (landmarks 'mouth_corner_left'/'mouth_corner_right'): "
-            f"no open mouth slit facing forward near the midline; {hint}"
+            f"no open mouth slit facing forward near the midline; {hint}", parameter="landmarks"
         )
     loop = max(candidates, key=lambda lp: local[lp, 2].mean())
 
@@ -366,7 +366,7 @@ def find_landmarks(
     corner_r, corner_l = int(loop[i_right]), int(loop[i_left])
     width = float(np.linalg.norm(vertices[corner_l] - vertices[corner_r]))
     if width <= 0:
-        raise LipmotionError(f"{src}: the mouth slit has no width ('mouth_corner_left'); {hint}")
+        raise LipmotionError(f"{src}: the mouth slit has no width ('mouth_corner_left'); {hint}", parameter="landmarks")
     centre_x = 0.5 * (local[corner_l, 0] + local[corner_r, 0])
 
     # 3. inner lip midpoints
@@ -391,7 +391,7 @@ def find_landmarks(
         h = sign * local[near, 1]  # height into the lip
         edge = near[h <= h.min() + 0.005 * width]
         if edge.size == 0:  # pragma: no cover - near always holds start
-            raise LipmotionError(f"{src}: could not find landmark {name!r}; {hint}")
+            raise LipmotionError(f"{src}: could not find landmark {name!r}; {hint}", parameter="landmarks")
         return int(edge[np.argmax(local[edge, 2])])
 
     upper_inner = inner_point(upper_arc, +1.0, "upper_lip_inner")
@@ -409,7 +409,7 @@ def find_landmarks(
         if idx.size == 0:
             raise LipmotionError(
                 f"{src}: could not find landmark {name!r} (no surface on the midline "
-                f"{'above' if direction > 0 else 'below'} the mouth); {hint}"
+                f"{'above' if direction > 0 else 'below'} the mouth); {hint}", parameter="landmarks"
             )
         idx = idx[np.argsort(direction * (y_prof[idx] - from_y))]
         return int(profile[idx[_first_peak(score[profile[idx]], drop)]])
@@ -422,7 +422,7 @@ def find_landmarks(
     if local[nose, 2] <= local[upper_outer, 2]:
         raise LipmotionError(
             f"{src}: could not find landmark 'nose_tip' (nothing in front of the upper lip "
-            f"above the mouth); {hint}"
+            f"above the mouth); {hint}", parameter="landmarks"
         )
     indices = {
         "mouth_corner_right": corner_r,

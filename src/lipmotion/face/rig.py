@@ -792,7 +792,7 @@ def _builtin_head():
         from .head import build_head
     except ImportError as exc:  # the head module is optional at import time
         raise LipmotionError(
-            f"the built-in head is not available ({exc}); pass a face mesh with --mesh FILE"
+            f"the built-in head is not available ({exc}); give a face mesh", parameter="mesh"
         ) from None
     return build_head()
 

@@ -169,9 +169,11 @@ def run_live(device: int | str | None = None, face=None, profile=None, *, window
     -------
     LiveSummary
     """
-    from ..mapping import as_model
+    from ..mapping import as_model, as_profile
 
-    model = as_model(model, "causal")  # a bad model file fails before any window or device opens
+    # a bad length, model or profile file fails before any window or device opens
+    check_duration(duration)
+    model, profile = as_model(model, "causal"), as_profile(profile)
     if face is None:
         from ..face.rig import load_face
 
@@ -250,10 +252,11 @@ def run_play(path: str | os.PathLike, face=None, profile=None, *, mode: str = "o
     -------
     PlaySummary
     """
-    from ..mapping import as_model
+    from ..mapping import as_model, as_profile
     from .playback import FilePlayer
 
-    model = as_model(model, mode)  # a bad model file fails before any window or device opens
+    # a bad model or profile file fails before any window or device opens
+    model, profile = as_model(model, mode), as_profile(profile)
     if face is None:
         from ..face.rig import load_face
 
@@ -315,8 +318,10 @@ def _close_outputs(win, sinks) -> None:
 
 
 def check_duration(value: float | None) -> float | None:
+    """A run's length in seconds: positive, or None (until stopped)."""
     if value is not None and not value > 0:
-        raise LipmotionError(f"--duration must be positive, got {value}")
+        raise LipmotionError(f"duration {value:g}: use a positive number of seconds",
+                             parameter="duration")
     return value
 
 

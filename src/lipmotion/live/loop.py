@@ -178,7 +178,7 @@ class LivePipeline:
     ----------
     face : lipmotion.face.rig.Face
         The face (its rig gives the mouth measures).
-    profile : Profile, path or None
+    profile : Profile or None
         Speaker profile for the mapping.
     mode : {"causal", "offline"}
         Mapping mode (``causal`` for live input).
@@ -387,7 +387,7 @@ class LiveLoop:
         Anything with ``rate``, ``block_seconds``, ``stats``, ``start()``,
         ``read(timeout)``, ``finished`` and ``stop()``.
     face : Face
-    profile : Profile, path or None
+    profile : Profile or None
     mode : {"causal", "offline"}
     sinks : iterable
         Objects with ``send(frame, arkit_names)``, fed by a :class:`FrameHub`.
@@ -524,7 +524,7 @@ class LiveLoop:
         if not self._warned_silence and now - self._last_sound > STALL_SECONDS:
             self._warned_silence = True
             self._warn(f"the audio input has delivered only silence for {STALL_SECONDS:g} s: "
-                       "check that the right device is chosen (--device), that it is not muted, "
+                       "check that the right input device is chosen, that it is not muted, "
                        "and, with a virtual microphone, that something plays into its sink")
 
     def _run(self) -> None:

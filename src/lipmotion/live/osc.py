@@ -109,8 +109,8 @@ class VmcSender:
         try:
             import pythonosc  # noqa: F401  (the encoder needs it)
         except ImportError:
-            raise LipmotionError(
-                "--osc needs the python-osc package; run: pip install 'lipmotion[live]'") from None
+            raise LipmotionError("VMC output needs the python-osc package; run: pip install "
+                                 "'lipmotion[live]'", parameter="osc") from None
         self.host, self.port = host, int(port)
         try:
             info = socket.getaddrinfo(host, self.port, type=socket.SOCK_DGRAM)[0]

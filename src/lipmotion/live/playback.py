@@ -301,7 +301,7 @@ class FilePlayer:
             self.stop()
             raise LipmotionError(
                 f"could not open audio output {self.device.index} {self.device.name!r} at "
-                f"{self.rate} Hz ({exc}); pick another with --device (see 'lipmotion devices')"
+                f"{self.rate} Hz ({exc}); pick another device", parameter="device"
             ) from None
         presenter = threading.Thread(target=self._present, name="lipmotion-present", daemon=True)
         presenter.start()

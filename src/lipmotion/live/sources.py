@@ -343,7 +343,7 @@ class MicrophoneSource:
             self._stream = None
             raise LipmotionError(
                 f"could not open audio input {self.device.index} {self.device.name!r} at "
-                f"{self.rate} Hz ({exc}); pick another with --device (see 'lipmotion devices')"
+                f"{self.rate} Hz ({exc}); pick another device", parameter="device"
             ) from None
         return self
 

@@ -99,7 +99,8 @@ class FrameServer:
             from websockets.asyncio.server import serve  # noqa: F401  (websockets >= 13)
         except ImportError:
             raise LipmotionError(
-                "--ws needs the websockets package (13 or later); run: pip install 'lipmotion[live]'"
+                "the WebSocket output needs the websockets package (13 or later); run: "
+                "pip install 'lipmotion[live]'", parameter="ws"
             ) from None
         if not 0 <= int(port) <= 65535:
             raise LipmotionError(f"WebSocket port must be 0-65535, got {port}")
@@ -109,7 +110,8 @@ class FrameServer:
         self.write_limit = int(write_limit)
         self.max_message = int(max_message)
         if int(max_clients) < 1:
-            raise LipmotionError(f"--ws-max-clients must be 1 or more, got {max_clients}")
+            raise LipmotionError(f"max_clients {max_clients}: serve 1 client or more",
+                                 parameter="max_clients")
         self.max_clients = int(max_clients)
         self.origins = None if origins is None else tuple(origins)
         self.refused = 0
@@ -131,7 +133,7 @@ class FrameServer:
         """The opening handshake's gate: the client cap and the Origin allow-list."""
         if not origin_allowed(request.headers.get("Origin"), self.origins):
             self.refused += 1
-            return connection.respond(http.HTTPStatus.FORBIDDEN, "origin not allowed (--ws-origin)\n")
+            return connection.respond(http.HTTPStatus.FORBIDDEN, "origin not allowed\n")
         if len(self._clients) + self._pending >= self.max_clients:
             self.refused += 1
             return connection.respond(http.HTTPStatus.SERVICE_UNAVAILABLE,
@@ -188,7 +190,7 @@ class FrameServer:
         except OSError as exc:
             self._error = LipmotionError(
                 f"cannot serve WebSocket on {self.host}:{self.port} ({exc.strerror or exc}); "
-                "pick another port with --ws")
+                "pick another port", parameter="ws")
             self._ready.set()
             return
         sock = next(iter(self._server.sockets))

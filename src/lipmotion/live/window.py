@@ -12,7 +12,7 @@ xruns: rasterised by Pillow into a texture only when it changes) and swaps.
 caps the frame rate.
 
 Needs a display: ``DISPLAY`` (X11, e.g. Xvfb on a server) or Wayland. Without
-one the error says to use ``--no-window``.
+one the error says to run without the window (``--no-window``).
 """
 
 from __future__ import annotations
@@ -121,8 +121,8 @@ def _glfw():
         import glfw
     except ImportError:
         raise LipmotionError(
-            "the live window needs the glfw package; run: pip install 'lipmotion[live]' "
-            "(or use --no-window)") from None
+            "the live window needs the glfw package; run: pip install 'lipmotion[live]', or "
+            "run without the window", parameter="window") from None
     return glfw
 
 
@@ -154,11 +154,12 @@ class LiveWindow:
 
         glfw = _glfw()
         if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) and os.name == "posix":
-            raise LipmotionError("no display to open a window on (DISPLAY is not set); "
-                                 "use --no-window, or start Xvfb and set DISPLAY")
+            raise LipmotionError("no display to open a window on (DISPLAY is not set); run "
+                                 "without the window, or start Xvfb and set DISPLAY",
+                                 parameter="window")
         if not glfw.init():
             raise LipmotionError("could not open a window (glfw found no usable display); "
-                                 "use --no-window, or check DISPLAY")
+                                 "run without the window, or check DISPLAY", parameter="window")
         self.face = face
         self.window = None
         for msaa in (int(samples), 0) if samples else (0,):
@@ -175,7 +176,7 @@ class LiveWindow:
         if not self.window:
             glfw.terminate()
             raise LipmotionError("could not create an OpenGL 3.3 window; update the graphics "
-                                 "driver (Mesa) or use --no-window")
+                                 "driver (Mesa) or run without the window", parameter="window")
         glfw.make_context_current(self.window)
         glfw.swap_interval(0)  # the display loop paces itself
         self.renderer = Renderer(face.mesh, face.landmarks, size=tuple(size), window=self.window,

@@ -111,7 +111,8 @@ def calibrate(vowels: Mapping[str, Iterable | str | os.PathLike], name: str = ""
     """
     model = model or default_model()
     if not vowels:
-        raise LipmotionError("calibration needs at least one vowel recording (e.g. --vowel a=a.wav)")
+        raise LipmotionError("calibration needs at least one vowel recording (e.g. a=a.wav)",
+                             parameter="vowels")
     stats: dict[str, list[dict]] = {}
     for v, sources in vowels.items():
         if v not in VOWELS:
@@ -156,7 +157,7 @@ def record_vowels(vowels: Iterable[str] = tuple(VOWELS), seconds: float = 2.0,
     except (ImportError, OSError) as exc:
         raise LipmotionError(
             f"microphone calibration needs the sounddevice package and PortAudio ({exc}); "
-            "pip install sounddevice, or pass recordings with --vowel a=a.wav") from None
+            "pip install sounddevice, or give vowel recordings", parameter="vowels") from None
     from ..audio import ANALYSIS_RATE, Audio
 
     out = {}

@@ -46,7 +46,6 @@ final, ``flush()`` -> the rest); :func:`map_features` runs it over a whole
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,11 +61,11 @@ from .model import (
     FrameModel,
     LevelParams,
     LevelTracker,
-    as_model,
     frame_inputs,
+    model_or_default,
     stack_context,
 )
-from .profile import Profile, as_profile
+from .profile import Profile
 
 MODES = ("offline", "causal")
 
@@ -122,13 +121,14 @@ class Mapper:
 
     Parameters
     ----------
-    profile : Profile, path or None
-        Speaker profile (None: the default mapping for an unknown speaker).
+    profile : Profile or None
+        Speaker profile (:func:`~lipmotion.mapping.profile.load_profile`; None: the default
+        mapping for an unknown speaker).
     mode : {"offline", "causal"}
-    model : FrameModel, path or None
-        A model, a model file or a folder of them (:func:`~lipmotion.mapping.model.load_model`,
-        e.g. from ``tools/train_mapping.py --corpus DIR --out-dir OUT``); None: the shipped model
-        of ``mode`` (:func:`~lipmotion.mapping.model.default_model`).
+    model : FrameModel or None
+        A model read with :func:`~lipmotion.mapping.model.load_model` (e.g. from
+        ``lipmotion train --corpus DIR -o OUT``); None: the shipped model of ``mode``
+        (:func:`~lipmotion.mapping.model.default_model`).
     speech_start_frame : int
         Frames before this one (counted from the first frame pushed) do not move the mouth
         (:func:`first_speech_frame`, which :func:`map_features` sets in offline mode); 0, the
@@ -146,8 +146,8 @@ class Mapper:
     same frames as :func:`map_features`.
     """
 
-    def __init__(self, profile: Profile | str | None = None, mode: str = "offline",
-                 model: FrameModel | str | os.PathLike | None = None, speech_start_frame: int = 0,
+    def __init__(self, profile: Profile | None = None, mode: str = "offline",
+                 model: FrameModel | None = None, speech_start_frame: int = 0,
                  gate: SpeechGate = DEFAULT_GATE):
         if mode not in MODES:
             raise LipmotionError(f"unknown mapping mode {mode!r}; use offline or causal")
@@ -156,8 +156,11 @@ class Mapper:
         self.speech_start_frame = int(speech_start_frame)
         self.mode = mode
         self.gate = gate
-        self.model = as_model(model, mode)
-        self.profile = as_profile(profile) or Profile()
+        self.model = model_or_default(model, mode)
+        if profile is not None and not isinstance(profile, Profile):
+            raise TypeError(f"expected a Profile or None, got {type(profile).__name__}; "
+                            "read a profile file with lipmotion.mapping.load_profile(path)")
+        self.profile = profile or Profile()
         m, p = self.model, self.profile
         fr = m.frame_rate
         level = LevelParams(**(m.dynamics.get("level", {}) or {}))
@@ -374,8 +377,8 @@ def anticipation_frames(dynamics: dict) -> np.ndarray:
     return lead
 
 
-def map_features(features: Features, profile: Profile | str | None = None,
-                 mode: str = "offline", model: FrameModel | str | os.PathLike | None = None,
+def map_features(features: Features, profile: Profile | None = None,
+                 mode: str = "offline", model: FrameModel | None = None,
                  gate: SpeechGate = DEFAULT_GATE, block_frames: int = MAP_BLOCK_FRAMES
                  ) -> ControlTrack:
     """V = f(c, l) over a whole recording: features -> control track.
@@ -384,17 +387,18 @@ def map_features(features: Features, profile: Profile | str | None = None,
     ----------
     features : Features
         From :func:`lipmotion.features.analyze` (11,025 Hz, 100 frames/s, order 12).
-    profile : Profile, path or None
-        Speaker profile; None for the default mapping (any speaker, any language).
+    profile : Profile or None
+        Speaker profile (:func:`~lipmotion.mapping.profile.load_profile`); None for the default
+        mapping (any speaker, any language).
     mode : {"offline", "causal"}
         ``offline`` anticipates (look-ahead 91.6 ms: its network sees 6 frames of the future),
         and frames before the recording's first speech (:func:`first_speech_frame`: a breath
         before the first word) leave the mouth at rest; ``causal`` has 41.6 ms latency and maps
         every frame as it would live.
-    model : FrameModel, path or None
-        A model, a model file or a folder of them (:func:`~lipmotion.mapping.model.load_model`,
-        e.g. from ``tools/train_mapping.py --corpus DIR --out-dir OUT``); None: the shipped model
-        of ``mode`` (:func:`~lipmotion.mapping.model.default_model`).
+    model : FrameModel or None
+        A model read with :func:`~lipmotion.mapping.model.load_model` (e.g. from
+        ``lipmotion train --corpus DIR -o OUT``); None: the shipped model of ``mode``
+        (:func:`~lipmotion.mapping.model.default_model`).
     gate : SpeechGate
         The click and breath rules (default :data:`DEFAULT_GATE`).
     block_frames : int

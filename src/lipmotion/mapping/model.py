@@ -417,8 +417,8 @@ def load_model(path: str | os.PathLike, mode: str = "offline") -> FrameModel:
         folder, p = p, p / MODEL_FILES[mode]
         if not p.is_file():
             raise LipmotionError(
-                f"{folder}: holds no {MODEL_FILES[mode]} (the {mode} mode's network); train it with "
-                f"tools/train_mapping.py --mode {mode} --out-dir {folder}, or give the model file")
+                f"{folder}: holds no {MODEL_FILES[mode]} (the {mode} mode's network); train that "
+                "mode's network into the folder, or give the model file", parameter="model")
     elif not p.exists():
         raise LipmotionError(f"{p}: no such model; give a model file or folder written by "
                              "tools/train_mapping.py")
@@ -437,6 +437,17 @@ def as_model(model: FrameModel | str | os.PathLike | None, mode: str = "offline"
     if isinstance(model, FrameModel):
         return model
     return load_model(model, mode)
+
+
+def model_or_default(model: FrameModel | None, mode: str = "offline") -> FrameModel:
+    """``model``, or the shipped model of ``mode`` when None. Paths are not read here: the
+    caller loads a model file once (:func:`as_model`, :func:`load_model`) and passes it down."""
+    if model is None:
+        return default_model(mode)
+    if not isinstance(model, FrameModel):
+        raise TypeError(f"expected a FrameModel or None, got {type(model).__name__}; "
+                        "read a model file with lipmotion.mapping.load_model(path)")
+    return model
 
 
 def frame_inputs(loudness: np.ndarray, relative: np.ndarray, lpcc: np.ndarray,

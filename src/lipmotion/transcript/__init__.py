@@ -1,6 +1,6 @@
 """Transcript-aided lip sync: when the words are known, the phones drive the muscles.
 
-    from lipmotion.mapping import lipsync
+    from lipmotion.pipeline import lipsync
     result = lipsync("line.wav", transcript="Bob bought a pumpkin pie.")          # US English
     result = lipsync("zeile.wav", transcript=Path("zeile.txt"), language="de")    # by DTW
     result.alignment.method        # "pocketsphinx" or "dtw"

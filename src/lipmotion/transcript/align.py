@@ -287,11 +287,11 @@ def _dtw_inputs(features, speech: np.ndarray, model=None) -> np.ndarray:
     :data:`DTW_ART_WEIGHT`, beside the z-scored LPC cepstrum (12) weighted
     :data:`DTW_CEPSTRUM_WEIGHT`; z-scores over the speech frames."""
     from ..mapping.mapper import model_inputs
-    from ..mapping.model import as_model
+    from ..mapping.model import model_or_default
 
     if not speech.any():
         return np.zeros((0, 16))
-    model = as_model(model, "offline")
+    model = model_or_default(model, "offline")
     x, _ = model_inputs(features, model)
     art = model.forward(x)[:, :4][speech]
     c = np.asarray(features.lpcc[:, :12], np.float64)[speech]
@@ -302,9 +302,9 @@ def loudness(features, model=None, profile=None) -> np.ndarray:
     """The mapping's loudness per frame (0 in silence .. 1 at the speech level): its level
     tracker (:class:`lipmotion.mapping.model.LevelTracker`) with ``model``'s settings."""
     from ..features import speech_band_db
-    from ..mapping.model import LevelParams, LevelTracker, as_model
+    from ..mapping.model import LevelParams, LevelTracker, model_or_default
 
-    model = as_model(model, "offline")
+    model = model_or_default(model, "offline")
     level = LevelParams(**(model.dynamics.get("level", {}) or {}))
     level.initial_peak_db = getattr(profile, "speech_db", None)
     loud, _ = LevelTracker(level, model.frame_rate).process(

@@ -147,3 +147,20 @@ def test_features_bad_parameters(tmp_path, args, needle):
 def test_debug_shows_traceback(tmp_path):
     proc = run("--debug", "features", tmp_path / "nope.wav", "-o", tmp_path / "f.csv")
     assert proc.returncode != 0 and "Traceback" in proc.stderr
+
+
+def test_library_errors_speak_of_parameters_and_the_cli_names_its_flags(tmp_path):
+    """The library says "jobs 0: ..."; the command line says "--jobs 0: ..." (or adds the flag)."""
+    from lipmotion.cli import flag_message
+    from lipmotion.errors import LipmotionError
+
+    assert flag_message(LipmotionError("jobs 0: use 1 or more", "jobs"), "--jobs") == "--jobs 0: use 1 or more"
+    assert flag_message(LipmotionError("no display; run without the window", "window"),
+                        "--no-window") == "no display; run without the window (--no-window)"
+    assert flag_message(LipmotionError("plain", None), "--x") == "plain"
+    proc = run("batch", sample_path(), "-o", tmp_path / "out", "--jobs", "0")
+    assert_one_line_error(proc, "--jobs 0: use a whole number of processes")
+    proc = run("live", "--no-window", "--duration", "-1")
+    assert_one_line_error(proc, "--duration -1: use a positive number of seconds")
+    proc = run("analyze", sample_path(), "-o", tmp_path / "x.unknown")
+    assert_one_line_error(proc, "cannot tell the output format", "(-f/--format)")

@@ -170,3 +170,32 @@ def test_cli_export_bad_arguments(tmp_path, args, needle):
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 1 and needle in proc.stderr and "Traceback" not in proc.stderr
     assert not list(tmp_path.iterdir())
+
+
+def test_gltf_is_an_exporter_and_analyze_writes_the_same_file_as_export(tmp_path):
+    """`export -o a.glb` and `analyze -o b.glb` are one route (lipsync, then the gltf exporter)."""
+    from lipmotion.audio import sample_path
+    from lipmotion.export import export, format_for_path
+    from lipmotion.pipeline import lipsync
+
+    assert format_for_path("anim.glb") == "gltf"
+    cli = [sys.executable, "-m", "lipmotion"]
+    a, b, c = tmp_path / "a.glb", tmp_path / "b.glb", tmp_path / "c.glb"
+    for command, out in (("export", a), ("analyze", b)):
+        proc = subprocess.run(cli + [command, str(sample_path()), "-o", str(out)],
+                              capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+    export(lipsync(sample_path(), life=True, seed=0), c, fps=30)
+    assert a.read_bytes() == b.read_bytes() == c.read_bytes()
+    doc, _ = parse_glb(a.read_bytes())
+    assert {ch["target"]["path"] for ch in doc["animations"][0]["channels"]} == {"weights", "rotation"}
+
+
+def test_gltf_needs_the_face_in_the_result(tmp_path):
+    from lipmotion.errors import LipmotionError
+    from lipmotion.export import export
+    from lipmotion.result import LipSyncResult
+
+    with pytest.raises(LipmotionError, match="needs the face"):
+        export(LipSyncResult(synthetic_track()), tmp_path / "x.glb")
+    assert not list(tmp_path.iterdir())

@@ -563,3 +563,12 @@ def test_frame_model_format_keeps_the_formant_pre_emphasis():
     d["formant_pre_emphasis_hz"] = -3
     with pytest.raises(LipmotionError, match="formant_pre_emphasis_hz"):
         FrameModel.from_dict(d, source="bad.json")
+
+
+def test_the_mapping_takes_built_models_and_profiles_not_paths(tmp_path):
+    """Paths are read once at the front door (pipeline, CLI); the stages below take objects."""
+    f = analyze(Audio(np.zeros(11025, np.float32), ANALYSIS_RATE))
+    with pytest.raises(TypeError, match="load_model"):
+        map_features(f, model=str(tmp_path / "model.json"))
+    with pytest.raises(TypeError, match="load_profile"):
+        Mapper(profile=str(tmp_path / "me.json"))

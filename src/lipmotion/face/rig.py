@@ -46,6 +46,7 @@ output directly (one frame in float64 touches only the vertices that move).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import math
@@ -62,7 +63,7 @@ from .jaw import Jaw, LipSplit, slit_side
 from .landmarks import LANDMARK_NAMES, Landmarks, find_landmarks, load_landmarks
 from .measures import MouthTrack, mouth_measures
 from .mesh import Mesh, load_mesh
-from .muscles import MUSCLE_SIDES, LinearMuscle, Sphincter
+from .muscles import LinearMuscle, Sphincter
 
 #: Rig file format tag and version.
 RIG_FORMAT = "lipmotion-rig"
@@ -129,6 +130,141 @@ def _skin_mask(mesh: Mesh, landmarks: Landmarks, label: np.ndarray) -> np.ndarra
     if mesh.part_labels is not None and "skin" in mesh.part_names:
         return mesh.part_labels == mesh.part_names.index("skin")
     return np.isin(label, np.unique(label[list(landmarks.indices.values())]))
+
+
+@dataclass(frozen=True)
+class _FaceCoordinates:
+    """The face's own frame at the stomion, for placing the rig: x to the subject's left, y up,
+    z forward, in mesh units; ``width`` is the mouth width W."""
+
+    stomion: np.ndarray
+    frame: np.ndarray  # rows: left, up, forward
+    width: float
+    centre_x: float  # the mouth's centre between the corners
+    curvature: float  # the face's curve across the mouth, from the corners' depth
+    points: dict  # the landmarks in face coordinates
+    skin: np.ndarray  # the visible skin's vertices in face coordinates
+
+    @classmethod
+    def of(cls, mesh: Mesh, lm: Landmarks) -> _FaceCoordinates:
+        width = lm.mouth_width
+        if not width > 0:
+            raise LipmotionError(
+                f"{mesh.name}: the mouth corners coincide (mouth width 0); fix the landmarks"
+            )
+        frame = lm.frame
+        stomion = 0.5 * (lm.points["upper_lip_inner"] + lm.points["lower_lip_inner"])
+        pts = {n: frame @ (np.asarray(p) - stomion) for n, p in lm.points.items()}
+        centre_x = 0.5 * (pts["mouth_corner_left"][0] + pts["mouth_corner_right"][0])
+        corner_depth = 0.5 * (pts["mouth_corner_left"][2] + pts["mouth_corner_right"][2])
+        curvature = max(-corner_depth, 0.0) / (0.5 * width) ** 2
+        skin = (mesh.vertices[_skin_mask(mesh, lm, _components(mesh))] - stomion) @ frame.T
+        return cls(stomion, frame, width, centre_x, curvature, pts, skin)
+
+    @property
+    def left(self) -> np.ndarray:
+        return self.frame[0]
+
+    @property
+    def up(self) -> np.ndarray:
+        return self.frame[1]
+
+    @property
+    def forward(self) -> np.ndarray:
+        return self.frame[2]
+
+    def local(self, p) -> np.ndarray:
+        return self.frame @ (np.asarray(p) - self.stomion)
+
+    def world(self, q) -> np.ndarray:
+        return self.stomion + self.frame.T @ np.asarray(q, dtype=np.float64)
+
+    def on_face(self, x: float, y: float, depth: float) -> np.ndarray:
+        """World point at face coordinates (x, y), ``depth`` under the skin there."""
+        skin, width = self.skin, self.width
+        d2 = (skin[:, 0] - x) ** 2 + (skin[:, 1] - y) ** 2
+        for radius in (0.08, 0.16, 0.32):
+            near = d2 <= (radius * width) ** 2
+            if near.any():
+                z = float(skin[near, 2].max())
+                break
+        else:  # beyond the mesh: continue the face's curve
+            z = -self.curvature * (x - self.centre_x) ** 2
+        return self.world((x, y, z - depth))
+
+
+def _fit_linear_muscles(face: _FaceCoordinates, lm: Landmarks) -> tuple[LinearMuscle, ...]:
+    """The 10 linear muscles at :data:`_LINEAR_LAYOUT`'s places, scaled by W."""
+    width, pts = face.width, face.points
+    muscles = []
+    for name in MUSCLE_NAMES[1:]:
+        stem, side_name = name.rsplit("_", 1)
+        s = 1.0 if side_name == "left" else -1.0
+        anchor, ins_off, att_off, angle, strength, lip_side = _LINEAR_LAYOUT[stem]
+        if anchor == "corner":
+            insertion = lm.points[f"mouth_corner_{side_name}"].copy()
+            base = face.local(insertion)
+        else:
+            lip = pts["upper_lip_outer" if anchor == "upper" else "lower_lip_outer"]
+            bx = face.centre_x + s * ins_off[0] * width
+            by = lip[1] + ins_off[1] * width
+            insertion = face.on_face(bx, by, 0.0)
+            base = face.local(insertion)
+        attachment = face.on_face(
+            base[0] + s * att_off[0] * width, base[1] + att_off[1] * width,
+            _ATTACH_DEPTH * width,
+        )
+        r_s = float(np.linalg.norm(insertion - attachment))
+        muscles.append(LinearMuscle(
+            name=name, attachment=attachment, insertion=insertion, zone_angle=angle,
+            start_radius=r_s, end_radius=r_s + _ZONE_BEYOND * width,
+            strength=min(strength * width, _MAX_STRENGTH_OF_RS * r_s), side=lip_side,
+            outward=face.forward, depth_start=_DEPTH_START * width, depth_end=_DEPTH_END * width,
+        ))
+    return tuple(muscles)
+
+
+def _fit_sphincter(face: _FaceCoordinates) -> Sphincter:
+    """The orbicularis oris: :data:`_SPHINCTER`'s ellipse on the mouth, scaled by W."""
+    width = face.width
+    return Sphincter(
+        centre=face.world((face.centre_x, 0.0, 0.0)), axis_x=face.left, axis_y=face.up,
+        forward=face.forward, semi_x=_SPHINCTER["semi_x"] * width,
+        semi_y=_SPHINCTER["semi_y"] * width, strength=_SPHINCTER["pull"] * width, protrusion=0.0,
+        core_radius=_SPHINCTER["core"] * width, curvature=face.curvature,
+        depth_start=_DEPTH_START * width, depth_end=_DEPTH_END * width,
+        push=_SPHINCTER["push"] * width, push_inner=_SPHINCTER["push_inner"],
+        push_outer=_SPHINCTER["push_outer"], roll=_SPHINCTER["roll"] * width,
+        roll_height=_SPHINCTER["roll_height"] * width,
+    )
+
+
+def _fit_lip_split(face: _FaceCoordinates) -> LipSplit:
+    """The upper/lower lip field along the mouth slit."""
+    width = face.width
+    return LipSplit(
+        origin=face.stomion, left=face.left, up=face.up, band=0.12 * width,
+        slit_offset=0.14 * width, slit_half_width=0.0, slit_fade=0.5 * width,
+        slit_height=0.2 * width, slit_scale=0.3 * width,
+    )
+
+
+def _fit_jaw(face: _FaceCoordinates, lm: Landmarks) -> Jaw:
+    """The jaw: its pivot 1.9 W behind and 0.75 W above the lips, :data:`_JAW`'s tissue."""
+    width, pts = face.width, face.points
+    lips_front = max(pts["upper_lip_outer"][2], pts["lower_lip_outer"][2], 0.0)
+    pivot = face.world((face.centre_x, 0.75 * width, lips_front - 1.9 * width))
+    axis = np.cross(face.up, face.forward)
+    probe = Jaw(pivot, axis, face.stomion, face.forward, 0.0, 1.0, 0.0, 1.0)
+    r_chin = float(probe.distance_to_axis(lm.points["chin"])[0])
+    return Jaw(
+        pivot=pivot, axis=axis, origin=face.stomion, forward=face.forward,
+        back_start=_JAW["back_start"] * width, back_end=_JAW["back_end"] * width,
+        reach_start=_JAW["reach_start"] * r_chin, reach_end=_JAW["reach_end"] * r_chin,
+        lateral_start=_JAW["lateral_start"] * width, lateral_fade=_JAW["lateral_fade"] * width,
+        lateral_floor=_JAW["lateral_floor"], upper_share=_JAW["upper_share"],
+        upper_height=_JAW["upper_height"] * width,
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -297,104 +433,13 @@ class Rig:
         Rig
             Scaled to the mouth width; see the module docstring for the layout.
         """
-        if landmarks is None:
-            landmarks = find_landmarks(mesh)
-        lm = landmarks
-        width = lm.mouth_width
-        if not width > 0:
-            raise LipmotionError(
-                f"{mesh.name}: the mouth corners coincide (mouth width 0); fix the landmarks"
-            )
-        frame = lm.frame  # rows: left, up, forward
-        left, up, fwd = frame
-        stomion = 0.5 * (lm.points["upper_lip_inner"] + lm.points["lower_lip_inner"])
-
-        def local(p):
-            return frame @ (np.asarray(p) - stomion)
-
-        def world(q):
-            return stomion + frame.T @ np.asarray(q, dtype=np.float64)
-
-        pts = {n: local(p) for n, p in lm.points.items()}
-        centre_x = 0.5 * (pts["mouth_corner_left"][0] + pts["mouth_corner_right"][0])
-        corner_depth = 0.5 * (pts["mouth_corner_left"][2] + pts["mouth_corner_right"][2])
-        half = 0.5 * width
-        curvature = max(-corner_depth, 0.0) / half**2
-
-        # the visible skin, for placing points on the face
-        skin = _skin_mask(mesh, lm, _components(mesh))
-        skin_local = (mesh.vertices[skin] - stomion) @ frame.T
-
-        def on_face(x: float, y: float, depth: float) -> np.ndarray:
-            """World point at face coordinates (x, y), ``depth`` under the skin there."""
-            d2 = (skin_local[:, 0] - x) ** 2 + (skin_local[:, 1] - y) ** 2
-            for radius in (0.08, 0.16, 0.32):
-                near = d2 <= (radius * width) ** 2
-                if near.any():
-                    z = float(skin_local[near, 2].max())
-                    break
-            else:  # beyond the mesh: continue the face's curve
-                z = -curvature * (x - centre_x) ** 2
-            return world((x, y, z - depth))
-
-        muscles = []
-        for name in MUSCLE_NAMES[1:]:
-            stem, side_name = name.rsplit("_", 1)
-            s = 1.0 if side_name == "left" else -1.0
-            anchor, ins_off, att_off, angle, strength, lip_side = _LINEAR_LAYOUT[stem]
-            if anchor == "corner":
-                insertion = lm.points[f"mouth_corner_{side_name}"].copy()
-                base = local(insertion)
-            else:
-                lip = pts["upper_lip_outer" if anchor == "upper" else "lower_lip_outer"]
-                bx = centre_x + s * ins_off[0] * width
-                by = lip[1] + ins_off[1] * width
-                insertion = on_face(bx, by, 0.0)
-                base = local(insertion)
-            attachment = on_face(
-                base[0] + s * att_off[0] * width, base[1] + att_off[1] * width,
-                _ATTACH_DEPTH * width,
-            )
-            r_s = float(np.linalg.norm(insertion - attachment))
-            muscles.append(LinearMuscle(
-                name=name, attachment=attachment, insertion=insertion, zone_angle=angle,
-                start_radius=r_s, end_radius=r_s + _ZONE_BEYOND * width,
-                strength=min(strength * width, _MAX_STRENGTH_OF_RS * r_s), side=lip_side,
-                outward=fwd, depth_start=_DEPTH_START * width, depth_end=_DEPTH_END * width,
-            ))
-
-        sphincter = Sphincter(
-            centre=world((centre_x, 0.0, 0.0)), axis_x=left, axis_y=up, forward=fwd,
-            semi_x=_SPHINCTER["semi_x"] * width, semi_y=_SPHINCTER["semi_y"] * width,
-            strength=_SPHINCTER["pull"] * width, protrusion=0.0,
-            core_radius=_SPHINCTER["core"] * width, curvature=curvature,
-            depth_start=_DEPTH_START * width, depth_end=_DEPTH_END * width,
-            push=_SPHINCTER["push"] * width, push_inner=_SPHINCTER["push_inner"],
-            push_outer=_SPHINCTER["push_outer"], roll=_SPHINCTER["roll"] * width,
-            roll_height=_SPHINCTER["roll_height"] * width,
-        )
-        split = LipSplit(
-            origin=stomion, left=left, up=up, band=0.12 * width, slit_offset=0.14 * width,
-            slit_half_width=0.0, slit_fade=0.5 * width, slit_height=0.2 * width,
-            slit_scale=0.3 * width,
-        )
-        lips_front = max(pts["upper_lip_outer"][2], pts["lower_lip_outer"][2], 0.0)
-        pivot = world((centre_x, 0.75 * width, lips_front - 1.9 * width))
-        axis = np.cross(up, fwd)
-        jaw_probe = Jaw(pivot, axis, stomion, fwd, 0.0, 1.0, 0.0, 1.0)
-        r_chin = float(jaw_probe.distance_to_axis(lm.points["chin"])[0])
-        jaw = Jaw(
-            pivot=pivot, axis=axis, origin=stomion, forward=fwd,
-            back_start=_JAW["back_start"] * width, back_end=_JAW["back_end"] * width,
-            reach_start=_JAW["reach_start"] * r_chin, reach_end=_JAW["reach_end"] * r_chin,
-            lateral_start=_JAW["lateral_start"] * width, lateral_fade=_JAW["lateral_fade"] * width,
-            lateral_floor=_JAW["lateral_floor"], upper_share=_JAW["upper_share"],
-            upper_height=_JAW["upper_height"] * width,
-        )
         from .closure import OPEN_AT_REST_GAP, rest_gap
 
+        lm = find_landmarks(mesh) if landmarks is None else landmarks
+        face = _FaceCoordinates.of(mesh, lm)
         closure = 1.0 if rest_gap(lm) > OPEN_AT_REST_GAP else 0.0
-        return cls(mesh, lm, width, tuple(muscles), sphincter, split, jaw, closure)
+        return cls(mesh, lm, face.width, _fit_linear_muscles(face, lm), _fit_sphincter(face),
+                   _fit_lip_split(face), _fit_jaw(face, lm), closure)
 
     # --------------------------------------------------------------- deforming
 
@@ -515,29 +560,8 @@ class Rig:
 
     def to_json_dict(self) -> dict:
         """All parameters, as plain JSON (lists and numbers); see :meth:`load`."""
-
-        def vec(v):
-            return [float(x) for x in v]
-
-        muscles = {}
-        for m in self.muscles:
-            muscles[m.name] = {
-                "kind": "linear", "attachment": vec(m.attachment), "insertion": vec(m.insertion),
-                "zone_angle_deg": m.zone_angle, "start_radius": m.start_radius,
-                "end_radius": m.end_radius, "strength": m.strength, "side": m.side,
-                "outward": vec(m.outward), "depth_start": m.depth_start, "depth_end": m.depth_end,
-            }
-        s = self.sphincter
-        muscles[s.name] = {
-            "kind": "sphincter", "centre": vec(s.centre), "axis_x": vec(s.axis_x),
-            "axis_y": vec(s.axis_y), "forward": vec(s.forward), "semi_x": s.semi_x,
-            "semi_y": s.semi_y, "strength": s.strength, "protrusion": s.protrusion,
-            "core_radius": s.core_radius, "curvature": s.curvature,
-            "depth_start": s.depth_start, "depth_end": s.depth_end, "push": s.push,
-            "push_inner": s.push_inner, "push_outer": s.push_outer, "roll": s.roll,
-            "roll_height": s.roll_height,
-        }
-        sp, j = self.split, self.jaw
+        muscles = {m.name: {"kind": "linear", **_part_json(m)} for m in self.muscles}
+        muscles[self.sphincter.name] = {"kind": "sphincter", **_part_json(self.sphincter)}
         return {
             "format": RIG_FORMAT,
             "version": RIG_VERSION,
@@ -546,20 +570,8 @@ class Rig:
             "face_size": self.face_size,
             "landmarks": self.landmarks.to_json_dict(),
             "muscles": {n: muscles[n] for n in MUSCLE_NAMES},
-            "lip_split": {
-                "origin": vec(sp.origin), "left": vec(sp.left), "up": vec(sp.up),
-                "band": sp.band, "slit_offset": sp.slit_offset,
-                "slit_half_width": sp.slit_half_width, "slit_fade": sp.slit_fade,
-                "slit_height": sp.slit_height, "slit_scale": sp.slit_scale,
-            },
-            "jaw": {
-                "pivot": vec(j.pivot), "axis": vec(j.axis), "origin": vec(j.origin),
-                "forward": vec(j.forward), "back_start": j.back_start, "back_end": j.back_end,
-                "reach_start": j.reach_start, "reach_end": j.reach_end,
-                "lateral_start": j.lateral_start, "lateral_fade": j.lateral_fade,
-                "lateral_floor": j.lateral_floor, "upper_share": j.upper_share,
-                "upper_height": j.upper_height,
-            },
+            "lip_split": _part_json(self.split),
+            "jaw": _part_json(self.jaw),
             "rest_closure": self.rest_closure,
             "max_displacement": self.max_displacement,
         }
@@ -608,71 +620,14 @@ class Rig:
         )
         face_size = r.num(data, "face_size", "", positive=True)
         md = r.obj(r.get(data, "muscles", ""), "muscles")
-        muscles = []
-        for name in MUSCLE_NAMES[1:]:
-            ctx = f"muscles.{name}"
-            d = r.obj(r.get(md, name, "muscles"), ctx)
-            side = r.get(d, "side", ctx)
-            if side not in MUSCLE_SIDES:
-                raise LipmotionError(
-                    f"{source}: \"{ctx}.side\" must be one of {', '.join(MUSCLE_SIDES)}"
-                )
-            attachment, insertion = r.vec(d, "attachment", ctx), r.vec(d, "insertion", ctx)
-            if np.allclose(attachment, insertion):
-                raise LipmotionError(f"{source}: \"{ctx}\": attachment and insertion coincide")
-            angle = r.num(d, "zone_angle_deg", ctx, positive=True)
-            if angle >= 180:
-                raise LipmotionError(f"{source}: \"{ctx}.zone_angle_deg\" must be below 180")
-            r_s = r.num(d, "start_radius", ctx, positive=True)
-            r_f = r.num(d, "end_radius", ctx, positive=True)
-            if r_f <= r_s:
-                raise LipmotionError(f"{source}: \"{ctx}\": end_radius must exceed start_radius")
-            muscles.append(LinearMuscle(
-                name=name, attachment=attachment, insertion=insertion, zone_angle=angle,
-                start_radius=r_s, end_radius=r_f, strength=r.num(d, "strength", ctx), side=side,
-                outward=r.vec(d, "outward", ctx, unit=True),
-                depth_start=r.num(d, "depth_start", ctx, allow_inf=True),
-                depth_end=r.num(d, "depth_end", ctx, allow_inf=True),
-            ))
-        ctx = f"muscles.{MUSCLE_NAMES[0]}"
-        d = r.obj(r.get(md, MUSCLE_NAMES[0], "muscles"), ctx)
-        sphincter = Sphincter(
-            centre=r.vec(d, "centre", ctx), axis_x=r.vec(d, "axis_x", ctx, unit=True),
-            axis_y=r.vec(d, "axis_y", ctx, unit=True), forward=r.vec(d, "forward", ctx, unit=True),
-            semi_x=r.num(d, "semi_x", ctx, positive=True),
-            semi_y=r.num(d, "semi_y", ctx, positive=True), strength=r.num(d, "strength", ctx),
-            protrusion=r.num(d, "protrusion", ctx), core_radius=r.num(d, "core_radius", ctx),
-            curvature=r.num(d, "curvature", ctx),
-            depth_start=r.num(d, "depth_start", ctx, allow_inf=True),
-            depth_end=r.num(d, "depth_end", ctx, allow_inf=True),
-            **{k: r.num(d, k, ctx) for k in ("push", "push_inner", "push_outer", "roll",
-                                             "roll_height") if k in d},
-        )
-        ctx = "lip_split"
-        d = r.obj(r.get(data, ctx, ""), ctx)
-        split = LipSplit(
-            origin=r.vec(d, "origin", ctx), left=r.vec(d, "left", ctx, unit=True),
-            up=r.vec(d, "up", ctx, unit=True), band=r.num(d, "band", ctx, positive=True),
-            slit_offset=r.num(d, "slit_offset", ctx),
-            slit_half_width=r.num(d, "slit_half_width", ctx),
-            slit_fade=r.num(d, "slit_fade", ctx, positive=True),
-            slit_height=r.num(d, "slit_height", ctx, positive=True),
-            slit_scale=r.num(d, "slit_scale", ctx, positive=True),
-        )
-        ctx = "jaw"
-        d = r.obj(r.get(data, ctx, ""), ctx)
-        jaw = Jaw(
-            pivot=r.vec(d, "pivot", ctx), axis=r.vec(d, "axis", ctx, unit=True),
-            origin=r.vec(d, "origin", ctx), forward=r.vec(d, "forward", ctx, unit=True),
-            back_start=r.num(d, "back_start", ctx), back_end=r.num(d, "back_end", ctx),
-            reach_start=r.num(d, "reach_start", ctx), reach_end=r.num(d, "reach_end", ctx),
-            **{k: r.num(d, k, ctx) for k in ("lateral_start", "lateral_fade", "lateral_floor",
-                                             "upper_share", "upper_height") if k in d},
-        )
+        muscles = tuple(_check_linear(r.part(LinearMuscle, md, name, "muscles", name=name), source)
+                        for name in MUSCLE_NAMES[1:])
+        sphincter = r.part(Sphincter, md, MUSCLE_NAMES[0], "muscles")
+        split, jaw = r.part(LipSplit, data, "lip_split", ""), r.part(Jaw, data, "jaw", "")
         closure = r.num(data, "rest_closure", "") if "rest_closure" in data else 0.0
         if not 0.0 <= closure <= 1.0:
             raise LipmotionError(f"{source}: \"rest_closure\" must be in [0, 1], got {closure:g}")
-        return cls(mesh, landmarks, face_size, tuple(muscles), sphincter, split, jaw, closure)
+        return cls(mesh, landmarks, face_size, muscles, sphincter, split, jaw, closure)
 
     @classmethod
     def load(cls, path: str | os.PathLike, mesh: Mesh) -> Rig:
@@ -702,6 +657,37 @@ class Rig:
             f"{self.sphincter.semi_y:.3g}), jaw pivot {behind:.3g} behind and {above:.3g} above "
             f"the lips; {self.moved.size} vertices move"
         )
+
+
+#: How a rig file names a part's field where it differs from the dataclass field.
+_JSON_NAMES = {"zone_angle": "zone_angle_deg"}
+#: Fields that must be non-zero directions, positive lengths, or may be Infinity (no limit).
+_DIRECTIONS = {"outward", "axis_x", "axis_y", "forward", "left", "up", "axis"}
+_POSITIVE = {"zone_angle", "start_radius", "end_radius", "semi_x", "semi_y", "band", "slit_fade",
+             "slit_height", "slit_scale"}
+_MAY_BE_INFINITE = {"depth_start", "depth_end"}
+#: Fields added after the first rig files: an older file without them gets the default.
+_ADDED_LATER = {"push", "push_inner", "push_outer", "roll", "roll_height", "lateral_start",
+                "lateral_fade", "lateral_floor", "upper_share", "upper_height"}
+
+
+def _part_json(part) -> dict:
+    """A muscle's, the lip split's or the jaw's fields as JSON, in the dataclass's order."""
+    return {_JSON_NAMES.get(f.name, f.name): ([float(x) for x in v] if isinstance(v, np.ndarray) else v)
+            for f in dataclasses.fields(part) if f.name != "name"
+            for v in (getattr(part, f.name),)}
+
+
+def _check_linear(m: LinearMuscle, source: str) -> LinearMuscle:
+    """What a linear muscle's numbers must satisfy together."""
+    ctx = f"muscles.{m.name}"
+    if np.allclose(m.attachment, m.insertion):
+        raise LipmotionError(f"{source}: \"{ctx}\": attachment and insertion coincide")
+    if m.zone_angle >= 180:
+        raise LipmotionError(f"{source}: \"{ctx}.zone_angle_deg\" must be below 180")
+    if m.end_radius <= m.start_radius:
+        raise LipmotionError(f"{source}: \"{ctx}\": end_radius must exceed start_radius")
+    return m
 
 
 class _Reader:
@@ -751,6 +737,28 @@ class _Reader:
         if unit and np.linalg.norm(a) == 0:
             self._fail(full, "must be a non-zero direction")
         return a
+
+    def part(self, cls, d: dict, key: str, ctx: str, **given):
+        """The dataclass ``cls`` read from ``d[key]``, field by field from its declaration: a
+        vector for an ndarray field, a number for a float, the string for a str."""
+        full = f"{ctx}.{key}" if ctx else key
+        entry = self.obj(self.get(d, key, ctx), full)
+        values = dict(given)
+        for f in dataclasses.fields(cls):
+            name = _JSON_NAMES.get(f.name, f.name)
+            if f.name in values or (f.name in _ADDED_LATER and name not in entry):
+                continue
+            if "ndarray" in str(f.type):
+                values[f.name] = self.vec(entry, name, full, unit=f.name in _DIRECTIONS)
+            elif str(f.type) == "float":
+                values[f.name] = self.num(entry, name, full, positive=f.name in _POSITIVE,
+                                          allow_inf=f.name in _MAY_BE_INFINITE)
+            elif f.name != "name":
+                values[f.name] = self.get(entry, name, full)
+        try:
+            return cls(**values)
+        except ValueError as exc:  # what the part's own checks refuse (a muscle's side)
+            self._fail(full, f"is not a valid {cls.__name__} ({exc})")
 
 
 # ----------------------------------------------------------------------- faces

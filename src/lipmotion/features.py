@@ -38,6 +38,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from .audio import ANALYSIS_RATE, Audio, check_rate, iter_blocks
 from .audio import info as audio_info
 from .errors import LipmotionError
+from .io import atomic_output, is_stream
 
 #: Default frame length, samples (23.2 ms at 11,025 Hz).
 FRAME_LENGTH: int = 256
@@ -576,7 +577,6 @@ def save_features(features: Features, path: str | os.PathLike) -> None:
     have none). The ``.npz`` holds the same arrays by those names (``lpcc`` as one (T, p) array)
     plus ``lpc`` and the analysis parameters.
     """
-    from .io import atomic_output, is_stream
 
     suffix = os.path.splitext(str(path))[1].lower()
     if suffix not in (".csv", ".npz") and is_stream(path):

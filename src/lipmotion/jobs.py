@@ -33,7 +33,12 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from .errors import LipmotionError
-from .io import atomic_output
+from .export import get_writer
+from .face.rig import load_face
+from .io import atomic_output, require_file
+from .mapping import as_model, as_profile
+from .pipeline import animate, lipsync
+from .transcript import check_language
 
 #: Suffixes of the files a folder input contributes (what libsndfile reads).
 AUDIO_SUFFIXES: tuple[str, ...] = (".wav", ".flac", ".ogg", ".oga", ".aiff", ".aif", ".aifc",
@@ -164,7 +169,6 @@ def output_suffix(format: str) -> str:
     for video."""
     if format == VIDEO_FORMAT:
         return ".mp4"
-    from .export import get_writer
 
     return get_writer(format).suffixes[0]
 
@@ -252,7 +256,6 @@ def transcript_beside(path: str | os.PathLike) -> Path | None:
 
 def _run(task: Task, format: str, options: dict) -> tuple[float, str]:
     """Do one task; returns the audio's seconds and how its transcript was used ("" for none)."""
-    from .io import require_file
 
     require_file(task.input, "audio file")
     language = options.pop("language", "en-us")
@@ -263,16 +266,11 @@ def _run(task: Task, format: str, options: dict) -> tuple[float, str]:
     profile, mode, model = options.pop("profile", None), options.pop("mode", "offline"), \
         options.pop("model", None)
     if format == VIDEO_FORMAT:
-        from .pipeline import animate
 
         info = animate(task.input, task.output, mesh=mesh, landmarks=landmarks, rig=rig,
                        profile=profile, mode=mode, model=model, quiet=True,
                        transcript=transcript, language=language, **options)
         return float(info.audio_duration or info.duration), _how(wanted, transcript, info.alignment)
-    from .export import get_writer
-    from .face.rig import load_face
-    from .mapping import as_model, as_profile
-    from .pipeline import lipsync
 
     writer = get_writer(format)
     known = writer.option_names()
@@ -363,7 +361,6 @@ def batch(inputs: Iterable[str | os.PathLike] | str | os.PathLike,
 
         get_writer(format, **{k: format_options[k] for k in given})  # fails before any work
     if transcripts:
-        from .transcript import check_language
 
         language = check_language(language)
     if jobs is not None and (int(jobs) != jobs or jobs < 1):

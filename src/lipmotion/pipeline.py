@@ -18,14 +18,17 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .audio import ANALYSIS_RATE, Audio, sample_path
+from .audio import ANALYSIS_RATE, Audio, load, sample_path
 from .controls import MAX_VIDEO_FPS, ControlTrack, ControlVector, check_control, check_fps
 from .errors import LipmotionError
+from .face.life import life_track
+from .face.mesh import save_mesh
+from .face.rig import load_face
 from .features import analyze, analyze_file
-from .io import is_stream, refuse_overwriting_inputs, require_file
+from .io import atomic_output, is_stream, refuse_overwriting_inputs, require_file
 from .mapping import FrameModel, Profile, as_model, as_profile, map_features, model_or_default
 from .result import LipSyncResult
-from .transcript import DEFAULT_LANGUAGE
+from .transcript import DEFAULT_LANGUAGE, check_language, read_transcript, transcript_track
 
 #: Where `lipmotion animate` with no input writes.
 DEMO_OUTPUT = "lipmotion-demo.mp4"
@@ -84,7 +87,6 @@ def speech_to_track_aligned(source, profile: Profile | None = None, mode: str = 
         None without a transcript (:class:`lipmotion.transcript.TranscriptAlignment`).
     """
     if transcript is not None:  # bad words or language fail before the audio is read
-        from .transcript import check_language, read_transcript
 
         transcript = read_transcript(transcript)
         language = check_language(language)
@@ -96,7 +98,6 @@ def speech_to_track_aligned(source, profile: Profile | None = None, mode: str = 
     track = map_features(features, profile=profile, mode=mode, model=model)
     if transcript is None:
         return track, None
-    from .transcript import transcript_track
 
     return transcript_track(source, features, track, transcript, language, model,
                             profile or Profile(), mode)
@@ -137,7 +138,6 @@ def lipsync(source, profile: Profile | str | os.PathLike | None = None, mode: st
         (:class:`lipmotion.transcript.TranscriptAlignment`: the method used, the phones, where
         the audio-only mapping took over).
     """
-    from .face.rig import load_face
 
     if not isinstance(source, Audio):
         require_file(source, "audio file")
@@ -216,7 +216,6 @@ def animate(
     """
     import dataclasses
 
-    from .face.rig import load_face
     from .render.video import render_track
 
     source = Path(input) if input is not None else sample_path()
@@ -239,7 +238,6 @@ def speech_energy(source, times):
     """RMS energy of the speech in 25-ms windows centred at ``times`` (seconds)."""
     import numpy as np
 
-    from .audio import load
 
     audio = load(source)
     x = np.asarray(audio.samples, dtype=np.float64)
@@ -254,7 +252,6 @@ def speech_energy(source, times):
 
 def speech_life(track, source=None, seed: int = 0):
     """Blinks and head motion for a control track, from the speech's energy when given."""
-    from .face.life import life_track
 
     energy = speech_energy(source, track.times) if source is not None else None
     return life_track(track, seed=seed, energy=energy)
@@ -285,8 +282,6 @@ def pose(
     face : lipmotion.face.rig.Face, optional
         A face already loaded (used instead of mesh, landmarks, rig).
     """
-    from .face.mesh import save_mesh
-    from .face.rig import load_face
 
     if not isinstance(controls, ControlVector):
         for name, value in controls.items():
@@ -304,7 +299,6 @@ def pose(
         return save_mesh(face.mesh, output, vertices=vertices)
     from PIL import Image
 
-    from .io import atomic_output
     from .render.gl import Renderer
 
     # a still can afford multisampling; probing the posed vertices lets the renderer

@@ -33,6 +33,7 @@ import numpy as np
 
 from ..controls import MUSCLE_NAMES, ControlTrack, check_fps
 from ..errors import LipmotionError
+from ..face.life import LifeApplier, _rotation
 from ..face.mesh import Mesh
 from ..io import atomic_output
 from ..result import LipSyncResult
@@ -238,7 +239,6 @@ def rig_animation(rig, track: ControlTrack, face=None, life=None) -> MorphAnimat
     if life is not None and face is not None:
         from scipy.spatial.transform import Rotation
 
-        from ..face.life import LifeApplier, _rotation
 
         at = life.at(track.times)
         blinks = [(n, w) for n, w in (("eyeBlink_L", at.blink_left), ("eyeBlink_R", at.blink_right))

@@ -114,6 +114,7 @@ from typing import ClassVar, NamedTuple
 import numpy as np
 
 from ..errors import LipmotionError
+from ..mapping.phones import arpabet_target, espeak_target
 from ..result import LipSyncResult
 from .base import Exporter, LipState, require_mouth
 
@@ -281,7 +282,6 @@ PHONE_SHAPES = {"closure": "A", "labiodental": "G", "lateral": "H"}
 def phone_shape(label: str, labels: str) -> str | None:
     """The shape a phone sets whatever the lip state: A for p/b/m, G for f/v, H for l (ARPAbet
     ``L`` or espeak-ng ``l``); None for any other phone."""
-    from ..mapping.phones import arpabet_target, espeak_target
 
     t = (arpabet_target if labels == "arpabet" else espeak_target)(label)
     if t.closure:

@@ -36,8 +36,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import LipmotionError
-from .landmarks import Landmarks
-from .mesh import Mesh
+from .landmarks import Landmarks, save_landmarks
+from .mesh import MESH_WRITE_SUFFIXES, Mesh, save_mesh
 
 #: Accepted range of :func:`build_head`'s ``resolution`` (total vertex count).
 MIN_RESOLUTION = 500
@@ -960,8 +960,6 @@ def write_head(path: str | os.PathLike, resolution: int = 5000) -> tuple[Path, P
     (Path, Path, Mesh)
         The mesh file, the landmark file and the mesh written.
     """
-    from .landmarks import save_landmarks
-    from .mesh import MESH_WRITE_SUFFIXES, save_mesh
 
     p = Path(path)
     if p.is_dir():

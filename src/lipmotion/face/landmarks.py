@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import LipmotionError
+from ..io import atomic_output, read_json
 from .mesh import Mesh
 
 #: Landmarks every rig needs, in file order.
@@ -157,7 +158,6 @@ class Landmarks:
 
 def load_landmarks(path: str | os.PathLike, mesh: Mesh) -> Landmarks:
     """Read a landmark JSON file (format in the module docstring) for ``mesh``."""
-    from ..io import read_json
     from .schema import LandmarksSchema
 
     p = Path(path)
@@ -180,7 +180,6 @@ def save_landmarks(landmarks: Landmarks, path: str | os.PathLike, as_points: boo
     Points suit a mesh format that does not keep the vertex order (STL merges its
     corner copies): they are snapped to the nearest vertex when read back.
     """
-    from ..io import atomic_output
 
     data = landmarks.to_json_dict()
     if as_points:

@@ -10,6 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .landmarks import LANDMARK_NAMES
+
 
 @dataclass(frozen=True)
 class MouthTrack:
@@ -88,7 +90,6 @@ def mouth_measures(
         |mouth_corner_left - mouth_corner_right|, lip protrusion = forward offset
         of the mean of upper_lip_outer and lower_lip_outer from rest.
     """
-    from .landmarks import LANDMARK_NAMES
 
     idx = {n: i for i, n in enumerate(LANDMARK_NAMES)}
     pos = np.asarray(positions, dtype=np.float64)

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import LipmotionError
+from ..io import atomic_output, require_file
 
 #: Suffixes :func:`load_mesh` reads.
 MESH_READ_SUFFIXES: tuple[str, ...] = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
@@ -135,7 +136,6 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
     """
     import trimesh
 
-    from ..io import require_file
 
     p = require_file(path, "mesh file")
     suffix = p.suffix.lower()
@@ -210,7 +210,6 @@ def save_mesh(mesh: Mesh, path: str | os.PathLike, vertices: np.ndarray | None =
     """
     import trimesh
 
-    from ..io import atomic_output
 
     p = Path(path)
     suffix = p.suffix.lower()

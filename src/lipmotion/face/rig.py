@@ -57,8 +57,18 @@ from pathlib import Path
 
 import numpy as np
 
-from ..controls import MAX_JAW_ANGLE_DEG, MUSCLE_NAMES, N_MUSCLES, ControlTrack, ControlVector
+from ..controls import (
+    MAX_JAW_ANGLE_DEG,
+    MUSCLE_NAMES,
+    N_MUSCLES,
+    ControlTrack,
+    ControlVector,
+    muscle_index,
+)
 from ..errors import LipmotionError
+from ..io import atomic_output, read_json
+from .closure import OPEN_AT_REST_GAP, closing_field, rest_gap
+from .ict import load_ict_head
 from .jaw import Jaw, LipSplit, slit_side
 from .landmarks import LANDMARK_NAMES, Landmarks, find_landmarks, load_landmarks
 from .measures import MouthTrack, mouth_measures
@@ -383,7 +393,6 @@ class Rig:
         skin = ~parts
         offset = np.zeros_like(points)
         if self.rest_closure > 0:  # a mouth open at rest: the rest pose closes it
-            from .closure import closing_field
 
             offset = closing_field(points, mesh.faces, self.landmarks, skin, self.rest_closure)
             points = points + offset  # the muscles and the jaw act on the closed rest
@@ -433,7 +442,6 @@ class Rig:
         Rig
             Scaled to the mouth width; see the module docstring for the layout.
         """
-        from .closure import OPEN_AT_REST_GAP, rest_gap
 
         lm = find_landmarks(mesh) if landmarks is None else landmarks
         face = _FaceCoordinates.of(mesh, lm)
@@ -459,7 +467,6 @@ class Rig:
 
     def field(self, name: str) -> np.ndarray:
         """Displacement of every vertex at full contraction of one muscle, (V, 3) float64."""
-        from ..controls import muscle_index
 
         out = np.zeros((self.n_vertices, 3))
         out[self.moved] = self._basis64[1 + muscle_index(name)].reshape(-1, 3)
@@ -578,7 +585,6 @@ class Rig:
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the rig as JSON, atomically."""
-        from ..io import atomic_output
 
         p = Path(path)
         text = json.dumps(self.to_json_dict(), indent=1)
@@ -639,7 +645,6 @@ class Rig:
             Missing file, not JSON, missing keys, wrong types, non-finite
             values, or a rig made for a mesh with another vertex count.
         """
-        from ..io import read_json
         from .schema import RigSchema
 
         p = Path(path)
@@ -813,7 +818,6 @@ def builtin_face(name: str = "ict") -> Face:
     ``"procedural"``: the stylised head this code generates (:mod:`lipmotion.face.head`).
     """
     if name == "ict":
-        from .ict import load_ict_head
 
         head = load_ict_head()
         return Face(head.mesh, head.landmarks, Rig.fit(head.mesh, head.landmarks), dict(head.shapes))

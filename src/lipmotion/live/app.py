@@ -15,6 +15,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from ..errors import LipmotionError
+from ..face.rig import load_face
+from ..mapping import as_model, as_profile
 from .loop import LiveLoop
 from .sources import DEFAULT_BLOCK_SECONDS, MicrophoneSource
 
@@ -169,13 +171,11 @@ def run_live(device: int | str | None = None, face=None, profile=None, *, window
     -------
     LiveSummary
     """
-    from ..mapping import as_model, as_profile
 
     # a bad length, model or profile file fails before any window or device opens
     check_duration(duration)
     model, profile = as_model(model, "causal"), as_profile(profile)
     if face is None:
-        from ..face.rig import load_face
 
         face = load_face()
     src = source if source is not None else MicrophoneSource(device, block_seconds=block_seconds)
@@ -252,13 +252,11 @@ def run_play(path: str | os.PathLike, face=None, profile=None, *, mode: str = "o
     -------
     PlaySummary
     """
-    from ..mapping import as_model, as_profile
     from .playback import FilePlayer
 
     # a bad model or profile file fails before any window or device opens
     model, profile = as_model(model, mode), as_profile(profile)
     if face is None:
-        from ..face.rig import load_face
 
         face = load_face()
     sinks = []

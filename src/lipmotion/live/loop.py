@@ -36,7 +36,10 @@ import numpy as np
 from ..audio import ANALYSIS_RATE, StreamingResampler
 from ..controls import MUSCLE_NAMES, ControlTrack, ControlVector
 from ..errors import LipmotionError
+from ..export.arkit import ARKIT_NAMES, arkit_weights
 from ..features import StreamingAnalyzer
+from ..mapping.mapper import DEFAULT_GATE, Mapper
+from .resample import LowLatencyResampler
 
 # --------------------------------------------------------------------------- frames
 
@@ -112,7 +115,6 @@ def frames_from_track(face, track: ControlTrack, latencies: np.ndarray | None = 
     (:meth:`~lipmotion.face.rig.Rig.mouth_track`), so this costs microseconds
     per frame whatever the mesh size.
     """
-    from ..export.arkit import arkit_weights
 
     if track.n_frames == 0:
         return (), []
@@ -203,8 +205,6 @@ class LivePipeline:
 
     def __init__(self, face, profile=None, mode: str = "causal", input_rate: int = ANALYSIS_RATE,
                  low_latency: bool = True, speech_start_frame: int = 0, model=None, gate=None):
-        from ..mapping.mapper import DEFAULT_GATE, Mapper
-        from .resample import LowLatencyResampler
 
         self.face = face
         self.input_rate = int(input_rate)
@@ -436,7 +436,6 @@ class LiveLoop:
 
     @property
     def arkit_names(self) -> tuple[str, ...]:
-        from ..export.arkit import ARKIT_NAMES
 
         return self.pipeline.arkit_names or ARKIT_NAMES
 

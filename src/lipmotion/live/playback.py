@@ -36,6 +36,9 @@ from ..audio import StreamingResampler
 from ..audio import info as audio_info
 from ..controls import ControlVector
 from ..errors import LipmotionError
+from ..export.arkit import ARKIT_NAMES
+from ..features import analyze_file
+from ..mapping import first_speech_frame
 from .clock import DeviceClock
 from .loop import FrameHub, LiveFrame, LivePipeline, RunningStats, rest_frame
 from .sources import StreamStats, output_device, sounddevice, supported_rate
@@ -86,8 +89,6 @@ class _SampleQueue:
 
 def _first_speech_frame(path) -> int:
     """:func:`lipmotion.mapping.first_speech_frame` of a whole file (analysed once, block by block)."""
-    from ..features import analyze_file
-    from ..mapping import first_speech_frame
 
     return first_speech_frame(analyze_file(path, voicing=False))  # it reads level and LPC only
 
@@ -239,7 +240,6 @@ class FilePlayer:
         return out
 
     def _present(self) -> None:
-        from ..export.arkit import ARKIT_NAMES
 
         while not self._stop.is_set():
             wait = 0.005

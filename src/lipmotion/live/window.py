@@ -26,6 +26,7 @@ import numpy as np
 
 from ..controls import ControlVector
 from ..errors import LipmotionError
+from ..face.life import LifeApplier, LiveLife
 
 _OVERLAY_VS = """
 #version 330
@@ -186,7 +187,6 @@ class LiveWindow:
         self._verts = np.empty((1, face.mesh.n_vertices, 3), np.float32)
         self._life = self._applier = None
         if life:
-            from ..face.life import LifeApplier, LiveLife
 
             self._life, self._applier = LiveLife(seed), LifeApplier(face)
         self._times: deque[float] = deque(maxlen=120)

@@ -36,8 +36,10 @@ from collections.abc import Callable, Iterable, Mapping
 
 import numpy as np
 
+from ..audio import ANALYSIS_RATE, Audio, load
 from ..errors import LipmotionError
-from ..features import speech_band_db
+from ..features import analyze, speech_band_db
+from ..io import require_file
 from .model import FrameModel, default_model
 from .profile import N_CEPSTRUM, SCALE_RANGE, Profile
 
@@ -52,11 +54,9 @@ VOWELS: dict[str, str] = {
 
 
 def _audio(source):
-    from ..audio import ANALYSIS_RATE, Audio, load
 
     if isinstance(source, Audio):
         return source.at_rate(ANALYSIS_RATE)
-    from ..io import require_file
 
     require_file(source, "vowel recording")
     return load(source, rate=ANALYSIS_RATE)
@@ -69,7 +69,6 @@ def vowel_statistics(source) -> dict:
     percentile energy. Raises :class:`LipmotionError` if the recording is
     (nearly) silent or has fewer than 10 such frames (0.1 s).
     """
-    from ..features import analyze
 
     audio = _audio(source)
     name = audio.path or "vowel recording"
@@ -158,7 +157,6 @@ def record_vowels(vowels: Iterable[str] = tuple(VOWELS), seconds: float = 2.0,
         raise LipmotionError(
             f"microphone calibration needs the sounddevice package and PortAudio ({exc}); "
             "pip install sounddevice, or give vowel recordings", parameter="vowels") from None
-    from ..audio import ANALYSIS_RATE, Audio
 
     out = {}
     for v in vowels:

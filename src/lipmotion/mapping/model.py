@@ -39,6 +39,7 @@ import numpy as np
 
 from ..errors import LipmotionError
 from ..features import N_FORMANTS
+from ..io import read_json
 
 #: Output names of the frame model, in order. A model trained before the labiodental output
 #: (f, v: the lower lip to the upper teeth) has the first four; its labiodental output reads 0.
@@ -422,7 +423,6 @@ def load_model(path: str | os.PathLike, mode: str = "offline") -> FrameModel:
     elif not p.exists():
         raise LipmotionError(f"{p}: no such model; give a model file or folder written by "
                              "tools/train_mapping.py")
-    from ..io import read_json
     from .schema import FrameModelSchema
 
     checked = read_json(p, FrameModelSchema, "lipmotion frame model")

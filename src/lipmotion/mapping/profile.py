@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import LipmotionError
-from ..io import atomic_output
+from ..io import atomic_output, read_json
 from .articulation import JAW_MAX_DEG
 
 PROFILE_FORMAT = "lipmotion-profile"
@@ -183,7 +183,6 @@ def load_profile(path: str | os.PathLike) -> Profile:
                              "`lipmotion calibrate -o profile.json`")
     if p.is_dir():
         raise LipmotionError(f"{p}: is a folder, expected a profile JSON file")
-    from ..io import read_json
     from .schema import ProfileSchema
 
     checked = read_json(p, ProfileSchema, "speaker profile", "make a new one with `lipmotion calibrate`")

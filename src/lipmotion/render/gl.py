@@ -35,6 +35,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import LipmotionError
+from ..face.closure import _boundary_loop
 from ..face.landmarks import Landmarks
 from ..face.mesh import Mesh
 
@@ -898,7 +899,6 @@ class MouthSocket:
     @classmethod
     def derive(cls, mesh: Mesh, landmarks: Landmarks) -> MouthSocket | None:
         """The socket of ``mesh``, or None when no boundary loop holds both inner lip midpoints."""
-        from ..face.closure import _boundary_loop
 
         idx = landmarks.indices
         loop = _boundary_loop(np.asarray(mesh.faces), int(idx["upper_lip_inner"]))

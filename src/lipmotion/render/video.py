@@ -31,6 +31,7 @@ import numpy as np
 
 from ..controls import MAX_VIDEO_FPS, ControlTrack, check_fps, frame_times
 from ..errors import LipmotionError
+from ..face.life import LifeApplier
 from ..io import atomic_output, require_file, write_error
 
 #: x264 speed preset: "veryfast" encodes about twice as fast as the default
@@ -378,7 +379,6 @@ def deformed_chunks(rig, track: ControlTrack, chunk: int = 64, life=None,
     """
     applier = None
     if life is not None and face is not None:
-        from ..face.life import LifeApplier
 
         applier = LifeApplier(face)
     for i in range(0, track.n_frames, chunk):
@@ -479,7 +479,6 @@ def render_track(
             with Renderer(mesh, landmarks, size=size, **renderer_options) as renderer:
                 models = None
                 if life is not None:  # the head turns rigidly in the renderer (cheap)
-                    from ..face.life import LifeApplier
 
                     models = LifeApplier(face).model_matrices(life.at(times))
                 chunks = deformed_chunks(rig, frames_track, chunk, life, face, rotate=False)

@@ -32,9 +32,21 @@ from pathlib import Path
 
 import numpy as np
 
+from ..audio import Audio, load, resample
 from ..controls import N_MUSCLES, ControlTrack
 from ..errors import LipmotionError, LipmotionWarning
-from .align import Alignment, PocketsphinxAligner, close_gaps, dtw_align, loudness, words_of
+from ..mapping.articulation import control_targets
+from ..mapping.dynamics import DynamicsParams, MuscleDynamics
+from ..mapping.mapper import anticipation_frames
+from .align import (
+    PS_RATE,
+    Alignment,
+    PocketsphinxAligner,
+    close_gaps,
+    dtw_align,
+    loudness,
+    words_of,
+)
 from .coarticulation import articulate
 from .espeak import VOICES_HINT, Espeak
 
@@ -241,9 +253,6 @@ def _regions(mask: np.ndarray, times: np.ndarray, min_frames: int) -> list[tuple
 def _controls(art: np.ndarray, times: np.ndarray, duration: float, model, profile,
               mode: str) -> ControlTrack:
     """Articulatory targets -> the mapping's articulation, muscle dynamics and anticipation."""
-    from ..mapping.articulation import control_targets
-    from ..mapping.dynamics import DynamicsParams, MuscleDynamics
-    from ..mapping.mapper import anticipation_frames
 
     v = control_targets(art, profile.jaw_max_deg, profile.gains)
     dyn = MuscleDynamics(DynamicsParams.default(float(model.dynamics.get("time_scale", 1.0))),
@@ -275,8 +284,6 @@ def align_transcript(source, features, speaking: np.ndarray, text: str, language
     ``features`` its analysis; ``speaking`` the frames with sound. A LipmotionError when
     neither aligner can place the words (no speech in the recording).
     """
-    from ..audio import Audio, load, resample
-    from .align import PS_RATE
 
     got = None
     if language.lower() in POCKETSPHINX_LANGUAGES:

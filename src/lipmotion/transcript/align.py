@@ -26,7 +26,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..audio import ANALYSIS_RATE, Audio, resample
 from ..errors import LipmotionError
+from ..features import analyze, speech_band_db
+from ..mapping.mapper import model_inputs
+from ..mapping.model import LevelParams, LevelTracker, model_or_default
 from .espeak import Espeak
 
 #: Frames per second of every alignment (pocketsphinx's and the analysis's hop, 10 ms).
@@ -286,8 +290,6 @@ def _dtw_inputs(features, speech: np.ndarray, model=None) -> np.ndarray:
     round, spread, closure: speaker-independent by training) z-scored and weighted
     :data:`DTW_ART_WEIGHT`, beside the z-scored LPC cepstrum (12) weighted
     :data:`DTW_CEPSTRUM_WEIGHT`; z-scores over the speech frames."""
-    from ..mapping.mapper import model_inputs
-    from ..mapping.model import model_or_default
 
     if not speech.any():
         return np.zeros((0, 16))
@@ -301,8 +303,6 @@ def _dtw_inputs(features, speech: np.ndarray, model=None) -> np.ndarray:
 def loudness(features, model=None, profile=None) -> np.ndarray:
     """The mapping's loudness per frame (0 in silence .. 1 at the speech level): its level
     tracker (:class:`lipmotion.mapping.model.LevelTracker`) with ``model``'s settings."""
-    from ..features import speech_band_db
-    from ..mapping.model import LevelParams, LevelTracker, model_or_default
 
     model = model_or_default(model, "offline")
     level = LevelParams(**(model.dynamics.get("level", {}) or {}))
@@ -313,8 +313,6 @@ def loudness(features, model=None, profile=None) -> np.ndarray:
 
 
 def _synth(text: str, language: str, rate_wpm: int):
-    from ..audio import ANALYSIS_RATE, Audio, resample
-    from ..features import analyze
 
     x, rate, phones = Espeak().synthesize(text, language, rate_wpm)
     a = Audio(resample(x, rate, ANALYSIS_RATE), ANALYSIS_RATE)

@@ -132,11 +132,10 @@ def test_a_file_source_is_never_dropped(face, tmp_path):
 
 
 @pytest.mark.parametrize("kind", ["silence", "nothing"])
-def test_a_device_that_delivers_silence_or_nothing_is_warned_about(face, monkeypatch, caplog, kind):
-    monkeypatch.setattr(live_loop, "STALL_SECONDS", 0.5)
+def test_a_device_that_delivers_silence_or_nothing_is_warned_about(face, caplog, kind):
     src = FakeDevice(seconds=1.5, signal="silence", stall=kind == "nothing")
     got = []
-    loop = LiveLoop(src, face, on_warning=got.append)
+    loop = LiveLoop(src, face, on_warning=got.append, stall_seconds=0.5)
     with caplog.at_level(logging.WARNING, logger="lipmotion.live"):
         loop.start()
         loop.wait(30)
@@ -147,22 +146,20 @@ def test_a_device_that_delivers_silence_or_nothing_is_warned_about(face, monkeyp
     assert len([w for w in got if word in w]) == 1  # once per episode, not every block
 
 
-def test_speech_is_not_warned_about(face, monkeypatch):
-    monkeypatch.setattr(live_loop, "STALL_SECONDS", 0.5)
+def test_speech_is_not_warned_about(face):
     got = []
-    loop = LiveLoop(FakeDevice(seconds=1.2), face, on_warning=got.append)
+    loop = LiveLoop(FakeDevice(seconds=1.2), face, on_warning=got.append, stall_seconds=0.5)
     loop.start()
     loop.wait(30)
     loop.stop()
     assert got == []
 
 
-def test_run_live_reports_drops_and_warnings(face, monkeypatch):
+def test_run_live_reports_drops_and_warnings(face):
     from lipmotion.live.app import run_live
 
-    monkeypatch.setattr(live_loop, "STALL_SECONDS", 0.3)
     lines = []
-    summary = run_live(face=face, window=False, duration=1.0, status=lines.append,
+    summary = run_live(face=face, window=False, duration=1.0, status=lines.append, stall_seconds=0.3,
                        source=FakeDevice(backlog=200, seconds=1.0, signal="silence"))
     assert summary.stale_blocks >= 150 and summary.warnings
     text = summary.describe()

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from ..errors import LipmotionError
 from ..face.rig import load_face
 from ..mapping import as_model, as_profile
-from .loop import LiveLoop
+from .loop import STALL_SECONDS, LiveLoop
 from .sources import DEFAULT_BLOCK_SECONDS, MicrophoneSource
 
 
@@ -132,7 +132,8 @@ def run_live(device: int | str | None = None, face=None, profile=None, *, window
              duration: float | None = None, block_seconds: float = DEFAULT_BLOCK_SECONDS,
              size: tuple[int, int] = (640, 480), view: str | float = "front",
              status: Callable[[str], None] | None = None, source=None, model=None,
-             ws_options: dict | None = None, life: bool = True, seed: int = 0) -> LiveSummary:
+             ws_options: dict | None = None, life: bool = True, seed: int = 0,
+             stall_seconds: float = STALL_SECONDS) -> LiveSummary:
     """Animate the face from a live input until ``duration`` s, the window closes or Ctrl-C.
 
     Parameters
@@ -190,7 +191,8 @@ def run_live(device: int | str | None = None, face=None, profile=None, *, window
             if status is not None:
                 status(f"warning: {text}")
 
-        loop = LiveLoop(src, face, profile, "causal", sinks, model=model, on_warning=warn)
+        loop = LiveLoop(src, face, profile, "causal", sinks, model=model, on_warning=warn,
+                        stall_seconds=stall_seconds)
         t0 = time.perf_counter()
         end = None if duration is None else t0 + float(duration)
 

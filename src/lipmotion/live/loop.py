@@ -396,16 +396,18 @@ class LiveLoop:
     on_block : callable, optional
         Called on the audio thread with each :class:`~lipmotion.live.sources.AudioBlock`
         before it is processed (e.g. to record what was captured).
-    model : FrameModel, path or None
-        The mapping's frame model (a file or folder from ``tools/train_mapping.py``:
-        :func:`lipmotion.mapping.load_model`); None: the shipped one of ``mode``.
+    model : FrameModel or None
+        The mapping's frame model (:func:`lipmotion.mapping.load_model`); None: the shipped one
+        of ``mode``.
     max_lag : float, optional
         Seconds a block may have waited when it is read; older audio is dropped
         and counted (:attr:`LoopStats.stale_blocks`). Default: :data:`MAX_LAG_SECONDS`
         for a device source (``live_input``), none for a file.
     on_warning : callable, optional
         Called with a line when a device delivers nothing, or only silence, for
-        :data:`STALL_SECONDS` (also logged to the ``lipmotion.live`` logger).
+        ``stall_seconds`` (also logged to the ``lipmotion.live`` logger).
+    stall_seconds : float
+        How long nothing or silence from a device is a stall (default :data:`STALL_SECONDS`).
 
     :attr:`latest` is the newest frame (for a window); :attr:`stats` the figures.
     """
@@ -413,8 +415,10 @@ class LiveLoop:
     def __init__(self, source, face, profile=None, mode: str = "causal", sinks: Iterable = (),
                  on_frame: Callable[[LiveFrame], None] | None = None,
                  on_block: Callable | None = None, model=None, max_lag: float | None = None,
-                 on_warning: Callable[[str], None] | None = None):
+                 on_warning: Callable[[str], None] | None = None,
+                 stall_seconds: float = STALL_SECONDS):
         self.source = source
+        self.stall_seconds = float(stall_seconds)
         live = bool(getattr(source, "live_input", False))
         #: Audio older than this when read is dropped (a device source only): latency stays bounded.
         self.max_lag = max_lag if max_lag is not None else (MAX_LAG_SECONDS if live else None)
@@ -513,16 +517,16 @@ class LiveLoop:
             self._last_block = now
             if block.samples.size and float(np.max(np.abs(block.samples))) > SILENCE_PEAK:
                 self._last_sound, self._warned_silence = now, False
-        if not self._warned_nothing and now - self._last_block > STALL_SECONDS:
+        if not self._warned_nothing and now - self._last_block > self.stall_seconds:
             self._warned_nothing = True
-            self._warn(f"the audio input has delivered nothing for {STALL_SECONDS:g} s although "
+            self._warn(f"the audio input has delivered nothing for {self.stall_seconds:g} s although "
                        "its stream runs: the device (or virtual sink) has stalled; check it with "
                        "'lipmotion devices' or restart it")
         elif block is not None:
             self._warned_nothing = False
-        if not self._warned_silence and now - self._last_sound > STALL_SECONDS:
+        if not self._warned_silence and now - self._last_sound > self.stall_seconds:
             self._warned_silence = True
-            self._warn(f"the audio input has delivered only silence for {STALL_SECONDS:g} s: "
+            self._warn(f"the audio input has delivered only silence for {self.stall_seconds:g} s: "
                        "check that the right input device is chosen, that it is not muted, "
                        "and, with a virtual microphone, that something plays into its sink")
 

@@ -17,6 +17,7 @@ from lipmotion.face.landmarks import (
     load_landmarks,
 )
 from lipmotion.face.mesh import Mesh, face_grid, load_mesh, save_mesh
+from lipmotion.face.normals import VertexNormals
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared"
 MESHES = SHARED / "meshes"
@@ -198,3 +199,23 @@ def test_face_frame_is_orthonormal_and_keeps_mirroring():
     np.testing.assert_allclose(mirrored[0], [-1, 0, 0])
     with pytest.raises(LipmotionError, match="parallel"):
         face_frame([0, 0, 1], [0, 0, 2])
+
+
+def test_vertex_normals_match_a_direct_sum_and_a_sphere():
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    v = np.asarray(sphere.vertices, np.float64)
+    f = np.asarray(sphere.faces)
+    n = VertexNormals(f, len(v))(v)
+    radial = v / np.linalg.norm(v, axis=1, keepdims=True)
+    assert np.min(np.sum(n * radial, axis=1)) > 0.999
+    # against an independent np.add.at accumulation of area-weighted face normals
+    rng = np.random.default_rng(1)
+    w = v + 0.05 * rng.standard_normal(v.shape)
+    fn = np.cross(w[f[:, 1]] - w[f[:, 0]], w[f[:, 2]] - w[f[:, 0]])
+    ref = np.zeros_like(w)
+    for k in range(3):
+        np.add.at(ref, f[:, k], fn)
+    ref /= np.linalg.norm(ref, axis=1, keepdims=True)
+    got = VertexNormals(f, len(w))(np.stack([v, w]))  # a batch of two frames
+    assert got.shape == (2, len(v), 3) and got.dtype == np.float32
+    np.testing.assert_allclose(got[1], ref, atol=1e-5)

@@ -15,7 +15,7 @@ from lipmotion.controls import N_MUSCLES, ControlTrack, frame_times
 from lipmotion.errors import LipmotionError
 from lipmotion.face.landmarks import load_landmarks
 from lipmotion.face.mesh import Mesh
-from lipmotion.render.gl import Renderer, VertexNormals, frame_face
+from lipmotion.render.gl import Renderer, frame_face
 from lipmotion.render.video import render_track, write_video
 
 from .conftest import MESHES
@@ -107,28 +107,6 @@ def test_normals_follow_the_deformation(renderer, poses, face):
     rows, cols = mouth_box(renderer, face.landmarks)
     assert np.abs(fresh - stale)[rows, cols].max(axis=2).mean() > 3
     assert np.array_equal(renderer.render(poses[1]), renderer.render_into(poses[1], out.copy()))
-
-
-def test_vertex_normals_match_a_direct_sum_and_a_sphere():
-    import trimesh
-
-    sphere = trimesh.creation.icosphere(subdivisions=3)
-    v = np.asarray(sphere.vertices, np.float64)
-    f = np.asarray(sphere.faces)
-    n = VertexNormals(f, len(v))(v)
-    radial = v / np.linalg.norm(v, axis=1, keepdims=True)
-    assert np.min(np.sum(n * radial, axis=1)) > 0.999
-    # against an independent np.add.at accumulation of area-weighted face normals
-    rng = np.random.default_rng(1)
-    w = v + 0.05 * rng.standard_normal(v.shape)
-    fn = np.cross(w[f[:, 1]] - w[f[:, 0]], w[f[:, 2]] - w[f[:, 0]])
-    ref = np.zeros_like(w)
-    for k in range(3):
-        np.add.at(ref, f[:, k], fn)
-    ref /= np.linalg.norm(ref, axis=1, keepdims=True)
-    got = VertexNormals(f, len(w))(np.stack([v, w]))  # a batch of two frames
-    assert got.shape == (2, len(v), 3) and got.dtype == np.float32
-    np.testing.assert_allclose(got[1], ref, atol=1e-5)
 
 
 def test_render_many_equals_render(renderer, poses):

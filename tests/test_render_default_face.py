@@ -15,8 +15,9 @@ import pytest
 
 from lipmotion.controls import N_MUSCLES, ControlTrack, ControlVector
 from lipmotion.face.life import LifeApplier, LifeTrack, life_track
+from lipmotion.face.normals import VertexNormals
 from lipmotion.face.rig import builtin_face, load_face
-from lipmotion.render.gl import Renderer, VertexNormals
+from lipmotion.render.gl import Renderer
 
 SIZE = (160, 120)
 

@@ -28,6 +28,7 @@ import numpy as np
 
 from ..controls import MUSCLE_NAMES, ControlTrack
 from ..face.mesh import Mesh
+from ..face.normals import vertex_normals
 from ..io import atomic_output
 
 #: Names of the two jaw morph targets (weights sin(theta), 1 - cos(theta)).
@@ -79,12 +80,10 @@ def track_weights(track: ControlTrack) -> np.ndarray:
 
 
 def unit_vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """The renderer's area-weighted vertex normals, with +Z for vertices on no face.
+    """Area-weighted vertex normals (those the renderer draws with), +Z for vertices on no face.
 
     glTF requires every NORMAL to be unit length.
     """
-    from ..render.gl import vertex_normals
-
     n = vertex_normals(vertices, faces)
     n[np.linalg.norm(n, axis=1) < 0.5] = (0.0, 0.0, 1.0)
     return n

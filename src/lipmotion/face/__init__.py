@@ -17,6 +17,7 @@ from .landmarks import (
 from .measures import MouthTrack, mouth_measures
 from .mesh import Mesh, face_grid, load_mesh, save_mesh
 from .muscles import LinearMuscle, Sphincter
+from .normals import VertexNormals, vertex_normals
 from .rig import Face, Rig, load_face
 
 __all__ = [
@@ -30,6 +31,7 @@ __all__ = [
     "MouthTrack",
     "Rig",
     "Sphincter",
+    "VertexNormals",
     "face_frame",
     "face_grid",
     "find_landmarks",
@@ -41,4 +43,5 @@ __all__ = [
     "save_landmarks",
     "save_mesh",
     "tangent_travel",
+    "vertex_normals",
 ]

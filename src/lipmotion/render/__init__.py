@@ -7,7 +7,8 @@
   track and writes the video.
 """
 
-from .gl import Camera, Lighting, Renderer, VertexNormals, create_offscreen_context, frame_face
+from ..face.normals import VertexNormals
+from .gl import Camera, Lighting, Renderer, create_offscreen_context, frame_face
 from .video import render_track, write_video
 
 __all__ = [

@@ -16,6 +16,7 @@ from lipmotion.errors import LipmotionError
 from lipmotion.face.landmarks import load_landmarks
 from lipmotion.face.mesh import Mesh
 from lipmotion.render.gl import Renderer, frame_face
+from lipmotion.render.glsl import shader_source
 from lipmotion.render.video import render_track, write_video
 
 from .conftest import MESHES
@@ -162,6 +163,27 @@ def test_antialiasing_modes_agree_away_from_edges(face, poses, antialias):
     assert np.median(diff) <= 1  # same picture; only edge pixels change
     if antialias != "none":
         assert diff.max() > 10  # ... and some edges are smoothed
+
+
+def test_the_shaders_ship_as_package_data():
+    """Every shader file is in pyproject's package data (else a wheel installs without it)."""
+    import fnmatch
+    import tomllib
+    from pathlib import Path
+
+    import lipmotion
+
+    package = Path(lipmotion.__file__).parent
+    pyproject = package.parents[1] / "pyproject.toml"
+    if not pyproject.is_file():
+        pytest.skip("lipmotion is installed, not run from its source tree")
+    patterns = tomllib.loads(pyproject.read_text())["tool"]["setuptools"]["package-data"]["lipmotion"]
+    shaders = sorted((package / "render" / "shaders").iterdir())
+    assert len(shaders) >= 10
+    for path in shaders:
+        name = path.relative_to(package).as_posix()
+        assert any(fnmatch.fnmatch(name, p) for p in patterns), name
+    assert shader_source("face_pixel_lit.frag").count("vec3 shade(") == 1  # the include is filled in
 
 
 def test_shared_meshes_are_framed(tmp_path):

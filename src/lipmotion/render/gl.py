@@ -37,6 +37,7 @@ from ..errors import LipmotionError
 from ..face.landmarks import Landmarks
 from ..face.mesh import Mesh
 from ..face.normals import VertexNormals
+from . import glsl
 
 #: Default background, sRGB in [0, 1] (a dark blue-grey).
 DEFAULT_BACKGROUND: tuple[float, float, float] = (0.15, 0.16, 0.19)
@@ -350,16 +351,6 @@ def paint_lips(mesh: Mesh, landmarks: Landmarks, skin=DEFAULT_SKIN, lip=DEFAULT_
 
 # --------------------------------------------------------------------------- occlusion
 
-_VS_DEPTH = """#version 330
-uniform mat4 u_mvp;
-in vec3 in_position;
-void main() { gl_Position = u_mvp * vec4(in_position, 1.0); }
-"""
-_FS_DEPTH = """#version 330
-void main() {}
-"""
-
-
 def _sphere_directions(n: int) -> np.ndarray:
     """n nearly uniform unit vectors (a Fibonacci sphere), [n, 3]."""
     k = np.arange(n) + 0.5
@@ -400,7 +391,7 @@ def bake_occlusion(
     centre = 0.5 * (v.min(axis=0) + v.max(axis=0))
     radius = float(np.max(np.linalg.norm(v - centre, axis=1))) * 1.02 or 1.0
     rel = (v - centre) / radius
-    prog = ctx.program(vertex_shader=_VS_DEPTH, fragment_shader=_FS_DEPTH)
+    prog = glsl.program(ctx, "depth")
     vbo = ctx.buffer(np.ascontiguousarray(v, np.float32).tobytes())
     ibo = ctx.buffer(np.ascontiguousarray(faces, np.int32).tobytes())
     vao = ctx.vertex_array(prog, [(vbo, "3f", "in_position")], index_buffer=ibo, index_element_size=4)
@@ -438,249 +429,6 @@ def bake_occlusion(
         for obj in (vao, fbo, depth, ibo, vbo, prog):
             obj.release()
     return np.where(weight > 0, seen / np.maximum(weight, 1e-12), 1.0).astype(np.float32)
-
-
-# --------------------------------------------------------------------------- shaders
-
-# Lighting in camera space (x right, y up, z toward the viewer), linear RGB in,
-# sRGB out. Shared by both shading modes: evaluated per vertex (interpolated in
-# the rasteriser, cheap: llvmpipe's cost is in the fragments) or per pixel.
-_LIGHTING_GLSL = """
-uniform vec3 u_key_dir;
-uniform vec3 u_key_col;
-uniform vec3 u_fill_dir;
-uniform vec3 u_fill_col;
-uniform vec3 u_rim_dir;
-uniform vec3 u_rim_col;
-uniform vec3 u_sky;
-uniform vec3 u_ground;
-uniform vec3 u_wrap;
-uniform float u_spec;
-uniform float u_exposure;
-
-vec3 encode_srgb(vec3 c) {
-    c *= u_exposure;
-    // soft shoulder above 0.8 (C1), so highlights roll off instead of clipping
-    c = min(c, 0.8 + 0.2 * (1.0 - 1.0 / (1.0 + 5.0 * max(c - 0.8, 0.0))));
-    c = clamp(c, 0.0, 1.0);
-    return mix(c * 12.92, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(0.0031308, c));
-}
-
-// N, V unit vectors; albedo linear RGB; ao ambient occlusion (1 open, 0 enclosed);
-// gloss 0 (matte) .. 1 (wet: eyes): 0.25 is plain skin, higher is stronger and sharper
-vec3 shade(vec3 N, vec3 V, vec3 albedo, float ao, float gloss) {
-    // wrap diffuse: light reaches further past the terminator in red (skin scattering)
-    vec3 iw = 1.0 / (1.0 + u_wrap);
-    float nk = dot(N, u_key_dir);
-    // no shadow maps: occlusion darkens the key a little and the soft lights fully
-    vec3 diffuse = u_key_col * clamp((nk + u_wrap) * iw, 0.0, 1.0) * (0.45 + 0.55 * ao)
-                 + u_fill_col * clamp((dot(N, u_fill_dir) + u_wrap) * iw, 0.0, 1.0) * ao;
-    vec3 ambient = mix(u_ground, u_sky, 0.5 + 0.5 * N.y) * ao;
-    float m = 1.0 - max(dot(N, V), 0.0);
-    float rim = m * m * m * clamp(dot(N, u_rim_dir) + 0.6, 0.0, 1.0);
-    vec3 H = normalize(u_key_dir + V);
-    float nh = max(dot(N, H), 0.0);
-    float s = nh * nh; s *= s; s *= s; s *= s; s *= s;  // Blinn-Phong, exponent 32
-    float wet = clamp(gloss * 2.0 - 0.5, 0.0, 1.0);
-    float s4 = s * s; s4 *= s4;
-    s = mix(s, 3.0 * s4, wet);  // wet surfaces: exponent 128, a small bright highlight
-    float fresnel = 0.25 + 0.75 * m * m;
-    vec3 c = albedo * (ambient + diffuse) + u_rim_col * (rim * ao) * (0.3 + albedo)
-           + u_key_col * (u_spec * 4.0 * gloss * fresnel * s * ao * clamp(nk * 4.0, 0.0, 1.0));
-    return encode_srgb(c);
-}
-"""
-
-# the inside of an open surface (seen through the mouth or eye holes): a dark cavity
-_BACK_TINT = "vec3(0.12, 0.045, 0.045)"
-
-_VS_VERTEX_LIT = (
-    """#version 330
-uniform mat4 u_view;
-uniform mat4 u_proj;
-in vec3 in_position;
-in vec3 in_normal;
-in vec4 in_color;  // linear albedo, ambient occlusion
-in float in_gloss;
-out vec3 v_front;
-out vec3 v_back;
-"""
-    + _LIGHTING_GLSL
-    + """
-void main() {
-    vec4 p = u_view * vec4(in_position, 1.0);
-    float len = length(in_normal);
-    vec3 V = normalize(-p.xyz);
-    // the view is rigid: its rotation is the normal matrix
-    vec3 N = len > 1e-20 ? mat3(u_view) * (in_normal / len) : V;
-    v_front = shade(N, V, in_color.rgb, in_color.a, in_gloss);
-    v_back = shade(-N, V, in_color.rgb * """
-    + _BACK_TINT
-    + """, in_color.a, 0.0);
-    gl_Position = u_proj * p;
-}
-"""
-)
-
-_FS_VERTEX_LIT = """#version 330
-in vec3 v_front;
-in vec3 v_back;
-out vec4 f_color;
-void main() {
-    f_color = vec4(gl_FrontFacing ? v_front : v_back, 1.0);
-}
-"""
-
-_VS_PIXEL_LIT = """#version 330
-uniform mat4 u_view;
-uniform mat4 u_proj;
-in vec3 in_position;
-in vec3 in_normal;
-in vec4 in_color;
-in float in_gloss;
-out vec3 v_pos;
-out vec3 v_normal;
-out vec4 v_color;
-out float v_gloss;
-void main() {
-    vec4 p = u_view * vec4(in_position, 1.0);
-    v_pos = p.xyz;
-    v_normal = mat3(u_view) * in_normal;
-    v_color = in_color;
-    v_gloss = in_gloss;
-    gl_Position = u_proj * p;
-}
-"""
-
-_FS_PIXEL_LIT = (
-    """#version 330
-in vec3 v_pos;
-in vec3 v_normal;
-in vec4 v_color;
-in float v_gloss;
-out vec4 f_color;
-"""
-    + _LIGHTING_GLSL
-    + """
-void main() {
-    vec3 V = normalize(-v_pos);
-    float len = length(v_normal);
-    vec3 N = len > 1e-20 ? v_normal / len : V;
-    vec3 albedo = v_color.rgb;
-    float gloss = v_gloss;
-    if (!gl_FrontFacing) {
-        N = -N;
-        albedo *= """
-    + _BACK_TINT
-    + """;
-        gloss = 0.0;
-    }
-    f_color = vec4(shade(N, V, albedo, v_color.a, gloss), 1.0);
-}
-"""
-)
-
-# full-screen triangle for the post passes (no vertex buffer: gl_VertexID)
-_VS_FULLSCREEN = """#version 330
-out vec2 v_uv;
-void main() {
-    vec2 p = vec2((gl_VertexID << 1) & 2, gl_VertexID & 2);
-    v_uv = p;
-    gl_Position = vec4(p * 2.0 - 1.0, 0.0, 1.0);
-}
-"""
-
-# FXAA (Lottes' "console" variant): luma from four diagonal bilinear taps finds
-# the edge direction, then two or four taps along the edge blend the stair
-# steps away. Runs on the sRGB-encoded image, as intended.
-_FS_FXAA = """#version 330
-uniform sampler2D u_image;
-uniform vec2 u_texel;
-in vec2 v_uv;
-out vec4 f_color;
-const vec3 LUMA = vec3(0.299, 0.587, 0.114);
-void main() {
-    vec2 uv = v_uv;
-    vec3 rgbM = textureLod(u_image, uv, 0.0).rgb;
-    float lNW = dot(textureLod(u_image, uv + vec2(-0.5, -0.5) * u_texel, 0.0).rgb, LUMA);
-    float lNE = dot(textureLod(u_image, uv + vec2(0.5, -0.5) * u_texel, 0.0).rgb, LUMA);
-    float lSW = dot(textureLod(u_image, uv + vec2(-0.5, 0.5) * u_texel, 0.0).rgb, LUMA);
-    float lSE = dot(textureLod(u_image, uv + vec2(0.5, 0.5) * u_texel, 0.0).rgb, LUMA);
-    float lM = dot(rgbM, LUMA);
-    float lMin = min(lM, min(min(lNW, lNE), min(lSW, lSE)));
-    float lMax = max(lM, max(max(lNW, lNE), max(lSW, lSE)));
-    if (lMax - lMin < max(0.0312, lMax * 0.125)) {
-        f_color = vec4(rgbM, 1.0);
-        return;
-    }
-    vec2 dir = vec2(-((lNW + lNE) - (lSW + lSE)), (lNW + lSW) - (lNE + lSE));
-    float reduce = max((lNW + lNE + lSW + lSE) * (0.25 / 8.0), 1.0 / 128.0);
-    float rcp = 1.0 / (min(abs(dir.x), abs(dir.y)) + reduce);
-    dir = clamp(dir * rcp, -8.0, 8.0) * u_texel;
-    vec3 a = 0.5 * (textureLod(u_image, uv + dir * (1.0 / 3.0 - 0.5), 0.0).rgb
-                  + textureLod(u_image, uv + dir * (2.0 / 3.0 - 0.5), 0.0).rgb);
-    vec3 b = a * 0.5 + 0.25 * (textureLod(u_image, uv - dir * 0.5, 0.0).rgb
-                             + textureLod(u_image, uv + dir * 0.5, 0.0).rgb);
-    float lB = dot(b, LUMA);
-    f_color = vec4((lB < lMin || lB > lMax) ? a : b, 1.0);
-}
-"""
-
-# FXAA's first pass: copies the image and marks the pixels FXAA must touch by
-# writing depth 0 there (1 elsewhere). The second pass then runs the full FXAA
-# shader under a depth test, so the early depth test skips flat pixels; a
-# software rasteriser evaluates both sides of a branch, so this halves the cost.
-# The contrast test is looser than FXAA's own, so every pixel it would change
-# is marked; FXAA's own test still decides the rest.
-_FS_EDGES = """#version 330
-uniform sampler2D u_image;
-out vec4 f_color;
-const vec3 LUMA = vec3(0.299, 0.587, 0.114);
-void main() {
-    ivec2 p = ivec2(gl_FragCoord.xy);
-    ivec2 hi = textureSize(u_image, 0) - 1;
-    vec3 m = texelFetch(u_image, p, 0).rgb;
-    float lM = dot(m, LUMA);
-    float lN = dot(texelFetch(u_image, ivec2(p.x, min(p.y + 1, hi.y)), 0).rgb, LUMA);
-    float lS = dot(texelFetch(u_image, ivec2(p.x, max(p.y - 1, 0)), 0).rgb, LUMA);
-    float lE = dot(texelFetch(u_image, ivec2(min(p.x + 1, hi.x), p.y), 0).rgb, LUMA);
-    float lW = dot(texelFetch(u_image, ivec2(max(p.x - 1, 0), p.y), 0).rgb, LUMA);
-    float lo = min(lM, min(min(lN, lS), min(lE, lW)));
-    float top = max(lM, max(max(lN, lS), max(lE, lW)));
-    f_color = vec4(m, 1.0);
-    gl_FragDepth = (top - lo < 0.5 * max(0.0312, top * 0.125)) ? 1.0 : 0.0;
-}
-"""
-
-# MSAA resolve by hand: on llvmpipe this is ~2.5x faster than glBlitFramebuffer
-_FS_RESOLVE = """#version 330
-uniform sampler2DMS u_image;
-uniform int u_samples;
-out vec4 f_color;
-void main() {
-    ivec2 p = ivec2(gl_FragCoord.xy);
-    vec3 c = vec3(0.0);
-    for (int i = 0; i < u_samples; i++) c += texelFetch(u_image, p, i).rgb;
-    f_color = vec4(c / float(u_samples), 1.0);
-}
-"""
-
-# marks fragments of back faces, to decide whether culling them changes the image
-_VS_PROBE = """#version 330
-uniform mat4 u_view;
-uniform mat4 u_proj;
-in vec3 in_position;
-void main() { gl_Position = u_proj * (u_view * vec4(in_position, 1.0)); }
-"""
-_FS_PROBE = """#version 330
-out vec4 f_color;
-void main() {
-    // the primitive number in RGB (24 bits), alpha 1 where the face is seen from behind
-    int id = gl_PrimitiveID;
-    f_color = vec4(float(id & 255), float((id >> 8) & 255), float((id >> 16) & 255),
-                   gl_FrontFacing ? 0.0 : 255.0) / 255.0;
-}
-"""
 
 
 def _face_groups(mesh: Mesh, faces: np.ndarray) -> np.ndarray:
@@ -1002,9 +750,9 @@ class Renderer:
             return obj
 
         if shading == "vertex":
-            self.program = keep(ctx.program(vertex_shader=_VS_VERTEX_LIT, fragment_shader=_FS_VERTEX_LIT))
+            self.program = keep(glsl.program(ctx, "face_vertex_lit"))
         else:
-            self.program = keep(ctx.program(vertex_shader=_VS_PIXEL_LIT, fragment_shader=_FS_PIXEL_LIT))
+            self.program = keep(glsl.program(ctx, "face_pixel_lit"))
         nbytes = mesh.n_vertices * 12
         self._vbo_pos = keep(ctx.buffer(reserve=nbytes, dynamic=True))
         self._vbo_nrm = keep(ctx.buffer(reserve=nbytes, dynamic=True))
@@ -1050,15 +798,15 @@ class Renderer:
                     tex.repeat_x = tex.repeat_y = False
                     depth = keep(ctx.depth_renderbuffer(w_h))
                     out_depth = keep(ctx.depth_renderbuffer(w_h))
-                    self._post = keep(ctx.program(vertex_shader=_VS_FULLSCREEN, fragment_shader=_FS_FXAA))
+                    self._post = keep(glsl.program(ctx, ("fullscreen.vert", "fxaa.frag")))
                     self._post["u_texel"].value = (1.0 / w_h[0], 1.0 / w_h[1])
-                    self._edges = keep(ctx.program(vertex_shader=_VS_FULLSCREEN, fragment_shader=_FS_EDGES))
+                    self._edges = keep(glsl.program(ctx, ("fullscreen.vert", "fxaa_edges.frag")))
                     self._edges["u_image"].value = 0
                     self._edges_vao = keep(ctx.vertex_array(self._edges, []))
                 else:
                     tex = keep(ctx.texture(w_h, 4, samples=self.samples))
                     depth = keep(ctx.depth_renderbuffer(w_h, samples=self.samples))
-                    self._post = keep(ctx.program(vertex_shader=_VS_FULLSCREEN, fragment_shader=_FS_RESOLVE))
+                    self._post = keep(glsl.program(ctx, ("fullscreen.vert", "msaa_resolve.frag")))
                     self._post["u_samples"].value = self.samples
                 self._post["u_image"].value = 0
                 self._scene_texture = tex
@@ -1210,7 +958,7 @@ class Renderer:
         if v.shape != (self.n_vertices, 3):
             raise ValueError(f"vertices must have shape ({self.n_vertices}, 3), got {v.shape}")
         w, h = self.size
-        prog = ctx.program(vertex_shader=_VS_PROBE, fragment_shader=_FS_PROBE)
+        prog = glsl.program(ctx, "back_face_probe")
         color = ctx.renderbuffer((w, h), components=4)
         depth = ctx.depth_renderbuffer((w, h))
         fbo = ctx.framebuffer(color_attachments=[color], depth_attachment=depth)

@@ -8,7 +8,9 @@
 """
 
 from ..face.normals import VertexNormals
-from .gl import Camera, Lighting, Renderer, create_offscreen_context, frame_face
+from .camera import Camera, frame_face
+from .gl import Renderer, create_offscreen_context
+from .materials import Lighting
 from .video import render_track, write_video
 
 __all__ = [

@@ -26,10 +26,8 @@ forward and subject-left directions).
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -38,25 +36,12 @@ from ..face.landmarks import Landmarks
 from ..face.mesh import Mesh
 from ..face.normals import VertexNormals
 from . import glsl
+from .camera import Camera, _face_frame, _normalize, frame_face
+from .materials import Lighting, bake_occlusion, vertex_albedo, vertex_gloss
+from .mouth_socket import SOCKET_COLOUR, SOCKET_OCCLUSION, MouthSocket
 
 #: Default background, sRGB in [0, 1] (a dark blue-grey).
 DEFAULT_BACKGROUND: tuple[float, float, float] = (0.15, 0.16, 0.19)
-
-#: Skin tone for meshes without vertex colours, linear RGB in [0, 1]
-#: (sRGB about 0.88, 0.70, 0.60).
-DEFAULT_SKIN: tuple[float, float, float] = (0.75, 0.45, 0.32)
-
-#: Lip tone painted on uncoloured meshes around the lip landmarks, linear RGB.
-DEFAULT_LIP: tuple[float, float, float] = (0.48, 0.16, 0.14)
-
-#: Gloss of meshes without ``vertex_gloss`` (plain skin; see the shader's ``shade``).
-DEFAULT_GLOSS: float = 0.25
-
-#: Camera yaw of the three-quarter view, degrees (toward the subject's left).
-THREE_QUARTER_YAW_DEG: float = 32.0
-
-#: Vertical field of view of the default camera, degrees (a portrait lens).
-DEFAULT_FOV_Y_DEG: float = 22.0
 
 APT_PACKAGES = "libegl1 libegl-mesa0 libgl1-mesa-dri libgl1"
 
@@ -148,289 +133,6 @@ def _ahead(items: Iterable, work) -> Iterator:
         worker.join(timeout=5.0)
 
 
-# --------------------------------------------------------------------------- camera
-
-
-def _normalize(v: np.ndarray) -> np.ndarray:
-    n = float(np.linalg.norm(v))
-    if n == 0.0:
-        raise ValueError("zero vector")
-    return v / n
-
-
-@dataclass(frozen=True)
-class Camera:
-    """A perspective camera.
-
-    Attributes
-    ----------
-    eye, target : ndarray (3,)
-        Camera position and the point it looks at, mesh units.
-    up : ndarray (3,)
-        Approximate up direction of the image.
-    fov_y_deg : float
-        Vertical field of view, degrees.
-    near, far : float
-        Clip distances, mesh units.
-    """
-
-    eye: np.ndarray
-    target: np.ndarray
-    up: np.ndarray
-    fov_y_deg: float
-    near: float
-    far: float
-
-    def view_matrix(self) -> np.ndarray:
-        """World to camera (right-handed, camera looks along -Z), float64 [4, 4]."""
-        f = _normalize(np.asarray(self.target, float) - np.asarray(self.eye, float))
-        r = _normalize(np.cross(f, self.up))
-        u = np.cross(r, f)
-        m = np.eye(4)
-        m[0, :3], m[1, :3], m[2, :3] = r, u, -f
-        m[:3, 3] = -m[:3, :3] @ np.asarray(self.eye, float)
-        return m
-
-    def projection_matrix(self, aspect: float, flip_y: bool = False) -> np.ndarray:
-        """OpenGL perspective projection, float64 [4, 4]; ``flip_y`` mirrors rows.
-
-        A flipped projection makes the framebuffer's first row (OpenGL's bottom
-        row) the top of the image, so readback needs no flip.
-        """
-        t = 1.0 / math.tan(math.radians(self.fov_y_deg) / 2.0)
-        n, f = self.near, self.far
-        m = np.zeros((4, 4))
-        m[0, 0] = t / aspect
-        m[1, 1] = -t if flip_y else t
-        m[2, 2] = (f + n) / (n - f)
-        m[2, 3] = 2.0 * f * n / (n - f)
-        m[3, 2] = -1.0
-        return m
-
-
-def _face_frame(landmarks: Landmarks | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    if landmarks is None:
-        return np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])
-    up = _normalize(np.asarray(landmarks.up, float))
-    fwd = np.asarray(landmarks.forward, float)
-    fwd = _normalize(fwd - up * np.dot(fwd, up))
-    left = np.cross(up, fwd)  # right-handed: up x forward = subject's left
-    return up, fwd, left
-
-
-#: Named camera views: yaw about the face's up axis, degrees toward the subject's left.
-VIEWS: dict[str, float] = {
-    "front": 0.0, "three-quarter": THREE_QUARTER_YAW_DEG, "three_quarter": THREE_QUARTER_YAW_DEG,
-    "3/4": THREE_QUARTER_YAW_DEG, "profile": 90.0,
-}
-#: The names the command line offers for ``--view``.
-VIEW_CHOICES = ("front", "three-quarter", "profile", "three_quarter")
-
-#: Share of the frame left free around the head (each side).
-FRAME_MARGIN = 0.05
-
-
-def view_yaw(view: str | float) -> float:
-    """A view name (see :data:`VIEWS`) or an angle in degrees -> the camera yaw, degrees."""
-    if isinstance(view, str):
-        if view not in VIEWS:
-            raise LipmotionError(
-                f"unknown view {view!r}; use 'front', 'three-quarter', 'profile' or an angle in degrees"
-            )
-        return VIEWS[view]
-    return float(view)
-
-
-def frame_face(
-    vertices: np.ndarray,
-    landmarks: Landmarks | None = None,
-    aspect: float = 4.0 / 3.0,
-    view: str | float = "front",
-    zoom: float = 1.0,
-    fov_y_deg: float = DEFAULT_FOV_Y_DEG,
-) -> Camera:
-    """A camera that frames the whole head from the chosen side.
-
-    The head is every vertex above a floor just below the chin (0.45 d below it,
-    d the chin to nose-tip height; the neck and shoulders below are cut): the
-    camera looks along the view's direction at the middle of the head's extent
-    and backs off until every head vertex falls inside the frame, with
-    :data:`FRAME_MARGIN` free on each side (the perspective is taken into
-    account, so near parts such as the nose never leave the frame). Without
-    landmarks the mesh is assumed to face +Z with +Y up and all of it is framed.
-
-    Parameters
-    ----------
-    vertices : ndarray (V, 3)
-        Rest positions, mesh units.
-    landmarks : Landmarks, optional
-    aspect : float
-        Width / height of the image.
-    view : "front", "three-quarter", "profile" or float
-        Camera yaw about the face's up axis; a number is degrees toward the
-        subject's left.
-    zoom : float
-        > 1 moves in (the framed extent shrinks by this factor).
-    fov_y_deg : float
-        Vertical field of view, degrees.
-    """
-    v = np.asarray(vertices, dtype=np.float64)
-    yaw = view_yaw(view)
-    if not zoom > 0:
-        raise LipmotionError(f"zoom must be positive, got {zoom}")
-    up, fwd, left = _face_frame(landmarks)
-    a = math.radians(yaw)
-    direction = math.cos(a) * fwd + math.sin(a) * left  # from the head toward the camera
-    right = np.cross(-direction, up)
-    head = v
-    if landmarks is not None:
-        p = landmarks.points
-        d = float((p["nose_tip"] - p["chin"]) @ up)
-        width = float(np.linalg.norm(p["mouth_corner_left"] - p["mouth_corner_right"]))
-        if not (0.7 * width <= d <= 3.0 * width):
-            d = 1.5 * width if width > 0 else 0.3 * float(np.ptp(v @ up))
-        floor = float(p["chin"] @ up) - 0.45 * d
-        above = v @ up >= floor
-        if above.sum() >= 3:
-            head = v[above]
-    x, y, z = head @ right, head @ up, head @ direction
-    if landmarks is not None and head is not v:
-        y_lo = floor
-    else:
-        y_lo = float(y.min())
-    cx, cy = 0.5 * (x.min() + x.max()), 0.5 * (y_lo + y.max())
-    cz = 0.5 * (z.min() + z.max())
-    tan_v = math.tan(math.radians(fov_y_deg) / 2.0) * (1.0 - 2.0 * FRAME_MARGIN) * zoom
-    tan_h = tan_v * aspect
-    # distance from the target plane (depth cz) at which every head vertex fits
-    reach = np.maximum(np.abs(x - cx) / tan_h, np.abs(y - cy) / tan_v)
-    dist = float(np.max(reach + (z - cz))) if head.size else 1.0
-    dist = max(dist, 1e-6)
-    target = cx * right + cy * up + cz * direction
-    eye = target + direction * dist
-    radius = float(np.max(np.linalg.norm(v - target, axis=1))) if v.size else 1.0
-    near = max(dist - radius, dist * 0.02)
-    far = dist + radius * 1.05 + 1e-6
-    return Camera(eye, target, up, float(fov_y_deg), float(near), float(far))
-
-
-# --------------------------------------------------------------------------- colours
-
-
-def paint_lips(mesh: Mesh, landmarks: Landmarks, skin=DEFAULT_SKIN, lip=DEFAULT_LIP) -> np.ndarray:
-    """Per-vertex linear RGB for an uncoloured mesh: skin, with the lips tinted.
-
-    The lip region is a lens between the mouth corners bounded by the outer
-    lip midpoints (upper and lower), with a soft edge, on the front of the face.
-    """
-    up, fwd, left = _face_frame(landmarks)
-    v = mesh.vertices
-    p = landmarks.points
-    cl, cr = p["mouth_corner_left"], p["mouth_corner_right"]
-    centre = 0.5 * (cl + cr)
-    half_w = 0.5 * float(np.linalg.norm(cl - cr))
-    colors = np.tile(np.asarray(skin, np.float32), (v.shape[0], 1))
-    if half_w <= 0:
-        return colors
-    rel = v - centre
-    x = rel @ left / (half_w * 1.06)
-    y = rel @ up
-    z = rel @ fwd
-    top = float((p["upper_lip_outer"] - centre) @ up) * 1.05
-    bottom = float((p["lower_lip_outer"] - centre) @ up) * 1.05
-    if top <= 0 or bottom >= 0:
-        return colors
-    shape = np.clip(1.0 - x * x, 0.0, None) ** 0.6  # lens: full height at the middle, 0 at corners
-    yn = np.where(y >= 0, y / (top * shape + 1e-9), y / (-bottom * shape + 1e-9))
-    inside = np.clip((1.0 - np.maximum(np.abs(yn), np.abs(x) ** 4)) / 0.25, 0.0, 1.0)
-    # only the front surface of the lips, not the inside of the head
-    depth_ok = z > -1.2 * half_w
-    w = (inside * depth_ok).astype(np.float32)[:, None]
-    return colors * (1.0 - w) + np.asarray(lip, np.float32) * w
-
-
-# --------------------------------------------------------------------------- occlusion
-
-def _sphere_directions(n: int) -> np.ndarray:
-    """n nearly uniform unit vectors (a Fibonacci sphere), [n, 3]."""
-    k = np.arange(n) + 0.5
-    z = 1.0 - 2.0 * k / n
-    r = np.sqrt(np.clip(1.0 - z * z, 0.0, None))
-    phi = k * math.pi * (3.0 - math.sqrt(5.0))
-    return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
-
-
-def bake_occlusion(
-    ctx, vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray,
-    n_directions: int = 64, resolution: int = 256,
-) -> np.ndarray:
-    """Ambient occlusion per vertex: the cosine-weighted share of the sky each vertex sees.
-
-    The mesh is drawn into a depth map from each of ``n_directions`` directions
-    around it (orthographic); a vertex is lit from a direction when nothing
-    lies in front of it there. 1 = open, 0 = fully enclosed (the inside of
-    the mouth, nostrils, eye sockets, creases).
-
-    Parameters
-    ----------
-    ctx : moderngl.Context
-    vertices : ndarray (V, 3)
-        Positions, mesh units.
-    faces : ndarray (F, 3)
-    normals : ndarray (V, 3)
-        Unit vertex normals.
-    n_directions, resolution : int
-        Directions sampled and depth map size in texels.
-
-    Returns
-    -------
-    ndarray (V,), float32 in [0, 1]
-    """
-    v = np.asarray(vertices, np.float64)
-    n = np.asarray(normals, np.float64)
-    centre = 0.5 * (v.min(axis=0) + v.max(axis=0))
-    radius = float(np.max(np.linalg.norm(v - centre, axis=1))) * 1.02 or 1.0
-    rel = (v - centre) / radius
-    prog = glsl.program(ctx, "depth")
-    vbo = ctx.buffer(np.ascontiguousarray(v, np.float32).tobytes())
-    ibo = ctx.buffer(np.ascontiguousarray(faces, np.int32).tobytes())
-    vao = ctx.vertex_array(prog, [(vbo, "3f", "in_position")], index_buffer=ibo, index_element_size=4)
-    depth = ctx.depth_texture((resolution, resolution))
-    fbo = ctx.framebuffer(depth_attachment=depth)
-    seen = np.zeros(len(v))
-    weight = np.zeros(len(v))
-    try:
-        fbo.use()
-        fbo.viewport = (0, 0, resolution, resolution)
-        ctx.enable(ctx.DEPTH_TEST)
-        ctx.depth_func = "<"
-        ctx.disable(ctx.CULL_FACE)
-        for d in _sphere_directions(n_directions):
-            helper = np.array([0.0, 1.0, 0.0]) if abs(d[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
-            x = _normalize(np.cross(helper, d))
-            y = np.cross(d, x)
-            m = np.eye(4)
-            m[0, :3], m[1, :3], m[2, :3] = x / radius, y / radius, -d / radius
-            m[:3, 3] = -m[:3, :3] @ centre
-            prog["u_mvp"].write(m.T.astype("f4").tobytes())
-            fbo.clear(depth=1.0)
-            vao.render(mode=ctx.TRIANGLES)
-            dmap = np.frombuffer(depth.read(), dtype=np.float32).reshape(resolution, resolution)
-            px = np.clip(((rel @ x + 1.0) * 0.5 * resolution).astype(int), 0, resolution - 1)
-            py = np.clip(((rel @ y + 1.0) * 0.5 * resolution).astype(int), 0, resolution - 1)
-            vd = 0.5 * (1.0 - rel @ d)  # the vertex's own depth in the map
-            cos = n @ d
-            tan = np.sqrt(np.clip(1.0 - cos * cos, 0.0, None)) / np.maximum(cos, 0.2)
-            bias = (1.5 + 1.5 * tan) / resolution
-            w = np.clip(cos, 0.0, None)
-            seen += w * (vd <= dmap[py, px] + bias)
-            weight += w
-    finally:
-        for obj in (vao, fbo, depth, ibo, vbo, prog):
-            obj.release()
-    return np.where(weight > 0, seen / np.maximum(weight, 1e-12), 1.0).astype(np.float32)
-
-
 def _face_groups(mesh: Mesh, faces: np.ndarray) -> np.ndarray:
     """Group of each face for per-group back-face culling: its first vertex's part, or 0.
 
@@ -464,81 +166,6 @@ def _intersect_box(a, b):
     return (x0, y0, max(x1 - x0, 0), max(y1 - y0, 0))
 
 
-#: Albedo (linear RGB) of a derived mouth socket (ICT's socket colour), and its ambient
-#: occlusion at the rim, the inner ring and the centre.
-SOCKET_COLOUR = (0.09, 0.025, 0.022)
-SOCKET_OCCLUSION = (0.5, 0.25, 0.08)
-
-
-@dataclass(frozen=True)
-class MouthSocket:
-    """A dark cavity behind the lips of a mesh that has a hole for the mouth and no interior.
-
-    A funnel from the mouth's boundary loop (the lip edges) into the head: a
-    ring of copies of the loop's vertices, a ring drawn toward their centroid
-    c and pushed back, and a centre further back,
-
-        ring_0 = L,  ring_1 = c + SHRINK (L - c) - DEPTH_1 W f,  centre = c - DEPTH_2 W f
-
-    with L the loop's current positions, f the face's forward direction and W
-    the mouth width, so it follows the lips in every frame (a linear map of
-    the loop). It is drawn with a fixed dark colour and normal, after the
-    mesh, and shows only through the hole.
-
-    Attributes
-    ----------
-    loop : ndarray (K,) int
-        The boundary loop's vertices, in order.
-    faces : ndarray (F, 3) int
-        Triangles over the socket's own 2K + 1 vertices.
-    forward : ndarray (3,)
-        The face's forward direction (unit).
-    width : float
-        The mouth width W, mesh units.
-    """
-
-    loop: np.ndarray
-    faces: np.ndarray
-    forward: np.ndarray
-    width: float
-
-    #: Share of the loop's size the inner ring keeps, and the depths (in W) of ring and centre.
-    SHRINK = 0.6
-    DEPTH_1 = 0.15
-    DEPTH_2 = 0.35
-
-    @classmethod
-    def derive(cls, mesh: Mesh, landmarks: Landmarks) -> MouthSocket | None:
-        """The socket of ``mesh``, or None when no boundary loop holds both inner lip midpoints."""
-        from ..face.closure import _boundary_loop
-
-        idx = landmarks.indices
-        loop = _boundary_loop(np.asarray(mesh.faces), int(idx["upper_lip_inner"]))
-        if loop is None or int(idx["lower_lip_inner"]) not in set(loop.tolist()) or len(loop) < 3:
-            return None
-        k = len(loop)
-        a = np.arange(k)
-        b = (a + 1) % k
-        # ring 0: 0..k-1, ring 1: k..2k-1, centre: 2k
-        quads = np.concatenate([np.column_stack([a, b, k + b]), np.column_stack([a, k + b, k + a])])
-        fan = np.column_stack([k + a, k + b, np.full(k, 2 * k)])
-        width = float(landmarks.mouth_width)
-        return cls(loop, np.concatenate([quads, fan]).astype(np.int64),
-                   np.asarray(_face_frame(landmarks)[1], np.float64), width)
-
-    @property
-    def n_vertices(self) -> int:
-        return 2 * len(self.loop) + 1
-
-    def positions(self, vertices: np.ndarray) -> np.ndarray:
-        """The socket's vertices [2K + 1, 3] float32 for the mesh's vertices [V, 3]."""
-        rim = np.asarray(vertices, np.float64)[self.loop]
-        c = rim.mean(axis=0)
-        f = self.forward * self.width
-        ring = c + self.SHRINK * (rim - c) - self.DEPTH_1 * f
-        return np.concatenate([rim, ring, (c - self.DEPTH_2 * f)[None]]).astype(np.float32)
-
-
 #: Anti-aliasing modes of :class:`Renderer`.
 ANTIALIAS_MODES = ("auto", "msaa", "fxaa", "none")
 
@@ -554,27 +181,6 @@ SHADING_MODES = ("auto", "vertex", "pixel")
 #: In "auto" mode, lighting is evaluated per pixel when the median triangle on
 #: screen is larger than this many pixels, per vertex otherwise.
 PIXEL_SHADING_MIN_AREA_PX = 40.0
-
-
-@dataclass(frozen=True)
-class Lighting:
-    """Light rig in camera space (x right, y up, z toward the viewer); colours linear RGB.
-
-    A warm key from the upper left, a weaker cool fill from the right, a rim
-    light from behind, a sky/ground hemisphere ambient and a little specular.
-    """
-
-    key_dir: tuple[float, float, float] = (-0.65, 0.50, 0.55)
-    key_col: tuple[float, float, float] = (1.10, 1.02, 0.92)
-    fill_dir: tuple[float, float, float] = (0.80, 0.0, 0.60)
-    fill_col: tuple[float, float, float] = (0.17, 0.19, 0.24)
-    rim_dir: tuple[float, float, float] = (0.55, 0.45, -0.70)
-    rim_col: tuple[float, float, float] = (0.28, 0.28, 0.32)
-    sky: tuple[float, float, float] = (0.08, 0.09, 0.11)
-    ground: tuple[float, float, float] = (0.04, 0.035, 0.03)
-    wrap: tuple[float, float, float] = (0.25, 0.12, 0.08)
-    specular: float = 0.20
-    exposure: float = 1.0
 
 
 # --------------------------------------------------------------------------- renderer
@@ -736,14 +342,7 @@ class Renderer:
             self.samples = 0
         self.antialias = antialias if window is None else "none"
 
-        if mesh.vertex_colors is not None:
-            colors = np.asarray(mesh.vertex_colors, np.float32)
-            if colors.shape != (mesh.n_vertices, 3):
-                raise LipmotionError(f"{mesh.name}: vertex colours must have shape (V, 3)")
-        elif landmarks is not None:
-            colors = paint_lips(mesh, landmarks)
-        else:
-            colors = np.tile(np.asarray(DEFAULT_SKIN, np.float32), (mesh.n_vertices, 1))
+        colors = vertex_albedo(mesh, landmarks)
 
         def keep(obj):
             self._objects.append(obj)
@@ -762,11 +361,7 @@ class Renderer:
             self.occlusion = np.ones(mesh.n_vertices, np.float32)
         albedo_ao = np.column_stack([np.clip(colors, 0, 1), self.occlusion]).astype(np.float32)
         self._vbo_col = keep(ctx.buffer(np.ascontiguousarray(albedo_ao).tobytes()))
-        if mesh.vertex_gloss is not None and mesh.vertex_gloss.shape == (mesh.n_vertices,):
-            gloss = np.clip(mesh.vertex_gloss, 0.0, 1.0)
-        else:
-            gloss = np.full(mesh.n_vertices, DEFAULT_GLOSS, np.float32)
-        self._vbo_gloss = keep(ctx.buffer(np.ascontiguousarray(gloss, np.float32).tobytes()))
+        self._vbo_gloss = keep(ctx.buffer(vertex_gloss(mesh).tobytes()))
         self._ibo = keep(ctx.buffer(np.ascontiguousarray(faces, np.int32).tobytes()))
         content = [
             (self._vbo_pos, "3f", "in_position"),

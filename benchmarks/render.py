@@ -27,6 +27,7 @@ import soundfile
 from lipmotion.controls import N_MUSCLES, ControlTrack, frame_times
 from lipmotion.face.life import life_track
 from lipmotion.render.gl import Renderer
+from lipmotion.render.options import RenderOptions
 from lipmotion.render.video import deformed_chunks, render_track, write_video
 
 TARGET_S = 20.0
@@ -86,15 +87,15 @@ def run(argv=None) -> int:
     ap.add_argument("--preset", default=None, help="x264 preset (default: lipmotion's)")
     ap.add_argument("--repeats", type=int, default=3, help="runs of the whole path (the median is reported)")
     ap.add_argument("--full-redraw", action="store_true",
-                    help="redraw every pixel of every frame (Renderer(incremental=False)), for comparison")
+                    help="redraw every pixel of every frame (RenderOptions(incremental=False)), for comparison")
     ap.add_argument("--still", action="store_true",
                     help="no blinks and no head motion (`lipmotion animate --still`)")
     ap.add_argument("--keep", help="also keep the clip at this path")
     args = ap.parse_args(argv)
     w, h = (int(x) for x in args.size.lower().split("x"))
     size = (w, h)
-    opts = {"samples": args.samples, "shading": args.shading, "antialias": args.antialias,
-            "incremental": not args.full_redraw}
+    opts = RenderOptions(samples=args.samples, shading=args.shading, antialias=args.antialias,
+                         incremental=not args.full_redraw)
 
     t0 = time.perf_counter()
     face = load_head()
@@ -113,7 +114,7 @@ def run(argv=None) -> int:
     dt = best_of(lambda: [None for _ in deformed_chunks(face.rig, sub)])
     print(f"deform only:   {k / dt:8.0f} frames/s")
     verts = np.concatenate(list(deformed_chunks(face.rig, sub)))
-    with Renderer(face.mesh, face.landmarks, size=size, probe_vertices=verts[::30], **opts) as r:
+    with Renderer(face.mesh, face.landmarks, size, opts, probe_vertices=verts[::30]) as r:
         dt = best_of(lambda: [r.normals(verts[i:i + 64]) for i in range(0, k, 64)])
         print(f"normals only:  {k / dt:8.0f} frames/s  (batched per 64 frames)")
         out = np.empty((h, w, 3), np.uint8)
@@ -150,7 +151,7 @@ def run(argv=None) -> int:
             cpu0, child0 = _cpu()
             life = None if args.still else life_track(track, seed=0)  # as `lipmotion animate`
             info = render_track(face, track, out_path, fps=args.fps, size=size, audio_path=wav, quiet=True,
-                                life=life, **enc_opts, **opts)
+                                life=life, options=opts, **enc_opts)
             total = time.perf_counter() - t0
             cpu1, child1 = _cpu()
             runs.append((total, cpu1 - cpu0, child1 - child0))

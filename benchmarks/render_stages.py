@@ -34,6 +34,7 @@ from render import load_head, synthetic_track  # noqa: E402
 from lipmotion.controls import ControlTrack, frame_times  # noqa: E402
 from lipmotion.face.life import LifeApplier, life_track  # noqa: E402
 from lipmotion.render.gl import Renderer  # noqa: E402
+from lipmotion.render.options import RenderOptions  # noqa: E402
 from lipmotion.render.video import deformed_chunks  # noqa: E402
 
 
@@ -59,8 +60,8 @@ def main(argv=None) -> int:
     verts = np.concatenate(list(deformed_chunks(face.rig, sub, 64, life.at(times), face, rotate=False)))
     models = LifeApplier(face).model_matrices(life.at(times))
     cull = {"auto": None, "yes": True, "no": False}[args.cull]
-    with threadpool_limits(limits=1, user_api="blas"), Renderer(
-            face.mesh, face.landmarks, size=size, antialias=args.antialias, cull_back_faces=cull) as r:
+    options = RenderOptions(antialias=args.antialias, cull_back_faces=cull)
+    with threadpool_limits(limits=1, user_api="blas"), Renderer(face.mesh, face.landmarks, size, options) as r:
         w, h = r.size
         out = np.empty((h, w, 3), np.uint8)
         ctx = r.ctx

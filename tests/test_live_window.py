@@ -100,14 +100,15 @@ def test_live_and_play_take_seed_and_still(display, face, command):
     from lipmotion.cli.live import parse_outputs
     from lipmotion.live.app import _open_window
 
-    argv = command + ["--still", "--seed", "3", "--no-window"]
+    argv = command + ["--still", "--seed", "3", "--no-window", "--view", "profile"]
     outputs = parse_outputs(build_parser(argv).parse_args(argv))
     assert outputs["life"] is False and outputs["seed"] == 3
-    with _open_window(face, (160, 120), "front", "t", life=False) as still:
+    assert outputs["render_options"].view == "profile"
+    with _open_window(face, (160, 120), None, "t", life=False) as still:
         assert still._life is None
     # the same seed, the same blink schedule; another seed, another
     schedules = []
     for seed in (3, 3, 4):
-        with _open_window(face, (160, 120), "front", "t", life=True, seed=seed) as win:
+        with _open_window(face, (160, 120), None, "t", life=True, seed=seed) as win:
             schedules.append(win._life.next_blink)
     assert schedules[0] == schedules[1] != schedules[2]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import re
 import subprocess
+from dataclasses import replace
 
 import imageio_ffmpeg
 import numpy as np
@@ -17,6 +18,7 @@ from lipmotion.face.landmarks import load_landmarks
 from lipmotion.face.mesh import Mesh
 from lipmotion.render.gl import Renderer, frame_face
 from lipmotion.render.glsl import shader_source
+from lipmotion.render.options import RenderOptions
 from lipmotion.render.video import render_track, write_video
 
 from .conftest import MESHES
@@ -129,9 +131,9 @@ def test_incremental_redraw_gives_the_full_redraw(face, antialias):
     c[3, :] = 0.4
     jaw = np.array([0.0, 12.0, 0.0, 5.0, 0.0, 0.0, 9.0])
     frames = face.rig.deform(ControlTrack(t, c, jaw, float(t[-1])))
-    kw = {"size": SIZE, "antialias": antialias}
-    with Renderer(face.mesh, face.landmarks, **kw) as fast, \
-            Renderer(face.mesh, face.landmarks, incremental=False, **kw) as full:
+    opts = RenderOptions(antialias=antialias)
+    with Renderer(face.mesh, face.landmarks, SIZE, opts) as fast, \
+            Renderer(face.mesh, face.landmarks, SIZE, replace(opts, incremental=False)) as full:
         for k, v in enumerate(frames):
             assert np.array_equal(fast.render(v), full.render(v)), f"frame {k}"
         assert np.array_equal(fast.render(None), full.render(None))
@@ -142,9 +144,9 @@ def test_incremental_redraw_gives_the_full_redraw(face, antialias):
 
 
 def test_auto_culling_never_changes_the_picture(face, poses):
-    kw = {"size": SIZE, "antialias": "none"}
-    with Renderer(face.mesh, face.landmarks, probe_vertices=poses, **kw) as auto:
-        with Renderer(face.mesh, face.landmarks, cull_back_faces=False, **kw) as full:
+    opts = RenderOptions(antialias="none")
+    with Renderer(face.mesh, face.landmarks, SIZE, opts, probe_vertices=poses) as auto:
+        with Renderer(face.mesh, face.landmarks, SIZE, replace(opts, cull_back_faces=False)) as full:
             for p in poses:
                 if auto.cull_back_faces:
                     assert np.array_equal(auto.render(p), full.render(p))
@@ -153,11 +155,11 @@ def test_auto_culling_never_changes_the_picture(face, poses):
 
 @pytest.mark.parametrize("antialias", ["msaa", "fxaa", "none"])
 def test_antialiasing_modes_agree_away_from_edges(face, poses, antialias):
-    with Renderer(face.mesh, face.landmarks, size=SIZE, antialias=antialias) as r:
+    with Renderer(face.mesh, face.landmarks, SIZE, RenderOptions(antialias=antialias)) as r:
         img = r.render(poses[0])
         assert r.antialias == antialias
         assert (r.samples >= 2) == (antialias == "msaa")
-    with Renderer(face.mesh, face.landmarks, size=SIZE, antialias="none") as plain:
+    with Renderer(face.mesh, face.landmarks, SIZE, RenderOptions(antialias="none")) as plain:
         ref = plain.render(poses[0])
     diff = np.abs(img.astype(int) - ref).max(axis=2)
     assert np.median(diff) <= 1  # same picture; only edge pixels change
@@ -196,7 +198,7 @@ def test_shared_meshes_are_framed(tmp_path):
         mesh = Mesh(np.asarray(tm.vertices), np.asarray(tm.faces), None, obj.name)
         lm = load_landmarks(obj.with_suffix(".landmarks.json"), mesh)
         for view in ("front", "three_quarter"):
-            with Renderer(mesh, lm, size=SIZE, view=view) as r:
+            with Renderer(mesh, lm, SIZE, RenderOptions(view=view)) as r:
                 img = r.render()
                 share = (~background_mask(img, r.background)).mean()
                 assert 0.2 < share < 0.95, f"{obj.name} {view}: the face covers {share:.0%}"
@@ -213,7 +215,13 @@ def test_renderer_errors_and_lifetime(face):
     with pytest.raises(LipmotionError, match="size"):
         Renderer(face.mesh, size=(0, 10))
     with pytest.raises(LipmotionError, match="anti-aliasing"):
-        Renderer(face.mesh, antialias="ssaa")
+        RenderOptions(antialias="ssaa")
+    with pytest.raises(LipmotionError, match="shading"):
+        RenderOptions(shading="flat")
+    with pytest.raises(LipmotionError, match="view"):
+        RenderOptions(view="top")
+    with pytest.raises(LipmotionError, match="zoom"):
+        RenderOptions(zoom=0)
     r = Renderer(face.mesh, face.landmarks, size=SIZE)
     with pytest.raises(ValueError, match="shape"):
         r.render(np.zeros((5, 3)))
@@ -399,15 +407,15 @@ def test_a_mesh_with_a_mouth_hole_gets_a_dark_socket():
     f = load_face(path)
     t = np.arange(3) / 30.0
     poses = f.rig.deform(ControlTrack(t, np.zeros((3, N_MUSCLES)), np.array([0.0, 12.0, 0.0]), 0.1))
-    kw = {"size": SIZE, "zoom": 2.0, "antialias": "none"}
+    opts = RenderOptions(zoom=2.0, antialias="none")
     images = {}
     for socket in (True, False):
-        with Renderer(f.mesh, f.landmarks, mouth_socket=socket, **kw) as r:
+        with Renderer(f.mesh, f.landmarks, SIZE, replace(opts, mouth_socket=socket)) as r:
             assert (r.socket is not None) == socket
             images[socket] = [r.render(v) for v in poses]
             mouth = r.project(poses[1][f.rig.landmarks.indices["upper_lip_inner"]][None])[0]
             bg = np.round(np.array(r.background) * 255)
-    with Renderer(f.mesh, f.landmarks, incremental=False, **kw) as full:
+    with Renderer(f.mesh, f.landmarks, SIZE, replace(opts, incremental=False)) as full:
         for k, v in enumerate(poses):
             assert np.array_equal(full.render(v), images[True][k]), k
     # a few pixels below the upper lip's inner midpoint: inside the open mouth
@@ -420,20 +428,21 @@ def test_a_mesh_with_a_mouth_hole_gets_a_dark_socket():
     opened = np.count_nonzero(np.any(images[True][1] != images[False][1], axis=2))
     assert shut < 0.1 * opened, (shut, opened)
     ict = load_face()
-    with Renderer(ict.mesh, ict.landmarks, size=(64, 48), occlusion=False) as r:
+    with Renderer(ict.mesh, ict.landmarks, (64, 48), RenderOptions(occlusion=False)) as r:
         assert r.socket is None
 
 
 def test_two_renderers_alive_at_once_each_draw_their_own(face):
     """OpenGL calls go to the thread's current context: a renderer made before another one
     still draws its own picture (each makes its context current)."""
-    kw = {"size": (96, 72), "occlusion": False}
-    with Renderer(face.mesh, face.landmarks, **kw) as alone:
+    opts = RenderOptions(occlusion=False)
+    profile = replace(opts, view="profile")
+    with Renderer(face.mesh, face.landmarks, (96, 72), opts) as alone:
         front = alone.render()
-    with Renderer(face.mesh, face.landmarks, view="profile", **kw) as alone:
+    with Renderer(face.mesh, face.landmarks, (96, 72), profile) as alone:
         side = alone.render()
-    with Renderer(face.mesh, face.landmarks, **kw) as a, \
-            Renderer(face.mesh, face.landmarks, view="profile", **kw) as b:
+    with Renderer(face.mesh, face.landmarks, (96, 72), opts) as a, \
+            Renderer(face.mesh, face.landmarks, (96, 72), profile) as b:
         assert np.array_equal(a.render(), front)
         assert np.array_equal(b.render(), side)
         assert np.array_equal(a.render(), front)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -18,6 +19,7 @@ from lipmotion.face.life import LifeApplier, LifeTrack, life_track
 from lipmotion.face.normals import VertexNormals
 from lipmotion.face.rig import builtin_face, load_face
 from lipmotion.render.gl import Renderer
+from lipmotion.render.options import RenderOptions
 
 SIZE = (160, 120)
 
@@ -73,8 +75,8 @@ def test_rounding_pushes_the_lips_forward_4_mm_with_the_jaw_open():
 @pytest.mark.parametrize("view", ["front", "three-quarter", "profile"])
 def test_the_whole_head_is_in_view(size, view):
     face = load_face()
-    with Renderer(face.mesh, face.landmarks, size=size, view=view, antialias="none",
-                  occlusion=False) as r:
+    with Renderer(face.mesh, face.landmarks, size,
+                  RenderOptions(view=view, antialias="none", occlusion=False)) as r:
         img = r.render()
         bg = np.round(np.asarray(r.background) * 255).astype(int)
         face_px = np.any(np.abs(img.astype(int) - bg) > 2, axis=2)
@@ -102,10 +104,10 @@ def test_a_rigid_head_motion_redraws_as_a_full_render():
                      np.zeros(2))
     models = LifeApplier(face).model_matrices(life)
     v = face.mesh.vertices
-    kw = {"size": SIZE, "antialias": "fxaa", "occlusion": False}
-    with Renderer(face.mesh, face.landmarks, **kw) as fast:
+    opts = RenderOptions(antialias="fxaa", occlusion=False)
+    with Renderer(face.mesh, face.landmarks, SIZE, opts) as fast:
         a = list(fast.render_many([np.stack([v, v, v])], np.stack([models[0], models[1], models[0]])))
-    with Renderer(face.mesh, face.landmarks, incremental=False, **kw) as full:
+    with Renderer(face.mesh, face.landmarks, SIZE, replace(opts, incremental=False)) as full:
         b = list(full.render_many([np.stack([v, v, v])], np.stack([models[0], models[1], models[0]])))
     for k in range(3):
         assert np.array_equal(a[k], b[k]), k
@@ -123,10 +125,10 @@ def test_back_faces_are_culled_part_by_part():
     jaw = ControlTrack(np.zeros(1), np.zeros((1, N_MUSCLES)), np.array([14.0]), 0.0)
     poses = [mesh.vertices, face.rig.deform(jaw)[0]]
     size = (320, 240)
-    kw = {"size": size, "antialias": "none", "occlusion": False}
     images = {}
     for cull in (None, False, True):  # one renderer at a time: each has its own GL context
-        with Renderer(mesh, face.landmarks, probe_vertices=poses[1:], cull_back_faces=cull, **kw) as r:
+        opts = RenderOptions(antialias="none", occlusion=False, cull_back_faces=cull)
+        with Renderer(mesh, face.landmarks, size, opts, probe_vertices=poses[1:]) as r:
             images[cull] = [r.render(v) for v in poses]
             if cull is None:
                 lashes = mesh.part_labels[r._faces[:, 0]] == mesh.part_names.index("eyelashes")

@@ -19,6 +19,7 @@ import numpy as np  # noqa: E402
 from lipmotion.audio import sample_path  # noqa: E402
 from lipmotion.face.rig import load_face  # noqa: E402
 from lipmotion.mapping import speech_to_track  # noqa: E402
+from lipmotion.pipeline import still_render_options  # noqa: E402
 from lipmotion.render.gl import Renderer  # noqa: E402
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "lipmotion.png"
@@ -44,7 +45,7 @@ def main() -> int:
     if inside:
         picks["lips closed (p, b, m)"] = int(inside[len(inside) // 2])
     frames = {}
-    with Renderer(face.mesh, face.landmarks, size=(400, 400), zoom=1.7, antialias="msaa") as renderer:
+    with Renderer(face.mesh, face.landmarks, (400, 400), still_render_options(zoom=1.7)) as renderer:
         # look at the lower face: the whole-head framing moved down to the nose tip
         from dataclasses import replace
 

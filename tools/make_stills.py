@@ -19,6 +19,7 @@ from lipmotion.audio import sample_path
 from lipmotion.face.life import LifeApplier, LifeTrack
 from lipmotion.face.rig import load_face
 from lipmotion.mapping import speech_to_track
+from lipmotion.pipeline import still_render_options
 from lipmotion.render.gl import Renderer
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "stills"
@@ -55,8 +56,8 @@ def main() -> int:
     applier.apply(blink, shut)
     poses["blink"] = blink[0]
     for view, zoom, suffix in (("front", 1.0, ""), ("front", 2.6, "_mouth")):
-        with Renderer(face.mesh, face.landmarks, size=(640, 480), view=view, zoom=zoom,
-                      antialias="msaa") as renderer:
+        with Renderer(face.mesh, face.landmarks, (640, 480),
+                      still_render_options(view=view, zoom=zoom)) as renderer:
             if suffix:  # the close-up looks at the mouth
                 from dataclasses import replace
 
@@ -67,11 +68,10 @@ def main() -> int:
                 renderer.camera = replace(cam, eye=cam.eye + shift, target=cam.target + shift)
             for name, v in poses.items():
                 Image.fromarray(renderer.render(v)).save(OUT / f"{name}{suffix}.png")
-    with Renderer(face.mesh, face.landmarks, size=(640, 480), view="three-quarter",
-                  antialias="msaa") as renderer:
+    with Renderer(face.mesh, face.landmarks, (640, 480),
+                  still_render_options(view="three-quarter")) as renderer:
         Image.fromarray(renderer.render(poses["open_vowel"])).save(OUT / "three_quarter.png")
-    with Renderer(face.mesh, face.landmarks, size=(640, 480), view="profile",
-                  antialias="msaa") as renderer:
+    with Renderer(face.mesh, face.landmarks, (640, 480), still_render_options(view="profile")) as renderer:
         Image.fromarray(renderer.render(poses["rounded_vowel"])).save(OUT / "profile.png")
     print(f"{OUT}: " + ", ".join(f"{k} @ {track.times[v]:.2f} s" for k, v in picks.items()))
     return 0

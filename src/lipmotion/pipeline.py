@@ -10,11 +10,15 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .audio import sample_path
 from .controls import MAX_VIDEO_FPS, ControlVector, check_control, check_fps
 from .errors import LipmotionError
 from .io import is_stream, refuse_overwriting_inputs, require_file
+
+if TYPE_CHECKING:
+    from .render.options import RenderOptions
 
 #: Where `lipmotion animate` with no input writes.
 DEMO_OUTPUT = "lipmotion-demo.mp4"
@@ -51,7 +55,7 @@ def animate(
     still: bool = False,
     transcript: str | os.PathLike | None = None,
     language: str = "en-us",
-    **renderer_options,
+    render_options: RenderOptions | None = None,
 ):
     """Speech -> a talking-face MP4 (H.264 video + the speech as AAC).
 
@@ -87,6 +91,8 @@ def animate(
         drive the lips where they fit the audio (:mod:`lipmotion.transcript`).
     language : str
         The transcript's espeak-ng language (``en-us``: pocketsphinx; others: DTW).
+    render_options : lipmotion.render.RenderOptions, optional
+        How the face is drawn (view, zoom, anti-aliasing, ...); default ``RenderOptions()``.
 
     Returns
     -------
@@ -110,7 +116,7 @@ def animate(
     track, alignment = speech_to_track_aligned(source, profile, mode, model, transcript, language)
     life = None if still else speech_life(track, source, seed)
     info = render_track(face, track, output, fps=fps, size=size, audio_path=source,
-                        quiet=quiet, life=life, **renderer_options)
+                        quiet=quiet, life=life, options=render_options)
     return dataclasses.replace(info, alignment=alignment)
 
 
@@ -139,6 +145,17 @@ def speech_life(track, source=None, seed: int = 0):
     return life_track(track, seed=seed, energy=energy)
 
 
+def still_render_options(**options) -> RenderOptions:
+    """The :class:`~lipmotion.render.RenderOptions` of a still picture, ``options`` set in them.
+
+    MSAA unless ``antialias`` says otherwise: a still can afford it (a video on
+    a software rasteriser takes FXAA, about a third of the cost).
+    """
+    from .render.options import RenderOptions
+
+    return RenderOptions(**{"antialias": "msaa", **options})
+
+
 def pose(
     controls: dict[str, float] | ControlVector,
     output: str | os.PathLike,
@@ -147,7 +164,7 @@ def pose(
     landmarks: str | os.PathLike | None = None,
     rig: str | os.PathLike | None = None,
     size: tuple[int, int] = (640, 480),
-    **renderer_options,
+    render_options: RenderOptions | None = None,
 ) -> Path:
     """One control vector on a face: a still image (.png/.jpg) or the deformed mesh.
 
@@ -158,6 +175,10 @@ def pose(
     output : path
         ``.png``/``.jpg`` renders a still; ``.obj``/``.ply``/``.glb``/``.stl``
         writes the deformed mesh (same vertex order as the input mesh).
+    size : (int, int)
+        Width, height of a still, pixels.
+    render_options : lipmotion.render.RenderOptions, optional
+        How a still is drawn; default :func:`still_render_options`.
     """
     from .face.mesh import save_mesh
     from .face.rig import load_face
@@ -181,10 +202,10 @@ def pose(
     from .io import atomic_output
     from .render.gl import Renderer
 
-    # a still can afford multisampling; probing the posed vertices lets the renderer
-    # decide back-face culling on what is actually shown (an open mouth, open meshes)
-    options = {"antialias": "msaa", "probe_vertices": [vertices], **renderer_options}
-    with Renderer(face.mesh, face.landmarks, size=size, **options) as renderer:
+    options = still_render_options() if render_options is None else render_options
+    # probing the posed vertices lets the renderer decide back-face culling on what is
+    # actually shown (an open mouth, open meshes)
+    with Renderer(face.mesh, face.landmarks, size, options, probe_vertices=[vertices]) as renderer:
         image = renderer.render(vertices)
     with atomic_output(output) as tmp:
         Image.fromarray(image).save(tmp, format="JPEG" if suffix != ".png" else "PNG")

@@ -47,13 +47,15 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..pipeline import animate, parse_size
+    from ..render.options import RenderOptions
 
     info = animate(
         args.input, args.output, mesh=args.mesh, landmarks=args.landmarks, rig=args.rig,
         profile=args.profile, mode=args.mode, model=args.model,
         fps=fps_option(args.fps, MAX_VIDEO_FPS), size=parse_size(args.size),
-        quiet=args.quiet or not sys.stderr.isatty(), view=args.view, antialias=args.antialias,
-        seed=args.seed, still=args.still, transcript=transcript_of(args), language=args.language,
+        quiet=args.quiet or not sys.stderr.isatty(), seed=args.seed, still=args.still,
+        transcript=transcript_of(args), language=args.language,
+        render_options=RenderOptions(view=args.view, antialias=args.antialias),
     )
     audio = f", speech {info.audio_duration:.2f} s" if info.audio_duration else ""
     print(f"{args.output}: {info.n_frames} frames at {info.fps:g} frames/s, "

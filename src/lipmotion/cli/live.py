@@ -60,6 +60,7 @@ def parse_outputs(args: argparse.Namespace) -> dict:
     """The window, OSC and WebSocket options as keyword arguments of run_live / run_play."""
     from ..live.osc import parse_host_port
     from ..pipeline import parse_size
+    from ..render.options import RenderOptions
 
     osc = parse_host_port(args.osc) if args.osc else None
     ws = parse_host_port(args.ws, allow_any=True) if args.ws else None
@@ -68,8 +69,9 @@ def parse_outputs(args: argparse.Namespace) -> dict:
 
         raise LipmotionError(f"--ws-max-clients must be 1 or more, got {args.ws_max_clients}")
     ws_options = {"max_clients": args.ws_max_clients, "origins": args.ws_origin}
-    return dict(window=not args.no_window, osc=osc, ws=ws, size=parse_size(args.size), view=args.view,
-                ws_options=ws_options, life=not args.still, seed=args.seed)
+    return dict(window=not args.no_window, osc=osc, ws=ws, size=parse_size(args.size),
+                render_options=RenderOptions(view=args.view), ws_options=ws_options,
+                life=not args.still, seed=args.seed)
 
 
 def status_printer(args: argparse.Namespace):

@@ -39,12 +39,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..pipeline import IMAGE_SUFFIXES, parse_size, pose
+    from ..pipeline import IMAGE_SUFFIXES, parse_size, pose, still_render_options
 
     values = dict(parse_setting(s) for s in args.set)
     options = {}
     if str(args.output).lower().endswith(IMAGE_SUFFIXES):
-        options = {"size": parse_size(args.size), "view": args.view}
+        options = {"size": parse_size(args.size), "render_options": still_render_options(view=args.view)}
     pose(values, args.output, mesh=args.mesh, landmarks=args.landmarks, rig=args.rig, **options)
     shown = ", ".join(f"{k}={v:g}" for k, v in values.items()) or "rest"
     print(f"{args.output}: {shown}")

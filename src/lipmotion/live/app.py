@@ -119,16 +119,16 @@ def make_sinks(osc: tuple[str, int] | None = None, ws: tuple[str, int] | None = 
     return sinks
 
 
-def _open_window(face, size, view, title, life: bool = True, seed: int = 0):
+def _open_window(face, size, render_options, title, life: bool = True, seed: int = 0):
     from .window import LiveWindow
 
-    return LiveWindow(face, size=size, title=title, view=view, life=life, seed=seed)
+    return LiveWindow(face, size=size, title=title, render_options=render_options, life=life, seed=seed)
 
 
 def run_live(device: int | str | None = None, face=None, profile=None, *, window: bool = True,
              osc: tuple[str, int] | None = None, ws: tuple[str, int] | None = None,
              duration: float | None = None, block_seconds: float = DEFAULT_BLOCK_SECONDS,
-             size: tuple[int, int] = (640, 480), view: str | float = "front",
+             size: tuple[int, int] = (640, 480), render_options=None,
              status: Callable[[str], None] | None = None, source=None, model=None,
              ws_options: dict | None = None, life: bool = True, seed: int = 0) -> LiveSummary:
     """Animate the face from a live input until ``duration`` s, the window closes or Ctrl-C.
@@ -152,8 +152,10 @@ def run_live(device: int | str | None = None, face=None, profile=None, *, window
         Stop after this many seconds.
     block_seconds : float
         Audio block, seconds.
-    size, view
-        Window size (pixels) and camera yaw.
+    size : (int, int)
+        Window size, pixels.
+    render_options : lipmotion.render.RenderOptions, optional
+        How the window draws the face (its view, ...); default ``RenderOptions()``.
     life, seed
         The window's blinks and head motion (:class:`lipmotion.face.life.LiveLife`), and their
         seed; False: a still head.
@@ -177,7 +179,7 @@ def run_live(device: int | str | None = None, face=None, profile=None, *, window
 
         face = load_face()
     src = source if source is not None else MicrophoneSource(device, block_seconds=block_seconds)
-    win = _open_window(face, size, view, "lipmotion live", life, seed) if window else None
+    win = _open_window(face, size, render_options, "lipmotion live", life, seed) if window else None
     sinks = []
     try:
         sinks = make_sinks(osc, ws, status, ws_options)
@@ -238,7 +240,7 @@ def run_live(device: int | str | None = None, face=None, profile=None, *, window
 def run_play(path: str | os.PathLike, face=None, profile=None, *, mode: str = "offline",
              device: int | str | None = None, window: bool = True,
              osc: tuple[str, int] | None = None, ws: tuple[str, int] | None = None,
-             size: tuple[int, int] = (640, 480), view: str | float = "front",
+             size: tuple[int, int] = (640, 480), render_options=None,
              status: Callable[[str], None] | None = None, model=None,
              ws_options: dict | None = None, life: bool = True, seed: int = 0) -> PlaySummary:
     """Play a file and animate the face on the output device's clock until it has been heard.
@@ -264,7 +266,7 @@ def run_play(path: str | os.PathLike, face=None, profile=None, *, mode: str = "o
         sinks = make_sinks(osc, ws, status, ws_options)
         player = FilePlayer(path, face, profile, mode, device, sinks, model=model)
         title = f"lipmotion play {os.path.basename(os.fspath(path))}"
-        win = _open_window(face, size, view, title, life, seed) if window else None
+        win = _open_window(face, size, render_options, title, life, seed) if window else None
 
         def line() -> str:
             return (f"{max(player.position, 0.0):6.1f} / {player.duration:.1f} s, "

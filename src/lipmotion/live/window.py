@@ -26,6 +26,8 @@ import numpy as np
 
 from ..controls import ControlVector
 from ..errors import LipmotionError
+from ..render.gl import Renderer
+from ..render.options import RenderOptions
 
 _OVERLAY_VS = """
 #version 330
@@ -137,10 +139,9 @@ class LiveWindow:
     title : str
     visible : bool
         False makes a hidden window (its framebuffer still renders; for tests).
-    samples : int
-        Multisampling samples requested (falls back to none if unsupported).
-    view : "front", "three-quarter", "profile" or float
-        Camera yaw, as in :func:`lipmotion.render.gl.frame_face`.
+    render_options : lipmotion.render.RenderOptions, optional
+        How the face is drawn (the view, the lighting, ...); its ``samples`` is the
+        window's multisampling (none where the display has none). Default ``RenderOptions()``.
     life : bool
         Blinks and head motion (:class:`lipmotion.face.life.LiveLife`).
     seed : int
@@ -148,9 +149,9 @@ class LiveWindow:
     """
 
     def __init__(self, face, size: tuple[int, int] = (640, 480), title: str = "lipmotion",
-                 visible: bool = True, samples: int = 4, view: str | float = "front",
+                 visible: bool = True, render_options: RenderOptions | None = None,
                  life: bool = True, seed: int = 0):
-        from ..render.gl import Renderer
+        options = RenderOptions() if render_options is None else render_options
 
         glfw = _glfw()
         if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) and os.name == "posix":
@@ -161,7 +162,7 @@ class LiveWindow:
                                  "use --no-window, or check DISPLAY")
         self.face = face
         self.window = None
-        for msaa in (int(samples), 0) if samples else (0,):
+        for msaa in (int(options.samples), 0) if options.samples else (0,):
             glfw.default_window_hints()
             glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
             glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
@@ -178,8 +179,7 @@ class LiveWindow:
                                  "driver (Mesa) or use --no-window")
         glfw.make_context_current(self.window)
         glfw.swap_interval(0)  # the display loop paces itself
-        self.renderer = Renderer(face.mesh, face.landmarks, size=tuple(size), window=self.window,
-                                 view=view)
+        self.renderer = Renderer(face.mesh, face.landmarks, tuple(size), options, window=self.window)
         self.ctx = self.renderer.ctx
         self.overlay = _Overlay(self.ctx)
         self._verts = np.empty((1, face.mesh.n_vertices, 3), np.float32)

@@ -1,7 +1,9 @@
 """Rendering: the OpenGL face renderer and the MP4 writer.
 
 - :class:`~lipmotion.render.gl.Renderer` draws a mesh (moving vertices, fixed
-  faces) offscreen through EGL or into a window.
+  faces) offscreen through EGL or into a window, as a
+  :class:`~lipmotion.render.options.RenderOptions` says (view, lighting,
+  shading, anti-aliasing, ...).
 - :func:`~lipmotion.render.video.write_video` encodes frames to H.264/AAC MP4;
   :func:`~lipmotion.render.video.render_track` drives a face with a control
   track and writes the video.
@@ -11,11 +13,13 @@ from ..face.normals import VertexNormals
 from .camera import Camera, frame_face
 from .gl import Renderer, create_offscreen_context
 from .materials import Lighting
+from .options import RenderOptions
 from .video import render_track, write_video
 
 __all__ = [
     "Camera",
     "Lighting",
+    "RenderOptions",
     "Renderer",
     "VertexNormals",
     "create_offscreen_context",

@@ -112,6 +112,13 @@ def view_yaw(view: str | float) -> float:
     return float(view)
 
 
+def check_zoom(zoom: float) -> float:
+    """``zoom`` as a float; a zoom that is not positive is an error."""
+    if not zoom > 0:
+        raise LipmotionError(f"zoom must be positive, got {zoom}")
+    return float(zoom)
+
+
 def frame_face(
     vertices: np.ndarray,
     landmarks: Landmarks | None = None,
@@ -147,8 +154,7 @@ def frame_face(
     """
     v = np.asarray(vertices, dtype=np.float64)
     yaw = view_yaw(view)
-    if not zoom > 0:
-        raise LipmotionError(f"zoom must be positive, got {zoom}")
+    check_zoom(zoom)
     up, fwd, left = _face_frame(landmarks)
     a = math.radians(yaw)
     direction = math.cos(a) * fwd + math.sin(a) * left  # from the head toward the camera

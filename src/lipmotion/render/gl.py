@@ -19,9 +19,11 @@ is top row first without a flip (the offscreen projection is mirrored).
 
 A renderer belongs to the thread that made it (OpenGL contexts are per thread).
 
-Coordinates: mesh units, +Y up and +Z forward unless the landmarks say
-otherwise (:class:`~lipmotion.face.landmarks.Landmarks` carries the face's up,
-forward and subject-left directions).
+The rest of the render stage is plain data and numpy: :mod:`.options` (the
+:class:`~lipmotion.render.options.RenderOptions` a renderer is made with),
+:mod:`.camera` (the framing), :mod:`.materials` (albedo, gloss, ambient
+occlusion, the lights), :mod:`.mouth_socket` and the GLSL files in
+``shaders/`` (:mod:`.glsl`); the normals come from :mod:`lipmotion.face.normals`.
 """
 
 from __future__ import annotations
@@ -37,11 +39,9 @@ from ..face.mesh import Mesh
 from ..face.normals import VertexNormals
 from . import glsl
 from .camera import Camera, _face_frame, _normalize, frame_face
-from .materials import Lighting, bake_occlusion, vertex_albedo, vertex_gloss
+from .materials import bake_occlusion, vertex_albedo, vertex_gloss
 from .mouth_socket import SOCKET_COLOUR, SOCKET_OCCLUSION, MouthSocket
-
-#: Default background, sRGB in [0, 1] (a dark blue-grey).
-DEFAULT_BACKGROUND: tuple[float, float, float] = (0.15, 0.16, 0.19)
+from .options import RenderOptions
 
 APT_PACKAGES = "libegl1 libegl-mesa0 libgl1-mesa-dri libgl1"
 
@@ -166,17 +166,11 @@ def _intersect_box(a, b):
     return (x0, y0, max(x1 - x0, 0), max(y1 - y0, 0))
 
 
-#: Anti-aliasing modes of :class:`Renderer`.
-ANTIALIAS_MODES = ("auto", "msaa", "fxaa", "none")
-
 #: Renderer strings of software rasterisers (where "auto" anti-aliasing picks FXAA).
 SOFTWARE_RENDERERS = ("llvmpipe", "softpipe", "swrast", "software")
 
 #: Back faces may cover at most this share of the image for culling to be harmless.
 CULL_TOLERANCE = 2e-5
-
-#: Shading modes of :class:`Renderer`.
-SHADING_MODES = ("auto", "vertex", "pixel")
 
 #: In "auto" mode, lighting is evaluated per pixel when the median triangle on
 #: screen is larger than this many pixels, per vertex otherwise.
@@ -209,63 +203,29 @@ class Renderer:
     mesh : Mesh
         The face at rest: its faces, rest vertices (for framing) and colours
         (``mesh.vertex_colors``, linear RGB; uncoloured meshes get skin, with
-        the lips tinted when landmarks are given).
+        the lips tinted when landmarks are given:
+        :func:`~lipmotion.render.materials.vertex_albedo`).
     landmarks : Landmarks, optional
-        Used to frame the face (see :func:`frame_face`) and to tint the lips.
+        Used to frame the face (see :func:`~lipmotion.render.camera.frame_face`)
+        and to tint the lips.
     size : (int, int)
         Image width and height in pixels.
-    samples : int
-        Multisampling samples for ``antialias="msaa"`` (clamped to what the
-        context offers); 0 or 1 with ``antialias="auto"`` turns anti-aliasing off.
-    background : (float, float, float)
-        Clear colour, sRGB in [0, 1].
+    options : RenderOptions, optional
+        How to draw (:class:`~lipmotion.render.options.RenderOptions`: the
+        view, the lighting, the shading, the anti-aliasing, ...); default
+        ``RenderOptions()``. :attr:`shading`, :attr:`antialias` and
+        :attr:`samples` say what "auto" became; :attr:`n_culled_faces` says
+        how many triangles are drawn with their back faces culled, and
+        :attr:`cull_back_faces` is True when that is all of them.
     window : glfw window, optional
         Draw into this window: its OpenGL context is made current and wrapped,
         and :meth:`present` draws into its default framebuffer.
     context : moderngl.Context, optional
         Use an existing context (e.g. ``moderngl.create_context()`` of a window
         the caller made current); :meth:`close` does not release it.
-    view : "front", "three_quarter" or float
-        Camera yaw (see :func:`frame_face`).
-    zoom : float
-        Camera zoom (> 1 closer).
-    camera : Camera, optional
-        Overrides the automatic framing.
-    lighting : Lighting, optional
-    shading : "auto", "vertex" or "pixel"
-        Where the lighting is evaluated. Per vertex is several times cheaper on
-        a software rasteriser and looks the same on a dense mesh; "auto" picks
-        per pixel when the median triangle covers more than
-        :data:`PIXEL_SHADING_MIN_AREA_PX` pixels.
-    antialias : "auto", "msaa", "fxaa" or "none"
-        Offscreen anti-aliasing. "msaa" draws into a multisampled framebuffer
-        and resolves it; "fxaa" post-filters the edges. "auto" is MSAA on a GPU
-        and FXAA on a software rasteriser (llvmpipe), where MSAA costs about
-        three times as much as drawing and FXAA looks nearly the same.
-    cull_back_faces : bool or None
-        Skip back faces (about 40 % less rasterising on a closed head). None
-        decides by looking, part by part (the mesh's ``part_labels``; a mesh
-        without parts is one part): a part's back faces are culled when they
-        cover at most :data:`CULL_TOLERANCE` of the image at rest and in every
-        pose of ``probe_vertices``; parts whose back faces show (the ICT head's
-        eyelash cards, eye holes or a mouth that shows the inside of an open
-        mesh) keep drawing them, darkened as a cavity, in a second draw call.
-        :attr:`n_culled_faces` says how many triangles are drawn culled, and
-        ``cull_back_faces`` is True when that is all of them.
     probe_vertices : iterable of ndarray (V, 3), optional
         Extreme poses (e.g. the widest jaw opening of a track) to include in
-        that decision.
-    occlusion : bool
-        Bake ambient occlusion of the rest mesh once (:func:`bake_occlusion`,
-        ~0.1 s) so creases, nostrils and the mouth cavity darken.
-    incremental : bool
-        Offscreen, redraw only the region where the face differs from its rest
-        pose (and did in the last frame); the image is the same as a full
-        redraw. False redraws every pixel of every frame.
-    mouth_socket : bool
-        A mesh with a hole for the mouth and no part named "mouth_socket" gets
-        a dark cavity behind its lips (:class:`MouthSocket`), so an open mouth
-        does not show the background. False draws the mesh alone.
+        the decision on back-face culling (``options.cull_back_faces`` None).
     """
 
     def __init__(
@@ -273,21 +233,11 @@ class Renderer:
         mesh: Mesh,
         landmarks: Landmarks | None = None,
         size: tuple[int, int] = (640, 480),
-        samples: int = 4,
-        background: tuple[float, float, float] = DEFAULT_BACKGROUND,
+        options: RenderOptions | None = None,
+        *,
         window=None,
         context=None,
-        view: str | float = "front",
-        zoom: float = 1.0,
-        camera: Camera | None = None,
-        lighting: Lighting | None = None,
-        shading: str = "auto",
-        antialias: str = "auto",
-        cull_back_faces: bool | None = None,
         probe_vertices: Iterable[np.ndarray] | None = None,
-        occlusion: bool = True,
-        incremental: bool = True,
-        mouth_socket: bool = True,
     ):
         import moderngl
 
@@ -296,17 +246,13 @@ class Renderer:
             raise LipmotionError(f"image size must be positive, got {size[0]}x{size[1]}")
         if mesh.faces.size == 0:
             raise LipmotionError(f"{mesh.name}: the mesh has no faces; nothing to render")
-        if shading not in SHADING_MODES:
-            raise LipmotionError(f"unknown shading {shading!r}; use one of {', '.join(SHADING_MODES)}")
-        if antialias not in ANTIALIAS_MODES:
-            raise LipmotionError(
-                f"unknown anti-aliasing {antialias!r}; use one of {', '.join(ANTIALIAS_MODES)}"
-            )
+        options = RenderOptions() if options is None else options
+        self.options = options
         self.mesh = mesh
         self.landmarks = landmarks
         self.size = (width, height)
         self._matrix_cache: dict = {}
-        self.background = tuple(float(c) for c in background)
+        self.background = tuple(float(c) for c in options.background)
         self.window = window
         self._closed = True
         self._owns_context = False
@@ -325,18 +271,21 @@ class Renderer:
         self.n_vertices = mesh.n_vertices
         self.normals = VertexNormals(mesh.faces, mesh.n_vertices)
         faces = self._oriented_faces(mesh)
-        self._camera = camera or frame_face(mesh.vertices, landmarks, width / height, view, zoom)
-        self.lighting = lighting or Lighting()
+        self._camera = options.camera or frame_face(mesh.vertices, landmarks, width / height,
+                                                    options.view, options.zoom)
+        self.lighting = options.lighting
+        shading = options.shading
         if shading == "auto":
             area = _median_screen_area(mesh.vertices, faces, self.camera, self.size)
             shading = "pixel" if area > PIXEL_SHADING_MIN_AREA_PX else "vertex"
         self.shading = shading
         renderer_name = str(ctx.info.get("GL_RENDERER", "")).lower()
         self.software = any(name in renderer_name for name in SOFTWARE_RENDERERS)
+        antialias, samples = options.antialias, int(options.samples)
         if antialias == "auto":
-            antialias = "none" if int(samples) <= 1 else ("fxaa" if self.software else "msaa")
+            antialias = "none" if samples <= 1 else ("fxaa" if self.software else "msaa")
         max_samples = int(getattr(ctx, "max_samples", 0) or 0)
-        self.samples = min(int(samples), max_samples) if antialias == "msaa" else 0
+        self.samples = min(samples, max_samples) if antialias == "msaa" else 0
         if antialias == "msaa" and self.samples < 2:
             antialias = "none"
             self.samples = 0
@@ -355,7 +304,7 @@ class Renderer:
         nbytes = mesh.n_vertices * 12
         self._vbo_pos = keep(ctx.buffer(reserve=nbytes, dynamic=True))
         self._vbo_nrm = keep(ctx.buffer(reserve=nbytes, dynamic=True))
-        if occlusion:
+        if options.occlusion:
             self.occlusion = bake_occlusion(ctx, mesh.vertices, faces, self.normals(mesh.vertices))
         else:
             self.occlusion = np.ones(mesh.n_vertices, np.float32)
@@ -414,7 +363,7 @@ class Renderer:
         self.cull_back_faces = False
         self.n_culled_faces = 0
         self._faces = faces
-        if cull_back_faces is None:
+        if options.cull_back_faces is None:
             poses = [mesh.vertices] + [np.asarray(p) for p in ([] if probe_vertices is None else probe_vertices)]
             group = _face_groups(mesh, faces)
             shown = np.zeros(int(group.max()) + 1)
@@ -428,15 +377,15 @@ class Renderer:
                 self._faces = faces = np.ascontiguousarray(faces[order])
                 self._ibo.write(np.ascontiguousarray(faces, np.int32).tobytes())
             self.n_culled_faces = int(cullable.sum())
-        elif cull_back_faces:
+        elif options.cull_back_faces:
             self.n_culled_faces = len(faces)
         self.cull_back_faces = self.n_culled_faces == len(faces)
-        self.incremental = bool(incremental)
+        self.incremental = bool(options.incremental)
         self._face_columns = tuple(np.ascontiguousarray(faces[:, k]) for k in range(3))
         self._region_valid = False
         self._last_pose_box = None
         self.socket = None
-        if mouth_socket and landmarks is not None and "mouth_socket" not in (mesh.part_names or ()):
+        if options.mouth_socket and landmarks is not None and "mouth_socket" not in (mesh.part_names or ()):
             self.socket = MouthSocket.derive(mesh, landmarks)
         self._socket_vao = None
         if self.socket is not None:

@@ -32,6 +32,8 @@ import numpy as np
 from ..controls import MAX_VIDEO_FPS, ControlTrack, check_fps, frame_times
 from ..errors import LipmotionError
 from ..io import atomic_output, require_file, write_error
+from .gl import Renderer
+from .options import RenderOptions
 
 #: x264 speed preset: "veryfast" encodes about twice as fast as the default
 #: "medium" at this content's sizes, with no visible loss at CRF 20.
@@ -426,7 +428,7 @@ def render_track(
     crf: int = DEFAULT_CRF,
     preset: str = DEFAULT_PRESET,
     life=None,
-    **renderer_options,
+    options: RenderOptions | None = None,
 ) -> VideoInfo:
     """Render a face driven by a control track to an MP4 file.
 
@@ -456,12 +458,11 @@ def render_track(
         x264 quality and speed (see :func:`write_video`).
     life : LifeTrack, optional
         Blinks and head motion (:func:`lipmotion.face.life.life_track`); None: a still head.
-    **renderer_options
-        Passed to :class:`~lipmotion.render.gl.Renderer` (samples, view, zoom,
-        background, ...).
+    options : RenderOptions, optional
+        How the :class:`~lipmotion.render.gl.Renderer` draws (view, zoom,
+        anti-aliasing, ...); default ``RenderOptions()``. With
+        ``cull_back_faces`` None the track's extreme poses decide the culling.
     """
-    from .gl import Renderer
-
     mesh, landmarks, rig = _unpack_face(face)
     chunk = chunk_frames(mesh.n_vertices, chunk)
     # the audio, when there is one, decides the clip's length (the track is held at its ends)
@@ -473,10 +474,10 @@ def render_track(
     # small machine can stall the deformation (minutes instead of
     # milliseconds); one BLAS thread is also the fastest at these sizes.
     with _single_threaded_blas():
-        if "probe_vertices" not in renderer_options and "cull_back_faces" not in renderer_options:
-            renderer_options["probe_vertices"] = _extreme_poses(rig, frames_track)
+        options = RenderOptions() if options is None else options
+        probes = _extreme_poses(rig, frames_track) if options.cull_back_faces is None else None
         try:
-            with Renderer(mesh, landmarks, size=size, **renderer_options) as renderer:
+            with Renderer(mesh, landmarks, size, options, probe_vertices=probes) as renderer:
                 models = None
                 if life is not None:  # the head turns rigidly in the renderer (cheap)
                     from ..face.life import LifeApplier

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .audio import ANALYSIS_RATE, Audio, load, sample_path
 from .controls import MAX_VIDEO_FPS, ControlTrack, ControlVector, check_control, check_fps
@@ -29,6 +30,9 @@ from .io import atomic_output, is_stream, refuse_overwriting_inputs, require_fil
 from .mapping import FrameModel, Profile, as_model, as_profile, map_features, model_or_default
 from .result import LipSyncResult
 from .transcript import DEFAULT_LANGUAGE, check_language, read_transcript, transcript_track
+
+if TYPE_CHECKING:
+    from .render.options import RenderOptions
 
 #: Where `lipmotion animate` with no input writes.
 DEMO_OUTPUT = "lipmotion-demo.mp4"
@@ -170,7 +174,7 @@ def animate(
     still: bool = False,
     transcript: str | os.PathLike | None = None,
     language: str = "en-us",
-    **renderer_options,
+    render_options: RenderOptions | None = None,
 ):
     """Speech -> a talking-face MP4 (H.264 video + the speech as AAC).
 
@@ -208,6 +212,8 @@ def animate(
         drive the lips where they fit the audio (:mod:`lipmotion.transcript`).
     language : str
         The transcript's espeak-ng language (``en-us``: pocketsphinx; others: DTW).
+    render_options : lipmotion.render.RenderOptions, optional
+        How the face is drawn (view, zoom, anti-aliasing, ...); default ``RenderOptions()``.
 
     Returns
     -------
@@ -230,7 +236,7 @@ def animate(
                                                transcript, language)
     life = None if still else speech_life(track, source, seed)
     info = render_track(face, track, output, fps=fps, size=size, audio_path=source,
-                        quiet=quiet, life=life, **renderer_options)
+                        quiet=quiet, life=life, options=render_options)
     return dataclasses.replace(info, alignment=alignment)
 
 
@@ -257,6 +263,17 @@ def speech_life(track, source=None, seed: int = 0):
     return life_track(track, seed=seed, energy=energy)
 
 
+def still_render_options(**options) -> RenderOptions:
+    """The :class:`~lipmotion.render.RenderOptions` of a still picture, ``options`` set in them.
+
+    MSAA unless ``antialias`` says otherwise: a still can afford it (a video on
+    a software rasteriser takes FXAA, about a third of the cost).
+    """
+    from .render.options import RenderOptions
+
+    return RenderOptions(**{"antialias": "msaa", **options})
+
+
 def pose(
     controls: dict[str, float] | ControlVector,
     output: str | os.PathLike,
@@ -266,7 +283,7 @@ def pose(
     rig: str | os.PathLike | None = None,
     face=None,
     size: tuple[int, int] = (640, 480),
-    **renderer_options,
+    render_options: RenderOptions | None = None,
 ) -> Path:
     """One control vector on a face: a still image (.png/.jpg) or the deformed mesh.
 
@@ -281,6 +298,10 @@ def pose(
         The face (default: the built-in head); see :func:`lipmotion.face.rig.load_face`.
     face : lipmotion.face.rig.Face, optional
         A face already loaded (used instead of mesh, landmarks, rig).
+    size : (int, int)
+        Width, height of a still, pixels.
+    render_options : lipmotion.render.RenderOptions, optional
+        How a still is drawn; default :func:`still_render_options`.
     """
 
     if not isinstance(controls, ControlVector):
@@ -301,10 +322,10 @@ def pose(
 
     from .render.gl import Renderer
 
-    # a still can afford multisampling; probing the posed vertices lets the renderer
-    # decide back-face culling on what is actually shown (an open mouth, open meshes)
-    options = {"antialias": "msaa", "probe_vertices": [vertices], **renderer_options}
-    with Renderer(face.mesh, face.landmarks, size=size, **options) as renderer:
+    options = still_render_options() if render_options is None else render_options
+    # probing the posed vertices lets the renderer decide back-face culling on what is
+    # actually shown (an open mouth, open meshes)
+    with Renderer(face.mesh, face.landmarks, size, options, probe_vertices=[vertices]) as renderer:
         image = renderer.render(vertices)
     with atomic_output(output) as tmp:
         Image.fromarray(image).save(tmp, format="JPEG" if suffix != ".png" else "PNG")

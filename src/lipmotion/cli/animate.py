@@ -50,14 +50,15 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..pipeline import animate
+    from ..render.options import RenderOptions
 
     fps, size = fps_option(args.fps, MAX_VIDEO_FPS), size_option(args.size)
     profile, model = mapping_of(args)
     info = animate(
         args.input, args.output, face=face_of(args), profile=profile, mode=args.mode, model=model,
-        fps=fps, size=size,
-        quiet=args.quiet or not sys.stderr.isatty(), view=args.view, antialias=args.antialias,
-        seed=args.seed, still=args.still, transcript=transcript_of(args), language=args.language,
+        fps=fps, size=size, quiet=args.quiet or not sys.stderr.isatty(), seed=args.seed,
+        still=args.still, transcript=transcript_of(args), language=args.language,
+        render_options=RenderOptions(view=args.view, antialias=args.antialias),
     )
     audio = f", speech {info.audio_duration:.2f} s" if info.audio_duration else ""
     print(f"{args.output}: {info.n_frames} frames at {info.fps:g} frames/s, "

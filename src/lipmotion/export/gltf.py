@@ -35,6 +35,7 @@ from ..controls import MUSCLE_NAMES, ControlTrack, check_fps
 from ..errors import LipmotionError
 from ..face.life import LifeApplier, _rotation
 from ..face.mesh import Mesh
+from ..face.normals import vertex_normals
 from ..io import atomic_output
 from ..result import LipSyncResult
 from .base import Exporter
@@ -88,12 +89,10 @@ def track_weights(track: ControlTrack) -> np.ndarray:
 
 
 def unit_vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """The renderer's area-weighted vertex normals, with +Z for vertices on no face.
+    """Area-weighted vertex normals (those the renderer draws with), +Z for vertices on no face.
 
     glTF requires every NORMAL to be unit length.
     """
-    from ..render.gl import vertex_normals
-
     n = vertex_normals(vertices, faces)
     n[np.linalg.norm(n, axis=1) < 0.5] = (0.0, 0.0, 1.0)
     return n

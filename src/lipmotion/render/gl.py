@@ -19,44 +19,29 @@ is top row first without a flip (the offscreen projection is mirrored).
 
 A renderer belongs to the thread that made it (OpenGL contexts are per thread).
 
-Coordinates: mesh units, +Y up and +Z forward unless the landmarks say
-otherwise (:class:`~lipmotion.face.landmarks.Landmarks` carries the face's up,
-forward and subject-left directions).
+The rest of the render stage is plain data and numpy: :mod:`.options` (the
+:class:`~lipmotion.render.options.RenderOptions` a renderer is made with),
+:mod:`.camera` (the framing), :mod:`.materials` (albedo, gloss, ambient
+occlusion, the lights), :mod:`.mouth_socket` and the GLSL files in
+``shaders/`` (:mod:`.glsl`); the normals come from :mod:`lipmotion.face.normals`.
 """
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..errors import LipmotionError
-from ..face.closure import _boundary_loop
 from ..face.landmarks import Landmarks
 from ..face.mesh import Mesh
-
-#: Default background, sRGB in [0, 1] (a dark blue-grey).
-DEFAULT_BACKGROUND: tuple[float, float, float] = (0.15, 0.16, 0.19)
-
-#: Skin tone for meshes without vertex colours, linear RGB in [0, 1]
-#: (sRGB about 0.88, 0.70, 0.60).
-DEFAULT_SKIN: tuple[float, float, float] = (0.75, 0.45, 0.32)
-
-#: Lip tone painted on uncoloured meshes around the lip landmarks, linear RGB.
-DEFAULT_LIP: tuple[float, float, float] = (0.48, 0.16, 0.14)
-
-#: Gloss of meshes without ``vertex_gloss`` (plain skin; see the shader's ``shade``).
-DEFAULT_GLOSS: float = 0.25
-
-#: Camera yaw of the three-quarter view, degrees (toward the subject's left).
-THREE_QUARTER_YAW_DEG: float = 32.0
-
-#: Vertical field of view of the default camera, degrees (a portrait lens).
-DEFAULT_FOV_Y_DEG: float = 22.0
+from ..face.normals import VertexNormals
+from . import glsl
+from .camera import Camera, _face_frame, _normalize, frame_face
+from .materials import bake_occlusion, vertex_albedo, vertex_gloss
+from .mouth_socket import SOCKET_COLOUR, SOCKET_OCCLUSION, MouthSocket
+from .options import RenderOptions
 
 APT_PACKAGES = "libegl1 libegl-mesa0 libgl1-mesa-dri libgl1"
 
@@ -95,136 +80,6 @@ def create_offscreen_context():
         "could not create an OpenGL context (" + "; ".join(errors) + "); install Mesa's "
         f"OpenGL and EGL libraries: apt-get install {APT_PACKAGES}"
     )
-
-
-# --------------------------------------------------------------------------- normals
-
-
-class VertexNormals:
-    """Area-weighted per-vertex normals of a fixed triangle topology.
-
-    The vertex-face incidence is a sparse matrix built once; each call computes
-    the face normals (cross products, whose length is twice the face area) and
-    sums them into the vertices with one sparse product, for one frame or a
-    batch of frames at once.
-
-    Parameters
-    ----------
-    faces : ndarray, shape (F, 3), int
-        Triangle vertex indices.
-    n_vertices : int
-        Number of vertices V.
-    """
-
-    def __init__(self, faces: np.ndarray, n_vertices: int):
-        faces = np.ascontiguousarray(faces, dtype=np.int64)
-        self.faces = faces
-        self.n_vertices = int(n_vertices)
-        n_faces = faces.shape[0]
-        self._i0, self._i1, self._i2 = (np.ascontiguousarray(faces[:, k]) for k in range(3))
-        self._incidence = sp.csr_matrix(
-            (np.ones(3 * n_faces, np.float32), (faces.ravel(), np.repeat(np.arange(n_faces), 3))),
-            shape=(self.n_vertices, n_faces),
-        )
-
-    def __call__(self, vertices: np.ndarray) -> np.ndarray:
-        """Unit normals, shape like ``vertices`` ([V, 3] or [T, V, 3]), float32.
-
-        Vertices that belong to no face (or only to degenerate ones) get a zero
-        normal; the shader shades them facing the camera.
-        """
-        v = np.asarray(vertices, dtype=np.float32)
-        single = v.ndim == 2
-        if single:
-            v = v[None]
-        if v.ndim != 3 or v.shape[1:] != (self.n_vertices, 3):
-            raise ValueError(f"vertices must have shape (V, 3) or (T, V, 3) with V={self.n_vertices}")
-        vn = self._sum_normals(v, self.faces, self._incidence)
-        out = self._unit(vn)
-        return out[0] if single else out
-
-    @staticmethod
-    def _sum_normals(v: np.ndarray, faces: np.ndarray, incidence) -> np.ndarray:
-        """Area-weighted normal sums [R, T, 3] of frames v [T, V, 3], over ``faces`` [F', 3].
-
-        ``incidence`` is the [R, F'] vertex-face matrix. Frames are the middle
-        axis so that each face's frames are contiguous: the gathers, the cross
-        product and the sparse product then stream through memory (about 1.5x
-        faster than frames first; the sums are the same to the bit).
-        """
-        t = v.shape[0]
-        vt = np.ascontiguousarray(v.transpose(1, 0, 2)) if t > 1 else v.reshape(v.shape[1], 1, 3)
-        a = vt[faces[:, 0]]
-        e1 = vt[faces[:, 1]] - a
-        e2 = vt[faces[:, 2]] - a
-        fn = np.empty_like(e1)
-        fn[..., 0] = e1[..., 1] * e2[..., 2] - e1[..., 2] * e2[..., 1]
-        fn[..., 1] = e1[..., 2] * e2[..., 0] - e1[..., 0] * e2[..., 2]
-        fn[..., 2] = e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
-        vn = incidence @ fn.reshape(faces.shape[0], t * 3)
-        return np.asarray(vn, dtype=np.float32).reshape(incidence.shape[0], t, 3)
-
-    @staticmethod
-    def _unit(vn: np.ndarray) -> np.ndarray:
-        """[R, T, 3] normal sums -> unit normals [T, R, 3] float32 (zero sums stay zero)."""
-        length = np.sqrt(np.einsum("rti,rti->rt", vn, vn))
-        np.maximum(length, 1e-30, out=length)
-        vn /= length[..., None]
-        return np.ascontiguousarray(vn.transpose(1, 0, 2), dtype=np.float32)
-
-    def _face_normals(self, v: np.ndarray, faces: np.ndarray) -> np.ndarray:
-        """Unnormalised face normals (twice the area), [T, F', 3] for frames v [T, V, 3]."""
-        a = v[:, faces[:, 0]]
-        e1 = v[:, faces[:, 1]] - a
-        e2 = v[:, faces[:, 2]] - a
-        return np.cross(e1, e2)
-
-    def partial(self, vertices: np.ndarray, rest: np.ndarray) -> np.ndarray:
-        """Unit normals of frames [T, V, 3] that differ from ``rest`` [V, 3] in few vertices.
-
-        The same result as calling the object (to the bit), computed only for
-        the vertices whose normals can change (those of a face with a moved
-        vertex): their sums over all their faces, the rest normals elsewhere.
-        Falls back to the full computation when most vertices move.
-        """
-        v = np.asarray(vertices, dtype=np.float32)
-        rest = np.asarray(rest, dtype=np.float32)
-        moved = np.any(v != rest[None], axis=(0, 2))
-        if moved.mean() > 0.6:
-            return self(v)
-        cache = getattr(self, "_rest_cache", None)
-        if cache is None or not np.array_equal(cache[0], rest):
-            cache = (rest.copy(), self(rest))
-            self._rest_cache = cache
-            self._partial_cache = {}
-        rest_unit = cache[1]
-        out = np.broadcast_to(rest_unit, v.shape).copy()
-        if not moved.any():
-            return out
-        key = moved.tobytes()  # a talking head moves a few sets again and again (blinks or not)
-        subsets = getattr(self, "_partial_cache", None)
-        if subsets is None:
-            subsets = self._partial_cache = {}
-        hit = subsets.get(key)
-        if hit is None:
-            touched = moved[self.faces].any(axis=1)
-            affected = np.zeros(self.n_vertices, dtype=bool)
-            affected[self.faces[touched]] = True
-            affected = np.flatnonzero(affected)
-            # every face of an affected vertex (not only the touched ones): whole sums, so the
-            # result equals the full computation
-            rows = self._incidence[affected]
-            used = np.zeros(self.faces.shape[0], dtype=bool)
-            used[rows.indices] = True
-            used = np.flatnonzero(used)
-            hit = (affected, self.faces[used], rows[:, used].tocsr())
-            if len(subsets) >= 8:
-                subsets.pop(next(iter(subsets)))
-            subsets[key] = hit
-        affected, faces_used, rows = hit
-        vn = self._sum_normals(v, faces_used, rows)
-        out[:, affected] = self._unit(vn)
-        return out
 
 
 def _ahead(items: Iterable, work) -> Iterator:
@@ -278,548 +133,6 @@ def _ahead(items: Iterable, work) -> Iterator:
         worker.join(timeout=5.0)
 
 
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted unit vertex normals, float32, shape like ``vertices``."""
-    v = np.asarray(vertices)
-    return VertexNormals(faces, v.shape[-2])(v)
-
-
-# --------------------------------------------------------------------------- camera
-
-
-def _normalize(v: np.ndarray) -> np.ndarray:
-    n = float(np.linalg.norm(v))
-    if n == 0.0:
-        raise ValueError("zero vector")
-    return v / n
-
-
-@dataclass(frozen=True)
-class Camera:
-    """A perspective camera.
-
-    Attributes
-    ----------
-    eye, target : ndarray (3,)
-        Camera position and the point it looks at, mesh units.
-    up : ndarray (3,)
-        Approximate up direction of the image.
-    fov_y_deg : float
-        Vertical field of view, degrees.
-    near, far : float
-        Clip distances, mesh units.
-    """
-
-    eye: np.ndarray
-    target: np.ndarray
-    up: np.ndarray
-    fov_y_deg: float
-    near: float
-    far: float
-
-    def view_matrix(self) -> np.ndarray:
-        """World to camera (right-handed, camera looks along -Z), float64 [4, 4]."""
-        f = _normalize(np.asarray(self.target, float) - np.asarray(self.eye, float))
-        r = _normalize(np.cross(f, self.up))
-        u = np.cross(r, f)
-        m = np.eye(4)
-        m[0, :3], m[1, :3], m[2, :3] = r, u, -f
-        m[:3, 3] = -m[:3, :3] @ np.asarray(self.eye, float)
-        return m
-
-    def projection_matrix(self, aspect: float, flip_y: bool = False) -> np.ndarray:
-        """OpenGL perspective projection, float64 [4, 4]; ``flip_y`` mirrors rows.
-
-        A flipped projection makes the framebuffer's first row (OpenGL's bottom
-        row) the top of the image, so readback needs no flip.
-        """
-        t = 1.0 / math.tan(math.radians(self.fov_y_deg) / 2.0)
-        n, f = self.near, self.far
-        m = np.zeros((4, 4))
-        m[0, 0] = t / aspect
-        m[1, 1] = -t if flip_y else t
-        m[2, 2] = (f + n) / (n - f)
-        m[2, 3] = 2.0 * f * n / (n - f)
-        m[3, 2] = -1.0
-        return m
-
-
-def _face_frame(landmarks: Landmarks | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    if landmarks is None:
-        return np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])
-    up = _normalize(np.asarray(landmarks.up, float))
-    fwd = np.asarray(landmarks.forward, float)
-    fwd = _normalize(fwd - up * np.dot(fwd, up))
-    left = np.cross(up, fwd)  # right-handed: up x forward = subject's left
-    return up, fwd, left
-
-
-#: Named camera views: yaw about the face's up axis, degrees toward the subject's left.
-VIEWS: dict[str, float] = {
-    "front": 0.0, "three-quarter": THREE_QUARTER_YAW_DEG, "three_quarter": THREE_QUARTER_YAW_DEG,
-    "3/4": THREE_QUARTER_YAW_DEG, "profile": 90.0,
-}
-#: The names the command line offers for ``--view``.
-VIEW_CHOICES = ("front", "three-quarter", "profile", "three_quarter")
-
-#: Share of the frame left free around the head (each side).
-FRAME_MARGIN = 0.05
-
-
-def view_yaw(view: str | float) -> float:
-    """A view name (see :data:`VIEWS`) or an angle in degrees -> the camera yaw, degrees."""
-    if isinstance(view, str):
-        if view not in VIEWS:
-            raise LipmotionError(
-                f"unknown view {view!r}; use 'front', 'three-quarter', 'profile' or an angle in degrees"
-            )
-        return VIEWS[view]
-    return float(view)
-
-
-def frame_face(
-    vertices: np.ndarray,
-    landmarks: Landmarks | None = None,
-    aspect: float = 4.0 / 3.0,
-    view: str | float = "front",
-    zoom: float = 1.0,
-    fov_y_deg: float = DEFAULT_FOV_Y_DEG,
-) -> Camera:
-    """A camera that frames the whole head from the chosen side.
-
-    The head is every vertex above a floor just below the chin (0.45 d below it,
-    d the chin to nose-tip height; the neck and shoulders below are cut): the
-    camera looks along the view's direction at the middle of the head's extent
-    and backs off until every head vertex falls inside the frame, with
-    :data:`FRAME_MARGIN` free on each side (the perspective is taken into
-    account, so near parts such as the nose never leave the frame). Without
-    landmarks the mesh is assumed to face +Z with +Y up and all of it is framed.
-
-    Parameters
-    ----------
-    vertices : ndarray (V, 3)
-        Rest positions, mesh units.
-    landmarks : Landmarks, optional
-    aspect : float
-        Width / height of the image.
-    view : "front", "three-quarter", "profile" or float
-        Camera yaw about the face's up axis; a number is degrees toward the
-        subject's left.
-    zoom : float
-        > 1 moves in (the framed extent shrinks by this factor).
-    fov_y_deg : float
-        Vertical field of view, degrees.
-    """
-    v = np.asarray(vertices, dtype=np.float64)
-    yaw = view_yaw(view)
-    if not zoom > 0:
-        raise LipmotionError(f"zoom must be positive, got {zoom}")
-    up, fwd, left = _face_frame(landmarks)
-    a = math.radians(yaw)
-    direction = math.cos(a) * fwd + math.sin(a) * left  # from the head toward the camera
-    right = np.cross(-direction, up)
-    head = v
-    if landmarks is not None:
-        p = landmarks.points
-        d = float((p["nose_tip"] - p["chin"]) @ up)
-        width = float(np.linalg.norm(p["mouth_corner_left"] - p["mouth_corner_right"]))
-        if not (0.7 * width <= d <= 3.0 * width):
-            d = 1.5 * width if width > 0 else 0.3 * float(np.ptp(v @ up))
-        floor = float(p["chin"] @ up) - 0.45 * d
-        above = v @ up >= floor
-        if above.sum() >= 3:
-            head = v[above]
-    x, y, z = head @ right, head @ up, head @ direction
-    if landmarks is not None and head is not v:
-        y_lo = floor
-    else:
-        y_lo = float(y.min())
-    cx, cy = 0.5 * (x.min() + x.max()), 0.5 * (y_lo + y.max())
-    cz = 0.5 * (z.min() + z.max())
-    tan_v = math.tan(math.radians(fov_y_deg) / 2.0) * (1.0 - 2.0 * FRAME_MARGIN) * zoom
-    tan_h = tan_v * aspect
-    # distance from the target plane (depth cz) at which every head vertex fits
-    reach = np.maximum(np.abs(x - cx) / tan_h, np.abs(y - cy) / tan_v)
-    dist = float(np.max(reach + (z - cz))) if head.size else 1.0
-    dist = max(dist, 1e-6)
-    target = cx * right + cy * up + cz * direction
-    eye = target + direction * dist
-    radius = float(np.max(np.linalg.norm(v - target, axis=1))) if v.size else 1.0
-    near = max(dist - radius, dist * 0.02)
-    far = dist + radius * 1.05 + 1e-6
-    return Camera(eye, target, up, float(fov_y_deg), float(near), float(far))
-
-
-# --------------------------------------------------------------------------- colours
-
-
-def paint_lips(mesh: Mesh, landmarks: Landmarks, skin=DEFAULT_SKIN, lip=DEFAULT_LIP) -> np.ndarray:
-    """Per-vertex linear RGB for an uncoloured mesh: skin, with the lips tinted.
-
-    The lip region is a lens between the mouth corners bounded by the outer
-    lip midpoints (upper and lower), with a soft edge, on the front of the face.
-    """
-    up, fwd, left = _face_frame(landmarks)
-    v = mesh.vertices
-    p = landmarks.points
-    cl, cr = p["mouth_corner_left"], p["mouth_corner_right"]
-    centre = 0.5 * (cl + cr)
-    half_w = 0.5 * float(np.linalg.norm(cl - cr))
-    colors = np.tile(np.asarray(skin, np.float32), (v.shape[0], 1))
-    if half_w <= 0:
-        return colors
-    rel = v - centre
-    x = rel @ left / (half_w * 1.06)
-    y = rel @ up
-    z = rel @ fwd
-    top = float((p["upper_lip_outer"] - centre) @ up) * 1.05
-    bottom = float((p["lower_lip_outer"] - centre) @ up) * 1.05
-    if top <= 0 or bottom >= 0:
-        return colors
-    shape = np.clip(1.0 - x * x, 0.0, None) ** 0.6  # lens: full height at the middle, 0 at corners
-    yn = np.where(y >= 0, y / (top * shape + 1e-9), y / (-bottom * shape + 1e-9))
-    inside = np.clip((1.0 - np.maximum(np.abs(yn), np.abs(x) ** 4)) / 0.25, 0.0, 1.0)
-    # only the front surface of the lips, not the inside of the head
-    depth_ok = z > -1.2 * half_w
-    w = (inside * depth_ok).astype(np.float32)[:, None]
-    return colors * (1.0 - w) + np.asarray(lip, np.float32) * w
-
-
-# --------------------------------------------------------------------------- occlusion
-
-_VS_DEPTH = """#version 330
-uniform mat4 u_mvp;
-in vec3 in_position;
-void main() { gl_Position = u_mvp * vec4(in_position, 1.0); }
-"""
-_FS_DEPTH = """#version 330
-void main() {}
-"""
-
-
-def _sphere_directions(n: int) -> np.ndarray:
-    """n nearly uniform unit vectors (a Fibonacci sphere), [n, 3]."""
-    k = np.arange(n) + 0.5
-    z = 1.0 - 2.0 * k / n
-    r = np.sqrt(np.clip(1.0 - z * z, 0.0, None))
-    phi = k * math.pi * (3.0 - math.sqrt(5.0))
-    return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
-
-
-def bake_occlusion(
-    ctx, vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray,
-    n_directions: int = 64, resolution: int = 256,
-) -> np.ndarray:
-    """Ambient occlusion per vertex: the cosine-weighted share of the sky each vertex sees.
-
-    The mesh is drawn into a depth map from each of ``n_directions`` directions
-    around it (orthographic); a vertex is lit from a direction when nothing
-    lies in front of it there. 1 = open, 0 = fully enclosed (the inside of
-    the mouth, nostrils, eye sockets, creases).
-
-    Parameters
-    ----------
-    ctx : moderngl.Context
-    vertices : ndarray (V, 3)
-        Positions, mesh units.
-    faces : ndarray (F, 3)
-    normals : ndarray (V, 3)
-        Unit vertex normals.
-    n_directions, resolution : int
-        Directions sampled and depth map size in texels.
-
-    Returns
-    -------
-    ndarray (V,), float32 in [0, 1]
-    """
-    v = np.asarray(vertices, np.float64)
-    n = np.asarray(normals, np.float64)
-    centre = 0.5 * (v.min(axis=0) + v.max(axis=0))
-    radius = float(np.max(np.linalg.norm(v - centre, axis=1))) * 1.02 or 1.0
-    rel = (v - centre) / radius
-    prog = ctx.program(vertex_shader=_VS_DEPTH, fragment_shader=_FS_DEPTH)
-    vbo = ctx.buffer(np.ascontiguousarray(v, np.float32).tobytes())
-    ibo = ctx.buffer(np.ascontiguousarray(faces, np.int32).tobytes())
-    vao = ctx.vertex_array(prog, [(vbo, "3f", "in_position")], index_buffer=ibo, index_element_size=4)
-    depth = ctx.depth_texture((resolution, resolution))
-    fbo = ctx.framebuffer(depth_attachment=depth)
-    seen = np.zeros(len(v))
-    weight = np.zeros(len(v))
-    try:
-        fbo.use()
-        fbo.viewport = (0, 0, resolution, resolution)
-        ctx.enable(ctx.DEPTH_TEST)
-        ctx.depth_func = "<"
-        ctx.disable(ctx.CULL_FACE)
-        for d in _sphere_directions(n_directions):
-            helper = np.array([0.0, 1.0, 0.0]) if abs(d[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
-            x = _normalize(np.cross(helper, d))
-            y = np.cross(d, x)
-            m = np.eye(4)
-            m[0, :3], m[1, :3], m[2, :3] = x / radius, y / radius, -d / radius
-            m[:3, 3] = -m[:3, :3] @ centre
-            prog["u_mvp"].write(m.T.astype("f4").tobytes())
-            fbo.clear(depth=1.0)
-            vao.render(mode=ctx.TRIANGLES)
-            dmap = np.frombuffer(depth.read(), dtype=np.float32).reshape(resolution, resolution)
-            px = np.clip(((rel @ x + 1.0) * 0.5 * resolution).astype(int), 0, resolution - 1)
-            py = np.clip(((rel @ y + 1.0) * 0.5 * resolution).astype(int), 0, resolution - 1)
-            vd = 0.5 * (1.0 - rel @ d)  # the vertex's own depth in the map
-            cos = n @ d
-            tan = np.sqrt(np.clip(1.0 - cos * cos, 0.0, None)) / np.maximum(cos, 0.2)
-            bias = (1.5 + 1.5 * tan) / resolution
-            w = np.clip(cos, 0.0, None)
-            seen += w * (vd <= dmap[py, px] + bias)
-            weight += w
-    finally:
-        for obj in (vao, fbo, depth, ibo, vbo, prog):
-            obj.release()
-    return np.where(weight > 0, seen / np.maximum(weight, 1e-12), 1.0).astype(np.float32)
-
-
-# --------------------------------------------------------------------------- shaders
-
-# Lighting in camera space (x right, y up, z toward the viewer), linear RGB in,
-# sRGB out. Shared by both shading modes: evaluated per vertex (interpolated in
-# the rasteriser, cheap: llvmpipe's cost is in the fragments) or per pixel.
-_LIGHTING_GLSL = """
-uniform vec3 u_key_dir;
-uniform vec3 u_key_col;
-uniform vec3 u_fill_dir;
-uniform vec3 u_fill_col;
-uniform vec3 u_rim_dir;
-uniform vec3 u_rim_col;
-uniform vec3 u_sky;
-uniform vec3 u_ground;
-uniform vec3 u_wrap;
-uniform float u_spec;
-uniform float u_exposure;
-
-vec3 encode_srgb(vec3 c) {
-    c *= u_exposure;
-    // soft shoulder above 0.8 (C1), so highlights roll off instead of clipping
-    c = min(c, 0.8 + 0.2 * (1.0 - 1.0 / (1.0 + 5.0 * max(c - 0.8, 0.0))));
-    c = clamp(c, 0.0, 1.0);
-    return mix(c * 12.92, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(0.0031308, c));
-}
-
-// N, V unit vectors; albedo linear RGB; ao ambient occlusion (1 open, 0 enclosed);
-// gloss 0 (matte) .. 1 (wet: eyes): 0.25 is plain skin, higher is stronger and sharper
-vec3 shade(vec3 N, vec3 V, vec3 albedo, float ao, float gloss) {
-    // wrap diffuse: light reaches further past the terminator in red (skin scattering)
-    vec3 iw = 1.0 / (1.0 + u_wrap);
-    float nk = dot(N, u_key_dir);
-    // no shadow maps: occlusion darkens the key a little and the soft lights fully
-    vec3 diffuse = u_key_col * clamp((nk + u_wrap) * iw, 0.0, 1.0) * (0.45 + 0.55 * ao)
-                 + u_fill_col * clamp((dot(N, u_fill_dir) + u_wrap) * iw, 0.0, 1.0) * ao;
-    vec3 ambient = mix(u_ground, u_sky, 0.5 + 0.5 * N.y) * ao;
-    float m = 1.0 - max(dot(N, V), 0.0);
-    float rim = m * m * m * clamp(dot(N, u_rim_dir) + 0.6, 0.0, 1.0);
-    vec3 H = normalize(u_key_dir + V);
-    float nh = max(dot(N, H), 0.0);
-    float s = nh * nh; s *= s; s *= s; s *= s; s *= s;  // Blinn-Phong, exponent 32
-    float wet = clamp(gloss * 2.0 - 0.5, 0.0, 1.0);
-    float s4 = s * s; s4 *= s4;
-    s = mix(s, 3.0 * s4, wet);  // wet surfaces: exponent 128, a small bright highlight
-    float fresnel = 0.25 + 0.75 * m * m;
-    vec3 c = albedo * (ambient + diffuse) + u_rim_col * (rim * ao) * (0.3 + albedo)
-           + u_key_col * (u_spec * 4.0 * gloss * fresnel * s * ao * clamp(nk * 4.0, 0.0, 1.0));
-    return encode_srgb(c);
-}
-"""
-
-# the inside of an open surface (seen through the mouth or eye holes): a dark cavity
-_BACK_TINT = "vec3(0.12, 0.045, 0.045)"
-
-_VS_VERTEX_LIT = (
-    """#version 330
-uniform mat4 u_view;
-uniform mat4 u_proj;
-in vec3 in_position;
-in vec3 in_normal;
-in vec4 in_color;  // linear albedo, ambient occlusion
-in float in_gloss;
-out vec3 v_front;
-out vec3 v_back;
-"""
-    + _LIGHTING_GLSL
-    + """
-void main() {
-    vec4 p = u_view * vec4(in_position, 1.0);
-    float len = length(in_normal);
-    vec3 V = normalize(-p.xyz);
-    // the view is rigid: its rotation is the normal matrix
-    vec3 N = len > 1e-20 ? mat3(u_view) * (in_normal / len) : V;
-    v_front = shade(N, V, in_color.rgb, in_color.a, in_gloss);
-    v_back = shade(-N, V, in_color.rgb * """
-    + _BACK_TINT
-    + """, in_color.a, 0.0);
-    gl_Position = u_proj * p;
-}
-"""
-)
-
-_FS_VERTEX_LIT = """#version 330
-in vec3 v_front;
-in vec3 v_back;
-out vec4 f_color;
-void main() {
-    f_color = vec4(gl_FrontFacing ? v_front : v_back, 1.0);
-}
-"""
-
-_VS_PIXEL_LIT = """#version 330
-uniform mat4 u_view;
-uniform mat4 u_proj;
-in vec3 in_position;
-in vec3 in_normal;
-in vec4 in_color;
-in float in_gloss;
-out vec3 v_pos;
-out vec3 v_normal;
-out vec4 v_color;
-out float v_gloss;
-void main() {
-    vec4 p = u_view * vec4(in_position, 1.0);
-    v_pos = p.xyz;
-    v_normal = mat3(u_view) * in_normal;
-    v_color = in_color;
-    v_gloss = in_gloss;
-    gl_Position = u_proj * p;
-}
-"""
-
-_FS_PIXEL_LIT = (
-    """#version 330
-in vec3 v_pos;
-in vec3 v_normal;
-in vec4 v_color;
-in float v_gloss;
-out vec4 f_color;
-"""
-    + _LIGHTING_GLSL
-    + """
-void main() {
-    vec3 V = normalize(-v_pos);
-    float len = length(v_normal);
-    vec3 N = len > 1e-20 ? v_normal / len : V;
-    vec3 albedo = v_color.rgb;
-    float gloss = v_gloss;
-    if (!gl_FrontFacing) {
-        N = -N;
-        albedo *= """
-    + _BACK_TINT
-    + """;
-        gloss = 0.0;
-    }
-    f_color = vec4(shade(N, V, albedo, v_color.a, gloss), 1.0);
-}
-"""
-)
-
-# full-screen triangle for the post passes (no vertex buffer: gl_VertexID)
-_VS_FULLSCREEN = """#version 330
-out vec2 v_uv;
-void main() {
-    vec2 p = vec2((gl_VertexID << 1) & 2, gl_VertexID & 2);
-    v_uv = p;
-    gl_Position = vec4(p * 2.0 - 1.0, 0.0, 1.0);
-}
-"""
-
-# FXAA (Lottes' "console" variant): luma from four diagonal bilinear taps finds
-# the edge direction, then two or four taps along the edge blend the stair
-# steps away. Runs on the sRGB-encoded image, as intended.
-_FS_FXAA = """#version 330
-uniform sampler2D u_image;
-uniform vec2 u_texel;
-in vec2 v_uv;
-out vec4 f_color;
-const vec3 LUMA = vec3(0.299, 0.587, 0.114);
-void main() {
-    vec2 uv = v_uv;
-    vec3 rgbM = textureLod(u_image, uv, 0.0).rgb;
-    float lNW = dot(textureLod(u_image, uv + vec2(-0.5, -0.5) * u_texel, 0.0).rgb, LUMA);
-    float lNE = dot(textureLod(u_image, uv + vec2(0.5, -0.5) * u_texel, 0.0).rgb, LUMA);
-    float lSW = dot(textureLod(u_image, uv + vec2(-0.5, 0.5) * u_texel, 0.0).rgb, LUMA);
-    float lSE = dot(textureLod(u_image, uv + vec2(0.5, 0.5) * u_texel, 0.0).rgb, LUMA);
-    float lM = dot(rgbM, LUMA);
-    float lMin = min(lM, min(min(lNW, lNE), min(lSW, lSE)));
-    float lMax = max(lM, max(max(lNW, lNE), max(lSW, lSE)));
-    if (lMax - lMin < max(0.0312, lMax * 0.125)) {
-        f_color = vec4(rgbM, 1.0);
-        return;
-    }
-    vec2 dir = vec2(-((lNW + lNE) - (lSW + lSE)), (lNW + lSW) - (lNE + lSE));
-    float reduce = max((lNW + lNE + lSW + lSE) * (0.25 / 8.0), 1.0 / 128.0);
-    float rcp = 1.0 / (min(abs(dir.x), abs(dir.y)) + reduce);
-    dir = clamp(dir * rcp, -8.0, 8.0) * u_texel;
-    vec3 a = 0.5 * (textureLod(u_image, uv + dir * (1.0 / 3.0 - 0.5), 0.0).rgb
-                  + textureLod(u_image, uv + dir * (2.0 / 3.0 - 0.5), 0.0).rgb);
-    vec3 b = a * 0.5 + 0.25 * (textureLod(u_image, uv - dir * 0.5, 0.0).rgb
-                             + textureLod(u_image, uv + dir * 0.5, 0.0).rgb);
-    float lB = dot(b, LUMA);
-    f_color = vec4((lB < lMin || lB > lMax) ? a : b, 1.0);
-}
-"""
-
-# FXAA's first pass: copies the image and marks the pixels FXAA must touch by
-# writing depth 0 there (1 elsewhere). The second pass then runs the full FXAA
-# shader under a depth test, so the early depth test skips flat pixels; a
-# software rasteriser evaluates both sides of a branch, so this halves the cost.
-# The contrast test is looser than FXAA's own, so every pixel it would change
-# is marked; FXAA's own test still decides the rest.
-_FS_EDGES = """#version 330
-uniform sampler2D u_image;
-out vec4 f_color;
-const vec3 LUMA = vec3(0.299, 0.587, 0.114);
-void main() {
-    ivec2 p = ivec2(gl_FragCoord.xy);
-    ivec2 hi = textureSize(u_image, 0) - 1;
-    vec3 m = texelFetch(u_image, p, 0).rgb;
-    float lM = dot(m, LUMA);
-    float lN = dot(texelFetch(u_image, ivec2(p.x, min(p.y + 1, hi.y)), 0).rgb, LUMA);
-    float lS = dot(texelFetch(u_image, ivec2(p.x, max(p.y - 1, 0)), 0).rgb, LUMA);
-    float lE = dot(texelFetch(u_image, ivec2(min(p.x + 1, hi.x), p.y), 0).rgb, LUMA);
-    float lW = dot(texelFetch(u_image, ivec2(max(p.x - 1, 0), p.y), 0).rgb, LUMA);
-    float lo = min(lM, min(min(lN, lS), min(lE, lW)));
-    float top = max(lM, max(max(lN, lS), max(lE, lW)));
-    f_color = vec4(m, 1.0);
-    gl_FragDepth = (top - lo < 0.5 * max(0.0312, top * 0.125)) ? 1.0 : 0.0;
-}
-"""
-
-# MSAA resolve by hand: on llvmpipe this is ~2.5x faster than glBlitFramebuffer
-_FS_RESOLVE = """#version 330
-uniform sampler2DMS u_image;
-uniform int u_samples;
-out vec4 f_color;
-void main() {
-    ivec2 p = ivec2(gl_FragCoord.xy);
-    vec3 c = vec3(0.0);
-    for (int i = 0; i < u_samples; i++) c += texelFetch(u_image, p, i).rgb;
-    f_color = vec4(c / float(u_samples), 1.0);
-}
-"""
-
-# marks fragments of back faces, to decide whether culling them changes the image
-_VS_PROBE = """#version 330
-uniform mat4 u_view;
-uniform mat4 u_proj;
-in vec3 in_position;
-void main() { gl_Position = u_proj * (u_view * vec4(in_position, 1.0)); }
-"""
-_FS_PROBE = """#version 330
-out vec4 f_color;
-void main() {
-    // the primitive number in RGB (24 bits), alpha 1 where the face is seen from behind
-    int id = gl_PrimitiveID;
-    f_color = vec4(float(id & 255), float((id >> 8) & 255), float((id >> 16) & 255),
-                   gl_FrontFacing ? 0.0 : 255.0) / 255.0;
-}
-"""
-
-
 def _face_groups(mesh: Mesh, faces: np.ndarray) -> np.ndarray:
     """Group of each face for per-group back-face culling: its first vertex's part, or 0.
 
@@ -853,116 +166,15 @@ def _intersect_box(a, b):
     return (x0, y0, max(x1 - x0, 0), max(y1 - y0, 0))
 
 
-#: Albedo (linear RGB) of a derived mouth socket (ICT's socket colour), and its ambient
-#: occlusion at the rim, the inner ring and the centre.
-SOCKET_COLOUR = (0.09, 0.025, 0.022)
-SOCKET_OCCLUSION = (0.5, 0.25, 0.08)
-
-
-@dataclass(frozen=True)
-class MouthSocket:
-    """A dark cavity behind the lips of a mesh that has a hole for the mouth and no interior.
-
-    A funnel from the mouth's boundary loop (the lip edges) into the head: a
-    ring of copies of the loop's vertices, a ring drawn toward their centroid
-    c and pushed back, and a centre further back,
-
-        ring_0 = L,  ring_1 = c + SHRINK (L - c) - DEPTH_1 W f,  centre = c - DEPTH_2 W f
-
-    with L the loop's current positions, f the face's forward direction and W
-    the mouth width, so it follows the lips in every frame (a linear map of
-    the loop). It is drawn with a fixed dark colour and normal, after the
-    mesh, and shows only through the hole.
-
-    Attributes
-    ----------
-    loop : ndarray (K,) int
-        The boundary loop's vertices, in order.
-    faces : ndarray (F, 3) int
-        Triangles over the socket's own 2K + 1 vertices.
-    forward : ndarray (3,)
-        The face's forward direction (unit).
-    width : float
-        The mouth width W, mesh units.
-    """
-
-    loop: np.ndarray
-    faces: np.ndarray
-    forward: np.ndarray
-    width: float
-
-    #: Share of the loop's size the inner ring keeps, and the depths (in W) of ring and centre.
-    SHRINK = 0.6
-    DEPTH_1 = 0.15
-    DEPTH_2 = 0.35
-
-    @classmethod
-    def derive(cls, mesh: Mesh, landmarks: Landmarks) -> MouthSocket | None:
-        """The socket of ``mesh``, or None when no boundary loop holds both inner lip midpoints."""
-
-        idx = landmarks.indices
-        loop = _boundary_loop(np.asarray(mesh.faces), int(idx["upper_lip_inner"]))
-        if loop is None or int(idx["lower_lip_inner"]) not in set(loop.tolist()) or len(loop) < 3:
-            return None
-        k = len(loop)
-        a = np.arange(k)
-        b = (a + 1) % k
-        # ring 0: 0..k-1, ring 1: k..2k-1, centre: 2k
-        quads = np.concatenate([np.column_stack([a, b, k + b]), np.column_stack([a, k + b, k + a])])
-        fan = np.column_stack([k + a, k + b, np.full(k, 2 * k)])
-        width = float(landmarks.mouth_width)
-        return cls(loop, np.concatenate([quads, fan]).astype(np.int64),
-                   np.asarray(_face_frame(landmarks)[1], np.float64), width)
-
-    @property
-    def n_vertices(self) -> int:
-        return 2 * len(self.loop) + 1
-
-    def positions(self, vertices: np.ndarray) -> np.ndarray:
-        """The socket's vertices [2K + 1, 3] float32 for the mesh's vertices [V, 3]."""
-        rim = np.asarray(vertices, np.float64)[self.loop]
-        c = rim.mean(axis=0)
-        f = self.forward * self.width
-        ring = c + self.SHRINK * (rim - c) - self.DEPTH_1 * f
-        return np.concatenate([rim, ring, (c - self.DEPTH_2 * f)[None]]).astype(np.float32)
-
-
-#: Anti-aliasing modes of :class:`Renderer`.
-ANTIALIAS_MODES = ("auto", "msaa", "fxaa", "none")
-
 #: Renderer strings of software rasterisers (where "auto" anti-aliasing picks FXAA).
 SOFTWARE_RENDERERS = ("llvmpipe", "softpipe", "swrast", "software")
 
 #: Back faces may cover at most this share of the image for culling to be harmless.
 CULL_TOLERANCE = 2e-5
 
-#: Shading modes of :class:`Renderer`.
-SHADING_MODES = ("auto", "vertex", "pixel")
-
 #: In "auto" mode, lighting is evaluated per pixel when the median triangle on
 #: screen is larger than this many pixels, per vertex otherwise.
 PIXEL_SHADING_MIN_AREA_PX = 40.0
-
-
-@dataclass(frozen=True)
-class Lighting:
-    """Light rig in camera space (x right, y up, z toward the viewer); colours linear RGB.
-
-    A warm key from the upper left, a weaker cool fill from the right, a rim
-    light from behind, a sky/ground hemisphere ambient and a little specular.
-    """
-
-    key_dir: tuple[float, float, float] = (-0.65, 0.50, 0.55)
-    key_col: tuple[float, float, float] = (1.10, 1.02, 0.92)
-    fill_dir: tuple[float, float, float] = (0.80, 0.0, 0.60)
-    fill_col: tuple[float, float, float] = (0.17, 0.19, 0.24)
-    rim_dir: tuple[float, float, float] = (0.55, 0.45, -0.70)
-    rim_col: tuple[float, float, float] = (0.28, 0.28, 0.32)
-    sky: tuple[float, float, float] = (0.08, 0.09, 0.11)
-    ground: tuple[float, float, float] = (0.04, 0.035, 0.03)
-    wrap: tuple[float, float, float] = (0.25, 0.12, 0.08)
-    specular: float = 0.20
-    exposure: float = 1.0
 
 
 # --------------------------------------------------------------------------- renderer
@@ -991,63 +203,29 @@ class Renderer:
     mesh : Mesh
         The face at rest: its faces, rest vertices (for framing) and colours
         (``mesh.vertex_colors``, linear RGB; uncoloured meshes get skin, with
-        the lips tinted when landmarks are given).
+        the lips tinted when landmarks are given:
+        :func:`~lipmotion.render.materials.vertex_albedo`).
     landmarks : Landmarks, optional
-        Used to frame the face (see :func:`frame_face`) and to tint the lips.
+        Used to frame the face (see :func:`~lipmotion.render.camera.frame_face`)
+        and to tint the lips.
     size : (int, int)
         Image width and height in pixels.
-    samples : int
-        Multisampling samples for ``antialias="msaa"`` (clamped to what the
-        context offers); 0 or 1 with ``antialias="auto"`` turns anti-aliasing off.
-    background : (float, float, float)
-        Clear colour, sRGB in [0, 1].
+    options : RenderOptions, optional
+        How to draw (:class:`~lipmotion.render.options.RenderOptions`: the
+        view, the lighting, the shading, the anti-aliasing, ...); default
+        ``RenderOptions()``. :attr:`shading`, :attr:`antialias` and
+        :attr:`samples` say what "auto" became; :attr:`n_culled_faces` says
+        how many triangles are drawn with their back faces culled, and
+        :attr:`cull_back_faces` is True when that is all of them.
     window : glfw window, optional
         Draw into this window: its OpenGL context is made current and wrapped,
         and :meth:`present` draws into its default framebuffer.
     context : moderngl.Context, optional
         Use an existing context (e.g. ``moderngl.create_context()`` of a window
         the caller made current); :meth:`close` does not release it.
-    view : "front", "three_quarter" or float
-        Camera yaw (see :func:`frame_face`).
-    zoom : float
-        Camera zoom (> 1 closer).
-    camera : Camera, optional
-        Overrides the automatic framing.
-    lighting : Lighting, optional
-    shading : "auto", "vertex" or "pixel"
-        Where the lighting is evaluated. Per vertex is several times cheaper on
-        a software rasteriser and looks the same on a dense mesh; "auto" picks
-        per pixel when the median triangle covers more than
-        :data:`PIXEL_SHADING_MIN_AREA_PX` pixels.
-    antialias : "auto", "msaa", "fxaa" or "none"
-        Offscreen anti-aliasing. "msaa" draws into a multisampled framebuffer
-        and resolves it; "fxaa" post-filters the edges. "auto" is MSAA on a GPU
-        and FXAA on a software rasteriser (llvmpipe), where MSAA costs about
-        three times as much as drawing and FXAA looks nearly the same.
-    cull_back_faces : bool or None
-        Skip back faces (about 40 % less rasterising on a closed head). None
-        decides by looking, part by part (the mesh's ``part_labels``; a mesh
-        without parts is one part): a part's back faces are culled when they
-        cover at most :data:`CULL_TOLERANCE` of the image at rest and in every
-        pose of ``probe_vertices``; parts whose back faces show (the ICT head's
-        eyelash cards, eye holes or a mouth that shows the inside of an open
-        mesh) keep drawing them, darkened as a cavity, in a second draw call.
-        :attr:`n_culled_faces` says how many triangles are drawn culled, and
-        ``cull_back_faces`` is True when that is all of them.
     probe_vertices : iterable of ndarray (V, 3), optional
         Extreme poses (e.g. the widest jaw opening of a track) to include in
-        that decision.
-    occlusion : bool
-        Bake ambient occlusion of the rest mesh once (:func:`bake_occlusion`,
-        ~0.1 s) so creases, nostrils and the mouth cavity darken.
-    incremental : bool
-        Offscreen, redraw only the region where the face differs from its rest
-        pose (and did in the last frame); the image is the same as a full
-        redraw. False redraws every pixel of every frame.
-    mouth_socket : bool
-        A mesh with a hole for the mouth and no part named "mouth_socket" gets
-        a dark cavity behind its lips (:class:`MouthSocket`), so an open mouth
-        does not show the background. False draws the mesh alone.
+        the decision on back-face culling (``options.cull_back_faces`` None).
     """
 
     def __init__(
@@ -1055,21 +233,11 @@ class Renderer:
         mesh: Mesh,
         landmarks: Landmarks | None = None,
         size: tuple[int, int] = (640, 480),
-        samples: int = 4,
-        background: tuple[float, float, float] = DEFAULT_BACKGROUND,
+        options: RenderOptions | None = None,
+        *,
         window=None,
         context=None,
-        view: str | float = "front",
-        zoom: float = 1.0,
-        camera: Camera | None = None,
-        lighting: Lighting | None = None,
-        shading: str = "auto",
-        antialias: str = "auto",
-        cull_back_faces: bool | None = None,
         probe_vertices: Iterable[np.ndarray] | None = None,
-        occlusion: bool = True,
-        incremental: bool = True,
-        mouth_socket: bool = True,
     ):
         import moderngl
 
@@ -1078,17 +246,13 @@ class Renderer:
             raise LipmotionError(f"image size must be positive, got {size[0]}x{size[1]}")
         if mesh.faces.size == 0:
             raise LipmotionError(f"{mesh.name}: the mesh has no faces; nothing to render")
-        if shading not in SHADING_MODES:
-            raise LipmotionError(f"unknown shading {shading!r}; use one of {', '.join(SHADING_MODES)}")
-        if antialias not in ANTIALIAS_MODES:
-            raise LipmotionError(
-                f"unknown anti-aliasing {antialias!r}; use one of {', '.join(ANTIALIAS_MODES)}"
-            )
+        options = RenderOptions() if options is None else options
+        self.options = options
         self.mesh = mesh
         self.landmarks = landmarks
         self.size = (width, height)
         self._matrix_cache: dict = {}
-        self.background = tuple(float(c) for c in background)
+        self.background = tuple(float(c) for c in options.background)
         self.window = window
         self._closed = True
         self._owns_context = False
@@ -1107,54 +271,46 @@ class Renderer:
         self.n_vertices = mesh.n_vertices
         self.normals = VertexNormals(mesh.faces, mesh.n_vertices)
         faces = self._oriented_faces(mesh)
-        self._camera = camera or frame_face(mesh.vertices, landmarks, width / height, view, zoom)
-        self.lighting = lighting or Lighting()
+        self._camera = options.camera or frame_face(mesh.vertices, landmarks, width / height,
+                                                    options.view, options.zoom)
+        self.lighting = options.lighting
+        shading = options.shading
         if shading == "auto":
             area = _median_screen_area(mesh.vertices, faces, self.camera, self.size)
             shading = "pixel" if area > PIXEL_SHADING_MIN_AREA_PX else "vertex"
         self.shading = shading
         renderer_name = str(ctx.info.get("GL_RENDERER", "")).lower()
         self.software = any(name in renderer_name for name in SOFTWARE_RENDERERS)
+        antialias, samples = options.antialias, int(options.samples)
         if antialias == "auto":
-            antialias = "none" if int(samples) <= 1 else ("fxaa" if self.software else "msaa")
+            antialias = "none" if samples <= 1 else ("fxaa" if self.software else "msaa")
         max_samples = int(getattr(ctx, "max_samples", 0) or 0)
-        self.samples = min(int(samples), max_samples) if antialias == "msaa" else 0
+        self.samples = min(samples, max_samples) if antialias == "msaa" else 0
         if antialias == "msaa" and self.samples < 2:
             antialias = "none"
             self.samples = 0
         self.antialias = antialias if window is None else "none"
 
-        if mesh.vertex_colors is not None:
-            colors = np.asarray(mesh.vertex_colors, np.float32)
-            if colors.shape != (mesh.n_vertices, 3):
-                raise LipmotionError(f"{mesh.name}: vertex colours must have shape (V, 3)")
-        elif landmarks is not None:
-            colors = paint_lips(mesh, landmarks)
-        else:
-            colors = np.tile(np.asarray(DEFAULT_SKIN, np.float32), (mesh.n_vertices, 1))
+        colors = vertex_albedo(mesh, landmarks)
 
         def keep(obj):
             self._objects.append(obj)
             return obj
 
         if shading == "vertex":
-            self.program = keep(ctx.program(vertex_shader=_VS_VERTEX_LIT, fragment_shader=_FS_VERTEX_LIT))
+            self.program = keep(glsl.program(ctx, "face_vertex_lit"))
         else:
-            self.program = keep(ctx.program(vertex_shader=_VS_PIXEL_LIT, fragment_shader=_FS_PIXEL_LIT))
+            self.program = keep(glsl.program(ctx, "face_pixel_lit"))
         nbytes = mesh.n_vertices * 12
         self._vbo_pos = keep(ctx.buffer(reserve=nbytes, dynamic=True))
         self._vbo_nrm = keep(ctx.buffer(reserve=nbytes, dynamic=True))
-        if occlusion:
+        if options.occlusion:
             self.occlusion = bake_occlusion(ctx, mesh.vertices, faces, self.normals(mesh.vertices))
         else:
             self.occlusion = np.ones(mesh.n_vertices, np.float32)
         albedo_ao = np.column_stack([np.clip(colors, 0, 1), self.occlusion]).astype(np.float32)
         self._vbo_col = keep(ctx.buffer(np.ascontiguousarray(albedo_ao).tobytes()))
-        if mesh.vertex_gloss is not None and mesh.vertex_gloss.shape == (mesh.n_vertices,):
-            gloss = np.clip(mesh.vertex_gloss, 0.0, 1.0)
-        else:
-            gloss = np.full(mesh.n_vertices, DEFAULT_GLOSS, np.float32)
-        self._vbo_gloss = keep(ctx.buffer(np.ascontiguousarray(gloss, np.float32).tobytes()))
+        self._vbo_gloss = keep(ctx.buffer(vertex_gloss(mesh).tobytes()))
         self._ibo = keep(ctx.buffer(np.ascontiguousarray(faces, np.int32).tobytes()))
         content = [
             (self._vbo_pos, "3f", "in_position"),
@@ -1186,15 +342,15 @@ class Renderer:
                     tex.repeat_x = tex.repeat_y = False
                     depth = keep(ctx.depth_renderbuffer(w_h))
                     out_depth = keep(ctx.depth_renderbuffer(w_h))
-                    self._post = keep(ctx.program(vertex_shader=_VS_FULLSCREEN, fragment_shader=_FS_FXAA))
+                    self._post = keep(glsl.program(ctx, ("fullscreen.vert", "fxaa.frag")))
                     self._post["u_texel"].value = (1.0 / w_h[0], 1.0 / w_h[1])
-                    self._edges = keep(ctx.program(vertex_shader=_VS_FULLSCREEN, fragment_shader=_FS_EDGES))
+                    self._edges = keep(glsl.program(ctx, ("fullscreen.vert", "fxaa_edges.frag")))
                     self._edges["u_image"].value = 0
                     self._edges_vao = keep(ctx.vertex_array(self._edges, []))
                 else:
                     tex = keep(ctx.texture(w_h, 4, samples=self.samples))
                     depth = keep(ctx.depth_renderbuffer(w_h, samples=self.samples))
-                    self._post = keep(ctx.program(vertex_shader=_VS_FULLSCREEN, fragment_shader=_FS_RESOLVE))
+                    self._post = keep(glsl.program(ctx, ("fullscreen.vert", "msaa_resolve.frag")))
                     self._post["u_samples"].value = self.samples
                 self._post["u_image"].value = 0
                 self._scene_texture = tex
@@ -1207,7 +363,7 @@ class Renderer:
         self.cull_back_faces = False
         self.n_culled_faces = 0
         self._faces = faces
-        if cull_back_faces is None:
+        if options.cull_back_faces is None:
             poses = [mesh.vertices] + [np.asarray(p) for p in ([] if probe_vertices is None else probe_vertices)]
             group = _face_groups(mesh, faces)
             shown = np.zeros(int(group.max()) + 1)
@@ -1221,15 +377,15 @@ class Renderer:
                 self._faces = faces = np.ascontiguousarray(faces[order])
                 self._ibo.write(np.ascontiguousarray(faces, np.int32).tobytes())
             self.n_culled_faces = int(cullable.sum())
-        elif cull_back_faces:
+        elif options.cull_back_faces:
             self.n_culled_faces = len(faces)
         self.cull_back_faces = self.n_culled_faces == len(faces)
-        self.incremental = bool(incremental)
+        self.incremental = bool(options.incremental)
         self._face_columns = tuple(np.ascontiguousarray(faces[:, k]) for k in range(3))
         self._region_valid = False
         self._last_pose_box = None
         self.socket = None
-        if mouth_socket and landmarks is not None and "mouth_socket" not in (mesh.part_names or ()):
+        if options.mouth_socket and landmarks is not None and "mouth_socket" not in (mesh.part_names or ()):
             self.socket = MouthSocket.derive(mesh, landmarks)
         self._socket_vao = None
         if self.socket is not None:
@@ -1346,7 +502,7 @@ class Renderer:
         if v.shape != (self.n_vertices, 3):
             raise ValueError(f"vertices must have shape ({self.n_vertices}, 3), got {v.shape}")
         w, h = self.size
-        prog = ctx.program(vertex_shader=_VS_PROBE, fragment_shader=_FS_PROBE)
+        prog = glsl.program(ctx, "back_face_probe")
         color = ctx.renderbuffer((w, h), components=4)
         depth = ctx.depth_renderbuffer((w, h))
         fbo = ctx.framebuffer(color_attachments=[color], depth_attachment=depth)

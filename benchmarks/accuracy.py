@@ -124,6 +124,7 @@ import numpy as np
 from scipy.signal import butter, lfilter, sosfilt, sosfiltfilt
 
 ROOT = Path(__file__).resolve().parents[1]
+# the corpus builders are developer tools beside this folder (not installed): the one path added
 sys.path.insert(0, str(ROOT / "tools"))
 SHARED = ROOT.parent / "shared"
 PEERS_DIR = Path(os.environ.get("LIPMOTION_PEERS", Path.home() / ".cache" / "lipmotion-peers"))

@@ -2,7 +2,7 @@
 them through the CLI with an existing output.
 
 Every reader (audio, OBJ/PLY/STL/OFF/GLB meshes, landmarks, rig, profile, model,
-transcript) gets ``--per-reader`` inputs from the strategies of ``tests/fuzzing.py``
+transcript) gets ``--per-reader`` inputs from the strategies of ``benchmarks/fuzzing.py``
 (the seed file cut, bit-flipped, spliced, its JSON values replaced by anything, huge
 integers and deep nesting included; random bytes). Counted: reads, one-line errors,
 tracebacks (any other exception), hangs (a read over 10 s), the slowest read. Then
@@ -26,13 +26,9 @@ import tempfile
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
-
-from hypothesis import HealthCheck, Phase, given, seed, settings  # noqa: E402
-from hypothesis import strategies as st  # noqa: E402
-
-from tests.fuzzing import JSON_READERS, READERS, Context, Failure, check, inputs, make_seeds  # noqa: E402
+from fuzzing import JSON_READERS, READERS, Context, Failure, check, inputs, make_seeds
+from hypothesis import HealthCheck, Phase, given, seed, settings
+from hypothesis import strategies as st
 
 
 def fuzz_reader(kind: str, ctx: Context, n: int, rng_seed: int) -> dict:

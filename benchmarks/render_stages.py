@@ -23,18 +23,14 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
+from render import load_head, synthetic_track
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from render import load_head, synthetic_track  # noqa: E402
-
-from lipmotion.controls import ControlTrack, frame_times  # noqa: E402
-from lipmotion.face.life import LifeApplier, life_track  # noqa: E402
-from lipmotion.render.gl import Renderer  # noqa: E402
-from lipmotion.render.video import deformed_chunks  # noqa: E402
+from lipmotion.controls import ControlTrack, frame_times
+from lipmotion.face.life import LifeApplier, life_track
+from lipmotion.render.gl import Renderer
+from lipmotion.render.video import deformed_chunks
 
 
 def main(argv=None) -> int:

@@ -28,19 +28,16 @@ import sys
 import tempfile
 from pathlib import Path
 
+import accuracy  # first: it puts tools/ (the corpus builders) on sys.path
+import asterisk_corpus
+import espeak_corpus
+
+from lipmotion.errors import LipmotionError
+from lipmotion.face.rig import load_face
+from lipmotion.mapping import load_model
+from lipmotion.mapping.model import MODEL_FILES
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tools"))
-sys.path.insert(0, str(ROOT / "benchmarks"))
-sys.path.insert(0, str(ROOT / "src"))
-
-import accuracy  # noqa: E402
-import asterisk_corpus  # noqa: E402
-import espeak_corpus  # noqa: E402
-
-from lipmotion.errors import LipmotionError  # noqa: E402
-from lipmotion.face.rig import load_face  # noqa: E402
-from lipmotion.mapping import load_model  # noqa: E402
-from lipmotion.mapping.model import MODEL_FILES  # noqa: E402
 
 SHOWN = ("r_open", "r_open_sp", "r_round", "r_shape", "closures", "pauses", "vowels")
 

@@ -47,7 +47,6 @@ ENV = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_TH
 
 def speech() -> np.ndarray:
     """Real speech at RATE, all of ../shared/speech joined (or the bundled sample)."""
-    sys.path.insert(0, str(REPO / "src"))
     from lipmotion.audio import resample, sample_path
 
     sources = sorted((REPO.parent / "shared" / "speech").glob("*/*.wav")) or [sample_path()]

@@ -2,18 +2,12 @@
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
+import accuracy
 import numpy as np
 import pytest
 from scipy.signal import butter, sosfilt
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-
-import accuracy  # noqa: E402
-
-from lipmotion.mapping.phones import frame_targets  # noqa: E402
+from lipmotion.mapping.phones import frame_targets
 
 RATE = 16000
 

@@ -1,17 +1,15 @@
-"""tools/aligned_corpus.py: your own aligned speech (TextGrid or .phones) as training data."""
+"""lipmotion.train.corpus: your own aligned speech (TextGrid, .phones, .txt) as training data."""
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import soundfile as sf
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-
-import aligned_corpus as ac  # noqa: E402
+from lipmotion.errors import LipmotionError
+from lipmotion.train import corpus as ac
 
 
 def write_textgrid(path: Path, duration: float, intervals, tier: str = "phones",

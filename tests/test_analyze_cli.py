@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import csv
 import json
-import sys
-from pathlib import Path
 
+import espeak_corpus
 import numpy as np
 import pytest
 
@@ -15,9 +14,6 @@ from lipmotion.controls import MUSCLE_NAMES
 from lipmotion.export.track import TRACK_COLUMNS
 
 from .conftest import write_closed_mouth_model
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-import espeak_corpus  # noqa: E402
 
 COLUMNS = ["time", *MUSCLE_NAMES, "jaw_angle", "lip_gap", "mouth_width", "lip_protrusion"]
 

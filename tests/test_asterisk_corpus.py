@@ -2,17 +2,12 @@
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
+import asterisk_corpus as ac
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-
-import asterisk_corpus as ac  # noqa: E402
-
-from lipmotion.mapping.phones import frame_targets  # noqa: E402
+from lipmotion.mapping.phones import frame_targets
+from lipmotion.train.corpus import CorpusAligner, spelt_words
 
 needs_prompts = pytest.mark.skipif(
     not ac.available(),
@@ -20,14 +15,14 @@ needs_prompts = pytest.mark.skipif(
            "and pip install pocketsphinx (.ci/run installs them)")
 
 
-def test_words_of_normalises_the_transcript():
-    assert ac.words_of("Please enter your agent-number, followed by pound.") == [
+def test_spelt_words_normalise_the_transcript():
+    assert spelt_words("Please enter your agent-number, followed by pound.") == [
         "please", "enter", "your", "agent", "number", "followed", "by", "pound"]
-    assert ac.words_of("[this prompt is a beep]") is None
+    assert spelt_words("[this prompt is a beep]") is None
     # digits and symbols are said as words the transcript does not spell: left out, not dropped
-    assert ac.words_of("Press 9 for more entries.") is None
-    assert ac.words_of("press * to toggle pause, press # to enter a new dictation filename") is None
-    assert ac.words_of("(10 seconds of silence)") is None
+    assert spelt_words("Press 9 for more entries.") is None
+    assert spelt_words("press * to toggle pause, press # to enter a new dictation filename") is None
+    assert spelt_words("(10 seconds of silence)") is None
 
 
 def test_missing_packages_are_named(monkeypatch, tmp_path):
@@ -41,7 +36,7 @@ def test_a_prompt_is_aligned_to_its_phones():
     text = ac.transcripts()["agent-pass"]
     assert text.startswith("Please enter your password")
     x = ac.decode("agent-pass")
-    phones = ac.Aligner().align(x, ac.words_of(text))
+    phones = CorpusAligner().align(x, spelt_words(text))
     assert phones is not None
     # contiguous from 0 to the end of the audio
     assert phones[0][0] == 0.0 and phones[-1][1] == pytest.approx(x.size / ac.RATE)
@@ -64,4 +59,20 @@ def test_a_prompt_is_aligned_to_its_phones():
 
 @needs_prompts
 def test_unknown_words_are_refused():
-    assert ac.Aligner().align(ac.decode("agent-pass"), ["please", "zzqxv"]) is None
+    assert CorpusAligner().align(ac.decode("agent-pass"), ["please", "zzqxv"]) is None
+
+
+@needs_prompts
+def test_the_corpus_aligner_differs_from_the_transcript_one_only_at_the_end():
+    """PocketsphinxAligner.align (transcript mode) ends on a pause of the last 0-10 ms where the
+    corpus aligner stretches the last phone to the end: the reason this set keeps its own."""
+    from lipmotion.transcript.align import PocketsphinxAligner
+
+    x = ac.decode("agent-pass")
+    words = spelt_words(ac.transcripts()["agent-pass"])
+    ours = CorpusAligner().align(x, words)
+    theirs = PocketsphinxAligner().align(x, words).phones
+    assert theirs[:len(ours) - 1] == ours[:-1] and len(theirs) == len(ours) + 1
+    assert theirs[-2][:2] == (ours[-1][0], theirs[-1][0]) and theirs[-1][2] == "sil"
+    assert theirs[-1][1] == ours[-1][1] == pytest.approx(x.size / ac.RATE)
+    assert 0 < theirs[-1][1] - theirs[-1][0] <= 0.01

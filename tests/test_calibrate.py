@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import sys
-from pathlib import Path
 
+import espeak_corpus
 import numpy as np
 import pytest
 
@@ -15,9 +14,6 @@ from lipmotion.cli import main
 from lipmotion.errors import LipmotionError
 from lipmotion.mapping import Profile, load_profile, map_features
 from lipmotion.mapping.calibrate import calibrate
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-import espeak_corpus  # noqa: E402
 
 
 @pytest.fixture(scope="module")

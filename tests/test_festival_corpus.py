@@ -2,19 +2,13 @@
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
+import espeak_corpus
+import festival_corpus as fc
 import numpy as np
 import pytest
 from scipy.signal import butter, sosfiltfilt
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-
-import espeak_corpus  # noqa: E402
-import festival_corpus as fc  # noqa: E402
-
-from lipmotion.mapping.phones import (  # noqa: E402
+from lipmotion.mapping.phones import (
     ARPABET,
     ARPABET_DIPHTHONGS,
     arpabet_target,

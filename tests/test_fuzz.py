@@ -1,4 +1,4 @@
-"""A seeded slice of the fuzz suite (tests/fuzzing.py): every reader, given damaged files, reads
+"""A seeded slice of the fuzz suite (benchmarks/fuzzing.py): every reader, given damaged files, reads
 them or gives a one-line error naming the file; never a traceback or a hang.
 ``benchmarks/fuzz.py`` runs the same property over >= 10,000 inputs."""
 
@@ -7,10 +7,9 @@ from __future__ import annotations
 import pytest
 
 pytest.importorskip("hypothesis")
+from fuzzing import READERS, Context, check, inputs, make_seeds  # noqa: E402
 from hypothesis import HealthCheck, given, seed, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
-
-from .fuzzing import READERS, Context, check, inputs, make_seeds  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -22,7 +21,7 @@ def ctx(tmp_path_factory):
 @pytest.mark.parametrize("kind", list(READERS))
 def test_the_seeds_are_read(ctx, kind):
     """The undamaged seed files are valid, so the damage is what the readers are tested on."""
-    from .fuzzing import read
+    from fuzzing import read
 
     path = ctx.folder / f"valid{READERS[kind]}"
     path.write_bytes(ctx.seeds[kind])

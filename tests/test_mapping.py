@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
-import sys
-from pathlib import Path
 
+import espeak_corpus
 import numpy as np
 import pytest
 from scipy.signal import lfilter
@@ -25,9 +24,6 @@ from lipmotion.mapping.articulation import control_targets
 from lipmotion.mapping.dynamics import MuscleDynamics
 from lipmotion.mapping.mapper import SpeechGate
 from lipmotion.mapping.model import EnvelopeDip, FrameModel, LevelParams, LevelTracker
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-import espeak_corpus  # noqa: E402
 
 ORB = MUSCLE_NAMES.index("orbicularis_oris")
 # held-out voices only: the tests never score the mapping on its training voices

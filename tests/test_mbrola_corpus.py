@@ -3,18 +3,13 @@
 from __future__ import annotations
 
 import shutil
-import sys
-from pathlib import Path
 
+import espeak_corpus
+import mbrola_corpus as mc
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-
-import espeak_corpus  # noqa: E402
-import mbrola_corpus as mc  # noqa: E402
-
-from lipmotion.mapping.phones import espeak_target  # noqa: E402
+from lipmotion.mapping.phones import espeak_target
 
 needs_us1 = pytest.mark.skipif(
     shutil.which("mbrola") is None or "us1" not in mc.installed(),

@@ -2,19 +2,13 @@
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
+import russian_corpus as rc
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-
-import russian_corpus as rc  # noqa: E402
-
-from lipmotion.audio import ANALYSIS_RATE, Audio, resample  # noqa: E402
-from lipmotion.features import analyze  # noqa: E402
-from lipmotion.mapping.phones import (  # noqa: E402
+from lipmotion.audio import ANALYSIS_RATE, Audio, resample
+from lipmotion.features import analyze
+from lipmotion.mapping.phones import (
     ARPABET,
     ARPABET_DIPHTHONGS,
     arpabet_target,

@@ -2,15 +2,9 @@
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-
-import train_mapping as tm  # noqa: E402
+import train_mapping as tm
 
 
 def _problem(n=400, n_in=7, seed=0):

@@ -10,7 +10,6 @@ import json
 import subprocess
 import sys
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -251,7 +250,6 @@ def test_cli_analyze_reports_the_method_and_batch_finds_transcripts(clip):
 
 
 def test_espeak_binding_is_shared_with_the_corpus_tools():
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
     import espeak_corpus
 
     assert espeak_corpus.Espeak()._es is Espeak()

@@ -7,15 +7,16 @@ US English voice talent, coded as G.722 (16,000 Hz, 50-7000 Hz wideband
 speech). ``asterisk-core-sounds-en`` holds their transcripts
 (``core-sounds-en.txt.gz``). Each prompt is decoded by ffmpeg (imageio-ffmpeg's) and
 force-aligned to its transcript by pocketsphinx (PyPI ``pocketsphinx``, with
-its own US English acoustic model and CMUdict): ARPAbet phones on 10-ms
-frames, its ``SIL`` as ``sil``. That is natural speech (a real voice,
+its own US English acoustic model and CMUdict; :class:`lipmotion.train.corpus.CorpusAligner`,
+as a user's transcripts are aligned): ARPAbet phones on 10-ms frames, its ``SIL`` as ``sil``. That is natural speech (a real voice,
 coarticulation, the liquids and reduced vowels of connected English), which
 the formant, diphone and MBROLA sets lack, with automatic boundaries (expect
 10-20 ms, as for the benchmark's real speech).
 
 Left out: prompts whose transcript has a word missing from pocketsphinx's
-dictionary, or a digit, a symbol or a bracketed note (:data:`UNSPELT`: the
-prompt says "nine" or "pound" where the transcript writes 9 or #), or that
+dictionary, or a digit, a symbol or a bracketed note
+(:data:`lipmotion.train.corpus.UNSPELT`: the prompt says "nine" or "pound" where the
+transcript writes 9 or #), or that
 pocketsphinx cannot align (each named by :func:`load_set`'s ``skipped``).
 
 Nothing here reads ``../shared/speech`` (the benchmark's held-out real speech);
@@ -37,7 +38,6 @@ from __future__ import annotations
 
 import argparse
 import gzip
-import re
 import subprocess
 import sys
 from pathlib import Path
@@ -45,9 +45,8 @@ from pathlib import Path
 import imageio_ffmpeg
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from espeak_corpus import Utterance  # noqa: E402
+# not PocketsphinxAligner.align: it ends on a 0-10-ms pause where these phones reach the end
+from lipmotion.train.corpus import CorpusAligner, Utterance, spelt_words
 
 #: Where Debian puts the G.722 prompts and the transcripts.
 SOUNDS_DIR = Path("/usr/share/asterisk/sounds/en_US_f_Allison")
@@ -80,20 +79,6 @@ def transcripts() -> dict[str, str]:
     return out
 
 
-#: Characters that the prompt says as words its transcript does not spell ("press 9", "#" for
-#: "pound", "H.323", "28.8 kilobit"), or that mark a note ("(1 second of silence)", "at [@]"):
-#: such a transcript is left out, never guessed (dropping them misaligned every word after).
-UNSPELT = re.compile(r"[0-9#*@$+=/&%()\[\]]")
-
-
-def words_of(text: str) -> list[str] | None:
-    """The transcript as pocketsphinx's lower-case words; None where a word is not spelt out
-    (:data:`UNSPELT`: a digit, a symbol, a bracketed note)."""
-    if UNSPELT.search(text):
-        return None
-    return re.sub(r"[^a-z' ]", " ", text.lower().replace("-", " ")).split() or None
-
-
 def decode(name: str) -> np.ndarray:
     """The prompt's samples (float32, -1..1, 16,000 Hz) via ffmpeg's G.722 decoder
     (imageio-ffmpeg's binary, as :mod:`lipmotion.render.video` uses)."""
@@ -104,64 +89,20 @@ def decode(name: str) -> np.ndarray:
     return np.frombuffer(proc.stdout, np.int16).astype(np.float32) / 32768.0
 
 
-class Aligner:
-    """pocketsphinx's forced alignment of a transcript: phone segments (start_s, end_s, ARPAbet)."""
-
-    def __init__(self):
-        from pocketsphinx import Decoder, get_model_path
-
-        self.decoder = Decoder(samprate=RATE, bestpath=False, loglevel="FATAL")
-        dict_path = Path(get_model_path()) / "en-us" / "cmudict-en-us.dict"
-        self.words = {line.split()[0].split("(")[0]
-                      for line in dict_path.read_text(encoding="utf-8").splitlines() if line.strip()}
-
-    def align(self, samples: np.ndarray, words: list[str]) -> list[tuple[float, float, str]] | None:
-        """Phones of ``words`` in ``samples`` (16,000 Hz); None if a word is unknown or it fails."""
-        if any(w not in self.words for w in words):
-            return None
-        pcm = (np.clip(samples, -1, 1) * 32767).astype("<i2").tobytes()
-        d = self.decoder
-        try:
-            d.set_align_text(" ".join(words))
-            d.start_utt()
-            d.process_raw(pcm, full_utt=True)
-            d.end_utt()
-            d.set_alignment()
-            d.start_utt()
-            d.process_raw(pcm, full_utt=True)
-            d.end_utt()
-            segments = [(p.start / 100.0, (p.start + p.duration) / 100.0, p.name)
-                        for w in d.get_alignment() for p in w]
-        except RuntimeError:
-            return None
-        phones: list[tuple[float, float, str]] = []
-        for s, e, lab in segments:
-            lab = "sil" if lab == "SIL" else lab
-            if phones and lab == "sil" and phones[-1][2] == "sil":
-                phones[-1] = (phones[-1][0], e, "sil")
-            elif e > s:
-                phones.append((s, e, lab))
-        if not phones:
-            return None
-        s, e, lab = phones[-1]
-        phones[-1] = (s, max(e, samples.size / RATE), lab)  # the last phone reaches the end
-        return phones
-
-
 def load_set(limit: int | None = None, skipped: list | None = None) -> list[Utterance]:
     """The aligned prompts, in name order (``skipped`` collects the names left out and why)."""
     if not available():
         raise RuntimeError(
             f"the Asterisk prompts need apt-get install {' '.join(PACKAGES)} and "
             "pip install pocketsphinx")
-    aligner = Aligner()
+    aligner = CorpusAligner()
     out = []
     for name, text in sorted(transcripts().items()):
         if limit is not None and len(out) >= limit:
             break
         if not (SOUNDS_DIR / f"{name}.g722").is_file():
             continue
-        words = words_of(text)
+        words = spelt_words(text)
         if words is None:
             if skipped is not None:
                 skipped.append((name, "no words"))

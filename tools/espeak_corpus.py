@@ -33,17 +33,14 @@ import subprocess
 import sys
 import tempfile
 import wave
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "src"))
-
-from lipmotion.transcript import espeak as _espeak  # noqa: E402
-from lipmotion.transcript.espeak import events_to_phones as _events_to_phones  # noqa: E402
-from lipmotion.transcript.espeak import is_pause as _is_pause  # noqa: E402
+from lipmotion.train.corpus import Utterance
+from lipmotion.transcript import espeak as _espeak
+from lipmotion.transcript.espeak import events_to_phones as _events_to_phones
+from lipmotion.transcript.espeak import is_pause as _is_pause
 
 # --- voices and texts ------------------------------------------------------------------------
 #: Voice variants (``!v`` files of espeak-ng) used for training the shipped mapping.
@@ -138,31 +135,6 @@ EXTRA_RATES: tuple[int, ...] = (130, 165, 190, 225)
 EXTRA_PITCHES: tuple[int, ...] = (30, 45, 60, 75, 40)
 
 
-@dataclass(frozen=True)
-class Utterance:
-    """One synthesized utterance.
-
-    Attributes
-    ----------
-    name : str
-        File stem, e.g. ``en-us_m3_00``.
-    samples : ndarray, float32, shape (n,)
-        Audio in [-1, 1] at ``rate``.
-    rate : int
-        Sample rate, Hz (22,050 for espeak-ng).
-    phones : list of (start_s, end_s, label)
-        Contiguous phone segments covering the audio; label ``sil`` for pauses.
-    voice, text : str
-    """
-
-    name: str
-    samples: np.ndarray
-    rate: int
-    phones: list[tuple[float, float, str]]
-    voice: str
-    text: str
-
-
 class Espeak:
     """The process's libespeak-ng (:class:`lipmotion.transcript.espeak.Espeak`, initialised once),
     whose :meth:`synthesize` also puts an MBROLA voice's phonemes on its audio's timeline."""
@@ -194,6 +166,7 @@ class Espeak:
         return samples, rate, _events_to_phones(events, duration)
 
 
+# ``python -c`` puts the working folder first on sys.path, not this one: argv[1] is this folder
 _FRESH_SYNTH = """
 import json, sys
 import numpy as np

@@ -126,20 +126,17 @@ from __future__ import annotations
 import argparse
 import shutil
 import subprocess
-import sys
 import tempfile
 import wave
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
+import espeak_corpus
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import espeak_corpus  # noqa: E402
-from espeak_corpus import Utterance  # noqa: E402
+from lipmotion.train.corpus import Utterance
 
 # --- phone sets -> ARPAbet-39 ---------------------------------------------------------------
 #: Festival's ``radio`` phone set (kal, ked; CMU lexicon) -> ARPAbet-39. Reductions: schwa

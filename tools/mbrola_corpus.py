@@ -68,10 +68,10 @@ import argparse
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+import espeak_corpus
+import festival_corpus
 
-import espeak_corpus  # noqa: E402
-import festival_corpus  # noqa: E402
+from lipmotion.train.corpus import Utterance
 
 SWEDISH_TEXTS: tuple[str, ...] = (
     "Mamma och pappa bor i ett rött hus vid sjön.",
@@ -138,7 +138,7 @@ def corpus() -> list[tuple[str, str, str, int, int]]:
     return out
 
 
-def synthesize_set() -> list[espeak_corpus.Utterance]:
+def synthesize_set() -> list[Utterance]:
     """Every utterance of :func:`corpus`, aligned, through recording_conditions.
 
     An utterance is left out, and named on stderr, when its voice lacks one of its

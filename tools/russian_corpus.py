@@ -52,9 +52,7 @@ from pathlib import Path
 import numpy as np
 import soundfile as sf
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from espeak_corpus import Utterance  # noqa: E402
+from lipmotion.train.corpus import Utterance
 
 #: Where Debian's festvox-ru puts the voice database.
 VOICE_DIR = Path("/usr/share/festival/voices/russian/msu_ru_nsh_clunits")
@@ -157,7 +155,7 @@ def alignments(which: str = "train", limit: int | None = None) -> list[tuple[str
 
 def load_set(which: str = "train", limit: int | None = None) -> list[Utterance]:
     """The recordings and phone alignments of a set (:func:`alignments`), as
-    :class:`espeak_corpus.Utterance`. Samples are float32 in [-1, 1] at 16,000 Hz.
+    :class:`lipmotion.train.corpus.Utterance`. Samples are float32 in [-1, 1] at 16,000 Hz.
     """
     texts = _texts()
     out = []

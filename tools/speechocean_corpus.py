@@ -26,10 +26,8 @@ import argparse
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import aligned_corpus  # noqa: E402
-from espeak_corpus import Utterance  # noqa: E402
+from lipmotion.train.corpus import NAME_PREFIX as CORPUS_PREFIX
+from lipmotion.train.corpus import Utterance, load_folder
 
 #: The corpus folder (SPEAKERnnnn/<utt>.flac + <utt>.phones, spk2gender, spk2age).
 CORPUS_DIR = Path(__file__).resolve().parents[2] / "shared" / "speech-train" / "speechocean762"
@@ -81,8 +79,8 @@ def load_set(which: str) -> list[Utterance]:
     """The utterances of ``which``'s speakers, as Utterances named ``so:<speaker>/<utt>``."""
     out = []
     for s in set_speakers(which):
-        for u in aligned_corpus.load_folder(CORPUS_DIR / f"SPEAKER{s}"):
-            stem = u.name.removeprefix(aligned_corpus.NAME_PREFIX)
+        for u in load_folder(CORPUS_DIR / f"SPEAKER{s}"):
+            stem = u.name.removeprefix(CORPUS_PREFIX)
             out.append(Utterance(name=f"{NAME_PREFIX}{s}/{stem}", samples=u.samples, rate=u.rate,
                                  phones=u.phones, voice=f"speechocean762:{s}", text=u.text))
     return out

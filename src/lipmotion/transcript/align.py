@@ -9,7 +9,7 @@ alignment is poor.
 * **pocketsphinx** (``method="pocketsphinx"``): its bundled US English acoustic model and
   CMUdict. Words CMUdict lacks are spelt by espeak-ng (en-us) and its phonemes mapped to
   ARPAbet (:data:`ESPEAK_TO_ARPABET`), so no word is ever fatal. Two passes, as
-  ``tools/aligned_corpus.py`` aligns its corpora: words, then phones within them (10-ms frames).
+  :mod:`lipmotion.train.corpus` aligns its corpora: words, then phones within them (10-ms frames).
 * **DTW** (``method="dtw"``): espeak-ng says the transcript in ``language`` with its phoneme
   events (the phone times of the synthetic speech are known); both recordings are analysed by
   :func:`lipmotion.features.analyze` (11,025 Hz, 100 frames/s), their silent frames dropped, and
@@ -133,9 +133,10 @@ class PocketsphinxAligner:
             ids.append(self._added[w])
         return ids, unknown
 
-    def align(self, samples16: np.ndarray, words: list[str]) -> Alignment | None:
-        """Align ``words`` to ``samples16`` (float32 mono at 16,000 Hz); None if it fails."""
-        ids, unknown = self.word_ids(words)
+    def segments(self, samples16: np.ndarray, ids: list[str]) -> list[tuple[int, int, str, int]] | None:
+        """pocketsphinx's phone segments of the dictionary entries ``ids`` in ``samples16``
+        (float32 mono at 16,000 Hz): (start frame, frames, its phone name, its acoustic score),
+        two passes (words, then phones within them); None if it fails."""
         pcm = (np.clip(samples16, -1, 1) * 32767).astype("<i2").tobytes()
         d = self.decoder
         try:
@@ -147,8 +148,15 @@ class PocketsphinxAligner:
             d.start_utt()
             d.process_raw(pcm, full_utt=True)
             d.end_utt()
-            segs = [(p.start, p.duration, p.name, p.score) for w in d.get_alignment() for p in w]
+            return [(p.start, p.duration, p.name, p.score) for w in d.get_alignment() for p in w]
         except RuntimeError:
+            return None
+
+    def align(self, samples16: np.ndarray, words: list[str]) -> Alignment | None:
+        """Align ``words`` to ``samples16`` (float32 mono at 16,000 Hz); None if it fails."""
+        ids, unknown = self.word_ids(words)
+        segs = self.segments(samples16, ids)
+        if segs is None:
             return None
         n = int(np.ceil(samples16.size / PS_RATE * FRAME_RATE))
         cost = np.zeros(n)

@@ -1,4 +1,4 @@
-"""Your own aligned speech as training data for ``tools/train_mapping.py --corpus DIR``.
+"""Your own aligned speech as training data: the reader of ``lipmotion train --corpus DIR``.
 
 A folder (searched recursively) of recordings, each with its phone alignment beside it under
 the same stem::
@@ -23,33 +23,31 @@ neither ARPAbet nor in the map is an error that names it: an unknown label would
 train as a half-open consonant. Gaps between labelled intervals are pauses; a recording's
 end past its last label is a pause too.
 
-A transcript is aligned as ``tools/asterisk_corpus.py`` aligns the Asterisk prompts (10-ms phones;
-expect 10-20 ms boundaries). Words are spelt out: a transcript with a digit or a symbol ("9",
-"#", "%"), or a word not in CMUdict, is left out with the reason, never guessed; so is one that
-pocketsphinx cannot align. Other languages need an aligner of their own (MFA) and its TextGrids.
+A transcript is aligned by :class:`CorpusAligner`, as the project's Asterisk prompts are
+(``tools/asterisk_corpus.py``; 10-ms phones, expect 10-20 ms boundaries). Words are spelt out: a
+transcript with a digit or a symbol ("9", "#", "%"), or a word not in CMUdict, is left out with
+the reason, never guessed; so is one that pocketsphinx cannot align. Other languages need an
+aligner of their own (MFA) and its TextGrids. TextGrids need praatio and transcripts
+pocketsphinx: ``pip install "lipmotion[train]"``.
 
 Python::
 
-    import aligned_corpus
-    utts = aligned_corpus.load_folder("my_corpus", phone_map=aligned_corpus.read_phone_map("ipa.tsv"))
+    from lipmotion.train.corpus import load_folder, read_phone_map
+    utts = load_folder("my_corpus", phone_map=read_phone_map("ipa.tsv"))
 """
 
 from __future__ import annotations
 
 import os
-import sys
+import re
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tools"))
-sys.path.insert(0, str(ROOT / "src"))
-
-from espeak_corpus import Utterance  # noqa: E402
-
-from lipmotion.errors import LipmotionError  # noqa: E402
-from lipmotion.mapping.phones import ARPABET, ARPABET_DIPHTHONGS, read_phones  # noqa: E402
+from ..errors import LipmotionError
+from ..mapping.phones import ARPABET, ARPABET_DIPHTHONGS, read_phones
+from ..transcript.align import PS_RATE
 
 #: Utterance names are NAME_PREFIX + the recording's path under the folder, without suffix.
 NAME_PREFIX = "corpus:"
@@ -60,9 +58,36 @@ TRANSCRIPT_SUFFIXES = (".txt", ".lab")
 #: Labels that mean a pause (compared in upper case).
 PAUSE_LABELS = frozenset({"", "SIL", "SP", "SPN", "PAU", "<SIL>", "<SP>", "SILENCE"})
 _EXTRA = frozenset({"AX", "AXR", "AH0"})
+#: What a folder must hold, for the messages.
+_LAYOUT = "<utt>.wav + <utt>.TextGrid, <utt>.phones or <utt>.txt"
 
 
-class CorpusError(Exception):
+@dataclass(frozen=True)
+class Utterance:
+    """One recording with its phone times (a training utterance).
+
+    Attributes
+    ----------
+    name : str
+        Its name in the training set, e.g. ``corpus:spk1/u1`` or ``en-us_m3_00``.
+    samples : ndarray, float32, shape (n,)
+        Audio in [-1, 1] at ``rate``.
+    rate : int
+        Sample rate, Hz.
+    phones : list of (start_s, end_s, label)
+        Contiguous phone segments covering the audio; label ``sil`` for pauses.
+    voice, text : str
+    """
+
+    name: str
+    samples: np.ndarray
+    rate: int
+    phones: list[tuple[float, float, str]]
+    voice: str
+    text: str
+
+
+class CorpusError(LipmotionError):
     """A problem with a corpus folder, a label file or a phone map (one line, for the user)."""
 
 
@@ -117,7 +142,7 @@ def _textgrid_phones(path: Path) -> list[tuple[float, float, str]]:
     try:
         from praatio import textgrid
     except ImportError:
-        raise CorpusError("reading TextGrids needs praatio: pip install praatio") from None
+        raise CorpusError('reading TextGrids needs praatio: pip install "lipmotion[train]"') from None
     try:
         tg = textgrid.openTextgrid(str(path), includeEmptyIntervals=False, reportingMode="silence")
     except Exception as exc:  # praatio raises many kinds on a broken file
@@ -152,30 +177,76 @@ def label_file(audio: Path, suffixes: tuple[str, ...] = LABEL_SUFFIXES) -> Path 
     return None
 
 
-class TranscriptAligner:
-    """pocketsphinx's forced alignment of a transcript (:class:`asterisk_corpus.Aligner`)."""
+#: Characters that a speaker says as words the transcript does not spell ("press 9", "#" for
+#: "pound", "H.323", "28.8 kilobit"), or that mark a note ("(1 second of silence)", "at [@]"):
+#: such a transcript is left out, never guessed (dropping them misaligned every word after).
+UNSPELT = re.compile(r"[0-9#*@$+=/&%()\[\]]")
 
-    def __init__(self):
+
+def spelt_words(text: str) -> list[str] | None:
+    """The transcript as pocketsphinx's lower-case words; None where a word is not spelt out
+    (:data:`UNSPELT`: a digit, a symbol, a bracketed note) or there is no word."""
+    if UNSPELT.search(text):
+        return None
+    return re.sub(r"[^a-z' ]", " ", text.lower().replace("-", " ")).split() or None
+
+
+class CorpusAligner:
+    """pocketsphinx's forced alignment of a transcript, as the training corpora are aligned:
+    phone segments (start_s, end_s, ARPAbet), ``sil`` for its pauses.
+
+    The decoder of :class:`lipmotion.transcript.align.PocketsphinxAligner`, with phones of its
+    own: only CMUdict's words (an unknown word leaves the recording out instead of being spelt
+    by espeak-ng), and the last phone stretched to the recording's end (where
+    PocketsphinxAligner adds a pause of the last 0-10 ms), as the shipped training data and the
+    dev set ``dev-en`` were built. Raises CorpusError when pocketsphinx is not installed.
+    """
+
+    #: pocketsphinx's sample rate, Hz.
+    RATE = PS_RATE
+
+    def __init__(self) -> None:
+        from ..transcript.align import PocketsphinxAligner
+
         try:
-            import asterisk_corpus
-            self._aligner = asterisk_corpus.Aligner()
-        except ImportError:
-            raise CorpusError("aligning transcripts needs pocketsphinx: pip install pocketsphinx") from None
-        self._module = asterisk_corpus
+            self._ps = PocketsphinxAligner()
+        except LipmotionError:
+            raise CorpusError('aligning transcripts needs pocketsphinx: pip install "lipmotion[train]"') from None
+        self.words = self._ps.words
 
-    def align(self, samples: np.ndarray, rate: int, text: str) -> tuple[list | None, str]:
+    def align(self, samples: np.ndarray, words: list[str]) -> list[tuple[float, float, str]] | None:
+        """Phones of ``words`` in ``samples`` (16,000 Hz); None if a word is unknown or it fails."""
+        if any(w not in self.words for w in words):
+            return None
+        segments = self._ps.segments(samples, words)
+        if segments is None:
+            return None
+        phones: list[tuple[float, float, str]] = []
+        for start, frames, name, _ in segments:
+            s, e = start / 100.0, (start + frames) / 100.0
+            lab = "sil" if name == "SIL" else name
+            if phones and lab == "sil" and phones[-1][2] == "sil":
+                phones[-1] = (phones[-1][0], e, "sil")
+            elif e > s:
+                phones.append((s, e, lab))
+        if not phones:
+            return None
+        s, e, lab = phones[-1]
+        phones[-1] = (s, max(e, samples.size / self.RATE), lab)  # the last phone reaches the end
+        return phones
+
+    def align_text(self, samples: np.ndarray, rate: int, text: str) -> tuple[list | None, str]:
         """(phones, "") or (None, why not) for ``text`` spoken in ``samples`` at ``rate``."""
-        from lipmotion.audio import resample
+        from ..audio import resample
 
-        words = self._module.words_of(text)
+        words = spelt_words(text)
         if words is None:
             return None, "its transcript has a digit or a symbol, or no words (spell them out)"
-        unknown = sorted({w for w in words if w not in self._aligner.words})
+        unknown = sorted({w for w in words if w not in self.words})
         if unknown:
             return None, f"words not in pocketsphinx's dictionary: {' '.join(unknown[:5])}"
-        rate_in = self._module.RATE
-        x = samples if rate == rate_in else resample(samples, rate, rate_in)
-        phones = self._aligner.align(np.asarray(x, np.float32), words)
+        x = samples if rate == self.RATE else resample(samples, rate, self.RATE)
+        phones = self.align(np.asarray(x, np.float32), words)
         if phones is None:
             return None, "pocketsphinx could not align it"
         return phones, ""  # seconds: the same at the file's own rate
@@ -230,7 +301,7 @@ def load_folder(folder: str | os.PathLike, phone_map: dict[str, str] | None = No
     root = Path(folder)
     if not root.is_dir():
         raise CorpusError(f"{root}: no such folder; give a folder of recordings with their "
-                          "alignments (<utt>.wav + <utt>.TextGrid, <utt>.phones or <utt>.txt)")
+                          f"alignments ({_LAYOUT})")
     out = []
     aligner = None
     for audio in sorted(p for p in root.rglob("*") if p.is_file()):
@@ -248,11 +319,15 @@ def load_folder(folder: str | os.PathLike, phone_map: dict[str, str] | None = No
             raise CorpusError(f"{audio}: not a readable recording ({exc})") from None
         x = x.mean(axis=1)
         # beside an alignment the transcript is only kept as the text: never a reason to fail
-        text = "" if transcript is None else transcript.read_text(
-            encoding="utf-8", errors="strict" if labels is None else "replace")
+        try:
+            text = "" if transcript is None else transcript.read_text(
+                encoding="utf-8", errors="strict" if labels is None else "replace")
+        except UnicodeDecodeError as exc:
+            raise CorpusError(f"{transcript}: not UTF-8 text (byte {exc.start}); save the "
+                              "transcript as UTF-8") from None
         if labels is None:
-            aligner = aligner or TranscriptAligner()
-            aligned, why = aligner.align(x, rate, text)
+            aligner = aligner or CorpusAligner()
+            aligned, why = aligner.align_text(x, rate, text)
             if aligned is None:
                 if skipped is not None:
                     skipped.append((audio, why))
@@ -271,3 +346,11 @@ def load_folder(folder: str | os.PathLike, phone_map: dict[str, str] | None = No
         raise CorpusError(f"{root}: no recording with an alignment beside it (<utt>.wav + "
                           "<utt>.TextGrid, <utt>.phones or an alignable <utt>.txt)")
     return out
+
+
+def summary(folder: str | os.PathLike, found: list[Utterance], skipped: list) -> str:
+    """The one-line account of a folder read: recordings, seconds, what was left out."""
+    return (f"{folder}: {len(found)} aligned recordings "
+            f"({sum(u.samples.size / u.rate for u in found):.0f} s)"
+            + (f"; {len(skipped)} audio files left out, e.g. {skipped[0][0].name}: {skipped[0][1]}"
+               if skipped else ""))

@@ -1,0 +1,347 @@
+"""The frame model's network: its inputs and targets, the L-BFGS fit, the model files.
+
+The network of :mod:`lipmotion.mapping.model` (one tanh hidden layer, sigmoid outputs: the
+paper's reference [4]) sees :data:`NetworkSettings.past` frames before the current one and
+``ahead`` after it, each the frame's level, LPC cepstrum and formants, as the Mapper feeds it
+(:func:`lipmotion.mapping.mapper.model_inputs`), and learns the phone table's targets
+(:func:`lipmotion.mapping.phones.frame_targets`: open, round, spread, closure, labiodental) on
+the frames with sound. Every setting was chosen on the dev sets of ``python
+benchmarks/accuracy.py --no-peers --dev --model-dir DIR`` (docs/experiments.md); the inputs are
+standardised, and the loss is a weighted squared error with an L2 penalty, minimised by
+L-BFGS from a seeded start, so a rerun on the same machine and libraries gives the same files.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import tempfile
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+from scipy.optimize import minimize
+
+from ..audio import ANALYSIS_RATE, Audio, resample
+from ..errors import LipmotionError
+from ..features import Features, analyze
+from ..mapping.mapper import map_features, model_inputs
+from ..mapping.model import MODEL_FILES, N_FORMANTS, TARGET_NAMES, FrameModel
+from ..mapping.phones import FrameTargets, frame_targets
+from .conditions import SPEED_FACTORS
+from .corpus import Utterance
+
+#: A progress report: called with one line at a time (None: nothing is reported).
+Progress = Callable[[str], None] | None
+
+
+@dataclass(frozen=True)
+class NetworkSettings:
+    """The network's shape and its fit.
+
+    Attributes
+    ----------
+    past, ahead, offline_ahead : int
+        Context frames: ``past`` before the current frame, ``ahead`` after it in the causal
+        (live) network (within its 50-ms latency), ``offline_ahead`` in the offline one's (more
+        look-ahead gained, 10 lost: docs/experiments.md).
+    order : int
+        LPC cepstrum coefficients per frame.
+    hidden : int
+        Hidden units: 40 beat 32 with the MBROLA voices; 64 gained only seed noise.
+    level_inputs : int
+        Level columns per frame: loudness, relative level, dip below the recent envelope
+        (closures).
+    seed : int
+        The network's initial weights (every recording-condition variant has its own seed,
+        from the same number: :func:`lipmotion.train.conditions.versions`).
+    max_iter : int
+        L-BFGS iterations at most (800: about where the fit converges).
+    l2 : float
+        Weight penalty: weaker ones scored higher but kept fewer natural-speech vowels open.
+    weights : tuple of float
+        Loss weights of the outputs (open, round, spread, closure, labiodental); heavier
+        rounding or spreading weights tied within the spread of seeds, a heavier closure weight
+        lost (docs/experiments.md).
+    formant_pre_emphasis_hz : float
+        The formant inputs are read from the LPC spectrum pre-emphasised from this frequency
+        (:func:`lipmotion.features.formants`), so a high voice's glottal slope takes no formant.
+    """
+
+    past: int = 6
+    ahead: int = 2
+    offline_ahead: int = 6
+    order: int = 12
+    hidden: int = 40
+    level_inputs: int = 3
+    seed: int = 7
+    max_iter: int = 800
+    l2: float = 3e-4
+    weights: tuple[float, ...] = (1.0, 0.7, 0.5, 0.7, 0.5)
+    formant_pre_emphasis_hz: float = 50.0
+
+    def ahead_of(self, mode: str) -> int:
+        """Frames of the future the ``mode`` network sees."""
+        return self.offline_ahead if mode == "offline" else self.ahead
+
+
+#: Look-ahead, dynamics and loudness-tracker settings shipped with the model (read by the Mapper).
+#: Offline, the jaw and the lip openers are taken 1 frame ahead, the slower lip muscles 2, as lip
+#: rounding leads the jaw (:mod:`lipmotion.mapping.mapper`). max_range_db 45 (default 55): breaths
+#: in the pauses of clean recordings are silence. floor_rise_db_s 1 (default 4) with a 3-s
+#: minimum-statistics window: the floor no longer climbs into connected speech, and a lasting
+#: rise of the noise is still followed within about 3.5 s.
+DYNAMICS = {"anticipation_frames": 1,
+            "anticipation_frames_by_muscle": {"orbicularis_oris": 2, "risorius": 2,
+                                              "zygomaticus_major": 2},
+            "time_scale": 1.0,
+            "level": {"floor_smooth_s": 0.05, "gate_db": 8.0, "onset_db": 3.0, "max_range_db": 45.0,
+                      "floor_rise_db_s": 1.0, "floor_window_s": 3.0}}
+
+
+class MLP:
+    """One tanh hidden layer, sigmoid outputs, weighted squared error, L2 (numpy + L-BFGS).
+
+    The weights and the optimiser are float64; the products over the frames are float32
+    (four times faster on two cores; the losses agree to 5 digits), summed in float64.
+    """
+
+    def __init__(self, n_in: int, n_hidden: int, n_out: int, seed: int,
+                 l2: float = NetworkSettings.l2):
+        rng = np.random.default_rng(seed)
+        self.l2 = l2
+        self.shapes = [(n_in, n_hidden), (n_hidden,), (n_hidden, n_out), (n_out,)]
+        self.w = np.concatenate([
+            rng.standard_normal(n_in * n_hidden) / np.sqrt(n_in), np.zeros(n_hidden),
+            rng.standard_normal(n_hidden * n_out) / np.sqrt(n_hidden), np.zeros(n_out),
+        ])
+
+    def unpack(self, w):
+        out, i = [], 0
+        for shape in self.shapes:
+            n = int(np.prod(shape))
+            out.append(w[i: i + n].reshape(shape))
+            i += n
+        return out
+
+    def loss(self, w, x, y, sw):
+        """Loss and gradient; x, y, sw float32."""
+        w1d, _, w2d, _ = weights = self.unpack(w)
+        w1, b1, w2, b2 = (a.astype(np.float32) for a in weights)
+        h = np.tanh(x @ w1 + b1)
+        p = 1.0 / (1.0 + np.exp(-np.clip(h @ w2 + b2, -40, 40)))
+        d = p - y
+        e = d * sw
+        n = x.shape[0]
+        value = float(np.sum(e * d, dtype=np.float64) / n
+                      + self.l2 * (np.sum(w1d**2) + np.sum(w2d**2)))
+        dz = (2.0 / n) * e * p * (1 - p)
+        gw2 = (h.T @ dz).astype(np.float64) + 2 * self.l2 * w2d
+        dh = (dz @ w2.T) * (1 - h * h)
+        gw1 = (x.T @ dh).astype(np.float64) + 2 * self.l2 * w1d
+        return value, np.concatenate([gw1.ravel(), dh.sum(0, dtype=np.float64), gw2.ravel(),
+                                      dz.sum(0, dtype=np.float64)])
+
+    def fit(self, x, y, sw, max_iter: int = NetworkSettings.max_iter):
+        f32 = np.float32
+        res = minimize(self.loss, self.w, jac=True, method="L-BFGS-B",
+                       args=(np.ascontiguousarray(x, f32), np.asarray(y, f32), np.asarray(sw, f32)),
+                       options={"maxiter": max_iter})
+        self.w = res.x
+        return res
+
+
+class Item(NamedTuple):
+    """One training recording, analysed: its features, frame targets and phones."""
+
+    name: str
+    features: Features
+    targets: FrameTargets
+    phones: list
+    #: natural speech of many speakers (left out of the reference cepstral mean)
+    natural: bool = False
+
+
+def training_items(versions: Iterable[tuple[Utterance, str]],
+                   natural: Callable[[str], bool] | None = None) -> list[Item]:
+    """Each version analysed at the analysis rate, with its frame targets (``labels``: the
+    phone set of its phones); ``natural(name)`` marks natural speech of many speakers."""
+    items = []
+    for u, labels in versions:
+        f = analyze(Audio(resample(u.samples, u.rate, ANALYSIS_RATE), ANALYSIS_RATE))
+        items.append(Item(u.name, f, frame_targets(u.phones, f.times, labels=labels), u.phones,
+                          bool(natural and natural(u.name))))
+    return items
+
+
+def reference_cepstrum(items: Sequence[Item], order: int = NetworkSettings.order) -> np.ndarray:
+    """The reference cepstral mean: frames clearly in speech (the louder half, out of pauses) of
+    every item but the natural speech, which is normalised towards it, as a user's is."""
+    cs = np.vstack([it.features.lpcc[~it.targets.pause & (it.features.energy_db > np.percentile(
+        it.features.energy_db, 50)), :order] for it in items if not it.natural])
+    return cs.mean(axis=0)
+
+
+def provisional_model(lpcc_mean: np.ndarray, n_in: int, ahead: int,
+                      settings: NetworkSettings = NetworkSettings()) -> FrameModel:
+    """A model with the settings' shape and untrained weights (what :func:`model_inputs` reads)."""
+    z = np.zeros
+    return FrameModel(settings.past, ahead, settings.order, 100.0, z(n_in), np.ones(n_in),
+                      z((n_in, 1)), z(1), z((1, len(TARGET_NAMES))), z(len(TARGET_NAMES)),
+                      lpcc_mean, {}, dict(DYNAMICS), {}, settings.level_inputs,
+                      settings.formant_pre_emphasis_hz)
+
+
+def fit_models(items: Sequence[Item], modes: Sequence[str], prototypes: dict, about: dict,
+               calibration_reference: str, settings: NetworkSettings = NetworkSettings(),
+               progress: Progress = None, started: float | None = None) -> dict[str, FrameModel]:
+    """Each mode's network (``settings.ahead_of(mode)`` frames ahead), trained on the same frames.
+
+    Parameters
+    ----------
+    items : sequence of Item
+    modes : sequence of {"offline", "causal"}
+    prototypes : dict
+        The reference of speaker calibration (``{"a": LPCC, ...}``), stored in the models.
+    about : dict
+        What the models were trained on, the first entries of their ``meta``: ``script``,
+        ``corpus``, ``languages``, ``voices``, ``sets``.
+    calibration_reference : str
+        What ``prototypes`` are, for the ``meta``.
+    settings : NetworkSettings
+    progress : callable, optional
+        Gets a line per step (recordings, each network's loss and training fit, seconds since
+        ``started``).
+    started : float, optional
+        ``time.time()`` when the work began (default: now).
+    """
+    say = progress or (lambda line: None)
+    t0 = time.time() if started is None else started
+    say(f"{len(items)} training recordings ({sum(it.features.duration for it in items):.0f} s), "
+        f"{time.time() - t0:.1f} s")
+    lpcc_mean = reference_cepstrum(items, settings.order)
+    models = {}
+    for mode in modes:
+        ahead = settings.ahead_of(mode)
+        say(f"{mode} network ({ahead} frames ahead):")
+        models[mode] = fit_network(items, lpcc_mean, prototypes, mode, about,
+                                   calibration_reference, settings, say)
+        say(f"  {time.time() - t0:.1f} s")
+    return models
+
+
+def fit_network(items: Sequence[Item], lpcc_mean: np.ndarray, prototypes: dict, mode: str,
+                about: dict, calibration_reference: str,
+                settings: NetworkSettings = NetworkSettings(), progress: Progress = None
+                ) -> FrameModel:
+    """One network with ``settings.ahead_of(mode)`` frames of the future, for mapping mode
+    ``mode`` (the parameters: :func:`fit_models`)."""
+    say = progress or (lambda line: None)
+    ahead = settings.ahead_of(mode)
+    n_in = (settings.past + ahead + 1) * (settings.level_inputs + settings.order + N_FORMANTS)
+    pm = provisional_model(lpcc_mean, n_in, ahead, settings)
+    # the frames as float32 from the start and normalised in place: about 2 bytes x 4 of the
+    # float64 copies the fit used to hold at once (12.7 GB for the offline network: killed for
+    # memory beside the causal one on a 24-GB machine)
+    xs, ys = [], []
+    for it in items:
+        x, loud = model_inputs(it.features, pm)
+        keep = loud > 0
+        t = it.targets
+        xs.append(x[keep].astype(np.float32))
+        ys.append(np.column_stack([t.openness, t.rounding, t.spread, t.closure.astype(float),
+                                   t.labiodental.astype(float)])[keep])
+    x = np.vstack(xs)
+    del xs
+    y = np.vstack(ys)
+    mu = x.mean(0, dtype=np.float64)
+    sd = x.std(0, dtype=np.float64) + 1e-6
+    mu32, sd32 = mu.astype(np.float32), sd.astype(np.float32)
+    for i in range(0, x.shape[0], 65536):  # in place, a block at a time
+        x[i : i + 65536] -= mu32
+        x[i : i + 65536] /= sd32
+    net = MLP(n_in, settings.hidden, len(TARGET_NAMES), settings.seed, settings.l2)
+    res = net.fit(x, y, np.array(settings.weights), settings.max_iter)
+    say(f"  trained on {x.shape[0]} frames: loss {res.fun:.5f} after {res.nit} iterations")
+    w1, b1, w2, b2 = net.unpack(net.w)
+    meta = dict(about) | {
+        "recordings": len(items),
+        "seconds": round(sum(it.features.duration for it in items), 1),
+        "frames": int(x.shape[0]),
+        "augmentation": {"mode": "speed", "speed_factors": list(SPEED_FACTORS),
+                         "corpora": ["arpabet", "espeak"]},
+        "calibration_reference": calibration_reference,
+        "mode": mode, "ahead": ahead, "hidden": settings.hidden, "seed": settings.seed,
+        "max_iter": settings.max_iter, "l2": settings.l2,
+        "targets": list(TARGET_NAMES),
+    }
+    model = FrameModel(settings.past, ahead, settings.order, 100.0, mu, sd, w1, b1, w2, b2,
+                       lpcc_mean, prototypes, dict(DYNAMICS), meta, settings.level_inputs,
+                       settings.formant_pre_emphasis_hz)
+    for line in training_fit(model, items):
+        say(line)
+    return FrameModel.from_dict(json.loads(json.dumps(model.to_dict())))
+
+
+def training_fit(model: FrameModel, items: Sequence[Item]) -> list[str]:
+    """Fit of the whole chain (offline and causal) on some clean training recordings: a line
+    per mode, the mean r of the jaw angle with the openness target."""
+    lines = []
+    for mode in ("offline", "causal"):
+        rs = []
+        for it in items[::3][:40]:
+            jaw = map_features(it.features, mode=mode, model=model).jaw_angle
+            if np.std(jaw) > 0:
+                rs.append(np.corrcoef(jaw, it.targets.openness)[0, 1])
+        lines.append(f"  training fit, {mode}: r(jaw, openness target) = {np.mean(rs):.3f}")
+    return lines
+
+
+def check_model_dir(folder: str | os.PathLike) -> Path:
+    """``folder`` as a model folder to write (new, or one to replace files in): a one-line
+    LipmotionError before any training when it cannot be (a file, no parent folder)."""
+    p = Path(folder)
+    if p.exists() and not p.is_dir():
+        raise LipmotionError(f"{p}: is a file; give a folder for the model files "
+                             f"({', '.join(MODEL_FILES.values())})")
+    if not p.exists() and not p.parent.is_dir():
+        raise LipmotionError(f"{p}: the folder {p.parent} does not exist; create it first")
+    return p
+
+
+def write_models(models: dict[str, FrameModel], folder: str | os.PathLike) -> dict[str, Path]:
+    """Write each mode's model as its :data:`MODEL_FILES` file in ``folder``, as a whole.
+
+    The files are written to a temporary folder beside ``folder`` first; a new ``folder`` is
+    that temporary folder renamed, an existing one gets the files renamed into it (its other
+    files stay). A failure or a signal leaves no half-written folder or file. Returns each
+    mode's file.
+    """
+    from ..io import _umask, write_error
+
+    final = check_model_dir(folder)
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.", dir=final.parent))
+    except OSError as exc:
+        raise write_error(final, exc) from None
+    try:
+        names = {mode: MODEL_FILES[mode] for mode in models}
+        for mode, model in models.items():
+            model.save(tmp / names[mode])
+        if final.is_dir():
+            for name in names.values():
+                os.replace(tmp / name, final / name)
+        else:
+            os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp's folder is private
+            os.replace(tmp, final)
+    except OSError as exc:
+        raise write_error(final, exc) from None
+    finally:
+        with contextlib.suppress(OSError):
+            shutil.rmtree(tmp)
+    return {mode: final / name for mode, name in names.items()}

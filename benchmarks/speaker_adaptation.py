@@ -12,7 +12,7 @@ English, G.722 telephone-band recordings; Debian's ``asterisk-core-sounds-en-g72
 in name order, the even ones (227, about 6.8 minutes) are her "own recordings": they are written
 as ``<name>.wav`` + ``<name>.txt`` (the transcript only) into ``WORK/corpus``, and
 ``tools/train_mapping.py --corpus WORK/corpus --out-dir WORK/model`` retrains the networks with
-them added to the project's corpora, as a user would (:mod:`aligned_corpus` aligns the
+them added to the project's corpora, as a user would (:mod:`lipmotion.train.corpus` aligns the
 transcripts). The odd ones (226), never trained on, are scored, with the metrics of
 ``benchmarks/accuracy.py`` (each the mean over the files), for the shipped networks and the
 retrained ones. These prompts are ``accuracy.py``'s dev set ``dev-en``: a model trained here

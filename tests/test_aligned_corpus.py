@@ -145,3 +145,12 @@ def test_every_format_libsndfile_reads_is_a_recording(tmp_path):
     assert sorted(u.name for u in utts) == ["corpus:a", "corpus:b", "corpus:c"]
     assert {".flac", ".ogg", ".aiff", ".wav"} <= ac.audio_suffixes()
     assert ".raw" not in ac.audio_suffixes()
+
+
+def test_corpus_errors_are_one_line_lipmotion_errors(tmp_path):
+    """What the CLI prints as one line: a CorpusError is a LipmotionError, naming the file."""
+    write_wav(tmp_path / "f.wav", 0.5)
+    (tmp_path / "f.txt").write_bytes("caf\xe9 ol\xe9".encode("latin-1"))  # not UTF-8
+    with pytest.raises(LipmotionError, match="f.txt: not UTF-8 text") as err:
+        ac.load_folder(tmp_path)
+    assert isinstance(err.value, ac.CorpusError) and "\n" not in str(err.value)

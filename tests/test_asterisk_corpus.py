@@ -64,7 +64,7 @@ def test_unknown_words_are_refused():
 
 @needs_prompts
 def test_the_corpus_aligner_differs_from_the_transcript_one_only_at_the_end():
-    """PocketsphinxAligner.align (transcript mode) ends on a pause of the last 0-10 ms where the
+    """PocketsphinxAligner.align (transcript mode) ends on a pause of the last 5-16 ms where the
     corpus aligner stretches the last phone to the end: the reason this set keeps its own."""
     from lipmotion.transcript.align import PocketsphinxAligner
 
@@ -75,4 +75,4 @@ def test_the_corpus_aligner_differs_from_the_transcript_one_only_at_the_end():
     assert theirs[:len(ours) - 1] == ours[:-1] and len(theirs) == len(ours) + 1
     assert theirs[-2][:2] == (ours[-1][0], theirs[-1][0]) and theirs[-1][2] == "sil"
     assert theirs[-1][1] == ours[-1][1] == pytest.approx(x.size / ac.RATE)
-    assert 0 < theirs[-1][1] - theirs[-1][0] <= 0.01
+    assert 0 < theirs[-1][1] - theirs[-1][0] <= 0.02

@@ -1,10 +1,15 @@
-"""tools/train_mapping.py's network trainer: the gradient it hands L-BFGS, and the fit."""
+"""The network trainer (lipmotion.train): the gradient it hands L-BFGS, the fit, the order of the
+training versions; and tools/train_mapping.py, which trains the shipped networks with it."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
 import train_mapping as tm
+
+from lipmotion.train import MLP
 
 
 def _problem(n=400, n_in=7, seed=0):
@@ -16,7 +21,7 @@ def _problem(n=400, n_in=7, seed=0):
 
 def test_loss_gradient_matches_finite_differences():
     x, y, sw = _problem()
-    net = tm.MLP(x.shape[1], 5, 4, seed=3)
+    net = MLP(x.shape[1], 5, 4, seed=3)
     w = net.w + 0.1 * np.random.default_rng(1).standard_normal(net.w.size)
     _, grad = net.loss(w, x, y, sw)
     eps = 1e-3
@@ -29,7 +34,7 @@ def test_loss_gradient_matches_finite_differences():
 
 def test_fit_lowers_the_loss_and_is_deterministic():
     x, y, sw = _problem()
-    a, b = tm.MLP(x.shape[1], 6, 4, seed=5), tm.MLP(x.shape[1], 6, 4, seed=5)
+    a, b = MLP(x.shape[1], 6, 4, seed=5), MLP(x.shape[1], 6, 4, seed=5)
     before = a.loss(a.w, x, y, sw)[0]
     res = a.fit(x.astype(np.float64), y, sw)
     b.fit(x, y, sw)
@@ -45,7 +50,7 @@ def test_a_frame_with_zero_weight_on_a_target_does_not_train_it():
     other = y.copy()
     other[::2, 0] = 1.0 - other[::2, 0]  # other openness targets on those frames
     other[::2, 3] = 0.5
-    net = tm.MLP(x.shape[1], 5, 4, seed=3)
+    net = MLP(x.shape[1], 5, 4, seed=3)
     a, ga = net.loss(net.w, x, y, per_frame.astype(np.float32))
     b, gb = net.loss(net.w, x, other, per_frame.astype(np.float32))
     assert a == b and np.array_equal(ga, gb)
@@ -53,73 +58,62 @@ def test_a_frame_with_zero_weight_on_a_target_does_not_train_it():
     assert c != a
 
 
-# --- training on your own aligned speech (tools/aligned_corpus.py) ------------------------------
+# --- the order and seeds of the training versions (the shipped frames depend on them) ----------
 
-@pytest.fixture(scope="module")
-def own_corpus(tmp_path_factory):
-    """Three sentences of Festival's kal (recorded diphones, ARPAbet phone times) as a user's
-    aligned folder: WAV + MFA-style TextGrid, and one with a .phones file."""
-    import festival_corpus as fc
-    import soundfile as sf
-    from praatio import textgrid
+def _utterance(name: str, seconds: float = 0.3, rate: int = 16000):
+    from lipmotion.train import Utterance
 
-    if not fc.festival_available() or "kal" not in fc.installed_voices():
-        pytest.skip("needs festival and festvox-kallpc16k")
-    texts = ("Bob made a map of the moon.", "We sew blue wool coats.", "Papa bought a lamp.")
-    requests = [fc.Request(f"s{i}", "kal", t) for i, t in enumerate(texts)]
-    d = tmp_path_factory.mktemp("my corpus")
-    for rq, (x, rate, phones) in zip(requests, fc.synthesize(requests), strict=True):
-        x = np.concatenate([np.zeros(rate // 4, np.float32), x, np.zeros(rate // 4, np.float32)])
-        phones = [(s + 0.25, e + 0.25, lab) for s, e, lab in phones]
-        sf.write(d / f"{rq.name}.wav", x, rate)
-        if rq.name == "s2":
-            (d / "s2.phones").write_text("".join(f"{s:.4f} {e:.4f} {lab}\n" for s, e, lab in phones))
-            continue
-        tg = textgrid.Textgrid()
-        tg.addTier(textgrid.IntervalTier("phones", [p for p in phones if p[2] != "sil"], 0.0,
-                                         x.size / rate))
-        tg.save(str(d / f"{rq.name}.TextGrid"), format="long_textgrid", includeBlankSpaces=True)
-    return d
+    x = (0.1 * np.random.default_rng(len(name)).standard_normal(int(seconds * rate))).astype(np.float32)
+    return Utterance(name, x, rate, [(0.0, seconds, "AA")], "v", "")
 
 
-def test_a_mapping_trained_on_your_own_corpus_alone_drives_the_cli(own_corpus, tmp_path,
-                                                                    monkeypatch, capsys):
-    """--corpus DIR --no-builtin: no Debian voice corpus is built; the model learns the folder's
-    speech, records what it was trained on, and `lipmotion analyze --model` uses it."""
-    from lipmotion.audio import ANALYSIS_RATE, load
-    from lipmotion.cli import main as cli
-    from lipmotion.features import analyze
-    from lipmotion.mapping import load_model, map_features
-    from lipmotion.mapping.phones import frame_targets
+def test_every_version_keeps_its_place_and_seed():
+    """Each utterance, then its condition variants (seeded 1000 * seed + 10 * i + v), natural
+    speech with fewer; then the speed versions of the others, every third clean: adding an
+    utterance at the end leaves the earlier ones' variants as they were."""
+    from lipmotion.train import SPEED_FACTORS, conditions, speed_perturb, versions
 
-    for name in ("BUILTIN", "CORPORA", "PHONE_MAP"):  # main() sets them; put them back after
-        monkeypatch.setattr(tm, name, getattr(tm, name))
-    monkeypatch.setattr(tm, "MAX_ITER", 60)
-    monkeypatch.setattr(tm, "HIDDEN", 8)
-    monkeypatch.setattr(tm, "CALIBRATION_VOICES", ("en-us+m1",))
-    out = tmp_path / "model"
-    assert tm.main(["--corpus", str(own_corpus), "--no-builtin", "--mode", "offline",
-                    "--out-dir", str(out)]) == 0
-    assert "3 aligned recordings" in capsys.readouterr().out
-    assert sorted(p.name for p in out.iterdir()) == ["offline_model.json"]
-    model = load_model(out)
-    assert model.meta["sets"] == [f"corpus:{own_corpus.name}"] and model.meta["voices"] == []
-    assert model.meta["recordings"] == 3 * (1 + 2 + len(tm.SPEED_FACTORS))
-    # it fits the speech it was trained on: the jaw follows the phones' openness
-    import aligned_corpus
+    utts = [(_utterance("a"), "espeak"), (_utterance("so:b"), "arpabet"), (_utterance("c"), "arpabet")]
+    out = list(versions(utts, seed=7, natural=lambda name: name.startswith("so:")))
+    assert [u.name for u, _ in out] == [
+        "a", "a~0", "a~1", "so:b", "so:b~0", "c", "c~0", "c~1",
+        "a@1.12", "c@1.12", "a@1.24", "c@1.24"]
+    assert [labels for _, labels in out] == ["espeak"] * 3 + ["arpabet"] * 5 + [
+        "espeak", "arpabet", "espeak", "arpabet"]
+    by_name = {u.name: u for u, _ in out}
+    a, c = utts[0][0], utts[2][0]
+    np.testing.assert_array_equal(by_name["a~1"].samples, conditions(a.samples, a.rate, 7001))
+    np.testing.assert_array_equal(by_name["so:b~0"].samples,
+                                  conditions(utts[1][0].samples, 16000, 7010))
+    np.testing.assert_array_equal(by_name["c~0"].samples, conditions(c.samples, c.rate, 7020))
+    fast = speed_perturb(a, SPEED_FACTORS[0])
+    np.testing.assert_array_equal(by_name["a@1.12"].samples, fast.samples)  # (0 + 0) % 3: clean
+    assert by_name["a@1.12"].rate == fast.rate == 17920 and by_name["a@1.12"].phones == fast.phones
+    np.testing.assert_array_equal(  # utterance 2, factor 0: a condition variant seeded 7022
+        by_name["c@1.12"].samples, conditions(c.samples, fast.rate, 7022))
+    longer = list(versions(utts + [(_utterance("d"), "arpabet")], seed=7))
+    assert [u.name for u, _ in longer][:9] == [u.name for u, _ in out][:3] + [
+        "so:b", "so:b~0", "so:b~1", "c", "c~0", "c~1"]  # not natural here: two variants
+    np.testing.assert_array_equal(longer[1][0].samples, out[1][0].samples)
 
-    for u in aligned_corpus.load_folder(own_corpus):
-        f = analyze(load(own_corpus / (u.name.split(":", 1)[1] + ".wav"), rate=ANALYSIS_RATE))
-        jaw = map_features(f, mode="offline", model=model).jaw_angle
-        assert np.corrcoef(jaw, frame_targets(u.phones, f.times).openness)[0, 1] > 0.5, u.name
-    # and the CLI maps with it (a folder: its file for the mode), not with the shipped network
-    wav = own_corpus / "s0.wav"
-    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
-    assert cli(["analyze", str(wav), "-o", str(a), "--model", str(out)]) == 0
-    assert cli(["analyze", str(wav), "-o", str(b)]) == 0
-    assert a.read_text() != b.read_text()
-    assert cli(["analyze", str(wav), "-o", str(a), "--model", str(out), "--mode", "causal"]) == 1
-    assert "holds no default_model.json" in capsys.readouterr().err
+
+def test_the_developer_script_describes_its_corpora():
+    """corpus_meta: the built-in corpora, then the --corpus folders (named by folder)."""
+    saved = tm.BUILTIN, tm.CORPORA
+    try:
+        tm.BUILTIN, tm.CORPORA = False, (Path("/data/my corpus"),)
+        assert tm.corpus_meta() == {
+            "script": "tools/train_mapping.py",
+            "corpus": "aligned corpus my corpus (lipmotion.train) (+2 recording-condition "
+                      "variants each, + speed-perturbed versions)",
+            "languages": [], "voices": [], "sets": ["corpus:my corpus"]}
+        tm.BUILTIN = True
+        meta = tm.corpus_meta()
+        assert meta["corpus"].startswith("tools/espeak_corpus.py train + train-extra sets")
+        assert meta["sets"][:2] == ["train", "train-extra"] and meta["sets"][-1] == "corpus:my corpus"
+        assert "fr" in meta["languages"] and "m1" in meta["voices"]
+    finally:
+        tm.BUILTIN, tm.CORPORA = saved
 
 
 def test_training_refuses_a_bad_corpus_before_building_anything(tmp_path, monkeypatch, capsys):

@@ -45,7 +45,7 @@ from pathlib import Path
 import imageio_ffmpeg
 import numpy as np
 
-# not PocketsphinxAligner.align: it ends on a 0-10-ms pause where these phones reach the end
+# not PocketsphinxAligner.align: it ends on a 5-16-ms pause where these phones reach the end
 from lipmotion.train.corpus import CorpusAligner, Utterance, spelt_words
 
 #: Where Debian puts the G.722 prompts and the transcripts.

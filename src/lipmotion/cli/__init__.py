@@ -35,6 +35,8 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("analyze", "analyze", "speech -> per-frame muscle contractions, jaw angle and mouth measures"),
     ("calibrate", "calibrate",
      "build a speaker profile from one recording per vowel (or a microphone session)"),
+    ("train", "train",
+     "train the mapping's network on your own aligned speech (a folder for --model)"),
     ("head", "head", "write the built-in head mesh (.obj, .ply, .glb) and its landmarks"),
     ("rig", "rig", "fit the muscles and the jaw to a face mesh and write the rig (JSON)"),
     ("batch", "batch",

@@ -53,7 +53,7 @@ def report_alignment(alignment) -> None:
 def model_help(which: str = "for --mode") -> str:
     """--model's help; ``which``: which of a folder's files is read."""
     return ("the mapping's network: a model file, or a folder written by "
-            f"`tools/train_mapping.py --out-dir` (its file {which}); default: the shipped one")
+            f"`lipmotion train` (its file {which}); default: the shipped one")
 
 
 def add_mapping_options(p: argparse.ArgumentParser) -> None:

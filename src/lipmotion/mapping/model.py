@@ -398,8 +398,8 @@ def load_model(path: str | os.PathLike, mode: str = "offline") -> FrameModel:
     Parameters
     ----------
     path : path
-        A model JSON written by ``tools/train_mapping.py``, or the folder it wrote with
-        ``--out-dir`` (then :data:`MODEL_FILES`'s file for ``mode``: ``offline_model.json`` or
+        A model JSON written by ``lipmotion train`` (:func:`lipmotion.train.train`) or
+        ``tools/train_mapping.py``, or the folder it wrote (then :data:`MODEL_FILES`'s file for ``mode``: ``offline_model.json`` or
         ``default_model.json``).
     mode : {"offline", "causal"}
         Which of a folder's files to read (a file is read whatever the mode).
@@ -418,10 +418,10 @@ def load_model(path: str | os.PathLike, mode: str = "offline") -> FrameModel:
         if not p.is_file():
             raise LipmotionError(
                 f"{folder}: holds no {MODEL_FILES[mode]} (the {mode} mode's network); train it with "
-                f"tools/train_mapping.py --mode {mode} --out-dir {folder}, or give the model file")
+                f"lipmotion train --mode {mode} -o {folder}, or give the model file")
     elif not p.exists():
         raise LipmotionError(f"{p}: no such model; give a model file or folder written by "
-                             "tools/train_mapping.py")
+                             "lipmotion train")
     from ..io import read_json
     from .schema import FrameModelSchema
 

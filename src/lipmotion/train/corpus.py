@@ -198,7 +198,7 @@ class CorpusAligner:
     The decoder of :class:`lipmotion.transcript.align.PocketsphinxAligner`, with phones of its
     own: only CMUdict's words (an unknown word leaves the recording out instead of being spelt
     by espeak-ng), and the last phone stretched to the recording's end (where
-    PocketsphinxAligner adds a pause of the last 0-10 ms), as the shipped training data and the
+    PocketsphinxAligner adds a pause of the last 5-16 ms), as the shipped training data and the
     dev set ``dev-en`` were built. Raises CorpusError when pocketsphinx is not installed.
     """
 

@@ -62,12 +62,20 @@ def test_help_table_matches_the_commands():
     assert not [a for a in sub.choices["pose"]._actions if a.dest == "set"]
 
 
-def test_help_imports_no_numerics():
-    """--help and --version start fast: they import neither numpy nor scipy (issue 28)."""
-    code = ("import sys; from lipmotion.cli import main\n"
-            "for argv in (['--help'], ['--version']):\n"
+@pytest.mark.parametrize("prelude, argvs, unwanted", [
+    ("", (["--help"], ["--version"]), ("numpy", "scipy", "soundfile")),
+    # the training package (scipy's optimiser, the corpus readers): only `lipmotion train` runs it
+    ("import lipmotion; from lipmotion.cli import build_parser; build_parser()",
+     (["train", "--help"], ["analyze", "--help"]), ("lipmotion.train",)),
+])
+def test_help_imports_no_numerics(prelude, argvs, unwanted):
+    """--help and --version start fast: they import neither numpy nor scipy (issue 28); no
+    command's parser imports the training package."""
+    code = (f"import sys; from lipmotion.cli import main\n{prelude}\n"
+            f"for argv in {list(argvs)!r}:\n"
             "    try:\n        main(argv)\n    except SystemExit:\n        pass\n"
-            "print(sorted(m for m in ('numpy', 'scipy', 'soundfile') if m in sys.modules))")
+            f"print(sorted(m for m in sys.modules\n"
+            f"             if any(m == u or m.startswith(u + '.') for u in {unwanted!r})))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip().splitlines()[-1] == "[]"

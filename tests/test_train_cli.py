@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import subprocess
 import sys
 
 import numpy as np
@@ -203,15 +202,3 @@ def test_the_help_defaults_are_the_shipped_settings():
 
     assert (train_cli.DEFAULT_SEED, train_cli.DEFAULT_MAX_ITER) == (
         NetworkSettings().seed, NetworkSettings().max_iter)
-
-
-def test_no_other_command_imports_the_training_package():
-    """lipmotion, its --help and its other commands' parsers leave lipmotion.train (scipy's
-    optimiser, the corpus readers) unimported."""
-    code = ("import sys\nimport lipmotion\nfrom lipmotion.cli import build_parser, main\n"
-            "build_parser()\n"
-            "try:\n    main(['train', '--help'])\nexcept SystemExit:\n    pass\n"
-            "print(sorted(m for m in sys.modules if m.startswith('lipmotion.train')))")
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.strip().splitlines()[-1] == "[]"

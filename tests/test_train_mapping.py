@@ -71,7 +71,7 @@ def test_every_version_keeps_its_place_and_seed():
     """Each utterance, then its condition variants (seeded 1000 * seed + 10 * i + v), natural
     speech with fewer; then the speed versions of the others, every third clean: adding an
     utterance at the end leaves the earlier ones' variants as they were."""
-    from lipmotion.train import SPEED_FACTORS, conditions, speed_perturb, versions
+    from lipmotion.train.conditions import SPEED_FACTORS, conditions, speed_perturb, versions
 
     utts = [(_utterance("a"), "espeak"), (_utterance("so:b"), "arpabet"), (_utterance("c"), "arpabet")]
     out = list(versions(utts, seed=7, natural=lambda name: name.startswith("so:")))

@@ -30,30 +30,38 @@ import os
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..errors import LipmotionError
 from ..mapping.model import MODEL_FILES
-from .conditions import CONDITION_VARIANTS, SPEED_FACTORS, conditions, speed_perturb, versions
 from .corpus import CorpusError, Utterance, load_folder, read_phone_map, summary
-from .fit import (
-    DYNAMICS,
-    MLP,
-    Item,
-    NetworkSettings,
-    Progress,
-    check_model_dir,
-    fit_models,
-    fit_network,
-    training_items,
-    write_models,
-)
+
+if TYPE_CHECKING:
+    from .fit import NetworkSettings, Progress
+
+#: The variants and the fit (scipy.signal, scipy.optimize: seconds to import), loaded on first
+#: use: the corpus builders import :mod:`lipmotion.train.corpus` in every fresh process they
+#: synthesize in. ``from lipmotion.train import NetworkSettings`` works as usual.
+_LAZY = {name: "conditions" for name in ("CONDITION_VARIANTS", "SPEED_FACTORS", "speed_perturb",
+                                         "versions")} | {
+         name: "fit" for name in ("DYNAMICS", "MLP", "Item", "NetworkSettings", "check_model_dir",
+                                  "fit_models", "fit_network", "training_items", "write_models")}
 
 __all__ = [
-    "CONDITION_VARIANTS", "DYNAMICS", "MLP", "SPEED_FACTORS", "CorpusError", "Item",
-    "NetworkSettings", "Utterance", "about", "check_model_dir", "conditions", "fit_models",
-    "fit_network", "load_folder", "read_corpora", "read_phone_map", "speed_perturb", "train",
+    "CONDITION_VARIANTS", "DYNAMICS", "MLP", "MODES", "SPEED_FACTORS", "CorpusError", "Item",
+    "NetworkSettings", "Utterance", "about", "check_model_dir", "fit_models", "fit_network",
+    "load_folder", "modes_of", "read_corpora", "read_phone_map", "speed_perturb", "train",
     "training_items", "versions", "write_models",
 ]
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 #: The mapping modes ``mode`` may name: one network, or both.
 MODES = ("both",) + tuple(MODEL_FILES)
@@ -86,6 +94,8 @@ def about(script: str, parts: Sequence[str] = (), folders: Sequence[str | os.Pat
     """What a model was trained on, the first entries of its ``meta``: the ``script``, the
     corpus ``parts`` then the corpus ``folders`` (named by their folder), languages, voices and
     sets."""
+    from .conditions import CONDITION_VARIANTS
+
     names = [Path(folder).name for folder in folders]
     parts = list(parts) + [f"aligned corpus {name} (lipmotion.train)" for name in names]
     return {"script": script,
@@ -133,6 +143,8 @@ def train(corpora: Sequence[str | os.PathLike], output: str | os.PathLike, *, mo
         phone map, praatio or pocketsphinx missing, an output that cannot be a folder.
     """
     from ..mapping.model import default_model
+    from .conditions import versions
+    from .fit import NetworkSettings, check_model_dir, fit_models, training_items, write_models
 
     started = time.time()
     settings = settings or NetworkSettings()

@@ -311,6 +311,9 @@ def check_model_dir(folder: str | os.PathLike) -> Path:
                              f"({', '.join(MODEL_FILES.values())})")
     if not p.exists() and not p.parent.is_dir():
         raise LipmotionError(f"{p}: the folder {p.parent} does not exist; create it first")
+    if not os.access(p.parent, os.W_OK | os.X_OK):  # found now, not after the training
+        raise LipmotionError(f"{p}: cannot write in {p.parent} (no permission); choose another "
+                             "output, or change the folder's permissions")
     return p
 
 

@@ -12,7 +12,7 @@ English, G.722 telephone-band recordings; Debian's ``asterisk-core-sounds-en-g72
 in name order, the even ones (227, about 6.8 minutes) are her "own recordings": they are written
 as ``<name>.wav`` + ``<name>.txt`` (the transcript only) into ``WORK/corpus``, and
 ``tools/train_mapping.py --corpus WORK/corpus --out-dir WORK/model`` retrains the networks with
-them added to the project's corpora, as a user would (:mod:`aligned_corpus` aligns the
+them added to the project's corpora, as a user would (:mod:`lipmotion.train.corpus` aligns the
 transcripts). The odd ones (226), never trained on, are scored, with the metrics of
 ``benchmarks/accuracy.py`` (each the mean over the files), for the shipped networks and the
 retrained ones. These prompts are ``accuracy.py``'s dev set ``dev-en``: a model trained here
@@ -28,19 +28,16 @@ import sys
 import tempfile
 from pathlib import Path
 
+import accuracy  # first: it puts tools/ (the corpus builders) on sys.path
+import asterisk_corpus
+import espeak_corpus
+
+from lipmotion.errors import LipmotionError
+from lipmotion.face.rig import load_face
+from lipmotion.mapping import load_model
+from lipmotion.mapping.model import MODEL_FILES
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tools"))
-sys.path.insert(0, str(ROOT / "benchmarks"))
-sys.path.insert(0, str(ROOT / "src"))
-
-import accuracy  # noqa: E402
-import asterisk_corpus  # noqa: E402
-import espeak_corpus  # noqa: E402
-
-from lipmotion.errors import LipmotionError  # noqa: E402
-from lipmotion.face.rig import load_face  # noqa: E402
-from lipmotion.mapping import load_model  # noqa: E402
-from lipmotion.mapping.model import MODEL_FILES  # noqa: E402
 
 SHOWN = ("r_open", "r_open_sp", "r_round", "r_shape", "closures", "pauses", "vowels")
 

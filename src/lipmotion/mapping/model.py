@@ -399,8 +399,8 @@ def load_model(path: str | os.PathLike, mode: str = "offline") -> FrameModel:
     Parameters
     ----------
     path : path
-        A model JSON written by ``tools/train_mapping.py``, or the folder it wrote with
-        ``--out-dir`` (then :data:`MODEL_FILES`'s file for ``mode``: ``offline_model.json`` or
+        A model JSON written by ``lipmotion train`` (:func:`lipmotion.train.train`) or
+        ``tools/train_mapping.py``, or the folder it wrote (then :data:`MODEL_FILES`'s file for ``mode``: ``offline_model.json`` or
         ``default_model.json``).
     mode : {"offline", "causal"}
         Which of a folder's files to read (a file is read whatever the mode).
@@ -419,10 +419,11 @@ def load_model(path: str | os.PathLike, mode: str = "offline") -> FrameModel:
         if not p.is_file():
             raise LipmotionError(
                 f"{folder}: holds no {MODEL_FILES[mode]} (the {mode} mode's network); train that "
-                "mode's network into the folder, or give the model file", parameter="model")
+                "mode's network into the folder (lipmotion train), or give the model file",
+                parameter="model")
     elif not p.exists():
-        raise LipmotionError(f"{p}: no such model; give a model file or folder written by "
-                             "tools/train_mapping.py")
+        raise LipmotionError(f"{p}: no such model; give a model file or a folder written by "
+                             "lipmotion train", parameter="model")
     from .schema import FrameModelSchema
 
     checked = read_json(p, FrameModelSchema, "lipmotion frame model")

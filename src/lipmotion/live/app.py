@@ -167,8 +167,8 @@ def run_live(device: int | str | None = None, face=None, profile=None, *, window
     source : optional
         Another source (e.g. :class:`~lipmotion.live.sources.FileSource`) instead of a microphone.
     model : FrameModel, path or None
-        The mapping's frame model (a file or folder from ``tools/train_mapping.py``:
-        :func:`lipmotion.mapping.load_model`, the causal mode's); None: the shipped one.
+        The mapping's frame model (a file or a folder written by ``lipmotion train``: read here
+        once with :func:`lipmotion.mapping.load_model`, the causal mode's); None: the shipped one.
 
     Returns
     -------

@@ -195,9 +195,9 @@ class LivePipeline:
         Frames before this one leave the mouth at rest (a file known ahead: its
         :func:`~lipmotion.mapping.first_speech_frame`, as the offline mapping of a file takes it);
         0 for live input.
-    model : FrameModel, path or None
-        The mapping's frame model (a file or folder from ``tools/train_mapping.py``:
-        :func:`lipmotion.mapping.load_model`); None: the shipped one of ``mode``.
+    model : FrameModel or None
+        The mapping's frame model (:func:`lipmotion.mapping.load_model`); None: the shipped
+        one of ``mode``.
     gate : SpeechGate, optional
         The mapping's click and breath rules (:class:`lipmotion.mapping.mapper.SpeechGate`;
         None: its defaults).

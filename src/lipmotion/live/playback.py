@@ -101,7 +101,7 @@ class FilePlayer:
     path : path-like
         Any file :func:`lipmotion.audio.load` reads.
     face : lipmotion.face.rig.Face
-    profile : Profile, path or None
+    profile : Profile or None
     mode : {"offline", "causal"}
         Mapping mode (default offline: the file is known ahead of the sound, and a breath
         before its first word leaves the mouth at rest, as in the offline mapping of the file).
@@ -119,9 +119,9 @@ class FilePlayer:
     display_lead : float
         Seconds to look ahead when choosing the frame to draw (a display's own
         latency; 0 for none).
-    model : FrameModel, path or None
-        The mapping's frame model (a file or folder from ``tools/train_mapping.py``:
-        :func:`lipmotion.mapping.load_model`); None: the shipped one of ``mode``.
+    model : FrameModel or None
+        The mapping's frame model (:func:`lipmotion.mapping.load_model`); None: the shipped
+        one of ``mode``.
     """
 
     def __init__(self, path: str | os.PathLike, face, profile=None, mode: str = "offline",

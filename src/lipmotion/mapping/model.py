@@ -400,8 +400,8 @@ def load_model(path: str | os.PathLike, mode: str = "offline") -> FrameModel:
     ----------
     path : path
         A model JSON written by ``lipmotion train`` (:func:`lipmotion.train.train`) or
-        ``tools/train_mapping.py``, or the folder it wrote (then :data:`MODEL_FILES`'s file for ``mode``: ``offline_model.json`` or
-        ``default_model.json``).
+        ``tools/train_mapping.py``, or the folder it wrote (then :data:`MODEL_FILES`'s file for
+        ``mode``: ``offline_model.json`` or ``default_model.json``).
     mode : {"offline", "causal"}
         Which of a folder's files to read (a file is read whatever the mode).
 

@@ -44,7 +44,8 @@ class DynamicsSchema(BaseModel):
 
 
 class FrameModelSchema(BaseModel):
-    """A frame model file (``tools/train_mapping.py``); other top-level keys are kept."""
+    """A frame model file (``lipmotion train``, ``tools/train_mapping.py``); other top-level keys
+    are kept."""
 
     model_config = ConfigDict(strict=True, extra="allow")
     format: Literal["lipmotion-frame-model"]

@@ -1,8 +1,8 @@
 """The stage order of the README's architecture section, checked on the import graph.
 
-audio -> features -> mapping -> transcript -> face -> result -> render / export / plot -> live
--> pipeline -> jobs -> cli: a module imports only from its own stage or a lower one; stages of
-one rank (render, export, plot) do not import each other. The shared base (errors, io,
+audio -> features -> mapping -> transcript -> face -> result -> render / export / plot ->
+live / train -> pipeline -> jobs -> cli: a module imports only from its own stage or a lower
+one; stages of one rank (render, export, plot; live, train) do not import each other. The shared base (errors, io,
 controls) is below every stage. Imports inside functions count too.
 """
 
@@ -25,7 +25,7 @@ RANKS = {
     "face": 5,
     "result": 6,
     "render": 7, "export": 7, "plot": 7,
-    "live": 8,
+    "live": 8, "train": 8,
     "pipeline": 9,
     "jobs": 10,
     "cli": 11, "__main__": 12,

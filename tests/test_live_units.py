@@ -17,7 +17,7 @@ from lipmotion.live.clock import DeviceClock
 from lipmotion.live.loop import FrameHub, LiveLoop, LivePipeline, RunningStats
 from lipmotion.live.osc import VmcEncoder, parse_host_port, vmc_bundle
 from lipmotion.live.sources import FileSource
-from lipmotion.mapping import map_features
+from lipmotion.mapping import load_model, map_features
 
 from .conftest import write_closed_mouth_model
 
@@ -114,7 +114,7 @@ def test_live_and_play_take_your_own_model(face, speech, tmp_path):
 
     write_closed_mouth_model(tmp_path, "causal")
     ref = LivePipeline(face, mode="causal")
-    own = LivePipeline(face, mode="causal", model=tmp_path)
+    own = LivePipeline(face, mode="causal", model=load_model(tmp_path, "causal"))
     jaw_ref = max(f.jaw_angle for f in ref.push(speech) + ref.flush())
     jaw_own = max(f.jaw_angle for f in own.push(speech) + own.flush())
     assert jaw_ref > 3.0 and jaw_own < 0.1 * jaw_ref

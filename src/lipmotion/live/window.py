@@ -129,6 +129,21 @@ def _glfw():
     return glfw
 
 
+#: Tries and the pause between them when glfw cannot reach the X server: an X server that
+#: answers most connections (measured here: Xvfb refused about one glfw.init in ten after a
+#: glfw.terminate in the same process) should not end a live session.
+GLFW_INIT_TRIES, GLFW_INIT_PAUSE_S = 3, 0.3
+
+
+def _init_glfw(glfw) -> bool:
+    for attempt in range(GLFW_INIT_TRIES):
+        if glfw.init():
+            return True
+        if attempt + 1 < GLFW_INIT_TRIES:
+            time.sleep(GLFW_INIT_PAUSE_S)
+    return False
+
+
 class LiveWindow:
     """A window showing the face.
 
@@ -159,7 +174,7 @@ class LiveWindow:
             raise LipmotionError("no display to open a window on (DISPLAY is not set); run "
                                  "without the window, or start Xvfb and set DISPLAY",
                                  parameter="window")
-        if not glfw.init():
+        if not _init_glfw(glfw):
             raise LipmotionError("could not open a window (glfw found no usable display); "
                                  "run without the window, or check DISPLAY", parameter="window")
         self.face = face

@@ -213,3 +213,40 @@ def test_procedural_head_still_drives(tmp_path):
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert out.stat().st_size > 1000
+
+
+def test_the_shipped_derivations_of_the_default_head_are_what_the_code_computes():
+    """face/data/ict_head_derived.npz is fresh: rerun `tools/make_ict_head.py --derived-only`
+    if this fails after a change to how the head is painted or rigged."""
+    from lipmotion.face import derived, ict, rig
+
+    shipped = builtin_face()
+    ict.load_ict_head.cache_clear()
+    try:
+        with derived.computed():
+            fresh = ict.load_ict_head()
+            fresh_rig = rig.Rig.fit(fresh.mesh, fresh.landmarks)
+            labels = rig._components(fresh.mesh)
+    finally:
+        ict.load_ict_head.cache_clear()
+    assert np.array_equal(fresh.mesh.vertex_colors, shipped.mesh.vertex_colors)
+    assert np.array_equal(fresh.mesh.vertex_gloss, shipped.mesh.vertex_gloss)
+    assert np.array_equal(fresh_rig.side, shipped.rig.side)
+    assert np.array_equal(labels, rig._components(shipped.mesh))
+    assert np.array_equal(fresh_rig._basis32, shipped.rig._basis32)
+
+
+def test_the_default_head_loads_without_scipy_or_matplotlib_and_other_meshes_compute():
+    code = ("import sys; from lipmotion.face.rig import builtin_face; builtin_face(); "
+            "print('scipy.sparse' in sys.modules, 'matplotlib' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.split() == ["False", "False"], out.stderr
+    # another mesh (the head 5 % larger) misses the shipped results and is computed
+    from lipmotion.face.jaw import _slit_side, slit_side
+
+    face = builtin_face()
+    mesh, lm = face.mesh, face.landmarks.indices
+    args = (mesh.vertices * 1.05, mesh.faces, lm["upper_lip_inner"], lm["lower_lip_inner"],
+            0.3 * face.rig.face_size, 3.0 * face.rig.face_size)
+    side = slit_side(*args)
+    assert np.array_equal(side, _slit_side(*args)) and not np.array_equal(side, face.rig.side)

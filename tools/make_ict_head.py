@@ -13,7 +13,14 @@ Stored (float32 positions in cm, int32 triangles, one part label per vertex):
 48-59 / 60-67, for painting the lips), and the blink shapes ``eyeBlink_L/R`` as
 sparse ``<name>_index`` (int32) + ``<name>_delta`` (float16, cm).
 
+Then what the face stage derives from the bundled head (its painted colours, its connected
+parts, the rig's lip-side field: :mod:`lipmotion.face.derived`) goes to
+``ict_head_derived.npz`` beside it, so no command computes it again at start-up. Rerun with
+``--derived-only`` after changing how the head is painted or rigged
+(``tests/test_render_default_face.py`` says when).
+
     python tools/make_ict_head.py [--ict ../shared/meshes/ict] [-o src/lipmotion/face/data/ict_head.npz]
+    python tools/make_ict_head.py --derived-only
 """
 
 from __future__ import annotations
@@ -107,16 +114,40 @@ def build(ict: Path) -> dict[str, np.ndarray]:
     return out
 
 
+def write_derived(path: Path = DEFAULT_OUT.parent / "ict_head_derived.npz") -> dict:
+    """Load the installed package's default face afresh and ship what it derived (see the docstring)."""
+    from lipmotion.face import derived
+    from lipmotion.face.ict import load_ict_head
+    from lipmotion.face.rig import builtin_face
+
+    load_ict_head.cache_clear()
+    builtin_face.cache_clear()
+    with derived.recording() as results:
+        builtin_face()
+    load_ict_head.cache_clear()
+    builtin_face.cache_clear()
+    np.savez_compressed(path, **results)
+    print(f"{path}: {len(results)} arrays ({', '.join(sorted({k.split('-')[0] for k in results}))}), "
+          f"{path.stat().st_size / 1e6:.2f} MB")
+    return results
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ict", type=Path, default=DEFAULT_ICT, help="the ICT FaceKit folder")
     ap.add_argument("-o", "--output", type=Path, default=DEFAULT_OUT)
+    ap.add_argument("--derived-only", action="store_true",
+                    help="only recompute ict_head_derived.npz from the bundled head")
     args = ap.parse_args(argv)
-    data = build(args.ict)
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(args.output, **data)
-    print(f"{args.output}: {len(data['vertices'])} vertices, {len(data['faces'])} triangles, "
-          f"{args.output.stat().st_size / 1e6:.2f} MB")
+    if not args.derived_only:
+        data = build(args.ict)
+        args.output.parent.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(args.output, **data)
+        print(f"{args.output}: {len(data['vertices'])} vertices, {len(data['faces'])} triangles, "
+              f"{args.output.stat().st_size / 1e6:.2f} MB")
+        if args.output.resolve() != DEFAULT_OUT.resolve():
+            return 0  # the derived results are the package's own head's
+    write_derived()
     return 0
 
 

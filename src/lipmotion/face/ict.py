@@ -22,6 +22,7 @@ from importlib import resources
 
 import numpy as np
 
+from . import derived
 from .landmarks import LANDMARK_NAMES, Landmarks
 from .mesh import Mesh
 
@@ -181,7 +182,9 @@ def load_ict_head() -> IctHead:
     names = tuple(str(n) for n in data["part_names"])
     part = data["part"].astype(np.int64)
     lm_index = {n: int(i) for n, i in zip(LANDMARK_NAMES, data["landmarks"], strict=True)}
-    colors, gloss = _paint(v, part, names, data["lip_outer"], lm_index)
+    lip_outer = data["lip_outer"]
+    colors, gloss = derived.cached("paint", (v, part, names, lip_outer, tuple(lm_index.items())),
+                                   lambda: _paint(v, part, names, lip_outer, lm_index))
     mesh = Mesh(v, data["faces"].astype(np.int64), colors, name=ICT_NAME, vertex_gloss=gloss,
                 part_labels=part, part_names=names)
     landmarks = Landmarks.from_indices(mesh, lm_index)

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import derived
 from .muscles import smoothstep
 
 
@@ -145,6 +146,12 @@ def slit_side(
     reach : float
         Search radius along the surface, mesh units.
     """
+    inputs = (vertices, faces, int(upper), int(lower), float(scale), float(reach))
+    return derived.cached("slit_side", inputs,
+                          lambda: _slit_side(vertices, faces, upper, lower, scale, reach))
+
+
+def _slit_side(vertices, faces, upper, lower, scale, reach) -> np.ndarray:
     import scipy.sparse as sp
     from scipy.sparse.csgraph import dijkstra
 

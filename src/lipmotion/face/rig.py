@@ -67,6 +67,7 @@ from ..controls import (
 )
 from ..errors import LipmotionError
 from ..io import atomic_output, read_json
+from . import derived
 from .closure import OPEN_AT_REST_GAP, closing_field, rest_gap
 from .ict import load_ict_head
 from .jaw import Jaw, LipSplit, slit_side
@@ -119,14 +120,18 @@ def _unit(v) -> np.ndarray:
 
 def _components(mesh: Mesh) -> np.ndarray:
     """Connected-component label of every vertex (through the faces), shape (V,)."""
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import connected_components
 
-    f = mesh.faces
-    rows = np.concatenate([f[:, 0], f[:, 1]])
-    cols = np.concatenate([f[:, 1], f[:, 2]])
-    g = sp.coo_matrix((np.ones(rows.size), (rows, cols)), shape=(mesh.n_vertices,) * 2)
-    return connected_components(g, directed=False)[1]
+    def compute() -> np.ndarray:
+        import scipy.sparse as sp
+        from scipy.sparse.csgraph import connected_components
+
+        f = mesh.faces
+        rows = np.concatenate([f[:, 0], f[:, 1]])
+        cols = np.concatenate([f[:, 1], f[:, 2]])
+        g = sp.coo_matrix((np.ones(rows.size), (rows, cols)), shape=(mesh.n_vertices,) * 2)
+        return connected_components(g, directed=False)[1]
+
+    return derived.cached("components", (mesh.faces, mesh.n_vertices), compute)
 
 
 #: Named mesh parts (``Mesh.part_names``) that follow the jaw rigidly.

@@ -207,6 +207,9 @@ def test_websocket_client_cap():
             while server.clients >= 3 and time.monotonic() < deadline:
                 time.sleep(0.05)
             clients.append(connect(server.url))  # a place is free again
+            deadline = time.monotonic() + 5  # the server counts a client when its handler runs
+            while server.clients < 3 and time.monotonic() < deadline:
+                time.sleep(0.05)
             assert server.clients == 3 and server.refused == 1
         finally:
             for c in clients:

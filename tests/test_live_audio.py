@@ -13,12 +13,14 @@ import shutil
 import subprocess
 import threading
 import time
+import warnings
 
 import numpy as np
 import pytest
 import soundfile as sf
 
 from lipmotion.audio import Audio
+from lipmotion.errors import LipmotionWarning
 from lipmotion.features import analyze
 from lipmotion.mapping.mapper import DEFAULT_GATE
 
@@ -229,3 +231,51 @@ def test_cli_live_and_play_without_window(virtual_mic, speech_clip, capsys):
     assert main(["play", str(speech_clip), "--no-window", "--quiet", "--device", "pulse"]) == 0
     out = capsys.readouterr().out
     assert "in sync with the device clock" in out and "underflows" in out
+
+
+#: The words of the bundled sample's first 2.3 s (tools/make_sample.py); pocketsphinx aligns
+#: about half of this synthetic voice, the audio-only mapping takes the rest (with a warning).
+WORDS = "Hello, I am lipmotion."
+
+
+@pytest.fixture(scope="module")
+def words_clip(tmp_path_factory):
+    return write_speech_clip(tmp_path_factory.mktemp("words") / "hello.wav", 0.3, 0.0, 2.3, 0.5)
+
+
+def test_play_with_a_transcript_plays_the_words_track(virtual_mic, face, words_clip, capsys):
+    """play --text: the track made from the words is what the sinks get, in sync."""
+    from lipmotion.cli import main
+    from lipmotion.live.app import run_play
+    from lipmotion.live.loop import frames_from_track
+    from lipmotion.pipeline import speech_to_track_aligned
+
+    class Sink:
+        def __init__(self):
+            self.frames = []
+
+        def send(self, frame, names):
+            self.frames.append(frame)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", LipmotionWarning)
+        track, al = speech_to_track_aligned(words_clip, transcript=WORDS)
+    assert al is not None and al.method
+    sink = Sink()
+    import lipmotion.live.app as app
+
+    real = app.make_sinks
+    app.make_sinks = lambda *a, **k: [sink]
+    try:
+        summary = run_play(words_clip, face, window=False, device="pulse", track=track)
+    finally:
+        app.make_sinks = real
+    assert summary.frames > 0
+    expected = {round(f.time, 4): f.jaw_angle for f in frames_from_track(face, track)[1]}
+    sent = [(round(f.time, 4), f.jaw_angle) for f in sink.frames]
+    assert len(sent) > 0.8 * track.n_frames
+    assert all(expected[t] == jaw for t, jaw in sent)  # the given track's frames, not a remap
+    assert main(["play", str(words_clip), "--no-window", "--quiet", "--device", "pulse",
+                 "--text", WORDS]) == 0
+    out = capsys.readouterr().out
+    assert "in sync with the device clock" in out and al.method in out

@@ -246,11 +246,14 @@ def run_play(path: str | os.PathLike, face=None, profile=None, *, mode: str = "o
              osc: tuple[str, int] | None = None, ws: tuple[str, int] | None = None,
              size: tuple[int, int] = (640, 480), render_options=None,
              status: Callable[[str], None] | None = None, model=None,
-             ws_options: dict | None = None, life: bool = True, seed: int = 0) -> PlaySummary:
+             ws_options: dict | None = None, life: bool = True, seed: int = 0,
+             track=None) -> PlaySummary:
     """Play a file and animate the face on the output device's clock until it has been heard.
 
     Parameters are as for :func:`run_live`; ``mode`` is the mapping mode
-    (offline by default: the file is read ahead of the sound).
+    (offline by default: the file is read ahead of the sound); ``track``, a control track of
+    the file made beforehand (with a transcript: :func:`lipmotion.pipeline.speech_to_track`),
+    is played instead of mapping the sound as it is read.
 
     Returns
     -------
@@ -267,7 +270,7 @@ def run_play(path: str | os.PathLike, face=None, profile=None, *, mode: str = "o
     win = None
     try:
         sinks = make_sinks(osc, ws, status, ws_options)
-        player = FilePlayer(path, face, profile, mode, device, sinks, model=model)
+        player = FilePlayer(path, face, profile, mode, device, sinks, model=model, track=track)
         title = f"lipmotion play {os.path.basename(os.fspath(path))}"
         win = _open_window(face, size, render_options, title, life, seed) if window else None
 

@@ -34,13 +34,13 @@ import soundfile as sf
 
 from ..audio import StreamingResampler
 from ..audio import info as audio_info
-from ..controls import ControlVector
+from ..controls import ControlTrack, ControlVector
 from ..errors import LipmotionError
 from ..export.arkit import ARKIT_NAMES
 from ..features import analyze_file
 from ..mapping import first_speech_frame
 from .clock import DeviceClock
-from .loop import FrameHub, LiveFrame, LivePipeline, RunningStats, rest_frame
+from .loop import FrameHub, LiveFrame, LivePipeline, RunningStats, frames_from_track, rest_frame
 from .sources import StreamStats, output_device, sounddevice, supported_rate
 
 
@@ -122,12 +122,16 @@ class FilePlayer:
     model : FrameModel or None
         The mapping's frame model (:func:`lipmotion.mapping.load_model`); None: the shipped
         one of ``mode``.
+    track : ControlTrack, optional
+        The file's control track, made beforehand (e.g. with a transcript:
+        :func:`lipmotion.pipeline.speech_to_track`): it is played instead of mapping the
+        sound as it is read.
     """
 
     def __init__(self, path: str | os.PathLike, face, profile=None, mode: str = "offline",
                  device: int | str | None = None, sinks: Iterable = (), latency: float = 0.2,
                  lead_seconds: float = 1.0, block_seconds: float = 0.02, display_lead: float = 0.0,
-                 model=None):
+                 model=None, track: ControlTrack | None = None):
         # checks the file with the same one-line errors as load()
         self.file_rate, self.file_channels, self.n_samples = audio_info(path)
         self.path = path
@@ -143,9 +147,13 @@ class FilePlayer:
         self.clock = DeviceClock(self.rate)
         # offline, the file is known ahead: a breath before its first word leaves the mouth at
         # rest, as in the offline mapping of the whole file (lipmotion.mapping.first_speech_frame)
-        start = _first_speech_frame(path) if mode == "offline" else 0
+        start = _first_speech_frame(path) if mode == "offline" and track is None else 0
         self.pipeline = LivePipeline(face, profile, mode, input_rate=self.file_rate, low_latency=False,
                                      speech_start_frame=start, model=model)
+        self._given: list[LiveFrame] = []  # a track made beforehand: all its frames, at once
+        self.track = track
+        if track is not None:
+            self.pipeline.arkit_names, self._given = frames_from_track(face, track)
         self.hub = FrameHub(sinks)
         self.stats = StreamStats()
         self.sync_ms = RunningStats()  # how late each frame reached the sinks, vs its sound
@@ -169,6 +177,8 @@ class FilePlayer:
     def _read(self) -> None:
         try:
             block = max(256, int(self.block_seconds * self.file_rate))
+            self._add_frames(self._given)
+            mapping = self.track is None
             with sf.SoundFile(str(self.path)) as f:
                 for data in f.blocks(blocksize=block, dtype="float32", always_2d=True):
                     if self._stop.is_set():
@@ -177,9 +187,11 @@ class FilePlayer:
                         raise LipmotionError(
                             f"{self.path}: the audio contains NaN or infinite samples; re-export it as PCM")
                     mono = data.mean(axis=1)
-                    self._add_frames(self.pipeline.push(mono))
+                    if mapping:
+                        self._add_frames(self.pipeline.push(mono))
                     self._queue_play(data, mono)
-                self._add_frames(self.pipeline.flush())
+                if mapping:
+                    self._add_frames(self.pipeline.flush())
                 if self._resampler is not None:
                     tail = self._resampler.flush().astype(np.float32)
                     if tail.size:

@@ -61,6 +61,21 @@ def test_cli_batch_folder_reports_and_skips_a_bad_file(inputs, tmp_path):
     assert (out / "a.rhubarb.tsv").read_text() == single.read_text()
 
 
+@pytest.mark.parametrize("format, suffix", [("arkit-csv", ".arkit.csv"), ("gltf", ".glb")])
+def test_batch_writes_what_analyze_writes_blinks_included(tmp_path, format, suffix):
+    """The formats with blinks and head motion get them in a batch too, seeded the same way."""
+    folder = tmp_path / "in"
+    folder.mkdir()
+    shutil.copy(sample_path(), folder / "a.wav")
+    for extra in ([], ["--seed", "5"], ["--still"]):
+        out, single = tmp_path / f"out{len(extra)}", tmp_path / f"single{len(extra)}{suffix}"
+        assert lipmotion.batch(folder, out, format, jobs=1, fps=30, still=extra == ["--still"],
+                               seed=int(extra[1]) if len(extra) == 2 else 0).ok
+        proc = cli("analyze", folder / "a.wav", "-o", single, "-f", format, *extra)
+        assert proc.returncode == 0, proc.stderr
+        assert (out / f"a{suffix}").read_bytes() == single.read_bytes(), extra
+
+
 def test_batch_resumes_and_force_redoes(inputs, tmp_path):
     (inputs / "broken.wav").unlink()
     out = tmp_path / "out"

@@ -265,11 +265,11 @@ def _run(task: Task, format: str, options: dict) -> tuple[float, str]:
     mesh, landmarks, rig = (options.pop(k, None) for k in ("mesh", "landmarks", "rig"))
     profile, mode, model = options.pop("profile", None), options.pop("mode", "offline"), \
         options.pop("model", None)
+    seed, still = options.pop("seed", 0), options.pop("still", False)
     if format == VIDEO_FORMAT:
-
         info = animate(task.input, task.output, mesh=mesh, landmarks=landmarks, rig=rig,
-                       profile=profile, mode=mode, model=model, quiet=True,
-                       transcript=transcript, language=language, **options)
+                       profile=profile, mode=mode, model=model, quiet=True, seed=seed,
+                       still=still, transcript=transcript, language=language, **options)
         return float(info.audio_duration or info.duration), _how(wanted, transcript, info.alignment)
 
     writer = get_writer(format)
@@ -281,7 +281,8 @@ def _run(task: Task, format: str, options: dict) -> tuple[float, str]:
     model = _cached(("model", model, mode), lambda: as_model(model, mode))
     profile = _cached(("profile", profile), lambda: as_profile(profile))
     result = lipsync(task.input, profile=profile, mode=mode, model=model, face=face,
-                     transcript=transcript, language=language)
+                     transcript=transcript, language=language,
+                     life=writer.carries_life and not still, seed=seed)
     writer.with_options(**options).write(result, task.output)
     return float(result.duration), _how(wanted, transcript, result.alignment)
 
@@ -310,8 +311,8 @@ def batch(inputs: Iterable[str | os.PathLike] | str | os.PathLike,
           output_dir: str | os.PathLike, format: str = "track-csv", *, jobs: int | None = None,
           force: bool = False, scheduler: str | None = None, progress: bool = False,
           mesh=None, landmarks=None, rig=None, profile=None, mode: str = "offline",
-          model=None, transcripts: bool = False, language: str = "en-us",
-          **format_options) -> BatchReport:
+          model=None, transcripts: bool = False, language: str = "en-us", seed: int = 0,
+          still: bool = False, **format_options) -> BatchReport:
     """Analyse many recordings; one output per input under ``output_dir`` (see the module doc).
 
     Parameters
@@ -339,6 +340,9 @@ def batch(inputs: Iterable[str | os.PathLike] | str | os.PathLike,
         the audio alone (its report entry says so).
     language : str
         The transcripts' espeak-ng language (checked before any work).
+    seed, still
+        The blinks and head motion of the formats that carry them (ARKit, glTF, video), as for
+        ``lipmotion analyze``: the same seed, the same motion; ``still``: none.
     **format_options
         The format's options (``fps``, ``extended_shapes``, ...; for video ``fps``, ``size``);
         None values are ignored.
@@ -373,7 +377,8 @@ def batch(inputs: Iterable[str | os.PathLike] | str | os.PathLike,
     options = {k: v for k, v in dict(format_options, mesh=mesh, landmarks=landmarks, rig=rig,
                                      profile=profile, mode=mode, model=model,
                                      transcripts=transcripts or None,
-                                     language=language if transcripts else None).items()
+                                     language=language if transcripts else None,
+                                     seed=int(seed), still=bool(still)).items()
                if v is not None}
     options = {k: (os.fspath(v) if isinstance(v, os.PathLike) else v) for k, v in options.items()}
     t0 = time.perf_counter()

@@ -69,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
     profile, model = mapping_of(args)
     result = lipsync(args.input, profile=profile, mode=args.mode, model=model, face=face_of(args),
                      transcript=transcript_of(args), language=args.language,
-                     life=not args.still, seed=args.seed)
+                     life=writer.carries_life and not args.still, seed=args.seed)
     writer.with_options(**options).write(result, args.output)
     # the frame count for the formats with a frame grid (cue formats have none)
     frames = f"{frame_times(result.duration, fps).size} frames at {fps:g} frames/s, " if "fps" in options else ""

@@ -36,6 +36,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="output frames per second, for the formats that have one and video")
     p.add_argument("--extended-shapes", default=None, metavar="SHAPES",
                    help='Rhubarb formats: the extended mouth shapes, any of "GHX"')
+    p.add_argument("--seed", type=int, default=0,
+                   help="ARKit, glTF and video: seeds the blinks and head motion (default 0)")
+    p.add_argument("--still", action="store_true",
+                   help="ARKit, glTF and video: no blinks and no head motion")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_face_options(p)
     add_mapping_options(p)
@@ -53,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
                    scheduler=args.scheduler, progress=not args.quiet and sys.stderr.isatty(),
                    mesh=args.mesh, landmarks=args.landmarks, rig=args.rig, profile=args.profile,
                    mode=args.mode, model=args.model, transcripts=args.transcripts,
-                   language=args.language, **options)
+                   language=args.language, seed=args.seed, still=args.still, **options)
     for r in report.results:
         if r.status == "failed":
             where = "" if r.error.startswith(r.input) else f"{r.input}: "

@@ -264,6 +264,7 @@ class ArkitCsvExporter(Exporter):
     """
 
     name: ClassVar[str] = "arkit-csv"
+    carries_life: ClassVar[bool] = True
     suffixes: ClassVar[tuple[str, ...]] = (".arkit.csv", ".csv")
     description: ClassVar[str] = "ARKit blendshapes as a Live Link Face CSV"
 
@@ -297,6 +298,7 @@ class ArkitJsonExporter(Exporter):
     """
 
     name: ClassVar[str] = "arkit-json"
+    carries_life: ClassVar[bool] = True
     suffixes: ClassVar[tuple[str, ...]] = (".arkit.json",)
     description: ClassVar[str] = "ARKit blendshape weights per frame (JSON)"
 

@@ -181,13 +181,17 @@ class Exporter(abc.ABC):
     e.g. ``(".visemes.json",)``) and ``description`` and implement
     :meth:`render` (the file's text) or override :meth:`write`. ``priority`` breaks a tie
     between formats whose longest matching suffixes are equally long (the control track
-    takes a plain ``.csv`` or ``.json``).
+    takes a plain ``.csv`` or ``.json``); ``carries_life`` says whether it writes the blinks and
+    head motion.
     """
 
     name: ClassVar[str]
     suffixes: ClassVar[tuple[str, ...]]
     description: ClassVar[str] = ""
     priority: ClassVar[int] = 0
+    #: Whether the format carries the result's blinks and head motion (``LipSyncResult.life``):
+    #: the others need not compute them.
+    carries_life: ClassVar[bool] = False
 
     def render(self, result: LipSyncResult) -> str:
         """The whole output file as text."""

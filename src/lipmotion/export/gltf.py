@@ -279,6 +279,7 @@ class GltfExporter(Exporter):
     fps: float | None = 30.0
 
     name: ClassVar[str] = "gltf"
+    carries_life: ClassVar[bool] = True
     suffixes: ClassVar[tuple[str, ...]] = (".glb",)
     description: ClassVar[str] = "glTF 2.0 binary: the face, a morph target per muscle, the animation"
 

@@ -56,6 +56,7 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     from .. import export
     from ..controls import frame_times
+    from ..io import require_file
     from ..pipeline import lipsync
 
     fps = fps_option(args.fps)
@@ -66,6 +67,7 @@ def run(args: argparse.Namespace) -> int:
         if "extended_shapes" not in writer.option_names():
             raise LipmotionError(f"--extended-shapes applies to the Rhubarb formats, not {name}")
         options["extended_shapes"] = args.extended_shapes
+    require_file(args.input, "audio file")  # a missing input fails before the face is loaded
     profile, model = mapping_of(args)
     result = lipsync(args.input, profile=profile, mode=args.mode, model=model, face=face_of(args),
                      transcript=transcript_of(args), language=args.language,

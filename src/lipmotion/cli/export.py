@@ -41,12 +41,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..export import export
-    from ..io import is_stream
+    from ..io import is_stream, require_file
     from ..pipeline import lipsync
 
     if not is_stream(args.output) and not str(args.output).lower().endswith(".glb"):
         raise LipmotionError(f"{args.output}: the glTF export writes binary glTF; name it .glb")
     fps = fps_option(args.fps)
+    require_file(args.input, "audio file")  # a missing input fails before the face is loaded
     profile, model = mapping_of(args)
     result = lipsync(args.input, profile=profile, mode=args.mode, model=model, face=face_of(args),
                      transcript=transcript_of(args), language=args.language,

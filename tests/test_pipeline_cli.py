@@ -178,3 +178,28 @@ def test_top_level_calls(tmp_path):
     assert track.jaw_angle.max() > 3 and track.n_frames == int(track.duration * 30) + 1
     with pytest.raises(AttributeError):
         lipmotion.no_such_call  # noqa: B018
+
+
+def test_speech_energy_reads_a_file_block_by_block_with_the_whole_files_result(tmp_path):
+    """The blinks' and nods' energy streams the file (an hour in bounded memory) and gives
+    what the whole file in memory gives, to the bit: resampled, DC removed, channels mixed."""
+    from lipmotion.audio import iter_blocks, load
+    from lipmotion.pipeline import speech_energy
+
+    x, rate = sf.read(sample_path())
+    x = np.tile(x, 9)[: int(70.3 * rate)]  # 70 s: more than one 30-s block
+    stereo = np.column_stack([x, 0.5 * x]) + 0.2  # a DC offset, two channels
+    path = tmp_path / "long.wav"
+    sf.write(path, stereo, 16000)
+    assert sum(1 for _ in iter_blocks(path)) > 2
+    audio = load(path)
+    t = np.arange(-0.05, audio.duration + 0.3, 0.01)
+    s = np.asarray(audio.samples, dtype=np.float64)
+    c = np.concatenate([[0.0], np.cumsum(s * s)])
+    half = int(0.0125 * audio.rate)
+    centre = np.clip((t * audio.rate).astype(int), 0, s.size)
+    lo, hi = np.clip(centre - half, 0, s.size), np.clip(centre + half, 0, s.size)
+    whole = np.sqrt((c[hi] - c[lo]) / np.maximum(hi - lo, 1))
+    assert np.array_equal(speech_energy(path, t), whole)
+    assert np.array_equal(speech_energy(audio, t), whole)
+    assert whole.max() > 0.05  # speech (the DC offset is gone: pauses read ~0)

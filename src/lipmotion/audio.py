@@ -134,6 +134,14 @@ def resample_poly(x: np.ndarray, up: int, down: int) -> np.ndarray:
     return y
 
 
+def resampled_length(n: int, from_rate: int, to_rate: int) -> int:
+    """How many samples :func:`resample` (and :func:`iter_blocks`) make of ``n``."""
+    if int(from_rate) == int(to_rate):
+        return int(n)
+    up, down = _ratio(from_rate, to_rate)
+    return -(-int(n) * up // down)
+
+
 def resample(samples: np.ndarray, from_rate: int, to_rate: int) -> np.ndarray:
     """Resample with a polyphase anti-aliasing FIR filter.
 

@@ -19,7 +19,10 @@ import os
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .audio import ANALYSIS_RATE, Audio, load, sample_path
+import numpy as np
+
+from .audio import ANALYSIS_RATE, Audio, iter_blocks, resampled_length, sample_path
+from .audio import info as audio_info
 from .controls import MAX_VIDEO_FPS, ControlTrack, ControlVector, check_control, check_fps
 from .errors import LipmotionError
 from .face.life import life_track
@@ -241,19 +244,37 @@ def animate(
 
 
 def speech_energy(source, times):
-    """RMS energy of the speech in 25-ms windows centred at ``times`` (seconds)."""
-    import numpy as np
+    """RMS energy of the speech in 25-ms windows centred at ``times`` (seconds).
 
-
-    audio = load(source)
-    x = np.asarray(audio.samples, dtype=np.float64)
-    if x.ndim > 1:
-        x = x.mean(axis=1)
-    half = max(int(0.0125 * audio.rate), 1)
-    c = np.concatenate([[0.0], np.cumsum(x * x)])
-    centre = np.clip((np.asarray(times) * audio.rate).astype(int), 0, len(x))
-    lo, hi = np.clip(centre - half, 0, len(x)), np.clip(centre + half, 0, len(x))
-    return np.sqrt((c[hi] - c[lo]) / np.maximum(hi - lo, 1))
+    ``source``: a file (read at 11,025 Hz block by block, :func:`lipmotion.audio.iter_blocks`,
+    so an hour costs no more memory than a minute) or an :class:`~lipmotion.audio.Audio`.
+    """
+    if isinstance(source, Audio):
+        rate, n = source.rate, source.samples.shape[0]
+        blocks = iter([np.asarray(source.samples)])
+    else:
+        from_rate, _, frames = audio_info(source)
+        rate, n = ANALYSIS_RATE, resampled_length(frames, from_rate, ANALYSIS_RATE)
+        blocks = iter_blocks(source, ANALYSIS_RATE)
+    half = max(int(0.0125 * rate), 1)
+    centre = np.clip((np.asarray(times) * rate).astype(int), 0, n)
+    lo, hi = np.clip(centre - half, 0, n), np.clip(centre + half, 0, n)
+    # the running sum of squares at the window edges, one block at a time: c[k] = sum x[:k]
+    need, where = np.unique(np.concatenate([lo, hi]), return_inverse=True)
+    c = np.zeros(need.size)
+    carry, start, done = 0.0, 0, 0
+    for block in blocks:
+        x = np.asarray(block, dtype=np.float32).astype(np.float64)  # as load() keeps them
+        if x.ndim > 1:
+            x = x.mean(axis=1)
+        run = np.cumsum(np.concatenate([[carry], x * x]))  # run[j] = c[start + j]
+        end = start + x.size
+        upto = int(np.searchsorted(need, end, side="right"))
+        c[done:upto] = run[need[done:upto] - start]
+        carry, start, done = float(run[-1]), end, upto
+    c[done:] = carry
+    c_lo, c_hi = c[where[: lo.size]], c[where[lo.size:]]
+    return np.sqrt((c_hi - c_lo) / np.maximum(hi - lo, 1))
 
 
 def speech_life(track, source=None, seed: int = 0):

@@ -74,6 +74,10 @@ def test_batch_writes_what_analyze_writes_blinks_included(tmp_path, format, suff
         proc = cli("analyze", folder / "a.wav", "-o", single, "-f", format, *extra)
         assert proc.returncode == 0, proc.stderr
         assert (out / f"a{suffix}").read_bytes() == single.read_bytes(), extra
+    # the command line's defaults are analyze's (30 frames/s)
+    proc = cli("batch", folder, "-o", tmp_path / "cli", "-f", format, "--jobs", "1")
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "cli" / f"a{suffix}").read_bytes() == (tmp_path / f"single0{suffix}").read_bytes()
 
 
 def test_batch_resumes_and_force_redoes(inputs, tmp_path):

@@ -33,7 +33,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="run on this Dask cluster (pip install \"lipmotion[dask]\"; workers "
                    "must see the same paths)")
     p.add_argument("--fps", type=float, default=None,
-                   help="output frames per second, for the formats that have one and video")
+                   help="output frames per second, for the formats that have one and video "
+                   "(default 30, as analyze and animate)")
     p.add_argument("--extended-shapes", default=None, metavar="SHAPES",
                    help='Rhubarb formats: the extended mouth shapes, any of "GHX"')
     p.add_argument("--seed", type=int, default=0,
@@ -50,8 +51,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..jobs import REPORT_NAME, batch
 
-    fps = args.fps if args.fps is None else fps_option(
-        args.fps, MAX_VIDEO_FPS if args.format == "video" else MAX_FPS)
+    video = args.format.strip().lower() == "video"
+    if args.fps is not None:
+        fps = fps_option(args.fps, MAX_VIDEO_FPS if video else MAX_FPS)
+    else:  # analyze's default, for the formats that have a frame rate (cue files have none)
+        from ..export import get_writer
+
+        fps = None if video or "fps" not in get_writer(args.format).option_names() else 30.0
     options = {"fps": fps, "extended_shapes": args.extended_shapes}
     report = batch(args.inputs, args.output, args.format, jobs=args.jobs, force=args.force,
                    scheduler=args.scheduler, progress=not args.quiet and sys.stderr.isatty(),

@@ -224,3 +224,14 @@ def test_unreachable_scheduler_is_a_one_line_error(tmp_path):
                "--scheduler", f"tcp://127.0.0.1:{_free_port()}")
     assert proc.returncode == 1, proc.stderr
     assert "cannot reach the Dask scheduler" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_dask_groups_cover_every_input_once_in_order():
+    """A Dask task holds several inputs (the scheduler's per-task cost is paid per group)."""
+    from lipmotion.jobs import DASK_MAX_GROUP, _groups
+
+    items = list(range(1000))
+    groups = _groups(items, threads=2)
+    assert [i for g in groups for i in g] == items
+    assert max(map(len, groups)) == DASK_MAX_GROUP and len(groups) >= 16
+    assert [len(g) for g in _groups(items[:10], threads=2)] == [1] * 10  # a small batch: one each

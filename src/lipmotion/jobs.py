@@ -232,6 +232,23 @@ def run_task(task: Task, format: str, options: dict) -> TaskResult:
     return TaskResult(task.input, task.output, "failed", time.perf_counter() - t0, error)
 
 
+def run_tasks(tasks: list[Task], format: str, options: dict) -> list[TaskResult]:
+    """:func:`run_task` for each of ``tasks`` in turn (one Dask task for several inputs)."""
+    return [run_task(task, format, options) for task in tasks]
+
+
+#: Dask tasks hold several inputs each, so the scheduler's per-task cost (milliseconds) is
+#: paid per group; groups are small enough to give every worker thread this many.
+DASK_GROUPS_PER_THREAD = 8
+DASK_MAX_GROUP = 32
+
+
+def _groups(items: list, threads: int) -> list[list]:
+    """``items`` in consecutive groups, about DASK_GROUPS_PER_THREAD per worker thread."""
+    size = int(min(max(len(items) // max(DASK_GROUPS_PER_THREAD * threads, 1), 1), DASK_MAX_GROUP))
+    return [items[k: k + size] for k in range(0, len(items), size)]
+
+
 def _limit_threads() -> None:
     """One BLAS thread per worker process: the pool already uses every core."""
     if "threads" not in _CACHE:
@@ -449,17 +466,19 @@ def _run_dask(address: str):
                                  parameter="scheduler") from None
         batch_id = uuid.uuid4().hex  # task keys unique to this batch on a shared scheduler
         with client:
-            futures = {client.submit(run_task, task, format, options, pure=False,
-                                     key=f"lipmotion-batch-{batch_id}-{i}"): i
-                       for i, task in items}
+            threads = max(sum(client.nthreads().values()), 1)
+            groups = _groups(list(items), threads)
+            futures = {client.submit(run_tasks, [task for _, task in group], format, options,
+                                     pure=False, key=f"lipmotion-batch-{batch_id}-{k}"): group
+                       for k, group in enumerate(groups)}
             for future in as_completed(futures):
-                i = futures[future]
+                group = futures[future]
                 try:
-                    yield i, future.result()
-                except Exception as exc:  # e.g. KilledWorker: the task killed every worker
-                    task = dict(items)[i]
-                    yield i, TaskResult(task.input, task.output, "failed", 0.0,
-                                        f"{type(exc).__name__}: {exc}")
+                    results = future.result()
+                except Exception as exc:  # e.g. KilledWorker: the group killed every worker
+                    results = [TaskResult(task.input, task.output, "failed", 0.0,
+                                          f"{type(exc).__name__}: {exc}") for _, task in group]
+                yield from ((i, result) for (i, _), result in zip(group, results, strict=True))
     return run
 
 

@@ -235,3 +235,15 @@ def test_dask_groups_cover_every_input_once_in_order():
     assert [i for g in groups for i in g] == items
     assert max(map(len, groups)) == DASK_MAX_GROUP and len(groups) >= 16
     assert [len(g) for g in _groups(items[:10], threads=2)] == [1] * 10  # a small batch: one each
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
+def test_a_dask_nannys_malloc_setting_is_undone_in_the_worker():
+    """A nanny starts workers with MALLOC_TRIM_THRESHOLD_=65536 (glibc's dynamic mmap threshold
+    off: the tasks ran 1.7x as long); the batch task sets glibc's thresholds back."""
+    code = "from lipmotion.jobs import _restore_malloc; print(_restore_malloc())"
+    env = {k: v for k, v in os.environ.items() if k != "MALLOC_TRIM_THRESHOLD_"}
+    for extra, expected in (({}, "False"), ({"MALLOC_TRIM_THRESHOLD_": "65536"}, "True")):
+        out = subprocess.run([sys.executable, "-c", code], env={**env, **extra},
+                             capture_output=True, text=True, timeout=60)
+        assert out.returncode == 0 and out.stdout.strip() == expected, out.stderr

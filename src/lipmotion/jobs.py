@@ -23,9 +23,11 @@ tasks rerun elsewhere by Dask.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import glob
 import json
 import os
+import sys
 import time
 import uuid
 from collections.abc import Iterable, Iterator
@@ -249,11 +251,35 @@ def _groups(items: list, threads: int) -> list[list]:
     return [items[k: k + size] for k in range(0, len(items), size)]
 
 
+#: glibc's mallopt parameters, and the thresholds its dynamic rule reaches on 64-bit Linux.
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+_DYNAMIC_MMAP_MAX, _DYNAMIC_TRIM_MAX = 32 * 2**20, 64 * 2**20
+
+
+def _restore_malloc() -> bool:
+    """Undo the malloc setting a Dask nanny starts its workers with (once per process).
+
+    The nanny sets ``MALLOC_TRIM_THRESHOLD_=65536``, which also turns glibc's dynamic mmap
+    threshold off: every numpy temporary over 128 kB is then a fresh mmap, and a batch task
+    ran 1.7 times as long (27 against 16 ms a file). The thresholds go back to where glibc's
+    own rule takes them. True when they were changed.
+    """
+    if not os.environ.get("MALLOC_TRIM_THRESHOLD_") or not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+    except OSError:  # not glibc
+        return False
+    return bool(libc.mallopt(_M_MMAP_THRESHOLD, _DYNAMIC_MMAP_MAX)
+                and libc.mallopt(_M_TRIM_THRESHOLD, _DYNAMIC_TRIM_MAX))
+
+
 def _limit_threads() -> None:
     """One BLAS thread per worker process: the pool already uses every core."""
     if "threads" not in _CACHE:
         from threadpoolctl import threadpool_limits
 
+        _restore_malloc()
         _CACHE["threads"] = threadpool_limits(1)
 
 

@@ -28,7 +28,7 @@ from lipmotion.controls import N_MUSCLES, ControlTrack, frame_times
 from lipmotion.face.life import life_track
 from lipmotion.render.gl import Renderer
 from lipmotion.render.options import RenderOptions
-from lipmotion.render.video import deformed_chunks, render_track, write_video
+from lipmotion.render.video import DEFAULT_CHUNK, deformed_chunks, render_track, write_video
 
 TARGET_S = 20.0
 
@@ -115,8 +115,9 @@ def run(argv=None) -> int:
     print(f"deform only:   {k / dt:8.0f} frames/s")
     verts = np.concatenate(list(deformed_chunks(face.rig, sub)))
     with Renderer(face.mesh, face.landmarks, size, opts, probe_vertices=verts[::30]) as r:
-        dt = best_of(lambda: [r.normals(verts[i:i + 64]) for i in range(0, k, 64)])
-        print(f"normals only:  {k / dt:8.0f} frames/s  (batched per 64 frames)")
+        c = DEFAULT_CHUNK
+        dt = best_of(lambda: [r.normals(verts[i:i + c]) for i in range(0, k, c)])
+        print(f"normals only:  {k / dt:8.0f} frames/s  (batched per {c} frames)")
         out = np.empty((h, w, 3), np.uint8)
         normals = r.normals(verts)
 

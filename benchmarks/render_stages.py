@@ -31,7 +31,7 @@ from lipmotion.controls import ControlTrack, frame_times
 from lipmotion.face.life import LifeApplier, life_track
 from lipmotion.render.gl import Renderer
 from lipmotion.render.options import RenderOptions
-from lipmotion.render.video import deformed_chunks
+from lipmotion.render.video import DEFAULT_CHUNK, deformed_chunks
 
 
 def main(argv=None) -> int:
@@ -53,7 +53,8 @@ def main(argv=None) -> int:
     frames_track = track.at(times)
     sub = ControlTrack(times, frames_track.contractions, frames_track.jaw_angle, track.duration)
     life = life_track(track, seed=0)
-    verts = np.concatenate(list(deformed_chunks(face.rig, sub, 64, life.at(times), face, rotate=False)))
+    verts = np.concatenate(list(deformed_chunks(face.rig, sub, DEFAULT_CHUNK, life.at(times), face,
+                                                rotate=False)))
     models = LifeApplier(face).model_matrices(life.at(times))
     cull = {"auto": None, "yes": True, "no": False}[args.cull]
     options = RenderOptions(antialias=args.antialias, cull_back_faces=cull)

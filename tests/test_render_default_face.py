@@ -201,9 +201,9 @@ def test_stl_round_trip_keeps_the_landmarks_and_the_lips(tmp_path):
 def test_deformation_chunks_fit_a_memory_budget():
     from lipmotion.render.video import chunk_frames
 
-    assert chunk_frames(25_000) == 64
-    assert chunk_frames(5_000_000) == 2
-    assert chunk_frames(50_000_000) == 1
+    assert chunk_frames(25_000) == 16
+    assert chunk_frames(200_000) == 2
+    assert chunk_frames(5_000_000) == chunk_frames(50_000_000) == 1
 
 
 def test_procedural_head_still_drives(tmp_path):

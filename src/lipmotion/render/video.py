@@ -362,17 +362,25 @@ def _unpack_face(face):
         raise LipmotionError("render_track needs a Face or a (mesh, landmarks, rig) tuple") from None
 
 
-#: Memory the deformed frames of one chunk may take (vertices, normals and a copy), bytes.
-DEFORM_MEMORY_BUDGET = 500_000_000
+#: Frames deformed and drawn as one chunk (one BLAS product, one batch of normals): 16 renders
+#: as fast as 64 and halves the peak (60 s on the ICT head: 278 against 540 MB).
+DEFAULT_CHUNK = 16
+#: Memory one chunk may take, bytes; a frame of a chunk costs about BYTES_PER_VERTEX_FRAME
+#: bytes a vertex (positions, normals and their face-level temporaries; measured on the ICT
+#: head, 5.5 MB a frame for 24,419 vertices), so a mesh of millions of vertices goes a frame
+#: at a time.
+DEFORM_MEMORY_BUDGET = 100_000_000
+BYTES_PER_VERTEX_FRAME = 230
 
 
-def chunk_frames(n_vertices: int, chunk: int = 64, budget: int = DEFORM_MEMORY_BUDGET) -> int:
+def chunk_frames(n_vertices: int, chunk: int = DEFAULT_CHUNK,
+                 budget: int = DEFORM_MEMORY_BUDGET) -> int:
     """Frames to deform at once: at most ``chunk``, within ``budget`` bytes whatever V is."""
-    per_frame = max(int(n_vertices), 1) * 3 * 4 * 3  # float32 positions, normals, a temporary
+    per_frame = max(int(n_vertices), 1) * BYTES_PER_VERTEX_FRAME
     return int(max(1, min(int(chunk), budget // per_frame)))
 
 
-def deformed_chunks(rig, track: ControlTrack, chunk: int = 64, life=None,
+def deformed_chunks(rig, track: ControlTrack, chunk: int = DEFAULT_CHUNK, life=None,
                     face=None, rotate: bool = True) -> Iterator[np.ndarray]:
     """Deform the face frame by frame in chunks: yields vertices [T<=chunk, V, 3] float32.
 
@@ -424,7 +432,7 @@ def render_track(
     size: tuple[int, int] = (640, 480),
     audio_path: str | os.PathLike | None = None,
     quiet: bool = False,
-    chunk: int = 64,
+    chunk: int = DEFAULT_CHUNK,
     crf: int = DEFAULT_CRF,
     preset: str = DEFAULT_PRESET,
     life=None,
@@ -452,8 +460,8 @@ def render_track(
     quiet : bool
         No progress bar (there is one only when stderr is a terminal).
     chunk : int
-        Frames deformed at once, at most (bounds memory: chunk * V * 12 bytes; fewer
-        when that would pass :data:`DEFORM_MEMORY_BUDGET`, :func:`chunk_frames`).
+        Frames deformed at once, at most (fewer when they would take more than
+        :data:`DEFORM_MEMORY_BUDGET`, :func:`chunk_frames`).
     crf, preset : int, str
         x264 quality and speed (see :func:`write_video`).
     life : LifeTrack, optional

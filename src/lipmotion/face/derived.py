@@ -47,7 +47,10 @@ def _shipped() -> dict[str, np.ndarray]:
     if not path.is_file():
         return {}
     with resources.as_file(path) as p, np.load(p, allow_pickle=False) as data:
-        return {k: data[k] for k in data.files}
+        table = {k: data[k] for k in data.files}
+    for array in table.values():  # shared by every caller: nobody may write into them
+        array.setflags(write=False)
+    return table
 
 
 def cached(kind: str, inputs: tuple, compute: Callable[[], np.ndarray | tuple[np.ndarray, ...]]):

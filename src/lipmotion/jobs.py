@@ -235,7 +235,10 @@ def run_task(task: Task, format: str, options: dict) -> TaskResult:
 
 
 def run_tasks(tasks: list[Task], format: str, options: dict) -> list[TaskResult]:
-    """:func:`run_task` for each of ``tasks`` in turn (one Dask task for several inputs)."""
+    """:func:`run_task` for each of ``tasks`` in turn (one Dask task for several inputs), in a
+    worker whose nanny's malloc setting is undone first (:func:`_restore_malloc`)."""
+    if "malloc" not in _CACHE:
+        _CACHE["malloc"] = _restore_malloc()
     return [run_task(task, format, options) for task in tasks]
 
 
@@ -257,7 +260,7 @@ _DYNAMIC_MMAP_MAX, _DYNAMIC_TRIM_MAX = 32 * 2**20, 64 * 2**20
 
 
 def _restore_malloc() -> bool:
-    """Undo the malloc setting a Dask nanny starts its workers with (once per process).
+    """Undo the malloc setting a Dask nanny starts its workers with (in Dask workers only).
 
     The nanny sets ``MALLOC_TRIM_THRESHOLD_=65536``, which also turns glibc's dynamic mmap
     threshold off: every numpy temporary over 128 kB is then a fresh mmap, and a batch task
@@ -279,7 +282,6 @@ def _limit_threads() -> None:
     if "threads" not in _CACHE:
         from threadpoolctl import threadpool_limits
 
-        _restore_malloc()
         _CACHE["threads"] = threadpool_limits(1)
 
 

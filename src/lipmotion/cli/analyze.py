@@ -17,11 +17,9 @@ from .common import (
     add_face_options,
     add_mapping_options,
     add_transcript_options,
-    face_of,
     fps_option,
-    mapping_of,
+    lipsync_of,
     report_alignment,
-    transcript_of,
 )
 
 
@@ -56,8 +54,6 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     from .. import export
     from ..controls import frame_times
-    from ..io import require_file
-    from ..pipeline import lipsync
 
     fps = fps_option(args.fps)
     name = args.format or export.format_for_path(args.output)
@@ -67,11 +63,7 @@ def run(args: argparse.Namespace) -> int:
         if "extended_shapes" not in writer.option_names():
             raise LipmotionError(f"--extended-shapes applies to the Rhubarb formats, not {name}")
         options["extended_shapes"] = args.extended_shapes
-    require_file(args.input, "audio file")  # a missing input fails before the face is loaded
-    profile, model = mapping_of(args)
-    result = lipsync(args.input, profile=profile, mode=args.mode, model=model, face=face_of(args),
-                     transcript=transcript_of(args), language=args.language,
-                     life=writer.carries_life and not args.still, seed=args.seed)
+    result = lipsync_of(args, life=writer.carries_life and not args.still)
     writer.with_options(**options).write(result, args.output)
     # the frame count for the formats with a frame grid (cue formats have none)
     frames = f"{frame_times(result.duration, fps).size} frames at {fps:g} frames/s, " if "fps" in options else ""

@@ -84,6 +84,20 @@ def face_of(args: argparse.Namespace):
     return load_face(args.mesh, args.landmarks, getattr(args, "rig", None))
 
 
+def lipsync_of(args: argparse.Namespace, life: bool):
+    """:func:`lipmotion.pipeline.lipsync` of ``args.input`` with the options: the input checked
+    before the face is loaded, the profile, model and face read once; ``life``: blinks and head
+    motion seeded by --seed."""
+    from ..io import require_file
+    from ..pipeline import lipsync
+
+    require_file(args.input, "audio file")
+    profile, model = mapping_of(args)
+    return lipsync(args.input, profile=profile, mode=args.mode, model=model, face=face_of(args),
+                   transcript=transcript_of(args), language=args.language, life=life,
+                   seed=args.seed)
+
+
 def fps_option(value, maximum: float = MAX_FPS) -> float:
     """--fps, checked by :func:`lipmotion.controls.check_fps`; the error names the flag."""
     try:

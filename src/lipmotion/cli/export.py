@@ -10,11 +10,9 @@ from .common import (
     add_face_options,
     add_mapping_options,
     add_transcript_options,
-    face_of,
     fps_option,
-    mapping_of,
+    lipsync_of,
     report_alignment,
-    transcript_of,
 )
 
 
@@ -40,22 +38,18 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..controls import frame_times
     from ..export import export
-    from ..io import is_stream, require_file
-    from ..pipeline import lipsync
+    from ..io import is_stream
 
     if not is_stream(args.output) and not str(args.output).lower().endswith(".glb"):
         raise LipmotionError(f"{args.output}: the glTF export writes binary glTF; name it .glb")
     fps = fps_option(args.fps)
-    require_file(args.input, "audio file")  # a missing input fails before the face is loaded
-    profile, model = mapping_of(args)
-    result = lipsync(args.input, profile=profile, mode=args.mode, model=model, face=face_of(args),
-                     transcript=transcript_of(args), language=args.language,
-                     life=not args.still, seed=args.seed)
+    result = lipsync_of(args, life=not args.still)
     export(result, args.output, format="gltf", fps=fps)
     face = result.face
     n_targets = 13 + (len(face.shapes) if result.life is not None else 0)
-    n_keys = result.track.resample(fps).n_frames
+    n_keys = frame_times(result.duration, fps).size  # the exporter's key grid
     print(f"{args.output}: {face.mesh.n_vertices} vertices, {n_targets} morph targets, "
           f"{n_keys} keys over {result.duration:.2f} s")
     report_alignment(result.alignment)

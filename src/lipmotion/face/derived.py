@@ -82,12 +82,13 @@ def cached(kind: str, inputs: tuple, compute: Callable[[], np.ndarray | tuple[np
 @contextlib.contextmanager
 def recording() -> Iterator[dict[str, np.ndarray]]:
     """Compute everything afresh and collect the results (for ``tools/make_ict_head.py``)."""
-    global _recording, _bypass
-    _recording, _bypass = {}, True
+    global _recording
+    _recording = {}
     try:
-        yield _recording
+        with computed():
+            yield _recording
     finally:
-        _recording, _bypass = None, False
+        _recording = None
 
 
 @contextlib.contextmanager

@@ -39,12 +39,16 @@ from ..mapping.articulation import control_targets
 from ..mapping.dynamics import DynamicsParams, MuscleDynamics
 from ..mapping.mapper import anticipation_frames
 from .align import (
+    PIECES_ABOVE_S,
     PS_RATE,
     Alignment,
     PocketsphinxAligner,
+    align_in_pieces,
     close_gaps,
     dtw_align,
     loudness,
+    plan_pieces,
+    word_anchors,
     words_of,
 )
 from .coarticulation import articulate
@@ -111,6 +115,8 @@ class TranscriptAlignment:
     weight : ndarray (T,)
         Per track frame, 1 where the transcript drives the mouth, 0 where the audio-only
         mapping does (ramps between).
+    pieces : int
+        Pieces the recording was aligned in (1: whole; pocketsphinx cuts long ones in pauses).
     """
 
     method: str
@@ -121,6 +127,7 @@ class TranscriptAlignment:
     labels: str
     fallback: tuple
     weight: np.ndarray
+    pieces: int = 1
 
     @property
     def coverage(self) -> float:
@@ -132,7 +139,8 @@ class TranscriptAlignment:
         unk = f", {len(self.unknown_words)} spelt by espeak-ng" if self.unknown_words else ""
         fb = (f"; audio-only at {format_regions(self.fallback)}" if self.fallback else "")
         words = f"{self.words} word{'s' if self.words != 1 else ''}"
-        return (f"transcript: {words} ({self.language}{unk}) aligned by {self.method}, "
+        pieces = f" in {self.pieces} pieces" if self.pieces > 1 else ""
+        return (f"transcript: {words} ({self.language}{unk}) aligned by {self.method}{pieces}, "
                 f"{100 * self.coverage:.0f} % of the frames{fb}")
 
 
@@ -277,6 +285,22 @@ def _pocketsphinx() -> PocketsphinxAligner:
     return _ALIGNER
 
 
+def _align_english(aligner: PocketsphinxAligner, samples16: np.ndarray, features,
+                   speaking: np.ndarray, text: str) -> Alignment | None:
+    """pocketsphinx on the whole recording, or past :data:`~.align.PIECES_ABOVE_S` in pieces
+    cut in its pauses, each with the words that espeak-ng's speech, matched to the recording
+    by DTW, puts there (:func:`~.align.word_anchors`, :func:`~.align.plan_pieces`)."""
+    words = words_of(text)
+    if samples16.size / PS_RATE > PIECES_ABOVE_S:
+        anchors = word_anchors(features, speaking, text, "en-us")
+        pieces = plan_pieces(speaking, anchors) if anchors is not None else []
+        if len(pieces) > 1:
+            got = align_in_pieces(aligner, samples16, words, pieces)
+            if got is not None:
+                return got
+    return aligner.align(samples16, words)
+
+
 def align_transcript(source, features, speaking: np.ndarray, text: str, language: str) -> Alignment:
     """Align ``text`` to the recording (pocketsphinx for US English, else DTW).
 
@@ -300,7 +324,7 @@ def align_transcript(source, features, speaking: np.ndarray, text: str, language
             # dither: pocketsphinx's front end fails on digital silence
             x = np.asarray(x, np.float32) + np.random.default_rng(0).standard_normal(
                 len(x)).astype(np.float32) * 3e-5
-            got = aligner.align(x, words_of(text))
+            got = _align_english(aligner, x, features, speaking, text)
     if got is None:
         got = dtw_align(features, speaking, text, language)
     if got is None:
@@ -366,7 +390,7 @@ def transcript_track(source, features, audio_track: ControlTrack, transcript, la
     out = ControlTrack(times, c, jaw, audio_track.duration)
     regions = tuple((float(times[i]), float(times[j - 1]) + 1.0 / fr) for i, j in poor)
     info = TranscriptAlignment(got.method, language, len(words_of(text)), got.unknown_words,
-                               got.phones, got.labels, regions, w)
+                               got.phones, got.labels, regions, w, got.pieces)
     if regions:
         warnings.warn(LipmotionWarning(
             f"the transcript did not fit the speech at {format_regions(regions)}; the audio-only "

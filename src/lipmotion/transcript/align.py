@@ -70,6 +70,8 @@ class Alignment:
         nearest synthetic frame in the band); 0 in pauses.
     unknown_words : tuple of str
         Words the dictionary lacked (pocketsphinx: spelt by espeak-ng).
+    pieces : int
+        Pieces the recording was aligned in (:func:`align_in_pieces`; 1: whole).
     """
 
     phones: list
@@ -77,11 +79,20 @@ class Alignment:
     method: str
     frame_cost: np.ndarray
     unknown_words: tuple = ()
+    pieces: int = 1
+
+
+_WORD = re.compile(r"[^\W_]+(?:'[^\W_]+)*")
+
+
+def word_spans(text: str) -> list[tuple[int, int]]:
+    """Where each word of :func:`words_of` is in ``text``: (first character, last + 1)."""
+    return [m.span() for m in _WORD.finditer(text)]
 
 
 def words_of(text: str) -> list[str]:
     """The transcript's words, lower case (letters, digits, apostrophes; everything else splits)."""
-    return re.findall(r"[^\W_]+(?:'[^\W_]+)*", text.lower())
+    return [m.group().lower() for m in _WORD.finditer(text)]
 
 
 def _strip(label: str) -> str:
@@ -137,24 +148,51 @@ class PocketsphinxAligner:
             ids.append(self._added[w])
         return ids, unknown
 
+    @staticmethod
+    def _pcm(samples16: np.ndarray) -> bytes:
+        return (np.clip(samples16, -1, 1) * 32767).astype("<i2").tobytes()
+
+    def _decode(self, pcm: bytes) -> None:
+        d = self.decoder
+        d.start_utt()
+        d.process_raw(pcm, full_utt=True)
+        d.end_utt()
+
     def segments(self, samples16: np.ndarray, ids: list[str]) -> list[tuple[int, int, str, int]] | None:
         """pocketsphinx's phone segments of the dictionary entries ``ids`` in ``samples16``
         (float32 mono at 16,000 Hz): (start frame, frames, its phone name, its acoustic score),
         two passes (words, then phones within them); None if it fails."""
-        pcm = (np.clip(samples16, -1, 1) * 32767).astype("<i2").tobytes()
+        pcm = self._pcm(samples16)
         d = self.decoder
         try:
             d.set_align_text(" ".join(ids))
-            d.start_utt()
-            d.process_raw(pcm, full_utt=True)
-            d.end_utt()
+            self._decode(pcm)
             d.set_alignment()
-            d.start_utt()
-            d.process_raw(pcm, full_utt=True)
-            d.end_utt()
+            self._decode(pcm)
             return [(p.start, p.duration, p.name, p.score) for w in d.get_alignment() for p in w]
         except RuntimeError:
             return None
+
+    def words_in(self, samples16: np.ndarray, ids: list[str], fixed: int) -> int | None:
+        """How many of the dictionary entries ``ids`` ``samples16`` holds, at least ``fixed``
+        (the first ``fixed`` must be there, the rest may end early): pocketsphinx's search of a
+        grammar of ``ids`` in order whose end follows any of the last ``len(ids) - fixed``
+        words. None if no such end is reached."""
+        n = len(ids)
+        final = n + 1
+        arcs = [(i, i + 1, 1.0 if i < fixed else OPEN_WORD_PROB, w) for i, w in enumerate(ids)]
+        arcs += [(i, final, 1.0) for i in range(min(fixed, n), n + 1)]
+        d = self.decoder
+        try:
+            d.set_fsg("piece", d.create_fsg("piece", 0, final, arcs))
+            d.activate_search("piece")
+            self._decode(self._pcm(samples16))
+            hyp = d.hyp()
+        except RuntimeError:
+            return None
+        if hyp is None:
+            return None
+        return sum(1 for seg in d.seg() if not seg.word.startswith(("<", "[", "+", "(NULL)")))
 
     def align(self, samples16: np.ndarray, words: list[str]) -> Alignment | None:
         """Align ``words`` to ``samples16`` (float32 mono at 16,000 Hz); None if it fails."""
@@ -187,7 +225,7 @@ class PocketsphinxAligner:
 def _shifted(acc: np.ndarray, lo: np.ndarray, row: int, cols: np.ndarray, dj: int) -> np.ndarray:
     """acc[row, col - dj] for each col of ``cols`` (inf outside row's band)."""
     width = acc.shape[1]
-    out = np.full(width, np.inf)
+    out = np.full(width, np.inf, acc.dtype)
     if row < 0:
         return out
     k = cols - dj - lo[row]
@@ -196,28 +234,31 @@ def _shifted(acc: np.ndarray, lo: np.ndarray, row: int, cols: np.ndarray, dj: in
     return out
 
 
-def dtw_path(x: np.ndarray, y: np.ndarray, band: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+def dtw_path(x: np.ndarray, y: np.ndarray, band: int | None = None,
+             centre: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Dynamic time warping of sequences ``x`` (N, d) and ``y`` (M, d), Euclidean frame cost.
 
     Steps (1, 1), (1, 2) and (2, 1) (local slopes 1/2..2, so each row depends only on the two
-    rows before it), within ``band`` columns of the straight line from (0, 0) to
-    (N - 1, M - 1) (default: all of them, up to 2000). Returns, per row i, the matched column
-    ``j[i]`` (rows skipped by a (2, 1) step take their neighbour's column), the frame cost
-    there, and the row's smallest frame cost within the band (what the row would cost matched
-    freely, in any order).
+    rows before it), within ``band`` columns of ``centre`` (N,), the column each row is
+    expected near (default: the straight line from (0, 0) to (N - 1, M - 1); ``band`` default:
+    all columns, up to 2000). Returns, per row i, the matched column ``j[i]`` (rows skipped by
+    a (2, 1) step take their neighbour's column), the frame cost there, and the row's smallest
+    frame cost within the band (what the row would cost matched freely, in any order).
+    Memory: N x (2 band + 1) x 9 bytes.
     """
     n, m = len(x), len(y)
     if n == 0 or m == 0:
         return np.zeros(n, int), np.zeros(n), np.zeros(n)
     band = min(m, 2000) if band is None else int(band)
     band = max(band, 8)
-    centre = np.round(np.arange(n) * ((m - 1) / max(n - 1, 1))).astype(int)
-    lo = np.clip(centre - band, 0, m)
+    if centre is None:
+        centre = np.round(np.arange(n) * ((m - 1) / max(n - 1, 1))).astype(int)
+    lo = np.clip(np.asarray(centre, int) - band, 0, m)
     width = 2 * band + 1
-    inf = np.inf
-    acc = np.full((n, width), inf)
+    inf = np.float32(np.inf)
+    acc = np.full((n, width), inf, np.float32)
     step = np.zeros((n, width), np.int8)  # 0: (1,1), 1: (1,2), 2: (2,1)
-    local = np.full((n, width), inf)
+    local = np.full((n, width), inf, np.float32)
     yy = np.sum(y * y, axis=1)
     for i in range(n):
         cols = lo[i] + np.arange(width)
@@ -256,7 +297,34 @@ def dtw_path(x: np.ndarray, y: np.ndarray, band: int | None = None) -> tuple[np.
             j[i - 1], cost[i - 1] = col, local[i - 1, col - lo[i - 1]] if 0 <= col - lo[i - 1] < width else 0.0
             i, col = i - 2, col - 1
         col = max(col, 0)
-    return j, cost, local.min(axis=1)
+    return j, cost.astype(np.float64), local.min(axis=1).astype(np.float64)
+
+
+#: Above this many cells (rows x band width) :func:`warp` solves the DTW coarse to fine.
+DTW_MAX_CELLS = 3_000_000
+#: Coarse-to-fine: frames averaged per coarse frame, and the band (fine frames) around the
+#: coarse path within which the fine path is sought.
+DTW_COARSE = 4
+DTW_REFINE_BAND = 100
+
+
+def _blocks(a: np.ndarray, k: int) -> np.ndarray:
+    n = -(-len(a) // k) * k
+    padded = np.concatenate([a, np.repeat(a[-1:], n - len(a), axis=0)])
+    return padded.reshape(-1, k, a.shape[1]).mean(axis=1)
+
+
+def warp(x: np.ndarray, y: np.ndarray, band: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`dtw_path` in bounded memory: where N x (2 band + 1) exceeds
+    :data:`DTW_MAX_CELLS`, the path of the sequences averaged over :data:`DTW_COARSE` frames
+    (recursively) is followed within :data:`DTW_REFINE_BAND` frames (as FastDTW does)."""
+    n, m = len(x), len(y)
+    if n * (2 * band + 1) <= DTW_MAX_CELLS or min(n, m) < 8 * DTW_COARSE:
+        return dtw_path(x, y, band)
+    k = DTW_COARSE
+    jc, _, _ = warp(_blocks(x, k), _blocks(y, k), max(band // k, 8))
+    centre = np.clip(jc[np.arange(n) // k] * k + k // 2, 0, m - 1)
+    return dtw_path(x, y, min(DTW_REFINE_BAND, band), centre=centre)
 
 
 #: Silent gaps shorter than this inside speech stay in the DTW, seconds. 0: every frame without
@@ -321,15 +389,60 @@ def loudness(features, model=None, profile=None) -> np.ndarray:
 
 
 def _synth(text: str, language: str, rate_wpm: int):
-
-    x, rate, phones = Espeak().synthesize(text, language, rate_wpm)
+    """espeak-ng's speech of ``text``: its features, phones, the phone of each frame (-1 in
+    pauses) and the frame where each word of :func:`words_of` starts (-1: no event for it)."""
+    x, rate, phones, starts = Espeak().synthesize_words(text, language, rate_wpm)
     a = Audio(resample(x, rate, ANALYSIS_RATE), ANALYSIS_RATE)
     f = analyze(a)
     frame_phone = np.full(f.n_frames, -1)
     for k, (s, e, lab) in enumerate(phones):
         if lab != "sil":
             frame_phone[(f.times >= s) & (f.times < e)] = k
-    return f, phones, frame_phone
+    spans = word_spans(text)
+    word_frame = np.full(len(spans), -1)
+    ends = np.array([e for _, e in spans])
+    for t, char in starts:
+        w = int(np.searchsorted(ends, char, side="right"))
+        if w < len(spans) and spans[w][0] <= char and word_frame[w] < 0:
+            word_frame[w] = min(int(round(t * FRAME_RATE)), f.n_frames - 1)
+    return f, phones, frame_phone, word_frame
+
+
+def _match(features, speech: np.ndarray, text: str, language: str, model=None,
+           coarse: bool = False):
+    """DTW of the recording's ``speech`` frames to those of espeak-ng saying ``text``.
+
+    espeak-ng speaks at 175 words/min, then again at the rate that makes its speech as long
+    as the recording's (:data:`DTW_RATE_TOLERANCE`). ``coarse``: match frames averaged over
+    :data:`DTW_COARSE` (a path good to about 40 ms, for anchors). Returns, per speech frame,
+    the matched synthetic speech frame, its cost and the band's least cost; the synthesis's
+    phones, the phone of each of its frames, its speech frames and the frame where each word
+    starts (:func:`_synth`); None without speech on either side.
+    """
+    if speech.sum() < 3:
+        return None
+    x = _dtw_inputs(features, speech, model)
+    rate = 175
+    for attempt in range(2):
+        f, phones, frame_phone, word_frame = _synth(text, language, rate)
+        syn = frame_phone >= 0
+        if syn.sum() < 3:
+            return None
+        ratio = syn.sum() / speech.sum()  # > 1: the synthesis is slower than the speaker
+        if attempt == 0 and not DTW_RATE_TOLERANCE[0] < ratio < DTW_RATE_TOLERANCE[1]:
+            rate = int(np.clip(round(rate * ratio), *DTW_RATE_RANGE))
+            continue
+        break
+    y = _dtw_inputs(f, syn, model)
+    band = int(min(max(100, 0.15 * len(y)), 1500))
+    if coarse and min(len(x), len(y)) >= 8 * DTW_COARSE:
+        k = DTW_COARSE
+        jc, _, _ = warp(_blocks(x, k), _blocks(y, k), max(band // k, 8))
+        j = np.minimum(jc[np.arange(len(x)) // k] * k + k // 2, len(y) - 1)
+        cost = free = np.zeros(len(x))
+    else:
+        j, cost, free = warp(x, y, band)
+    return j, cost, free, phones, frame_phone, syn, word_frame
 
 
 def dtw_align(features, speaking: np.ndarray, text: str, language: str,
@@ -355,23 +468,10 @@ def dtw_align(features, speaking: np.ndarray, text: str, language: str,
         None when the recording has no speech or espeak-ng says nothing for the text.
     """
     speech = close_gaps(np.asarray(speaking, bool), int(round(DTW_GAP_S * FRAME_RATE)))
-    if speech.sum() < 3:
+    got = _match(features, speech, text, language, model)
+    if got is None:
         return None
-    x = _dtw_inputs(features, speech, model)
-    rate = 175
-    for attempt in range(2):
-        f, phones, frame_phone = _synth(text, language, rate)
-        syn = frame_phone >= 0
-        if syn.sum() < 3:
-            return None
-        ratio = syn.sum() / speech.sum()  # > 1: the synthesis is slower than the speaker
-        if attempt == 0 and not DTW_RATE_TOLERANCE[0] < ratio < DTW_RATE_TOLERANCE[1]:
-            rate = int(np.clip(round(rate * ratio), *DTW_RATE_RANGE))
-            continue
-        break
-    y = _dtw_inputs(f, syn, model)
-    band = int(min(max(100, 0.15 * len(y)), 1500))
-    j, cost, free = dtw_path(x, y, band)
+    j, cost, free, phones, frame_phone, syn, _ = got
     phone_of = frame_phone[syn][j]
     n = features.n_frames
     times = np.asarray(features.times)
@@ -395,3 +495,168 @@ def dtw_align(features, speaking: np.ndarray, text: str, language: str,
             out.append((start, max(end, start + hop * 0.5), lab))
         k = e + 1
     return Alignment(out, "espeak", "dtw", frame_cost)
+
+
+#: pocketsphinx aligns a recording longer than this in pieces, seconds: in one piece its
+#: search loses the words of long recordings and its cepstral mean mixes speakers.
+PIECES_ABOVE_S = 15.0
+#: Pieces are cut in the middle of pauses at least this long, seconds...
+CUT_PAUSE_S = 0.25
+#: ... once the piece is this long, seconds; past :data:`LONG_PIECE_S`, pauses of
+#: :data:`SHORT_CUT_PAUSE_S` do.
+MIN_PIECE_S = 1.5
+LONG_PIECE_S = 20.0
+SHORT_CUT_PAUSE_S = 0.1
+
+
+#: Anchors: each pause of at least ANCHOR_PAUSE_S (either side) stands in the DTW as
+#: ANCHOR_PAUSE_FRAMES frames of silence, weighted ANCHOR_PAUSE_WEIGHT against the speech
+#: features, so that the transcript's sentence ends meet the recording's pauses.
+ANCHOR_PAUSE_S = 0.1
+ANCHOR_PAUSE_FRAMES = 8
+ANCHOR_PAUSE_WEIGHT = 3.0
+
+
+def _with_pauses(feats: np.ndarray, speech: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Speech frames' features (rows of ``feats``, one per True of ``speech``) with each pause
+    between them as :data:`ANCHOR_PAUSE_FRAMES` silence frames; and, per row, its frame (a
+    pause's row: the first frame after it)."""
+    idx = np.flatnonzero(speech)
+    d = feats.shape[1]
+    rows, frames = [], []
+    gap = np.flatnonzero(np.diff(idx) > int(round(ANCHOR_PAUSE_S * FRAME_RATE)))
+    cuts = np.concatenate([[0], gap + 1, [idx.size]])
+    sil = np.zeros((ANCHOR_PAUSE_FRAMES, d + 1))
+    sil[:, -1] = ANCHOR_PAUSE_WEIGHT
+    for k in range(cuts.size - 1):
+        a, b = cuts[k], cuts[k + 1]
+        if k:
+            rows.append(sil)
+            frames.append(np.full(ANCHOR_PAUSE_FRAMES, idx[a]))
+        rows.append(np.hstack([feats[a:b], np.zeros((b - a, 1))]))
+        frames.append(idx[a:b])
+    return np.vstack(rows), np.concatenate(frames)
+
+
+def word_anchors(features, speaking: np.ndarray, text: str, language: str = "en-us",
+                 model=None) -> np.ndarray | None:
+    """The recording frame where each word of ``text`` (:func:`words_of`) starts, from a coarse
+    DTW (frames averaged over :data:`DTW_COARSE`) of espeak-ng's speech to the recording's,
+    pauses included (:func:`_with_pauses`): non-decreasing, always on a frame with sound. A
+    word espeak-ng gives no start takes the one before it. None without speech."""
+    speech = np.asarray(speaking, bool)
+    if speech.sum() < 8 * DTW_COARSE:
+        return None
+    x = _dtw_inputs(features, speech, model)
+    rate = 175
+    for attempt in range(2):
+        f, _, frame_phone, word_frame = _synth(text, language, rate)
+        syn = frame_phone >= 0
+        if syn.sum() < 8 * DTW_COARSE:
+            return None
+        ratio = syn.sum() / speech.sum()
+        if attempt == 0 and not DTW_RATE_TOLERANCE[0] < ratio < DTW_RATE_TOLERANCE[1]:
+            rate = int(np.clip(round(rate * ratio), *DTW_RATE_RANGE))
+            continue
+        break
+    if word_frame.size == 0:
+        return np.zeros(0, int)
+    y = _dtw_inputs(f, syn, model)
+    xs, x_frame = _with_pauses(x, speech)
+    ys, y_frame = _with_pauses(y, syn)
+    k = DTW_COARSE
+    band = int(min(max(100, 0.15 * len(ys)), 1500)) // k
+    jc, _, _ = warp(_blocks(xs, k), _blocks(ys, k), max(band, 8))
+    jc = np.maximum.accumulate(jc)
+    known = np.maximum.accumulate(np.where(word_frame >= 0, word_frame, 0))
+    q = np.searchsorted(y_frame, known) // k  # the coarse synthetic row where each word starts
+    rows = np.minimum(np.searchsorted(jc, q) * k, len(x_frame) - 1)
+    return x_frame[rows]
+
+
+def plan_pieces(speaking: np.ndarray, word_frames: np.ndarray,
+                frame_rate: float = FRAME_RATE) -> list[tuple[int, int, int, int]]:
+    """Where to cut a recording for alignment in pieces, and which words each piece holds.
+
+    Cuts fall in the middle of pauses (frames without sound): of :data:`CUT_PAUSE_S` once a
+    piece is :data:`MIN_PIECE_S` long, of :data:`SHORT_CUT_PAUSE_S` once it is
+    :data:`LONG_PIECE_S`. A piece holds the words that start (``word_frames``, non-decreasing)
+    inside it.
+
+    Returns
+    -------
+    list of (first_frame, end_frame, first_word, end_word)
+        Contiguous pieces from frame 0 to ``len(speaking)``; ends exclusive.
+    """
+    speaking = np.asarray(speaking, bool)
+    n = speaking.size
+    edges = np.flatnonzero(np.diff(np.concatenate([[1], speaking.astype(np.int8), [1]])))
+    cuts = [0]
+    for a, b in zip(edges[::2], edges[1::2], strict=True):  # pauses [a, b)
+        if a == 0 or b == n:
+            continue
+        length, piece = (b - a) / frame_rate, (a - cuts[-1]) / frame_rate
+        if (length >= CUT_PAUSE_S and piece >= MIN_PIECE_S) or \
+                (length >= SHORT_CUT_PAUSE_S and piece >= LONG_PIECE_S):
+            cuts.append((a + b) // 2)
+    cuts.append(n)
+    words = np.searchsorted(np.asarray(word_frames), cuts, side="left")
+    words[-1] = len(word_frames)
+    return [(int(cuts[k]), int(cuts[k + 1]), int(words[k]), int(words[k + 1]))
+            for k in range(len(cuts) - 1)]
+
+
+#: The grammar's probability of each optional word (:meth:`PocketsphinxAligner.words_in`):
+#: below 1 so that a word is taken only where the sound holds it.
+OPEN_WORD_PROB = 1.0
+#: A piece's last words are open by this many words either side of the anchors' guess
+#: (:meth:`PocketsphinxAligner.words_in` decides where it ends).
+PIECE_WORD_SLACK = 8
+
+
+def align_in_pieces(aligner: PocketsphinxAligner, samples16: np.ndarray, words: list[str],
+                    pieces: list[tuple[int, int, int, int]],
+                    slack: int = PIECE_WORD_SLACK) -> Alignment | None:
+    """pocketsphinx's alignment of a recording piece by piece (:func:`plan_pieces`), joined into
+    one :class:`Alignment`.
+
+    Each piece starts with the word after the last one the piece before it held; where it ends
+    is pocketsphinx's choice (:meth:`PocketsphinxAligner.words_in`) within ``slack`` words of
+    the anchors' guess; the last piece takes every word left. A piece it cannot align (or
+    that holds no words) is a pause there, which :func:`lipmotion.transcript.confidence` hands
+    to the audio-only mapping wherever it has sound. None if no piece aligns.
+    """
+    hop = PS_RATE / FRAME_RATE
+    n = int(np.ceil(samples16.size / PS_RATE * FRAME_RATE))
+    cost = np.zeros(n)
+    phones: list[tuple[float, float, str]] = []
+    unknown: set[str] = set()
+    ids, _ = aligner.word_ids(words)
+    aligned = 0
+    first = 0  # the next piece's first word
+    for k, (f0, f1, _w0, w1) in enumerate(pieces):
+        s0, s1 = float(f0) / FRAME_RATE, min(float(f1) / FRAME_RATE, samples16.size / PS_RATE)
+        piece = samples16[int(f0 * hop): int(f1 * hop)]
+        if k == len(pieces) - 1:
+            count = len(words) - first
+        else:
+            end = min(len(words), w1 + slack)
+            count = aligner.words_in(piece, ids[first:end], max(0, w1 - slack - first)) \
+                if end > first and s1 > s0 else 0
+        got = aligner.align(piece, words[first: first + count]) if count and s1 > s0 else None
+        first = first + count if count is not None else max(first, w1)
+        segs = [(s0, s1, "sil")]
+        if got is not None:
+            aligned += 1
+            unknown.update(got.unknown_words)
+            segs = [(s0 + a, min(s0 + b, s1), lab) for a, b, lab in got.phones if s0 + a < s1]
+            c = got.frame_cost[: max(min(n, f1) - f0, 0)]
+            cost[f0: f0 + c.size] = c
+        for seg in segs:
+            if phones and phones[-1][2] == seg[2] == "sil":
+                phones[-1] = (phones[-1][0], seg[1], "sil")
+            elif seg[1] > seg[0]:
+                phones.append(seg)
+    if not aligned:
+        return None
+    return Alignment(phones, "arpabet", "pocketsphinx", cost, tuple(sorted(unknown)), len(pieces))

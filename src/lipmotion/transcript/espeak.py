@@ -26,6 +26,7 @@ INITIALIZE_PHONEME_EVENTS = 0x0001
 CHARS_UTF8 = 1
 POS_CHARACTER = 1
 EVENT_LIST_TERMINATED = 0
+EVENT_WORD = 1
 EVENT_PHONEME = 7
 EVENT_SAMPLERATE = 8
 PARAM_RATE = 1
@@ -112,6 +113,7 @@ class Espeak:
         self.rate = int(rate)
         self._chunks: list[np.ndarray] = []
         self._events: list[tuple[int, str]] = []
+        self._words: list[tuple[int, int]] = []
         self._cb = _CALLBACK(self._callback)  # keep a reference: ctypes does not
         lib.espeak_SetSynthCallback(self._cb)
         self._call_lock = threading.Lock()
@@ -124,6 +126,8 @@ class Espeak:
             ev = events[i]
             if ev.type == EVENT_PHONEME:
                 self._events.append((int(ev.audio_position), ev.id.string.decode("ascii", "replace")))
+            elif ev.type == EVENT_WORD:
+                self._words.append((int(ev.audio_position), int(ev.text_position)))
             elif ev.type == EVENT_SAMPLERATE:
                 self.rate = int(ev.id.number)
             i += 1
@@ -170,13 +174,26 @@ class Espeak:
         Events are ``(start_ms, mnemonic)`` as libespeak-ng reports them (pauses start with
         ``_``). Raises LipmotionError for a voice espeak-ng does not have.
         """
+        samples, rate, events, _ = self._speak(text, voice, rate_wpm, pitch)
+        return samples, rate, events
+
+    def synthesize_words(self, text: str, voice: str = "en-us", rate_wpm: int = 175,
+                         pitch: int = 50) -> tuple[np.ndarray, int, list, list[tuple[float, int]]]:
+        """Speak ``text``; returns (samples float32 [n], rate Hz, phones as :meth:`synthesize`,
+        word starts). Each word start is ``(start_s, char)``: where the word's sound begins and
+        the index in ``text`` (0-based, in characters) of the word espeak-ng says there."""
+        samples, rate, events, words = self._speak(text, voice, rate_wpm, pitch)
+        starts = [(ms / 1000.0, max(pos - 1, 0)) for ms, pos in words]
+        return samples, rate, events_to_phones(events, samples.size / rate), starts
+
+    def _speak(self, text: str, voice: str, rate_wpm: int, pitch: int):
         with self._call_lock:
             lib = self.lib
             if lib.espeak_SetVoiceByName(str(voice).encode()) != 0:
                 raise LipmotionError(f"espeak-ng has no voice (language) {voice!r}; {VOICES_HINT}")
             lib.espeak_SetParameter(PARAM_RATE, int(rate_wpm), 0)
             lib.espeak_SetParameter(PARAM_PITCH, int(pitch), 0)
-            self._chunks, self._events = [], []
+            self._chunks, self._events, self._words = [], [], []
             data = text.encode("utf-8") + b"\0"
             buf = ctypes.create_string_buffer(data)
             err = lib.espeak_Synth(buf, len(data), 0, POS_CHARACTER, 0, CHARS_UTF8, None, None)
@@ -184,8 +201,8 @@ class Espeak:
                 raise LipmotionError(f"espeak-ng could not speak the text (espeak_Synth: {err})")
             lib.espeak_Synchronize()
             pcm = np.concatenate(self._chunks) if self._chunks else np.zeros(0, np.int16)
-            events = list(self._events)
-        return pcm.astype(np.float32) / 32768.0, self.rate, events
+            events, words = list(self._events), list(self._words)
+        return pcm.astype(np.float32) / 32768.0, self.rate, events, words
 
     def synthesize(self, text: str, voice: str = "en-us", rate_wpm: int = 175,
                    pitch: int = 50) -> tuple[np.ndarray, int, list[tuple[float, float, str]]]:

@@ -17,12 +17,23 @@ import soundfile as sf
 
 pytest.importorskip("pocketsphinx")
 
-from lipmotion.audio import Audio  # noqa: E402
+from lipmotion.audio import Audio, resample  # noqa: E402
 from lipmotion.errors import LipmotionError, LipmotionWarning  # noqa: E402
 from lipmotion.mapping.phones import arpabet_target, espeak_target  # noqa: E402
 from lipmotion.pipeline import lipsync, speech_to_track_aligned  # noqa: E402
-from lipmotion.transcript import check_language, read_transcript  # noqa: E402
-from lipmotion.transcript.align import dtw_path, espeak_to_arpabet  # noqa: E402
+from lipmotion.transcript import _pocketsphinx, check_language, read_transcript  # noqa: E402
+from lipmotion.transcript.align import (  # noqa: E402
+    FRAME_RATE,
+    MIN_PIECE_S,
+    PIECES_ABOVE_S,
+    PS_RATE,
+    align_in_pieces,
+    dtw_path,
+    espeak_to_arpabet,
+    plan_pieces,
+    warp,
+    words_of,
+)
 from lipmotion.transcript.coarticulation import articulate  # noqa: E402
 from lipmotion.transcript.espeak import Espeak  # noqa: E402
 
@@ -205,6 +216,99 @@ def test_dtw_path_recovers_a_known_warp():
     assert j[0] == 0 and j[-1] == 119 and np.all(np.diff(j) >= 0)
     assert np.mean(np.abs(j - src)) < 1.5
     assert np.all(cost >= free - 1e-9)
+
+
+def test_warp_follows_a_long_warp_coarse_to_fine():
+    """Past its cell budget, warp() refines the coarse path; it finds the same warp as the exact
+    DTW, in a band of 201 columns instead of 2001."""
+    rng = np.random.default_rng(1)
+    y = np.cumsum(rng.standard_normal((3000, 3)), axis=0)
+    t = np.linspace(0, 2999, 4000)
+    src = np.clip(np.round(t + 40 * np.sin(np.linspace(0, 9, 4000))), 0, 2999).astype(int)
+    x = y[src] + 0.05 * rng.standard_normal((4000, 3))
+    j, cost, free = warp(x, y, band=1000, max_cells=1_000_000)
+    exact, _, _ = dtw_path(x, y, band=1000)
+    assert np.array_equal(j, exact)
+    assert j[0] == 0 and j[-1] == 2999 and np.all(np.diff(j) >= 0) and np.mean(np.abs(j - src)) < 1.5
+    assert np.all(cost >= free - 1e-6)
+
+
+def test_plan_pieces_cuts_in_the_middle_of_pauses():
+    speaking = np.ones(3000, bool)
+    speaking[:50] = speaking[2950:] = False  # the recording's own lead-in and tail: no cuts
+    speaking[400:430] = False  # 0.3 s after 4 s: cut at 415
+    speaking[500:530] = False  # 0.3 s, but the piece would be 0.85 s (< MIN_PIECE_S)
+    speaking[700:712] = False  # 0.12 s: too short while the piece is short
+    speaking[2700:2712] = False  # 0.12 s once the piece passes LONG_PIECE_S: cut at 2706
+    assert (500 - 415) / FRAME_RATE < MIN_PIECE_S
+    words = np.array([60, 200, 450, 600, 2800])
+    assert plan_pieces(speaking, words) == [(0, 415, 0, 2), (415, 2706, 2, 4), (2706, 3000, 4, 5)]
+    assert plan_pieces(np.ones(500, bool), words[:2]) == [(0, 500, 0, 2)]
+
+
+LONG_LINES = [("Bob bought a big bag of plums.", "en-us+m6"),
+              ("Maybe my mother will make some bread.", "en-us+f4"),
+              ("The puppy jumped up to the top step.", "en-us+m3"),
+              ("Please bring the blue umbrella back.", "en-us+f2"),
+              ("A small boy paints a map of the moon.", "en-us+m1"),
+              ("We met by the lamp post at about nine.", "en-us+f3")]
+
+
+@pytest.fixture(scope="module")
+def long_recording():
+    """Six lines by six voices, 0.5-0.9 s apart (over PIECES_ABOVE_S), and their phones."""
+    rng = np.random.default_rng(7)
+    parts, phones, t, rate = [], [], 0.4, None
+    for text, voice in LONG_LINES:
+        x, rate, ph = Espeak().synthesize(text, voice=voice)
+        if not parts:
+            parts.append(np.zeros(int(0.4 * rate), np.float32))
+        gap = float(rng.uniform(0.5, 0.9))
+        parts += [0.5 * x, np.zeros(int(gap * rate), np.float32)]
+        phones += [(s + t, e + t, lab) for s, e, lab in ph if lab != "sil"]
+        t += x.size / rate + gap
+    y = np.concatenate(parts)
+    y = y + rng.standard_normal(y.size).astype(np.float32) * 10 ** (-65 / 20)
+    assert y.size / rate > PIECES_ABOVE_S
+    return Audio(y.astype(np.float32), rate), phones
+
+
+def test_a_long_recording_is_aligned_in_pieces(long_recording):
+    audio, truth = long_recording
+    text = " ".join(line for line, _ in LONG_LINES)
+    with warnings.catch_warnings():
+        # pocketsphinx's acoustic score of some espeak-ng variants passes MAX_COST in places
+        # (the alignment there is right: the closures below), so part goes to the audio
+        warnings.simplefilter("ignore", LipmotionWarning)
+        _, al = speech_to_track_aligned(audio, transcript=text)
+    assert al.method == "pocketsphinx" and al.pieces >= 3 and al.coverage > 0.7
+    assert f"in {al.pieces} pieces" in al.describe()
+    got, want = closure_midpoints(al.phones, "arpabet"), closure_midpoints(truth, "espeak")
+    err = np.array([min(abs(g - w) for g in got) for w in want])
+    assert len(want) >= 25 and np.median(err) < 0.03 and np.mean(err < 0.06) >= 0.9 and err.max() < 0.1, err
+
+
+def test_pieces_find_their_own_ends_when_the_word_guesses_are_off(long_recording):
+    """Each piece's end words are pocketsphinx's choice: guesses two words off either way
+    still put every line's words in its own piece."""
+    audio, truth = long_recording
+    text = " ".join(line for line, _ in LONG_LINES)
+    words = words_of(text)
+    x16 = np.asarray(resample(audio.samples, audio.rate, PS_RATE), np.float32)
+    x16 = x16 + np.random.default_rng(0).standard_normal(x16.size).astype(np.float32) * 3e-5
+    n = int(np.ceil(x16.size / PS_RATE * FRAME_RATE))
+    speaking = np.zeros(n, bool)
+    for s, e, _ in truth:
+        speaking[int(s * FRAME_RATE): int(np.ceil(e * FRAME_RATE))] = True
+    ends = np.cumsum([len(words_of(line)) for line, _ in LONG_LINES])
+    pieces = plan_pieces(speaking, np.zeros(len(words), int))  # the cuts; the words set below
+    assert len(pieces) == len(LONG_LINES)
+    off = [(f0, f1, 0, int(ends[k] + (2 if k % 2 else -2))) for k, (f0, f1, _, _) in enumerate(pieces)]
+    got = align_in_pieces(_pocketsphinx(), x16, words, off)
+    assert got is not None and got.pieces == len(LONG_LINES)
+    got_c, want_c = closure_midpoints(got.phones, "arpabet"), closure_midpoints(truth, "espeak")
+    err = np.array([min(abs(g - w) for g in got_c) for w in want_c])
+    assert np.median(err) < 0.03 and np.mean(err < 0.06) >= 0.9 and err.max() < 0.1, err
 
 
 def run_cli(*args, cwd):

@@ -72,6 +72,8 @@ class Alignment:
         Words the dictionary lacked (pocketsphinx: spelt by espeak-ng).
     pieces : int
         Pieces the recording was aligned in (:func:`align_in_pieces`; 1: whole).
+    words : int
+        Words of the transcript it placed (0: not counted).
     """
 
     phones: list
@@ -80,6 +82,7 @@ class Alignment:
     frame_cost: np.ndarray
     unknown_words: tuple = ()
     pieces: int = 1
+    words: int = 0
 
 
 _WORD = re.compile(r"[^\W_]+(?:'[^\W_]+)*")
@@ -158,48 +161,57 @@ class PocketsphinxAligner:
         d.process_raw(pcm, full_utt=True)
         d.end_utt()
 
-    def segments(self, samples16: np.ndarray, ids: list[str]) -> list[tuple[int, int, str, int]] | None:
+    def segments(self, samples16: np.ndarray, ids: list[str], fixed: int | None = None
+                 ) -> tuple[list[tuple[int, int, str, int]], int] | None:
         """pocketsphinx's phone segments of the dictionary entries ``ids`` in ``samples16``
         (float32 mono at 16,000 Hz): (start frame, frames, its phone name, its acoustic score),
-        two passes (words, then phones within them); None if it fails."""
+        and how many of ``ids`` they hold; None if it fails.
+
+        Two passes: words, then phones within them. ``fixed``: only the first ``fixed`` entries
+        must be there; the recording may end after any later one (pocketsphinx's search of a
+        grammar of ``ids`` in order that may end after each of them decides).
+        """
         pcm = self._pcm(samples16)
         d = self.decoder
+        n = len(ids)
         try:
-            d.set_align_text(" ".join(ids))
+            if fixed is None or fixed >= n:
+                d.set_align_text(" ".join(ids))
+            else:  # no epsilon arcs: a grammar with them cannot be aligned phone by phone
+                arcs = [(i, i + 1, 1.0, w) for i, w in enumerate(ids[:-1])]
+                arcs += [(i, n, 1.0, ids[i]) for i in range(max(fixed - 1, 0), n)]
+                # the decoder does not own the grammar: keep it alive while it is searched
+                self._grammar = d.create_fsg("piece", 0, n, arcs)
+                d.add_fsg("piece", self._grammar)
+                d.activate_search("piece")
             self._decode(pcm)
+            if d.hyp() is None:
+                return None
+            if fixed is not None and fixed < n:
+                k = sum(1 for seg in d.seg() if not seg.word.startswith(("<", "[", "+", "(")))
+                d.set_align_text(" ".join(ids[:k]))
+                self._decode(pcm)
             d.set_alignment()
             self._decode(pcm)
-            return [(p.start, p.duration, p.name, p.score) for w in d.get_alignment() for p in w]
+            alignment = d.get_alignment()  # its words and phones live in it: read them here
+            segs, held = [], 0
+            for w in alignment:
+                held += not w.name.startswith(("<", "[", "+", "("))
+                segs += [(p.start, p.duration, p.name, p.score) for p in w]
         except RuntimeError:
             return None
+        return segs, held
 
-    def words_in(self, samples16: np.ndarray, ids: list[str], fixed: int) -> int | None:
-        """How many of the dictionary entries ``ids`` ``samples16`` holds, at least ``fixed``
-        (the first ``fixed`` must be there, the rest may end early): pocketsphinx's search of a
-        grammar of ``ids`` in order whose end follows any of the last ``len(ids) - fixed``
-        words. None if no such end is reached."""
-        n = len(ids)
-        final = n + 1
-        arcs = [(i, i + 1, 1.0 if i < fixed else OPEN_WORD_PROB, w) for i, w in enumerate(ids)]
-        arcs += [(i, final, 1.0) for i in range(min(fixed, n), n + 1)]
-        d = self.decoder
-        try:
-            d.set_fsg("piece", d.create_fsg("piece", 0, final, arcs))
-            d.activate_search("piece")
-            self._decode(self._pcm(samples16))
-            hyp = d.hyp()
-        except RuntimeError:
-            return None
-        if hyp is None:
-            return None
-        return sum(1 for seg in d.seg() if not seg.word.startswith(("<", "[", "+", "(NULL)")))
-
-    def align(self, samples16: np.ndarray, words: list[str]) -> Alignment | None:
-        """Align ``words`` to ``samples16`` (float32 mono at 16,000 Hz); None if it fails."""
+    def align(self, samples16: np.ndarray, words: list[str], fixed: int | None = None
+              ) -> Alignment | None:
+        """Align ``words`` to ``samples16`` (float32 mono at 16,000 Hz); None if it fails.
+        ``fixed``: only the first ``fixed`` words must be there (:meth:`segments`); the
+        Alignment's ``words`` says how many are."""
         ids, unknown = self.word_ids(words)
-        segs = self.segments(samples16, ids)
-        if segs is None:
+        got = self.segments(samples16, ids, fixed)
+        if got is None:
             return None
+        segs, held = got
         n = int(np.ceil(samples16.size / PS_RATE * FRAME_RATE))
         cost = np.zeros(n)
         phones: list[tuple[float, float, str]] = []
@@ -219,7 +231,8 @@ class PocketsphinxAligner:
         duration = samples16.size / PS_RATE
         if phones[-1][1] < duration:
             phones.append((phones[-1][1], duration, "sil"))
-        return Alignment(phones, "arpabet", "pocketsphinx", cost, tuple(sorted(set(unknown))))
+        return Alignment(phones, "arpabet", "pocketsphinx", cost,
+                         tuple(sorted(set(unknown) & set(words[:held]))), words=held)
 
 
 def _shifted(acc: np.ndarray, lo: np.ndarray, row: int, cols: np.ndarray, dj: int) -> np.ndarray:
@@ -314,15 +327,16 @@ def _blocks(a: np.ndarray, k: int) -> np.ndarray:
     return padded.reshape(-1, k, a.shape[1]).mean(axis=1)
 
 
-def warp(x: np.ndarray, y: np.ndarray, band: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`dtw_path` in bounded memory: where N x (2 band + 1) exceeds
-    :data:`DTW_MAX_CELLS`, the path of the sequences averaged over :data:`DTW_COARSE` frames
-    (recursively) is followed within :data:`DTW_REFINE_BAND` frames (as FastDTW does)."""
+def warp(x: np.ndarray, y: np.ndarray, band: int,
+         max_cells: int = DTW_MAX_CELLS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`dtw_path` in bounded memory: where N x (2 band + 1) exceeds ``max_cells``, the
+    path of the sequences averaged over :data:`DTW_COARSE` frames (recursively) is followed
+    within :data:`DTW_REFINE_BAND` frames (as FastDTW does)."""
     n, m = len(x), len(y)
-    if n * (2 * band + 1) <= DTW_MAX_CELLS or min(n, m) < 8 * DTW_COARSE:
+    if n * (2 * band + 1) <= max_cells or min(n, m) < 8 * DTW_COARSE:
         return dtw_path(x, y, band)
     k = DTW_COARSE
-    jc, _, _ = warp(_blocks(x, k), _blocks(y, k), max(band // k, 8))
+    jc, _, _ = warp(_blocks(x, k), _blocks(y, k), max(band // k, 8), max_cells)
     centre = np.clip(jc[np.arange(n) // k] * k + k // 2, 0, m - 1)
     return dtw_path(x, y, min(DTW_REFINE_BAND, band), centre=centre)
 
@@ -509,69 +523,23 @@ LONG_PIECE_S = 20.0
 SHORT_CUT_PAUSE_S = 0.1
 
 
-#: Anchors: each pause of at least ANCHOR_PAUSE_S (either side) stands in the DTW as
-#: ANCHOR_PAUSE_FRAMES frames of silence, weighted ANCHOR_PAUSE_WEIGHT against the speech
-#: features, so that the transcript's sentence ends meet the recording's pauses.
-ANCHOR_PAUSE_S = 0.1
-ANCHOR_PAUSE_FRAMES = 8
-ANCHOR_PAUSE_WEIGHT = 3.0
-
-
-def _with_pauses(feats: np.ndarray, speech: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Speech frames' features (rows of ``feats``, one per True of ``speech``) with each pause
-    between them as :data:`ANCHOR_PAUSE_FRAMES` silence frames; and, per row, its frame (a
-    pause's row: the first frame after it)."""
-    idx = np.flatnonzero(speech)
-    d = feats.shape[1]
-    rows, frames = [], []
-    gap = np.flatnonzero(np.diff(idx) > int(round(ANCHOR_PAUSE_S * FRAME_RATE)))
-    cuts = np.concatenate([[0], gap + 1, [idx.size]])
-    sil = np.zeros((ANCHOR_PAUSE_FRAMES, d + 1))
-    sil[:, -1] = ANCHOR_PAUSE_WEIGHT
-    for k in range(cuts.size - 1):
-        a, b = cuts[k], cuts[k + 1]
-        if k:
-            rows.append(sil)
-            frames.append(np.full(ANCHOR_PAUSE_FRAMES, idx[a]))
-        rows.append(np.hstack([feats[a:b], np.zeros((b - a, 1))]))
-        frames.append(idx[a:b])
-    return np.vstack(rows), np.concatenate(frames)
-
-
 def word_anchors(features, speaking: np.ndarray, text: str, language: str = "en-us",
                  model=None) -> np.ndarray | None:
     """The recording frame where each word of ``text`` (:func:`words_of`) starts, from a coarse
-    DTW (frames averaged over :data:`DTW_COARSE`) of espeak-ng's speech to the recording's,
-    pauses included (:func:`_with_pauses`): non-decreasing, always on a frame with sound. A
+    DTW of espeak-ng's speech to the recording's (:func:`_match`; good to a few words, which
+    is what :func:`align_in_pieces` needs): non-decreasing, always on a frame with sound. A
     word espeak-ng gives no start takes the one before it. None without speech."""
     speech = np.asarray(speaking, bool)
-    if speech.sum() < 8 * DTW_COARSE:
+    got = _match(features, speech, text, language, model, coarse=True)
+    if got is None:
         return None
-    x = _dtw_inputs(features, speech, model)
-    rate = 175
-    for attempt in range(2):
-        f, _, frame_phone, word_frame = _synth(text, language, rate)
-        syn = frame_phone >= 0
-        if syn.sum() < 8 * DTW_COARSE:
-            return None
-        ratio = syn.sum() / speech.sum()
-        if attempt == 0 and not DTW_RATE_TOLERANCE[0] < ratio < DTW_RATE_TOLERANCE[1]:
-            rate = int(np.clip(round(rate * ratio), *DTW_RATE_RANGE))
-            continue
-        break
+    j, _, _, _, _, syn, word_frame = got
     if word_frame.size == 0:
         return np.zeros(0, int)
-    y = _dtw_inputs(f, syn, model)
-    xs, x_frame = _with_pauses(x, speech)
-    ys, y_frame = _with_pauses(y, syn)
-    k = DTW_COARSE
-    band = int(min(max(100, 0.15 * len(ys)), 1500)) // k
-    jc, _, _ = warp(_blocks(xs, k), _blocks(ys, k), max(band, 8))
-    jc = np.maximum.accumulate(jc)
     known = np.maximum.accumulate(np.where(word_frame >= 0, word_frame, 0))
-    q = np.searchsorted(y_frame, known) // k  # the coarse synthetic row where each word starts
-    rows = np.minimum(np.searchsorted(jc, q) * k, len(x_frame) - 1)
-    return x_frame[rows]
+    q = np.searchsorted(np.flatnonzero(syn), known)  # its first synthetic speech frame
+    rows = np.minimum(np.searchsorted(np.maximum.accumulate(j), q), len(j) - 1)
+    return np.flatnonzero(speech)[rows]
 
 
 def plan_pieces(speaking: np.ndarray, word_frames: np.ndarray,
@@ -606,11 +574,8 @@ def plan_pieces(speaking: np.ndarray, word_frames: np.ndarray,
             for k in range(len(cuts) - 1)]
 
 
-#: The grammar's probability of each optional word (:meth:`PocketsphinxAligner.words_in`):
-#: below 1 so that a word is taken only where the sound holds it.
-OPEN_WORD_PROB = 1.0
 #: A piece's last words are open by this many words either side of the anchors' guess
-#: (:meth:`PocketsphinxAligner.words_in` decides where it ends).
+#: (:meth:`PocketsphinxAligner.segments` decides where it ends).
 PIECE_WORD_SLACK = 8
 
 
@@ -621,7 +586,7 @@ def align_in_pieces(aligner: PocketsphinxAligner, samples16: np.ndarray, words: 
     one :class:`Alignment`.
 
     Each piece starts with the word after the last one the piece before it held; where it ends
-    is pocketsphinx's choice (:meth:`PocketsphinxAligner.words_in`) within ``slack`` words of
+    is pocketsphinx's choice (:meth:`PocketsphinxAligner.segments`) within ``slack`` words of
     the anchors' guess; the last piece takes every word left. A piece it cannot align (or
     that holds no words) is a pause there, which :func:`lipmotion.transcript.confidence` hands
     to the audio-only mapping wherever it has sound. None if no piece aligns.
@@ -631,20 +596,17 @@ def align_in_pieces(aligner: PocketsphinxAligner, samples16: np.ndarray, words: 
     cost = np.zeros(n)
     phones: list[tuple[float, float, str]] = []
     unknown: set[str] = set()
-    ids, _ = aligner.word_ids(words)
     aligned = 0
     first = 0  # the next piece's first word
     for k, (f0, f1, _w0, w1) in enumerate(pieces):
         s0, s1 = float(f0) / FRAME_RATE, min(float(f1) / FRAME_RATE, samples16.size / PS_RATE)
         piece = samples16[int(f0 * hop): int(f1 * hop)]
-        if k == len(pieces) - 1:
-            count = len(words) - first
-        else:
-            end = min(len(words), w1 + slack)
-            count = aligner.words_in(piece, ids[first:end], max(0, w1 - slack - first)) \
-                if end > first and s1 > s0 else 0
-        got = aligner.align(piece, words[first: first + count]) if count and s1 > s0 else None
-        first = first + count if count is not None else max(first, w1)
+        last = k == len(pieces) - 1
+        end = len(words) if last else min(len(words), w1 + slack)
+        got = None
+        if end > first and s1 > s0:
+            got = aligner.align(piece, words[first:end], None if last else max(1, w1 - slack - first))
+        first = first + got.words if got is not None else max(first, w1)
         segs = [(s0, s1, "sil")]
         if got is not None:
             aligned += 1

@@ -401,10 +401,70 @@ def dev_so_items(folder: Path) -> list[dict]:
     return _written(utts, folder, "dev-so", "arpabet")
 
 
+#: Sets of long recordings, built only when named in ``--sets``: dev-so-long (dev: dev-so's
+#: utterances joined, LONG_SECONDS each) and real-long (../shared/speech's nine files joined).
+LONG_SETS = ("dev-so-long", "real-long")
+LONG_SECONDS = 180.0
+#: Rate the long sets are written at, Hz (pocketsphinx's).
+LONG_RATE = 16000
+
+
+def joined_items(items: list[dict], folder: Path, set_name: str, seconds: float = LONG_SECONDS,
+                 seed: int = 0) -> list[dict]:
+    """Long recordings made of ``items`` in order, as a scene of many lines is: each file about
+    ``seconds`` long (the last one takes what is left), the lines 0.3-0.9 s apart (seeded),
+    with their phones and transcripts joined; written to ``folder`` at :data:`LONG_RATE`."""
+    import soundfile as sf
+
+    folder.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(seed)
+    groups: list[list[dict]] = [[]]
+    total = 0.0
+    for it in items:
+        if total >= seconds:
+            groups.append([])
+            total = 0.0
+        groups[-1].append(it)
+        total += _duration(it) + 0.6
+    if len(groups) > 1 and sum(_duration(it) for it in groups[-1]) < seconds / 2:
+        groups[-2] += groups.pop()
+    out = []
+    for k, group in enumerate(g for g in groups if g):
+        parts, phones, texts, t = [], [], [], 0.0
+        for it in group:
+            x = load(it["wav"], rate=LONG_RATE).samples
+            gap = float(rng.uniform(0.3, 0.9))
+            parts += [x, np.zeros(int(round(gap * LONG_RATE)), np.float32)]
+            phones += [(a + t, b + t, lab) for a, b, lab in it["phones"]]
+            end = t + x.size / LONG_RATE
+            phones.append((max(end, phones[-1][1]), end + gap, "sil"))
+            texts.append(it["text"].strip())
+            t = end + gap
+        wav = folder / f"{set_name}_{k:02d}.wav"
+        sf.write(wav, np.concatenate(parts), LONG_RATE, subtype="PCM_16")
+        out.append({"set": set_name, "name": wav.stem, "wav": wav, "phones": phones,
+                    "labels": group[0]["labels"], "language": group[0]["language"],
+                    "text": " ".join(texts)})
+    return out
+
+
+def real_items() -> list[dict]:
+    """../shared/speech's files that have ARPAbet phones, as items."""
+    items = []
+    for ph in sorted((SHARED / "speech").glob("*/*.arpa.phones")):
+        wav = ph.with_name(ph.name.replace(".arpa.phones", ".wav"))
+        if wav.exists():
+            items.append({"set": "real", "name": f"{ph.parent.name}/{wav.stem}", "wav": wav,
+                          "phones": real_phones(ph), "labels": "arpabet", "language": "en-us",
+                          "text": real_transcripts(ph.parent).get(wav.stem, "")})
+    return items
+
+
 def test_set(work: Path, dev: bool = False, wanted: set[str] | None = None) -> list[dict]:
     """The held-out synthetic set (written as WAV for the peers) and the real speech (+ the dev set);
-    ``wanted``: only these sets are built (None: all)."""
+    ``wanted``: only these sets are built (None: all but :data:`LONG_SETS`)."""
     want = (lambda name: wanted is None or name in wanted)  # noqa: E731
+    long_wanted = set(LONG_SETS) & (wanted or set())
     items = []
     if dev:
         import festival_corpus
@@ -428,17 +488,18 @@ def test_set(work: Path, dev: bool = False, wanted: set[str] | None = None) -> l
                   f"{russian_corpus.PACKAGE}); D leaves out the Russian sets", file=sys.stderr)
         if want("dev-en"):
             items += dev_en_items(work / "dev-en")
-        if want("dev-so"):
-            items += dev_so_items(work / "dev-so")
+        if want("dev-so") or "dev-so-long" in long_wanted:
+            so = dev_so_items(work / "dev-so")
+            items += so if want("dev-so") else []
+            if "dev-so-long" in long_wanted and so:
+                items += joined_items(so, work / "dev-so-long", "dev-so-long")
     if want("synthetic"):
         items += _written(espeak_corpus.synthesize_set("test"), work / "synthetic", "synthetic", "espeak")
-    if SHARED.is_dir() and want("real"):
-        for ph in sorted((SHARED / "speech").glob("*/*.arpa.phones")):
-            wav = ph.with_name(ph.name.replace(".arpa.phones", ".wav"))
-            if wav.exists():
-                items.append({"set": "real", "name": f"{ph.parent.name}/{wav.stem}", "wav": wav,
-                              "phones": real_phones(ph), "labels": "arpabet", "language": "en-us",
-                              "text": real_transcripts(ph.parent).get(wav.stem, "")})
+    if SHARED.is_dir() and (want("real") or "real-long" in long_wanted):
+        real = real_items()
+        items += real if want("real") else []
+        if "real-long" in long_wanted:
+            items += joined_items(real, work / "real-long", "real-long")
     stems = [Path(it["wav"]).stem for it in items]
     if len(set(stems)) != len(stems):  # the peers write one <stem>.csv per file into one folder
         raise RuntimeError(f"two test files share a name: {sorted({s for s in stems if stems.count(s) > 1})}")
@@ -715,7 +776,7 @@ def print_table(results: dict[str, dict[str, dict]]) -> None:
     head = f"{'tool':<26}{'set':<13}" + "".join(f"{k:>11}" for k in METRICS) + f"{'RTF':>9}"
     print(head)
     print("-" * len(head))
-    for s in ("synthetic", "real", *DEV_SETS):
+    for s in ("synthetic", "real", *DEV_SETS, *LONG_SETS):
         counted = None
         for tool, res in results.items():
             if s not in res:
@@ -802,7 +863,8 @@ def main(argv=None) -> int:
                     help="also score the transcript-aided mode (offline) on every file with a "
                          "transcript, and the same with another file's transcript (the fallback)")
     ap.add_argument("--sets", metavar="A,B", default=None,
-                    help="score only these sets (e.g. dev-so,dev; synthetic, real and the --dev sets)")
+                    help="score only these sets (e.g. dev-so,dev; synthetic, real and the --dev sets; "
+                         "the long recordings dev-so-long (with --dev) and real-long only when named)")
     args = ap.parse_args(argv)
     if not 0.0 <= args.spread_weight <= 2.0:
         ap.error(f"--spread-weight {args.spread_weight}: give a weight from 0 to 2")
@@ -872,8 +934,8 @@ def main(argv=None) -> int:
     if args.ci:
         print()
         print_intervals(results)
-    if args.dev:
-        dev_sets = [s for s in DEV_SETS if s in results["lipmotion (offline)"]]
+    dev_sets = [s for s in DEV_SETS if s in results["lipmotion (offline)"]]
+    if args.dev and dev_sets:
         for label, metrics in (("dev score D", D_METRICS),
                                ("as scored before r_shape, with r_round: D", DEV_METRICS_ROUND)):
             d = {s: [np.mean([results[f"lipmotion ({mode})"][s][k] for k in metrics])

@@ -9,6 +9,9 @@ process from the kernel):
   same file, the peers that are installed (``bash benchmarks/peers/setup_venvs.sh``:
   openfacefx's energy mode, pylipsync), whole process too;
 * peak memory of ``analyze`` (track CSV) and ``animate`` of a long file (--hours, --animate-minutes);
+* ``analyze --transcript`` of a --minutes scene of ../shared/speech's lines with their
+  transcripts: US English (pocketsphinx, aligned in pieces) and en-gb (the DTW of other
+  languages); real-time factor, peak memory and what it said of the alignment;
 * ``batch`` of --batch-files files of 3-5 s to track CSV: aggregate real-time factor with
   --jobs (default every core) and with one process, their ratio, and on a local Dask cluster of
   as many one-thread workers (``dask scheduler`` + ``dask worker``; skipped without Dask).
@@ -19,7 +22,8 @@ process from the kernel):
 
 Targets (issue 28): --version/--help <= 0.3 s, analyze of 3 s <= 1.0 s; analyze of 10 min >= 400x
 and >= 3x the fastest peer, 1 h in <= 300 MB; features >= 600x; batch >= 500x aggregate, >= 1.8x
-one process, Dask within 20 % of local; animate of 1 h <= 500 MB. Speech: ../shared/speech (or
+one process, Dask within 20 % of local; animate of 1 h <= 500 MB. Issue 31: transcript mode
+>= 50x (English) and >= 20x (DTW) on 10 min. Speech: ../shared/speech (or
 the bundled sample) tiled to length, 16-bit WAV at 16 kHz, in a temporary folder.
 """
 
@@ -69,10 +73,12 @@ def write_clip(path: Path, seconds: float, source: np.ndarray, offset: int = 0) 
     return path
 
 
-def run(cmd: list[str], cwd: Path | None = None) -> tuple[float, float]:
-    """(wall seconds, peak RSS MB) of one process; raises if it fails."""
+def run(cmd: list[str], cwd: Path | None = None, stdout=None) -> tuple[float, float]:
+    """(wall seconds, peak RSS MB) of one process; raises if it fails. ``stdout``: a file
+    its output goes to (default: none kept)."""
     t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, env=ENV, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(cmd, env=ENV, cwd=cwd, stdout=stdout or subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
     _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - t0
     proc.returncode = os.waitstatus_to_exitcode(status)
@@ -130,6 +136,53 @@ def bench_analyze(tmp: Path, src: np.ndarray, repeats: int, minutes: float,
         vs = f", {fastest / wall:.2f}x the fastest peer" if fastest and not name.startswith("peer") else ""
         print(f"  {name:24s} {wall:7.2f} s  {seconds / wall:6.0f}x real time  {mem:6.0f} MB{vs}")
     print("  targets: analyze >= 400x and >= 3x the fastest peer; features >= 600x")
+
+
+def lines() -> list[tuple[np.ndarray, str]]:
+    """../shared/speech's recordings that have a transcript, at RATE, with their words."""
+    from lipmotion.audio import resample
+
+    out = []
+    for tsv in sorted((REPO.parent / "shared" / "speech").glob("*/transcripts.tsv")):
+        for row in tsv.read_text(encoding="utf-8").splitlines():
+            name, _, text = row.partition("\t")
+            wav = tsv.with_name(name.strip() + ".wav")
+            if text.strip() and wav.is_file():
+                x, r = sf.read(wav, dtype="float64", always_2d=True)
+                out.append((resample(x.mean(axis=1), r, RATE) if r != RATE else x.mean(axis=1),
+                            text.strip()))
+    return out
+
+
+def bench_transcript(tmp: Path, repeats: int, minutes: float) -> None:
+    """``analyze --transcript`` of a scene: ../shared/speech's lines, 0.3-0.9 s apart, repeated
+    to ``minutes``; US English (pocketsphinx, in pieces) and en-gb (DTW)."""
+    got = lines()
+    if not got:
+        print("transcript: ../shared/speech has no transcripts; skipped")
+        return
+    rng = np.random.default_rng(0)
+    parts, texts, total = [], [], 0.0
+    while total < minutes * 60:
+        for x, text in got:
+            gap = np.zeros(int(rng.uniform(0.3, 0.9) * RATE))
+            parts += [x, gap]
+            texts.append(text)
+            total += (x.size + gap.size) / RATE
+    clip, words = tmp / "scene.wav", tmp / "scene.txt"
+    sf.write(clip, np.concatenate(parts), RATE, subtype="PCM_16")
+    words.write_text("\n".join(texts) + "\n", encoding="utf-8")
+    print(f"transcript mode, a {total / 60:.1f}-min scene of {len(texts)} lines, whole process, "
+          f"median of {repeats}")
+    for label, extra, target in (("en-us (pocketsphinx)", [], 50), ("en-gb (DTW)", ["--language", "en-gb"], 20)):
+        cmd = lipmotion("analyze", clip, "-o", tmp / "t.csv", "--transcript", words, *extra)
+        with open(tmp / "out.txt", "w+") as out:
+            runs = [run(cmd, stdout=out)] + [run(cmd) for _ in range(repeats - 1)]
+            out.seek(0)
+            said = next((line.strip() for line in out if line.startswith("transcript:")), "")
+        wall, mem = float(np.median([w for w, _ in runs])), max(m for _, m in runs)
+        print(f"  {label:22s} {wall:7.2f} s  {total / wall:6.1f}x real time  {mem:6.0f} MB  "
+              f"(target >= {target}x)\n    {said}")
 
 
 def bench_memory(tmp: Path, src: np.ndarray, hours: float, animate_minutes: float) -> None:
@@ -206,8 +259,8 @@ def bench_batch(tmp: Path, src: np.ndarray, n_files: int, jobs: int) -> None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--only", default="startup,analyze,memory,batch",
-                    help="comma-separated parts: startup, analyze, memory, batch")
+    ap.add_argument("--only", default="startup,analyze,memory,batch,transcript",
+                    help="comma-separated parts: startup, analyze, memory, batch, transcript")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--minutes", type=float, default=10.0, help="length of the analyze file")
     ap.add_argument("--hours", type=float, default=1.0, help="length of the memory file")
@@ -233,6 +286,8 @@ def main() -> int:
             bench_memory(tmp, src, args.hours, args.animate_minutes)
         if "batch" in parts:
             bench_batch(tmp, src, args.batch_files, args.jobs)
+        if "transcript" in parts:
+            bench_transcript(tmp, args.repeats, args.minutes)
     return 0
 
 

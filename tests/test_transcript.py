@@ -218,6 +218,26 @@ def test_dtw_path_recovers_a_known_warp():
     assert np.all(cost >= free - 1e-9)
 
 
+@pytest.mark.parametrize("n, m", [(100, 400), (400, 100), (50, 2000), (3000, 20)])
+def test_dtw_path_of_sequences_too_unequal_for_its_slopes(n, m):
+    """Another text's speech can be 4-40 times as long or short as the recording's: no path
+    fits the slopes 1/2..2, and the DTW still returns an in-range, monotone match."""
+    rng = np.random.default_rng(n)
+    j, cost, free = dtw_path(rng.standard_normal((n, 3)), rng.standard_normal((m, 3)),
+                             band=max(8, int(0.15 * m)))
+    assert j.shape == (n,) and j.min() >= 0 and j.max() <= m - 1 and np.all(np.diff(j) >= 0)
+    assert np.all(np.isfinite(cost)) and np.all(np.isfinite(free))
+
+
+def test_a_language_espeak_lists_without_a_voice_of_its_name():
+    """``en-gb`` is a language of the voice file gmw/en (``espeak-ng --voices`` lists it so):
+    it is chosen by that language, and speaks otherwise than en-us."""
+    if not Espeak().has_voice("en-gb"):
+        pytest.skip("this espeak-ng has no British English")
+    assert check_language("en-gb") == "en-gb"
+    assert Espeak().phonemes("water", "en-gb") != Espeak().phonemes("water", "en-us")
+
+
 def test_warp_follows_a_long_warp_coarse_to_fine():
     """Past its cell budget, warp() refines the coarse path; it finds the same warp as the exact
     DTW, in a band of 201 columns instead of 2001."""

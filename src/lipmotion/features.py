@@ -507,8 +507,45 @@ def analyze(
     _check_length(audio.samples.size, frame_length, rate, audio.path or "audio")
     if not np.all(np.isfinite(audio.samples)):
         raise LipmotionError(f"{audio.path or 'audio'}: the audio contains NaN or infinite samples")
+    block = int(ANALYSIS_BLOCK_S * rate)
+    return _analyze_blocks((audio.samples[i: i + block] for i in range(0, audio.samples.size, block)),
+                           audio.samples.size, rate, frame_rate, order, frame_length, voicing,
+                           f"{audio.path or 'the audio'}")
+
+
+#: :func:`analyze` pushes a signal through the analysis this many seconds at a time: the
+#: frames are the same, and a long signal's working arrays are those of one block.
+ANALYSIS_BLOCK_S = 30.0
+
+
+def _analyze_blocks(blocks, n_samples: int, rate: int, frame_rate: float, order: int,
+                    frame_length: int, voicing: bool, source: str = "the audio") -> Features:
+    """The frames of ``n_samples`` samples given block by block, into preallocated arrays (one
+    copy of the result in memory, never two); ``source`` names them in the error raised when
+    the blocks hold another number of samples."""
+    t = frame_centres(n_samples, rate, frame_rate).size
+    times, energy, energy_db = np.empty(t), np.empty(t), np.empty(t)
+    lpc, lpcc = np.empty((t, order)), np.empty((t, order))
+    periodic = np.empty(t) if voicing else None
     analyzer = StreamingAnalyzer(rate, frame_rate, order, frame_length, voicing)
-    return Features.concatenate([analyzer.push(audio.samples), analyzer.flush()])
+    filled = 0
+
+    def store(part: Features) -> None:
+        nonlocal filled
+        k = part.n_frames
+        for dst, src in ((times, part.times), (energy, part.energy), (energy_db, part.energy_db),
+                         (lpc, part.lpc), (lpcc, part.lpcc), (periodic, part.voicing)):
+            if dst is not None:
+                dst[filled : filled + k] = src
+        filled += k
+
+    for block in blocks:
+        store(analyzer.push(block))
+    store(analyzer.flush())
+    if filled != t:
+        raise LipmotionError(f"{source} changed while it was read; try again")
+    return Features(times, energy, energy_db, lpc, lpcc, rate, frame_rate, frame_length,
+                    analyzer.samples_seen / rate, periodic)
 
 
 def analyze_file(
@@ -531,30 +568,9 @@ def analyze_file(
     source_rate, _, source_samples = audio_info(path)
     n_samples = -(-source_samples * rate // source_rate)  # resampled length, exactly
     _check_length(n_samples, frame_length, rate, str(path))
-    # fill preallocated arrays block by block: one copy of the result in memory, never two
-    t = frame_centres(n_samples, rate, frame_rate).size
-    times, energy, energy_db = np.empty(t), np.empty(t), np.empty(t)
-    lpc, lpcc = np.empty((t, order)), np.empty((t, order))
-    periodic = np.empty(t) if voicing else None
-    analyzer = StreamingAnalyzer(rate, frame_rate, order, frame_length, voicing)
-    filled = 0
-
-    def store(part: Features) -> None:
-        nonlocal filled
-        k = part.n_frames
-        for dst, src in ((times, part.times), (energy, part.energy), (energy_db, part.energy_db),
-                         (lpc, part.lpc), (lpcc, part.lpcc), (periodic, part.voicing)):
-            if dst is not None:
-                dst[filled : filled + k] = src
-        filled += k
-
-    for block in iter_blocks(path, rate, block_seconds):
-        store(analyzer.push(block.astype(np.float32) if float32 else block))
-    store(analyzer.flush())
-    if filled != t:  # the file changed while it was read
-        raise LipmotionError(f"{path}: the file changed while it was read; try again")
-    return Features(times, energy, energy_db, lpc, lpcc, rate, frame_rate, frame_length,
-                    analyzer.samples_seen / rate, periodic)
+    blocks = (b.astype(np.float32) if float32 else b for b in iter_blocks(path, rate, block_seconds))
+    return _analyze_blocks(blocks, n_samples, rate, frame_rate, order, frame_length, voicing,
+                           f"{path}: the file")
 
 
 # ---------------------------------------------------------------------------

@@ -475,3 +475,28 @@ def model_inputs(features: Features, model: FrameModel | None = None,
     rows = np.vstack([np.repeat(rows[:1], m.past, axis=0), rows,
                       np.repeat(rows[-1:], m.ahead, axis=0)])
     return stack_context(rows, m.past, m.ahead), loud
+
+
+def frame_outputs(features: Features, model: FrameModel | None = None,
+                  profile: Profile | str | None = None,
+                  block_frames: int = MAP_BLOCK_FRAMES) -> np.ndarray:
+    """The frame model's outputs (T, its targets) for a whole recording, in 0..1: the network on
+    :func:`model_inputs`, with the stacked inputs built and held ``block_frames`` at a time
+    (a 10-min recording's would take about 250 MB at once)."""
+    mapper = Mapper(profile, "causal", model)
+    mapper._check(features)
+    m = mapper.model
+    loud, rel = mapper._level.process(
+        speech_band_db(features.energy_db, features.lpc, features.rate))
+    t = features.n_frames
+    parts = [mapper._rows_of(features.slice(a, a + block_frames), loud[a: a + block_frames],
+                             rel[a: a + block_frames]) for a in range(0, t, block_frames)]
+    rows = np.vstack(parts) if parts else np.zeros((0, 0))
+    if rows.shape[0] == 0:
+        return np.zeros((0, m.forward(np.zeros((1, m.w1.shape[0]))).shape[1]))
+    rows = np.vstack([np.repeat(rows[:1], m.past, axis=0), rows,
+                      np.repeat(rows[-1:], m.ahead, axis=0)])
+    context = m.past + m.ahead
+    return np.vstack([m.forward(stack_context(rows[a: min(a + block_frames, t) + context],
+                                              m.past, m.ahead))
+                      for a in range(0, t, block_frames)])

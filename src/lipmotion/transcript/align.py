@@ -29,7 +29,7 @@ import numpy as np
 from ..audio import ANALYSIS_RATE, Audio, resample
 from ..errors import LipmotionError
 from ..features import analyze, speech_band_db
-from ..mapping.mapper import model_inputs
+from ..mapping.mapper import frame_outputs
 from ..mapping.model import LevelParams, LevelTracker, model_or_default
 from .espeak import Espeak
 
@@ -298,6 +298,12 @@ def dtw_path(x: np.ndarray, y: np.ndarray, band: int | None = None,
         col = int(lo[i] + np.argmin(acc[i]))
     while i >= 0:
         k = col - lo[i]
+        if not (0 <= k < width and np.isfinite(acc[i, k])):
+            # off every path (sequences too unequal for the slopes, e.g. another text's
+            # speech): go on from the row's best cell left of here; the result is a poor match
+            ok = np.isfinite(acc[i]) & (lo[i] + np.arange(width) <= col)
+            k = int(np.argmin(np.where(ok, acc[i], inf))) if ok.any() else int(np.clip(k, 0, width - 1))
+            col = int(lo[i] + k)
         j[i], cost[i] = col, local[i, k]
         if i == 0:
             break
@@ -310,6 +316,8 @@ def dtw_path(x: np.ndarray, y: np.ndarray, band: int | None = None,
             j[i - 1], cost[i - 1] = col, local[i - 1, col - lo[i - 1]] if 0 <= col - lo[i - 1] < width else 0.0
             i, col = i - 2, col - 1
         col = max(col, 0)
+    j = np.minimum(j, m - 1)
+    cost = np.where(np.isfinite(cost), cost, 0.0)
     return j, cost.astype(np.float64), local.min(axis=1).astype(np.float64)
 
 
@@ -384,8 +392,7 @@ def _dtw_inputs(features, speech: np.ndarray, model=None) -> np.ndarray:
     if not speech.any():
         return np.zeros((0, 16))
     model = model_or_default(model, "offline")
-    x, _ = model_inputs(features, model)
-    art = model.forward(x)[:, :4][speech]
+    art = frame_outputs(features, model)[:, :4][speech]
     c = np.asarray(features.lpcc[:, :12], np.float64)[speech]
     return np.hstack([DTW_ART_WEIGHT * _zscore(art), DTW_CEPSTRUM_WEIGHT * _zscore(c)])
 
@@ -512,8 +519,9 @@ def dtw_align(features, speaking: np.ndarray, text: str, language: str,
 
 
 #: pocketsphinx aligns a recording longer than this in pieces, seconds: in one piece its
-#: search loses the words of long recordings and its cepstral mean mixes speakers.
-PIECES_ABOVE_S = 15.0
+#: search loses the words of long recordings and its cepstral mean mixes speakers (dev-so in
+#: 12-s scenes, against 15 s: r_open 0.897 -> 0.914, closures 0.899 -> 0.942; docs/experiments.md).
+PIECES_ABOVE_S = 6.0
 #: Pieces are cut in the middle of pauses at least this long, seconds...
 CUT_PAUSE_S = 0.25
 #: ... once the piece is this long, seconds; past :data:`LONG_PIECE_S`, pauses of

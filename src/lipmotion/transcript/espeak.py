@@ -100,6 +100,7 @@ class Espeak:
                                  "espeak-ng libespeak-ng1)") from None
         lib.espeak_Initialize.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_char_p, ctypes.c_int]
         lib.espeak_SetVoiceByName.argtypes = [ctypes.c_char_p]
+        lib.espeak_SetVoiceByProperties.argtypes = [ctypes.POINTER(_Voice)]
         lib.espeak_SetParameter.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int]
         lib.espeak_ListVoices.argtypes = [ctypes.c_void_p]
         lib.espeak_ListVoices.restype = ctypes.POINTER(ctypes.POINTER(_Voice))
@@ -165,7 +166,16 @@ class Espeak:
         if not base or base not in self.voices():
             return False
         with self._call_lock:
-            return self.lib.espeak_SetVoiceByName(str(voice).encode()) == 0
+            return self._set_voice(voice)
+
+    def _set_voice(self, voice: str) -> bool:
+        """Select ``voice`` by its name or file (``de``, ``en-us+f4``), else by a language it
+        speaks (``en-gb``: the voice file ``gmw/en``). Call under ``_call_lock``."""
+        if self.lib.espeak_SetVoiceByName(str(voice).encode()) == 0:
+            return True
+        spec = _Voice()
+        spec.languages = ctypes.cast(ctypes.c_char_p(str(voice).split("+")[0].encode()), ctypes.c_void_p)
+        return self.lib.espeak_SetVoiceByProperties(ctypes.byref(spec)) == 0
 
     def synthesize_events(self, text: str, voice: str = "en-us", rate_wpm: int = 175,
                           pitch: int = 50) -> tuple[np.ndarray, int, list[tuple[int, str]]]:
@@ -189,7 +199,7 @@ class Espeak:
     def _speak(self, text: str, voice: str, rate_wpm: int, pitch: int):
         with self._call_lock:
             lib = self.lib
-            if lib.espeak_SetVoiceByName(str(voice).encode()) != 0:
+            if not self._set_voice(voice):
                 raise LipmotionError(f"espeak-ng has no voice (language) {voice!r}; {VOICES_HINT}")
             lib.espeak_SetParameter(PARAM_RATE, int(rate_wpm), 0)
             lib.espeak_SetParameter(PARAM_PITCH, int(pitch), 0)

@@ -218,9 +218,10 @@ class CorpusAligner:
         """Phones of ``words`` in ``samples`` (16,000 Hz); None if a word is unknown or it fails."""
         if any(w not in self.words for w in words):
             return None
-        segments = self._ps.segments(samples, words)
-        if segments is None:
+        got = self._ps.segments(samples, words)
+        if got is None:
             return None
+        segments, _ = got
         phones: list[tuple[float, float, str]] = []
         for start, frames, name, _ in segments:
             s, e = start / 100.0, (start + frames) / 100.0

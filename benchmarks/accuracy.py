@@ -427,7 +427,8 @@ def joined_items(items: list[dict], folder: Path, set_name: str, seconds: float 
         groups[-1].append(it)
         total += _duration(it) + 0.6
     if len(groups) > 1 and sum(_duration(it) for it in groups[-1]) < seconds / 2:
-        groups[-2] += groups.pop()
+        tail = groups.pop()
+        groups[-1] += tail
     out = []
     for k, group in enumerate(g for g in groups if g):
         parts, phones, texts, t = [], [], [], 0.0
@@ -732,6 +733,55 @@ def run_peer(name: str, items: list[dict], work: Path,
     return out, secs
 
 
+#: Rhubarb Lip Sync's binary (``bash benchmarks/peers/setup_venvs.sh`` puts it there).
+RHUBARB = PEERS_DIR / "rhubarb" / "rhubarb"
+
+
+def read_cues(path: Path, duration: float) -> tuple:
+    """A Rhubarb TSV (``start<TAB>shape`` per cue, each to the next one's start) read back
+    through :data:`CUE_SHAPES` on the 100-frame/s grid, as (times, openness, rounding, lip
+    shape), as :func:`cue_readback` reads lipmotion's."""
+    times = np.arange(int(np.floor(duration * FRAME_RATE)) + 1) / FRAME_RATE
+    table = np.tile(CUE_SHAPES["X"], (times.size, 1)).astype(float)
+    rows = [line.split("\t") for line in path.read_text().splitlines() if line.strip()]
+    starts = [float(r[0]) for r in rows] + [np.inf]
+    for k, row in enumerate(rows):
+        table[(times >= starts[k]) & (times < starts[k + 1])] = CUE_SHAPES[row[1].strip()]
+    return times, table[:, 0], table[:, 1], table[:, 1] - table[:, 2] / 3.0
+
+
+def run_rhubarb(items: list[dict], work: Path, dialog: bool = False) -> tuple[dict, dict] | None:
+    """Rhubarb Lip Sync's cues for each file (``-f tsv``, extended shapes G, H, X), read back
+    through :data:`CUE_SHAPES`, and its wall seconds per file: its pocketSphinx recognizer
+    for English, its phonetic one for the other languages; ``dialog``: with the file's
+    transcript (``--dialogFile``; English only, as Rhubarb reads it). None where it is not
+    installed."""
+    if not RHUBARB.exists():
+        print(f"  rhubarb: not at {RHUBARB}; run benchmarks/peers/setup_venvs.sh", file=sys.stderr)
+        return None
+    folder = work / ("rhubarb-dialog" if dialog else "rhubarb")
+    folder.mkdir(parents=True, exist_ok=True)
+    out, secs = {}, {}
+    for k, it in enumerate(items):
+        english = it["language"].startswith("en")
+        tsv = folder / f"{k:04d}.tsv"
+        cmd = [str(RHUBARB), "-q", "-f", "tsv", "--extendedShapes", "GHX",
+               "-r", "pocketSphinx" if english else "phonetic"]
+        if dialog and english and it.get("text"):
+            text = folder / f"{k:04d}.txt"
+            text.write_text(it["text"] + "\n", encoding="utf-8")
+            cmd += ["--dialogFile", str(text)]
+        t0 = time.perf_counter()
+        proc = subprocess.run([*cmd, str(it["wav"]), "-o", str(tsv)], capture_output=True,
+                              text=True, timeout=1800)
+        secs[it["name"]] = time.perf_counter() - t0
+        if proc.returncode != 0:
+            print(f"  rhubarb failed on {it['wav']}: {proc.stderr.strip()[-500:]}", file=sys.stderr)
+            return None
+        out[it["name"]] = read_cues(tsv, _duration(it))
+    return out, secs
+
+
 def evaluate(outputs: dict, secs: dict, items: list[dict],
              spread_weight: float = SPREAD_WEIGHT) -> dict[str, dict]:
     """Metrics per set (mean over files) for one tool (``spread_weight``: of r_shape's target)."""
@@ -798,7 +848,8 @@ SHORT_NAMES = {"lipmotion (causal)": "causal", "lipmotion cues (offline)": "cues
                "lipmotion cues (causal)": "cues causal", "lipmotion cal. (offline)": "cal. offline",
                "lipmotion cal. (causal)": "cal. causal", "loudness baseline (RMS)": "RMS",
                "phone-target oracle": "oracle", "pylipsync 0.2.1": "pylipsync",
-               "openfacefx 0.24 energy": "openfacefx"}
+               "openfacefx 0.24 energy": "openfacefx", "rhubarb 1.13": "rhubarb",
+               "rhubarb 1.13 dialog": "rhubarb dialog"}
 
 
 def print_intervals(results: dict[str, dict[str, dict]], ours: str = "lipmotion (offline)") -> None:
@@ -862,6 +913,9 @@ def main(argv=None) -> int:
     ap.add_argument("--transcript", action="store_true",
                     help="also score the transcript-aided mode (offline) on every file with a "
                          "transcript, and the same with another file's transcript (the fallback)")
+    ap.add_argument("--rhubarb", action="store_true",
+                    help="also score Rhubarb Lip Sync (its cues read back as lipmotion's are; with "
+                         "--transcript its dialog mode too): slow, about 0.6x real time on English")
     ap.add_argument("--sets", metavar="A,B", default=None,
                     help="score only these sets (e.g. dev-so,dev; synthetic, real and the --dev sets; "
                          "the long recordings dev-so-long (with --dev) and real-long only when named)")
@@ -919,6 +973,15 @@ def main(argv=None) -> int:
                               f"{'/'.join(methods)}, transcript drives "
                               f"{100 * np.mean([a.coverage for a in al]):.1f} % of the frames")
             print()
+        if args.rhubarb:
+            got = run_rhubarb(items, work)
+            if got is not None:
+                results["rhubarb 1.13"] = evaluate(*got, items, w)
+            if args.transcript:
+                english = [it for it in transcript_items(items) if it["language"].startswith("en")]
+                got = run_rhubarb(english, work, dialog=True)
+                if got is not None:
+                    results["rhubarb 1.13 dialog"] = evaluate(*got, english, w)
         out, sp = run_baseline(items)
         results["loudness baseline (RMS)"] = evaluate(out, sp, items, w)
         if args.oracle:

@@ -7,7 +7,8 @@ process from the kernel):
 * a 10-minute file (--minutes): ``analyze`` to a track CSV and to Rhubarb TSV, ``features``;
   real-time factor (audio seconds per wall second) and peak memory; and, in the same run on the
   same file, the peers that are installed (``bash benchmarks/peers/setup_venvs.sh``:
-  openfacefx's energy mode, pylipsync), whole process too;
+  openfacefx's energy mode, pylipsync; with ``--peers``, Rhubarb Lip Sync 1.13 too), whole
+  process too;
 * peak memory of ``analyze`` (track CSV) and ``animate`` of a long file (--hours, --animate-minutes);
 * ``analyze --transcript`` of a --minutes scene of ../shared/speech's lines with their
   transcripts: US English (pocketsphinx, aligned in pieces) and en-gb (the DTW of other
@@ -102,6 +103,15 @@ def peers(wav: Path, tmp: Path, repeats: int, names: list[str]) -> dict[str, tup
     """Median wall seconds and peak memory of each installed peer on ``wav`` (whole process)."""
     found = {}
     for name in names:
+        if name.startswith("rhubarb"):  # rhubarb (its default pocketSphinx recognizer), rhubarb-phonetic
+            exe = PEERS_DIR / "rhubarb" / "rhubarb"
+            if not exe.exists():
+                print(f"  peer {name}: not installed (bash benchmarks/peers/setup_venvs.sh)")
+                continue
+            recognizer = "phonetic" if name == "rhubarb-phonetic" else "pocketSphinx"
+            cmd = [str(exe), "-q", "-f", "tsv", "-r", recognizer, str(wav), "-o", str(tmp / f"{name}.tsv")]
+            found[name] = median_run(cmd, repeats)
+            continue
         py = PEERS_DIR / name / "bin" / "python"
         if not py.exists():
             print(f"  peer {name}: not installed (bash benchmarks/peers/setup_venvs.sh)")
@@ -154,9 +164,10 @@ def lines() -> list[tuple[np.ndarray, str]]:
     return out
 
 
-def bench_transcript(tmp: Path, repeats: int, minutes: float) -> None:
+def bench_transcript(tmp: Path, repeats: int, minutes: float, peer_names: list[str]) -> None:
     """``analyze --transcript`` of a scene: ../shared/speech's lines, 0.3-0.9 s apart, repeated
-    to ``minutes``; US English (pocketsphinx, in pieces) and en-gb (DTW)."""
+    to ``minutes``; US English (pocketsphinx, in pieces) and en-gb (DTW); and Rhubarb's dialog
+    mode (``--dialogFile``) where ``rhubarb`` is among the peers."""
     got = lines()
     if not got:
         print("transcript: ../shared/speech has no transcripts; skipped")
@@ -183,6 +194,12 @@ def bench_transcript(tmp: Path, repeats: int, minutes: float) -> None:
         wall, mem = float(np.median([w for w, _ in runs])), max(m for _, m in runs)
         print(f"  {label:22s} {wall:7.2f} s  {total / wall:6.1f}x real time  {mem:6.0f} MB  "
               f"(target >= {target}x)\n    {said}")
+    exe = PEERS_DIR / "rhubarb" / "rhubarb"
+    if "rhubarb" in peer_names and exe.exists():
+        wall, mem = median_run([str(exe), "-q", "-f", "tsv", "--dialogFile", str(words), str(clip),
+                                "-o", str(tmp / "rhubarb.tsv")], repeats)
+        print(f"  {'peer rhubarb --dialogFile':22s} {wall:7.2f} s  {total / wall:6.1f}x real time  "
+              f"{mem:6.0f} MB")
 
 
 def bench_memory(tmp: Path, src: np.ndarray, hours: float, animate_minutes: float) -> None:
@@ -267,7 +284,9 @@ def main() -> int:
     ap.add_argument("--animate-minutes", type=float, default=60.0,
                     help="length of the animate memory file (0: skip)")
     ap.add_argument("--peers", default="openfacefx,pylipsync",
-                    help="peers to time on the analyze file (comma-separated; '' for none)")
+                    help="peers to time on the analyze file (comma-separated; '' for none): "
+                         "openfacefx, pylipsync, rhubarb-phonetic, rhubarb (its pocketSphinx "
+                         "recognizer: about 0.6x real time)")
     ap.add_argument("--batch-files", type=int, default=1000)
     ap.add_argument("--jobs", type=int, default=len(os.sched_getaffinity(0)))
     args = ap.parse_args()
@@ -287,7 +306,8 @@ def main() -> int:
         if "batch" in parts:
             bench_batch(tmp, src, args.batch_files, args.jobs)
         if "transcript" in parts:
-            bench_transcript(tmp, args.repeats, args.minutes)
+            bench_transcript(tmp, args.repeats, args.minutes,
+                             [p.strip() for p in args.peers.split(",") if p.strip()])
     return 0
 
 

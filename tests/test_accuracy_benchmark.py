@@ -5,6 +5,7 @@ from __future__ import annotations
 import accuracy
 import numpy as np
 import pytest
+import soundfile as sf
 from scipy.signal import butter, sosfilt
 
 from lipmotion.mapping.phones import frame_targets
@@ -198,3 +199,35 @@ def test_dev_en_is_natural_english_written_as_plain_named_wavs(tmp_path):
         times = np.arange(0, it["phones"][-1][1], 0.01)
         assert frame_targets(it["phones"], times, labels="arpabet").openness.max() > 0.5
     assert accuracy.DEV_SETS[:4] == accuracy.DEV_SETS_D4 and "dev-en" in accuracy.DEV_SETS
+
+
+def test_rhubarb_cues_are_read_back_through_the_shape_table(tmp_path):
+    """A Rhubarb TSV holds each cue from its start to the next one's; the last X to the end."""
+    tsv = tmp_path / "cues.tsv"
+    tsv.write_text("0.00\tX\n0.10\tA\n0.25\tD\n0.40\tF\n0.52\tX\n")
+    times, openness, rounding, shape = accuracy.read_cues(tsv, 0.6)
+    assert times.size == 61 and times[-1] == pytest.approx(0.6)
+    at = {t: k for k, t in enumerate(np.round(times, 2))}
+    assert openness[at[0.05]] == 0.0 and openness[at[0.1]] == 0.0  # X, then A: closed
+    assert openness[at[0.3]] == accuracy.CUE_SHAPES["D"][0] == 1.0
+    assert rounding[at[0.45]] == accuracy.CUE_SHAPES["F"][1] and rounding[at[0.3]] == 0.0
+    assert openness[at[0.55]] == 0.0 and shape[at[0.45]] == pytest.approx(1.0)
+
+
+def test_long_sets_join_lines_with_their_phones_and_words(tmp_path):
+    rate = 16000
+    items = []
+    for k, (secs, text) in enumerate([(1.0, "one two"), (1.5, "three"), (0.5, "four five six")]):
+        wav = tmp_path / f"line{k}.wav"
+        sf.write(wav, np.zeros(int(secs * rate), np.float32), rate, subtype="PCM_16")
+        items.append({"set": "x", "name": f"line{k}", "wav": wav, "labels": "arpabet",
+                      "language": "en-us", "text": text,
+                      "phones": [(0.0, 0.2, "sil"), (0.2, secs, "AA")]})
+    out = accuracy.joined_items(items, tmp_path / "long", "dev-so-long", seconds=2.0)
+    assert [it["text"] for it in out] == ["one two three four five six"]  # a short tail is joined
+    phones = out[0]["phones"]
+    assert all(b >= a for a, b, _ in phones) and phones[0][0] == 0.0
+    aa = [s for s, e, lab in phones if lab == "AA"]
+    assert len(aa) == 3 and aa[1] - aa[0] > 1.0 + 0.3 and aa[2] - aa[1] > 1.5 + 0.3
+    info = sf.info(out[0]["wav"])
+    assert info.samplerate == rate and info.duration > 3.0 + 2 * 0.3

@@ -754,8 +754,10 @@ def run_rhubarb(items: list[dict], work: Path, dialog: bool = False) -> tuple[di
     """Rhubarb Lip Sync's cues for each file (``-f tsv``, extended shapes G, H, X), read back
     through :data:`CUE_SHAPES`, and its wall seconds per file: its pocketSphinx recognizer
     for English, its phonetic one for the other languages; ``dialog``: with the file's
-    transcript (``--dialogFile``; English only, as Rhubarb reads it). None where it is not
-    installed."""
+    transcript (``--dialogFile``; English only, as Rhubarb reads it). Files below 16 kHz, which
+    Rhubarb refuses, are given to it resampled to 16 kHz. None where it is not installed."""
+    import soundfile as sf
+
     if not RHUBARB.exists():
         print(f"  rhubarb: not at {RHUBARB}; run benchmarks/peers/setup_venvs.sh", file=sys.stderr)
         return None
@@ -771,8 +773,12 @@ def run_rhubarb(items: list[dict], work: Path, dialog: bool = False) -> tuple[di
             text = folder / f"{k:04d}.txt"
             text.write_text(it["text"] + "\n", encoding="utf-8")
             cmd += ["--dialogFile", str(text)]
+        wav = Path(it["wav"])
+        if sf.info(wav).samplerate < 16000:  # Rhubarb refuses to upsample: a 16-kHz copy
+            wav = folder / f"{k:04d}.wav"
+            sf.write(wav, load(it["wav"], rate=16000).samples, 16000, subtype="PCM_16")
         t0 = time.perf_counter()
-        proc = subprocess.run([*cmd, str(it["wav"]), "-o", str(tsv)], capture_output=True,
+        proc = subprocess.run([*cmd, str(wav), "-o", str(tsv)], capture_output=True,
                               text=True, timeout=1800)
         secs[it["name"]] = time.perf_counter() - t0
         if proc.returncode != 0:

@@ -229,6 +229,31 @@ def test_dtw_path_of_sequences_too_unequal_for_its_slopes(n, m):
     assert np.all(np.isfinite(cost)) and np.all(np.isfinite(free))
 
 
+def test_espeak_says_the_same_text_the_same_way_whatever_it_said_before():
+    """libespeak-ng's state moves on with every utterance: said in a fresh child each time, the
+    same call gives the same audio and phoneme times, after any other voice or text."""
+    text = "Maybe my brother will bake some bread."
+    first = Espeak().synthesize_words(text, "en-us", 175)
+    Espeak().synthesize_words("Der Mann baut eine Mauer.", "de+f4", 320)
+    Espeak().phonemes("zyzzyva", "en-us")
+    again = Espeak().synthesize_words(text, "en-us", 175)
+    assert np.array_equal(first[0], again[0]) and first[2:] == again[2:]
+    code = ("import sys, numpy as np; from lipmotion.transcript.espeak import Espeak; "
+            f"x = Espeak().synthesize_words({text!r}, 'en-us', 175)[0]; "
+            "sys.stdout.write(str(x.size) + ' ' + repr(float(np.abs(x).sum())))")
+    fresh = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert fresh.stdout == f"{first[0].size} {float(np.abs(first[0]).sum())!r}"
+
+
+def test_the_dtw_track_is_the_same_on_a_second_run(german):
+    """A transcript in another language, aligned twice in one process: the same track."""
+    audio, _ = german
+    runs = [speech_to_track_aligned(audio, transcript=DE_TEXT, language="de") for _ in range(2)]
+    assert runs[0][1].method == "dtw"
+    assert np.array_equal(runs[0][0].contractions, runs[1][0].contractions)
+    assert runs[0][1].phones == runs[1][1].phones
+
+
 def test_a_language_espeak_lists_without_a_voice_of_its_name():
     """``en-gb`` is a language of the voice file gmw/en (``espeak-ng --voices`` lists it so):
     it is chosen by that language, and speaks otherwise than en-us."""

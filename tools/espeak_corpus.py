@@ -28,10 +28,7 @@ from __future__ import annotations
 
 import argparse
 import functools
-import json
 import subprocess
-import sys
-import tempfile
 import wave
 from pathlib import Path
 
@@ -166,42 +163,17 @@ class Espeak:
         return samples, rate, _events_to_phones(events, duration)
 
 
-# ``python -c`` puts the working folder first on sys.path, not this one: argv[1] is this folder
-_FRESH_SYNTH = """
-import json, sys
-import numpy as np
-sys.path.insert(0, sys.argv[1])
-import espeak_corpus
-s, rate, phones = espeak_corpus.Espeak().synthesize(sys.argv[2], voice=sys.argv[3],
-                                                    rate_wpm=int(sys.argv[4]), pitch=int(sys.argv[5]))
-np.save(sys.argv[6], s)
-print(json.dumps([rate, phones]))
-"""
-
-
 @functools.cache
 def _synthesize_fresh(text: str, voice: str, rate_wpm: int, pitch: int):
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "samples.npy"
-        done = subprocess.run([sys.executable, "-c", _FRESH_SYNTH, str(Path(__file__).parent), text,
-                               voice, str(rate_wpm), str(pitch), str(out)],
-                              capture_output=True, text=True)
-        if done.returncode != 0:
-            why = (done.stderr.strip().splitlines() or [f"exit code {done.returncode}"])[-1]
-            raise RuntimeError(f"espeak-ng synthesis of {text!r} ({voice}) failed: {why}")
-        rate, phones = json.loads(done.stdout)
-        return np.load(out), int(rate), tuple(tuple(p) for p in phones)
+    samples, rate, phones = Espeak().synthesize(text, voice=voice, rate_wpm=rate_wpm, pitch=pitch)
+    return samples, int(rate), tuple(tuple(p) for p in phones)
 
 
 def synthesize_fresh(text: str, voice: str = "en-us", rate_wpm: int = 175,
                      pitch: int = 50) -> tuple[np.ndarray, int, list[tuple[float, float, str]]]:
-    """:meth:`Espeak.synthesize` as a fresh process makes it (cached per argument set).
-
-    Within one process, libespeak-ng's output depends on what it said before
-    (the same call three times gave 64178, 64184 and 64187 samples; after another
-    voice, 64903). Tests that must hear the same audio whatever ran before them
-    use this; the corpora stay in one process, in a fixed order, for speed.
-    """
+    """:meth:`Espeak.synthesize`, cached per argument set. Every utterance is said as a fresh
+    process says it (:meth:`lipmotion.transcript.espeak.Espeak._speak`), so tests hear the
+    same audio whatever ran before them."""
     samples, rate, phones = _synthesize_fresh(text, voice, int(rate_wpm), int(pitch))
     return samples.copy(), rate, [tuple(p) for p in phones]
 

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import json
+import os
 import threading
 
 import numpy as np
@@ -165,8 +167,7 @@ class Espeak:
         base = str(voice).strip().lower().split("+")[0]
         if not base or base not in self.voices():
             return False
-        with self._call_lock:
-            return self._set_voice(voice)
+        return bool(self._in_child(lambda: ({"ok": self._set_voice(voice)}, b""))[0]["ok"])
 
     def _set_voice(self, voice: str) -> bool:
         """Select ``voice`` by its name or file (``de``, ``en-us+f4``), else by a language it
@@ -197,22 +198,77 @@ class Espeak:
         return samples, rate, events_to_phones(events, samples.size / rate), starts
 
     def _speak(self, text: str, voice: str, rate_wpm: int, pitch: int):
+        """(samples float32, rate, phoneme events, word events) of ``text``, said in a forked
+        child (:meth:`_in_child`)."""
+
+        def work():
+            samples, rate, events, words = self._speak_here(text, voice, rate_wpm, pitch)
+            pcm = np.round(samples * 32768.0).astype("<i2").tobytes()
+            return {"rate": rate, "events": events, "words": words}, pcm
+
+        head, pcm = self._in_child(work)
+        return (np.frombuffer(pcm, "<i2").astype(np.float32) / 32768.0, int(head["rate"]),
+                [(int(t), str(lab)) for t, lab in head["events"]],
+                [(int(t), int(c)) for t, c in head["words"]])
+
+    def _in_child(self, work):
+        """``work()`` -> (a JSON-able dict, bytes), run in a forked child of this process where
+        fork exists. libespeak-ng's state moves on with every voice it takes and every utterance
+        it says (the same call, repeated, gave 63,560, 63,323 and 63,563 samples), so this
+        process does neither itself: every call finds it as a fresh process would. A
+        LipmotionError in the child is raised here."""
         with self._call_lock:
-            lib = self.lib
-            if not self._set_voice(voice):
-                raise LipmotionError(f"espeak-ng has no voice (language) {voice!r}; {VOICES_HINT}")
-            lib.espeak_SetParameter(PARAM_RATE, int(rate_wpm), 0)
-            lib.espeak_SetParameter(PARAM_PITCH, int(pitch), 0)
-            self._chunks, self._events, self._words = [], [], []
-            data = text.encode("utf-8") + b"\0"
-            buf = ctypes.create_string_buffer(data)
-            err = lib.espeak_Synth(buf, len(data), 0, POS_CHARACTER, 0, CHARS_UTF8, None, None)
-            if err != 0:  # pragma: no cover
-                raise LipmotionError(f"espeak-ng could not speak the text (espeak_Synth: {err})")
-            lib.espeak_Synchronize()
-            pcm = np.concatenate(self._chunks) if self._chunks else np.zeros(0, np.int16)
-            events, words = list(self._events), list(self._words)
-        return pcm.astype(np.float32) / 32768.0, self.rate, events, words
+            if not hasattr(os, "fork"):  # pragma: no cover - not on Linux or macOS
+                return work()
+            try:
+                read_end, write_end = os.pipe()
+                pid = os.fork()
+            except OSError:  # pragma: no cover - no memory or processes left for a child
+                return work()
+            if pid == 0:  # the child: do it, send it back, leave without any clean-up
+                status = 0
+                try:
+                    os.close(read_end)
+                    try:
+                        head, payload = work()
+                    except LipmotionError as e:
+                        head, payload, status = {"error": str(e)}, b"", 3
+                    blob = json.dumps(head).encode()
+                    with os.fdopen(write_end, "wb") as out:
+                        out.write(len(blob).to_bytes(8, "little") + blob + payload)
+                except BaseException:  # noqa: BLE001 - the parent reports it
+                    status = 4
+                os._exit(status)
+            os.close(write_end)
+            with os.fdopen(read_end, "rb") as got:
+                data = got.read()
+            _, code = os.waitpid(pid, 0)
+        code = os.waitstatus_to_exitcode(code)
+        if len(data) < 8 or code not in (0, 3):
+            raise LipmotionError(f"espeak-ng failed (its process ended with {code}); "
+                                 "check that espeak-ng works: espeak-ng 'hello'")
+        size = int.from_bytes(data[:8], "little")
+        head = json.loads(data[8: 8 + size])
+        if "error" in head:
+            raise LipmotionError(head["error"])
+        return head, data[8 + size:]
+
+    def _speak_here(self, text: str, voice: str, rate_wpm: int, pitch: int):
+        """:meth:`_speak` in this process (call under ``_call_lock``)."""
+        lib = self.lib
+        if not self._set_voice(voice):
+            raise LipmotionError(f"espeak-ng has no voice (language) {voice!r}; {VOICES_HINT}")
+        lib.espeak_SetParameter(PARAM_RATE, int(rate_wpm), 0)
+        lib.espeak_SetParameter(PARAM_PITCH, int(pitch), 0)
+        self._chunks, self._events, self._words = [], [], []
+        data = text.encode("utf-8") + b"\0"
+        buf = ctypes.create_string_buffer(data)
+        err = lib.espeak_Synth(buf, len(data), 0, POS_CHARACTER, 0, CHARS_UTF8, None, None)
+        if err != 0:  # pragma: no cover
+            raise LipmotionError(f"espeak-ng could not speak the text (espeak_Synth: {err})")
+        lib.espeak_Synchronize()
+        pcm = np.concatenate(self._chunks) if self._chunks else np.zeros(0, np.int16)
+        return pcm.astype(np.float32) / 32768.0, self.rate, list(self._events), list(self._words)
 
     def synthesize(self, text: str, voice: str = "en-us", rate_wpm: int = 175,
                    pitch: int = 50) -> tuple[np.ndarray, int, list[tuple[float, float, str]]]:

@@ -17,6 +17,7 @@ import ctypes.util
 import json
 import os
 import threading
+import warnings
 
 import numpy as np
 
@@ -222,7 +223,9 @@ class Espeak:
                 return work()
             try:
                 read_end, write_end = os.pipe()
-                pid = os.fork()
+                with warnings.catch_warnings():  # Python >= 3.12 warns of fork beside threads:
+                    warnings.simplefilter("ignore", DeprecationWarning)  # the child only speaks
+                    pid = os.fork()
             except OSError:  # pragma: no cover - no memory or processes left for a child
                 return work()
             if pid == 0:  # the child: do it, send it back, leave without any clean-up

@@ -7,6 +7,10 @@ alignment). Transcript-aided lip sync (:mod:`lipmotion.transcript`) uses it to s
 transcript whose phone times are known, for the DTW alignment; ``tools/espeak_corpus.py`` builds
 the synthetic corpora with it.
 
+libespeak-ng's state moves on with every voice it takes and every utterance it says, so each of
+those is done in a forked child (:meth:`Espeak._in_child`): the same call gives the same audio
+in any process, whatever was said before.
+
 Needs the Debian packages ``espeak-ng`` and ``libespeak-ng1``.
 """
 
@@ -172,7 +176,7 @@ class Espeak:
 
     def _set_voice(self, voice: str) -> bool:
         """Select ``voice`` by its name or file (``de``, ``en-us+f4``), else by a language it
-        speaks (``en-gb``: the voice file ``gmw/en``). Call under ``_call_lock``."""
+        speaks (``en-gb``: the voice file ``gmw/en``). Called in :meth:`_in_child`'s child."""
         if self.lib.espeak_SetVoiceByName(str(voice).encode()) == 0:
             return True
         spec = _Voice()
@@ -208,7 +212,8 @@ class Espeak:
             return {"rate": rate, "events": events, "words": words}, pcm
 
         head, pcm = self._in_child(work)
-        return (np.frombuffer(pcm, "<i2").astype(np.float32) / 32768.0, int(head["rate"]),
+        self.rate = int(head["rate"])  # the voice's rate, as the child's events said it
+        return (np.frombuffer(pcm, "<i2").astype(np.float32) / 32768.0, self.rate,
                 [(int(t), str(lab)) for t, lab in head["events"]],
                 [(int(t), int(c)) for t, c in head["words"]])
 
@@ -257,7 +262,7 @@ class Espeak:
         return head, data[8 + size:]
 
     def _speak_here(self, text: str, voice: str, rate_wpm: int, pitch: int):
-        """:meth:`_speak` in this process (call under ``_call_lock``)."""
+        """:meth:`_speak` in this process (:meth:`_in_child`'s child, or where there is no fork)."""
         lib = self.lib
         if not self._set_voice(voice):
             raise LipmotionError(f"espeak-ng has no voice (language) {voice!r}; {VOICES_HINT}")

@@ -277,5 +277,8 @@ def test_play_with_a_transcript_plays_the_words_track(virtual_mic, face, words_c
     assert all(expected[t] == jaw for t, jaw in sent)  # the given track's frames, not a remap
     assert main(["play", str(words_clip), "--no-window", "--quiet", "--device", "pulse",
                  "--text", WORDS]) == 0
-    out = capsys.readouterr().out
-    assert "in sync with the device clock" in out and al.method in out
+    got = capsys.readouterr()
+    assert "in sync with the device clock" in got.out and al.method in got.out
+    assert "aligning the transcript" not in got.err  # --quiet
+    assert main(["play", str(words_clip), "--no-window", "--device", "pulse", "--text", WORDS]) == 0
+    assert "aligning the transcript to 3.1 s of audio before playing" in capsys.readouterr().err

@@ -41,12 +41,16 @@ def run(args: argparse.Namespace) -> int:
     from ..live.sources import output_device
 
     outputs = parse_outputs(args)
-    info(args.input)  # a bad file or device fails before the face is built
+    rate, _, frames = info(args.input)  # a bad file or device fails before the face is built
     output_device(args.device)
     profile, model = mapping_of(args)
     track = alignment = None
     if transcript_of(args) is not None:  # the words' track is made before the sound starts
         from ..pipeline import speech_to_track_aligned
+
+        status = status_printer(args)
+        if status is not None:  # about 4 s a minute of audio before the sound starts: say why
+            status(f"aligning the transcript to {frames / rate:.1f} s of audio before playing")
 
         track, alignment = speech_to_track_aligned(args.input, profile, args.mode, model,
                                                    transcript_of(args), args.language)

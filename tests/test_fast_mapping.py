@@ -121,3 +121,19 @@ def test_blocks_and_streamed_file_give_the_one_shot_track(features, mode):
     streamed = speech_to_track(sample_path(), mode=mode)
     np.testing.assert_allclose(streamed.contractions, whole.contractions, atol=1e-9)
     np.testing.assert_allclose(streamed.jaw_angle, whole.jaw_angle, atol=1e-9)
+
+
+def test_frame_outputs_in_blocks_equal_the_network_on_the_whole_input():
+    """mapping.frame_outputs builds the stacked inputs a block at a time: the same outputs as
+    the network on model_inputs() of the whole recording, for any block size."""
+    from lipmotion.audio import ANALYSIS_RATE, load, sample_path
+    from lipmotion.features import analyze
+    from lipmotion.mapping.mapper import frame_outputs, model_inputs
+    from lipmotion.mapping.model import model_or_default
+
+    f = analyze(load(sample_path(), rate=ANALYSIS_RATE))
+    model = model_or_default(None, "offline")
+    whole = model.forward(model_inputs(f, model)[0])
+    for block in (4096, 100, 37):
+        got = frame_outputs(f, model, block_frames=block)
+        assert got.shape == whole.shape and np.allclose(got, whole, rtol=0, atol=1e-12), block

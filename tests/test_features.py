@@ -186,6 +186,22 @@ def test_analyze_file_reads_in_blocks_with_the_same_frames(speech_files):
         assert np.max(np.abs(getattr(got, name) - getattr(ref, name))) <= 1e-9
 
 
+def test_analyze_of_a_long_signal_works_in_blocks_with_the_same_frames():
+    """analyze() pushes a signal ANALYSIS_BLOCK_S at a time: 70 s give the frames of one push,
+    to the bit."""
+    from lipmotion.features import ANALYSIS_BLOCK_S
+
+    rng = np.random.default_rng(11)
+    audio = Audio(np.repeat(rng.standard_normal(70 * 11025 // 50), 50) * 0.1, 11025)  # buzzy
+    assert audio.samples.size > 2 * ANALYSIS_BLOCK_S * 11025
+    s = StreamingAnalyzer()
+    ref = Features.concatenate([s.push(audio.samples), s.flush()])
+    got = analyze(audio)
+    assert got.n_frames == ref.n_frames and got.duration == ref.duration
+    for name in ("times", "energy", "energy_db", "lpc", "lpcc", "voicing"):
+        assert np.array_equal(getattr(got, name), getattr(ref, name)), name
+
+
 def _frames(x, n=256):
     return np.stack([x[s : s + n] for s in range(0, x.size - n, n)])
 

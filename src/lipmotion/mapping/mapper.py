@@ -56,6 +56,7 @@ from ..features import Features, formants, prediction_gain_db, speech_band_db
 from .articulation import control_targets
 from .dynamics import DynamicsParams, MuscleDynamics, per_control
 from .model import (
+    TARGET_NAMES,
     CepstralNormalizer,
     EnvelopeDip,
     FrameModel,
@@ -456,6 +457,27 @@ def first_speech_frame(features: Features, gate: SpeechGate = DEFAULT_GATE) -> i
     return start
 
 
+def _padded_rows(features: Features, model: FrameModel | None, profile: Profile | str | None,
+                 block_frames: int | None = None):
+    """(the model, its per-frame input rows with the first repeated ``past`` times before and the
+    last ``ahead`` times after, or None without frames, the loudness): the causal Mapper's rows,
+    built ``block_frames`` at a time (None: in one go)."""
+    mapper = Mapper(profile, "causal", model)
+    mapper._check(features)
+    m = mapper.model
+    loud, rel = mapper._level.process(
+        speech_band_db(features.energy_db, features.lpc, features.rate))
+    t = features.n_frames
+    step = block_frames or max(t, 1)
+    parts = [mapper._rows_of(features.slice(a, a + step), loud[a: a + step], rel[a: a + step])
+             for a in range(0, t, step)]
+    rows = np.vstack(parts) if parts else None
+    if rows is None or rows.shape[0] == 0:
+        return m, None, loud
+    return m, np.vstack([np.repeat(rows[:1], m.past, axis=0), rows,
+                         np.repeat(rows[-1:], m.ahead, axis=0)]), loud
+
+
 def model_inputs(features: Features, model: FrameModel | None = None,
                  profile: Profile | str | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The frame model's stacked inputs for a whole recording, as the Mapper builds them.
@@ -464,39 +486,22 @@ def model_inputs(features: Features, model: FrameModel | None = None,
     per-frame loudness (T,). Used by ``tools/train_mapping.py``, so training
     sees exactly what :class:`Mapper` feeds the network.
     """
-    mapper = Mapper(profile, "causal", model)
-    mapper._check(features)
-    m = mapper.model
-    loud, rel = mapper._level.process(
-        speech_band_db(features.energy_db, features.lpc, features.rate))
-    rows = mapper._rows_of(features, loud, rel)
-    if rows.shape[0] == 0:
+    m, rows, loud = _padded_rows(features, model, profile)
+    if rows is None:
         return np.zeros((0, (m.past + m.ahead + 1) * m.n_inputs_per_frame)), loud
-    rows = np.vstack([np.repeat(rows[:1], m.past, axis=0), rows,
-                      np.repeat(rows[-1:], m.ahead, axis=0)])
     return stack_context(rows, m.past, m.ahead), loud
 
 
 def frame_outputs(features: Features, model: FrameModel | None = None,
                   profile: Profile | str | None = None,
                   block_frames: int = MAP_BLOCK_FRAMES) -> np.ndarray:
-    """The frame model's outputs (T, its targets) for a whole recording, in 0..1: the network on
-    :func:`model_inputs`, with the stacked inputs built and held ``block_frames`` at a time
-    (a 10-min recording's would take about 250 MB at once)."""
-    mapper = Mapper(profile, "causal", model)
-    mapper._check(features)
-    m = mapper.model
-    loud, rel = mapper._level.process(
-        speech_band_db(features.energy_db, features.lpc, features.rate))
-    t = features.n_frames
-    parts = [mapper._rows_of(features.slice(a, a + block_frames), loud[a: a + block_frames],
-                             rel[a: a + block_frames]) for a in range(0, t, block_frames)]
-    rows = np.vstack(parts) if parts else np.zeros((0, 0))
-    if rows.shape[0] == 0:
-        return np.zeros((0, m.forward(np.zeros((1, m.w1.shape[0]))).shape[1]))
-    rows = np.vstack([np.repeat(rows[:1], m.past, axis=0), rows,
-                      np.repeat(rows[-1:], m.ahead, axis=0)])
-    context = m.past + m.ahead
+    """The frame model's outputs (T, :data:`TARGET_NAMES`) for a whole recording, in 0..1: the
+    network on :func:`model_inputs`, with the stacked inputs built and held ``block_frames`` at
+    a time (a 10-min recording's would take about 250 MB at once)."""
+    m, rows, _ = _padded_rows(features, model, profile, block_frames)
+    if rows is None:
+        return np.zeros((0, len(TARGET_NAMES)))
+    t, context = features.n_frames, m.past + m.ahead
     return np.vstack([m.forward(stack_context(rows[a: min(a + block_frames, t) + context],
                                               m.past, m.ahead))
                       for a in range(0, t, block_frames)])

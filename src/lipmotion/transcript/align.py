@@ -343,10 +343,16 @@ def warp(x: np.ndarray, y: np.ndarray, band: int,
     n, m = len(x), len(y)
     if n * (2 * band + 1) <= max_cells or min(n, m) < 8 * DTW_COARSE:
         return dtw_path(x, y, band)
+    return dtw_path(x, y, min(DTW_REFINE_BAND, band), centre=coarse_path(x, y, band, max_cells))
+
+
+def coarse_path(x: np.ndarray, y: np.ndarray, band: int,
+                max_cells: int = DTW_MAX_CELLS) -> np.ndarray:
+    """The :func:`warp` of ``x`` and ``y`` averaged over :data:`DTW_COARSE` frames, put back on
+    ``x``'s frames: per row of ``x``, a column of ``y`` good to about ``DTW_COARSE`` frames."""
     k = DTW_COARSE
     jc, _, _ = warp(_blocks(x, k), _blocks(y, k), max(band // k, 8), max_cells)
-    centre = np.clip(jc[np.arange(n) // k] * k + k // 2, 0, m - 1)
-    return dtw_path(x, y, min(DTW_REFINE_BAND, band), centre=centre)
+    return np.clip(jc[np.arange(len(x)) // k] * k + k // 2, 0, len(y) - 1)
 
 
 #: Silent gaps shorter than this inside speech stay in the DTW, seconds. 0: every frame without
@@ -457,10 +463,7 @@ def _match(features, speech: np.ndarray, text: str, language: str, model=None,
     y = _dtw_inputs(f, syn, model)
     band = int(min(max(100, 0.15 * len(y)), 1500))
     if coarse and min(len(x), len(y)) >= 8 * DTW_COARSE:
-        k = DTW_COARSE
-        jc, _, _ = warp(_blocks(x, k), _blocks(y, k), max(band // k, 8))
-        j = np.minimum(jc[np.arange(len(x)) // k] * k + k // 2, len(y) - 1)
-        cost = free = np.zeros(len(x))
+        j, cost, free = coarse_path(x, y, band), np.zeros(len(x)), np.zeros(len(x))
     else:
         j, cost, free = warp(x, y, band)
     return j, cost, free, phones, frame_phone, syn, word_frame

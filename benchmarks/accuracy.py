@@ -593,12 +593,17 @@ def cue_readback(track, mouth, duration: float, alignment=None) -> tuple:
     from lipmotion.result import LipSyncResult
 
     cues = mouth_cues(LipSyncResult(track, mouth, "", duration, alignment=alignment))
+    return cues_on_grid([(c.start, c.end, c.value) for c in cues], duration)
+
+
+def cues_on_grid(spans: list[tuple[float, float, str]], duration: float) -> tuple:
+    """Mouth cues ``(start_s, end_s, shape)`` held over their spans on the 100-frame/s grid and
+    read through :data:`CUE_SHAPES` (X where no cue is), as (times, openness, rounding, lip
+    shape = rounding - spread / 3)."""
     times = np.arange(int(np.floor(duration * FRAME_RATE)) + 1) / FRAME_RATE
-    table = np.zeros((times.size, 3))
-    for c in cues:
-        table[(times >= c.start) & (times < c.end)] = CUE_SHAPES[c.value]
-    if cues:
-        table[times >= cues[-1].end] = CUE_SHAPES["X"]
+    table = np.tile(CUE_SHAPES["X"], (times.size, 1)).astype(float)
+    for start, end, shape in spans:
+        table[(times >= start) & (times < end)] = CUE_SHAPES[shape]
     return times, table[:, 0], table[:, 1], table[:, 1] - table[:, 2] / 3.0
 
 
@@ -740,14 +745,11 @@ RHUBARB = PEERS_DIR / "rhubarb" / "rhubarb"
 def read_cues(path: Path, duration: float) -> tuple:
     """A Rhubarb TSV (``start<TAB>shape`` per cue, each to the next one's start) read back
     through :data:`CUE_SHAPES` on the 100-frame/s grid, as (times, openness, rounding, lip
-    shape), as :func:`cue_readback` reads lipmotion's."""
-    times = np.arange(int(np.floor(duration * FRAME_RATE)) + 1) / FRAME_RATE
-    table = np.tile(CUE_SHAPES["X"], (times.size, 1)).astype(float)
+    shape), as :func:`cue_readback` reads lipmotion's (:func:`cues_on_grid`)."""
     rows = [line.split("\t") for line in path.read_text().splitlines() if line.strip()]
     starts = [float(r[0]) for r in rows] + [np.inf]
-    for k, row in enumerate(rows):
-        table[(times >= starts[k]) & (times < starts[k + 1])] = CUE_SHAPES[row[1].strip()]
-    return times, table[:, 0], table[:, 1], table[:, 1] - table[:, 2] / 3.0
+    return cues_on_grid([(starts[k], starts[k + 1], row[1].strip()) for k, row in enumerate(rows)],
+                        duration)
 
 
 def run_rhubarb(items: list[dict], work: Path, dialog: bool = False) -> tuple[dict, dict] | None:

@@ -52,14 +52,18 @@ ENV = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_TH
 
 def speech() -> np.ndarray:
     """Real speech at RATE, all of ../shared/speech joined (or the bundled sample)."""
-    from lipmotion.audio import resample, sample_path
+    from lipmotion.audio import sample_path
 
     sources = sorted((REPO.parent / "shared" / "speech").glob("*/*.wav")) or [sample_path()]
-    pieces = []
-    for src in sources:
-        x, r = sf.read(src, dtype="float64", always_2d=True)
-        pieces.append(resample(x.mean(axis=1), r, RATE) if r != RATE else x.mean(axis=1))
-    return np.concatenate(pieces)
+    return np.concatenate([_mono(src) for src in sources])
+
+
+def _mono(path: Path) -> np.ndarray:
+    """A file's samples, mixed to mono, at RATE."""
+    from lipmotion.audio import resample
+
+    x, r = sf.read(path, dtype="float64", always_2d=True)
+    return resample(x.mean(axis=1), r, RATE) if r != RATE else x.mean(axis=1)
 
 
 def write_clip(path: Path, seconds: float, source: np.ndarray, offset: int = 0) -> Path:
@@ -150,17 +154,13 @@ def bench_analyze(tmp: Path, src: np.ndarray, repeats: int, minutes: float,
 
 def lines() -> list[tuple[np.ndarray, str]]:
     """../shared/speech's recordings that have a transcript, at RATE, with their words."""
-    from lipmotion.audio import resample
+    from accuracy import real_transcripts
 
     out = []
-    for tsv in sorted((REPO.parent / "shared" / "speech").glob("*/transcripts.tsv")):
-        for row in tsv.read_text(encoding="utf-8").splitlines():
-            name, _, text = row.partition("\t")
-            wav = tsv.with_name(name.strip() + ".wav")
-            if text.strip() and wav.is_file():
-                x, r = sf.read(wav, dtype="float64", always_2d=True)
-                out.append((resample(x.mean(axis=1), r, RATE) if r != RATE else x.mean(axis=1),
-                            text.strip()))
+    for folder in sorted(p.parent for p in (REPO.parent / "shared" / "speech").glob("*/transcripts.tsv")):
+        for name, text in real_transcripts(folder).items():
+            if (folder / f"{name}.wav").is_file():
+                out.append((_mono(folder / f"{name}.wav"), text))
     return out
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import json
 import math
 from pathlib import Path
@@ -385,6 +387,9 @@ def _broken(data: dict, path: list, value=None, delete=False) -> dict:
         (["muscles", "orbicularis_oris", "protrusion"], -1e6, False, "protrusion: input should be greater"),
         (["landmarks", "landmarks", "chin"], [1e308, 0, 0], False, "'chin' must be a vertex index"),
         (["landmarks", "landmarks", "chin"], 10**400, False, "'chin' must be a vertex index"),
+        (["skin_coupling"], -1.0, False, "skin_coupling\" must be in \\[0, 2 face sizes"),
+        (["skin_coupling"], 1e9, False, "skin_coupling\" must be in \\[0, 2 face sizes"),
+        (["skin_coupling"], "far", False, "skin_coupling\" must be a number"),
     ],
 )
 def test_broken_rig_files_get_clear_errors(tmp_path, path, value, delete, message):
@@ -467,3 +472,36 @@ def test_rig_scales_with_the_face():
     assert b.face_size == pytest.approx(10.0 * a.face_size)
     assert math.isclose(b.max_displacement["orbicularis_oris"],
                         10 * a.max_displacement["orbicularis_oris"], rel_tol=1e-9)
+
+
+def test_skin_sheet_spreads_each_muscle_beyond_its_zone_and_keeps_the_slit():
+    """face/skin.py: the relaxed field is linear, reaches skin the plain zone leaves still,
+    hardly depends on the tessellation, and does not cross the mouth slit."""
+    from lipmotion.face import skin
+
+    mesh = face_grid(3000)
+    rig = Rig.fit(mesh)
+    plain = dataclasses.replace(rig, skin_coupling=0.0)
+    assert rig.skin_coupling == pytest.approx(0.15 * rig.face_size)
+    for name in ("zygomaticus_major_left", "depressor_labii_inferioris_left"):
+        a, b = plain.field(name), rig.field(name)
+        moved_a, moved_b = np.linalg.norm(a, axis=1) > 0, np.linalg.norm(b, axis=1) > 0
+        assert moved_b.sum() > 1.3 * moved_a.sum()  # the sheet drags the skin around the zone
+        assert 0.5 < np.linalg.norm(b) / np.linalg.norm(a) < 1.0  # spread, not amplified
+    # linear: twice the field relaxes to twice the result
+    f = np.stack([plain.field("risorius_left")])
+    one = skin.couple(f, mesh.vertices, mesh.faces, ~rig.parts, 0.5)
+    np.testing.assert_allclose(skin.couple(2 * f, mesh.vertices, mesh.faces, ~rig.parts, 0.5),
+                               2 * one, atol=1e-12)
+    np.testing.assert_array_equal(skin.couple(f, mesh.vertices, mesh.faces, ~rig.parts, 0.0), f)
+    # the same face twice as densely tessellated relaxes to nearly the same field
+    fine = face_grid(12000)
+    fine_rig = Rig.fit(fine)
+    lm = rig.landmarks.indices
+    for name in ("zygomaticus_major_left", "risorius_left"):
+        coarse_d = rig.field(name)[lm["mouth_corner_left"]]
+        fine_d = fine_rig.field(name)[fine_rig.landmarks.indices["mouth_corner_left"]]
+        assert np.linalg.norm(coarse_d - fine_d) < 0.1 * np.linalg.norm(coarse_d)
+    # a lower-lip muscle leaves the upper lip where it was: the sheet is cut at the slit
+    d = rig.field("depressor_labii_inferioris_left")
+    assert np.linalg.norm(d[lm["upper_lip_inner"]]) < 0.05 * np.linalg.norm(d[lm["lower_lip_inner"]])

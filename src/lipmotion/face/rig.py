@@ -9,15 +9,15 @@ the right, offsets in units of W from the landmark named:
 ============================== ============================ =====================================
 muscle                         insertion v2                 attachment v1 (on the face, 0.1 W deep)
 ============================== ============================ =====================================
-risorius                       mouth corner                 corner + (0.32 s, -0.40): sideways, down
-levator labii superioris       upper lip, x = 0.49 s        insertion + (0.08 s, +1.68): beside the nose
-depressor labii inferioris     lower lip, x = 0.28 s        insertion + (0.05 s, -0.79): the jaw below
-zygomaticus major              mouth corner                 corner + (0.91 s, +1.64): the cheekbone
+risorius                       mouth corner                 corner + (0.44 s, -0.10): sideways
+levator labii superioris       upper lip, x = 0.49 s        insertion + (0.06 s, +1.59): beside the nose
+depressor labii inferioris     lower lip, x = 0.28 s        insertion + (0.06 s, -0.79): the jaw below
+zygomaticus major              mouth corner                 corner + (0.88 s, +1.30): the cheekbone
 depressor anguli oris          mouth corner                 corner + (0.04 s, -0.64): the jaw below
 ============================== ============================ =====================================
 
 Each linear muscle: R_s = |v2 - v1| (the insertion moves most), R_f = R_s + 0.3 W,
-Omega 16-37 degrees, strength (k at full contraction) 0.10-0.30 W, fading out
+Omega 19-46 degrees, strength (k at full contraction) 0.15-0.40 W, fading out
 0.12-0.35 W behind its line. The attachments, zones and strengths were fitted
 once to ICT's artist shapes (docs/face-model.md), as were the sphincter's and
 the jaw tissue's numbers below. Levator labii superioris acts on the upper lip only
@@ -28,7 +28,8 @@ forward and rolls their edges out (docs/face-model.md).
 The jaw pivot is 1.9 W (about 95 mm) behind the lips and 0.75 W (about 37 mm)
 above them (FACE.md: 90-100 mm behind, 30-45 mm above), its axis along the
 subject's left; the tissue over the jaw follows it less with depth, sideways and
-past the chin. Every number lands in the rig JSON, where it can be edited.
+past the chin. The skin is one sheet (:mod:`~lipmotion.face.skin`): each muscle's
+field spreads about 0.15 W beyond its zone. Every number lands in the rig JSON, where it can be edited.
 
 Separate parts of the mesh that carry no landmark (teeth, tongue, eyes, ears as
 their own surfaces) are not moved by the muscles and follow the jaw rigidly or
@@ -75,6 +76,7 @@ from .landmarks import LANDMARK_NAMES, Landmarks, find_landmarks, load_landmarks
 from .measures import MouthTrack, mouth_measures
 from .mesh import Mesh, load_mesh
 from .muscles import LinearMuscle, Sphincter
+from .skin import couple
 
 #: Rig file format tag and version.
 RIG_FORMAT = "lipmotion-rig"
@@ -90,23 +92,27 @@ _DENSE_FRACTION = 0.6
 # name stem -> (insertion anchor, insertion offset (x, y), attachment offset (x, y) from
 # the insertion, zone angle (deg), strength (W), side)
 _LINEAR_LAYOUT: dict[str, tuple[str, tuple[float, float], tuple[float, float], float, float, str]] = {
-    "risorius": ("corner", (0.0, 0.0), (0.32, -0.40), 36.0, 0.145, "both"),
-    "levator_labii_superioris": ("upper", (0.49, -0.15), (0.08, 1.68), 27.0, 0.146, "upper"),
-    "depressor_labii_inferioris": ("lower", (0.28, 0.085), (0.05, -0.79), 36.5, 0.137, "lower"),
-    "zygomaticus_major": ("corner", (0.0, 0.0), (0.91, 1.64), 16.5, 0.30, "both"),
-    "depressor_anguli_oris": ("corner", (0.0, 0.0), (0.04, -0.64), 31.5, 0.103, "both"),
+    "risorius": ("corner", (0.0, 0.0), (0.44, -0.10), 45.6, 0.256, "both"),
+    "levator_labii_superioris": ("upper", (0.49, -0.15), (0.064, 1.59), 25.7, 0.182, "upper"),
+    "depressor_labii_inferioris": ("lower", (0.28, 0.085), (0.055, -0.79), 31.7, 0.151, "lower"),
+    "zygomaticus_major": ("corner", (0.0, 0.0), (0.88, 1.30), 19.0, 0.401, "both"),
+    "depressor_anguli_oris": ("corner", (0.0, 0.0), (0.042, -0.635), 20.9, 0.177, "both"),
 }
 # The orbicularis oris (docs/face-model.md): ellipse semi-axes, in-plane pull, core radius,
 # forward push of the lips and the funnel's lip roll in W; push_inner/outer in ellipse radii.
 # Fitted once to ICT's artist pucker and funnel on its neutral head (benchmarks/face_fidelity.py).
-_SPHINCTER = {"semi_x": 1.42, "semi_y": 0.425, "pull": 0.178, "core": 0.54, "push": 0.209,
-              "push_inner": 0.10, "push_outer": 1.45, "roll": 0.018, "roll_height": 0.093}
+_SPHINCTER = {"semi_x": 1.42, "semi_y": 0.425, "pull": 0.286, "core": 0.615, "push": 0.245,
+              "push_inner": 0.10, "push_outer": 1.31, "roll": 0.011, "roll_height": 0.055}
 # The jaw's soft tissue (docs/face-model.md): depth fade behind the stomion (W), reach past
 # the chin (units of the chin's distance from the axis), lateral fall-off (W) to a floor, and
 # the share of the motion above the lip line; fitted once to ICT's artist jawOpen.
 _JAW = {"back_start": 0.10, "back_end": 1.82, "reach_start": 0.945, "reach_end": 1.166,
         "lateral_start": 0.21, "lateral_fade": 0.87, "lateral_floor": 0.49, "upper_share": 0.04,
         "upper_height": 0.5}
+# The skin sheet's coupling length (face/skin.py), W: over how far a muscle's pull spreads
+# beyond its zone; fitted once to ICT's artist shapes with the muscles above.
+_SKIN_COUPLING = 0.15
+_MAX_COUPLING = 2.0  # a rig file's coupling length, at most, W
 _ZONE_BEYOND = 0.3  # R_f - R_s, W
 _ATTACH_DEPTH = 0.1  # attachments lie this far under the skin, W
 _DEPTH_START, _DEPTH_END = 0.12, 0.35  # depth limit of every zone, W
@@ -206,6 +212,19 @@ class _FaceCoordinates:
         else:  # beyond the mesh: continue the face's curve
             z = -self.curvature * (x - self.centre_x) ** 2
         return self.world((x, y, z - depth))
+
+
+def _cut_at_slit(points: np.ndarray, faces: np.ndarray, lower: np.ndarray,
+                 lm: Landmarks) -> np.ndarray:
+    """The triangles of the skin sheet: those that join the upper to the lower lip between
+    the mouth corners are left out, so a mesh modelled with its lips joined still has a slit."""
+    stomion = 0.5 * (lm.points["upper_lip_inner"] + lm.points["lower_lip_inner"])
+    q = (points - stomion) @ lm.frame.T
+    half = 0.5 * lm.mouth_width
+    below = lower[faces] > 0.5
+    across = below.any(axis=1) & ~below.all(axis=1)
+    inside = np.all((np.abs(q[faces, 0]) < half) & (np.abs(q[faces, 1]) < 0.25 * half), axis=1)
+    return faces[~(across & inside)]
 
 
 def _fit_linear_muscles(face: _FaceCoordinates, lm: Landmarks) -> tuple[LinearMuscle, ...]:
@@ -312,6 +331,10 @@ class Rig:
         0 (the mesh's own rest) to 1 (the lips meet; :mod:`~lipmotion.face.closure`).
         :meth:`fit` sets 1 when the inner lip midpoints are more than
         :data:`~lipmotion.face.closure.OPEN_AT_REST_GAP` mouth widths apart.
+    skin_coupling : float
+        The skin sheet's coupling length (mesh units; :mod:`~lipmotion.face.skin`):
+        over how far each muscle's displacement spreads to the skin around its
+        zone. 0 = the plain formulas (rig files written before it).
 
     Computed from the mesh when the rig is built (not stored in the JSON):
 
@@ -341,6 +364,7 @@ class Rig:
     split: LipSplit
     jaw: Jaw
     rest_closure: float = 0.0
+    skin_coupling: float = 0.0
     side: np.ndarray = field(init=False, repr=False)
     parts: np.ndarray = field(init=False, repr=False)
     lower: np.ndarray = field(init=False, repr=False)
@@ -361,6 +385,7 @@ class Rig:
         setv = functools.partial(object.__setattr__, self)
         setv("face_size", float(self.face_size))
         setv("rest_closure", float(self.rest_closure))
+        setv("skin_coupling", float(self.skin_coupling))
 
         # which lip each vertex is on, along the surface (see LipSplit)
         side = slit_side(
@@ -411,6 +436,12 @@ class Rig:
             fields[i][skin] = m.displacement(points[skin], 1.0, lower[skin])
         jaw_a, jaw_b = self.jaw.basis(points, w)
         fields[N_BASIS - 2], fields[N_BASIS - 1] = jaw_a, jaw_b
+        # the skin is one sheet, cut at the mouth slit: each muscle's field spreads to the
+        # skin around its zone (face/skin.py)
+        if self.skin_coupling > 0:
+            sheet = _cut_at_slit(points, mesh.faces, lower, self.landmarks)
+            fields[1:N_BASIS - 2] = couple(fields[1:N_BASIS - 2], points, sheet, skin,
+                                           self.skin_coupling)
 
         norms = np.linalg.norm(fields[1:], axis=2)  # [13, V]
         t = math.radians(MAX_JAW_ANGLE_DEG)
@@ -452,7 +483,8 @@ class Rig:
         face = _FaceCoordinates.of(mesh, lm)
         closure = 1.0 if rest_gap(lm) > OPEN_AT_REST_GAP else 0.0
         return cls(mesh, lm, face.width, _fit_linear_muscles(face, lm), _fit_sphincter(face),
-                   _fit_lip_split(face), _fit_jaw(face, lm), closure)
+                   _fit_lip_split(face), _fit_jaw(face, lm), closure,
+                   _SKIN_COUPLING * face.width)
 
     # --------------------------------------------------------------- deforming
 
@@ -585,6 +617,7 @@ class Rig:
             "lip_split": _part_json(self.split),
             "jaw": _part_json(self.jaw),
             "rest_closure": self.rest_closure,
+            "skin_coupling": self.skin_coupling,
             "max_displacement": self.max_displacement,
         }
 
@@ -638,7 +671,12 @@ class Rig:
         closure = r.num(data, "rest_closure", "") if "rest_closure" in data else 0.0
         if not 0.0 <= closure <= 1.0:
             raise LipmotionError(f"{source}: \"rest_closure\" must be in [0, 1], got {closure:g}")
-        return cls(mesh, landmarks, face_size, muscles, sphincter, split, jaw, closure)
+        coupling = r.num(data, "skin_coupling", "") if "skin_coupling" in data else 0.0
+        if not 0.0 <= coupling <= _MAX_COUPLING * face_size:
+            raise LipmotionError(
+                f"{source}: \"skin_coupling\" must be in [0, {_MAX_COUPLING:g} face sizes "
+                f"({_MAX_COUPLING * face_size:.4g})], got {coupling:g}; refit with `lipmotion rig`")
+        return cls(mesh, landmarks, face_size, muscles, sphincter, split, jaw, closure, coupling)
 
     @classmethod
     def load(cls, path: str | os.PathLike, mesh: Mesh) -> Rig:

@@ -41,8 +41,8 @@ COEFFICIENTS: dict[str, float] = {
     "levator_labii_superioris": 0.25,
     "depressor_anguli_oris": 0.10,
     "orbicularis_round": 0.85,
-    "risorius": 0.55,
-    "zygomaticus_major": 0.15,
+    "risorius": 0.36,
+    "zygomaticus_major": 0.137,
 }
 
 #: The closure output is sharpened: below CLOSURE_LOW no closure, above CLOSURE_HIGH full. The

@@ -14,8 +14,8 @@ muscle table and the jaw facts in FACE.md)::
                                                        lip, baring the upper teeth on it)
     depressor_anguli_oris      = 0.10 * o * (1 - spread)
     orbicularis_oris           = 0.85 * round                    (rounding)
-    risorius                   = 0.55 * spread * (1 - round)     (mouth widens)
-    zygomaticus_major          = 0.15 * spread                   (corners rise a little)
+    risorius                   = 0.36 * spread * (1 - round)     (mouth widens)
+    zygomaticus_major          = 0.137 * spread                  (corners rise a little)
 
 A speaker profile scales ``open``, ``round`` and ``spread`` (gains) and sets
 ``jaw_max_deg``. All-zero targets give V = 0 exactly.
@@ -41,6 +41,8 @@ COEFFICIENTS: dict[str, float] = {
     "levator_labii_superioris": 0.25,
     "depressor_anguli_oris": 0.10,
     "orbicularis_round": 0.85,
+    # the spreading muscles widen the built-in head's mouth as much as before their refit
+    # with the skin sheet (docs/face-model.md)
     "risorius": 0.36,
     "zygomaticus_major": 0.137,
 }

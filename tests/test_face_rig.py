@@ -504,3 +504,29 @@ def test_skin_sheet_spreads_each_muscle_beyond_its_zone_and_keeps_the_slit():
     # a lower-lip muscle leaves the upper lip where it was: the sheet is cut at the slit
     d = rig.field("depressor_labii_inferioris_left")
     assert np.linalg.norm(d[lm["upper_lip_inner"]]) < 0.05 * np.linalg.norm(d[lm["lower_lip_inner"]])
+
+
+def test_skin_sheet_moves_the_copies_of_a_seam_together():
+    """A mesh split along a seam (duplicated vertices, as UV seams of OBJ files are) relaxes
+    as the same sheet: each copy moves as its twin, and as the unsplit mesh does."""
+    mesh = face_grid(3000)
+    rig = Rig.fit(mesh)
+    x = mesh.vertices[:, 0]
+    column = np.unique(np.round(x, 9))
+    seam_x = column[np.argmin(np.abs(column - 0.3 * rig.face_size))]
+    # a seam from above the mouth corner up: the mesh stays one piece below it
+    seam = np.flatnonzero(np.isclose(x, seam_x) & (mesh.vertices[:, 1] > 0.1 * rig.face_size))
+    copy_of = {int(v): mesh.n_vertices + i for i, v in enumerate(seam)}
+    faces = mesh.faces.copy()
+    right = mesh.vertices[faces].mean(axis=1)[:, 0] > seam_x
+    for f in np.flatnonzero(right):
+        faces[f] = [copy_of.get(int(v), int(v)) for v in faces[f]]
+    split = Mesh(np.concatenate([mesh.vertices, mesh.vertices[seam]]), faces, name="split grid")
+    lm = rig.landmarks
+    split_rig = Rig.fit(split, Landmarks.from_values(split, dict(lm.indices), lm.up, lm.forward,
+                                                     lm.subject_left))
+    twins = np.array(list(copy_of.values()))
+    for name in ("zygomaticus_major_left", "risorius_left", "orbicularis_oris"):
+        d = split_rig.field(name)
+        np.testing.assert_allclose(d[twins], d[seam], atol=1e-9 * rig.face_size)
+        np.testing.assert_allclose(d[: mesh.n_vertices], rig.field(name), atol=1e-6 * rig.face_size)

@@ -441,7 +441,7 @@ class Rig:
         if self.skin_coupling > 0:
             sheet = _cut_at_slit(points, mesh.faces, lower, self.landmarks)
             fields[1:N_BASIS - 2] = couple(fields[1:N_BASIS - 2], points, sheet, skin,
-                                           self.skin_coupling)
+                                           self.skin_coupling, apart=lower > 0.5)
 
         norms = np.linalg.norm(fields[1:], axis=2)  # [13, V]
         t = math.radians(MAX_JAW_ANGLE_DEG)

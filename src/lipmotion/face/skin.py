@@ -29,7 +29,7 @@ NEGLIGIBLE = 1e-4
 
 
 def couple(fields: np.ndarray, vertices: np.ndarray, faces: np.ndarray, skin: np.ndarray,
-           length: float) -> np.ndarray:
+           length: float, apart: np.ndarray | None = None) -> np.ndarray:
     """Each field relaxed over the skin sheet with coupling length ``length``.
 
     Parameters
@@ -44,6 +44,9 @@ def couple(fields: np.ndarray, vertices: np.ndarray, faces: np.ndarray, skin: np
         The skin vertices: only they are relaxed, every other row is returned as given.
     length : float
         The coupling length l, mesh units; 0 returns the fields unchanged.
+    apart : ndarray (V,) of int, optional
+        Copies of one position (a UV or normal seam) are one node of the sheet, unless their
+        labels here differ (the two lips, modelled touching).
 
     Returns
     -------
@@ -54,26 +57,40 @@ def couple(fields: np.ndarray, vertices: np.ndarray, faces: np.ndarray, skin: np
     tris = faces[np.all(skin[faces], axis=1)]
     if length <= 0 or len(tris) == 0:
         return fields
-    inputs = (fields, vertices, tris, float(length))
-    return derived.cached("skin_couple", inputs, lambda: _couple(fields, vertices, tris, length))
+    apart = np.zeros(len(vertices), np.int64) if apart is None else np.asarray(apart, np.int64)
+    inputs = (fields, vertices, tris, float(length), apart)
+    return derived.cached("skin_couple", inputs,
+                          lambda: _couple(fields, vertices, tris, length, apart))
 
 
-def _couple(fields: np.ndarray, vertices: np.ndarray, tris: np.ndarray, length: float) -> np.ndarray:
+def _couple(fields: np.ndarray, vertices: np.ndarray, tris: np.ndarray, length: float,
+            apart: np.ndarray) -> np.ndarray:
     import robust_laplacian  # the sparse solvers load only when a rig is computed
     import scipy.sparse as sp
     import scipy.sparse.linalg as spl
 
     used = np.unique(tris)
+    # one sheet node per position (and label): copies along a UV or normal seam move together
+    keys = np.column_stack([vertices[used], apart[used]])
+    _, first, node = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    node = node.ravel()
+    points = vertices[used][first]
     local = np.full(len(vertices), -1)
-    local[used] = np.arange(len(used))
-    lap, mass = robust_laplacian.mesh_laplacian(
-        np.ascontiguousarray(vertices[used], dtype=np.float64), local[tris])
-    mass = mass.diagonal()
+    local[used] = node
+    sheet = local[tris]
+    sheet = sheet[(sheet[:, 0] != sheet[:, 1]) & (sheet[:, 1] != sheet[:, 2])
+                  & (sheet[:, 2] != sheet[:, 0])]
+    lap, mass = robust_laplacian.mesh_laplacian(np.ascontiguousarray(points, np.float64), sheet)
+    mass = np.maximum(mass.diagonal(), 1e-12 * max(float(mass.diagonal().max()), 1e-300))
     system = sp.diags(mass) + (length * length) * lap
     k = fields.shape[0]
-    rhs = mass[:, None] * fields[:, used].transpose(1, 0, 2).reshape(len(used), 3 * k)
-    solution = spl.splu(system.tocsc()).solve(rhs)
-    relaxed = solution.reshape(len(used), k, 3).transpose(1, 0, 2)
+    given = fields[:, used].transpose(1, 0, 2).reshape(len(used), 3 * k)
+    copies = np.bincount(node, minlength=len(points)).astype(np.float64)
+    mean = np.zeros((len(points), 3 * k))
+    np.add.at(mean, node, given)
+    mean /= copies[:, None]
+    solution = spl.splu(system.tocsc()).solve(mass[:, None] * mean)
+    relaxed = solution[node].reshape(len(used), k, 3).transpose(1, 0, 2)
     out = fields.copy()
     out[:, used] = relaxed
     size = np.linalg.norm(out, axis=2)  # [K, V]

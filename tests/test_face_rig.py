@@ -530,3 +530,14 @@ def test_skin_sheet_moves_the_copies_of_a_seam_together():
         d = split_rig.field(name)
         np.testing.assert_allclose(d[twins], d[seam], atol=1e-9 * rig.face_size)
         np.testing.assert_allclose(d[: mesh.n_vertices], rig.field(name), atol=1e-6 * rig.face_size)
+
+
+@pytest.mark.skipif(not (MESHES / "ict" / "ict_expressions.npz").is_file(), reason="needs ICT")
+def test_fit_face_rig_tool_prints_constants_to_paste(capsys):
+    """tools/fit_face_rig.py (how the rig's constants were fitted) runs and prints literals."""
+    import fit_face_rig
+
+    assert fit_face_rig.main(["--ict", str(MESHES / "ict"), "--sphincter", "--evaluations", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "_SPHINCTER = {" in out and "'pull':" in out
+    assert fit_face_rig.main(["--ict", str(MESHES / "ict")]) == 2  # nothing asked for

@@ -14,7 +14,8 @@ with ``L`` the surface's cotangent Laplacian and ``M`` its lumped mass
 (``robust_laplacian``, which copes with the non-manifold and degenerate
 triangles of scanned and hand-made meshes). ``l`` is the coupling length: a
 displacement fades over about that distance beyond a zone. The result is linear
-in ``f``, so the rig still stores one field per control (docs/face-model.md).
+in ``f``, so the rig still stores one field per control. The rig relaxes its muscles'
+fields; the jaw keeps its own tissue field (docs/face-model.md).
 """
 
 from __future__ import annotations
@@ -80,6 +81,8 @@ def _couple(fields: np.ndarray, vertices: np.ndarray, tris: np.ndarray, length: 
     sheet = local[tris]
     sheet = sheet[(sheet[:, 0] != sheet[:, 1]) & (sheet[:, 1] != sheet[:, 2])
                   & (sheet[:, 2] != sheet[:, 0])]
+    if len(sheet) == 0:  # every skin triangle degenerate: nothing to relax over
+        return fields
     lap, mass = robust_laplacian.mesh_laplacian(np.ascontiguousarray(points, np.float64), sheet)
     mass = np.maximum(mass.diagonal(), 1e-12 * max(float(mass.diagonal().max()), 1e-300))
     system = sp.diags(mass) + (length * length) * lap

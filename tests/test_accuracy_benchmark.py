@@ -231,3 +231,24 @@ def test_long_sets_join_lines_with_their_phones_and_words(tmp_path):
     assert len(aa) == 3 and aa[1] - aa[0] > 1.0 + 0.3 and aa[2] - aa[1] > 1.5 + 0.3
     info = sf.info(out[0]["wav"])
     assert info.samplerate == rate and info.duration > 3.0 + 2 * 0.3
+
+
+def test_closures_report_splits_the_closures_as_score_counts_them(tmp_path, capsys):
+    """benchmarks/closures.py: one row per p/b/m that accuracy.score counts, closed as it says."""
+    import closures
+
+    phones = [(0.0, 0.3, "sil"), (0.3, 0.5, "AA"), (0.5, 0.6, "M"), (0.6, 0.8, "AA"),
+              (0.8, 0.84, "P"), (0.84, 1.0, "AA"), (1.0, 1.3, "sil")]
+    wav = tmp_path / "x.wav"
+    sf.write(wav, np.zeros(int(1.3 * RATE)), RATE)
+    item = {"name": "x", "wav": wav, "phones": phones, "labels": "arpabet", "set": "t"}
+    times = np.arange(131) / 100
+    openness = np.where((times > 0.3) & (times < 1.0), 1.0, 0.0)
+    openness[(times > 0.52) & (times < 0.58)] = 0.0  # the M closes, the short P does not
+    rows = closures.closure_rows([item], {"x": (times, openness, None, None)})
+    assert [(r["label"], r["closed"]) for r in rows] == [("M", True), ("P", False)]
+    assert rows[1]["after vowel"] and rows[1]["before vowel"] and rows[1]["lowest"] == 1.0
+    tg = frame_targets(phones, times, labels="arpabet")
+    assert accuracy.score(openness, None, tg)["closures"] == 0.5
+    closures.report(rows)
+    assert "2 p/b/m scored, 0.500 closed" in capsys.readouterr().out

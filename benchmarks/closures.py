@@ -1,0 +1,110 @@
+"""Which p, b and m the mouth closes on, by duration, phone and neighbours (issue 26).
+
+``benchmarks/accuracy.py``'s ``closures`` counts a p/b/m phone (>= 30 ms) as closed when the
+openness falls to <= 15 % of the file's reference somewhere in the phone +- 20 ms. This prints
+that share for a set, split by the phone's duration, its label and whether a vowel or a pause
+comes before or after it, and how far the ones that stay open are from closing (their
+smallest openness over the reference), so that a retraining knows which closures it misses.
+
+    python benchmarks/closures.py [--set dev-so] [--mode offline|causal]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+
+import accuracy  # noqa: E402
+
+from lipmotion.face.rig import load_face  # noqa: E402
+from lipmotion.mapping.phones import frame_targets  # noqa: E402
+
+#: Duration bins, seconds.
+BINS = ((0.03, 0.05), (0.05, 0.07), (0.07, 0.10), (0.10, 0.15), (0.15, 10.0))
+
+
+def closure_rows(items: list[dict], outputs: dict) -> list[dict]:
+    """One row per scored p/b/m: closed or not, duration, smallest openness / reference,
+    label and neighbours, as :func:`accuracy.score` counts them."""
+    rows = []
+    for it in items:
+        times = np.arange(int(np.floor(accuracy._duration(it) * accuracy.FRAME_RATE)) + 1)
+        times = times / accuracy.FRAME_RATE
+        tg = frame_targets(it["phones"], times, labels=it["labels"])
+        tt, openness, _, _ = outputs[it["name"]]
+        o = np.interp(times, tt, openness)
+        speech = ~tg.pause
+        ref = float(np.percentile(o[speech], 95)) if speech.any() else 0.0
+        labels = {round(p[0], 6): p[2] for p in it["phones"]}
+        segs = tg.segments
+        for k, (s, e, ph) in enumerate(segs):
+            if not (ph.closure and e - s >= 0.03):
+                continue
+            window = (times >= s - 0.02) & (times <= e + 0.02)
+            if not window.any() or ref <= 0:
+                continue
+            low = float(np.min(o[window])) / ref
+            prev = segs[k - 1][2] if k > 0 else None
+            nxt = segs[k + 1][2] if k + 1 < len(segs) else None
+            rows.append({
+                "closed": low <= 0.15, "duration": e - s, "lowest": low,
+                "label": str(labels.get(round(s, 6), "?")).upper(),
+                "after pause": prev is None or prev.pause, "before pause": nxt is None or nxt.pause,
+                "after vowel": prev is not None and prev.vowel,
+                "before vowel": nxt is not None and nxt.vowel,
+            })
+    return rows
+
+
+def report(rows: list[dict]) -> None:
+    """The shares closed, pooled over the phones (accuracy.py averages them per file first)."""
+    closed = np.array([r["closed"] for r in rows])
+    dur = np.array([r["duration"] for r in rows])
+    low = np.array([r["lowest"] for r in rows])
+    print(f"{len(rows)} p/b/m scored, {closed.mean():.3f} closed")
+    for lo, hi in BINS:
+        sel = (dur >= lo) & (dur < hi)
+        if sel.any():
+            print(f"  {1000 * lo:4.0f}-{min(1000 * hi, 999):3.0f} ms: {sel.sum():4d}, "
+                  f"{closed[sel].mean():.3f} closed")
+    for label in sorted({r["label"] for r in rows}):
+        sel = np.array([r["label"] == label for r in rows])
+        print(f"  {label}: {sel.sum():4d}, {closed[sel].mean():.3f} closed")
+    for key in ("after pause", "before pause", "after vowel", "before vowel"):
+        sel = np.array([r[key] for r in rows])
+        if sel.any() and (~sel).any():
+            print(f"  {key}: {sel.sum():4d}, {closed[sel].mean():.3f} closed; otherwise "
+                  f"{(~sel).sum()}, {closed[~sel].mean():.3f}")
+    if (~closed).any():
+        q = np.quantile(low[~closed], [0.1, 0.25, 0.5, 0.75, 0.9])
+        print("  the open ones' smallest openness / reference, percentiles 10, 25, 50, 75, 90 "
+              "(closed: <= 0.15): " + ", ".join(f"{x:.2f}" for x in q))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--set", default="dev-so", help="a set of accuracy.py --dev (default dev-so)")
+    ap.add_argument("--mode", default="offline", choices=("offline", "causal"))
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        items = [it for it in accuracy.test_set(Path(tmp), dev=True, wanted={args.set})
+                 if it["set"] == args.set]
+        if not items:
+            print(f"{args.set}: no files (not a set of accuracy.py --dev, or its data is missing)",
+                  file=sys.stderr)
+            return 2
+        outputs, _ = accuracy.run_lipmotion(items, args.mode, load_face())
+        print(f"{args.set}, {args.mode}: ", end="")
+        report(closure_rows(items, outputs))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

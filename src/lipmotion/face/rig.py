@@ -703,7 +703,8 @@ class Rig:
             f"{self.mesh.name}: {self.n_vertices} vertices, mouth width {self.face_size:.4g}; "
             f"10 linear muscles + orbicularis oris ({self.sphincter.semi_x:.3g} x "
             f"{self.sphincter.semi_y:.3g}), jaw pivot {behind:.3g} behind and {above:.3g} above "
-            f"the lips; {self.moved.size} vertices move"
+            f"the lips; skin sheet {self.skin_coupling / self.face_size:.3g} mouth widths; "
+            f"{self.moved.size} vertices move"
         )
 
 

@@ -501,9 +501,34 @@ def test_skin_sheet_spreads_each_muscle_beyond_its_zone_and_keeps_the_slit():
         coarse_d = rig.field(name)[lm["mouth_corner_left"]]
         fine_d = fine_rig.field(name)[fine_rig.landmarks.indices["mouth_corner_left"]]
         assert np.linalg.norm(coarse_d - fine_d) < 0.1 * np.linalg.norm(coarse_d)
-    # a lower-lip muscle leaves the upper lip where it was: the sheet is cut at the slit
+    # a lower-lip muscle leaves the upper lip where it was
     d = rig.field("depressor_labii_inferioris_left")
     assert np.linalg.norm(d[lm["upper_lip_inner"]]) < 0.05 * np.linalg.norm(d[lm["lower_lip_inner"]])
+
+
+def test_skin_sheet_is_cut_where_lips_modelled_joined_would_join_it():
+    """Triangles that bridge the upper and the lower lip between the corners (a mesh modelled
+    with its lips joined) are left out of the sheet; the mesh's own triangles all stay."""
+    from lipmotion.face.rig import _cut_at_slit
+
+    mesh = face_grid(3000)
+    rig = Rig.fit(mesh)
+    lm = rig.landmarks
+    stomion = 0.5 * (lm.points["upper_lip_inner"] + lm.points["lower_lip_inner"])
+    q = (mesh.vertices - stomion) @ lm.frame.T
+    half = 0.5 * lm.mouth_width
+    edge = np.abs(q[:, 1]) < 0.1 * half
+    upper = np.flatnonzero(edge & (rig.lower < 0.5) & (np.abs(q[:, 0]) < 0.8 * half))
+    lower = np.flatnonzero(edge & (rig.lower > 0.5) & (np.abs(q[:, 0]) < 0.8 * half))
+    # join each upper-lip edge vertex to its nearest lower-lip one and the next
+    bridges = []
+    for u in upper:
+        near = lower[np.argsort(np.abs(q[lower, 0] - q[u, 0]))[:2]]
+        bridges.append([u, near[0], near[1]])
+    assert len(bridges) >= 4
+    faces = np.concatenate([mesh.faces, np.array(bridges)])
+    kept = _cut_at_slit(mesh.vertices, faces, rig.lower, lm)
+    assert len(kept) == len(mesh.faces) and np.array_equal(kept, mesh.faces)
 
 
 def test_skin_sheet_moves_the_copies_of_a_seam_together():

@@ -202,6 +202,29 @@ def lead(ours, theirs) -> np.ndarray:
     return np.asarray(ours, dtype=float) - np.asarray(theirs, dtype=float)
 
 
+#: A p/b/m closes when the openness falls to this share of the file's reference.
+CLOSED_SHARE = 0.15
+
+
+def openness_reference(openness: np.ndarray, tg) -> float:
+    """The file's reference openness: its 95th percentile over speech frames (0 without speech)."""
+    sp = ~tg.pause
+    return float(np.percentile(openness[sp], 95)) if sp.any() else 0.0
+
+
+def closure_lows(openness: np.ndarray, tg) -> list[tuple[int, float]]:
+    """(index in ``tg.segments``, smallest openness in the phone +- 20 ms) of each p/b/m phone of
+    at least 30 ms: what ``closures`` scores."""
+    t = tg.times
+    lows = []
+    for k, (s, e, ph) in enumerate(tg.segments):
+        if ph.closure and e - s >= 0.03:
+            m = (t >= s - 0.02) & (t <= e + 0.02)
+            if m.any():
+                lows.append((k, float(np.min(openness[m]))))
+    return lows
+
+
 def score(openness: np.ndarray, rounding: np.ndarray | None, tg, shape: np.ndarray | None = None,
           spread_weight: float = SPREAD_WEIGHT) -> dict:
     """The metrics of one tool on one file (arrays on the target's frame times).
@@ -211,7 +234,7 @@ def score(openness: np.ndarray, rounding: np.ndarray | None, tg, shape: np.ndarr
     tool has no such output).
     """
     sp = ~tg.pause
-    ref = float(np.percentile(openness[sp], 95)) if sp.any() else 0.0
+    ref = openness_reference(openness, tg)
     nan = float("nan")
     out = {
         "r_open": pearson(openness, tg.openness),
@@ -221,15 +244,8 @@ def score(openness: np.ndarray, rounding: np.ndarray | None, tg, shape: np.ndarr
         "r_shape": pearson(shape, tg.rounding - spread_weight * tg.spread) if shape is not None else nan,
     }
     t = tg.times
-    closed = []
-    speech_times = []
-    for s, e, ph in tg.segments:
-        if not ph.pause:
-            speech_times.append((s, e))
-        if ph.closure and e - s >= 0.03:
-            m = (t >= s - 0.02) & (t <= e + 0.02)
-            if m.any():
-                closed.append(bool(np.min(openness[m]) <= 0.15 * ref))
+    closed = [bool(low <= CLOSED_SHARE * ref) for _, low in closure_lows(openness, tg)]
+    speech_times = [(s, e) for s, e, ph in tg.segments if not ph.pause]
     out["closures"] = float(np.mean(closed)) if closed else float("nan")
     far = tg.pause.copy()
     for s, e in speech_times:

@@ -1,7 +1,8 @@
 """Which p, b and m the mouth closes on, by duration, phone and neighbours (issue 26).
 
 ``benchmarks/accuracy.py``'s ``closures`` counts a p/b/m phone (>= 30 ms) as closed when the
-openness falls to <= 15 % of the file's reference somewhere in the phone +- 20 ms. This prints
+openness falls to <= 15 % of the file's reference somewhere in the phone +- 20 ms
+(:func:`accuracy.closure_lows`, the same rule here). This prints
 that share for a set, split by the phone's duration, its label and whether a vowel or a pause
 comes before or after it, and how far the ones that stay open are from closing (their
 smallest openness over the reference), so that a retraining knows which closures it misses.
@@ -31,8 +32,8 @@ BINS = ((0.03, 0.05), (0.05, 0.07), (0.07, 0.10), (0.10, 0.15), (0.15, 10.0))
 
 
 def closure_rows(items: list[dict], outputs: dict) -> list[dict]:
-    """One row per scored p/b/m: closed or not, duration, smallest openness / reference,
-    label and neighbours, as :func:`accuracy.score` counts them."""
+    """One row per scored p/b/m (:func:`accuracy.closure_lows`): closed or not, duration,
+    smallest openness / reference, label and neighbours."""
     rows = []
     for it in items:
         times = np.arange(int(np.floor(accuracy._duration(it) * accuracy.FRAME_RATE)) + 1)
@@ -40,22 +41,18 @@ def closure_rows(items: list[dict], outputs: dict) -> list[dict]:
         tg = frame_targets(it["phones"], times, labels=it["labels"])
         tt, openness, _, _ = outputs[it["name"]]
         o = np.interp(times, tt, openness)
-        speech = ~tg.pause
-        ref = float(np.percentile(o[speech], 95)) if speech.any() else 0.0
+        ref = accuracy.openness_reference(o, tg)
+        if ref <= 0:
+            continue
         labels = {round(p[0], 6): p[2] for p in it["phones"]}
         segs = tg.segments
-        for k, (s, e, ph) in enumerate(segs):
-            if not (ph.closure and e - s >= 0.03):
-                continue
-            window = (times >= s - 0.02) & (times <= e + 0.02)
-            if not window.any() or ref <= 0:
-                continue
-            low = float(np.min(o[window])) / ref
+        for k, low in accuracy.closure_lows(o, tg):
+            s, e, _ = segs[k]
             prev = segs[k - 1][2] if k > 0 else None
             nxt = segs[k + 1][2] if k + 1 < len(segs) else None
             rows.append({
-                "closed": low <= 0.15, "duration": e - s, "lowest": low,
-                "label": str(labels.get(round(s, 6), "?")).upper(),
+                "closed": low <= accuracy.CLOSED_SHARE * ref, "duration": e - s,
+                "lowest": low / ref, "label": str(labels.get(round(s, 6), "?")).upper(),
                 "after pause": prev is None or prev.pause, "before pause": nxt is None or nxt.pause,
                 "after vowel": prev is not None and prev.vowel,
                 "before vowel": nxt is not None and nxt.vowel,
@@ -85,7 +82,7 @@ def report(rows: list[dict]) -> None:
     if (~closed).any():
         q = np.quantile(low[~closed], [0.1, 0.25, 0.5, 0.75, 0.9])
         print("  the open ones' smallest openness / reference, percentiles 10, 25, 50, 75, 90 "
-              "(closed: <= 0.15): " + ", ".join(f"{x:.2f}" for x in q))
+              f"(closed: <= {accuracy.CLOSED_SHARE:g}): " + ", ".join(f"{x:.2f}" for x in q))
 
 
 def main(argv=None) -> int:

@@ -527,7 +527,7 @@ def test_skin_sheet_is_cut_where_lips_modelled_joined_would_join_it():
         bridges.append([u, near[0], near[1]])
     assert len(bridges) >= 4
     faces = np.concatenate([mesh.faces, np.array(bridges)])
-    kept = _cut_at_slit(mesh.vertices, faces, rig.lower, lm)
+    kept = _cut_at_slit(mesh.vertices, faces, rig.lower, rig.split, rig.face_size)
     assert len(kept) == len(mesh.faces) and np.array_equal(kept, mesh.faces)
 
 

@@ -59,8 +59,8 @@ class _Scorer:
     def rig(self):
         return rig_module.Rig.fit(self.mesh, self.landmarks)
 
-    def shares(self, shapes=SHAPES) -> dict[str, float]:
-        rig = self.rig()
+    def shares(self, shapes=SHAPES, rig=None) -> dict[str, float]:
+        rig = self.rig() if rig is None else rig
         return {s: ff.fit_shape(rig, self.targets[s], self.face)[0] for s in shapes}
 
 
@@ -100,8 +100,9 @@ def fit_sphincter(scorer: _Scorer, evaluations: int, min_protrusion_mm: float) -
         old = dict(sphincter)
         sphincter.update({k: abs(float(v)) for k, v in zip(SPHINCTER_KEYS, p, strict=True)})
         try:
-            shares = scorer.shares(("mouthFunnel", "mouthPucker"))
-            short = max(0.0, min_protrusion_mm - ff.protrusion_mm(scorer.rig()))
+            rig = scorer.rig()
+            shares = scorer.shares(("mouthFunnel", "mouthPucker"), rig)
+            short = max(0.0, min_protrusion_mm - ff.protrusion_mm(rig))
             return float(np.mean(list(shares.values()))) + 0.05 * short
         finally:
             sphincter.clear()

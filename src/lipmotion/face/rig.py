@@ -214,16 +214,17 @@ class _FaceCoordinates:
         return self.world((x, y, z - depth))
 
 
-def _cut_at_slit(points: np.ndarray, faces: np.ndarray, lower: np.ndarray,
-                 lm: Landmarks) -> np.ndarray:
+def _cut_at_slit(points: np.ndarray, faces: np.ndarray, lower: np.ndarray, split: LipSplit,
+                 width: float) -> np.ndarray:
     """The triangles of the skin sheet: those that join the upper to the lower lip between
-    the mouth corners are left out, so a mesh modelled with its lips joined still has a slit."""
-    stomion = 0.5 * (lm.points["upper_lip_inner"] + lm.points["lower_lip_inner"])
-    q = (points - stomion) @ lm.frame.T
-    half = 0.5 * lm.mouth_width
+    the mouth corners (``width`` apart, about the split's origin) are left out, so a mesh
+    modelled with its lips joined still has a slit."""
+    rel = points - split.origin
+    x, y = rel @ split.left, rel @ split.up
+    half = 0.5 * width
     below = lower[faces] > 0.5
     across = below.any(axis=1) & ~below.all(axis=1)
-    inside = np.all((np.abs(q[faces, 0]) < half) & (np.abs(q[faces, 1]) < 0.25 * half), axis=1)
+    inside = np.all((np.abs(x[faces]) < half) & (np.abs(y[faces]) < 0.25 * half), axis=1)
     return faces[~(across & inside)]
 
 
@@ -439,7 +440,7 @@ class Rig:
         # the skin is one sheet, cut at the mouth slit: each muscle's field spreads to the
         # skin around its zone (face/skin.py)
         if self.skin_coupling > 0:
-            sheet = _cut_at_slit(points, mesh.faces, lower, self.landmarks)
+            sheet = _cut_at_slit(points, mesh.faces, lower, self.split, self.face_size)
             fields[1:N_BASIS - 2] = couple(fields[1:N_BASIS - 2], points, sheet, skin,
                                            self.skin_coupling, apart=lower > 0.5)
 

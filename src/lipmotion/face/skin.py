@@ -84,7 +84,8 @@ def _couple(fields: np.ndarray, vertices: np.ndarray, tris: np.ndarray, length: 
     if len(sheet) == 0:  # every skin triangle degenerate: nothing to relax over
         return fields
     lap, mass = robust_laplacian.mesh_laplacian(np.ascontiguousarray(points, np.float64), sheet)
-    mass = np.maximum(mass.diagonal(), 1e-12 * max(float(mass.diagonal().max()), 1e-300))
+    mass = mass.diagonal()
+    mass = np.maximum(mass, 1e-12 * max(float(mass.max()), 1e-300))
     system = sp.diags(mass) + (length * length) * lap
     k = fields.shape[0]
     given = fields[:, used].transpose(1, 0, 2).reshape(len(used), 3 * k)

@@ -96,3 +96,29 @@ def test_an_unknown_format_is_a_usage_error(tmp_path):
     out = tmp_path / "out.txt"
     assert_usage_error(run("analyze", sample_path(), "-f", "nope", "-o", out), "nope")
     assert not out.exists()
+
+
+def test_track_csv_is_what_csv_writer_writes_for_its_rows(tmp_path, monkeypatch):
+    """The track CSV, formatted a block at a time, is byte for byte what a csv.writer writes
+    for its rows (time to 6 decimals, the rest to 6 significant digits, CRLF), longer than a
+    block too."""
+    import numpy as np
+
+    from lipmotion import lipsync
+    from lipmotion.export import track as track_module
+
+    result = lipsync(sample_path())
+    names, rows = track_module.track_table(result, 30.0)
+    assert rows.shape[0] > 50
+    rows = np.vstack([rows, [[1.5, -0.0, 1e-7, 123456789.0] + [0.25] * (len(names) - 4)]])
+    want = tmp_path / "want.csv"
+    with open(want, "w", encoding="utf-8", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(names)
+        for row in rows:
+            w.writerow([f"{row[0]:.6f}", *(f"{v:.6g}" for v in row[1:])])
+    monkeypatch.setattr(track_module, "track_table", lambda *_: (names, rows))
+    for block in (4096, 7):
+        monkeypatch.setattr(track_module, "_CSV_BLOCK", block)
+        got = track_module.TrackCsvExporter().write(result, tmp_path / f"got{block}.csv")
+        assert got.read_bytes() == want.read_bytes(), block

@@ -8,6 +8,8 @@ matrix product differs (blocks, cepstral mean), 1e-9 for the formants and end to
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -137,3 +139,38 @@ def test_frame_outputs_in_blocks_equal_the_network_on_the_whole_input():
     for block in (4096, 100, 37):
         got = frame_outputs(f, model, block_frames=block)
         assert got.shape == whole.shape and np.allclose(got, whole, rtol=0, atol=1e-12), block
+
+
+def test_model_spectrum_by_tables_matches_the_zero_padded_fft(features):
+    """_inverse_filter_power's DFT by cosine and sine tables is the rfft it replaced."""
+    from lipmotion.features import _inverse_filter_power
+
+    a = features.lpc
+    for n_fft in (256, 512, 1024):
+        want = np.maximum(np.abs(np.fft.rfft(np.hstack([np.ones((a.shape[0], 1)), -a]),
+                                             n=n_fft, axis=1)) ** 2, 1e-12)
+        np.testing.assert_allclose(_inverse_filter_power(a, n_fft), want, rtol=1e-10)
+
+
+def test_frames_split_over_threads_give_the_values_of_one_thread(monkeypatch):
+    """Per-frame work split over threads is one thread's: the analysis bit for bit, the speech
+    band and the formants to the rounding of a matrix product, for a recording long enough to
+    be split."""
+    from lipmotion import features as feats
+
+    audio = load(sample_path())
+    long = dataclasses.replace(audio, samples=np.tile(audio.samples, 8))
+    monkeypatch.setattr(feats, "THREADS", 1)
+    one = analyze(long)
+    assert one.n_frames > 3 * feats._THREADED_ABOVE
+    one_band = feats.speech_band_db(one.energy_db, one.lpc, one.rate)
+    one_fmt = formants(one.lpc, one.rate, 50.0)
+    monkeypatch.setattr(feats, "THREADS", 3)
+    monkeypatch.setattr(feats, "_POOLS", {})
+    many = analyze(long)
+    assert feats._POOLS  # it was split
+    for name in ("energy", "energy_db", "lpc", "lpcc", "voicing"):
+        np.testing.assert_array_equal(getattr(many, name), getattr(one, name), err_msg=name)
+    np.testing.assert_allclose(feats.speech_band_db(one.energy_db, one.lpc, one.rate), one_band,
+                               rtol=1e-12)
+    np.testing.assert_allclose(formants(one.lpc, one.rate, 50.0), one_fmt, rtol=0, atol=1e-9)

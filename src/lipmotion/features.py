@@ -323,6 +323,45 @@ def periodicity(frames: np.ndarray, rate: int, f0_range_hz: tuple[float, float] 
     return np.where(voiced, np.clip(norm.max(axis=1), 0.0, 1.0), 0.0)
 
 
+#: Threads that per-frame work is split over (numpy's FFTs, matrix products and LAPACK calls
+#: release the GIL); None: every core this process may use. Batch workers set 1: their pool
+#: already uses every core.
+THREADS: int | None = None
+#: Fewer frames than this are computed in the calling thread (live blocks, short files).
+_THREADED_ABOVE: int = 1024
+_POOLS: dict = {}  # thread count -> its ThreadPoolExecutor, made on first use
+
+
+def available_cores() -> int:
+    """Cores this process may use (its CPU affinity on Linux)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _per_frame(fn, *arrays: np.ndarray, **kwargs):
+    """``fn(*arrays, **kwargs)`` for a per-frame ``fn``, its frames (axis 0) split over
+    :data:`THREADS` threads and the results (an array or a tuple of arrays) joined.
+
+    Each frame goes through the same arithmetic as in one call: the values are those of one
+    call, to the rounding of a matrix product where ``fn`` has one (1e-15 relative).
+    """
+    n = min(THREADS or available_cores(), arrays[0].shape[0] // _THREADED_ABOVE)
+    if n < 2:
+        return fn(*arrays, **kwargs)
+    if n not in _POOLS:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _POOLS[n] = ThreadPoolExecutor(n, thread_name_prefix="lipmotion")
+    bounds = np.linspace(0, arrays[0].shape[0], n + 1).astype(int)
+    parts = list(_POOLS[n].map(lambda i: fn(*(x[bounds[i]: bounds[i + 1]] for x in arrays),
+                                            **kwargs), range(n)))
+    if isinstance(parts[0], tuple):
+        return tuple(np.concatenate(column) for column in zip(*parts, strict=True))
+    return np.concatenate(parts)
+
+
 # ---------------------------------------------------------------------------
 # Parameters
 
@@ -426,8 +465,8 @@ class StreamingAnalyzer:
             starts = centres - half - self._start
             windows = sliding_window_view(self._buf, self.frame_length)
             frames = windows[starts]
-            energy, energy_db, a, c = frame_features(frames, self.order)
-            voicing = periodicity(frames, self.rate) if self.voicing else None
+            energy, energy_db, a, c = _per_frame(frame_features, frames, order=self.order)
+            voicing = _per_frame(periodicity, frames, rate=self.rate) if self.voicing else None
         else:
             energy = energy_db = np.zeros(0)
             voicing = np.zeros(0) if self.voicing else None
@@ -625,9 +664,25 @@ _SPECTRUM_BLOCK = 4096
 
 def _inverse_filter_power(a: np.ndarray, n_fft: int) -> np.ndarray:
     """|1 - sum a(k) e^{-jwk}|^2 of each frame on the ``n_fft``-point rfft grid, floored at
-    1e-12: the all-pole model spectrum of predictor ``a`` (T, p) is its reciprocal."""
-    spec = np.fft.rfft(np.hstack([np.ones((a.shape[0], 1)), -a]), n=n_fft, axis=1)
-    return np.maximum(np.abs(spec) ** 2, 1e-12)
+    1e-12: the all-pole model spectrum of predictor ``a`` (T, p) is its reciprocal.
+
+    The DFT of the p + 1 taps as two matrix products with a cosine and a sine table: 2.5-4
+    times as fast as a zero-padded rfft of so short a polynomial (equal to 1e-11).
+    """
+    cos, sin = _dft_tables(n_fft, a.shape[1] + 1)
+    taps = np.hstack([np.ones((a.shape[0], 1)), -a])
+    re, im = taps @ cos, taps @ sin
+    return np.maximum(re * re + im * im, 1e-12)
+
+
+@functools.lru_cache(maxsize=16)
+def _dft_tables(n_fft: int, n_taps: int) -> tuple[np.ndarray, np.ndarray]:
+    """(n_taps, n_fft/2 + 1) ``cos(w_m k)`` and ``sin(w_m k)`` on the rfft grid (read-only)."""
+    angle = 2.0 * np.pi * np.outer(np.arange(n_taps), np.arange(n_fft // 2 + 1)) / n_fft
+    tables = np.cos(angle), np.sin(angle)
+    for table in tables:
+        table.setflags(write=False)
+    return tables
 
 
 @functools.lru_cache(maxsize=16)
@@ -659,12 +714,18 @@ def speech_band_db(energy_db: np.ndarray, lpc: np.ndarray, rate: float,
     e = np.asarray(energy_db, dtype=np.float64)
     if a.shape[0] == 0:
         return e.copy()
+    return e + 10.0 * np.log10(np.maximum(1.0 - _per_frame(_low_share, a, rate=rate,
+                                                            low_hz=low_hz), 1e-6))
+
+
+def _low_share(a: np.ndarray, rate: float, low_hz: float) -> np.ndarray:
+    """Share (T,) of the all-pole model's power (512-point grid) below ``low_hz``."""
     freq = np.fft.rfftfreq(512, 1.0 / rate)
     low = np.empty(a.shape[0])
     for i in range(0, a.shape[0], _SPECTRUM_BLOCK):  # a block at a time: memory stays bounded
         power = 1.0 / _inverse_filter_power(a[i : i + _SPECTRUM_BLOCK], 512)
         low[i : i + _SPECTRUM_BLOCK] = power[:, freq < low_hz].sum(axis=1) / power.sum(axis=1)
-    return e + 10.0 * np.log10(np.maximum(1.0 - low, 1e-6))
+    return low
 
 
 def prediction_gain_db(lpc: np.ndarray, n_fft: int = 256) -> np.ndarray:
@@ -720,15 +781,9 @@ def formants(lpc: np.ndarray, rate: float, pre_emphasis_hz: float = 0.0,
     ok = np.all(np.isfinite(a), axis=1) & np.any(a != 0, axis=1)
     if where is not None:
         ok &= np.asarray(where, dtype=bool)
-    if pre_emphasis_hz > 0 and ok.any():
-        a = a.copy()
-        a[ok] = _pre_emphasised_lpc(a[ok], rate, pre_emphasis_hz)
     roots = np.zeros((t, p), dtype=complex)
     if ok.any():
-        comp = np.zeros((int(ok.sum()), p, p))  # companion matrices of the analysed frames
-        comp[:, 0, :] = a[ok]
-        comp[:, np.arange(1, p), np.arange(p - 1)] = 1.0
-        roots[ok] = np.linalg.eigvals(comp)
+        roots[ok] = _per_frame(_lpc_roots, a[ok], rate=rate, pre_emphasis_hz=pre_emphasis_hz)
     freq = np.angle(roots) * rate / (2 * np.pi)
     bw = -np.log(np.maximum(np.abs(roots), 1e-12)) * rate / np.pi
     good = (roots.imag > 0) & (freq >= FORMANT_BAND[0]) & (freq <= FORMANT_BAND[1]) & (
@@ -740,6 +795,18 @@ def formants(lpc: np.ndarray, rate: float, pre_emphasis_hz: float = 0.0,
         has = np.isfinite(col)
         out[has, k] = np.log2(col[has] / 1000.0)
     return out
+
+
+def _lpc_roots(a: np.ndarray, rate: float, pre_emphasis_hz: float) -> np.ndarray:
+    """Roots (T, p) of each frame's 1 - sum a(k) z^-k (pre-emphasised first, see
+    :func:`formants`): the eigenvalues of its companion matrix."""
+    p = a.shape[1]
+    if pre_emphasis_hz > 0:
+        a = _pre_emphasised_lpc(a, rate, pre_emphasis_hz)
+    comp = np.zeros((a.shape[0], p, p))
+    comp[:, 0, :] = a
+    comp[:, np.arange(1, p), np.arange(p - 1)] = 1.0
+    return np.linalg.eigvals(comp)
 
 
 #: FFT size of the model spectrum that :func:`formants` pre-emphasises.

@@ -34,9 +34,11 @@ from collections.abc import Iterable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from . import features
 from .errors import LipmotionError
 from .export import get_writer
 from .face.rig import load_face
+from .features import available_cores
 from .io import atomic_output, require_file
 from .mapping import as_model, as_profile
 from .pipeline import animate, lipsync
@@ -283,6 +285,7 @@ def _limit_threads() -> None:
         from threadpoolctl import threadpool_limits
 
         _CACHE["threads"] = threadpool_limits(1)
+        features.THREADS = 1
 
 
 #: The transcripts batch looks for beside each input (``transcripts=True``), in this order.
@@ -346,10 +349,7 @@ def _how(wanted: bool, transcript, alignment) -> str:
 
 def default_jobs() -> int:
     """Every core this process may use."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # not on Linux
-        return max(1, os.cpu_count() or 1)
+    return available_cores()
 
 
 def batch(inputs: Iterable[str | os.PathLike] | str | os.PathLike,

@@ -2,8 +2,8 @@
 
 audio -> features -> mapping -> transcript -> face -> result -> render / export / plot ->
 live / train -> pipeline -> jobs -> cli: a module imports only from its own stage or a lower
-one; stages of one rank (render, export, plot; live, train) do not import each other. The shared base (errors, io,
-controls) is below every stage. Imports inside functions count too.
+one; stages of one rank (render, export, plot; live, train) do not import each other. The shared
+base (errors, io, threads, controls) is below every stage. Imports inside functions count too.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "lipmotion"
 
 #: Each stage's rank: a module may import a stage of its rank or lower.
 RANKS = {
-    "errors": 0, "io": 0, "controls": 0, "__init__": 0,
+    "errors": 0, "io": 0, "controls": 0, "threads": 0, "__init__": 0,
     "audio": 1,
     "features": 2,
     "mapping": 3,

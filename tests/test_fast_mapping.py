@@ -156,21 +156,22 @@ def test_frames_split_over_threads_give_the_values_of_one_thread(monkeypatch):
     """Per-frame work split over threads is one thread's: the analysis bit for bit, the speech
     band and the formants to the rounding of a matrix product, for a recording long enough to
     be split."""
-    from lipmotion import features as feats
+    from lipmotion import threads
+    from lipmotion.features import speech_band_db
 
     audio = load(sample_path())
     long = dataclasses.replace(audio, samples=np.tile(audio.samples, 8))
-    monkeypatch.setattr(feats, "THREADS", 1)
+    monkeypatch.setattr(threads, "THREADS", 1)
     one = analyze(long)
-    assert one.n_frames > 3 * feats._THREADED_ABOVE
-    one_band = feats.speech_band_db(one.energy_db, one.lpc, one.rate)
+    assert one.n_frames > 3 * threads._THREADED_ABOVE
+    one_band = speech_band_db(one.energy_db, one.lpc, one.rate)
     one_fmt = formants(one.lpc, one.rate, 50.0)
-    monkeypatch.setattr(feats, "THREADS", 3)
-    monkeypatch.setattr(feats, "_POOLS", {})
+    monkeypatch.setattr(threads, "THREADS", 3)
+    monkeypatch.setattr(threads, "_POOLS", {})
     many = analyze(long)
-    assert feats._POOLS  # it was split
+    assert threads._POOLS  # it was split
     for name in ("energy", "energy_db", "lpc", "lpcc", "voicing"):
         np.testing.assert_array_equal(getattr(many, name), getattr(one, name), err_msg=name)
-    np.testing.assert_allclose(feats.speech_band_db(one.energy_db, one.lpc, one.rate), one_band,
+    np.testing.assert_allclose(speech_band_db(one.energy_db, one.lpc, one.rate), one_band,
                                rtol=1e-12)
     np.testing.assert_allclose(formants(one.lpc, one.rate, 50.0), one_fmt, rtol=0, atol=1e-9)

@@ -122,10 +122,10 @@ def resample_poly(x: np.ndarray, up: int, down: int) -> np.ndarray:
     y = np.empty(n_out)
     # output j = sum_k h[t % up + k up] x[t // up - k], t = (j + pre_remove) down: the outputs
     # j = r, r + up, r + 2 up, ... share one phase and their inputs advance by `down`, so each
-    # such run is one product of strided windows and the phase's taps; chunks of 256 runs keep
+    # such run is one product of strided windows and the phase's taps; chunks of 512 runs keep
     # the windows in cache
     taps = table[:, ::-1]
-    chunk = up * 256
+    chunk = up * 512
     for c0 in range(0, n_out, chunk):
         c1 = min(n_out, c0 + chunk)
         for j0 in range(c0, min(c1, c0 + up)):

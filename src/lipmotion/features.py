@@ -39,6 +39,7 @@ from .audio import ANALYSIS_RATE, Audio, check_rate, iter_blocks
 from .audio import info as audio_info
 from .errors import LipmotionError
 from .io import atomic_output, is_stream
+from .threads import per_frame
 
 #: Default frame length, samples (23.2 ms at 11,025 Hz).
 FRAME_LENGTH: int = 256
@@ -323,45 +324,6 @@ def periodicity(frames: np.ndarray, rate: int, f0_range_hz: tuple[float, float] 
     return np.where(voiced, np.clip(norm.max(axis=1), 0.0, 1.0), 0.0)
 
 
-#: Threads that per-frame work is split over (numpy's FFTs, matrix products and LAPACK calls
-#: release the GIL); None: every core this process may use. Batch workers set 1: their pool
-#: already uses every core.
-THREADS: int | None = None
-#: Fewer frames than this are computed in the calling thread (live blocks, short files).
-_THREADED_ABOVE: int = 1024
-_POOLS: dict = {}  # thread count -> its ThreadPoolExecutor, made on first use
-
-
-def available_cores() -> int:
-    """Cores this process may use (its CPU affinity on Linux)."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # not on Linux
-        return max(1, os.cpu_count() or 1)
-
-
-def _per_frame(fn, *arrays: np.ndarray, **kwargs):
-    """``fn(*arrays, **kwargs)`` for a per-frame ``fn``, its frames (axis 0) split over
-    :data:`THREADS` threads and the results (an array or a tuple of arrays) joined.
-
-    Each frame goes through the same arithmetic as in one call: the values are those of one
-    call, to the rounding of a matrix product where ``fn`` has one (1e-15 relative).
-    """
-    n = min(THREADS or available_cores(), arrays[0].shape[0] // _THREADED_ABOVE)
-    if n < 2:
-        return fn(*arrays, **kwargs)
-    if n not in _POOLS:
-        from concurrent.futures import ThreadPoolExecutor
-
-        _POOLS[n] = ThreadPoolExecutor(n, thread_name_prefix="lipmotion")
-    bounds = np.linspace(0, arrays[0].shape[0], n + 1).astype(int)
-    parts = list(_POOLS[n].map(lambda i: fn(*(x[bounds[i]: bounds[i + 1]] for x in arrays),
-                                            **kwargs), range(n)))
-    if isinstance(parts[0], tuple):
-        return tuple(np.concatenate(column) for column in zip(*parts, strict=True))
-    return np.concatenate(parts)
-
-
 # ---------------------------------------------------------------------------
 # Parameters
 
@@ -465,8 +427,8 @@ class StreamingAnalyzer:
             starts = centres - half - self._start
             windows = sliding_window_view(self._buf, self.frame_length)
             frames = windows[starts]
-            energy, energy_db, a, c = _per_frame(frame_features, frames, order=self.order)
-            voicing = _per_frame(periodicity, frames, rate=self.rate) if self.voicing else None
+            energy, energy_db, a, c = per_frame(frame_features, frames, order=self.order)
+            voicing = per_frame(periodicity, frames, rate=self.rate) if self.voicing else None
         else:
             energy = energy_db = np.zeros(0)
             voicing = np.zeros(0) if self.voicing else None
@@ -714,7 +676,7 @@ def speech_band_db(energy_db: np.ndarray, lpc: np.ndarray, rate: float,
     e = np.asarray(energy_db, dtype=np.float64)
     if a.shape[0] == 0:
         return e.copy()
-    return e + 10.0 * np.log10(np.maximum(1.0 - _per_frame(_low_share, a, rate=rate,
+    return e + 10.0 * np.log10(np.maximum(1.0 - per_frame(_low_share, a, rate=rate,
                                                             low_hz=low_hz), 1e-6))
 
 
@@ -783,7 +745,7 @@ def formants(lpc: np.ndarray, rate: float, pre_emphasis_hz: float = 0.0,
         ok &= np.asarray(where, dtype=bool)
     roots = np.zeros((t, p), dtype=complex)
     if ok.any():
-        roots[ok] = _per_frame(_lpc_roots, a[ok], rate=rate, pre_emphasis_hz=pre_emphasis_hz)
+        roots[ok] = per_frame(_lpc_roots, a[ok], rate=rate, pre_emphasis_hz=pre_emphasis_hz)
     freq = np.angle(roots) * rate / (2 * np.pi)
     bw = -np.log(np.maximum(np.abs(roots), 1e-12)) * rate / np.pi
     good = (roots.imag > 0) & (freq >= FORMANT_BAND[0]) & (freq <= FORMANT_BAND[1]) & (

@@ -34,11 +34,10 @@ from collections.abc import Iterable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from . import features
+from . import threads as frame_threads
 from .errors import LipmotionError
 from .export import get_writer
 from .face.rig import load_face
-from .features import available_cores
 from .io import atomic_output, require_file
 from .mapping import as_model, as_profile
 from .pipeline import animate, lipsync
@@ -285,7 +284,7 @@ def _limit_threads() -> None:
         from threadpoolctl import threadpool_limits
 
         _CACHE["threads"] = threadpool_limits(1)
-        features.THREADS = 1
+        frame_threads.THREADS = 1
 
 
 #: The transcripts batch looks for beside each input (``transcripts=True``), in this order.
@@ -349,7 +348,7 @@ def _how(wanted: bool, transcript, alignment) -> str:
 
 def default_jobs() -> int:
     """Every core this process may use."""
-    return available_cores()
+    return frame_threads.available_cores()
 
 
 def batch(inputs: Iterable[str | os.PathLike] | str | os.PathLike,

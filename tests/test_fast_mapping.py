@@ -3,7 +3,8 @@
 Each fast piece is checked against the earlier implementation, kept here as the reference,
 on the features of real speech, so the checks hold whatever network is shipped. Tolerances:
 bit for bit where the arithmetic is the same (dynamics), 1e-12 where only the rounding of a
-matrix product differs (blocks, cepstral mean), 1e-9 for the formants and end to end.
+matrix product differs (blocks, cepstral mean), 1e-9 for the formants and end to end; the
+pre-emphasised formants, whose refit is now exact rather than frequency-sampled, as stated there.
 """
 
 from __future__ import annotations
@@ -19,10 +20,10 @@ from lipmotion.features import (
     FORMANT_DEFAULTS,
     FORMANT_MAX_BANDWIDTH,
     N_FORMANTS,
-    _pre_emphasis_gain,
     analyze,
     formants,
     levinson,
+    model_autocorrelation,
 )
 from lipmotion.mapping import map_features
 from lipmotion.mapping.dynamics import DynamicsParams, MuscleDynamics
@@ -36,7 +37,8 @@ def features():
 
 
 def reference_formants(lpc, rate, pre_emphasis_hz=0.0):
-    """formants() before issue 28: FFT round trip, companion matrices of every frame."""
+    """formants() before issue 28: the pre-emphasis refitted on a 1024-point model spectrum
+    (FFT round trip), companion matrices of every frame."""
     a = np.asarray(lpc, dtype=np.float64)
     t, p = a.shape
     out = np.tile(np.log2(np.array(FORMANT_DEFAULTS) / 1000.0), (t, 1))
@@ -44,7 +46,9 @@ def reference_formants(lpc, rate, pre_emphasis_hz=0.0):
     if pre_emphasis_hz > 0 and ok.any():
         a = a.copy()
         spec = np.fft.rfft(np.hstack([np.ones((ok.sum(), 1)), -a[ok]]), n=1024, axis=1)
-        power = _pre_emphasis_gain(float(rate), pre_emphasis_hz) / np.maximum(np.abs(spec) ** 2, 1e-12)
+        mu = np.exp(-2.0 * np.pi * pre_emphasis_hz / rate)
+        gain = np.abs(1.0 - mu * np.exp(-1j * np.linspace(0.0, np.pi, 513))) ** 2
+        power = gain / np.maximum(np.abs(spec) ** 2, 1e-12)
         a[ok] = levinson(np.fft.irfft(power, n=1024, axis=1)[:, : p + 1], p)[0]
     comp = np.zeros((t, p, p))
     comp[:, 0, :] = a
@@ -64,16 +68,40 @@ def reference_formants(lpc, rate, pre_emphasis_hz=0.0):
 
 
 def test_formants_match_the_reference(features):
-    for pre in (0.0, 50.0):
-        ref = reference_formants(features.lpc, features.rate, pre)
-        np.testing.assert_allclose(formants(features.lpc, features.rate, pre), ref, atol=1e-9)
+    """Without pre-emphasis to 1e-9. Pre-emphasised, the refit now uses the model's exact
+    autocorrelation instead of one sampled on 1024 frequencies (which time-aliases a sharp
+    resonance): 99 % of the frames within 2e-3 octaves (0.14 %), and a formant taken or dropped at a band
+    edge in at most 0.5 %."""
+    ref = reference_formants(features.lpc, features.rate, 0.0)
+    np.testing.assert_allclose(formants(features.lpc, features.rate, 0.0), ref, atol=1e-9)
+    ref = reference_formants(features.lpc, features.rate, 50.0)
+    diff = np.abs(formants(features.lpc, features.rate, 50.0) - ref).max(axis=1)
+    assert np.quantile(diff, 0.99) < 2e-3 and np.mean(diff > 0.05) <= 0.005
     # only the frames asked for are analysed; the others keep the defaults
     where = np.arange(features.n_frames) % 3 == 0
     some = formants(features.lpc, features.rate, 50.0, where=where)
-    np.testing.assert_allclose(some[where], reference_formants(features.lpc, features.rate, 50.0)[where],
+    np.testing.assert_allclose(some[where], formants(features.lpc, features.rate, 50.0)[where],
                                atol=1e-9)
     np.testing.assert_array_equal(some[~where], np.log2(np.array(FORMANT_DEFAULTS) / 1000.0)[None]
                                   .repeat((~where).sum(), 0))
+
+
+def test_model_autocorrelation_is_the_impulse_responses(features):
+    """model_autocorrelation from the reflection coefficients is the autocorrelation of 1 / A(z)'s
+    impulse response (summed over 3000 samples), lags beyond the order too; an unstable
+    predictor is flagged."""
+    a = features.lpc[np.any(features.lpc != 0, axis=1)][::7]
+    r, stable = model_autocorrelation(a, 16)
+    assert stable.all()
+    h = np.zeros((a.shape[0], 3000))
+    h[:, 0] = 1.0
+    for n in range(1, h.shape[1]):
+        m = min(n, a.shape[1])
+        h[:, n] = np.einsum("ij,ij->i", a[:, :m], h[:, n - 1::-1][:, :m])
+    want = np.stack([np.sum(h[:, : h.shape[1] - k] * h[:, k:], axis=1) for k in range(17)], axis=1)
+    np.testing.assert_allclose(r, want, rtol=0, atol=1e-9 * np.abs(want[:, :1]).max())
+    np.testing.assert_allclose(levinson(r, a.shape[1])[0], a, atol=1e-8)
+    assert not model_autocorrelation(np.array([[1.5, -0.2, 0.0]]), 3)[1][0]
 
 
 def test_dynamics_match_the_per_frame_reference():

@@ -647,17 +647,6 @@ def _dft_tables(n_fft: int, n_taps: int) -> tuple[np.ndarray, np.ndarray]:
     return tables
 
 
-@functools.lru_cache(maxsize=16)
-def _autocorrelation_table(n_fft: int, n_lags: int) -> np.ndarray:
-    """(n_fft/2 + 1, n_lags): ``power @ table`` is ``np.fft.irfft(power, n_fft)[:, :n_lags]`` for a
-    real power spectrum on the rfft grid (read-only)."""
-    m = np.arange(n_fft // 2 + 1)
-    weight = np.where((m == 0) | (m == n_fft // 2), 1.0, 2.0) / n_fft
-    table = weight[:, None] * np.cos(2.0 * np.pi * np.outer(m, np.arange(n_lags)) / n_fft)
-    table.setflags(write=False)
-    return table
-
-
 #: Power of the LPC model spectrum below this frequency does not count as speech, Hz.
 SPEECH_BAND_LOW_HZ: float = 150.0
 
@@ -771,31 +760,51 @@ def _lpc_roots(a: np.ndarray, rate: float, pre_emphasis_hz: float) -> np.ndarray
     return np.linalg.eigvals(comp)
 
 
-#: FFT size of the model spectrum that :func:`formants` pre-emphasises.
-_PRE_EMPHASIS_NFFT = 1024
-
-
-@functools.lru_cache(maxsize=8)
-def _pre_emphasis_gain(rate: float, pre_emphasis_hz: float) -> np.ndarray:
-    """``|1 - mu e^{-jw}|^2`` on the rfft grid of :data:`_PRE_EMPHASIS_NFFT` (read-only)."""
-    mu = np.exp(-2.0 * np.pi * pre_emphasis_hz / rate)
-    w = np.linspace(0.0, np.pi, _PRE_EMPHASIS_NFFT // 2 + 1)
-    gain = np.abs(1.0 - mu * np.exp(-1j * w)) ** 2
-    gain.setflags(write=False)
-    return gain
-
-
 def _pre_emphasised_lpc(a: np.ndarray, rate: float, pre_emphasis_hz: float) -> np.ndarray:
     """Predictor coefficients (same order) of the all-pole spectrum of ``a`` pre-emphasised.
 
-    The autocorrelation of ``|1 - mu e^{-jw}|^2 / |A(e^{jw})|^2`` (inverse FFT)
-    through the Levinson recursion.
+    The autocorrelation of ``|1 - mu e^{-jw}|^2 / |A(e^{jw})|^2`` is
+    ``(1 + mu^2) r(k) - mu (r(k-1) + r(k+1))`` with r that of ``1 / |A|^2``, which the
+    reflection coefficients of ``a`` give exactly (:func:`model_autocorrelation`); then the
+    Levinson recursion. Frames whose ``a`` is not a stable filter are returned unchanged.
     """
     p = a.shape[1]
-    gain = _pre_emphasis_gain(float(rate), float(pre_emphasis_hz))
-    table = _autocorrelation_table(_PRE_EMPHASIS_NFFT, p + 1)  # irfft's first p + 1 lags
-    r = np.empty((a.shape[0], p + 1))
-    for i in range(0, a.shape[0], _SPECTRUM_BLOCK):
-        power = gain / _inverse_filter_power(a[i : i + _SPECTRUM_BLOCK], _PRE_EMPHASIS_NFFT)
-        r[i : i + _SPECTRUM_BLOCK] = power @ table
-    return levinson(r, p)[0]
+    mu = np.exp(-2.0 * np.pi * pre_emphasis_hz / rate)
+    r, stable = model_autocorrelation(a, p + 1)
+    before = np.concatenate([r[:, 1:2], r[:, :p]], axis=1)  # r(|k - 1|), k = 0..p
+    emphasised = levinson((1.0 + mu * mu) * r[:, : p + 1] - mu * (before + r[:, 1:]), p)[0]
+    return np.where(stable[:, None], emphasised, a)
+
+
+def model_autocorrelation(a: np.ndarray, n_lags: int) -> tuple[np.ndarray, np.ndarray]:
+    """Autocorrelation r(0..n_lags) of the all-pole model ``1 / A(z)``, A = 1 - sum a(k) z^-k.
+
+    The exact (not frequency-sampled) autocorrelation of the model's impulse response, from
+    the reflection coefficients (the Levinson recursion run backwards) and then forward
+    again (Markel and Gray 1976); beyond lag p by the predictor itself. Vectorised over
+    frames: (T, p) -> ((T, n_lags + 1), stable (T,)); an unstable frame (a reflection
+    coefficient of magnitude >= 1) has r = 0 and stable False.
+    """
+    a = np.asarray(a, dtype=np.float64)
+    t, p = a.shape
+    steps = [a]  # predictors of order p, p-1, .., 1 (step-down)
+    k = np.zeros((t, p))
+    for m in range(p, 0, -1):
+        k[:, m - 1] = steps[-1][:, m - 1]
+        if m > 1:
+            km = k[:, m - 1:m]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                steps.append((steps[-1][:, : m - 1] + km * steps[-1][:, m - 2::-1]) / (1.0 - km * km))
+    stable = np.all(np.abs(k) < 1.0, axis=1)
+    k = np.where(stable[:, None], k, 0.0)
+    steps = [np.where(stable[:, None], s, 0.0) for s in steps[::-1]]  # order 1 .. p
+    r = np.zeros((t, n_lags + 1))
+    r[:, 0] = 1.0 / np.prod(1.0 - k * k, axis=1)  # unit prediction error
+    err = r[:, 0].copy()
+    for i in range(min(p, n_lags)):  # r(i+1) = k(i+1) E(i) + sum_j a_i(j) r(i+1-j)
+        r[:, i + 1] = k[:, i] * err + (np.einsum("ij,ij->i", steps[i - 1], r[:, i:0:-1]) if i else 0.0)
+        err = err * (1.0 - k[:, i] ** 2)
+    for m in range(p + 1, n_lags + 1):  # r(m) = sum_j a(j) r(m-j)
+        r[:, m] = np.einsum("ij,ij->i", steps[-1], r[:, m - 1:m - p - 1:-1])
+    r[~stable] = 0.0
+    return r, stable

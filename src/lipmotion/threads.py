@@ -17,7 +17,7 @@ import numpy as np
 THREADS: int | None = None
 #: Fewer frames than this are computed in the calling thread (live blocks, short files).
 _THREADED_ABOVE: int = 1024
-_POOLS: dict = {}  # thread count -> its ThreadPoolExecutor, made on first use
+_POOLS: dict = {}  # thread count -> the ThreadPoolExecutor of its helpers, made on first use
 
 
 def available_cores() -> int:
@@ -41,10 +41,15 @@ def per_frame(fn, *arrays: np.ndarray, **kwargs):
     if n not in _POOLS:
         from concurrent.futures import ThreadPoolExecutor
 
-        _POOLS[n] = ThreadPoolExecutor(n, thread_name_prefix="lipmotion")
+        _POOLS[n] = ThreadPoolExecutor(n - 1, thread_name_prefix="lipmotion")
     bounds = np.linspace(0, arrays[0].shape[0], n + 1).astype(int)
-    parts = list(_POOLS[n].map(lambda i: fn(*(x[bounds[i]: bounds[i + 1]] for x in arrays),
-                                            **kwargs), range(n)))
+
+    def chunk(i: int):
+        return fn(*(x[bounds[i]: bounds[i + 1]] for x in arrays), **kwargs)
+
+    # the calling thread takes the first chunk itself: n - 1 helpers (and malloc arenas)
+    rest = [_POOLS[n].submit(chunk, i) for i in range(1, n)]
+    parts = [chunk(0)] + [future.result() for future in rest]
     if isinstance(parts[0], tuple):
         return tuple(np.concatenate(column) for column in zip(*parts, strict=True))
     return np.concatenate(parts)

@@ -146,6 +146,24 @@ def test_a_breath_between_sentences_leaves_the_mouth_at_rest(sentence, mode):
     assert track_of(breathed, mode, voiced_onset_modes=()).jaw_angle[during].max() > 0.5
 
 
+@pytest.mark.parametrize("mode", ["offline", "causal"])
+def test_a_breath_right_after_the_last_word_leaves_the_mouth_at_rest(sentence, mode):
+    """A breath that starts before the last word's vowel has ended (no pause between them) is a
+    pause for the breath rule (SpeechGate.breath_frames): the mouth is at rest through it, and
+    the words before it move as without it."""
+    audio, phones = sentence
+    end = phones[-1][1] if phones[-1][2] != "sil" else phones[-1][0]
+    breathed = _with_breath(audio, db=-40.0, start_s=end - 0.05, end_s=end + 0.5)
+    tr = track_of(breathed, mode)
+    tail = (tr.times > end + 0.2) & (tr.times < end + 0.45)
+    assert tr.jaw_angle[tail].max() == 0.0 and tr.controls()[tail].max() <= 0.02
+    words = tr.times < end - 0.1
+    np.testing.assert_allclose(tr.controls()[words], track_of(audio, mode).controls()[words],
+                               rtol=0, atol=0.02 * tr.jaw_angle.max())
+    # without the rule the breath, voiced speech's continuation, keeps the jaw open
+    assert track_of(breathed, mode, breath_frames=0).jaw_angle[tail].max() > 1.0
+
+
 @pytest.mark.parametrize("voice", ["en-us+f3", "en-us+linda", "en-us+aunty"])
 def test_a_womans_first_syllable_still_opens_the_mouth(voice):
     """Voiced, however little it resonates (these voices' vowels: 6-11 dB of LPC prediction gain)."""

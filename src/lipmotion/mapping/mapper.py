@@ -94,12 +94,19 @@ class SpeechGate:
         if earlier, its first resonant sound (10 dB above the 5th-percentile level, LPC
         prediction gain >= ``leading_gate_resonance_db``, 12 dB: a breath is noise), less
         ``leading_gate_margin_frames`` (5: 50 ms, for a weak onset such as the s of "speech").
+    breath_frames, breath_loudness : int, float
+        In the voiced-onset modes, ``breath_frames`` (4: 40 ms) unvoiced frames in a row whose
+        loudness is below ``breath_loudness`` (0.3) count as a pause: from there the mouth rests
+        until the next voiced frame. A breath or hiss after a word (voicing 0.2-0.5, about 18 dB
+        below the speech) then leaves the mouth at rest, as a pause does. 0 frames: no such rule.
     """
 
     min_speech_frames: int = 3
     min_pause_frames: int = 25
     voiced_onset_modes: tuple[str, ...] = ("causal", "offline")
     voiced_onset: float = 0.6
+    breath_frames: int = 4
+    breath_loudness: float = 0.3
     leading_gate_db: float = 20.0
     leading_gate_margin_frames: int = 5
     leading_gate_resonance_db: float = 12.0
@@ -188,6 +195,7 @@ class Mapper:
         # last pause has had a voiced frame yet
         self._onset_rule = mode in gate.voiced_onset_modes
         self._confirmed = not self._onset_rule
+        self._breath = 0  # the breath rule's state: breath-like frames in a row
         self._voiced = np.zeros(0, bool)
         self._times = np.zeros(0)        # times of frames not yet emitted
         self._pending = np.zeros((0, N_MUSCLES + 1))  # dynamics output not yet emitted
@@ -248,7 +256,15 @@ class Mapper:
         voiced = voiced & sound
         ahead = self.model.ahead
         out = np.zeros(loud.size, bool)
+        breath_frames, breath_loud = self.gate.breath_frames, self.gate.breath_loudness
         for m in range(loud.size):
+            if breath_frames and self._onset_rule:
+                if voiced[m] or loud[m] >= breath_loud:
+                    self._breath = 0
+                elif loud[m] > 0:
+                    self._breath += 1
+                    if self._breath >= breath_frames:
+                        self._confirmed = False
             if not on[m]:
                 self._quiet += 1
                 self._run = 0

@@ -45,6 +45,26 @@ def test_the_default_face_is_the_ict_head_with_its_parts():
         "procedural").mesh.n_vertices != face.mesh.n_vertices
 
 
+def test_the_default_head_has_eyebrows_above_its_eyes():
+    """Painted along Multi-PIE points 17-26: dark and matte just below each brow point, skin
+    1.5 cm above it and between the brows, on both sides alike."""
+    from lipmotion.face.ict import _bundle
+
+    face = load_face()
+    v, colors, gloss = face.mesh.vertices, face.mesh.vertex_colors, face.mesh.vertex_gloss
+    skin = colors[face.mesh.part("skin")].mean(axis=0)
+
+    def at(p):
+        return int(np.argmin(np.linalg.norm(v - p, axis=1)))
+
+    brows = v[_bundle()["brows"]]
+    for points in (brows[:5], brows[5:]):
+        mid = at(points[2] - [0.0, 0.26, 0.0])
+        assert colors[mid].sum() < 0.3 * skin.sum() and gloss[mid] < 0.05
+        assert colors[at(points[2] + [0.0, 1.5, 0.0])].sum() > 0.8 * skin.sum()
+    assert colors[at(0.5 * (brows[4] + brows[5]))].sum() > 0.8 * skin.sum()  # the glabella
+
+
 def test_lower_teeth_gums_and_tongue_ride_the_jaw_upper_teeth_stay():
     face = load_face()
     v = face.rig.deform_frame(ControlVector(np.zeros(N_MUSCLES), 15.0))

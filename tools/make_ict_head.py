@@ -10,7 +10,8 @@ transparency and which would cover the eyes when drawn opaque.
 Stored (float32 positions in cm, int32 triangles, one part label per vertex):
 ``vertices``, ``faces``, ``part`` (index into ``part_names``), ``landmarks``
 (the eight rig landmarks), ``lip_outer`` / ``lip_inner`` (Multi-PIE 68 points
-48-59 / 60-67, for painting the lips), and the blink shapes ``eyeBlink_L/R`` as
+48-59 / 60-67, for painting the lips), ``brows`` (points 17-26: the eyebrows, which the head
+has no geometry for, are painted along them), and the blink shapes ``eyeBlink_L/R`` as
 sparse ``<name>_index`` (int32) + ``<name>_delta`` (float16, cm).
 
 Then what the face stage derives from the bundled head (its painted colours, its connected
@@ -104,6 +105,7 @@ def build(ict: Path) -> dict[str, np.ndarray]:
         "landmarks": landmarks,
         "lip_outer": new_index[mp[48:60]].astype(np.int32),
         "lip_inner": new_index[mp[60:68]].astype(np.int32),
+        "brows": new_index[mp[17:27]].astype(np.int32),
     }
     expressions = np.load(ict / "ict_expressions.npz")
     for name in _BLINKS:

@@ -9,9 +9,10 @@ with the eight rig landmarks and the artists' blink shapes
 The mesh carries its part labels (so the rig moves the lower teeth, lower gums
 and tongue with the jaw and keeps the upper ones fixed) and is painted part by
 part: skin, lips inside the artists' lip contour (Multi-PIE points 48-59) with
-an edge a millimetre wide, a dark mouth socket, gums, teeth, eyes with sclera,
-iris and pupil painted by angle around each eye's axis, dark eyelashes; the
-per-vertex gloss makes eyes, lips, teeth and tongue wet.
+an edge a millimetre wide, eyebrows along Multi-PIE points 17-26 (the scan has no
+hair), a dark mouth socket, gums, teeth, eyes with sclera, iris and pupil painted
+by angle around each eye's axis, dark eyelashes; the per-vertex gloss makes eyes,
+lips, teeth and tongue wet.
 """
 
 from __future__ import annotations
@@ -42,6 +43,11 @@ _IRIS = np.array([0.10, 0.055, 0.028])
 _LIMBUS = np.array([0.03, 0.02, 0.012])
 _PUPIL = np.array([0.004, 0.003, 0.003])
 _LASH = np.array([0.015, 0.011, 0.009])
+_BROW = np.array([0.03, 0.017, 0.011])
+#: Eyebrow half-height over its body and at its tail, cm, and how far its centre line lies
+#: below the Multi-PIE brow points (which follow the brow's upper edge), cm.
+_BROW_HALF_CM = (0.34, 0.07)
+_BROW_DROP_CM = 0.26
 _GLOSS = {"skin": 0.12, "mouth_socket": 0.05, "eye_sockets": 0.4, "gums_upper": 0.5,
           "gums_lower": 0.5, "teeth_upper": 0.45, "teeth_lower": 0.45, "eyes": 1.0,
           "eyelashes": 0.0}
@@ -106,8 +112,10 @@ def _smooth_contour(points: np.ndarray, per_segment: int = 8) -> np.ndarray:
 
 
 def _paint(v: np.ndarray, part: np.ndarray, names: tuple[str, ...], lip_outer: np.ndarray,
-           landmarks: dict[str, int]) -> tuple[np.ndarray, np.ndarray]:
-    """Per-vertex albedo (linear RGB) and gloss of the bundled head."""
+           landmarks: dict[str, int], brows: np.ndarray | None = None
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """Per-vertex albedo (linear RGB) and gloss of the bundled head (``brows``: Multi-PIE
+    points 17-26, right brow's outer end first)."""
     colors = np.zeros((len(v), 3))
     gloss = np.zeros(len(v))
     base = {"skin": _SKIN, "mouth_socket": _SOCKET, "eye_sockets": _EYE_SOCKET,
@@ -135,6 +143,11 @@ def _paint(v: np.ndarray, part: np.ndarray, names: tuple[str, ...], lip_outer: n
     lip = _LIP[None] * (1 - depth[:, None]) + _SOCKET[None] * depth[:, None]
     colors = colors * (1 - w[:, None]) + lip * w[:, None]
     gloss = gloss * (1 - w) + _LIP_GLOSS * w
+
+    if brows is not None:  # hair is matte
+        hair = _brow_density(v, skin, brows)
+        colors = colors * (1 - hair[:, None]) + _BROW * hair[:, None]
+        gloss = gloss * (1 - 0.8 * hair)
 
     # eyelashes: opaque cards here (the source shades them with a transparent texture), so
     # they are dark at the lid and fade into the skin toward their tips
@@ -167,6 +180,45 @@ def _paint(v: np.ndarray, part: np.ndarray, names: tuple[str, ...], lip_outer: n
     return colors.astype(np.float32), gloss.astype(np.float32)
 
 
+def _brow_density(v: np.ndarray, skin: np.ndarray, brows: np.ndarray) -> np.ndarray:
+    """How much eyebrow covers each skin vertex, 0..1: along a smooth curve through each brow's
+    five points (dropped a little), full height over the body, tapering to the tail, sparser
+    at the inner end, soft-edged."""
+    density = np.zeros(len(v))
+    for points in (v[brows[:5]], v[brows[5:]][::-1]):  # each brow from its outer end inwards
+        curve = _open_curve(points - [0.0, _BROW_DROP_CM, 0.0])
+        near = np.flatnonzero(skin & (np.linalg.norm(v - points.mean(axis=0), axis=1) < 5.0)
+                              & (v[:, 2] > points[:, 2].min() - 1.5))
+        if near.size == 0:
+            continue
+        d = np.linalg.norm(v[near, None, :] - curve[None], axis=2)
+        k = d.argmin(axis=1)
+        along = k / (len(curve) - 1)  # 0 at the tail, 1 at the inner end
+        # full height from three quarters of the way in; the tail tapers to a point
+        rise = np.sin(0.5 * np.pi * np.clip(along / 0.75, 0, 1)) ** 0.8
+        half = _BROW_HALF_CM[1] + (_BROW_HALF_CM[0] - _BROW_HALF_CM[1]) * rise
+        dist = d[np.arange(near.size), k]
+        # the inner end fades over its last tenth, the edge over 40 % of the height
+        ends = np.clip(along / 0.04, 0, 1) * np.sqrt(np.clip((1.0 - along) / 0.1, 0, 1))
+        density[near] = np.maximum(density[near], 0.92 * ends * np.clip(
+            (half - dist) / (0.4 * half) + 0.5, 0.0, 1.0))
+    return density
+
+
+def _open_curve(points: np.ndarray, per_segment: int = 12) -> np.ndarray:
+    """A Catmull-Rom curve through ``points`` (N, 3) in order, its ends repeated."""
+    p = np.vstack([points[:1], points, points[-1:]])
+    out = []
+    for i in range(1, len(p) - 2):
+        p0, p1, p2, p3 = p[i - 1], p[i], p[i + 1], p[i + 2]
+        for t in np.linspace(0, 1, per_segment, endpoint=False):
+            t2, t3 = t * t, t * t * t
+            out.append(0.5 * (2 * p1 + (p2 - p0) * t + (2 * p0 - 5 * p1 + 4 * p2 - p3) * t2
+                              + (3 * p1 - p0 - 3 * p2 + p3) * t3))
+    out.append(points[-1])
+    return np.asarray(out)
+
+
 def _sphere_centre(points: np.ndarray) -> np.ndarray:
     """Least-squares sphere centre of points [N, 3]."""
     a = np.c_[2 * points, np.ones(len(points))]
@@ -183,8 +235,10 @@ def load_ict_head() -> IctHead:
     part = data["part"].astype(np.int64)
     lm_index = {n: int(i) for n, i in zip(LANDMARK_NAMES, data["landmarks"], strict=True)}
     lip_outer = data["lip_outer"]
-    colors, gloss = derived.cached("paint", (v, part, names, lip_outer, tuple(lm_index.items())),
-                                   lambda: _paint(v, part, names, lip_outer, lm_index))
+    brows = data["brows"] if "brows" in data else None
+    colors, gloss = derived.cached("paint", (v, part, names, lip_outer, tuple(lm_index.items()),
+                                             brows),
+                                   lambda: _paint(v, part, names, lip_outer, lm_index, brows))
     mesh = Mesh(v, data["faces"].astype(np.int64), colors, name=ICT_NAME, vertex_gloss=gloss,
                 part_labels=part, part_names=names)
     landmarks = Landmarks.from_indices(mesh, lm_index)

@@ -203,3 +203,21 @@ def test_frames_split_over_threads_give_the_values_of_one_thread(monkeypatch):
     np.testing.assert_allclose(speech_band_db(one.energy_db, one.lpc, one.rate), one_band,
                                rtol=1e-12)
     np.testing.assert_allclose(formants(one.lpc, one.rate, 50.0), one_fmt, rtol=0, atol=1e-9)
+
+
+def test_a_forked_child_splits_frames_with_threads_of_its_own(monkeypatch):
+    """After a fork the parent's helper threads are gone: the child makes its own pool instead
+    of waiting on the parent's forever."""
+    import multiprocessing
+
+    from lipmotion import threads
+
+    if "fork" not in multiprocessing.get_all_start_methods():
+        pytest.skip("no fork here")
+    monkeypatch.setattr(threads, "THREADS", 2)
+    frames = np.arange(4 * threads._THREADED_ABOVE, dtype=float)[:, None]
+    np.testing.assert_array_equal(threads.per_frame(np.square, frames), frames ** 2)
+    assert 2 in threads._POOLS  # the parent has its pool now
+    with multiprocessing.get_context("fork").Pool(1) as pool:
+        got = pool.apply_async(threads.per_frame, (np.square, frames)).get(timeout=60)
+    np.testing.assert_array_equal(got, frames ** 2)

@@ -18,6 +18,8 @@ THREADS: int | None = None
 #: Fewer frames than this are computed in the calling thread (live blocks, short files).
 _THREADED_ABOVE: int = 1024
 _POOLS: dict = {}  # thread count -> the ThreadPoolExecutor of its helpers, made on first use
+if hasattr(os, "register_at_fork"):  # a forked child has none of the parent's threads
+    os.register_at_fork(after_in_child=_POOLS.clear)
 
 
 def available_cores() -> int:

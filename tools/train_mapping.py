@@ -33,8 +33,9 @@ channels, natural US English of one woman, speechocean762's 24 dev speakers), ne
 speech. See docs/experiments.md for the record
 of what was tried, what it scored and the command that reproduces each row.
 
-Run (2026-12-24, on a loaded 2-core machine: about an hour to build the inputs, then about an
-hour of CPU and 5 GB per network; ``--mode causal`` or ``--mode offline`` trains one network)::
+Run (2026-12-24, on a 2-core machine: 3-4 minutes to build the inputs, then 25-35 minutes and
+about 5 GB per network; about an hour each when the machine is loaded; ``--mode causal`` or
+``--mode offline`` trains one network)::
 
     python tools/train_mapping.py                  # writes the shipped files
     python tools/train_mapping.py --out-dir DIR    # writes them to DIR, for accuracy.py --model-dir DIR

@@ -58,34 +58,6 @@ def test_a_frame_with_zero_weight_on_a_target_does_not_train_it():
     assert c != a
 
 
-def test_natural_weights_leave_the_natural_speechs_closures_out_of_the_fit():
-    """NetworkSettings.natural_weights: a closure weight of 0 for natural speech, and the fit does
-    not see its closure targets (the same network whatever they are); without it, it does."""
-    import dataclasses
-
-    from lipmotion.audio import ANALYSIS_RATE, load, sample_path
-    from lipmotion.features import analyze
-    from lipmotion.mapping.phones import frame_targets
-    from lipmotion.train import Item, NetworkSettings, fit_network
-
-    f = analyze(load(sample_path(), rate=ANALYSIS_RATE))
-    phones = [(0.0, 0.5, "AA"), (0.5, 0.6, "P"), (0.6, 1.2, "IY"), (1.2, 1.3, "M"),
-              (1.3, f.duration, "UW")]
-    t = frame_targets(phones, f.times, labels="arpabet")
-    other = dataclasses.replace(t, closure=~t.closure)
-    mean = f.lpcc[:, :12].mean(axis=0)
-
-    def weights(natural_targets, settings):
-        items = [Item("synthetic", f, t, phones), Item("natural", f, natural_targets, phones, True)]
-        model = fit_network(items, mean, {}, "causal", {}, "", settings)
-        return model.w1
-
-    masked = NetworkSettings(hidden=3, max_iter=3, natural_weights=(1.0, 0.7, 0.5, 0.0, 0.5))
-    np.testing.assert_array_equal(weights(t, masked), weights(other, masked))
-    plain = NetworkSettings(hidden=3, max_iter=3)
-    assert not np.array_equal(weights(t, plain), weights(other, plain))
-
-
 # --- the order and seeds of the training versions (the shipped frames depend on them) ----------
 
 def _utterance(name: str, seconds: float = 0.3, rate: int = 16000):

@@ -71,9 +71,6 @@ class NetworkSettings:
     formant_pre_emphasis_hz : float
         The formant inputs are read from the LPC spectrum pre-emphasised from this frequency
         (:func:`lipmotion.features.formants`), so a high voice's glottal slope takes no formant.
-    natural_weights : tuple of float or None
-        Loss weights of the natural speech's frames (:attr:`Item.natural`, phones timed by an
-        aligner); None: ``weights``.
     """
 
     past: int = 6
@@ -87,7 +84,6 @@ class NetworkSettings:
     l2: float = 3e-4
     weights: tuple[float, ...] = (1.0, 0.7, 0.5, 0.7, 0.5)
     formant_pre_emphasis_hz: float = 50.0
-    natural_weights: tuple[float, ...] | None = None
 
     def ahead_of(self, mode: str) -> int:
         """Frames of the future the ``mode`` network sees."""
@@ -252,7 +248,7 @@ def fit_network(items: Sequence[Item], lpcc_mean: np.ndarray, prototypes: dict, 
     # the frames as float32 from the start and normalised in place: about 2 bytes x 4 of the
     # float64 copies the fit used to hold at once (12.7 GB for the offline network: killed for
     # memory beside the causal one on a 24-GB machine)
-    xs, ys, natural = [], [], []
+    xs, ys = [], []
     for it in items:
         x, loud = model_inputs(it.features, pm)
         keep = loud > 0
@@ -260,14 +256,9 @@ def fit_network(items: Sequence[Item], lpcc_mean: np.ndarray, prototypes: dict, 
         xs.append(x[keep].astype(np.float32))
         ys.append(np.column_stack([t.openness, t.rounding, t.spread, t.closure.astype(float),
                                    t.labiodental.astype(float)])[keep])
-        natural.append(np.full(int(keep.sum()), it.natural))
     x = np.vstack(xs)
     del xs
     y = np.vstack(ys)
-    sw = np.array(settings.weights)
-    if settings.natural_weights is not None:  # per frame: the natural speech's own weights
-        sw = np.where(np.concatenate(natural)[:, None], np.array(settings.natural_weights),
-                      sw).astype(np.float32)
     mu = x.mean(0, dtype=np.float64)
     sd = x.std(0, dtype=np.float64) + 1e-6
     mu32, sd32 = mu.astype(np.float32), sd.astype(np.float32)
@@ -275,7 +266,7 @@ def fit_network(items: Sequence[Item], lpcc_mean: np.ndarray, prototypes: dict, 
         x[i : i + 65536] -= mu32
         x[i : i + 65536] /= sd32
     net = MLP(n_in, settings.hidden, len(TARGET_NAMES), settings.seed, settings.l2)
-    res = net.fit(x, y, sw, settings.max_iter)
+    res = net.fit(x, y, np.array(settings.weights), settings.max_iter)
     say(f"  trained on {x.shape[0]} frames: loss {res.fun:.5f} after {res.nit} iterations")
     w1, b1, w2, b2 = net.unpack(net.w)
     meta = dict(about) | {
@@ -288,8 +279,6 @@ def fit_network(items: Sequence[Item], lpcc_mean: np.ndarray, prototypes: dict, 
         "mode": mode, "ahead": ahead, "hidden": settings.hidden, "seed": settings.seed,
         "max_iter": settings.max_iter, "l2": settings.l2,
         "targets": list(TARGET_NAMES),
-        **({} if settings.natural_weights is None
-           else {"natural_weights": list(settings.natural_weights)}),
     }
     model = FrameModel(settings.past, ahead, settings.order, 100.0, mu, sd, w1, b1, w2, b2,
                        lpcc_mean, prototypes, dict(DYNAMICS), meta, settings.level_inputs,

@@ -98,16 +98,22 @@ def _distance_to_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
     return np.linalg.norm(points[:, None] - nearest, axis=-1).min(axis=1)
 
 
-def _smooth_contour(points: np.ndarray, per_segment: int = 8) -> np.ndarray:
-    """A closed Catmull-Rom curve through the contour points [K, 2] -> [K * per_segment, 2]."""
-    k = len(points)
+def _catmull_rom(points: np.ndarray, per_segment: int = 8, closed: bool = True) -> np.ndarray:
+    """A Catmull-Rom curve through ``points`` [K, D] in order: closed ([K * per_segment, D]),
+    or open, each end its own outer neighbour ([(K - 1) * per_segment + 1, D])."""
+    if closed:
+        p, segments = np.vstack([points[-1:], points, points[:2]]), len(points)
+    else:
+        p, segments = np.vstack([points[:1], points, points[-1:]]), len(points) - 1
     out = []
-    for i in range(k):
-        p0, p1, p2, p3 = (points[(i + j) % k] for j in (-1, 0, 1, 2))
+    for i in range(1, segments + 1):
+        p0, p1, p2, p3 = p[i - 1], p[i], p[i + 1], p[i + 2]
         for t in np.linspace(0, 1, per_segment, endpoint=False):
             t2, t3 = t * t, t * t * t
             out.append(0.5 * (2 * p1 + (p2 - p0) * t + (2 * p0 - 5 * p1 + 4 * p2 - p3) * t2
                               + (3 * p1 - p0 - 3 * p2 + p3) * t3))
+    if not closed:
+        out.append(points[-1])
     return np.asarray(out)
 
 
@@ -128,7 +134,7 @@ def _paint(v: np.ndarray, part: np.ndarray, names: tuple[str, ...], lip_outer: n
     # lips: inside the artists' outer lip contour (smoothed), a 1 mm edge; deeper inside
     # the mouth the inner lip fades to the socket's colour
     skin = part == names.index("skin")
-    contour = _smooth_contour(v[lip_outer, :2])
+    contour = _catmull_rom(v[lip_outer, :2])
     xy = v[:, :2]
     corner_z = 0.5 * (v[landmarks["mouth_corner_left"], 2] + v[landmarks["mouth_corner_right"], 2])
     near = skin & (v[:, 2] > corner_z - 2.5)
@@ -186,7 +192,7 @@ def _brow_density(v: np.ndarray, skin: np.ndarray, brows: np.ndarray) -> np.ndar
     at the inner end, soft-edged."""
     density = np.zeros(len(v))
     for points in (v[brows[:5]], v[brows[5:]][::-1]):  # each brow from its outer end inwards
-        curve = _open_curve(points - [0.0, _BROW_DROP_CM, 0.0])
+        curve = _catmull_rom(points - [0.0, _BROW_DROP_CM, 0.0], per_segment=12, closed=False)
         near = np.flatnonzero(skin & (np.linalg.norm(v - points.mean(axis=0), axis=1) < 5.0)
                               & (v[:, 2] > points[:, 2].min() - 1.5))
         if near.size == 0:
@@ -203,20 +209,6 @@ def _brow_density(v: np.ndarray, skin: np.ndarray, brows: np.ndarray) -> np.ndar
         density[near] = np.maximum(density[near], 0.92 * ends * np.clip(
             (half - dist) / (0.4 * half) + 0.5, 0.0, 1.0))
     return density
-
-
-def _open_curve(points: np.ndarray, per_segment: int = 12) -> np.ndarray:
-    """A Catmull-Rom curve through ``points`` (N, 3) in order, its ends repeated."""
-    p = np.vstack([points[:1], points, points[-1:]])
-    out = []
-    for i in range(1, len(p) - 2):
-        p0, p1, p2, p3 = p[i - 1], p[i], p[i + 1], p[i + 2]
-        for t in np.linspace(0, 1, per_segment, endpoint=False):
-            t2, t3 = t * t, t * t * t
-            out.append(0.5 * (2 * p1 + (p2 - p0) * t + (2 * p0 - 5 * p1 + 4 * p2 - p3) * t2
-                              + (3 * p1 - p0 - 3 * p2 + p3) * t3))
-    out.append(points[-1])
-    return np.asarray(out)
 
 
 def _sphere_centre(points: np.ndarray) -> np.ndarray:

@@ -220,12 +220,18 @@ def test_unknown_format_is_a_usage_error(tmp_path, wav):
 
 
 # compiles lipmotion/__main__.py, says "ready", then runs it: the signal lands in lipmotion's code
+# (or, rarely, in the starter's own last two lines, before lipmotion's first: that is exit 130)
 _STARTER = ("import sys, lipmotion, pathlib; "
             "p = pathlib.Path(lipmotion.__file__).with_name('__main__.py'); "
             "code = compile(p.read_text(), str(p), 'exec'); "
-            "sys.argv = ['lipmotion', 'analyze', '--help']; "
-            "sys.stderr.write('ready\\n'); sys.stderr.flush(); "
-            "exec(code, {'__name__': '__main__', '__package__': 'lipmotion'})")
+            "sys.argv = ['lipmotion', 'analyze', '--help']\n"
+            "try:\n"
+            "    sys.stderr.write('ready\\n'); sys.stderr.flush(); "
+            "exec(code, {'__name__': '__main__', '__package__': 'lipmotion'})\n"
+            "except KeyboardInterrupt as exc:\n"
+            "    if exc.__traceback__.tb_next is not None:\n"  # raised in lipmotion's code
+            "        raise\n"
+            "    sys.exit(130)")
 
 
 @pytest.mark.parametrize("delay", [0.0, 0.02, 0.1, 0.3])
@@ -239,6 +245,37 @@ def test_ctrl_c_at_start_up_is_not_a_traceback(delay):
     _, err = proc.communicate(timeout=60)
     assert "Traceback" not in err, err
     assert proc.returncode in (0, 130), err
+
+
+def test_a_ctrl_c_during_shutdown_changes_nothing():
+    """A Ctrl-C after the command finished (here from an atexit hook) neither kills the process
+    (exit -2) nor prints a KeyboardInterrupt traceback: the command's exit code stands."""
+    code = ("import atexit, signal, sys, lipmotion.__main__ as entry; "
+            "atexit.register(signal.raise_signal, signal.SIGINT); "
+            "sys.argv = ['lipmotion', 'head', '--help']; entry.run()")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr
+
+
+def test_an_error_that_a_ctrl_c_caused_is_the_interrupt(monkeypatch, capsys, tmp_path):
+    """A Ctrl-C that breaks a C extension's import surfaces as an ImportError, not as the
+    KeyboardInterrupt: the CLI still says "interrupted" and exits 130, with no traceback."""
+    import lipmotion.cli
+    import lipmotion.cli.head
+
+    def interrupted_import(args):
+        try:
+            signal.raise_signal(signal.SIGINT)
+            time.sleep(5)
+        except KeyboardInterrupt:  # what a C extension's init makes of it
+            raise ImportError('PyCapsule_Import could not import module "datetime"') from None
+
+    monkeypatch.setattr(lipmotion.cli.head, "run", interrupted_import)
+    assert lipmotion.cli.main(["head", "-o", str(tmp_path / "h.obj")]) == 130
+    assert capsys.readouterr().err.strip() == "lipmotion head: interrupted"
+    with pytest.raises(ImportError):  # the same error with no signal behind it is a bug: shown
+        monkeypatch.setattr(lipmotion.cli.head, "run", lambda args: __import__("no_such_module"))
+        lipmotion.cli.main(["head", "-o", str(tmp_path / "h.obj")])
 
 
 def test_no_leftovers_in_the_temporary_folder_after_streaming(tmp_path, wav):

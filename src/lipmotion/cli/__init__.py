@@ -88,7 +88,12 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+#: The signal that stopped the command, once one has (an exception it caused may not say so).
+_received: list[int] = []
+
+
 def _on_signal(signum, frame):
+    _received.append(signum)
     # once: a second signal must not cut the clean-up of the first short
     for sig in _SIGNALS:
         signal.signal(sig, signal.SIG_IGN)
@@ -180,6 +185,14 @@ def _show_warning(command: str):
     return show
 
 
+def _stopped(command: str, signum: int) -> int:
+    """Say which signal stopped ``command``; its exit code, 128 + the signal's number."""
+    name = "interrupted" if signum == signal.SIGINT else f"stopped by {signal.Signals(signum).name}"
+    with contextlib.suppress(OSError):
+        print(f"lipmotion {command}: {name}", file=sys.stderr)
+    return 128 + int(signum)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     import warnings
@@ -189,6 +202,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = None
     old_handlers: dict = {}
     old_show = warnings.showwarning
+    _received.clear()
     try:
         old_handlers = install_signal_handlers()
         argv = sys.argv[1:] if argv is None else [str(a) for a in argv]
@@ -221,11 +235,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"lipmotion {command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt as exc:
-        signum = exc.signum if isinstance(exc, Terminated) else signal.SIGINT
-        name = "interrupted" if signum == signal.SIGINT else f"stopped by {signal.Signals(signum).name}"
-        with contextlib.suppress(OSError):
-            print(f"lipmotion {command}: {name}", file=sys.stderr)
-        return 128 + int(signum)
+        return _stopped(command, exc.signum if isinstance(exc, Terminated) else signal.SIGINT)
+    except Exception:
+        # a signal that breaks a C extension's import surfaces as an ImportError, not Terminated
+        if _received and not debug:
+            return _stopped(command, _received[0])
+        raise
     finally:
         warnings.showwarning = old_show
         for sig, handler in old_handlers.items():

@@ -356,6 +356,40 @@ def test_pieces_find_their_own_ends_when_the_word_guesses_are_off(long_recording
     assert np.median(err) < 0.03 and np.mean(err < 0.06) >= 0.9 and err.max() < 0.1, err
 
 
+@pytest.mark.parametrize("guess", ["right", "off"])
+def test_pieces_aligned_in_two_processes_are_those_of_one(long_recording, monkeypatch, guess):
+    """On two cores the second half of the pieces is aligned in a forked child from the guessed
+    first word: the same alignments as one process, with the guess right (the child's pieces
+    are used: this process aligns fewer) or wrong (this process realigns until it agrees)."""
+    from lipmotion import threads
+    from lipmotion.transcript import align as align_module
+
+    audio, truth = long_recording
+    words = words_of(" ".join(line for line, _ in LONG_LINES))
+    x16 = np.asarray(resample(audio.samples, audio.rate, PS_RATE), np.float32)
+    x16 = x16 + np.random.default_rng(0).standard_normal(x16.size).astype(np.float32) * 3e-5
+    speaking = np.zeros(int(np.ceil(x16.size / PS_RATE * FRAME_RATE)), bool)
+    for s, e, _ in truth:
+        speaking[int(s * FRAME_RATE): int(np.ceil(e * FRAME_RATE))] = True
+    ends = np.cumsum([0] + [len(words_of(line)) for line, _ in LONG_LINES])
+    pieces = [(f0, f1, int(ends[k]) if guess == "right" else 0, int(ends[k + 1]))
+              for k, (f0, f1, _, _) in enumerate(plan_pieces(speaking, np.zeros(len(words), int)))]
+    assert len(pieces) >= align_module.PARALLEL_PIECES
+    aligner = _pocketsphinx()
+    calls = []
+    real_align = type(aligner).align
+    monkeypatch.setattr(type(aligner), "align", lambda self, *a: calls.append(1) or real_align(self, *a))
+    got = {}
+    for n in (1, 2):
+        monkeypatch.setattr(threads, "THREADS", n)
+        calls.clear()
+        got[n] = align_module.align_in_pieces(aligner, x16, words, pieces)
+        got[n, "calls"] = len(calls)
+    assert got[1].phones == got[2].phones and np.array_equal(got[1].frame_cost, got[2].frame_cost)
+    assert got[1, "calls"] == len(pieces)
+    assert got[2, "calls"] < len(pieces) if guess == "right" else got[2, "calls"] > len(pieces) / 2
+
+
 def run_cli(*args, cwd):
     return subprocess.run([sys.executable, "-m", "lipmotion", *map(str, args)],
                           capture_output=True, text=True, cwd=cwd, timeout=300)

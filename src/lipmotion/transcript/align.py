@@ -21,6 +21,7 @@ alignment is poor.
 
 from __future__ import annotations
 
+import contextlib
 import re
 from dataclasses import dataclass
 
@@ -600,24 +601,17 @@ def align_in_pieces(aligner: PocketsphinxAligner, samples16: np.ndarray, words: 
     is pocketsphinx's choice (:meth:`PocketsphinxAligner.segments`) within ``slack`` words of
     the anchors' guess; the last piece takes every word left. A piece it cannot align (or
     that holds no words) is a pause there, which :func:`lipmotion.transcript.confidence` hands
-    to the audio-only mapping wherever it has sound. None if no piece aligns.
+    to the audio-only mapping wherever it has sound. None if no piece aligns. On more than one
+    core the second half is aligned in a forked process (:func:`_aligned_pieces`).
     """
-    hop = PS_RATE / FRAME_RATE
     n = int(np.ceil(samples16.size / PS_RATE * FRAME_RATE))
     cost = np.zeros(n)
     phones: list[tuple[float, float, str]] = []
     unknown: set[str] = set()
     aligned = 0
-    first = 0  # the next piece's first word
-    for k, (f0, f1, _w0, w1) in enumerate(pieces):
+    for (f0, f1, _w0, _w1), got in zip(pieces, _aligned_pieces(aligner, samples16, words, pieces,
+                                                               slack), strict=True):
         s0, s1 = float(f0) / FRAME_RATE, min(float(f1) / FRAME_RATE, samples16.size / PS_RATE)
-        piece = samples16[int(f0 * hop): int(f1 * hop)]
-        last = k == len(pieces) - 1
-        end = len(words) if last else min(len(words), w1 + slack)
-        got = None
-        if end > first and s1 > s0:
-            got = aligner.align(piece, words[first:end], None if last else max(1, w1 - slack - first))
-        first = first + got.words if got is not None else max(first, w1)
         segs = [(s0, s1, "sil")]
         if got is not None:
             aligned += 1
@@ -633,3 +627,82 @@ def align_in_pieces(aligner: PocketsphinxAligner, samples16: np.ndarray, words: 
     if not aligned:
         return None
     return Alignment(phones, "arpabet", "pocketsphinx", cost, tuple(sorted(unknown)), len(pieces))
+
+
+def _piece_run(aligner: PocketsphinxAligner, samples16: np.ndarray, words: list[str],
+               pieces: list[tuple[int, int, int, int]], first: int, begin: int, end: int,
+               slack: int) -> list[tuple[int, Alignment | None]]:
+    """Pieces ``begin .. end - 1`` aligned one after another, the first from word ``first`` on:
+    per piece, (the word it starts with, its alignment or None); and last, (the word the next
+    piece starts with, None)."""
+    hop = PS_RATE / FRAME_RATE
+    out: list[tuple[int, Alignment | None]] = []
+    for k in range(begin, end):
+        f0, f1, _w0, w1 = pieces[k]
+        s0, s1 = float(f0) / FRAME_RATE, min(float(f1) / FRAME_RATE, samples16.size / PS_RATE)
+        last = k == len(pieces) - 1
+        stop = len(words) if last else min(len(words), w1 + slack)
+        got = None
+        if stop > first and s1 > s0:
+            got = aligner.align(samples16[int(f0 * hop): int(f1 * hop)], words[first:stop],
+                                None if last else max(1, w1 - slack - first))
+        out.append((first, got))
+        first = first + got.words if got is not None else max(first, w1)
+    return out + [(first, None)]
+
+
+#: What a forked child of :func:`_aligned_pieces` aligns with (a decoder cannot be pickled).
+_FORKED: dict = {}
+
+
+def _forked_run(first: int, begin: int, end: int) -> list[tuple[int, Alignment | None]]:
+    return _piece_run(_FORKED["aligner"], _FORKED["samples16"], _FORKED["words"],
+                      _FORKED["pieces"], first, begin, end, _FORKED["slack"])
+
+
+#: Fewer pieces than this are aligned in one process (a fork costs more than they take).
+PARALLEL_PIECES = 6
+
+
+def _aligned_pieces(aligner: PocketsphinxAligner, samples16: np.ndarray, words: list[str],
+                    pieces: list[tuple[int, int, int, int]], slack: int) -> list[Alignment | None]:
+    """Each piece's alignment, as :func:`_piece_run` of them all from word 0 gives it.
+
+    pocketsphinx holds the GIL, so on two cores or more the second half (by duration) is
+    aligned in a forked child, from the anchors' guess of its first word, while this process
+    aligns the first half. Where the first half ends on another word, its pieces are aligned
+    again here until a piece ends where the child's did; from there on the child's alignments
+    are the ones a single run gives (a piece's alignment depends only on its audio and words).
+    """
+    import multiprocessing
+
+    from .. import threads
+
+    k = len(pieces)
+    cores = threads.THREADS or threads.available_cores()
+    if k < PARALLEL_PIECES or cores < 2 or "fork" not in multiprocessing.get_all_start_methods():
+        return [got for _, got in _piece_run(aligner, samples16, words, pieces, 0, 0, k, slack)[:-1]]
+    from concurrent.futures import ProcessPoolExecutor
+
+    seconds = np.cumsum([f1 - f0 for f0, f1, _, _ in pieces])
+    m = int(np.clip(np.searchsorted(seconds, seconds[-1] / 2), 1, k - 1))
+    _FORKED.update(aligner=aligner, samples16=samples16, words=words, pieces=pieces, slack=slack)
+    from concurrent.futures.process import BrokenProcessPool
+
+    tail = [(-1, None)] * (k - m + 1)  # if the child dies (out of memory): all aligned here
+    try:
+        with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork")) as pool:
+            future = pool.submit(_forked_run, pieces[m][2], m, k)
+            head = _piece_run(aligner, samples16, words, pieces, 0, 0, m, slack)
+            with contextlib.suppress(BrokenProcessPool):
+                tail = future.result()
+    finally:
+        _FORKED.clear()
+    out = [got for _, got in head[:-1]]
+    first = head[-1][0]
+    for j in range(m, k):
+        if first == tail[j - m][0]:  # the child started this piece on the same word
+            return out + [got for _, got in tail[j - m: -1]]
+        (_, got), (first, _) = _piece_run(aligner, samples16, words, pieces, first, j, j + 1, slack)
+        out.append(got)
+    return out

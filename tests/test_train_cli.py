@@ -79,6 +79,38 @@ def test_the_trained_folder_is_a_model_for_every_mode(corpus, model_dir):
         assert np.corrcoef(jaw, frame_targets(u.phones, f.times).openness)[0, 1] > 0.5, u.name
 
 
+def test_grow_adds_units_to_the_shipped_networks(corpus, tmp_path):
+    """--grow: each network is the shipped one with 16 units more, which base_network takes back
+    out; rounding stays the shipped network's; the corpus's speech moves the jaw nearer its
+    phones' openness than the shipped mapping does."""
+    from lipmotion.audio import ANALYSIS_RATE, load
+    from lipmotion.features import analyze
+    from lipmotion.mapping.model import default_model
+    from lipmotion.mapping.phones import frame_targets
+    from lipmotion.train import base_network, load_folder, read_phone_map
+
+    d, phone_map = corpus
+    out = tmp_path / "grown"
+    assert cli(["train", "--corpus", str(d), "--phone-map", str(phone_map), "-o", str(out),
+                "--grow", "--max-iter", "40"]) == 0
+    rng = np.random.default_rng(0)
+    for mode in MODEL_FILES:
+        grown, shipped = load_model(out, mode), default_model(mode)
+        assert grown.w1.shape[1] == shipped.w1.shape[1] + 16
+        x = rng.standard_normal((40, shipped.w1.shape[0])) * shipped.in_std + shipped.in_mean
+        np.testing.assert_array_equal(base_network(grown).forward(x), shipped.forward(x))
+        np.testing.assert_allclose(grown.forward(x)[:, 1], shipped.forward(x)[:, 1], atol=1e-6)
+    grown, shipped = load_model(out, "offline"), default_model("offline")
+    r = {}
+    for name, model in (("grown", grown), ("shipped", shipped)):
+        r[name] = np.mean([np.corrcoef(map_features(f, mode="offline", model=model).jaw_angle,
+                                       frame_targets(u.phones, f.times).openness)[0, 1]
+                           for u in load_folder(d, read_phone_map(phone_map))
+                           for f in [analyze(load(d / (u.name.split(":", 1)[1] + ".wav"),
+                                                  rate=ANALYSIS_RATE))]])
+    assert r["grown"] > r["shipped"], r
+
+
 def test_analyze_maps_with_the_trained_folder(corpus, model_dir, tmp_path):
     wav = corpus[0] / "s0.wav"
     a, b, c = tmp_path / "a.csv", tmp_path / "b.csv", tmp_path / "c.csv"

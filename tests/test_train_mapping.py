@@ -58,6 +58,76 @@ def test_a_frame_with_zero_weight_on_a_target_does_not_train_it():
     assert c != a
 
 
+def test_a_grown_networks_gradient_matches_finite_differences_and_spares_the_frozen_outputs():
+    """MLP with free_outputs: the gradient of the added units over a frozen network's
+    pre-activations is right, and is 0 for the outputs that stay the frozen network's."""
+    x, y, sw = _problem()
+    offset = np.random.default_rng(4).standard_normal((x.shape[0], 4)).astype(np.float32)
+    net = MLP(x.shape[1], 3, 4, seed=3, free_outputs=[True, False, True, True])
+    w = net.w + 0.1 * np.random.default_rng(1).standard_normal(net.w.size)
+    _, grad = net.loss(w, x, y, sw, offset)
+    _, _, gw2, gb2 = net.unpack(grad)
+    assert not gw2[:, 1].any() and gb2[1] == 0 and gw2[:, 0].any()
+    eps = 1e-3
+    for i in np.random.default_rng(2).choice(3 * x.shape[1] + 3, 15, replace=False):  # w1, b1
+        step = np.zeros_like(w)
+        step[i] = eps
+        numeric = (net.loss(w + step, x, y, sw, offset)[0]
+                   - net.loss(w - step, x, y, sw, offset)[0]) / (2 * eps)
+        assert abs(numeric - grad[i]) <= 2e-3 * max(1.0, abs(grad[i])) + 1e-5, (i, numeric, grad[i])
+
+
+@pytest.fixture(scope="module")
+def sample_items():
+    from lipmotion.audio import ANALYSIS_RATE, load, sample_path
+    from lipmotion.features import analyze
+    from lipmotion.mapping.phones import frame_targets
+    from lipmotion.train import Item
+
+    f = analyze(load(sample_path(), rate=ANALYSIS_RATE))
+    phones = [(0.0, 0.5, "AA"), (0.5, 0.6, "P"), (0.6, 1.2, "UW"), (1.2, 1.3, "M"),
+              (1.3, f.duration, "IY")]
+    return [Item("sample", f, frame_targets(phones, f.times, labels="arpabet"), phones, True)]
+
+
+def test_a_grown_network_keeps_its_base_and_the_frozen_outputs(sample_items):
+    """grow_network: the base's units stay (base_network gives the base back, to the bit of its
+    outputs), the rounding output is the base's on any input, and the grown outputs move."""
+    from lipmotion.mapping.model import default_model
+    from lipmotion.train import NetworkSettings, base_network, grow_network
+
+    base = default_model("causal")
+    grown = grow_network(sample_items, base, "causal", {},
+                         NetworkSettings(grow_units=3, max_iter=15))
+    assert grown.w1.shape == (base.w1.shape[0], base.w1.shape[1] + 3)
+    x = np.random.default_rng(0).standard_normal((50, base.w1.shape[0])) * base.in_std + base.in_mean
+    again = base_network(grown)
+    np.testing.assert_array_equal(again.forward(x), base.forward(x))
+    assert base_network(base) is base
+    np.testing.assert_allclose(grown.forward(x)[:, 1], base.forward(x)[:, 1], atol=1e-6)
+    assert np.abs(grown.forward(x)[:, 0] - base.forward(x)[:, 0]).max() > 1e-4
+    assert grown.meta["base"]["hidden"] == base.w1.shape[1] and grown.meta["grown"]["units"] == 3
+
+
+def test_the_natural_speechs_closures_are_out_of_the_fit(sample_items):
+    """NetworkSettings.natural_weights: with its closure weight 0, a natural recording's closure
+    targets do not change the fit (the same network whatever they are)."""
+    import dataclasses
+
+    from lipmotion.mapping.model import default_model
+    from lipmotion.train import NetworkSettings, grow_network
+
+    it = sample_items[0]
+    other = it._replace(targets=dataclasses.replace(it.targets, closure=~it.targets.closure))
+    settings = NetworkSettings(grow_units=3, max_iter=5)
+    base = default_model("causal")
+    a = grow_network([it], base, "causal", {}, settings)
+    b = grow_network([other], base, "causal", {}, settings)
+    np.testing.assert_array_equal(a.w2, b.w2)
+    c = grow_network([other._replace(natural=False)], base, "causal", {}, settings)
+    assert not np.array_equal(a.w2, c.w2)
+
+
 # --- the order and seeds of the training versions (the shipped frames depend on them) ----------
 
 def _utterance(name: str, seconds: float = 0.3, rate: int = 16000):

@@ -33,9 +33,9 @@ channels, natural US English of one woman, speechocean762's 24 dev speakers), ne
 speech. See docs/experiments.md for the record
 of what was tried, what it scored and the command that reproduces each row.
 
-Run (2026-12-24, on a 2-core machine: 3-4 minutes to build the inputs, then 25-35 minutes and
-about 5 GB per network; about an hour each when the machine is loaded; ``--mode causal`` or
-``--mode offline`` trains one network)::
+Run (2026-12-24, on a 2-core machine: 3-4 minutes to build the inputs, then 3-8 minutes and
+about 5 GB to grow each network; a new one, ``GROW = False``, 25-35 minutes; ``--mode causal``
+or ``--mode offline`` trains one network)::
 
     python tools/train_mapping.py                  # writes the shipped files
     python tools/train_mapping.py --out-dir DIR    # writes them to DIR, for accuracy.py --model-dir DIR
@@ -51,7 +51,8 @@ with the shipped model's calibration reference instead of espeak-ng's voices); a
     python tools/train_mapping.py --corpus my_corpus --out-dir my_model
     lipmotion animate speech.wav -o talk.mp4 --model my_model
 
-Its speech also counts in the cepstral reference mean. Score a model on the dev sets with
+The shipped networks are grown (:data:`GROW`), so its speech trains the added units, and the
+cepstral reference mean stays the base's. Score a model on the dev sets with
 ``python benchmarks/accuracy.py --no-peers --dev --model-dir my_model`` (and keep its speakers
 out of them: a training speaker's figures say nothing about new speakers); one speaker's own
 speech fits that speaker (``benchmarks/speaker_adaptation.py``).
@@ -60,10 +61,11 @@ Everything is seeded: a rerun builds the same training frames to the last bit, a
 machine and libraries the same files. Elsewhere float32 rounding differs and L-BFGS takes another
 path to the same loss, so ``--check`` compares what the networks do, not their weights: on the
 bundled sample the jaw within :data:`CHECK_JAW_DEG` of the shipped mapping's, r >=
-:data:`CHECK_JAW_R`. The files shipped now were trained at commit ``f789dc6``, before
-speechocean762 and the labiodental output were added here; until they are retrained,
-``--check`` reports how far this script's networks are from them (run ``--check`` at
-``f789dc6`` to rebuild those).
+:data:`CHECK_JAW_R`. The shipped files are grown (:data:`GROW`): their first 40 units and
+four outputs are the networks trained at commit ``f789dc6`` (before speechocean762 and the
+labiodental output; ``--check`` at ``f789dc6`` rebuilds those), which
+:func:`lipmotion.train.base_network` takes back out of them; the 16 units added here learn on
+every corpus, the natural speech included.
 """
 
 from __future__ import annotations
@@ -83,11 +85,12 @@ import speechocean_corpus
 from lipmotion.audio import ANALYSIS_RATE, Audio, load, sample_path
 from lipmotion.features import analyze
 from lipmotion.mapping.mapper import map_features
-from lipmotion.mapping.model import MODEL_FILES, FrameModel, load_model
+from lipmotion.mapping.model import MODEL_FILES, FrameModel, default_model, load_model
 from lipmotion.train import (
     CorpusError,
     NetworkSettings,
     about,
+    base_network,
     fit_models,
     load_folder,
     read_phone_map,
@@ -117,6 +120,12 @@ MBROLA = True
 #: perturbation (its speakers already span children's and men's vocal tracts).
 SPEECHOCEAN = True
 SPEECHOCEAN_VARIANTS = 1
+#: Grow the shipped networks (their base, :func:`lipmotion.train.base_network`: the networks of
+#: commit ``f789dc6``, trained before speechocean762) by ``NETWORK.grow_units`` units trained on
+#: every corpus, instead of training new ones: the natural speech then raises openness and
+#: spreading without the held-out synthetic voices' rounding loss that a new network showed
+#: (docs/experiments.md). False: new networks.
+GROW = True
 #: Train on the project's own corpora (espeak-ng, Festival, MBROLA, speechocean762).
 #: ``--no-builtin``: False, only the :data:`CORPORA` (then no Debian voice is needed).
 BUILTIN = True
@@ -179,9 +188,11 @@ def train(modes: tuple[str, ...] = tuple(MODEL_FILES)) -> dict[str, FrameModel]:
     """Train each mode's network (:data:`NETWORK`'s look-aheads) on the same frames."""
     t0 = time.time()
     items = load_training_data()
-    return fit_models(items, modes, calibration_prototypes(), corpus_meta(),
+    bases = {mode: base_network(default_model(mode)) for mode in modes} if GROW else None
+    prototypes = calibration_prototypes() if not GROW else {}
+    return fit_models(items, modes, prototypes, corpus_meta(),
                       f"vowels a e i o u held by {len(CALIBRATION_VOICES)} training voices (en-us)",
-                      NETWORK, say, t0)
+                      NETWORK, say, t0, bases)
 
 
 def corpus_meta() -> dict:

@@ -23,8 +23,8 @@ def register(subparsers) -> None:
         "(<utt>.wav, .flac, ...) with <utt>.TextGrid (MFA's phones tier), <utt>.phones "
         "('start_s end_s LABEL' lines) or, for US English, only <utt>.txt (aligned by "
         "pocketsphinx) beside each; ARPAbet labels, or others with --phone-map. Needs "
-        'pip install "lipmotion[train]" (praatio, pocketsphinx). Trains on your corpora alone: '
-        "the shipped networks are trained on the project's own corpora too, which need Debian "
+        'pip install "lipmotion[train]" (praatio, pocketsphinx). Trains on your corpora alone '
+        "(with --grow: adds units to the shipped networks); the shipped networks are trained on the project's own corpora too, which need Debian "
         "voice packages and the source tree's developer tools (python tools/train_mapping.py).",
     )
     p.add_argument("--corpus", action="append", required=True, metavar="DIR",
@@ -38,6 +38,10 @@ def register(subparsers) -> None:
     p.add_argument("--phone-map", metavar="TSV",
                    help="label<TAB>ARPAbet lines for labels other than ARPAbet (IPA, a "
                    "language's own phone set)")
+    p.add_argument("--grow", action="store_true",
+                   help="grow the shipped networks by units trained on your corpora instead of "
+                   "training new ones on them alone: the shipped mapping stays where your "
+                   "speech adds nothing (a few minutes of speech will do)")
     p.add_argument("--seed", type=int, default=None,
                    help=f"seed of the network's start and the variants (default {DEFAULT_SEED}, "
                    "the shipped networks')")
@@ -60,7 +64,8 @@ def run(args: argparse.Namespace) -> int:
     given = {"seed": args.seed, "max_iter": args.max_iter}
     settings = NetworkSettings(**{k: v for k, v in given.items() if v is not None})
     files = train(args.corpus, args.output, mode=args.mode, phone_map=args.phone_map,
-                  settings=settings, progress=lambda line: print(line, flush=True))
+                  settings=settings, progress=lambda line: print(line, flush=True),
+                  grow=args.grow)
     for path in files.values():
         print(f"wrote {path} ({path.stat().st_size / 1024:.0f} KiB)")
     print(f"use it with --model {args.output}")

@@ -44,13 +44,14 @@ if TYPE_CHECKING:
 #: synthesize in. ``from lipmotion.train import NetworkSettings`` works as usual.
 _LAZY = {name: "conditions" for name in ("CONDITION_VARIANTS", "SPEED_FACTORS", "speed_perturb",
                                          "versions")} | {
-         name: "fit" for name in ("DYNAMICS", "MLP", "Item", "NetworkSettings", "check_model_dir",
-                                  "fit_models", "fit_network", "training_items", "write_models")}
+         name: "fit" for name in ("DYNAMICS", "MLP", "Item", "NetworkSettings", "base_network",
+                                  "check_model_dir", "fit_models", "fit_network", "grow_network",
+                                  "training_items", "write_models")}
 
 __all__ = [
     "CONDITION_VARIANTS", "DYNAMICS", "MLP", "MODES", "SPEED_FACTORS", "CorpusError", "Item",
-    "NetworkSettings", "Utterance", "about", "check_model_dir", "fit_models", "fit_network",
-    "load_folder", "modes_of", "read_corpora", "read_phone_map", "speed_perturb", "train",
+    "NetworkSettings", "Utterance", "about", "base_network", "check_model_dir", "fit_models",
+    "fit_network", "grow_network", "load_folder", "modes_of", "read_corpora", "read_phone_map", "speed_perturb", "train",
     "training_items", "versions", "write_models",
 ]
 
@@ -107,8 +108,8 @@ def about(script: str, parts: Sequence[str] = (), folders: Sequence[str | os.Pat
 
 def train(corpora: Sequence[str | os.PathLike], output: str | os.PathLike, *, mode: str = "both",
           phone_map: str | os.PathLike | dict[str, str] | None = None,
-          settings: NetworkSettings | None = None, progress: Progress = None
-          ) -> dict[str, Path]:
+          settings: NetworkSettings | None = None, progress: Progress = None,
+          grow: bool = False) -> dict[str, Path]:
     """Train the frame model on aligned speech and write it as a model folder.
 
     Parameters
@@ -129,6 +130,10 @@ def train(corpora: Sequence[str | os.PathLike], output: str | os.PathLike, *, mo
         shipped networks').
     progress : callable, optional
         Gets one line at a time: each folder read, the recordings, each network's fit.
+    grow : bool
+        Grow the shipped networks by ``settings.grow_units`` units trained on the corpora
+        (:func:`~lipmotion.train.fit.grow_network`) instead of training new ones on them alone:
+        the shipped mapping stays where the corpora add nothing, so a small corpus will do.
 
     Returns
     -------
@@ -159,6 +164,7 @@ def train(corpora: Sequence[str | os.PathLike], output: str | os.PathLike, *, mo
     # the shipped model's calibration reference: profiles scale a speaker onto the same vowels
     shipped = default_model("offline")
     reference = f"the shipped model's: {shipped.meta.get('calibration_reference', 'held vowels')}"
+    bases = {m: default_model(m) for m in modes} if grow else None
     models = fit_models(items, modes, shipped.vowel_prototypes, about("lipmotion train",
-                        folders=corpora), reference, settings, progress, started)
+                        folders=corpora), reference, settings, progress, started, bases)
     return write_models(models, output)

@@ -71,6 +71,15 @@ class NetworkSettings:
     formant_pre_emphasis_hz : float
         The formant inputs are read from the LPC spectrum pre-emphasised from this frequency
         (:func:`lipmotion.features.formants`), so a high voice's glottal slope takes no formant.
+    natural_weights : tuple of float
+        Loss weights of the natural speech's frames (:attr:`Item.natural`): its closure targets
+        out of the loss (an aligner's p/b/m times taught weak closures).
+    grow_units : int
+        Hidden units added when a network is grown (:func:`fit_network`'s ``base``).
+    grow_outputs : tuple of str
+        The outputs the added units drive; the others stay the base network's. Rounding stays:
+        the natural speech's rounding, learnt anywhere in the network, cost the held-out
+        synthetic voices' (docs/experiments.md).
     """
 
     past: int = 6
@@ -84,6 +93,9 @@ class NetworkSettings:
     l2: float = 3e-4
     weights: tuple[float, ...] = (1.0, 0.7, 0.5, 0.7, 0.5)
     formant_pre_emphasis_hz: float = 50.0
+    natural_weights: tuple[float, ...] = (1.0, 0.7, 0.5, 0.0, 0.5)
+    grow_units: int = 16
+    grow_outputs: tuple[str, ...] = ("open", "spread", "closure", "labiodental")
 
     def ahead_of(self, mode: str) -> int:
         """Frames of the future the ``mode`` network sees."""
@@ -109,16 +121,23 @@ class MLP:
 
     The weights and the optimiser are float64; the products over the frames are float32
     (four times faster on two cores; the losses agree to 5 digits), summed in float64.
+
+    Grown (``free_outputs`` given): the units are added to a frozen network, whose output
+    pre-activations per frame the fit takes as ``offset``; the output weights and biases start
+    at 0, so the fit starts at that network, and only the ``free_outputs`` (bool per output)
+    change.
     """
 
     def __init__(self, n_in: int, n_hidden: int, n_out: int, seed: int,
-                 l2: float = NetworkSettings.l2):
+                 l2: float = NetworkSettings.l2, free_outputs: Sequence[bool] | None = None):
         rng = np.random.default_rng(seed)
         self.l2 = l2
         self.shapes = [(n_in, n_hidden), (n_hidden,), (n_hidden, n_out), (n_out,)]
+        self.free = None if free_outputs is None else np.asarray(free_outputs, bool)
+        out_scale = 0.0 if self.free is not None else 1.0 / np.sqrt(n_hidden)
         self.w = np.concatenate([
             rng.standard_normal(n_in * n_hidden) / np.sqrt(n_in), np.zeros(n_hidden),
-            rng.standard_normal(n_hidden * n_out) / np.sqrt(n_hidden), np.zeros(n_out),
+            rng.standard_normal(n_hidden * n_out) * out_scale, np.zeros(n_out),
         ])
 
     def unpack(self, w):
@@ -129,12 +148,15 @@ class MLP:
             i += n
         return out
 
-    def loss(self, w, x, y, sw):
-        """Loss and gradient; x, y, sw float32."""
+    def loss(self, w, x, y, sw, offset=None):
+        """Loss and gradient; x, y, sw (per output, or per frame and output), offset float32."""
         w1d, _, w2d, _ = weights = self.unpack(w)
         w1, b1, w2, b2 = (a.astype(np.float32) for a in weights)
         h = np.tanh(x @ w1 + b1)
-        p = 1.0 / (1.0 + np.exp(-np.clip(h @ w2 + b2, -40, 40)))
+        z = h @ w2 + b2
+        if offset is not None:
+            z += offset
+        p = 1.0 / (1.0 + np.exp(-np.clip(z, -40, 40)))
         d = p - y
         e = d * sw
         n = x.shape[0]
@@ -144,13 +166,17 @@ class MLP:
         gw2 = (h.T @ dz).astype(np.float64) + 2 * self.l2 * w2d
         dh = (dz @ w2.T) * (1 - h * h)
         gw1 = (x.T @ dh).astype(np.float64) + 2 * self.l2 * w1d
-        return value, np.concatenate([gw1.ravel(), dh.sum(0, dtype=np.float64), gw2.ravel(),
-                                      dz.sum(0, dtype=np.float64)])
+        gb2 = dz.sum(0, dtype=np.float64)
+        if self.free is not None:  # the other outputs stay the frozen network's
+            gw2[:, ~self.free] = 0.0
+            gb2[~self.free] = 0.0
+        return value, np.concatenate([gw1.ravel(), dh.sum(0, dtype=np.float64), gw2.ravel(), gb2])
 
-    def fit(self, x, y, sw, max_iter: int = NetworkSettings.max_iter):
+    def fit(self, x, y, sw, max_iter: int = NetworkSettings.max_iter, offset=None):
         f32 = np.float32
         res = minimize(self.loss, self.w, jac=True, method="L-BFGS-B",
-                       args=(np.ascontiguousarray(x, f32), np.asarray(y, f32), np.asarray(sw, f32)),
+                       args=(np.ascontiguousarray(x, f32), np.asarray(y, f32), np.asarray(sw, f32),
+                             None if offset is None else np.asarray(offset, f32)),
                        options={"maxiter": max_iter})
         self.w = res.x
         return res
@@ -199,8 +225,10 @@ def provisional_model(lpcc_mean: np.ndarray, n_in: int, ahead: int,
 
 def fit_models(items: Sequence[Item], modes: Sequence[str], prototypes: dict, about: dict,
                calibration_reference: str, settings: NetworkSettings = NetworkSettings(),
-               progress: Progress = None, started: float | None = None) -> dict[str, FrameModel]:
-    """Each mode's network (``settings.ahead_of(mode)`` frames ahead), trained on the same frames.
+               progress: Progress = None, started: float | None = None,
+               bases: dict[str, FrameModel] | None = None) -> dict[str, FrameModel]:
+    """Each mode's network (``settings.ahead_of(mode)`` frames ahead), trained on the same frames;
+    a mode in ``bases`` gets that network grown instead (:func:`grow_network`).
 
     Parameters
     ----------
@@ -219,6 +247,9 @@ def fit_models(items: Sequence[Item], modes: Sequence[str], prototypes: dict, ab
         ``started``).
     started : float, optional
         ``time.time()`` when the work began (default: now).
+    bases : dict, optional
+        Per mode, a network to grow (its inputs, references and calibration reference are
+        kept; ``prototypes`` and ``calibration_reference`` then serve the other modes only).
     """
     say = progress or (lambda line: None)
     t0 = time.time() if started is None else started
@@ -228,9 +259,13 @@ def fit_models(items: Sequence[Item], modes: Sequence[str], prototypes: dict, ab
     models = {}
     for mode in modes:
         ahead = settings.ahead_of(mode)
-        say(f"{mode} network ({ahead} frames ahead):")
-        models[mode] = fit_network(items, lpcc_mean, prototypes, mode, about,
-                                   calibration_reference, settings, say)
+        if bases and mode in bases:
+            say(f"{mode} network ({bases[mode].ahead} frames ahead), grown:")
+            models[mode] = grow_network(items, bases[mode], mode, about, settings, say)
+        else:
+            say(f"{mode} network ({ahead} frames ahead):")
+            models[mode] = fit_network(items, lpcc_mean, prototypes, mode, about,
+                                       calibration_reference, settings, say)
         say(f"  {time.time() - t0:.1f} s")
     return models
 
@@ -244,45 +279,134 @@ def fit_network(items: Sequence[Item], lpcc_mean: np.ndarray, prototypes: dict, 
     say = progress or (lambda line: None)
     ahead = settings.ahead_of(mode)
     n_in = (settings.past + ahead + 1) * (settings.level_inputs + settings.order + N_FORMANTS)
-    pm = provisional_model(lpcc_mean, n_in, ahead, settings)
-    # the frames as float32 from the start and normalised in place: about 2 bytes x 4 of the
-    # float64 copies the fit used to hold at once (12.7 GB for the offline network: killed for
-    # memory beside the causal one on a 24-GB machine)
-    xs, ys = [], []
+    x, y, sw = _training_frames(items, provisional_model(lpcc_mean, n_in, ahead, settings),
+                                settings)
+    mu = x.mean(0, dtype=np.float64)
+    sd = x.std(0, dtype=np.float64) + 1e-6
+    _standardise(x, mu, sd)
+    net = MLP(n_in, settings.hidden, len(TARGET_NAMES), settings.seed, settings.l2)
+    res = net.fit(x, y, sw, settings.max_iter)
+    say(f"  trained on {x.shape[0]} frames: loss {res.fun:.5f} after {res.nit} iterations")
+    w1, b1, w2, b2 = net.unpack(net.w)
+    meta = _meta(about, items, x.shape[0], calibration_reference, mode, ahead, settings) | {
+        "hidden": settings.hidden}
+    model = FrameModel(settings.past, ahead, settings.order, 100.0, mu, sd, w1, b1, w2, b2,
+                       lpcc_mean, prototypes, dict(DYNAMICS), meta, settings.level_inputs,
+                       settings.formant_pre_emphasis_hz)
+    return _finished(model, items, say)
+
+
+#: The pre-activation of an output a base network lacks (a four-output model's labiodental):
+#: sigmoid(-5) = 0.007, about the 0 that such a model reads.
+_ABSENT_OUTPUT_BIAS = -5.0
+
+
+def grow_network(items: Sequence[Item], base: FrameModel, mode: str, about: dict,
+                 settings: NetworkSettings = NetworkSettings(), progress: Progress = None
+                 ) -> FrameModel:
+    """``base``'s network grown by ``settings.grow_units`` hidden units trained on ``items``.
+
+    The base's units and its inputs (context, standardisation, cepstral reference, dynamics,
+    calibration reference) stay as they are; the new units and the output biases learn what
+    the base gets wrong, for the outputs in ``settings.grow_outputs`` only (the others stay the
+    base's). So speech the base was trained on keeps its mapping where the new speech adds
+    nothing, and the fit starts at the base. :func:`base_network` gives the base back.
+    """
+    say = progress or (lambda line: None)
+    x, y, sw = _training_frames(items, base, settings)
+    _standardise(x, base.in_mean, base.in_std)
+    n_out, held = len(TARGET_NAMES), base.w2.shape[1]
+    w2 = np.zeros((base.w1.shape[1], n_out))
+    w2[:, :held] = base.w2
+    b2 = np.full(n_out, _ABSENT_OUTPUT_BIAS)
+    b2[:held] = base.b2
+    f32 = np.float32
+    offset = np.empty((x.shape[0], n_out), f32)
+    for i in range(0, x.shape[0], 65536):  # the base's output pre-activations, once
+        h = np.tanh(x[i: i + 65536] @ base.w1.astype(f32) + base.b1.astype(f32))
+        offset[i: i + 65536] = h @ w2.astype(f32) + b2.astype(f32)
+    free = [name in settings.grow_outputs for name in TARGET_NAMES]
+    net = MLP(x.shape[1], settings.grow_units, n_out, settings.seed, settings.l2, free)
+    res = net.fit(x, y, sw, settings.max_iter, offset)
+    say(f"  grew {settings.grow_units} units on {x.shape[0]} frames: loss {res.fun:.5f} after "
+        f"{res.nit} iterations")
+    w1n, b1n, w2n, b2n = net.unpack(net.w)
+    meta = _meta(about, items, x.shape[0], base.meta.get("calibration_reference", ""), mode,
+                 base.ahead, settings) | {
+        "hidden": base.w1.shape[1] + settings.grow_units,
+        "grown": {"units": settings.grow_units, "outputs": list(settings.grow_outputs)},
+        "base": {"hidden": base.w1.shape[1], "outputs": held, "b2": base.b2.tolist(),
+                 "meta": base.meta}}
+    model = FrameModel(base.past, base.ahead, base.order, base.frame_rate, base.in_mean,
+                       base.in_std, np.hstack([base.w1, w1n]), np.concatenate([base.b1, b1n]),
+                       np.vstack([w2, w2n]), b2 + b2n, base.lpcc_mean, base.vowel_prototypes,
+                       dict(base.dynamics), meta, base.level_inputs, base.formant_pre_emphasis_hz)
+    return _finished(model, items, say)
+
+
+def base_network(model: FrameModel) -> FrameModel:
+    """The network a grown model (:func:`grow_network`) was grown from, as it was; a model that
+    was not grown: itself."""
+    b = model.meta.get("base")
+    if not b:
+        return model
+    h, k = int(b["hidden"]), int(b["outputs"])
+    return FrameModel(model.past, model.ahead, model.order, model.frame_rate, model.in_mean,
+                      model.in_std, model.w1[:, :h], model.b1[:h], model.w2[:h, :k],
+                      np.asarray(b["b2"], float), model.lpcc_mean, model.vowel_prototypes,
+                      dict(model.dynamics), dict(b["meta"]), model.level_inputs,
+                      model.formant_pre_emphasis_hz)
+
+
+def _training_frames(items: Sequence[Item], model: FrameModel, settings: NetworkSettings
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(inputs, targets, loss weights) of the frames with sound, as float32: the inputs as
+    ``model`` reads them, the weights per frame (the natural speech's own)."""
+    # float32 from the start (and standardised in place, :func:`_standardise`): the float64
+    # copies the fit used to hold at once took 12.7 GB for the offline network, and were
+    # killed for memory beside the causal one on a 24-GB machine
+    xs, ys, natural = [], [], []
     for it in items:
-        x, loud = model_inputs(it.features, pm)
+        x, loud = model_inputs(it.features, model)
         keep = loud > 0
         t = it.targets
         xs.append(x[keep].astype(np.float32))
         ys.append(np.column_stack([t.openness, t.rounding, t.spread, t.closure.astype(float),
-                                   t.labiodental.astype(float)])[keep])
+                                   t.labiodental.astype(float)])[keep].astype(np.float32))
+        natural.append(np.full(int(keep.sum()), it.natural))
     x = np.vstack(xs)
     del xs
-    y = np.vstack(ys)
-    mu = x.mean(0, dtype=np.float64)
-    sd = x.std(0, dtype=np.float64) + 1e-6
-    mu32, sd32 = mu.astype(np.float32), sd.astype(np.float32)
-    for i in range(0, x.shape[0], 65536):  # in place, a block at a time
-        x[i : i + 65536] -= mu32
-        x[i : i + 65536] /= sd32
-    net = MLP(n_in, settings.hidden, len(TARGET_NAMES), settings.seed, settings.l2)
-    res = net.fit(x, y, np.array(settings.weights), settings.max_iter)
-    say(f"  trained on {x.shape[0]} frames: loss {res.fun:.5f} after {res.nit} iterations")
-    w1, b1, w2, b2 = net.unpack(net.w)
-    meta = dict(about) | {
+    sw = np.where(np.concatenate(natural)[:, None], np.array(settings.natural_weights),
+                  np.array(settings.weights)).astype(np.float32)
+    return x, np.vstack(ys), sw
+
+
+def _standardise(x: np.ndarray, mean: np.ndarray, std: np.ndarray) -> None:
+    """``(x - mean) / std`` in place, a block at a time."""
+    mean32, std32 = np.asarray(mean, np.float32), np.asarray(std, np.float32)
+    for i in range(0, x.shape[0], 65536):
+        x[i: i + 65536] -= mean32
+        x[i: i + 65536] /= std32
+
+
+def _meta(about: dict, items: Sequence[Item], frames: int, calibration_reference: str,
+          mode: str, ahead: int, settings: NetworkSettings) -> dict:
+    return dict(about) | {
         "recordings": len(items),
         "seconds": round(sum(it.features.duration for it in items), 1),
-        "frames": int(x.shape[0]),
+        "frames": int(frames),
         "augmentation": {"mode": "speed", "speed_factors": list(SPEED_FACTORS),
                          "corpora": ["arpabet", "espeak"]},
         "calibration_reference": calibration_reference,
-        "mode": mode, "ahead": ahead, "hidden": settings.hidden, "seed": settings.seed,
+        "mode": mode, "ahead": ahead, "seed": settings.seed,
         "max_iter": settings.max_iter, "l2": settings.l2,
         "targets": list(TARGET_NAMES),
+        "natural_weights": list(settings.natural_weights),
     }
-    model = FrameModel(settings.past, ahead, settings.order, 100.0, mu, sd, w1, b1, w2, b2,
-                       lpcc_mean, prototypes, dict(DYNAMICS), meta, settings.level_inputs,
-                       settings.formant_pre_emphasis_hz)
+
+
+def _finished(model: FrameModel, items: Sequence[Item], say) -> FrameModel:
+    """The model as its file will read it (rounded to 7 digits), after the training-fit lines."""
     for line in training_fit(model, items):
         say(line)
     return FrameModel.from_dict(json.loads(json.dumps(model.to_dict())))
@@ -298,7 +422,8 @@ def training_fit(model: FrameModel, items: Sequence[Item]) -> list[str]:
             jaw = map_features(it.features, mode=mode, model=model).jaw_angle
             if np.std(jaw) > 0:
                 rs.append(np.corrcoef(jaw, it.targets.openness)[0, 1])
-        lines.append(f"  training fit, {mode}: r(jaw, openness target) = {np.mean(rs):.3f}")
+        r = f"{np.mean(rs):.3f}" if rs else "- (the jaw never moves)"
+        lines.append(f"  training fit, {mode}: r(jaw, openness target) = {r}")
     return lines
 
 

@@ -39,7 +39,7 @@ _DELETE = object()
 
 TAMPERED_MODELS = [
     ("w1", lambda d: d["w1"].pop(), "w1 has 233 values"),
-    ("w1 row", lambda d: d["w1"][3].pop(), "w1 row 3 has 39 values"),
+    ("w1 row", lambda d: d["w1"][3].pop(), "w1 row 3 has 55 values"),  # 56 hidden units
     ("w2 shape", lambda d: d.__setitem__("w2", [r[:3] for r in d["w2"]]), "w2 row 0"),
     ("b2", lambda d: d["b2"].extend([0.0, 0.0]), "b2 has "),  # 6 or 7 values: no model has either
     ("in_std 0", lambda d: _set(d, "in_std.0", 0.0), "in_std.0: input should be greater than 0"),

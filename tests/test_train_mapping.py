@@ -103,7 +103,8 @@ def test_a_grown_network_keeps_its_base_and_the_frozen_outputs(sample_items):
     x = np.random.default_rng(0).standard_normal((50, base.w1.shape[0])) * base.in_std + base.in_mean
     again = base_network(grown)
     np.testing.assert_array_equal(again.forward(x), base.forward(x))
-    assert base_network(base) is base
+    plain = base_network(base_network(base))  # a network that was not grown: itself
+    assert base_network(plain) is plain and "base" not in plain.meta
     np.testing.assert_allclose(grown.forward(x)[:, 1], base.forward(x)[:, 1], atol=1e-6)
     assert np.abs(grown.forward(x)[:, 0] - base.forward(x)[:, 0]).max() > 1e-4
     assert grown.meta["base"]["hidden"] == base.w1.shape[1] and grown.meta["grown"]["units"] == 3
@@ -213,7 +214,7 @@ def test_check_tells_a_rerun_from_another_model():
     deg, r = tm.jaw_difference(shipped, shipped, "offline")
     assert deg == 0.0 and r == pytest.approx(1.0)
     for shift in (0.3, 1.0):  # the openness a little or much wider, everywhere
-        other = dataclasses.replace(shipped, b2=shipped.b2 + np.array([shift, 0.0, 0.0, 0.0]))
+        other = dataclasses.replace(shipped, b2=shipped.b2 + shift * np.eye(shipped.b2.size)[0])
         deg, r = tm.jaw_difference(other, shipped, "offline")
         assert deg > tm.CHECK_JAW_DEG or r < tm.CHECK_JAW_R, (shift, deg, r)
 

@@ -29,6 +29,7 @@ meet: p, b, m).
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 from dataclasses import dataclass
@@ -330,9 +331,16 @@ class FrameModel:
     def n_inputs_per_frame(self) -> int:
         return self.level_inputs + self.order + N_FORMANTS
 
+    @functools.cached_property
+    def _standardised_layer(self) -> tuple[np.ndarray, np.ndarray]:
+        """The hidden layer's weights and biases with the input standardisation folded in: one
+        pass over the frames instead of three (to 1e-15 of ``((x - mean) / std) @ w1 + b1``)."""
+        return self.w1 / self.in_std[:, None], self.b1 - (self.in_mean / self.in_std) @ self.w1
+
     def forward(self, x: np.ndarray) -> np.ndarray:
         """Network outputs (T, 5: :data:`TARGET_NAMES`) in 0..1 for stacked inputs x (T, n_in)."""
-        h = np.tanh(((x - self.in_mean) / self.in_std) @ self.w1 + self.b1)
+        w1, b1 = self._standardised_layer
+        h = np.tanh(x @ w1 + b1)
         z = h @ self.w2 + self.b2
         y = 1.0 / (1.0 + np.exp(-np.clip(z, -40, 40)))
         if y.shape[1] < len(TARGET_NAMES):  # a four-output model: no labiodental output

@@ -24,8 +24,9 @@ def register(subparsers) -> None:
         "('start_s end_s LABEL' lines) or, for US English, only <utt>.txt (aligned by "
         "pocketsphinx) beside each; ARPAbet labels, or others with --phone-map. Needs "
         'pip install "lipmotion[train]" (praatio, pocketsphinx). Trains on your corpora alone '
-        "(with --grow: adds units to the shipped networks); the shipped networks are trained on the project's own corpora too, which need Debian "
-        "voice packages and the source tree's developer tools (python tools/train_mapping.py).",
+        "(with --grow: adds units to the shipped networks); the shipped networks are trained on "
+        "the project's own corpora too, which need Debian voice packages and the source tree's "
+        "developer tools (python tools/train_mapping.py).",
     )
     p.add_argument("--corpus", action="append", required=True, metavar="DIR",
                    help="a folder of aligned recordings (repeatable: trained on together)")

@@ -75,7 +75,7 @@ class NetworkSettings:
         Loss weights of the natural speech's frames (:attr:`Item.natural`): its closure targets
         out of the loss (an aligner's p/b/m times taught weak closures).
     grow_units : int
-        Hidden units added when a network is grown (:func:`fit_network`'s ``base``).
+        Hidden units added when a network is grown (:func:`grow_network`).
     grow_outputs : tuple of str
         The outputs the added units drive; the others stay the base network's. Rounding stays:
         the natural speech's rounding, learnt anywhere in the network, cost the held-out

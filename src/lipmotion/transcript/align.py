@@ -670,9 +670,10 @@ def _aligned_pieces(aligner: PocketsphinxAligner, samples16: np.ndarray, words: 
 
     pocketsphinx holds the GIL, so on two cores or more the second half (by duration) is
     aligned in a forked child, from the anchors' guess of its first word, while this process
-    aligns the first half. Where the first half ends on another word, its pieces are aligned
-    again here until a piece ends where the child's did; from there on the child's alignments
-    are the ones a single run gives (a piece's alignment depends only on its audio and words).
+    aligns the first half. Where the first half ends on another word than the child started
+    from, the child's pieces are aligned again here until one would start on the word the
+    child's did; from there on the child's alignments are the ones a single run gives (a
+    piece's alignment depends only on its audio and its words).
     """
     import multiprocessing
 

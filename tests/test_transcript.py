@@ -17,7 +17,7 @@ import soundfile as sf
 
 pytest.importorskip("pocketsphinx")
 
-from lipmotion.audio import Audio, resample  # noqa: E402
+from lipmotion.audio import ANALYSIS_RATE, Audio, resample  # noqa: E402
 from lipmotion.errors import LipmotionError, LipmotionWarning  # noqa: E402
 from lipmotion.mapping.phones import arpabet_target, espeak_target  # noqa: E402
 from lipmotion.pipeline import lipsync, speech_to_track_aligned  # noqa: E402
@@ -388,6 +388,25 @@ def test_pieces_aligned_in_two_processes_are_those_of_one(long_recording, monkey
     assert got[1].phones == got[2].phones and np.array_equal(got[1].frame_cost, got[2].frame_cost)
     assert got[1, "calls"] == len(pieces)
     assert got[2, "calls"] < len(pieces) if guess == "right" else got[2, "calls"] > len(pieces) / 2
+
+
+def test_the_synthesis_frames_are_the_analysis_frames():
+    """The DTW judges espeak-ng's speaking rate from its phone events on the analysis's frame
+    grid before analysing it: the grid is the one analyze() then gives that speech."""
+    from lipmotion.features import analyze
+    from lipmotion.transcript import align as align_module
+
+    text = "Maybe my mother will make some bread."
+    (x, rate), phones, frame_phone, word_frame = align_module._synth(text, "en-us", 175)
+    f = analyze(Audio(resample(x, rate, ANALYSIS_RATE), ANALYSIS_RATE))
+    assert frame_phone.size == f.n_frames and (frame_phone >= 0).sum() > 100
+    speech = np.zeros(f.n_frames, bool)
+    for s, e, lab in phones:
+        if lab != "sil":
+            speech |= (f.times >= s) & (f.times < e)
+    np.testing.assert_array_equal(frame_phone >= 0, speech)
+    known = word_frame[word_frame >= 0]
+    assert len(word_frame) == len(words_of(text)) and known.size and np.all(np.diff(known) >= 0)
 
 
 def run_cli(*args, cwd):

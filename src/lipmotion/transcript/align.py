@@ -27,9 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..audio import ANALYSIS_RATE, Audio, resample
+from ..audio import ANALYSIS_RATE, Audio, resample, resampled_length
 from ..errors import LipmotionError
-from ..features import analyze, speech_band_db
+from ..features import analyze, frame_centres, speech_band_db
 from ..mapping.mapper import frame_outputs
 from ..mapping.model import LevelParams, LevelTracker, model_or_default
 from .espeak import Espeak
@@ -417,23 +417,25 @@ def loudness(features, model=None, profile=None) -> np.ndarray:
 
 
 def _synth(text: str, language: str, rate_wpm: int):
-    """espeak-ng's speech of ``text``: its features, phones, the phone of each frame (-1 in
-    pauses) and the frame where each word of :func:`words_of` starts (-1: no event for it)."""
+    """espeak-ng's speech of ``text``, not analysed yet: (samples, their rate), its phones, the
+    phone of each analysis frame (-1 in pauses) and the frame where each word of
+    :func:`words_of` starts (-1: no event for it). The frames are those :func:`analyze` gives
+    the speech at the analysis rate, so the rate can be judged before any analysis."""
     x, rate, phones, starts = Espeak().synthesize_words(text, language, rate_wpm)
-    a = Audio(resample(x, rate, ANALYSIS_RATE), ANALYSIS_RATE)
-    f = analyze(a)
-    frame_phone = np.full(f.n_frames, -1)
+    times = frame_centres(resampled_length(x.size, rate, ANALYSIS_RATE), ANALYSIS_RATE,
+                          FRAME_RATE) / ANALYSIS_RATE
+    frame_phone = np.full(times.size, -1)
     for k, (s, e, lab) in enumerate(phones):
         if lab != "sil":
-            frame_phone[(f.times >= s) & (f.times < e)] = k
+            frame_phone[(times >= s) & (times < e)] = k
     spans = word_spans(text)
     word_frame = np.full(len(spans), -1)
     ends = np.array([e for _, e in spans])
     for t, char in starts:
         w = int(np.searchsorted(ends, char, side="right"))
         if w < len(spans) and spans[w][0] <= char and word_frame[w] < 0:
-            word_frame[w] = min(int(round(t * FRAME_RATE)), f.n_frames - 1)
-    return f, phones, frame_phone, word_frame
+            word_frame[w] = min(int(round(t * FRAME_RATE)), times.size - 1)
+    return (x, rate), phones, frame_phone, word_frame
 
 
 def _match(features, speech: np.ndarray, text: str, language: str, model=None,
@@ -452,7 +454,7 @@ def _match(features, speech: np.ndarray, text: str, language: str, model=None,
     x = _dtw_inputs(features, speech, model)
     rate = 175
     for attempt in range(2):
-        f, phones, frame_phone, word_frame = _synth(text, language, rate)
+        (samples, sample_rate), phones, frame_phone, word_frame = _synth(text, language, rate)
         syn = frame_phone >= 0
         if syn.sum() < 3:
             return None
@@ -461,6 +463,7 @@ def _match(features, speech: np.ndarray, text: str, language: str, model=None,
             rate = int(np.clip(round(rate * ratio), *DTW_RATE_RANGE))
             continue
         break
+    f = analyze(Audio(resample(samples, sample_rate, ANALYSIS_RATE), ANALYSIS_RATE))
     y = _dtw_inputs(f, syn, model)
     band = int(min(max(100, 0.15 * len(y)), 1500))
     if coarse and min(len(x), len(y)) >= 8 * DTW_COARSE:

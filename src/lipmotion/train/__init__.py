@@ -51,8 +51,8 @@ _LAZY = {name: "conditions" for name in ("CONDITION_VARIANTS", "SPEED_FACTORS", 
 __all__ = [
     "CONDITION_VARIANTS", "DYNAMICS", "MLP", "MODES", "SPEED_FACTORS", "CorpusError", "Item",
     "NetworkSettings", "Utterance", "about", "base_network", "check_model_dir", "fit_models",
-    "fit_network", "grow_network", "load_folder", "modes_of", "read_corpora", "read_phone_map", "speed_perturb", "train",
-    "training_items", "versions", "write_models",
+    "fit_network", "grow_network", "load_folder", "modes_of", "read_corpora", "read_phone_map",
+    "speed_perturb", "train", "training_items", "versions", "write_models",
 ]
 
 

@@ -255,11 +255,13 @@ def fit_models(items: Sequence[Item], modes: Sequence[str], prototypes: dict, ab
     t0 = time.time() if started is None else started
     say(f"{len(items)} training recordings ({sum(it.features.duration for it in items):.0f} s), "
         f"{time.time() - t0:.1f} s")
-    lpcc_mean = reference_cepstrum(items, settings.order)
+    bases = bases or {}
+    # a grown network keeps its base's reference: computed only for a new one
+    lpcc_mean = reference_cepstrum(items, settings.order) if set(modes) - set(bases) else None
     models = {}
     for mode in modes:
         ahead = settings.ahead_of(mode)
-        if bases and mode in bases:
+        if mode in bases:
             say(f"{mode} network ({bases[mode].ahead} frames ahead), grown:")
             models[mode] = grow_network(items, bases[mode], mode, about, settings, say)
         else:

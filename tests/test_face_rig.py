@@ -165,12 +165,16 @@ def test_no_vertex_moves_more_than_a_bound_relative_to_face_size(name):
     everything = np.linalg.norm(
         rig.deform_frame(ControlVector(np.ones(N_MUSCLES), 0.0)) - rig.rest_vertices, axis=1)
     assert everything.max() <= 0.5 * w
-    # the jaw at its largest angle: no vertex travels more than its chord around the axis
+    # the jaw at its largest angle: no vertex travels more than its chord around the axis,
+    # plus its share of the chin's chord where the tissue under the chin stretches down
     jaw = rig.jaw
     moved = np.linalg.norm(rig.deform_frame(ControlVector(np.zeros(N_MUSCLES), 35.0))
                            - rig.rest_vertices, axis=1)
-    chord = 2 * np.sin(np.radians(35.0) / 2) * jaw.distance_to_axis(rig.rest_vertices)
-    assert np.all(moved <= chord + 1e-9)
+    half_chord = 2 * np.sin(np.radians(35.0) / 2)
+    chin = rig.rest_vertices[rig.landmarks.indices["chin"]]
+    bound = half_chord * (jaw.distance_to_axis(rig.rest_vertices)
+                          + jaw.stretch_weights(rig.rest_vertices) * jaw.distance_to_axis(chin))
+    assert np.all(moved <= bound + 1e-9)
     assert moved.max() == pytest.approx(rig.max_displacement["jaw_angle"])
 
 
@@ -189,11 +193,13 @@ def test_lower_lip_moves_by_dis_times_tan_theta(name, angle):
         assert tangent_travel(rig.jaw, c, moved[i]) == pytest.approx(tau, rel=0.01), lm
         if angle <= 8.0:
             assert np.linalg.norm(moved[i] - c) == pytest.approx(tau, rel=0.01), lm
-    # the chin's skin follows most of the way (its tissue fades past the bone, docs/face-model.md)
+    # the chin's skin follows most of the way, and its stretch takes it further down
+    # (docs/face-model.md)
     i = rig.landmarks.indices["chin"]
     c = rig.rest_vertices[i]
+    stretch = float(rig.jaw.stretch_weights(c)[0])
     assert 0.7 * lip_travel(rig.jaw, c, angle) < tangent_travel(rig.jaw, c, moved[i]) <= (
-        1.01 * lip_travel(rig.jaw, c, angle))
+        1.01 * (1 + stretch) * lip_travel(rig.jaw, c, angle))
     # the upper lip takes a small share, the nose none
     for lm in ("upper_lip_inner", "upper_lip_outer"):
         i = rig.landmarks.indices[lm]
@@ -201,6 +207,39 @@ def test_lower_lip_moves_by_dis_times_tan_theta(name, angle):
             rig.jaw, rig.rest_vertices[rig.landmarks.indices["lower_lip_outer"]], angle)
     i = rig.landmarks.indices["nose_tip"]
     np.testing.assert_array_equal(moved[i], rig.rest_vertices[i])
+
+
+def test_the_tissue_under_the_chin_stretches_down_and_the_lips_keep_the_papers_travel(tmp_path):
+    """ICT's artists drop the skin under the chin as the jaw opens, where the bone's rotation
+    alone swings it back into the throat (docs/face-model.md, "The jaw's soft tissue")."""
+    import dataclasses
+
+    rig = face("head").rig
+    rotation_only = dataclasses.replace(rig, jaw=dataclasses.replace(rig.jaw, stretch=0.0))
+    v = ControlVector(np.zeros(N_MUSCLES), 15.0)
+    lm, w = rig.landmarks, rig.face_size
+    q = (rig.rest_vertices - lm.points["chin"]) @ lm.frame.T / w  # from the chin: left, up, fwd
+    under = ~rig.parts & (np.abs(q[:, 0]) < 0.3) & (q[:, 1] < -0.25) & (q[:, 1] > -0.6) & (q[:, 2] < -0.5)
+    assert under.sum() > 20
+    for r, drops in ((rig, True), (rotation_only, False)):
+        d = (r.deform_frame(v) - r.rest_vertices)[under] @ lm.frame.T / w
+        down, back = -d[:, 1].mean(), -d[:, 2].mean()
+        assert (down > back) == drops, (down, back)
+    # the lips, the teeth and everything above the chin move as before
+    moved = rig.deform_frame(v)
+    same = (q[:, 1] >= -rig.jaw.stretch_top / w) | rig.parts
+    np.testing.assert_allclose(moved[same], rotation_only.deform_frame(v)[same], atol=1e-9)
+    for name in ("lower_lip_inner", "lower_lip_outer"):
+        i = lm.indices[name]
+        np.testing.assert_allclose(moved[i], rotation_only.deform_frame(v)[i], atol=1e-9)
+    # the same in a rig file, and a rig file from before the stretch keeps the rotation alone
+    data = rig.to_json_dict()
+    assert data["jaw"]["stretch"] == pytest.approx(0.75)
+    for key in ("chin_below", "chin_behind", "stretch", "stretch_top", "stretch_bottom",
+                "throat_start", "throat_end"):
+        del data["jaw"][key]
+    old = Rig.from_json_dict(data, rig.mesh)
+    np.testing.assert_allclose(old.deform_frame(v), rotation_only.deform_frame(v), atol=1e-9)
 
 
 @pytest.mark.parametrize("name", FACES)

@@ -204,6 +204,15 @@ class Jaw:
         Share of the jaw's motion the tissue above the lip line takes (the
         cheeks and the upper lip are pulled a little, 0 = none), fading to 0 at
         ``upper_height`` above the lip line (mesh units; the nose stays).
+    chin_below, chin_behind : float
+        Where the chin (the landmark) lies below and behind ``origin``, mesh units.
+    stretch : float
+        The soft tissue of the chin and under it stretches downward as the jaw opens,
+        instead of only swinging back with the bone (:meth:`basis`): it adds ``stretch``
+        times the chin's downward travel, fading in from ``stretch_top`` to
+        ``stretch_bottom`` below the chin (mesh units; negative: above it) and out toward
+        the throat, from ``throat_start`` to ``throat_end`` (the depth behind plus the
+        height below the chin, mesh units). 0 = rotation only (rig files before it).
     """
 
     pivot: np.ndarray
@@ -219,6 +228,13 @@ class Jaw:
     lateral_floor: float = 1.0
     upper_share: float = 0.0
     upper_height: float = 1.0
+    chin_below: float = 0.0
+    chin_behind: float = 0.0
+    stretch: float = 0.0
+    stretch_top: float = 0.0
+    stretch_bottom: float = 1.0
+    throat_start: float = 0.0
+    throat_end: float = 1.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "pivot", np.asarray(self.pivot, dtype=np.float64))
@@ -226,7 +242,9 @@ class Jaw:
         object.__setattr__(self, "axis", _unit(self.axis))
         object.__setattr__(self, "forward", _unit(self.forward))
         for attr in ("back_start", "back_end", "reach_start", "reach_end", "lateral_start",
-                     "lateral_fade", "lateral_floor", "upper_share", "upper_height"):
+                     "lateral_fade", "lateral_floor", "upper_share", "upper_height", "chin_below",
+                     "chin_behind", "stretch", "stretch_top", "stretch_bottom", "throat_start",
+                     "throat_end"):
             object.__setattr__(self, attr, float(getattr(self, attr)))
 
     def distance_to_axis(self, points: np.ndarray) -> np.ndarray:
@@ -279,18 +297,46 @@ class Jaw:
         k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
         return np.eye(3) + np.sin(t) * k + (1.0 - np.cos(t)) * (k @ k)
 
-    def basis(self, points: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The two displacement fields of the blended rotation, each (N, 3).
+    def stretch_weights(self, points: np.ndarray) -> np.ndarray:
+        """How much of the chin's downward travel each point adds (the stretch), shape (N,)."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        if self.stretch == 0.0:
+            return np.zeros(p.shape[0])
+        up = np.cross(self.forward, self.axis)
+        below = (self.origin - p) @ up - self.chin_below
+        behind = (self.origin - p) @ self.forward - self.chin_behind
+        fade_in = smoothstep((below - self.stretch_top) / max(self.stretch_bottom - self.stretch_top, 1e-12))
+        throat = 1.0 - smoothstep((behind + below - self.throat_start)
+                                  / max(self.throat_end - self.throat_start, 1e-12))
+        return self.stretch * fade_in * throat
+
+    def basis(self, points: np.ndarray, weights: np.ndarray,
+              soft: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The two displacement fields of the jaw, each (N, 3).
 
         With ``q = p - P`` and ``a`` the axis, the rotation moves p by
         ``sin(theta) (a x q) + (1 - cos(theta)) (a x (a x q))``; a vertex of
-        weight w moves by w times that. Returns ``(w (a x q), w (a x (a x q)))``.
+        weight w moves by w times that. The soft tissue (``soft``, a mask; None: every
+        point) also stretches down by :meth:`stretch_weights` times the chin's downward
+        travel, which has the same two terms. Returns the fields of ``sin(theta)`` and of
+        ``1 - cos(theta)``.
         """
-        q = np.asarray(points, dtype=np.float64) - self.pivot
-        aq = np.cross(self.axis, q)
+        p = np.asarray(points, dtype=np.float64)
+        aq = np.cross(self.axis, p - self.pivot)
         aaq = np.cross(self.axis, aq)
         w = np.asarray(weights, dtype=np.float64)[:, None]
-        return w * aq, w * aaq
+        a, b = w * aq, w * aaq
+        if self.stretch != 0.0:
+            up = np.cross(self.forward, self.axis)
+            chin = self.origin - self.chin_below * up - self.chin_behind * self.forward
+            ca = np.cross(self.axis, chin - self.pivot)
+            cb = np.cross(self.axis, ca)
+            s = self.stretch_weights(p)
+            if soft is not None:
+                s = np.where(soft, s, 0.0)
+            a = a + (s * (ca @ up))[:, None] * up
+            b = b + (s * (cb @ up))[:, None] * up
+        return a, b
 
     def displacement(self, points: np.ndarray, weights: np.ndarray, angle_deg: float) -> np.ndarray:
         """Displacement of rest points for one jaw angle (degrees), shape (N, 3)."""

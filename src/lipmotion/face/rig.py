@@ -108,7 +108,8 @@ _SPHINCTER = {"semi_x": 1.42, "semi_y": 0.425, "pull": 0.286, "core": 0.615, "pu
 # the share of the motion above the lip line; fitted once to ICT's artist jawOpen.
 _JAW = {"back_start": 0.10, "back_end": 1.82, "reach_start": 0.945, "reach_end": 1.166,
         "lateral_start": 0.21, "lateral_fade": 0.87, "lateral_floor": 0.49, "upper_share": 0.04,
-        "upper_height": 0.5}
+        "upper_height": 0.5, "stretch": 0.75, "stretch_top": -0.6, "stretch_bottom": 0.4,
+        "throat_start": 1.2, "throat_end": 2.0}
 # The skin sheet's coupling length (face/skin.py), W: over how far a muscle's pull spreads
 # beyond its zone; fitted once to ICT's artist shapes with the muscles above.
 _SKIN_COUPLING = 0.15
@@ -299,6 +300,10 @@ def _fit_jaw(face: _FaceCoordinates, lm: Landmarks) -> Jaw:
         lateral_start=_JAW["lateral_start"] * width, lateral_fade=_JAW["lateral_fade"] * width,
         lateral_floor=_JAW["lateral_floor"], upper_share=_JAW["upper_share"],
         upper_height=_JAW["upper_height"] * width,
+        chin_below=-float(pts["chin"][1]), chin_behind=-float(pts["chin"][2]),
+        stretch=_JAW["stretch"], stretch_top=_JAW["stretch_top"] * width,
+        stretch_bottom=_JAW["stretch_bottom"] * width, throat_start=_JAW["throat_start"] * width,
+        throat_end=_JAW["throat_end"] * width,
     )
 
 
@@ -435,7 +440,7 @@ class Rig:
         fields[1][skin] = self.sphincter.displacement(points[skin], 1.0, side[skin])
         for i, m in enumerate(self.muscles, start=2):
             fields[i][skin] = m.displacement(points[skin], 1.0, lower[skin])
-        jaw_a, jaw_b = self.jaw.basis(points, w)
+        jaw_a, jaw_b = self.jaw.basis(points, w, soft=~parts)
         fields[N_BASIS - 2], fields[N_BASIS - 1] = jaw_a, jaw_b
         # the skin is one sheet, cut at the mouth slit: each muscle's field spreads to the
         # skin around its zone (face/skin.py)
@@ -718,7 +723,9 @@ _POSITIVE = {"zone_angle", "start_radius", "end_radius", "semi_x", "semi_y", "ba
 _MAY_BE_INFINITE = {"depth_start", "depth_end"}
 #: Fields added after the first rig files: an older file without them gets the default.
 _ADDED_LATER = {"push", "push_inner", "push_outer", "roll", "roll_height", "lateral_start",
-                "lateral_fade", "lateral_floor", "upper_share", "upper_height"}
+                "lateral_fade", "lateral_floor", "upper_share", "upper_height", "chin_below",
+                "chin_behind", "stretch", "stretch_top", "stretch_bottom", "throat_start",
+                "throat_end"}
 
 
 def _part_json(part) -> dict:

@@ -425,6 +425,24 @@ LONG_SECONDS = 180.0
 LONG_RATE = 16000
 
 
+def _at_long_rate(path) -> np.ndarray:
+    """A file's mono samples at :data:`LONG_RATE` through scipy's ``resample_poly``, the
+    resampler the long sets were first written with: the scenes stay the same files whatever
+    lipmotion resamples with (libsoxr since 2026-12-24), so their figures compare over time."""
+    import soundfile as sf
+    from scipy.signal import resample_poly
+
+    from lipmotion.audio import DC_WINDOW_S, dc_offset
+
+    x, rate = sf.read(str(path), dtype="float64", always_2d=True)
+    x = x.mean(axis=1)
+    x = x - dc_offset(x[: int(DC_WINDOW_S * rate)])  # as lipmotion.audio.load does
+    if rate != LONG_RATE:
+        g = np.gcd(rate, LONG_RATE)
+        x = resample_poly(x, LONG_RATE // g, rate // g)
+    return x.astype(np.float32)
+
+
 def joined_items(items: list[dict], folder: Path, set_name: str, seconds: float = LONG_SECONDS,
                  seed: int = 0) -> list[dict]:
     """Long recordings made of ``items`` in order, as a scene of many lines is: each file about
@@ -449,7 +467,7 @@ def joined_items(items: list[dict], folder: Path, set_name: str, seconds: float 
     for k, group in enumerate(g for g in groups if g):
         parts, phones, texts, t = [], [], [], 0.0
         for it in group:
-            x = load(it["wav"], rate=LONG_RATE).samples
+            x = _at_long_rate(it["wav"])
             gap = float(rng.uniform(0.3, 0.9))
             parts += [x, np.zeros(int(round(gap * LONG_RATE)), np.float32)]
             phones += [(a + t, b + t, lab) for a, b, lab in it["phones"]]
@@ -583,8 +601,10 @@ def run_transcript(items: list[dict], face, texts: dict[str, str] | None = None,
         t0 = time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            track, alignment = speech_to_track_aligned(load(it["wav"], rate=ANALYSIS_RATE),
-                                                       transcript=text, language=it["language"])
+            # the file, as `lipmotion analyze --transcript` reads it: pocketsphinx gets its own
+            # samples at 16 kHz, not the analysis rate's
+            track, alignment = speech_to_track_aligned(Path(it["wav"]), transcript=text,
+                                                       language=it["language"])
         mouth = face.rig.mouth_track(track)
         secs[it["name"]] = time.perf_counter() - t0
         rounding = 1.0 - mouth.mouth_width_norm

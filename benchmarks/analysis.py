@@ -89,7 +89,7 @@ def main() -> int:
     print("lipmotion speech analysis (11,025 Hz, 256-sample Hamming, 100 frames/s, LPC 12)")
     print("real-time factor = seconds of audio per CPU second, one core")
     with tempfile.TemporaryDirectory() as tmp:
-        for rate, what in ((11025, "decode + analysis"), (16000, "decode + resample_poly + analysis")):
+        for rate, what in ((11025, "decode + analysis"), (16000, "decode + resample + analysis")):
             short, long = Path(tmp) / f"60s_{rate}.wav", Path(tmp) / f"long_{rate}.wav"
             make_clip(short, 60.0, rate)
             make_clip(long, args.hours * 3600.0, rate)

@@ -1,4 +1,4 @@
-"""The analysis-rate resampler: lipmotion's (scipy's resample_poly filter) against python-soxr.
+"""The analysis-rate resampler: lipmotion's (libsoxr HQ) against scipy's resample_poly, its former one.
 
 Quality, from pure tones resampled 16 kHz -> 11,025 Hz (output Nyquist 5,512 Hz): the passband
 gain (min and max, dB, 100-4,000 Hz), the gain at 5,000 Hz, and the worst alias (dB re the tone)
@@ -7,7 +7,7 @@ noise (median of --repeats), and the import time of each in a fresh process.
 
     python benchmarks/resampler.py [--repeats 3]
 
-python-soxr is optional (``pip install soxr``); without it only lipmotion's resampler is shown.
+Rates: --from (default 16,000 Hz) -> 11,025 Hz.
 """
 
 from __future__ import annotations
@@ -51,19 +51,21 @@ def import_seconds(statement: str) -> float:
 
 
 def main() -> int:
+    global FROM
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--from", dest="rate", type=int, default=FROM, help="input rate, Hz")
     args = ap.parse_args()
-    candidates = {"lipmotion (resample_poly's filter)": (lambda x: resample(x, FROM, TO),
-                                                         "import lipmotion.audio")}
-    try:
-        import soxr
+    FROM = args.rate
+    import soxr
+    from scipy.signal import resample_poly
 
-        for q in ("HQ", "VHQ"):
-            candidates[f"soxr {soxr.__version__} {q}"] = (
-                lambda x, q=q: soxr.resample(x, FROM, TO, quality=q), "import soxr")
-    except ImportError:
-        print("python-soxr is not installed: lipmotion's resampler only")
+    up, down = TO // np.gcd(FROM, TO), FROM // np.gcd(FROM, TO)
+    candidates = {
+        f"lipmotion (soxr {soxr.__version__} HQ)": (lambda x: resample(x, FROM, TO), "import lipmotion.audio"),
+        f"soxr {soxr.__version__} VHQ": (lambda x: soxr.resample(x, FROM, TO, quality="VHQ"), "import soxr"),
+        "scipy resample_poly (before)": (lambda x: resample_poly(x, up, down), "import scipy.signal"),
+    }
     noise = np.random.default_rng(0).standard_normal(600 * FROM)
     print(f"{FROM} Hz -> {TO} Hz; gains in dB; speed on 10 min of noise, median of {args.repeats}")
     print(f"{'resampler':36s} {'pass min':>8s} {'pass max':>8s} {'5 kHz':>7s} {'alias':>7s} "

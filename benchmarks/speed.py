@@ -20,6 +20,7 @@ process from the kernel):
     python benchmarks/speed.py                       # everything, the issue's sizes
     python benchmarks/speed.py --only startup,analyze --minutes 10 --repeats 3
     python benchmarks/speed.py --only batch --batch-files 1000
+    python benchmarks/speed.py --only analyze --rate 48000   # files at a studio take's rate
 
 Targets (issue 28): --version/--help <= 0.3 s, analyze of 3 s <= 1.0 s; analyze of 10 min >= 400x
 and >= 3x the fastest peer, 1 h in <= 300 MB; features >= 600x; batch >= 500x aggregate, >= 1.8x
@@ -287,9 +288,13 @@ def main() -> int:
                     help="peers to time on the analyze file (comma-separated; '' for none): "
                          "openfacefx, pylipsync, rhubarb-phonetic, rhubarb (its pocketSphinx "
                          "recognizer: about 0.6x real time)")
+    ap.add_argument("--rate", type=int, default=RATE,
+                    help="sample rate of the files written, Hz (default 16000; 48000: a studio take)")
     ap.add_argument("--batch-files", type=int, default=1000)
     ap.add_argument("--jobs", type=int, default=len(os.sched_getaffinity(0)))
     args = ap.parse_args()
+    global RATE
+    RATE = args.rate
     parts = {p.strip() for p in args.only.split(",")}
     print(f"lipmotion speed, {len(os.sched_getaffinity(0))} cores, load average "
           f"{os.getloadavg()[0]:.1f}")

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import soundfile as sf
-from scipy.signal import resample_poly
 
 from lipmotion.audio import (
     ANALYSIS_RATE,
@@ -14,6 +13,7 @@ from lipmotion.audio import (
     iter_blocks,
     load,
     resample,
+    resampled_length,
     sample_path,
 )
 from lipmotion.errors import LipmotionError
@@ -74,13 +74,17 @@ def test_multichannel_is_downmixed_by_averaging(tmp_path):
     np.testing.assert_allclose(audio.samples, x.mean(axis=1), atol=1e-6)
 
 
-def test_resampler_rejects_aliases():
-    # 7 kHz lies above the 5,512 Hz Nyquist frequency of 11,025 Hz: it must vanish, not fold
-    rate = 44100
+@pytest.mark.parametrize("rate", [16000, 44100, 48000])
+@pytest.mark.parametrize("freq", [5800, 7000])
+def test_resampler_rejects_aliases(rate, freq):
+    # tones above the 5,512 Hz Nyquist frequency of 11,025 Hz must vanish, not fold back; 5.8 kHz
+    # folded to 5.2 kHz at -10 dB through resample_poly's filter, whose cutoff was the Nyquist
     t = np.arange(rate) / rate
-    alias = np.sin(2 * np.pi * 7000 * t)
-    y = resample(alias, rate, 11025)
-    assert np.sqrt(np.mean(y[200:-200] ** 2)) < 0.01
+    y = resample(np.sin(2 * np.pi * freq * t), rate, 11025)
+    assert np.sqrt(np.mean(y[200:-200] ** 2)) < 1e-4
+    # while the band below stays: 5 kHz within 0.1 dB
+    y = resample(np.sin(2 * np.pi * 5000 * t), rate, 11025)
+    assert abs(20 * np.log10(np.sqrt(2 * np.mean(y[200:-200] ** 2)))) < 0.1
 
 
 @pytest.mark.parametrize(
@@ -91,12 +95,27 @@ def test_resampler_rejects_aliases():
 def test_streaming_resampler_equals_one_shot(from_rate, block):
     rng = np.random.default_rng(from_rate + block)
     x = rng.standard_normal(from_rate // 2 + 17)
-    ref = resample_poly(x, *{8000: (441, 320), 16000: (441, 640), 24000: (147, 320),
-                             44100: (1, 4), 48000: (147, 640)}[from_rate])
+    ref = resample(x, from_rate, 11025)
     r = StreamingResampler(from_rate, 11025)
     y = np.concatenate([r.push(x[i : i + block]) for i in range(0, x.size, block)] + [r.flush()])
-    assert y.shape == ref.shape
-    assert np.max(np.abs(y - ref)) <= 1e-9
+    assert y.shape == ref.shape == (resampled_length(x.size, from_rate, 11025),)
+    np.testing.assert_array_equal(y, ref)
+
+
+@pytest.mark.parametrize("from_rate,to_rate", [(8000, 11025), (16000, 11025), (24000, 11025),
+                                               (44100, 11025), (48000, 11025), (192000, 11025),
+                                               (11025, 48000), (16000, 8000), (11025, 44100)])
+def test_resampled_length_is_the_nearest_sample_count(from_rate, to_rate):
+    """libsoxr sizes its output in floating point; lipmotion's length rule is exact, and
+    libsoxr never gives fewer samples than it (exact halves may give one more, cut off)."""
+    import soxr
+
+    rng = np.random.default_rng(from_rate + to_rate)
+    for n in [*range(1, 200), *rng.integers(200, 400_000, 40).tolist()]:
+        want = resampled_length(n, from_rate, to_rate)
+        assert abs(want - n * to_rate / from_rate) <= 0.5
+        assert soxr.resample(np.zeros(n), from_rate, to_rate, quality="HQ").size in (want, want + 1)
+        assert resample(np.zeros(n), from_rate, to_rate).size == want
 
 
 def test_iter_blocks_equals_load(tmp_path):
@@ -178,19 +197,6 @@ def test_streaming_resampler_at_the_same_rate_passes_samples_through():
     r = StreamingResampler(11025, 11025)
     y = np.concatenate([r.push(x[i : i + 37]) for i in range(0, x.size, 37)] + [r.flush()])
     np.testing.assert_array_equal(y, x)
-
-
-@pytest.mark.parametrize("up,down,n", [(441, 640, 48000), (441, 320, 8001), (147, 320, 5),
-                                       (147, 160, 1), (2, 1, 999), (1, 2, 1000), (441, 80, 3)])
-def test_numpy_resample_poly_is_scipys(up, down, n):
-    """lipmotion.audio.resample_poly (no scipy.signal import) gives scipy's samples."""
-    from lipmotion.audio import resample_poly as ours
-
-    x = np.random.default_rng(n).standard_normal(n)
-    want = resample_poly(x, up, down)
-    got = ours(x, up, down)
-    assert got.shape == want.shape
-    np.testing.assert_allclose(got, want, rtol=0, atol=1e-13)
 
 
 def test_at_rate_is_the_one_resampling_path():

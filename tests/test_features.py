@@ -186,6 +186,23 @@ def test_analyze_file_reads_in_blocks_with_the_same_frames(speech_files):
         assert np.max(np.abs(getattr(got, name) - getattr(ref, name))) <= 1e-9
 
 
+@pytest.mark.parametrize("rate,n", [(16000, 16000 * 2 + 1), (16000, 16000 * 2 + 2), (48000, 96011),
+                                    (44100, 88203), (8000, 16320), (22050, 44101)])
+def test_analyze_file_at_any_rate_and_length_gives_the_frames_of_load(tmp_path, rate, n):
+    """The block-wise reader expects the resampler's own sample count, whatever the fraction
+    n * 11025 / rate leaves (below a half, above it, exactly a half)."""
+    from lipmotion.audio import resampled_length
+
+    x = 0.3 * np.sin(2 * np.pi * 180 * np.arange(n) / rate) * np.hanning(n)
+    path = tmp_path / "a.wav"
+    sf.write(path, x, rate, subtype="FLOAT")
+    whole = load(path)
+    assert whole.samples.size == resampled_length(n, rate, 11025)
+    got, ref = analyze_file(path, block_seconds=0.3, float32=True), analyze(whole)
+    assert got.n_frames == ref.n_frames
+    np.testing.assert_allclose(got.lpcc, ref.lpcc, atol=1e-9)
+
+
 def test_analyze_of_a_long_signal_works_in_blocks_with_the_same_frames():
     """analyze() pushes a signal ANALYSIS_BLOCK_S at a time: 70 s give the frames of one push,
     to the bit."""

@@ -3,8 +3,8 @@
 The paper analyses 11,025 Hz mono speech. :func:`load` reads a file through
 soundfile (WAV PCM 8/16/24/32-bit and float, FLAC, OGG, ...; any channel count;
 8 kHz to 192 kHz), averages the channels, removes a DC offset that matters
-(:func:`dc_offset`) and resamples with a polyphase anti-aliasing filter
-(:func:`scipy.signal.resample_poly`'s, :func:`resample_poly`).
+(:func:`dc_offset`) and resamples with libsoxr (python-soxr): faster than a polyphase
+filter and with far less aliasing (docs/experiments.md).
 
 Long files need not fit in memory: :func:`iter_blocks` yields the same samples
 block by block, through :class:`StreamingResampler`, which gives exactly the
@@ -22,7 +22,6 @@ from math import gcd
 from pathlib import Path
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 
 from .errors import LipmotionError, LipmotionWarning
 
@@ -84,66 +83,29 @@ def _ratio(from_rate: int, to_rate: int) -> tuple[int, int]:
     return int(to_rate) // g, int(from_rate) // g
 
 
-@functools.lru_cache(maxsize=8)
-def _polyphase_filter(up: int, down: int) -> tuple[np.ndarray, int]:
-    """resample_poly's default filter as a polyphase table: (up, K) taps, and the output offset.
-
-    ``firwin(2 * 10 * max(up, down) + 1, 1 / max(up, down), window=("kaiser", 5.0)) * up``,
-    zero-padded in front as resample_poly pads it; row ``ph`` holds the taps ``ph + k * up``.
-    """
-    max_rate = max(up, down)
-    half_len = 10 * max_rate
-    m = np.arange(2 * half_len + 1) - half_len
-    h = np.sinc(m / max_rate) / max_rate * np.kaiser(2 * half_len + 1, 5.0)
-    h = h / h.sum() * up
-    n_pre_pad = down - half_len % down
-    h = np.concatenate([np.zeros(n_pre_pad), h])
-    k = -(-h.size // up)
-    table = np.zeros(up * k)
-    table[: h.size] = h
-    table = table.reshape(k, up).T.copy()
-    table.setflags(write=False)
-    return table, (half_len + n_pre_pad) // down
-
-
-def resample_poly(x: np.ndarray, up: int, down: int) -> np.ndarray:
-    """:func:`scipy.signal.resample_poly` (default Kaiser filter, zero padding), in numpy.
-
-    The same filter and output samples, to rounding error; written here because importing
-    scipy.signal takes over a second, more than resampling a 10-minute file (issue 28, and
-    docs/experiments.md for the comparison with python-soxr).
-    """
-    x = np.asarray(x, dtype=np.float64)
-    n_out = -(-x.size * up // down)
-    table, pre_remove = _polyphase_filter(up, down)
-    k = table.shape[1]
-    padded = np.concatenate([np.zeros(k - 1), x, np.zeros(k + down)])
-    windows = sliding_window_view(padded, k)  # windows[i] = x[i - k + 1 .. i]
-    y = np.empty(n_out)
-    # output j = sum_k h[t % up + k up] x[t // up - k], t = (j + pre_remove) down: the outputs
-    # j = r, r + up, r + 2 up, ... share one phase and their inputs advance by `down`, so each
-    # such run is one product of strided windows and the phase's taps; chunks of 512 runs keep
-    # the windows in cache
-    taps = table[:, ::-1]
-    chunk = up * 512
-    for c0 in range(0, n_out, chunk):
-        c1 = min(n_out, c0 + chunk)
-        for j0 in range(c0, min(c1, c0 + up)):
-            t = (j0 + pre_remove) * down
-            y[j0:c1:up] = windows[t // up :: down][: len(range(j0, c1, up))] @ taps[t % up]
-    return y
+#: libsoxr's quality recipe for every rate change: "HQ" (20-bit precision, 91 % of the band
+#: kept flat, aliasing below -130 dB; docs/experiments.md compares it with resample_poly).
+SOXR_QUALITY = "HQ"
 
 
 def resampled_length(n: int, from_rate: int, to_rate: int) -> int:
-    """How many samples :func:`resample` (and :func:`iter_blocks`) make of ``n``."""
+    """How many samples :func:`resample` (and :func:`iter_blocks`) make of ``n``: the nearest
+    whole number to ``n * to_rate / from_rate``, a half rounded down."""
     if int(from_rate) == int(to_rate):
         return int(n)
     up, down = _ratio(from_rate, to_rate)
-    return -(-int(n) * up // down)
+    q, r = divmod(int(n) * up, down)
+    return q + (2 * r > down)
+
+
+def _to_length(y: np.ndarray, n: int) -> np.ndarray:
+    # libsoxr sizes its output from the ratio in floating point, so where n * to / from ends in
+    # exactly a half it may give one sample more than resampled_length; never fewer (tested)
+    return y[:n] if y.size >= n else np.concatenate([y, np.zeros(n - y.size)])
 
 
 def resample(samples: np.ndarray, from_rate: int, to_rate: int) -> np.ndarray:
-    """Resample with a polyphase anti-aliasing FIR filter.
+    """Resample with libsoxr (python-soxr), its :data:`SOXR_QUALITY` recipe.
 
     Parameters
     ----------
@@ -154,24 +116,36 @@ def resample(samples: np.ndarray, from_rate: int, to_rate: int) -> np.ndarray:
 
     Returns
     -------
-    ndarray, shape (ceil(n * to_rate / from_rate),), float64
+    ndarray, shape (resampled_length(n, from_rate, to_rate),), float64
         Output sample ``j`` estimates the input at time ``j / to_rate`` seconds.
     """
-    x = np.asarray(samples, dtype=np.float64)
+    x = np.ascontiguousarray(samples, dtype=np.float64)
     if int(from_rate) == int(to_rate):
         return x.copy()
-    up, down = _ratio(from_rate, to_rate)
-    return resample_poly(x, up, down)
+    import soxr
+
+    y = soxr.resample(x, int(from_rate), int(to_rate), quality=SOXR_QUALITY)
+    return _to_length(y, resampled_length(x.size, from_rate, to_rate))
+
+
+@functools.lru_cache(maxsize=16)
+def _stream_delay(from_rate: int, to_rate: int) -> int:
+    """Input samples libsoxr's stream holds back at this rate change (measured once)."""
+    import soxr
+
+    stream = soxr.ResampleStream(from_rate, to_rate, 1, dtype="float64", quality=SOXR_QUALITY)
+    n = from_rate  # a second of input: the filter is primed
+    out = stream.resample_chunk(np.zeros(n))
+    held = n * to_rate / from_rate - out.size
+    return int(np.ceil(held * from_rate / to_rate))
 
 
 class StreamingResampler:
-    """Block-wise resampling that reproduces :func:`resample` on the whole signal.
+    """Block-wise resampling that gives exactly the samples of :func:`resample` on the whole signal.
 
-    Blocks of any size go in; out come the output samples whose filter support is
-    complete. Each step runs :func:`scipy.signal.resample_poly` on a segment that
-    starts on the filter's phase grid with enough context on both sides, and keeps
-    the interior outputs, so results match the one-shot call to rounding error.
-    Memory is bounded by the block size plus a few filter lengths.
+    Blocks of any size go in; out come the output samples libsoxr's stream has finished
+    (``soxr.ResampleStream``, whose output does not depend on how the input is cut; tested).
+    Memory is bounded by the block size plus the filter.
 
     Parameters
     ----------
@@ -182,62 +156,39 @@ class StreamingResampler:
     def __init__(self, from_rate: int, to_rate: int):
         self.from_rate = int(from_rate)
         self.to_rate = int(to_rate)
-        self.up, self.down = _ratio(self.from_rate, self.to_rate)
-        # resample_poly's default filter has 2 * 10 * max(up, down) + 1 taps at the
-        # upsampled rate: half of it, in input samples, rounded up to the phase grid.
-        half_in = 10 * max(self.up, self.down) // self.up + 2
-        self._pad = -(-half_in // self.down) * self.down
-        self._buf = np.zeros(0)
-        self._buf_start = 0  # input index of self._buf[0]
-        self._next_out = 0  # index of the next output sample to emit
         self._n_in = 0
+        self._n_out = 0
+        self._stream = None
+        if self.from_rate != self.to_rate:
+            import soxr
+
+            self._stream = soxr.ResampleStream(self.from_rate, self.to_rate, 1, dtype="float64",
+                                               quality=SOXR_QUALITY)
 
     @property
     def latency_samples(self) -> int:
         """Input samples the resampler holds back before it can emit an output."""
-        return self._pad + self.down
-
-    def _emit(self, final: bool) -> np.ndarray:
-        n_total_out = -(-self._n_in * self.up // self.down)
-        if final:
-            last_out = n_total_out
-        else:
-            # outputs j with support inside what we have: input time j*down/up + pad <= n_in
-            last_out = max(0, ((self._n_in - self._pad) * self.up) // self.down)
-            last_out = min(last_out, n_total_out)
-        if last_out <= self._next_out:
-            return np.zeros(0)
-        # segment of input starting on the phase grid (multiple of down), with context
-        first_in = (self._next_out * self.down) // self.up - self._pad
-        first_in = max(0, (first_in // self.down) * self.down)
-        end_in = min(self._n_in, -(-last_out * self.down // self.up) + self._pad)
-        seg = self._buf[first_in - self._buf_start : end_in - self._buf_start]
-        y = resample_poly(seg, self.up, self.down)
-        offset = first_in * self.up // self.down
-        out = y[self._next_out - offset : last_out - offset]
-        self._next_out = last_out
-        # drop input no longer needed as context
-        keep_from = (self._next_out * self.down) // self.up - self._pad
-        keep_from = max(0, (keep_from // self.down) * self.down)
-        if keep_from > self._buf_start:
-            self._buf = self._buf[keep_from - self._buf_start :]
-            self._buf_start = keep_from
-        return out
+        return 0 if self._stream is None else _stream_delay(self.from_rate, self.to_rate)
 
     def push(self, samples: np.ndarray) -> np.ndarray:
         """Feed input samples; return the output samples that are now complete."""
-        x = np.asarray(samples, dtype=np.float64).ravel()
+        x = np.ascontiguousarray(samples, dtype=np.float64).ravel()
         self._n_in += x.size
-        if self.up == self.down == 1:  # same rate: pass the samples through
+        if self._stream is None:  # same rate: pass the samples through
             return x.copy()
-        self._buf = np.concatenate([self._buf, x]) if self._buf.size else x.copy()
-        return self._emit(final=False)
+        y = self._stream.resample_chunk(x)
+        self._n_out += y.size
+        return y
 
     def flush(self) -> np.ndarray:
         """End of input: return the remaining output samples."""
-        if self.up == self.down == 1:  # push passed everything through already
+        if self._stream is None:  # push passed everything through already
             return np.zeros(0)
-        return self._emit(final=True)
+        y = self._stream.resample_chunk(np.zeros(0), last=True)
+        y = _to_length(y, max(0, resampled_length(self._n_in, self.from_rate, self.to_rate)
+                              - self._n_out))
+        self._n_out += y.size
+        return y
 
 
 def _open(path: str | os.PathLike):

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
-from .audio import ANALYSIS_RATE, Audio, check_rate, iter_blocks
+from .audio import ANALYSIS_RATE, Audio, check_rate, iter_blocks, resampled_length
 from .audio import info as audio_info
 from .errors import LipmotionError
 from .io import atomic_output, is_stream
@@ -567,7 +567,7 @@ def analyze_file(
     """
     rate, frame_rate, order, frame_length = check_parameters(rate, frame_rate, order, frame_length)
     source_rate, _, source_samples = audio_info(path)
-    n_samples = -(-source_samples * rate // source_rate)  # resampled length, exactly
+    n_samples = resampled_length(source_samples, source_rate, rate)
     _check_length(n_samples, frame_length, rate, str(path))
     blocks = (b.astype(np.float32) if float32 else b for b in iter_blocks(path, rate, block_seconds))
     return _analyze_blocks(blocks, n_samples, rate, frame_rate, order, frame_length, voicing,

@@ -1,8 +1,8 @@
 """A low-latency streaming resampler for live input at rates the analysis does not use.
 
-:class:`lipmotion.audio.StreamingResampler` reproduces ``resample_poly`` exactly,
-which at 48,000 -> 11,025 Hz (ratio 147/640) means holding back more than 1,000
-input samples (27 ms): too much for a 50-ms live budget. Live input needs only a
+:class:`lipmotion.audio.StreamingResampler` gives the offline analysis's samples
+exactly (libsoxr's stream), which at 48,000 -> 11,025 Hz means holding back about
+3,700 input samples (77 ms): too much for a 50-ms live budget. Live input needs only a
 good anti-aliasing low-pass, so :class:`LowLatencyResampler` evaluates each output
 sample directly as a Kaiser-windowed sinc over the input samples within
 ``half_width`` of its position (all phases precomputed, one gather and one
@@ -18,6 +18,8 @@ from __future__ import annotations
 from fractions import Fraction
 
 import numpy as np
+
+from ..audio import resampled_length
 
 
 class LowLatencyResampler:
@@ -85,7 +87,7 @@ class LowLatencyResampler:
 
     def flush(self) -> np.ndarray:
         """End of input: the remaining outputs (zeros stand in for the future)."""
-        n_total = -(-self._n_in * self._den // self._num)
+        n_total = resampled_length(self._n_in, self.from_rate, self.to_rate)
         need = max(0, n_total - self._next)
         if need == 0:
             return np.zeros(0)

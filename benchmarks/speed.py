@@ -276,6 +276,7 @@ def bench_batch(tmp: Path, src: np.ndarray, n_files: int, jobs: int) -> None:
 
 
 def main() -> int:
+    global RATE
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--only", default="startup,analyze,memory,batch,transcript",
                     help="comma-separated parts: startup, analyze, memory, batch, transcript")
@@ -293,7 +294,6 @@ def main() -> int:
     ap.add_argument("--batch-files", type=int, default=1000)
     ap.add_argument("--jobs", type=int, default=len(os.sched_getaffinity(0)))
     args = ap.parse_args()
-    global RATE
     RATE = args.rate
     parts = {p.strip() for p in args.only.split(",")}
     print(f"lipmotion speed, {len(os.sched_getaffinity(0))} cores, load average "

@@ -209,6 +209,25 @@ def test_lower_lip_moves_by_dis_times_tan_theta(name, angle):
     np.testing.assert_array_equal(moved[i], rig.rest_vertices[i])
 
 
+def test_the_lower_lip_goes_further_forward_in_a_pucker():
+    """The upper lip takes Sphincter.upper_push of the push (docs/face-model.md): at full
+    rounding the lower lip's outer midpoint leads; with a share of 1 both go as far."""
+    import dataclasses
+
+    rig = face("head").rig
+    assert 0.5 < rig.sphincter.upper_push < 1.0
+    even = dataclasses.replace(rig, sphincter=dataclasses.replace(rig.sphincter, upper_push=1.0))
+    for r, leads in ((rig, True), (even, False)):
+        d = landmark_moves(r, orbicularis_oris=1.0)
+        upper, lower = d["upper_lip_outer"][2], d["lower_lip_outer"][2]
+        assert upper > 0.03 and lower > 0.03  # both forward, in units of W
+        assert (lower > upper + 0.01) == leads, (upper, lower)
+    # a rig file from before the share pushes both lips alike
+    data = rig.to_json_dict()
+    del data["muscles"]["orbicularis_oris"]["upper_push"]
+    assert Rig.from_json_dict(data, rig.mesh).sphincter.upper_push == 1.0
+
+
 def test_the_tissue_under_the_chin_stretches_down_and_the_lips_keep_the_papers_travel(tmp_path):
     """ICT's artists drop the skin under the chin as the jaw opens, where the bone's rotation
     alone swings it back into the throat (docs/face-model.md, "The jaw's soft tissue")."""

@@ -14,7 +14,7 @@ from lipmotion.controls import MUSCLE_NAMES, ControlTrack
 from lipmotion.errors import LipmotionError
 from lipmotion.features import StreamingAnalyzer, analyze, formants
 from lipmotion.mapping import Mapper, default_model, first_speech_frame, map_features
-from lipmotion.mapping.articulation import control_targets
+from lipmotion.mapping.articulation import COEFFICIENTS, control_targets
 from lipmotion.mapping.dynamics import MuscleDynamics
 from lipmotion.mapping.mapper import SpeechGate
 from lipmotion.mapping.model import EnvelopeDip, FrameModel, LevelParams, LevelTracker
@@ -493,7 +493,8 @@ def test_articulation_rest_and_closure():
     # ... and leaves every muscle at rest: no press that would purse the lips (p/b/m are no pout)
     assert np.all(c[1, :-1] == 0.0)
     rounded = control_targets(np.array([[0.3, 1.0, 0.0, 1.0]]))
-    assert rounded[0, ORB] > 0.8 and rounded[0, -1] == 0.0  # a rounded closure (m before u) stays round
+    # a rounded closure (m before u) stays round: the full rounding contraction
+    assert rounded[0, ORB] == COEFFICIENTS["orbicularis_round"] > 0.5 and rounded[0, -1] == 0.0
 
 
 def test_articulation_labiodental_bares_the_upper_teeth_on_a_nearly_shut_mouth():

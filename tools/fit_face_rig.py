@@ -40,7 +40,7 @@ from lipmotion.face.mesh import load_mesh  # noqa: E402
 #: The shapes scored: the right-side ones are the left ones' mirrors.
 SHAPES = tuple(s for s in ff.SHAPES if not s.endswith("_R"))
 #: The sphincter's fitted numbers (the ellipse's semi-axes and push_inner stay).
-SPHINCTER_KEYS = ("pull", "core", "push", "push_outer", "roll", "roll_height")
+SPHINCTER_KEYS = ("pull", "core", "push", "push_outer", "roll", "roll_height", "upper_push")
 
 
 class _Scorer:

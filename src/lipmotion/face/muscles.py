@@ -216,6 +216,9 @@ class Sphincter:
         the middle 0.6 of the mouth. Needs each point's lip side (``side``).
     roll_height : float
         Height over which the roll fades from the slit, mesh units.
+    upper_push : float
+        The upper lip's share of the push (1 = the lower lip's; needs ``side``): the lower
+        lip, on the mobile jaw, goes further forward in a pucker or a funnel.
     name : str
         ``"orbicularis_oris"``.
     """
@@ -237,6 +240,7 @@ class Sphincter:
     push_outer: float = 1.45
     roll: float = 0.0
     roll_height: float = 1.0
+    upper_push: float = 1.0
     name: str = "orbicularis_oris"
 
     def __post_init__(self) -> None:
@@ -245,7 +249,7 @@ class Sphincter:
             object.__setattr__(self, attr, _unit(getattr(self, attr)))
         for attr in ("semi_x", "semi_y", "strength", "protrusion", "core_radius",
                      "curvature", "depth_start", "depth_end", "push", "push_inner",
-                     "push_outer", "roll", "roll_height"):
+                     "push_outer", "roll", "roll_height", "upper_push"):
             object.__setattr__(self, attr, float(getattr(self, attr)))
 
     def falloff(self, points: np.ndarray) -> np.ndarray:
@@ -292,6 +296,8 @@ class Sphincter:
             rho = np.sqrt((px / self.semi_x) ** 2 + (py / self.semi_y) ** 2)
             span = max(self.push_outer - self.push_inner, 1e-9)
             lips = 1.0 - smoothstep((rho - self.push_inner) / span)
+            if self.upper_push != 1.0 and side is not None:
+                lips = lips * (1.0 - (1.0 - self.upper_push) * np.clip(side, 0.0, 1.0))
             out += (contraction * self.push * lips * fade)[:, None] * self.forward
             if self.roll and side is not None:
                 along = 1.0 - smoothstep((np.abs(px) - 0.3 * self.semi_x) / (0.3 * self.semi_x))

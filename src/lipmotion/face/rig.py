@@ -101,8 +101,9 @@ _LINEAR_LAYOUT: dict[str, tuple[str, tuple[float, float], tuple[float, float], f
 # The orbicularis oris (docs/face-model.md): ellipse semi-axes, in-plane pull, core radius,
 # forward push of the lips and the funnel's lip roll in W; push_inner/outer in ellipse radii.
 # Fitted once to ICT's artist pucker and funnel on its neutral head (benchmarks/face_fidelity.py).
-_SPHINCTER = {"semi_x": 1.42, "semi_y": 0.425, "pull": 0.286, "core": 0.615, "push": 0.245,
-              "push_inner": 0.10, "push_outer": 1.31, "roll": 0.011, "roll_height": 0.055}
+_SPHINCTER = {"semi_x": 1.42, "semi_y": 0.425, "pull": 0.345, "core": 0.664, "push": 0.297,
+              "push_inner": 0.10, "push_outer": 1.334, "roll": 0.024, "roll_height": 0.666,
+              "upper_push": 0.713}
 # The jaw's soft tissue (docs/face-model.md): depth fade behind the stomion (W), reach past
 # the chin (units of the chin's distance from the axis), lateral fall-off (W) to a floor, and
 # the share of the motion above the lip line; fitted once to ICT's artist jawOpen.
@@ -271,7 +272,7 @@ def _fit_sphincter(face: _FaceCoordinates) -> Sphincter:
         depth_start=_DEPTH_START * width, depth_end=_DEPTH_END * width,
         push=_SPHINCTER["push"] * width, push_inner=_SPHINCTER["push_inner"],
         push_outer=_SPHINCTER["push_outer"], roll=_SPHINCTER["roll"] * width,
-        roll_height=_SPHINCTER["roll_height"] * width,
+        roll_height=_SPHINCTER["roll_height"] * width, upper_push=_SPHINCTER["upper_push"],
     )
 
 
@@ -722,7 +723,7 @@ _POSITIVE = {"zone_angle", "start_radius", "end_radius", "semi_x", "semi_y", "ba
              "slit_height", "slit_scale"}
 _MAY_BE_INFINITE = {"depth_start", "depth_end"}
 #: Fields added after the first rig files: an older file without them gets the default.
-_ADDED_LATER = {"push", "push_inner", "push_outer", "roll", "roll_height", "lateral_start",
+_ADDED_LATER = {"push", "push_inner", "push_outer", "roll", "roll_height", "upper_push", "lateral_start",
                 "lateral_fade", "lateral_floor", "upper_share", "upper_height", "chin_below",
                 "chin_behind", "stretch", "stretch_top", "stretch_bottom", "throat_start",
                 "throat_end"}

@@ -13,7 +13,7 @@ muscle table and the jaw facts in FACE.md)::
     levator_labii_superioris   = 0.25 * o + 0.35 f    (upper lip rises; on f/v off the lower
                                                        lip, baring the upper teeth on it)
     depressor_anguli_oris      = 0.10 * o * (1 - spread)
-    orbicularis_oris           = 0.85 * round                    (rounding)
+    orbicularis_oris           = 0.75 * round                    (rounding)
     risorius                   = 0.36 * spread * (1 - round)     (mouth widens)
     zygomaticus_major          = 0.137 * spread                  (corners rise a little)
 
@@ -40,7 +40,9 @@ COEFFICIENTS: dict[str, float] = {
     "depressor_labii_inferioris": 0.45,
     "levator_labii_superioris": 0.25,
     "depressor_anguli_oris": 0.10,
-    "orbicularis_round": 0.85,
+    # the sphincter narrows the built-in head's mouth as much per unit of rounding as before
+    # its refit with the lip roll and the upper lip's smaller push (docs/face-model.md)
+    "orbicularis_round": 0.75,
     # the spreading muscles widen the built-in head's mouth as much as before their refit
     # with the skin sheet (docs/face-model.md)
     "risorius": 0.36,

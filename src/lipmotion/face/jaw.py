@@ -338,9 +338,11 @@ class Jaw:
             b = b + (s * (cb @ up))[:, None] * up
         return a, b
 
-    def displacement(self, points: np.ndarray, weights: np.ndarray, angle_deg: float) -> np.ndarray:
-        """Displacement of rest points for one jaw angle (degrees), shape (N, 3)."""
-        a, b = self.basis(points, weights)
+    def displacement(self, points: np.ndarray, weights: np.ndarray, angle_deg: float,
+                     soft: np.ndarray | None = None) -> np.ndarray:
+        """Displacement of rest points for one jaw angle (degrees), shape (N, 3); ``soft`` as
+        for :meth:`basis`."""
+        a, b = self.basis(points, weights, soft)
         t = np.radians(angle_deg)
         return np.sin(t) * a + (1.0 - np.cos(t)) * b
 

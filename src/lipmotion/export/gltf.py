@@ -230,7 +230,7 @@ def rig_animation(rig, track: ControlTrack, face=None, life=None) -> MorphAnimat
         import dataclasses
 
         mesh = dataclasses.replace(mesh, vertices=mesh.vertices + rig.rest_offset)
-    jaw_sin, jaw_versin = rig.jaw.basis(mesh.vertices, rig.jaw_weights, soft=~rig.parts)
+    jaw_sin, jaw_versin = rig.jaw_fields()
     fields = [rig.field(name) for name in MUSCLE_NAMES] + [jaw_sin, jaw_versin]
     names = TARGET_NAMES
     weights = track_weights(track)

@@ -247,6 +247,11 @@ class Jaw:
                      "throat_end"):
             object.__setattr__(self, attr, float(getattr(self, attr)))
 
+    @property
+    def up(self) -> np.ndarray:
+        """The face's up direction in the plane of rotation (``forward x axis``)."""
+        return np.cross(self.forward, self.axis)
+
     def distance_to_axis(self, points: np.ndarray) -> np.ndarray:
         """Dis(P, C): distance of each point from the jaw axis, shape (N,)."""
         q = np.asarray(points, dtype=np.float64).reshape(-1, 3) - self.pivot
@@ -275,8 +280,7 @@ class Jaw:
         lateral = self.lateral_floor + (1.0 - self.lateral_floor) * side
         lower = np.asarray(lower)
         # the upper share fades above the upper lip: the nose and what is above stay
-        up = np.cross(self.forward, self.axis)
-        height = (p - self.origin) @ up
+        height = (p - self.origin) @ self.up
         upper = self.upper_share * (1.0 - smoothstep(height / max(self.upper_height, 1e-12)))
         return (lower + (1.0 - lower) * upper) * back * reach * lateral
 
@@ -302,8 +306,7 @@ class Jaw:
         p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         if self.stretch == 0.0:
             return np.zeros(p.shape[0])
-        up = np.cross(self.forward, self.axis)
-        below = (self.origin - p) @ up - self.chin_below
+        below = (self.origin - p) @ self.up - self.chin_below
         behind = (self.origin - p) @ self.forward - self.chin_behind
         fade_in = smoothstep((below - self.stretch_top) / max(self.stretch_bottom - self.stretch_top, 1e-12))
         throat = 1.0 - smoothstep((behind + below - self.throat_start)
@@ -327,7 +330,7 @@ class Jaw:
         w = np.asarray(weights, dtype=np.float64)[:, None]
         a, b = w * aq, w * aaq
         if self.stretch != 0.0:
-            up = np.cross(self.forward, self.axis)
+            up = self.up
             chin = self.origin - self.chin_below * up - self.chin_behind * self.forward
             ca = np.cross(self.axis, chin - self.pivot)
             cb = np.cross(self.axis, ca)

@@ -509,6 +509,13 @@ class Rig:
             return self.mesh.vertices + self.rest_offset
         return self.mesh.vertices
 
+    def jaw_fields(self) -> tuple[np.ndarray, np.ndarray]:
+        """The jaw's two displacement fields on every vertex, of ``sin(theta)`` and of
+        ``1 - cos(theta)`` (:meth:`Jaw.basis` on the rest pose), each (V, 3) float64."""
+        out = np.zeros((2, self.n_vertices, 3))
+        out[:, self.moved] = self._basis64[N_BASIS - 2:].reshape(2, -1, 3)
+        return out[0], out[1]
+
     def field(self, name: str) -> np.ndarray:
         """Displacement of every vertex at full contraction of one muscle, (V, 3) float64."""
 

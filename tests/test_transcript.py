@@ -194,8 +194,8 @@ def test_rounding_is_anticipated_across_consonants_and_pbm_close():
     t = np.arange(60) / 100.0
     a = articulate(phones, t, "arpabet")
     at = lambda s: a.art[int(round(s * 100))]  # noqa: E731
-    assert at(0.20)[1] > 0.5  # the t, 80 ms before the u:, is rounded by it across the r
-    assert at(0.15)[1] > 0.3 and at(0.05)[1] < 0.05
+    # the t, 80 ms before the u:, is rounded by it across the r, the s less, the pause not
+    assert at(0.20)[1] > 0.25 and at(0.20)[1] > at(0.15)[1] > 0.1 and at(0.05)[1] < 0.05
     assert at(0.40)[1] > 0.9
     b = articulate([(0.0, 0.1, "sil"), (0.1, 0.2, "AA"), (0.2, 0.28, "P"), (0.28, 0.4, "AA")], t)
     inside = (t >= 0.2) & (t < 0.28)

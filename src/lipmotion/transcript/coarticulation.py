@@ -19,14 +19,16 @@ vowel              1.0, 15 ms      1.0, 20/60 ms    1.0, 20 ms
 p b m (closure)    1.0, 15 ms      0.3, 20 ms       0.3, 20 ms
 f v (labiodental)  1.0, 15 ms      0.3, 20 ms       0.3, 20 ms
 w, sh-like rounded 1.0, 15 ms      1.0, 20/60 ms    0.6, 20 ms
-other consonant    1.0, 15 ms      0.08, 20 ms      0.15, 20 ms
+other consonant    1.0, 15 ms      0.5, 20 ms       1.0, 20 ms
 pause              1.0, 15 ms      0.6, 20 ms       0.6, 20 ms
 =================  ==============  ===============  ===============
 
 (20/60 ms: 20 ms after the segment, 60 ms before it, :data:`ROUND_AHEAD_S`.) Every phone has
 full dominance over its own opening, with short tails (15 ms: the opening
-follows the phones closely, as the jaw does); a consonant that does not use the lips has little
-dominance over their rounding and spreading, so those come from the vowels around it. The
+follows the phones closely, as the jaw does); a consonant that does not use the lips has half a
+vowel's dominance over their rounding, so a rounded vowel's rounding reaches into the consonants
+before it, and keeps its own spreading (less dominance there blurred the rounding on the dev
+sets: speechocean762 r_round 0.619 at 0.08 and 0.15, against 0.665; docs/experiments.md). The
 time constants were chosen on the dev sets (``benchmarks/accuracy.py --dev --transcript``,
 Festival's Italian speakers and speechocean762's dev speakers with their own phones): longer
 tails (30-120 ms) blurred the opening (r_open 0.90 against 0.97) and the rounding.
@@ -59,7 +61,7 @@ class Dominance:
 #: dominance over the rounding before the segment (anticipation across consonants). On the dev
 #: sets with their own phones it costs a little of r_round, which scores against step targets
 #: (Festival Italian 0.769 at 20 ms, 0.765 at 60 ms, 0.743 at 100 ms; speechocean762 0.671,
-#: 0.653, 0.637); 60 ms rounds a consonant 80 ms before a u by about 2/3.
+#: 0.653, 0.637); 60 ms rounds the t of *strew*, 80 ms before the u, by about 0.3.
 ROUND_AHEAD_S = 0.060
 
 #: The dominance table of the module notes.
@@ -68,7 +70,7 @@ DOMINANCE: dict[str, Dominance] = {
     "closure": Dominance((1.0, 0.3, 0.3), (0.015, 0.020, 0.020)),
     "labiodental": Dominance((1.0, 0.3, 0.3), (0.015, 0.020, 0.020)),
     "rounded": Dominance((1.0, 1.0, 0.6), (0.015, 0.020, 0.020), (0.015, ROUND_AHEAD_S, 0.020)),
-    "consonant": Dominance((1.0, 0.08, 0.15), (0.015, 0.020, 0.020)),
+    "consonant": Dominance((1.0, 0.5, 1.0), (0.015, 0.020, 0.020)),
     "pause": Dominance((1.0, 0.6, 0.6), (0.015, 0.020, 0.020)),
 }
 

@@ -254,6 +254,21 @@ def test_the_dtw_track_is_the_same_on_a_second_run(german):
     assert runs[0][1].phones == runs[1][1].phones
 
 
+def test_after_dtw_part_of_the_opening_is_the_audio_models(german, monkeypatch):
+    """DTW's alignment takes AUDIO_OPEN_SHARE of the opening from the audio-only frame model:
+    the jaw moves from the phones-only track toward the audio-only one."""
+    import lipmotion.transcript as transcript
+
+    audio, _ = german
+    assert transcript.AUDIO_OPEN_SHARE["dtw"] > 0
+    shared = speech_to_track_aligned(audio, transcript=DE_TEXT, language="de")[0].jaw_angle
+    monkeypatch.setitem(transcript.AUDIO_OPEN_SHARE, "dtw", 0.0)
+    phones_only = speech_to_track_aligned(audio, transcript=DE_TEXT, language="de")[0].jaw_angle
+    heard = speech_to_track_aligned(audio)[0].jaw_angle
+    assert np.abs(shared - phones_only).max() > 0.5  # degrees
+    assert np.corrcoef(shared, heard)[0, 1] > np.corrcoef(phones_only, heard)[0, 1] + 0.02
+
+
 def test_a_language_espeak_lists_without_a_voice_of_its_name():
     """``en-gb`` is a language of the voice file gmw/en (``espeak-ng --voices`` lists it so):
     it is chosen by that language, and speaks otherwise than en-us."""

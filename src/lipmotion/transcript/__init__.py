@@ -17,7 +17,8 @@ An option on top of the paper's audio-only mapping, which stays the default. The
    Cohen-Massaro dominance functions over the phone table; p/b/m always close the lips).
 3. **the audio still decides** the pauses (every frame the audio-only mapping leaves at rest for
    at least :data:`REST_GAP_S` is at rest here too) and part of the opening (``open`` is scaled by
-   ``1 - LOUDNESS_DEPTH + LOUDNESS_DEPTH * loudness``), and where the alignment is poor
+   ``1 - LOUDNESS_DEPTH + LOUDNESS_DEPTH * loudness``; after DTW's coarser alignment,
+   :data:`AUDIO_OPEN_SHARE` of it is the audio-only frame model's), and where the alignment is poor
    (:func:`confidence`) the audio-only track is used instead, with one warning that says where.
 4. the same articulation recipe, muscle dynamics and offline anticipation as the audio-only
    mapping (:func:`lipmotion.mapping.articulation.control_targets`).
@@ -37,7 +38,7 @@ from ..controls import N_MUSCLES, ControlTrack
 from ..errors import LipmotionError, LipmotionWarning
 from ..mapping.articulation import control_targets
 from ..mapping.dynamics import DynamicsParams, MuscleDynamics
-from ..mapping.mapper import anticipation_frames
+from ..mapping.mapper import anticipation_frames, frame_outputs
 from .align import (
     PIECES_ABOVE_S,
     PS_RATE,
@@ -76,6 +77,11 @@ MAX_TRANSCRIPT_BYTES = 10_000_000
 REST_GAP_S = 0.10
 #: How much of the opening the loudness (0..1 from the mapping's level tracker) sets.
 LOUDNESS_DEPTH = 0.3
+#: Per alignment method, the share of the opening taken from the audio-only frame model's own
+#: (the phones keep the rest): DTW's timing is coarser than pocketsphinx's (Italian dev set
+#: r_open 0.909 at 0, 0.933 at 0.5; speechocean762 with pocketsphinx 0.925 at 0, 0.921 at
+#: 0.25; docs/experiments.md).
+AUDIO_OPEN_SHARE = {"pocketsphinx": 0.0, "dtw": 0.5}
 
 #: Confidence window, seconds (centred on each frame).
 CONFIDENCE_WINDOW_S = 2.0
@@ -371,6 +377,10 @@ def transcript_track(source, features, audio_track: ControlTrack, transcript, la
     fr = float(model.frame_rate)
     a = articulate(got.phones, times, got.labels)
     art = a.art.copy()
+    share = AUDIO_OPEN_SHARE.get(got.method, 0.0)
+    if share > 0:
+        heard = frame_outputs(features, model)[: times.size, 0]
+        art[:, 0] = (1.0 - share) * art[:, 0] + share * heard
     rest = ~close_gaps(speaking, int(round(REST_GAP_S * fr)))
     art[:, 0] *= (1.0 - LOUDNESS_DEPTH) + LOUDNESS_DEPTH * loud[: times.size]
     art[rest[: times.size] | a.pause] = 0.0

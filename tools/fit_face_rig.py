@@ -1,8 +1,9 @@
 """Refit the lip model's muscle constants to ICT's artist mouth shapes (docs/face-model.md).
 
 The constants of ``lipmotion.face.rig`` (``_LINEAR_LAYOUT``: each linear muscle's attachment
-offset, zone angle and strength; ``_SPHINCTER``: the orbicularis oris' pull, core, push and roll)
-were fitted once with this procedure, on ICT's neutral head rigged from its eight landmarks:
+offset, zone angle, strength and zone reach; ``_SPHINCTER``: the orbicularis oris' pull, core,
+push and roll) were fitted once with this procedure, on ICT's neutral head rigged from its eight
+landmarks:
 
 * ``--muscles``: each linear muscle in turn, by Nelder-Mead on the mean unexplained share of the
   eight left-side and symmetric shapes of ``benchmarks/face_fidelity.py`` (each shape fitted with
@@ -69,9 +70,10 @@ def fit_muscles(scorer: _Scorer, rounds: int, evaluations: int) -> None:
 
     def score(stem: str, p: np.ndarray) -> float:
         old = layout[stem]
-        anchor, insertion, _, _, _, side = old
+        anchor, insertion, _, _, _, side, _ = old
         layout[stem] = (anchor, insertion, (float(p[0]), float(p[1])),
-                        float(np.clip(p[2], 5.0, 80.0)), abs(float(p[3])), side)
+                        float(np.clip(p[2], 5.0, 80.0)), abs(float(p[3])), side,
+                        float(np.clip(p[4], 0.05, 1.5)))
         try:
             return float(np.mean(list(scorer.shares().values())))
         finally:
@@ -80,14 +82,14 @@ def fit_muscles(scorer: _Scorer, rounds: int, evaluations: int) -> None:
     print(f"start: mean share {np.mean(list(scorer.shares().values())):.4f}", flush=True)
     for _ in range(rounds):
         for stem in list(layout):
-            anchor, insertion, attachment, angle, strength, side = layout[stem]
-            x0 = np.array([attachment[0], attachment[1], angle, strength])
+            anchor, insertion, attachment, angle, strength, side, beyond = layout[stem]
+            x0 = np.array([attachment[0], attachment[1], angle, strength, beyond])
             best = minimize(lambda p, stem=stem: score(stem, p), x0, method="Nelder-Mead",
                             options={"maxfev": evaluations, "xatol": 0.01, "fatol": 1e-4})
             p = best.x
             layout[stem] = (anchor, insertion, (round(float(p[0]), 3), round(float(p[1]), 3)),
                             round(float(np.clip(p[2], 5.0, 80.0)), 1), round(abs(float(p[3])), 3),
-                            side)
+                            side, round(float(np.clip(p[4], 0.05, 1.5)), 3))
             print(f"{stem}: mean share {best.fun:.4f}", flush=True)
     for stem, value in layout.items():
         print(f"    {stem!r}: {value!r},")

@@ -9,15 +9,16 @@ the right, offsets in units of W from the landmark named:
 ============================== ============================ =====================================
 muscle                         insertion v2                 attachment v1 (on the face, 0.1 W deep)
 ============================== ============================ =====================================
-risorius                       mouth corner                 corner + (0.44 s, -0.10): sideways
-levator labii superioris       upper lip, x = 0.49 s        insertion + (0.06 s, +1.59): beside the nose
+risorius                       mouth corner                 corner + (0.49 s, -0.08): sideways
+levator labii superioris       upper lip, x = 0.49 s        insertion + (0.07 s, +1.66): beside the nose
 depressor labii inferioris     lower lip, x = 0.28 s        insertion + (0.06 s, -0.79): the jaw below
-zygomaticus major              mouth corner                 corner + (0.88 s, +1.30): the cheekbone
-depressor anguli oris          mouth corner                 corner + (0.04 s, -0.64): the jaw below
+zygomaticus major              mouth corner                 corner + (0.82 s, +1.45): the cheekbone
+depressor anguli oris          mouth corner                 corner + (0.00 s, -0.68): the jaw below
 ============================== ============================ =====================================
 
-Each linear muscle: R_s = |v2 - v1| (the insertion moves most), R_f = R_s + 0.3 W,
-Omega 19-46 degrees, strength (k at full contraction) 0.15-0.40 W, fading out
+Each linear muscle: R_s = |v2 - v1| (the insertion moves most), R_f = R_s + 0.18-0.77 W
+(the levator's zone ends shortest, the depressor anguli oris' reaches over the chin),
+Omega 19-39 degrees, strength (k at full contraction) 0.17-0.33 W, fading out
 0.12-0.35 W behind its line. The attachments, zones and strengths were fitted
 once to ICT's artist shapes (docs/face-model.md), as were the sphincter's and
 the jaw tissue's numbers below. Levator labii superioris acts on the upper lip only
@@ -90,13 +91,16 @@ _DENSE_FRACTION = 0.6
 
 # Linear muscle placement, in units of the mouth width (see the module docstring):
 # name stem -> (insertion anchor, insertion offset (x, y), attachment offset (x, y) from
-# the insertion, zone angle (deg), strength (W), side)
-_LINEAR_LAYOUT: dict[str, tuple[str, tuple[float, float], tuple[float, float], float, float, str]] = {
-    "risorius": ("corner", (0.0, 0.0), (0.44, -0.10), 45.6, 0.256, "both"),
-    "levator_labii_superioris": ("upper", (0.49, -0.15), (0.064, 1.59), 25.7, 0.182, "upper"),
-    "depressor_labii_inferioris": ("lower", (0.28, 0.085), (0.055, -0.79), 31.7, 0.151, "lower"),
-    "zygomaticus_major": ("corner", (0.0, 0.0), (0.88, 1.30), 19.0, 0.401, "both"),
-    "depressor_anguli_oris": ("corner", (0.0, 0.0), (0.042, -0.635), 20.9, 0.177, "both"),
+# the insertion, zone angle (deg), strength (W), side, zone reach past the insertion R_f - R_s (W))
+_LINEAR_LAYOUT: dict[str, tuple[str, tuple[float, float], tuple[float, float], float, float, str,
+                                float]] = {
+    "risorius": ("corner", (0.0, 0.0), (0.488, -0.079), 38.7, 0.282, "both", 0.381),
+    "levator_labii_superioris": ("upper", (0.49, -0.15), (0.068, 1.655), 25.3, 0.216, "upper",
+                                 0.178),
+    "depressor_labii_inferioris": ("lower", (0.28, 0.085), (0.058, -0.785), 30.0, 0.168, "lower",
+                                   0.278),
+    "zygomaticus_major": ("corner", (0.0, 0.0), (0.818, 1.447), 18.9, 0.331, "both", 0.401),
+    "depressor_anguli_oris": ("corner", (0.0, 0.0), (-0.004, -0.678), 23.5, 0.168, "both", 0.773),
 }
 # The orbicularis oris (docs/face-model.md): ellipse semi-axes, in-plane pull, core radius,
 # forward push of the lips and the funnel's lip roll in W; push_inner/outer in ellipse radii.
@@ -115,7 +119,6 @@ _JAW = {"back_start": 0.10, "back_end": 1.82, "reach_start": 0.945, "reach_end":
 # beyond its zone; fitted once to ICT's artist shapes with the muscles above.
 _SKIN_COUPLING = 0.15
 _MAX_COUPLING = 2.0  # a rig file's coupling length, at most, W
-_ZONE_BEYOND = 0.3  # R_f - R_s, W
 _ATTACH_DEPTH = 0.1  # attachments lie this far under the skin, W
 _DEPTH_START, _DEPTH_END = 0.12, 0.35  # depth limit of every zone, W
 _MAX_STRENGTH_OF_RS = 0.5  # strength <= 0.5 R_s: no vertex is pulled past its attachment
@@ -237,7 +240,7 @@ def _fit_linear_muscles(face: _FaceCoordinates, lm: Landmarks) -> tuple[LinearMu
     for name in MUSCLE_NAMES[1:]:
         stem, side_name = name.rsplit("_", 1)
         s = 1.0 if side_name == "left" else -1.0
-        anchor, ins_off, att_off, angle, strength, lip_side = _LINEAR_LAYOUT[stem]
+        anchor, ins_off, att_off, angle, strength, lip_side, beyond = _LINEAR_LAYOUT[stem]
         if anchor == "corner":
             insertion = lm.points[f"mouth_corner_{side_name}"].copy()
             base = face.local(insertion)
@@ -254,7 +257,7 @@ def _fit_linear_muscles(face: _FaceCoordinates, lm: Landmarks) -> tuple[LinearMu
         r_s = float(np.linalg.norm(insertion - attachment))
         muscles.append(LinearMuscle(
             name=name, attachment=attachment, insertion=insertion, zone_angle=angle,
-            start_radius=r_s, end_radius=r_s + _ZONE_BEYOND * width,
+            start_radius=r_s, end_radius=r_s + beyond * width,
             strength=min(strength * width, _MAX_STRENGTH_OF_RS * r_s), side=lip_side,
             outward=face.forward, depth_start=_DEPTH_START * width, depth_end=_DEPTH_END * width,
         ))

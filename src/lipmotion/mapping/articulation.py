@@ -9,13 +9,13 @@ muscle table and the jaw facts in FACE.md)::
     f      = clip((labiodental - 0.20) / 0.30, 0, 1)  (f/v sharpened)
     o      = open * (1 - k) * (1 - 0.6 f)         (a closure wins over opening; f/v nearly shut)
     theta  = jaw_max_deg * o                      (jaw: 11 degrees at full opening)
-    depressor_labii_inferioris = 0.45 * o * (1 - f)   (lower lip drops, not on f/v)
-    levator_labii_superioris   = 0.25 * o + 0.35 f    (upper lip rises; on f/v off the lower
+    depressor_labii_inferioris = 0.463 * o * (1 - f)  (lower lip drops, not on f/v)
+    levator_labii_superioris   = 0.234 * o + 0.328 f  (upper lip rises; on f/v off the lower
                                                        lip, baring the upper teeth on it)
     depressor_anguli_oris      = 0.10 * o * (1 - spread)
     orbicularis_oris           = 0.75 * round                    (rounding)
-    risorius                   = 0.36 * spread * (1 - round)     (mouth widens)
-    zygomaticus_major          = 0.137 * spread                  (corners rise a little)
+    risorius                   = 0.297 * spread * (1 - round)    (mouth widens)
+    zygomaticus_major          = 0.172 * spread                  (corners rise a little)
 
 A speaker profile scales ``open``, ``round`` and ``spread`` (gains) and sets
 ``jaw_max_deg``. All-zero targets give V = 0 exactly.
@@ -37,16 +37,17 @@ JAW_MAX_DEG: float = 11.0
 
 #: Coefficients of the recipe above.
 COEFFICIENTS: dict[str, float] = {
-    "depressor_labii_inferioris": 0.45,
-    "levator_labii_superioris": 0.25,
+    # the lip openers and the spreading muscles part and widen the built-in head's mouth as
+    # much as before the muscles' refits (with the skin sheet, then with each zone's reach;
+    # docs/face-model.md)
+    "depressor_labii_inferioris": 0.463,
+    "levator_labii_superioris": 0.234,
     "depressor_anguli_oris": 0.10,
     # the sphincter narrows the built-in head's mouth as much per unit of rounding as before
     # its refit with the lip roll and the upper lip's smaller push (docs/face-model.md)
     "orbicularis_round": 0.75,
-    # the spreading muscles widen the built-in head's mouth as much as before their refit
-    # with the skin sheet (docs/face-model.md)
-    "risorius": 0.36,
-    "zygomaticus_major": 0.137,
+    "risorius": 0.297,
+    "zygomaticus_major": 0.172,
 }
 
 #: The closure output is sharpened: below CLOSURE_LOW no closure, above CLOSURE_HIGH full. The
@@ -59,7 +60,7 @@ LABIODENTAL_LOW: float = 0.20
 LABIODENTAL_HIGH: float = 0.50
 #: How far f/v shut the opening, and how far they raise the upper lip (levator contraction).
 LABIODENTAL_SHUT: float = 0.6
-LABIODENTAL_LEVATOR: float = 0.35
+LABIODENTAL_LEVATOR: float = 0.328
 
 _IDX = {name: i for i, name in enumerate(CONTROL_NAMES)}
 

@@ -39,6 +39,7 @@ from ..errors import LipmotionError, LipmotionWarning
 from ..mapping.articulation import control_targets
 from ..mapping.dynamics import DynamicsParams, MuscleDynamics
 from ..mapping.mapper import anticipation_frames, frame_outputs
+from ..mapping.model import model_or_default
 from .align import (
     PIECES_ABOVE_S,
     PS_RATE,
@@ -292,13 +293,14 @@ def _pocketsphinx() -> PocketsphinxAligner:
 
 
 def _align_english(aligner: PocketsphinxAligner, samples16: np.ndarray, features,
-                   speaking: np.ndarray, text: str) -> Alignment | None:
+                   speaking: np.ndarray, text: str, outputs: np.ndarray | None = None
+                   ) -> Alignment | None:
     """pocketsphinx on the whole recording, or past :data:`~.align.PIECES_ABOVE_S` in pieces
     cut in its pauses, each with the words that espeak-ng's speech, matched to the recording
     by DTW, puts there (:func:`~.align.word_anchors`, :func:`~.align.plan_pieces`)."""
     words = words_of(text)
     if samples16.size / PS_RATE > PIECES_ABOVE_S:
-        anchors = word_anchors(features, speaking, text, "en-us")
+        anchors = word_anchors(features, speaking, text, "en-us", outputs=outputs)
         pieces = plan_pieces(speaking, anchors) if anchors is not None else []
         if len(pieces) > 1:
             got = align_in_pieces(aligner, samples16, words, pieces)
@@ -307,12 +309,15 @@ def _align_english(aligner: PocketsphinxAligner, samples16: np.ndarray, features
     return aligner.align(samples16, words)
 
 
-def align_transcript(source, features, speaking: np.ndarray, text: str, language: str) -> Alignment:
+def align_transcript(source, features, speaking: np.ndarray, text: str, language: str,
+                     outputs: np.ndarray | None = None) -> Alignment:
     """Align ``text`` to the recording (pocketsphinx for US English, else DTW).
 
     ``source`` is the recording (a path or an Audio, for pocketsphinx's 16-kHz samples);
-    ``features`` its analysis; ``speaking`` the frames with sound. A LipmotionError when
-    neither aligner can place the words (no speech in the recording).
+    ``features`` its analysis; ``speaking`` the frames with sound; ``outputs`` the shipped
+    offline frame model's outputs on it (:func:`~lipmotion.mapping.mapper.frame_outputs`), if
+    already computed. A LipmotionError when neither aligner can place the words (no speech in
+    the recording).
     """
 
     got = None
@@ -330,9 +335,9 @@ def align_transcript(source, features, speaking: np.ndarray, text: str, language
             # dither: pocketsphinx's front end fails on digital silence
             x = np.asarray(x, np.float32) + np.random.default_rng(0).standard_normal(
                 len(x)).astype(np.float32) * 3e-5
-            got = _align_english(aligner, x, features, speaking, text)
+            got = _align_english(aligner, x, features, speaking, text, outputs)
     if got is None:
-        got = dtw_align(features, speaking, text, language)
+        got = dtw_align(features, speaking, text, language, outputs=outputs)
     if got is None:
         raise LipmotionError("the transcript could not be aligned: the recording has no speech")
     return got
@@ -372,15 +377,17 @@ def transcript_track(source, features, audio_track: ControlTrack, transcript, la
     language = check_language(language)
     loud = loudness(features, model, profile)
     speaking = loud > 0
-    got = align_transcript(source, features, speaking, text, language)
+    # the shipped offline frame model on the recording, once: the DTW's features and anchors,
+    # and the opening's audio share
+    heard = frame_outputs(features, model_or_default(None, "offline"))
+    got = align_transcript(source, features, speaking, text, language, heard)
     times = np.asarray(audio_track.times)
     fr = float(model.frame_rate)
     a = articulate(got.phones, times, got.labels)
     art = a.art.copy()
     share = AUDIO_OPEN_SHARE.get(got.method, 0.0)
     if share > 0:
-        heard = frame_outputs(features, model)[: times.size, 0]
-        art[:, 0] = (1.0 - share) * art[:, 0] + share * heard
+        art[:, 0] = (1.0 - share) * art[:, 0] + share * heard[: times.size, 0]
     rest = ~close_gaps(speaking, int(round(REST_GAP_S * fr)))
     art[:, 0] *= (1.0 - LOUDNESS_DEPTH) + LOUDNESS_DEPTH * loud[: times.size]
     art[rest[: times.size] | a.pause] = 0.0

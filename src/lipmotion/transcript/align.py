@@ -390,16 +390,19 @@ def _zscore(a: np.ndarray) -> np.ndarray:
     return (a - a.mean(axis=0)) / np.maximum(a.std(axis=0), 1e-6)
 
 
-def _dtw_inputs(features, speech: np.ndarray, model=None) -> np.ndarray:
+def _dtw_inputs(features, speech: np.ndarray, model=None,
+                outputs: np.ndarray | None = None) -> np.ndarray:
     """Per speech frame, the DTW's features: the frame model's four articulatory outputs (open,
     round, spread, closure: speaker-independent by training) z-scored and weighted
     :data:`DTW_ART_WEIGHT`, beside the z-scored LPC cepstrum (12) weighted
-    :data:`DTW_CEPSTRUM_WEIGHT`; z-scores over the speech frames."""
+    :data:`DTW_CEPSTRUM_WEIGHT`; z-scores over the speech frames. ``outputs``: the model's
+    outputs for every frame (:func:`~lipmotion.mapping.mapper.frame_outputs`), if computed."""
 
     if not speech.any():
         return np.zeros((0, 16))
-    model = model_or_default(model, "offline")
-    art = frame_outputs(features, model)[:, :4][speech]
+    if outputs is None:
+        outputs = frame_outputs(features, model_or_default(model, "offline"))
+    art = outputs[:, :4][speech]
     c = np.asarray(features.lpcc[:, :12], np.float64)[speech]
     return np.hstack([DTW_ART_WEIGHT * _zscore(art), DTW_CEPSTRUM_WEIGHT * _zscore(c)])
 
@@ -439,7 +442,7 @@ def _synth(text: str, language: str, rate_wpm: int):
 
 
 def _match(features, speech: np.ndarray, text: str, language: str, model=None,
-           coarse: bool = False):
+           coarse: bool = False, outputs: np.ndarray | None = None):
     """DTW of the recording's ``speech`` frames to those of espeak-ng saying ``text``.
 
     espeak-ng speaks at 175 words/min, then again at the rate that makes its speech as long
@@ -447,11 +450,12 @@ def _match(features, speech: np.ndarray, text: str, language: str, model=None,
     :data:`DTW_COARSE` (a path good to about 40 ms, for anchors). Returns, per speech frame,
     the matched synthetic speech frame, its cost and the band's least cost; the synthesis's
     phones, the phone of each of its frames, its speech frames and the frame where each word
-    starts (:func:`_synth`); None without speech on either side.
+    starts (:func:`_synth`); None without speech on either side. ``outputs``: the recording's
+    frame model outputs, if computed (:func:`_dtw_inputs`).
     """
     if speech.sum() < 3:
         return None
-    x = _dtw_inputs(features, speech, model)
+    x = _dtw_inputs(features, speech, model, outputs)
     rate = 175
     for attempt in range(2):
         (samples, sample_rate), phones, frame_phone, word_frame = _synth(text, language, rate)
@@ -474,7 +478,7 @@ def _match(features, speech: np.ndarray, text: str, language: str, model=None,
 
 
 def dtw_align(features, speaking: np.ndarray, text: str, language: str,
-              model=None) -> Alignment | None:
+              model=None, outputs: np.ndarray | None = None) -> Alignment | None:
     """Align ``text`` spoken in ``language`` to a recording's features by DTW (module notes).
 
     Parameters
@@ -489,6 +493,9 @@ def dtw_align(features, speaking: np.ndarray, text: str, language: str,
         An espeak-ng voice name (``de``, ``es``, ``fr-fr`` ...).
     model : FrameModel, optional
         The frame model whose outputs are matched (default: the shipped offline one).
+    outputs : ndarray (T, 5), optional
+        That model's outputs on the recording (:func:`~lipmotion.mapping.mapper.frame_outputs`),
+        if already computed.
 
     Returns
     -------
@@ -496,7 +503,7 @@ def dtw_align(features, speaking: np.ndarray, text: str, language: str,
         None when the recording has no speech or espeak-ng says nothing for the text.
     """
     speech = close_gaps(np.asarray(speaking, bool), int(round(DTW_GAP_S * FRAME_RATE)))
-    got = _match(features, speech, text, language, model)
+    got = _match(features, speech, text, language, model, outputs=outputs)
     if got is None:
         return None
     j, cost, free, phones, frame_phone, syn, _ = got
@@ -539,13 +546,14 @@ SHORT_CUT_PAUSE_S = 0.1
 
 
 def word_anchors(features, speaking: np.ndarray, text: str, language: str = "en-us",
-                 model=None) -> np.ndarray | None:
+                 model=None, outputs: np.ndarray | None = None) -> np.ndarray | None:
     """The recording frame where each word of ``text`` (:func:`words_of`) starts, from a coarse
     DTW of espeak-ng's speech to the recording's (:func:`_match`; good to a few words, which
     is what :func:`align_in_pieces` needs): non-decreasing, always on a frame with sound. A
-    word espeak-ng gives no start takes the one before it. None without speech."""
+    word espeak-ng gives no start takes the one before it. None without speech. ``outputs``:
+    as for :func:`dtw_align`."""
     speech = np.asarray(speaking, bool)
-    got = _match(features, speech, text, language, model, coarse=True)
+    got = _match(features, speech, text, language, model, coarse=True, outputs=outputs)
     if got is None:
         return None
     j, _, _, _, _, syn, word_frame = got

@@ -333,11 +333,11 @@ def load(path: str | os.PathLike, rate: int = ANALYSIS_RATE) -> Audio:
         data = f.read(dtype="float64", always_2d=True)
         source_rate = f.samplerate
     _check_finite(data, path)
-    mono = data.mean(axis=1)
+    mono = data[:, 0] if data.shape[1] == 1 else data.mean(axis=1)  # a column: no copy
     dc = dc_offset(mono[: int(DC_WINDOW_S * source_rate)])
     if dc:
-        mono -= dc
-    samples = resample(mono, source_rate, rate)
+        mono = mono - dc
+    samples = mono if int(source_rate) == int(rate) else resample(mono, source_rate, rate)
     return Audio(samples.astype(np.float32), rate, source_rate, str(path))
 
 

@@ -65,15 +65,26 @@ class _Scorer:
         return {s: ff.fit_shape(rig, self.targets[s], self.face)[0] for s in shapes}
 
 
+def _layout_entry(old: tuple, p: np.ndarray, rounded: bool = False) -> tuple:
+    """``old``'s ``_LINEAR_LAYOUT`` entry with the numbers ``p`` (attachment x, y, zone angle,
+    strength, zone reach) put within their bounds; ``rounded``: to the digits pasted into
+    ``face/rig.py``."""
+    anchor, insertion, _, _, _, side, _ = old
+    x, y = float(p[0]), float(p[1])
+    angle, strength = float(np.clip(p[2], 5.0, 80.0)), abs(float(p[3]))
+    reach = float(np.clip(p[4], 0.05, 1.5))
+    if rounded:
+        x, y, angle, strength, reach = (round(x, 3), round(y, 3), round(angle, 1),
+                                        round(strength, 3), round(reach, 3))
+    return anchor, insertion, (x, y), angle, strength, side, reach
+
+
 def fit_muscles(scorer: _Scorer, rounds: int, evaluations: int) -> None:
     layout = rig_module._LINEAR_LAYOUT
 
     def score(stem: str, p: np.ndarray) -> float:
         old = layout[stem]
-        anchor, insertion, _, _, _, side, _ = old
-        layout[stem] = (anchor, insertion, (float(p[0]), float(p[1])),
-                        float(np.clip(p[2], 5.0, 80.0)), abs(float(p[3])), side,
-                        float(np.clip(p[4], 0.05, 1.5)))
+        layout[stem] = _layout_entry(old, p)
         try:
             return float(np.mean(list(scorer.shares().values())))
         finally:
@@ -82,14 +93,11 @@ def fit_muscles(scorer: _Scorer, rounds: int, evaluations: int) -> None:
     print(f"start: mean share {np.mean(list(scorer.shares().values())):.4f}", flush=True)
     for _ in range(rounds):
         for stem in list(layout):
-            anchor, insertion, attachment, angle, strength, side, beyond = layout[stem]
+            _, _, attachment, angle, strength, _, beyond = layout[stem]
             x0 = np.array([attachment[0], attachment[1], angle, strength, beyond])
             best = minimize(lambda p, stem=stem: score(stem, p), x0, method="Nelder-Mead",
                             options={"maxfev": evaluations, "xatol": 0.01, "fatol": 1e-4})
-            p = best.x
-            layout[stem] = (anchor, insertion, (round(float(p[0]), 3), round(float(p[1]), 3)),
-                            round(float(np.clip(p[2], 5.0, 80.0)), 1), round(abs(float(p[3])), 3),
-                            side, round(float(np.clip(p[4], 0.05, 1.5)), 3))
+            layout[stem] = _layout_entry(layout[stem], best.x, rounded=True)
             print(f"{stem}: mean share {best.fun:.4f}", flush=True)
     for stem, value in layout.items():
         print(f"    {stem!r}: {value!r},")

@@ -13,10 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field, create_model, model_validator
 
 from ..controls import CONTROL_NAMES
 from ..features import N_FORMANTS
-from .model import TARGET_NAMES, LevelParams
-
-#: Most context frames (past, ahead) and anticipation a model file may ask for (1 s at 100/s).
-MAX_CONTEXT_FRAMES = 100
+from .model import MAX_CONTEXT_FRAMES, TARGET_NAMES, LevelParams
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]

@@ -16,7 +16,7 @@ from lipmotion.features import StreamingAnalyzer, analyze, formants
 from lipmotion.mapping import Mapper, default_model, first_speech_frame, map_features
 from lipmotion.mapping.articulation import COEFFICIENTS, control_targets
 from lipmotion.mapping.dynamics import MuscleDynamics
-from lipmotion.mapping.mapper import SpeechGate
+from lipmotion.mapping.mapper import SpeechGate, closure_valleys
 from lipmotion.mapping.model import EnvelopeDip, FrameModel, LevelParams, LevelTracker
 from lipmotion.pipeline import speech_to_track
 
@@ -346,7 +346,8 @@ def test_offline_leads_each_control_by_its_own_frames(sentence):
     lead = {"orbicularis_oris": 3, "risorius": 2}
     dyn = {**m.dynamics, "anticipation_frames": 1, "anticipation_frames_by_muscle": lead}
     model = dataclasses.replace(m, dynamics=dyn)
-    off = map_features(f, mode="offline", model=model).controls()
+    # the closure valleys (offline only) aside: the same chain but for the leads
+    off = map_features(f, mode="offline", model=model, valley=None).controls()
     cau = map_features(f, mode="causal", model=model).controls()
     n = off.shape[0]
     for j, name in enumerate(CONTROLS):
@@ -355,7 +356,7 @@ def test_offline_leads_each_control_by_its_own_frames(sentence):
     assert Mapper(mode="offline", model=model).lookahead_frames == m.ahead + 3
     assert Mapper(mode="causal", model=model).lookahead_frames == m.ahead
     # chunked, the per-control leads give the same frames
-    mapper, parts = Mapper(mode="offline", model=model), []
+    mapper, parts = Mapper(mode="offline", model=model, valley=None), []
     for i in range(0, f.n_frames, 7):
         parts.append(mapper.push(f.slice(i, i + 7)))
     parts.append(mapper.flush())
@@ -566,6 +567,52 @@ def test_without_pre_emphasis_the_glottal_slope_takes_a_formant_at_high_pitch():
     f = analyze(_vowel(200, (300, 2300, 3000)))  # [i] of a high voice
     plain = 1000 * 2 ** np.median(formants(f.lpc, f.rate)[10:-10], axis=0)
     assert plain[1] < 1000  # F2 reads far below 2300 Hz: a pole pair went to the slope
+
+
+def test_closure_valleys_are_frames_below_both_sides():
+    level = np.array([-60, -20, -20, -38, -40, -22, -20, -60, -60.0])
+    # frame 3 and 4: 18 and 20 dB below the loudest frame of the 2 before and of the 2 after
+    pad = np.full(2, -np.inf)
+    got = closure_valleys(np.concatenate([pad, level, pad]), 2, 2, 15.0)
+    np.testing.assert_array_equal(got, [False, False, False, True, True, False, False, False,
+                                        False])
+    # a fall with nothing louder after it (the end of a phrase) is no valley
+    fall = np.array([-20, -20, -40, -40, -40.0])
+    assert not closure_valleys(np.concatenate([pad, fall, pad]), 2, 2, 15.0).any()
+    assert closure_valleys(np.zeros(3), 2, 2, 15.0).size == 0
+
+
+def _with_gains(audio: Audio, spans: list[tuple[float, float, float]], pad_s: float = 0.3) -> Audio:
+    """``audio`` with each (start_s, end_s, gain_db) span scaled, ``pad_s`` of silence around."""
+    x = audio.samples.astype(np.float64)
+    t = np.arange(x.size) / audio.rate
+    for start, end, gain_db in spans:
+        x[(t >= start) & (t < end)] *= 10 ** (gain_db / 20)
+    pad = np.zeros(int(pad_s * audio.rate))
+    return Audio(np.concatenate([pad, x, pad]).astype(np.float32), audio.rate)
+
+
+def test_an_energy_valley_closes_the_lips_offline():
+    """A natural p or m between vowels: 70 ms 20 dB below them, not silent. Offline the lips
+    close there (ClosureValley); without the rule, and live, the jaw stays half open."""
+    vowel = _vowel(130, (750, 1250, 2500), seconds=1.2)
+    f = analyze(_with_gains(vowel, [(0.5, 0.57, -20.0)]))
+    dip = (f.times >= 0.8) & (f.times < 0.87)
+    steady = (f.times >= 0.5) & (f.times < 0.7)
+    track = map_features(f)
+    assert track.jaw_angle[steady].mean() > 5.0
+    assert track.jaw_angle[dip].min() < 0.1 * track.jaw_angle[steady].mean()
+    without = map_features(f, valley=None)
+    assert without.jaw_angle[dip].min() > 0.5 * track.jaw_angle[steady].mean()
+    np.testing.assert_array_equal(without.jaw_angle[steady], track.jaw_angle[steady])
+    live = map_features(f, mode="causal")
+    np.testing.assert_array_equal(live.jaw_angle, map_features(f, mode="causal",
+                                                               valley=None).jaw_angle)
+    # a shallower dip (10 dB) or a fall into quieter speech is no closure
+    for spans in ([(0.5, 0.57, -10.0)], [(0.6, 1.2, -20.0)]):
+        g = analyze(_with_gains(vowel, spans))
+        np.testing.assert_array_equal(map_features(g).jaw_angle,
+                                      map_features(g, valley=None).jaw_angle)
 
 
 def test_frame_model_format_keeps_the_formant_pre_emphasis():

@@ -12,8 +12,9 @@
 No speech recognition and no phonemes: loudness (adaptive noise floor and
 gain) decides how far the mouth opens, the LPC cepstrum shapes the lips (open
 vs close, rounded vs spread, lips closed on p/b/m) through a small network
-trained on aligned synthetic speech in six languages (``tools/train_mapping.py``),
-and per-muscle attack/release dynamics keep the motion smooth.
+trained on aligned synthetic and natural speech (``tools/train_mapping.py``; offline, an energy
+valley closes the lips too: :class:`ClosureValley`), and per-muscle attack/release dynamics
+keep the motion smooth.
 
 From a recording to a track, with or without a transcript: :func:`lipmotion.pipeline.speech_to_track`
 and :func:`lipmotion.pipeline.lipsync`.
@@ -21,12 +22,25 @@ and :func:`lipmotion.pipeline.lipsync`.
 
 from __future__ import annotations
 
-from .mapper import MODES, Mapper, first_speech_frame, map_features
+from .mapper import (
+    DEFAULT_GATE,
+    DEFAULT_VALLEY,
+    MODES,
+    ClosureValley,
+    Mapper,
+    SpeechGate,
+    first_speech_frame,
+    map_features,
+)
 from .model import TARGET_NAMES, FrameModel, as_model, default_model, load_model, model_or_default
 from .profile import Profile, as_profile, load_profile
 
 __all__ = [
+    "DEFAULT_GATE",
+    "DEFAULT_VALLEY",
     "MODES",
+    "ClosureValley",
+    "SpeechGate",
     "TARGET_NAMES",
     "FrameModel",
     "Mapper",

@@ -34,9 +34,12 @@ on how the features are chunked):
    this needs, so it adds no latency; after a pause, until the first voiced frame: a breath;
    and, in :func:`map_features`'s offline mode, before the recording's first speech,
    :func:`first_speech_frame`: a breath before the first word);
-4. :func:`~lipmotion.mapping.articulation.control_targets`: -> 11 contraction
+4. offline, :class:`ClosureValley`: a frame far below the loudest frames on both sides of
+   it (a stop's or nasal's closure in a natural recording, quieter than its vowels but not
+   silent) closes the lips;
+5. :func:`~lipmotion.mapping.articulation.control_targets`: -> 11 contraction
    and jaw targets;
-5. :class:`~lipmotion.mapping.dynamics.MuscleDynamics`: per-muscle attack and
+6. :class:`~lipmotion.mapping.dynamics.MuscleDynamics`: per-muscle attack and
    release.
 
 :class:`Mapper` is the streaming object (``push(features)`` -> the frames now
@@ -53,7 +56,7 @@ import numpy as np
 from ..controls import CONTROL_NAMES, N_MUSCLES, ControlTrack
 from ..errors import LipmotionError
 from ..features import Features, formants, prediction_gain_db, speech_band_db
-from .articulation import control_targets
+from .articulation import CLOSURE_HIGH, control_targets
 from .dynamics import DynamicsParams, MuscleDynamics, per_control
 from .model import (
     TARGET_NAMES,
@@ -115,6 +118,58 @@ class SpeechGate:
 #: The gate every mapping uses unless given another.
 DEFAULT_GATE = SpeechGate()
 
+
+@dataclass(frozen=True)
+class ClosureValley:
+    """Lip closures the network's closure output misses: energy valleys (figures:
+    docs/experiments.md, "Closure thresholds").
+
+    In a natural recording a p, b or m between vowels is rarely silent (the room's reverberation,
+    the voicing of b and m): 36 % of the p's of speechocean762's dev speakers reach loudness 0,
+    and of the others the mouth closed on half. Their speech-band level still falls about 20 dB
+    below the vowels on both sides. A heard frame at least ``depth_db`` below the loudest frame
+    of the ``before_frames`` before it and of the model's look-ahead after it gets the full
+    closure (``CLOSURE_HIGH``). Vowels are peaks, not valleys, so they stay open; a fall into a
+    pause or into quieter speech has no louder frame after it. In ``modes`` only: causal, with
+    2 frames of look-ahead, the rule cannot see the louder frame after, and it closed vowels.
+
+    Attributes
+    ----------
+    depth_db : float
+        How far below both sides (dB of :func:`~lipmotion.features.speech_band_db`).
+    before_frames : int
+        Frames before the current one searched for the louder side (10: 100 ms).
+    modes : tuple of str
+        Mapping modes the rule applies in.
+    """
+
+    depth_db: float = 15.0
+    before_frames: int = 10
+    modes: tuple[str, ...] = ("offline",)
+
+
+#: The closure valleys every mapping uses unless given others (None: no such rule).
+DEFAULT_VALLEY = ClosureValley()
+
+
+def closure_valleys(level_db: np.ndarray, n_before: int, n_after: int, depth_db: float
+                    ) -> np.ndarray:
+    """Which frames lie ``depth_db`` or more below the loudest of the ``n_before`` frames before
+    them and of the ``n_after`` after them (:class:`ClosureValley`).
+
+    ``level_db`` (n_before + T + n_after,): the T frames asked about with their context (-inf
+    where there is none: the start or the end of a stream). Returns (T,) bool.
+    """
+    level = np.asarray(level_db, dtype=np.float64)
+    t = level.size - n_before - n_after
+    if t <= 0:
+        return np.zeros(max(t, 0), bool)
+    windows = np.lib.stride_tricks.sliding_window_view
+    before = windows(level[: n_before + t - 1], n_before).max(axis=1) if n_before else \
+        np.full(t, -np.inf)
+    after = windows(level[n_before + 1:], n_after).max(axis=1) if n_after else np.full(t, -np.inf)
+    return np.minimum(before, after) - level[n_before: n_before + t] >= depth_db
+
 #: Frames :func:`map_features` pushes through the Mapper at a time (41 s at 100 frames/s): memory
 #: stays bounded for hour-long recordings.
 MAP_BLOCK_FRAMES = 4096
@@ -143,6 +198,8 @@ class Mapper:
         default, as live: every frame may.
     gate : SpeechGate
         The click and breath rules (default :data:`DEFAULT_GATE`).
+    valley : ClosureValley or None
+        The closures read from energy valleys (default :data:`DEFAULT_VALLEY`; None: none).
 
     Notes
     -----
@@ -156,7 +213,8 @@ class Mapper:
 
     def __init__(self, profile: Profile | None = None, mode: str = "offline",
                  model: FrameModel | None = None, speech_start_frame: int = 0,
-                 gate: SpeechGate = DEFAULT_GATE):
+                 gate: SpeechGate = DEFAULT_GATE,
+                 valley: ClosureValley | None = DEFAULT_VALLEY):
         if mode not in MODES:
             raise LipmotionError(f"unknown mapping mode {mode!r}; use offline or causal")
         if int(speech_start_frame) != speech_start_frame or speech_start_frame < 0:
@@ -186,6 +244,11 @@ class Mapper:
         self.anticipation = int(self.lead.max())
         self._rows = np.zeros((0, m.n_inputs_per_frame))
         self._loud = np.zeros(0)
+        # the closure valleys' state: the speech-band level of the frames not yet ready, and of
+        # the valley.before_frames ready ones before them (-inf before the stream)
+        self.valley = valley if valley is not None and mode in valley.modes else None
+        self._band = np.zeros(0)
+        self._band_past = np.full(self.valley.before_frames if self.valley else 0, -np.inf)
         self._min_run = max(1, min(gate.min_speech_frames, self.model.ahead + 1))
         # the click rule's state (gate.min_speech_frames): loud frames so far in the current run,
         # silent frames before the current frame and before the current run (a recording
@@ -287,13 +350,31 @@ class Mapper:
         """Frame model over ready rows (already padded) -> control targets."""
         m = self.model
         x = stack_context(rows, m.past, m.ahead)
+        valleys = self._valleys(x.shape[0])
         if x.shape[0] == 0:
             return np.zeros((0, N_MUSCLES + 1))
         art = m.forward(x)
         index = self._n_static + np.arange(art.shape[0])
         self._n_static += art.shape[0]
+        shut = valleys & (loud > 0)
+        art[shut, 3] = np.maximum(art[shut, 3], CLOSURE_HIGH)
         art[~self._speaking(loud, after, voiced) | (index < self.speech_start_frame)] = 0.0
         return control_targets(art, self.profile.jaw_max_deg, self.profile.gains)
+
+    def _valleys(self, n_ready: int) -> np.ndarray:
+        """(n_ready,) bool: the :class:`ClosureValley` frames among the next ``n_ready`` (the
+        look-ahead after them in ``self._band``; at the end of the stream, none)."""
+        if self.valley is None or n_ready <= 0:
+            return np.zeros(max(n_ready, 0), bool)
+        ahead = self.model.ahead
+        after = self._band[n_ready: n_ready + ahead]
+        level = np.concatenate([self._band_past, self._band[:n_ready], after,
+                                np.full(ahead - after.size, -np.inf)])
+        out = closure_valleys(level, self._band_past.size, ahead, self.valley.depth_db)
+        if self._band_past.size:
+            self._band_past = level[n_ready: n_ready + self._band_past.size]
+        self._band = self._band[n_ready:]
+        return out
 
     def push(self, features: Features) -> ControlTrack:
         """Feed consecutive feature frames; return the control frames now final."""
@@ -304,8 +385,10 @@ class Mapper:
         if features.n_frames == 0:
             return _empty_track(self._duration)
         m = self.model
-        loud, rel = self._level.process(
-            speech_band_db(features.energy_db, features.lpc, features.rate))
+        band = speech_band_db(features.energy_db, features.lpc, features.rate)
+        loud, rel = self._level.process(band)
+        if self.valley is not None:
+            self._band = np.concatenate([self._band, band])
         rows = self._rows_of(features, loud, rel)
         if not self._started:  # past context before the first frame: the first frame
             rows = np.vstack([np.repeat(rows[:1], m.past, axis=0), rows])
@@ -396,8 +479,8 @@ def anticipation_frames(dynamics: dict) -> np.ndarray:
 
 def map_features(features: Features, profile: Profile | None = None,
                  mode: str = "offline", model: FrameModel | None = None,
-                 gate: SpeechGate = DEFAULT_GATE, block_frames: int = MAP_BLOCK_FRAMES
-                 ) -> ControlTrack:
+                 gate: SpeechGate = DEFAULT_GATE, block_frames: int = MAP_BLOCK_FRAMES,
+                 valley: ClosureValley | None = DEFAULT_VALLEY) -> ControlTrack:
     """V = f(c, l) over a whole recording: features -> control track.
 
     Parameters
@@ -421,6 +504,8 @@ def map_features(features: Features, profile: Profile | None = None,
     block_frames : int
         Frames pushed through the :class:`Mapper` at a time (bounds memory; the same track
         whatever its value).
+    valley : ClosureValley or None
+        The closures read from energy valleys (default :data:`DEFAULT_VALLEY`; None: none).
 
     Returns
     -------
@@ -429,7 +514,7 @@ def map_features(features: Features, profile: Profile | None = None,
         degrees; exactly 0 in silence.
     """
     start = first_speech_frame(features, gate) if mode == "offline" else 0
-    mapper = Mapper(profile, mode, model, speech_start_frame=start, gate=gate)
+    mapper = Mapper(profile, mode, model, speech_start_frame=start, gate=gate, valley=valley)
     # in blocks: the same frames as one push (the Mapper is chunking-invariant), with the
     # network's stacked inputs and the formant analysis held for one block at a time
     parts = [mapper.push(features.slice(i, i + block_frames))

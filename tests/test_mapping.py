@@ -16,7 +16,7 @@ from lipmotion.features import StreamingAnalyzer, analyze, formants
 from lipmotion.mapping import Mapper, default_model, first_speech_frame, map_features
 from lipmotion.mapping.articulation import COEFFICIENTS, control_targets
 from lipmotion.mapping.dynamics import MuscleDynamics
-from lipmotion.mapping.mapper import SpeechGate, closure_valleys
+from lipmotion.mapping.mapper import DEFAULT_VALLEY, ClosureValley, SpeechGate, closure_valleys
 from lipmotion.mapping.model import EnvelopeDip, FrameModel, LevelParams, LevelTracker
 from lipmotion.pipeline import speech_to_track
 
@@ -346,9 +346,10 @@ def test_offline_leads_each_control_by_its_own_frames(sentence):
     lead = {"orbicularis_oris": 3, "risorius": 2}
     dyn = {**m.dynamics, "anticipation_frames": 1, "anticipation_frames_by_muscle": lead}
     model = dataclasses.replace(m, dynamics=dyn)
-    # the closure valleys (offline only) aside: the same chain but for the leads
+    # the closure valleys (their look-ahead is each mode's own) aside: the same chain but for
+    # the leads
     off = map_features(f, mode="offline", model=model, valley=None).controls()
-    cau = map_features(f, mode="causal", model=model).controls()
+    cau = map_features(f, mode="causal", model=model, valley=None).controls()
     n = off.shape[0]
     for j, name in enumerate(CONTROLS):
         a = 3 if name == "orbicularis_oris" else 2 if name.startswith("risorius") else 1
@@ -592,27 +593,32 @@ def _with_gains(audio: Audio, spans: list[tuple[float, float, float]], pad_s: fl
     return Audio(np.concatenate([pad, x, pad]).astype(np.float32), audio.rate)
 
 
-def test_an_energy_valley_closes_the_lips_offline():
-    """A natural p or m between vowels: 70 ms 20 dB below them, not silent. Offline the lips
-    close there (ClosureValley); without the rule, and live, the jaw stays half open."""
+@pytest.mark.parametrize("mode", ["offline", "causal"])
+def test_an_energy_valley_closes_the_lips(mode):
+    """A natural p or m between vowels: 70 ms 20 dB below them, not silent. The lips close
+    there (ClosureValley; live in the 20 ms before the release its look-ahead sees); without
+    the rule the jaw stays half open."""
     vowel = _vowel(130, (750, 1250, 2500), seconds=1.2)
     f = analyze(_with_gains(vowel, [(0.5, 0.57, -20.0)]))
-    dip = (f.times >= 0.8) & (f.times < 0.87)
+    dip = (f.times >= 0.78) & (f.times < 0.89)  # +- 20 ms, as benchmarks/accuracy.py scores it
     steady = (f.times >= 0.5) & (f.times < 0.7)
-    track = map_features(f)
-    assert track.jaw_angle[steady].mean() > 5.0
-    assert track.jaw_angle[dip].min() < 0.1 * track.jaw_angle[steady].mean()
-    without = map_features(f, valley=None)
-    assert without.jaw_angle[dip].min() > 0.5 * track.jaw_angle[steady].mean()
+    track = map_features(f, mode=mode)
+    open_jaw = track.jaw_angle[steady].mean()
+    assert open_jaw > 5.0
+    assert track.jaw_angle[dip].min() < (0.1 if mode == "offline" else 0.3) * open_jaw
+    without = map_features(f, mode=mode, valley=None)
+    assert without.jaw_angle[dip].min() > max(0.45 * open_jaw, 2 * track.jaw_angle[dip].min())
     np.testing.assert_array_equal(without.jaw_angle[steady], track.jaw_angle[steady])
-    live = map_features(f, mode="causal")
-    np.testing.assert_array_equal(live.jaw_angle, map_features(f, mode="causal",
-                                                               valley=None).jaw_angle)
     # a shallower dip (10 dB) or a fall into quieter speech is no closure
     for spans in ([(0.5, 0.57, -10.0)], [(0.6, 1.2, -20.0)]):
         g = analyze(_with_gains(vowel, spans))
-        np.testing.assert_array_equal(map_features(g).jaw_angle,
-                                      map_features(g, valley=None).jaw_angle)
+        np.testing.assert_array_equal(map_features(g, mode=mode).jaw_angle,
+                                      map_features(g, mode=mode, valley=None).jaw_angle)
+    assert ClosureValley(modes=("offline",)) != DEFAULT_VALLEY
+    if mode == "causal":  # a valley rule for one mode leaves the other as it was
+        np.testing.assert_array_equal(
+            map_features(f, mode=mode, valley=ClosureValley(modes=("offline",))).jaw_angle,
+            without.jaw_angle)
 
 
 def test_frame_model_format_keeps_the_formant_pre_emphasis():

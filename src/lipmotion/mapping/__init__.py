@@ -12,7 +12,7 @@
 No speech recognition and no phonemes: loudness (adaptive noise floor and
 gain) decides how far the mouth opens, the LPC cepstrum shapes the lips (open
 vs close, rounded vs spread, lips closed on p/b/m) through a small network
-trained on aligned synthetic and natural speech (``tools/train_mapping.py``; offline, an energy
+trained on aligned synthetic and natural speech (``tools/train_mapping.py``; an energy
 valley closes the lips too: :class:`ClosureValley`), and per-muscle attack/release dynamics
 keep the motion smooth.
 

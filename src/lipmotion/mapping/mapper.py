@@ -34,7 +34,7 @@ on how the features are chunked):
    this needs, so it adds no latency; after a pause, until the first voiced frame: a breath;
    and, in :func:`map_features`'s offline mode, before the recording's first speech,
    :func:`first_speech_frame`: a breath before the first word);
-4. offline, :class:`ClosureValley`: a frame far below the loudest frames on both sides of
+4. :class:`ClosureValley`: a frame far below the loudest frames on both sides of
    it (a stop's or nasal's closure in a natural recording, quieter than its vowels but not
    silent) closes the lips;
 5. :func:`~lipmotion.mapping.articulation.control_targets`: -> 11 contraction
@@ -130,8 +130,10 @@ class ClosureValley:
     below the vowels on both sides. A heard frame at least ``depth_db`` below the loudest frame
     of the ``before_frames`` before it and of the model's look-ahead after it gets the full
     closure (``CLOSURE_HIGH``). Vowels are peaks, not valleys, so they stay open; a fall into a
-    pause or into quieter speech has no louder frame after it. In ``modes`` only: causal, with
-    2 frames of look-ahead, the rule cannot see the louder frame after, and it closed vowels.
+    pause or into quieter speech has no louder frame after it. The look-ahead is the model's
+    own (offline 6 frames, causal 2: live, only the end of a closure, the 20 ms before its
+    release, closes), so the rule adds no latency; with the frames before alone, live, a fall
+    into a quieter vowel read as a closure.
 
     Attributes
     ----------
@@ -145,7 +147,7 @@ class ClosureValley:
 
     depth_db: float = 15.0
     before_frames: int = 10
-    modes: tuple[str, ...] = ("offline",)
+    modes: tuple[str, ...] = ("offline", "causal")
 
 
 #: The closure valleys every mapping uses unless given others (None: no such rule).

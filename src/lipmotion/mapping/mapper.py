@@ -348,11 +348,11 @@ class Mapper:
         return out
 
     def _static(self, rows: np.ndarray, loud: np.ndarray, after: np.ndarray,
-                voiced: np.ndarray) -> np.ndarray:
-        """Frame model over ready rows (already padded) -> control targets."""
+                voiced: np.ndarray, valleys: np.ndarray) -> np.ndarray:
+        """Frame model over ready rows (already padded) -> control targets; ``valleys``: the
+        ready frames' :class:`ClosureValley` frames."""
         m = self.model
         x = stack_context(rows, m.past, m.ahead)
-        valleys = self._valleys(x.shape[0])
         if x.shape[0] == 0:
             return np.zeros((0, N_MUSCLES + 1))
         art = m.forward(x)
@@ -364,8 +364,9 @@ class Mapper:
         return control_targets(art, self.profile.jaw_max_deg, self.profile.gains)
 
     def _valleys(self, n_ready: int) -> np.ndarray:
-        """(n_ready,) bool: the :class:`ClosureValley` frames among the next ``n_ready`` (the
-        look-ahead after them in ``self._band``; at the end of the stream, none)."""
+        """(n_ready,) bool: the :class:`ClosureValley` frames among the next ``n_ready``, which
+        become ready now (the look-ahead after them in ``self._band``; at the end of the stream,
+        none); their levels move on to the frames before."""
         if self.valley is None or n_ready <= 0:
             return np.zeros(max(n_ready, 0), bool)
         ahead = self.model.ahead
@@ -411,7 +412,7 @@ class Mapper:
         n_ready = self._rows.shape[0] - m.past - m.ahead
         if n_ready > 0:
             targets = self._static(self._rows, self._loud[:n_ready], self._loud[n_ready:],
-                                   self._voiced)
+                                   self._voiced, self._valleys(n_ready))
             self._rows = self._rows[n_ready:]
             self._loud = self._loud[n_ready:]
             self._voiced = self._voiced[n_ready:]
@@ -446,7 +447,7 @@ class Mapper:
         n_ready = self._rows.shape[0] - m.past - m.ahead
         if n_ready > 0:
             targets = self._static(self._rows, self._loud[:n_ready], self._loud[n_ready:],
-                                   self._voiced)
+                                   self._voiced, self._valleys(n_ready))
             self._pending = np.vstack([self._pending, self._dyn.process(targets)])
             last_target = targets[-1:]
         else:

@@ -583,6 +583,18 @@ def test_closure_valleys_are_frames_below_both_sides():
     assert closure_valleys(np.zeros(3), 2, 2, 15.0).size == 0
 
 
+@pytest.mark.parametrize("bad, needle", [
+    (dict(depth_db=0.0), "depth_db"), (dict(depth_db=float("nan")), "depth_db"),
+    (dict(depth_db="15"), "depth_db"), (dict(before_frames=0), "before_frames"),
+    (dict(before_frames=2.5), "before_frames"), (dict(modes=("live",)), "modes"),
+    (dict(modes="offline"), "modes")])
+def test_a_closure_valley_says_which_setting_is_wrong(bad, needle):
+    with pytest.raises(LipmotionError, match=needle):
+        ClosureValley(**bad)
+    with pytest.raises(TypeError, match="ClosureValley or None"):
+        Mapper(valley="deep")
+
+
 def _with_gains(audio: Audio, spans: list[tuple[float, float, float]], pad_s: float = 0.3) -> Audio:
     """``audio`` with each (start_s, end_s, gain_db) span scaled, ``pad_s`` of silence around."""
     x = audio.samples.astype(np.float64)

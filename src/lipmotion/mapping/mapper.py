@@ -149,6 +149,20 @@ class ClosureValley:
     before_frames: int = 10
     modes: tuple[str, ...] = ("offline", "causal")
 
+    def __post_init__(self):
+        if isinstance(self.depth_db, bool) or not isinstance(self.depth_db, (int, float)) or not (
+                0.0 < self.depth_db < 200.0):
+            raise LipmotionError(f"ClosureValley depth_db must be a number of dB in 0..200, "
+                                 f"got {self.depth_db!r}")
+        if isinstance(self.before_frames, bool) or not isinstance(self.before_frames, int) or not (
+                1 <= self.before_frames <= 100):
+            raise LipmotionError(f"ClosureValley before_frames must be a whole number in 1..100, "
+                                 f"got {self.before_frames!r}")
+        unknown = [m for m in self.modes if m not in MODES]
+        if isinstance(self.modes, str) or unknown:
+            raise LipmotionError(f"ClosureValley modes must be a tuple of {' and '.join(MODES)}, "
+                                 f"got {self.modes!r}")
+
 
 #: The closure valleys every mapping uses unless given others (None: no such rule).
 DEFAULT_VALLEY = ClosureValley()
@@ -171,6 +185,7 @@ def closure_valleys(level_db: np.ndarray, n_before: int, n_after: int, depth_db:
         np.full(t, -np.inf)
     after = windows(level[n_before + 1:], n_after).max(axis=1) if n_after else np.full(t, -np.inf)
     return np.minimum(before, after) - level[n_before: n_before + t] >= depth_db
+
 
 #: Frames :func:`map_features` pushes through the Mapper at a time (41 s at 100 frames/s): memory
 #: stays bounded for hour-long recordings.
@@ -225,6 +240,8 @@ class Mapper:
         self.mode = mode
         self.gate = gate
         self.model = model_or_default(model, mode)
+        if valley is not None and not isinstance(valley, ClosureValley):
+            raise TypeError(f"expected a ClosureValley or None, got {type(valley).__name__}")
         if profile is not None and not isinstance(profile, Profile):
             raise TypeError(f"expected a Profile or None, got {type(profile).__name__}; "
                             "read a profile file with lipmotion.mapping.load_profile(path)")

@@ -375,8 +375,8 @@ class Mapper:
         art = m.forward(x)
         index = self._n_static + np.arange(art.shape[0])
         self._n_static += art.shape[0]
-        shut = valleys & (loud > 0)
-        art[shut, 3] = np.maximum(art[shut, 3], CLOSURE_HIGH)
+        # (a silent frame is no valley to close: the speech gate below rests it anyway)
+        art[valleys, 3] = np.maximum(art[valleys, 3], CLOSURE_HIGH)
         art[~self._speaking(loud, after, voiced) | (index < self.speech_start_frame)] = 0.0
         return control_targets(art, self.profile.jaw_max_deg, self.profile.gains)
 

@@ -169,6 +169,24 @@ def test_frame_outputs_in_blocks_equal_the_network_on_the_whole_input():
         assert got.shape == whole.shape and np.allclose(got, whole, rtol=0, atol=1e-12), block
 
 
+def test_map_features_returns_the_frame_outputs_it_computed(features):
+    """map_features(return_outputs=True) gives the network's outputs that frame_outputs computes
+    on its own (what transcript mode reads), in both modes, with the same track as without."""
+    from lipmotion.mapping.mapper import frame_outputs
+    from lipmotion.mapping.model import model_or_default
+
+    for mode in ("offline", "causal"):
+        track, outputs = map_features(features, mode=mode, return_outputs=True, block_frames=97)
+        want = frame_outputs(features, model_or_default(None, mode))
+        assert outputs.shape == want.shape == (features.n_frames, want.shape[1])
+        np.testing.assert_allclose(outputs, want, rtol=0, atol=1e-12)
+        plain = map_features(features, mode=mode, block_frames=97)
+        np.testing.assert_array_equal(track.jaw_angle, plain.jaw_angle)
+        np.testing.assert_array_equal(track.contractions, plain.contractions)
+    _, none = map_features(features.slice(0, 0), return_outputs=True)
+    assert none.shape == (0, want.shape[1])
+
+
 def test_model_spectrum_by_tables_matches_the_zero_padded_fft(features):
     """_inverse_filter_power's DFT by cosine and sine tables is the rfft it replaced."""
     from lipmotion.features import _inverse_filter_power

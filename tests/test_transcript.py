@@ -96,6 +96,22 @@ def test_pocketsphinx_alignment_matches_known_phone_times(english, english_resul
     assert abs(speech[-1][1] - truth[-2][1]) < 0.08
 
 
+def test_an_alignment_does_not_depend_on_what_was_aligned_before(english, german):
+    """pocketsphinx's front end keeps a noise estimate from one utterance to the next; each
+    alignment starts afresh, so a file of a batch aligns as it does alone on the command line."""
+    rng = np.random.default_rng(3)
+    x, y = (resample(a.samples, a.rate, PS_RATE).astype(np.float32) for a in (english[0], german[0]))
+    x = x + rng.standard_normal(x.size).astype(np.float32) * 3e-5  # as align_transcript dithers
+    aligner = _pocketsphinx()
+    words = EN_TEXT.lower().replace(".", "").split()
+    got = []
+    for z in (x, 0.3 * y + 0.01 * rng.standard_normal(y.size).astype(np.float32), x, x):
+        got.append(aligner.align(z, words))
+    for again in got[2:]:
+        assert got[0].phones == again.phones
+        np.testing.assert_array_equal(got[0].frame_cost, again.frame_cost)
+
+
 def test_pbm_close_the_lips(english, english_result):
     """Every true p/b/m (espeak-ng's times) closes the lips within 20 ms, as the benchmark's
     ``closures`` scores it; the open vowels open them."""
@@ -114,6 +130,25 @@ def test_pbm_close_the_lips(english, english_result):
     for s, e in vowels:
         m = (mouth.times >= s) & (mouth.times < e)
         assert opening[m].max() >= 0.3 * ref, (s, e)
+
+
+def test_the_audio_mappings_own_outputs_stand_in_for_the_frame_model_run(english):
+    """Offline with the shipped model, the pipeline hands transcript mode the frame model's
+    outputs that came with the audio-only track: the same track as computing them again."""
+    from lipmotion.features import analyze
+    from lipmotion.mapping.mapper import map_features
+    from lipmotion.mapping.model import default_model
+    from lipmotion.mapping.profile import Profile
+    from lipmotion.transcript import transcript_track
+
+    audio, _ = english
+    got, _ = speech_to_track_aligned(audio, transcript=EN_TEXT)
+    features = analyze(audio.at_rate(ANALYSIS_RATE))
+    model = default_model("offline")
+    alone, _ = transcript_track(audio, features, map_features(features, model=model), EN_TEXT,
+                                "en-us", model, Profile())
+    np.testing.assert_allclose(got.jaw_angle, alone.jaw_angle, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(got.contractions, alone.contractions, rtol=0, atol=1e-9)
 
 
 def test_wrong_transcript_falls_back_to_audio_only(english):

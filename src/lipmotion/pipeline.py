@@ -102,12 +102,15 @@ def speech_to_track_aligned(source, profile: Profile | None = None, mode: str = 
     else:  # a file: read and analysed block by block, so memory stays bounded
         features = analyze_file(source, rate=ANALYSIS_RATE, float32=True)
     model = model_or_default(model, mode)
-    track = map_features(features, profile=profile, mode=mode, model=model)
     if transcript is None:
-        return track, None
-
+        return map_features(features, profile=profile, mode=mode, model=model), None
+    # transcript mode reads the shipped offline frame model's outputs; when that is this
+    # mapping's own model (and no profile changes its inputs), they come with the track
+    own = mode == "offline" and profile is None and model is model_or_default(None, "offline")
+    track, heard = map_features(features, mode=mode, model=model, return_outputs=True) if own \
+        else (map_features(features, profile=profile, mode=mode, model=model), None)
     return transcript_track(source, features, track, transcript, language, model,
-                            profile or Profile(), mode)
+                            profile or Profile(), mode, heard=heard)
 
 
 def lipsync(source, profile: Profile | str | os.PathLike | None = None, mode: str = "offline",

@@ -217,6 +217,9 @@ class Mapper:
         The click and breath rules (default :data:`DEFAULT_GATE`).
     valley : ClosureValley or None
         The closures read from energy valleys (default :data:`DEFAULT_VALLEY`; None: none).
+    record_outputs : bool
+        Keep the frame model's outputs of every frame (:attr:`outputs`), as
+        :func:`frame_outputs` gives them with this model and profile.
 
     Notes
     -----
@@ -231,7 +234,7 @@ class Mapper:
     def __init__(self, profile: Profile | None = None, mode: str = "offline",
                  model: FrameModel | None = None, speech_start_frame: int = 0,
                  gate: SpeechGate = DEFAULT_GATE,
-                 valley: ClosureValley | None = DEFAULT_VALLEY):
+                 valley: ClosureValley | None = DEFAULT_VALLEY, record_outputs: bool = False):
         if mode not in MODES:
             raise LipmotionError(f"unknown mapping mode {mode!r}; use offline or causal")
         if int(speech_start_frame) != speech_start_frame or speech_start_frame < 0:
@@ -282,6 +285,7 @@ class Mapper:
         self._times = np.zeros(0)        # times of frames not yet emitted
         self._pending = np.zeros((0, N_MUSCLES + 1))  # dynamics output not yet emitted
         self._n_static = 0  # frames through the frame model so far
+        self._outputs: list[np.ndarray] | None = [] if record_outputs else None
         self._started = False
         self._done = False
         self._duration = 0.0
@@ -290,6 +294,14 @@ class Mapper:
     @property
     def frame_rate(self) -> float:
         return self.model.frame_rate
+
+    @property
+    def outputs(self) -> np.ndarray:
+        """The frame model's outputs (frames through it so far, :data:`TARGET_NAMES`), 0..1,
+        before the speech gate and the closure valleys; needs ``record_outputs=True``."""
+        if self._outputs is None:
+            raise RuntimeError("Mapper(record_outputs=True) keeps the frame model's outputs")
+        return np.vstack(self._outputs) if self._outputs else np.zeros((0, len(TARGET_NAMES)))
 
     @property
     def lookahead_frames(self) -> int:
@@ -373,6 +385,8 @@ class Mapper:
         if x.shape[0] == 0:
             return np.zeros((0, N_MUSCLES + 1))
         art = m.forward(x)
+        if self._outputs is not None:
+            self._outputs.append(art.copy())
         index = self._n_static + np.arange(art.shape[0])
         self._n_static += art.shape[0]
         # (a silent frame is no valley to close: the speech gate below rests it anyway)
@@ -500,7 +514,8 @@ def anticipation_frames(dynamics: dict) -> np.ndarray:
 def map_features(features: Features, profile: Profile | None = None,
                  mode: str = "offline", model: FrameModel | None = None,
                  gate: SpeechGate = DEFAULT_GATE, block_frames: int = MAP_BLOCK_FRAMES,
-                 valley: ClosureValley | None = DEFAULT_VALLEY) -> ControlTrack:
+                 valley: ClosureValley | None = DEFAULT_VALLEY, return_outputs: bool = False
+                 ) -> ControlTrack | tuple[ControlTrack, np.ndarray]:
     """V = f(c, l) over a whole recording: features -> control track.
 
     Parameters
@@ -526,29 +541,32 @@ def map_features(features: Features, profile: Profile | None = None,
         whatever its value).
     valley : ClosureValley or None
         The closures read from energy valleys (default :data:`DEFAULT_VALLEY`; None: none).
+    return_outputs : bool
+        Also return the frame model's outputs (T, :data:`TARGET_NAMES`), what
+        :func:`frame_outputs` gives with this model and profile, without computing them twice.
 
     Returns
     -------
-    ControlTrack
+    ControlTrack, or (ControlTrack, ndarray) with ``return_outputs``
         One frame per feature frame (same times), contractions 0..1, jaw angle in
         degrees; exactly 0 in silence.
     """
     start = first_speech_frame(features, gate) if mode == "offline" else 0
-    mapper = Mapper(profile, mode, model, speech_start_frame=start, gate=gate, valley=valley)
+    mapper = Mapper(profile, mode, model, speech_start_frame=start, gate=gate, valley=valley,
+                    record_outputs=return_outputs)
     # in blocks: the same frames as one push (the Mapper is chunking-invariant), with the
     # network's stacked inputs and the formant analysis held for one block at a time
     parts = [mapper.push(features.slice(i, i + block_frames))
              for i in range(0, features.n_frames, block_frames)]
     parts.append(mapper.flush())
     parts = [p for p in parts if p.n_frames]
-    if not parts:
-        return _empty_track(features.duration)
-    return ControlTrack(
+    track = _empty_track(features.duration) if not parts else ControlTrack(
         np.concatenate([p.times for p in parts]),
         np.vstack([p.contractions for p in parts]),
         np.concatenate([p.jaw_angle for p in parts]),
         features.duration,
     )
+    return (track, mapper.outputs) if return_outputs else track
 
 
 def first_speech_frame(features: Features, gate: SpeechGate = DEFAULT_GATE) -> int:

@@ -344,7 +344,8 @@ def align_transcript(source, features, speaking: np.ndarray, text: str, language
 
 
 def transcript_track(source, features, audio_track: ControlTrack, transcript, language: str,
-                     model, profile, mode: str = "offline") -> tuple[ControlTrack, TranscriptAlignment]:
+                     model, profile, mode: str = "offline", heard: np.ndarray | None = None
+                     ) -> tuple[ControlTrack, TranscriptAlignment]:
     """The control track of a recording whose words are known.
 
     Parameters
@@ -365,6 +366,10 @@ def transcript_track(source, features, audio_track: ControlTrack, transcript, la
         Speaker profile (jaw range, gains, speech level).
     mode : {"offline", "causal"}
         ``offline`` takes each control ahead as the audio-only mapping does.
+    heard : ndarray (T, 5), optional
+        The shipped offline frame model's outputs on ``features``
+        (:func:`~lipmotion.mapping.mapper.frame_outputs`), if already computed
+        (:func:`~lipmotion.mapping.mapper.map_features` with ``return_outputs``).
 
     Returns
     -------
@@ -379,7 +384,8 @@ def transcript_track(source, features, audio_track: ControlTrack, transcript, la
     speaking = loud > 0
     # the shipped offline frame model on the recording, once: the DTW's features and anchors,
     # and the opening's audio share
-    heard = frame_outputs(features, model_or_default(None, "offline"))
+    if heard is None:
+        heard = frame_outputs(features, model_or_default(None, "offline"))
     got = align_transcript(source, features, speaking, text, language, heard)
     times = np.asarray(audio_track.times)
     fr = float(model.frame_rate)

@@ -175,6 +175,9 @@ class PocketsphinxAligner:
         pcm = self._pcm(samples16)
         d = self.decoder
         n = len(ids)
+        # a fresh front end (noise estimate, cepstral mean): an alignment does not depend on
+        # what this decoder aligned before (another file of a batch, the piece before)
+        d.reinit_feat()
         try:
             if fixed is None or fixed >= n:
                 d.set_align_text(" ".join(ids))

@@ -405,7 +405,7 @@ def test_a_mouth_open_at_rest_closes_on_p_b_m():
     np.testing.assert_array_equal(plain.deform_frame(ControlVector.rest()), f.mesh.vertices)
     with pytest.raises(LipmotionError, match="rest_closure"):
         Rig.from_json_dict(data | {"rest_closure": 2.0}, f.mesh)
-    # ICT's lips meet at rest: nothing changes there
+    # ICT's lips are 0.016 W apart at rest, under OPEN_AT_REST_GAP: its rest stays as modelled
     ict = load_face()
     assert ict.rig.rest_closure == 0.0 and not ict.rig.rest_offset.any()
     assert ict.rig.rest_vertices is ict.mesh.vertices

@@ -405,10 +405,33 @@ def test_a_mouth_open_at_rest_closes_on_p_b_m():
     np.testing.assert_array_equal(plain.deform_frame(ControlVector.rest()), f.mesh.vertices)
     with pytest.raises(LipmotionError, match="rest_closure"):
         Rig.from_json_dict(data | {"rest_closure": 2.0}, f.mesh)
-    # ICT's lips are 0.016 W apart at rest, under OPEN_AT_REST_GAP: its rest stays as modelled
+
+
+
+def test_the_default_heads_lips_seal_along_the_slit():
+    """ICT's lips are 0.016 W (0.8 mm) apart at rest, and its upper teeth showed through the
+    slit on every p, b and m. Its lips run on into the mouth (no boundary loop at the lip
+    edge), so the rig finds each lip's edge column by column and closes the rest along the
+    whole slit; the jaw still opens it."""
+    from lipmotion.face.closure import lip_edges
+
     ict = load_face()
-    assert ict.rig.rest_closure == 0.0 and not ict.rig.rest_offset.any()
-    assert ict.rig.rest_vertices is ict.mesh.vertices
+    rig, w = ict.rig, ict.landmarks.mouth_width
+    assert rig.rest_closure == 1.0
+
+    def gaps(vertices):
+        up, lo = lip_edges(np.asarray(vertices, np.float64), ict.mesh.faces, rig.landmarks, rig.side)
+        # the lip edges column by column (the middle one is the landmarks', at their rest)
+        inner = (np.abs(up[:, 0]) < 0.3 * w) & (np.abs(up[:, 0]) > 0.04 * w)
+        return up[inner, 1] - np.interp(up[inner, 0], lo[:, 0], lo[:, 1])
+
+    assert gaps(ict.mesh.vertices).max() > 0.008 * w  # the mesh itself: open across the slit
+    assert gaps(rig.rest_vertices).max() < 0.002 * w  # the rest, a p/b/m: shut
+    moved = np.linalg.norm(rig.rest_offset, axis=1)
+    assert moved.max() < 0.03 * w and moved[ict.landmarks.indices["nose_tip"]] == 0.0
+    track = ControlTrack(np.arange(2) / 30.0, np.zeros((2, N_MUSCLES)), np.array([0.0, 10.0]), 0.1)
+    gap = rig.mouth_track(track).lip_gap / rig.face_size
+    assert gap[0] < 0.002 and gap[1] > 0.15
 
 
 def _broken(data: dict, path: list, value=None, delete=False) -> dict:

@@ -39,11 +39,16 @@ from .landmarks import Landmarks
 from .muscles import smoothstep
 
 #: A rest lip gap (inner midpoints) above this share of the mouth width is closed by the
-#: rig (ICT's head: 0.016; the procedural head: below 0.02; MediaPipe's canonical face: 0.12).
-OPEN_AT_REST_GAP: float = 0.05
+#: rig (ICT's head: 0.016, the procedural head: 0.015, MediaPipe's canonical face: 0.12; at
+#: ICT's 0.016 the upper teeth show through the slit, 0.6 mm, on every p, b and m).
+OPEN_AT_REST_GAP: float = 0.01
 
-#: Heights (in W) over which the closing fades above the upper and below the lower lip edge.
+#: Heights (in W) over which the closing fades above the upper and below the lower lip edge,
+#: for a mouth :data:`WIDE_OPEN_GAP` open or more; a narrower slit closes within a share of
+#: them in proportion (at least :data:`MIN_REACH_SHARE`), so the skin the muscles act on stays
+#: where it was modelled except at the lips.
 UPPER_REACH, LOWER_REACH = 0.45, 0.6
+WIDE_OPEN_GAP, MIN_REACH_SHARE = 0.1, 0.15
 #: Depth behind the lip edge (in W) where the closing starts to fade, and over how much.
 BACK_START, BACK_FADE = 0.3, 0.3
 #: Width (in W) of the blend between the upper and the lower lip's closing, at the meeting line.
@@ -84,12 +89,25 @@ def _boundary_loop(faces: np.ndarray, start: int) -> np.ndarray | None:
     return None
 
 
-def lip_edges(vertices: np.ndarray, faces: np.ndarray, landmarks: Landmarks) -> tuple[np.ndarray, np.ndarray]:
+#: Columns (across the middle :data:`EDGE_SPAN` of the mouth) in which :func:`lip_edges` finds
+#: each lip's edge vertex; toward the corners the lips fold into the commissure, and the chains
+#: run on to the corners themselves.
+EDGE_COLUMNS, EDGE_SPAN = 24, 0.7
+#: Where those vertices are sought: within this height of the stomion and this depth behind it, W.
+EDGE_HEIGHT, EDGE_DEPTH = 0.1, 0.3
+
+
+def lip_edges(vertices: np.ndarray, faces: np.ndarray, landmarks: Landmarks,
+              side: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The upper and lower inner lip edges in face coordinates, each [K, 3] sorted by x.
 
     Columns: x (toward the subject's left), h (up), z (forward), relative to the
     stomion, mesh units. From the mouth's boundary loop when both inner lip
-    midpoints lie on one; otherwise midpoint and corners.
+    midpoints lie on one. Otherwise (lips that run on into the mouth, as ICT's), given each
+    vertex's lip ``side`` (:func:`~lipmotion.face.jaw.slit_side`), the lowest vertex of the
+    upper lip and the highest of the lower one in each of :data:`EDGE_COLUMNS` columns across
+    the middle of the mouth, near the slit, joined to the corners; without ``side``, the
+    midpoints joined to the corners.
     """
     idx = landmarks.indices
     p = landmarks.points
@@ -112,12 +130,36 @@ def lip_edges(vertices: np.ndarray, faces: np.ndarray, landmarks: Landmarks) -> 
         corners = local(np.stack([p["mouth_corner_right"], p["mouth_corner_left"]]))
         chains = [np.vstack([corners[0], local(p["upper_lip_inner"]), corners[1]]),
                   np.vstack([corners[0], local(p["lower_lip_inner"]), corners[1]])]
+        if side is not None:  # the midpoints' own column is theirs
+            half = EDGE_SPAN * abs(corners[1, 0] - corners[0, 0]) / EDGE_COLUMNS
+            chains = [np.vstack([c, e[np.abs(e[:, 0] - c[1, 0]) > half]]) for c, e in zip(
+                chains, _column_edges(local(vertices), np.asarray(side, np.float64), corners,
+                                      landmarks.mouth_width), strict=True)]
     return tuple(c[np.argsort(c[:, 0], kind="stable")] for c in chains)
+
+
+def _column_edges(q: np.ndarray, side: np.ndarray, corners: np.ndarray,
+                  width: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per column between the corners, the upper lip's lowest and the lower lip's highest
+    vertex near the slit (``q`` in face coordinates), where a column holds both."""
+    x, h, z = q[:, 0], q[:, 1], q[:, 2]
+    near = (np.abs(h) < EDGE_HEIGHT * width) & (z > -EDGE_DEPTH * width)
+    edges = np.linspace(EDGE_SPAN * corners[0, 0], EDGE_SPAN * corners[1, 0], EDGE_COLUMNS + 1)
+    column = np.searchsorted(edges, x) - 1
+    upper, lower = [], []
+    for k in range(EDGE_COLUMNS):
+        inside = near & (column == k)
+        up, lo = np.flatnonzero(inside & (side > 0.5)), np.flatnonzero(inside & (side < -0.5))
+        if up.size and lo.size:
+            upper.append(q[up[np.argmin(h[up])]])
+            lower.append(q[lo[np.argmax(h[lo])]])
+    empty = np.zeros((0, 3))
+    return (np.array(upper) if upper else empty), (np.array(lower) if lower else empty)
 
 
 def closing_field(
     vertices: np.ndarray, faces: np.ndarray, landmarks: Landmarks, movable: np.ndarray,
-    share: float = 1.0,
+    share: float = 1.0, side: np.ndarray | None = None,
 ) -> np.ndarray:
     """The displacement that closes the lips of a mouth open at rest, (V, 3) mesh units.
 
@@ -132,6 +174,9 @@ def closing_field(
         Vertices the closing may move (the skin; separate parts stay).
     share : float
         1 closes the lips fully, 0 leaves the rest as it is.
+    side : ndarray (V,), optional
+        Each vertex's lip side, for the lip edges of a mouth without a boundary loop
+        (:func:`lip_edges`).
 
     Returns
     -------
@@ -142,7 +187,7 @@ def closing_field(
     width = landmarks.mouth_width
     if not (share > 0 and width > 0):
         return out
-    upper, low = lip_edges(v, faces, landmarks)
+    upper, low = lip_edges(v, faces, landmarks, side)
     p = landmarks.points
     frame = landmarks.frame
     stomion = 0.5 * (p["upper_lip_inner"] + p["lower_lip_inner"])
@@ -158,8 +203,9 @@ def closing_field(
     hl, zl = np.interp(xs, low[:, 0], low[:, 1]), np.interp(xs, low[:, 0], low[:, 2])
     mh, mz = 0.5 * (hu + hl), 0.5 * (zu + zl)
     h, z = q[inside, 1], q[inside, 2]
-    f_u = 1.0 - smoothstep((h - hu) / (UPPER_REACH * width))
-    f_l = 1.0 - smoothstep((hl - h) / (LOWER_REACH * width))
+    reach = float(np.clip(rest_gap(landmarks) / WIDE_OPEN_GAP, MIN_REACH_SHARE, 1.0)) * width
+    f_u = 1.0 - smoothstep((h - hu) / (UPPER_REACH * reach))
+    f_l = 1.0 - smoothstep((hl - h) / (LOWER_REACH * reach))
     back = 1.0 - smoothstep((0.5 * (zu + zl) - z - BACK_START * width) / (BACK_FADE * width))
     # which lip: below the meeting line is the lower one (the lip-side field blends near the
     # corners, where a blend would stop the edges short of each other); a band of

@@ -434,7 +434,8 @@ class Rig:
         offset = np.zeros_like(points)
         if self.rest_closure > 0:  # a mouth open at rest: the rest pose closes it
 
-            offset = closing_field(points, mesh.faces, self.landmarks, skin, self.rest_closure)
+            offset = closing_field(points, mesh.faces, self.landmarks, skin, self.rest_closure,
+                                   side)
             points = points + offset  # the muscles and the jaw act on the closed rest
         setv("rest_offset", offset)
 

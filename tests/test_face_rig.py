@@ -434,6 +434,18 @@ def test_the_default_heads_lips_seal_along_the_slit():
     assert gap[0] < 0.002 and gap[1] > 0.15
 
 
+def test_the_procedural_heads_rest_closes_without_folds():
+    """The procedural head's lips are 0.015 W apart at rest and close too. Two of its columns
+    hold no true lip edge (vertices of the lip's face, 0.03-0.07 W off the slit): those columns
+    are dropped, so the closing moves only the lips, by less than 0.01 W (0.07 W before)."""
+    f = load_face("procedural")
+    rig, w = f.rig, f.landmarks.mouth_width
+    assert rig.rest_closure == 1.0
+    assert np.linalg.norm(rig.rest_offset, axis=1).max() < 0.01 * w
+    rest = ControlTrack(np.zeros(1), np.zeros((1, N_MUSCLES)), np.zeros(1), 0.01)
+    assert rig.mouth_track(rest).lip_gap[0] < 0.002 * rig.face_size
+
+
 def _broken(data: dict, path: list, value=None, delete=False) -> dict:
     d = json.loads(json.dumps(data))
     node = d

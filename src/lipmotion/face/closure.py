@@ -95,6 +95,8 @@ def _boundary_loop(faces: np.ndarray, start: int) -> np.ndarray | None:
 EDGE_COLUMNS, EDGE_SPAN = 24, 0.7
 #: Where those vertices are sought: within this height of the stomion and this depth behind it, W.
 EDGE_HEIGHT, EDGE_DEPTH = 0.1, 0.3
+#: A column's edge this far (W) above or below the median of it and its two neighbours is dropped.
+EDGE_OUTLIER = 0.01
 
 
 def lip_edges(vertices: np.ndarray, faces: np.ndarray, landmarks: Landmarks,
@@ -153,8 +155,18 @@ def _column_edges(q: np.ndarray, side: np.ndarray, corners: np.ndarray,
         if up.size and lo.size:
             upper.append(q[up[np.argmin(h[up])]])
             lower.append(q[lo[np.argmax(h[lo])]])
-    empty = np.zeros((0, 3))
-    return (np.array(upper) if upper else empty), (np.array(lower) if lower else empty)
+    if not upper:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    upper, lower = np.array(upper), np.array(lower)
+    # a column whose edge is no edge (a vertex of the lip's face or of the mouth behind it,
+    # where the slit's vertices have no clear side) stands out from its neighbours: drop it
+    keep = np.ones(len(upper), bool)
+    for chain in (upper, lower):
+        hs = chain[:, 1]
+        padded = np.concatenate([hs[:1], hs, hs[-1:]])
+        median = np.median(np.stack([padded[:-2], padded[1:-1], padded[2:]]), axis=0)
+        keep &= np.abs(hs - median) <= EDGE_OUTLIER * width
+    return upper[keep], lower[keep]
 
 
 def closing_field(

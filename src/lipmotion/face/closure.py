@@ -10,8 +10,10 @@ control acts on top of that closed rest (the jaw then opens it).
 
 The lip edges are the mouth's boundary loop when the mesh has one (a hole
 bounded by both inner lip midpoints), split at its leftmost and rightmost
-points into an upper and a lower chain; otherwise each edge is the inner lip
-midpoint joined to both mouth corners. Per position x along the mouth (toward
+points into an upper and a lower chain; otherwise (lips that run on into the
+mouth, as ICT's) the upper lip's lowest and the lower lip's highest vertex near
+the slit, column by column across the middle of the mouth, joined to the inner
+lip midpoints and the corners (:func:`lip_edges`). Per position x along the mouth (toward
 the subject's left, from the stomion, in the face frame), the chains give the
 edge's height and depth, and the meeting point is their mean:
 
@@ -26,7 +28,8 @@ edge's height and depth, and the meeting point is their mean:
 with h the height and z the depth in the face frame, h_u, h_l the edges'
 heights and z_e their mean depth at x, s the rig's ``rest_closure`` (1: the lips meet), H_u = 0.45 W (the
 upper lip, subnasale to lip line, is 0.44 W in FACE.md), H_l = 0.6 W (the
-lower lip and the chin follow), B_0 = 0.3 W and B_1 = 0.3 W. Beyond the mouth
+lower lip and the chin follow), B_0 = 0.3 W and B_1 = 0.3 W. A slit narrower
+than 0.1 W closes within H_u and H_l times its width over 0.1 W (at least 0.15). Beyond the mouth
 corners the chains meet, so d is 0 there. Each edge vertex moves exactly to
 the meeting point; the skin above and below stretches over 0.45-0.6 W.
 """
@@ -142,8 +145,9 @@ def lip_edges(vertices: np.ndarray, faces: np.ndarray, landmarks: Landmarks,
 
 def _column_edges(q: np.ndarray, side: np.ndarray, corners: np.ndarray,
                   width: float) -> tuple[np.ndarray, np.ndarray]:
-    """Per column between the corners, the upper lip's lowest and the lower lip's highest
-    vertex near the slit (``q`` in face coordinates), where a column holds both."""
+    """Per column across the middle :data:`EDGE_SPAN` of the mouth, the upper lip's lowest and
+    the lower lip's highest vertex near the slit (``q`` in face coordinates), where a column
+    holds both and neither stands out from its neighbours (:data:`EDGE_OUTLIER`)."""
     x, h, z = q[:, 0], q[:, 1], q[:, 2]
     near = (np.abs(h) < EDGE_HEIGHT * width) & (z > -EDGE_DEPTH * width)
     edges = np.linspace(EDGE_SPAN * corners[0, 0], EDGE_SPAN * corners[1, 0], EDGE_COLUMNS + 1)

@@ -16,7 +16,7 @@ from lipmotion.controls import N_MUSCLES, ControlTrack, frame_times
 from lipmotion.errors import LipmotionError
 from lipmotion.face.landmarks import load_landmarks
 from lipmotion.face.mesh import Mesh
-from lipmotion.render.gl import Renderer, frame_face
+from lipmotion.render.gl import CULL_TOLERANCE, Renderer, frame_face
 from lipmotion.render.glsl import shader_source
 from lipmotion.render.options import RenderOptions
 from lipmotion.render.video import render_track, write_video
@@ -150,7 +150,7 @@ def test_auto_culling_never_changes_the_picture(face, poses):
             for p in poses:
                 if auto.cull_back_faces:
                     assert np.array_equal(auto.render(p), full.render(p))
-                assert auto.back_face_share(p) <= 2e-5 or not auto.cull_back_faces
+                assert auto.back_face_share(p) <= CULL_TOLERANCE or not auto.cull_back_faces
 
 
 @pytest.mark.parametrize("antialias", ["msaa", "fxaa", "none"])

@@ -235,6 +235,53 @@ def test_procedural_head_still_drives(tmp_path):
     assert out.stat().st_size > 1000
 
 
+def test_the_default_heads_quads_are_split_along_their_flatter_diagonal():
+    """Every quad of ICT's OBJ is two triangles of the bundle, split along the diagonal whose
+    triangles are nearer coplanar; a fixed split drew the crease below the lower lip as a
+    zigzag (about half of the 25,836 quads take the other diagonal)."""
+    from pathlib import Path
+
+    obj = Path(__file__).resolve().parents[2] / "shared" / "meshes" / "ict" / "ict_neutral.obj"
+    if not obj.is_file():
+        pytest.skip(f"{obj} is not there")
+    face = load_face()
+    src_v, quads = [], []
+    for line in obj.read_text().splitlines():
+        if line.startswith("v "):
+            src_v.append([float(x) for x in line.split()[1:4]])
+        elif line.startswith("f ") and len(line.split()) == 5:
+            quads.append([int(t.split("/")[0]) - 1 for t in line.split()[1:]])
+    src_v, quads = np.asarray(src_v), np.asarray(quads)
+    # the bundle keeps whole parts of the source, its vertices in order: match them in turn
+    bundle_v = face.mesh.vertices.astype(np.float32)
+    to_bundle = np.full(len(src_v), -1)
+    j = 0
+    for i, p in enumerate(src_v.astype(np.float32)):
+        if j < len(bundle_v) and np.array_equal(p, bundle_v[j]):
+            to_bundle[i], j = j, j + 1
+    assert j == len(bundle_v)
+    kept = quads[np.all(to_bundle[quads] >= 0, axis=1)]
+    assert len(kept) > 20000
+    triangles = {tuple(sorted(t)) for t in face.mesh.faces.tolist()}
+
+    def unit_normal(i, j, k):
+        n = np.cross(src_v[j] - src_v[i], src_v[k] - src_v[i])
+        return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+    a, b, c, d = kept.T
+    flat_ac = np.sum(unit_normal(a, b, c) * unit_normal(a, c, d), axis=1)
+    flat_bd = np.sum(unit_normal(a, b, d) * unit_normal(b, c, d), axis=1)
+    m = to_bundle
+    has_ac = np.array([tuple(sorted((m[q[0]], m[q[1]], m[q[2]]))) in triangles
+                       and tuple(sorted((m[q[0]], m[q[2]], m[q[3]]))) in triangles for q in kept])
+    has_bd = np.array([tuple(sorted((m[q[0]], m[q[1]], m[q[3]]))) in triangles
+                       and tuple(sorted((m[q[1]], m[q[2]], m[q[3]]))) in triangles for q in kept])
+    assert np.all(has_ac | has_bd)
+    decided = np.abs(flat_ac - flat_bd) > 1e-9  # a flat quad may be split either way
+    assert np.all(np.where(has_ac, flat_ac >= flat_bd, flat_bd >= flat_ac)[decided])
+    assert 0.3 < has_bd.mean() < 0.7
+
+
 def test_the_shipped_derivations_of_the_default_head_are_what_the_code_computes():
     """face/data/ict_head_derived.npz is fresh: rerun `tools/make_ict_head.py --derived-only`
     if this fails after a change to how the head is painted or rigged."""

@@ -55,15 +55,37 @@ _BLINKS = ("eyeBlink_L", "eyeBlink_R")
 
 
 def _read_obj(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices and triangles (polygons fanned) of an OBJ, in file order."""
-    verts, faces = [], []
+    """Vertices and triangles of an OBJ, in file order: each quad split along its flatter
+    diagonal (:func:`_split_quad`), other polygons fanned."""
+    verts, polys = [], []
     for line in path.read_text().splitlines():
         if line.startswith("v "):
             verts.append([float(x) for x in line.split()[1:4]])
         elif line.startswith("f "):
-            idx = [int(t.split("/")[0]) - 1 for t in line.split()[1:]]
+            polys.append([int(t.split("/")[0]) - 1 for t in line.split()[1:]])
+    v = np.asarray(verts)
+    faces = []
+    for idx in polys:
+        if len(idx) == 4:
+            faces += _split_quad(v, *idx)
+        else:
             faces += [(idx[0], idx[k], idx[k + 1]) for k in range(1, len(idx) - 1)]
-    return np.asarray(verts), np.asarray(faces, dtype=np.int64)
+    return v, np.asarray(faces, dtype=np.int64)
+
+
+def _split_quad(v: np.ndarray, a: int, b: int, c: int, d: int) -> list[tuple[int, int, int]]:
+    """The two triangles of quad abcd along the diagonal whose triangles are nearer coplanar.
+
+    ICT's quads are not flat where the skin creases (below the lower lip, at the nostrils); a
+    fixed split (a-c) crosses the crease in every other quad, and the normals interpolated over
+    those triangles draw the crease as a zigzag."""
+    def normal(i, j, k):
+        n = np.cross(v[j] - v[i], v[k] - v[i])
+        return n / (np.linalg.norm(n) + 1e-30)
+
+    if normal(a, b, c) @ normal(a, c, d) >= normal(a, b, d) @ normal(b, c, d):
+        return [(a, b, c), (a, c, d)]
+    return [(a, b, d), (b, c, d)]
 
 
 def build(ict: Path) -> dict[str, np.ndarray]:

@@ -169,8 +169,9 @@ def _intersect_box(a, b):
 #: Renderer strings of software rasterisers (where "auto" anti-aliasing picks FXAA).
 SOFTWARE_RENDERERS = ("llvmpipe", "softpipe", "swrast", "software")
 
-#: Back faces may cover at most this share of the image for culling to be harmless.
-CULL_TOLERANCE = 2e-5
+#: Back faces may cover at most this share of the image for culling to be harmless: 2 pixels
+#: at 320x240 (the default head's lip corners show one each at a 14-degree jaw there), 9 at 640x480.
+CULL_TOLERANCE = 3e-5
 
 #: In "auto" mode, lighting is evaluated per pixel when the median triangle on
 #: screen is larger than this many pixels, per vertex otherwise.

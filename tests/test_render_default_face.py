@@ -159,7 +159,7 @@ def test_back_faces_are_culled_part_by_part():
         changed = np.count_nonzero(np.any(images[None][k] != images[False][k], axis=2))
         assert changed <= CULL_TOLERANCE * pixels * len(mesh.part_names), k
         lost = np.count_nonzero(np.any(images[True][k] != images[False][k], axis=2))
-        assert lost > 0.001 * pixels, k  # culling the lashes too would show
+        assert lost > 0.0005 * pixels, k  # culling the (short) lash cards too would show
 
 
 def test_arkit_csv_carries_blinks_and_head_rotation(tmp_path):
@@ -252,14 +252,12 @@ def test_the_default_heads_quads_are_split_along_their_flatter_diagonal():
         elif line.startswith("f ") and len(line.split()) == 5:
             quads.append([int(t.split("/")[0]) - 1 for t in line.split()[1:]])
     src_v, quads = np.asarray(src_v), np.asarray(quads)
-    # the bundle keeps whole parts of the source, its vertices in order: match them in turn
-    bundle_v = face.mesh.vertices.astype(np.float32)
-    to_bundle = np.full(len(src_v), -1)
-    j = 0
-    for i, p in enumerate(src_v.astype(np.float32)):
-        if j < len(bundle_v) and np.array_equal(p, bundle_v[j]):
-            to_bundle[i], j = j, j + 1
-    assert j == len(bundle_v)
+    # the bundle keeps whole parts of the source, its vertices in order
+    from make_ict_head import source_labels
+
+    keep = source_labels(obj.parent, len(src_v)) >= 0
+    assert keep.sum() == face.mesh.n_vertices
+    to_bundle = np.where(keep, np.cumsum(keep) - 1, -1)
     kept = quads[np.all(to_bundle[quads] >= 0, axis=1)]
     assert len(kept) > 20000
     triangles = {tuple(sorted(t)) for t in face.mesh.faces.tolist()}
@@ -280,6 +278,25 @@ def test_the_default_heads_quads_are_split_along_their_flatter_diagonal():
     decided = np.abs(flat_ac - flat_bd) > 1e-9  # a flat quad may be split either way
     assert np.all(np.where(has_ac, flat_ac >= flat_bd, flat_bd >= flat_ac)[decided])
     assert 0.3 < has_bd.mean() < 0.7
+
+
+def test_the_default_heads_eyelashes_are_a_lash_line():
+    """The cards (alpha-textured in the source, up to 1.3 cm tall) are kept to a third of their
+    length, so drawn opaque they line the lids instead of banding above the eyes; the upper
+    lashes are dark at the lid, and a blink still carries them down with the lid."""
+    from lipmotion.face.ict import _sphere_centre, _strips, lash_roots, load_ict_head
+
+    mesh = load_ict_head().mesh
+    v = mesh.vertices
+    lashes, eyes = mesh.part("eyelashes"), mesh.part("eyes")
+    strips = _strips(lashes, mesh.faces)
+    assert len(strips) == 12  # three above and three below each eye
+    for strip in strips:
+        centre = _sphere_centre(v[eyes[np.sign(v[eyes, 0]) == np.sign(v[strip, 0].mean())]])
+        length = np.linalg.norm(v[strip] - v[lash_roots(v, strip, centre)], axis=1)
+        assert 0.1 < length.max() < 0.6  # 0.8-1.4 cm as the source has them
+        if v[strip, 1].mean() > centre[1]:  # upper: dark over most of the card
+            assert np.median(mesh.vertex_colors[strip].sum(axis=1)) < 0.2
 
 
 def test_the_shipped_derivations_of_the_default_head_are_what_the_code_computes():

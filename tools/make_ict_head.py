@@ -3,7 +3,8 @@
 Reads ``shared/meshes/ict/`` (see its README) and keeps what the default face
 draws and animates: the skin, mouth socket, eye sockets, gums and tongue, the 32
 teeth, the inner eyeballs (iris and pupil are painted on them) and the
-eyelashes. Dropped: the see-through shells (outer sclera/cornea, lacrimal
+eyelashes (their cards shortened to the lash line, :func:`_shortened_lashes`). Quads are split
+along their flatter diagonal (:func:`_split_quad`). Dropped: the see-through shells (outer sclera/cornea, lacrimal
 fluid, eye blend and occlusion), which real-time shaders draw with
 transparency and which would cover the eyes when drawn opaque.
 
@@ -88,11 +89,11 @@ def _split_quad(v: np.ndarray, a: int, b: int, c: int, d: int) -> list[tuple[int
     return [(a, b, d), (b, c, d)]
 
 
-def build(ict: Path) -> dict[str, np.ndarray]:
-    v, f = _read_obj(ict / "ict_neutral.obj")
+def source_labels(ict: Path, n_vertices: int) -> np.ndarray:
+    """The bundle part (index into :data:`PART_NAMES`) of each source vertex; -1: dropped."""
     table = json.loads((ict / "ict_parts.json").read_text())
     parts = table["parts"]
-    label = np.full(len(v), -1)
+    label = np.full(n_vertices, -1)
     for src, dst in _SOURCE_PARTS.items():
         a, b = parts[src]["vertices"]
         if dst is None:
@@ -110,6 +111,13 @@ def build(ict: Path) -> dict[str, np.ndarray]:
             label[a:b] = np.where(lower, PART_NAMES.index("gums_lower"), PART_NAMES.index("gums_upper"))
             continue
         label[a:b] = PART_NAMES.index(dst)
+    return label
+
+
+def build(ict: Path) -> dict[str, np.ndarray]:
+    v, f = _read_obj(ict / "ict_neutral.obj")
+    table = json.loads((ict / "ict_parts.json").read_text())
+    label = source_labels(ict, len(v))
     keep = label >= 0
     new_index = np.cumsum(keep) - 1
     faces = f[np.all(keep[f], axis=1)]
@@ -130,11 +138,47 @@ def build(ict: Path) -> dict[str, np.ndarray]:
         "brows": new_index[mp[17:27]].astype(np.int32),
     }
     expressions = np.load(ict / "ict_expressions.npz")
+    blinks = {name: expressions[name][keep].astype(np.float64) for name in _BLINKS}
+    out["vertices"] = _shortened_lashes(out["vertices"].astype(np.float64), faces, label[keep],
+                                        list(blinks.values())).astype(np.float32)
     for name in _BLINKS:
-        d = expressions[name][keep]
+        d = blinks[name]
         moved = np.flatnonzero(np.linalg.norm(d, axis=1) > 1e-3)
         out[f"{name}_index"] = moved.astype(np.int32)
         out[f"{name}_delta"] = d[moved].astype(np.float16)
+    return out
+
+
+#: The eyelash cards' length kept (from their root row at the lid margin).
+LASH_LENGTH = 0.35
+
+
+def _shortened_lashes(v: np.ndarray, faces: np.ndarray, label: np.ndarray,
+                      deltas: list[np.ndarray]) -> np.ndarray:
+    """The vertices with each eyelash strip drawn in toward its root, to :data:`LASH_LENGTH`.
+
+    ICT's strips (three above and three below each eye, up to 1.3 cm tall) are cards for an
+    alpha-textured shader, mostly transparent; drawn opaque they are bands of eyeliner above
+    the eye and a ledge below it. Shortened they are the lash line at the lid margin (and
+    tapering to nothing over the last sixth at either end, where a wing would stick out). Each
+    vertex moves toward the root it grows from (:func:`lipmotion.face.ict.lash_roots`), and
+    each blink delta in ``deltas`` likewise (in place), so a blink moves the short lashes as
+    the lid moves the long ones' roots.
+    """
+    from lipmotion.face.ict import _sphere_centre, _strips, lash_roots
+
+    lashes = np.flatnonzero(label == PART_NAMES.index("eyelashes"))
+    eyes = np.flatnonzero(label == PART_NAMES.index("eyes"))
+    out = v.copy()
+    for strip in _strips(lashes, faces):
+        ball = eyes[np.sign(v[eyes, 0]) == np.sign(v[strip, 0].mean())]
+        root = lash_roots(v, strip, _sphere_centre(v[ball]))
+        x = np.abs(v[strip, 0])
+        across = (x - x.min()) / np.ptp(x)  # 0 at the inner corner of the eye, 1 at the outer
+        keep = LASH_LENGTH * (1.0 - np.clip((np.abs(across - 0.45) - 0.3) / 0.15, 0, 1))
+        out[strip] = v[root] + keep[:, None] * (v[strip] - v[root])
+        for d in deltas:
+            d[strip] = d[root] + keep[:, None] * (d[strip] - d[root])
     return out
 
 

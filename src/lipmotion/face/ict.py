@@ -118,10 +118,11 @@ def _catmull_rom(points: np.ndarray, per_segment: int = 8, closed: bool = True) 
 
 
 def _paint(v: np.ndarray, part: np.ndarray, names: tuple[str, ...], lip_outer: np.ndarray,
-           landmarks: dict[str, int], brows: np.ndarray | None = None
+           landmarks: dict[str, int], brows: np.ndarray | None, faces: np.ndarray
            ) -> tuple[np.ndarray, np.ndarray]:
     """Per-vertex albedo (linear RGB) and gloss of the bundled head (``brows``: Multi-PIE
-    points 17-26, right brow's outer end first)."""
+    points 17-26, right brow's outer end first; ``faces``: its triangles, which tell the
+    eyelash strips apart)."""
     colors = np.zeros((len(v), 3))
     gloss = np.zeros(len(v))
     base = {"skin": _SKIN, "mouth_socket": _SOCKET, "eye_sockets": _EYE_SOCKET,
@@ -155,20 +156,22 @@ def _paint(v: np.ndarray, part: np.ndarray, names: tuple[str, ...], lip_outer: n
         colors = colors * (1 - hair[:, None]) + _BROW * hair[:, None]
         gloss = gloss * (1 - 0.8 * hair)
 
-    # eyelashes: opaque cards here (the source shades them with a transparent texture), so
-    # they are dark at the lid and fade into the skin toward their tips
+    # eyelashes: opaque cards here (the source shades them with a transparent texture, and the
+    # bundle keeps a third of their length), so each strip is dark at the lid and fades into
+    # the skin toward its tips
     lashes = np.flatnonzero(part == names.index("eyelashes"))
     eyes_all = np.flatnonzero(part == names.index("eyes"))
-    for sign in (1.0, -1.0):
-        sel = lashes[np.sign(v[lashes, 0]) == sign]
-        ball = eyes_all[np.sign(v[eyes_all, 0]) == sign]
-        if sel.size == 0 or ball.size == 0:
+    for strip in _strips(lashes, faces):
+        ball = eyes_all[np.sign(v[eyes_all, 0]) == np.sign(v[strip, 0].mean())]
+        if ball.size == 0:
             continue
         centre = _sphere_centre(v[ball])
-        r = np.linalg.norm(v[sel] - centre, axis=1)
-        t = np.clip((r - r.min()) / max(float(np.ptp(r)), 1e-9), 0, 1)
-        fade = np.clip((t - 0.04) / 0.22, 0, 1)[:, None]
-        colors[sel] = _LASH * (1 - fade) + _SKIN * fade
+        d = np.linalg.norm(v[strip] - v[lash_roots(v, strip, centre)], axis=1)
+        t = d / max(float(d.max()), 1e-9)  # 0 at the lid, 1 at the tips
+        # the upper lashes are the lash line; the lower ones, sparser, barely show
+        start, span = (0.5, 0.5) if v[strip, 1].mean() > centre[1] else (0.04, 0.22)
+        fade = np.clip((t - start) / span, 0, 1)[:, None]
+        colors[strip] = _LASH * (1 - fade) + _SKIN * fade
     # eyes: sclera, iris, a dark limbal ring, pupil, by the angle from each eye's axis
     eyes = np.flatnonzero(part == names.index("eyes"))
     for side in (eyes[v[eyes, 0] > 0], eyes[v[eyes, 0] < 0]):
@@ -211,6 +214,30 @@ def _brow_density(v: np.ndarray, skin: np.ndarray, brows: np.ndarray) -> np.ndar
     return density
 
 
+def lash_roots(v: np.ndarray, strip: np.ndarray, eye_centre: np.ndarray,
+               column_cm: float = 0.15) -> np.ndarray:
+    """Where each vertex of an eyelash strip (indices ``strip``) grows from: the strip's vertex
+    nearest the eyeball's centre among those within ``column_cm`` of it across the face (x)."""
+    p = v[strip]
+    r = np.linalg.norm(p - eye_centre, axis=1)
+    near = np.abs(p[:, None, 0] - p[None, :, 0]) <= column_cm
+    return strip[np.argmin(np.where(near, r[None, :], np.inf), axis=1)]
+
+
+def _strips(vertices: np.ndarray, faces: np.ndarray) -> list[np.ndarray]:
+    """The connected pieces of the mesh among ``vertices`` (indices), joined by ``faces``."""
+    if vertices.size == 0:
+        return []
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    f = faces[np.isin(faces[:, 0], vertices)]
+    n = int(max(vertices.max(), faces.max())) + 1
+    graph = coo_matrix((np.ones(f.size), (f.ravel(), f[:, [1, 2, 0]].ravel())), shape=(n, n)).tocsr()
+    count, label = connected_components(graph[vertices][:, vertices], directed=False)
+    return [vertices[label == k] for k in range(count)]
+
+
 def _sphere_centre(points: np.ndarray) -> np.ndarray:
     """Least-squares sphere centre of points [N, 3]."""
     a = np.c_[2 * points, np.ones(len(points))]
@@ -228,10 +255,11 @@ def load_ict_head() -> IctHead:
     lm_index = {n: int(i) for n, i in zip(LANDMARK_NAMES, data["landmarks"], strict=True)}
     lip_outer = data["lip_outer"]
     brows = data["brows"] if "brows" in data else None
+    faces = data["faces"].astype(np.int64)
     colors, gloss = derived.cached("paint", (v, part, names, lip_outer, tuple(lm_index.items()),
-                                             brows),
-                                   lambda: _paint(v, part, names, lip_outer, lm_index, brows))
-    mesh = Mesh(v, data["faces"].astype(np.int64), colors, name=ICT_NAME, vertex_gloss=gloss,
+                                             brows, faces),
+                                   lambda: _paint(v, part, names, lip_outer, lm_index, brows, faces))
+    mesh = Mesh(v, faces, colors, name=ICT_NAME, vertex_gloss=gloss,
                 part_labels=part, part_names=names)
     landmarks = Landmarks.from_indices(mesh, lm_index)
     shapes = {}

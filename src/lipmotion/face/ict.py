@@ -184,7 +184,10 @@ def _paint(v: np.ndarray, part: np.ndarray, names: tuple[str, ...], lip_outer: n
         c = np.where((ang < IRIS_DEG)[:, None], _IRIS, _SCLERA)
         ring = np.clip(1 - np.abs(ang - IRIS_DEG + 1.5) / 2.5, 0, 1)[:, None]
         c = c * (1 - ring) + _LIMBUS * ring
-        pupil = np.clip((PUPIL_DEG + 1.0 - ang) / 2.0, 0, 1)[:, None]
+        # the pupil; and the eyeball's back, dark as the inside of the eye, which shows through
+        # the hole at the pupil's centre (the back's inner layer faces forward)
+        pupil = np.maximum(np.clip((PUPIL_DEG + 1.0 - ang) / 2.0, 0, 1),
+                           np.clip((ang - 100.0) / 10.0, 0, 1))[:, None]
         colors[side] = c * (1 - pupil) + _PUPIL * pupil
     return colors.astype(np.float32), gloss.astype(np.float32)
 

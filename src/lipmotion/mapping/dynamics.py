@@ -8,7 +8,7 @@ Per control j and frame, with target x and state y::
     y   = 0 if x == 0 and |y| < snap_j          (the face comes to rest exactly)
 
 A one-pole follower per control, causal and stateful; chunked input gives the
-same output as one call. The time constants (30-90 ms) let the mouth follow 4-6
+same output as one call. The time constants (20-80 ms) let the mouth follow 4-6
 syllables per second (a 6 Hz syllable has a 170 ms period) while removing the
 frame-to-frame jitter of the acoustic estimates.
 """
@@ -42,14 +42,16 @@ def per_control(values: dict[str, float], default: float) -> np.ndarray:
     return out
 
 
-#: Default attack / release time constants, seconds, by muscle (left/right share one).
+#: Default attack / release time constants, seconds, by muscle (left/right share one). The
+#: sphincter's are 0.6 of the other slow muscles' (50/70 ms): the frame model's rounding is
+#: already smooth, and slower it lagged the rounded vowels (docs/experiments.md).
 ATTACK_S: dict[str, float] = {
-    "orbicularis_oris": 0.050, "risorius": 0.045, "levator_labii_superioris": 0.030,
+    "orbicularis_oris": 0.030, "risorius": 0.045, "levator_labii_superioris": 0.030,
     "depressor_labii_inferioris": 0.030, "zygomaticus_major": 0.060,
     "depressor_anguli_oris": 0.050, "jaw_angle": 0.030,
 }
 RELEASE_S: dict[str, float] = {
-    "orbicularis_oris": 0.070, "risorius": 0.060, "levator_labii_superioris": 0.020,
+    "orbicularis_oris": 0.042, "risorius": 0.060, "levator_labii_superioris": 0.020,
     "depressor_labii_inferioris": 0.020, "zygomaticus_major": 0.080,
     "depressor_anguli_oris": 0.060, "jaw_angle": 0.020,
 }

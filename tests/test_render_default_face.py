@@ -235,6 +235,28 @@ def test_procedural_head_still_drives(tmp_path):
     assert out.stat().st_size > 1000
 
 
+def test_the_default_head_has_a_short_haircut_painted_on():
+    """The scan has no hair: a short cut is painted on the scalp, dark and matte on the crown
+    and the back of the head, skin on the forehead, the ears and the neck."""
+    face = load_face()
+    v, colors, gloss = face.mesh.vertices, face.mesh.vertex_colors, face.mesh.vertex_gloss
+    skin = face.mesh.part("skin")
+    tone = colors[skin].mean(axis=0).sum()
+
+    def at(p):
+        return skin[np.argmin(np.linalg.norm(v[skin] - np.asarray(p), axis=1))]
+
+    top = int(skin[np.argmax(v[skin, 1])])
+    back = at([0.0, 8.0, -9.0])
+    forehead = at([0.0, 9.0, 12.0])
+    ear = skin[np.argmax(np.abs(v[skin, 0]) * (np.abs(v[skin, 1] - 2.0) < 1.0))]
+    neck = at([0.0, -12.0, 5.0])
+    for k in (top, back):
+        assert colors[k].sum() < 0.4 * tone and gloss[k] < 0.06, v[k]
+    for k in (forehead, ear, neck):
+        assert colors[k].sum() > 0.8 * tone, v[k]
+
+
 def test_the_default_heads_quads_are_split_along_their_flatter_diagonal():
     """Every quad of ICT's OBJ is two triangles of the bundle, split along the diagonal whose
     triangles are nearer coplanar; a fixed split drew the crease below the lower lip as a

@@ -48,6 +48,16 @@ _BROW = np.array([0.03, 0.017, 0.011])
 #: below the Multi-PIE brow points (which follow the brow's upper edge), cm.
 _BROW_HALF_CM = (0.34, 0.07)
 _BROW_DROP_CM = 0.26
+#: A short haircut painted on the scalp (the scan has no hair): the hairline's height above the
+#: brows (cm) by azimuth around the head's vertical axis (degrees, 0 ahead): the forehead, the
+#: temples, a sideburn in front of the ear, over the ear, behind it, the nape. Its edge is
+#: soft over _HAIR_EDGE_CM, and the ears (farther than _EAR_X_CM from the midline) stay clear.
+_HAIRLINE_DEG = (0, 25, 42, 55, 64, 72, 80, 100, 125, 150, 180)
+_HAIRLINE_CM = (5.1, 4.9, 4.1, 2.7, 0.1, -2.1, -1.4, -0.4, -4.9, -7.4, -8.4)
+_HAIR_EDGE_CM = 1.2
+_EAR_X_CM = 7.95
+_HAIR = np.array([0.040, 0.026, 0.018])
+_HAIR_COVER = 0.88  # the scalp shows a little through a short cut
 _GLOSS = {"skin": 0.12, "mouth_socket": 0.05, "eye_sockets": 0.4, "gums_upper": 0.5,
           "gums_lower": 0.5, "teeth_upper": 0.45, "teeth_lower": 0.45, "eyes": 1.0,
           "eyelashes": 0.0}
@@ -155,6 +165,9 @@ def _paint(v: np.ndarray, part: np.ndarray, names: tuple[str, ...], lip_outer: n
         hair = _brow_density(v, skin, brows)
         colors = colors * (1 - hair[:, None]) + _BROW * hair[:, None]
         gloss = gloss * (1 - 0.8 * hair)
+        hair = _hair_density(v, skin, brows)
+        colors = colors * (1 - hair[:, None]) + _HAIR * hair[:, None]
+        gloss = gloss * (1 - 0.7 * hair)
 
     # eyelashes: opaque cards here (the source shades them with a transparent texture, and the
     # bundle keeps a third of their length), so each strip is dark at the lid and fades into
@@ -190,6 +203,22 @@ def _paint(v: np.ndarray, part: np.ndarray, names: tuple[str, ...], lip_outer: n
                            np.clip((ang - 100.0) / 10.0, 0, 1))[:, None]
         colors[side] = c * (1 - pupil) + _PUPIL * pupil
     return colors.astype(np.float32), gloss.astype(np.float32)
+
+
+def _hair_density(v: np.ndarray, skin: np.ndarray, brows: np.ndarray) -> np.ndarray:
+    """How much of the painted haircut covers each skin vertex, 0.._HAIR_COVER: above the
+    hairline (:data:`_HAIRLINE_CM` over the brows' mean height, by azimuth around the vertical
+    axis through the middle of the head's depth), soft over :data:`_HAIR_EDGE_CM`."""
+    p = v[skin]
+    centre_z = 0.5 * (p[:, 2].min() + p[:, 2].max())
+    azimuth = np.degrees(np.abs(np.arctan2(p[:, 0], p[:, 2] - centre_z)))
+    brow_y = float(v[brows, 1].mean())
+    line = brow_y + np.interp(azimuth, _HAIRLINE_DEG, _HAIRLINE_CM)
+    cover = np.clip((p[:, 1] - line) / _HAIR_EDGE_CM + 0.5, 0.0, 1.0)
+    cover[(np.abs(p[:, 0]) > _EAR_X_CM) & (p[:, 1] < brow_y + 1.0)] = 0.0  # the ears
+    out = np.zeros(len(v))
+    out[skin] = _HAIR_COVER * cover
+    return out
 
 
 def _brow_density(v: np.ndarray, skin: np.ndarray, brows: np.ndarray) -> np.ndarray:

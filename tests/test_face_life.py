@@ -119,3 +119,54 @@ def test_the_smoothing_is_scipys_two_pass_filter_to_the_bit(n, tau):
     for _ in range(2):
         y = lfilter([k], [1.0, k - 1.0], y, zi=[y[0] * (1.0 - k)])[0]
     np.testing.assert_array_equal(_smooth(x, 1 / 30, tau), y)
+
+
+def _fixations(angle: np.ndarray, times: np.ndarray):
+    """Start times of the gaze's jumps (a change of over 0.05 degrees in 10 ms)."""
+    moving = np.abs(np.diff(angle)) > 0.05 * np.diff(times) / 0.01
+    starts = np.flatnonzero(moving[1:] & ~moving[:-1]) + 1
+    return times[starts], moving
+
+
+def test_the_eyes_hold_a_point_and_jump_to_the_next_every_one_to_three_seconds():
+    life = life_track(_speech_track(60.0), seed=4)
+    assert np.abs(life.gaze_yaw).max() <= 4.0 and np.abs(life.gaze_pitch).max() <= 2.5
+    assert np.abs(life.gaze_yaw).max() > 1.0
+    jumps, moving = _fixations(np.hypot(life.gaze_yaw, life.gaze_pitch), life.times)
+    assert 60 / 3.0 - 2 <= jumps.size <= 60 / 0.8  # some jumps go nowhere (middle to middle)
+    assert moving.mean() < 0.1  # a saccade takes 50 ms: the eyes are still in between
+    again = life_track(_speech_track(60.0), seed=4)
+    other = life_track(_speech_track(60.0), seed=5)
+    assert np.array_equal(life.gaze_yaw, again.gaze_yaw) and not np.array_equal(life.gaze_yaw, other.gaze_yaw)
+    # the gaze has its own random stream: the blinks and the head are those of the same seed
+    assert np.array_equal(life.blink_left, again.blink_left)
+
+
+def test_the_gaze_turns_the_ict_heads_eyeballs_about_their_centres(face):
+    from lipmotion.face.ict import _sphere_centre
+
+    applier = LifeApplier(face)
+    v = face.mesh.vertices
+    eyes = face.mesh.part("eyes")
+    left = eyes[v[eyes, 0] > 0]
+    centre = _sphere_centre(v[left])
+    front = left[np.argmax(v[left, 2])]
+    for yaw, pitch in ((4.0, 0.0), (-4.0, 0.0), (0.0, 2.5), (0.0, -2.5)):
+        look = LifeTrack(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1),
+                         np.zeros(1), np.full(1, yaw), np.full(1, pitch))
+        out = applier.apply(v.astype(np.float32)[None].copy(), look)[0]
+        before, after = v[front] - centre, out[front] - centre
+        turned = np.degrees(np.arctan2(after[0], after[2]) - np.arctan2(before[0], before[2]))
+        tipped = np.degrees(np.arctan2(-after[1], after[2]) - np.arctan2(-before[1], before[2]))
+        assert turned == pytest.approx(yaw, abs=0.1) and tipped == pytest.approx(pitch, abs=0.1)
+        assert np.allclose(np.linalg.norm(out[left] - centre, axis=1),
+                           np.linalg.norm(v[left] - centre, axis=1), atol=0.01)  # a turn, 0.1 mm
+        others = np.setdiff1d(np.arange(face.mesh.n_vertices), eyes)
+        assert np.array_equal(out[others], v[others].astype(np.float32))
+
+
+def test_live_life_moves_the_eyes_too():
+    live = LiveLife(seed=0)
+    yaw = [live.step(k / 100.0, 0.0, np.zeros(N_MUSCLES)).gaze_yaw[0] for k in range(1000)]
+    assert 1.0 < np.abs(yaw).max() <= 4.0
+    assert np.count_nonzero(np.abs(np.diff(yaw)) > 0.01) < 100  # jumps, then holds

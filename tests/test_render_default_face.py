@@ -162,7 +162,7 @@ def test_back_faces_are_culled_part_by_part():
         assert lost > 0.0005 * pixels, k  # culling the (short) lash cards too would show
 
 
-def test_arkit_csv_carries_blinks_and_head_rotation(tmp_path):
+def test_arkit_csv_carries_blinks_gaze_and_head_rotation(tmp_path):
     from lipmotion.export import export
     from lipmotion.result import LipSyncResult
 
@@ -178,11 +178,21 @@ def test_arkit_csv_carries_blinks_and_head_rotation(tmp_path):
     assert values[:, col["EyeBlinkLeft"]].max() > 0.9 and values[:, col["EyeBlinkRight"]].max() > 0.9
     assert 0.005 < np.abs(values[:, col["HeadPitch"]]).max() < np.radians(3.01)
     assert np.abs(values[:, col["HeadYaw"]]).max() > 0.001
+    # the gaze: both eyes' yaw and pitch, and ARKit's eye shapes from them (1 = 30 degrees)
+    life = result.life.at(np.arange(values.shape[0]) / 60.0)
+    for eye in ("LeftEye", "RightEye"):
+        np.testing.assert_allclose(values[:, col[eye + "Yaw"]], np.radians(life.gaze_yaw), atol=2e-3)
+        np.testing.assert_allclose(values[:, col[eye + "Pitch"]], np.radians(life.gaze_pitch), atol=2e-3)
+        assert np.all(values[:, col[eye + "Roll"]] == 0)
+    assert np.abs(values[:, col["LeftEyeYaw"]]).max() > np.radians(1.0)
+    np.testing.assert_allclose(values[:, col["EyeLookOutLeft"]], np.clip(life.gaze_yaw / 30, 0, 1), atol=2e-3)
+    np.testing.assert_allclose(values[:, col["EyeLookInLeft"]], np.clip(-life.gaze_yaw / 30, 0, 1), atol=2e-3)
+    np.testing.assert_allclose(values[:, col["EyeLookDownRight"]], np.clip(life.gaze_pitch / 30, 0, 1), atol=2e-3)
     still = export(LipSyncResult(track), tmp_path / "still.arkit.csv").read_text().splitlines()
     assert all(float(x) == 0.0 for x in still[5].split(",")[2:][-9:])
 
 
-def test_gltf_has_blink_targets_and_a_head_rotation(tmp_path):
+def test_gltf_has_blink_and_gaze_targets_and_a_head_rotation(tmp_path):
     from lipmotion.export.gltf import export_gltf
 
     from .test_export_gltf import parse_glb
@@ -194,7 +204,14 @@ def test_gltf_has_blink_targets_and_a_head_rotation(tmp_path):
     export_gltf(face.rig, track, out, face, life_track(track, seed=0))
     doc, blob = parse_glb(out.read_bytes())
     names = doc["meshes"][0]["extras"]["targetNames"]
-    assert names[-2:] == ["eyeBlink_L", "eyeBlink_R"]
+    assert names[-6:] == ["eyeBlink_L", "eyeBlink_R", "eyesLookLeft", "eyesLookRight",
+                          "eyesLookUp", "eyesLookDown"]
+    weights_acc = doc["accessors"][doc["animations"][0]["samplers"][0]["output"]]
+    view = doc["bufferViews"][weights_acc["bufferView"]]
+    w = np.frombuffer(blob, np.float32, weights_acc["count"], view["byteOffset"]).reshape(t.size, -1)
+    gaze = w[:, -4:]
+    assert gaze.min() >= 0.0 and 0.05 < gaze.max() <= 0.4  # within 4 degrees of a 10-degree shape
+    assert np.all(gaze[:, 0] * gaze[:, 1] == 0) and np.all(gaze[:, 2] * gaze[:, 3] == 0)
     channels = doc["animations"][0]["channels"]
     assert {c["target"]["path"] for c in channels} == {"weights", "rotation"}
     acc = doc["accessors"][doc["animations"][0]["samplers"][1]["output"]]

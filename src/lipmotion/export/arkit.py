@@ -58,8 +58,9 @@ Files
   RightEyeRoll``, then one row per frame: the timecode ``HH:MM:SS:FF.fff``
   (FF the frame within the second at the recording rate, .fff its fraction),
   ``61``, and the 61 values (the 52 weights, ``EyeBlinkLeft/Right`` from the
-  blinks, then the head's yaw, pitch and roll in radians from the head motion
-  of :mod:`lipmotion.face.life` when the result carries it, and the eye angles, 0). Rows start at 00:00:00:00.000. The rate is 60 frames/s by default
+  blinks and the ``EyeLook*`` ones from the gaze, then the head's yaw, pitch and roll and
+  each eye's yaw, pitch and roll (0) in radians, from the life of
+  :mod:`lipmotion.face.life` when the result carries it). Rows start at 00:00:00:00.000. The rate is 60 frames/s by default
   (Live Link Face's default) or 30; Unreal's importer infers which of the two
   from the frame numbers (a clip under half a second at 60 frames/s reads as
   30), so no other rate is offered.
@@ -104,6 +105,9 @@ ARKIT_NAMES: tuple[str, ...] = (
     "tongueOut",
 )
 N_ARKIT: int = len(ARKIT_NAMES)
+
+#: The eye turn (degrees) that ARKit's eyeLook* shapes call 1.
+EYE_LOOK_FULL_DEG = 30.0
 
 #: The head and eye rotation columns Live Link Face writes after the 52 shapes.
 HEAD_EYE_NAMES: tuple[str, ...] = (
@@ -207,18 +211,19 @@ def arkit_weights(
 def _frames(result: LipSyncResult, fps: float | None) -> tuple[np.ndarray, float | None, np.ndarray]:
     times, rate = output_times(result.track, result.duration, fps)
     _, weights = arkit_weights(result.track.at(times), result.mouth)
-    blinks, _ = life_columns(result.life, times)
-    for name, values in blinks.items():
+    shapes, _ = life_columns(result.life, times)
+    for name, values in shapes.items():
         weights[:, ARKIT_NAMES.index(name)] = values
     return times, rate, weights
 
 
 def life_columns(life, times: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """The blinks and head angles of a LifeTrack at ``times``, for ARKit's columns.
+    """The blinks, gaze and head angles of a LifeTrack at ``times``, for ARKit's columns.
 
-    Returns ``({"eyeBlinkLeft": w, "eyeBlinkRight": w}, angles)`` with angles
-    [T, 9] in Live Link Face's order (HeadYaw, HeadPitch, HeadRoll, then the
-    eyes' six, 0), in radians; without a LifeTrack, ``({}, zeros)``. Live Link
+    Returns ``({"eyeBlinkLeft": w, "eyeBlinkRight": w, "eyeLookOutLeft": w, ...}, angles)``
+    with angles [T, 9] in Live Link Face's order (HeadYaw, HeadPitch, HeadRoll, then each
+    eye's yaw, pitch and roll, the eyes turning together, roll 0), in radians; without a
+    LifeTrack, ``({}, zeros)``. Live Link
     Face's pitch is positive looking down and its roll positive tilting toward
     the subject's right, as :class:`~lipmotion.face.life.LifeTrack`'s.
     """
@@ -230,8 +235,20 @@ def life_columns(life, times: np.ndarray) -> tuple[dict[str, np.ndarray], np.nda
     angles[:, 0] = np.radians(at.head_yaw)
     angles[:, 1] = np.radians(at.head_pitch)
     angles[:, 2] = np.radians(at.head_roll)
-    blinks = {"eyeBlinkLeft": np.clip(at.blink_left, 0, 1), "eyeBlinkRight": np.clip(at.blink_right, 0, 1)}
-    return blinks, angles
+    for eye in (3, 6):  # both eyes turn together
+        angles[:, eye] = np.radians(at.gaze_yaw)
+        angles[:, eye + 1] = np.radians(at.gaze_pitch)
+    shapes = {"eyeBlinkLeft": np.clip(at.blink_left, 0, 1), "eyeBlinkRight": np.clip(at.blink_right, 0, 1)}
+    # the gaze as ARKit's eye shapes: toward the subject's left the left eye looks out and
+    # the right one in; 1 is a full turn of EYE_LOOK_FULL_DEG
+    left = np.clip(at.gaze_yaw / EYE_LOOK_FULL_DEG, 0, 1)
+    right = np.clip(-at.gaze_yaw / EYE_LOOK_FULL_DEG, 0, 1)
+    up = np.clip(-at.gaze_pitch / EYE_LOOK_FULL_DEG, 0, 1)
+    down = np.clip(at.gaze_pitch / EYE_LOOK_FULL_DEG, 0, 1)
+    shapes |= {"eyeLookOutLeft": left, "eyeLookInRight": left, "eyeLookInLeft": right,
+               "eyeLookOutRight": right, "eyeLookUpLeft": up, "eyeLookUpRight": up,
+               "eyeLookDownLeft": down, "eyeLookDownRight": down}
+    return shapes, angles
 
 
 def format_timecode(seconds: float, fps: int) -> str:

@@ -218,10 +218,10 @@ def rig_animation(rig, track: ControlTrack, face=None, life=None) -> MorphAnimat
     track : ControlTrack
         What to play; its frame times become the animation's key times.
     face : Face, optional
-        With ``life``: its blink shapes become two more targets (``eyeBlink_L``,
-        ``eyeBlink_R``) and its head pivot the head node's.
+        With ``life``: its blink and gaze shapes become more targets (``eyeBlink_L``,
+        ``eyeBlink_R``, ``eyesLookLeft/Right/Up/Down``) and its head pivot the head node's.
     life : LifeTrack, optional
-        Blinks and head motion (:func:`lipmotion.face.life.life_track`).
+        Blinks, gaze and head motion (:func:`lipmotion.face.life.life_track`).
     """
     if track.n_frames == 0:
         raise LipmotionError("the control track has no frames; nothing to animate")
@@ -240,15 +240,14 @@ def rig_animation(rig, track: ControlTrack, face=None, life=None) -> MorphAnimat
 
 
         at = life.at(track.times)
-        blinks = [(n, w) for n, w in (("eyeBlink_L", at.blink_left), ("eyeBlink_R", at.blink_right))
-                  if n in face.shapes]
-        for name, w in blinks:
+        shaped = [(n, w) for n, w in at.shape_weights().items() if n in face.shapes]
+        for name, w in shaped:
             idx, delta = face.shapes[name]
             t = np.zeros((rig.n_vertices, 3))
             t[idx] = delta
             fields.append(t)
             weights = np.column_stack([weights, w])
-        names = names + tuple(n for n, _ in blinks)
+        names = names + tuple(n for n, _ in shaped)
         a = LifeApplier(face)
         rot = (_rotation(a.left, at.head_pitch) @ _rotation(a.up, at.head_yaw)
                @ _rotation(a.forward, at.head_roll))

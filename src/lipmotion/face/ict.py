@@ -279,7 +279,7 @@ def _sphere_centre(points: np.ndarray) -> np.ndarray:
 
 @functools.lru_cache(maxsize=1)
 def load_ict_head() -> IctHead:
-    """The bundled ICT head, painted, with its parts, landmarks and blink shapes (cached)."""
+    """The bundled ICT head, painted, with its parts, landmarks, blink and gaze shapes (cached)."""
     data = _bundle()
     v = data["vertices"].astype(np.float64)
     names = tuple(str(n) for n in data["part_names"])
@@ -298,4 +298,30 @@ def load_ict_head() -> IctHead:
     for name in ("eyeBlink_L", "eyeBlink_R"):
         shapes[name] = (data[f"{name}_index"].astype(np.int64),
                         data[f"{name}_delta"].astype(np.float64))
+    shapes.update(gaze_shapes(v, np.flatnonzero(part == names.index("eyes"))))
     return IctHead(mesh, landmarks, shapes)
+
+
+def gaze_shapes(v: np.ndarray, eyes: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Both eyeballs (vertex indices ``eyes``, one ball each side of x = 0) turned about their
+    centres by :data:`~lipmotion.face.life.GAZE_SHAPE_DEG` toward the subject's left (+X),
+    right, up (+Y) and down: :data:`~lipmotion.face.life.GAZE_SHAPES` as (indices,
+    displacements), for a head facing +Z."""
+    from .life import GAZE_SHAPE_DEG, GAZE_SHAPES
+
+    t = np.radians(GAZE_SHAPE_DEG)
+    c, s = np.cos(t), np.sin(t)
+    turns = {  # rotations taking the eye's axis (+Z) toward +X, -X, +Y, -Y
+        GAZE_SHAPES[0]: np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]),
+        GAZE_SHAPES[1]: np.array([[c, 0, -s], [0, 1, 0], [s, 0, c]]),
+        GAZE_SHAPES[2]: np.array([[1, 0, 0], [0, c, s], [0, -s, c]]),
+        GAZE_SHAPES[3]: np.array([[1, 0, 0], [0, c, -s], [0, s, c]]),
+    }
+    sides = [eyes[v[eyes, 0] > 0], eyes[v[eyes, 0] < 0]]
+    centres = [_sphere_centre(v[side]) for side in sides]
+    out = {}
+    idx = np.concatenate(sides)
+    for name, rot in turns.items():
+        rel = [v[side] - centre for side, centre in zip(sides, centres, strict=True)]
+        out[name] = (idx, np.concatenate([r @ rot.T - r for r in rel]))
+    return out

@@ -1,4 +1,4 @@
-"""Life: blinks and small speech-following head motion, from the control track.
+"""Life: blinks, gaze shifts and small speech-following head motion, from the control track.
 
 Nothing here changes the lips: it is computed after the mapping, from the
 control track (and the speech's energy when given), deterministically from a
@@ -10,6 +10,10 @@ ends (speech followed by a pause of at least 0.25 s, when the last blink was
 over a second ago), as people blink at syntactic boundaries. Both eyes blink
 together.
 
+Gaze: the eyes hold a point and jump to the next every 0.8-3 s (a saccade of 50 ms),
+within 4 degrees left and right and 2.5 up and down, back to the middle (the listener)
+a third of the time; both eyes together, in pauses too.
+
 Head motion: a nod (pitch, chin down) on each stressed syllable, a peak of
 the speech activity (jaw opening and muscle effort, or the energy) that stands
 out from its neighbours, of 1-3 degrees by its prominence, smoothed by a
@@ -17,8 +21,8 @@ critically damped response of about 0.25 s; plus a slow sway of yaw and roll
 within 1.5 degrees. Everything is multiplied by a speech envelope, so the head
 is still in pauses.
 
-:func:`apply_life` adds the blink shapes (the ICT head's ``eyeBlink_L/R``) and
-turns the head about a point in the neck, blended to nothing at the base of the
+:func:`apply_life` adds the blink shapes (the ICT head's ``eyeBlink_L/R``) and the gaze
+shapes (:data:`GAZE_SHAPES`, the eyeballs turned about their centres), and turns the head about a point in the neck, blended to nothing at the base of the
 neck.
 """
 
@@ -37,6 +41,16 @@ BLINK_DURATION_S = (0.10, 0.30)
 #: Largest nod and sway, degrees.
 MAX_NOD_DEG = 3.0
 MAX_SWAY_DEG = 1.5
+#: Gaze: fixations 0.8-3 s long, saccades of 50 ms, within these angles (degrees), and the
+#: share of saccades that go back to the middle.
+GAZE_INTERVAL_S = (0.8, 3.0)
+SACCADE_S = 0.05
+MAX_GAZE_YAW_DEG, MAX_GAZE_PITCH_DEG = 4.0, 2.5
+GAZE_HOME_SHARE = 0.35
+#: The gaze shapes a face may carry (both eyeballs turned by :data:`GAZE_SHAPE_DEG` toward the
+#: subject's left, right, up, down), and the turn each stands for at weight 1.
+GAZE_SHAPES = ("eyesLookLeft", "eyesLookRight", "eyesLookUp", "eyesLookDown")
+GAZE_SHAPE_DEG = 10.0
 
 
 @dataclass(frozen=True)
@@ -53,6 +67,9 @@ class LifeTrack:
         Head rotation, degrees: pitch positive = chin down (a nod), yaw
         positive = toward the subject's left, roll positive = the top toward
         the subject's right.
+    gaze_yaw, gaze_pitch : ndarray (T,)
+        Both eyes' turn in the head, degrees, signed as the head's (yaw positive toward the
+        subject's left, pitch positive down); zeros when not given.
     """
 
     times: np.ndarray
@@ -61,12 +78,19 @@ class LifeTrack:
     head_pitch: np.ndarray
     head_yaw: np.ndarray
     head_roll: np.ndarray
+    gaze_yaw: np.ndarray | None = None
+    gaze_pitch: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("gaze_yaw", "gaze_pitch"):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.zeros_like(np.asarray(self.times, np.float64)))
 
     @classmethod
     def still(cls, times: np.ndarray) -> LifeTrack:
         t = np.asarray(times, dtype=np.float64)
         z = np.zeros_like(t)
-        return cls(t, z, z.copy(), z.copy(), z.copy(), z.copy())
+        return cls(t, z, z.copy(), z.copy(), z.copy(), z.copy(), z.copy(), z.copy())
 
     def at(self, times: np.ndarray) -> LifeTrack:
         """Linearly interpolated at other times (held at the ends)."""
@@ -74,8 +98,18 @@ class LifeTrack:
         if self.times.size == 0:
             return LifeTrack.still(t)
         f = [np.interp(t, self.times, a) for a in (self.blink_left, self.blink_right,
-                                                   self.head_pitch, self.head_yaw, self.head_roll)]
+                                                   self.head_pitch, self.head_yaw, self.head_roll,
+                                                   self.gaze_yaw, self.gaze_pitch)]
         return LifeTrack(t, *f)
+
+    def shape_weights(self) -> dict[str, np.ndarray]:
+        """The weight of each blink and gaze shape per frame (:data:`GAZE_SHAPES`)."""
+        k = 1.0 / GAZE_SHAPE_DEG
+        return {"eyeBlink_L": self.blink_left, "eyeBlink_R": self.blink_right,
+                "eyesLookLeft": np.maximum(self.gaze_yaw, 0.0) * k,
+                "eyesLookRight": np.maximum(-self.gaze_yaw, 0.0) * k,
+                "eyesLookUp": np.maximum(-self.gaze_pitch, 0.0) * k,
+                "eyesLookDown": np.maximum(self.gaze_pitch, 0.0) * k}
 
 
 def _activity(track: ControlTrack, energy: np.ndarray | None) -> np.ndarray:
@@ -178,7 +212,33 @@ def life_track(track: ControlTrack, seed: int = 0, energy: np.ndarray | None = N
     phase = rng.uniform(0, 2 * np.pi, 2)
     yaw = MAX_SWAY_DEG * 0.8 * np.sin(2 * np.pi * freq[0] * t + phase[0])
     roll = MAX_SWAY_DEG * 0.5 * np.sin(2 * np.pi * freq[1] * t + phase[1])
-    return LifeTrack(t, blink, blink * 0.98, pitch * envelope, yaw * envelope, roll * envelope)
+    gaze_yaw, gaze_pitch = _gaze(t, duration, seed)
+    return LifeTrack(t, blink, blink * 0.98, pitch * envelope, yaw * envelope, roll * envelope,
+                     gaze_yaw, gaze_pitch)
+
+
+def _gaze_target(rng: np.random.Generator) -> tuple[float, float]:
+    """The next fixation's (yaw, pitch), degrees: the middle, or a point within the limits."""
+    if rng.uniform() < GAZE_HOME_SHARE:
+        return 0.0, 0.0
+    return (float(rng.uniform(-1, 1)) * MAX_GAZE_YAW_DEG, float(rng.uniform(-1, 1)) * MAX_GAZE_PITCH_DEG)
+
+
+def _gaze(t: np.ndarray, duration: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Fixations and saccades at times ``t`` (their own random stream: the blinks and the
+    head's motion are those of the same seed without gaze)."""
+    rng = np.random.default_rng([seed, 2])
+    yaw, pitch = np.zeros_like(t), np.zeros_like(t)
+    s, here = float(rng.uniform(0.5, 2.0)), (0.0, 0.0)
+    while s < duration:
+        there = _gaze_target(rng)
+        u = smoothstep(np.clip((t - s) / SACCADE_S, 0.0, 1.0))
+        after = t >= s
+        yaw[after] = (here[0] + (there[0] - here[0]) * u)[after]
+        pitch[after] = (here[1] + (there[1] - here[1]) * u)[after]
+        here = there
+        s += float(rng.uniform(*GAZE_INTERVAL_S))
+    return yaw, pitch
 
 
 def _rotation(axis: np.ndarray, deg: np.ndarray) -> np.ndarray:
@@ -242,7 +302,7 @@ class LifeApplier:
         v = vertices
         if v.ndim == 2:
             v = v[None]
-        for name, weights in (("eyeBlink_L", life.blink_left), ("eyeBlink_R", life.blink_right)):
+        for name, weights in life.shape_weights().items():
             if name in self.shapes and np.any(weights):
                 idx, delta = self.shapes[name]
                 v[:, idx] += np.asarray(weights, np.float32)[:, None, None] * delta[None]
@@ -276,6 +336,9 @@ class LiveLife:
         self.freq = self.rng.uniform(0.15, 0.35, 2)
         self.phase = self.rng.uniform(0, 2 * np.pi, 2)
         self.last_t = None
+        self.gaze_rng = np.random.default_rng([seed, 2])
+        self.next_saccade = float(self.gaze_rng.uniform(0.5, 2.0))
+        self.saccade_start, self.gaze_from, self.gaze_to = -1.0, (0.0, 0.0), (0.0, 0.0)
 
     def _blink(self, t: float) -> None:
         self.blink_start, self.last_blink = t, t
@@ -311,6 +374,13 @@ class LiveLife:
         env = min(self.envelope * 1.6, 1.0)
         yaw = MAX_SWAY_DEG * 0.8 * np.sin(2 * np.pi * self.freq[0] * t + self.phase[0]) * env
         roll = MAX_SWAY_DEG * 0.5 * np.sin(2 * np.pi * self.freq[1] * t + self.phase[1]) * env
+        if t >= self.next_saccade:
+            self.gaze_from, self.gaze_to = self.gaze_to, _gaze_target(self.gaze_rng)
+            self.saccade_start = self.next_saccade
+            self.next_saccade += float(self.gaze_rng.uniform(*GAZE_INTERVAL_S))
+        g = float(smoothstep(np.array(np.clip((t - self.saccade_start) / SACCADE_S, 0.0, 1.0))))
+        gaze = [a + (b - a) * g for a, b in zip(self.gaze_from, self.gaze_to, strict=True)]
         one = np.array([t])
         return LifeTrack(one, np.array([blink]), np.array([blink * 0.98]),
-                         np.array([nod * env]), np.array([yaw]), np.array([roll]))
+                         np.array([nod * env]), np.array([yaw]), np.array([roll]),
+                         np.array([gaze[0]]), np.array([gaze[1]]))

@@ -292,9 +292,9 @@ def test_the_default_heads_quads_are_split_along_their_flatter_diagonal():
             quads.append([int(t.split("/")[0]) - 1 for t in line.split()[1:]])
     src_v, quads = np.asarray(src_v), np.asarray(quads)
     # the bundle keeps whole parts of the source, its vertices in order
-    from make_ict_head import source_labels
+    from make_ict_head import _read_obj, source_labels
 
-    keep = source_labels(obj.parent, len(src_v)) >= 0
+    keep = source_labels(obj.parent, *_read_obj(obj)) >= 0
     assert keep.sum() == face.mesh.n_vertices
     to_bundle = np.where(keep, np.cumsum(keep) - 1, -1)
     kept = quads[np.all(to_bundle[quads] >= 0, axis=1)]
@@ -321,21 +321,21 @@ def test_the_default_heads_quads_are_split_along_their_flatter_diagonal():
 
 def test_the_default_heads_eyelashes_are_a_lash_line():
     """The cards (alpha-textured in the source, up to 1.3 cm tall) are kept to a third of their
-    length, so drawn opaque they line the lids instead of banding above the eyes; the upper
-    lashes are dark at the lid, and a blink still carries them down with the lid."""
+    length, so drawn opaque they line the lids instead of banding above the eyes; they are dark
+    at the lid, and a blink still carries them down with the lid."""
     from lipmotion.face.ict import _sphere_centre, _strips, lash_roots, load_ict_head
 
     mesh = load_ict_head().mesh
     v = mesh.vertices
     lashes, eyes = mesh.part("eyelashes"), mesh.part("eyes")
     strips = _strips(lashes, mesh.faces)
-    assert len(strips) == 12  # three above and three below each eye
+    assert len(strips) == 6  # three above each eye; the lower strips are not bundled
     for strip in strips:
         centre = _sphere_centre(v[eyes[np.sign(v[eyes, 0]) == np.sign(v[strip, 0].mean())]])
+        assert v[strip, 1].mean() > centre[1]
         length = np.linalg.norm(v[strip] - v[lash_roots(v, strip, centre)], axis=1)
         assert 0.1 < length.max() < 0.6  # 0.8-1.4 cm as the source has them
-        if v[strip, 1].mean() > centre[1]:  # upper: dark over most of the card
-            assert np.median(mesh.vertex_colors[strip].sum(axis=1)) < 0.2
+        assert np.median(mesh.vertex_colors[strip].sum(axis=1)) < 0.2  # dark over most of it
 
 
 def test_the_shipped_derivations_of_the_default_head_are_what_the_code_computes():

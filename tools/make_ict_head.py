@@ -2,7 +2,7 @@
 
 Reads ``shared/meshes/ict/`` (see its README) and keeps what the default face
 draws and animates: the skin, mouth socket, eye sockets, gums and tongue, the 32
-teeth, the inner eyeballs (iris and pupil are painted on them) and the
+teeth, the inner eyeballs (iris and pupil are painted on them) and the upper
 eyelashes (their cards shortened to the lash line, :func:`_shortened_lashes`). Quads are split
 along their flatter diagonal (:func:`_split_quad`). Dropped: the see-through shells (outer sclera/cornea, lacrimal
 fluid, eye blend and occlusion), which real-time shaders draw with
@@ -89,11 +89,14 @@ def _split_quad(v: np.ndarray, a: int, b: int, c: int, d: int) -> list[tuple[int
     return [(a, b, d), (b, c, d)]
 
 
-def source_labels(ict: Path, n_vertices: int) -> np.ndarray:
-    """The bundle part (index into :data:`PART_NAMES`) of each source vertex; -1: dropped."""
+def source_labels(ict: Path, v: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """The bundle part (index into :data:`PART_NAMES`) of each source vertex (positions ``v``,
+    triangles ``faces``); -1: dropped (the see-through shells, and the lower eyelash strips:
+    short, sparse lashes that barely show on a face, which as opaque cards were a pale ledge
+    below each eye and, seen from behind, a dark hook at its outer corner)."""
     table = json.loads((ict / "ict_parts.json").read_text())
     parts = table["parts"]
-    label = np.full(n_vertices, -1)
+    label = np.full(len(v), -1)
     for src, dst in _SOURCE_PARTS.items():
         a, b = parts[src]["vertices"]
         if dst is None:
@@ -111,13 +114,21 @@ def source_labels(ict: Path, n_vertices: int) -> np.ndarray:
             label[a:b] = np.where(lower, PART_NAMES.index("gums_lower"), PART_NAMES.index("gums_upper"))
             continue
         label[a:b] = PART_NAMES.index(dst)
+    from lipmotion.face.ict import _sphere_centre, _strips
+
+    lashes = np.flatnonzero(label == PART_NAMES.index("eyelashes"))
+    eyes = np.flatnonzero(label == PART_NAMES.index("eyes"))
+    for strip in _strips(lashes, faces):
+        ball = eyes[np.sign(v[eyes, 0]) == np.sign(v[strip, 0].mean())]
+        if v[strip, 1].mean() < _sphere_centre(v[ball])[1]:
+            label[strip] = -1
     return label
 
 
 def build(ict: Path) -> dict[str, np.ndarray]:
     v, f = _read_obj(ict / "ict_neutral.obj")
     table = json.loads((ict / "ict_parts.json").read_text())
-    label = source_labels(ict, len(v))
+    label = source_labels(ict, v, f)
     keep = label >= 0
     new_index = np.cumsum(keep) - 1
     faces = f[np.all(keep[f], axis=1)]

@@ -170,8 +170,8 @@ def _paint(v: np.ndarray, part: np.ndarray, names: tuple[str, ...], lip_outer: n
         gloss = gloss * (1 - 0.7 * hair)
 
     # eyelashes: opaque cards here (the source shades them with a transparent texture, and the
-    # bundle keeps a third of their length), so each strip is dark at the lid and fades into
-    # the skin toward its tips
+    # bundle keeps the upper ones, a third of their length), so each strip is dark at the lid
+    # and fades into the skin toward its tips
     lashes = np.flatnonzero(part == names.index("eyelashes"))
     eyes_all = np.flatnonzero(part == names.index("eyes"))
     for strip in _strips(lashes, faces):
@@ -181,9 +181,7 @@ def _paint(v: np.ndarray, part: np.ndarray, names: tuple[str, ...], lip_outer: n
         centre = _sphere_centre(v[ball])
         d = np.linalg.norm(v[strip] - v[lash_roots(v, strip, centre)], axis=1)
         t = d / max(float(d.max()), 1e-9)  # 0 at the lid, 1 at the tips
-        # the upper lashes are the lash line; the lower ones, sparser, barely show
-        start, span = (0.5, 0.5) if v[strip, 1].mean() > centre[1] else (0.04, 0.22)
-        fade = np.clip((t - start) / span, 0, 1)[:, None]
+        fade = np.clip((t - 0.5) / 0.5, 0, 1)[:, None]  # dark over half the lash
         colors[strip] = _LASH * (1 - fade) + _SKIN * fade
     # eyes: sclera, iris, a dark limbal ring, pupil, by the angle from each eye's axis
     eyes = np.flatnonzero(part == names.index("eyes"))

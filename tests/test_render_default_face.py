@@ -298,6 +298,8 @@ def test_the_default_heads_quads_are_split_along_their_flatter_diagonal():
     assert keep.sum() == face.mesh.n_vertices
     to_bundle = np.where(keep, np.cumsum(keep) - 1, -1)
     kept = quads[np.all(to_bundle[quads] >= 0, axis=1)]
+    lashes = face.mesh.part_labels == face.mesh.part_names.index("eyelashes")
+    kept = kept[~np.all(lashes[to_bundle[kept]], axis=1)]  # their tails are left out
     assert len(kept) > 20000
     triangles = {tuple(sorted(t)) for t in face.mesh.faces.tolist()}
 
@@ -322,13 +324,16 @@ def test_the_default_heads_quads_are_split_along_their_flatter_diagonal():
 def test_the_default_heads_eyelashes_are_a_lash_line():
     """The cards (alpha-textured in the source, up to 1.3 cm tall) are kept to a third of their
     length, so drawn opaque they line the lids instead of banding above the eyes; they are dark
-    at the lid, and a blink still carries them down with the lid."""
+    at the lid, their tails below the eye are not drawn, and a blink still carries them down
+    with the lid."""
     from lipmotion.face.ict import _sphere_centre, _strips, lash_roots, load_ict_head
 
     mesh = load_ict_head().mesh
     v = mesh.vertices
     lashes, eyes = mesh.part("eyelashes"), mesh.part("eyes")
-    strips = _strips(lashes, mesh.faces)
+    drawn = lashes[np.isin(lashes, mesh.faces)]  # the tails below the eye are left undrawn
+    assert 0.6 * lashes.size < drawn.size < lashes.size  # 512 of 684
+    strips = _strips(drawn, mesh.faces)
     assert len(strips) == 6  # three above each eye; the lower strips are not bundled
     for strip in strips:
         centre = _sphere_centre(v[eyes[np.sign(v[eyes, 0]) == np.sign(v[strip, 0].mean())]])

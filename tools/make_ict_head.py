@@ -152,6 +152,8 @@ def build(ict: Path) -> dict[str, np.ndarray]:
     blinks = {name: expressions[name][keep].astype(np.float64) for name in _BLINKS}
     out["vertices"] = _shortened_lashes(out["vertices"].astype(np.float64), faces, label[keep],
                                         list(blinks.values())).astype(np.float32)
+    out["faces"] = _without_lash_tails(out["vertices"].astype(np.float64), faces,
+                                       label[keep]).astype(np.int32)
     for name in _BLINKS:
         d = blinks[name]
         moved = np.flatnonzero(np.linalg.norm(d, axis=1) > 1e-3)
@@ -191,6 +193,21 @@ def _shortened_lashes(v: np.ndarray, faces: np.ndarray, label: np.ndarray,
         for d in deltas:
             d[strip] = d[root] + keep[:, None] * (d[strip] - d[root])
     return out
+
+
+def _without_lash_tails(v: np.ndarray, faces: np.ndarray, label: np.ndarray) -> np.ndarray:
+    """``faces`` less the eyelash triangles below their eyeball's centre: the strips' outer
+    ends turn down past the eye's corner along the lid, and drawn opaque they were a dark hook
+    there (their vertices stay, unused)."""
+    from lipmotion.face.ict import _sphere_centre
+
+    lashes = label == PART_NAMES.index("eyelashes")
+    eyes = np.flatnonzero(label == PART_NAMES.index("eyes"))
+    centre_y = {side: _sphere_centre(v[eyes[np.sign(v[eyes, 0]) == side]])[1] for side in (-1.0, 1.0)}
+    tri = v[faces]
+    side = np.sign(tri[:, :, 0].mean(axis=1))
+    below = tri[:, :, 1].max(axis=1) < np.where(side > 0, centre_y[1.0], centre_y[-1.0])
+    return faces[~(np.all(lashes[faces], axis=1) & below)]
 
 
 def write_derived(path: Path = DEFAULT_OUT.parent / "ict_head_derived.npz") -> dict:

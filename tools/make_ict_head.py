@@ -3,10 +3,12 @@
 Reads ``shared/meshes/ict/`` (see its README) and keeps what the default face
 draws and animates: the skin, mouth socket, eye sockets, gums and tongue, the 32
 teeth, the inner eyeballs (iris and pupil are painted on them) and the upper
-eyelashes (their cards shortened to the lash line, :func:`_shortened_lashes`). Quads are split
-along their flatter diagonal (:func:`_split_quad`). Dropped: the see-through shells (outer sclera/cornea, lacrimal
-fluid, eye blend and occlusion), which real-time shaders draw with
-transparency and which would cover the eyes when drawn opaque.
+eyelashes (their cards shortened to the lash line, :func:`_shortened_lashes`, their tails
+below the eye left undrawn, :func:`_without_lash_tails`). Quads are split along their flatter
+diagonal (:func:`_split_quad`). Dropped: the see-through shells (outer sclera/cornea,
+lacrimal fluid, eye blend and occlusion), which real-time shaders draw with transparency and
+which would cover the eyes when drawn opaque, and the lower eyelashes
+(:func:`source_labels`).
 
 Stored (float32 positions in cm, int32 triangles, one part label per vertex):
 ``vertices``, ``faces``, ``part`` (index into ``part_names``), ``landmarks``
@@ -170,9 +172,9 @@ def _shortened_lashes(v: np.ndarray, faces: np.ndarray, label: np.ndarray,
                       deltas: list[np.ndarray]) -> np.ndarray:
     """The vertices with each eyelash strip drawn in toward its root, to :data:`LASH_LENGTH`.
 
-    ICT's strips (three above and three below each eye, up to 1.3 cm tall) are cards for an
-    alpha-textured shader, mostly transparent; drawn opaque they are bands of eyeliner above
-    the eye and a ledge below it. Shortened they are the lash line at the lid margin (and
+    ICT's strips (three above each eye, up to 1.4 cm tall; the three below are not bundled) are
+    cards for an alpha-textured shader, mostly transparent; drawn opaque they are bands of
+    eyeliner above the eye. Shortened they are the lash line at the lid margin (and
     tapering to nothing over the last sixth at either end, where a wing would stick out). Each
     vertex moves toward the root it grows from (:func:`lipmotion.face.ict.lash_roots`), and
     each blink delta in ``deltas`` likewise (in place), so a blink moves the short lashes as

@@ -21,9 +21,9 @@ critically damped response of about 0.25 s; plus a slow sway of yaw and roll
 within 1.5 degrees. Everything is multiplied by a speech envelope, so the head
 is still in pauses.
 
-:func:`apply_life` adds the blink shapes (the ICT head's ``eyeBlink_L/R``) and the gaze
-shapes (:data:`GAZE_SHAPES`, the eyeballs turned about their centres), and turns the head about a point in the neck, blended to nothing at the base of the
-neck.
+:class:`LifeApplier` adds the blink shapes (the ICT head's ``eyeBlink_L/R``) and the gaze
+shapes (:data:`GAZE_SHAPES`, the eyeballs turned about their centres), and turns the head
+about a point in the neck, blended to nothing at the base of the neck.
 """
 
 from __future__ import annotations

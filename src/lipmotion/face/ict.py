@@ -25,7 +25,7 @@ import numpy as np
 
 from . import derived
 from .landmarks import LANDMARK_NAMES, Landmarks
-from .mesh import Mesh
+from .mesh import Mesh, vertex_components
 
 #: Name of the bundled head (``Mesh.name``).
 ICT_NAME = "ICT FaceKit head"
@@ -174,11 +174,12 @@ def _paint(v: np.ndarray, part: np.ndarray, names: tuple[str, ...], lip_outer: n
     # and fades into the skin toward its tips
     lashes = np.flatnonzero(part == names.index("eyelashes"))
     eyes_all = np.flatnonzero(part == names.index("eyes"))
+    centres = {side: _sphere_centre(v[eyes_all[np.sign(v[eyes_all, 0]) == side]])
+               for side in (-1.0, 1.0) if np.any(np.sign(v[eyes_all, 0]) == side)}
     for strip in _strips(lashes, faces):
-        ball = eyes_all[np.sign(v[eyes_all, 0]) == np.sign(v[strip, 0].mean())]
-        if ball.size == 0:
+        centre = centres.get(float(np.sign(v[strip, 0].mean())))
+        if centre is None:
             continue
-        centre = _sphere_centre(v[ball])
         d = np.linalg.norm(v[strip] - v[lash_roots(v, strip, centre)], axis=1)
         t = d / max(float(d.max()), 1e-9)  # 0 at the lid, 1 at the tips
         fade = np.clip((t - 0.5) / 0.5, 0, 1)[:, None]  # dark over half the lash
@@ -255,17 +256,11 @@ def lash_roots(v: np.ndarray, strip: np.ndarray, eye_centre: np.ndarray,
 
 
 def _strips(vertices: np.ndarray, faces: np.ndarray) -> list[np.ndarray]:
-    """The connected pieces of the mesh among ``vertices`` (indices), joined by ``faces``."""
+    """``vertices`` (indices) grouped by the connected piece of the mesh each lies in."""
     if vertices.size == 0:
         return []
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    f = faces[np.isin(faces[:, 0], vertices)]
-    n = int(max(vertices.max(), faces.max())) + 1
-    graph = coo_matrix((np.ones(f.size), (f.ravel(), f[:, [1, 2, 0]].ravel())), shape=(n, n)).tocsr()
-    count, label = connected_components(graph[vertices][:, vertices], directed=False)
-    return [vertices[label == k] for k in range(count)]
+    label = vertex_components(faces, int(max(vertices.max(), faces.max())) + 1)[vertices]
+    return [vertices[label == k] for k in np.unique(label)]
 
 
 def _sphere_centre(points: np.ndarray) -> np.ndarray:
@@ -317,9 +312,6 @@ def gaze_shapes(v: np.ndarray, eyes: np.ndarray) -> dict[str, tuple[np.ndarray, 
     }
     sides = [eyes[v[eyes, 0] > 0], eyes[v[eyes, 0] < 0]]
     centres = [_sphere_centre(v[side]) for side in sides]
-    out = {}
     idx = np.concatenate(sides)
-    for name, rot in turns.items():
-        rel = [v[side] - centre for side, centre in zip(sides, centres, strict=True)]
-        out[name] = (idx, np.concatenate([r @ rot.T - r for r in rel]))
-    return out
+    rel = np.concatenate([v[side] - centre for side, centre in zip(sides, centres, strict=True)])
+    return {name: (idx, rel @ rot.T - rel) for name, rot in turns.items()}

@@ -232,7 +232,7 @@ def _gaze(t: np.ndarray, duration: float, seed: int) -> tuple[np.ndarray, np.nda
     s, here = float(rng.uniform(0.5, 2.0)), (0.0, 0.0)
     while s < duration:
         there = _gaze_target(rng)
-        u = smoothstep(np.clip((t - s) / SACCADE_S, 0.0, 1.0))
+        u = smoothstep((t - s) / SACCADE_S)
         after = t >= s
         yaw[after] = (here[0] + (there[0] - here[0]) * u)[after]
         pitch[after] = (here[1] + (there[1] - here[1]) * u)[after]
@@ -378,7 +378,7 @@ class LiveLife:
             self.gaze_from, self.gaze_to = self.gaze_to, _gaze_target(self.gaze_rng)
             self.saccade_start = self.next_saccade
             self.next_saccade += float(self.gaze_rng.uniform(*GAZE_INTERVAL_S))
-        g = float(smoothstep(np.array(np.clip((t - self.saccade_start) / SACCADE_S, 0.0, 1.0))))
+        g = float(smoothstep(np.array((t - self.saccade_start) / SACCADE_S)))
         gaze = [a + (b - a) * g for a, b in zip(self.gaze_from, self.gaze_to, strict=True)]
         one = np.array([t])
         return LifeTrack(one, np.array([blink]), np.array([blink * 0.98]),

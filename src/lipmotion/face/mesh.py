@@ -95,6 +95,19 @@ class Mesh:
         return self.faces.shape[0]
 
 
+def vertex_components(faces: np.ndarray, n_vertices: int) -> np.ndarray:
+    """Connected-component label of every vertex through the triangles ``faces``, shape (V,);
+    a vertex of no face is a component of its own."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    f = np.asarray(faces)
+    rows = np.concatenate([f[:, 0], f[:, 1]])
+    cols = np.concatenate([f[:, 1], f[:, 2]])
+    g = sp.coo_matrix((np.ones(rows.size), (rows, cols)), shape=(int(n_vertices),) * 2)
+    return connected_components(g, directed=False)[1]
+
+
 def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 

@@ -75,7 +75,7 @@ from .ict import load_ict_head
 from .jaw import Jaw, LipSplit, slit_side
 from .landmarks import LANDMARK_NAMES, Landmarks, find_landmarks, load_landmarks
 from .measures import MouthTrack, mouth_measures
-from .mesh import Mesh, load_mesh
+from .mesh import Mesh, load_mesh, vertex_components
 from .muscles import LinearMuscle, Sphincter
 from .skin import couple
 
@@ -132,17 +132,8 @@ def _unit(v) -> np.ndarray:
 def _components(mesh: Mesh) -> np.ndarray:
     """Connected-component label of every vertex (through the faces), shape (V,)."""
 
-    def compute() -> np.ndarray:
-        import scipy.sparse as sp
-        from scipy.sparse.csgraph import connected_components
-
-        f = mesh.faces
-        rows = np.concatenate([f[:, 0], f[:, 1]])
-        cols = np.concatenate([f[:, 1], f[:, 2]])
-        g = sp.coo_matrix((np.ones(rows.size), (rows, cols)), shape=(mesh.n_vertices,) * 2)
-        return connected_components(g, directed=False)[1]
-
-    return derived.cached("components", (mesh.faces, mesh.n_vertices), compute)
+    return derived.cached("components", (mesh.faces, mesh.n_vertices),
+                          lambda: vertex_components(mesh.faces, mesh.n_vertices))
 
 
 #: Named mesh parts (``Mesh.part_names``) that follow the jaw rigidly.

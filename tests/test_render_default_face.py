@@ -10,6 +10,7 @@ import json
 import subprocess
 import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,6 +23,7 @@ from lipmotion.render.gl import Renderer
 from lipmotion.render.options import RenderOptions
 
 SIZE = (160, 120)
+ICT = Path(__file__).resolve().parents[2] / "shared" / "meshes" / "ict"
 
 
 def test_the_default_face_is_the_ict_head_with_its_parts():
@@ -30,8 +32,12 @@ def test_the_default_face_is_the_ict_head_with_its_parts():
     names = set(face.mesh.part_names)
     assert {"skin", "teeth_upper", "teeth_lower", "gums_lower", "eyes", "eyelashes",
             "mouth_socket"} <= names
-    # the see-through shells are not in the bundle; 32 teeth are
-    assert len(face.mesh.part("teeth_upper")) + len(face.mesh.part("teeth_lower")) == 4412
+    # the see-through shells are not in the bundle; 32 teeth are, 16 shells in each row
+    from lipmotion.face.mesh import vertex_components
+
+    components = vertex_components(face.mesh.faces, face.mesh.n_vertices)
+    for row in ("teeth_upper", "teeth_lower"):
+        assert np.unique(components[face.mesh.part(row)]).size == 16
     # painted: lips redder than the skin beside them, eyes with a dark pupil, gloss on the eyes
     lm = face.landmarks.indices
     skin = face.mesh.vertex_colors[face.mesh.part("skin")].mean(axis=0)
@@ -275,12 +281,10 @@ def test_the_default_head_has_a_short_haircut_painted_on():
 
 
 def test_the_default_heads_quads_are_split_along_their_flatter_diagonal():
-    """Every quad of ICT's OBJ is two triangles of the bundle, split along the diagonal whose
-    triangles are nearer coplanar; a fixed split drew the crease below the lower lip as a
-    zigzag (about half of the 25,836 quads take the other diagonal)."""
-    from pathlib import Path
-
-    obj = Path(__file__).resolve().parents[2] / "shared" / "meshes" / "ict" / "ict_neutral.obj"
+    """Every quad of ICT's OBJ (but the re-meshed teeth and gums') is two triangles of the
+    bundle, split along the diagonal whose triangles are nearer coplanar; a fixed split drew the
+    crease below the lower lip as a zigzag (about half of the quads take the other diagonal)."""
+    obj = ICT / "ict_neutral.obj"
     if not obj.is_file():
         pytest.skip(f"{obj} is not there")
     face = load_face()
@@ -291,16 +295,19 @@ def test_the_default_heads_quads_are_split_along_their_flatter_diagonal():
         elif line.startswith("f ") and len(line.split()) == 5:
             quads.append([int(t.split("/")[0]) - 1 for t in line.split()[1:]])
     src_v, quads = np.asarray(src_v), np.asarray(quads)
-    # the bundle keeps whole parts of the source, its vertices in order
-    from make_ict_head import _read_obj, source_labels
+    # the bundle keeps whole parts of the source, its vertices in order, the re-meshed ones after
+    from make_ict_head import PART_NAMES, REMESHED_PARTS, _read_obj, source_labels
 
-    keep = source_labels(obj.parent, *_read_obj(obj)) >= 0
-    assert keep.sum() == face.mesh.n_vertices
+    labels = source_labels(obj.parent, *_read_obj(obj))
+    remeshed = [PART_NAMES.index(n) for group in REMESHED_PARTS for n in group]
+    keep = (labels >= 0) & ~np.isin(labels, remeshed)
+    assert np.array_equal(face.mesh.part_labels[: keep.sum()], labels[keep])
+    assert not np.isin(face.mesh.part_labels[keep.sum():], remeshed, invert=True).any()
     to_bundle = np.where(keep, np.cumsum(keep) - 1, -1)
     kept = quads[np.all(to_bundle[quads] >= 0, axis=1)]
     lashes = face.mesh.part_labels == face.mesh.part_names.index("eyelashes")
     kept = kept[~np.all(lashes[to_bundle[kept]], axis=1)]  # their tails are left out
-    assert len(kept) > 20000
+    assert len(kept) > 15000  # 15,630 of them
     triangles = {tuple(sorted(t)) for t in face.mesh.faces.tolist()}
 
     def unit_normal(i, j, k):
@@ -319,6 +326,41 @@ def test_the_default_heads_quads_are_split_along_their_flatter_diagonal():
     decided = np.abs(flat_ac - flat_bd) > 1e-9  # a flat quad may be split either way
     assert np.all(np.where(has_ac, flat_ac >= flat_bd, flat_bd >= flat_ac)[decided])
     assert 0.3 < has_bd.mean() < 0.7
+
+
+def test_the_default_heads_teeth_and_gums_are_remeshed_close_to_icts():
+    """The teeth and the gums and tongue are bundled with half their triangles (they are a few
+    pixels a triangle in a close-up): the re-meshed teeth stay within 0.35 mm of ICT's, the
+    gums within 0.5 mm but for the throat end of the tongue, 6 cm behind the incisors (by
+    surface samples, which add up to 0.1 mm)."""
+    import trimesh
+    from make_ict_head import PART_NAMES, REMESHED_PARTS, REMESHED_SHARE, _read_obj, source_labels
+    from scipy.spatial import cKDTree
+
+    obj = ICT / "ict_neutral.obj"
+    if not obj.is_file():
+        pytest.skip(f"{obj} is not there")
+    mesh = load_face().mesh
+    src_v, src_f = _read_obj(obj)
+    labels = source_labels(obj.parent, src_v, src_f)
+    incisors = mesh.vertices[mesh.part("teeth_upper"), 2].max()
+    for group in REMESHED_PARTS:
+        src_in = np.isin(labels, [PART_NAMES.index(n) for n in group])
+        ours = np.concatenate([mesh.part(n) for n in group])
+        inside = np.zeros(mesh.n_vertices, bool)
+        inside[ours] = True
+        faces = mesh.faces[np.all(inside[mesh.faces], axis=1)]
+        n_src = np.count_nonzero(np.all(src_in[src_f], axis=1))
+        assert abs(len(faces) / n_src - REMESHED_SHARE) < 0.01
+        theirs = trimesh.Trimesh(src_v, src_f[np.all(src_in[src_f], axis=1)], process=False)
+        new = trimesh.Trimesh(mesh.vertices, faces, process=False)
+        # distances to a surface, by its dense samples (about 0.1 mm apart)
+        to_theirs = cKDTree(trimesh.sample.sample_surface_even(theirs, 200_000, seed=0)[0])
+        to_new = cKDTree(trimesh.sample.sample_surface_even(new, 200_000, seed=0)[0])
+        limit = 0.045 if group[0].startswith("teeth") else 0.06
+        assert to_theirs.query(mesh.vertices[ours])[0].max() < limit
+        front = src_v[src_in & (src_v[:, 2] > incisors - 6.0)]
+        assert to_new.query(front)[0].max() < limit, group
 
 
 def test_the_default_heads_eyelashes_are_a_lash_line():

@@ -2,9 +2,10 @@
 
 Reads ``shared/meshes/ict/`` (see its README) and keeps what the default face
 draws and animates: the skin, mouth socket, eye sockets, gums and tongue, the 32
-teeth, the inner eyeballs (iris and pupil are painted on them) and the upper
-eyelashes (their cards shortened to the lash line, :func:`_shortened_lashes`, their tails
-below the eye left undrawn, :func:`_without_lash_tails`). Quads are split along their flatter
+teeth (these two re-meshed to half their triangles, :func:`_remeshed`; needs
+``pip install fast-simplification``), the inner eyeballs (iris and pupil are painted on them)
+and the upper eyelashes (their cards shortened to the lash line, :func:`_shortened_lashes`,
+their tails below the eye left undrawn, :func:`_without_lash_tails`). Quads are split along their flatter
 diagonal (:func:`_split_quad`). Dropped: the see-through shells (outer sclera/cornea,
 lacrimal fluid, eye blend and occlusion), which real-time shaders draw with transparency and
 which would cover the eyes when drawn opaque, and the lower eyelashes
@@ -156,12 +157,81 @@ def build(ict: Path) -> dict[str, np.ndarray]:
                                         list(blinks.values())).astype(np.float32)
     out["faces"] = _without_lash_tails(out["vertices"].astype(np.float64), faces,
                                        label[keep]).astype(np.int32)
+    out = _remeshed(out)
+    keep_index = out.pop("_old_to_new")
+    blinks = {name: _moved_rows(d, keep_index, len(out["vertices"])) for name, d in blinks.items()}
     for name in _BLINKS:
         d = blinks[name]
         moved = np.flatnonzero(np.linalg.norm(d, axis=1) > 1e-3)
         out[f"{name}_index"] = moved.astype(np.int32)
         out[f"{name}_delta"] = d[moved].astype(np.float16)
     return out
+
+
+#: Parts re-meshed with fewer triangles (each group as one mesh: the upper and lower gums share
+#: a seam), and the share of their triangles kept. The teeth and the gums and tongue are shells
+#: inside the mouth, as dense as the skin but a few pixels a triangle even in a close-up; at half
+#: their triangles they stay within 0.35 mm of ICT's surfaces (0.25 the share made the incisors'
+#: edges visibly chipped), and the 60-s render benchmark takes about a tenth less CPU time.
+REMESHED_PARTS = (("teeth_upper",), ("teeth_lower",), ("gums_upper", "gums_lower"))
+REMESHED_SHARE = 0.5
+
+
+def _remeshed(out: dict) -> dict:
+    """``out`` with each group of :data:`REMESHED_PARTS` re-meshed by quadric edge collapse
+    (fast-simplification, its most careful setting that reaches the share) to
+    :data:`REMESHED_SHARE` of its triangles. The other vertices keep their order; the new ones
+    follow them, each labelled as the nearest old vertex of its group. ``_old_to_new`` maps the
+    old vertex indices to the new (-1: re-meshed)."""
+    import fast_simplification
+    from scipy.spatial import cKDTree
+
+    v, faces, part = out["vertices"].astype(np.float64), out["faces"], out["part"]
+    remeshed = np.zeros(len(v), bool)
+    other_faces = np.ones(len(faces), bool)
+    new_v, new_f, new_p = [], [], []
+    n_new = 0
+    for group in REMESHED_PARTS:
+        inside = np.isin(part, [PART_NAMES.index(n) for n in group])
+        own = np.all(inside[faces], axis=1)
+        if np.count_nonzero(np.any(inside[faces], axis=1)) != np.count_nonzero(own):
+            raise SystemExit(f"{', '.join(group)} share triangles with other parts")
+        used = np.flatnonzero(inside)
+        local = np.full(len(v), -1)
+        local[used] = np.arange(len(used))
+        pv, pf = fast_simplification.simplify(v[used], local[faces[own]].astype(np.int32),
+                                              target_reduction=1.0 - REMESHED_SHARE, agg=5)
+        new_v.append(pv)
+        new_p.append(part[used][cKDTree(v[used]).query(pv)[1]])
+        new_f.append(pf.astype(np.int64) + n_new)
+        n_new += len(pv)
+        remeshed |= inside
+        other_faces &= ~own
+    keep = ~remeshed
+    old_to_new = np.where(keep, np.cumsum(keep) - 1, -1)
+    n_kept = int(keep.sum())
+    result = dict(out)
+    result["vertices"] = np.concatenate([v[keep]] + new_v).astype(np.float32)
+    result["faces"] = np.concatenate([old_to_new[faces[other_faces]]]
+                                     + [f + n_kept for f in new_f]).astype(np.int32)
+    result["part"] = np.concatenate([part[keep]] + new_p).astype(np.uint8)
+    for key in ("landmarks", "lip_outer", "lip_inner", "brows"):  # skin points
+        if np.any(old_to_new[out[key]] < 0):
+            raise SystemExit(f"a {key} vertex is in a re-meshed part")
+        result[key] = old_to_new[out[key]].astype(np.int32)
+    result["_old_to_new"] = old_to_new
+    return result
+
+
+def _moved_rows(delta: np.ndarray, old_to_new: np.ndarray, n: int) -> np.ndarray:
+    """A per-vertex ``delta`` of the old vertices on the new ones, 0 on the re-meshed parts
+    (ICT's blinks move two upper gum vertices by 0.2 mm, and nothing else there)."""
+    gone = old_to_new < 0
+    if np.any(np.linalg.norm(delta[gone], axis=1) > 0.05):
+        raise SystemExit("a blink moves a re-meshed part by more than 0.5 mm")
+    result = np.zeros((n, 3))
+    result[old_to_new[~gone]] = delta[~gone]
+    return result
 
 
 #: The eyelash cards' length kept (from their root row at the lid margin).

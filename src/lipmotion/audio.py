@@ -1,8 +1,10 @@
-"""Speech in: load any audio file libsndfile reads, downmix, resample.
+"""Speech in: load any audio file libsndfile or ffmpeg reads, downmix, resample.
 
 The paper analyses 11,025 Hz mono speech. :func:`load` reads a file through
-soundfile (WAV PCM 8/16/24/32-bit and float, FLAC, OGG, ...; any channel count;
-8 kHz to 192 kHz), averages the channels, removes a DC offset that matters
+soundfile (WAV PCM 8/16/24/32-bit and float, FLAC, OGG, MP3, ...; any channel count;
+8 kHz to 192 kHz); what libsndfile does not read (M4A/AAC voice memos, the sound of an MP4,
+MOV, MKV or WebM video, WMA, AMR) ffmpeg decodes first (:func:`decoded_copy`). It averages the
+channels, removes a DC offset that matters
 (:func:`dc_offset`) and resamples with libsoxr (python-soxr): faster than a polyphase
 filter and with far less aliasing (docs/experiments.md).
 
@@ -14,8 +16,12 @@ samples :func:`resample` gives on the whole signal.
 from __future__ import annotations
 
 import functools
+import itertools
 import os
+import subprocess
+import tempfile
 import warnings
+from collections import OrderedDict
 from collections.abc import Iterator
 from dataclasses import dataclass
 from math import gcd
@@ -192,7 +198,8 @@ class StreamingResampler:
 
 
 def _open(path: str | os.PathLike):
-    """The file opened as a :class:`soundfile.SoundFile`, checked (one-line errors)."""
+    """The file opened as a :class:`soundfile.SoundFile`, checked (one-line errors); a file
+    libsndfile does not read is opened as ffmpeg's decoded copy (:func:`decoded_copy`)."""
     import soundfile as sf
 
     p = Path(path)
@@ -201,14 +208,15 @@ def _open(path: str | os.PathLike):
     if p.is_dir():
         raise LipmotionError(f"{p}: is a folder, expected an audio file")
     if p.stat().st_size == 0:
-        raise LipmotionError(f"{p}: the file is empty; give a WAV, FLAC or OGG file with speech")
+        raise LipmotionError(f"{p}: the file is empty; give a recording with speech")
+    decoded = False
     try:
         f = sf.SoundFile(str(p))
     except (sf.LibsndfileError, RuntimeError, TypeError) as exc:
         detail = str(exc).split(":")[-1].strip() or "unknown format"
-        raise LipmotionError(
-            f"{p}: not a readable audio file ({detail}); give a WAV, FLAC or OGG file"
-        ) from None
+        copy = decoded_copy(p, detail)
+        f = sf.SoundFile(str(copy))
+        decoded = True
     if f.frames == 0:
         f.close()
         raise LipmotionError(f"{p}: the audio has no samples; give a file with speech")
@@ -218,9 +226,87 @@ def _open(path: str | os.PathLike):
         raise LipmotionError(
             f"{p}: sample rate {rate} Hz is not supported; use {MIN_INPUT_RATE}-{MAX_INPUT_RATE} Hz"
         )
-    if f.format in ("WAV", "WAVEX"):
+    if f.format in ("WAV", "WAVEX") and not decoded:
         _warn_if_cut_short(p, f)
     return f
+
+
+#: ffmpeg's decoded copies (mono float WAVs in a folder of this process's) of the last few
+#: files read that libsndfile does not read: a command opens its input more than once.
+DECODED_KEPT = 2
+_DECODED: OrderedDict = OrderedDict()  # (path, size, mtime) -> the copy's Path
+_DECODED_FOLDER: list = []  # the TemporaryDirectory, made on first use
+_DECODED_NAMES = itertools.count()
+
+
+def decoded_copy(path: str | os.PathLike, why: str = "") -> Path:
+    """A mono 32-bit float WAV of the first audio stream of ``path``, decoded by ffmpeg (the
+    binary imageio-ffmpeg ships), its channels averaged as :func:`load` averages them, at the
+    stream's own rate: for M4A/AAC, the sound of a video (MP4, MOV, MKV, WebM), WMA, AMR and
+    whatever else libsndfile cannot read. ``why``: libsndfile's complaint, for the error.
+
+    The copy lives in a temporary folder of this process (removed at exit); only the last
+    :data:`DECODED_KEPT` are kept, so a batch worker does not pile them up.
+    """
+    p = Path(path)
+    st = p.stat()
+    key = (str(p.resolve()), st.st_size, st.st_mtime_ns)
+    if key in _DECODED and _DECODED[key].exists():
+        _DECODED.move_to_end(key)
+        return _DECODED[key]
+    import imageio_ffmpeg
+
+    exe = imageio_ffmpeg.get_ffmpeg_exe()
+    unreadable = (f"{p}: not a readable audio file (neither libsndfile nor ffmpeg reads it: {{}}); "
+                  "give a WAV, FLAC, MP3 or M4A file, or a video with sound")
+    # the stream's channel count and rate: the header of a WAV of its first 50 ms
+    probe = subprocess.run([exe, "-v", "error", "-nostdin", "-i", str(p), "-map", "0:a:0",
+                            "-t", "0.05", "-c:a", "pcm_f32le", "-f", "wav", "-"],
+                           capture_output=True)
+    if probe.returncode != 0 or len(probe.stdout) < 44:
+        said = probe.stderr.decode("utf-8", "replace")
+        if "matches no streams" in said:
+            raise LipmotionError(f"{p}: no audio stream in it; give a recording with speech")
+        raise LipmotionError(unreadable.format(_last_words(said) or why or "unknown format"))
+    channels = int.from_bytes(probe.stdout[22:24], "little")
+    if not _DECODED_FOLDER:
+        _DECODED_FOLDER.append(tempfile.TemporaryDirectory(prefix="lipmotion-decoded-"))
+        _finalize_in_pool_workers(_DECODED_FOLDER[0].cleanup)
+    copy = Path(_DECODED_FOLDER[0].name) / f"{next(_DECODED_NAMES)}.wav"
+    mix = [] if channels <= 1 else [
+        "-af", "pan=mono|c0=" + "+".join(f"{1.0 / channels!r}*c{i}" for i in range(channels))]
+    run = subprocess.run([exe, "-v", "error", "-nostdin", "-y", "-i", str(p), "-map", "0:a:0",
+                          *mix, "-c:a", "pcm_f32le", "-rf64", "auto", "-f", "wav", str(copy)],
+                         capture_output=True)
+    if run.returncode != 0:
+        copy.unlink(missing_ok=True)
+        raise LipmotionError(unreadable.format(
+            _last_words(run.stderr.decode("utf-8", "replace")) or "decoding failed"))
+    _DECODED[key] = copy
+    while len(_DECODED) > DECODED_KEPT:
+        _, old = _DECODED.popitem(last=False)
+        old.unlink(missing_ok=True)
+    return copy
+
+
+def _last_words(stderr: str) -> str:
+    """ffmpeg's last complaint, lower case, without the file name it starts with."""
+    lines = [line.strip() for line in stderr.strip().splitlines() if line.strip()]
+    if not lines:
+        return ""
+    said = lines[-1].split(": ")[-1]
+    return said[:1].lower() + said[1:]
+
+
+def _finalize_in_pool_workers(cleanup) -> None:
+    """``cleanup`` at exit, in a multiprocessing worker too (those leave by ``os._exit``, which
+    skips atexit; their exit runs multiprocessing's finalizers)."""
+    try:
+        from multiprocessing import util
+
+        util.Finalize(None, cleanup, exitpriority=0)
+    except Exception:  # the TemporaryDirectory's own atexit finalizer still runs
+        pass
 
 
 def _wav_data_chunk(path: Path) -> tuple[int, int] | None:

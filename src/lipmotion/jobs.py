@@ -43,9 +43,11 @@ from .mapping import as_model, as_profile
 from .pipeline import animate, lipsync
 from .transcript import check_language
 
-#: Suffixes of the files a folder input contributes (what libsndfile reads).
+#: Suffixes of the files a folder input contributes: what libsndfile reads, and the audio-only
+#: containers ffmpeg decodes (:func:`lipmotion.audio.decoded_copy`); videos are named one by one.
 AUDIO_SUFFIXES: tuple[str, ...] = (".wav", ".flac", ".ogg", ".oga", ".aiff", ".aif", ".aifc",
-                                   ".au", ".caf", ".mp3", ".opus", ".w64", ".rf64")
+                                   ".au", ".caf", ".mp3", ".opus", ".w64", ".rf64", ".m4a", ".aac",
+                                   ".wma", ".amr", ".mka")
 #: Suffixes of list files (one input per line).
 LIST_SUFFIXES: tuple[str, ...] = (".txt", ".lst", ".list")
 #: The format name for a talking-head video (``lipmotion animate``) instead of an exporter.

@@ -124,11 +124,18 @@ def test_decoded_copies_do_not_pile_up_and_go_at_exit(tmp_path, memo):
     assert not Path(proc.stdout.strip()).exists()
 
 
-def test_a_batch_folder_takes_m4a_memos(tmp_path, memo):
+def test_a_batch_folder_takes_m4a_memos_and_its_workers_leave_no_copies(tmp_path, memo):
     folder = tmp_path / "lines"
     folder.mkdir()
-    (folder / "line1.m4a").write_bytes(memo.read_bytes())
-    out = tmp_path / "out"
-    proc = cli("batch", folder, "-o", out, "--quiet", "--jobs", "1")
+    for k in range(3):
+        (folder / f"line{k}.m4a").write_bytes(memo.read_bytes())
+    out, scratch = tmp_path / "out", tmp_path / "scratch"
+    scratch.mkdir()
+    import os
+
+    proc = subprocess.run([sys.executable, "-m", "lipmotion", "batch", str(folder), "-o", str(out),
+                           "--quiet", "--jobs", "2"], capture_output=True, text=True, timeout=300,
+                          env=dict(os.environ, TMPDIR=str(scratch)))
     assert proc.returncode == 0, proc.stderr
-    assert (out / "line1.track.csv").is_file()
+    assert all((out / f"line{k}.track.csv").is_file() for k in range(3))
+    assert not list(scratch.iterdir())  # the pool workers removed their decoded copies

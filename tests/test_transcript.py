@@ -501,6 +501,61 @@ def test_cli_analyze_reports_the_method_and_batch_finds_transcripts(clip):
     assert both.returncode == 2 and "Traceback" not in both.stderr
 
 
+SUBRIP = """1
+00:00:00,400 --> 00:00:01,600
+<i>Bob bought</i> a [chuckles]
+- BOB: pumpkin pie
+
+2
+00:00:01,700 --> 00:00:03,000
+{\\an8}for the party. ♪
+
+"""
+WEBVTT = """WEBVTT
+Kind: captions
+
+NOTE the --> in a note is no cue
+
+STYLE
+::cue { color: yellow }
+
+line-1
+00:00.400 --> 00:01.600 align:start
+<v Bob>Bob <00:00.900>bought</v> a (door slams)
+
+00:01.700 --> 00:03.000
+pumpkin pie for the party.
+"""
+
+
+@pytest.mark.parametrize("subtitles", [SUBRIP, WEBVTT])
+def test_subtitles_give_their_spoken_words(subtitles):
+    from lipmotion.transcript import subtitle_text
+
+    assert words_of(subtitle_text(subtitles)) == words_of(EN_TEXT)
+
+
+def test_cli_takes_subtitles_as_the_transcript_and_batch_finds_them(clip):
+    (clip / "line.srt").write_text(SUBRIP, encoding="utf-8")
+    (clip / "nocues.vtt").write_text("WEBVTT\n\nNOTE nothing said\n", encoding="utf-8")
+    proc = run_cli("analyze", "line.wav", "-o", "srt.rhubarb.tsv", "--transcript", "line.srt",
+                   cwd=clip)
+    assert proc.returncode == 0, proc.stderr
+    assert "transcript: 8 words" in proc.stdout and "aligned by pocketsphinx" in proc.stdout
+    bad = run_cli("analyze", "line.wav", "-o", "bad.csv", "--transcript", "nocues.vtt", cwd=clip)
+    assert bad.returncode == 1 and "no subtitle cue" in bad.stderr and "Traceback" not in bad.stderr
+    assert not (clip / "bad.csv").exists()
+    folder = clip / "subtitled"
+    folder.mkdir()
+    sf.write(folder / "take.wav", *sf.read(clip / "line.wav"), subtype="PCM_16")
+    (folder / "take.srt").write_text(SUBRIP, encoding="utf-8")
+    proc = run_cli("batch", folder, "-o", "batch-srt", "--transcripts", "-j", "1", cwd=clip)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads((clip / "batch-srt" / "batch-report.json").read_text())
+    assert "take.srt" in report["results"][0]["transcript"]
+    assert "aligned by pocketsphinx" in report["results"][0]["transcript"]
+
+
 def test_espeak_binding_is_shared_with_the_corpus_tools():
     import espeak_corpus
 

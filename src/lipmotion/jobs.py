@@ -289,12 +289,13 @@ def _limit_threads() -> None:
         frame_threads.THREADS = 1
 
 
-#: The transcripts batch looks for beside each input (``transcripts=True``), in this order.
-TRANSCRIPT_SUFFIXES: tuple[str, ...] = (".txt", ".lab")
+#: The transcripts batch looks for beside each input (``transcripts=True``), in this order:
+#: text, then subtitles (their spoken text, :func:`lipmotion.transcript.subtitle_text`).
+TRANSCRIPT_SUFFIXES: tuple[str, ...] = (".txt", ".lab", ".srt", ".vtt")
 
 
 def transcript_beside(path: str | os.PathLike) -> Path | None:
-    """``<utt>.txt`` or ``<utt>.lab`` beside the recording ``<utt>.<ext>``, or None."""
+    """``<utt>.txt``, ``.lab``, ``.srt`` or ``.vtt`` beside the recording ``<utt>.<ext>``, or None."""
     p = Path(path)
     for suffix in TRANSCRIPT_SUFFIXES:
         candidate = p.with_suffix(suffix)
@@ -341,7 +342,7 @@ def _how(wanted: bool, transcript, alignment) -> str:
     if not wanted:
         return ""
     if transcript is None:
-        return "no <utt>.txt or <utt>.lab beside it: the audio alone"
+        return "no <utt>.txt, .lab, .srt or .vtt beside it: the audio alone"
     return f"{transcript}: {alignment.describe()}" if alignment is not None else f"{transcript}"
 
 
@@ -382,7 +383,7 @@ def batch(inputs: Iterable[str | os.PathLike] | str | os.PathLike,
         As for ``lipmotion analyze`` / ``animate``.
     transcripts : bool
         Use the transcript beside each input (:func:`transcript_beside`: ``<utt>.txt``, then
-        ``<utt>.lab``) in the transcript-aided mode; an input without one is analysed from
+        ``.lab``, ``.srt``, ``.vtt``) in the transcript-aided mode; an input without one is analysed from
         the audio alone (its report entry says so).
     language : str
         The transcripts' espeak-ng language (checked before any work).

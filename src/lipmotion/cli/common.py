@@ -23,12 +23,13 @@ def add_transcript_options(p: argparse.ArgumentParser, batch: bool = False) -> N
     g = p.add_argument_group("transcript (the words spoken drive the lips where they fit the audio)")
     if batch:
         g.add_argument("--transcripts", action="store_true",
-                       help="use the transcript beside each input (<utt>.txt or <utt>.lab); an "
-                       "input without one is analysed from the audio alone")
+                       help="use the transcript beside each input (<utt>.txt, .lab, or subtitles "
+                       ".srt, .vtt); an input without one is analysed from the audio alone")
     else:
         t = g.add_mutually_exclusive_group()
         t.add_argument("--transcript", metavar="FILE",
-                       help="a UTF-8 text file with the words spoken (.txt, .lab)")
+                       help="a UTF-8 text file with the words spoken (.txt, .lab), or the "
+                       "recording's subtitles (.srt, .vtt)")
         t.add_argument("--text", metavar='"WORDS"', help="the words spoken")
     g.add_argument("--language", default="en-us",
                    help="the transcript's language, an espeak-ng voice name (default en-us, "

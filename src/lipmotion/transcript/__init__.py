@@ -27,6 +27,7 @@ An option on top of the paper's audio-only mapping, which stays the default. The
 from __future__ import annotations
 
 import os
+import re
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -159,10 +160,37 @@ def format_regions(regions) -> str:
     return ", ".join(parts)
 
 
+#: Transcript files read as subtitles (:func:`subtitle_text`): SubRip and WebVTT.
+SUBTITLE_SUFFIXES: tuple[str, ...] = (".srt", ".vtt")
+_TIMING = re.compile(r"-->")
+_MARKUP = re.compile(r"<[^>]*>|\{[^}]*\}")  # <i>, <v Roger>, <00:01.000>, {\an8}
+_SOUNDS = re.compile(r"\[[^\]]*\]|\([^)]*\)|[♪♫]")  # [laughs], (door closes), music notes
+_SPEAKER = re.compile(r"^\s*[-–—]?\s*(?:[A-Z][A-Z0-9 .'-]*:\s+)?")  # "- JOHN: " before a line
+
+
+def subtitle_text(text: str) -> str:
+    """The spoken words of a SubRip (``.srt``) or WebVTT (``.vtt``) file: each cue's lines,
+    without the cue numbers and identifiers, the times, the WebVTT header, NOTE, STYLE and
+    REGION blocks, markup (``<i>``, ``<v Speaker>``, ``{\\an8}``), sound descriptions in brackets
+    or parentheses, music notes, dialogue dashes and capitalised speaker labels (``JOHN:``).
+    An empty string when it holds no cue."""
+    lines = []
+    for block in re.split(r"\n[ \t]*\n", text.replace("\r\n", "\n").replace("\r", "\n")):
+        rows = [r for r in block.strip().split("\n") if r.strip()]
+        timing = next((i for i, r in enumerate(rows) if _TIMING.search(r)), None)
+        if timing is None or rows[0].startswith(("NOTE", "STYLE", "REGION")):
+            continue  # the WEBVTT header, a comment, a style block: no cue
+        for row in rows[timing + 1:]:
+            row = _SOUNDS.sub(" ", _MARKUP.sub("", row))
+            lines.append(_SPEAKER.sub("", row, count=1).strip())
+    return "\n".join(line for line in lines if line)
+
+
 def read_transcript(transcript: str | os.PathLike) -> str:
     """The words of a transcript: a ``str`` is the text itself; a path (``pathlib.Path`` or any
-    ``os.PathLike``) is a UTF-8 text file to read (``.txt``, ``.lab``). One-line LipmotionError
-    for an unreadable or empty transcript (no words)."""
+    ``os.PathLike``) is a UTF-8 text file to read (``.txt``, ``.lab``), or subtitles (``.srt``,
+    ``.vtt``: their spoken text, :func:`subtitle_text`). One-line LipmotionError for an
+    unreadable or empty transcript (no words)."""
     if isinstance(transcript, os.PathLike):
         path = Path(transcript)
         try:
@@ -170,6 +198,11 @@ def read_transcript(transcript: str | os.PathLike) -> str:
                 raise LipmotionError(f"{path}: a transcript of over {MAX_TRANSCRIPT_BYTES // 10**6} MB; "
                                      "give the words of this recording")
             text = path.read_text(encoding="utf-8-sig")
+            if path.suffix.lower() in SUBTITLE_SUFFIXES:
+                text = subtitle_text(text)
+                if not words_of(text):
+                    raise LipmotionError(f"{path}: no subtitle cue with words in it; give the "
+                                         "recording's SubRip or WebVTT subtitles, or its words")
         except UnicodeDecodeError as exc:
             raise LipmotionError(f"{path}: the transcript is not UTF-8 text (byte {exc.start})") from None
         except OSError as exc:

@@ -275,29 +275,39 @@ def test_running_stats_bounded():
 
 
 def test_a_file_known_ahead_gives_the_offline_frames_breath_and_all(face, speech):
-    """Offline, the pipeline with the file's first speech frame (as ``lipmotion play`` gives
-    it) shows what the offline mapping of the whole file shows: at rest through a breath
-    before the first word."""
+    """Offline, the pipeline with the file's first and last speech frames (as ``lipmotion play``
+    gives them) shows what the offline mapping of the whole file shows: at rest through a
+    breath before the first word and through a voiced murmur after the last."""
     from scipy.signal import butter, sosfilt
 
     from lipmotion.audio import Audio
-    from lipmotion.mapping import first_speech_frame
+    from lipmotion.mapping import first_speech_frame, last_speech_frame
 
     lead, b0, b1 = (int(s * ANALYSIS_RATE) for s in (0.6, 0.1, 0.4))
     breath = sosfilt(butter(2, [400, 3000], "bandpass", fs=ANALYSIS_RATE, output="sos"),
                      np.random.default_rng(2).standard_normal(b1 - b0))
     level = np.sqrt(np.mean(speech ** 2))
-    x = np.concatenate([np.zeros(lead), speech])
+    tail = int(0.6 * ANALYSIS_RATE)
+    x = np.concatenate([np.zeros(lead), speech, np.zeros(tail)])
     x[b0:b1] += (
         breath * np.hanning(breath.size) / np.sqrt(np.mean(breath ** 2)) * level * 10 ** (-30 / 20))
+    # 0.3 s of a soft voiced murmur (150 Hz and its harmonics) 26 dB below the speech, 0.15 s
+    # after the last word
+    t = np.arange(int(0.3 * ANALYSIS_RATE)) / ANALYSIS_RATE
+    hum = sum(np.sin(2 * np.pi * 150 * k * t) / k for k in range(1, 12)) * np.hanning(t.size)
+    m0 = lead + speech.size + int(0.15 * ANALYSIS_RATE)
+    x[m0: m0 + t.size] += hum / np.sqrt(np.mean(hum ** 2)) * level * 10 ** (-26 / 20)
     f = analyze(Audio(x.astype(np.float32), ANALYSIS_RATE))
     ref = map_features(f, mode="offline")
     during = (ref.times > 0.1) & (ref.times < 0.4)
     assert np.all(ref.jaw_angle[during] == 0.0)
-    start = first_speech_frame(f)
+    murmur = (ref.times > m0 / ANALYSIS_RATE) & (ref.times < m0 / ANALYSIS_RATE + 0.3)
+    assert np.all(ref.jaw_angle[murmur] == 0.0) and np.all(ref.contractions[murmur] == 0.0)
+    start, end = first_speech_frame(f), last_speech_frame(f)
     assert start >= 0.4 * f.frame_rate  # after the breath (the sample has its own lead-in too)
+    assert end <= m0 / ANALYSIS_RATE * f.frame_rate
     frames = []
-    p = LivePipeline(face, mode="offline", speech_start_frame=start)
+    p = LivePipeline(face, mode="offline", speech_start_frame=start, speech_end_frame=end)
     for i in range(0, x.size, 441):
         frames += p.push(x[i:i + 441])
     frames += p.flush()

@@ -13,7 +13,13 @@ from lipmotion.audio import ANALYSIS_RATE, Audio, resample
 from lipmotion.controls import MUSCLE_NAMES, ControlTrack
 from lipmotion.errors import LipmotionError
 from lipmotion.features import StreamingAnalyzer, analyze, formants
-from lipmotion.mapping import Mapper, default_model, first_speech_frame, map_features
+from lipmotion.mapping import (
+    Mapper,
+    default_model,
+    first_speech_frame,
+    last_speech_frame,
+    map_features,
+)
 from lipmotion.mapping.articulation import COEFFICIENTS, control_targets
 from lipmotion.mapping.dynamics import MuscleDynamics
 from lipmotion.mapping.mapper import DEFAULT_VALLEY, ClosureValley, SpeechGate, closure_valleys
@@ -160,8 +166,12 @@ def test_a_breath_right_after_the_last_word_leaves_the_mouth_at_rest(sentence, m
     words = tr.times < end - 0.1
     np.testing.assert_allclose(tr.controls()[words], track_of(audio, mode).controls()[words],
                                rtol=0, atol=0.02 * tr.jaw_angle.max())
-    # without the rule the breath, voiced speech's continuation, keeps the jaw open
-    assert track_of(breathed, mode, breath_frames=0).jaw_angle[tail].max() > 1.0
+    # without the rule (and, offline, without the trailing gate: the breath lies 40 dB below
+    # the speech) the breath, voiced speech's continuation, keeps the jaw open
+    ungated = track_of(breathed, mode, breath_frames=0, trailing_gate_db=1000.0)
+    assert ungated.jaw_angle[tail].max() > 1.0
+    if mode == "offline":  # the trailing gate alone rests it
+        assert track_of(breathed, mode, breath_frames=0).jaw_angle[tail].max() == 0.0
 
 
 @pytest.mark.parametrize("voice", ["en-us+f3", "en-us+linda", "en-us+aunty"])
@@ -219,6 +229,24 @@ def test_first_speech_frame_of_silence_and_of_speech_without_a_pause():
         Mapper(speech_start_frame=-1)
 
 
+def test_last_speech_frame_of_silence_and_after_the_last_word():
+    silence = analyze(Audio(np.zeros(ANALYSIS_RATE), ANALYSIS_RATE))
+    assert last_speech_frame(silence) == silence.n_frames
+    audio, phones = say("Bob bought a big map.", "en-us+f4", pad=0.6)
+    f = analyze(audio)
+    word_end = max(e for s, e, lab in phones if lab not in ("_", "sil", "")) * f.frame_rate
+    end = last_speech_frame(f)
+    # the 5-frame margin after the last loud frame (the final p's burst may be the last one)
+    assert word_end - 15 <= end <= word_end + 10 < f.n_frames
+    assert last_speech_frame(f, SpeechGate(trailing_gate_margin_frames=0)) == end - 5
+    off = map_features(f, mode="offline")
+    # from there the jaw only closes (its 20-ms release), and rests within 100 ms
+    assert np.all(np.diff(off.jaw_angle[end:]) <= 0.0) and np.all(off.jaw_angle[end + 10:] == 0.0)
+    assert off.jaw_angle[: end].max() > 1.0
+    with pytest.raises(LipmotionError, match="speech_end_frame"):
+        Mapper(speech_end_frame=-1)
+
+
 def test_loud_and_quiet_recordings_animate_alike(sentence):
     audio, _ = sentence
     loud = track_of(audio)
@@ -273,7 +301,9 @@ def test_chunking_does_not_change_the_result(sentence, mode, tap):
     f = analyze(_with_tap(audio) if tap else audio)
     whole = map_features(f, mode=mode)
     rng = np.random.default_rng(3)
-    mapper = Mapper(mode=mode, speech_start_frame=first_speech_frame(f) if mode == "offline" else 0)
+    offline = mode == "offline"
+    mapper = Mapper(mode=mode, speech_start_frame=first_speech_frame(f) if offline else 0,
+                    speech_end_frame=last_speech_frame(f) if offline else None)
     parts, i = [], 0
     while i < f.n_frames:
         n = int(rng.integers(1, 23))
@@ -346,10 +376,12 @@ def test_offline_leads_each_control_by_its_own_frames(sentence):
     lead = {"orbicularis_oris": 3, "risorius": 2}
     dyn = {**m.dynamics, "anticipation_frames": 1, "anticipation_frames_by_muscle": lead}
     model = dataclasses.replace(m, dynamics=dyn)
-    # the closure valleys (their look-ahead is each mode's own) aside: the same chain but for
-    # the leads
-    off = map_features(f, mode="offline", model=model, valley=None).controls()
-    cau = map_features(f, mode="causal", model=model, valley=None).controls()
+    # the closure valleys (their look-ahead is each mode's own) and the offline gate after the
+    # last word aside: the same chain but for the leads
+    gate = SpeechGate(trailing_gate_db=1000.0)
+    assert last_speech_frame(f, gate) == f.n_frames
+    off = map_features(f, mode="offline", model=model, valley=None, gate=gate).controls()
+    cau = map_features(f, mode="causal", model=model, valley=None, gate=gate).controls()
     n = off.shape[0]
     for j, name in enumerate(CONTROLS):
         a = 3 if name == "orbicularis_oris" else 2 if name.startswith("risorius") else 1
@@ -357,7 +389,7 @@ def test_offline_leads_each_control_by_its_own_frames(sentence):
     assert Mapper(mode="offline", model=model).lookahead_frames == m.ahead + 3
     assert Mapper(mode="causal", model=model).lookahead_frames == m.ahead
     # chunked, the per-control leads give the same frames
-    mapper, parts = Mapper(mode="offline", model=model, valley=None), []
+    mapper, parts = Mapper(mode="offline", model=model, valley=None, gate=gate), []
     for i in range(0, f.n_frames, 7):
         parts.append(mapper.push(f.slice(i, i + 7)))
     parts.append(mapper.flush())

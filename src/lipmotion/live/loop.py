@@ -195,6 +195,9 @@ class LivePipeline:
         Frames before this one leave the mouth at rest (a file known ahead: its
         :func:`~lipmotion.mapping.first_speech_frame`, as the offline mapping of a file takes it);
         0 for live input.
+    speech_end_frame : int or None
+        Frames from this one on leave the mouth at rest (a file known ahead: its
+        :func:`~lipmotion.mapping.last_speech_frame`); None for live input.
     model : FrameModel or None
         The mapping's frame model (:func:`lipmotion.mapping.load_model`); None: the shipped
         one of ``mode``.
@@ -204,7 +207,8 @@ class LivePipeline:
     """
 
     def __init__(self, face, profile=None, mode: str = "causal", input_rate: int = ANALYSIS_RATE,
-                 low_latency: bool = True, speech_start_frame: int = 0, model=None, gate=None):
+                 low_latency: bool = True, speech_start_frame: int = 0, model=None, gate=None,
+                 speech_end_frame: int | None = None):
 
         self.face = face
         self.input_rate = int(input_rate)
@@ -216,7 +220,7 @@ class LivePipeline:
             self.resampler = StreamingResampler(self.input_rate, ANALYSIS_RATE)
         self.analyzer = StreamingAnalyzer(ANALYSIS_RATE)
         self.mapper = Mapper(profile, mode, model, speech_start_frame=speech_start_frame,
-                             gate=gate or DEFAULT_GATE)
+                             speech_end_frame=speech_end_frame, gate=gate or DEFAULT_GATE)
         self.arkit_names: tuple[str, ...] = ()
         self._anchor: tuple[int, float] | None = None  # (input sample index, capture perf time)
         self._skipped = 0  # input samples dropped (stale audio) before the current block

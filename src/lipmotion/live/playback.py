@@ -38,7 +38,7 @@ from ..controls import ControlTrack, ControlVector
 from ..errors import LipmotionError
 from ..export.arkit import ARKIT_NAMES
 from ..features import analyze_file
-from ..mapping import first_speech_frame
+from ..mapping import first_speech_frame, last_speech_frame
 from .clock import DeviceClock
 from .loop import FrameHub, LiveFrame, LivePipeline, RunningStats, frames_from_track, rest_frame
 from .sources import StreamStats, output_device, sounddevice, supported_rate
@@ -87,10 +87,11 @@ class _SampleQueue:
         return filled
 
 
-def _first_speech_frame(path) -> int:
-    """:func:`lipmotion.mapping.first_speech_frame` of a whole file (analysed once, block by block)."""
-
-    return first_speech_frame(analyze_file(path, voicing=False))  # it reads level and LPC only
+def _speech_frames(path) -> tuple[int, int]:
+    """:func:`lipmotion.mapping.first_speech_frame` and :func:`~lipmotion.mapping.last_speech_frame`
+    of a whole file (analysed once, block by block)."""
+    features = analyze_file(path, voicing=False)  # they read level and LPC only
+    return first_speech_frame(features), last_speech_frame(features)
 
 
 class FilePlayer:
@@ -145,11 +146,11 @@ class FilePlayer:
                            if self.rate != self.file_rate else None)
         self.duration = self.n_samples / self.file_rate
         self.clock = DeviceClock(self.rate)
-        # offline, the file is known ahead: a breath before its first word leaves the mouth at
-        # rest, as in the offline mapping of the whole file (lipmotion.mapping.first_speech_frame)
-        start = _first_speech_frame(path) if mode == "offline" and track is None else 0
+        # offline, the file is known ahead: a breath before its first word and the room after
+        # its last leave the mouth at rest, as in the offline mapping of the whole file
+        start, end = _speech_frames(path) if mode == "offline" and track is None else (0, None)
         self.pipeline = LivePipeline(face, profile, mode, input_rate=self.file_rate, low_latency=False,
-                                     speech_start_frame=start, model=model)
+                                     speech_start_frame=start, speech_end_frame=end, model=model)
         self._given: list[LiveFrame] = []  # a track made beforehand: all its frames, at once
         self.track = track
         if track is not None:

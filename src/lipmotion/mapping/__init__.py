@@ -30,6 +30,7 @@ from .mapper import (
     Mapper,
     SpeechGate,
     first_speech_frame,
+    last_speech_frame,
     map_features,
 )
 from .model import TARGET_NAMES, FrameModel, as_model, default_model, load_model, model_or_default
@@ -49,6 +50,7 @@ __all__ = [
     "as_profile",
     "default_model",
     "first_speech_frame",
+    "last_speech_frame",
     "load_model",
     "load_profile",
     "map_features",

@@ -97,6 +97,11 @@ class SpeechGate:
         if earlier, its first resonant sound (10 dB above the 5th-percentile level, LPC
         prediction gain >= ``leading_gate_resonance_db``, 12 dB: a breath is noise), less
         ``leading_gate_margin_frames`` (5: 50 ms, for a weak onset such as the s of "speech").
+    trailing_gate_db, trailing_gate_margin_frames : float, int
+        Offline only (:func:`last_speech_frame`): frames more than ``trailing_gate_margin_frames``
+        (5) after the recording's last frame within ``trailing_gate_db`` (20) of its
+        90th-percentile speech-band level stay at rest: the breath, the room and the soft
+        voicing after the last word (most of the pause frames natural speech opened).
     breath_frames, breath_loudness : int, float
         In the voiced-onset modes, ``breath_frames`` (4: 40 ms) unvoiced frames in a row whose
         loudness is below ``breath_loudness`` (0.3) count as a pause: from there the mouth rests
@@ -113,6 +118,8 @@ class SpeechGate:
     leading_gate_db: float = 20.0
     leading_gate_margin_frames: int = 5
     leading_gate_resonance_db: float = 12.0
+    trailing_gate_db: float = 20.0
+    trailing_gate_margin_frames: int = 5
 
 
 #: The gate every mapping uses unless given another.
@@ -213,6 +220,10 @@ class Mapper:
         Frames before this one (counted from the first frame pushed) do not move the mouth
         (:func:`first_speech_frame`, which :func:`map_features` sets in offline mode); 0, the
         default, as live: every frame may.
+    speech_end_frame : int or None
+        Frames from this one on (counted as ``speech_start_frame``) do not move the mouth
+        (:func:`last_speech_frame`, which :func:`map_features` sets in offline mode); None, the
+        default, as live: no end.
     gate : SpeechGate
         The click and breath rules (default :data:`DEFAULT_GATE`).
     valley : ClosureValley or None
@@ -233,13 +244,18 @@ class Mapper:
 
     def __init__(self, profile: Profile | None = None, mode: str = "offline",
                  model: FrameModel | None = None, speech_start_frame: int = 0,
-                 gate: SpeechGate = DEFAULT_GATE,
+                 speech_end_frame: int | None = None, gate: SpeechGate = DEFAULT_GATE,
                  valley: ClosureValley | None = DEFAULT_VALLEY, record_outputs: bool = False):
         if mode not in MODES:
             raise LipmotionError(f"unknown mapping mode {mode!r}; use offline or causal")
         if int(speech_start_frame) != speech_start_frame or speech_start_frame < 0:
             raise LipmotionError(f"speech_start_frame must be a whole number >= 0, got {speech_start_frame!r}")
         self.speech_start_frame = int(speech_start_frame)
+        if speech_end_frame is not None and (int(speech_end_frame) != speech_end_frame
+                                             or speech_end_frame < 0):
+            raise LipmotionError(f"speech_end_frame must be a whole number >= 0 or None, "
+                                 f"got {speech_end_frame!r}")
+        self.speech_end_frame = None if speech_end_frame is None else int(speech_end_frame)
         self.mode = mode
         self.gate = gate
         self.model = model_or_default(model, mode)
@@ -391,7 +407,10 @@ class Mapper:
         self._n_static += art.shape[0]
         # (a silent frame is no valley to close: the speech gate below rests it anyway)
         art[valleys, 3] = np.maximum(art[valleys, 3], CLOSURE_HIGH)
-        art[~self._speaking(loud, after, voiced) | (index < self.speech_start_frame)] = 0.0
+        rest = ~self._speaking(loud, after, voiced) | (index < self.speech_start_frame)
+        if self.speech_end_frame is not None:
+            rest |= index >= self.speech_end_frame
+        art[rest] = 0.0
         return control_targets(art, self.profile.jaw_max_deg, self.profile.gains)
 
     def _valleys(self, n_ready: int) -> np.ndarray:
@@ -527,8 +546,9 @@ def map_features(features: Features, profile: Profile | None = None,
         mapping (any speaker, any language).
     mode : {"offline", "causal"}
         ``offline`` anticipates (look-ahead 91.6 ms: its network sees 6 frames of the future),
-        and frames before the recording's first speech (:func:`first_speech_frame`: a breath
-        before the first word) leave the mouth at rest; ``causal`` has 41.6 ms latency and maps
+        and frames before the recording's first speech and after its last
+        (:func:`first_speech_frame`, :func:`last_speech_frame`: a breath before the first word,
+        the room after the last) leave the mouth at rest; ``causal`` has 41.6 ms latency and maps
         every frame as it would live.
     model : FrameModel or None
         A model read with :func:`~lipmotion.mapping.model.load_model` (e.g. from
@@ -551,9 +571,10 @@ def map_features(features: Features, profile: Profile | None = None,
         One frame per feature frame (same times), contractions 0..1, jaw angle in
         degrees; exactly 0 in silence.
     """
-    start = first_speech_frame(features, gate) if mode == "offline" else 0
-    mapper = Mapper(profile, mode, model, speech_start_frame=start, gate=gate, valley=valley,
-                    record_outputs=return_outputs)
+    start, end = (first_speech_frame(features, gate), last_speech_frame(features, gate)) \
+        if mode == "offline" else (0, None)
+    mapper = Mapper(profile, mode, model, speech_start_frame=start, speech_end_frame=end,
+                    gate=gate, valley=valley, record_outputs=return_outputs)
     # in blocks: the same frames as one push (the Mapper is chunking-invariant), with the
     # network's stacked inputs and the formant analysis held for one block at a time
     parts = [mapper.push(features.slice(i, i + block_frames))
@@ -594,6 +615,22 @@ def first_speech_frame(features: Features, gate: SpeechGate = DEFAULT_GATE) -> i
     if resonant.any():
         start = min(start, max(0, int(np.argmax(resonant)) - margin))
     return start
+
+
+def last_speech_frame(features: Features, gate: SpeechGate = DEFAULT_GATE) -> int:
+    """Index of the first frame after a whole recording's speech (:class:`SpeechGate`): the last
+    frame whose speech-band level is within ``gate.trailing_gate_db`` of the 90th percentile of
+    the recording's frames above -100 dB, plus 1 and ``gate.trailing_gate_margin_frames``
+    (at most the frame count). The frame count for a recording without such frames."""
+    n = features.n_frames
+    if n == 0:
+        return 0
+    level = speech_band_db(features.energy_db, features.lpc, features.rate)
+    heard = level > LevelParams.absolute_floor_db
+    if not heard.any():
+        return n
+    loud = np.flatnonzero(level >= np.percentile(level[heard], 90) - float(gate.trailing_gate_db))
+    return min(n, int(loud[-1]) + 1 + int(gate.trailing_gate_margin_frames))
 
 
 def _padded_rows(features: Features, model: FrameModel | None, profile: Profile | str | None,

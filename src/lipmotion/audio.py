@@ -268,12 +268,13 @@ def decoded_copy(path: str | os.PathLike, why: str = "") -> Path:
         if "matches no streams" in said:
             raise LipmotionError(f"{p}: no audio stream in it; give a recording with speech")
         raise LipmotionError(unreadable.format(_last_words(said) or why or "unknown format"))
-    channels = int.from_bytes(probe.stdout[22:24], "little")
+    fmt = probe.stdout.find(b"fmt ", 12, 4096)  # the WAV's format chunk: its channel count
+    channels = int.from_bytes(probe.stdout[fmt + 10: fmt + 12], "little") if fmt >= 0 else 0
     if not _DECODED_FOLDER:
         _DECODED_FOLDER.append(tempfile.TemporaryDirectory(prefix="lipmotion-decoded-"))
         _finalize_in_pool_workers(_DECODED_FOLDER[0].cleanup)
     copy = Path(_DECODED_FOLDER[0].name) / f"{next(_DECODED_NAMES)}.wav"
-    mix = [] if channels <= 1 else [
+    mix = [] if channels <= 1 else [  # (an unknown count: all of them, which load averages)
         "-af", "pan=mono|c0=" + "+".join(f"{1.0 / channels!r}*c{i}" for i in range(channels))]
     run = subprocess.run([exe, "-v", "error", "-nostdin", "-y", "-i", str(p), "-map", "0:a:0",
                           *mix, "-c:a", "pcm_f32le", "-rf64", "auto", "-f", "wav", str(copy)],

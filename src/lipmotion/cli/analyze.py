@@ -32,7 +32,7 @@ def register(subparsers) -> None:
         "on the built-in head or --mesh. .csv/.json give the control track; -f picks another "
         "format.",
     )
-    p.add_argument("input", help="speech recording (WAV, FLAC, OGG, ...)")
+    p.add_argument("input", help="speech recording (WAV, FLAC, MP3, M4A, a video's sound, ...)")
     p.add_argument("-o", "--output", required=True, help="output file, e.g. track.csv or track.json")
     p.add_argument("-f", "--format", default=None,
                    help="output format (default: from the suffix; .csv/.json = the control track)")

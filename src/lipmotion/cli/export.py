@@ -25,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "an animation of the weights over the whole audio. Target names are in "
         "mesh.extras.targetNames (Blender imports them as shape keys).",
     )
-    p.add_argument("input", help="speech recording (WAV, FLAC, OGG, ...)")
+    p.add_argument("input", help="speech recording (WAV, FLAC, MP3, M4A, a video's sound, ...)")
     p.add_argument("-o", "--output", required=True, help="output .glb file")
     p.add_argument("--fps", type=float, default=30.0, help="animation keys per second (default 30)")
     p.add_argument("--seed", type=int, default=0,

@@ -18,7 +18,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "cepstrum per frame, and write a table: time (frame centre, s), energy, energy_db, "
         "lpcc_1 .. lpcc_p, voicing (0..1: how periodic the frame is).",
     )
-    p.add_argument("input", help="audio file (WAV, FLAC, OGG, ...)")
+    p.add_argument("input", help="audio file (WAV, FLAC, MP3, M4A, a video's sound, ...)")
     p.add_argument("-o", "--output", required=True, help="output file, .csv or .npz")
     p.add_argument("--rate", type=int, default=ANALYSIS_RATE, help="analysis rate, Hz (default %(default)s)")
     p.add_argument("--frame-rate", type=float, default=F.FRAME_RATE, help="frames per second (default %(default)s)")

@@ -25,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "over VMC (--osc) and WebSocket (--ws). With --transcript or --text, the words drive the "
         "lips (aligned before the sound starts).",
     )
-    p.add_argument("input", help="audio file (WAV, FLAC, OGG, ...)")
+    p.add_argument("input", help="audio file (WAV, FLAC, MP3, M4A, a video's sound, ...)")
     p.add_argument("--device", help="output device: number or part of the name (see `lipmotion devices`)")
     add_face_options(p)
     add_mapping_options(p, mode_help="offline anticipates the sound (default; the file is read "

@@ -23,7 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Plot the waveform, the short-time energy (dB), the LPC cepstrum as a heat "
         "map, and the 11 muscle contractions and the jaw angle over time, on one shared axis.",
     )
-    p.add_argument("input", help="speech recording (WAV, FLAC, OGG, ...)")
+    p.add_argument("input", help="speech recording (WAV, FLAC, MP3, M4A, a video's sound, ...)")
     p.add_argument("-o", "--output", required=True, help="output image: .png, .pdf or .svg")
     add_mapping_options(p)
     add_transcript_options(p)

@@ -171,8 +171,9 @@ def build(ict: Path) -> dict[str, np.ndarray]:
 #: Parts re-meshed with fewer triangles (each group as one mesh: the upper and lower gums share
 #: a seam), and the share of their triangles kept. The teeth and the gums and tongue are shells
 #: inside the mouth, as dense as the skin but a few pixels a triangle even in a close-up; at half
-#: their triangles they stay within 0.35 mm of ICT's surfaces (0.25 the share made the incisors'
-#: edges visibly chipped), and a frame's normals take 40 % less CPU, its draw call 10 %.
+#: their triangles the teeth stay within 0.35 mm of ICT's surfaces and the gums within 0.5 mm
+#: (0.25 the share made the incisors' edges visibly chipped), and a frame's normals take 40 %
+#: less CPU, its draw call 10 %.
 REMESHED_PARTS = (("teeth_upper",), ("teeth_lower",), ("gums_upper", "gums_lower"))
 REMESHED_SHARE = 0.5
 

@@ -383,6 +383,71 @@ def test_a_long_recording_is_aligned_in_pieces(long_recording):
     assert len(want) >= 25 and np.median(err) < 0.03 and np.mean(err < 0.06) >= 0.9 and err.max() < 0.1, err
 
 
+def _subrip(cues) -> str:
+    def stamp(s):
+        ms = int(round(max(s, 0.0) * 1000))
+        return f"{ms // 3600000:02d}:{ms // 60000 % 60:02d}:{ms // 1000 % 60:02d},{ms % 1000:03d}"
+    return "".join(f"{i + 1}\n{stamp(a)} --> {stamp(b)}\n{said}\n\n" for i, (a, b, said) in enumerate(cues))
+
+
+def _line_cues(truth, shift: float = 0.0):
+    """A cue per line of LONG_LINES, from its first to its last phone, 0.2 s wider either side."""
+    starts = [s for s, _, _ in truth]
+    gaps = np.flatnonzero(np.diff(starts) > 0.45) + 1  # the pauses between the lines
+    bounds = np.split(np.arange(len(truth)), gaps)
+    assert len(bounds) == len(LONG_LINES)
+    return [(truth[b[0]][0] - 0.2 + shift, truth[b[-1]][1] + 0.2 + shift, line)
+            for b, (line, _) in zip(bounds, LONG_LINES, strict=True)]
+
+
+def test_subtitle_cues_keep_their_times():
+    from lipmotion.transcript import subtitle_cues
+
+    cues = subtitle_cues(SUBRIP)
+    assert [(a, b) for a, b, _ in cues] == [(0.4, 1.6), (1.7, 3.0)]
+    assert [(a, b) for a, b, _ in subtitle_cues(WEBVTT)] == [(0.4, 1.6), (1.7, 3.0)]
+    assert subtitle_cues("1\n01:02:03,5 --> 01:02:04,250\nHello\n")[0][:2] == (3723.5, 3724.25)
+
+
+def test_subtitles_place_a_long_recordings_pieces_without_espeak(long_recording, tmp_path, monkeypatch):
+    """Cue times that fit the speech put each piece's words (no DTW of espeak-ng's speech);
+    cues that miss it (here 30 s late, past the recording's end) do not fit, and the DTW
+    anchors are used as for a text."""
+    from lipmotion.transcript import align as align_module
+    from lipmotion.transcript.align import cue_anchors
+
+    audio, truth = long_recording
+    n = int(np.ceil(audio.samples.size / audio.rate * FRAME_RATE))
+    speaking = np.zeros(n, bool)
+    for s, e, _ in truth:
+        speaking[int(s * FRAME_RATE): int(np.ceil(e * FRAME_RATE))] = True
+    anchors = cue_anchors(_line_cues(truth), speaking)
+    words = sum(len(words_of(line)) for line, _ in LONG_LINES)
+    assert anchors is not None and anchors.size == words and np.all(speaking[anchors])
+    assert np.all(np.diff(anchors) >= 0)
+    assert cue_anchors(_line_cues(truth, shift=30.0), speaking) is None
+    srt = tmp_path / "lines.srt"
+    srt.write_text(_subrip(_line_cues(truth)), encoding="utf-8")
+
+    def no_dtw(*args, **kwargs):
+        raise AssertionError("the DTW anchors were computed")
+
+    monkeypatch.setattr(align_module, "word_anchors", no_dtw)
+    import lipmotion.transcript as transcript_module
+
+    monkeypatch.setattr(transcript_module, "word_anchors", no_dtw)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", LipmotionWarning)
+        _, al = speech_to_track_aligned(audio, transcript=srt)
+    assert al.method == "pocketsphinx" and al.pieces >= 3 and al.coverage > 0.7
+    got, want = closure_midpoints(al.phones, "arpabet"), closure_midpoints(truth, "espeak")
+    err = np.array([min(abs(g - w) for g in got) for w in want])
+    assert np.median(err) < 0.03 and np.mean(err < 0.06) >= 0.9 and err.max() < 0.1, err
+    srt.write_text(_subrip(_line_cues(truth, shift=30.0)), encoding="utf-8")
+    with pytest.raises(AssertionError, match="DTW anchors"):
+        speech_to_track_aligned(audio, transcript=srt)
+
+
 def test_pieces_find_their_own_ends_when_the_word_guesses_are_off(long_recording):
     """Each piece's end words are pocketsphinx's choice: guesses two words off either way
     still put every line's words in its own piece."""

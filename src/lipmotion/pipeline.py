@@ -32,7 +32,13 @@ from .features import analyze, analyze_file
 from .io import atomic_output, is_stream, refuse_overwriting_inputs, require_file
 from .mapping import FrameModel, Profile, as_model, as_profile, map_features, model_or_default
 from .result import LipSyncResult
-from .transcript import DEFAULT_LANGUAGE, check_language, read_transcript, transcript_track
+from .transcript import (
+    DEFAULT_LANGUAGE,
+    check_language,
+    read_cues,
+    read_transcript,
+    transcript_track,
+)
 
 if TYPE_CHECKING:
     from .render.options import RenderOptions
@@ -93,8 +99,9 @@ def speech_to_track_aligned(source, profile: Profile | None = None, mode: str = 
     (ControlTrack, TranscriptAlignment or None)
         None without a transcript (:class:`lipmotion.transcript.TranscriptAlignment`).
     """
+    cues = None
     if transcript is not None:  # bad words or language fail before the audio is read
-
+        cues = read_cues(transcript)  # subtitles' timed cues (None for a text)
         transcript = read_transcript(transcript)
         language = check_language(language)
     if isinstance(source, Audio):
@@ -110,7 +117,7 @@ def speech_to_track_aligned(source, profile: Profile | None = None, mode: str = 
     track, heard = map_features(features, mode=mode, model=model, return_outputs=True) if own \
         else (map_features(features, profile=profile, mode=mode, model=model), None)
     return transcript_track(source, features, track, transcript, language, model,
-                            profile or Profile(), mode, heard=heard)
+                            profile or Profile(), mode, heard=heard, cues=cues)
 
 
 def lipsync(source, profile: Profile | str | os.PathLike | None = None, mode: str = "offline",

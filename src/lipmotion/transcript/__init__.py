@@ -48,6 +48,7 @@ from .align import (
     PocketsphinxAligner,
     align_in_pieces,
     close_gaps,
+    cue_anchors,
     dtw_align,
     loudness,
     plan_pieces,
@@ -64,7 +65,10 @@ __all__ = [
     "TranscriptAlignment",
     "check_language",
     "confidence",
+    "read_cues",
     "read_transcript",
+    "subtitle_cues",
+    "subtitle_text",
     "transcript_track",
 ]
 
@@ -160,30 +164,56 @@ def format_regions(regions) -> str:
     return ", ".join(parts)
 
 
-#: Transcript files read as subtitles (:func:`subtitle_text`): SubRip and WebVTT.
+#: Transcript files read as subtitles (:func:`subtitle_cues`): SubRip and WebVTT.
 SUBTITLE_SUFFIXES: tuple[str, ...] = (".srt", ".vtt")
-_TIMING = re.compile(r"-->")
+_STAMP = r"(?:(\d+):)?(\d{1,2}):(\d{2})[,.](\d{1,3})"  # [hh:]mm:ss,mmm (SubRip) or .mmm (WebVTT)
+_TIMING = re.compile(_STAMP + r"\s*-->\s*" + _STAMP)
 _MARKUP = re.compile(r"<[^>]*>|\{[^}]*\}")  # <i>, <v Roger>, <00:01.000>, {\an8}
 _SOUNDS = re.compile(r"\[[^\]]*\]|\([^)]*\)|[♪♫]")  # [laughs], (door closes), music notes
 _SPEAKER = re.compile(r"^\s*[-–—]?\s*(?:[A-Z][A-Z0-9 .'-]*:\s+)?")  # "- JOHN: " before a line
 
 
-def subtitle_text(text: str) -> str:
-    """The spoken words of a SubRip (``.srt``) or WebVTT (``.vtt``) file: each cue's lines,
-    without the cue numbers and identifiers, the times, the WebVTT header, NOTE, STYLE and
-    REGION blocks, markup (``<i>``, ``<v Speaker>``, ``{\\an8}``), sound descriptions in brackets
-    or parentheses, music notes, dialogue dashes and capitalised speaker labels (``JOHN:``).
-    An empty string when it holds no cue."""
-    lines = []
+def _seconds(h, m, s, ms) -> float:
+    return int(h or 0) * 3600 + int(m) * 60 + int(s) + int(ms.ljust(3, "0")) / 1000
+
+
+def subtitle_cues(text: str) -> list[tuple[float, float, str]]:
+    """The cues of a SubRip (``.srt``) or WebVTT (``.vtt``) file: (start_s, end_s, the words
+    spoken), in file order. Left out: the cue numbers and identifiers, the WebVTT header,
+    NOTE, STYLE and REGION blocks, markup (``<i>``, ``<v Speaker>``, ``{\\an8}``), sound
+    descriptions in brackets or parentheses, music notes, dialogue dashes, capitalised speaker
+    labels (``JOHN:``), and cues with no words left."""
+    cues = []
     for block in re.split(r"\n[ \t]*\n", text.replace("\r\n", "\n").replace("\r", "\n")):
         rows = [r for r in block.strip().split("\n") if r.strip()]
         timing = next((i for i, r in enumerate(rows) if _TIMING.search(r)), None)
         if timing is None or rows[0].startswith(("NOTE", "STYLE", "REGION")):
             continue  # the WEBVTT header, a comment, a style block: no cue
-        for row in rows[timing + 1:]:
-            row = _SOUNDS.sub(" ", _MARKUP.sub("", row))
-            lines.append(_SPEAKER.sub("", row, count=1).strip())
-    return "\n".join(line for line in lines if line)
+        m = _TIMING.search(rows[timing])
+        lines = [_SPEAKER.sub("", _SOUNDS.sub(" ", _MARKUP.sub("", r)), count=1).strip()
+                 for r in rows[timing + 1:]]
+        said = "\n".join(line for line in lines if line)
+        if words_of(said):
+            cues.append((_seconds(*m.groups()[:4]), _seconds(*m.groups()[4:]), said))
+    return cues
+
+
+def subtitle_text(text: str) -> str:
+    """The spoken words of a SubRip or WebVTT file: its cues' (:func:`subtitle_cues`), one cue a
+    line; an empty string when it holds none."""
+    return "\n".join(said for _, _, said in subtitle_cues(text))
+
+
+def read_cues(transcript) -> list[tuple[float, float, str]] | None:
+    """The timed cues of a subtitle file (a path with a :data:`SUBTITLE_SUFFIXES` suffix), as
+    :func:`subtitle_cues` gives them; None for a text, another file or an unreadable one."""
+    if not isinstance(transcript, os.PathLike) or \
+            Path(transcript).suffix.lower() not in SUBTITLE_SUFFIXES:
+        return None
+    try:
+        return subtitle_cues(Path(transcript).read_text(encoding="utf-8-sig")) or None
+    except (OSError, UnicodeDecodeError):
+        return None
 
 
 def read_transcript(transcript: str | os.PathLike) -> str:
@@ -326,14 +356,17 @@ def _pocketsphinx() -> PocketsphinxAligner:
 
 
 def _align_english(aligner: PocketsphinxAligner, samples16: np.ndarray, features,
-                   speaking: np.ndarray, text: str, outputs: np.ndarray | None = None
-                   ) -> Alignment | None:
+                   speaking: np.ndarray, text: str, outputs: np.ndarray | None = None,
+                   cues: list | None = None) -> Alignment | None:
     """pocketsphinx on the whole recording, or past :data:`~.align.PIECES_ABOVE_S` in pieces
-    cut in its pauses, each with the words that espeak-ng's speech, matched to the recording
-    by DTW, puts there (:func:`~.align.word_anchors`, :func:`~.align.plan_pieces`)."""
+    cut in its pauses, each with the words that subtitles' cues put there
+    (:func:`~.align.cue_anchors`) or else espeak-ng's speech, matched to the recording by DTW
+    (:func:`~.align.word_anchors`; :func:`~.align.plan_pieces`)."""
     words = words_of(text)
     if samples16.size / PS_RATE > PIECES_ABOVE_S:
-        anchors = word_anchors(features, speaking, text, "en-us", outputs=outputs)
+        anchors = cue_anchors(cues, speaking) if cues else None
+        if anchors is None or anchors.size != len(words):
+            anchors = word_anchors(features, speaking, text, "en-us", outputs=outputs)
         pieces = plan_pieces(speaking, anchors) if anchors is not None else []
         if len(pieces) > 1:
             got = align_in_pieces(aligner, samples16, words, pieces)
@@ -343,14 +376,15 @@ def _align_english(aligner: PocketsphinxAligner, samples16: np.ndarray, features
 
 
 def align_transcript(source, features, speaking: np.ndarray, text: str, language: str,
-                     outputs: np.ndarray | None = None) -> Alignment:
+                     outputs: np.ndarray | None = None, cues: list | None = None) -> Alignment:
     """Align ``text`` to the recording (pocketsphinx for US English, else DTW).
 
     ``source`` is the recording (a path or an Audio, for pocketsphinx's 16-kHz samples);
     ``features`` its analysis; ``speaking`` the frames with sound; ``outputs`` the shipped
     offline frame model's outputs on it (:func:`~lipmotion.mapping.mapper.frame_outputs`), if
-    already computed. A LipmotionError when neither aligner can place the words (no speech in
-    the recording).
+    already computed; ``cues``: the subtitles' timed cues whose words ``text`` is
+    (:func:`read_cues`), the pieces' word guesses on a long English recording. A
+    LipmotionError when neither aligner can place the words (no speech in the recording).
     """
 
     got = None
@@ -368,7 +402,7 @@ def align_transcript(source, features, speaking: np.ndarray, text: str, language
             # dither: pocketsphinx's front end fails on digital silence
             x = np.asarray(x, np.float32) + np.random.default_rng(0).standard_normal(
                 len(x)).astype(np.float32) * 3e-5
-            got = _align_english(aligner, x, features, speaking, text, outputs)
+            got = _align_english(aligner, x, features, speaking, text, outputs, cues)
     if got is None:
         got = dtw_align(features, speaking, text, language, outputs=outputs)
     if got is None:
@@ -377,8 +411,8 @@ def align_transcript(source, features, speaking: np.ndarray, text: str, language
 
 
 def transcript_track(source, features, audio_track: ControlTrack, transcript, language: str,
-                     model, profile, mode: str = "offline", heard: np.ndarray | None = None
-                     ) -> tuple[ControlTrack, TranscriptAlignment]:
+                     model, profile, mode: str = "offline", heard: np.ndarray | None = None,
+                     cues: list | None = None) -> tuple[ControlTrack, TranscriptAlignment]:
     """The control track of a recording whose words are known.
 
     Parameters
@@ -403,6 +437,9 @@ def transcript_track(source, features, audio_track: ControlTrack, transcript, la
         The shipped offline frame model's outputs on ``features``
         (:func:`~lipmotion.mapping.mapper.frame_outputs`), if already computed
         (:func:`~lipmotion.mapping.mapper.map_features` with ``return_outputs``).
+    cues : list of (start_s, end_s, text), optional
+        The subtitles' timed cues (:func:`read_cues`) whose words ``transcript`` is; read from
+        ``transcript`` itself when it is a subtitle file.
 
     Returns
     -------
@@ -419,7 +456,8 @@ def transcript_track(source, features, audio_track: ControlTrack, transcript, la
     # and the opening's audio share
     if heard is None:
         heard = frame_outputs(features, model_or_default(None, "offline"))
-    got = align_transcript(source, features, speaking, text, language, heard)
+    got = align_transcript(source, features, speaking, text, language, heard,
+                           cues=cues if cues is not None else read_cues(transcript))
     times = np.asarray(audio_track.times)
     fr = float(model.frame_rate)
     a = articulate(got.phones, times, got.labels)

@@ -568,6 +568,37 @@ def word_anchors(features, speaking: np.ndarray, text: str, language: str = "en-
     return np.flatnonzero(speech)[rows]
 
 
+#: Subtitles' cue times stand in for the DTW's word anchors when at least this share of the cues
+#: (with words) hold sound for at least a fifth of their span: cues shifted off the speech fail.
+CUE_FIT = 0.8
+
+
+def cue_anchors(cues, speaking: np.ndarray, frame_rate: float = FRAME_RATE) -> np.ndarray | None:
+    """The frame where each word of subtitles' ``cues`` ((start_s, end_s, text), in order)
+    starts, as :func:`word_anchors` gives them: each cue's words spread evenly over its frames
+    with sound (a cue without any takes the next frame with sound). Non-decreasing, always on a
+    frame with sound; None when the cues do not fit the recording's sound (:data:`CUE_FIT`)."""
+    speech = np.asarray(speaking, bool)
+    sound = np.flatnonzero(speech)
+    if sound.size == 0:
+        return None
+    frames, fits, n_cues = [], 0, 0
+    for start, end, said in cues:
+        k = len(words_of(said))
+        if k == 0:
+            continue
+        n_cues += 1
+        a, b = int(np.floor(start * frame_rate)), int(np.ceil(end * frame_rate))
+        inside = sound[(sound >= a) & (sound < b)]
+        fits += inside.size >= 0.2 * max(b - a, 1)
+        if inside.size == 0:
+            inside = sound[[min(int(np.searchsorted(sound, a)), sound.size - 1)]]
+        frames += [int(inside[i * inside.size // k]) for i in range(k)]
+    if not n_cues or fits < CUE_FIT * n_cues:
+        return None
+    return np.maximum.accumulate(np.asarray(frames, int))
+
+
 def plan_pieces(speaking: np.ndarray, word_frames: np.ndarray,
                 frame_rate: float = FRAME_RATE) -> list[tuple[int, int, int, int]]:
     """Where to cut a recording for alignment in pieces, and which words each piece holds.

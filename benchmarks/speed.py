@@ -167,27 +167,38 @@ def lines() -> list[tuple[np.ndarray, str]]:
 
 def bench_transcript(tmp: Path, repeats: int, minutes: float, peer_names: list[str]) -> None:
     """``analyze --transcript`` of a scene: ../shared/speech's lines, 0.3-0.9 s apart, repeated
-    to ``minutes``; US English (pocketsphinx, in pieces) and en-gb (DTW); and Rhubarb's dialog
-    mode (``--dialogFile``) where ``rhubarb`` is among the peers."""
+    to ``minutes``; US English (pocketsphinx, in pieces) from the text and from SubRip subtitles
+    (a cue per line, its file's span), and en-gb (DTW); and Rhubarb's dialog mode
+    (``--dialogFile``) where ``rhubarb`` is among the peers."""
     got = lines()
     if not got:
         print("transcript: ../shared/speech has no transcripts; skipped")
         return
     rng = np.random.default_rng(0)
-    parts, texts, total = [], [], 0.0
+    parts, texts, total, cues = [], [], 0.0, []
     while total < minutes * 60:
         for x, text in got:
             gap = np.zeros(int(rng.uniform(0.3, 0.9) * RATE))
             parts += [x, gap]
             texts.append(text)
+            cues.append((total, total + x.size / RATE, text))
             total += (x.size + gap.size) / RATE
-    clip, words = tmp / "scene.wav", tmp / "scene.txt"
+    clip, words, subtitles = tmp / "scene.wav", tmp / "scene.txt", tmp / "scene.srt"
     sf.write(clip, np.concatenate(parts), RATE, subtype="PCM_16")
     words.write_text("\n".join(texts) + "\n", encoding="utf-8")
+
+    def stamp(s: float) -> str:
+        ms = int(round(s * 1000))
+        return f"{ms // 3600000:02d}:{ms // 60000 % 60:02d}:{ms // 1000 % 60:02d},{ms % 1000:03d}"
+
+    subtitles.write_text("".join(f"{k + 1}\n{stamp(a)} --> {stamp(b)}\n{text}\n\n"
+                                 for k, (a, b, text) in enumerate(cues)), encoding="utf-8")
     print(f"transcript mode, a {total / 60:.1f}-min scene of {len(texts)} lines, whole process, "
           f"median of {repeats}")
-    for label, extra, target in (("en-us (pocketsphinx)", [], 50), ("en-gb (DTW)", ["--language", "en-gb"], 20)):
-        cmd = lipmotion("analyze", clip, "-o", tmp / "t.csv", "--transcript", words, *extra)
+    for label, given, extra, target in (("en-us (pocketsphinx)", words, [], 50),
+                                        ("en-us, subtitles", subtitles, [], 50),
+                                        ("en-gb (DTW)", words, ["--language", "en-gb"], 20)):
+        cmd = lipmotion("analyze", clip, "-o", tmp / "t.csv", "--transcript", given, *extra)
         with open(tmp / "out.txt", "w+") as out:
             runs = [run(cmd, stdout=out)] + [run(cmd) for _ in range(repeats - 1)]
             out.seek(0)

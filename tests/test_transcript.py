@@ -400,6 +400,17 @@ def _line_cues(truth, shift: float = 0.0):
             for b, (line, _) in zip(bounds, LONG_LINES, strict=True)]
 
 
+def test_windows_1252_subtitles_are_read(tmp_path):
+    srt = tmp_path / "cafe.srt"
+    srt.write_bytes("1\n00:00:01,000 --> 00:00:02,000\nThe caf\u00e9\u2019s na\u00efve owner\n\n"
+                    .encode("cp1252"))
+    assert read_transcript(srt) == "The caf\u00e9\u2019s na\u00efve owner"
+    txt = tmp_path / "cafe.txt"  # a plain transcript stays UTF-8 only
+    txt.write_bytes("The caf\u00e9".encode("cp1252"))
+    with pytest.raises(LipmotionError, match="not UTF-8"):
+        read_transcript(txt)
+
+
 def test_subtitle_cues_keep_their_times():
     from lipmotion.transcript import subtitle_cues
 

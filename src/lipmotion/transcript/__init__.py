@@ -204,6 +204,16 @@ def subtitle_text(text: str) -> str:
     return "\n".join(said for _, _, said in subtitle_cues(text))
 
 
+def _subtitle_file_text(path: Path) -> str:
+    """A subtitle file's text: UTF-8 (with or without a byte-order mark), else Windows-1252,
+    in which SubRip files made on Windows often come (a UnicodeDecodeError if neither)."""
+    raw = path.read_bytes()
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        return raw.decode("cp1252")
+
+
 def read_cues(transcript) -> list[tuple[float, float, str]] | None:
     """The timed cues of a subtitle file (a path with a :data:`SUBTITLE_SUFFIXES` suffix), as
     :func:`subtitle_cues` gives them; None for a text, another file or an unreadable one."""
@@ -211,7 +221,7 @@ def read_cues(transcript) -> list[tuple[float, float, str]] | None:
             Path(transcript).suffix.lower() not in SUBTITLE_SUFFIXES:
         return None
     try:
-        return subtitle_cues(Path(transcript).read_text(encoding="utf-8-sig")) or None
+        return subtitle_cues(_subtitle_file_text(Path(transcript))) or None
     except (OSError, UnicodeDecodeError):
         return None
 
@@ -219,16 +229,17 @@ def read_cues(transcript) -> list[tuple[float, float, str]] | None:
 def read_transcript(transcript: str | os.PathLike) -> str:
     """The words of a transcript: a ``str`` is the text itself; a path (``pathlib.Path`` or any
     ``os.PathLike``) is a UTF-8 text file to read (``.txt``, ``.lab``), or subtitles (``.srt``,
-    ``.vtt``: their spoken text, :func:`subtitle_text`). One-line LipmotionError for an
-    unreadable or empty transcript (no words)."""
+    ``.vtt``, UTF-8 or Windows-1252: their spoken text, :func:`subtitle_text`). One-line
+    LipmotionError for an unreadable or empty transcript (no words)."""
     if isinstance(transcript, os.PathLike):
         path = Path(transcript)
         try:
             if path.stat().st_size > MAX_TRANSCRIPT_BYTES:
                 raise LipmotionError(f"{path}: a transcript of over {MAX_TRANSCRIPT_BYTES // 10**6} MB; "
                                      "give the words of this recording")
-            text = path.read_text(encoding="utf-8-sig")
-            if path.suffix.lower() in SUBTITLE_SUFFIXES:
+            subtitles = path.suffix.lower() in SUBTITLE_SUFFIXES
+            text = _subtitle_file_text(path) if subtitles else path.read_text(encoding="utf-8-sig")
+            if subtitles:
                 text = subtitle_text(text)
                 if not words_of(text):
                     raise LipmotionError(f"{path}: no subtitle cue with words in it; give the "

@@ -101,8 +101,9 @@ def speech_to_track_aligned(source, profile: Profile | None = None, mode: str = 
     """
     cues = None
     if transcript is not None:  # bad words or language fail before the audio is read
+        words = read_transcript(transcript)  # checked first: size, encoding, words
         cues = read_cues(transcript)  # subtitles' timed cues (None for a text)
-        transcript = read_transcript(transcript)
+        transcript = words
         language = check_language(language)
     if isinstance(source, Audio):
         features = analyze(source.at_rate(ANALYSIS_RATE))

@@ -377,7 +377,7 @@ def test_a_long_recording_is_aligned_in_pieces(long_recording):
         warnings.simplefilter("ignore", LipmotionWarning)
         _, al = speech_to_track_aligned(audio, transcript=text)
     assert al.method == "pocketsphinx" and al.pieces >= 3 and al.coverage > 0.7
-    assert f"in {al.pieces} pieces" in al.describe()
+    assert f"in {al.pieces} pieces" in al.describe() and al.placed_by == "espeak-ng"
     got, want = closure_midpoints(al.phones, "arpabet"), closure_midpoints(truth, "espeak")
     err = np.array([min(abs(g - w) for g in got) for w in want])
     assert len(want) >= 25 and np.median(err) < 0.03 and np.mean(err < 0.06) >= 0.9 and err.max() < 0.1, err
@@ -451,6 +451,7 @@ def test_subtitles_place_a_long_recordings_pieces_without_espeak(long_recording,
         warnings.simplefilter("ignore", LipmotionWarning)
         _, al = speech_to_track_aligned(audio, transcript=srt)
     assert al.method == "pocketsphinx" and al.pieces >= 3 and al.coverage > 0.7
+    assert al.placed_by == "subtitles" and "placed by the subtitles' times" in al.describe()
     got, want = closure_midpoints(al.phones, "arpabet"), closure_midpoints(truth, "espeak")
     err = np.array([min(abs(g - w) for g in got) for w in want])
     assert np.median(err) < 0.03 and np.mean(err < 0.06) >= 0.9 and err.max() < 0.1, err

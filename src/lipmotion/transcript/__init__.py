@@ -26,6 +26,7 @@ An option on top of the paper's audio-only mapping, which stays the default. The
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import re
 import warnings
@@ -129,6 +130,9 @@ class TranscriptAlignment:
         mapping does (ramps between).
     pieces : int
         Pieces the recording was aligned in (1: whole; pocketsphinx cuts long ones in pauses).
+    placed_by : str
+        What put each piece's words: ``"subtitles"`` (their cue times) or ``"espeak-ng"``
+        (its speech matched by DTW); "" for one piece.
     """
 
     method: str
@@ -140,6 +144,7 @@ class TranscriptAlignment:
     fallback: tuple
     weight: np.ndarray
     pieces: int = 1
+    placed_by: str = ""
 
     @property
     def coverage(self) -> float:
@@ -152,6 +157,8 @@ class TranscriptAlignment:
         fb = (f"; audio-only at {format_regions(self.fallback)}" if self.fallback else "")
         words = f"{self.words} word{'s' if self.words != 1 else ''}"
         pieces = f" in {self.pieces} pieces" if self.pieces > 1 else ""
+        if pieces and self.placed_by == "subtitles":
+            pieces += " placed by the subtitles' times"
         return (f"transcript: {words} ({self.language}{unk}) aligned by {self.method}{pieces}, "
                 f"{100 * self.coverage:.0f} % of the frames{fb}")
 
@@ -375,14 +382,15 @@ def _align_english(aligner: PocketsphinxAligner, samples16: np.ndarray, features
     (:func:`~.align.word_anchors`; :func:`~.align.plan_pieces`)."""
     words = words_of(text)
     if samples16.size / PS_RATE > PIECES_ABOVE_S:
-        anchors = cue_anchors(cues, speaking) if cues else None
+        anchors, placed_by = (cue_anchors(cues, speaking) if cues else None), "subtitles"
         if anchors is None or anchors.size != len(words):
             anchors = word_anchors(features, speaking, text, "en-us", outputs=outputs)
+            placed_by = "espeak-ng"
         pieces = plan_pieces(speaking, anchors) if anchors is not None else []
         if len(pieces) > 1:
             got = align_in_pieces(aligner, samples16, words, pieces)
             if got is not None:
-                return got
+                return dataclasses.replace(got, placed_by=placed_by)
     return aligner.align(samples16, words)
 
 
@@ -495,7 +503,7 @@ def transcript_track(source, features, audio_track: ControlTrack, transcript, la
     out = ControlTrack(times, c, jaw, audio_track.duration)
     regions = tuple((float(times[i]), float(times[j - 1]) + 1.0 / fr) for i, j in poor)
     info = TranscriptAlignment(got.method, language, len(words_of(text)), got.unknown_words,
-                               got.phones, got.labels, regions, w, got.pieces)
+                               got.phones, got.labels, regions, w, got.pieces, got.placed_by)
     if regions:
         warnings.warn(LipmotionWarning(
             f"the transcript did not fit the speech at {format_regions(regions)}; the audio-only "

@@ -75,6 +75,9 @@ class Alignment:
         Pieces the recording was aligned in (:func:`align_in_pieces`; 1: whole).
     words : int
         Words of the transcript it placed (0: not counted).
+    placed_by : str
+        What put each piece's words (in pieces): ``"subtitles"`` (their cue times,
+        :func:`cue_anchors`) or ``"espeak-ng"`` (:func:`word_anchors`); "" for one piece.
     """
 
     phones: list
@@ -84,6 +87,7 @@ class Alignment:
     unknown_words: tuple = ()
     pieces: int = 1
     words: int = 0
+    placed_by: str = ""
 
 
 _WORD = re.compile(r"[^\W_]+(?:'[^\W_]+)*")

@@ -38,7 +38,7 @@ from ..controls import ControlTrack, ControlVector
 from ..errors import LipmotionError
 from ..export.arkit import ARKIT_NAMES
 from ..features import analyze_file
-from ..mapping import first_speech_frame, last_speech_frame
+from ..mapping import speech_frames
 from .clock import DeviceClock
 from .loop import FrameHub, LiveFrame, LivePipeline, RunningStats, frames_from_track, rest_frame
 from .sources import StreamStats, output_device, sounddevice, supported_rate
@@ -88,10 +88,8 @@ class _SampleQueue:
 
 
 def _speech_frames(path) -> tuple[int, int]:
-    """:func:`lipmotion.mapping.first_speech_frame` and :func:`~lipmotion.mapping.last_speech_frame`
-    of a whole file (analysed once, block by block)."""
-    features = analyze_file(path, voicing=False)  # they read level and LPC only
-    return first_speech_frame(features), last_speech_frame(features)
+    """:func:`lipmotion.mapping.speech_frames` of a whole file (analysed once, block by block)."""
+    return speech_frames(analyze_file(path, voicing=False))  # it reads level and LPC only
 
 
 class FilePlayer:

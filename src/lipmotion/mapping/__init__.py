@@ -32,6 +32,7 @@ from .mapper import (
     first_speech_frame,
     last_speech_frame,
     map_features,
+    speech_frames,
 )
 from .model import TARGET_NAMES, FrameModel, as_model, default_model, load_model, model_or_default
 from .profile import Profile, as_profile, load_profile
@@ -54,5 +55,6 @@ __all__ = [
     "load_model",
     "load_profile",
     "map_features",
+    "speech_frames",
     "model_or_default",
 ]

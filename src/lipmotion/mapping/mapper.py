@@ -571,8 +571,7 @@ def map_features(features: Features, profile: Profile | None = None,
         One frame per feature frame (same times), contractions 0..1, jaw angle in
         degrees; exactly 0 in silence.
     """
-    start, end = (first_speech_frame(features, gate), last_speech_frame(features, gate)) \
-        if mode == "offline" else (0, None)
+    start, end = speech_frames(features, gate) if mode == "offline" else (0, None)
     mapper = Mapper(profile, mode, model, speech_start_frame=start, speech_end_frame=end,
                     gate=gate, valley=valley, record_outputs=return_outputs)
     # in blocks: the same frames as one push (the Mapper is chunking-invariant), with the
@@ -598,23 +597,7 @@ def first_speech_frame(features: Features, gate: SpeechGate = DEFAULT_GATE) -> i
     -100 dB, or, if earlier, the first resonant sound, less ``gate.leading_gate_margin_frames``.
     0 for a recording without such frames (silence).
     """
-    below_db = float(gate.leading_gate_db)
-    margin = int(gate.leading_gate_margin_frames)
-    if features.n_frames == 0:
-        return 0
-    level = speech_band_db(features.energy_db, features.lpc, features.rate)
-    heard = level > LevelParams.absolute_floor_db
-    if not heard.any():
-        return 0
-    loud = level >= np.percentile(level[heard], 90) - below_db
-    start = max(0, int(np.argmax(loud)) - margin)
-    if start == 0:
-        return 0
-    sound = level[:start] > np.percentile(level[heard], 5) + 10.0
-    resonant = sound & (prediction_gain_db(features.lpc[:start]) >= gate.leading_gate_resonance_db)
-    if resonant.any():
-        start = min(start, max(0, int(np.argmax(resonant)) - margin))
-    return start
+    return speech_frames(features, gate)[0]
 
 
 def last_speech_frame(features: Features, gate: SpeechGate = DEFAULT_GATE) -> int:
@@ -622,15 +605,31 @@ def last_speech_frame(features: Features, gate: SpeechGate = DEFAULT_GATE) -> in
     frame whose speech-band level is within ``gate.trailing_gate_db`` of the 90th percentile of
     the recording's frames above -100 dB, plus 1 and ``gate.trailing_gate_margin_frames``
     (at most the frame count). The frame count for a recording without such frames."""
+    return speech_frames(features, gate)[1]
+
+
+def speech_frames(features: Features, gate: SpeechGate = DEFAULT_GATE) -> tuple[int, int]:
+    """(:func:`first_speech_frame`, :func:`last_speech_frame`) of a whole recording, from one
+    computation of its speech-band level (the offline mapping needs both)."""
     n = features.n_frames
     if n == 0:
-        return 0
+        return 0, 0
     level = speech_band_db(features.energy_db, features.lpc, features.rate)
     heard = level > LevelParams.absolute_floor_db
     if not heard.any():
-        return n
-    loud = np.flatnonzero(level >= np.percentile(level[heard], 90) - float(gate.trailing_gate_db))
-    return min(n, int(loud[-1]) + 1 + int(gate.trailing_gate_margin_frames))
+        return 0, n
+    p90 = np.percentile(level[heard], 90)
+    end = np.flatnonzero(level >= p90 - float(gate.trailing_gate_db))[-1]
+    end = min(n, int(end) + 1 + int(gate.trailing_gate_margin_frames))
+    margin = int(gate.leading_gate_margin_frames)
+    start = max(0, int(np.argmax(level >= p90 - float(gate.leading_gate_db))) - margin)
+    if start == 0:
+        return 0, end
+    sound = level[:start] > np.percentile(level[heard], 5) + 10.0
+    resonant = sound & (prediction_gain_db(features.lpc[:start]) >= gate.leading_gate_resonance_db)
+    if resonant.any():
+        start = min(start, max(0, int(np.argmax(resonant)) - margin))
+    return start, end
 
 
 def _padded_rows(features: Features, model: FrameModel | None, profile: Profile | str | None,

@@ -5,8 +5,8 @@ draws and animates: the skin, mouth socket, eye sockets, gums and tongue, the 32
 teeth (these two re-meshed to half their triangles, :func:`_remeshed`; needs
 ``pip install fast-simplification``), the inner eyeballs (iris and pupil are painted on them)
 and the upper eyelashes (their cards shortened to the lash line, :func:`_shortened_lashes`,
-their tails below the eye left undrawn, :func:`_without_lash_tails`). Quads are split along their flatter
-diagonal (:func:`_split_quad`). Dropped: the see-through shells (outer sclera/cornea,
+their tails below the eye left undrawn, :func:`_without_lash_tails`). Quads are split along
+their flatter diagonal (:func:`_split_quad`). Dropped: the see-through shells (outer sclera/cornea,
 lacrimal fluid, eye blend and occlusion), which real-time shaders draw with transparency and
 which would cover the eyes when drawn opaque, and the lower eyelashes
 (:func:`source_labels`).
@@ -157,9 +157,8 @@ def build(ict: Path) -> dict[str, np.ndarray]:
                                         list(blinks.values())).astype(np.float32)
     out["faces"] = _without_lash_tails(out["vertices"].astype(np.float64), faces,
                                        label[keep]).astype(np.int32)
-    out = _remeshed(out)
-    keep_index = out.pop("_old_to_new")
-    blinks = {name: _moved_rows(d, keep_index, len(out["vertices"])) for name, d in blinks.items()}
+    out, old_to_new = _remeshed(out)
+    blinks = {name: _moved_rows(d, old_to_new, len(out["vertices"])) for name, d in blinks.items()}
     for name in _BLINKS:
         d = blinks[name]
         moved = np.flatnonzero(np.linalg.norm(d, axis=1) > 1e-3)
@@ -178,12 +177,12 @@ REMESHED_PARTS = (("teeth_upper",), ("teeth_lower",), ("gums_upper", "gums_lower
 REMESHED_SHARE = 0.5
 
 
-def _remeshed(out: dict) -> dict:
+def _remeshed(out: dict) -> tuple[dict, np.ndarray]:
     """``out`` with each group of :data:`REMESHED_PARTS` re-meshed by quadric edge collapse
     (fast-simplification, its most careful setting that reaches the share) to
-    :data:`REMESHED_SHARE` of its triangles. The other vertices keep their order; the new ones
-    follow them, each labelled as the nearest old vertex of its group. ``_old_to_new`` maps the
-    old vertex indices to the new (-1: re-meshed)."""
+    :data:`REMESHED_SHARE` of its triangles, and the old vertex indices' new ones (-1:
+    re-meshed). The other vertices keep their order; the new ones follow them, each labelled
+    as the nearest old vertex of its group."""
     import fast_simplification
     from scipy.spatial import cKDTree
 
@@ -220,8 +219,7 @@ def _remeshed(out: dict) -> dict:
         if np.any(old_to_new[out[key]] < 0):
             raise SystemExit(f"a {key} vertex is in a re-meshed part")
         result[key] = old_to_new[out[key]].astype(np.int32)
-    result["_old_to_new"] = old_to_new
-    return result
+    return result, old_to_new
 
 
 def _moved_rows(delta: np.ndarray, old_to_new: np.ndarray, n: int) -> np.ndarray:

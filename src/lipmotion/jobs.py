@@ -41,7 +41,7 @@ from .face.rig import load_face
 from .io import atomic_output, require_file
 from .mapping import as_model, as_profile
 from .pipeline import animate, lipsync
-from .transcript import check_language
+from .transcript import SUBTITLE_SUFFIXES, check_language
 
 #: Suffixes of the files a folder input contributes: what libsndfile reads, and the audio-only
 #: containers ffmpeg decodes (:func:`lipmotion.audio.decoded_copy`); videos are named one by one.
@@ -291,7 +291,7 @@ def _limit_threads() -> None:
 
 #: The transcripts batch looks for beside each input (``transcripts=True``), in this order:
 #: text, then subtitles (their spoken text, :func:`lipmotion.transcript.subtitle_text`).
-TRANSCRIPT_SUFFIXES: tuple[str, ...] = (".txt", ".lab", ".srt", ".vtt")
+TRANSCRIPT_SUFFIXES: tuple[str, ...] = (".txt", ".lab") + SUBTITLE_SUFFIXES
 
 
 def transcript_beside(path: str | os.PathLike) -> Path | None:

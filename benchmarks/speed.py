@@ -49,6 +49,9 @@ PEERS_DIR = Path(os.environ.get("LIPMOTION_PEERS", Path.home() / ".cache" / "lip
 RATE = 16000
 ENV = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1",
            PYTHONPATH=os.pathsep.join([str(REPO / "src"), os.environ.get("PYTHONPATH", "")]))
+# an installed package has its bytecode (pip compiles it, as it did the peers'): a machine that
+# sets PYTHONDONTWRITEBYTECODE would otherwise compile lipmotion's sources in every timed run
+ENV.pop("PYTHONDONTWRITEBYTECODE", None)
 
 
 def speech() -> np.ndarray:

@@ -86,6 +86,73 @@ def test_formants_match_the_reference(features):
                                   .repeat((~where).sum(), 0))
 
 
+def _sharp_eigenvalues(a, rate):
+    """The roots formants() uses, from the companion matrices' eigenvalues: (T, p), those
+    with a bandwidth below FORMANT_MAX_BANDWIDTH in the upper half plane, zeros elsewhere."""
+    t, p = a.shape
+    comp = np.zeros((t, p, p))
+    comp[:, 0, :] = a
+    comp[:, np.arange(1, p), np.arange(p - 1)] = 1.0
+    roots = np.linalg.eigvals(comp)
+    radius = np.exp(-np.pi * FORMANT_MAX_BANDWIDTH / rate)
+    return np.where((np.abs(roots) > radius) & (roots.imag > 0), roots, 0.0)
+
+
+def _same_roots(got, want, tol=1e-8):
+    """Row by row, the same nonzero roots (in any order) within ``tol``."""
+    for g, w in zip(got, want, strict=True):
+        g, w = np.sort_complex(g[g != 0]), np.sort_complex(w[w != 0])
+        assert g.size == w.size, (g, w)
+        np.testing.assert_allclose(g, w, rtol=0, atol=tol)
+
+
+def test_the_formant_roots_are_the_companion_matrices_eigenvalues(features):
+    """The Newton search (with its check and its eigenvalue fallback) finds exactly the sharp
+    roots that eigenvalues do, on real speech, where both paths are taken."""
+    from lipmotion.features import _lpc_roots, _newton_roots, _pre_emphasised_lpc
+
+    a = features.lpc[np.any(features.lpc != 0, axis=1)]
+    for pre in (0.0, 50.0):
+        fitted = _pre_emphasised_lpc(a, features.rate, pre) if pre else a
+        radius = np.exp(-np.pi * FORMANT_MAX_BANDWIDTH / features.rate)
+        complete = _newton_roots(fitted, radius)[2]
+        assert 0.5 < complete.mean() < 1.0  # most frames by Newton, some by the fallback
+        _same_roots(_lpc_roots(a, features.rate, pre), _sharp_eigenvalues(fitted, features.rate))
+
+
+def test_the_formant_roots_of_hard_polynomials():
+    """Polynomials made from their roots: pole pairs at and near the bandwidth limit, a near-double
+    pair, real roots near +-1, poles outside the unit circle (an unstable predictor), a
+    coefficient so large Horner's sums overflow, all the same as the eigenvalues."""
+    from lipmotion.features import _lpc_roots
+
+    rate = 11025
+    limit = np.exp(-np.pi * FORMANT_MAX_BANDWIDTH / rate)
+    rng = np.random.default_rng(3)
+    sets = [
+        [0.97 * np.exp(1j * 0.3), 0.95 * np.exp(1j * 1.2), limit * 1.0001 * np.exp(1j * 2.0),
+         limit * 0.9999 * np.exp(1j * 2.5), 0.5 * np.exp(1j * 2.9), 0.7, -0.6],
+        [0.96 * np.exp(1j * 0.8), 0.96 * np.exp(1j * 0.8001), 0.9 * np.exp(1j * 2.2),
+         0.99, -0.98, 0.3 * np.exp(1j * 1.0), 0.2],
+        [1.3 * np.exp(1j * 0.5), 0.95 * np.exp(1j * 1.5), 1.05 * np.exp(1j * 2.4),
+         0.85 * np.exp(1j * 2.9), 0.4, 0.1],
+    ]
+    for _ in range(200):  # and random ones of every kind
+        pairs = rng.uniform(0.3, 1.02, 5) * np.exp(1j * rng.uniform(0.01, np.pi - 0.01, 5))
+        sets.append(list(pairs) + list(rng.uniform(-1, 1, 2)))
+    rows = []
+    for roots in sets:
+        full = [r for r in roots if np.iscomplex(r)] + [np.conj(r) for r in roots if np.iscomplex(r)]
+        full += [r for r in roots if not np.iscomplex(r)]
+        poly = np.real(np.poly(full))
+        rows.append(-poly[1:13] if poly.size > 12 else np.pad(-poly[1:], (0, 13 - poly.size)))
+    a = np.array(rows)
+    _same_roots(_lpc_roots(a, rate, 0.0), _sharp_eigenvalues(a, rate), tol=1e-6)
+    huge = np.zeros((1, 12))
+    huge[0, 11] = 1e300
+    _same_roots(_lpc_roots(huge, rate, 0.0), _sharp_eigenvalues(huge, rate), tol=1e-6)
+
+
 def test_model_autocorrelation_is_the_impulse_responses(features):
     """model_autocorrelation from the reflection coefficients is the autocorrelation of 1 / A(z)'s
     impulse response (summed over 3000 samples), lags beyond the order too; an unstable
@@ -120,6 +187,57 @@ def test_dynamics_match_the_per_frame_reference():
         want.append(y)
     np.testing.assert_array_equal(got, np.array(want))
     np.testing.assert_array_equal(fast.state, want[-1])
+
+
+def _reference_loudness(p, e, dt=0.01, windows=6):
+    """LevelTracker's loop as written with min() and max() before issue 28's rewrite, one call."""
+    loud, rel = np.zeros(e.size), np.zeros(e.size)
+    floor, peak, smooth, active = p.initial_floor_db, p.initial_peak_db, p.initial_floor_db, False
+    known, minima, block_min, count = p.initial_peak_db is not None, [], np.inf, 0
+    block = max(int(round(p.floor_window_s / dt / windows)), 1)
+    ks = 1.0 - np.exp(-dt / p.floor_smooth_s) if p.floor_smooth_s > 0 else 1.0
+    for i, x in enumerate(np.maximum(e, -150.0).tolist()):
+        if floor is None:
+            floor, smooth = max(x, p.absolute_floor_db), x
+        smooth = smooth + ks * (x - smooth)
+        floor = max(min(smooth, floor + p.floor_rise_db_s * dt), p.absolute_floor_db)
+        if p.floor_window_s > 0:
+            block_min, count = min(block_min, smooth), count + 1
+            if count == block:
+                minima, block_min, count = (minima + [block_min])[-windows:], np.inf, 0
+            if len(minima) == windows:
+                floor = max(floor, min(min(minima), block_min) - p.floor_window_margin_db)
+        if not known:
+            peak = floor + p.min_range_db
+            known = x > peak
+        peak = peak + p.peak_attack * (x - peak) if x > peak else peak - p.peak_decay_db_s * dt
+        peak = min(max(peak, floor + p.min_range_db), floor + p.max_range_db + 30.0)
+        eff = max(floor, peak - p.max_range_db)
+        above = x - eff - p.gate_db
+        active = x >= p.absolute_floor_db and above > (0.0 if active else p.onset_db)
+        if active:
+            loud[i] = min(max(above / (peak - eff - p.gate_db), 0.0), 1.0)
+            rel[i] = min(max(1.0 + (x - peak) / p.max_range_db, 0.0), 1.0)
+    return loud, rel
+
+
+def test_level_tracker_matches_the_min_max_reference(features):
+    """The loudness tracker's comparisons give its min()/max() loop's values bit for bit, in
+    blocks, with the shipped model's minimum statistics and with a profile's start level."""
+    from lipmotion.features import speech_band_db
+    from lipmotion.mapping.model import LevelParams, LevelTracker, default_model
+
+    band = speech_band_db(features.energy_db, features.lpc, features.rate)
+    band = np.concatenate([np.full(80, -120.0), band, band[::-1] - 30.0])  # silence, a quieter take
+    shipped = default_model("offline").dynamics["level"]
+    for params in (LevelParams(), LevelParams(**shipped),
+                   LevelParams(**shipped, initial_peak_db=-15.0, initial_floor_db=-70.0)):
+        tracker = LevelTracker(params)
+        parts = [tracker.process(band[i: i + 333]) for i in range(0, band.size, 333)]
+        want = _reference_loudness(params, band)
+        np.testing.assert_array_equal(np.concatenate([q[0] for q in parts]), want[0])
+        np.testing.assert_array_equal(np.concatenate([q[1] for q in parts]), want[1])
+        assert 0.2 < np.mean(want[0] > 0) < 0.9  # speech and silence both
 
 
 def test_cepstral_normalizer_matches_the_per_frame_reference(features):

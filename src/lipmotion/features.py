@@ -749,15 +749,157 @@ def formants(lpc: np.ndarray, rate: float, pre_emphasis_hz: float = 0.0,
 
 
 def _lpc_roots(a: np.ndarray, rate: float, pre_emphasis_hz: float) -> np.ndarray:
-    """Roots (T, p) of each frame's 1 - sum a(k) z^-k (pre-emphasised first, see
-    :func:`formants`): the eigenvalues of its companion matrix."""
-    p = a.shape[1]
+    """Roots (T, >= p) of each frame's 1 - sum a(k) z^-k (pre-emphasised first, see
+    :func:`formants`) with a bandwidth below :data:`FORMANT_MAX_BANDWIDTH`, the upper half
+    plane's one of each conjugate pair, zero-padded: the roots :func:`formants` can use.
+
+    Newton's method from each minimum of |A| on a circle inside the unit circle finds the sharp
+    roots (:func:`_newton_roots`). Dividing them out must leave a polynomial without a root
+    that sharp (:func:`_inside_radius`); where it does not (about 6 % of speech frames: a
+    missed pole pair near the bandwidth limit), the frame's roots are the eigenvalues of its
+    companion matrix. Equal to the eigenvalues to 1e-8, in a third of their time.
+    """
+    t, p = a.shape
     if pre_emphasis_hz > 0:
         a = _pre_emphasised_lpc(a, rate, pre_emphasis_hz)
-    comp = np.zeros((a.shape[0], p, p))
-    comp[:, 0, :] = a
-    comp[:, np.arange(1, p), np.arange(p - 1)] = 1.0
-    return np.linalg.eigvals(comp)
+    radius = float(np.exp(-np.pi * FORMANT_MAX_BANDWIDTH / rate))
+    roots, found, complete = _newton_roots(a, radius)
+    out = np.zeros((t, max(p, roots.shape[1])), dtype=complex)
+    # (the real roots were found only for the check)
+    out[:, : roots.shape[1]] = np.where(found & complete[:, None] & (roots.imag > 0), roots, 0.0)
+    rest = np.flatnonzero(~complete)
+    if rest.size:
+        comp = np.zeros((rest.size, p, p))
+        comp[:, 0, :] = a[rest]
+        comp[:, np.arange(1, p), np.arange(p - 1)] = 1.0
+        eig = np.linalg.eigvals(comp)
+        out[rest] = 0.0
+        out[rest, :p] = np.where((np.abs(eig) > radius) & (eig.imag > 0), eig, 0.0)
+    return out
+
+
+#: The circle (radius, and points over its upper half) on which the minima of |A| seed the
+#: Newton search for the sharp LPC roots: 0.92 missed the fewest of 0.88-0.96.
+_SEED_RADIUS, _SEED_POINTS = 0.92, 128
+#: Newton iterations per pass; after each, only the seeds not yet converged go on (a seed has
+#: converged when its step is below 1e-7 of it: the step taken leaves an error near 1e-14).
+_NEWTON_PASSES = (4, 2, 2, 2, 2, 2)
+
+
+def _newton_roots(a: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The roots of P(z) = z^p - sum a(k) z^(p-k) of each frame (T, p) outside ``radius``, by
+    Newton's method from the minima of |A| on the circle of :data:`_SEED_RADIUS`.
+
+    Returns (roots (T, K) complex, found (T, K) bool, complete (T,) bool): the distinct
+    converged roots of magnitude above ``radius`` (the upper half plane's one of each
+    conjugate pair, real ones too) where ``found``, and whether they are all such roots of
+    their frame (the polynomial with them divided out has none).
+    """
+    t, p = a.shape
+    coef = np.hstack([np.ones((t, 1)), -a])  # P's coefficients, highest power first
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # huge a: no root
+        cos, sin, w = _seed_tables(p + 1)
+        taps = coef.astype(np.float32)  # the seeds need no more; Newton runs in float64
+        re, im = taps @ cos, taps @ sin
+        v = re * re
+        v += im * im  # |A(r e^jw)|^2 for 0 <= w <= pi
+        d = np.diff(v, axis=1)
+        falling = d < 0
+        minimum = np.empty(v.shape, bool)  # the ends are minima against their mirror images
+        minimum[:, 0], minimum[:, -1] = d[:, 0] > 0, falling[:, -1]
+        np.greater(falling[:, :-1], falling[:, 1:], out=minimum[:, 1:-1])
+        frame, at = np.nonzero(minimum)  # sorted by frame
+        z = _SEED_RADIUS * np.exp(1j * w[at])
+        cf = np.ascontiguousarray(coef.T[:, frame])  # (p + 1, seeds)
+        done = np.zeros(z.size, bool)
+        todo = np.arange(z.size)
+        for iterations in _NEWTON_PASSES:
+            zs, cs = z[todo], cf if todo.size == z.size else cf[:, todo]
+            for _ in range(iterations):
+                pz, dz = zs + cs[1], np.ones_like(zs)  # Horner: P(z) and P'(z)
+                for i in range(2, p + 1):
+                    dz *= zs
+                    dz += pz
+                    pz *= zs
+                    pz += cs[i]
+                step = pz / dz
+                finite = np.isfinite(step)
+                zs = zs - np.where(finite, step, 0.0)
+            z[todo] = zs
+            converged = finite & (np.abs(step) <= 1e-7 * np.maximum(np.abs(zs), 1e-3))
+            done[todo[converged]] = True
+            todo = todo[~converged]
+            if todo.size == 0:
+                break
+    z = np.where(z.imag < 0, np.conj(z), z)
+    real = np.abs(z.imag) < 1e-9
+    z = np.where(real, z.real + 0j, z)
+    # the seeds of each frame side by side: slot j holds its (j + 1)-th seed
+    slot = np.arange(frame.size) - np.searchsorted(frame, frame)
+    k = int(slot.max(initial=-1)) + 1
+    roots = np.zeros((t, k), dtype=complex)
+    found = np.zeros((t, k), bool)
+    is_real = np.zeros((t, k), bool)
+    roots[frame, slot], is_real[frame, slot] = z, real
+    found[frame, slot] = done & (np.abs(z) > radius)
+    for j in range(1, k):  # seeds that found a root an earlier seed found
+        for i in range(j):
+            found[:, j] &= ~(found[:, i] & (np.abs(roots[:, j] - roots[:, i]) < 1e-7))
+    return roots, found, _inside_radius(_deflated(coef, roots, found, is_real), radius)
+
+
+@functools.lru_cache(maxsize=4)
+def _seed_tables(n_taps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """float32 (n_taps, :data:`_SEED_POINTS` + 1) tables of ``r^-k cos(w k)`` and
+    ``r^-k sin(w k)`` (r = :data:`_SEED_RADIUS`), and w, 0..pi (read-only)."""
+    k = np.arange(n_taps)[:, None]
+    w = np.pi * np.arange(_SEED_POINTS + 1) / _SEED_POINTS
+    scale = _SEED_RADIUS ** -k
+    tables = ((np.cos(k * w) * scale).astype(np.float32),
+              (np.sin(k * w) * scale).astype(np.float32), w)
+    for table in tables:
+        table.setflags(write=False)
+    return tables
+
+
+def _deflated(coef: np.ndarray, roots: np.ndarray, found: np.ndarray, real: np.ndarray
+              ) -> np.ndarray:
+    """Each frame's polynomial (T, p + 1; highest power first, monic) with its ``roots``
+    (T, K) divided out where ``found`` (a ``real`` root alone, a complex one with its
+    conjugate), padded with zeros after the quotient's last coefficient."""
+    t, n = coef.shape
+    poly, degree = coef.copy(), np.full(t, n - 1)
+    for j in range(roots.shape[1]):
+        f = np.flatnonzero(found[:, j])
+        r, zj = real[f, j], roots[f, j]
+        b = np.where(r, -zj.real, -2.0 * zj.real)  # divide by z^2 + b z + c (c = 0: z + b)
+        c = np.where(r, 0.0, np.abs(zj) ** 2)
+        old = poly[f]
+        q = np.zeros_like(old)
+        q[:, 0] = 1.0
+        q[:, 1] = old[:, 1] - b
+        for i in range(2, n):
+            q[:, i] = old[:, i] - b * q[:, i - 1] - c * q[:, i - 2]
+        degree[f] -= np.where(r, 1, 2)
+        q[np.arange(n)[None, :] > degree[f][:, None]] = 0.0  # the remainder (about 0) goes
+        poly[f] = q
+    return poly
+
+
+def _inside_radius(poly: np.ndarray, radius: float) -> np.ndarray:
+    """(T,) whether every root of each monic polynomial (T, p + 1; highest power first) lies
+    within ``radius``: its reflection coefficients (the Levinson recursion run backwards, the
+    Schur-Cohn test) with z scaled by ``radius`` all of magnitude below 1."""
+    p = poly.shape[1] - 1
+    a = -poly[:, 1:] * radius ** -np.arange(1.0, p + 1)
+    ok = np.ones(poly.shape[0], bool)
+    for m in range(p, 0, -1):
+        k = a[:, m - 1]
+        ok &= np.abs(k) < 1.0
+        if m > 1:
+            km = np.where(ok, k, 0.0)[:, None]
+            a = (a[:, : m - 1] + km * a[:, m - 2::-1]) / (1.0 - km * km)
+    return ok
 
 
 def _pre_emphasised_lpc(a: np.ndarray, rate: float, pre_emphasis_hz: float) -> np.ndarray:

@@ -93,20 +93,24 @@ class MuscleDynamics:
 
     def process(self, targets: np.ndarray) -> np.ndarray:
         """Follow targets (T, 12) -> controls (T, 12)."""
-        x = np.asarray(targets, dtype=np.float64)
-        # per frame and control in plain floats: the same arithmetic as numpy on 12-vectors,
-        # bit for bit, without numpy's per-call overhead (5x faster on 12 controls)
-        ka, kr = self.k_attack.tolist(), self.k_release.tolist()
-        snap = self.params.snap.tolist()
-        y = self.state.tolist()
-        rows = x.tolist()
-        controls = range(len(y))
-        for row in rows:
-            for j in controls:
-                xj, yj = row[j], y[j]
-                yj = yj + (ka[j] if xj > yj else kr[j]) * (xj - yj)
-                if xj == 0.0 and abs(yj) < snap[j]:
-                    yj = 0.0
-                y[j] = row[j] = yj
-        self.state = np.array(y, dtype=np.float64)
-        return np.array(rows, dtype=np.float64).reshape(x.shape)
+        x = np.asarray(targets, dtype=np.float64).reshape(-1, len(CONTROL_NAMES))
+        # control by control over the frames in plain floats: the same arithmetic as numpy on
+        # 12-vectors, bit for bit, without its per-call overhead (8 times as fast; frame by
+        # frame over the 12 controls was 5 times)
+        out = np.empty_like(x)
+        state = self.state.tolist()
+        for j, (column, ka, kr, snap) in enumerate(zip(
+                x.T.tolist(), self.k_attack.tolist(), self.k_release.tolist(),
+                self.params.snap.tolist(), strict=True)):
+            y = state[j]
+            followed = []
+            keep = followed.append
+            for xj in column:
+                y = y + (ka if xj > y else kr) * (xj - y)
+                if xj == 0.0 and -snap < y < snap:
+                    y = 0.0
+                keep(y)
+            out[:, j] = followed
+            state[j] = y
+        self.state = np.array(state, dtype=np.float64)
+        return out.reshape(np.shape(targets))

@@ -151,17 +151,23 @@ class LevelTracker:
         gate, onset = p.gate_db, p.onset_db
         full = len(minima) == _WINDOW_BLOCKS
         window_min = min(minima) if full else np.inf  # min(minima), kept as minima change
+        # (comparisons in place of min() and max(): the same values, twice as fast per frame)
         for i, x in enumerate(e.tolist()):
             if floor is None:
-                floor = max(x, abs_floor)
+                floor = x if x > abs_floor else abs_floor
                 smooth = x
             smooth = smooth + ks * (x - smooth)
-            floor = max(min(smooth, floor + rise), abs_floor)
+            floor = floor + rise
+            if smooth < floor:
+                floor = smooth
+            if floor < abs_floor:
+                floor = abs_floor
             if windowed:
                 # minimum statistics: the floor is at least the lowest smoothed level of the last
                 # floor_window_s (in _WINDOW_BLOCKS blocks), so a lasting rise of the noise is
                 # followed within the window even when floor_rise_db_s is slow
-                block_min = min(block_min, smooth)
+                if smooth < block_min:
+                    block_min = smooth
                 block_count += 1
                 if block_count == block:
                     minima.append(block_min)
@@ -170,20 +176,30 @@ class LevelTracker:
                     full = len(minima) == _WINDOW_BLOCKS
                     window_min = min(minima) if full else np.inf
                 if full:
-                    floor = max(floor, min(window_min, block_min) - margin)
+                    low = (window_min if window_min < block_min else block_min) - margin
+                    if low > floor:
+                        floor = low
             if not known:
                 peak = floor + min_range
                 known = x > peak
             peak = peak + attack * (x - peak) if x > peak else peak - decay
-            peak = min(max(peak, floor + min_range), floor + max_range + 30.0)
-            eff_floor = max(floor, peak - max_range)
+            bound = floor + min_range
+            if peak < bound:
+                peak = bound
+            bound = floor + max_range + 30.0
+            if peak > bound:
+                peak = bound
+            eff_floor = peak - max_range
+            if floor > eff_floor:
+                eff_floor = floor
             above = x - eff_floor - gate
             active = x >= abs_floor and above > (0.0 if active else onset)
             if not active:
                 continue
-            span = peak - eff_floor - gate
-            loud[i] = min(max(above / span, 0.0), 1.0)
-            rel[i] = min(max(1.0 + (x - peak) / max_range, 0.0), 1.0)
+            span = above / (peak - eff_floor - gate)
+            loud[i] = 0.0 if span < 0.0 else (1.0 if span > 1.0 else span)
+            span = 1.0 + (x - peak) / max_range
+            rel[i] = 0.0 if span < 0.0 else (1.0 if span > 1.0 else span)
         self.floor, self.peak, self.smooth, self.active = floor, peak, smooth, active
         self.peak_known, self.block_min, self.block_count = known, block_min, block_count
         return loud, rel

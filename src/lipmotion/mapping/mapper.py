@@ -429,8 +429,9 @@ class Mapper:
         self._band = self._band[n_ready:]
         return out
 
-    def push(self, features: Features) -> ControlTrack:
-        """Feed consecutive feature frames; return the control frames now final."""
+    def push(self, features: Features, band_db: np.ndarray | None = None) -> ControlTrack:
+        """Feed consecutive feature frames; return the control frames now final. ``band_db``:
+        their :func:`~lipmotion.features.speech_band_db`, where the caller has it already."""
         if self._done:
             raise RuntimeError("Mapper.push after flush")
         self._check(features)
@@ -438,7 +439,8 @@ class Mapper:
         if features.n_frames == 0:
             return _empty_track(self._duration)
         m = self.model
-        band = speech_band_db(features.energy_db, features.lpc, features.rate)
+        band = (speech_band_db(features.energy_db, features.lpc, features.rate) if band_db is None
+                else np.asarray(band_db, dtype=np.float64))
         loud, rel = self._level.process(band)
         if self.valley is not None:
             self._band = np.concatenate([self._band, band])
@@ -571,12 +573,13 @@ def map_features(features: Features, profile: Profile | None = None,
         One frame per feature frame (same times), contractions 0..1, jaw angle in
         degrees; exactly 0 in silence.
     """
-    start, end = speech_frames(features, gate) if mode == "offline" else (0, None)
+    band = speech_band_db(features.energy_db, features.lpc, features.rate)  # computed once
+    start, end = speech_frames(features, gate, band) if mode == "offline" else (0, None)
     mapper = Mapper(profile, mode, model, speech_start_frame=start, speech_end_frame=end,
                     gate=gate, valley=valley, record_outputs=return_outputs)
     # in blocks: the same frames as one push (the Mapper is chunking-invariant), with the
     # network's stacked inputs and the formant analysis held for one block at a time
-    parts = [mapper.push(features.slice(i, i + block_frames))
+    parts = [mapper.push(features.slice(i, i + block_frames), band[i: i + block_frames])
              for i in range(0, features.n_frames, block_frames)]
     parts.append(mapper.flush())
     parts = [p for p in parts if p.n_frames]
@@ -608,13 +611,16 @@ def last_speech_frame(features: Features, gate: SpeechGate = DEFAULT_GATE) -> in
     return speech_frames(features, gate)[1]
 
 
-def speech_frames(features: Features, gate: SpeechGate = DEFAULT_GATE) -> tuple[int, int]:
+def speech_frames(features: Features, gate: SpeechGate = DEFAULT_GATE,
+                  band_db: np.ndarray | None = None) -> tuple[int, int]:
     """(:func:`first_speech_frame`, :func:`last_speech_frame`) of a whole recording, from one
-    computation of its speech-band level (the offline mapping needs both)."""
+    computation of its speech-band level (the offline mapping needs both); ``band_db``: that
+    level (:func:`~lipmotion.features.speech_band_db`, (T,) dB), where the caller has it."""
     n = features.n_frames
     if n == 0:
         return 0, 0
-    level = speech_band_db(features.energy_db, features.lpc, features.rate)
+    level = (speech_band_db(features.energy_db, features.lpc, features.rate) if band_db is None
+             else np.asarray(band_db, dtype=np.float64))
     heard = level > LevelParams.absolute_floor_db
     if not heard.any():
         return 0, n

@@ -175,3 +175,18 @@ def test_cli_with_a_tampered_model_is_exit_1_one_line(tmp_path, files, capsys):
     err = capsys.readouterr().err.strip()
     assert "m.json" in err and "dynamics.time_scale" in err and "\n" not in err
     assert not (tmp_path / "t.csv").exists()
+
+
+@pytest.mark.parametrize("flag,noun", [(None, "an audio file"), ("--mesh", "a mesh file"),
+                                       ("--profile", "a profile JSON file")])
+def test_a_folder_given_as_a_file_is_one_line(tmp_path, capsys, flag, noun):
+    """A folder where a file belongs: exit 1, one line that says which kind of file it wants."""
+    from lipmotion.audio import sample_path
+
+    folder = tmp_path / "takes"
+    folder.mkdir()
+    args = [str(folder)] if flag is None else [str(sample_path()), flag, str(folder)]
+    assert main(["analyze", *args, "-o", str(tmp_path / "t.csv")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.endswith(f"is a folder, expected {noun}") and "\n" not in err
+    assert not (tmp_path / "t.csv").exists()

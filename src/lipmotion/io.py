@@ -207,7 +207,7 @@ def schema_problem(exc, what: str) -> str:
     err = exc.errors(include_url=False)[0]
     msg = str(err.get("msg", "invalid")).replace("\n", " ").removeprefix("Value error, ")
     if err.get("type") == "json_invalid":
-        return f"not valid JSON ({msg.removeprefix('Invalid JSON: ')}); expected a {what}"
+        return f"not valid JSON ({msg.removeprefix('Invalid JSON: ')}); expected {article(what)}"
     loc = ".".join(_field_name(x) for x in err.get("loc", ()))
     more = len(exc.errors()) - 1
     tail = f" (and {more} more problem{'s' if more > 1 else ''})" if more else ""
@@ -226,13 +226,18 @@ def _field_name(part) -> str:
     return text if text.replace("_", "a").isalnum() and text.isascii() else json.dumps(text)
 
 
+def article(noun: str) -> str:
+    """``noun`` after "a" or "an" (by its first letter: "an audio file", "a mesh file")."""
+    return f"{'an' if noun[:1].lower() in 'aeio' else 'a'} {noun}"
+
+
 def require_file(path: str | os.PathLike, what: str = "file") -> Path:
     """Check that ``path`` is an existing, non-empty file; a one-line error otherwise."""
     p = Path(path)
     if not p.exists():
         raise LipmotionError(f"{p}: no such {what}; check the path")
     if p.is_dir():
-        raise LipmotionError(f"{p}: is a folder, expected a {what}")
+        raise LipmotionError(f"{p}: is a folder, expected {article(what)}")
     if p.stat().st_size == 0:
         raise LipmotionError(f"{p}: the {what} is empty")
     return p

@@ -149,7 +149,10 @@ def test_a_breath_between_sentences_leaves_the_mouth_at_rest(sentence, mode):
     during = (tr.times > mid - 0.15) & (tr.times < mid + 0.15)
     assert np.all(tr.controls()[during] == 0.0)
     # the level is known by then, but the breath is still loud enough to read as speech
-    assert track_of(breathed, mode, voiced_onset_modes=()).jaw_angle[during].max() > 0.5
+    assert track_of(breathed, mode, voiced_onset_modes=(),
+                    decay_gate_db=0.0).jaw_angle[during].max() > 0.5
+    # and the decay gate alone holds it: after a second of silence it lies far below the speech
+    assert np.all(track_of(breathed, mode, voiced_onset_modes=()).controls()[during] == 0.0)
 
 
 @pytest.mark.parametrize("mode", ["offline", "causal"])
@@ -166,12 +169,42 @@ def test_a_breath_right_after_the_last_word_leaves_the_mouth_at_rest(sentence, m
     words = tr.times < end - 0.1
     np.testing.assert_allclose(tr.controls()[words], track_of(audio, mode).controls()[words],
                                rtol=0, atol=0.02 * tr.jaw_angle.max())
-    # without the rule (and, offline, without the trailing gate: the breath lies 40 dB below
-    # the speech) the breath, voiced speech's continuation, keeps the jaw open
-    ungated = track_of(breathed, mode, breath_frames=0, trailing_gate_db=1000.0)
+    # without the rule, the decay gate (and, offline, the trailing gate: the breath lies 40 dB
+    # below the speech) the breath, voiced speech's continuation, keeps the jaw open
+    ungated = track_of(breathed, mode, breath_frames=0, trailing_gate_db=1000.0,
+                       decay_gate_db=0.0)
     assert ungated.jaw_angle[tail].max() > 1.0
-    if mode == "offline":  # the trailing gate alone rests it
-        assert track_of(breathed, mode, breath_frames=0).jaw_angle[tail].max() == 0.0
+    # the decay gate alone rests it, live too, 150 ms into it
+    assert track_of(breathed, mode, breath_frames=0,
+                    trailing_gate_db=1000.0).jaw_angle[tail].max() == 0.0
+    if mode == "offline":  # and so does the trailing gate alone
+        assert track_of(breathed, mode, breath_frames=0,
+                        decay_gate_db=0.0).jaw_angle[tail].max() == 0.0
+
+
+def test_live_the_room_after_speech_rests_and_speech_after_a_shout_moves():
+    """The decay gate (SpeechGate.decay_gate_db): live, a murmur 20-30 dB below the words that
+    ends them rests the mouth after 150 ms, where without the gate it moves it; and speech
+    20 dB quieter than a shout just before it moves the mouth again within a second."""
+    audio, phones = say("Bob bought a big map of the moon, maybe.", "en-us+m3", pad=0.2)
+    x = audio.samples.astype(np.float64)
+    end = phones[-1][1] if phones[-1][2] != "sil" else phones[-1][0]
+    murmur = _with_breath(Audio(np.concatenate([x, np.zeros(ANALYSIS_RATE)]).astype(np.float32),
+                                ANALYSIS_RATE), db=-38.0, start_s=end - 0.05, end_s=end + 1.0)
+    tr = track_of(murmur, "causal", breath_frames=0)
+    tail = (tr.times > end + 0.25) & (tr.times < end + 0.9)
+    assert tr.jaw_angle[tail].max() == 0.0
+    assert track_of(murmur, "causal", breath_frames=0,
+                    decay_gate_db=0.0).jaw_angle[tail].max() > 0.5
+    # a shout (the sentence 20 dB louder), then the sentence as it is, twice: from 3 s after the
+    # shout (the gate's window) on, the quieter speech moves the mouth as it does alone
+    shout = Audio(np.concatenate([np.clip(x * 10.0, -1, 1), x, x]).astype(np.float32),
+                  ANALYSIS_RATE)
+    both = track_of(shout, "causal")
+    alone = track_of(Audio(np.concatenate([x, x]).astype(np.float32), ANALYSIS_RATE), "causal")
+    later = both.times > audio.duration + 3.1
+    assert both.jaw_angle[later].max() > 0.5 * alone.jaw_angle[alone.times > 3.1].max()
+    assert track_of(shout, "causal", decay_gate_db=0.0).jaw_angle[later].max() > 0
 
 
 @pytest.mark.parametrize("voice", ["en-us+f3", "en-us+linda", "en-us+aunty"])

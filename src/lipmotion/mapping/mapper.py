@@ -107,6 +107,15 @@ class SpeechGate:
         loudness is below ``breath_loudness`` (0.3) count as a pause: from there the mouth rests
         until the next voiced frame. A breath or hiss after a word (voicing 0.2-0.5, about 18 dB
         below the speech) then leaves the mouth at rest, as a pause does. 0 frames: no such rule.
+    decay_gate_db, decay_gate_frames, decay_gate_window_frames : float, int, int
+        Both modes, causal: once ``decay_gate_frames`` (15: 150 ms) frames in a row, the
+        look-ahead's included, lie more than ``decay_gate_db`` (20) below the loudest
+        speech-band level of the ``decay_gate_window_frames`` (300: 3 s) up to each, the mouth
+        rests until one does not (the room, the breath and the soft voicing after speech, live,
+        where no end of the recording is known). By the time the window has forgotten the
+        speech, the loudness tracker's noise floor (its 3-s minimum statistics) has risen to a
+        steady murmur; and speech after a shout moves the mouth again within 3 s. 0 dB: no
+        such rule.
     """
 
     min_speech_frames: int = 3
@@ -120,6 +129,9 @@ class SpeechGate:
     leading_gate_resonance_db: float = 12.0
     trailing_gate_db: float = 20.0
     trailing_gate_margin_frames: int = 5
+    decay_gate_db: float = 20.0
+    decay_gate_frames: int = 15
+    decay_gate_window_frames: int = 300
 
 
 #: The gate every mapping uses unless given another.
@@ -282,6 +294,11 @@ class Mapper:
         self.anticipation = int(self.lead.max())
         self._rows = np.zeros((0, m.n_inputs_per_frame))
         self._loud = np.zeros(0)
+        # the decay gate's state: whether each frame not yet ready lies below its level, the
+        # levels of the window before them (-inf before the stream), frames in a row below
+        self._below = np.zeros(0, bool)
+        self._decay_past = np.full(max(gate.decay_gate_window_frames - 1, 0), -np.inf)
+        self._deep = 0
         # the closure valleys' state: the speech-band level of the frames not yet ready, and of
         # the valley.before_frames ready ones before them (-inf before the stream)
         self.valley = valley if valley is not None and mode in valley.modes else None
@@ -392,10 +409,40 @@ class Mapper:
             out[m] = (n >= k or self._quiet_before < min_pause) and self._confirmed
         return out
 
+    def _below_level(self, band: np.ndarray) -> np.ndarray:
+        """(T,) bool: which of the pushed frames lie more than ``gate.decay_gate_db`` below the
+        loudest of the ``gate.decay_gate_window_frames`` levels up to each (stateful)."""
+        gate, w = self.gate, self.gate.decay_gate_window_frames
+        if gate.decay_gate_db <= 0:
+            return np.zeros(band.size, bool)
+        level = np.concatenate([self._decay_past, band])
+        ref = np.lib.stride_tricks.sliding_window_view(level, w).max(axis=1)
+        self._decay_past = level[level.size - (w - 1):]
+        return band < ref - gate.decay_gate_db
+
+    def _decayed(self, n_ready: int, n_after: int, below: np.ndarray) -> np.ndarray:
+        """Which of the ``n_ready`` ready frames the decay gate rests (:class:`SpeechGate`): those
+        that end ``decay_gate_frames`` in a row below its level, counting the ``n_after`` frames
+        of look-ahead that are below too (stateful: the run so far)."""
+        if self.gate.decay_gate_db <= 0 or n_ready == 0:
+            return np.zeros(n_ready, bool)
+        need, ahead = int(self.gate.decay_gate_frames), min(self.model.ahead, n_after)
+        out = np.zeros(n_ready, bool)
+        run = self._deep
+        for m in range(n_ready):
+            run = run + 1 if below[m] else 0
+            k = 0
+            while run + k < need and k < ahead and below[m + 1 + k]:
+                k += 1
+            out[m] = run + k >= need
+        self._deep = run
+        return out
+
     def _static(self, rows: np.ndarray, loud: np.ndarray, after: np.ndarray,
-                voiced: np.ndarray, valleys: np.ndarray) -> np.ndarray:
+                voiced: np.ndarray, valleys: np.ndarray, below: np.ndarray) -> np.ndarray:
         """Frame model over ready rows (already padded) -> control targets; ``valleys``: the
-        ready frames' :class:`ClosureValley` frames."""
+        ready frames' :class:`ClosureValley` frames; ``below``: the decay gate's frames below
+        its level, the ready ones and those after them."""
         m = self.model
         x = stack_context(rows, m.past, m.ahead)
         if x.shape[0] == 0:
@@ -407,7 +454,8 @@ class Mapper:
         self._n_static += art.shape[0]
         # (a silent frame is no valley to close: the speech gate below rests it anyway)
         art[valleys, 3] = np.maximum(art[valleys, 3], CLOSURE_HIGH)
-        rest = ~self._speaking(loud, after, voiced) | (index < self.speech_start_frame)
+        rest = ~self._speaking(loud, after, voiced) | self._decayed(loud.size, after.size, below) | (
+            index < self.speech_start_frame)
         if self.speech_end_frame is not None:
             rest |= index >= self.speech_end_frame
         art[rest] = 0.0
@@ -450,6 +498,7 @@ class Mapper:
             self._started = True
         self._rows = np.vstack([self._rows, rows])
         self._loud = np.concatenate([self._loud, loud])
+        self._below = np.concatenate([self._below, self._below_level(band)])
         if self._onset_rule and features.voicing is not None:
             voiced = features.voicing >= self.gate.voiced_onset
         else:
@@ -464,9 +513,10 @@ class Mapper:
         n_ready = self._rows.shape[0] - m.past - m.ahead
         if n_ready > 0:
             targets = self._static(self._rows, self._loud[:n_ready], self._loud[n_ready:],
-                                   self._voiced, self._valleys(n_ready))
+                                   self._voiced, self._valleys(n_ready), self._below)
             self._rows = self._rows[n_ready:]
             self._loud = self._loud[n_ready:]
+            self._below = self._below[n_ready:]
             self._voiced = self._voiced[n_ready:]
             self._pending = np.vstack([self._pending, self._dyn.process(targets)])
         return self._emit(final)
@@ -499,7 +549,7 @@ class Mapper:
         n_ready = self._rows.shape[0] - m.past - m.ahead
         if n_ready > 0:
             targets = self._static(self._rows, self._loud[:n_ready], self._loud[n_ready:],
-                                   self._voiced, self._valleys(n_ready))
+                                   self._voiced, self._valleys(n_ready), self._below)
             self._pending = np.vstack([self._pending, self._dyn.process(targets)])
             last_target = targets[-1:]
         else:
@@ -511,6 +561,7 @@ class Mapper:
                 [self._pending, self._dyn.process(np.repeat(last_target, need, axis=0))])
         self._rows = np.zeros((0, m.n_inputs_per_frame))
         self._loud = np.zeros(0)
+        self._below = np.zeros(0, bool)
         self._voiced = np.zeros(0, bool)
         return self._emit(final=True)
 

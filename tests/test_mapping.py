@@ -717,3 +717,10 @@ def test_the_mapping_takes_built_models_and_profiles_not_paths(tmp_path):
         map_features(f, model=str(tmp_path / "model.json"))
     with pytest.raises(TypeError, match="load_profile"):
         Mapper(profile=str(tmp_path / "me.json"))
+
+
+@pytest.mark.parametrize("field,value", [("decay_gate_frames", 0), ("decay_gate_window_frames", 2.5),
+                                         ("decay_gate_db", -1.0), ("decay_gate_db", True)])
+def test_a_decay_gate_out_of_range_is_one_line(field, value):
+    with pytest.raises(LipmotionError, match=f"SpeechGate {field} must be"):
+        SpeechGate(**{field: value})

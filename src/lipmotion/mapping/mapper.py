@@ -133,6 +133,17 @@ class SpeechGate:
     decay_gate_frames: int = 15
     decay_gate_window_frames: int = 300
 
+    def __post_init__(self):
+        for name in ("decay_gate_frames", "decay_gate_window_frames"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 100_000:
+                raise LipmotionError(f"SpeechGate {name} must be a whole number of frames >= 1, "
+                                     f"got {value!r}")
+        db = self.decay_gate_db
+        if isinstance(db, bool) or not isinstance(db, (int, float)) or not 0.0 <= db < 200.0:
+            raise LipmotionError(f"SpeechGate decay_gate_db must be a number of dB in 0..200 "
+                                 f"(0: no decay gate), got {db!r}")
+
 
 #: The gate every mapping uses unless given another.
 DEFAULT_GATE = SpeechGate()

@@ -455,9 +455,31 @@ def test_subtitles_place_a_long_recordings_pieces_without_espeak(long_recording,
     got, want = closure_midpoints(al.phones, "arpabet"), closure_midpoints(truth, "espeak")
     err = np.array([min(abs(g - w) for g in got) for w in want])
     assert np.median(err) < 0.03 and np.mean(err < 0.06) >= 0.9 and err.max() < 0.1, err
+    # the cuts fall between the cues, so each piece is aligned with its own words: two
+    # pocketsphinx passes a piece (words, phones), not three (where it ends, words, phones)
+    passes = []
+    original = align_module.PocketsphinxAligner._decode
+    monkeypatch.setattr(align_module.PocketsphinxAligner, "_decode",
+                        lambda self, pcm: passes.append(1) or original(self, pcm))
+    monkeypatch.setattr(align_module, "PARALLEL_PIECES", 10**6)  # count them in this process
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", LipmotionWarning)
+        _, again = speech_to_track_aligned(audio, transcript=srt)
+    assert again.phones == al.phones and len(passes) == 2 * again.pieces
     srt.write_text(_subrip(_line_cues(truth, shift=30.0)), encoding="utf-8")
     with pytest.raises(AssertionError, match="DTW anchors"):
         speech_to_track_aligned(audio, transcript=srt)
+
+
+def test_subtitles_fix_the_last_word_of_a_piece_cut_between_their_cues():
+    from lipmotion.transcript.align import known_ends
+
+    cues = [(0.0, 1.0, "Bob bought"), (1.4, 2.2, "a map."), (2.5, 2.6, "..."), (3.0, 4.0, "Yes.")]
+    pieces = [(0, 120, 0, 2), (120, 180, 2, 4), (180, 330, 4, 4), (330, 400, 4, 5)]
+    # 120: between the first two cues; 180: inside the second; 330: inside the fourth
+    # ("..." holds no words, so a cut inside it is between cues)
+    assert known_ends(cues, pieces) == [True, False, False, True]
+    assert known_ends(cues, [(0, 250, 0, 4), (250, 400, 4, 5)]) == [True, True]
 
 
 def test_pieces_find_their_own_ends_when_the_word_guesses_are_off(long_recording):

@@ -51,6 +51,7 @@ from .align import (
     close_gaps,
     cue_anchors,
     dtw_align,
+    known_ends,
     loudness,
     plan_pieces,
     word_anchors,
@@ -388,7 +389,8 @@ def _align_english(aligner: PocketsphinxAligner, samples16: np.ndarray, features
             placed_by = "espeak-ng"
         pieces = plan_pieces(speaking, anchors) if anchors is not None else []
         if len(pieces) > 1:
-            got = align_in_pieces(aligner, samples16, words, pieces)
+            known = known_ends(cues, pieces) if placed_by == "subtitles" else None
+            got = align_in_pieces(aligner, samples16, words, pieces, known=known)
             if got is not None:
                 return dataclasses.replace(got, placed_by=placed_by)
     return aligner.align(samples16, words)

@@ -635,6 +635,22 @@ def plan_pieces(speaking: np.ndarray, word_frames: np.ndarray,
             for k in range(len(cuts) - 1)]
 
 
+def known_ends(cues, pieces: list[tuple[int, int, int, int]],
+               frame_rate: float = FRAME_RATE) -> list[bool]:
+    """Per piece of :func:`plan_pieces` (cut with :func:`cue_anchors`' words), whether subtitles'
+    ``cues`` fix its last word: the cut after it lies between one cue's end and the next one's
+    start, so the piece holds the words of the cues before the cut, as ``end_word`` says."""
+    spans = [(float(a) * frame_rate, float(b) * frame_rate) for a, b, said in cues
+             if words_of(said)]
+    out = []
+    for _f0, f1, _w0, _w1 in pieces:
+        inside = any(a <= f1 < b for a, b in spans)  # a cue runs across the cut
+        out.append(not inside)
+    if out:
+        out[-1] = True  # the last piece takes every word left anyway
+    return out
+
+
 #: A piece's last words are open by this many words either side of the anchors' guess
 #: (:meth:`PocketsphinxAligner.segments` decides where it ends).
 PIECE_WORD_SLACK = 8
@@ -642,13 +658,17 @@ PIECE_WORD_SLACK = 8
 
 def align_in_pieces(aligner: PocketsphinxAligner, samples16: np.ndarray, words: list[str],
                     pieces: list[tuple[int, int, int, int]],
-                    slack: int = PIECE_WORD_SLACK) -> Alignment | None:
+                    slack: int = PIECE_WORD_SLACK, known: list[bool] | None = None
+                    ) -> Alignment | None:
     """pocketsphinx's alignment of a recording piece by piece (:func:`plan_pieces`), joined into
     one :class:`Alignment`.
 
     Each piece starts with the word after the last one the piece before it held; where it ends
     is pocketsphinx's choice (:meth:`PocketsphinxAligner.segments`) within ``slack`` words of
-    the anchors' guess; the last piece takes every word left. A piece it cannot align (or
+    the anchors' guess; the last piece takes every word left. Where ``known`` (per piece,
+    :func:`known_ends`) says subtitles fix a piece's last word, it is aligned with exactly its
+    words (two pocketsphinx passes instead of three), and with the open end only if that fails.
+    A piece it cannot align (or
     that holds no words) is a pause there, which :func:`lipmotion.transcript.confidence` hands
     to the audio-only mapping wherever it has sound. None if no piece aligns. On more than one
     core the second half is aligned in a forked process (:func:`_aligned_pieces`).
@@ -658,8 +678,9 @@ def align_in_pieces(aligner: PocketsphinxAligner, samples16: np.ndarray, words: 
     phones: list[tuple[float, float, str]] = []
     unknown: set[str] = set()
     aligned = 0
+    known = known or [False] * len(pieces)
     for (f0, f1, _w0, _w1), got in zip(pieces, _aligned_pieces(aligner, samples16, words, pieces,
-                                                               slack), strict=True):
+                                                               slack, known), strict=True):
         s0, s1 = float(f0) / FRAME_RATE, min(float(f1) / FRAME_RATE, samples16.size / PS_RATE)
         segs = [(s0, s1, "sil")]
         if got is not None:
@@ -680,10 +701,11 @@ def align_in_pieces(aligner: PocketsphinxAligner, samples16: np.ndarray, words: 
 
 def _piece_run(aligner: PocketsphinxAligner, samples16: np.ndarray, words: list[str],
                pieces: list[tuple[int, int, int, int]], first: int, begin: int, end: int,
-               slack: int) -> list[tuple[int, Alignment | None]]:
+               slack: int, known: list[bool]) -> list[tuple[int, Alignment | None]]:
     """Pieces ``begin .. end - 1`` aligned one after another, the first from word ``first`` on:
     per piece, (the word it starts with, its alignment or None); and last, (the word the next
-    piece starts with, None)."""
+    piece starts with, None). A piece whose end is ``known`` and that starts on its planned
+    word is aligned with its words first."""
     hop = PS_RATE / FRAME_RATE
     out: list[tuple[int, Alignment | None]] = []
     for k in range(begin, end):
@@ -692,9 +714,11 @@ def _piece_run(aligner: PocketsphinxAligner, samples16: np.ndarray, words: list[
         last = k == len(pieces) - 1
         stop = len(words) if last else min(len(words), w1 + slack)
         got = None
-        if stop > first and s1 > s0:
-            got = aligner.align(samples16[int(f0 * hop): int(f1 * hop)], words[first:stop],
-                                None if last else max(1, w1 - slack - first))
+        piece = samples16[int(f0 * hop): int(f1 * hop)]
+        if known[k] and not last and first == pieces[k][2] and w1 > first and s1 > s0:
+            got = aligner.align(piece, words[first:w1])
+        if got is None and stop > first and s1 > s0:
+            got = aligner.align(piece, words[first:stop], None if last else max(1, w1 - slack - first))
         out.append((first, got))
         first = first + got.words if got is not None else max(first, w1)
     return out + [(first, None)]
@@ -706,7 +730,7 @@ _FORKED: dict = {}
 
 def _forked_run(first: int, begin: int, end: int) -> list[tuple[int, Alignment | None]]:
     return _piece_run(_FORKED["aligner"], _FORKED["samples16"], _FORKED["words"],
-                      _FORKED["pieces"], first, begin, end, _FORKED["slack"])
+                      _FORKED["pieces"], first, begin, end, _FORKED["slack"], _FORKED["known"])
 
 
 #: Fewer pieces than this are aligned in one process (a fork costs more than they take).
@@ -714,7 +738,8 @@ PARALLEL_PIECES = 6
 
 
 def _aligned_pieces(aligner: PocketsphinxAligner, samples16: np.ndarray, words: list[str],
-                    pieces: list[tuple[int, int, int, int]], slack: int) -> list[Alignment | None]:
+                    pieces: list[tuple[int, int, int, int]], slack: int,
+                    known: list[bool]) -> list[Alignment | None]:
     """Each piece's alignment, as :func:`_piece_run` of them all from word 0 gives it.
 
     pocketsphinx holds the GIL, so on two cores or more the second half (by duration) is
@@ -731,19 +756,21 @@ def _aligned_pieces(aligner: PocketsphinxAligner, samples16: np.ndarray, words: 
     k = len(pieces)
     cores = threads.THREADS or threads.available_cores()
     if k < PARALLEL_PIECES or cores < 2 or "fork" not in multiprocessing.get_all_start_methods():
-        return [got for _, got in _piece_run(aligner, samples16, words, pieces, 0, 0, k, slack)[:-1]]
+        return [got for _, got in _piece_run(aligner, samples16, words, pieces, 0, 0, k, slack,
+                                             known)[:-1]]
     from concurrent.futures import ProcessPoolExecutor
 
     seconds = np.cumsum([f1 - f0 for f0, f1, _, _ in pieces])
     m = int(np.clip(np.searchsorted(seconds, seconds[-1] / 2), 1, k - 1))
-    _FORKED.update(aligner=aligner, samples16=samples16, words=words, pieces=pieces, slack=slack)
+    _FORKED.update(aligner=aligner, samples16=samples16, words=words, pieces=pieces, slack=slack,
+                   known=known)
     from concurrent.futures.process import BrokenProcessPool
 
     tail = [(-1, None)] * (k - m + 1)  # if the child dies (out of memory): all aligned here
     try:
         with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork")) as pool:
             future = pool.submit(_forked_run, pieces[m][2], m, k)
-            head = _piece_run(aligner, samples16, words, pieces, 0, 0, m, slack)
+            head = _piece_run(aligner, samples16, words, pieces, 0, 0, m, slack, known)
             with contextlib.suppress(BrokenProcessPool):
                 tail = future.result()
     finally:
@@ -753,6 +780,7 @@ def _aligned_pieces(aligner: PocketsphinxAligner, samples16: np.ndarray, words: 
     for j in range(m, k):
         if first == tail[j - m][0]:  # the child started this piece on the same word
             return out + [got for _, got in tail[j - m: -1]]
-        (_, got), (first, _) = _piece_run(aligner, samples16, words, pieces, first, j, j + 1, slack)
+        (_, got), (first, _) = _piece_run(aligner, samples16, words, pieces, first, j, j + 1,
+                                          slack, known)
         out.append(got)
     return out

@@ -109,7 +109,7 @@ class SpeechGate:
         below the speech) then leaves the mouth at rest, as a pause does. 0 frames: no such rule.
     decay_gate_db, decay_gate_frames, decay_gate_window_frames : float, int, int
         Both modes, causal: once ``decay_gate_frames`` (15: 150 ms) frames in a row, the
-        look-ahead's included, lie more than ``decay_gate_db`` (20) below the loudest
+        look-ahead's included, lie more than ``decay_gate_db`` (18) below the loudest
         speech-band level of the ``decay_gate_window_frames`` (300: 3 s) up to each, the mouth
         rests until one does not (the room, the breath and the soft voicing after speech, live,
         where no end of the recording is known). By the time the window has forgotten the
@@ -129,7 +129,7 @@ class SpeechGate:
     leading_gate_resonance_db: float = 12.0
     trailing_gate_db: float = 20.0
     trailing_gate_margin_frames: int = 5
-    decay_gate_db: float = 20.0
+    decay_gate_db: float = 18.0
     decay_gate_frames: int = 15
     decay_gate_window_frames: int = 300
 

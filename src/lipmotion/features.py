@@ -763,7 +763,10 @@ def _lpc_roots(a: np.ndarray, rate: float, pre_emphasis_hz: float) -> np.ndarray
     if pre_emphasis_hz > 0:
         a = _pre_emphasised_lpc(a, rate, pre_emphasis_hz)
     radius = float(np.exp(-np.pi * FORMANT_MAX_BANDWIDTH / rate))
-    roots, found, complete = _newton_roots(a, radius)
+    if t < _NEWTON_ABOVE:  # a live block: eigenvalues cost less than the search's set-up
+        roots, found, complete = np.zeros((t, 0), complex), np.zeros((t, 0), bool), np.zeros(t, bool)
+    else:
+        roots, found, complete = _newton_roots(a, radius)
     out = np.zeros((t, max(p, roots.shape[1])), dtype=complex)
     # (the real roots were found only for the check)
     out[:, : roots.shape[1]] = np.where(found & complete[:, None] & (roots.imag > 0), roots, 0.0)
@@ -781,6 +784,8 @@ def _lpc_roots(a: np.ndarray, rate: float, pre_emphasis_hz: float) -> np.ndarray
 #: The circle (radius, and points over its upper half) on which the minima of |A| seed the
 #: Newton search for the sharp LPC roots: 0.92 missed the fewest of 0.88-0.96.
 _SEED_RADIUS, _SEED_POINTS = 0.92, 128
+#: Fewer frames than this (live blocks) take the eigenvalues: for 1-4 frames in half the time.
+_NEWTON_ABOVE = 32
 #: Newton iterations per pass; after each, only the seeds not yet converged go on (a seed has
 #: converged when its step is below 1e-7 of it: the step taken leaves an error near 1e-14).
 _NEWTON_PASSES = (4, 2, 2, 2, 2, 2)

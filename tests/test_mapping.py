@@ -724,3 +724,36 @@ def test_the_mapping_takes_built_models_and_profiles_not_paths(tmp_path):
 def test_a_decay_gate_out_of_range_is_one_line(field, value):
     with pytest.raises(LipmotionError, match=f"SpeechGate {field} must be"):
         SpeechGate(**{field: value})
+
+
+def test_running_max_is_the_sliding_windows_max():
+    from lipmotion.mapping.mapper import running_max
+
+    rng = np.random.default_rng(0)
+    for n, w in [(10, 3), (4395, 300), (5, 5), (7, 1), (1000, 37), (3, 4)]:
+        x = rng.normal(size=n)
+        x[rng.random(n) < 0.1] = -np.inf
+        want = (np.lib.stride_tricks.sliding_window_view(x, w).max(axis=1) if n >= w
+                else np.zeros(0))
+        np.testing.assert_array_equal(running_max(x, w), want)
+
+
+def test_the_decay_gates_runs_are_the_frame_by_frame_count():
+    """Mapper._decayed (vectorised) against the rule frame by frame: a run of frames below the
+    level, carried over from the block before, plus the look-ahead's frames below."""
+    rng = np.random.default_rng(1)
+    mapper = Mapper(mode="causal")
+    need = mapper.gate.decay_gate_frames
+    for _ in range(300):
+        n_ready, n_after = int(rng.integers(1, 60)), int(rng.integers(0, 8))
+        below = rng.random(n_ready + n_after) < rng.uniform(0.3, 0.98)
+        run = mapper._deep = int(rng.integers(0, 20))
+        ahead, want = min(mapper.model.ahead, n_after), []
+        for m in range(n_ready):
+            run = run + 1 if below[m] else 0
+            k = 0
+            while run + k < need and k < ahead and below[m + 1 + k]:
+                k += 1
+            want.append(run + k >= need)
+        np.testing.assert_array_equal(mapper._decayed(n_ready, n_after, below), want)
+        assert mapper._deep == run

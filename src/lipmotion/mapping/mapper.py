@@ -217,6 +217,20 @@ def closure_valleys(level_db: np.ndarray, n_before: int, n_after: int, depth_db:
     return np.minimum(before, after) - level[n_before: n_before + t] >= depth_db
 
 
+def running_max(x: np.ndarray, width: int) -> np.ndarray:
+    """The largest of each ``width`` consecutive values of ``x`` (N,): (N - width + 1,), by
+    prefix and suffix maxima over blocks of ``width`` (van Herk / Gil-Werman: three
+    comparisons a value, whatever the width)."""
+    x = np.asarray(x, dtype=np.float64)
+    n = x.size - width + 1
+    if n <= 0:
+        return np.zeros(0)
+    blocks = np.concatenate([x, np.full(-x.size % width, -np.inf)]).reshape(-1, width)
+    prefix = np.maximum.accumulate(blocks, axis=1).ravel()
+    suffix = np.maximum.accumulate(blocks[:, ::-1], axis=1)[:, ::-1].ravel()
+    return np.maximum(suffix[:n], prefix[width - 1: width - 1 + n])
+
+
 #: Frames :func:`map_features` pushes through the Mapper at a time (41 s at 100 frames/s): memory
 #: stays bounded for hour-long recordings.
 MAP_BLOCK_FRAMES = 4096
@@ -427,9 +441,8 @@ class Mapper:
         if gate.decay_gate_db <= 0:
             return np.zeros(band.size, bool)
         level = np.concatenate([self._decay_past, band])
-        ref = np.lib.stride_tricks.sliding_window_view(level, w).max(axis=1)
         self._decay_past = level[level.size - (w - 1):]
-        return band < ref - gate.decay_gate_db
+        return band < running_max(level, w) - gate.decay_gate_db
 
     def _decayed(self, n_ready: int, n_after: int, below: np.ndarray) -> np.ndarray:
         """Which of the ``n_ready`` ready frames the decay gate rests (:class:`SpeechGate`): those
@@ -437,17 +450,18 @@ class Mapper:
         of look-ahead that are below too (stateful: the run so far)."""
         if self.gate.decay_gate_db <= 0 or n_ready == 0:
             return np.zeros(n_ready, bool)
-        need, ahead = int(self.gate.decay_gate_frames), min(self.model.ahead, n_after)
-        out = np.zeros(n_ready, bool)
-        run = self._deep
-        for m in range(n_ready):
-            run = run + 1 if below[m] else 0
-            k = 0
-            while run + k < need and k < ahead and below[m + 1 + k]:
-                k += 1
-            out[m] = run + k >= need
-        self._deep = run
-        return out
+        ahead = min(self.model.ahead, n_after)
+        known = np.asarray(below[: n_ready + n_after], bool)
+        index = np.arange(known.size)
+        # the run of frames below ending at each ready frame (the one before carried in)
+        last_above = np.maximum.accumulate(np.where(known, -1, index))[:n_ready]
+        run = np.where(known[:n_ready], index[:n_ready] - last_above, 0)
+        run[last_above < 0] += self._deep
+        # and the frames below that follow it in the look-ahead
+        next_above = np.minimum.accumulate(np.where(known, known.size, index)[::-1])[::-1]
+        following = np.append(next_above, known.size)[1: n_ready + 1] - index[:n_ready] - 1
+        self._deep = int(run[-1])
+        return run + np.minimum(following, ahead) >= int(self.gate.decay_gate_frames)
 
     def _static(self, rows: np.ndarray, loud: np.ndarray, after: np.ndarray,
                 voiced: np.ndarray, valleys: np.ndarray, below: np.ndarray) -> np.ndarray:

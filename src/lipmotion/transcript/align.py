@@ -668,9 +668,9 @@ def align_in_pieces(aligner: PocketsphinxAligner, samples16: np.ndarray, words: 
     the anchors' guess; the last piece takes every word left. Where ``known`` (per piece,
     :func:`known_ends`) says subtitles fix a piece's last word, it is aligned with exactly its
     words (two pocketsphinx passes instead of three), and with the open end only if that fails.
-    A piece it cannot align (or
-    that holds no words) is a pause there, which :func:`lipmotion.transcript.confidence` hands
-    to the audio-only mapping wherever it has sound. None if no piece aligns. On more than one
+    A piece it cannot align (or that holds no words) is a pause there, which
+    :func:`lipmotion.transcript.confidence` hands to the audio-only mapping wherever it has
+    sound. None if no piece aligns. On more than one
     core the second half is aligned in a forked process (:func:`_aligned_pieces`).
     """
     n = int(np.ceil(samples16.size / PS_RATE * FRAME_RATE))

@@ -73,6 +73,12 @@ from .profile import Profile
 
 MODES = ("offline", "causal")
 
+
+def _number(value, whole: bool = False) -> bool:
+    """Whether a setting is a number (a whole one with ``whole``), and not a bool."""
+    return not isinstance(value, bool) and isinstance(value, int if whole else (int, float))
+
+
 @dataclass(frozen=True)
 class SpeechGate:
     """When sound may move the mouth: the rules that keep clicks, breaths and a recording's
@@ -136,11 +142,11 @@ class SpeechGate:
     def __post_init__(self):
         for name in ("decay_gate_frames", "decay_gate_window_frames"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 100_000:
+            if not _number(value, whole=True) or not 1 <= value <= 100_000:
                 raise LipmotionError(f"SpeechGate {name} must be a whole number of frames >= 1, "
                                      f"got {value!r}")
         db = self.decay_gate_db
-        if isinstance(db, bool) or not isinstance(db, (int, float)) or not 0.0 <= db < 200.0:
+        if not _number(db) or not 0.0 <= db < 200.0:
             raise LipmotionError(f"SpeechGate decay_gate_db must be a number of dB in 0..200 "
                                  f"(0: no decay gate), got {db!r}")
 
@@ -180,12 +186,10 @@ class ClosureValley:
     modes: tuple[str, ...] = ("offline", "causal")
 
     def __post_init__(self):
-        if isinstance(self.depth_db, bool) or not isinstance(self.depth_db, (int, float)) or not (
-                0.0 < self.depth_db < 200.0):
+        if not _number(self.depth_db) or not 0.0 < self.depth_db < 200.0:
             raise LipmotionError(f"ClosureValley depth_db must be a number of dB in 0..200, "
                                  f"got {self.depth_db!r}")
-        if isinstance(self.before_frames, bool) or not isinstance(self.before_frames, int) or not (
-                1 <= self.before_frames <= 100):
+        if not _number(self.before_frames, whole=True) or not 1 <= self.before_frames <= 100:
             raise LipmotionError(f"ClosureValley before_frames must be a whole number in 1..100, "
                                  f"got {self.before_frames!r}")
         unknown = [m for m in self.modes if m not in MODES]

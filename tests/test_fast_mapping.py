@@ -173,11 +173,18 @@ def test_model_autocorrelation_is_the_impulse_responses(features):
 
 def test_dynamics_match_the_per_frame_reference():
     rng = np.random.default_rng(3)
-    targets = np.where(rng.random((500, 12)) < 0.3, 0.0, rng.random((500, 12)))
+    targets = np.where(rng.random((800, 12)) < 0.3, 0.0, rng.random((800, 12)))
     targets[:, 11] *= 20
+    # left and right alike in the first and last 300 frames (each twin's output is copied
+    # there), apart in between: after it, the twins' states differ, so both are computed
+    pairs = [(1, 2), (3, 4), (5, 6), (7, 8), (9, 10)]
+    for left, right in pairs:
+        targets[:300, right] = targets[:300, left]
+        targets[500:, right] = targets[500:, left]
     params = DynamicsParams.default()
     fast = MuscleDynamics(params)
-    got = np.vstack([fast.process(targets[:200]), fast.process(targets[200:])])
+    cuts = [0, 200, 300, 303, 500, 800]  # a block of 3 frames: no copying
+    got = np.vstack([fast.process(targets[a:b]) for a, b in zip(cuts, cuts[1:], strict=False)])
     # the loop before issue 28, on 12-vectors
     ka, kr = fast.k_attack, fast.k_release
     y, want = np.zeros(12), []
@@ -185,8 +192,11 @@ def test_dynamics_match_the_per_frame_reference():
         y = y + np.where(xi > y, ka, kr) * (xi - y)
         y = np.where((xi == 0.0) & (np.abs(y) < params.snap), 0.0, y)
         want.append(y)
-    np.testing.assert_array_equal(got, np.array(want))
+    want = np.array(want)
+    np.testing.assert_array_equal(got, want)
     np.testing.assert_array_equal(fast.state, want[-1])
+    assert all(np.array_equal(want[:300, a], want[:300, b]) for a, b in pairs)
+    assert not any(np.array_equal(want[500:, a], want[500:, b]) for a, b in pairs)
 
 
 def _reference_loudness(p, e, dt=0.01, windows=6):

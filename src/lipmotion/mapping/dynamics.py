@@ -57,6 +57,8 @@ RELEASE_S: dict[str, float] = {
 }
 #: Below this a control with a zero target snaps to 0 (contraction units; degrees for the jaw).
 SNAP: dict[str, float] = {name: 0.01 for name in MUSCLE_NAMES} | {"jaw_angle": 0.1}
+#: Blocks of at least this many frames copy a twin control's output (``MuscleDynamics.process``).
+_TWINS_ABOVE = 16
 
 
 @dataclass(frozen=True)
@@ -90,6 +92,10 @@ class MuscleDynamics:
         self.k_attack = 1.0 - np.exp(-dt / np.maximum(self.params.attack_s, 1e-6))
         self.k_release = 1.0 - np.exp(-dt / np.maximum(self.params.release_s, 1e-6))
         self.state = np.zeros(len(CONTROL_NAMES))
+        # per control, the earlier controls with the same constants (its left/right twin)
+        same = list(zip(self.k_attack.tolist(), self.k_release.tolist(),
+                        self.params.snap.tolist(), strict=True))
+        self._twins = [[i for i in range(j) if same[i] == same[j]] for j in range(len(same))]
 
     def process(self, targets: np.ndarray) -> np.ndarray:
         """Follow targets (T, 12) -> controls (T, 12)."""
@@ -99,9 +105,19 @@ class MuscleDynamics:
         # frame over the 12 controls was 5 times)
         out = np.empty_like(x)
         state = self.state.tolist()
+        # a left/right pair with the same constants, state and targets follows the same path: on
+        # long blocks its output is copied, not computed again (the mapping drives both sides
+        # alike); for a live block of a few frames the comparison costs more than it saves
+        pairs = x.shape[0] >= _TWINS_ABOVE
         for j, (column, ka, kr, snap) in enumerate(zip(
                 x.T.tolist(), self.k_attack.tolist(), self.k_release.tolist(),
                 self.params.snap.tolist(), strict=True)):
+            twin = next((i for i in self._twins[j] if self.state[i] == self.state[j]
+                         and np.array_equal(x[:, i], x[:, j])), None) if pairs else None
+            if twin is not None:
+                out[:, j] = out[:, twin]
+                state[j] = state[twin]
+                continue
             y = state[j]
             followed = []
             keep = followed.append

@@ -19,6 +19,7 @@ from lipmotion.controls import N_MUSCLES, ControlTrack, ControlVector
 from lipmotion.face.life import LifeApplier, LifeTrack, life_track
 from lipmotion.face.normals import VertexNormals
 from lipmotion.face.rig import builtin_face, load_face
+from lipmotion.render import materials
 from lipmotion.render.gl import Renderer
 from lipmotion.render.options import RenderOptions
 
@@ -404,6 +405,17 @@ def test_the_shipped_derivations_of_the_default_head_are_what_the_code_computes(
     assert np.array_equal(fresh_rig.side, shipped.rig.side)
     assert np.array_equal(labels, rig._components(shipped.mesh))
     assert np.array_equal(fresh_rig._basis32, shipped.rig._basis32)
+    # the renderer's rest occlusion: the same baking (rasterised, so another Mesa may move a
+    # few vertices' depth tests by a texel)
+    with Renderer(shipped.mesh, shipped.landmarks, size=(64, 48)) as r:
+        shipped_occlusion = r.occlusion
+        with derived.computed():
+            baked = materials.rest_occlusion(r.ctx, shipped.mesh.vertices,
+                                             r._oriented_faces(shipped.mesh),
+                                             r.normals(shipped.mesh.vertices))
+    assert baked is not shipped_occlusion and baked.shape == shipped_occlusion.shape
+    off = np.abs(baked - shipped_occlusion)
+    assert off.max() <= 0.05 and np.mean(off > 1e-6) < 0.01, (off.max(), np.mean(off > 1e-6))
 
 
 def test_the_default_head_loads_without_scipy_or_matplotlib_and_other_meshes_compute():

@@ -18,8 +18,9 @@ Stored (float32 positions in cm, int32 triangles, one part label per vertex):
 has no geometry for, are painted along them), and the blink shapes ``eyeBlink_L/R`` as
 sparse ``<name>_index`` (int32) + ``<name>_delta`` (float16, cm).
 
-Then what the face stage derives from the bundled head (its painted colours, its connected
-parts, the rig's lip-side field: :mod:`lipmotion.face.derived`) goes to
+Then what the face stage and the renderer derive from the bundled head (its painted colours,
+its connected parts, the rig's lip-side field, the rest pose's ambient occlusion:
+:mod:`lipmotion.face.derived`) goes to
 ``ict_head_derived.npz`` beside it, so no command computes it again at start-up. Rerun with
 ``--derived-only`` after changing how the head is painted or rigged
 (``tests/test_render_default_face.py`` says when).
@@ -289,8 +290,11 @@ def write_derived(path: Path = DEFAULT_OUT.parent / "ict_head_derived.npz") -> d
 
     load_ict_head.cache_clear()
     builtin_face.cache_clear()
+    from lipmotion.render import Renderer
+
     with derived.recording() as results:
-        builtin_face()
+        face = builtin_face()
+        Renderer(face.mesh, face.landmarks, size=(64, 48)).close()  # its rest occlusion
     load_ict_head.cache_clear()
     builtin_face.cache_clear()
     np.savez_compressed(path, **results)

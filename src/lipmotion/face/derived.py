@@ -1,9 +1,10 @@
 """What the face stage derives from the bundled head, shipped precomputed.
 
 The built-in ICT head is package data, so what the code derives from it (its painted colours,
-its connected parts, the rig's lip-side field along the surface) is the same in every process,
-and computing it imports matplotlib and scipy's graph routines: half a second of every
-command's start. ``tools/make_ict_head.py`` writes those results to
+its connected parts, the rig's lip-side field along the surface, the renderer's ambient
+occlusion of its rest pose) is the same in every process, and computing it imports matplotlib
+and scipy's graph routines or reads back 64 depth maps: up to a second of every command's
+start. ``tools/make_ict_head.py`` writes those results to
 ``face/data/ict_head_derived.npz``, each under the SHA-256 of its inputs; :func:`cached` returns
 the shipped result when the inputs are those, and computes it otherwise (any other mesh, or a
 head changed since). A test checks that the shipped results are what the code
@@ -59,7 +60,7 @@ def cached(kind: str, inputs: tuple, compute: Callable[[], np.ndarray | tuple[np
     Parameters
     ----------
     kind : str
-        What is computed (``"components"``, ``"slit_side"``, ``"paint"``).
+        What is computed (``"components"``, ``"slit_side"``, ``"paint"``, ``"occlusion"``).
     inputs : tuple
         Everything the result depends on (arrays and plain values).
     compute : callable

@@ -39,7 +39,7 @@ from ..face.mesh import Mesh
 from ..face.normals import VertexNormals
 from . import glsl
 from .camera import Camera, _face_frame, _normalize, frame_face
-from .materials import bake_occlusion, vertex_albedo, vertex_gloss
+from .materials import rest_occlusion, vertex_albedo, vertex_gloss
 from .mouth_socket import SOCKET_COLOUR, SOCKET_OCCLUSION, MouthSocket
 from .options import RenderOptions
 
@@ -306,7 +306,8 @@ class Renderer:
         self._vbo_pos = keep(ctx.buffer(reserve=nbytes, dynamic=True))
         self._vbo_nrm = keep(ctx.buffer(reserve=nbytes, dynamic=True))
         if options.occlusion:
-            self.occlusion = bake_occlusion(ctx, mesh.vertices, faces, self.normals(mesh.vertices))
+            self.occlusion = rest_occlusion(ctx, mesh.vertices, faces,
+                                            self.normals(mesh.vertices))
         else:
             self.occlusion = np.ones(mesh.n_vertices, np.float32)
         albedo_ao = np.column_stack([np.clip(colors, 0, 1), self.occlusion]).astype(np.float32)

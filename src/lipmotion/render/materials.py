@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import LipmotionError
+from ..face import derived
 from ..face.landmarks import Landmarks
 from ..face.mesh import Mesh
 from . import glsl
@@ -165,6 +166,20 @@ def bake_occlusion(
         for obj in (vao, fbo, depth, ibo, vbo, prog):
             obj.release()
     return np.where(weight > 0, seen / np.maximum(weight, 1e-12), 1.0).astype(np.float32)
+
+
+
+def rest_occlusion(
+    ctx, vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray,
+    n_directions: int = 64, resolution: int = 256,
+) -> np.ndarray:
+    """:func:`bake_occlusion`, or for the built-in head its result shipped with the package
+    (:mod:`lipmotion.face.derived`: 64 depth maps read back cost 0.3-0.7 s of every start)."""
+    v = np.ascontiguousarray(vertices, np.float64)
+    f = np.ascontiguousarray(faces, np.int64)
+    n = np.ascontiguousarray(normals, np.float64)
+    return derived.cached("occlusion", (v, f, n, int(n_directions), int(resolution)),
+                          lambda: bake_occlusion(ctx, v, f, n, n_directions, resolution))
 
 
 @dataclass(frozen=True)

@@ -66,8 +66,8 @@ class RenderOptions:
         a cavity, in a second draw call.
     occlusion : bool
         Bake ambient occlusion of the rest mesh once
-        (:func:`~lipmotion.render.materials.bake_occlusion`, ~0.1 s) so
-        creases, nostrils and the mouth cavity darken.
+        (:func:`~lipmotion.render.materials.bake_occlusion`, 0.3-0.7 s; shipped for the
+        built-in head) so creases, nostrils and the mouth cavity darken.
     incremental : bool
         Offscreen, redraw only the region where the face differs from its rest
         pose (and did in the last frame); the image is the same as a full

@@ -112,3 +112,26 @@ def test_live_and_play_take_seed_and_still(display, face, command):
         with _open_window(face, (160, 120), None, "t", life=True, seed=seed) as win:
             schedules.append(win._life.next_blink)
     assert schedules[0] == schedules[1] != schedules[2]
+
+
+def test_a_window_opens_after_an_offscreen_render_in_the_same_process(display):
+    """libglvnd refuses a GLX context on a thread with a current EGL one, and the X error ends
+    the process (exit 1): an offscreen renderer must leave its EGL context unbound."""
+    import sys
+
+    code = (
+        "from lipmotion.face.rig import builtin_face\n"
+        "from lipmotion.render import Renderer\n"
+        "from lipmotion.live.window import LiveWindow\n"
+        "from lipmotion.controls import ControlVector\n"
+        "face = builtin_face('procedural')\n"
+        "with Renderer(face.mesh, face.landmarks, size=(64, 48)) as r:\n"
+        "    r.render()\n"
+        "with LiveWindow(face, size=(160, 120), visible=True, life=False) as win:\n"
+        "    assert win.draw(ControlVector.rest(), '', capture=True)\n"
+        "with Renderer(face.mesh, face.landmarks, size=(64, 48)) as r:\n"  # and back again
+        "    r.render()\n"
+        "print('drawn')\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300, env={**os.environ, "DISPLAY": display})
+    assert out.returncode == 0 and out.stdout.strip() == "drawn", out.stderr[-2000:]

@@ -27,7 +27,7 @@ import numpy as np
 from ..controls import ControlVector
 from ..errors import LipmotionError
 from ..face.life import LifeApplier, LiveLife
-from ..render.gl import Renderer
+from ..render.gl import Renderer, release_offscreen_context
 from ..render.options import RenderOptions
 
 _OVERLAY_VS = """
@@ -194,6 +194,7 @@ class LiveWindow:
             glfw.terminate()
             raise LipmotionError("could not create an OpenGL 3.3 window; update the graphics "
                                  "driver (Mesa) or run without the window", parameter="window")
+        release_offscreen_context()  # an offscreen renderer's EGL context would refuse it
         glfw.make_context_current(self.window)
         glfw.swap_interval(0)  # the display loop paces itself
         self.renderer = Renderer(face.mesh, face.landmarks, tuple(size), options, window=self.window)
@@ -233,6 +234,7 @@ class LiveWindow:
         glfw.poll_events()
         if glfw.window_should_close(self.window):
             return False
+        release_offscreen_context()  # an offscreen renderer's EGL context would refuse it
         glfw.make_context_current(self.window)
         self.face.rig.deform_arrays(np.asarray(controls.contractions)[None],
                                     np.array([controls.jaw_angle]), out=self._verts)

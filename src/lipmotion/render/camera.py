@@ -7,6 +7,7 @@ forward and subject-left directions); a view is a yaw about the face's up axis.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -53,13 +54,20 @@ class Camera:
     far: float
 
     def view_matrix(self) -> np.ndarray:
-        """World to camera (right-handed, camera looks along -Z), float64 [4, 4]."""
+        """World to camera (right-handed, camera looks along -Z), float64 [4, 4], read-only.
+
+        Computed once per camera: a moving head asks for it twice a frame."""
+        return self._view
+
+    @functools.cached_property
+    def _view(self) -> np.ndarray:
         f = _normalize(np.asarray(self.target, float) - np.asarray(self.eye, float))
         r = _normalize(np.cross(f, self.up))
         u = np.cross(r, f)
         m = np.eye(4)
         m[0, :3], m[1, :3], m[2, :3] = r, u, -f
         m[:3, 3] = -m[:3, :3] @ np.asarray(self.eye, float)
+        m.setflags(write=False)
         return m
 
     def projection_matrix(self, aspect: float, flip_y: bool = False) -> np.ndarray:

@@ -28,6 +28,7 @@ occlusion, the lights), :mod:`.mouth_socket` and the GLSL files in
 
 from __future__ import annotations
 
+import ctypes
 import os
 from collections.abc import Iterable, Iterator
 
@@ -69,17 +70,44 @@ def create_offscreen_context():
     backends: list[str | None] = ["egl"]
     if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY") or os.name != "posix":
         backends.append(None)
+    global _EGL_USED
     for backend in backends:
         try:
             if backend is None:
                 return moderngl.create_standalone_context(require=330)
-            return moderngl.create_standalone_context(require=330, backend=backend)
+            ctx = moderngl.create_standalone_context(require=330, backend=backend)
+            _EGL_USED = True
+            return ctx
         except Exception as exc:  # moderngl raises plain Exception subclasses
             errors.append(f"{backend or 'default'}: {str(exc).splitlines()[0] if str(exc) else exc}")
     raise LipmotionError(
         "could not create an OpenGL context (" + "; ".join(errors) + "); install Mesa's "
         f"OpenGL and EGL libraries: apt-get install {APT_PACKAGES}"
     )
+
+
+
+def release_offscreen_context() -> None:
+    """Leave no EGL context current in this thread (``eglReleaseThread``), if EGL is loaded.
+
+    libglvnd refuses to make a GLX context (a window's) current on a thread that still has an
+    EGL one: the X error (BadAccess) ends the process. An offscreen renderer's context stays
+    current after it is released, so closing one calls this, and so does a window before it
+    makes its own context current.
+    """
+    global _EGL
+    if not _EGL_USED:  # a window-only process never made an EGL context
+        return
+    if _EGL is None:
+        try:
+            _EGL = ctypes.CDLL("libEGL.so.1", mode=os.RTLD_NOLOAD | os.RTLD_GLOBAL)
+        except OSError:
+            return
+    _EGL.eglReleaseThread()
+
+
+_EGL_USED = False  # set once create_offscreen_context made an EGL context
+_EGL = None  # libEGL (release_offscreen_context)
 
 
 def _ahead(items: Iterable, work) -> Iterator:
@@ -645,12 +673,14 @@ class Renderer:
     def _project_box(self, points: np.ndarray, pad: int = 3) -> tuple[int, int, int, int]:
         w, h = self.size
         m = self._matrices(w / h, True)[1]  # [4, 3]: clip x, y, w from homogeneous positions
-        clip = points @ m[:3] + m[3]
-        cw = clip[:, 2]
-        if not np.all(cw > 1e-9):
+        # rows x, y, w over the points (contiguous: 3-4 times as fast as columns of [N, 3])
+        clip = np.ascontiguousarray(m[:3].T) @ np.asarray(points, np.float32).T
+        clip += m[3][:, None]
+        cw = clip[2]
+        if not cw.min() > 1e-9:
             return (0, 0, w, h)  # geometry behind the eye: no safe box
-        x = clip[:, 0] / cw
-        y = clip[:, 1] / cw
+        x = clip[0] / cw
+        y = clip[1] / cw
         x0 = max(int(np.floor((x.min() + 1) * 0.5 * w)) - pad, 0)
         x1 = min(int(np.ceil((x.max() + 1) * 0.5 * w)) + pad, w)
         y0 = max(int(np.floor((y.min() + 1) * 0.5 * h)) - pad, 0)
@@ -836,6 +866,7 @@ class Renderer:
         self._objects.clear()
         if self._owns_context:
             self.ctx.release()
+            release_offscreen_context()
 
     def __enter__(self) -> Renderer:
         return self

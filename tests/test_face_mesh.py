@@ -105,7 +105,8 @@ def test_save_is_atomic_and_checks_its_input(tmp_path):
         ("inf.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
          "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
          "0 0 inf\n1 0 0\n0 1 0\n3 0 1 2\n", "non-finite"),
-        ("broken.glb", "\x00\x01not a glb at all", "could not read"),
+        ("broken.glb", "\x00\x01not a glb at all", "could not read it as a GLB mesh"),
+        ("faces_past_vertices.obj", "v 1 2\nf 1 2 3\n", "could not read it as an OBJ mesh"),
         ("empty.obj", "", "empty"),
         ("face.xyz", "1 2 3\n", "unsupported"),
     ],

@@ -190,3 +190,19 @@ def test_a_folder_given_as_a_file_is_one_line(tmp_path, capsys, flag, noun):
     err = capsys.readouterr().err.strip()
     assert err.endswith(f"is a folder, expected {noun}") and "\n" not in err
     assert not (tmp_path / "t.csv").exists()
+
+
+@pytest.mark.parametrize("command", [["analyze", "IN"], ["analyze", "IN", "-f", "track-csv"],
+                                     ["features", "IN"], ["export", "IN"], ["animate", "IN"],
+                                     ["plot", "IN"], ["pose"], ["rig"]])
+def test_a_folder_given_as_the_output_is_one_line(tmp_path, capsys, command):
+    """An existing folder as -o: one line saying so, before its name is read for a format."""
+    from lipmotion.audio import sample_path
+
+    folder = tmp_path / "out"
+    folder.mkdir()
+    args = [str(sample_path()) if a == "IN" else a for a in command]
+    assert main([*args, "-o", str(folder)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.endswith(f"{folder}: is a folder; give a file name") and "\n" not in err
+    assert list(folder.iterdir()) == []

@@ -23,6 +23,14 @@ def is_stdout(path: str | os.PathLike) -> bool:
     return str(path) in STDOUT_NAMES
 
 
+
+def refuse_folder(path: str | os.PathLike) -> None:
+    """A one-line error when the output ``path`` is an existing folder (before its suffix is
+    read for a format, which a folder's name says nothing about)."""
+    if not is_stdout(path) and os.path.isdir(path):
+        raise LipmotionError(f"{path}: is a folder; give a file name")
+
+
 def is_stream(path: str | os.PathLike) -> bool:
     """True for an output written through rather than replaced: stdout, a device, a FIFO.
 

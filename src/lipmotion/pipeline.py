@@ -29,7 +29,7 @@ from .face.life import life_track
 from .face.mesh import save_mesh
 from .face.rig import load_face
 from .features import analyze, analyze_file
-from .io import atomic_output, is_stream, refuse_overwriting_inputs, require_file
+from .io import atomic_output, is_stream, refuse_folder, refuse_overwriting_inputs, require_file
 from .mapping import FrameModel, Profile, as_model, as_profile, map_features, model_or_default
 from .result import LipSyncResult
 from .transcript import (
@@ -241,6 +241,7 @@ def animate(
     source = Path(input) if input is not None else sample_path()
     require_file(source, "audio file")
     refuse_overwriting_inputs(output, [source])
+    refuse_folder(output)
     if not is_stream(output) and not str(output).lower().endswith((".mp4", ".m4v", ".mov")):
         raise LipmotionError(f"{output}: the video is H.264/AAC; name it .mp4")
     fps = check_fps(fps, MAX_VIDEO_FPS)
@@ -340,6 +341,7 @@ def pose(
         for name, value in controls.items():
             check_control(name, value)
     v = controls if isinstance(controls, ControlVector) else ControlVector.from_dict(controls)
+    refuse_folder(output)
     suffix = Path(output).suffix.lower()
     if suffix not in IMAGE_SUFFIXES + MESH_SUFFIXES:
         raise LipmotionError(

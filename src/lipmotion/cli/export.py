@@ -40,8 +40,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..controls import frame_times
     from ..export import export
-    from ..io import is_stream
+    from ..io import is_stream, refuse_folder
 
+    refuse_folder(args.output)
     if not is_stream(args.output) and not str(args.output).lower().endswith(".glb"):
         raise LipmotionError(f"{args.output}: the glTF export writes binary glTF; name it .glb")
     fps = fps_option(args.fps)

@@ -7,7 +7,7 @@ import argparse
 from .. import features as F
 from ..audio import ANALYSIS_RATE
 from ..errors import LipmotionError
-from ..io import is_stream
+from ..io import is_stream, refuse_folder
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -27,6 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    refuse_folder(args.output)
     if not is_stream(args.output) and not str(args.output).lower().endswith((".csv", ".npz")):
         raise LipmotionError(f"{args.output}: unknown feature file type; use .csv or .npz")
     feats = F.analyze_file(args.input, rate=args.rate, frame_rate=args.frame_rate, order=args.order)

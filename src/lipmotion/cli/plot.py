@@ -33,9 +33,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..audio import load
     from ..features import analyze
+    from ..io import refuse_folder
     from ..pipeline import speech_to_track_aligned
     from ..plot import plot_pipeline
 
+    refuse_folder(args.output)
     if not str(args.output).lower().endswith(SUFFIXES):
         raise LipmotionError(f"{args.output}: unknown image type; use {', '.join(SUFFIXES)}")
     profile, model = mapping_of(args)

@@ -30,7 +30,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..face.rig import load_face
+    from ..io import refuse_folder
 
+    refuse_folder(args.output)
     if not str(args.output).lower().endswith(".json"):
         raise LipmotionError(f"{args.output}: a rig is written as JSON; use a .json file name")
     face = load_face(args.mesh, args.landmarks)

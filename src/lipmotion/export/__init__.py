@@ -35,6 +35,7 @@ import os
 from pathlib import Path
 
 from ..errors import LipmotionError, UsageError
+from ..io import refuse_folder
 from ..result import LipSyncResult
 from .arkit import (
     ARKIT_NAMES,
@@ -131,8 +132,10 @@ def format_for_path(path: str | os.PathLike) -> str:
     """The format an output path asks for by its suffix: the longest match wins, then the
     exporter's ``priority`` (``x.csv`` is the control track, ``x.arkit.csv`` ARKit's).
 
-    Raises :class:`LipmotionError` when no format or several fit the suffix.
+    Raises :class:`LipmotionError` when no format or several fit the suffix, or ``path`` is a
+    folder.
     """
+    refuse_folder(path)
     file_name = Path(path).name.lower()
     best: list[str] = []
     best_key = (0, 0)

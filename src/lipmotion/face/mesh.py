@@ -126,6 +126,13 @@ def _merge_corner_copies(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.nd
     return vertices[first[order]], rank[inverse.reshape(-1)][faces]
 
 
+
+def _format_name(suffix: str) -> str:
+    """The format of ``suffix`` after its article, its name said as letters: an OBJ, a PLY."""
+    name = "glTF" if suffix == ".gltf" else suffix[1:].upper()
+    return f"{'an' if name[:1] in 'AEFHILMNORSX' else 'a'} {name}"
+
+
 def load_mesh(path: str | os.PathLike) -> Mesh:
     """Read a triangle mesh (OBJ, PLY, STL, OFF, glTF/GLB) with its vertex order kept.
 
@@ -161,7 +168,7 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
         loaded = trimesh.load(str(p), process=False, maintain_order=True)
     except Exception as exc:  # trimesh raises many kinds of errors for bad files
         raise LipmotionError(
-            f"{p}: could not read it as a {suffix[1:].upper()} mesh ({type(exc).__name__}: "
+            f"{p}: could not read it as {_format_name(suffix)} mesh ({type(exc).__name__}: "
             f"{str(exc).splitlines()[0] if str(exc) else 'no details'}); check the file"
         ) from None
     if isinstance(loaded, trimesh.Scene):
@@ -174,7 +181,7 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
             loaded = to_geometry() if to_geometry is not None else loaded.dump(concatenate=True)
         except Exception as exc:  # a damaged scene (faces past its vertices, bad transforms)
             raise LipmotionError(
-                f"{p}: could not read it as a {suffix[1:].upper()} mesh ({type(exc).__name__} "
+                f"{p}: could not read it as {_format_name(suffix)} mesh ({type(exc).__name__} "
                 "while joining its meshes); check the file") from None
     if not isinstance(loaded, trimesh.Trimesh):
         raise LipmotionError(

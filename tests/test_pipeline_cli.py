@@ -131,6 +131,18 @@ def test_pose_writes_the_deformed_mesh_in_input_order(tmp_path):
     assert moved[chin] > 0.3 and moved[nose] < 1e-6
 
 
+def test_pose_a_muscle_without_its_side_sets_both(tmp_path):
+    both, sides = tmp_path / "both.obj", tmp_path / "sides.obj"
+    assert run("pose", "--set", "risorius=0.6", "--set", "jaw_angle=5", "-o", both).returncode == 0
+    proc = run("pose", "--set", "risorius_left=0.6", "--set", "risorius_right=0.6",
+               "--set", "jaw_angle=5", "-o", sides)
+    assert proc.returncode == 0, proc.stderr
+    np.testing.assert_array_equal(load_mesh(both).vertices, load_mesh(sides).vertices)
+    rest = tmp_path / "rest.obj"
+    assert run("pose", "--set", "jaw_angle=5", "-o", rest).returncode == 0
+    assert not np.array_equal(load_mesh(both).vertices, load_mesh(rest).vertices)
+
+
 @pytest.mark.parametrize("setting,needle", [
     ("jaw=12", "unknown control"), ("jaw_angle", "NAME=VALUE"), ("jaw_angle=wide", "not a number"),
 ])

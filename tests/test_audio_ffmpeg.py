@@ -83,7 +83,7 @@ def test_the_sound_of_a_video_is_analysed_and_animated(tmp_path):
     assert "Audio: aac" in probe.stderr and "Video: h264" in probe.stderr
 
 
-@pytest.mark.parametrize("kind", ["video without sound", "broken m4a", "text"])
+@pytest.mark.parametrize("kind", ["video without sound", "broken m4a", "text", "broken mp3"])
 def test_unreadable_media_is_one_line_and_exit_1(tmp_path, kind):
     if kind == "video without sound":
         bad = tmp_path / "silent.mp4"
@@ -92,6 +92,10 @@ def test_unreadable_media_is_one_line_and_exit_1(tmp_path, kind):
     elif kind == "broken m4a":
         bad = tmp_path / "broken.m4a"
         bad.write_bytes(np.random.default_rng(0).bytes(4000))
+        needle = "not a readable audio file"
+    elif kind == "broken mp3":  # an odd ID3 tag: libmpg123 prints a warning of its own
+        bad = tmp_path / "broken.mp3"
+        bad.write_bytes(b"ID3" + bytes(range(256)) * 10)
         needle = "not a readable audio file"
     else:
         bad = tmp_path / "notes.txt"

@@ -15,10 +15,12 @@ samples :func:`resample` gives on the whole signal.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import itertools
 import os
 import subprocess
+import sys
 import tempfile
 import warnings
 from collections import OrderedDict
@@ -197,6 +199,27 @@ class StreamingResampler:
         return y
 
 
+
+@contextlib.contextmanager
+def _quiet_stderr() -> Iterator[None]:
+    """The process's stderr (file descriptor 2) sent to /dev/null for a moment: libsndfile's
+    MP3 decoder (libmpg123) prints its own warnings there when it opens a damaged or odd file,
+    a line beside lipmotion's one-line error."""
+    try:
+        sys.stderr.flush()
+        saved, null = os.dup(2), os.open(os.devnull, os.O_WRONLY)
+    except (OSError, ValueError, AttributeError):  # no fd 2 (an embedding application)
+        yield
+        return
+    try:
+        os.dup2(null, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(null)
+
+
 def _open(path: str | os.PathLike):
     """The file opened as a :class:`soundfile.SoundFile`, checked (one-line errors); a file
     libsndfile does not read is opened as ffmpeg's decoded copy (:func:`decoded_copy`)."""
@@ -211,7 +234,8 @@ def _open(path: str | os.PathLike):
         raise LipmotionError(f"{p}: the file is empty; give a recording with speech")
     decoded = False
     try:
-        f = sf.SoundFile(str(p))
+        with _quiet_stderr():
+            f = sf.SoundFile(str(p))
     except (sf.LibsndfileError, RuntimeError, TypeError) as exc:
         detail = str(exc).split(":")[-1].strip() or "unknown format"
         copy = decoded_copy(p, detail)

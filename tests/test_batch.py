@@ -121,8 +121,11 @@ def test_bad_batches_are_one_line_errors(inputs, tmp_path):
         lipmotion.batch([inputs / "a.wav", same / "a.wav"], tmp_path / "out")
     with pytest.raises(LipmotionError, match="no file matches"):
         lipmotion.batch([str(tmp_path / "*.flac")], tmp_path / "out")
-    with pytest.raises(LipmotionError, match="unknown output format"):
+    with pytest.raises(LipmotionError, match="unknown output format 'mp5'.*gltf, video$"):
         lipmotion.batch(inputs, tmp_path / "out", "mp5")
+    for extra in ([], ["--fps", "25"]):  # the formats batch takes, video too, with or without fps
+        proc = cli("batch", inputs, "-o", tmp_path / "out", "-f", "mp5", *extra)
+        assert proc.returncode == 2 and proc.stderr.strip().endswith("gltf, video"), proc.stderr
     with pytest.raises(LipmotionError, match="has no option extended_shapes"):
         lipmotion.batch(inputs, tmp_path / "out", "track-csv", extended_shapes="G")
     with pytest.raises(LipmotionError, match="video has no option"):

@@ -35,7 +35,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from . import threads as frame_threads
-from .errors import LipmotionError
+from .errors import LipmotionError, UsageError
 from .export import get_writer
 from .face.rig import load_face
 from .io import atomic_output, require_file
@@ -167,6 +167,19 @@ def expand_inputs(inputs: Iterable[str | os.PathLike]) -> list[tuple[Path, Path]
         seen[key] = name
         unique.append((source, name))
     return unique
+
+
+def batch_writer(format: str, **options):
+    """The exporter of a batch ``format`` (None for video), or a one-line error that names every
+    format batch takes, video included."""
+    if str(format).strip().lower() == VIDEO_FORMAT:
+        return None
+    try:
+        return get_writer(format, **options)
+    except UsageError as exc:
+        if "unknown output format" not in str(exc):
+            raise
+        raise UsageError(f"{exc}, {VIDEO_FORMAT}") from None
 
 
 def output_suffix(format: str) -> str:
@@ -408,9 +421,7 @@ def batch(inputs: Iterable[str | os.PathLike] | str | os.PathLike,
             raise LipmotionError(f"video has no option {', '.join(set(given) - {'fps', 'size'})}; "
                                  "its options: fps, size")
     else:
-        from .export import get_writer
-
-        get_writer(format, **{k: format_options[k] for k in given})  # fails before any work
+        batch_writer(format, **{k: format_options[k] for k in given})  # fails before any work
     if transcripts:
 
         language = check_language(language)

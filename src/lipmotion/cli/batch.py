@@ -49,15 +49,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..jobs import REPORT_NAME, batch
+    from ..jobs import REPORT_NAME, batch, batch_writer
 
     video = args.format.strip().lower() == "video"
+    writer = batch_writer(args.format)
     if args.fps is not None:
         fps = fps_option(args.fps, MAX_VIDEO_FPS if video else MAX_FPS)
     else:  # analyze's default, for the formats that have a frame rate (cue files have none)
-        from ..export import get_writer
-
-        fps = None if video or "fps" not in get_writer(args.format).option_names() else 30.0
+        fps = None if video or "fps" not in writer.option_names() else 30.0
     options = {"fps": fps, "extended_shapes": args.extended_shapes}
     report = batch(args.inputs, args.output, args.format, jobs=args.jobs, force=args.force,
                    scheduler=args.scheduler, progress=not args.quiet and sys.stderr.isatty(),

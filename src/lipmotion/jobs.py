@@ -36,7 +36,7 @@ from pathlib import Path
 
 from . import threads as frame_threads
 from .errors import LipmotionError, UsageError
-from .export import get_writer
+from .export import format_names, get_writer
 from .face.rig import load_face
 from .io import atomic_output, require_file
 from .mapping import as_model, as_profile
@@ -172,14 +172,13 @@ def expand_inputs(inputs: Iterable[str | os.PathLike]) -> list[tuple[Path, Path]
 def batch_writer(format: str, **options):
     """The exporter of a batch ``format`` (None for video), or a one-line error that names every
     format batch takes, video included."""
-    if str(format).strip().lower() == VIDEO_FORMAT:
+    key = str(format).strip().lower()
+    if key == VIDEO_FORMAT:
         return None
-    try:
-        return get_writer(format, **options)
-    except UsageError as exc:
-        if "unknown output format" not in str(exc):
-            raise
-        raise UsageError(f"{exc}, {VIDEO_FORMAT}") from None
+    if key not in format_names():
+        raise UsageError(f"unknown output format {format!r}; known formats: "
+                         f"{', '.join(format_names() + (VIDEO_FORMAT,))}")
+    return get_writer(key, **options)
 
 
 def output_suffix(format: str) -> str:

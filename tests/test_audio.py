@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 import soundfile as sf
@@ -206,3 +208,26 @@ def test_at_rate_is_the_one_resampling_path():
     assert (b.rate, b.source_rate, b.path) == (ANALYSIS_RATE, 44100, "take.wav")
     np.testing.assert_array_equal(b.samples, resample(x, 16000, ANALYSIS_RATE).astype(np.float32))
     assert b.at_rate() is b
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/fd/2"), reason="needs /proc (Linux)")
+def test_quieting_stderr_from_many_threads_gives_it_back():
+    """libsndfile's opens run with fd 2 on /dev/null; threads that open files at once (a Dask
+    worker's) must leave it where it was, not on /dev/null."""
+    import threading
+
+    from lipmotion.audio import _quiet_stderr
+
+    before = os.readlink("/proc/self/fd/2")
+
+    def opens():
+        for _ in range(300):
+            with _quiet_stderr():
+                assert os.readlink("/proc/self/fd/2") == os.devnull
+
+    threads = [threading.Thread(target=opens) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert os.readlink("/proc/self/fd/2") == before

@@ -22,6 +22,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import threading
 import warnings
 from collections import OrderedDict
 from collections.abc import Iterator
@@ -200,24 +201,40 @@ class StreamingResampler:
 
 
 
+#: Threads inside :func:`_quiet_stderr`, and the real stderr while any is (one lock: a thread
+#: that saved fd 2 while another had it on /dev/null would restore /dev/null for good).
+_QUIET = {"depth": 0, "saved": None}
+_QUIET_LOCK = threading.Lock()
+
+
 @contextlib.contextmanager
 def _quiet_stderr() -> Iterator[None]:
     """The process's stderr (file descriptor 2) sent to /dev/null for a moment: libsndfile's
     MP3 decoder (libmpg123) prints its own warnings there when it opens a damaged or odd file,
-    a line beside lipmotion's one-line error."""
+    a line beside lipmotion's one-line error. Nested and concurrent uses share one redirect."""
+    with _QUIET_LOCK:
+        if _QUIET["depth"] == 0:
+            try:
+                sys.stderr.flush()
+                saved = os.dup(2)
+            except (OSError, ValueError, AttributeError):  # no fd 2 (an embedding application)
+                saved = None
+            if saved is not None:
+                null = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(null, 2)
+                os.close(null)
+            _QUIET["saved"] = saved
+        _QUIET["depth"] += 1
     try:
-        sys.stderr.flush()
-        saved, null = os.dup(2), os.open(os.devnull, os.O_WRONLY)
-    except (OSError, ValueError, AttributeError):  # no fd 2 (an embedding application)
-        yield
-        return
-    try:
-        os.dup2(null, 2)
         yield
     finally:
-        os.dup2(saved, 2)
-        os.close(saved)
-        os.close(null)
+        with _QUIET_LOCK:
+            _QUIET["depth"] -= 1
+            saved = _QUIET["saved"]
+            if _QUIET["depth"] == 0 and saved is not None:
+                os.dup2(saved, 2)
+                os.close(saved)
+                _QUIET["saved"] = None
 
 
 def _open(path: str | os.PathLike):

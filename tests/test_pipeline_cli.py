@@ -6,6 +6,7 @@ import json
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import imageio_ffmpeg
 import numpy as np
@@ -52,6 +53,21 @@ def test_animate_with_no_input_makes_the_demo(tmp_path):
     duration = sf.info(sample_path()).duration
     assert abs(n_frames / 30.0 - duration) <= 1 / 30 + 1e-6
     assert abs(seconds - duration) <= 1 / 30 + 1e-6
+
+
+def test_animate_without_output_names_the_video_after_its_input(tmp_path, short_speech):
+    """Not the demo's name (each take would overwrite the last) nor the take's own (its video
+    beside its sound): <name>.lipmotion.mp4 in the current folder."""
+    take = tmp_path / "take.wav"
+    take.write_bytes(Path(short_speech).read_bytes())
+    (tmp_path / "take.mp4").write_bytes(b"the take's own video")
+    proc = run("animate", "take.wav", "--quiet", "--size", "160x120", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    out = tmp_path / "take.lipmotion.mp4"
+    assert out.exists() and "h264" in probe(out)
+    assert (tmp_path / "take.mp4").read_bytes() == b"the take's own video"
+    assert not (tmp_path / "lipmotion-demo.mp4").exists()
+    assert proc.stdout.startswith("take.lipmotion.mp4:")
 
 
 def test_animate_options_and_mouth_motion(tmp_path, short_speech):

@@ -45,6 +45,13 @@ if TYPE_CHECKING:
 
 #: Where `lipmotion animate` with no input writes.
 DEMO_OUTPUT = "lipmotion-demo.mp4"
+
+
+def default_video_output(input: str | os.PathLike | None) -> Path:
+    """Where ``lipmotion animate`` writes without ``-o``: :data:`DEMO_OUTPUT` for the bundled
+    sample, else ``<input name>.lipmotion.mp4`` in the current folder (a name of its own, so
+    a take's own video beside its sound is never overwritten)."""
+    return Path(DEMO_OUTPUT if input is None else f"{Path(input).stem}.lipmotion.mp4")
 #: Image suffixes `pose` renders; mesh suffixes it writes the deformed mesh to.
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 MESH_SUFFIXES = (".obj", ".ply", ".glb", ".stl")

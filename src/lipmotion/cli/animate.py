@@ -27,10 +27,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="speech -> talking-head video (MP4, H.264 + AAC); no input: the bundled sample",
         description="Drive a face (the built-in head or --mesh) with the speech and render it "
         "with OpenGL to an MP4 with the speech muxed in. Frame k shows the face at time k/fps. "
-        f"With no INPUT, animates the bundled sample into {DEMO_OUTPUT}.",
+        f"With no INPUT, animates the bundled sample into {DEMO_OUTPUT}; without -o, writes "
+        "<INPUT name>.lipmotion.mp4 in the current folder.",
     )
     p.add_argument("input", nargs="?", help="speech recording (default: the bundled sample)")
-    p.add_argument("-o", "--output", default=DEMO_OUTPUT, help="output video (default %(default)s)")
+    p.add_argument("-o", "--output", default=None,
+                   help=f"output video (default: <INPUT name>.lipmotion.mp4 here; {DEMO_OUTPUT} for "
+                        "the bundled sample)")
     p.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
     p.add_argument("--size", default="640x480", help="WIDTHxHEIGHT in pixels (default 640x480)")
     p.add_argument("--view", default="front", choices=("front", "three-quarter", "profile", "three_quarter"),
@@ -49,9 +52,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..pipeline import animate
+    from ..pipeline import animate, default_video_output
     from ..render.options import RenderOptions
 
+    if args.output is None:
+        args.output = default_video_output(args.input)
     fps, size = fps_option(args.fps, MAX_VIDEO_FPS), size_option(args.size)
     profile, model = mapping_of(args)
     info = animate(

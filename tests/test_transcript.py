@@ -163,6 +163,32 @@ def test_wrong_transcript_falls_back_to_audio_only(english):
     assert np.allclose(track.contractions[poor], audio_only.contractions[poor])
 
 
+@pytest.mark.parametrize("missing", ["not installed", "could not place"])
+def test_english_by_dtw_says_why(english, monkeypatch, missing):
+    """US English goes to pocketsphinx; when DTW aligns it instead, the report says why."""
+    import lipmotion.transcript as transcript
+
+    audio, _ = english
+    if missing == "not installed":
+        def absent():
+            raise LipmotionError("transcript mode for US English needs pocketsphinx")
+        monkeypatch.setattr(transcript, "_pocketsphinx", absent)
+        reason = 'pocketsphinx is not installed: pip install "lipmotion[transcript]"'
+    else:
+        monkeypatch.setattr(transcript, "_align_english", lambda *args, **kwargs: None)
+        reason = "pocketsphinx could not place the words"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", LipmotionWarning)
+        _, al = speech_to_track_aligned(audio, transcript=EN_TEXT)
+    assert al.method == "dtw" and al.instead == reason
+    assert f"aligned by dtw ({reason})" in al.describe()
+
+
+def test_english_by_pocketsphinx_gives_no_reason(english_result):
+    al = english_result.alignment
+    assert al.method == "pocketsphinx" and al.instead == "" and "aligned by pocketsphinx," in al.describe()
+
+
 def test_partly_wrong_transcript_falls_back_only_where_it_is_wrong():
     audio, phones = spoken(EN_TEXT + " Maybe my brother will bake some bread.", "en-us+m6", 5)
     pause = [(s, e) for s, e, lab in phones if lab == "sil" and 1.0 < s < 4.0 and e - s > 0.1]

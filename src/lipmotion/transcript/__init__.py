@@ -134,6 +134,9 @@ class TranscriptAlignment:
     placed_by : str
         What put each piece's words: ``"subtitles"`` (their cue times) or ``"espeak-ng"``
         (its speech matched by DTW); "" for one piece.
+    instead : str
+        Why US English was aligned by DTW rather than pocketsphinx (not installed, or it could
+        not place the words); "" otherwise.
     """
 
     method: str
@@ -146,6 +149,7 @@ class TranscriptAlignment:
     weight: np.ndarray
     pieces: int = 1
     placed_by: str = ""
+    instead: str = ""
 
     @property
     def coverage(self) -> float:
@@ -160,7 +164,8 @@ class TranscriptAlignment:
         pieces = f" in {self.pieces} pieces" if self.pieces > 1 else ""
         if pieces and self.placed_by == "subtitles":
             pieces += " placed by the subtitles' times"
-        return (f"transcript: {words} ({self.language}{unk}) aligned by {self.method}{pieces}, "
+        why = f" ({self.instead})" if self.instead else ""
+        return (f"transcript: {words} ({self.language}{unk}) aligned by {self.method}{why}{pieces}, "
                 f"{100 * self.coverage:.0f} % of the frames{fb}")
 
 
@@ -408,12 +413,14 @@ def align_transcript(source, features, speaking: np.ndarray, text: str, language
     LipmotionError when neither aligner can place the words (no speech in the recording).
     """
 
-    got = None
+    got, instead = None, ""
     if language.lower() in POCKETSPHINX_LANGUAGES:
         try:
             aligner = _pocketsphinx()
         except LipmotionError:
             aligner = None  # not installed: DTW with the en-us voice
+            instead = 'pocketsphinx is not installed: pip install "lipmotion[transcript]"'
+
         if aligner is not None:
             if isinstance(source, Audio):
                 x = resample(source.samples, source.rate, PS_RATE) if source.rate != PS_RATE \
@@ -424,11 +431,13 @@ def align_transcript(source, features, speaking: np.ndarray, text: str, language
             x = np.asarray(x, np.float32) + np.random.default_rng(0).standard_normal(
                 len(x)).astype(np.float32) * 3e-5
             got = _align_english(aligner, x, features, speaking, text, outputs, cues)
+            if got is None:
+                instead = "pocketsphinx could not place the words"
     if got is None:
         got = dtw_align(features, speaking, text, language, outputs=outputs)
     if got is None:
         raise LipmotionError("the transcript could not be aligned: the recording has no speech")
-    return got
+    return dataclasses.replace(got, instead=instead) if instead else got
 
 
 def transcript_track(source, features, audio_track: ControlTrack, transcript, language: str,
@@ -505,7 +514,8 @@ def transcript_track(source, features, audio_track: ControlTrack, transcript, la
     out = ControlTrack(times, c, jaw, audio_track.duration)
     regions = tuple((float(times[i]), float(times[j - 1]) + 1.0 / fr) for i, j in poor)
     info = TranscriptAlignment(got.method, language, len(words_of(text)), got.unknown_words,
-                               got.phones, got.labels, regions, w, got.pieces, got.placed_by)
+                               got.phones, got.labels, regions, w, got.pieces, got.placed_by,
+                               got.instead)
     if regions:
         warnings.warn(LipmotionWarning(
             f"the transcript did not fit the speech at {format_regions(regions)}; the audio-only "

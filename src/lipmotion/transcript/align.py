@@ -78,6 +78,9 @@ class Alignment:
     placed_by : str
         What put each piece's words (in pieces): ``"subtitles"`` (their cue times,
         :func:`cue_anchors`) or ``"espeak-ng"`` (:func:`word_anchors`); "" for one piece.
+    instead : str
+        Why DTW aligned US English (pocketsphinx not installed, or it could not place the
+        words); "" otherwise.
     """
 
     phones: list
@@ -88,6 +91,7 @@ class Alignment:
     pieces: int = 1
     words: int = 0
     placed_by: str = ""
+    instead: str = ""
 
 
 _WORD = re.compile(r"[^\W_]+(?:'[^\W_]+)*")

@@ -23,7 +23,6 @@ def is_stdout(path: str | os.PathLike) -> bool:
     return str(path) in STDOUT_NAMES
 
 
-
 def refuse_folder(path: str | os.PathLike) -> None:
     """A one-line error when the output ``path`` is an existing folder (before its suffix is
     read for a format, which a folder's name says nothing about)."""

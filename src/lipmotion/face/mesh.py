@@ -126,7 +126,6 @@ def _merge_corner_copies(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.nd
     return vertices[first[order]], rank[inverse.reshape(-1)][faces]
 
 
-
 def _format_name(suffix: str) -> str:
     """The format of ``suffix`` after its article, its name said as letters: an OBJ, a PLY."""
     name = "glTF" if suffix == ".gltf" else suffix[1:].upper()

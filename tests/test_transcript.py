@@ -508,6 +508,57 @@ def test_subtitles_fix_the_last_word_of_a_piece_cut_between_their_cues():
     assert known_ends(cues, [(0, 250, 0, 4), (250, 400, 4, 5)]) == [True, True]
 
 
+def test_sentence_ends_count_the_words_before_each_stop_and_line_break():
+    from lipmotion.transcript.align import sentence_ends
+
+    assert sentence_ends("Hello there. How are you?\nFine, thanks") == [2, 5, 7]
+    assert sentence_ends("Wait... what!  No… yes") == [1, 2, 3, 4]
+    assert sentence_ends("one two, three") == [3]  # a comma ends no sentence
+    assert sentence_ends("  ") == []
+
+
+def test_a_piece_cut_near_a_sentence_end_is_planned_to_end_there():
+    from lipmotion.transcript.align import snap_to_sentences
+
+    pieces = [(0, 100, 0, 9), (100, 200, 9, 18), (200, 300, 18, 30), (300, 400, 30, 40)]
+    # 8 and 17: one word before the guesses; 24: six words from 30, out of reach
+    got, known = snap_to_sentences(pieces, [8, 17, 24, 40])
+    assert got == [(0, 100, 0, 8), (100, 200, 8, 17), (200, 300, 17, 30), (300, 400, 30, 40)]
+    assert known == [True, True, False, True]
+    # a sentence end that would leave the next piece without a word stays unused (the
+    # second piece's end is one already)
+    got, known = snap_to_sentences([(0, 100, 0, 5), (100, 200, 5, 6), (200, 300, 6, 9)], [6, 9])
+    assert got == [(0, 100, 0, 5), (100, 200, 5, 6), (200, 300, 6, 9)] and known == [False, True, True]
+    assert snap_to_sentences([(0, 100, 0, 3)], [3]) == ([(0, 100, 0, 3)], [True])
+
+
+def test_sentence_ends_save_a_pocketsphinx_pass_a_piece_with_the_same_alignment(
+        long_recording, monkeypatch):
+    """Pieces planned to end at a sentence end are aligned with exactly their words (two
+    passes); without the stops every piece's end is searched for (three passes)."""
+    from lipmotion.transcript import align as align_module
+
+    audio, truth = long_recording
+    monkeypatch.setattr(align_module, "PARALLEL_PIECES", 10 ** 6)  # count the passes here
+    passes = []
+    decode = align_module.PocketsphinxAligner._decode
+    monkeypatch.setattr(align_module.PocketsphinxAligner, "_decode",
+                        lambda self, pcm: (passes.append(1), decode(self, pcm)))
+    got = {}
+    for label, text in (("stops", " ".join(line for line, _ in LONG_LINES)),
+                        ("none", " ".join(line.rstrip(".") for line, _ in LONG_LINES))):
+        passes.clear()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", LipmotionWarning)
+            _, al = speech_to_track_aligned(audio, transcript=text)
+        got[label] = (len(passes), al)
+    (n_stops, stops), (n_none, none) = got["stops"], got["none"]
+    assert stops.pieces == none.pieces >= 3
+    assert n_stops <= 2 * stops.pieces < 3 * none.pieces - 2 <= n_none, (n_stops, n_none)
+    a, b = closure_midpoints(stops.phones, "arpabet"), closure_midpoints(none.phones, "arpabet")
+    assert len(a) == len(b) and np.max(np.abs(np.subtract(a, b))) < 0.02
+
+
 def test_pieces_find_their_own_ends_when_the_word_guesses_are_off(long_recording):
     """Each piece's end words are pocketsphinx's choice: guesses two words off either way
     still put every line's words in its own piece."""

@@ -54,6 +54,8 @@ from .align import (
     known_ends,
     loudness,
     plan_pieces,
+    sentence_ends,
+    snap_to_sentences,
     word_anchors,
     words_of,
 )
@@ -385,7 +387,8 @@ def _align_english(aligner: PocketsphinxAligner, samples16: np.ndarray, features
     """pocketsphinx on the whole recording, or past :data:`~.align.PIECES_ABOVE_S` in pieces
     cut in its pauses, each with the words that subtitles' cues put there
     (:func:`~.align.cue_anchors`) or else espeak-ng's speech, matched to the recording by DTW
-    (:func:`~.align.word_anchors`; :func:`~.align.plan_pieces`)."""
+    (:func:`~.align.word_anchors`; :func:`~.align.plan_pieces`), the cuts then moved to the
+    text's sentence ends nearby (:func:`~.align.snap_to_sentences`)."""
     words = words_of(text)
     if samples16.size / PS_RATE > PIECES_ABOVE_S:
         anchors, placed_by = (cue_anchors(cues, speaking) if cues else None), "subtitles"
@@ -394,7 +397,10 @@ def _align_english(aligner: PocketsphinxAligner, samples16: np.ndarray, features
             placed_by = "espeak-ng"
         pieces = plan_pieces(speaking, anchors) if anchors is not None else []
         if len(pieces) > 1:
-            known = known_ends(cues, pieces) if placed_by == "subtitles" else None
+            if placed_by == "subtitles":
+                known = known_ends(cues, pieces)
+            else:
+                pieces, known = snap_to_sentences(pieces, sentence_ends(text))
             got = align_in_pieces(aligner, samples16, words, pieces, known=known)
             if got is not None:
                 return dataclasses.replace(got, placed_by=placed_by)

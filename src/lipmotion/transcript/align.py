@@ -655,6 +655,47 @@ def known_ends(cues, pieces: list[tuple[int, int, int, int]],
     return out
 
 
+#: What ends a sentence in a transcript: a full stop, question or exclamation mark, ellipsis or
+#: line break between a word and the next.
+_SENTENCE_END = re.compile(r"[.!?\u2026\n]")
+
+
+def sentence_ends(text: str) -> list[int]:
+    """After how many words of :func:`words_of` a sentence or line of ``text`` ends
+    (increasing; the last is the number of words)."""
+    spans = word_spans(text)
+    ends = [k + 1 for k in range(len(spans) - 1)
+            if _SENTENCE_END.search(text, spans[k][1], spans[k + 1][0])]
+    return ends + [len(spans)] if spans else []
+
+
+#: A piece's planned end moves to a sentence end at most this many words from the anchors' guess.
+SENTENCE_REACH = 2
+
+
+def snap_to_sentences(pieces: list[tuple[int, int, int, int]], ends: list[int],
+                      reach: int = SENTENCE_REACH
+                      ) -> tuple[list[tuple[int, int, int, int]], list[bool]]:
+    """:func:`plan_pieces`' pieces with each cut's word moved to the nearest sentence end
+    (:func:`sentence_ends`) within ``reach`` words, where it leaves both pieces a word; and per
+    piece, whether its end was so moved. The anchors often give a sentence's first word to
+    the piece before (a short word after a pause); pauses fall between sentences, so a snapped
+    piece is aligned with exactly its words first (:func:`align_in_pieces`' ``known``)."""
+    out = [list(p) for p in pieces]
+    known = [False] * len(pieces)
+    ends_a = np.asarray(ends, int)
+    for k in range(len(out) - 1):
+        lo, w1, hi = out[k][2], out[k][3], out[k + 1][3]
+        near = ends_a[(np.abs(ends_a - w1) <= reach) & (ends_a > lo) & (ends_a < hi)]
+        if near.size:
+            s = int(near[np.argmin(np.abs(near - w1))])
+            out[k][3] = out[k + 1][2] = s
+            known[k] = True
+    if known:
+        known[-1] = True  # the last piece takes every word left anyway
+    return [tuple(p) for p in out], known
+
+
 #: A piece's last words are open by this many words either side of the anchors' guess
 #: (:meth:`PocketsphinxAligner.segments` decides where it ends).
 PIECE_WORD_SLACK = 8
@@ -670,8 +711,9 @@ def align_in_pieces(aligner: PocketsphinxAligner, samples16: np.ndarray, words: 
     Each piece starts with the word after the last one the piece before it held; where it ends
     is pocketsphinx's choice (:meth:`PocketsphinxAligner.segments`) within ``slack`` words of
     the anchors' guess; the last piece takes every word left. Where ``known`` (per piece,
-    :func:`known_ends`) says subtitles fix a piece's last word, it is aligned with exactly its
-    words (two pocketsphinx passes instead of three), and with the open end only if that fails.
+    :func:`known_ends` or :func:`snap_to_sentences`) says subtitles or a sentence end fix a
+    piece's last word, it is aligned with exactly its words (two pocketsphinx passes instead of
+    three), and with the open end only if that fails.
     A piece it cannot align (or that holds no words) is a pause there, which
     :func:`lipmotion.transcript.confidence` hands to the audio-only mapping wherever it has
     sound. None if no piece aligns. On more than one

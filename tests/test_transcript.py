@@ -330,6 +330,51 @@ def test_after_dtw_part_of_the_opening_is_the_audio_models(german, monkeypatch):
     assert np.corrcoef(shared, heard)[0, 1] > np.corrcoef(phones_only, heard)[0, 1] + 0.02
 
 
+def test_after_dtw_a_breath_in_a_pause_leaves_the_mouth_at_rest(monkeypatch):
+    """DTW gives every frame with sound a phone; a breath (-20 dB) in the pause between two
+    sentences, which the audio-only mapping rests through, rests the mouth here too."""
+    import lipmotion.transcript as transcript
+
+    first, second = "Der Mann baut eine Mauer.", "Die Frau malt ein Bild."
+    said = []
+    for text in (first, second):
+        x, rate, phones = Espeak().synthesize(text, voice="de+f4")
+        said.append(x[: int(max(e for _, e, lab in phones if lab != "sil") * rate)])
+    rng = np.random.default_rng(0)
+    pause = np.zeros(int(0.9 * rate), np.float32)
+    k = int(0.3 * rate)
+    at = (pause.size - k) // 2
+    breath = np.convolve(rng.standard_normal(k), np.ones(6) / 6, mode="same") * np.hanning(k)
+    pause[at: at + k] = breath / np.sqrt(np.mean(breath ** 2)) * np.sqrt(np.mean(said[0] ** 2)) * 0.1
+    pad = np.zeros(int(PAD_S * rate), np.float32)
+    y = np.concatenate([pad, said[0], pause, said[1], pad])
+    audio = Audio((y + rng.standard_normal(y.size) * 10 ** (-65 / 20)).astype(np.float32), rate)
+    t0 = (pad.size + said[0].size + at) / rate
+    heard = speech_to_track_aligned(audio)[0]
+    inside = (heard.times >= t0) & (heard.times < t0 + 0.3)
+    assert heard.at_rest()[inside].all()
+    text = f"{first} {second}"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", LipmotionWarning)
+        track, al = speech_to_track_aligned(audio, transcript=text, language="de")
+        monkeypatch.setattr(transcript, "AUDIO_REST_METHODS", ())
+        moved = speech_to_track_aligned(audio, transcript=text, language="de")[0]
+    assert al.method == "dtw" and al.coverage > 0.8
+    assert track.at_rest()[inside].all()
+    assert moved.jaw_angle[inside].max() > 1.0  # degrees: the phones DTW put on the breath
+    speech = heard.times < t0 - 0.2
+    assert track.jaw_angle[speech].max() > 5.0  # the words still open the mouth
+
+
+def test_a_track_at_rest_is_where_every_control_is_zero():
+    from lipmotion.controls import N_MUSCLES, ControlTrack
+
+    c = np.zeros((4, N_MUSCLES))
+    c[1, 3] = 0.2
+    track = ControlTrack(np.arange(4) / 100, c, np.array([0.0, 0.0, 1.5, 0.0]), 0.04)
+    assert track.at_rest().tolist() == [True, False, False, True]
+
+
 def test_a_language_espeak_lists_without_a_voice_of_its_name():
     """``en-gb`` is a language of the voice file gmw/en (``espeak-ng --voices`` lists it so):
     it is chosen by that language, and speaks otherwise than en-us."""

@@ -174,6 +174,11 @@ class ControlTrack:
         """All controls as one array, shape (T, 12): contractions then jaw angle."""
         return np.column_stack([self.contractions, self.jaw_angle])
 
+    def at_rest(self) -> np.ndarray:
+        """(T,) bool: the frames where every control is exactly 0, as the mapping holds the
+        mouth in pauses."""
+        return (self.jaw_angle == 0) & ~np.any(self.contractions, axis=1)
+
     def at(self, times: np.ndarray) -> ControlTrack:
         """The track sampled at other times (linear interpolation, held at the ends)."""
         times = np.asarray(times, dtype=np.float64)

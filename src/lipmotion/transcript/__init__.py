@@ -15,8 +15,9 @@ An option on top of the paper's audio-only mapping, which stays the default. The
    an English transcript (or is not installed), DTW does it.
 2. **phones -> articulatory targets** by coarticulation (:mod:`lipmotion.transcript.coarticulation`:
    Cohen-Massaro dominance functions over the phone table; p/b/m always close the lips).
-3. **the audio still decides** the pauses (every frame the audio-only mapping leaves at rest for
-   at least :data:`REST_GAP_S` is at rest here too) and part of the opening (``open`` is scaled by
+3. **the audio still decides** the pauses (every pause without sound of at least
+   :data:`REST_GAP_S` is at rest here too, and after DTW every stretch that long where the
+   audio-only mapping holds the mouth at rest: :data:`AUDIO_REST_METHODS`) and part of the opening (``open`` is scaled by
    ``1 - LOUDNESS_DEPTH + LOUDNESS_DEPTH * loudness``; after DTW's coarser alignment,
    :data:`AUDIO_OPEN_SHARE` of it is the audio-only frame model's), and where the alignment is poor
    (:func:`confidence`) the audio-only track is used instead, with one warning that says where.
@@ -83,8 +84,13 @@ POCKETSPHINX_LANGUAGES = frozenset({"en-us", "en_us"})
 #: Largest transcript file read, bytes.
 MAX_TRANSCRIPT_BYTES = 10_000_000
 
-#: Audio-only rests at least this long (s) are rests in transcript mode too.
+#: Pauses without sound (the mapping's loudness 0) at least this long (s) are rests here too.
 REST_GAP_S = 0.10
+#: Alignments that give every frame with sound a phone (DTW: breaths, clicks and room noise in
+#: the pauses too): where the audio-only mapping holds the mouth at rest for REST_GAP_S or
+#: more, so does theirs (dev-so with ``en-gb``: pauses at rest 0.949 -> 0.983; pocketsphinx,
+#: which aligns the pauses itself, lost 0.005 of r_open with it).
+AUDIO_REST_METHODS = ("dtw",)
 #: How much of the opening the loudness (0..1 from the mapping's level tracker) sets.
 LOUDNESS_DEPTH = 0.3
 #: Per alignment method, the share of the opening taken from the audio-only frame model's own
@@ -504,6 +510,9 @@ def transcript_track(source, features, audio_track: ControlTrack, transcript, la
     rest = ~close_gaps(speaking, int(round(REST_GAP_S * fr)))
     art[:, 0] *= (1.0 - LOUDNESS_DEPTH) + LOUDNESS_DEPTH * loud[: times.size]
     art[rest[: times.size] | a.pause] = 0.0
+    if got.method in AUDIO_REST_METHODS:
+        for i, j in _regions(audio_track.at_rest()[: times.size], times, int(round(REST_GAP_S * fr))):
+            art[i:j] = 0.0
     track = _controls(art, times, audio_track.duration, model, profile, mode)
     good = confidence(~a.pause, speaking[: times.size], track.jaw_angle, audio_track.jaw_angle,
                       got.frame_cost, MAX_COST.get(got.method, np.inf), fr)

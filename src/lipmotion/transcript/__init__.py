@@ -102,8 +102,10 @@ AUDIO_OPEN_SHARE = {"pocketsphinx": 0.0, "dtw": 0.5}
 #: Confidence window, seconds (centred on each frame).
 CONFIDENCE_WINDOW_S = 2.0
 #: Poor where the window's mean alignment cost (:attr:`Alignment.frame_cost`, over its speech
-#: frames) exceeds this, per method.
-MAX_COST: dict[str, float] = {"pocketsphinx": 27.0, "dtw": 1.7}
+#: frames) exceeds this, per method. DTW's: the loosest that keeps another file's transcript
+#: within 0.02 of the audio-only mapping on dev-so's natural English through ``en-gb`` (1.7 let
+#: its r_round and closures 0.020-0.021 below) and on the Italian dev set.
+MAX_COST: dict[str, float] = {"pocketsphinx": 27.0, "dtw": 1.6}
 #: Poor where, within the window, more than this share of the frames disagree on speech/silence.
 MAX_MISMATCH = 0.35
 #: Poor where the window's correlation of the transcript track's jaw with the audio-only

@@ -247,15 +247,14 @@ class PocketsphinxAligner:
                          tuple(sorted(set(unknown) & set(words[:held]))), words=held)
 
 
-def _shifted(acc: np.ndarray, lo: np.ndarray, row: int, cols: np.ndarray, dj: int) -> np.ndarray:
-    """acc[row, col - dj] for each col of ``cols`` (inf outside row's band)."""
-    width = acc.shape[1]
-    out = np.full(width, np.inf, acc.dtype)
-    if row < 0:
-        return out
-    k = cols - dj - lo[row]
-    good = (k >= 0) & (k < width) & (cols - dj >= 0)
-    out[good] = acc[row, k[good]]
+def _shift_into(out: np.ndarray, acc_row: np.ndarray | None, off: int) -> np.ndarray:
+    """``out[w] = acc_row[w + off]`` where that is inside the row's band, inf elsewhere (the
+    band's cells of a row before, seen from a row whose band starts ``off`` columns later)."""
+    out.fill(np.inf)
+    width = out.size
+    a, b = max(0, -off), min(width, width - off)
+    if acc_row is not None and a < b:
+        out[a:b] = acc_row[a + off: b + off]
     return out
 
 
@@ -285,22 +284,29 @@ def dtw_path(x: np.ndarray, y: np.ndarray, band: int | None = None,
     step = np.zeros((n, width), np.int8)  # 0: (1,1), 1: (1,2), 2: (2,1)
     local = np.full((n, width), inf, np.float32)
     yy = np.sum(y * y, axis=1)
+    # the three ways into a row's cells, and which is cheapest (the first of equals)
+    via = [np.empty(width, np.float32) for _ in range(3)]
+    take = np.empty(width, bool)
     for i in range(n):
-        cols = lo[i] + np.arange(width)
-        ok = cols < m
-        c = np.full(width, inf)
-        cj = cols[ok]
-        c[ok] = np.sqrt(np.maximum(yy[cj] - 2 * y[cj] @ x[i] + x[i] @ x[i], 0.0))
+        a, b = int(lo[i]), min(int(lo[i]) + width, m)
+        c = np.full(width, np.inf)
+        c[: b - a] = np.sqrt(np.maximum(yy[a:b] - 2 * y[a:b] @ x[i] + x[i] @ x[i], 0.0))
         local[i] = c
         if i == 0:
-            acc[0] = np.where(cols == 0, c, inf)
+            if a == 0:
+                acc[0, 0] = c[0]
             continue
-
-        cand = np.vstack([_shifted(acc, lo, i - 1, cols, 1), _shifted(acc, lo, i - 1, cols, 2),
-                          _shifted(acc, lo, i - 2, cols, 1)])
-        best = np.argmin(cand, axis=0)
-        acc[i] = c + cand[best, np.arange(width)]
-        step[i] = best
+        d1 = _shift_into(via[0], acc[i - 1], a - int(lo[i - 1]) - 1)
+        d2 = _shift_into(via[1], acc[i - 1], a - int(lo[i - 1]) - 2)
+        d3 = _shift_into(via[2], acc[i - 2] if i >= 2 else None, a - int(lo[i - 2]) - 1)
+        s = step[i]
+        np.less(d2, d1, out=take)
+        s[take] = 1
+        np.minimum(d1, d2, out=d1)
+        np.less(d3, d1, out=take)
+        s[take] = 2
+        np.minimum(d1, d3, out=d1)
+        acc[i] = c + d1
     # backtrack from (n - 1, m - 1)
     j = np.zeros(n, int)
     cost = np.zeros(n)

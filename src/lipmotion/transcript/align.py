@@ -287,10 +287,13 @@ def dtw_path(x: np.ndarray, y: np.ndarray, band: int | None = None,
     # the three ways into a row's cells, and which is cheapest (the first of equals)
     via = [np.empty(width, np.float32) for _ in range(3)]
     take = np.empty(width, bool)
+    c = np.empty(width)
     for i in range(n):
         a, b = int(lo[i]), min(int(lo[i]) + width, m)
-        c = np.full(width, np.inf)
-        c[: b - a] = np.sqrt(np.maximum(yy[a:b] - 2 * y[a:b] @ x[i] + x[i] @ x[i], 0.0))
+        c[b - a:] = np.inf
+        # 2 (y x), not (2 y) x: the same to the bit (a power of two scales exactly)
+        d = np.maximum(yy[a:b] - 2 * (y[a:b] @ x[i]) + x[i] @ x[i], 0.0)
+        np.sqrt(d, out=c[: b - a])
         local[i] = c
         if i == 0:
             if a == 0:

@@ -375,6 +375,19 @@ def test_a_track_at_rest_is_where_every_control_is_zero():
     assert track.at_rest().tolist() == [True, False, False, True]
 
 
+def test_a_voice_is_checked_in_a_child_once_per_process(monkeypatch):
+    """Every check of a language forked a child; a batch of short lines checks it twice a file."""
+    espeak = Espeak()
+    monkeypatch.setattr(espeak, "_has_voice", {}, raising=False)
+    children = []
+    in_child = Espeak._in_child
+    monkeypatch.setattr(Espeak, "_in_child", lambda self, work: (children.append(1), in_child(self, work))[1])
+    assert check_language("de") == "de" and check_language("de") == "de"
+    assert espeak.has_voice("de+f4") and not espeak.has_voice("xx-nonesuch")
+    assert len(children) == 2  # de, de+f4; a name espeak-ng does not list needs no child
+    assert check_language("de") == "de" and len(children) == 2
+
+
 def test_a_language_espeak_lists_without_a_voice_of_its_name():
     """``en-gb`` is a language of the voice file gmw/en (``espeak-ng --voices`` lists it so):
     it is chosen by that language, and speaks otherwise than en-us."""

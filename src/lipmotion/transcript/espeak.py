@@ -172,7 +172,10 @@ class Espeak:
         base = str(voice).strip().lower().split("+")[0]
         if not base or base not in self.voices():
             return False
-        return bool(self._in_child(lambda: ({"ok": self._set_voice(voice)}, b""))[0]["ok"])
+        known = self.__dict__.setdefault("_has_voice", {})  # a fork each: asked once per voice
+        if voice not in known:
+            known[voice] = bool(self._in_child(lambda: ({"ok": self._set_voice(voice)}, b""))[0]["ok"])
+        return known[voice]
 
     def _set_voice(self, voice: str) -> bool:
         """Select ``voice`` by its name or file (``de``, ``en-us+f4``), else by a language it

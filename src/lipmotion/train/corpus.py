@@ -212,11 +212,10 @@ class CorpusAligner:
             self._ps = PocketsphinxAligner()
         except LipmotionError:
             raise CorpusError('aligning transcripts needs pocketsphinx: pip install "lipmotion[train]"') from None
-        self.words = self._ps.words
 
     def align(self, samples: np.ndarray, words: list[str]) -> list[tuple[float, float, str]] | None:
         """Phones of ``words`` in ``samples`` (16,000 Hz); None if a word is unknown or it fails."""
-        if any(w not in self.words for w in words):
+        if not all(self._ps.knows(w) for w in words):
             return None
         got = self._ps.segments(samples, words)
         if got is None:
@@ -243,7 +242,7 @@ class CorpusAligner:
         words = spelt_words(text)
         if words is None:
             return None, "its transcript has a digit or a symbol, or no words (spell them out)"
-        unknown = sorted({w for w in words if w not in self.words})
+        unknown = sorted({w for w in words if not self._ps.knows(w)})
         if unknown:
             return None, f"words not in pocketsphinx's dictionary: {' '.join(unknown[:5])}"
         x = samples if rate == self.RATE else resample(samples, rate, self.RATE)

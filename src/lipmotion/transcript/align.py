@@ -125,30 +125,31 @@ def espeak_to_arpabet(phonemes: list[str]) -> list[str]:
 class PocketsphinxAligner:
     """pocketsphinx's forced alignment with its bundled US English model and CMUdict.
 
-    One decoder per instance (creating it reads the model: about a second); reuse it.
-    Raises LipmotionError when pocketsphinx is not installed.
+    One decoder per instance (creating it reads the acoustic model and CMUdict: about 0.1-0.2
+    s); reuse it. Raises LipmotionError when pocketsphinx is not installed.
     """
 
     def __init__(self) -> None:
         try:
-            from pocketsphinx import Decoder, get_model_path
+            from pocketsphinx import Decoder
         except ImportError:
             raise LipmotionError("transcript mode for US English needs pocketsphinx: "
                                  'pip install "lipmotion[transcript]"') from None
-        from pathlib import Path
-
-        self.decoder = Decoder(samprate=PS_RATE, bestpath=False, loglevel="FATAL")
-        dict_path = Path(get_model_path()) / "en-us" / "cmudict-en-us.dict"
-        self.words = {line.split()[0].split("(")[0]
-                      for line in dict_path.read_text(encoding="utf-8").splitlines() if line.strip()}
+        # no language model: every search here is a grammar or an alignment of known words
+        # (loading the bundled one took 0.5 s of every start)
+        self.decoder = Decoder(samprate=PS_RATE, bestpath=False, loglevel="FATAL", lm=None)
         self._added: dict[str, str] = {}
+
+    def knows(self, word: str) -> bool:
+        """Whether CMUdict has ``word`` (lower case), not counting the spellings added here."""
+        return word not in self._added.values() and self.decoder.lookup_word(word) is not None
 
     def word_ids(self, words: list[str]) -> tuple[list[str], list[str]]:
         """Dictionary entries for ``words`` (adding espeak-ng spellings of unknown ones), and
         the unknown words."""
         ids, unknown = [], []
         for w in words:
-            if w in self.words:
+            if self.knows(w):
                 ids.append(w)
                 continue
             unknown.append(w)

@@ -17,7 +17,8 @@ An option on top of the paper's audio-only mapping, which stays the default. The
    Cohen-Massaro dominance functions over the phone table; p/b/m always close the lips).
 3. **the audio still decides** the pauses (every pause without sound of at least
    :data:`REST_GAP_S` is at rest here too, and after DTW every stretch that long where the
-   audio-only mapping holds the mouth at rest: :data:`AUDIO_REST_METHODS`) and part of the opening (``open`` is scaled by
+   audio-only mapping holds the mouth at rest: :data:`AUDIO_REST_METHODS`) and part of the
+   opening (``open`` is scaled by
    ``1 - LOUDNESS_DEPTH + LOUDNESS_DEPTH * loudness``; after DTW's coarser alignment,
    :data:`AUDIO_OPEN_SHARE` of it is the audio-only frame model's), and where the alignment is poor
    (:func:`confidence`) the audio-only track is used instead, with one warning that says where.

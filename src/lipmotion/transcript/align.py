@@ -248,13 +248,13 @@ class PocketsphinxAligner:
                          tuple(sorted(set(unknown) & set(words[:held]))), words=held)
 
 
-def _shift_into(out: np.ndarray, acc_row: np.ndarray | None, off: int) -> np.ndarray:
+def _shift_into(out: np.ndarray, acc_row: np.ndarray, off: int) -> np.ndarray:
     """``out[w] = acc_row[w + off]`` where that is inside the row's band, inf elsewhere (the
     band's cells of a row before, seen from a row whose band starts ``off`` columns later)."""
     out.fill(np.inf)
     width = out.size
     a, b = max(0, -off), min(width, width - off)
-    if acc_row is not None and a < b:
+    if a < b:
         out[a:b] = acc_row[a + off: b + off]
     return out
 
@@ -302,7 +302,11 @@ def dtw_path(x: np.ndarray, y: np.ndarray, band: int | None = None,
             continue
         d1 = _shift_into(via[0], acc[i - 1], a - int(lo[i - 1]) - 1)
         d2 = _shift_into(via[1], acc[i - 1], a - int(lo[i - 1]) - 2)
-        d3 = _shift_into(via[2], acc[i - 2] if i >= 2 else None, a - int(lo[i - 2]) - 1)
+        if i >= 2:
+            d3 = _shift_into(via[2], acc[i - 2], a - int(lo[i - 2]) - 1)
+        else:  # no row two before the second
+            d3 = via[2]
+            d3.fill(np.inf)
         s = step[i]
         np.less(d2, d1, out=take)
         s[take] = 1

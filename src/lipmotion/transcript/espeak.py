@@ -125,6 +125,7 @@ class Espeak:
         self._cb = _CALLBACK(self._callback)  # keep a reference: ctypes does not
         lib.espeak_SetSynthCallback(self._cb)
         self._call_lock = threading.Lock()
+        self._has_voice: dict[str, bool] = {}  # each answer costs a fork: asked once per voice
 
     def _callback(self, wav, n, events) -> int:
         if n > 0 and wav:
@@ -172,10 +173,10 @@ class Espeak:
         base = str(voice).strip().lower().split("+")[0]
         if not base or base not in self.voices():
             return False
-        known = self.__dict__.setdefault("_has_voice", {})  # a fork each: asked once per voice
-        if voice not in known:
-            known[voice] = bool(self._in_child(lambda: ({"ok": self._set_voice(voice)}, b""))[0]["ok"])
-        return known[voice]
+        if voice not in self._has_voice:
+            got = self._in_child(lambda: ({"ok": self._set_voice(voice)}, b""))[0]["ok"]
+            self._has_voice[voice] = bool(got)
+        return self._has_voice[voice]
 
     def _set_voice(self, voice: str) -> bool:
         """Select ``voice`` by its name or file (``de``, ``en-us+f4``), else by a language it

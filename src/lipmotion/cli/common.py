@@ -33,7 +33,8 @@ def add_transcript_options(p: argparse.ArgumentParser, batch: bool = False) -> N
         t.add_argument("--text", metavar='"WORDS"', help="the words spoken")
     g.add_argument("--language", default="en-us",
                    help="the transcript's language, an espeak-ng voice name (default en-us, "
-                   "aligned by pocketsphinx; others by DTW; `espeak-ng --voices` lists them)")
+                   "aligned by pocketsphinx, the best for English of any accent; others by "
+                   "DTW; `espeak-ng --voices` lists them)")
 
 
 def transcript_of(args: argparse.Namespace):

@@ -6,6 +6,7 @@ with silence and a noise floor like the synthetic corpus (``tools/espeak_corpus.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import subprocess
 import sys
@@ -386,6 +387,33 @@ def test_a_voice_is_checked_in_a_child_once_per_process(monkeypatch):
     assert espeak.has_voice("de+f4") and not espeak.has_voice("xx-nonesuch")
     assert len(children) == 2  # de, de+f4; a name espeak-ng does not list needs no child
     assert check_language("de") == "de" and len(children) == 2
+
+
+def test_espeak_ng_speaks_the_transcript_while_the_recording_is_analysed(german, english, monkeypatch):
+    """DTW's first synthesis is said in a thread during the analysis and taken from there: the
+    same track as when said afterwards. A short US English recording needs none (no anchors)."""
+    import threading
+
+    import lipmotion.transcript as transcript
+    import lipmotion.transcript.align as align_module
+
+    audio, _ = german
+    said_on = []
+    synth = align_module._synth
+    monkeypatch.setattr(align_module, "_synth", lambda *a: (said_on.append(
+        threading.current_thread().name), synth(*a))[1])
+    ahead = speech_to_track_aligned(audio, transcript=DE_TEXT, language="de")[0]
+    assert said_on and said_on[0].startswith("lipmotion-espeak") and not align_module._AHEAD
+    said_on.clear()
+    import lipmotion.pipeline as pipeline
+
+    monkeypatch.setattr(pipeline, "speech_ahead", lambda *a, **k: contextlib.nullcontext())
+    after = speech_to_track_aligned(audio, transcript=DE_TEXT, language="de")[0]
+    assert said_on and not said_on[0].startswith("lipmotion-espeak")
+    np.testing.assert_array_equal(ahead.contractions, after.contractions)
+    np.testing.assert_array_equal(ahead.jaw_angle, after.jaw_angle)
+    monkeypatch.undo()
+    assert isinstance(transcript.speech_ahead(english[0], EN_TEXT, "en-us"), contextlib.nullcontext)
 
 
 def test_a_language_espeak_lists_without_a_voice_of_its_name():

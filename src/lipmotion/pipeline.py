@@ -15,6 +15,7 @@ each is resolved here once; the stages below (:mod:`lipmotion.mapping`, :mod:`li
 
 from __future__ import annotations
 
+import contextlib
 import os
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -37,6 +38,7 @@ from .transcript import (
     check_language,
     read_cues,
     read_transcript,
+    speech_ahead,
     transcript_track,
 )
 
@@ -106,26 +108,28 @@ def speech_to_track_aligned(source, profile: Profile | None = None, mode: str = 
     (ControlTrack, TranscriptAlignment or None)
         None without a transcript (:class:`lipmotion.transcript.TranscriptAlignment`).
     """
-    cues = None
+    cues, ahead = None, contextlib.nullcontext()
     if transcript is not None:  # bad words or language fail before the audio is read
         words = read_transcript(transcript)  # checked first: size, encoding, words
         cues = read_cues(transcript)  # subtitles' timed cues (None for a text)
         transcript = words
         language = check_language(language)
-    if isinstance(source, Audio):
-        features = analyze(source.at_rate(ANALYSIS_RATE))
-    else:  # a file: read and analysed block by block, so memory stays bounded
-        features = analyze_file(source, rate=ANALYSIS_RATE, float32=True)
-    model = model_or_default(model, mode)
-    if transcript is None:
-        return map_features(features, profile=profile, mode=mode, model=model), None
-    # transcript mode reads the shipped offline frame model's outputs; when that is this
-    # mapping's own model (and no profile changes its inputs), they come with the track
-    own = mode == "offline" and profile is None and model is model_or_default(None, "offline")
-    track, heard = map_features(features, mode=mode, model=model, return_outputs=True) if own \
-        else (map_features(features, profile=profile, mode=mode, model=model), None)
-    return transcript_track(source, features, track, transcript, language, model,
-                            profile or Profile(), mode, heard=heard, cues=cues)
+        ahead = speech_ahead(source, words, language, cues)  # espeak-ng's, while this analyses
+    with ahead:
+        if isinstance(source, Audio):
+            features = analyze(source.at_rate(ANALYSIS_RATE))
+        else:  # a file: read and analysed block by block, so memory stays bounded
+            features = analyze_file(source, rate=ANALYSIS_RATE, float32=True)
+        model = model_or_default(model, mode)
+        if transcript is None:
+            return map_features(features, profile=profile, mode=mode, model=model), None
+        # transcript mode reads the shipped offline frame model's outputs; when that is this
+        # mapping's own model (and no profile changes its inputs), they come with the track
+        own = mode == "offline" and profile is None and model is model_or_default(None, "offline")
+        track, heard = map_features(features, mode=mode, model=model, return_outputs=True) if own \
+            else (map_features(features, profile=profile, mode=mode, model=model), None)
+        return transcript_track(source, features, track, transcript, language, model,
+                                profile or Profile(), mode, heard=heard, cues=cues)
 
 
 def lipsync(source, profile: Profile | str | os.PathLike | None = None, mode: str = "offline",

@@ -28,6 +28,7 @@ An option on top of the paper's audio-only mapping, which stays the default. The
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import re
@@ -38,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from ..audio import Audio, load, resample
+from ..audio import info as audio_info
 from ..controls import N_MUSCLES, ControlTrack
 from ..errors import LipmotionError, LipmotionWarning
 from ..mapping.articulation import control_targets
@@ -58,6 +60,7 @@ from .align import (
     plan_pieces,
     sentence_ends,
     snap_to_sentences,
+    synthesis_ahead,
     word_anchors,
     words_of,
 )
@@ -73,6 +76,7 @@ __all__ = [
     "confidence",
     "read_cues",
     "read_transcript",
+    "speech_ahead",
     "subtitle_cues",
     "subtitle_text",
     "transcript_track",
@@ -414,6 +418,28 @@ def _align_english(aligner: PocketsphinxAligner, samples16: np.ndarray, features
             if got is not None:
                 return dataclasses.replace(got, placed_by=placed_by)
     return aligner.align(samples16, words)
+
+
+def speech_ahead(source, transcript, language: str, cues: list | None = None):
+    """A context for the recording's analysis in which espeak-ng says the transcript ahead
+    (:func:`~.align.synthesis_ahead`) where its alignment will need that speech: DTW, and a
+    long US English recording's word anchors from a text (subtitles place those by their
+    times); else a context that does nothing. ``transcript`` as for :func:`read_transcript`."""
+    text, language = read_transcript(transcript), check_language(language)
+    if language.lower() in POCKETSPHINX_LANGUAGES:
+        if cues:
+            return contextlib.nullcontext()
+        if isinstance(source, Audio):
+            seconds = source.samples.shape[0] / source.rate
+        else:
+            try:
+                rate, _, frames = audio_info(source)
+            except LipmotionError:  # the analysis says what is wrong with it
+                return contextlib.nullcontext()
+            seconds = frames / rate
+        if seconds <= PIECES_ABOVE_S:
+            return contextlib.nullcontext()
+    return synthesis_ahead(text, language)
 
 
 def align_transcript(source, features, speaking: np.ndarray, text: str, language: str,

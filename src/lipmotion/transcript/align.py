@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -466,12 +467,35 @@ def _synth(text: str, language: str, rate_wpm: int):
     return (x, rate), phones, frame_phone, word_frame
 
 
+#: espeak-ng's first speaking rate for the DTW's synthesis, words/min.
+DTW_FIRST_RATE = 175
+#: The synthesis at DTW_FIRST_RATE being said ahead (:func:`synthesis_ahead`), by (text, language).
+_AHEAD: dict = {}
+
+
+@contextlib.contextmanager
+def synthesis_ahead(text: str, language: str) -> Iterator[None]:
+    """Within the block, espeak-ng says ``text`` at :data:`DTW_FIRST_RATE` in a thread (its
+    forked child does the work), so the recording is analysed meanwhile; :func:`_match` takes
+    the speech from there. The same speech as said when needed; nothing is kept after."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    key = (text, language)
+    with ThreadPoolExecutor(1, thread_name_prefix="lipmotion-espeak") as pool:
+        _AHEAD[key] = pool.submit(_synth, text, language, DTW_FIRST_RATE)
+        try:
+            yield
+        finally:
+            _AHEAD.pop(key, None)
+
+
 def _match(features, speech: np.ndarray, text: str, language: str, model=None,
            coarse: bool = False, outputs: np.ndarray | None = None):
     """DTW of the recording's ``speech`` frames to those of espeak-ng saying ``text``.
 
-    espeak-ng speaks at 175 words/min, then again at the rate that makes its speech as long
-    as the recording's (:data:`DTW_RATE_TOLERANCE`). ``coarse``: match frames averaged over
+    espeak-ng speaks at :data:`DTW_FIRST_RATE` (said ahead within :func:`synthesis_ahead`), then
+    again at the rate that makes its speech as long as the recording's
+    (:data:`DTW_RATE_TOLERANCE`). ``coarse``: match frames averaged over
     :data:`DTW_COARSE` (a path good to about 40 ms, for anchors). Returns, per speech frame,
     the matched synthetic speech frame, its cost and the band's least cost; the synthesis's
     phones, the phone of each of its frames, its speech frames and the frame where each word
@@ -481,9 +505,11 @@ def _match(features, speech: np.ndarray, text: str, language: str, model=None,
     if speech.sum() < 3:
         return None
     x = _dtw_inputs(features, speech, model, outputs)
-    rate = 175
+    rate = DTW_FIRST_RATE
     for attempt in range(2):
-        (samples, sample_rate), phones, frame_phone, word_frame = _synth(text, language, rate)
+        ahead = _AHEAD.pop((text, language), None) if rate == DTW_FIRST_RATE else None
+        got = ahead.result() if ahead is not None else _synth(text, language, rate)
+        (samples, sample_rate), phones, frame_phone, word_frame = got
         syn = frame_phone >= 0
         if syn.sum() < 3:
             return None

@@ -200,7 +200,6 @@ class StreamingResampler:
         return y
 
 
-
 #: Threads inside :func:`_quiet_stderr`, and the real stderr while any is (one lock: a thread
 #: that saved fd 2 while another had it on /dev/null would restore /dev/null for good).
 _QUIET = {"depth": 0, "saved": None}

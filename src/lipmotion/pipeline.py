@@ -47,6 +47,9 @@ if TYPE_CHECKING:
 
 #: Where `lipmotion animate` with no input writes.
 DEMO_OUTPUT = "lipmotion-demo.mp4"
+#: Image suffixes `pose` renders; mesh suffixes it writes the deformed mesh to.
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+MESH_SUFFIXES = (".obj", ".ply", ".glb", ".stl")
 
 
 def default_video_output(input: str | os.PathLike | None) -> Path:
@@ -54,9 +57,6 @@ def default_video_output(input: str | os.PathLike | None) -> Path:
     sample, else ``<input name>.lipmotion.mp4`` in the current folder (a name of its own, so
     a take's own video beside its sound is never overwritten)."""
     return Path(DEMO_OUTPUT if input is None else f"{Path(input).stem}.lipmotion.mp4")
-#: Image suffixes `pose` renders; mesh suffixes it writes the deformed mesh to.
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
-MESH_SUFFIXES = (".obj", ".ply", ".glb", ".stl")
 
 
 def speech_to_track(source, profile: Profile | str | os.PathLike | None = None,

@@ -51,8 +51,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..jobs import REPORT_NAME, batch, batch_writer
 
-    video = args.format.strip().lower() == "video"
-    writer = batch_writer(args.format)
+    writer = batch_writer(args.format)  # None: video
+    video = writer is None
     if args.fps is not None:
         fps = fps_option(args.fps, MAX_VIDEO_FPS if video else MAX_FPS)
     else:  # analyze's default, for the formats that have a frame rate (cue files have none)

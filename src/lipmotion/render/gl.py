@@ -50,6 +50,10 @@ APT_PACKAGES = "libegl1 libegl-mesa0 libgl1-mesa-dri libgl1"
 # --------------------------------------------------------------------------- context
 
 
+_EGL_USED = False  # set once create_offscreen_context made an EGL context
+_EGL = None  # libEGL (release_offscreen_context)
+
+
 def create_offscreen_context():
     """A headless OpenGL 3.3+ context: EGL first, then the platform default.
 
@@ -86,7 +90,6 @@ def create_offscreen_context():
     )
 
 
-
 def release_offscreen_context() -> None:
     """Leave no EGL context current in this thread (``eglReleaseThread``), if EGL is loaded.
 
@@ -105,9 +108,6 @@ def release_offscreen_context() -> None:
             return
     _EGL.eglReleaseThread()
 
-
-_EGL_USED = False  # set once create_offscreen_context made an EGL context
-_EGL = None  # libEGL (release_offscreen_context)
 
 
 def _ahead(items: Iterable, work) -> Iterator:

@@ -168,7 +168,6 @@ def bake_occlusion(
     return np.where(weight > 0, seen / np.maximum(weight, 1e-12), 1.0).astype(np.float32)
 
 
-
 def rest_occlusion(
     ctx, vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray,
     n_directions: int = 64, resolution: int = 256,

@@ -99,6 +99,35 @@ def test_batch_resumes_and_force_redoes(inputs, tmp_path):
     assert (out / "a.track.csv").read_text().splitlines()[2].startswith("0.040000,")
 
 
+def test_a_killed_workers_temporaries_are_removed_and_nothing_else(inputs, tmp_path):
+    """atomic_output's ``.NAME.*`` beside an output is what a killed worker leaves; the batch
+    removes those of its own outputs at the end, in every output folder, and keeps other files."""
+    (inputs / "broken.wav").unlink()
+    out = tmp_path / "out"
+    (out / "sub").mkdir(parents=True)
+    left = [out / ".a.track.csv.k2j9x.csv", out / "sub" / ".b.track.csv.0q1w.csv"]
+    kept = [out / ".a.track.csv", out / ".other.track.csv.k2j9x.csv", out / "notes.txt"]
+    for path in left + kept:
+        path.write_text("x")
+    report = lipmotion.batch(inputs, out, "track-csv", jobs=2)
+    assert report.ok and report.count("ok") == 2
+    assert not any(p.exists() for p in left)
+    assert all(p.exists() for p in kept)
+
+
+def test_local_groups_cover_every_input_once_in_order():
+    """The local pool gets a few inputs per task (each round trip costs the parent CPU), and
+    every worker still gets several tasks."""
+    from lipmotion.jobs import LOCAL_MAX_GROUP, _local_groups
+
+    items = list(range(1000))
+    groups = _local_groups(items, jobs=2)
+    assert [i for g in groups for i in g] == items
+    assert max(map(len, groups)) == LOCAL_MAX_GROUP
+    assert [len(g) for g in _local_groups(items[:12], jobs=2)] == [1] * 12
+    assert len(_local_groups(items[:40], jobs=2)) >= 8
+
+
 def test_globs_and_list_files(inputs, tmp_path, capsys):
     (inputs / "broken.wav").unlink()
     listing = tmp_path / "lines.txt"

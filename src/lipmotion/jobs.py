@@ -461,6 +461,17 @@ def batch(inputs: Iterable[str | os.PathLike] | str | os.PathLike,
     return report
 
 
+#: Local pool tasks hold up to this many inputs each: a task's round trip to a worker costs the
+#: parent process CPU that the workers need (a 3-5 s file takes about 15 ms).
+LOCAL_MAX_GROUP = 8
+
+
+def _local_groups(items: list, jobs: int) -> list[list]:
+    """``items`` in consecutive groups of up to LOCAL_MAX_GROUP, at least 4 per worker."""
+    size = int(min(max(len(items) // (4 * jobs), 1), LOCAL_MAX_GROUP))
+    return [items[k: k + size] for k in range(0, len(items), size)]
+
+
 def _run_local(n_jobs: int):
     def run(items, format, options) -> Iterator[tuple[int, TaskResult]]:
         if not items:
@@ -475,11 +486,15 @@ def _run_local(n_jobs: int):
         # fork where there is one: the workers inherit the imported modules (spawn elsewhere)
         methods = multiprocessing.get_all_start_methods()
         context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+        groups = _local_groups(items, n_jobs)
         with ProcessPoolExecutor(max_workers=min(n_jobs, len(items)), mp_context=context) as pool:
-            futures = {pool.submit(run_task, task, format, options): i for i, task in items}
+            futures = {pool.submit(run_tasks, [task for _, task in group], format, options): group
+                       for group in groups}
             try:
                 for future in as_completed(futures):
-                    yield futures[future], future.result()
+                    group = futures[future]
+                    yield from ((i, result) for (i, _), result
+                                in zip(group, future.result(), strict=True))
             except BaseException:
                 for future in futures:
                     future.cancel()
@@ -542,9 +557,19 @@ def _progress(total: int, done: int, enabled: bool):
 
 
 def _remove_stale_temporaries(tasks: list[Task]) -> None:
-    """Temporary files a killed worker left beside its output (``.NAME.*``, atomic_output's)."""
+    """Temporary files a killed worker left beside its output (``.NAME.*``, atomic_output's);
+    each output folder is listed once."""
+    names: dict[Path, set[str]] = {}
     for task in tasks:
         out = Path(task.output)
-        for stale in out.parent.glob(f".{glob.escape(out.name)}.*"):
-            with contextlib.suppress(OSError):
-                stale.unlink()
+        names.setdefault(out.parent, set()).add(out.name)
+    for folder, outputs in names.items():
+        try:
+            entries = [e.name for e in os.scandir(folder) if e.name.startswith(".")]
+        except OSError:
+            continue
+        for entry in entries:
+            # ".NAME.*": some dot after the first ends an output's NAME
+            if any(entry[1:k] in outputs for k in range(2, len(entry)) if entry[k] == "."):
+                with contextlib.suppress(OSError):
+                    (folder / entry).unlink()

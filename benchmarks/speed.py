@@ -14,8 +14,8 @@ process from the kernel):
   transcripts: US English (pocketsphinx, aligned in pieces) and en-gb (the DTW of other
   languages); real-time factor, peak memory and what it said of the alignment;
 * ``batch`` of --batch-files files of 3-5 s to track CSV: aggregate real-time factor with
-  --jobs (default every core) and with one process, their ratio, and on a local Dask cluster of
-  as many one-thread workers (``dask scheduler`` + ``dask worker``; skipped without Dask).
+  --jobs (default every core) and with one process, in --repeats interleaved pairs (medians, and
+  the median of the pairs' ratios), and on a local Dask cluster of as many one-thread workers (``dask scheduler`` + ``dask worker``; skipped without Dask).
 
     python benchmarks/speed.py                       # everything, the issue's sizes
     python benchmarks/speed.py --only startup,analyze --minutes 10 --repeats 3
@@ -32,6 +32,7 @@ the bundled sample) tiled to length, 16-bit WAV at 16 kHz, in a temporary folder
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import shutil
 import socket
@@ -236,7 +237,42 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def bench_batch(tmp: Path, src: np.ndarray, n_files: int, jobs: int) -> None:
+@contextlib.contextmanager
+def dask_cluster(tmp: Path, workers: int):
+    """A local Dask cluster of ``workers`` one-thread workers, started with Dask's own commands:
+    its address, or None without Dask."""
+    dask = shutil.which("dask")
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        dask = None
+    if not dask:
+        yield None
+        return
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                               "--no-dashboard"], env=ENV, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL)]
+    try:
+        for i in range(workers):
+            procs.append(subprocess.Popen(
+                [dask, "worker", address, "--nthreads", "1", "--no-dashboard", "--name", f"w{i}",
+                 "--local-directory", str(tmp / f"w{i}")], env=ENV, stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL))
+        from distributed import Client
+
+        with Client(address, timeout="60s") as client:
+            client.wait_for_workers(workers, timeout=120)
+        yield address
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in procs:
+            p.wait(timeout=30)
+
+
+def bench_batch(tmp: Path, src: np.ndarray, n_files: int, jobs: int, rounds: int = 3) -> None:
     folder = tmp / "lines"
     folder.mkdir()
     rng = np.random.default_rng(0)
@@ -246,47 +282,34 @@ def bench_batch(tmp: Path, src: np.ndarray, n_files: int, jobs: int) -> None:
         write_clip(folder / f"line{i:04d}.wav", seconds, src, offset=int(rng.integers(src.size)))
         total += seconds
     print(f"batch of {n_files} files of 3-5 s ({total / 60:.1f} min of speech) -> track CSV, "
-          "whole process, one run each")
-    walls = {}
-    for name, extra in ((f"--jobs {jobs}", ["--jobs", str(jobs)]), ("--jobs 1", ["--jobs", "1"])):
-        out = tmp / f"out-{len(walls)}"
-        walls[name], mem = run(lipmotion("batch", folder, "-o", out, "--quiet", *extra))
-        print(f"  {name:22s} {walls[name]:7.1f} s  {total / walls[name]:6.0f}x real time in aggregate")
-    print(f"  --jobs {jobs} is {walls['--jobs 1'] / walls[f'--jobs {jobs}']:.2f}x one process "
-          "(targets: >= 500x aggregate, >= 1.8x one process)")
-    dask = shutil.which("dask")
-    try:
-        import distributed  # noqa: F401
-    except ImportError:
-        dask = None
-    if not dask:
+          f"whole process; {rounds} interleaved rounds, medians (this machine's speed drifts "
+          "between minutes, so each ratio is taken within a round)")
+    many = f"--jobs {jobs}"
+    with dask_cluster(tmp, jobs) as address:
+        kinds = {many: ["--jobs", str(jobs)], "--jobs 1": ["--jobs", "1"]}
+        if address:
+            kinds[f"Dask, {jobs} workers"] = ["--scheduler", address]
+        runs: dict[str, list[float]] = {name: [] for name in kinds}
+        for k in range(rounds):
+            for i, (name, extra) in enumerate(kinds.items()):
+                out = tmp / f"out-{k}-{i}"
+                runs[name].append(run(lipmotion("batch", folder, "-o", out, "--quiet", *extra))[0])
+                shutil.rmtree(out)
+    for name, w in runs.items():
+        wall = float(np.median(w))
+        print(f"  {name:22s} {wall:7.1f} s  {total / wall:6.0f}x real time in aggregate "
+              f"({', '.join(f'{x:.1f}' for x in w)} s)")
+    ratios = [one / par for one, par in zip(runs["--jobs 1"], runs[many], strict=True)]
+    print(f"  {many} is {np.median(ratios):.2f}x one process, median of the rounds "
+          f"({', '.join(f'{r:.2f}' for r in ratios)}; targets: >= 500x aggregate, >= 1.8x one "
+          "process)")
+    if not address:
         print("  Dask: not installed (pip install \"lipmotion[dask]\")")
         return
-    port = _free_port()
-    address = f"tcp://127.0.0.1:{port}"
-    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                               "--no-dashboard"], env=ENV, stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL)]
-    try:
-        for i in range(jobs):
-            procs.append(subprocess.Popen(
-                [dask, "worker", address, "--nthreads", "1", "--no-dashboard", "--name", f"w{i}",
-                 "--local-directory", str(tmp / f"w{i}")], env=ENV, stdout=subprocess.DEVNULL,
-                stderr=subprocess.DEVNULL))
-        from distributed import Client
-
-        with Client(address, timeout="60s") as client:
-            client.wait_for_workers(jobs, timeout=120)
-        wall, _ = run(lipmotion("batch", folder, "-o", tmp / "out-dask", "--quiet",
-                                "--scheduler", address))
-        local = walls[f"--jobs {jobs}"]
-        print(f"  Dask, {jobs} workers       {wall:7.1f} s  {total / wall:6.0f}x real time in "
-              f"aggregate, {wall / local - 1:+.0%} against --jobs {jobs} (target within 20 %)")
-    finally:
-        for p in reversed(procs):
-            p.terminate()
-        for p in procs:
-            p.wait(timeout=30)
+    slower = [d / par - 1 for d, par in zip(runs[f"Dask, {jobs} workers"], runs[many],
+                                              strict=True)]
+    print(f"  Dask is {np.median(slower):+.0%} against {many}, median of the rounds "
+          f"({', '.join(f'{x:+.0%}' for x in slower)}; target within 20 %)")
 
 
 def main() -> int:
@@ -323,7 +346,7 @@ def main() -> int:
         if "memory" in parts:
             bench_memory(tmp, src, args.hours, args.animate_minutes)
         if "batch" in parts:
-            bench_batch(tmp, src, args.batch_files, args.jobs)
+            bench_batch(tmp, src, args.batch_files, args.jobs, max(args.repeats, 1))
         if "transcript" in parts:
             bench_transcript(tmp, args.repeats, args.minutes,
                              [p.strip() for p in args.peers.split(",") if p.strip()])

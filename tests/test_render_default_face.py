@@ -125,6 +125,50 @@ def test_partial_normals_equal_the_full_ones():
     np.testing.assert_array_equal(n.partial(v[2:3], face.mesh.vertices)[0], n(v[2]))  # cached subset
 
 
+def test_the_eyes_have_a_cornea_and_a_catchlight():
+    """The iris is shaded as a cornea's dome (normals away from a centre that turns with the
+    eyeball), so the key light leaves a small bright catchlight on each iris; without the
+    dome, the flat painted iris has none."""
+    from lipmotion.face.ict import IRIS_DEG
+
+    face = load_face()
+    v = face.mesh.vertices
+    assert len(face.mesh.corneas) == 2
+    normals = VertexNormals(face.mesh.faces, face.mesh.n_vertices, face.mesh.corneas)
+    plain = VertexNormals(face.mesh.faces, face.mesh.n_vertices)
+    for c in face.mesh.corneas:
+        assert set(c.vertices) <= set(face.mesh.part("eyes")) and len(c.vertices) > 200
+        n = normals(v)[c.vertices]
+        # a dome: the normals fan out from the axis up to about the limbus' tilt and beyond
+        tilt = np.degrees(np.arccos(np.clip(n[:, 2], -1, 1)))
+        assert tilt.min() < 10 and IRIS_DEG < tilt.max() < 70
+        assert np.abs(n - plain(v)[c.vertices]).max() > 0.3
+    # the dome turns with the eyeball: the gaze's rotation rotates its normals with it
+    applier = LifeApplier(face)
+    look = LifeTrack(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1),
+                     np.zeros(1), np.full(1, 4.0), np.zeros(1))
+    turned = applier.apply(v.astype(np.float32)[None].copy(), look)[0]
+    c = face.mesh.corneas[0]
+    t = np.radians(4.0)
+    rot = np.array([[np.cos(t), 0, np.sin(t)], [0, 1, 0], [-np.sin(t), 0, np.cos(t)]])
+    assert np.allclose(normals(turned)[c.vertices], normals(v)[c.vertices] @ rot.T, atol=2e-3)
+    assert np.array_equal(normals.partial(turned[None], v)[0], normals(turned))
+
+    def iris_peak(mesh) -> float:
+        """The brightest pixel within the subject's right iris (13 px across), in a close-up
+        centred on it."""
+        with Renderer(mesh, face.landmarks, (160, 120), RenderOptions(zoom=6.0)) as r:
+            eye = v[face.mesh.corneas[1].vertices].mean(axis=0)
+            cam = r.camera
+            r.camera = replace(cam, eye=cam.eye + eye - cam.target, target=eye)
+            img = r.render(v).astype(float).sum(axis=2)
+        yy, xx = np.mgrid[:120, :160]
+        return float(img[(yy - 60) ** 2 + (xx - 80) ** 2 <= 81].max())
+
+    with_dome, without = iris_peak(face.mesh), iris_peak(replace(face.mesh, corneas=()))
+    assert with_dome > 600 and without < 400, (with_dome, without)  # of 765: near white
+
+
 def test_a_rigid_head_motion_redraws_as_a_full_render():
     face = load_face()
     life = LifeTrack(np.zeros(2), np.zeros(2), np.zeros(2), np.array([0.0, 3.0]), np.array([0.0, 1.0]),

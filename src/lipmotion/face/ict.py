@@ -26,6 +26,7 @@ import numpy as np
 from . import derived
 from .landmarks import LANDMARK_NAMES, Landmarks
 from .mesh import Mesh, vertex_components
+from .normals import Cornea
 
 #: Name of the bundled head (``Mesh.name``).
 ICT_NAME = "ICT FaceKit head"
@@ -65,6 +66,9 @@ _LIP_GLOSS = 0.4
 
 #: Angular radii (degrees from each eye's axis) of the pupil and the iris.
 PUPIL_DEG, IRIS_DEG = 11.0, 31.0
+#: The cornea's radius as a share of the eyeball's (an adult's 7.8 of 12 mm): the dome that
+#: :func:`corneas` shades over each iris, meeting the eyeball at the limbus (IRIS_DEG).
+CORNEA_RADIUS = 0.65
 
 
 @dataclass(frozen=True)
@@ -189,8 +193,7 @@ def _paint(v: np.ndarray, part: np.ndarray, names: tuple[str, ...], lip_outer: n
     for side in (eyes[v[eyes, 0] > 0], eyes[v[eyes, 0] < 0]):
         p = v[side]
         centre = _sphere_centre(p)
-        axis = np.array([np.sign(p[0, 0]) * 0.12, 0.0, 1.0])  # the eyes look slightly outward
-        axis /= np.linalg.norm(axis)
+        axis = _eye_axis(p)
         q = p - centre
         ang = np.degrees(np.arccos(np.clip(q @ axis / np.linalg.norm(q, axis=1), -1, 1)))
         c = np.where((ang < IRIS_DEG)[:, None], _IRIS, _SCLERA)
@@ -263,6 +266,37 @@ def _strips(vertices: np.ndarray, faces: np.ndarray) -> list[np.ndarray]:
     return [vertices[label == k] for k in np.unique(label)]
 
 
+def _eye_axis(p: np.ndarray) -> np.ndarray:
+    """The unit axis of an eyeball's points ``p`` at rest: the eyes look slightly outward."""
+    axis = np.array([np.sign(p[0, 0]) * 0.12, 0.0, 1.0])
+    return axis / np.linalg.norm(axis)
+
+
+def corneas(v: np.ndarray, eyes: np.ndarray) -> tuple[Cornea, ...]:
+    """Each eyeball's cornea (vertex indices ``eyes``, one ball each side of x = 0): its iris
+    and pupil vertices shaded as a sphere of CORNEA_RADIUS times the ball's through the
+    limbus, its centre tied to four of the ball's vertices (:class:`~lipmotion.face.normals.Cornea`)."""
+    out = []
+    for side in (eyes[v[eyes, 0] > 0], eyes[v[eyes, 0] < 0]):
+        p = v[side]
+        centre = _sphere_centre(p)
+        axis = _eye_axis(p)
+        q = p - centre
+        r = np.linalg.norm(q, axis=1)
+        ang = np.degrees(np.arccos(np.clip(q @ axis / r, -1, 1)))
+        radius = float(np.median(r[ang > IRIS_DEG + 5]))
+        rc, limbus = CORNEA_RADIUS * radius, np.radians(IRIS_DEG)
+        dome = centre + axis * (radius * np.cos(limbus)
+                                - np.sqrt(rc**2 - (radius * np.sin(limbus)) ** 2))
+        # four spread, non-coplanar vertices of the ball: front, top, side, back
+        anchors = side[[int(np.argmax(q @ axis)), int(np.argmax(q[:, 1])),
+                        int(np.argmax(q[:, 0] * np.sign(p[0, 0]))), int(np.argmin(q @ axis))]]
+        a = np.vstack([v[anchors].T, np.ones(4)])
+        weights = np.linalg.solve(a, np.append(dome, 1.0))
+        out.append(Cornea(side[ang < IRIS_DEG], anchors, weights))
+    return tuple(out)
+
+
 def _sphere_centre(points: np.ndarray) -> np.ndarray:
     """Least-squares sphere centre of points [N, 3]."""
     a = np.c_[2 * points, np.ones(len(points))]
@@ -284,14 +318,15 @@ def load_ict_head() -> IctHead:
     colors, gloss = derived.cached("paint", (v, part, names, lip_outer, tuple(lm_index.items()),
                                              brows, faces),
                                    lambda: _paint(v, part, names, lip_outer, lm_index, brows, faces))
+    eyes = np.flatnonzero(part == names.index("eyes"))
     mesh = Mesh(v, faces, colors, name=ICT_NAME, vertex_gloss=gloss,
-                part_labels=part, part_names=names)
+                part_labels=part, part_names=names, corneas=corneas(v, eyes))
     landmarks = Landmarks.from_indices(mesh, lm_index)
     shapes = {}
     for name in ("eyeBlink_L", "eyeBlink_R"):
         shapes[name] = (data[f"{name}_index"].astype(np.int64),
                         data[f"{name}_delta"].astype(np.float64))
-    shapes.update(gaze_shapes(v, np.flatnonzero(part == names.index("eyes"))))
+    shapes.update(gaze_shapes(v, eyes))
     return IctHead(mesh, landmarks, shapes)
 
 

@@ -53,6 +53,8 @@ class Mesh:
         (see :mod:`lipmotion.face.rig`). None: parts are found as separate surfaces.
     part_names : tuple of str
         Names of the parts ``part_labels`` indexes.
+    corneas : tuple of :class:`~lipmotion.face.normals.Cornea`
+        Eyes whose iris is shaded as a clear dome (a catchlight); the built-in head has two.
     """
 
     vertices: np.ndarray
@@ -62,6 +64,7 @@ class Mesh:
     vertex_gloss: np.ndarray | None = None
     part_labels: np.ndarray | None = None
     part_names: tuple[str, ...] = ()
+    corneas: tuple = ()
 
     def __post_init__(self) -> None:
         v = np.ascontiguousarray(self.vertices, dtype=np.float64)
@@ -79,6 +82,7 @@ class Mesh:
         if self.part_labels is not None:
             object.__setattr__(self, "part_labels", np.asarray(self.part_labels, dtype=np.int64))
         object.__setattr__(self, "part_names", tuple(self.part_names))
+        object.__setattr__(self, "corneas", tuple(self.corneas))
 
     def part(self, name: str) -> np.ndarray:
         """Vertex indices of the named part (empty when the mesh has no such part)."""

@@ -7,7 +7,32 @@ from here (the face stage) rather than one from the other.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+
+
+@dataclass(frozen=True)
+class Cornea:
+    """An eye's clear dome over its iris, for shading only: the ``vertices`` under it (iris and
+    pupil) take the normals of a sphere, as the cornea's surface would reflect the lights, so
+    the eye gets a catchlight that a flat painted iris cannot. The sphere's centre is the
+    affine combination ``weights`` (4,) of the eyeball vertices ``anchors`` (4,), so it turns
+    and moves with the eyeball (gaze, head motion) exactly."""
+
+    vertices: np.ndarray
+    anchors: np.ndarray
+    weights: np.ndarray
+
+
+def _dome(out: np.ndarray, v: np.ndarray, corneas: tuple[Cornea, ...]) -> np.ndarray:
+    """Normals [T, V, 3] with each cornea's vertices pointing away from its centre (in place)."""
+    for c in corneas:
+        centre = np.einsum("a,tai->ti", c.weights, v[:, c.anchors])
+        d = v[:, c.vertices] - centre[:, None]
+        d /= np.maximum(np.linalg.norm(d, axis=2, keepdims=True), 1e-30)
+        out[:, c.vertices] = d
+    return out
 
 
 class VertexNormals:
@@ -24,14 +49,17 @@ class VertexNormals:
         Triangle vertex indices.
     n_vertices : int
         Number of vertices V.
+    corneas : tuple of Cornea
+        Vertices shaded as a cornea's dome instead (:class:`Cornea`; ``Mesh.corneas``).
     """
 
-    def __init__(self, faces: np.ndarray, n_vertices: int):
+    def __init__(self, faces: np.ndarray, n_vertices: int, corneas: tuple[Cornea, ...] = ()):
         import scipy.sparse as sp  # when used: importing this module (the glTF exporter does) costs no 0.09 s
 
         faces = np.ascontiguousarray(faces, dtype=np.int64)
         self.faces = faces
         self.n_vertices = int(n_vertices)
+        self.corneas = tuple(corneas)
         n_faces = faces.shape[0]
         self._i0, self._i1, self._i2 = (np.ascontiguousarray(faces[:, k]) for k in range(3))
         self._incidence = sp.csr_matrix(
@@ -52,7 +80,7 @@ class VertexNormals:
         if v.ndim != 3 or v.shape[1:] != (self.n_vertices, 3):
             raise ValueError(f"vertices must have shape (V, 3) or (T, V, 3) with V={self.n_vertices}")
         vn = self._sum_normals(v, self.faces, self._incidence)
-        out = self._unit(vn)
+        out = _dome(self._unit(vn), v, self.corneas)
         return out[0] if single else out
 
     @staticmethod
@@ -136,7 +164,7 @@ class VertexNormals:
         affected, faces_used, rows = hit
         vn = self._sum_normals(v, faces_used, rows)
         out[:, affected] = self._unit(vn)
-        return out
+        return _dome(out, v, self.corneas)
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:

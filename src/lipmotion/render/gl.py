@@ -298,7 +298,7 @@ class Renderer:
             self._owns_context = True
         ctx = self.ctx
         self.n_vertices = mesh.n_vertices
-        self.normals = VertexNormals(mesh.faces, mesh.n_vertices)
+        self.normals = VertexNormals(mesh.faces, mesh.n_vertices, mesh.corneas)
         faces = self._oriented_faces(mesh)
         self._camera = options.camera or frame_face(mesh.vertices, landmarks, width / height,
                                                     options.view, options.zoom)

@@ -169,6 +169,29 @@ def test_the_eyes_have_a_cornea_and_a_catchlight():
     assert with_dome > 600 and without < 400, (with_dome, without)  # of 765: near white
 
 
+def test_the_pupil_is_black_from_the_side_too():
+    """Through the hole at the centre of ICT's inner eyeball, a three-quarter view sees the
+    ball's inner layer: it is painted as the inside of the eye, not lit sclera (a dark red
+    spot in the pupil before)."""
+    from lipmotion.face.ict import _eye_axis, _sphere_centre
+
+    face = load_face()
+    v = face.mesh.vertices
+    eyes = face.mesh.part("eyes")
+    right = eyes[v[eyes, 0] < 0]
+    centre = _sphere_centre(v[right])
+    with Renderer(face.mesh, face.landmarks, (240, 180),
+                  RenderOptions(view="three-quarter", zoom=9.0)) as r:
+        cam = r.camera
+        r.camera = replace(cam, eye=cam.eye + centre - cam.target, target=centre)
+        img = r.render(v).astype(float)
+        pupil = centre + 1.4 * _eye_axis(v[right])
+        clip = r.camera.projection_matrix(240 / 180) @ r.camera.view_matrix() @ np.append(pupil, 1)
+        x, y = ((clip[:2] / clip[3]) * [0.5, -0.5] + 0.5) * [240, 180]
+    patch = img[int(y) - 3: int(y) + 4, int(x) - 3: int(x) + 4]
+    assert patch.max() < 40, patch.max(axis=(0, 1))  # black, not (58, 7, 8)
+
+
 def test_a_rigid_head_motion_redraws_as_a_full_render():
     face = load_face()
     life = LifeTrack(np.zeros(2), np.zeros(2), np.zeros(2), np.array([0.0, 3.0]), np.array([0.0, 1.0]),

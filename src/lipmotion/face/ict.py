@@ -26,7 +26,7 @@ import numpy as np
 from . import derived
 from .landmarks import LANDMARK_NAMES, Landmarks
 from .mesh import Mesh, vertex_components
-from .normals import Cornea
+from .normals import Cornea, VertexNormals
 
 #: Name of the bundled head (``Mesh.name``).
 ICT_NAME = "ICT FaceKit head"
@@ -190,6 +190,7 @@ def _paint(v: np.ndarray, part: np.ndarray, names: tuple[str, ...], lip_outer: n
         colors[strip] = _LASH * (1 - fade) + _SKIN * fade
     # eyes: sclera, iris, a dark limbal ring, pupil, by the angle from each eye's axis
     eyes = np.flatnonzero(part == names.index("eyes"))
+    normals = VertexNormals(faces, len(v))(v)
     for side in (eyes[v[eyes, 0] > 0], eyes[v[eyes, 0] < 0]):
         p = v[side]
         centre = _sphere_centre(p)
@@ -203,6 +204,10 @@ def _paint(v: np.ndarray, part: np.ndarray, names: tuple[str, ...], lip_outer: n
         # the hole at the pupil's centre (the back's inner layer faces forward)
         pupil = np.maximum(np.clip((PUPIL_DEG + 1.0 - ang) / 2.0, 0, 1),
                            np.clip((ang - 100.0) / 10.0, 0, 1))[:, None]
+        # the ball's inner layer (normals toward its centre) is the inside of the eye too: seen
+        # through that hole from the side it was sclera lit by the skin's red wrap light
+        inner = (np.einsum("ij,ij->i", normals[side], q) < 0) & (ang > PUPIL_DEG + 1.0)
+        pupil[inner] = 1.0
         colors[side] = c * (1 - pupil) + _PUPIL * pupil
     return colors.astype(np.float32), gloss.astype(np.float32)
 

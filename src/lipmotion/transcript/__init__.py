@@ -273,7 +273,8 @@ def read_transcript(transcript: str | os.PathLike) -> str:
                     raise LipmotionError(f"{path}: no subtitle cue with words in it; give the "
                                          "recording's SubRip or WebVTT subtitles, or its words")
         except UnicodeDecodeError as exc:
-            raise LipmotionError(f"{path}: the transcript is not UTF-8 text (byte {exc.start})") from None
+            raise LipmotionError(f"{path}: the transcript is not UTF-8 text (byte {exc.start}); "
+                                 "save it as UTF-8") from None
         except OSError as exc:
             raise LipmotionError(f"{path}: cannot read the transcript ({exc.strerror or exc})") from None
         where = str(path)

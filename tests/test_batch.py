@@ -115,17 +115,23 @@ def test_a_killed_workers_temporaries_are_removed_and_nothing_else(inputs, tmp_p
     assert all(p.exists() for p in kept)
 
 
-def test_local_groups_cover_every_input_once_in_order():
-    """The local pool gets a few inputs per task (each round trip costs the parent CPU), and
-    every worker still gets several tasks."""
-    from lipmotion.jobs import LOCAL_MAX_GROUP, _local_groups
+def test_local_groups_cover_every_input_once_in_order(tmp_path):
+    """The local pool gets a few short inputs per task (each round trip costs the parent CPU),
+    every worker still gets several tasks, and a long input or a video is a task of its own."""
+    from lipmotion.jobs import LOCAL_GROUP_BYTES, LOCAL_MAX_GROUP, Task, _local_groups
 
-    items = list(range(1000))
+    short, long = tmp_path / "short.wav", tmp_path / "long.wav"
+    short.write_bytes(b"x" * 128_000)  # 4 s at 16 kHz
+    long.write_bytes(b"x" * LOCAL_GROUP_BYTES)
+    items = [(i, Task(str(short), f"o{i}")) for i in range(1000)]
     groups = _local_groups(items, jobs=2)
-    assert [i for g in groups for i in g] == items
+    assert [i for g in groups for i, _ in g] == list(range(1000))
     assert max(map(len, groups)) == LOCAL_MAX_GROUP
     assert [len(g) for g in _local_groups(items[:12], jobs=2)] == [1] * 12
     assert len(_local_groups(items[:40], jobs=2)) >= 8
+    mixed = items[:3] + [(3, Task(str(long), "o3"))] + items[4:100]
+    assert [len(g) for g in _local_groups(mixed, jobs=2)][:3] == [3, 1, 8]
+    assert all(len(g) == 1 for g in _local_groups(items[:100], jobs=2, format="video"))
 
 
 def test_globs_and_list_files(inputs, tmp_path, capsys):

@@ -461,15 +461,36 @@ def batch(inputs: Iterable[str | os.PathLike] | str | os.PathLike,
     return report
 
 
-#: Local pool tasks hold up to this many inputs each: a task's round trip to a worker costs the
-#: parent process CPU that the workers need (a 3-5 s file takes about 15 ms).
+#: Local pool tasks hold up to this many short inputs each, of up to LOCAL_GROUP_BYTES in all: a
+#: task's round trip to a worker costs the parent CPU that the workers need (a 3-5 s file takes
+#: about 15 ms), while a long input, or a video, is a task of its own so the workers finish
+#: together.
 LOCAL_MAX_GROUP = 8
+LOCAL_GROUP_BYTES = 2**20
 
 
-def _local_groups(items: list, jobs: int) -> list[list]:
-    """``items`` in consecutive groups of up to LOCAL_MAX_GROUP, at least 4 per worker."""
-    size = int(min(max(len(items) // (4 * jobs), 1), LOCAL_MAX_GROUP))
-    return [items[k: k + size] for k in range(0, len(items), size)]
+def _input_bytes(task: Task) -> int:
+    try:
+        return os.path.getsize(task.input)
+    except OSError:  # reported by its task
+        return 0
+
+
+def _local_groups(items: list, jobs: int, format: str = "track-csv") -> list[list]:
+    """``(index, Task)`` items in consecutive groups (LOCAL_MAX_GROUP, LOCAL_GROUP_BYTES), with
+    at least 4 groups per worker; one item per group for video."""
+    most = 1 if format == VIDEO_FORMAT else int(min(max(len(items) // (4 * jobs), 1),
+                                                    LOCAL_MAX_GROUP))
+    groups: list[list] = []
+    size = 0
+    for item in items:
+        n = _input_bytes(item[1])
+        if not groups or len(groups[-1]) >= most or size + n > LOCAL_GROUP_BYTES:
+            groups.append([])
+            size = 0
+        groups[-1].append(item)
+        size += n
+    return groups
 
 
 def _run_local(n_jobs: int):
@@ -486,7 +507,7 @@ def _run_local(n_jobs: int):
         # fork where there is one: the workers inherit the imported modules (spawn elsewhere)
         methods = multiprocessing.get_all_start_methods()
         context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-        groups = _local_groups(items, n_jobs)
+        groups = _local_groups(items, n_jobs, format)
         with ProcessPoolExecutor(max_workers=min(n_jobs, len(items)), mp_context=context) as pool:
             futures = {pool.submit(run_tasks, [task for _, task in group], format, options): group
                        for group in groups}

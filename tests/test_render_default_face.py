@@ -166,7 +166,7 @@ def test_the_eyes_have_a_cornea_and_a_catchlight():
         return float(img[(yy - 60) ** 2 + (xx - 80) ** 2 <= 81].max())
 
     with_dome, without = iris_peak(face.mesh), iris_peak(replace(face.mesh, corneas=()))
-    assert with_dome > 600 and without < 400, (with_dome, without)  # of 765: near white
+    assert with_dome > 650 and without < 470, (with_dome, without)  # of 765: near white
 
 
 def test_the_pupil_is_black_from_the_side_too():

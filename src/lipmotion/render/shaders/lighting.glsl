@@ -46,8 +46,8 @@ vec3 shade(vec3 N, vec3 V, vec3 albedo, float ao, float gloss) {
     s = mix(s, 3.0 * s4, wet);  // wet surfaces: exponent 128, a small bright highlight
     float fresnel = 0.25 + 0.75 * m * m;
     // a cornea (gloss 1: the eyes, whose normals are its dome's) mirrors the key light too:
-    // a small near-white catchlight, exponent 256
-    float mirror = clamp(gloss * 10.0 - 9.0, 0.0, 1.0) * s4 * s4;
+    // a small near-white catchlight, exponent 128
+    float mirror = clamp(gloss * 10.0 - 9.0, 0.0, 1.0) * s4;
     vec3 c = albedo * (ambient + diffuse) + u_rim_col * (rim * ao) * (0.3 + albedo)
            + u_key_col * ((u_spec * 4.0 * gloss * fresnel * s + u_spec * 10.0 * mirror)
                           * ao * clamp(nk * 4.0, 0.0, 1.0));

@@ -249,12 +249,17 @@ def run_task(task: Task, format: str, options: dict) -> TaskResult:
     return TaskResult(task.input, task.output, "failed", time.perf_counter() - t0, error)
 
 
+def _run_group(tasks: list[Task], format: str, options: dict) -> list[TaskResult]:
+    """:func:`run_task` for each of ``tasks`` in turn (one local pool task for several inputs)."""
+    return [run_task(task, format, options) for task in tasks]
+
+
 def run_tasks(tasks: list[Task], format: str, options: dict) -> list[TaskResult]:
     """:func:`run_task` for each of ``tasks`` in turn (one Dask task for several inputs), in a
     worker whose nanny's malloc setting is undone first (:func:`_restore_malloc`)."""
     if "malloc" not in _CACHE:
         _CACHE["malloc"] = _restore_malloc()
-    return [run_task(task, format, options) for task in tasks]
+    return _run_group(tasks, format, options)
 
 
 #: Dask tasks hold several inputs each, so the scheduler's per-task cost (milliseconds) is
@@ -509,7 +514,7 @@ def _run_local(n_jobs: int):
         context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
         groups = _local_groups(items, n_jobs, format)
         with ProcessPoolExecutor(max_workers=min(n_jobs, len(items)), mp_context=context) as pool:
-            futures = {pool.submit(run_tasks, [task for _, task in group], format, options): group
+            futures = {pool.submit(_run_group, [task for _, task in group], format, options): group
                        for group in groups}
             try:
                 for future in as_completed(futures):

@@ -14,8 +14,9 @@ process from the kernel):
   transcripts: US English (pocketsphinx, aligned in pieces) and en-gb (the DTW of other
   languages); real-time factor, peak memory and what it said of the alignment;
 * ``batch`` of --batch-files files of 3-5 s to track CSV: aggregate real-time factor with
-  --jobs (default every core) and with one process, in --repeats interleaved pairs (medians, and
-  the median of the pairs' ratios), and on a local Dask cluster of as many one-thread workers (``dask scheduler`` + ``dask worker``; skipped without Dask).
+  --jobs (default every core), with one process and on a local Dask cluster of as many
+  one-thread workers (``dask scheduler`` + ``dask worker``; skipped without Dask), in --repeats
+  interleaved rounds: medians, and the median of the ratios taken within each round.
 
     python benchmarks/speed.py                       # everything, the issue's sizes
     python benchmarks/speed.py --only startup,analyze --minutes 10 --repeats 3

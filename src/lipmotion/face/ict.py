@@ -177,9 +177,9 @@ def _paint(v: np.ndarray, part: np.ndarray, names: tuple[str, ...], lip_outer: n
     # bundle keeps the upper ones, a third of their length), so each strip is dark at the lid
     # and fades into the skin toward its tips
     lashes = np.flatnonzero(part == names.index("eyelashes"))
-    eyes_all = np.flatnonzero(part == names.index("eyes"))
-    centres = {side: _sphere_centre(v[eyes_all[np.sign(v[eyes_all, 0]) == side]])
-               for side in (-1.0, 1.0) if np.any(np.sign(v[eyes_all, 0]) == side)}
+    eyes = np.flatnonzero(part == names.index("eyes"))
+    balls = _eyeballs(v, eyes)
+    centres = {float(np.sign(v[side[0], 0])): centre for side, centre, _, _ in balls}
     for strip in _strips(lashes, faces):
         centre = centres.get(float(np.sign(v[strip, 0].mean())))
         if centre is None:
@@ -189,14 +189,9 @@ def _paint(v: np.ndarray, part: np.ndarray, names: tuple[str, ...], lip_outer: n
         fade = np.clip((t - 0.5) / 0.5, 0, 1)[:, None]  # dark over half the lash
         colors[strip] = _LASH * (1 - fade) + _SKIN * fade
     # eyes: sclera, iris, a dark limbal ring, pupil, by the angle from each eye's axis
-    eyes = np.flatnonzero(part == names.index("eyes"))
     normals = VertexNormals(faces, len(v))(v)
-    for side in (eyes[v[eyes, 0] > 0], eyes[v[eyes, 0] < 0]):
-        p = v[side]
-        centre = _sphere_centre(p)
-        axis = _eye_axis(p)
-        q = p - centre
-        ang = np.degrees(np.arccos(np.clip(q @ axis / np.linalg.norm(q, axis=1), -1, 1)))
+    for side, centre, _, ang in balls:
+        q = v[side] - centre
         c = np.where((ang < IRIS_DEG)[:, None], _IRIS, _SCLERA)
         ring = np.clip(1 - np.abs(ang - IRIS_DEG + 1.5) / 2.5, 0, 1)[:, None]
         c = c * (1 - ring) + _LIMBUS * ring
@@ -277,25 +272,34 @@ def _eye_axis(p: np.ndarray) -> np.ndarray:
     return axis / np.linalg.norm(axis)
 
 
+def _eyeballs(v: np.ndarray, eyes: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                               np.ndarray]]:
+    """Each eyeball of the vertex indices ``eyes`` (one each side of x = 0, +X first): its
+    indices, its centre, its axis at rest and each vertex's angle from that axis, degrees."""
+    out = []
+    for side in (eyes[v[eyes, 0] > 0], eyes[v[eyes, 0] < 0]):
+        p = v[side]
+        centre, axis = _sphere_centre(p), _eye_axis(p)
+        q = p - centre
+        ang = np.degrees(np.arccos(np.clip(q @ axis / np.linalg.norm(q, axis=1), -1, 1)))
+        out.append((side, centre, axis, ang))
+    return out
+
+
 def corneas(v: np.ndarray, eyes: np.ndarray) -> tuple[Cornea, ...]:
     """Each eyeball's cornea (vertex indices ``eyes``, one ball each side of x = 0): its iris
     and pupil vertices shaded as a sphere of CORNEA_RADIUS times the ball's through the
     limbus, its centre tied to four of the ball's vertices (:class:`~lipmotion.face.normals.Cornea`)."""
     out = []
-    for side in (eyes[v[eyes, 0] > 0], eyes[v[eyes, 0] < 0]):
-        p = v[side]
-        centre = _sphere_centre(p)
-        axis = _eye_axis(p)
-        q = p - centre
-        r = np.linalg.norm(q, axis=1)
-        ang = np.degrees(np.arccos(np.clip(q @ axis / r, -1, 1)))
-        radius = float(np.median(r[ang > IRIS_DEG + 5]))
+    for side, centre, axis, ang in _eyeballs(v, eyes):
+        q = v[side] - centre
+        radius = float(np.median(np.linalg.norm(q, axis=1)[ang > IRIS_DEG + 5]))
         rc, limbus = CORNEA_RADIUS * radius, np.radians(IRIS_DEG)
         dome = centre + axis * (radius * np.cos(limbus)
                                 - np.sqrt(rc**2 - (radius * np.sin(limbus)) ** 2))
         # four spread, non-coplanar vertices of the ball: front, top, side, back
         anchors = side[[int(np.argmax(q @ axis)), int(np.argmax(q[:, 1])),
-                        int(np.argmax(q[:, 0] * np.sign(p[0, 0]))), int(np.argmin(q @ axis))]]
+                        int(np.argmax(q[:, 0] * np.sign(axis[0]))), int(np.argmin(q @ axis))]]
         a = np.vstack([v[anchors].T, np.ones(4)])
         weights = np.linalg.solve(a, np.append(dome, 1.0))
         out.append(Cornea(side[ang < IRIS_DEG], anchors, weights))
@@ -350,8 +354,7 @@ def gaze_shapes(v: np.ndarray, eyes: np.ndarray) -> dict[str, tuple[np.ndarray, 
         GAZE_SHAPES[2]: np.array([[1, 0, 0], [0, c, s], [0, -s, c]]),
         GAZE_SHAPES[3]: np.array([[1, 0, 0], [0, c, -s], [0, s, c]]),
     }
-    sides = [eyes[v[eyes, 0] > 0], eyes[v[eyes, 0] < 0]]
-    centres = [_sphere_centre(v[side]) for side in sides]
-    idx = np.concatenate(sides)
-    rel = np.concatenate([v[side] - centre for side, centre in zip(sides, centres, strict=True)])
+    balls = _eyeballs(v, eyes)
+    idx = np.concatenate([side for side, _, _, _ in balls])
+    rel = np.concatenate([v[side] - centre for side, centre, _, _ in balls])
     return {name: (idx, rel @ rot.T - rel) for name, rot in turns.items()}

@@ -109,7 +109,6 @@ def release_offscreen_context() -> None:
     _EGL.eglReleaseThread()
 
 
-
 def _ahead(items: Iterable, work) -> Iterator:
     """``work(item)`` for each item, computed one item ahead in a worker thread, in order.
 

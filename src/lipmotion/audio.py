@@ -495,7 +495,6 @@ def iter_blocks(
             yield out
 
 
-
 def sample_path() -> Path:
     """The bundled sample speech (espeak-ng, made by tools/make_sample.py)."""
     return Path(__file__).resolve().parent / "data" / "sample.wav"

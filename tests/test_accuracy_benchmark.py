@@ -252,3 +252,27 @@ def test_closures_report_splits_the_closures_as_score_counts_them(tmp_path, caps
     assert accuracy.score(openness, None, tg)["closures"] == 0.5
     closures.report(rows)
     assert "2 p/b/m scored, 0.500 closed" in capsys.readouterr().out
+
+
+def test_closures_report_counts_the_lips_shut_away_from_the_pbm(tmp_path, capsys):
+    """benchmarks/closures.py: a shut run inside a vowel counts; one that meets a p/b/m does not."""
+    import closures
+
+    phones = [(0.0, 0.3, "sil"), (0.3, 0.5, "AA"), (0.5, 0.6, "M"), (0.6, 0.9, "IY"),
+              (0.9, 1.0, "F"), (1.0, 1.3, "sil")]
+    wav = tmp_path / "x.wav"
+    sf.write(wav, np.zeros(int(1.3 * RATE)), RATE)
+    item = {"name": "x", "wav": wav, "phones": phones, "labels": "arpabet", "set": "t"}
+    times = np.arange(131) / 100
+    openness = np.where((times > 0.32) & (times < 1.0), 1.0, 0.0)  # opens from rest at 0.33 s
+    openness[(times > 0.47) & (times < 0.58)] = 0.0  # shut from the vowel into the M: the M's
+    openness[(times > 0.72) & (times < 0.78)] = 0.0  # shut in the middle of the IY: elsewhere
+    openness[(times > 0.93) & (times < 0.96)] = 0.0  # and in the F
+    runs, shut, frames = closures.elsewhere_runs([item], {"x": (times, openness, None, None)})
+    assert [(r["label"], r["kind"], r["frames"]) for r in runs] == [("IY", "vowel", 5),
+                                                                     ("F", "f/v", 2)]
+    # speech 0.30-0.99 s less the M's 0.47-0.63 s and the opening from rest (0.30-0.32 s)
+    assert shut == 7 and frames == 70 - 17 - 3
+    closures.report_elsewhere(runs, shut, frames)
+    assert "2 runs (vowel 1, f/v 1, consonant 0; most in IY 1, F 1), 0.140 of those frames" \
+        in capsys.readouterr().out

@@ -34,17 +34,23 @@ from lipmotion.mapping.phones import frame_targets  # noqa: E402
 BINS = ((0.03, 0.05), (0.05, 0.07), (0.07, 0.10), (0.10, 0.15), (0.15, 10.0))
 
 
+def _scored(it: dict, outputs: dict) -> tuple:
+    """One file as ``accuracy.score`` sees it: the target's frame times, its targets, the
+    openness on those times and its reference."""
+    times = np.arange(int(np.floor(accuracy._duration(it) * accuracy.FRAME_RATE)) + 1)
+    times = times / accuracy.FRAME_RATE
+    tg = frame_targets(it["phones"], times, labels=it["labels"])
+    tt, openness, _, _ = outputs[it["name"]]
+    o = np.interp(times, tt, openness)
+    return times, tg, o, accuracy.openness_reference(o, tg)
+
+
 def closure_rows(items: list[dict], outputs: dict) -> list[dict]:
     """One row per scored p/b/m (:func:`accuracy.closure_lows`): closed or not, duration,
     smallest openness / reference, label and neighbours."""
     rows = []
     for it in items:
-        times = np.arange(int(np.floor(accuracy._duration(it) * accuracy.FRAME_RATE)) + 1)
-        times = times / accuracy.FRAME_RATE
-        tg = frame_targets(it["phones"], times, labels=it["labels"])
-        tt, openness, _, _ = outputs[it["name"]]
-        o = np.interp(times, tt, openness)
-        ref = accuracy.openness_reference(o, tg)
+        times, tg, o, ref = _scored(it, outputs)
         if ref <= 0:
             continue
         labels = {round(p[0], 6): p[2] for p in it["phones"]}
@@ -75,12 +81,7 @@ def elsewhere_runs(items: list[dict], outputs: dict) -> tuple[list[dict], int, i
     and the closed frames and all frames of the speech away from every p/b/m and pause."""
     runs, closed_frames, frames = [], 0, 0
     for it in items:
-        times = np.arange(int(np.floor(accuracy._duration(it) * accuracy.FRAME_RATE)) + 1)
-        times = times / accuracy.FRAME_RATE
-        tg = frame_targets(it["phones"], times, labels=it["labels"])
-        tt, openness, _, _ = outputs[it["name"]]
-        o = np.interp(times, tt, openness)
-        ref = accuracy.openness_reference(o, tg)
+        times, tg, o, ref = _scored(it, outputs)
         if ref <= 0:
             continue
         labels = {round(p[0], 6): p[2] for p in it["phones"]}

@@ -367,3 +367,21 @@ def test_a_forked_child_splits_frames_with_threads_of_its_own(monkeypatch):
     with multiprocessing.get_context("fork").Pool(1) as pool:
         got = pool.apply_async(threads.per_frame, (np.square, frames)).get(timeout=60)
     np.testing.assert_array_equal(got, frames ** 2)
+
+
+def test_the_offline_closure_is_averaged_with_the_natural_readout(features):
+    """The shipped offline model's ClosureReadout moves its closures (a model without one maps
+    otherwise), blocks or not; the causal model has none."""
+    import dataclasses
+
+    from lipmotion.mapping.model import model_or_default
+
+    offline = model_or_default(None, "offline")
+    assert offline.closure_readout is not None
+    assert model_or_default(None, "causal").closure_readout is None
+    plain = dataclasses.replace(offline, closure_readout=None)
+    with_it = map_features(features, mode="offline")
+    without = map_features(features, mode="offline", model=plain)
+    assert np.abs(with_it.contractions - without.contractions).max() > 0.01
+    blocks = map_features(features, mode="offline", block_frames=23)
+    np.testing.assert_allclose(blocks.contractions, with_it.contractions, rtol=0, atol=1e-12)

@@ -232,3 +232,45 @@ def test_speechocean_dev_speakers_are_held_out_of_training():
     assert so.dev_speakers() == dev  # the same split every time
     assert tm.natural_recording(so.NAME_PREFIX + dev[0] + "/x~0")
     assert not tm.natural_recording("mb-us1_03~0")
+
+
+def test_the_closure_readout_is_fitted_on_the_natural_speech_only(sample_items):
+    """fit_closure_readout: None without natural speech; fitted on it, the read-out rises in the
+    p/b/m (its target) and maps onto the closure output's range, and the model file keeps it."""
+    import dataclasses
+
+    from lipmotion.mapping.model import FrameModel, default_model
+    from lipmotion.train.fit import READOUT_OFFSETS, fit_closure_readout
+
+    base = default_model("causal")
+    it = sample_items[0]
+    assert fit_closure_readout(base, [it._replace(natural=False)]) is None
+    ro = fit_closure_readout(base, sample_items)
+    assert ro.offsets == READOUT_OFFSETS and ro.depth == 6
+    assert np.all(np.diff(ro.rank_from) >= 0) and np.all(np.diff(ro.rank_to) >= 0)
+    from lipmotion.mapping.mapper import model_inputs
+
+    x, loud = model_inputs(it.features, base)
+    h = base.hidden(x)
+    got = ro(np.vstack([np.repeat(h[:1], ro.depth, axis=0), h]))
+    assert got.shape == (h.shape[0],) and got.min() >= ro.rank_to[0] and got.max() <= ro.rank_to[-1]
+    sound = loud > 0
+    pbm = it.targets.closure & sound
+    assert got[pbm].mean() > got[sound & ~it.targets.closure].mean() + 0.05
+    again = FrameModel.from_dict(dataclasses.replace(base, closure_readout=ro).to_dict())
+    np.testing.assert_allclose(again.closure_readout.weights, ro.weights, rtol=1e-6)  # 7 digits
+    assert again.closure_readout.offsets == ro.offsets
+
+
+def test_a_bad_closure_readout_is_refused_with_the_models_name():
+    from lipmotion.errors import LipmotionError
+    from lipmotion.mapping.model import FrameModel, default_model
+
+    d = default_model("offline").to_dict()
+    assert "closure_readout" in d and "closure_readout" not in default_model("causal").to_dict()
+    ro = d["closure_readout"]
+    for key, value in (("offsets", [-6, -4, -2, 2]), ("weights", [0.0, 1.0]),
+                       ("rank_from", ro["rank_from"][::-1])):
+        bad = dict(d, closure_readout=dict(ro, **{key: value}))
+        with pytest.raises(LipmotionError, match="mine.json: not a valid lipmotion frame model"):
+            FrameModel.from_dict(bad, source="mine.json")

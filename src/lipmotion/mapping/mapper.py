@@ -348,6 +348,7 @@ class Mapper:
         self._pending = np.zeros((0, N_MUSCLES + 1))  # dynamics output not yet emitted
         self._n_static = 0  # frames through the frame model so far
         self._outputs: list[np.ndarray] | None = [] if record_outputs else None
+        self._hidden_past: np.ndarray | None = None  # the closure read-out's past hidden units
         self._started = False
         self._done = False
         self._duration = 0.0
@@ -360,7 +361,8 @@ class Mapper:
     @property
     def outputs(self) -> np.ndarray:
         """The frame model's outputs (frames through it so far, :data:`TARGET_NAMES`), 0..1,
-        before the speech gate and the closure valleys; needs ``record_outputs=True``."""
+        before the closure read-out, the speech gate and the closure valleys; needs
+        ``record_outputs=True``."""
         if self._outputs is None:
             raise RuntimeError("Mapper(record_outputs=True) keeps the frame model's outputs")
         return np.vstack(self._outputs) if self._outputs else np.zeros((0, len(TARGET_NAMES)))
@@ -476,9 +478,12 @@ class Mapper:
         x = stack_context(rows, m.past, m.ahead)
         if x.shape[0] == 0:
             return np.zeros((0, N_MUSCLES + 1))
-        art = m.forward(x)
+        h = m.hidden(x)
+        art = m.outputs_of(h)
         if self._outputs is not None:
             self._outputs.append(art.copy())
+        if m.closure_readout is not None:  # averaged with the closure learnt on natural speech
+            art[:, 3] = 0.5 * (art[:, 3] + self._readout(h))
         index = self._n_static + np.arange(art.shape[0])
         self._n_static += art.shape[0]
         # (a silent frame is no valley to close: the speech gate below rests it anyway)
@@ -489,6 +494,16 @@ class Mapper:
             rest |= index >= self.speech_end_frame
         art[rest] = 0.0
         return control_targets(art, self.profile.jaw_max_deg, self.profile.gains)
+
+    def _readout(self, h: np.ndarray) -> np.ndarray:
+        """The model's :class:`~lipmotion.mapping.model.ClosureReadout` of the frames whose hidden
+        units are ``h``, with those of the frames before held from the last call (stateful; the
+        first frame's stand in before the stream)."""
+        ro = self.model.closure_readout
+        past = self._hidden_past if self._hidden_past is not None else np.repeat(h[:1], ro.depth, 0)
+        both = np.vstack([past, h])
+        self._hidden_past = both[both.shape[0] - ro.depth:]
+        return ro(both)
 
     def _valleys(self, n_ready: int) -> np.ndarray:
         """(n_ready,) bool: the :class:`ClosureValley` frames among the next ``n_ready``, which

@@ -24,7 +24,8 @@ loudness envelope of the last 150 ms, :class:`EnvelopeDip`, if the model's
 ``level_inputs`` is 3) and
 gives four articulatory targets in 0..1: ``open`` (how far the mouth opens),
 ``round`` (lip rounding), ``spread`` (lip spreading), ``closure`` (the lips
-meet: p, b, m).
+meet: p, b, m). The offline model also carries a :class:`ClosureReadout` of its hidden
+units learnt on natural speech's p/b/m, which the Mapper averages with ``closure``.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from __future__ import annotations
 import functools
 import json
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 
@@ -294,6 +295,75 @@ class EnvelopeDip:
 
 
 @dataclass(frozen=True)
+class ClosureReadout:
+    """A second reading of the lip closure, learnt on natural speech (issue 26).
+
+    The network's closure output is trained on synthetic voices only (an aligner's natural
+    p/b/m taught it weak closures); this is a ridge regression of natural speech's p/b/m
+    frames on the network's hidden units at ``offsets`` (frames, <= 0: the past, which the
+    Mapper holds), its output mapped by rank onto the closure output's own range
+    (``rank_from`` -> ``rank_to``, increasing quantiles over the same frames). The Mapper
+    averages the two (docs/experiments.md, "Closure thresholds").
+
+    Attributes
+    ----------
+    offsets : tuple of int
+        Frames of hidden units read, relative to the frame (<= 0).
+    mean, std : ndarray (len(offsets) * n_hidden,)
+        Standardisation of the stacked hidden units.
+    weights : ndarray (len(offsets) * n_hidden,)
+        Ridge weights on the standardised units.
+    bias : float
+    rank_from, rank_to : ndarray (K,)
+        Quantiles of the regression's output and of the closure output.
+    """
+
+    offsets: tuple[int, ...]
+    mean: np.ndarray
+    std: np.ndarray
+    weights: np.ndarray
+    bias: float
+    rank_from: np.ndarray
+    rank_to: np.ndarray
+
+    @property
+    def depth(self) -> int:
+        """How many frames of hidden units before the frame it reads."""
+        return -min(self.offsets)
+
+    def __call__(self, hidden: np.ndarray) -> np.ndarray:
+        """The read-out of the last ``T - depth`` frames of ``hidden`` (T, n_hidden), 0..1."""
+        n = hidden.shape[0] - self.depth
+        if n <= 0:
+            return np.zeros(0)
+        z = np.hstack([hidden[self.depth + o: self.depth + o + n] for o in self.offsets])
+        y = ((z - self.mean) / self.std) @ self.weights + self.bias
+        return np.interp(y, self.rank_from, self.rank_to)
+
+    def to_dict(self) -> dict:
+        return {"offsets": list(self.offsets), "mean": _r(self.mean), "std": _r(self.std),
+                "weights": _r(self.weights), "bias": float(self.bias),
+                "rank_from": _r(self.rank_from), "rank_to": _r(self.rank_to)}
+
+    @classmethod
+    def from_dict(cls, d: dict, n_hidden: int) -> ClosureReadout:
+        """Read and check one (ValueError, KeyError or TypeError when it does not fit)."""
+        offsets = tuple(int(o) for o in d["offsets"])
+        r = cls(offsets, np.asarray(d["mean"], float), np.asarray(d["std"], float),
+                np.asarray(d["weights"], float), float(d["bias"]),
+                np.asarray(d["rank_from"], float), np.asarray(d["rank_to"], float))
+        n = len(offsets) * n_hidden
+        if not offsets or max(offsets) > 0 or -min(offsets) > MAX_CONTEXT_FRAMES:
+            raise ValueError(f"closure_readout offsets must be 0 or negative, not {list(offsets)}")
+        if r.mean.shape != (n,) or r.std.shape != (n,) or r.weights.shape != (n,):
+            raise ValueError("closure_readout weights do not fit the hidden layer")
+        if r.rank_from.ndim != 1 or r.rank_from.shape != r.rank_to.shape or r.rank_from.size < 2 \
+                or np.any(np.diff(r.rank_from) < 0) or np.any(r.std <= 0):
+            raise ValueError("closure_readout rank tables must be increasing and of one length")
+        return r
+
+
+@dataclass(frozen=True)
 class FrameModel:
     """The shipped per-frame regression (see the module docstring).
 
@@ -324,6 +394,9 @@ class FrameModel:
     formant_pre_emphasis_hz : float
         The formant inputs' pre-emphasis (:func:`lipmotion.features.formants`), Hz; 0 (models
         trained before it): none.
+    closure_readout : ClosureReadout or None
+        A closure read-out learnt on natural speech, which the Mapper averages with the
+        closure output (the shipped offline model); None: the closure output alone.
     """
 
     past: int
@@ -342,6 +415,7 @@ class FrameModel:
     meta: dict
     level_inputs: int = 2
     formant_pre_emphasis_hz: float = 0.0
+    closure_readout: ClosureReadout | None = None
 
     @property
     def n_inputs_per_frame(self) -> int:
@@ -353,10 +427,17 @@ class FrameModel:
         pass over the frames instead of three (to 1e-15 of ``((x - mean) / std) @ w1 + b1``)."""
         return self.w1 / self.in_std[:, None], self.b1 - (self.in_mean / self.in_std) @ self.w1
 
+    def hidden(self, x: np.ndarray) -> np.ndarray:
+        """The hidden layer's activations (T, n_hidden) for stacked inputs x (T, n_in)."""
+        w1, b1 = self._standardised_layer
+        return np.tanh(x @ w1 + b1)
+
     def forward(self, x: np.ndarray) -> np.ndarray:
         """Network outputs (T, 5: :data:`TARGET_NAMES`) in 0..1 for stacked inputs x (T, n_in)."""
-        w1, b1 = self._standardised_layer
-        h = np.tanh(x @ w1 + b1)
+        return self.outputs_of(self.hidden(x))
+
+    def outputs_of(self, h: np.ndarray) -> np.ndarray:
+        """Network outputs (T, 5) in 0..1 from the hidden layer's activations h (T, n_hidden)."""
         z = h @ self.w2 + self.b2
         y = 1.0 / (1.0 + np.exp(-np.clip(z, -40, 40)))
         if y.shape[1] < len(TARGET_NAMES):  # a four-output model: no labiodental output
@@ -374,7 +455,7 @@ class FrameModel:
             "vowel_prototypes": {k: _r(np.asarray(v)) for k, v in self.vowel_prototypes.items()},
             "dynamics": self.dynamics, "meta": self.meta, "level_inputs": self.level_inputs,
             "formant_pre_emphasis_hz": self.formant_pre_emphasis_hz,
-        }
+        } | ({"closure_readout": self.closure_readout.to_dict()} if self.closure_readout else {})
 
     @classmethod
     def from_dict(cls, d: dict, source: str = "model") -> FrameModel:
@@ -391,6 +472,9 @@ class FrameModel:
                 dict(d.get("dynamics", {})), dict(d.get("meta", {})),
                 int(d.get("level_inputs", 2)), float(d.get("formant_pre_emphasis_hz", 0.0)),
             )
+            if d.get("closure_readout") is not None:
+                m = replace(m, closure_readout=ClosureReadout.from_dict(d["closure_readout"],
+                                                                        m.w1.shape[1]))
             if m.level_inputs not in (2, 3):
                 raise ValueError(f"level_inputs must be 2 or 3, not {m.level_inputs}")
             if not 0.0 <= m.formant_pre_emphasis_hz < 1000.0:

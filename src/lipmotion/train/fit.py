@@ -20,7 +20,7 @@ import shutil
 import tempfile
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import NamedTuple
 
@@ -31,7 +31,7 @@ from ..audio import ANALYSIS_RATE, Audio, resample
 from ..errors import LipmotionError
 from ..features import Features, analyze
 from ..mapping.mapper import map_features, model_inputs
-from ..mapping.model import MODEL_FILES, N_FORMANTS, TARGET_NAMES, FrameModel
+from ..mapping.model import MODEL_FILES, N_FORMANTS, TARGET_NAMES, ClosureReadout, FrameModel
 from ..mapping.phones import FrameTargets, frame_targets
 from .conditions import SPEED_FACTORS
 from .corpus import Utterance
@@ -269,7 +269,54 @@ def fit_models(items: Sequence[Item], modes: Sequence[str], prototypes: dict, ab
             models[mode] = fit_network(items, lpcc_mean, prototypes, mode, about,
                                        calibration_reference, settings, say)
         say(f"  {time.time() - t0:.1f} s")
+    if "offline" in models:
+        readout = fit_closure_readout(models["offline"], items)
+        if readout is not None:
+            models["offline"] = replace(models["offline"], closure_readout=readout)
+            say(f"offline closure read-out ({len(readout.offsets)} frames of hidden units), "
+                f"{time.time() - t0:.1f} s")
     return models
+
+
+#: The closure read-out (:class:`~lipmotion.mapping.model.ClosureReadout`): the hidden units'
+#: frames it reads (the past only: the Mapper holds them), its ridge penalty on standardised
+#: units, and how many quantiles its rank map keeps. Offline only: fitted on natural speech
+#: alone, a causal one loses the synthetic voices' closures (docs/experiments.md).
+READOUT_OFFSETS = (-6, -4, -2, 0)
+READOUT_RIDGE = 10.0
+READOUT_QUANTILES = 2001
+
+
+def fit_closure_readout(model: FrameModel, items: Sequence[Item]) -> ClosureReadout | None:
+    """A closure read-out of ``model``'s hidden units fitted on the natural speech among
+    ``items`` (``Item.natural``: its p/b/m, which the network's own loss leaves out): a ridge
+    regression of the closure target on the units at :data:`READOUT_OFFSETS`, over the frames
+    with sound, and the rank map of its output onto the closure output there. None without
+    natural speech."""
+    zs, ys, closure = [], [], []
+    depth = -min(READOUT_OFFSETS)
+    for it in items:
+        if not it.natural:
+            continue
+        x, loud = model_inputs(it.features, model)
+        h = model.hidden(x)
+        padded = np.vstack([np.repeat(h[:1], depth, axis=0), h])  # as the Mapper starts
+        n = h.shape[0]
+        z = np.hstack([padded[depth + o: depth + o + n] for o in READOUT_OFFSETS])
+        sound = loud > 0
+        zs.append(z[sound])
+        ys.append(it.targets.closure[sound].astype(np.float64))
+        closure.append(model.outputs_of(h[sound])[:, 3])
+    if not zs or not sum(len(y) for y in ys):
+        return None
+    z, y, c = np.vstack(zs), np.concatenate(ys), np.concatenate(closure)
+    mean, std = z.mean(axis=0), z.std(axis=0) + 1e-6
+    z = (z - mean) / std
+    bias = float(y.mean())
+    weights = np.linalg.solve(z.T @ z + READOUT_RIDGE * np.eye(z.shape[1]), z.T @ (y - bias))
+    q = np.linspace(0.0, 1.0, READOUT_QUANTILES)
+    return ClosureReadout(READOUT_OFFSETS, mean, std, weights, bias,
+                          np.quantile(z @ weights + bias, q), np.quantile(c, q))
 
 
 def fit_network(items: Sequence[Item], lpcc_mean: np.ndarray, prototypes: dict, mode: str,

@@ -331,13 +331,22 @@ class ClosureReadout:
         """How many frames of hidden units before the frame it reads."""
         return -min(self.offsets)
 
+    @functools.cached_property
+    def _folded(self) -> tuple[np.ndarray, float]:
+        """The weights per offset (len(offsets), n_hidden) with the standardisation folded in,
+        and the constant: one product per offset instead of stacking and scaling the units."""
+        w = self.weights / self.std
+        return w.reshape(len(self.offsets), -1), float(self.bias - self.mean @ w)
+
     def __call__(self, hidden: np.ndarray) -> np.ndarray:
         """The read-out of the last ``T - depth`` frames of ``hidden`` (T, n_hidden), 0..1."""
         n = hidden.shape[0] - self.depth
         if n <= 0:
             return np.zeros(0)
-        z = np.hstack([hidden[self.depth + o: self.depth + o + n] for o in self.offsets])
-        y = ((z - self.mean) / self.std) @ self.weights + self.bias
+        w, c = self._folded
+        y = np.full(n, c)
+        for o, wo in zip(self.offsets, w, strict=True):
+            y += hidden[self.depth + o: self.depth + o + n] @ wo
         return np.interp(y, self.rank_from, self.rank_to)
 
     def to_dict(self) -> dict:

@@ -390,30 +390,53 @@ def test_a_voice_is_checked_in_a_child_once_per_process(monkeypatch):
 
 
 def test_espeak_ng_speaks_the_transcript_while_the_recording_is_analysed(german, english, monkeypatch):
-    """DTW's first synthesis is said in a thread during the analysis and taken from there: the
-    same track as when said afterwards. A short US English recording needs none (no anchors)."""
+    """DTW's first synthesis is said by a child forked before the analysis, from the calling
+    thread (a fork from another thread can leave a BLAS call of the analysis waiting for good),
+    and taken from there: the same track as when said afterwards. A short US English recording
+    needs none (no anchors)."""
+    import os
     import threading
 
+    import lipmotion.pipeline as pipeline
     import lipmotion.transcript as transcript
     import lipmotion.transcript.align as align_module
 
     audio, _ = german
-    said_on = []
-    synth = align_module._synth
-    monkeypatch.setattr(align_module, "_synth", lambda *a: (said_on.append(
-        threading.current_thread().name), synth(*a))[1])
+    events = []
+    fork = os.fork
+    monkeypatch.setattr(os, "fork", lambda: (events.append(("fork", threading.current_thread())),
+                                             fork())[1])
+    at_rate = type(audio).at_rate
+    monkeypatch.setattr(type(audio), "at_rate", lambda self, rate: (events.append(("analysis", None)),
+                                                                    at_rate(self, rate))[1])
     ahead = speech_to_track_aligned(audio, transcript=DE_TEXT, language="de")[0]
-    assert said_on and said_on[0].startswith("lipmotion-espeak") and not align_module._AHEAD
-    said_on.clear()
-    import lipmotion.pipeline as pipeline
-
+    kinds = [kind for kind, _ in events]  # (the language's check may fork a child first)
+    assert kinds.index("analysis") > 0 and kinds[kinds.index("analysis") - 1] == "fork"
+    assert not align_module._AHEAD
+    assert all(t is threading.main_thread() for kind, t in events if kind == "fork")
     monkeypatch.setattr(pipeline, "speech_ahead", lambda *a, **k: contextlib.nullcontext())
+    events.clear()
     after = speech_to_track_aligned(audio, transcript=DE_TEXT, language="de")[0]
-    assert said_on and not said_on[0].startswith("lipmotion-espeak")
+    assert [kind for kind, _ in events][:2] == ["analysis", "fork"]  # said when needed
     np.testing.assert_array_equal(ahead.contractions, after.contractions)
     np.testing.assert_array_equal(ahead.jaw_angle, after.jaw_angle)
     monkeypatch.undo()
     assert isinstance(transcript.speech_ahead(english[0], EN_TEXT, "en-us"), contextlib.nullcontext)
+
+
+def test_a_synthesis_said_ahead_and_not_needed_leaves_no_child(german):
+    """synthesis_ahead: left without its speech taken, the child is stopped and waited for."""
+    import os
+
+    import lipmotion.transcript.align as align_module
+
+    with align_module.synthesis_ahead(DE_TEXT, "de"):
+        pending = next(iter(align_module._AHEAD.values()))
+        pid = pending.pid
+        assert pid is not None
+    assert not align_module._AHEAD
+    with pytest.raises(ChildProcessError):
+        os.waitpid(pid, os.WNOHANG)
 
 
 def test_a_language_espeak_lists_without_a_voice_of_its_name():

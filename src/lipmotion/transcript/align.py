@@ -450,7 +450,17 @@ def _synth(text: str, language: str, rate_wpm: int):
     phone of each analysis frame (-1 in pauses) and the frame where each word of
     :func:`words_of` starts (-1: no event for it). The frames are those :func:`analyze` gives
     the speech at the analysis rate, so the rate can be judged before any analysis."""
-    x, rate, phones, starts = Espeak().synthesize_words(text, language, rate_wpm)
+    return _synth_later(text, language, rate_wpm).result()
+
+
+def _synth_later(text: str, language: str, rate_wpm: int):
+    """:func:`_synth`, its speech said by a child forked now; ``result()`` gives it."""
+    return Espeak().synthesize_words_later(text, language, rate_wpm).then(
+        lambda said: _synth_frames(text, *said))
+
+
+def _synth_frames(text: str, x: np.ndarray, rate: int, phones: list, starts: list):
+    """:func:`_synth`'s result from espeak-ng's speech, phones and word starts."""
     times = frame_centres(resampled_length(x.size, rate, ANALYSIS_RATE), ANALYSIS_RATE,
                           FRAME_RATE) / ANALYSIS_RATE
     frame_phone = np.full(times.size, -1)
@@ -475,18 +485,19 @@ _AHEAD: dict = {}
 
 @contextlib.contextmanager
 def synthesis_ahead(text: str, language: str) -> Iterator[None]:
-    """Within the block, espeak-ng says ``text`` at :data:`DTW_FIRST_RATE` in a thread (its
-    forked child does the work), so the recording is analysed meanwhile; :func:`_match` takes
-    the speech from there. The same speech as said when needed; nothing is kept after."""
-    from concurrent.futures import ThreadPoolExecutor
-
+    """Within the block, espeak-ng says ``text`` at :data:`DTW_FIRST_RATE` in a child process
+    forked on entry, so the recording is analysed meanwhile; :func:`_match` takes the speech
+    from there. The same speech as said when needed; nothing is kept after. The child is
+    forked here, in the calling thread, before the analysis: a fork from a thread of its own
+    while the analysis runs could leave an OpenBLAS call of the analysis waiting for good."""
     key = (text, language)
-    with ThreadPoolExecutor(1, thread_name_prefix="lipmotion-espeak") as pool:
-        _AHEAD[key] = pool.submit(_synth, text, language, DTW_FIRST_RATE)
-        try:
-            yield
-        finally:
-            _AHEAD.pop(key, None)
+    _AHEAD[key] = _synth_later(text, language, DTW_FIRST_RATE)
+    try:
+        yield
+    finally:
+        left = _AHEAD.pop(key, None)
+        if left is not None:  # not needed after all: stop the child
+            left.close()
 
 
 def _match(features, speech: np.ndarray, text: str, language: str, model=None,

@@ -16,10 +16,12 @@ Needs the Debian packages ``espeak-ng`` and ``libespeak-ng1``.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import ctypes.util
 import json
 import os
+import signal
 import threading
 import warnings
 
@@ -202,68 +204,49 @@ class Espeak:
         """Speak ``text``; returns (samples float32 [n], rate Hz, phones as :meth:`synthesize`,
         word starts). Each word start is ``(start_s, char)``: where the word's sound begins and
         the index in ``text`` (0-based, in characters) of the word espeak-ng says there."""
-        samples, rate, events, words = self._speak(text, voice, rate_wpm, pitch)
-        starts = [(ms / 1000.0, max(pos - 1, 0)) for ms, pos in words]
-        return samples, rate, events_to_phones(events, samples.size / rate), starts
+        return self.synthesize_words_later(text, voice, rate_wpm, pitch).result()
+
+    def synthesize_words_later(self, text: str, voice: str = "en-us", rate_wpm: int = 175,
+                               pitch: int = 50) -> _Then:
+        """:meth:`synthesize_words`, started now in a forked child (:meth:`speak_later`); its
+        ``result()`` gives what that returns."""
+
+        def words_of(said):
+            samples, rate, events, words = said
+            starts = [(ms / 1000.0, max(pos - 1, 0)) for ms, pos in words]
+            return samples, rate, events_to_phones(events, samples.size / rate), starts
+
+        return self.speak_later(text, voice, rate_wpm, pitch).then(words_of)
 
     def _speak(self, text: str, voice: str, rate_wpm: int, pitch: int):
         """(samples float32, rate, phoneme events, word events) of ``text``, said in a forked
         child (:meth:`_in_child`)."""
+        return self.speak_later(text, voice, rate_wpm, pitch).result()
+
+    def speak_later(self, text: str, voice: str = "en-us", rate_wpm: int = 175,
+                    pitch: int = 50) -> Pending:
+        """Start saying ``text`` in a forked child now; its :meth:`Pending.result` gives what
+        :meth:`_speak` does. The child speaks while this process goes on; the fork is made
+        here, in the calling thread (a fork from another thread can stop a BLAS call running
+        meanwhile for good: OpenBLAS shuts its threads down at every fork)."""
 
         def work():
             samples, rate, events, words = self._speak_here(text, voice, rate_wpm, pitch)
             pcm = np.round(samples * 32768.0).astype("<i2").tobytes()
             return {"rate": rate, "events": events, "words": words}, pcm
 
-        head, pcm = self._in_child(work)
-        self.rate = int(head["rate"])  # the voice's rate, as the child's events said it
-        return (np.frombuffer(pcm, "<i2").astype(np.float32) / 32768.0, self.rate,
-                [(int(t), str(lab)) for t, lab in head["events"]],
-                [(int(t), int(c)) for t, c in head["words"]])
+        def done(head: dict, pcm: bytes):
+            self.rate = int(head["rate"])  # the voice's rate, as the child's events said it
+            return (np.frombuffer(pcm, "<i2").astype(np.float32) / 32768.0, self.rate,
+                    [(int(t), str(lab)) for t, lab in head["events"]],
+                    [(int(t), int(c)) for t, c in head["words"]])
+
+        return Pending(self._call_lock, work, done)
 
     def _in_child(self, work):
         """``work()`` -> (a JSON-able dict, bytes), run in a forked child of this process where
-        fork exists. libespeak-ng's state moves on with every voice it takes and every utterance
-        it says (the same call, repeated, gave 63,560, 63,323 and 63,563 samples), so this
-        process does neither itself: every call finds it as a fresh process would. A
-        LipmotionError in the child is raised here."""
-        with self._call_lock:
-            if not hasattr(os, "fork"):  # pragma: no cover - not on Linux or macOS
-                return work()
-            try:
-                read_end, write_end = os.pipe()
-                with warnings.catch_warnings():  # Python >= 3.12 warns of fork beside threads:
-                    warnings.simplefilter("ignore", DeprecationWarning)  # the child only speaks
-                    pid = os.fork()
-            except OSError:  # pragma: no cover - no memory or processes left for a child
-                return work()
-            if pid == 0:  # the child: do it, send it back, leave without any clean-up
-                status = 0
-                try:
-                    os.close(read_end)
-                    try:
-                        head, payload = work()
-                    except LipmotionError as e:
-                        head, payload, status = {"error": str(e)}, b"", 3
-                    blob = json.dumps(head).encode()
-                    with os.fdopen(write_end, "wb") as out:
-                        out.write(len(blob).to_bytes(8, "little") + blob + payload)
-                except BaseException:  # noqa: BLE001 - the parent reports it
-                    status = 4
-                os._exit(status)
-            os.close(write_end)
-            with os.fdopen(read_end, "rb") as got:
-                data = got.read()
-            _, code = os.waitpid(pid, 0)
-        code = os.waitstatus_to_exitcode(code)
-        if len(data) < 8 or code not in (0, 3):
-            raise LipmotionError(f"espeak-ng failed (its process ended with {code}); "
-                                 "check that espeak-ng works: espeak-ng 'hello'")
-        size = int.from_bytes(data[:8], "little")
-        head = json.loads(data[8: 8 + size])
-        if "error" in head:
-            raise LipmotionError(head["error"])
-        return head, data[8 + size:]
+        fork exists (:class:`Pending`)."""
+        return Pending(self._call_lock, work, lambda head, payload: (head, payload)).result()
 
     def _speak_here(self, text: str, voice: str, rate_wpm: int, pitch: int):
         """:meth:`_speak` in this process (:meth:`_in_child`'s child, or where there is no fork)."""
@@ -339,3 +322,107 @@ def events_to_phones(events: list[tuple[int, str]], duration: float) -> list[tup
         else:
             phones.append((phones[-1][1], duration, "sil"))
     return phones
+
+
+class Pending:
+    """``work()`` -> (a JSON-able dict, bytes) run in a forked child of this process, started
+    when made; :meth:`result` gives ``done(dict, bytes)`` of what it sent back.
+
+    libespeak-ng's state moves on with every voice it takes and every utterance it says (the
+    same call, repeated, gave 63,560, 63,323 and 63,563 samples), so this process does neither
+    itself: every call finds it as a fresh process would. A LipmotionError in the child is
+    raised by :meth:`result`. Where there is no fork, ``work`` runs here, when made.
+    """
+
+    def __init__(self, lock: threading.Lock, work, done):
+        self._done, self._value, self._pid, self._read = done, None, None, None
+        with lock:
+            if hasattr(os, "fork"):
+                read_end = write_end = pid = None
+                try:
+                    read_end, write_end = os.pipe()
+                    with warnings.catch_warnings():  # Python >= 3.12 warns of fork beside
+                        warnings.simplefilter("ignore", DeprecationWarning)  # threads
+                        pid = os.fork()
+                except OSError:  # pragma: no cover - no memory or processes left for a child
+                    for fd in (read_end, write_end):
+                        if fd is not None:
+                            os.close(fd)
+                if pid == 0:  # the child: do it, send it back, leave without any clean-up
+                    status = 0
+                    try:
+                        os.close(read_end)
+                        try:
+                            head, payload = work()
+                        except LipmotionError as e:
+                            head, payload, status = {"error": str(e)}, b"", 3
+                        blob = json.dumps(head).encode()
+                        with os.fdopen(write_end, "wb") as out:
+                            out.write(len(blob).to_bytes(8, "little") + blob + payload)
+                    except BaseException:  # noqa: BLE001 - the parent reports it
+                        status = 4
+                    os._exit(status)
+                if pid is not None:
+                    os.close(write_end)
+                    self._pid, self._read = pid, read_end
+                    return
+            self._value = ("here", work())  # pragma: no cover - not on Linux or macOS
+
+    def result(self):
+        """What the child sent back, through ``done``; raises LipmotionError if it failed."""
+        if self._value is None:
+            with os.fdopen(self._read, "rb") as got:
+                data = got.read()
+            self._read = None
+            _, code = os.waitpid(self._pid, 0)
+            self._pid = None
+            self._value = ("child", data, os.waitstatus_to_exitcode(code))
+        if self._value[0] == "here":  # pragma: no cover - not on Linux or macOS
+            return self._done(*self._value[1])
+        _, data, code = self._value
+        if len(data) < 8 or code not in (0, 3):
+            raise LipmotionError(f"espeak-ng failed (its process ended with {code}); "
+                                 "check that espeak-ng works: espeak-ng 'hello'")
+        size = int.from_bytes(data[:8], "little")
+        head = json.loads(data[8: 8 + size])
+        if "error" in head:
+            raise LipmotionError(head["error"])
+        return self._done(head, data[8 + size:])
+
+    @property
+    def pid(self) -> int | None:
+        """The child's process id while it runs unread (None once read or closed)."""
+        return self._pid
+
+    def then(self, fn) -> _Then:
+        """The same child, its result passed through ``fn``."""
+        return _Then(self, fn)
+
+    def close(self) -> None:
+        """Drop a result not wanted: the child is stopped and waited for."""
+        if self._pid is not None:
+            os.close(self._read)  # its writes fail; it leaves
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(self._pid, signal.SIGKILL)
+            os.waitpid(self._pid, 0)
+            self._pid = self._read = None
+
+
+class _Then:
+    """A :class:`Pending` whose result goes through a function (:meth:`Pending.then`)."""
+
+    def __init__(self, pending, fn):
+        self._pending, self._fn = pending, fn
+
+    @property
+    def pid(self) -> int | None:
+        return self._pending.pid
+
+    def result(self):
+        return self._fn(self._pending.result())
+
+    def then(self, fn) -> _Then:
+        return _Then(self, fn)
+
+    def close(self) -> None:
+        self._pending.close()

@@ -8,7 +8,7 @@ transcript whose phone times are known, for the DTW alignment; ``tools/espeak_co
 the synthetic corpora with it.
 
 libespeak-ng's state moves on with every voice it takes and every utterance it says, so each of
-those is done in a forked child (:meth:`Espeak._in_child`): the same call gives the same audio
+those is done in a forked child (:class:`Pending`): the same call gives the same audio
 in any process, whatever was said before.
 
 Needs the Debian packages ``espeak-ng`` and ``libespeak-ng1``.
@@ -220,7 +220,7 @@ class Espeak:
 
     def _speak(self, text: str, voice: str, rate_wpm: int, pitch: int):
         """(samples float32, rate, phoneme events, word events) of ``text``, said in a forked
-        child (:meth:`_in_child`)."""
+        child (:meth:`speak_later`, waited for)."""
         return self.speak_later(text, voice, rate_wpm, pitch).result()
 
     def speak_later(self, text: str, voice: str = "en-us", rate_wpm: int = 175,
